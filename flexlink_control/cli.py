@@ -1,0 +1,272 @@
+"""The ``flexlink`` command line tool.
+
+Subcommands: ``modal``, ``design``, ``tune``, ``simulate``, ``record``,
+``report``.  Errors in the input are reported in one line on stderr with
+exit status 2; a design that is invalid or infeasible exits with status 3.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DesignError, FlexlinkError
+
+__all__ = ["main"]
+
+EXIT_INPUT = 2
+EXIT_DESIGN = 3
+
+
+def _jsonable(o):
+    if isinstance(o, dict):
+        return {str(k): _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _jsonable(o.tolist())
+    if isinstance(o, (np.floating, float)):
+        f = float(o)
+        return f if math.isfinite(f) else (None if math.isnan(f) else ("inf" if f > 0 else "-inf"))
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, complex):
+        return [o.real, o.imag]
+    return o
+
+
+def _print_json(obj) -> None:
+    print(json.dumps(_jsonable(obj), indent=2))
+
+
+# ----------------------------------------------------------------------------
+def cmd_modal(a: argparse.Namespace) -> int:
+    from .model import PhysicalParams, compute_modes
+
+    p = PhysicalParams(rho=a.rho, length=a.length, EI=a.EI, J0=a.J0, m_p=a.mp, J_p=a.Jp, zeta=a.zeta)
+    md = compute_modes(p, a.modes)
+    out = {
+        "beta": md.beta.tolist(),
+        "beta_l": (md.beta * p.length).tolist(),
+        "omega": md.omega.tolist(),
+        "phi_prime_0": md.phi_prime_0.tolist(),
+        "phi_tip": md.phi_tip.tolist(),
+        "J": p.total_inertia,
+    }
+    if a.json:
+        _print_json(out)
+    else:
+        print(f"J = {p.total_inertia:.6g} kg m^2")
+        print(f"{'mode':>4} {'beta l':>10} {'omega [rad/s]':>14} {'phi_i(0)':>12} {'phi_i(l)':>12}")
+        for i in range(md.nmodes):
+            print(f"{i + 1:>4} {md.beta[i] * p.length:>10.5f} {md.omega[i]:>14.4f} {md.phi_prime_0[i]:>12.5f} {md.phi_tip[i]:>12.5f}")
+    return 0
+
+
+def _controller_params(path: str | None) -> dict:
+    from .params import load_params_file
+    from .resources import config_path
+
+    return load_params_file(path or config_path("fo_smc.yaml"), "fo_smc")
+
+
+def _plant_params(path: str | None) -> dict:
+    from .params import load_params_file
+    from .resources import config_path
+
+    return load_params_file(path or config_path("plant_sim.yaml"), "plant_sim")
+
+
+def cmd_design(a: argparse.Namespace) -> int:
+    from .assembly import build_design
+
+    params = _controller_params(a.config)
+    d = build_design(params)
+    rep = d.report()
+    if a.json:
+        _print_json(rep)
+    else:
+        r = rep["residuals"]
+        print(f"valid FO-SMC design: observer order {rep['observer_order']}, design model {rep['design_modes']} modes, dt = {d.dt:g} s")
+        print(f"  Gamma B = {rep['Gamma_B']:.6g}; sliding poles {np.round(d.sliding_poles, 3).tolist()}")
+        print(f"  condition 1: spectral radius of N = {r['condition_1_N_spectral_radius']:.6f}")
+        print(f"  condition 2: |T A - N T - L C| = {r['condition_2_sylvester_residual']:.2e} (relative)")
+        print(f"  condition 3: |H - T B|         = {r['condition_3_input_residual']:.2e}")
+        print(f"  condition 4: |F - G C - D T|   = {r['condition_4_output_residual']:.2e}")
+        print(f"  condition 5: v = {rep['observer_order']} >= rank(F - G C) = {r['condition_5_rank_F_minus_GC']}")
+        print(f"  cond([C; T]) = {r['cond_C_T']:.3g}")
+        print(f"  closed loop spectral radius: design model {d.rho_design:.6f}, {d.truth_modes}-mode truth {d.rho_truth:.6f}" if d.rho_truth else f"  closed loop spectral radius: design model {d.rho_design:.6f}")
+        if d.darouach.get("feasible") is False:
+            ev = ", ".join(f"{z.real:.5g}" + (f"{z.imag:+.3g}j" if abs(z.imag) > 1e-12 else "") for z in d.darouach["unstable_eigenvalues"])
+            print(f"  no stable order-{int(np.linalg.matrix_rank(d.F))} observer exists for this F (Darouach 2000: the unique N has unstable eigenvalue(s) {ev})")
+    return 0
+
+
+def cmd_existence(a: argparse.Namespace) -> int:
+    from .assembly import build_design
+    from .design import smallest_feasible_order
+
+    params = _controller_params(a.config)
+    d = build_design(params, check_truth=False)
+    rep = smallest_feasible_order(d.Ad, d.design_model.C, d.F, tries=a.tries)
+    _print_json(rep)
+    return 0
+
+
+def cmd_tune(a: argparse.Namespace) -> int:
+    import yaml
+
+    from .assembly import modal_from_params
+    from .design import discretize, functional_matrix, SlidingSurface, surface_from_poles
+    from .model import state_space
+    from .params import FO_SMC_PARAMS, merge_defaults
+    from .tuning import tune_observer
+
+    params = merge_defaults(FO_SMC_PARAMS, _controller_params(a.config))
+    n, nt = params["model.design_modes"], a.truth_modes or params["verify.truth_modes"]
+    md = modal_from_params(params, max(n, nt))
+    dm = state_space(md, n)
+    if params["surface.mode"] == "given":
+        S = SlidingSurface.make(params["surface.gamma"], params["surface.k1"], params["surface.k2"], dm.B)
+    else:
+        S = surface_from_poles(dm.A, dm.B, np.asarray(params["surface.poles_real"]) + 1j * np.asarray(params["surface.poles_imag"]), params["surface.k1"], params["surface.k2"])
+    F = functional_matrix(dm.A, dm.B, S)
+
+    def progress(i, f, best):
+        print(f"restart {i + 1}/{a.restarts}: cost {f:.6f} (best {best:.6f})", file=sys.stderr, flush=True)
+
+    res = tune_observer(md, n, nt, F, 1.0 / params["rate_hz"], restarts=a.restarts, seed=a.seed, progress=progress)
+    o = res.observer
+    params["observer.order"] = o.order
+    params["observer.N"] = o.N.ravel().tolist()
+    params["observer.L"] = o.L.ravel().tolist()
+    for k in "GDHT":
+        params[f"observer.{k}"] = []
+    print(f"spectral radii by frequency scale: {res.rho}; cond([C; T]) = {res.cond_CT:.3g}; {res.evaluations} evaluations in {res.seconds:.1f} s", file=sys.stderr)
+    tree: dict = {}
+    for name, value in params.items():
+        node = tree
+        *parents, leaf = name.split(".")
+        for q in parents:
+            node = node.setdefault(q, {})
+        node[leaf] = value
+    text = yaml.safe_dump({"fo_smc": {"ros__parameters": tree}}, sort_keys=False, default_flow_style=None, width=120)
+    if a.out:
+        Path(a.out).write_text(text)
+        print(f"wrote {a.out}", file=sys.stderr)
+    else:
+        print(text)
+    return 0
+
+
+def cmd_simulate(a: argparse.Namespace) -> int:
+    from .assembly import build_controller, build_design, build_plant, build_reference
+    from .params import FO_SMC_PARAMS, merge_defaults
+    from .plotting import paper_figures
+    from .simulate import metrics, run_closed_loop
+
+    cparams = _controller_params(a.controller)
+    pparams = _plant_params(a.plant)
+    cparams["reference.mode"] = a.scenario
+    design = build_design(cparams)
+    ctrl = build_controller(design, cparams)
+    plant = build_plant(pparams)
+    if abs(plant.dt - design.dt) > 1e-12:
+        raise FlexlinkError(f"the plant runs at {1 / plant.dt:g} Hz but the controller was designed for {1 / design.dt:g} Hz")
+    ref = build_reference(cparams)
+    duration = a.duration if a.duration is not None else (4.0 if a.scenario == "regulation" else 6.0)
+    if not duration > 0:
+        raise FlexlinkError(f"--duration must be positive; got {duration}")
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def progress(t):
+        if not a.quiet and t > 0 and int(round(t)) % 1 == 0:
+            print(f"  simulated {t:.0f} / {duration:g} s", file=sys.stderr, flush=True)
+
+    tr = run_closed_loop(ctrl, plant, ref, duration, progress=progress)
+    tr.write_csv(out / "trajectory.csv")
+    m = metrics(tr)
+    m.update(scenario=a.scenario, spectral_radius_truth=design.rho_truth, observer_order=design.observer.order)
+    (out / "metrics.json").write_text(json.dumps(_jsonable(m), indent=2) + "\n")
+    if not a.no_figures:
+        paper_figures(tr.as_columns(), out, title=f"{a.scenario} (offline)", u_max=merge_defaults(FO_SMC_PARAMS, cparams)["control.u_max"])
+    print(json.dumps(_jsonable(m)))
+    return 0
+
+
+# ----------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="flexlink", description="Functional-observer based sliding mode control of a single-link flexible manipulator.")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    p = sub.add_parser("modal", help="natural frequencies and mode shapes from physical parameters")
+    p.add_argument("--rho", type=float, required=True, help="linear mass density [kg/m]")
+    p.add_argument("--length", type=float, required=True, help="link length [m]")
+    p.add_argument("--EI", type=float, required=True, help="flexural rigidity [N m^2]")
+    p.add_argument("--J0", type=float, default=0.0, help="hub inertia [kg m^2]")
+    p.add_argument("--mp", type=float, default=0.0, help="payload mass [kg]")
+    p.add_argument("--Jp", type=float, default=0.0, help="payload inertia [kg m^2]")
+    p.add_argument("--zeta", type=float, default=0.0, help="modal damping ratio")
+    p.add_argument("--modes", type=int, default=5, help="number of modes")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_modal)
+
+    p = sub.add_parser("design", help="build and verify a design from a parameters file")
+    p.add_argument("config", nargs="?", help="fo_smc parameters file (default: the installed config/fo_smc.yaml)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_design)
+
+    p = sub.add_parser("existence", help="smallest feasible observer order for a design's F")
+    p.add_argument("config", nargs="?")
+    p.add_argument("--tries", type=int, default=200)
+    p.set_defaults(func=cmd_existence)
+
+    p = sub.add_parser("tune", help="search the observer's free parameters (N, L) against spillover; writes a parameters file")
+    p.add_argument("config", nargs="?")
+    p.add_argument("--truth-modes", type=int, default=0)
+    p.add_argument("--restarts", type=int, default=20)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="write the parameters file here (default: stdout)")
+    p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser("simulate", help="offline closed loop; writes trajectory.csv, metrics.json and figures")
+    p.add_argument("--scenario", choices=("regulation", "tracking", "step", "ramp"), default="regulation")
+    p.add_argument("--duration", type=float)
+    p.add_argument("--controller", help="fo_smc parameters file")
+    p.add_argument("--plant", help="plant_sim parameters file")
+    p.add_argument("--out", required=True)
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_simulate)
+
+    try:
+        from . import bagtools
+
+        bagtools.add_subcommands(sub)
+    except ImportError:  # pragma: no cover - rosbags missing
+        pass
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    try:
+        return int(a.func(a) or 0)
+    except DesignError as exc:
+        print(f"flexlink {a.cmd}: design refused: {exc}", file=sys.stderr)
+        return EXIT_DESIGN
+    except FlexlinkError as exc:
+        print(f"flexlink {a.cmd}: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,159 @@
+"""The discrete FO-SMC law, one step per sample.
+
+Per sample k, with measurement ``y_k = [theta_c, theta_t]`` and reference
+``(theta_d, theta_d', theta_d'')``:
+
+* ``g_hat = G y_k + D eta_k``                              (paper eq. 14b)
+* ``sigma_hat = g_hat[1] - Gamma x_d``
+* ``u = g_hat[0] - (Gamma B)^-1 k2 sgn(sigma_hat) + (Gamma B)^-1 (Gamma x_d' + k1 Gamma x_d)``  (eq. 25)
+* ``u_applied = clip(u, -u_max, u_max)`` (optionally rate limited)
+* ``eta_{k+1} = N eta_k + L y_k + H u_applied``            (eq. 14a, discrete)
+
+with ``x_d = [theta_d, 0.., theta_d', 0..]``.  ``sgn`` may be replaced by the
+boundary layer ``sat(sigma/phi)``.  The observer always receives the torque
+that was actually applied.
+
+The per-sample path does no allocation beyond Python floats: one 2-D dot
+product into a preallocated buffer and scalar arithmetic.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from .design import FunctionalObserver, SlidingSurface
+from .errors import ConfigError
+
+__all__ = ["FOSMC", "StepResult"]
+
+
+@dataclass
+class StepResult:
+    """What one step produced (all SI units)."""
+
+    u: float  # torque before saturation [N m]
+    u_applied: float  # torque after saturation and rate limit [N m]
+    sigma: float  # estimated sliding variable
+    g0: float  # first functional estimate g_hat[0]
+    g1: float  # second functional estimate g_hat[1] = Gamma x_hat
+
+
+class FOSMC:
+    """Discrete functional-observer based sliding mode controller.
+
+    Parameters
+    ----------
+    observer : FunctionalObserver
+        A verified discrete observer.
+    surface : SlidingSurface
+    GB : float
+        Gamma B of the continuous design model.
+    nq : int
+        Number of generalised coordinates of the design model (modes + 1):
+        theta sits at index 0 and theta' at index nq of the state.
+    u_max : float
+        Torque limit [N m] (> 0, ``inf`` for none).
+    boundary_layer : float
+        0 for sgn, else the width phi of sat(sigma/phi).
+    rate_limit : float
+        Largest torque change per sample [N m/sample], ``inf`` for none.
+    x0_map : ndarray, shape (v, 2)
+        Maps the first measurement to the initial observer state
+        (``T C^+``: the state of least norm consistent with y, at rest).
+    """
+
+    def __init__(
+        self,
+        observer: FunctionalObserver,
+        surface: SlidingSurface,
+        GB: float,
+        nq: int,
+        *,
+        u_max: float = 0.5,
+        boundary_layer: float = 0.0,
+        rate_limit: float = math.inf,
+        x0_map: np.ndarray | None = None,
+    ) -> None:
+        if observer.dt is None:
+            raise ConfigError("FOSMC runs a discrete-time observer; this one is continuous-time")
+        if not u_max > 0.0:
+            raise ConfigError(f"control.u_max must be positive; got {u_max!r}")
+        if not boundary_layer >= 0.0:
+            raise ConfigError(f"control.boundary_layer must be >= 0; got {boundary_layer!r}")
+        if not rate_limit > 0.0:
+            raise ConfigError(f"control.rate_limit must be positive; got {rate_limit!r}")
+        self.observer = observer
+        self.surface = surface
+        self.dt = float(observer.dt)
+        v = observer.order
+        p = observer.L.shape[1]
+        # One matrix for the per-sample product: [g_hat; N eta + L y] = M @ [y; eta].
+        self._M = np.ascontiguousarray(
+            np.vstack([np.hstack([observer.G, observer.D]), np.hstack([observer.L, observer.N])])
+        )
+        self._H = np.ascontiguousarray(observer.H[:, 0])
+        self._w = np.zeros(p + v)
+        self._out = np.zeros(2 + v)
+        self._p = p
+        gam = surface.Gamma[0]
+        self._g_pos = float(gam[0])
+        self._g_vel = float(gam[nq])
+        self._inv_gb = 1.0 / GB
+        self._k1 = surface.k1
+        self._k2_gb = surface.k2 / GB
+        self.u_max = float(u_max)
+        self.boundary_layer = float(boundary_layer)
+        self.rate_limit = float(rate_limit)
+        self._x0_map = np.zeros((v, p)) if x0_map is None else np.asarray(x0_map, dtype=float)
+        self._u_prev = 0.0
+        self.initialised = False
+
+    # ------------------------------------------------------------------
+    @property
+    def eta(self) -> np.ndarray:
+        """Observer state (a view of the internal buffer)."""
+        return self._w[self._p:]
+
+    def reset(self, y: tuple[float, float] | np.ndarray | None = None) -> None:
+        """Re-initialise the observer, from measurement y when given (else zero)."""
+        p = self._p
+        self._w[:] = 0.0
+        if y is not None:
+            self._w[p:] = self._x0_map @ np.asarray(y, dtype=float)
+        self._u_prev = 0.0
+        self.initialised = y is not None
+
+    def step(self, theta_c: float, theta_t: float, theta_d: float, dtheta_d: float = 0.0, ddtheta_d: float = 0.0) -> StepResult:
+        """One control step; returns torque and signals.  Initialises on first call."""
+        if not self.initialised:
+            self.reset((theta_c, theta_t))
+        w = self._w
+        w[0] = theta_c
+        w[1] = theta_t
+        out = self._out
+        np.dot(self._M, w, out=out)
+        g0 = float(out[0])
+        g1 = float(out[1])
+        gxd = self._g_pos * theta_d + self._g_vel * dtheta_d
+        gdxd = self._g_pos * dtheta_d + self._g_vel * ddtheta_d
+        sigma = g1 - gxd
+        phi = self.boundary_layer
+        if phi > 0.0:
+            sw = sigma / phi
+            sw = 1.0 if sw > 1.0 else (-1.0 if sw < -1.0 else sw)
+        else:
+            sw = 1.0 if sigma > 0.0 else (-1.0 if sigma < 0.0 else 0.0)
+        u = g0 - self._k2_gb * sw + self._inv_gb * (gdxd + self._k1 * gxd)
+        ua = u
+        if math.isfinite(self.rate_limit):
+            lo, hi = self._u_prev - self.rate_limit, self._u_prev + self.rate_limit
+            ua = hi if ua > hi else (lo if ua < lo else ua)
+        um = self.u_max
+        ua = um if ua > um else (-um if ua < -um else ua)
+        # eta_{k+1} = N eta + L y + H u_applied
+        w[self._p:] = out[2:]
+        w[self._p:] += self._H * ua
+        self._u_prev = ua
+        return StepResult(u=u, u_applied=ua, sigma=sigma, g0=g0, g1=g1)

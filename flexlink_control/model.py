@@ -1,0 +1,412 @@
+"""Assumed-modes model of a single-link flexible manipulator.
+
+The link is an Euler-Bernoulli beam clamped to a hub of inertia ``J0`` and
+carrying a payload of mass ``m_p`` and inertia ``J_p`` at its tip.  Its
+eigenfunctions satisfy ``phi'''' = beta^4 phi`` with ``omega^2 = beta^4 EI/rho``
+and the boundary conditions of Sharma & Janardhanan (the seed paper, eq. 2 and
+its characteristic equation):
+
+* ``phi(0) = 0``
+* ``EI phi''(0) + J0 omega^2 phi'(0) = 0``
+* ``EI phi''(l) - J_p omega^2 phi'(l) = 0``
+* ``EI phi'''(l) + m_p omega^2 phi(l) = 0``
+
+The mode shapes are written in the well-conditioned basis
+``sin(bx), cos(bx), exp(-bx), exp(b(x-l))`` so that modes up to n = 20 and
+beyond are computed without the catastrophic cancellation of
+``sinh``/``cosh``.  The roots are bracketed by sign changes of the
+row-normalised boundary-condition determinant on a fine grid and refined with
+Brent's method; the count is checked against the number requested.
+
+Nothing in this module imports ROS.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import Sequence
+
+import numpy as np
+from scipy import optimize
+
+from .errors import ModelError
+from .validation import check_finite_array, check_positive, check_nonnegative
+
+__all__ = [
+    "PhysicalParams",
+    "ModalData",
+    "StateSpace",
+    "characteristic_determinant",
+    "compute_modes",
+    "modal_from_table",
+    "state_space",
+    "PAPER_PHYSICAL",
+    "PAPER_TABLE1",
+]
+
+#: Number of Gauss-Legendre nodes used for the mass inner product.
+_QUAD_NODES = 400
+
+
+@dataclass(frozen=True)
+class PhysicalParams:
+    """Physical parameters of the link (SI units).
+
+    Parameters
+    ----------
+    rho : float
+        Linear mass density [kg/m], > 0.
+    length : float
+        Link length l [m], > 0.
+    EI : float
+        Flexural rigidity [N m^2], > 0.
+    J0 : float
+        Hub inertia [kg m^2], >= 0 (``inf`` gives a clamped root).
+    m_p : float
+        Payload mass [kg], >= 0.
+    J_p : float
+        Payload inertia [kg m^2], >= 0.
+    zeta : float
+        Modal damping ratio [-], >= 0.
+    """
+
+    rho: float
+    length: float
+    EI: float
+    J0: float = 0.0
+    m_p: float = 0.0
+    J_p: float = 0.0
+    zeta: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_positive("rho", self.rho)
+        check_positive("length", self.length)
+        check_positive("EI", self.EI)
+        check_nonnegative("J0", self.J0, allow_inf=True)
+        check_nonnegative("m_p", self.m_p)
+        check_nonnegative("J_p", self.J_p)
+        check_nonnegative("zeta", self.zeta)
+
+    @property
+    def total_inertia(self) -> float:
+        """J = J0 + rho l^3 / 3 + J_p + m_p l^2 (the paper's eq. 1b)."""
+        return self.J0 + self.rho * self.length**3 / 3.0 + self.J_p + self.m_p * self.length**2
+
+
+@dataclass(frozen=True)
+class ModalData:
+    """Modal description used by the state-space model.
+
+    Attributes
+    ----------
+    omega : ndarray, shape (n,)
+        Natural frequencies [rad/s], increasing.
+    phi_prime_0 : ndarray, shape (n,)
+        Mode-shape slopes at the hub phi_i'(0) [1/(m sqrt(kg))].
+    phi_tip : ndarray, shape (n,)
+        Mode-shape values at the tip phi_i(l).
+    J : float
+        Total inertia [kg m^2].
+    length : float
+        Link length [m] (the tip angle is theta + sum phi_i(l) p_i / l).
+    zeta : float
+        Modal damping ratio.
+    beta : ndarray or None
+        Spatial frequencies [1/m] when computed from physics.
+    source : str
+        ``"physics"`` or ``"table"``.
+    """
+
+    omega: np.ndarray
+    phi_prime_0: np.ndarray
+    phi_tip: np.ndarray
+    J: float
+    length: float
+    zeta: float
+    beta: np.ndarray | None = None
+    source: str = "table"
+    coeffs: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def nmodes(self) -> int:
+        return int(self.omega.size)
+
+    def truncated(self, n: int) -> "ModalData":
+        """The first ``n`` modes."""
+        if not 1 <= n <= self.nmodes:
+            raise ModelError(
+                f"number of modes must be between 1 and {self.nmodes} for this modal source; got {n}"
+            )
+        return ModalData(
+            omega=self.omega[:n].copy(),
+            phi_prime_0=self.phi_prime_0[:n].copy(),
+            phi_tip=self.phi_tip[:n].copy(),
+            J=self.J,
+            length=self.length,
+            zeta=self.zeta,
+            beta=None if self.beta is None else self.beta[:n].copy(),
+            source=self.source,
+            coeffs=None if self.coeffs is None else self.coeffs[:n].copy(),
+        )
+
+    def with_frequency_scale(self, scale: float) -> "ModalData":
+        """A copy with every omega multiplied by ``scale`` (robustness studies)."""
+        check_positive("frequency scale", scale)
+        return ModalData(
+            omega=self.omega * scale,
+            phi_prime_0=self.phi_prime_0.copy(),
+            phi_tip=self.phi_tip.copy(),
+            J=self.J,
+            length=self.length,
+            zeta=self.zeta,
+            beta=self.beta,
+            source=self.source,
+        )
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """Continuous-time model x' = A x + B u, y = C x.
+
+    State ``x = [theta, p_1..p_n, theta_dot, p_1_dot..p_n_dot]``, input the hub
+    torque [N m], output ``y = [theta_c, theta_t]`` [rad].
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+
+    @property
+    def nstates(self) -> int:
+        return int(self.A.shape[0])
+
+    @property
+    def nmodes(self) -> int:
+        return (self.nstates - 2) // 2
+
+
+# ----------------------------------------------------------------------------
+# Boundary-value problem
+# ----------------------------------------------------------------------------
+
+def _basis(b: float, x: np.ndarray, length: float, order: int) -> np.ndarray:
+    """Derivative ``order`` of the basis functions at points x; shape (len(x), 4)."""
+    x = np.asarray(x, dtype=float)
+    s, c = np.sin(b * x), np.cos(b * x)
+    e1, e2 = np.exp(-b * x), np.exp(b * (x - length))
+    bo = b**order
+    if order == 0:
+        cols = (s, c, e1, e2)
+    elif order == 1:
+        cols = (c, -s, -e1, e2)
+    elif order == 2:
+        cols = (-s, -c, e1, e2)
+    elif order == 3:
+        cols = (-c, s, -e1, e2)
+    else:  # pragma: no cover - internal use only
+        raise ValueError(order)
+    return bo * np.stack(cols, axis=-1)
+
+
+def _bc_matrix(b: float, p: PhysicalParams) -> np.ndarray:
+    """Row-normalised 4x4 boundary-condition matrix at spatial frequency b."""
+    L = p.length
+    b4 = b**4
+    zero = np.zeros(1)
+    end = np.full(1, L)
+    r1 = _basis(b, zero, L, 0)[0]
+    if math.isinf(p.J0):
+        r2 = _basis(b, zero, L, 1)[0]  # clamped: phi'(0) = 0
+    else:
+        r2 = _basis(b, zero, L, 2)[0] + (p.J0 / p.rho) * b4 * _basis(b, zero, L, 1)[0]
+    r3 = _basis(b, end, L, 2)[0] - (p.J_p / p.rho) * b4 * _basis(b, end, L, 1)[0]
+    r4 = _basis(b, end, L, 3)[0] + (p.m_p / p.rho) * b4 * _basis(b, end, L, 0)[0]
+    M = np.vstack([r1, r2, r3, r4])
+    return M / np.max(np.abs(M), axis=1, keepdims=True)
+
+
+def characteristic_determinant(beta: float, params: PhysicalParams) -> float:
+    """Determinant of the row-normalised boundary-condition matrix.
+
+    Its positive roots are the paper's beta_i (it differs from the printed
+    characteristic equation by a positive factor only, so roots and sign
+    changes coincide).
+    """
+    return float(np.linalg.det(_bc_matrix(float(beta), params)))
+
+
+def _roots(params: PhysicalParams, n: int) -> np.ndarray:
+    L = params.length
+    # Roots are spaced about pi/l apart; the grid is 100 times finer.
+    step = 0.01 / L
+    roots: list[float] = []
+    lo = 1e-3 / L
+    f_lo = characteristic_determinant(lo, params)
+    # Every interval of length pi/l holds at most two roots of this
+    # self-adjoint problem, so a grid of pi/(100 l) cannot miss one.
+    while len(roots) < n:
+        hi = lo + step
+        f_hi = characteristic_determinant(hi, params)
+        if f_lo == 0.0:
+            roots.append(lo)
+        elif f_lo * f_hi < 0.0:
+            r = optimize.brentq(characteristic_determinant, lo, hi, args=(params,), xtol=1e-15, rtol=1e-15, maxiter=200)
+            roots.append(r)
+        lo, f_lo = hi, f_hi
+        if lo * L > 10.0 * (n + 2) * math.pi:
+            raise ModelError(
+                f"found only {len(roots)} of {n} roots of the characteristic equation; "
+                "check the physical parameters"
+            )
+    return np.asarray(roots[:n])
+
+
+def compute_modes(params: PhysicalParams, n: int) -> ModalData:
+    """Natural frequencies and orthonormal mode shapes from physics.
+
+    Parameters
+    ----------
+    params : PhysicalParams
+    n : int
+        Number of flexible modes, 1 <= n <= 60.
+
+    Returns
+    -------
+    ModalData
+        With ``phi_i'(0) > 0`` and the mass inner product
+        ``int rho phi_i phi_j + J0 phi_i'(0) phi_j'(0) + m_p phi_i(l) phi_j(l)
+        + J_p phi_i'(l) phi_j'(l) = delta_ij``.
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= int(n) <= 60:
+        raise ModelError(f"number of modes n must be an integer between 1 and 60; got {n!r}")
+    n = int(n)
+    if math.isinf(params.J0):
+        raise ModelError("J0 = inf (clamped root) has roots but no rigid-body model; use a finite J0 for a model")
+    betas = _roots(params, n)
+    coeffs = np.empty((n, 4))
+    for i, b in enumerate(betas):
+        _, _, vt = np.linalg.svd(_bc_matrix(b, params))
+        coeffs[i] = vt[-1]
+    # Normalise with the mass inner product.
+    coeffs = _normalise(coeffs, betas, params)
+    L = params.length
+    dphi0 = np.array([_basis(b, np.zeros(1), L, 1)[0] @ c for b, c in zip(betas, coeffs)])
+    phil = np.array([_basis(b, np.full(1, L), L, 0)[0] @ c for b, c in zip(betas, coeffs)])
+    omega = betas**2 * math.sqrt(params.EI / params.rho)
+    return ModalData(
+        omega=omega,
+        phi_prime_0=dphi0,
+        phi_tip=phil,
+        J=params.total_inertia,
+        length=L,
+        zeta=params.zeta,
+        beta=betas,
+        source="physics",
+        coeffs=coeffs,
+    )
+
+
+def mode_shape(modal: ModalData, i: int, x: np.ndarray, order: int = 0) -> np.ndarray:
+    """Derivative ``order`` of the i-th (0-based) mode shape at points x."""
+    if modal.coeffs is None or modal.beta is None:
+        raise ModelError("mode shapes are only known for modes computed from physics")
+    return _basis(modal.beta[i], x, modal.length, order) @ modal.coeffs[i]
+
+
+def mass_gram(modal: ModalData, params: PhysicalParams) -> np.ndarray:
+    """Gram matrix of the mass inner product of the computed mode shapes."""
+    if modal.coeffs is None or modal.beta is None:
+        raise ModelError("the Gram matrix needs modes computed from physics")
+    return _gram(modal.coeffs, modal.beta, params)
+
+
+def _gram(coeffs: np.ndarray, betas: np.ndarray, p: PhysicalParams) -> np.ndarray:
+    L = p.length
+    xg, wg = np.polynomial.legendre.leggauss(_QUAD_NODES)
+    x = 0.5 * L * (xg + 1.0)
+    w = 0.5 * L * wg
+    n = betas.size
+    phi = np.empty((n, x.size))
+    d0 = np.empty(n)
+    pl = np.empty(n)
+    dl = np.empty(n)
+    for i, (b, c) in enumerate(zip(betas, coeffs)):
+        phi[i] = _basis(b, x, L, 0) @ c
+        d0[i] = _basis(b, np.zeros(1), L, 1)[0] @ c
+        pl[i] = _basis(b, np.full(1, L), L, 0)[0] @ c
+        dl[i] = _basis(b, np.full(1, L), L, 1)[0] @ c
+    return (
+        p.rho * (phi * w) @ phi.T
+        + p.J0 * np.outer(d0, d0)
+        + p.m_p * np.outer(pl, pl)
+        + p.J_p * np.outer(dl, dl)
+    )
+
+
+def _normalise(coeffs: np.ndarray, betas: np.ndarray, p: PhysicalParams) -> np.ndarray:
+    g = np.diag(_gram(coeffs, betas, p))
+    coeffs = coeffs / np.sqrt(g)[:, None]
+    d0 = np.array([_basis(b, np.zeros(1), p.length, 1)[0] @ c for b, c in zip(betas, coeffs)])
+    return coeffs * np.where(d0 < 0.0, -1.0, 1.0)[:, None]
+
+
+def modal_from_table(
+    omega: Sequence[float],
+    phi_prime_0: Sequence[float],
+    phi_tip: Sequence[float],
+    *,
+    J: float,
+    length: float,
+    zeta: float,
+) -> ModalData:
+    """Modal data given as a table (for instance the paper's Table 1)."""
+    om = check_finite_array("omega", omega, ndim=1)
+    d0 = check_finite_array("phi_prime_0", phi_prime_0, ndim=1)
+    pl = check_finite_array("phi_tip", phi_tip, ndim=1)
+    if om.size < 1:
+        raise ModelError("omega must hold at least one natural frequency")
+    if not (om.size == d0.size == pl.size):
+        raise ModelError(
+            f"omega, phi_prime_0 and phi_tip must have the same length; got {om.size}, {d0.size} and {pl.size}"
+        )
+    if np.any(om <= 0.0):
+        raise ModelError(f"omega must be positive; got {om.tolist()}")
+    check_positive("J", J)
+    check_positive("length", length)
+    check_nonnegative("zeta", zeta)
+    return ModalData(omega=om, phi_prime_0=d0, phi_tip=pl, J=float(J), length=float(length), zeta=float(zeta))
+
+
+def state_space(modal: ModalData, n: int | None = None) -> StateSpace:
+    """The paper's state-space model (eq. 8-10) with the first n modes."""
+    m = modal if n is None else modal.truncated(n)
+    k = m.nmodes
+    nq = k + 1
+    Om = m.omega
+    Minv = np.concatenate(([1.0 / m.J], np.ones(k)))
+    Kd = np.concatenate(([0.0], Om**2))
+    Dd = np.concatenate(([0.0], 2.0 * m.zeta * Om))
+    A = np.zeros((2 * nq, 2 * nq))
+    A[:nq, nq:] = np.eye(nq)
+    A[nq:, :nq] = -np.diag(Minv * Kd)
+    A[nq:, nq:] = -np.diag(Minv * Dd)
+    B = np.zeros((2 * nq, 1))
+    B[nq:, 0] = Minv * np.concatenate(([1.0], m.phi_prime_0))
+    C = np.zeros((2, 2 * nq))
+    C[0, 0] = 1.0
+    C[0, 1:nq] = m.phi_prime_0
+    C[1, 0] = 1.0
+    C[1, 1:nq] = m.phi_tip / m.length
+    return StateSpace(A=A, B=B, C=C)
+
+
+#: The paper's Table 1 physical parameters.
+PAPER_PHYSICAL = dict(rho=0.5, length=1.0, EI=1.0, J0=0.002, m_p=0.0, J_p=0.0, zeta=0.05)
+
+#: The paper's Table 1 modal values as printed (omega_5 = 286.84 is a typo for
+#: 286.44, see docs/paper.md; the mode-shape values do not follow from the model).
+PAPER_TABLE1 = dict(
+    omega=[20.53, 55.88, 101.36, 177.66, 286.84],
+    phi_prime_0=[32.8184, 10.4096, 6.1588, 3.8529, 2.4422],
+    phi_tip=[0.3214, -1.6407, 2.4586, -2.3010, 2.1568],
+)

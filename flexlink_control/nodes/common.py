@@ -1,0 +1,70 @@
+"""Helpers shared by the nodes: parameter declaration from a schema, QoS, spinning."""
+from __future__ import annotations
+
+import sys
+from typing import Callable
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from flexlink_control.params import ParamSpec
+
+__all__ = ["declare_schema", "LOOP_QOS", "spin_node", "run_main"]
+
+#: QoS of the loop topics (measurements and commands): reliable, keep last 10,
+#: volatile, as ros2_control's joint_state_broadcaster and forward command
+#: controllers use.  Best effort lost half of the answers on this machine
+#: (docs/performance.md).
+LOOP_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
+def declare_schema(node, schema: list[ParamSpec]) -> dict:
+    """Declare every parameter of ``schema``; returns the flat {name: value} dict."""
+    out = {}
+    for s in schema:
+        desc = ParameterDescriptor(
+            description=f"{s.description}" + (f" [{s.unit}]" if s.unit else ""),
+            read_only=s.read_only,
+            dynamic_typing=(s.kind == "double_array" and not s.default),
+        )
+        p = node.declare_parameter(s.name, s.default, desc)
+        v = p.value
+        if s.kind == "double_array" and v is not None:
+            v = [float(x) for x in v]
+        out[s.name] = v
+    return out
+
+
+def spin_node(node, executor, stop: Callable[[], bool] | None = None, period: float = 0.05) -> None:
+    """``spin_once`` loop: exits on SIGINT/SIGTERM (see ros-notes) or when ``stop()``."""
+    executor.add_node(node)
+    while rclpy.ok(context=node.context):
+        executor.spin_once(timeout_sec=period)
+        if stop is not None and stop():
+            break
+
+
+def run_main(make_and_run: Callable[[], int], args=None) -> int:
+    """rclpy.init, run, and shut down cleanly on Ctrl-C, SIGTERM and fatal errors."""
+    rclpy.init(args=args)
+    code = 0
+    try:
+        code = make_and_run() or 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+def fatal(node_name: str, message: str) -> int:
+    print(f"[FATAL] [{node_name}]: {message}", file=sys.stderr, flush=True)
+    return 1

@@ -1,0 +1,208 @@
+"""Parameter schemas of the nodes: the single source of truth.
+
+Each node's parameters are declared from these lists (type, default, unit,
+description, read-only flag); the offline tools read the same names from the
+same YAML files.  Matrices are row-major 1-D arrays (ROS parameters cannot be
+nested lists).  ``load_params_file`` reads a ROS 2 parameters file
+(``node_name: ros__parameters: {...}``, ``/**`` wildcards accepted) into a
+flat ``{dotted.name: value}`` dict, exactly what rclpy would declare.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import ConfigError
+
+__all__ = ["ParamSpec", "MODEL_PARAMS", "FO_SMC_PARAMS", "PLANT_PARAMS", "load_params_file", "merge_defaults", "flatten"]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: Any
+    description: str
+    unit: str = ""
+    read_only: bool = False
+
+    @property
+    def kind(self) -> str:
+        d = self.default
+        if isinstance(d, bool):
+            return "bool"
+        if isinstance(d, int):
+            return "int"
+        if isinstance(d, float):
+            return "double"
+        if isinstance(d, str):
+            return "string"
+        if isinstance(d, list):
+            if d and all(isinstance(x, str) for x in d):
+                return "string_array"
+            return "double_array"
+        raise TypeError(self.name)
+
+
+PAPER_J = 0.002 + 0.5 / 3.0
+
+#: The modal description shared by the controller (design model) and the plant (truth).
+MODEL_PARAMS = [
+    ParamSpec("model.source", "table", "Modal source: 'table' (omega, phi_prime_0, phi_tip given) or 'physics' (computed from rho, length, EI, J0, m_p, J_p)", read_only=True),
+    ParamSpec("model.omega", [20.53, 55.88, 101.36, 177.66, 286.84], "Natural frequencies, table source (paper Table 1)", "rad/s", True),
+    ParamSpec("model.phi_prime_0", [32.8184, 10.4096, 6.1588, 3.8529, 2.4422], "Mode slopes at the hub phi_i'(0), table source (paper Table 1)", "1/m", True),
+    ParamSpec("model.phi_tip", [0.3214, -1.6407, 2.4586, -2.3010, 2.1568], "Mode values at the tip phi_i(l), table source (paper Table 1)", "-", True),
+    ParamSpec("model.J", 0.0, "Total inertia J for the table source; 0 computes J0 + rho l^3/3 + J_p + m_p l^2", "kg m^2", True),
+    ParamSpec("model.rho", 0.5, "Linear mass density", "kg/m", True),
+    ParamSpec("model.length", 1.0, "Link length l", "m", True),
+    ParamSpec("model.EI", 1.0, "Flexural rigidity", "N m^2", True),
+    ParamSpec("model.J0", 0.002, "Hub inertia", "kg m^2", True),
+    ParamSpec("model.m_p", 0.0, "Payload mass", "kg", True),
+    ParamSpec("model.J_p", 0.0, "Payload inertia", "kg m^2", True),
+    ParamSpec("model.zeta", 0.05, "Modal damping ratio", "-", True),
+]
+
+#: The shipped FO-SMC design: the paper's Gamma, k1, k2 with an order-4
+#: discrete observer whose free parameters (N, L) were found by
+#: ``flexlink tune`` (see docs/design.md).
+DEFAULT_N = [0.0] * 16
+DEFAULT_L = [0.0] * 8
+
+FO_SMC_PARAMS = MODEL_PARAMS + [
+    ParamSpec("model.design_modes", 2, "Number of modes of the design model (the paper uses 2)", "", True),
+    ParamSpec("rate_hz", 1000.0, "Control rate the observer is discretised for; measurements should arrive at this rate", "Hz", True),
+    ParamSpec("surface.mode", "given", "'given' (surface.gamma) or 'poles' (surface.poles_real/imag placed in regular form)", "", True),
+    ParamSpec("surface.gamma", [6.3461, 1.8134, 4.1048, 0.8301, -0.0635, -0.1765], "Sliding surface Gamma (paper Table 2)", "", True),
+    ParamSpec("surface.poles_real", [-10.0, -20.0, -20.0, -40.0, -40.0], "Real parts of the sliding-mode poles (surface.mode = poles)", "1/s", True),
+    ParamSpec("surface.poles_imag", [0.0, 20.0, -20.0, 50.0, -50.0], "Imaginary parts of the sliding-mode poles", "rad/s", True),
+    ParamSpec("surface.k1", 67.71, "Linear reaching gain k1 (paper Table 2)", "1/s", True),
+    ParamSpec("surface.k2", 0.001, "Switching gain k2 (paper Table 2)", "", True),
+    ParamSpec("observer.time_domain", "discrete", "'discrete' (runs at rate_hz) or 'continuous' (verified, then discretised by ZOH)", "", True),
+    ParamSpec("observer.order", 4, "Observer order v", "", True),
+    ParamSpec("observer.N", DEFAULT_N, "Observer matrix N (v x v, row-major)", "", True),
+    ParamSpec("observer.L", DEFAULT_L, "Observer gain L (v x 2, row-major)", "", True),
+    ParamSpec("observer.G", [], "G (2 x 2); empty: computed from N and L", "", True),
+    ParamSpec("observer.D", [], "D (2 x v); empty: computed from N and L", "", True),
+    ParamSpec("observer.H", [], "H (v x 1); empty: computed as T B", "", True),
+    ParamSpec("observer.T", [], "T (v x 2n+2); empty: solved from T A - N T = L C", "", True),
+    ParamSpec("verify.truth_modes", 5, "Modes of the truth model the closed loop is checked against when the design loads (0: skip)", "", True),
+    ParamSpec("verify.require_truth_stable", True, "Refuse a design whose linear closed loop with the truth model is not stable", "", True),
+    ParamSpec("control.u_max", 0.5, "Torque saturation (paper: within +-0.5 N m)", "N m", True),
+    ParamSpec("control.boundary_layer", 0.0, "Boundary layer phi of sat(sigma/phi); 0 uses sgn(sigma)", "", True),
+    ParamSpec("control.rate_limit", 0.0, "Largest torque change per sample; 0 for none", "N m/sample", True),
+    ParamSpec("reference.mode", "regulation", "regulation | tracking | step | ramp | topic", ""),
+    ParamSpec("reference.target", math.pi / 4, "Target angle (paper: pi/4)", "rad"),
+    ParamSpec("reference.initial", 0.0, "Initial angle for step and ramp", "rad"),
+    ParamSpec("reference.step_time", 0.0, "Time of the step", "s"),
+    ParamSpec("reference.rate", 0.5, "Ramp rate", "rad/s"),
+    ParamSpec("joints.hub", "hub", "Joint name of the clamped (hub) angle theta_c in JointState", "", True),
+    ParamSpec("joints.tip", "tip", "Joint name of the tip angle theta_t in JointState", "", True),
+    ParamSpec("joints.command", ["hub"], "Joint names of the command array (the hub torque goes in the hub's slot, 0 elsewhere)", "", True),
+]
+
+PLANT_PARAMS = MODEL_PARAMS + [
+    ParamSpec("model.modes", 5, "Number of simulated modes (truth model)", "", True),
+    ParamSpec("rate_hz", 1000.0, "Simulation and publishing rate", "Hz", True),
+    ParamSpec("timing", "realtime", "'realtime' (wall clock, latest command held) or 'lockstep' (wait for the answer to each measurement, publish /clock)", "", True),
+    ParamSpec("initial_state", [math.pi / 8, 0.001, 0.002, 0.002, 0.002, 0.001, 0.0, 0.0001, 0.0002, 0.0002, 0.0003, 0.0002], "Initial state X(0) = [theta, p_1..p_n, theta', p_1'..p_n'] (paper), zero-padded", "rad, rad/s", True),
+    ParamSpec("u_max", 0.5, "Actuator torque saturation", "N m", True),
+    ParamSpec("noise_std", [0.0, 0.0], "Measurement noise standard deviation on theta_c, theta_t", "rad", True),
+    ParamSpec("quantization", 0.0, "Encoder resolution (0: none)", "rad", True),
+    ParamSpec("disturbance", 0.0, "Constant disturbance torque", "N m", True),
+    ParamSpec("seed", 0, "Seed of the measurement noise", "", True),
+    ParamSpec("duration", 0.0, "Stop after this much simulated time (0: run until stopped)", "s", True),
+    ParamSpec("lockstep_timeout", 5.0, "Lockstep: give up waiting for a command after this long (wall clock)", "s", True),
+    ParamSpec("joints.hub", "hub", "Joint name of theta_c", "", True),
+    ParamSpec("joints.tip", "tip", "Joint name of theta_t", "", True),
+]
+
+
+def flatten(tree: dict, prefix: str = "") -> dict:
+    out: dict = {}
+    for k, v in tree.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, name + "."))
+        else:
+            out[name] = v
+    return out
+
+
+def load_params_file(path: str | Path, node_name: str) -> dict:
+    """Flat parameters of ``node_name`` from a ROS 2 parameters file.
+
+    Sections ``/**``, ``node_name`` and ``/node_name`` are merged in that
+    order (later wins), as rcl does for a node without namespace.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError(f"cannot read parameters file {p}: {exc.strerror}") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"parameters file {p} is not valid YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(doc, dict):
+        raise ConfigError(f"parameters file {p} must map node names to 'ros__parameters'")
+    found = False
+    out: dict = {}
+    for key in ("/**", node_name, "/" + node_name):
+        sec = doc.get(key)
+        if sec is None:
+            continue
+        if not isinstance(sec, dict) or "ros__parameters" not in sec:
+            raise ConfigError(f"section {key!r} of {p} has no 'ros__parameters'")
+        found = True
+        out.update(flatten(sec["ros__parameters"] or {}))
+    if not found:
+        raise ConfigError(f"parameters file {p} has no section for node {node_name!r} (sections: {', '.join(map(str, doc))})")
+    return out
+
+
+def merge_defaults(schema: list[ParamSpec], given: dict, *, strict: bool = True) -> dict:
+    """Schema defaults overridden by ``given``; unknown names and wrong types are errors."""
+    specs = {s.name: s for s in schema}
+    out = {s.name: s.default for s in schema}
+    for name, value in given.items():
+        if name in ("use_sim_time",):
+            out[name] = value
+            continue
+        if name not in specs:
+            if strict:
+                raise ConfigError(f"unknown parameter {name!r}")
+            continue
+        out[name] = _coerce(specs[name], value)
+    return out
+
+
+def _coerce(spec: ParamSpec, value: Any) -> Any:
+    kind = spec.kind
+    bad = ConfigError(f"parameter {spec.name} must be of type {kind}; got {value!r}")
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise bad
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad
+        return value
+    if kind == "double":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad
+        return float(value)
+    if kind == "string":
+        if not isinstance(value, str):
+            raise bad
+        return value
+    if kind == "string_array":
+        if not isinstance(value, (list, tuple)) or not all(isinstance(x, str) for x in value):
+            raise bad
+        return list(value)
+    # double array
+    if not isinstance(value, (list, tuple)) or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in value):
+        raise bad
+    return [float(x) for x in value]

@@ -1,0 +1,56 @@
+"""Reference generators: theta_d(t) with its first and second derivatives [rad, rad/s, rad/s^2].
+
+* ``regulation``: theta_d = target (the paper uses pi/4);
+* ``tracking``: the paper's theta_d(t) = exp(-t/2) sin t + 1 - exp(-t/2);
+* ``step``: ``initial`` until ``step_time``, then ``target``;
+* ``ramp``: from ``initial`` at ``rate`` rad/s until ``target`` is reached.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+from .errors import ConfigError
+
+__all__ = ["Reference", "REFERENCE_MODES"]
+
+REFERENCE_MODES = ("regulation", "tracking", "step", "ramp")
+
+
+@dataclass(frozen=True)
+class Reference:
+    mode: str = "regulation"
+    target: float = math.pi / 4
+    initial: float = 0.0
+    step_time: float = 0.0
+    rate: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.mode not in REFERENCE_MODES:
+            raise ConfigError(f"reference.mode must be one of {', '.join(REFERENCE_MODES)}; got {self.mode!r}")
+        for name in ("target", "initial", "step_time", "rate"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+                raise ConfigError(f"reference.{name} must be a finite number; got {v!r}")
+        if self.mode == "ramp" and self.rate <= 0.0:
+            raise ConfigError(f"reference.rate must be positive for a ramp; got {self.rate!r}")
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        m = self.mode
+        if m == "regulation":
+            return self.target, 0.0, 0.0
+        if m == "tracking":
+            e = math.exp(-0.5 * t)
+            s, c = math.sin(t), math.cos(t)
+            th = e * s + 1.0 - e
+            dth = e * (c - 0.5 * s) + 0.5 * e
+            ddth = e * (-s - c + 0.25 * s) - 0.25 * e
+            return th, dth, ddth
+        if m == "step":
+            return (self.target if t >= self.step_time else self.initial), 0.0, 0.0
+        # ramp
+        span = self.target - self.initial
+        dur = abs(span) / self.rate
+        if t >= dur:
+            return self.target, 0.0, 0.0
+        return self.initial + math.copysign(self.rate, span) * t, math.copysign(self.rate, span), 0.0

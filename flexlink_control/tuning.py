@@ -1,0 +1,224 @@
+"""Choosing the observer's free parameters (N, L) against spillover.
+
+With N and L free, every order ``v = nstates - outputs`` observer meets the
+theorem's conditions exactly; they decide only how the closed loop behaves
+with the modes the design model leaves out.  ``tune_observer`` searches them
+(N diagonal with poles ``exp(-exp(z_i) h)``, L free) with restarted
+Nelder-Mead, minimising
+
+    rho(1.0) + w_r * sum_s max(0, rho(s) - rho_max) + w_c * log10(cond [C; T])
+
+where ``rho(s)`` is the spectral radius of the discrete closed loop with the
+truth model whose natural frequencies are scaled by ``s`` (default
+0.9, 0.95, 1.0, 1.05, 1.1): stability is required across +-10 % frequency
+errors, speed is bought at the nominal model, and [C; T] is kept well
+conditioned so that noise is not amplified.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import time
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy import optimize
+
+from .design import closed_loop_matrix, discretize, observer_from_free, spectral_radius, verify_observer, FunctionalObserver
+from .errors import DesignError
+from .model import ModalData, state_space
+
+__all__ = ["TuneResult", "tune_observer"]
+
+
+@dataclass
+class TuneResult:
+    observer: FunctionalObserver
+    cost: float
+    rho: dict
+    cond_CT: float
+    evaluations: int
+    seconds: float
+
+
+def tune_observer(
+    modal: ModalData,
+    design_modes: int,
+    truth_modes: int,
+    F: np.ndarray,
+    dt: float,
+    *,
+    order: int | None = None,
+    scales: Sequence[float] = (0.9, 0.95, 1.0, 1.05, 1.1),
+    rho_max: float = 0.997,
+    w_robust: float = 20.0,
+    w_cond: float = 1e-4,
+    restarts: int = 20,
+    seed: int = 0,
+    start: np.ndarray | None = None,
+    progress: Callable[[int, float, float], None] | None = None,
+) -> TuneResult:
+    """Search N (diagonal, Schur) and L for the most robust fast closed loop.
+
+    Parameters
+    ----------
+    modal : ModalData
+        Must hold at least ``truth_modes`` modes.
+    F : ndarray (2, 2 design_modes + 2)
+        Functional matrix of the sliding surface.
+    order : int
+        Observer order; defaults to nstates - 2, the order for which any
+        (N, L) yields an exact observer.
+    start : ndarray, optional
+        A known parameter vector to start the first restart from.
+    """
+    dm = state_space(modal, design_modes)
+    nx = dm.nstates
+    v = nx - 2 if order is None else int(order)
+    if truth_modes > modal.nmodes:
+        raise DesignError(f"the modal source has {modal.nmodes} modes; the truth model needs {truth_modes}")
+    Ad, Bd = discretize(dm.A, dm.B, dt)
+    truths = {}
+    for s in scales:
+        tm = state_space(modal.truncated(truth_modes).with_frequency_scale(s))
+        A_, B_ = discretize(tm.A, tm.B, dt)
+        truths[float(s)] = (A_, B_, tm.C)
+    nominal = min(truths, key=lambda s: abs(s - 1.0))
+    evals = 0
+
+    def build(z: np.ndarray) -> FunctionalObserver:
+        poles = -np.exp(z[:v])
+        N = np.diag(np.exp(poles * dt))
+        L = z[v:].reshape(v, 2)
+        return observer_from_free(Ad, Bd, dm.C, F, N, L, dt)
+
+    def cost(z: np.ndarray) -> float:
+        nonlocal evals
+        evals += 1
+        try:
+            o = build(z)
+        except (DesignError, np.linalg.LinAlgError, ValueError):
+            return 10.0
+        ver = verify_observer(o, Ad, Bd, dm.C, F)
+        rs = {s: spectral_radius(closed_loop_matrix(o, *t)) for s, t in truths.items()}
+        pen = sum(max(0.0, r - rho_max) for s, r in rs.items() if s != nominal)
+        return rs[nominal] + w_robust * pen + w_cond * math.log10(max(ver.cond_CT, 1.0))
+
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    best_x, best_f = None, math.inf
+    for i in range(restarts):
+        if i == 0 and start is not None:
+            z0 = np.asarray(start, dtype=float)
+        else:
+            z0 = np.concatenate([rng.uniform(math.log(5.0), math.log(150.0), v), rng.standard_normal(2 * v) * rng.choice([0.3, 1.0, 3.0])])
+        x = z0
+        for _ in range(2):
+            res = optimize.minimize(cost, x, method="Nelder-Mead", options=dict(maxiter=5000, xatol=1e-7, fatol=1e-10, adaptive=True))
+            x = res.x
+        if res.fun < best_f:
+            best_x, best_f = res.x, float(res.fun)
+        if progress is not None:
+            progress(i, float(res.fun), best_f)
+    o = build(best_x)
+    rs = {s: spectral_radius(closed_loop_matrix(o, *t)) for s, t in truths.items()}
+    return TuneResult(
+        observer=o,
+        cost=best_f,
+        rho=rs,
+        cond_CT=verify_observer(o, Ad, Bd, dm.C, F).cond_CT,
+        evaluations=evals,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def polish_observer(
+    modal: ModalData,
+    design_modes: int,
+    truth_modes: int,
+    surface,
+    F: np.ndarray,
+    dt: float,
+    start: FunctionalObserver,
+    *,
+    u_max: float = 0.5,
+    x0=None,
+    scales: Sequence[float] = (0.9, 0.95, 1.05, 1.1),
+    rho_max_robust: float = 0.996,
+    rho_max_nominal: float = 0.9912,
+    cond_max: float = 5e3,
+    rounds: int = 4,
+    maxiter: int = 400,
+    progress: Callable[[int, float], None] | None = None,
+) -> TuneResult:
+    """Second stage: minimise the simulated late tip error of the paper's two scenarios.
+
+    Cost: sum over regulation (2.5 s) and tracking (3.5 s) of
+    ``sum_k t_k max(|theta_t - theta_d| - 0.4 mrad, 0) h`` (x 1000), with
+    penalties keeping every off-nominal spectral radius below
+    ``rho_max_robust``, the nominal one below ``rho_max_nominal`` and
+    cond([C; T]) below ``cond_max``.  Starts from ``start`` (a stage-one result).
+    """
+    from flexlink_sim.plant import PAPER_X0, Plant
+
+    from .controller import FOSMC
+    from .reference import Reference
+    from .simulate import run_closed_loop
+
+    dm = state_space(modal, design_modes)
+    Ad, Bd = discretize(dm.A, dm.B, dt)
+    GB = surface.GB(dm.B)
+    nq = design_modes + 1
+    truth = modal.truncated(truth_modes)
+    tm = state_space(truth)
+    Adn, Bdn = discretize(tm.A, tm.B, dt)
+    off = []
+    for s in scales:
+        ts = state_space(truth.with_frequency_scale(s))
+        A_, B_ = discretize(ts.A, ts.B, dt)
+        off.append((A_, B_, ts.C))
+    x0 = PAPER_X0 if x0 is None else x0
+    v = start.order
+    Cp = np.linalg.pinv(dm.C)
+
+    def build(z):
+        N = np.diag(np.exp(-np.exp(z[:v]) * dt))
+        return observer_from_free(Ad, Bd, dm.C, F, N, z[v:].reshape(v, 2), dt)
+
+    def late_error(o):
+        J = 0.0
+        for mode, dur in (("regulation", 2.5), ("tracking", 3.5)):
+            c = FOSMC(o, surface, GB, nq, u_max=u_max, x0_map=o.T @ Cp)
+            tr = run_closed_loop(c, Plant(truth, dt, x0, u_max=u_max), Reference(mode), dur)
+            e = np.abs(tr.tip_true - tr.theta_d)
+            if not np.all(np.isfinite(e)):
+                return 1e3
+            J += float(np.sum(tr.t * np.maximum(e - 0.4e-3, 0.0))) * dt * 1e3
+        return J
+
+    def cost(z):
+        try:
+            o = build(z)
+        except (DesignError, np.linalg.LinAlgError, ValueError):
+            return 1e4
+        pen = 1e5 * sum(max(0.0, spectral_radius(closed_loop_matrix(o, *t)) - rho_max_robust) for t in off)
+        pen += 1e5 * max(0.0, spectral_radius(closed_loop_matrix(o, Adn, Bdn, tm.C)) - rho_max_nominal)
+        lc = math.log10(verify_observer(o, Ad, Bd, dm.C, F).cond_CT)
+        if pen > 50:
+            return 1e3 + pen
+        return late_error(o) + pen + 0.5 * lc + 200.0 * max(0.0, lc - math.log10(cond_max))
+
+    z = np.concatenate([np.log(-np.log(np.diag(start.N)) / dt), start.L.ravel()])
+    t0 = time.perf_counter()
+    f = cost(z)
+    n_eval = 0
+    for i in range(rounds):
+        res = optimize.minimize(cost, z, method="Nelder-Mead", options=dict(maxiter=maxiter, adaptive=True, xatol=1e-6, fatol=1e-6))
+        z, f = res.x, float(res.fun)
+        n_eval += res.nfev
+        if progress is not None:
+            progress(i, f)
+    o = build(z)
+    rho = {1.0: spectral_radius(closed_loop_matrix(o, Adn, Bdn, tm.C))}
+    rho.update({float(s): spectral_radius(closed_loop_matrix(o, *t)) for s, t in zip(scales, off)})
+    return TuneResult(observer=o, cost=f, rho=rho, cond_CT=verify_observer(o, Ad, Bd, dm.C, F).cond_CT, evaluations=n_eval, seconds=time.perf_counter() - t0)

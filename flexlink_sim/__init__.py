@@ -1,0 +1,1 @@
+"""flexlink_sim: the embedded plant simulator (numerical core in plant.py, ROS node in node.py)."""

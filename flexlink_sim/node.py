@@ -1,0 +1,257 @@
+"""plant_sim: the embedded plant simulator node.
+
+Publishes ``/joint_states`` (sensor_msgs/JointState; names ``joints.hub``,
+``joints.tip``; position = [theta_c, theta_t] rad) at ``rate_hz``, takes the
+hub torque from ``/effort_controller/commands`` (std_msgs/Float64MultiArray,
+one element) and publishes its ground truth on ``~/ground_truth``
+(sensor_msgs/JointState: names theta, tip_deflection, theta_c, theta_t,
+p_1..p_n; position in rad or m).
+
+Timing modes:
+
+* ``realtime``: wall clock; the latest command is held, as a hardware
+  amplifier does; a tick whose measurement has not been answered yet counts
+  as a late command.
+* ``lockstep``: publishes ``/clock``; step k+1 is integrated only after the
+  command answering measurement k has arrived.  Deterministic, and as fast
+  as the loop can go.
+
+At exit it logs (and with ``stats_file`` writes as JSON) the loop
+statistics: measurement rate, late commands, command latency.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from flexlink_control.assembly import build_plant
+from flexlink_control.errors import FlexlinkError
+from flexlink_control.nodes.common import LOOP_QOS, declare_schema, fatal, run_main
+from flexlink_control.params import PLANT_PARAMS, ParamSpec
+
+__all__ = ["PlantSimNode", "main"]
+
+NODE_PARAMS = [
+    ParamSpec("executor", "events", "'events' or 'single'", "", True),
+    ParamSpec("stats_file", "", "Write loop statistics as JSON here at exit ('' for none)", "", True),
+    ParamSpec("wait_for_controller", 10.0, "Lockstep: wait this long for the controller to connect before starting", "s", True),
+]
+
+
+class PlantSimNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("plant_sim", **kwargs)
+        self.params = declare_schema(self, PLANT_PARAMS + NODE_PARAMS)
+        pp = {k: v for k, v in self.params.items() if k not in {s.name for s in NODE_PARAMS}}
+        self.plant = build_plant(pp)
+        self.timing = self.params["timing"]
+        if self.timing not in ("realtime", "lockstep"):
+            raise FlexlinkError(f"timing must be 'realtime' or 'lockstep'; got {self.timing!r}")
+        self.dt = self.plant.dt
+        self.dt_ns = int(round(self.dt * 1e9))
+        self.duration = self.params["duration"]
+        self.max_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
+        self.js_pub = self.create_publisher(JointState, "/joint_states", LOOP_QOS)
+        self.gt_pub = self.create_publisher(JointState, "~/ground_truth", LOOP_QOS)
+        self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.timing == "lockstep" else None
+        self.create_subscription(Float64MultiArray, "/effort_controller/commands", self._on_command, LOOP_QOS)
+        self._js = JointState()
+        self._js.name = [self.params["joints.hub"], self.params["joints.tip"]]
+        self._gt = JointState()
+        n = self.plant.modal.nmodes
+        self._gt.name = ["theta", "tip_deflection", "theta_c", "theta_t"] + [f"p_{i + 1}" for i in range(n)]
+        self._clock = Clock()
+        self.u_cmd = 0.0
+        self.k = 0  # index of the last measurement published
+        self.answered = True
+        self.commands = 0
+        self.late = 0
+        self.rejected_commands = 0
+        self.clamped_commands = 0
+        cap = self.max_steps + 2 if self.max_steps else 600_000
+        self._lat = np.full(cap, np.nan)
+        self._pub_wall = 0.0
+        self._pub_times = np.full(cap, np.nan)
+        self.done = False
+
+    # ------------------------------------------------------------------
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        now = time.perf_counter()
+        d = msg.data
+        if len(d) < 1 or not math.isfinite(d[0]):
+            self.rejected_commands += 1
+            return
+        u = float(d[0])
+        if abs(u) > self.plant.u_max:
+            self.clamped_commands += 1
+        self.u_cmd = u
+        self.commands += 1
+        if not self.answered:
+            self.answered = True
+            if self.k < self._lat.size:
+                self._lat[self.k] = now - self._pub_wall
+
+    def _stamp(self):
+        t_ns = self.k * self.dt_ns
+        if self.timing == "lockstep":
+            return t_ns // 1_000_000_000, t_ns % 1_000_000_000
+        now = self.get_clock().now().nanoseconds
+        return now // 1_000_000_000, now % 1_000_000_000
+
+    def publish_measurement(self) -> None:
+        sec, nsec = self._stamp()
+        if self.clock_pub is not None:
+            self._clock.clock.sec = sec
+            self._clock.clock.nanosec = nsec
+            self.clock_pub.publish(self._clock)
+        yc, yt = self.plant.measure()
+        js = self._js
+        js.header.stamp.sec = sec
+        js.header.stamp.nanosec = nsec
+        js.position = [yc, yt]
+        self.answered = False
+        self._pub_wall = time.perf_counter()
+        if self.k < self._pub_times.size:
+            self._pub_times[self.k] = self._pub_wall
+        self.js_pub.publish(js)
+        tr = self.plant.truth()
+        gt = self._gt
+        gt.header.stamp = js.header.stamp
+        gt.position = [tr.theta, tr.tip_deflection, tr.theta_c, tr.theta_t] + tr.p.tolist()
+        self.gt_pub.publish(gt)
+
+    def advance(self) -> None:
+        self.plant.step(self.u_cmd)
+        self.k += 1
+
+    # ------------------------------------------------------------------
+    def run_realtime(self, executor) -> None:
+        dt = self.dt
+        self.publish_measurement()
+        t_next = time.perf_counter() + dt
+        while rclpy.ok(context=self.context):
+            rem = t_next - time.perf_counter()
+            if rem > 0.0:
+                executor.spin_once(timeout_sec=rem)
+                continue
+            if not self.answered:
+                self.late += 1
+            self.advance()
+            if self.max_steps is not None and self.k > self.max_steps:
+                self.k -= 1
+                break
+            self.publish_measurement()
+            t_next += dt
+            if time.perf_counter() - t_next > 0.1:  # fell far behind: resynchronise
+                t_next = time.perf_counter() + dt
+
+    def run_lockstep(self, executor) -> None:
+        deadline = time.monotonic() + self.params["wait_for_controller"]
+        while rclpy.ok(context=self.context) and (self.js_pub.get_subscription_count() < 1 or self.count_publishers("/effort_controller/commands") < 1):
+            executor.spin_once(timeout_sec=0.05)
+            if time.monotonic() > deadline:
+                raise FlexlinkError("lockstep: no controller connected to /joint_states and /effort_controller/commands")
+        t_end = time.monotonic() + 0.3  # let discovery settle on both sides
+        while rclpy.ok(context=self.context) and time.monotonic() < t_end:
+            executor.spin_once(timeout_sec=0.05)
+        timeout = self.params["lockstep_timeout"]
+        self.publish_measurement()
+        while rclpy.ok(context=self.context):
+            t_wait = time.monotonic()
+            resent = False
+            while not self.answered and rclpy.ok(context=self.context):
+                executor.spin_once(timeout_sec=0.05)
+                if not self.answered and time.monotonic() - t_wait > 0.5 and not resent:
+                    self.js_pub.publish(self._js)  # same stamp: the controller answers without stepping
+                    resent = True
+                if time.monotonic() - t_wait > timeout:
+                    raise FlexlinkError(f"lockstep: no command answered measurement {self.k} within {timeout} s")
+            self.advance()
+            if self.max_steps is not None and self.k > self.max_steps:
+                self.k -= 1
+                break
+            self.publish_measurement()
+
+    def stats(self) -> dict:
+        n = min(self.k + 1, self._pub_times.size)
+        pt = self._pub_times[:n]
+        pt = pt[np.isfinite(pt)]
+        per = np.diff(pt)
+        lat = self._lat[:n]
+        lat = lat[np.isfinite(lat)]
+
+        def pct(a, q):
+            return float(np.percentile(a, q)) if a.size else None
+
+        return {
+            "timing": self.timing,
+            "measurements": int(self.k + 1),
+            "commands": int(self.commands),
+            "late_commands": int(self.late),
+            "late_fraction": float(self.late / max(self.k, 1)),
+            "rejected_commands": int(self.rejected_commands),
+            "clamped_commands": int(self.clamped_commands),
+            "wall_seconds": float(pt[-1] - pt[0]) if pt.size > 1 else 0.0,
+            "simulated_seconds": float(self.k * self.dt),
+            "measurement_rate_hz": float((pt.size - 1) / (pt[-1] - pt[0])) if pt.size > 1 else None,
+            "period_jitter_std_us": float(np.std(per) * 1e6) if per.size else None,
+            "period_max_us": float(np.max(per) * 1e6) if per.size else None,
+            "latency_p50_us": (pct(lat, 50) or 0) * 1e6 if lat.size else None,
+            "latency_p99_us": (pct(lat, 99) or 0) * 1e6 if lat.size else None,
+            "latency_max_us": float(np.max(lat)) * 1e6 if lat.size else None,
+            "final_state": self.plant.x.tolist(),
+        }
+
+
+def _executor(kind: str):
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if kind == "single":
+        return rclpy.executors.SingleThreadedExecutor()
+    raise FlexlinkError(f"executor must be 'events' or 'single'; got {kind!r}")
+
+
+def main(args=None) -> int:
+    def run() -> int:
+        try:
+            node = PlantSimNode()
+            ex = _executor(node.params["executor"])
+        except FlexlinkError as exc:
+            return fatal("plant_sim", f"refusing to start: {exc}")
+        ex.add_node(node)
+        code = 0
+        try:
+            if node.timing == "realtime":
+                node.run_realtime(ex)
+            else:
+                node.run_lockstep(ex)
+        except FlexlinkError as exc:
+            code = fatal("plant_sim", str(exc))
+        finally:
+            st = node.stats()
+            node.get_logger().info(
+                f"{st['measurements']} measurements, {st['commands']} commands, {st['late_commands']} late, "
+                f"rate {st['measurement_rate_hz'] or 0:.1f} Hz, latency p50 {st['latency_p50_us'] or 0:.0f} us p99 {st['latency_p99_us'] or 0:.0f} us"
+            )
+            if node.params["stats_file"]:
+                with open(node.params["stats_file"], "w") as f:
+                    json.dump(st, f, indent=2)
+            node.destroy_node()
+        return code
+
+    return run_main(run, args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
