@@ -235,28 +235,58 @@ def characteristic_determinant(beta: float, params: PhysicalParams) -> float:
     return float(np.linalg.det(_bc_matrix(float(beta), params)))
 
 
+def _bc_matrices(b: np.ndarray, p: PhysicalParams) -> np.ndarray:
+    """Vectorised :func:`_bc_matrix` for an array of spatial frequencies; shape (m, 4, 4)."""
+    b = np.asarray(b, dtype=float)[:, None]
+    L = p.length
+    z = np.zeros_like(b)
+    l = np.full_like(b, L)
+
+    def bas(x, order):
+        s, c = np.sin(b * x), np.cos(b * x)
+        e1, e2 = np.exp(-b * x), np.exp(b * (x - L))
+        cols = {0: (s, c, e1, e2), 1: (c, -s, -e1, e2), 2: (-s, -c, e1, e2), 3: (-c, s, -e1, e2)}[order]
+        return b**order * np.concatenate(cols, axis=1)
+
+    b4 = b**4
+    r1 = bas(z, 0)
+    r2 = bas(z, 1) if math.isinf(p.J0) else bas(z, 2) + (p.J0 / p.rho) * b4 * bas(z, 1)
+    r3 = bas(l, 2) - (p.J_p / p.rho) * b4 * bas(l, 1)
+    r4 = bas(l, 3) + (p.m_p / p.rho) * b4 * bas(l, 0)
+    M = np.stack([r1, r2, r3, r4], axis=1)
+    return M / np.max(np.abs(M), axis=2, keepdims=True)
+
+
 def _roots(params: PhysicalParams, n: int) -> np.ndarray:
+    """The first n positive roots: sign changes on a grid of pi/(100 l), refined by Brent.
+
+    Consecutive roots of this self-adjoint problem are about pi/l apart (at
+    least pi/(2 l) in every case tested, docs/model.md), so a grid 100 times
+    finer cannot step over a pair of them.
+    """
     L = params.length
-    # Roots are spaced about pi/l apart; the grid is 100 times finer.
     step = 0.01 / L
     roots: list[float] = []
     lo = 1e-3 / L
-    f_lo = characteristic_determinant(lo, params)
-    # Every interval of length pi/l holds at most two roots of this
-    # self-adjoint problem, so a grid of pi/(100 l) cannot miss one.
+    chunk = 2000
     while len(roots) < n:
-        hi = lo + step
-        f_hi = characteristic_determinant(hi, params)
-        if f_lo == 0.0:
-            roots.append(lo)
-        elif f_lo * f_hi < 0.0:
-            r = optimize.brentq(characteristic_determinant, lo, hi, args=(params,), xtol=1e-15, rtol=1e-15, maxiter=200)
+        grid = lo + step * np.arange(chunk + 1)
+        f = np.linalg.det(_bc_matrices(grid, params))
+        idx = np.flatnonzero(np.sign(f[1:]) * np.sign(f[:-1]) <= 0)
+        for i in idx:
+            if f[i] == 0.0:
+                r = float(grid[i])
+            elif f[i + 1] == 0.0:
+                continue  # picked up as the left end of the next interval
+            else:
+                r = optimize.brentq(characteristic_determinant, grid[i], grid[i + 1], args=(params,), xtol=1e-15, rtol=1e-15, maxiter=200)
             roots.append(r)
-        lo, f_lo = hi, f_hi
+            if len(roots) == n:
+                break
+        lo = float(grid[-1])
         if lo * L > 10.0 * (n + 2) * math.pi:
             raise ModelError(
-                f"found only {len(roots)} of {n} roots of the characteristic equation; "
-                "check the physical parameters"
+                f"found only {len(roots)} of {n} roots of the characteristic equation; check the physical parameters"
             )
     return np.asarray(roots[:n])
 

@@ -35,7 +35,7 @@ from std_msgs.msg import Float64MultiArray
 
 from flexlink_control.assembly import build_plant
 from flexlink_control.errors import FlexlinkError
-from flexlink_control.nodes.common import LOOP_QOS, declare_schema, fatal, run_main
+from flexlink_control.nodes.common import LOOP_QOS, TELEMETRY_QOS, declare_schema, make_executor, fatal, run_main
 from flexlink_control.params import PLANT_PARAMS, ParamSpec
 
 __all__ = ["PlantSimNode", "main"]
@@ -43,7 +43,8 @@ __all__ = ["PlantSimNode", "main"]
 NODE_PARAMS = [
     ParamSpec("executor", "events", "'events' or 'single'", "", True),
     ParamSpec("stats_file", "", "Write loop statistics as JSON here at exit ('' for none)", "", True),
-    ParamSpec("wait_for_controller", 10.0, "Lockstep: wait this long for the controller to connect before starting", "s", True),
+    ParamSpec("wait_for_controller", 10.0, "Wait up to this long for a controller on /effort_controller/commands before starting (0: start at once)", "s", True),
+    ParamSpec("min_subscribers", 1, "Start only when /joint_states has this many subscribers (controller plus recorders)", "", True),
 ]
 
 
@@ -61,15 +62,15 @@ class PlantSimNode(Node):
         self.duration = self.params["duration"]
         self.max_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
         self.js_pub = self.create_publisher(JointState, "/joint_states", LOOP_QOS)
-        self.gt_pub = self.create_publisher(JointState, "~/ground_truth", LOOP_QOS)
+        self.gt_pub = self.create_publisher(JointState, "~/ground_truth", TELEMETRY_QOS)
         self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.timing == "lockstep" else None
-        self.create_subscription(Float64MultiArray, "/effort_controller/commands", self._on_command, LOOP_QOS)
+        self.cmd_sub = self.create_subscription(Float64MultiArray, "/effort_controller/commands", self._on_command, LOOP_QOS)
         self._js = JointState()
         self._js.name = [self.params["joints.hub"], self.params["joints.tip"]]
         self._gt = JointState()
         n = self.plant.modal.nmodes
         self._gt.name = ["theta", "tip_deflection", "theta_c", "theta_t"] + [f"p_{i + 1}" for i in range(n)]
-        self._clock = Clock()
+        self._clock_msg = Clock()
         self.u_cmd = 0.0
         self.k = 0  # index of the last measurement published
         self.answered = True
@@ -110,9 +111,9 @@ class PlantSimNode(Node):
     def publish_measurement(self) -> None:
         sec, nsec = self._stamp()
         if self.clock_pub is not None:
-            self._clock.clock.sec = sec
-            self._clock.clock.nanosec = nsec
-            self.clock_pub.publish(self._clock)
+            self._clock_msg.clock.sec = sec
+            self._clock_msg.clock.nanosec = nsec
+            self.clock_pub.publish(self._clock_msg)
         yc, yt = self.plant.measure()
         js = self._js
         js.header.stamp.sec = sec
@@ -134,8 +135,29 @@ class PlantSimNode(Node):
         self.k += 1
 
     # ------------------------------------------------------------------
+    def wait_for_peers(self, executor, required: bool) -> None:
+        """Wait for the controller (and recorders) to connect, then let discovery settle."""
+        wait = self.params["wait_for_controller"]
+        if wait <= 0.0:
+            return
+        deadline = time.monotonic() + wait
+        need = max(1, self.params["min_subscribers"])
+        while rclpy.ok(context=self.context) and (
+            self.js_pub.get_subscription_count() < need or self.count_publishers(self.cmd_sub.topic_name) < 1
+        ):
+            executor.spin_once(timeout_sec=0.05)
+            if time.monotonic() > deadline:
+                if required:
+                    raise FlexlinkError("lockstep: no controller connected to /joint_states and /effort_controller/commands")
+                self.get_logger().warning(f"no controller after {wait} s; starting anyway")
+                return
+        t_end = time.monotonic() + 0.3  # let discovery settle on both sides
+        while rclpy.ok(context=self.context) and time.monotonic() < t_end:
+            executor.spin_once(timeout_sec=0.05)
+
     def run_realtime(self, executor) -> None:
         dt = self.dt
+        self.wait_for_peers(executor, required=False)
         self.publish_measurement()
         t_next = time.perf_counter() + dt
         while rclpy.ok(context=self.context):
@@ -155,14 +177,7 @@ class PlantSimNode(Node):
                 t_next = time.perf_counter() + dt
 
     def run_lockstep(self, executor) -> None:
-        deadline = time.monotonic() + self.params["wait_for_controller"]
-        while rclpy.ok(context=self.context) and (self.js_pub.get_subscription_count() < 1 or self.count_publishers("/effort_controller/commands") < 1):
-            executor.spin_once(timeout_sec=0.05)
-            if time.monotonic() > deadline:
-                raise FlexlinkError("lockstep: no controller connected to /joint_states and /effort_controller/commands")
-        t_end = time.monotonic() + 0.3  # let discovery settle on both sides
-        while rclpy.ok(context=self.context) and time.monotonic() < t_end:
-            executor.spin_once(timeout_sec=0.05)
+        self.wait_for_peers(executor, required=True)
         timeout = self.params["lockstep_timeout"]
         self.publish_measurement()
         while rclpy.ok(context=self.context):
@@ -212,21 +227,11 @@ class PlantSimNode(Node):
         }
 
 
-def _executor(kind: str):
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    if kind == "single":
-        return rclpy.executors.SingleThreadedExecutor()
-    raise FlexlinkError(f"executor must be 'events' or 'single'; got {kind!r}")
-
-
 def main(args=None) -> int:
     def run() -> int:
         try:
             node = PlantSimNode()
-            ex = _executor(node.params["executor"])
+            ex = make_executor(node.params["executor"])
         except FlexlinkError as exc:
             return fatal("plant_sim", f"refusing to start: {exc}")
         ex.add_node(node)

@@ -11,15 +11,28 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from flexlink_control.params import ParamSpec
 
-__all__ = ["declare_schema", "LOOP_QOS", "spin_node", "run_main"]
+__all__ = ["declare_schema", "LOOP_QOS", "TELEMETRY_QOS", "spin_node", "run_main", "make_executor"]
 
-#: QoS of the loop topics (measurements and commands): reliable, keep last 10,
-#: volatile, as ros2_control's joint_state_broadcaster and forward command
-#: controllers use.  Best effort lost half of the answers on this machine
-#: (docs/performance.md).
+#: QoS of the loop topics (measurements and commands): reliable, volatile,
+#: keep last 100.  Reliable because best effort lost over half of the answers
+#: on this machine (ros-notes); a history of 100 samples (0.1 s at 1 kHz)
+#: lets a recorder that falls behind for a moment catch up without loss and
+#: costs nothing while every reader keeps up.  Compatible with
+#: ros2_control's joint_state_broadcaster and forward command controllers
+#: (reliable, volatile).
 LOOP_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: QoS of the telemetry topics (ground truth, controller signals): nothing is
+#: read from them in the loop, so a deep history (1 s at 1 kHz) protects
+#: recordings.
+TELEMETRY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
@@ -68,3 +81,18 @@ def run_main(make_and_run: Callable[[], int], args=None) -> int:
 def fatal(node_name: str, message: str) -> int:
     print(f"[FATAL] [{node_name}]: {message}", file=sys.stderr, flush=True)
     return 1
+
+
+def make_executor(kind: str, context=None):
+    """'events' (rclpy.experimental.EventsExecutor) or 'single' (SingleThreadedExecutor)."""
+    from flexlink_control.errors import FlexlinkError
+
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    if kind == "single":
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor(context=context)
+    raise FlexlinkError(f"executor must be 'events' or 'single'; got {kind!r}")

@@ -26,7 +26,7 @@ from flexlink_control.assembly import build_controller, build_design, build_refe
 from flexlink_control.errors import FlexlinkError
 from flexlink_control.params import FO_SMC_PARAMS, ParamSpec
 
-from .common import LOOP_QOS, declare_schema, fatal, run_main, spin_node
+from .common import LOOP_QOS, TELEMETRY_QOS, declare_schema, make_executor, fatal, run_main, spin_node
 
 __all__ = ["FoSmcNode", "main", "SIGNAL_NAMES"]
 
@@ -71,7 +71,7 @@ class FoSmcNode(Node):
         self.rejected = 0
 
         self.cmd_pub = self.create_publisher(Float64MultiArray, "/effort_controller/commands", LOOP_QOS)
-        self.sig_pub = self.create_publisher(JointState, "~/signals", LOOP_QOS)
+        self.sig_pub = self.create_publisher(JointState, "~/signals", TELEMETRY_QOS)
         self.create_subscription(JointState, "/joint_states", self._on_measurement, LOOP_QOS)
         if self.ref_from_topic:
             self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10)
@@ -137,16 +137,6 @@ class FoSmcNode(Node):
             self.sig_pub.publish(s)
 
 
-def _executor(kind: str):
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    if kind == "single":
-        return rclpy.executors.SingleThreadedExecutor()
-    raise FlexlinkError(f"executor must be 'events' or 'single'; got {kind!r}")
-
-
 def main(args=None) -> int:
     def run() -> int:
         try:
@@ -154,7 +144,7 @@ def main(args=None) -> int:
         except FlexlinkError as exc:
             return fatal("fo_smc", f"refusing to start: {exc}")
         try:
-            ex = _executor(node.params["executor"])
+            ex = make_executor(node.params["executor"])
         except FlexlinkError as exc:
             return fatal("fo_smc", str(exc))
         try:

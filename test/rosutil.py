@@ -1,0 +1,118 @@
+"""Helpers for tests that start the real nodes as separate processes.
+
+Each test gets its own ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST;
+children are always stopped (SIGINT, then SIGKILL after a timeout).
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "config"
+_ids = itertools.count()
+
+
+def new_domain_id() -> int:
+    # 1..100, spread by pid so that concurrent test runs rarely share one.
+    return 1 + (os.getpid() * 7 + next(_ids)) % 100
+
+
+def ros_env(domain_id: int) -> dict:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env["PYTHONUNBUFFERED"] = "1"
+    env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    return env
+
+
+class Proc:
+    def __init__(self, cmd, env, log: Path):
+        self.cmd = cmd
+        self.log = log
+        self._f = open(log, "w")
+        self.p = subprocess.Popen(cmd, env=env, stdout=self._f, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def wait(self, timeout):
+        return self.p.wait(timeout=timeout)
+
+    def stop(self, sig=signal.SIGINT, timeout=10.0) -> int:
+        if self.p.poll() is None:
+            self.p.send_signal(sig)
+            try:
+                self.p.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.p.pid, signal.SIGKILL)
+                self.p.wait(timeout=5)
+        self._f.close()
+        return self.p.returncode
+
+    def output(self) -> str:
+        self._f.flush()
+        return self.log.read_text()
+
+
+def node_cmd(module: str, *param_files, overrides: dict | None = None, remaps: dict | None = None) -> list[str]:
+    cmd = [sys.executable, "-m", module, "--ros-args"]
+    for f in param_files:
+        cmd += ["--params-file", str(f)]
+    for k, v in (overrides or {}).items():
+        cmd += ["-p", f"{k}:={v}"]
+    for k, v in (remaps or {}).items():
+        cmd += ["-r", f"{k}:={v}"]
+    return cmd
+
+
+@contextmanager
+def processes(*specs, domain_id: int, tmp: Path):
+    """Start (name, cmd) processes; stop them all on exit, whatever happens."""
+    env = ros_env(domain_id)
+    procs = {}
+    try:
+        for name, cmd in specs:
+            procs[name] = Proc(cmd, env, tmp / f"{name}.log")
+        yield procs
+    finally:
+        for p in procs.values():
+            p.stop()
+
+
+class Probe:
+    """A node in the test process, in its own rclpy Context, that records topics."""
+
+    def __init__(self, domain_id: int, subs: dict, qos_depth: int = 1000):
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id)
+        self.node = rclpy.create_node("probe", context=self.ctx)
+        self.ex = EventsExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.msgs = {k: [] for k in subs}
+        qos = QoSProfile(depth=qos_depth, reliability=ReliabilityPolicy.RELIABLE)
+        for key, (msg_type, topic) in subs.items():
+            self.node.create_subscription(msg_type, topic, lambda m, k=key: self.msgs[k].append(m), qos)
+
+    def spin_until(self, cond, timeout: float) -> bool:
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            self.ex.spin_once(timeout_sec=0.02)
+            if cond():
+                return True
+        return False
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.ctx)

@@ -1,0 +1,92 @@
+"""The flexlink command line tool, run as a user runs it (a subprocess)."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def flexlink(*args, check=False):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    return subprocess.run([sys.executable, "-m", "flexlink_control.cli", *args], capture_output=True, text=True, env=env, timeout=300, check=check)
+
+
+def test_modal_json_paper():
+    r = flexlink("modal", "--rho", "0.5", "--length", "1", "--EI", "1", "--J0", "0.002", "--mp", "0", "--Jp", "0", "--modes", "4", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert set(d) >= {"beta", "omega", "phi_prime_0", "phi_tip"}
+    assert [round(w, 2) for w in d["omega"]] == [20.53, 55.88, 101.36, 177.66]  # paper Table 1
+
+
+@pytest.mark.parametrize(
+    "args, msg",
+    [
+        (["--rho", "0.5", "--length", "-1", "--EI", "1"], "length must be positive"),
+        (["--rho", "0.5", "--length", "1", "--EI", "1", "--modes", "0"], "number of modes n must be"),
+        (["--rho", "nan", "--length", "1", "--EI", "1"], "rho must be a number"),
+    ],
+)
+def test_modal_bad_input_one_line(args, msg):
+    r = flexlink("modal", *args)
+    assert r.returncode == 2
+    assert msg in r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_design_json_shipped():
+    r = flexlink("design", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["observer_order"] == 4
+    for k in ("F", "N", "L", "H", "G", "D", "T", "residuals", "spectral_radius_design", "spectral_radius_truth"):
+        assert k in d
+    res = d["residuals"]
+    assert res["condition_2_sylvester_residual"] < 1e-9 and res["condition_4_output_residual"] < 1e-9
+    assert d["spectral_radius_truth"] < 1.0
+    assert d["order_q_darouach"]["feasible"] is False
+
+
+def test_design_paper_as_printed_refused():
+    r = flexlink("design", str(ROOT / "config" / "paper_as_printed.yaml"), "--json")
+    assert r.returncode == 3
+    assert "condition 2" in r.stderr and "condition 4" in r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert r.stdout == ""
+
+
+def test_design_missing_file_and_bad_yaml(tmp_path):
+    r = flexlink("design", str(tmp_path / "nope.yaml"))
+    assert r.returncode == 2 and "cannot read parameters file" in r.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("fo_smc: [unclosed\n")
+    r = flexlink("design", str(bad))
+    assert r.returncode == 2 and "not valid YAML" in r.stderr
+    other = tmp_path / "other.yaml"
+    other.write_text("someone_else:\n  ros__parameters: {a: 1}\n")
+    r = flexlink("design", str(other))
+    assert r.returncode == 2 and "no section for node 'fo_smc'" in r.stderr
+
+
+def test_simulate_writes_outputs(tmp_path):
+    out = tmp_path / "run"
+    r = flexlink("simulate", "--scenario", "regulation", "--duration", "2", "--out", str(out), "--quiet")
+    assert r.returncode == 0, r.stderr
+    with open(out / "trajectory.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["t", "theta", "theta_c", "theta_t", "theta_d", "sigma", "u"]
+    assert len(rows) == 2002
+    m = json.loads((out / "metrics.json").read_text())
+    for k in ("settling_time_1mrad", "peak_torque", "final_tip_error", "rms_tip_error", "max_overshoot"):
+        assert k in m
+    assert m["settling_time_1mrad"] <= 1.2
+    for png in ("positions.png", "sliding.png", "control.png"):
+        assert (out / png).stat().st_size > 10_000

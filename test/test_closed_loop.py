@@ -1,0 +1,124 @@
+"""The shipped configs in closed loop, offline: the acceptance numbers of issue 2.
+
+The paper (section IV) claims convergence of theta_t to pi/4 (regulation) and to
+exp(-t/2) sin t + 1 - exp(-t/2) (tracking) with |u| <= 0.5 N m; our targets:
+|theta_t - theta_d| < 1 mrad from 1.2 s on (regulation) and 1.8 s on (tracking).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from flexlink_control.assembly import build_controller, build_design, build_plant, build_reference
+from flexlink_control.controller import FOSMC
+from flexlink_control.params import load_params_file
+from flexlink_control.resources import config_path
+from flexlink_control.simulate import metrics, run_closed_loop
+
+
+def _cfg():
+    return load_params_file(config_path("fo_smc.yaml"), "fo_smc"), load_params_file(config_path("plant_sim.yaml"), "plant_sim")
+
+
+def run(mode, duration, plant_over=None, ctrl_over=None):
+    c, p = _cfg()
+    c["reference.mode"] = mode
+    c.update(ctrl_over or {})
+    p.update(plant_over or {})
+    d = build_design(c)
+    tr = run_closed_loop(build_controller(d, c), build_plant(p), build_reference(c), duration)
+    return tr, metrics(tr)
+
+
+@pytest.mark.parametrize("mode, limit, duration", [("regulation", 1.2, 4.0), ("tracking", 1.8, 6.0)])
+def test_acceptance(mode, limit, duration):
+    tr, m = run(mode, duration)
+    assert m["finite"]
+    assert m["settling_time_1mrad"] <= limit, m
+    assert m["peak_torque"] <= 0.5 + 1e-12
+    assert abs(m["final_tip_error"]) < 1e-4
+
+
+def test_regulation_no_overshoot_beyond_1mrad():
+    _, m = run("regulation", 4.0)
+    assert m["max_overshoot"] < 1e-3
+
+
+def test_observer_gets_applied_torque():
+    # With saturation active the observer must integrate the clipped torque:
+    # feeding it the raw torque instead diverges, so this could fail.
+    c, p = _cfg()
+    d = build_design(c)
+    ctrl = build_controller(d, c)
+    r = ctrl.step(math.pi / 8, math.pi / 8, math.pi / 4)
+    assert abs(r.u) > 0.5 and abs(r.u_applied) == 0.5
+    eta_expected = d.observer.N @ (d.x0_map() @ np.array([math.pi / 8, math.pi / 8])) + d.observer.L @ np.array([math.pi / 8] * 2) + d.observer.H[:, 0] * r.u_applied
+    np.testing.assert_allclose(ctrl.eta, eta_expected, rtol=1e-12)
+
+
+def test_robust_to_frequency_error_and_noise():
+    # +-10 % natural frequencies in the plant, noise 1e-5 rad: still converges.
+    import flexlink_control.model as model
+
+    for scale in (0.9, 1.1):
+        c, p = _cfg()
+        p["model.omega"] = [w * scale for w in p["model.omega"]]
+        d = build_design(c)
+        tr = run_closed_loop(build_controller(d, c), build_plant(p), build_reference(c), 8.0)
+        m = metrics(tr)
+        assert m["finite"] and m["settling_time_1mrad"] < 4.0, (scale, m)
+    tr, m = run("regulation", 4.0, plant_over={"noise_std": [1e-5, 1e-5]})
+    assert m["settling_time_1mrad"] < 1.5 and m["rms_tip_error"] < 0.2
+
+
+def test_boundary_layer_and_rate_limit_options():
+    tr, m = run("regulation", 4.0, ctrl_over={"control.boundary_layer": 0.01, "control.rate_limit": 0.01})
+    assert m["finite"] and m["settling_time_1mrad"] < 2.0
+    assert np.max(np.abs(np.diff(tr.u))) <= 0.01 + 1e-12
+
+
+class _Reference:
+    """Straightforward numpy implementation of the paper's final law, for comparison."""
+
+    def __init__(self, d, u_max):
+        self.d, self.u_max = d, u_max
+        self.eta = None
+
+    def step(self, y, th, dth, ddth):
+        o, S = self.d.observer, self.d.surface
+        nx, nq = self.d.design_model.nstates, self.d.nq
+        y = np.asarray(y)
+        if self.eta is None:
+            self.eta = o.T @ np.linalg.pinv(self.d.design_model.C) @ y
+        g = o.G @ y + o.D @ self.eta
+        xd = np.zeros(nx)
+        xd[0], xd[nq] = th, dth
+        dxd = np.zeros(nx)
+        dxd[0], dxd[nq] = dth, ddth
+        GB = self.d.GB
+        sig = g[1] - S.Gamma[0] @ xd
+        u = g[0] - S.k2 / GB * np.sign(sig) + (S.Gamma[0] @ dxd + S.k1 * S.Gamma[0] @ xd) / GB
+        ua = float(np.clip(u, -self.u_max, self.u_max))
+        self.eta = o.N @ self.eta + o.L @ y + o.H[:, 0] * ua
+        return u, ua, sig
+
+
+def test_step_matches_reference_implementation():
+    c, p = _cfg()
+    c["reference.mode"] = "tracking"
+    d = build_design(c)
+    ctrl = build_controller(d, c)
+    ref = _Reference(d, 0.5)
+    plant = build_plant(p)
+    r_gen = build_reference(c)
+    for k in range(3000):
+        y = plant.measure()
+        rd = r_gen(k * 1e-3)
+        a = ctrl.step(*y, *rd)
+        u, ua, sig = ref.step(y, *rd)
+        assert a.u == pytest.approx(u, rel=1e-9, abs=1e-12)
+        assert a.u_applied == pytest.approx(ua, rel=1e-9, abs=1e-12)
+        assert a.sigma == pytest.approx(sig, rel=1e-9, abs=1e-12)
+        plant.step(a.u_applied)

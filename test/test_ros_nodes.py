@@ -1,0 +1,126 @@
+"""The real nodes, as separate processes, on their own ROS domain."""
+from __future__ import annotations
+
+import json
+import math
+import signal
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from flexlink_control.assembly import build_controller, build_design, build_plant, build_reference  # noqa: E402
+from flexlink_control.params import load_params_file  # noqa: E402
+from flexlink_control.simulate import run_closed_loop  # noqa: E402
+
+from rosutil import CONFIG, Probe, new_domain_id, node_cmd, processes  # noqa: E402
+
+PLANT = "flexlink_sim.node"
+CTRL = "flexlink_control.nodes.fo_smc"
+
+
+def test_lockstep_reproduces_offline(tmp_path):
+    dom = new_domain_id()
+    duration = 2.0
+    probe = Probe(dom, {"gt": (JointState, "/plant_sim/ground_truth"), "sig": (JointState, "/fo_smc/signals"), "js": (JointState, "/joint_states")})
+    stats = tmp_path / "stats.json"
+    try:
+        with processes(
+            ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"timing": "lockstep", "duration": duration, "stats_file": stats, "min_subscribers": 2})),
+            ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")),
+            domain_id=dom,
+            tmp=tmp_path,
+        ) as procs:
+            n = int(duration * 1000) + 1
+            ok = probe.spin_until(lambda: len(probe.msgs["sig"]) >= n and len(probe.msgs["gt"]) >= n, 120)
+            assert procs["plant"].wait(60) == 0, procs["plant"].output()
+            assert ok, (len(probe.msgs["sig"]), len(probe.msgs["gt"]), procs["plant"].output(), procs["ctrl"].output())
+    finally:
+        probe.close()
+    st = json.loads(stats.read_text())
+    assert st["measurements"] == n and st["commands"] == n and st["late_commands"] == 0
+    assert st["simulated_seconds"] / st["wall_seconds"] > 0.5  # the benchmark measures the real ratio
+    # The same computation offline.
+    c = load_params_file(CONFIG / "fo_smc.yaml", "fo_smc")
+    p = load_params_file(CONFIG / "plant_sim.yaml", "plant_sim")
+    d = build_design(c)
+    tr = run_closed_loop(build_controller(d, c), build_plant(p), build_reference(c), duration)
+    gt = probe.msgs["gt"][:n]
+    sig = probe.msgs["sig"][:n]
+    ks = [round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) / 1e6) for m in gt]
+    assert ks == list(range(n))
+    tip_ros = np.array([m.position[3] for m in gt])
+    theta_ros = np.array([m.position[0] for m in gt])
+    u_ros = np.array([m.position[4] for m in sig])
+    sigma_ros = np.array([m.position[0] for m in sig])
+    np.testing.assert_allclose(tip_ros, tr.tip_true, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(theta_ros, tr.theta, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(u_ros, tr.u, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sigma_ros, tr.sigma, rtol=0, atol=1e-9)
+
+
+def test_realtime_1khz_reaches_target(tmp_path):
+    dom = new_domain_id()
+    stats = tmp_path / "stats.json"
+    with processes(
+        ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"timing": "realtime", "duration": 4.0, "stats_file": stats})),
+        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
+        assert procs["plant"].wait(60) == 0, procs["plant"].output()
+    st = json.loads(stats.read_text())
+    assert st["measurement_rate_hz"] >= 990.0, st
+    assert st["commands"] >= 0.98 * st["measurements"], st
+    x = np.array(st["final_state"])
+    c = load_params_file(CONFIG / "plant_sim.yaml", "plant_sim")
+    tip = x[0] + np.dot(c["model.phi_tip"], x[1:6]) / 1.0
+    assert abs(tip - math.pi / 4) < 1e-3, (tip, st)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_nodes_exit_cleanly_on_signal(tmp_path, sig):
+    dom = new_domain_id()
+    with processes(
+        ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml")),
+        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
+        probe = Probe(dom, {"js": (JointState, "/joint_states")})
+        try:
+            assert probe.spin_until(lambda: len(probe.msgs["js"]) > 200, 30), procs["plant"].output()
+        finally:
+            probe.close()
+        for name in ("ctrl", "plant"):
+            rc = procs[name].stop(sig, timeout=10)
+            assert rc == 0, (name, rc, procs[name].output())
+
+
+def test_fo_smc_refuses_invalid_design(tmp_path):
+    dom = new_domain_id()
+    with processes(("ctrl", node_cmd(CTRL, CONFIG / "paper_as_printed.yaml")), domain_id=dom, tmp=tmp_path) as procs:
+        rc = procs["ctrl"].wait(60)
+        out = procs["ctrl"].output()
+    assert rc == 1
+    fatal = [ln for ln in out.splitlines() if "FATAL" in ln]
+    assert len(fatal) == 1 and "condition 2" in fatal[0], out
+    assert "Traceback" not in out
+
+
+def test_remapping_and_joint_names(tmp_path):
+    # Other joint names, remapped topics: only parameters and remapping change.
+    dom = new_domain_id()
+    stats = tmp_path / "stats.json"
+    with processes(
+        ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"timing": "lockstep", "duration": 0.5, "stats_file": stats, "joints.hub": "j_hub", "joints.tip": "j_tip"}, remaps={"/joint_states": "/arm/joint_states", "/effort_controller/commands": "/arm/effort/commands"})),
+        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"joints.hub": "j_hub", "joints.tip": "j_tip", "joints.command": "[j_hub]"}, remaps={"/joint_states": "/arm/joint_states", "/effort_controller/commands": "/arm/effort/commands"})),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
+        assert procs["plant"].wait(60) == 0, procs["plant"].output() + procs["ctrl"].output()
+    st = json.loads(stats.read_text())
+    assert st["commands"] == st["measurements"] == 501
