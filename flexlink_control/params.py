@@ -68,8 +68,8 @@ MODEL_PARAMS = [
 #: The shipped FO-SMC design: the paper's Gamma, k1, k2 with an order-4
 #: discrete observer whose free parameters (N, L) were found by
 #: ``flexlink tune`` (see docs/design.md).
-DEFAULT_N = [0.0] * 16
-DEFAULT_L = [0.0] * 8
+DEFAULT_N = [0.930214703592427, 0.0, 0.0, 0.0, 0.0, 0.9741398632128613, 0.0, 0.0, 0.0, 0.0, 0.9874127852839425, 0.0, 0.0, 0.0, 0.0, 0.9452903542861042]
+DEFAULT_L = [0.17232683461173307, 2.0947695993243003, -0.06304114270090996, 6.908360146583016, 0.06685690536449779, -2.3966310464662435, 0.14359229375357885, 3.173198351224006]
 
 FO_SMC_PARAMS = MODEL_PARAMS + [
     ParamSpec("model.design_modes", 2, "Number of modes of the design model (the paper uses 2)", "", True),

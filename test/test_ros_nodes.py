@@ -16,7 +16,7 @@ from flexlink_control.assembly import build_controller, build_design, build_plan
 from flexlink_control.params import load_params_file  # noqa: E402
 from flexlink_control.simulate import run_closed_loop  # noqa: E402
 
-from rosutil import CONFIG, Probe, new_domain_id, node_cmd, processes  # noqa: E402
+from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
 
 PLANT = "flexlink_sim.node"
 CTRL = "flexlink_control.nodes.fo_smc"
@@ -28,12 +28,11 @@ def test_lockstep_reproduces_offline(tmp_path):
     probe = Probe(dom, {"gt": (JointState, "/plant_sim/ground_truth"), "sig": (JointState, "/fo_smc/signals"), "js": (JointState, "/joint_states")})
     stats = tmp_path / "stats.json"
     try:
-        with processes(
-            ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"timing": "lockstep", "duration": duration, "stats_file": stats, "min_subscribers": 2})),
-            ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")),
-            domain_id=dom,
-            tmp=tmp_path,
-        ) as procs:
+        with processes(("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")), domain_id=dom, tmp=tmp_path) as procs:
+            # The probe must be connected to the controller's signals before the run starts.
+            assert probe.spin_until(lambda: probe.node.count_publishers("/fo_smc/signals") > 0, 60), procs["ctrl"].output()
+            probe.spin_until(lambda: False, 0.5)
+            procs["plant"] = Proc(node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"timing": "lockstep", "duration": duration, "stats_file": stats, "min_subscribers": 2}), ros_env(dom), tmp_path / "plant.log")
             n = int(duration * 1000) + 1
             ok = probe.spin_until(lambda: len(probe.msgs["sig"]) >= n and len(probe.msgs["gt"]) >= n, 120)
             assert procs["plant"].wait(60) == 0, procs["plant"].output()

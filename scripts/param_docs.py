@@ -1,0 +1,57 @@
+#!/usr/bin/env python3
+"""Render the parameter tables of README.md from the schemas in flexlink_control/params.py.
+
+``python scripts/param_docs.py --write`` updates README.md between the
+``<!-- params:NODE -->`` markers; without ``--write`` it prints the tables.
+"""
+from __future__ import annotations
+
+import math
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from flexlink_control.nodes.fo_smc import NODE_PARAMS as CTRL_NODE  # noqa: E402
+from flexlink_control.params import FO_SMC_PARAMS, PLANT_PARAMS  # noqa: E402
+from flexlink_sim.node import NODE_PARAMS as PLANT_NODE  # noqa: E402
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        if v == math.pi / 4:
+            return "0.785398 (pi/4)"
+        return f"{v:g}"
+    if isinstance(v, list):
+        if len(v) > 6:
+            return "[" + ", ".join(_fmt(x) for x in v[:3]) + f", ... ({len(v)} values)]"
+        return "[" + ", ".join(_fmt(x) if not isinstance(x, str) else x for x in v) + "]"
+    return str(v).lower() if isinstance(v, bool) else str(v)
+
+
+def table(schema) -> str:
+    rows = ["| name | type | default | unit | read-only | description |", "|---|---|---|---|---|---|"]
+    for s in schema:
+        rows.append(f"| `{s.name}` | {s.kind} | `{_fmt(s.default)}` | {s.unit or '-'} | {'yes' if s.read_only else 'no'} | {s.description} |")
+    return "\n".join(rows)
+
+
+TABLES = {"fo_smc": FO_SMC_PARAMS + CTRL_NODE, "plant_sim": PLANT_PARAMS + PLANT_NODE}
+
+
+def render(text: str) -> str:
+    for node, schema in TABLES.items():
+        pat = re.compile(rf"(<!-- params:{node} -->\n)(?:.*?\n)?(<!-- /params:{node} -->)", re.S)
+        text = pat.sub(lambda m: m.group(1) + table(schema) + "\n" + m.group(2), text)
+    return text
+
+
+if __name__ == "__main__":
+    readme = ROOT / "README.md"
+    if "--write" in sys.argv:
+        readme.write_text(render(readme.read_text()))
+    else:
+        for node, schema in TABLES.items():
+            print(f"## {node}\n\n{table(schema)}\n")

@@ -1,0 +1,126 @@
+"""flexlink record / report on real closed-loop runs, and bad bags."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from rosutil import CONFIG, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+FLEXLINK = [sys.executable, "-m", "flexlink_control.cli"]
+
+
+def flexlink(*args, env=None, timeout=300):
+    env = env or ros_env(new_domain_id())
+    return subprocess.run([*FLEXLINK, *args], capture_output=True, text=True, env=env, timeout=timeout)
+
+
+def _closed_loop_with_recorder(tmp_path, *, timing, duration, storage="mcap", stop_recorder_after=None):
+    dom = new_domain_id()
+    env = ros_env(dom)
+    bag = tmp_path / "bag"
+    ready = tmp_path / "ready"
+    stats = tmp_path / "stats.json"
+    with processes(("ctrl", node_cmd("flexlink_control.nodes.fo_smc", CONFIG / "fo_smc.yaml")), domain_id=dom, tmp=tmp_path) as procs:
+        rec = Proc([*FLEXLINK, "record", "--out", str(bag), "--storage", storage, "--ready-file", str(ready), "--wait-publishers", "/fo_smc/signals", "/effort_controller/commands", "--json"], env, tmp_path / "record.log")
+        try:
+            t_end = time.monotonic() + 60
+            while not ready.exists():
+                assert rec.p.poll() is None and time.monotonic() < t_end, rec.output()
+                time.sleep(0.05)
+            plant = Proc(node_cmd("flexlink_sim.node", CONFIG / "plant_sim.yaml", overrides={"timing": timing, "duration": duration, "stats_file": stats, "min_subscribers": 2, "wait_for_controller": 30.0}), env, tmp_path / "plant.log")
+            if stop_recorder_after is not None:
+                time.sleep(stop_recorder_after)
+                assert rec.stop(signal.SIGTERM) == 0, rec.output()
+            assert plant.wait(duration * 20 + 60) == 0, plant.output()
+            plant.stop()
+            time.sleep(1.0)  # let the recorder drain
+        finally:
+            rec.stop(signal.SIGINT)
+        return bag, json.loads(stats.read_text()), rec.output()
+
+
+def test_record_counts_match_publishers_realtime(tmp_path):
+    bag, st, log = _closed_loop_with_recorder(tmp_path, timing="realtime", duration=5.0)
+    counts = json.loads(log.strip().splitlines()[-1])
+    n = st["measurements"]
+    assert counts["/joint_states"] == n
+    assert counts["/plant_sim/ground_truth"] == n
+    assert counts["/effort_controller/commands"] == st["commands"]
+    assert counts["/fo_smc/signals"] == st["commands"]
+    # Read back: report from the bag.
+    out = tmp_path / "report"
+    r = flexlink("report", str(bag), "--out", str(out), "--overlay")
+    assert r.returncode == 0, r.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["timing"]["measurements"] == n and m["timing"]["controller_steps"] == st["commands"]
+    assert m["settling_time_1mrad"] < 1.5 and abs(m["final_tip_error"]) < 1e-3
+    assert m["timing"]["measurement_rate_hz"] > 990
+    assert "max_abs_diff_theta_t" in m["offline_comparison"]
+    for k in ("settling_time_1mrad", "peak_torque", "final_tip_error", "rms_tip_error", "max_overshoot"):
+        assert k in m
+    for png in ("positions.png", "sliding.png", "control.png"):
+        assert (out / png).stat().st_size > 10_000
+    meta = (bag / "metadata.yaml").read_text()
+    assert "storage_identifier: mcap" in meta and "message_count: " in meta
+
+
+def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
+    bag, st, _ = _closed_loop_with_recorder(tmp_path, timing="lockstep", duration=2.0, storage="sqlite3")
+    assert "storage_identifier: sqlite3" in (bag / "metadata.yaml").read_text()
+    r = flexlink("report", str(bag), "--out", str(tmp_path / "rep"), "--overlay", "--scenario", "regulation")
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "rep" / "metrics.json").read_text())
+    d = m["offline_comparison"]
+    assert d["max_abs_diff_theta_t"] < 1e-9 and d["max_abs_diff_u"] < 1e-9, d
+
+
+def test_sigterm_leaves_valid_bag(tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    bag, st, _ = _closed_loop_with_recorder(tmp_path, timing="realtime", duration=8.0, stop_recorder_after=5.0)
+    with AnyReader([bag]) as reader:
+        n = sum(1 for _ in reader.messages())
+        assert n == reader.message_count > 1000
+        assert n < 4 * st["measurements"]  # stopped before the end of the run
+
+
+def test_bad_bags_one_line_errors(tmp_path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    cases = []
+    cases.append((tmp_path / "missing", "no bag at"))
+    empty = tmp_path / "emptydir"
+    empty.mkdir()
+    cases.append((empty, "metadata.yaml is missing"))
+    corrupt = tmp_path / "corrupt"
+    corrupt.mkdir()
+    (corrupt / "metadata.yaml").write_text("rosbag2_bagfile_information: [garbage\n")
+    cases.append((corrupt, "cannot read bag"))
+    ts = get_typestore(Stores.ROS2_KILTED)
+    other = tmp_path / "other"
+    with Writer(other, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection("/foo", "std_msgs/msg/Float64MultiArray", typestore=ts)
+        msg = ts.types["std_msgs/msg/Float64MultiArray"](layout=ts.types["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0), data=__import__("numpy").array([1.0]))
+        w.write(c, 1, ts.serialize_cdr(msg, "std_msgs/msg/Float64MultiArray"))
+    cases.append((other, "lacks topic(s) /joint_states, /fo_smc/signals"))
+    nomsg = tmp_path / "nomsg"
+    with Writer(nomsg, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
+        w.add_connection("/fo_smc/signals", "sensor_msgs/msg/JointState", typestore=ts)
+    cases.append((nomsg, "holds no messages"))
+    for path, msg in cases:
+        r = flexlink("report", str(path), "--out", str(tmp_path / "o"))
+        assert r.returncode == 2, (path, r.stderr)
+        assert msg in r.stderr, (path, r.stderr)
+        assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
