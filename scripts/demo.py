@@ -68,7 +68,7 @@ def main() -> int:
         # Controller and recorder first; the plant starts when both are connected,
         # so that the bag holds the run from its first sample.
         procs["fo_smc"] = subprocess.Popen(
-            exe("fo_smc") + ["--ros-args", "--params-file", str(cfg / "fo_smc.yaml"), "-p", f"reference.mode:={a.scenario}"],
+            exe("fo_smc") + ["--ros-args", "--params-file", str(cfg / "fo_smc.yaml"), "-p", f"reference.mode:={a.scenario}", "-p", f"use_sim_time:={'true' if a.timing == 'lockstep' else 'false'}"],
             env=env, stdout=logs["fo_smc"], stderr=subprocess.STDOUT,
         )
         procs["record"] = subprocess.Popen(

@@ -28,7 +28,7 @@ def test_lockstep_reproduces_offline(tmp_path):
     probe = Probe(dom, {"gt": (JointState, "/plant_sim/ground_truth"), "sig": (JointState, "/fo_smc/signals"), "js": (JointState, "/joint_states")})
     stats = tmp_path / "stats.json"
     try:
-        with processes(("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")), domain_id=dom, tmp=tmp_path) as procs:
+        with processes(("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"use_sim_time": "true"})), domain_id=dom, tmp=tmp_path) as procs:
             # The probe must be connected to the controller's signals before the run starts.
             assert probe.spin_until(lambda: probe.node.count_publishers("/fo_smc/signals") > 0, 60), procs["ctrl"].output()
             probe.spin_until(lambda: False, 0.5)

@@ -1,16 +1,21 @@
-"""fo_smc: the FO-SMC controller node.
+"""fo_smc: the FO-SMC controller, a managed (lifecycle) node.
 
 Subscribes ``/joint_states`` (sensor_msgs/JointState), runs one observer and
-SMC update per measurement and publishes the torque on
+SMC update per valid measurement and publishes the torque on
 ``/effort_controller/commands`` (std_msgs/Float64MultiArray, the
 ros2_control JointGroupEffortController convention).  Publishes
-``~/signals`` (sensor_msgs/JointState, stamped with the measurement time;
+``~/signals`` (sensor_msgs/JointState stamped with the measurement time;
 names sigma, g_hat_0, g_hat_1, u, u_applied, theta_d, dtheta_d, ddtheta_d in
-``position``).  With ``reference.mode: topic`` it takes the reference from
+``position``) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz and
+on every change).  With ``reference.mode: topic`` it takes the reference from
 ``~/reference`` (std_msgs/Float64MultiArray [theta_d, dtheta_d, ddtheta_d]).
 
-The design is built and verified when the node starts; an invalid design
-stops it with one fatal message and exit status 1.
+Lifecycle: configure builds and verifies the design (an invalid one fails
+the transition with its reason); activate starts commanding; deactivate
+commands zero torque.  ``autostart`` (default true) configures and activates
+at start-up, so a plain ``ros2 run flexlink_control fo_smc`` just works; with
+autostart, a design that fails verification ends the process with one
+``[FATAL]`` line and exit status 1.
 """
 from __future__ import annotations
 
@@ -18,140 +23,299 @@ import math
 import sys
 
 import rclpy
-from rclpy.node import Node
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from flexlink_control.assembly import build_controller, build_design, build_reference
 from flexlink_control.errors import FlexlinkError
 from flexlink_control.params import FO_SMC_PARAMS, ParamSpec
+from flexlink_control.safety import SafeLoop, SafetyConfig
 
-from .common import LOOP_QOS, TELEMETRY_QOS, declare_schema, make_executor, fatal, run_main, spin_node
+from .common import LOOP_QOS, TELEMETRY_QOS, declare_schema, fatal, make_executor, run_main, spin_node
 
-__all__ = ["FoSmcNode", "main", "SIGNAL_NAMES"]
+__all__ = ["FoSmcNode", "main", "SIGNAL_NAMES", "NODE_PARAMS"]
 
 SIGNAL_NAMES = ["sigma", "g_hat_0", "g_hat_1", "u", "u_applied", "theta_d", "dtheta_d", "ddtheta_d"]
 
 NODE_PARAMS = [
+    ParamSpec("autostart", True, "Configure and activate at start-up (a plain ros2 run just works)", "", True),
     ParamSpec("executor", "events", "'events' (rclpy.experimental.EventsExecutor) or 'single' (SingleThreadedExecutor)", "", True),
     ParamSpec("publish_signals", True, "Publish ~/signals for recording and plotting", "", True),
+    ParamSpec("safety.watchdog_periods", 10, "Command the safe torque when no valid measurement arrived for this many control periods", "periods", True),
+    ParamSpec("safety.safe_torque", 0.0, "Torque commanded by the watchdog, a safe stop and deactivation", "N m", True),
+    ParamSpec("safety.max_jump", 0.5, "Reject a measurement that moved more than this since the previous one", "rad", True),
+    ParamSpec("safety.tip_limits", [-math.pi, math.pi], "Safe stop (latched until re-activation) when theta_t leaves [min, max]", "rad", True),
+    ParamSpec("safety.hub_limits", [-1000.0, 1000.0], "Safe stop when theta_c leaves [min, max] (default: effectively none)", "rad", True),
+    ParamSpec("diagnostics_period", 1.0, "Period of /diagnostics (also published on every change)", "s", True),
 ]
 
+#: Parameters a set-parameters call may change at run time (after verification).
+RUNTIME = {s.name for s in FO_SMC_PARAMS if not s.read_only}
 
-class FoSmcNode(Node):
+
+class FoSmcNode(LifecycleNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("fo_smc", **kwargs)
         self.params = declare_schema(self, FO_SMC_PARAMS + NODE_PARAMS)
-        design_params = {k: v for k, v in self.params.items() if k not in {s.name for s in NODE_PARAMS}}
-        # Empty observer matrices mean "compute them".
-        for k in ("observer.G", "observer.D", "observer.H", "observer.T"):
-            if design_params.get(k) is None:
-                design_params[k] = []
-        self.design = build_design(design_params)
-        self.controller = build_controller(self.design, design_params)
-        self.reference = build_reference(design_params)
-        self.ref_from_topic = self.params["reference.mode"] == "topic"
-        self.hub = self.params["joints.hub"]
-        self.tip = self.params["joints.tip"]
-        cmd_joints = list(self.params["joints.command"])
-        if self.hub not in cmd_joints:
-            raise FlexlinkError(f"joints.command {cmd_joints} must contain the hub joint {self.hub!r}")
-        self._cmd_index = cmd_joints.index(self.hub)
-        self._cmd_data = [0.0] * len(cmd_joints)
+        self._node_param_names = {s.name for s in NODE_PARAMS}
+        self.loop: SafeLoop | None = None
+        self.design = None
+        self.active = False
+        self.config_error: str | None = None
+        self._subs = []
+        self._timers = []
         self._cmd = Float64MultiArray()
         self._sig = JointState()
         self._sig.name = list(SIGNAL_NAMES)
-        self._pub_signals = self.params["publish_signals"]
-        self._names_cache: list[str] | None = None
+        self._names_cache = None
         self._idx = (0, 1)
-        self._t0_ns: int | None = None
-        self._last_ns: int | None = None
-        self._ref = (self.reference.target, 0.0, 0.0)
-        self.count = 0
-        self.rejected = 0
+        self._t0_ns = None
+        self._ref = (self.params["reference.target"], 0.0, 0.0)
+        self._diag_last = None
+        self.cmd_pub = None
+        self.sig_pub = None
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
 
+    # ------------------------------------------------------------------ helpers
+    def _design_params(self, params: dict) -> dict:
+        d = {k: v for k, v in params.items() if k not in self._node_param_names}
+        for k in ("observer.G", "observer.D", "observer.H", "observer.T"):
+            if not d.get(k):
+                d[k] = []
+        return d
+
+    def _build(self, params: dict):
+        dp = self._design_params(params)
+        design = build_design(dp)
+        ctrl = build_controller(design, dp)
+        ref = build_reference(dp)
+        if params["reference.mode"] == "topic":
+            ref = None
+        hub = params["joints.hub"]
+        cmd_joints = list(params["joints.command"])
+        if hub not in cmd_joints:
+            raise FlexlinkError(f"joints.command {cmd_joints} must contain the hub joint {hub!r}")
+        return design, ctrl, ref, cmd_joints.index(hub), len(cmd_joints)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # ------------------------------------------------------------------ lifecycle
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        p = self.params
+        try:
+            self.design, ctrl, self.reference, self._cmd_index, ncmd = self._build(p)
+            lo, hi = p["safety.tip_limits"]
+            hlo, hhi = p["safety.hub_limits"]
+            cfg = SafetyConfig(
+                watchdog_timeout=p["safety.watchdog_periods"] * self.design.dt,
+                safe_torque=p["safety.safe_torque"],
+                max_jump=p["safety.max_jump"],
+                tip_limits=(lo, hi),
+                hub_limits=(hlo, hhi),
+            )
+            if abs(cfg.safe_torque) > ctrl.u_max:
+                raise FlexlinkError(f"safety.safe_torque {cfg.safe_torque} exceeds control.u_max {ctrl.u_max}")
+        except (FlexlinkError, ValueError) as exc:
+            self.config_error = str(exc)
+            self.get_logger().error(f"configure failed: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self.config_error = None
+        self.loop = SafeLoop(ctrl, cfg)
+        self._cmd_data = [0.0] * ncmd
+        self.hub, self.tip = p["joints.hub"], p["joints.tip"]
+        self._pub_signals = p["publish_signals"]
         self.cmd_pub = self.create_publisher(Float64MultiArray, "/effort_controller/commands", LOOP_QOS)
         self.sig_pub = self.create_publisher(JointState, "~/signals", TELEMETRY_QOS)
-        self.create_subscription(JointState, "/joint_states", self._on_measurement, LOOP_QOS)
-        if self.ref_from_topic:
-            self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10)
+        self._subs = [self.create_subscription(JointState, "/joint_states", self._on_measurement, LOOP_QOS)]
+        if p["reference.mode"] == "topic":
+            self._subs.append(self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10))
+        wd = cfg.watchdog_timeout
+        self._timers = [self.create_timer(max(min(wd / 2.0, 0.005), 0.001), self._on_watchdog_timer)]
         d = self.design
         self.get_logger().info(
             f"design verified: observer order {d.observer.order}, design model {d.design_model.nmodes} modes, "
             f"closed-loop spectral radius {d.rho_design:.5f} (design) / "
             + (f"{d.rho_truth:.5f} ({d.truth_modes}-mode truth)" if d.rho_truth else "not checked (truth)")
-            + f"; u_max {self.controller.u_max} N m; reference {self.params['reference.mode']}"
+            + f"; u_max {ctrl.u_max} N m; watchdog {wd * 1e3:g} ms; reference {p['reference.mode']}"
         )
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        if self.loop is not None:
+            self.loop.clear_stop()
+            self.loop.watchdog_tripped = False
+            self.loop.last_valid_time = None
+            self._t0_ns = None
+        self.active = True
+        self._publish_diagnostics()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self._command(self.loop.config.safe_torque if self.loop else 0.0)
+        self.active = False
+        self._publish_diagnostics()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        for s in self._subs:
+            self.destroy_subscription(s)
+        for t in self._timers:
+            self.destroy_timer(t)
+        for pub in (self.cmd_pub, self.sig_pub):
+            if pub is not None:
+                self.destroy_publisher(pub)
+        self._subs, self._timers, self.cmd_pub, self.sig_pub, self.loop = [], [], None, None, None
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        if self.active:
+            self._command(self.loop.config.safe_torque if self.loop else 0.0)
+            self.active = False
+        return TransitionCallbackReturn.SUCCESS
+
+    # ------------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        changed = {}
+        for prm in params:
+            if prm.name not in self.params:
+                continue
+            v = prm.value
+            if isinstance(self.params[prm.name], list) and v is not None:
+                v = list(v)
+            changed[prm.name] = v
+        if not changed:
+            return SetParametersResult(successful=True)
+        new = dict(self.params)
+        new.update(changed)
+        try:
+            design, ctrl, ref, idx, ncmd = self._build(new)
+        except (FlexlinkError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=f"rejected: {exc}")
+        self.params = new
+        if self.loop is not None:
+            ctrl.reset(self.loop.last_y)  # continue from the last measurement
+            self.loop.controller = ctrl
+            self.design, self.reference = design, ref
+            self.get_logger().info(f"parameters changed ({', '.join(sorted(changed))}): design re-verified, observer re-initialised")
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ loop
+    def _command(self, u: float) -> None:
+        if self.cmd_pub is None:
+            return
+        data = self._cmd_data
+        data[self._cmd_index] = u
+        self._cmd.data = data
+        self.cmd_pub.publish(self._cmd)
 
     def _on_reference(self, msg: Float64MultiArray) -> None:
         v = list(msg.data) + [0.0, 0.0, 0.0]
         if all(math.isfinite(x) for x in v[:3]):
             self._ref = (v[0], v[1], v[2])
 
-    def _indices(self, names) -> tuple[int, int] | None:
-        if names is not self._names_cache and names != self._names_cache:
+    def _on_measurement(self, msg: JointState) -> None:
+        if not self.active:
+            return
+        loop = self.loop
+        names = msg.name
+        if names != self._names_cache:
             try:
                 self._idx = (names.index(self.hub), names.index(self.tip))
+                self._names_cache = list(names)
             except ValueError:
-                return None
-            self._names_cache = list(names)
-        return self._idx
-
-    def _on_measurement(self, msg: JointState) -> None:
-        idx = self._indices(msg.name)
+                self._command(loop.reject("missing_joint"))
+                return
         pos = msg.position
-        if idx is None or len(pos) <= max(idx):
-            self.rejected += 1
-            return
-        yc, yt = pos[idx[0]], pos[idx[1]]
-        if not (math.isfinite(yc) and math.isfinite(yt)):
-            self.rejected += 1
+        i, j = self._idx
+        if len(pos) <= max(i, j):
+            self._command(loop.reject("missing_joint"))
             return
         st = msg.header.stamp
         ns = st.sec * 1_000_000_000 + st.nanosec
-        if self._last_ns is not None:
-            if ns == self._last_ns:
-                # A repeated measurement (lockstep resend): answer again, do not step.
-                self.cmd_pub.publish(self._cmd)
-                return
-            if ns < self._last_ns:
-                self.rejected += 1
-                return
         if self._t0_ns is None:
             self._t0_ns = ns
-        self._last_ns = ns
-        if self.ref_from_topic:
-            rd, rv, ra = self._ref
+        if self.reference is None:
+            ref = self._ref
         else:
-            rd, rv, ra = self.reference((ns - self._t0_ns) * 1e-9)
-        r = self.controller.step(yc, yt, rd, rv, ra)
-        data = self._cmd_data
-        data[self._cmd_index] = r.u_applied
-        self._cmd.data = data
-        self.cmd_pub.publish(self._cmd)
-        self.count += 1
-        if self._pub_signals:
+            ref = self.reference((ns - self._t0_ns) * 1e-9)
+        was = loop.status(0.0)[0] if loop.watchdog_tripped else None
+        u, stepped = loop.on_measurement(self._now(), ns, pos[i], pos[j], ref)
+        self._command(u)
+        if stepped and self._pub_signals:
+            r = loop.last_result
             s = self._sig
             s.header.stamp = st
-            s.position = [r.sigma, r.g0, r.g1, r.u, r.u_applied, rd, rv, ra]
+            s.position = [r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2]]
             self.sig_pub.publish(s)
+        if was is not None and not loop.watchdog_tripped:
+            self.get_logger().info("measurements are back: observer re-initialised, commanding again")
+            self._publish_diagnostics()
+
+    def _on_watchdog_timer(self) -> None:
+        if not self.active or self.loop is None:
+            return
+        before = self.loop.watchdog_tripped
+        if self.loop.check_watchdog(self._now()):
+            self._command(self.loop.config.safe_torque)
+            if not before:
+                self.get_logger().error(self.loop.status(self._now())[1])
+                self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus()
+        st.name = f"{self.get_name()}: FO-SMC control loop"
+        st.hardware_id = "flexlink"
+        if self.loop is None:
+            level, message = (2, f"not configured: {self.config_error}") if self.config_error else (1, "not configured")
+            values = []
+        else:
+            level, message = self.loop.status(self._now())
+            if not self.active:
+                level, message = 1, "inactive: commanding the safe torque"
+            c = self.loop.count
+            values = [KeyValue(key="steps", value=str(c.steps)), KeyValue(key="watchdog_trips", value=str(c.watchdog_trips)),
+                      KeyValue(key="limit_stops", value=str(c.limit_stops)), KeyValue(key="non_finite_torque", value=str(c.non_finite_torque)),
+                      KeyValue(key="reinitialisations", value=str(c.reinitialisations)), KeyValue(key="last_command", value=f"{self.loop.last_command:.6g}")]
+            values += [KeyValue(key=f"rejected_{k}", value=str(v)) for k, v in c.rejected.items()]
+        st.level = bytes([level])
+        st.message = message
+        st.values = values
+        arr.status = [st]
+        self.diag_pub.publish(arr)
+        self._diag_last = (level, message)
 
 
 def main(args=None) -> int:
     def run() -> int:
         try:
             node = FoSmcNode()
+            ex = make_executor(node.params["executor"])
         except FlexlinkError as exc:
             return fatal("fo_smc", f"refusing to start: {exc}")
         try:
-            ex = make_executor(node.params["executor"])
-        except FlexlinkError as exc:
-            return fatal("fo_smc", str(exc))
-        try:
+            if node.params["autostart"]:
+                if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                    return fatal("fo_smc", f"refusing to start: {node.config_error}")
+                node.trigger_activate()
             spin_node(node, ex)
         finally:
-            node.get_logger().info(f"stopping after {node.count} control steps, {node.rejected} measurements rejected")
-            node.destroy_node()
+            c = node.loop.count if node.loop else None
+            msg = f"stopping after {c.steps} control steps, {sum(c.rejected.values())} measurements rejected, {c.watchdog_trips} watchdog trips" if c else "stopping"
+            print(f"[INFO] [fo_smc]: {msg}", file=sys.stderr, flush=True)
+            try:
+                if node.active:
+                    node._command(node.loop.config.safe_torque if node.loop else 0.0)
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 - the context may be gone after a signal
+                pass
         return 0
 
     return run_main(run, args)

@@ -1,0 +1,143 @@
+"""Safety logic around the control law, free of ROS (the fo_smc node is a shell around it).
+
+:class:`SafeLoop` wraps one :class:`~flexlink_control.controller.FOSMC` and decides,
+sample by sample, what may be commanded:
+
+* every measurement is checked (finite, stamps strictly increasing, jumps
+  plausible); a rejected sample is counted by reason, never reaches the
+  observer, and the last command is repeated (a lockstep plant proceeds, a
+  hardware driver that expects one command per cycle gets one);
+* a watchdog: no valid measurement for ``watchdog_timeout`` seconds makes the
+  command the safe torque, and the observer is re-initialised from the first
+  valid measurement after that;
+* position limits on the tip and hub angles latch a safe stop (the safe
+  torque) until :meth:`clear_stop`;
+* a non-finite torque is never returned: the safe torque is, and the
+  observer is re-initialised.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+from .controller import FOSMC, StepResult
+
+__all__ = ["SafetyConfig", "SafeLoop", "REJECT_REASONS"]
+
+REJECT_REASONS = ("non_finite", "missing_joint", "stamp_repeated", "stamp_out_of_order", "implausible_jump")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    watchdog_timeout: float = 0.01  # s
+    safe_torque: float = 0.0  # N m
+    max_jump: float = 0.5  # rad per sample
+    tip_limits: tuple[float, float] = (-math.pi, math.pi)
+    hub_limits: tuple[float, float] = (-math.inf, math.inf)
+
+
+@dataclass
+class Counters:
+    steps: int = 0
+    rejected: dict = field(default_factory=lambda: {r: 0 for r in REJECT_REASONS})
+    watchdog_trips: int = 0
+    non_finite_torque: int = 0
+    limit_stops: int = 0
+    reinitialisations: int = 0
+
+
+class SafeLoop:
+    """The control law with its guards; times are seconds on a monotonic clock."""
+
+    def __init__(self, controller: FOSMC, config: SafetyConfig = SafetyConfig()) -> None:
+        self.controller = controller
+        self.config = config
+        self.count = Counters()
+        self.last_stamp: int | None = None  # ns
+        self.last_y: tuple[float, float] | None = None
+        self.last_valid_time: float | None = None
+        self.last_command = 0.0
+        self.watchdog_tripped = False
+        self.stopped: str | None = None  # reason of a latched safe stop
+        self.last_result: StepResult | None = None
+        self.last_reject: str | None = None
+        self.last_reject_time = -math.inf
+        self._now = 0.0
+
+    # ------------------------------------------------------------------
+    def reject(self, reason: str) -> float:
+        self.count.rejected[reason] += 1
+        self.last_reject = reason
+        self.last_reject_time = self._now
+        return self.last_command
+
+    def on_measurement(self, now: float, stamp_ns: int, yc: float, yt: float, ref: tuple[float, float, float]) -> tuple[float, bool]:
+        """Returns (torque to command, whether the controller stepped)."""
+        self._now = now
+        if not (math.isfinite(yc) and math.isfinite(yt)):
+            return self.reject("non_finite"), False
+        if self.last_stamp is not None:
+            if stamp_ns == self.last_stamp:
+                self.count.rejected["stamp_repeated"] += 1
+                return self.last_command, False
+            if stamp_ns < self.last_stamp:
+                return self.reject("stamp_out_of_order"), False
+        fresh = self.watchdog_tripped or not self.controller.initialised
+        if not fresh and self.last_y is not None:
+            mj = self.config.max_jump
+            if abs(yc - self.last_y[0]) > mj or abs(yt - self.last_y[1]) > mj:
+                return self.reject("implausible_jump"), False
+        self.last_stamp = stamp_ns
+        self.last_y = (yc, yt)
+        self.last_valid_time = now
+        if self.watchdog_tripped:
+            self.watchdog_tripped = False
+            self.controller.reset((yc, yt))
+            self.count.reinitialisations += 1
+        lo, hi = self.config.tip_limits
+        hlo, hhi = self.config.hub_limits
+        if self.stopped is None and not (lo <= yt <= hi and hlo <= yc <= hhi):
+            self.stopped = f"position limit: theta_t = {yt:.4g} rad, theta_c = {yc:.4g} rad"
+            self.count.limit_stops += 1
+        if self.stopped is not None:
+            self.last_command = self.config.safe_torque
+            return self.last_command, False
+        r = self.controller.step(yc, yt, *ref)
+        self.last_result = r
+        self.count.steps += 1
+        if not math.isfinite(r.u_applied):
+            self.count.non_finite_torque += 1
+            self.controller.reset((yc, yt))
+            self.count.reinitialisations += 1
+            self.last_command = self.config.safe_torque
+            return self.last_command, True
+        self.last_command = r.u_applied
+        return self.last_command, True
+
+    def check_watchdog(self, now: float) -> bool:
+        """True when the watchdog has (just or already) tripped; the command is then the safe torque."""
+        if self.last_valid_time is None:
+            return False  # not armed before the first valid measurement
+        if not self.watchdog_tripped and now - self.last_valid_time > self.config.watchdog_timeout:
+            self.watchdog_tripped = True
+            self.count.watchdog_trips += 1
+            self.last_command = self.config.safe_torque
+        return self.watchdog_tripped
+
+    def clear_stop(self) -> None:
+        """Clear a latched safe stop; the observer restarts from the next measurement."""
+        self.stopped = None
+        self.controller.reset(None)
+        self.last_y = None
+
+    def status(self, now: float) -> tuple[int, str]:
+        """(level, message) in diagnostic_msgs terms: 0 OK, 1 WARN, 2 ERROR."""
+        if self.stopped is not None:
+            return 2, f"safe stop: {self.stopped}"
+        if self.watchdog_tripped:
+            return 2, f"watchdog: no valid measurement for more than {self.config.watchdog_timeout * 1e3:.0f} ms; commanding {self.config.safe_torque} N m"
+        if self.last_valid_time is None:
+            return 1, "waiting for measurements"
+        if now - self.last_reject_time < 1.0:
+            return 1, f"rejected a measurement in the last second ({self.last_reject})"
+        return 0, "running"
