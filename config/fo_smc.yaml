@@ -1,8 +1,8 @@
 # fo_smc: FO-SMC controller parameters (ROS 2 parameters file).
 #   ros2 run flexlink_control fo_smc --ros-args --params-file config/fo_smc.yaml
 #   flexlink design config/fo_smc.yaml
-# The sliding surface is the paper's (Table 2); the order-4 discrete observer's free
-# parameters N and L were found by the two-stage search of docs/design.md. G, D, H and T
+# The sliding surface is the paper's (Table 2); the order-4 observer's free parameters
+# N (continuous-time poles, so that the design holds at any rate_hz) and L were found by the two-stage search of docs/design.md. G, D, H and T
 # are not stored: they are solved exactly from N and L when the design loads.
 fo_smc:
   ros__parameters:
@@ -27,9 +27,9 @@ fo_smc:
       k1: 67.71
       k2: 0.001
     observer:
-      time_domain: discrete
+      time_domain: continuous    # N below is Hurwitz (1/s); the observer runs discretised at rate_hz
       order: 4
-      N: [0.930214703592427, 0.0, 0.0, 0.0, 0.0, 0.9741398632128613, 0.0, 0.0, 0.0, 0.0, 0.9874127852839425, 0.0, 0.0, 0.0, 0.0, 0.9452903542861042]
+      N: [-72.33985540196736, 0.0, 0.0, 0.0, 0.0, -26.20038892084153, 0.0, 0.0, 0.0, 0.0, -12.667104806991203, 0.0, 0.0, 0.0, 0.0, -56.263145468187545]   # continuous-time, 1/s: discretised by ZOH at rate_hz
       L: [0.17232683461173307, 2.0947695993243003, -0.06304114270090996, 6.908360146583016, 0.06685690536449779, -2.3966310464662435, 0.14359229375357885, 3.173198351224006]
     verify:
       truth_modes: 5

@@ -142,7 +142,10 @@ def cmd_tune(a: argparse.Namespace) -> int:
     res = tune_observer(md, n, nt, F, 1.0 / params["rate_hz"], restarts=a.restarts, seed=a.seed, progress=progress)
     o = res.observer
     params["observer.order"] = o.order
-    params["observer.N"] = o.N.ravel().tolist()
+    from scipy import linalg as _la
+
+    params["observer.time_domain"] = "continuous"
+    params["observer.N"] = (np.real(_la.logm(o.N)) * params["rate_hz"]).ravel().tolist()
     params["observer.L"] = o.L.ravel().tolist()
     for k in "GDHT":
         params[f"observer.{k}"] = []

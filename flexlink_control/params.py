@@ -68,7 +68,7 @@ MODEL_PARAMS = [
 #: The shipped FO-SMC design: the paper's Gamma, k1, k2 with an order-4
 #: discrete observer whose free parameters (N, L) were found by
 #: ``flexlink tune`` (see docs/design.md).
-DEFAULT_N = [0.930214703592427, 0.0, 0.0, 0.0, 0.0, 0.9741398632128613, 0.0, 0.0, 0.0, 0.0, 0.9874127852839425, 0.0, 0.0, 0.0, 0.0, 0.9452903542861042]
+DEFAULT_N = [-72.33985540196736, 0.0, 0.0, 0.0, 0.0, -26.20038892084153, 0.0, 0.0, 0.0, 0.0, -12.667104806991203, 0.0, 0.0, 0.0, 0.0, -56.263145468187545]
 DEFAULT_L = [0.17232683461173307, 2.0947695993243003, -0.06304114270090996, 6.908360146583016, 0.06685690536449779, -2.3966310464662435, 0.14359229375357885, 3.173198351224006]
 
 FO_SMC_PARAMS = MODEL_PARAMS + [
@@ -80,9 +80,9 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
     ParamSpec("surface.poles_imag", [0.0, 20.0, -20.0, 50.0, -50.0], "Imaginary parts of the sliding-mode poles", "rad/s", False),
     ParamSpec("surface.k1", 67.71, "Linear reaching gain k1 (paper Table 2)", "1/s", False),
     ParamSpec("surface.k2", 0.001, "Switching gain k2 (paper Table 2)", "", False),
-    ParamSpec("observer.time_domain", "discrete", "'discrete' (runs at rate_hz) or 'continuous' (verified, then discretised by ZOH)", "", True),
+    ParamSpec("observer.time_domain", "continuous", "'continuous' (N Hurwitz in 1/s, discretised by ZOH at rate_hz) or 'discrete' (N Schur, for rate_hz only)", "", True),
     ParamSpec("observer.order", 4, "Observer order v", "", True),
-    ParamSpec("observer.N", DEFAULT_N, "Observer matrix N (v x v, row-major)", "", False),
+    ParamSpec("observer.N", DEFAULT_N, "Observer matrix N (v x v, row-major; 1/s when continuous)", "", False),
     ParamSpec("observer.L", DEFAULT_L, "Observer gain L (v x 2, row-major)", "", False),
     ParamSpec("observer.G", [], "G (2 x 2); empty: computed from N and L", "", True),
     ParamSpec("observer.D", [], "D (2 x v); empty: computed from N and L", "", True),

@@ -177,7 +177,8 @@ def _shipped():
 
 def test_non_schur_N_refused():
     p = _shipped()
-    N = np.array(p["observer.N"]).reshape(4, 4)
+    p["observer.time_domain"] = "discrete"
+    N = np.diag(np.exp(np.diag(np.array(p["observer.N"]).reshape(4, 4)) * 1e-3))
     N[0, 0] = 1.02
     p["observer.N"] = N.ravel().tolist()
     with pytest.raises(DesignError, match=r"condition 1 \(N Schur\) fails: spectral radius of observer.N is 1.02"):
@@ -205,6 +206,7 @@ def test_unknown_and_mistyped_parameters_refused():
 
 def test_order2_with_paper_F_refused_clearly():
     p = _shipped()
+    p["observer.time_domain"] = "discrete"
     p["observer.order"] = 2
     p["observer.N"] = [0.99, 0.0, 0.0, 0.98]
     p["observer.L"] = [1.0, 0.0, 0.0, 1.0]
@@ -215,6 +217,7 @@ def test_order2_with_paper_F_refused_clearly():
 def test_spillover_refused_for_truth():
     # An exact observer that is fine on the design model but unstable with the 5-mode truth.
     p = _shipped()
+    p["observer.time_domain"] = "discrete"
     p["observer.N"] = np.diag(np.exp(-np.array([20.0, 30.0, 40.0, 50.0]) * 1e-3)).ravel().tolist()
     p["observer.L"] = [1.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, -1.0]
     with pytest.raises(DesignError, match="truth model is unstable"):
@@ -258,3 +261,16 @@ class TestShippedDesign:
 
     def test_conditioning(self, design):
         assert design.verification.cond_CT < 6.5e3  # review section 5: cond([C; T]) = 6.5e3
+
+
+def test_continuous_N_gives_the_same_design_at_other_rates():
+    # The shipped N is continuous-time: at 500 Hz it is re-discretised and still stable on the truth.
+    p = _shipped()
+    p["rate_hz"] = 500.0
+    d = build_design(p)
+    assert d.rho_truth < 1.0
+    # Reading the 1 kHz discrete N as if it were for 500 Hz is refused: spillover.
+    p["observer.time_domain"] = "discrete"
+    p["observer.N"] = np.diag(np.exp(np.diag(np.array(_shipped()["observer.N"]).reshape(4, 4)) * 1e-3)).ravel().tolist()
+    with pytest.raises(DesignError, match="truth model is unstable"):
+        build_design(p)

@@ -1,0 +1,278 @@
+"""fo_smc against a scripted driver: watchdog, bad measurements, runtime parameters, lifecycle,
+the hardware-swap contract, and plant_sim's command checks and faults."""
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from lifecycle_msgs.msg import Transition  # noqa: E402
+from lifecycle_msgs.srv import ChangeState, GetState  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from rosutil import CONFIG, ROOT, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
+
+CTRL = "flexlink_control.nodes.fo_smc"
+PLANT = "flexlink_sim.node"
+
+
+class Driver(Probe):
+    """Publishes measurements like a joint_state_broadcaster; records commands and diagnostics."""
+
+    def __init__(self, dom, names=("hub", "tip")):
+        super().__init__(dom, {"cmd": (Float64MultiArray, "/effort_controller/commands"), "diag": (DiagnosticArray, "/diagnostics")})
+        from flexlink_control.nodes.common import LOOP_QOS
+
+        self.pub = self.node.create_publisher(JointState, "/joint_states", LOOP_QOS)
+        self.names = list(names)
+        self.k = 0
+
+    def wait_connected(self, timeout=60):
+        assert self.spin_until(lambda: self.pub.get_subscription_count() > 0 and self.node.count_publishers("/effort_controller/commands") > 0, timeout)
+        self.spin_until(lambda: False, 0.3)
+
+    def send(self, pos, names=None, stamp_k=None):
+        m = JointState()
+        k = self.k if stamp_k is None else stamp_k
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
+        m.name = list(names or self.names)
+        m.position = [float(x) for x in pos]
+        self.pub.publish(m)
+        if stamp_k is None:
+            self.k += 1
+
+    def stream(self, n, pos=(0.4, 0.4), period=1e-3):
+        t_next = time.perf_counter()
+        for _ in range(n):
+            self.send(pos)
+            t_next += period
+            while time.perf_counter() < t_next:
+                self.ex.spin_once(timeout_sec=max(0.0, t_next - time.perf_counter()))
+
+    def last_diag(self):
+        return self.msgs["diag"][-1].status[0] if self.msgs["diag"] else None
+
+    def diag_values(self):
+        st = self.last_diag()
+        return {kv.key: kv.value for kv in st.values}
+
+    def call(self, srv_type, name, req, timeout=10):
+        cli = self.node.create_client(srv_type, name)
+        assert cli.wait_for_service(timeout_sec=timeout), name
+        fut = cli.call_async(req)
+        assert self.spin_until(fut.done, timeout), name
+        return fut.result()
+
+    def set_param(self, name, value):
+        v = ParameterValue()
+        if isinstance(value, float):
+            v.type, v.double_value = ParameterType.PARAMETER_DOUBLE, value
+        elif isinstance(value, list):
+            v.type, v.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, value
+        req = SetParameters.Request(parameters=[ParameterMsg(name=name, value=v)])
+        return self.call(SetParameters, "/fo_smc/set_parameters", req).results[0]
+
+
+def expected_commands(n, y):
+    """The offline law from a fresh start on n identical measurements (regulation to pi/4)."""
+    from flexlink_control.assembly import build_controller, build_design
+    from flexlink_control.params import load_params_file
+
+    c = load_params_file(CONFIG / "fo_smc.yaml", "fo_smc")
+    ctrl = build_controller(build_design(c), c)
+    return [ctrl.step(y[0], y[1], math.pi / 4).u_applied for _ in range(n)]
+
+
+def _ctrl(**over):
+    return node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over)
+
+
+def test_watchdog_zero_torque_diagnostics_and_resume(tmp_path):
+    dom = new_domain_id()
+    with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path) as procs:
+        drv = Driver(dom)
+        try:
+            drv.wait_connected()
+            drv.stream(300)
+            assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 300, 5)
+            got = [m.data[0] for m in drv.msgs["cmd"][:300]]
+            np.testing.assert_allclose(got, expected_commands(300, (0.4, 0.4)), rtol=0, atol=1e-12)
+            n0 = 300
+            # Silence: within the watchdog time plus a margin the command is zero and /diagnostics says ERROR.
+            assert drv.spin_until(lambda: drv.last_diag() is not None and drv.last_diag().level == bytes([2]), 2.0), procs["ctrl"].output()
+            assert "watchdog" in drv.last_diag().message
+            assert len(drv.msgs["cmd"]) > n0 and drv.msgs["cmd"][-1].data[0] == 0.0
+            # Measurements return: commanding resumes, the observer was re-initialised.
+            n1 = len(drv.msgs["cmd"])
+            drv.stream(200, pos=(0.5, 0.5))
+            assert drv.spin_until(lambda: drv.last_diag().level == bytes([0]), 3.0)
+            v = drv.diag_values()
+            assert v["watchdog_trips"] == "1" and v["reinitialisations"] == "1"
+            # the observer restarted from the returning measurement: a fresh start, exactly
+            after = [m.data[0] for m in drv.msgs["cmd"][n1:]]
+            while after and after[0] == 0.0:  # the watchdog's zero commands until the first answer
+                after.pop(0)
+            got = after[:200]
+            np.testing.assert_allclose(got, expected_commands(200, (0.5, 0.5)), rtol=0, atol=1e-12)
+        finally:
+            drv.close()
+
+
+def test_bad_measurements_rejected_never_nonfinite(tmp_path):
+    dom = new_domain_id()
+    with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path) as procs:
+        drv = Driver(dom)
+        try:
+            drv.wait_connected()
+            drv.stream(50)
+            drv.send([0.4, 0.4], stamp_k=drv.k - 1)  # repeated stamp (answered, no step)
+            drv.send([0.4, 0.4], stamp_k=3)  # out of order
+            drv.send([float("nan"), 0.4])
+            drv.send([0.4, float("inf")])
+            drv.send([0.4, 0.4], names=["hub", "elbow"])  # tip missing
+            drv.send([0.4], names=["hub", "tip"])  # wrong length
+            drv.send([1.4, 0.4])  # implausible jump of 1 rad
+            drv.stream(50)
+            assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 107, 5), len(drv.msgs["cmd"])
+            drv.spin_until(lambda: False, 1.2)  # a periodic diagnostics message
+            v = drv.diag_values()
+            assert v["rejected_non_finite"] == "2"
+            assert v["rejected_missing_joint"] == "2"
+            assert v["rejected_stamp_repeated"] == "1"
+            assert v["rejected_stamp_out_of_order"] == "1"
+            assert v["rejected_implausible_jump"] == "1"
+            assert v["steps"] == "100"
+            assert all(math.isfinite(x) for m in drv.msgs["cmd"] for x in m.data)
+        finally:
+            drv.close()
+
+
+def test_runtime_parameters_verified(tmp_path):
+    dom = new_domain_id()
+    with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path) as procs:
+        drv = Driver(dom)
+        try:
+            drv.wait_connected()
+            r = drv.set_param("surface.k1", -5.0)
+            assert not r.successful and "surface.k1 must be positive" in r.reason
+            N = np.diag([3.0, -20.0, -30.0, -40.0]).ravel().tolist()
+            r = drv.set_param("observer.N", N)
+            assert not r.successful and "condition 1 (N Hurwitz) fails" in r.reason
+            r = drv.set_param("control.u_max", 5.0)
+            assert not r.successful and "read-only" in r.reason.lower()
+            r = drv.set_param("surface.k2", 0.002)
+            assert r.successful, r.reason
+            drv.stream(100)
+            assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 100, 5)
+            assert "parameters changed (surface.k2)" in procs["ctrl"].output()
+        finally:
+            drv.close()
+
+
+def test_lifecycle_without_autostart(tmp_path):
+    dom = new_domain_id()
+    with processes(("ctrl", _ctrl(autostart="false")), domain_id=dom, tmp=tmp_path) as procs:
+        drv = Driver(dom)
+        try:
+            st = drv.call(GetState, "/fo_smc/get_state", GetState.Request(), timeout=60)
+            assert st.current_state.label == "unconfigured"
+            for tid in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+                assert drv.call(ChangeState, "/fo_smc/change_state", ChangeState.Request(transition=Transition(id=tid))).success
+            drv.wait_connected()
+            drv.stream(100)
+            assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 100, 5)
+            np.testing.assert_allclose([m.data[0] for m in drv.msgs["cmd"][:100]], expected_commands(100, (0.4, 0.4)), rtol=0, atol=1e-12)
+            n = len(drv.msgs["cmd"])
+            assert drv.call(ChangeState, "/fo_smc/change_state", ChangeState.Request(transition=Transition(id=Transition.TRANSITION_DEACTIVATE))).success
+            assert drv.spin_until(lambda: len(drv.msgs["cmd"]) > n, 3)
+            assert drv.msgs["cmd"][-1].data[0] == 0.0
+            m = len(drv.msgs["cmd"])
+            drv.stream(50)  # inactive: no commands
+            drv.spin_until(lambda: False, 0.3)
+            assert len(drv.msgs["cmd"]) == m
+        finally:
+            drv.close()
+
+
+def test_lifecycle_configure_fails_for_invalid_design(tmp_path):
+    dom = new_domain_id()
+    cmd = node_cmd(CTRL, CONFIG / "paper_as_printed.yaml", overrides={"autostart": "false"})
+    with processes(("ctrl", cmd), domain_id=dom, tmp=tmp_path) as procs:
+        drv = Driver(dom)
+        try:
+            r = drv.call(ChangeState, "/fo_smc/change_state", ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)), timeout=60)
+            assert not r.success
+            st = drv.call(GetState, "/fo_smc/get_state", GetState.Request())
+            assert st.current_state.label == "unconfigured"
+            assert drv.spin_until(lambda: drv.last_diag() is not None and "condition 2" in drv.last_diag().message, 3)
+        finally:
+            drv.close()
+
+
+def test_hardware_swap_standin_driver(tmp_path):
+    """A ros2_control-like driver: other joint names, 500 Hz, an extra joint, 2-joint command array."""
+    dom = new_domain_id()
+    stats = tmp_path / "driver.json"
+    driver = [__import__("sys").executable, str(ROOT / "test" / "standin_driver.py"), "--rate", "500", "--duration", "4", "--stats", str(stats)]
+    ctrl = _ctrl(**{"rate_hz": 500.0, "joints.hub": "arm_joint", "joints.tip": "arm_tip_encoder", "joints.command": "[gripper_joint, arm_joint]"})
+    with processes(("ctrl", ctrl), ("driver", driver), domain_id=dom, tmp=tmp_path) as procs:
+        assert procs["driver"].wait(120) == 0, procs["driver"].output() + procs["ctrl"].output()
+    st = json.loads(stats.read_text())
+    assert st["bad_commands"] == 0 and st["commands"] > 0.95 * st["measurements"]
+    assert abs(st["final_tip"] - math.pi / 4) < 1e-3, st
+    assert st["max_gripper_command"] == 0.0
+
+
+def test_plant_rejects_nonfinite_and_clamps(tmp_path):
+    dom = new_domain_id()
+    stats = tmp_path / "plant.json"
+    with processes(("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"duration": 1.0, "stats_file": stats, "wait_for_controller": 0.0})), domain_id=dom, tmp=tmp_path) as procs:
+        pr = Probe(dom, {"js": (JointState, "/joint_states")})
+        try:
+            from flexlink_control.nodes.common import LOOP_QOS
+
+            pub = pr.node.create_publisher(Float64MultiArray, "/effort_controller/commands", LOOP_QOS)
+            assert pr.spin_until(lambda: pub.get_subscription_count() > 0, 30)
+            for v in ([float("nan")], [float("inf")], [], [7.0], [0.1]):
+                pub.publish(Float64MultiArray(data=v))
+            pr.spin_until(lambda: False, 0.3)
+            assert procs["plant"].wait(30) == 0
+        finally:
+            pr.close()
+    st = json.loads(stats.read_text())
+    assert st["rejected_commands"] == 3 and st["clamped_commands"] == 1
+    assert all(math.isfinite(x) for x in st["final_state"])
+
+
+def test_plant_killed_and_restarted(tmp_path):
+    """The simulator dies mid-run and comes back: zero torque meanwhile, then control resumes."""
+    dom = new_domain_id()
+    env = ros_env(dom)
+    with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path) as procs:
+        drv = Probe(dom, {"cmd": (Float64MultiArray, "/effort_controller/commands"), "diag": (DiagnosticArray, "/diagnostics")})
+        try:
+            p1 = Proc(node_cmd(PLANT, CONFIG / "plant_sim.yaml"), env, tmp_path / "plant1.log")
+            assert drv.spin_until(lambda: len(drv.msgs["cmd"]) > 1500, 60)
+            p1.stop(__import__("signal").SIGKILL)
+            assert drv.spin_until(lambda: drv.msgs["diag"] and drv.msgs["diag"][-1].status[0].level == bytes([2]), 3)
+            assert drv.msgs["cmd"][-1].data[0] == 0.0
+            stats = tmp_path / "plant2.json"
+            p2 = Proc(node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"duration": 4.0, "stats_file": stats}), env, tmp_path / "plant2.log")
+            assert p2.wait(60) == 0, p2.output()
+            p2.stop()
+            drv.spin_until(lambda: False, 1.2)
+        finally:
+            drv.close()
+    st = json.loads(stats.read_text())
+    x = np.array(st["final_state"])
+    tip = x[0] + np.dot([0.3214, -1.6407, 2.4586, -2.3010, 2.1568], x[1:6])
+    assert abs(tip - math.pi / 4) < 1e-3, tip

@@ -1,0 +1,94 @@
+"""The safety logic around the law (core, no ROS)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from flexlink_control.assembly import build_controller, build_design
+from flexlink_control.params import load_params_file
+from flexlink_control.resources import config_path
+from flexlink_control.safety import SafeLoop, SafetyConfig
+
+REF = (math.pi / 4, 0.0, 0.0)
+MS = 1_000_000
+
+
+@pytest.fixture()
+def loop():
+    c = load_params_file(config_path("fo_smc.yaml"), "fo_smc")
+    d = build_design(c)
+    return SafeLoop(build_controller(d, c), SafetyConfig(watchdog_timeout=0.01, max_jump=0.5))
+
+
+def feed(loop, k, y=(0.4, 0.4), t=None):
+    return loop.on_measurement(k * 1e-3 if t is None else t, k * MS, y[0], y[1], REF)
+
+
+def test_bad_samples_rejected_counted_state_untouched(loop):
+    for k in range(5):
+        feed(loop, k)
+    eta = loop.controller.eta.copy()
+    last = loop.last_command
+    cases = [
+        ((float("nan"), 0.4), 5, "non_finite"),
+        ((0.4, float("inf")), 5, "non_finite"),
+        ((0.4, 0.4), 4, "stamp_repeated"),
+        ((0.4, 0.4), 3, "stamp_out_of_order"),
+        ((0.4 + 0.6, 0.4), 5, "implausible_jump"),
+    ]
+    for y, k, reason in cases:
+        u, stepped = feed(loop, k, y)
+        assert not stepped and u == last, reason
+        np.testing.assert_array_equal(loop.controller.eta, eta)
+    for _, _, reason in cases:
+        assert loop.count.rejected[reason] >= 1
+    assert loop.count.rejected["non_finite"] == 2
+    u, stepped = feed(loop, 5)
+    assert stepped and math.isfinite(u)
+
+
+def test_watchdog_trips_and_reinitialises(loop):
+    for k in range(10):
+        feed(loop, k)
+    assert not loop.check_watchdog(0.009 + 0.009)
+    assert loop.check_watchdog(0.009 + 0.0101)
+    assert loop.last_command == 0.0 and loop.count.watchdog_trips == 1
+    assert loop.status(0.03)[0] == 2
+    # Measurements return after a long gap (the arm moved): the observer restarts from them.
+    y = (0.6, 0.61)
+    u, stepped = feed(loop, 500, y)
+    assert stepped and not loop.watchdog_tripped and loop.count.reinitialisations == 1
+    c = loop.controller
+    # eta after one step from a fresh start = N eta0 + L y + H u with eta0 = T C^+ y
+    d_eta0 = c._x0_map @ np.array(y)
+    expected = c.observer.N @ d_eta0 + c.observer.L @ np.array(y) + c.observer.H[:, 0] * u
+    np.testing.assert_allclose(c.eta, expected, rtol=1e-12)
+
+
+def test_watchdog_not_armed_before_first_measurement(loop):
+    assert not loop.check_watchdog(100.0)
+
+
+def test_position_limit_latches_safe_stop(loop):
+    loop.config = SafetyConfig(watchdog_timeout=0.01, max_jump=10.0)
+    feed(loop, 0)
+    u, stepped = feed(loop, 1, (0.4, 3.2))  # tip beyond pi
+    assert not stepped and u == 0.0 and loop.stopped and loop.count.limit_stops == 1
+    u, stepped = feed(loop, 2, (0.4, 0.4))  # back inside: still stopped (latched)
+    assert not stepped and u == 0.0
+    assert loop.status(0.003)[0] == 2
+    loop.clear_stop()
+    u, stepped = feed(loop, 3, (0.4, 0.4))
+    assert stepped
+
+
+def test_non_finite_torque_never_returned(loop):
+    feed(loop, 0)
+    # Poison the observer state from outside: the loop must not pass the result on.
+    loop.controller._w[2:] = np.inf
+    u, stepped = feed(loop, 1)
+    assert u == 0.0 and loop.count.non_finite_torque == 1
+    u, stepped = feed(loop, 2)
+    assert stepped and math.isfinite(u)
