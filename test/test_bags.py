@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -43,20 +44,22 @@ def _closed_loop_with_recorder(tmp_path, *, timing, duration, storage="mcap", st
                 assert rec.stop(signal.SIGTERM) == 0, rec.output()
             assert plant.wait(duration * 20 + 60) == 0, plant.output()
             plant.stop()
+            assert procs["ctrl"].stop() == 0  # the controller stops publishing before the recorder stops
             time.sleep(1.0)  # let the recorder drain
         finally:
             rec.stop(signal.SIGINT)
-        return bag, json.loads(stats.read_text()), rec.output()
+        return bag, json.loads(stats.read_text()), rec.output(), procs["ctrl"].output()
 
 
 def test_record_counts_match_publishers_realtime(tmp_path):
-    bag, st, log = _closed_loop_with_recorder(tmp_path, timing="realtime", duration=5.0)
+    bag, st, log, ctrl_log = _closed_loop_with_recorder(tmp_path, timing="realtime", duration=5.0)
     counts = json.loads(log.strip().splitlines()[-1])
     n = st["measurements"]
-    assert counts["/joint_states"] == n
+    published = {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", ctrl_log.strip().splitlines()[-1])}
+    assert counts["/joint_states"] == n  # every measurement the plant published
     assert counts["/plant_sim/ground_truth"] == n
-    assert counts["/effort_controller/commands"] == st["commands"]
-    assert counts["/fo_smc/signals"] == st["commands"]
+    assert counts["/effort_controller/commands"] == published["commands"]  # incl. the watchdog's zeros after the run
+    assert counts["/fo_smc/signals"] == published["signals"] == st["commands"]
     # Read back: report from the bag.
     out = tmp_path / "report"
     r = flexlink("report", str(bag), "--out", str(out), "--overlay")
@@ -75,7 +78,7 @@ def test_record_counts_match_publishers_realtime(tmp_path):
 
 
 def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
-    bag, st, _ = _closed_loop_with_recorder(tmp_path, timing="lockstep", duration=2.0, storage="sqlite3")
+    bag, st, _, _ = _closed_loop_with_recorder(tmp_path, timing="lockstep", duration=2.0, storage="sqlite3")
     assert "storage_identifier: sqlite3" in (bag / "metadata.yaml").read_text()
     r = flexlink("report", str(bag), "--out", str(tmp_path / "rep"), "--overlay", "--scenario", "regulation")
     assert r.returncode == 0, r.stderr
@@ -87,7 +90,7 @@ def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
 def test_sigterm_leaves_valid_bag(tmp_path):
     from rosbags.highlevel import AnyReader
 
-    bag, st, _ = _closed_loop_with_recorder(tmp_path, timing="realtime", duration=8.0, stop_recorder_after=5.0)
+    bag, st, _, _ = _closed_loop_with_recorder(tmp_path, timing="realtime", duration=8.0, stop_recorder_after=5.0)
     with AnyReader([bag]) as reader:
         n = sum(1 for _ in reader.messages())
         assert n == reader.message_count > 1000

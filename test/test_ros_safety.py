@@ -235,7 +235,7 @@ def test_hardware_swap_standin_driver(tmp_path):
 def test_plant_rejects_nonfinite_and_clamps(tmp_path):
     dom = new_domain_id()
     stats = tmp_path / "plant.json"
-    with processes(("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"duration": 1.0, "stats_file": stats, "wait_for_controller": 0.0})), domain_id=dom, tmp=tmp_path) as procs:
+    with processes(("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"duration": 2.0, "stats_file": stats, "wait_for_controller": 30.0})), domain_id=dom, tmp=tmp_path) as procs:
         pr = Probe(dom, {"js": (JointState, "/joint_states")})
         try:
             from flexlink_control.nodes.common import LOOP_QOS

@@ -77,6 +77,7 @@ class FoSmcNode(LifecycleNode):
         self._diag_last = None
         self.cmd_pub = None
         self.sig_pub = None
+        self.published = {"commands": 0, "signals": 0}
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -213,6 +214,7 @@ class FoSmcNode(LifecycleNode):
         data[self._cmd_index] = u
         self._cmd.data = data
         self.cmd_pub.publish(self._cmd)
+        self.published["commands"] += 1
 
     def _on_reference(self, msg: Float64MultiArray) -> None:
         v = list(msg.data) + [0.0, 0.0, 0.0]
@@ -253,6 +255,7 @@ class FoSmcNode(LifecycleNode):
             s.header.stamp = st
             s.position = [r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2]]
             self.sig_pub.publish(s)
+            self.published["signals"] += 1
         if was is not None and not loop.watchdog_tripped:
             self.get_logger().info("measurements are back: observer re-initialised, commanding again")
             self._publish_diagnostics()
@@ -310,6 +313,7 @@ def main(args=None) -> int:
             c = node.loop.count if node.loop else None
             msg = f"stopping after {c.steps} control steps, {sum(c.rejected.values())} measurements rejected, {c.watchdog_trips} watchdog trips" if c else "stopping"
             print(f"[INFO] [fo_smc]: {msg}", file=sys.stderr, flush=True)
+            print("[INFO] [fo_smc]: published " + " ".join(f"{k}={v}" for k, v in node.published.items()), file=sys.stderr, flush=True)
             try:
                 if node.active:
                     node._command(node.loop.config.safe_torque if node.loop else 0.0)
