@@ -97,6 +97,10 @@ class FOSMC:
         self._w = np.zeros(p + v)
         self._out = np.zeros(2 + v)
         self._p = p
+        # Preallocated views: the per-sample path makes no new arrays.
+        self._w_eta = self._w[p:]
+        self._out_eta = self._out[2:]
+        self._hu = np.zeros(v)
         gam = surface.Gamma[0]
         self._g_pos = float(gam[0])
         self._g_vel = float(gam[nq])
@@ -106,6 +110,7 @@ class FOSMC:
         self.u_max = float(u_max)
         self.boundary_layer = float(boundary_layer)
         self.rate_limit = float(rate_limit)
+        self._rate_limited = math.isfinite(self.rate_limit)
         self._x0_map = np.zeros((v, p)) if x0_map is None else np.asarray(x0_map, dtype=float)
         self._u_prev = 0.0
         self.initialised = False
@@ -125,17 +130,11 @@ class FOSMC:
         self._u_prev = 0.0
         self.initialised = y is not None
 
-    def step(self, theta_c: float, theta_t: float, theta_d: float, dtheta_d: float = 0.0, ddtheta_d: float = 0.0) -> StepResult:
-        """One control step; returns torque and signals.  Initialises on first call."""
-        if not self.initialised:
-            self.reset((theta_c, theta_t))
-        w = self._w
-        w[0] = theta_c
-        w[1] = theta_t
-        out = self._out
-        np.dot(self._M, w, out=out)
-        g0 = float(out[0])
-        g1 = float(out[1])
+    def law(self, g0: float, g1: float, theta_d: float, dtheta_d: float, ddtheta_d: float) -> tuple[float, float, float]:
+        """The scalar part of the law: (u, u_applied, sigma) from the functional estimates.
+
+        Updates the rate limiter's memory; does not touch the observer.
+        """
         gxd = self._g_pos * theta_d + self._g_vel * dtheta_d
         gdxd = self._g_pos * dtheta_d + self._g_vel * ddtheta_d
         sigma = g1 - gxd
@@ -147,13 +146,26 @@ class FOSMC:
             sw = 1.0 if sigma > 0.0 else (-1.0 if sigma < 0.0 else 0.0)
         u = g0 - self._k2_gb * sw + self._inv_gb * (gdxd + self._k1 * gxd)
         ua = u
-        if math.isfinite(self.rate_limit):
+        if self._rate_limited:
             lo, hi = self._u_prev - self.rate_limit, self._u_prev + self.rate_limit
             ua = hi if ua > hi else (lo if ua < lo else ua)
         um = self.u_max
         ua = um if ua > um else (-um if ua < -um else ua)
-        # eta_{k+1} = N eta + L y + H u_applied
-        w[self._p:] = out[2:]
-        w[self._p:] += self._H * ua
         self._u_prev = ua
+        return u, ua, sigma
+
+    def step(self, theta_c: float, theta_t: float, theta_d: float, dtheta_d: float = 0.0, ddtheta_d: float = 0.0) -> StepResult:
+        """One control step; returns torque and signals.  Initialises on first call."""
+        if not self.initialised:
+            self.reset((theta_c, theta_t))
+        w = self._w
+        w[0] = theta_c
+        w[1] = theta_t
+        out = self._out
+        np.dot(self._M, w, out=out)
+        g0, g1 = out[:2].tolist()
+        u, ua, sigma = self.law(g0, g1, theta_d, dtheta_d, ddtheta_d)
+        # eta_{k+1} = N eta + L y + H u_applied
+        np.multiply(self._H, ua, out=self._hu)
+        np.add(self._out_eta, self._hu, out=self._w_eta)
         return StepResult(u=u, u_applied=ua, sigma=sigma, g0=g0, g1=g1)

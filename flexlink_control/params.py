@@ -179,6 +179,11 @@ def merge_defaults(schema: list[ParamSpec], given: dict, *, strict: bool = True)
     return out
 
 
+def coerce(spec: ParamSpec, value: Any) -> Any:
+    """``value`` checked against and converted to the type of ``spec``."""
+    return _coerce(spec, value)
+
+
 def _coerce(spec: ParamSpec, value: Any) -> Any:
     kind = spec.kind
     bad = ConfigError(f"parameter {spec.name} must be of type {kind}; got {value!r}")
@@ -187,6 +192,8 @@ def _coerce(spec: ParamSpec, value: Any) -> Any:
             raise bad
         return value
     if kind == "int":
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
         if isinstance(value, bool) or not isinstance(value, int):
             raise bad
         return value

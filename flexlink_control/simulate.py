@@ -15,7 +15,7 @@ import numpy as np
 from .controller import FOSMC
 from .reference import Reference
 
-__all__ = ["Trajectory", "run_closed_loop", "metrics", "TRAJECTORY_COLUMNS"]
+__all__ = ["Trajectory", "run_closed_loop", "run_closed_loop_fast", "metrics", "TRAJECTORY_COLUMNS"]
 
 TRAJECTORY_COLUMNS = ("t", "theta", "theta_c", "theta_t", "theta_d", "sigma", "u")
 
@@ -73,6 +73,91 @@ def run_closed_loop(
         if progress is not None and k % 1000 == 0:
             progress(t)
     return Trajectory(**out)
+
+
+def run_closed_loop_fast(controller: FOSMC, plant, reference: Reference, duration: float) -> Trajectory:
+    """The same closed loop as :func:`run_closed_loop`, with plant and observer fused.
+
+    Plant state x and observer state eta are one vector s = [x; eta], advanced by
+    one product ``s' = [P Q] [s; y_c; y_t; u]`` with P = blkdiag(Ad, N) and
+    Q = [[0, 0, Bd], [L, H]]; the outputs are one product ``R s``.  The scalar
+    law is :meth:`FOSMC.law`, shared with the controller.  For sweeps and
+    benchmarks; it agrees with :func:`run_closed_loop` to rounding (test_simulate.py).
+    """
+    dt = plant.dt
+    n = int(round(duration / dt)) + 1
+    o = controller.observer
+    v = o.order
+    nx = plant.nstates
+    m = nx + v
+    Ad, Bd, C = plant.Ad, plant.Bd[:, 0], plant.ss.C
+    PQ = np.zeros((m, m + 3))
+    PQ[:nx, :nx] = Ad
+    PQ[nx:m, nx:m] = o.N
+    PQ[:nx, m + 2] = Bd
+    PQ[nx:m, m : m + 2] = o.L
+    PQ[nx:m, m + 2] = o.H[:, 0]
+    R = np.zeros((5, m + 3))
+    R[0, :nx] = C[0]
+    R[1, :nx] = C[1]
+    R[2, nx:m] = o.D[0]
+    R[3, nx:m] = o.D[1]
+    R[4, 0] = 1.0
+    G = o.G
+    g00, g01, g10, g11 = float(G[0, 0]), float(G[0, 1]), float(G[1, 0]), float(G[1, 1])
+    z = np.zeros(m + 3)
+    z2 = np.zeros(m + 3)
+    head = {id(z): z[:m], id(z2): z2[:m]}  # preallocated views of the state parts
+    z[:nx] = plant.x
+    controller.reset()
+    r = np.empty(5)
+    noisy = bool(plant.noise_std[0] > 0.0 or plant.noise_std[1] > 0.0)
+    noise = (plant._rng.standard_normal((n, 2)) * plant.noise_std).tolist() if noisy else None
+    q = plant.quantization
+    dist = plant.disturbance
+    um_plant = plant.u_max
+    law = controller.law
+    refs = [reference(k * dt) for k in range(n)]
+    names = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
+    cols = {k: [0.0] * n for k in names}
+    th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = (cols[k] for k in names)
+    dot = np.dot
+    for k in range(n):
+        dot(R, z, out=r)
+        yc_t, yt_t, de0, de1, th = r.tolist()
+        yc, yt = yc_t, yt_t
+        if noisy:
+            yc += noise[k][0]
+            yt += noise[k][1]
+        if q > 0.0:
+            yc = q * round(yc / q)
+            yt = q * round(yt / q)
+        if k == 0:  # the controller's own start: eta_0 = T C^+ y_0
+            z[nx:m] = controller._x0_map @ np.array([yc, yt])
+            de0, de1 = (o.D @ z[nx:m]).tolist()
+        th_d, dth_d, ddth_d = refs[k]
+        u, ua, sigma = law(g00 * yc + g01 * yt + de0, g10 * yc + g11 * yt + de1, th_d, dth_d, ddth_d)
+        up = um_plant if ua > um_plant else (-um_plant if ua < -um_plant else ua)
+        th_l[k] = th
+        yc_l[k] = yc
+        yt_l[k] = yt
+        tip_l[k] = yt_t
+        thd_l[k] = th_d
+        sg_l[k] = sigma
+        ur_l[k] = u
+        u_l[k] = up
+        # The observer gets the controller's applied torque; the plant adds its own saturation and disturbance.
+        z[m] = yc
+        z[m + 1] = yt
+        z[m + 2] = ua
+        dot(PQ, z, out=head[id(z2)])
+        if up != ua or dist != 0.0:
+            z2[:nx] += Bd * (up + dist - ua)
+        z, z2 = z2, z
+    plant.x[:] = z[:nx]
+    plant.k += n
+    t = np.arange(n) * dt
+    return Trajectory(t=t, **{k: np.asarray(val) for k, val in cols.items()})
 
 
 def settling_time(t: np.ndarray, err: np.ndarray, tol: float) -> float:

@@ -35,14 +35,18 @@ from std_msgs.msg import Float64MultiArray
 
 from flexlink_control.assembly import build_plant
 from flexlink_control.errors import FlexlinkError
-from flexlink_control.nodes.common import LOOP_QOS, TELEMETRY_QOS, declare_schema, make_executor, fatal, run_main
+from flexlink_control.nodes.common import LOOP_QOS, TELEMETRY_QOS, declare_schema, make_executor, fatal, realtime_setup, run_main
 from flexlink_control.params import PLANT_PARAMS, ParamSpec
 
 __all__ = ["PlantSimNode", "main"]
 
 NODE_PARAMS = [
     ParamSpec("executor", "events", "'events' or 'single'", "", True),
+    ParamSpec("rt.gc", "freeze", "'freeze': no cyclic garbage collection in the loop (default); 'default': Python's collector", "", True),
+    ParamSpec("rt.priority", 0, "SCHED_FIFO priority for the process (0: normal scheduling; needs CAP_SYS_NICE)", "", True),
+    ParamSpec("rt.cpus", [-1.0], "CPUs to pin the process to; [-1] for no pinning (default)", "", True),
     ParamSpec("stats_file", "", "Write loop statistics as JSON here at exit ('' for none)", "", True),
+    ParamSpec("latency_file", "", "Write per-sample publish times and command latencies (.npz) here at exit ('' for none)", "", True),
     ParamSpec("wait_for_controller", 10.0, "Wait up to this long for a controller on /effort_controller/commands before starting (0: start at once)", "s", True),
     ParamSpec("min_subscribers", 1, "Start only when /joint_states has this many subscribers (controller plus recorders)", "", True),
 ]
@@ -109,11 +113,8 @@ class PlantSimNode(Node):
         return now // 1_000_000_000, now % 1_000_000_000
 
     def publish_measurement(self) -> None:
+        """Measurement first (it starts the controller's work), then ground truth and /clock."""
         sec, nsec = self._stamp()
-        if self.clock_pub is not None:
-            self._clock_msg.clock.sec = sec
-            self._clock_msg.clock.nanosec = nsec
-            self.clock_pub.publish(self._clock_msg)
         yc, yt = self.plant.measure()
         js = self._js
         js.header.stamp.sec = sec
@@ -129,6 +130,10 @@ class PlantSimNode(Node):
         gt.header.stamp = js.header.stamp
         gt.position = [tr.theta, tr.tip_deflection, tr.theta_c, tr.theta_t] + tr.p.tolist()
         self.gt_pub.publish(gt)
+        if self.clock_pub is not None:
+            self._clock_msg.clock.sec = sec
+            self._clock_msg.clock.nanosec = nsec
+            self.clock_pub.publish(self._clock_msg)
 
     def advance(self) -> None:
         self.plant.step(self.u_cmd)
@@ -143,7 +148,7 @@ class PlantSimNode(Node):
         deadline = time.monotonic() + wait
         need = max(1, self.params["min_subscribers"])
         while rclpy.ok(context=self.context) and (
-            self.js_pub.get_subscription_count() < need or self.count_publishers(self.cmd_sub.topic_name) < 1
+            self.js_pub.get_subscription_count() < need or self.cmd_sub.get_publisher_count() < 1
         ):
             executor.spin_once(timeout_sec=0.05)
             if time.monotonic() > deadline:
@@ -166,7 +171,9 @@ class PlantSimNode(Node):
                 executor.spin_once(timeout_sec=rem)
                 continue
             if not self.answered:
-                self.late += 1
+                executor.spin_once(timeout_sec=0.0)  # a command already queued is on time
+                if not self.answered:
+                    self.late += 1
             self.advance()
             if self.max_steps is not None and self.k > self.max_steps:
                 self.k -= 1
@@ -232,10 +239,15 @@ def main(args=None) -> int:
         try:
             node = PlantSimNode()
             ex = make_executor(node.params["executor"])
-        except FlexlinkError as exc:
+        except (FlexlinkError, ValueError) as exc:
             return fatal("plant_sim", f"refusing to start: {exc}")
         ex.add_node(node)
         code = 0
+        p = node.params
+        cpus = [int(c) for c in p["rt.cpus"] if c >= 0]
+        done = realtime_setup(node.get_logger(), priority=p["rt.priority"], cpus=cpus or None, gc_mode=p["rt.gc"])
+        if done:
+            node.get_logger().info("real-time setup: " + ", ".join(done))
         try:
             if node.timing == "realtime":
                 node.run_realtime(ex)
@@ -249,6 +261,9 @@ def main(args=None) -> int:
                 f"{st['measurements']} measurements, {st['commands']} commands, {st['late_commands']} late, "
                 f"rate {st['measurement_rate_hz'] or 0:.1f} Hz, latency p50 {st['latency_p50_us'] or 0:.0f} us p99 {st['latency_p99_us'] or 0:.0f} us"
             )
+            if node.params["latency_file"]:
+                n = min(node.k + 1, node._pub_times.size)
+                np.savez(node.params["latency_file"], publish_time=node._pub_times[:n], latency=node._lat[:n])
             if node.params["stats_file"]:
                 with open(node.params["stats_file"], "w") as f:
                     json.dump(st, f, indent=2)

@@ -39,19 +39,27 @@ TELEMETRY_QOS = QoSProfile(
 
 
 def declare_schema(node, schema: list[ParamSpec]) -> dict:
-    """Declare every parameter of ``schema``; returns the flat {name: value} dict."""
+    """Declare every parameter of ``schema``; returns the flat {name: value} dict.
+
+    Declared with dynamic typing so that ``duration:=20`` (an integer) for a
+    double is accepted; the value is then checked and converted by the
+    schema (:func:`flexlink_control.params.coerce`), which raises a
+    :class:`~flexlink_control.errors.ConfigError` naming the parameter.
+    """
+    from flexlink_control.params import coerce
+
     out = {}
     for s in schema:
         desc = ParameterDescriptor(
             description=f"{s.description}" + (f" [{s.unit}]" if s.unit else ""),
             read_only=s.read_only,
-            dynamic_typing=(s.kind == "double_array" and not s.default),
+            dynamic_typing=True,
         )
         p = node.declare_parameter(s.name, s.default, desc)
         v = p.value
-        if s.kind == "double_array" and v is not None:
-            v = [float(x) for x in v]
-        out[s.name] = v
+        if v is not None and not isinstance(v, (str, bool, int, float)):
+            v = list(v)
+        out[s.name] = coerce(s, s.default if v is None else v)
     return out
 
 
@@ -96,3 +104,40 @@ def make_executor(kind: str, context=None):
 
         return SingleThreadedExecutor(context=context)
     raise FlexlinkError(f"executor must be 'events' or 'single'; got {kind!r}")
+
+
+def realtime_setup(logger, *, priority: int = 0, cpus: list[int] | None = None, gc_mode: str = "freeze") -> list[str]:
+    """Process-level real-time measures for a loop node; returns what was applied.
+
+    * ``gc_mode``: 'freeze' moves every object alive after start-up out of the
+      cyclic collector's reach and disables automatic collection (the loop
+      allocates only short-lived, acyclic objects; measured effect in
+      docs/performance.md); 'default' leaves the collector alone.
+    * ``priority`` > 0: SCHED_FIFO at that priority (needs CAP_SYS_NICE; a
+      warning, not an error, when refused).
+    * ``cpus``: pin the process to these CPUs.
+    """
+    import gc
+    import os
+
+    done = []
+    if gc_mode == "freeze":
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        done.append("gc frozen and disabled")
+    elif gc_mode != "default":
+        raise ValueError(f"gc must be 'freeze' or 'default'; got {gc_mode!r}")
+    if priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            done.append(f"SCHED_FIFO {priority}")
+        except (PermissionError, OSError) as exc:
+            logger.warning(f"cannot set SCHED_FIFO priority {priority}: {exc}")
+    if cpus:
+        try:
+            os.sched_setaffinity(0, set(cpus))
+            done.append(f"CPUs {sorted(cpus)}")
+        except OSError as exc:
+            logger.warning(f"cannot pin to CPUs {cpus}: {exc}")
+    return done

@@ -34,7 +34,7 @@ from flexlink_control.errors import FlexlinkError
 from flexlink_control.params import FO_SMC_PARAMS, ParamSpec
 from flexlink_control.safety import SafeLoop, SafetyConfig
 
-from .common import LOOP_QOS, TELEMETRY_QOS, declare_schema, fatal, make_executor, run_main, spin_node
+from .common import LOOP_QOS, TELEMETRY_QOS, declare_schema, fatal, make_executor, realtime_setup, run_main, spin_node
 
 __all__ = ["FoSmcNode", "main", "SIGNAL_NAMES", "NODE_PARAMS"]
 
@@ -49,6 +49,9 @@ NODE_PARAMS = [
     ParamSpec("safety.max_jump", 0.5, "Reject a measurement that moved more than this since the previous one", "rad", True),
     ParamSpec("safety.tip_limits", [-math.pi, math.pi], "Safe stop (latched until re-activation) when theta_t leaves [min, max]", "rad", True),
     ParamSpec("safety.hub_limits", [-1000.0, 1000.0], "Safe stop when theta_c leaves [min, max] (default: effectively none)", "rad", True),
+    ParamSpec("rt.gc", "freeze", "'freeze': no cyclic garbage collection in the loop (default); 'default': Python's collector", "", True),
+    ParamSpec("rt.priority", 0, "SCHED_FIFO priority for the process (0: normal scheduling; needs CAP_SYS_NICE)", "", True),
+    ParamSpec("rt.cpus", [-1.0], "CPUs to pin the process to; [-1] for no pinning (default)", "", True),
     ParamSpec("diagnostics_period", 1.0, "Period of /diagnostics (also published on every change)", "s", True),
 ]
 
@@ -296,18 +299,27 @@ class FoSmcNode(LifecycleNode):
         self._diag_last = (level, message)
 
 
+def _rt(node) -> None:
+    p = node.params
+    cpus = [int(c) for c in p["rt.cpus"] if c >= 0]
+    done = realtime_setup(node.get_logger(), priority=p["rt.priority"], cpus=cpus or None, gc_mode=p["rt.gc"])
+    if done:
+        node.get_logger().info("real-time setup: " + ", ".join(done))
+
+
 def main(args=None) -> int:
     def run() -> int:
         try:
             node = FoSmcNode()
             ex = make_executor(node.params["executor"])
-        except FlexlinkError as exc:
+        except (FlexlinkError, ValueError) as exc:
             return fatal("fo_smc", f"refusing to start: {exc}")
         try:
             if node.params["autostart"]:
                 if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                     return fatal("fo_smc", f"refusing to start: {node.config_error}")
                 node.trigger_activate()
+            _rt(node)
             spin_node(node, ex)
         finally:
             c = node.loop.count if node.loop else None

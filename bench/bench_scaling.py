@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""Cost per step against the number of simulated modes (2..20) and the observer order.
+
+Plant: modes computed from the paper's physical parameters (model.source physics).
+Controller: order v = 2 n_design observers (n_design = 1..5 design modes, v = n_x - 2),
+surfaces placed by poles, random stable N and L (the cost does not depend on them).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from common import ROOT, save, stats_us, timed
+from flexlink_control.controller import FOSMC
+from flexlink_control.design import discretize, functional_matrix, observer_from_free, surface_from_poles
+from flexlink_control.model import PAPER_PHYSICAL, PhysicalParams, compute_modes, state_space
+from flexlink_sim.plant import Plant
+
+
+def main(n_calls=5000):
+    phys = PhysicalParams(**PAPER_PHYSICAL)
+    md = compute_modes(phys, 20)
+    plant_rows = []
+    for n in (2, 3, 5, 8, 10, 15, 20):
+        p = Plant(md.truncated(n), 1e-3, [math.pi / 8])
+        t = timed(lambda: (p.measure(), p.step(0.1)), n_calls)
+        plant_rows.append({"modes": n, "states": 2 * n + 2, **stats_us(t)})
+    ctrl_rows = []
+    rng = np.random.default_rng(0)
+    for nd in (1, 2, 3, 4, 5):
+        dm = state_space(md, nd)
+        nx = dm.nstates
+        poles = -np.linspace(10.0, 60.0, nx - 1)
+        S = surface_from_poles(dm.A, dm.B, poles, 50.0, 0.001)
+        F = functional_matrix(dm.A, dm.B, S)
+        Ad, Bd = discretize(dm.A, dm.B, 1e-3)
+        v = nx - 2
+        N = np.diag(np.exp(-np.linspace(20.0, 80.0, v) * 1e-3))
+        o = observer_from_free(Ad, Bd, dm.C, F, N, rng.standard_normal((v, 2)), 1e-3)
+        c = FOSMC(o, S, S.GB(dm.B), nd + 1, x0_map=o.T @ np.linalg.pinv(dm.C))
+        t = timed(lambda: c.step(0.4, 0.41, math.pi / 4), n_calls)
+        ctrl_rows.append({"design_modes": nd, "observer_order": v, **stats_us(t)})
+    save("scaling", {"plant_step": plant_rows, "controller_step": ctrl_rows})
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
+    ax[0].plot([r["modes"] for r in plant_rows], [r["median_us"] for r in plant_rows], "o-", label="median")
+    ax[0].plot([r["modes"] for r in plant_rows], [r["p99_us"] for r in plant_rows], "s--", label="p99")
+    ax[0].set_xlabel("simulated modes")
+    ax[0].set_ylabel("us per plant step (measure + step)")
+    ax[0].grid(alpha=0.3)
+    ax[0].legend()
+    ax[1].plot([r["observer_order"] for r in ctrl_rows], [r["median_us"] for r in ctrl_rows], "o-", label="median")
+    ax[1].plot([r["observer_order"] for r in ctrl_rows], [r["p99_us"] for r in ctrl_rows], "s--", label="p99")
+    ax[1].set_xlabel("observer order v")
+    ax[1].set_ylabel("us per FO-SMC step")
+    ax[1].grid(alpha=0.3)
+    ax[1].legend()
+    fig.tight_layout()
+    out = ROOT / "docs" / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out / "scaling.png", dpi=110)
+    for r in plant_rows:
+        print(f"plant {r['modes']:2d} modes: {r['median_us']:.2f} us median, {r['p99_us']:.2f} us p99")
+    for r in ctrl_rows:
+        print(f"controller order {r['observer_order']:2d}: {r['median_us']:.2f} us median, {r['p99_us']:.2f} us p99")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,43 @@
+"""The fused offline loop agrees with the object loop the nodes run."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexlink_control.assembly import build_controller, build_design, build_plant, build_reference
+from flexlink_control.params import load_params_file
+from flexlink_control.resources import config_path
+from flexlink_control.simulate import run_closed_loop, run_closed_loop_fast
+
+
+def _pair(mode, plant_over=None, ctrl_over=None):
+    out = []
+    for _ in range(2):
+        c = load_params_file(config_path("fo_smc.yaml"), "fo_smc")
+        p = load_params_file(config_path("plant_sim.yaml"), "plant_sim")
+        c["reference.mode"] = mode
+        c.update(ctrl_over or {})
+        p.update(plant_over or {})
+        d = build_design(c)
+        out.append((build_controller(d, c), build_plant(p), build_reference(c)))
+    return out
+
+
+@pytest.mark.parametrize(
+    "mode, plant_over, ctrl_over",
+    [
+        ("regulation", {}, {}),
+        ("tracking", {}, {}),
+        ("regulation", {"noise_std": [1e-5, 2e-5], "seed": 3}, {}),
+        ("regulation", {"quantization": 1e-4, "disturbance": 0.01}, {"control.boundary_layer": 0.01}),
+        ("regulation", {"u_max": 0.3}, {"control.rate_limit": 0.2}),
+    ],
+)
+def test_fast_loop_matches(mode, plant_over, ctrl_over):
+    (c1, p1, r1), (c2, p2, r2) = _pair(mode, plant_over, ctrl_over)
+    a = run_closed_loop(c1, p1, r1, 4.0)
+    b = run_closed_loop_fast(c2, p2, r2, 4.0)
+    for k in ("theta", "theta_c", "theta_t", "tip_true", "sigma"):
+        np.testing.assert_allclose(getattr(b, k), getattr(a, k), rtol=0, atol=1e-9, err_msg=k)
+    np.testing.assert_allclose(b.u, a.u, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(p2.x, p1.x, rtol=0, atol=1e-9)
