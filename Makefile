@@ -32,6 +32,7 @@ bench: $(STAMP)
 figures: $(STAMP)
 	$(BIN)/python scripts/demo.py --scenario regulation --out docs/figures/regulation
 	$(BIN)/python scripts/demo.py --scenario tracking --out docs/figures/tracking
+	rm -rf docs/figures/*/bag docs/figures/*/*.log
 
 clean:
 	rm -rf build install log out .pytest_cache

@@ -140,6 +140,12 @@ def cmd_tune(a: argparse.Namespace) -> int:
         print(f"restart {i + 1}/{a.restarts}: cost {f:.6f} (best {best:.6f})", file=sys.stderr, flush=True)
 
     res = tune_observer(md, n, nt, F, 1.0 / params["rate_hz"], restarts=a.restarts, seed=a.seed, progress=progress)
+    if a.polish:
+        from .tuning import polish_observer
+
+        print("stage 2: polishing on the simulated scenarios (minutes) ...", file=sys.stderr, flush=True)
+        res = polish_observer(md, n, nt, S, F, 1.0 / params["rate_hz"], res.observer, u_max=params["control.u_max"],
+                              progress=lambda i, f: print(f"polish round {i + 1}: cost {f:.4f}", file=sys.stderr, flush=True))
     o = res.observer
     params["observer.order"] = o.order
     from scipy import linalg as _la
@@ -234,6 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--truth-modes", type=int, default=0)
     p.add_argument("--restarts", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--polish", action="store_true", help="second stage: minimise the simulated late tip error (docs/design.md)")
     p.add_argument("--out", help="write the parameters file here (default: stdout)")
     p.set_defaults(func=cmd_tune)
 

@@ -56,37 +56,28 @@ def paper_figures(
     plt.close(fig)
     paths.append(p)
 
-    fig, ax = plt.subplots(figsize=(7.5, 3.5))
-    ax.plot(t, cols["sigma"], lw=1.2, label=r"$\hat\sigma$")
-    if overlay is not None and "sigma" in overlay:
-        ax.plot(overlay["t"], overlay["sigma"], "--", lw=1.0, label=overlay_label)
-    ax.axhline(0.0, color="k", lw=0.6)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(r"sliding variable $\sigma$")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(f"Sliding surface{': ' + title if title else ''}")
-    fig.tight_layout()
-    p = out / "sliding.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(p)
-
-    fig, ax = plt.subplots(figsize=(7.5, 3.5))
-    ax.plot(t, cols["u"], lw=1.0, label=r"torque $u$ applied")
-    if overlay is not None and "u" in overlay:
-        ax.plot(overlay["t"], overlay["u"], "--", lw=1.0, label=overlay_label)
-    if u_max:
-        for s in (-1, 1):
-            ax.axhline(s * u_max, color="r", lw=0.6, ls=":")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("N m")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(f"Control input{': ' + title if title else ''}")
-    fig.tight_layout()
-    p = out / "control.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(p)
+    suffix = f": {title}" if title else ""
+    paths.append(_one(plt, t, cols["sigma"], r"$\hat\sigma$", overlay, "sigma", overlay_label, r"sliding variable $\sigma$",
+                      f"Sliding surface{suffix}", out / "sliding.png", [0.0]))
+    paths.append(_one(plt, t, cols["u"], r"torque $u$ applied", overlay, "u", overlay_label, "N m",
+                      f"Control input{suffix}", out / "control.png", [-u_max, u_max] if u_max else []))
     return paths
+
+
+def _one(plt, t, y, label, overlay, key, overlay_label, ylabel, title, path, hlines):
+    """One signal against time, with an optional overlay and reference lines."""
+    fig, ax = plt.subplots(figsize=(7.5, 3.5))
+    ax.plot(t, y, lw=1.1, label=label)
+    if overlay is not None and key in overlay:
+        ax.plot(overlay["t"], overlay[key], "--", lw=1.0, label=overlay_label)
+    for h in hlines:
+        ax.axhline(h, color="k" if h == 0.0 else "r", lw=0.6, ls="-" if h == 0.0 else ":")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

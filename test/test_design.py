@@ -274,3 +274,16 @@ def test_continuous_N_gives_the_same_design_at_other_rates():
     p["observer.N"] = np.diag(np.exp(np.diag(np.array(_shipped()["observer.N"]).reshape(4, 4)) * 1e-3)).ravel().tolist()
     with pytest.raises(DesignError, match="truth model is unstable"):
         build_design(p)
+
+
+def test_tune_from_shipped_start_stays_valid_and_robust():
+    from flexlink_control.tuning import tune_observer
+
+    p = _shipped()
+    d = build_design(p)
+    md = modal_from_table(**PAPER_TABLE1, J=J, length=1.0, zeta=0.05)
+    z0 = np.concatenate([np.log(-np.diag(np.array(p["observer.N"]).reshape(4, 4))), np.array(p["observer.L"])])
+    res = tune_observer(md, 2, 5, d.F, 1e-3, restarts=1, start=z0)
+    v = verify_observer(res.observer, d.Ad, d.Bd, d.design_model.C, d.F)
+    assert v.failures() == []
+    assert all(r < 1.0 for r in res.rho.values()), res.rho  # stable at every frequency scale

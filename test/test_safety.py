@@ -84,6 +84,7 @@ def test_position_limit_latches_safe_stop(loop):
     assert stepped
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered")
 def test_non_finite_torque_never_returned(loop):
     feed(loop, 0)
     # Poison the observer state from outside: the loop must not pass the result on.

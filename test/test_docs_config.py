@@ -1,0 +1,42 @@
+"""Docs and configs say what the code does; the core stays free of ROS."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from flexlink_control.params import FO_SMC_PARAMS, PLANT_PARAMS, load_params_file, merge_defaults
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_readme_parameter_tables_up_to_date():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import param_docs
+
+    text = (ROOT / "README.md").read_text()
+    assert param_docs.render(text) == text, "run: python scripts/param_docs.py --write"
+
+
+@pytest.mark.parametrize("node, schema", [("fo_smc", FO_SMC_PARAMS), ("plant_sim", PLANT_PARAMS)])
+def test_shipped_config_equals_schema_defaults(node, schema):
+    given = load_params_file(ROOT / "config" / f"{node}.yaml", node)
+    merged = merge_defaults(schema, given)  # unknown names or wrong types raise
+    defaults = {s.name: s.default for s in schema}
+    differ = {k: (merged[k], defaults[k]) for k in given if merged[k] != defaults[k]}
+    assert not differ, "a plain `ros2 run` (schema defaults) must run the shipped design"
+
+
+def test_core_does_not_import_ros():
+    code = (
+        "import sys\n"
+        "import flexlink_control.model, flexlink_control.design, flexlink_control.controller, flexlink_control.safety\n"
+        "import flexlink_control.simulate, flexlink_control.assembly, flexlink_control.tuning, flexlink_sim.plant\n"
+        "import flexlink_control.cli\n"
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosbags', 'sensor_msgs', 'std_msgs')]\n"
+        "print(bad); sys.exit(1 if bad else 0)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
