@@ -59,7 +59,7 @@ def test_record_counts_match_publishers_realtime(tmp_path):
     assert counts["/joint_states"] == n  # every measurement the plant published
     assert counts["/plant_sim/ground_truth"] == n
     assert counts["/effort_controller/commands"] == published["commands"]  # incl. the watchdog's zeros after the run
-    assert counts["/fo_smc/signals"] == published["signals"] == st["commands"]
+    assert counts["/fo_smc/signals"] == published["signals"] == n  # one control step per measurement
     # Read back: report from the bag.
     out = tmp_path / "report"
     r = flexlink("report", str(bag), "--out", str(out), "--overlay")

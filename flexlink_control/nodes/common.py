@@ -80,6 +80,12 @@ def run_main(make_and_run: Callable[[], int], args=None) -> int:
         code = make_and_run() or 0
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
+    except Exception:  # noqa: BLE001
+        # A publish or wait racing a SIGINT/SIGTERM raises rclpy's RCLError on the
+        # invalidated context: that is a clean stop, anything else is not.
+        if rclpy.ok():
+            raise
+        code = 0
     finally:
         if rclpy.ok():
             rclpy.shutdown()

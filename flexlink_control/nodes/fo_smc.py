@@ -216,7 +216,12 @@ class FoSmcNode(LifecycleNode):
         data = self._cmd_data
         data[self._cmd_index] = u
         self._cmd.data = data
-        self.cmd_pub.publish(self._cmd)
+        try:
+            self.cmd_pub.publish(self._cmd)
+        except Exception:  # noqa: BLE001 - rclpy's RCLError once a signal has shut the context down
+            if rclpy.ok(context=self.context):
+                raise
+            return
         self.published["commands"] += 1
 
     def _on_reference(self, msg: Float64MultiArray) -> None:
