@@ -17,7 +17,7 @@ CFG = ROOT / "config"
 
 def run(duration, executor):
     tmp = Path(tempfile.mkdtemp())
-    env = dict(os.environ, ROS_DOMAIN_ID=str(200 + os.getpid() % 30), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(ROOT))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(1 + os.getpid() % 101), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(ROOT))
     stats = tmp / "stats.json"
     ctrl = subprocess.Popen([PY, "-m", "flexlink_control.nodes.fo_smc", "--ros-args", "--params-file", str(CFG / "fo_smc.yaml"), "-p", "use_sim_time:=true", "-p", f"executor:={executor}"],
                             env=env, stdout=open(tmp / "ctrl.log", "w"), stderr=subprocess.STDOUT)

@@ -24,7 +24,7 @@ def main():
     ap.add_argument("--duration", type=float, default=60.0)
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp())
-    env = dict(os.environ, ROS_DOMAIN_ID=str(180 + os.getpid() % 20), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(ROOT))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(1 + os.getpid() % 101), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(ROOT))
     ctrl = subprocess.Popen([PY, "-m", "flexlink_control.nodes.fo_smc", "--ros-args", "--params-file", str(CFG / "fo_smc.yaml")], env=env,
                             stdout=open(tmp / "ctrl.log", "w"), stderr=subprocess.STDOUT)
     ready = tmp / "ready"

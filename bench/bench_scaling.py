@@ -13,7 +13,7 @@ import numpy as np
 
 from common import ROOT, save, stats_us, timed
 from flexlink_control.controller import FOSMC
-from flexlink_control.design import discretize, functional_matrix, observer_from_free, surface_from_poles
+from flexlink_control.design import discretize, functional_matrix, observer_from_free, rest_state_map, surface_from_poles
 from flexlink_control.model import PAPER_PHYSICAL, PhysicalParams, compute_modes, state_space
 from flexlink_sim.plant import Plant
 
@@ -38,7 +38,7 @@ def main(n_calls=5000):
         v = nx - 2
         N = np.diag(np.exp(-np.linspace(20.0, 80.0, v) * 1e-3))
         o = observer_from_free(Ad, Bd, dm.C, F, N, rng.standard_normal((v, 2)), 1e-3)
-        c = FOSMC(o, S, S.GB(dm.B), nd + 1, x0_map=o.T @ np.linalg.pinv(dm.C))
+        c = FOSMC(o, S, S.GB(dm.B), nd + 1, x0_map=o.T @ rest_state_map(dm.C))
         t = timed(lambda: c.step(0.4, 0.41, math.pi / 4), n_calls)
         ctrl_rows.append({"design_modes": nd, "observer_order": v, **stats_us(t)})
     save("scaling", {"plant_step": plant_rows, "controller_step": ctrl_rows})

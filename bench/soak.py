@@ -39,7 +39,7 @@ def rss_kb(pid: int) -> int:
 
 def soak(duration: float, *, fault: bool = False, window: float = 10.0, domain: int | None = None, quiet=False) -> dict:
     tmp = Path(tempfile.mkdtemp())
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain or (230 - os.getpid() % 20)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(ROOT))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain or (1 + os.getpid() % 101)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(ROOT))
     ctrl = subprocess.Popen([PY, "-m", "flexlink_control.nodes.fo_smc", "--ros-args", "--params-file", str(CFG / "fo_smc.yaml")],
                             env=env, stdout=open(tmp / "ctrl.log", "w"), stderr=subprocess.STDOUT)
 

@@ -28,6 +28,7 @@ from .design import (
     surface_from_poles,
     verify_observer,
     darouach_order_q,
+    rest_state_map,
 )
 from .errors import ConfigError, DesignError, FlexlinkError
 from .model import ModalData, PhysicalParams, StateSpace, compute_modes, modal_from_table, state_space
@@ -96,7 +97,8 @@ class Design:
         return self.design_model.nmodes + 1
 
     def x0_map(self) -> np.ndarray:
-        return self.observer.T @ np.linalg.pinv(self.design_model.C)
+        """eta_0 = T x_rest(y): the observer's start from the first measurement (see rest_state_map)."""
+        return self.observer.T @ rest_state_map(self.design_model.C)
 
     def report(self) -> dict:
         """Everything ``flexlink design --json`` prints."""

@@ -61,7 +61,8 @@ class FOSMC:
         Largest torque change per sample [N m/sample], ``inf`` for none.
     x0_map : ndarray, shape (v, 2)
         Maps the first measurement to the initial observer state
-        (``T C^+``: the state of least norm consistent with y, at rest).
+        (``T x_rest(y)``: the state at rest with the least deflection that
+        explains y, :func:`~flexlink_control.design.rest_state_map`).
     """
 
     def __init__(

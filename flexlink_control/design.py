@@ -53,6 +53,9 @@ __all__ = [
     "closed_loop_matrix",
     "spectral_radius",
     "smallest_feasible_order",
+    "rest_state_map",
+    "composite_matrix",
+    "sliding_poles",
 ]
 
 #: Relative tolerance of the theorem's equality conditions.
@@ -294,6 +297,28 @@ def darouach_order_q(A: np.ndarray, C: np.ndarray, F: np.ndarray, *, discrete: b
         out.update(exact=False, N_eigenvalues=None, unstable_eigenvalues=np.array([]),
                    feasible=None)
     return out
+
+
+def rest_state_map(C: np.ndarray) -> np.ndarray:
+    """Map a measurement y = [theta_c, theta_t] to the state at rest with the least deflection.
+
+    Of all states x = [theta, p, 0, 0] with C x = y, the one with the least sum p_i^2:
+    with a = c_1 - c_2 (the rows of C over the modal coordinates),
+    p = a (y_c - y_t) / |a|^2 and theta = y_c - c_1 . p.  A link at rest and
+    undeformed (y_c = y_t) is estimated exactly, which is what matters when the
+    observer restarts after a watchdog trip.  Shape (nstates, 2).
+    """
+    nx = C.shape[1]
+    nq = nx // 2
+    c1, c2 = C[0, 1:nq], C[1, 1:nq]
+    a = c1 - c2
+    aa = float(a @ a)
+    M = np.zeros((nx, 2))
+    if aa > 0.0:
+        M[1:nq, 0] = a / aa
+        M[1:nq, 1] = -a / aa
+    M[0, :] = np.array([1.0, 0.0]) - c1 @ M[1:nq, :]
+    return M
 
 
 def closed_loop_matrix(obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray) -> np.ndarray:

@@ -8,8 +8,9 @@ sample by sample, what may be commanded:
   observer, and the last command is repeated (a lockstep plant proceeds, a
   hardware driver that expects one command per cycle gets one);
 * a watchdog: no valid measurement for ``watchdog_timeout`` seconds makes the
-  command the safe torque, and the observer is re-initialised from the first
-  valid measurement after that;
+  command the safe torque; when measurements return after more than
+  ``reinit_after`` seconds the observer is re-initialised from the first one
+  (the rest state), after a shorter gap it simply continues;
 * position limits on the tip and hub angles latch a safe stop (the safe
   torque) until :meth:`clear_stop`;
 * a non-finite torque is never returned: the safe torque is, and the
@@ -30,6 +31,7 @@ REJECT_REASONS = ("non_finite", "missing_joint", "stamp_repeated", "stamp_out_of
 @dataclass(frozen=True)
 class SafetyConfig:
     watchdog_timeout: float = 0.01  # s
+    reinit_after: float = 0.1  # s: a longer gap restarts the observer from the rest state
     safe_torque: float = 0.0  # N m
     max_jump: float = 0.5  # rad per sample
     tip_limits: tuple[float, float] = (-math.pi, math.pi)
@@ -44,6 +46,7 @@ class Counters:
     non_finite_torque: int = 0
     limit_stops: int = 0
     reinitialisations: int = 0
+    resumed_without_reinit: int = 0
 
 
 class SafeLoop:
@@ -56,6 +59,7 @@ class SafeLoop:
         self.last_stamp: int | None = None  # ns
         self.last_y: tuple[float, float] | None = None
         self.last_valid_time: float | None = None
+        self.last_valid_time_before: float | None = None
         self.last_command = 0.0
         self.watchdog_tripped = False
         self.stopped: str | None = None  # reason of a latched safe stop
@@ -89,11 +93,17 @@ class SafeLoop:
                 return self.reject("implausible_jump"), False
         self.last_stamp = stamp_ns
         self.last_y = (yc, yt)
+        self.last_valid_time_before = self.last_valid_time
         self.last_valid_time = now
         if self.watchdog_tripped:
             self.watchdog_tripped = False
-            self.controller.reset((yc, yt))
-            self.count.reinitialisations += 1
+            if self.last_valid_time_before is None or now - self.last_valid_time_before > self.config.reinit_after:
+                self.controller.reset((yc, yt))
+                self.count.reinitialisations += 1
+            else:
+                # A short gap (a stalled process, a hiccup): the observer's state is still close;
+                # restarting it from rest would kick a moving arm.
+                self.count.resumed_without_reinit += 1
         lo, hi = self.config.tip_limits
         hlo, hhi = self.config.hub_limits
         if self.stopped is None and not (lo <= yt <= hi and hlo <= yc <= hhi):

@@ -179,7 +179,9 @@ def polish_observer(
         off.append((A_, B_, ts.C))
     x0 = PAPER_X0 if x0 is None else x0
     v = start.order
-    Cp = np.linalg.pinv(dm.C)
+    from .design import rest_state_map
+
+    Cp = rest_state_map(dm.C)
 
     def build(z):
         N = np.diag(np.exp(-np.exp(z[:v]) * dt))

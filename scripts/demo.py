@@ -56,7 +56,7 @@ def main() -> int:
         shutil.rmtree(out)
     out.mkdir(parents=True)
     env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+    env.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     cfg = ROOT / "config"

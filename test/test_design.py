@@ -287,3 +287,20 @@ def test_tune_from_shipped_start_stays_valid_and_robust():
     v = verify_observer(res.observer, d.Ad, d.Bd, d.design_model.C, d.F)
     assert v.failures() == []
     assert all(r < 1.0 for r in res.rho.values()), res.rho  # stable at every frequency scale
+
+
+def test_rest_state_map_least_deflection(paper):
+    from flexlink_control.design import rest_state_map
+
+    _, d2, _, _, _ = paper
+    M = rest_state_map(d2.C)
+    # an undeformed link at rest is recovered exactly
+    np.testing.assert_allclose(M @ np.array([0.7, 0.7]), [0.7, 0, 0, 0, 0, 0], atol=1e-15)
+    # any y is explained, with zero velocities and the least modal deflection
+    y = np.array([0.4, 0.43])
+    x = M @ y
+    np.testing.assert_allclose(d2.C @ x, y, atol=1e-14)
+    assert np.all(x[3:] == 0.0)
+    a = d2.C[0, 1:3] - d2.C[1, 1:3]
+    p_other = x[1:3] + 0.01 * np.array([a[1], -a[0]])  # another p on the same constraint line
+    assert np.linalg.norm(x[1:3]) < np.linalg.norm(p_other)

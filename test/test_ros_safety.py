@@ -111,6 +111,7 @@ def test_watchdog_zero_torque_diagnostics_and_resume(tmp_path):
             assert drv.spin_until(lambda: drv.last_diag() is not None and drv.last_diag().level == bytes([2]), 2.0), procs["ctrl"].output()
             assert "watchdog" in drv.last_diag().message
             assert len(drv.msgs["cmd"]) > n0 and drv.msgs["cmd"][-1].data[0] == 0.0
+            drv.spin_until(lambda: False, 0.3)  # longer than safety.reinit_after: a restart from rest
             # Measurements return: commanding resumes, the observer was re-initialised.
             n1 = len(drv.msgs["cmd"])
             drv.stream(200, pos=(0.5, 0.5))

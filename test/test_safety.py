@@ -93,3 +93,17 @@ def test_non_finite_torque_never_returned(loop):
     assert u == 0.0 and loop.count.non_finite_torque == 1
     u, stepped = feed(loop, 2)
     assert stepped and math.isfinite(u)
+
+
+def test_short_gap_resumes_without_reinit(loop):
+    for k in range(10):
+        feed(loop, k)
+    assert loop.check_watchdog(0.009 + 0.02)
+    eta = loop.controller.eta.copy()
+    c = loop.controller
+    u, stepped = feed(loop, 40, (0.41, 0.41), t=0.04)  # a 31 ms gap: shorter than reinit_after
+    assert stepped and loop.count.reinitialisations == 0 and loop.count.resumed_without_reinit == 1
+    # the observer continued from its own state, not from the rest state
+    y = np.array([0.41, 0.41])
+    expected = c.observer.N @ eta + c.observer.L @ y + c.observer.H[:, 0] * u
+    np.testing.assert_allclose(c.eta, expected, rtol=1e-12)

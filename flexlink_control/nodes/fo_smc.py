@@ -45,6 +45,7 @@ NODE_PARAMS = [
     ParamSpec("executor", "events", "'events' (rclpy.experimental.EventsExecutor) or 'single' (SingleThreadedExecutor)", "", True),
     ParamSpec("publish_signals", True, "Publish ~/signals for recording and plotting", "", True),
     ParamSpec("safety.watchdog_periods", 10, "Command the safe torque when no valid measurement arrived for this many control periods", "periods", True),
+    ParamSpec("safety.reinit_after", 0.1, "After a watchdog trip, restart the observer from the rest state only if the gap was longer than this", "s", True),
     ParamSpec("safety.safe_torque", 0.0, "Torque commanded by the watchdog, a safe stop and deactivation", "N m", True),
     ParamSpec("safety.max_jump", 0.5, "Reject a measurement that moved more than this since the previous one", "rad", True),
     ParamSpec("safety.tip_limits", [-math.pi, math.pi], "Safe stop (latched until re-activation) when theta_t leaves [min, max]", "rad", True),
@@ -81,6 +82,7 @@ class FoSmcNode(LifecycleNode):
         self.cmd_pub = None
         self.sig_pub = None
         self.published = {"commands": 0, "signals": 0}
+        self._reinits_seen = 0
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -118,6 +120,7 @@ class FoSmcNode(LifecycleNode):
             hlo, hhi = p["safety.hub_limits"]
             cfg = SafetyConfig(
                 watchdog_timeout=p["safety.watchdog_periods"] * self.design.dt,
+                reinit_after=p["safety.reinit_after"],
                 safe_torque=p["safety.safe_torque"],
                 max_jump=p["safety.max_jump"],
                 tip_limits=(lo, hi),
@@ -265,7 +268,9 @@ class FoSmcNode(LifecycleNode):
             self.sig_pub.publish(s)
             self.published["signals"] += 1
         if was is not None and not loop.watchdog_tripped:
-            self.get_logger().info("measurements are back: observer re-initialised, commanding again")
+            how = "observer re-initialised" if loop.count.reinitialisations > self._reinits_seen else "short gap, observer continues"
+            self._reinits_seen = loop.count.reinitialisations
+            self.get_logger().info(f"measurements are back: {how}, commanding again")
             self._publish_diagnostics()
 
     def _on_watchdog_timer(self) -> None:
@@ -294,7 +299,8 @@ class FoSmcNode(LifecycleNode):
             c = self.loop.count
             values = [KeyValue(key="steps", value=str(c.steps)), KeyValue(key="watchdog_trips", value=str(c.watchdog_trips)),
                       KeyValue(key="limit_stops", value=str(c.limit_stops)), KeyValue(key="non_finite_torque", value=str(c.non_finite_torque)),
-                      KeyValue(key="reinitialisations", value=str(c.reinitialisations)), KeyValue(key="last_command", value=f"{self.loop.last_command:.6g}")]
+                      KeyValue(key="reinitialisations", value=str(c.reinitialisations)),
+                      KeyValue(key="resumed_without_reinit", value=str(c.resumed_without_reinit)), KeyValue(key="last_command", value=f"{self.loop.last_command:.6g}")]
             values += [KeyValue(key=f"rejected_{k}", value=str(v)) for k, v in c.rejected.items()]
         st.level = bytes([level])
         st.message = message
