@@ -289,7 +289,7 @@ def report(bag: str | Path, out: str | Path, *, overlay: bool = False, controlle
     cols = tr.as_columns()
     if "theta" not in run:
         cols.pop("theta")
-    paper_figures(cols, out, title=f"ROS run {Path(bag).name}", overlay=ov, u_max=float(np.max(np.abs(run["u"]))) or None)
+    paper_figures(cols, out, title=f"ROS run{(', ' + scenario) if scenario else ''}", overlay=ov, u_max=float(np.max(np.abs(run["u"]))) or None)
     (out / "metrics.json").write_text(json.dumps(_clean(m), indent=2) + "\n")
     return m
 

@@ -31,7 +31,8 @@ def _closed_loop_with_recorder(tmp_path, *, timing, duration, storage="mcap", st
     bag = tmp_path / "bag"
     ready = tmp_path / "ready"
     stats = tmp_path / "stats.json"
-    with processes(("ctrl", node_cmd("flexlink_control.nodes.fo_smc", CONFIG / "fo_smc.yaml")), domain_id=dom, tmp=tmp_path) as procs:
+    ctrl_over = {"use_sim_time": "true"} if timing == "lockstep" else {}  # the watchdog follows simulated time
+    with processes(("ctrl", node_cmd("flexlink_control.nodes.fo_smc", CONFIG / "fo_smc.yaml", overrides=ctrl_over)), domain_id=dom, tmp=tmp_path) as procs:
         rec = Proc([*FLEXLINK, "record", "--out", str(bag), "--storage", storage, "--ready-file", str(ready), "--wait-publishers", "/fo_smc/signals", "/effort_controller/commands", "--json"], env, tmp_path / "record.log")
         try:
             t_end = time.monotonic() + 60
