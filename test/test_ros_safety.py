@@ -98,7 +98,8 @@ def _ctrl(**over):
 
 def test_watchdog_zero_torque_diagnostics_and_resume(tmp_path):
     dom = new_domain_id()
-    with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path) as procs:
+    # 50 ms: no false trip from a stall of this test's own Python driver while it streams
+    with processes(("ctrl", _ctrl(**{"safety.watchdog_periods": 50})), domain_id=dom, tmp=tmp_path) as procs:
         drv = Driver(dom)
         try:
             drv.wait_connected()
@@ -181,7 +182,7 @@ def test_runtime_parameters_verified(tmp_path):
 
 def test_lifecycle_without_autostart(tmp_path):
     dom = new_domain_id()
-    with processes(("ctrl", _ctrl(autostart="false")), domain_id=dom, tmp=tmp_path) as procs:
+    with processes(("ctrl", _ctrl(autostart="false", **{"safety.watchdog_periods": 50})), domain_id=dom, tmp=tmp_path) as procs:
         drv = Driver(dom)
         try:
             st = drv.call(GetState, "/fo_smc/get_state", GetState.Request(), timeout=60)
