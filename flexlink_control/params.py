@@ -53,8 +53,8 @@ PAPER_J = 0.002 + 0.5 / 3.0
 MODEL_PARAMS = [
     ParamSpec("model.source", "table", "Modal source: 'table' (omega, phi_prime_0, phi_tip given) or 'physics' (computed from rho, length, EI, J0, m_p, J_p)", read_only=True),
     ParamSpec("model.omega", [20.53, 55.88, 101.36, 177.66, 286.84], "Natural frequencies, table source (paper Table 1)", "rad/s", True),
-    ParamSpec("model.phi_prime_0", [32.8184, 10.4096, 6.1588, 3.8529, 2.4422], "Mode slopes at the hub phi_i'(0), table source (paper Table 1)", "1/m", True),
-    ParamSpec("model.phi_tip", [0.3214, -1.6407, 2.4586, -2.3010, 2.1568], "Mode values at the tip phi_i(l), table source (paper Table 1)", "-", True),
+    ParamSpec("model.phi_prime_0", [32.8184, 10.4096, 6.1588, 3.8529, 2.4422], "Mode slopes at the hub phi_i'(0), table source (paper Table 1)", "1/(m sqrt(kg))", True),
+    ParamSpec("model.phi_tip", [0.3214, -1.6407, 2.4586, -2.3010, 2.1568], "Mode values at the tip phi_i(l), table source (paper Table 1)", "1/sqrt(kg)", True),
     ParamSpec("model.J", 0.0, "Total inertia J for the table source; 0 computes J0 + rho l^3/3 + J_p + m_p l^2", "kg m^2", True),
     ParamSpec("model.rho", 0.5, "Linear mass density", "kg/m", True),
     ParamSpec("model.length", 1.0, "Link length l", "m", True),

@@ -108,13 +108,15 @@ def main() -> int:
     m = json.loads((out / "metrics.json").read_text())
     st = json.loads((out / "plant_stats.json").read_text())
     tm = m["timing"]
-    print(f"demo: {a.scenario} done. |theta_t - theta_d| < 1 mrad from t = {m['settling_time_1mrad']} s on; "
+    st_s = m["settling_time_1mrad"]
+    st_txt = f"{st_s:.3f} s on" if isinstance(st_s, (int, float)) else "never (within the run)"
+    print(f"demo: {a.scenario} done. |theta_t - theta_d| < 1 mrad from t = {st_txt}; "
           f"final tip error {m['final_tip_error'] * 1e3:.3f} mrad; peak torque {m['peak_torque']:.3f} N m")
     print(f"demo: loop: {st['measurements']} measurements at {st['measurement_rate_hz']:.1f} Hz, {st['late_commands']} late commands, "
           f"latency p50 {st['latency_p50_us']:.0f} us p99 {st['latency_p99_us']:.0f} us; bag: {tm['measurements']} measurements, {tm['controller_steps']} controller steps")
     d = m.get("offline_comparison", {})
     if d:
-        print(f"demo: largest difference from the offline simulation: tip {d.get('max_abs_diff_theta_t', float('nan')) * 1e3:.3f} mrad, torque {d.get('max_abs_diff_u', float('nan')):.3g} N m")
+        print(f"demo: largest difference from the offline simulation: tip {d.get('max_abs_diff_theta_t', float('nan')) * 1e3:.3f} mrad, torque {d.get('max_abs_diff_u', float('nan')):.3f} N m")
     print(f"demo: figures {out}/positions.png, sliding.png, control.png; bag {out}/bag")
     return 0
 
