@@ -111,8 +111,8 @@ def main():
             out += [f"Of the {k['watchdog_trips']} watchdog trips, one is the end of the run (the plant stops); the other {k['watchdog_trips'] - 1} are "
                     "false alarms: gaps of more than 10 ms between measurements (the largest latency above is "
                     f"{k['latency_max_us'] / 1e3:.0f} ms), from either Python process being descheduled on this shared 2-core machine. Each one "
-                    "commands the safe torque for a moment (this run predates `safety.reinit_after`: each trip also restarted the observer; now a gap "
-                    "under 0.1 s lets it continue); the loop recovered every time and nothing was lost. "
+                    "commands the safe torque for a moment; after a gap under `safety.reinit_after` (0.1 s) the observer continues, after a longer one it "
+                    "restarts from the rest state; the loop recovered every time and nothing was lost. "
                     "On a machine like this one, raise `safety.watchdog_periods` (20-50); on a real-time host the default of 10 periods is the "
                     "intended setting.", ""]
     (ROOT / "docs" / "performance.md").write_text("\n".join(out) + "\n")

@@ -278,3 +278,26 @@ def test_plant_killed_and_restarted(tmp_path):
     x = np.array(st["final_state"])
     tip = x[0] + np.dot([0.3214, -1.6407, 2.4586, -2.3010, 2.1568], x[1:6])
     assert abs(tip - math.pi / 4) < 1e-3, tip
+
+
+def test_reference_from_topic(tmp_path):
+    dom = new_domain_id()
+    with processes(("ctrl", _ctrl(**{"reference.mode": "topic", "safety.watchdog_periods": 50})), domain_id=dom, tmp=tmp_path) as procs:
+        drv = Driver(dom)
+        try:
+            ref_pub = drv.node.create_publisher(Float64MultiArray, "/fo_smc/reference", 10)
+            drv.wait_connected()
+            assert drv.spin_until(lambda: ref_pub.get_subscription_count() > 0, 30)
+            ref_pub.publish(Float64MultiArray(data=[0.5, 0.0, 0.0]))
+            drv.spin_until(lambda: False, 0.3)
+            drv.stream(100)
+            assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 100, 5)
+        finally:
+            drv.close()
+    from flexlink_control.assembly import build_controller, build_design
+    from flexlink_control.params import load_params_file
+
+    c = load_params_file(CONFIG / "fo_smc.yaml", "fo_smc")
+    ctrl = build_controller(build_design(c), c)
+    expected = [ctrl.step(0.4, 0.4, 0.5).u_applied for _ in range(100)]
+    np.testing.assert_allclose([m.data[0] for m in drv.msgs["cmd"][:100]], expected, rtol=0, atol=1e-12)
