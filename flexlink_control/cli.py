@@ -68,17 +68,17 @@ def cmd_modal(a: argparse.Namespace) -> int:
 
 
 def _controller_params(path: str | None) -> dict:
-    from .params import load_params_file
+    from .params import FO_SMC_NODE_PARAMS, load_params_file, strip_node_params
     from .resources import config_path
 
-    return load_params_file(path or config_path("fo_smc.yaml"), "fo_smc")
+    return strip_node_params(load_params_file(path or config_path("fo_smc.yaml"), "fo_smc"), FO_SMC_NODE_PARAMS)
 
 
 def _plant_params(path: str | None) -> dict:
-    from .params import load_params_file
+    from .params import PLANT_NODE_PARAMS, load_params_file, strip_node_params
     from .resources import config_path
 
-    return load_params_file(path or config_path("plant_sim.yaml"), "plant_sim")
+    return strip_node_params(load_params_file(path or config_path("plant_sim.yaml"), "plant_sim"), PLANT_NODE_PARAMS)
 
 
 def cmd_design(a: argparse.Namespace) -> int:

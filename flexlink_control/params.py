@@ -18,7 +18,7 @@ import yaml
 
 from .errors import ConfigError
 
-__all__ = ["ParamSpec", "MODEL_PARAMS", "FO_SMC_PARAMS", "PLANT_PARAMS", "load_params_file", "merge_defaults", "flatten"]
+__all__ = ["ParamSpec", "MODEL_PARAMS", "FO_SMC_PARAMS", "PLANT_PARAMS", "FO_SMC_NODE_PARAMS", "PLANT_NODE_PARAMS", "strip_node_params", "load_params_file", "merge_defaults", "flatten"]
 
 
 @dataclass(frozen=True)
@@ -120,6 +120,36 @@ PLANT_PARAMS = MODEL_PARAMS + [
 ]
 
 
+#: Parameters of the fo_smc node that are not part of the design (executor, safety, real time).
+FO_SMC_NODE_PARAMS = [
+    ParamSpec("autostart", True, "Configure and activate at start-up (a plain ros2 run just works)", "", True),
+    ParamSpec("executor", "events", "'events' (rclpy.experimental.EventsExecutor) or 'single' (SingleThreadedExecutor)", "", True),
+    ParamSpec("publish_signals", True, "Publish ~/signals for recording and plotting", "", True),
+    ParamSpec("safety.watchdog_periods", 10, "Command the safe torque when no valid measurement arrived for this many control periods", "periods", True),
+    ParamSpec("safety.reinit_after", 0.1, "After a watchdog trip, restart the observer from the rest state only if the gap was longer than this", "s", True),
+    ParamSpec("safety.safe_torque", 0.0, "Torque commanded by the watchdog, a safe stop and deactivation", "N m", True),
+    ParamSpec("safety.max_jump", 0.5, "Reject a measurement that moved more than this since the previous one", "rad", True),
+    ParamSpec("safety.tip_limits", [-math.pi, math.pi], "Safe stop (latched until re-activation) when theta_t leaves [min, max]", "rad", True),
+    ParamSpec("safety.hub_limits", [-1000.0, 1000.0], "Safe stop when theta_c leaves [min, max] (default: effectively none)", "rad", True),
+    ParamSpec("rt.gc", "freeze", "'freeze': no cyclic garbage collection in the loop (default); 'default': Python's collector", "", True),
+    ParamSpec("rt.priority", 0, "SCHED_FIFO priority for the process (0: normal scheduling; needs CAP_SYS_NICE)", "", True),
+    ParamSpec("rt.cpus", [-1.0], "CPUs to pin the process to; [-1] for no pinning (default)", "", True),
+    ParamSpec("diagnostics_period", 1.0, "Period of /diagnostics (also published on every change)", "s", True),
+]
+
+#: Parameters of the plant_sim node that are not part of the plant model.
+PLANT_NODE_PARAMS = [
+    ParamSpec("executor", "events", "'events' or 'single'", "", True),
+    ParamSpec("rt.gc", "freeze", "'freeze': no cyclic garbage collection in the loop (default); 'default': Python's collector", "", True),
+    ParamSpec("rt.priority", 0, "SCHED_FIFO priority for the process (0: normal scheduling; needs CAP_SYS_NICE)", "", True),
+    ParamSpec("rt.cpus", [-1.0], "CPUs to pin the process to; [-1] for no pinning (default)", "", True),
+    ParamSpec("stats_file", "", "Write loop statistics as JSON here at exit ('' for none)", "", True),
+    ParamSpec("latency_file", "", "Write per-sample publish times and command latencies (.npz) here at exit ('' for none)", "", True),
+    ParamSpec("wait_for_controller", 10.0, "Wait up to this long for a controller on /effort_controller/commands before starting (0: start at once)", "s", True),
+    ParamSpec("min_subscribers", 1, "Start only when /joint_states has this many subscribers (controller plus recorders)", "", True),
+]
+
+
 def flatten(tree: dict, prefix: str = "") -> dict:
     out: dict = {}
     for k, v in tree.items():
@@ -213,3 +243,13 @@ def _coerce(spec: ParamSpec, value: Any) -> Any:
     if not isinstance(value, (list, tuple)) or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in value):
         raise bad
     return [float(x) for x in value]
+
+
+def strip_node_params(params: dict, node_schema: list[ParamSpec]) -> dict:
+    """The parameters of a node's file without its node-only ones (and use_sim_time).
+
+    One parameters file serves the node and the offline tools: these keys
+    configure the node (executor, safety, real time), not the design or the plant.
+    """
+    names = {s.name for s in node_schema} | {"use_sim_time"}
+    return {k: v for k, v in params.items() if k not in names}

@@ -40,16 +40,7 @@ from flexlink_control.params import PLANT_PARAMS, ParamSpec
 
 __all__ = ["PlantSimNode", "main"]
 
-NODE_PARAMS = [
-    ParamSpec("executor", "events", "'events' or 'single'", "", True),
-    ParamSpec("rt.gc", "freeze", "'freeze': no cyclic garbage collection in the loop (default); 'default': Python's collector", "", True),
-    ParamSpec("rt.priority", 0, "SCHED_FIFO priority for the process (0: normal scheduling; needs CAP_SYS_NICE)", "", True),
-    ParamSpec("rt.cpus", [-1.0], "CPUs to pin the process to; [-1] for no pinning (default)", "", True),
-    ParamSpec("stats_file", "", "Write loop statistics as JSON here at exit ('' for none)", "", True),
-    ParamSpec("latency_file", "", "Write per-sample publish times and command latencies (.npz) here at exit ('' for none)", "", True),
-    ParamSpec("wait_for_controller", 10.0, "Wait up to this long for a controller on /effort_controller/commands before starting (0: start at once)", "s", True),
-    ParamSpec("min_subscribers", 1, "Start only when /joint_states has this many subscribers (controller plus recorders)", "", True),
-]
+from flexlink_control.params import PLANT_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
 
 class PlantSimNode(Node):

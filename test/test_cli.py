@@ -90,3 +90,15 @@ def test_simulate_writes_outputs(tmp_path):
     assert m["settling_time_1mrad"] <= 1.2
     for png in ("positions.png", "sliding.png", "control.png"):
         assert (out / png).stat().st_size > 10_000
+
+
+def test_one_file_for_node_and_cli(tmp_path):
+    # node-only parameters (safety, executor, use_sim_time) in the same file do not bother the CLI
+    text = (ROOT / "config" / "fo_smc.yaml").read_text().replace(
+        "    rate_hz: 1000.0\n", "    rate_hz: 1000.0\n    use_sim_time: false\n    executor: events\n    safety:\n      watchdog_periods: 20\n", 1)
+    f = tmp_path / "fo_smc.yaml"
+    f.write_text(text)
+    r = flexlink("design", str(f), "--json")
+    assert r.returncode == 0, r.stderr
+    r = flexlink("design", str(f).replace("fo_smc.yaml", "nope.yaml"))
+    assert r.returncode == 2

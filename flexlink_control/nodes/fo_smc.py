@@ -40,21 +40,7 @@ __all__ = ["FoSmcNode", "main", "SIGNAL_NAMES", "NODE_PARAMS"]
 
 SIGNAL_NAMES = ["sigma", "g_hat_0", "g_hat_1", "u", "u_applied", "theta_d", "dtheta_d", "ddtheta_d"]
 
-NODE_PARAMS = [
-    ParamSpec("autostart", True, "Configure and activate at start-up (a plain ros2 run just works)", "", True),
-    ParamSpec("executor", "events", "'events' (rclpy.experimental.EventsExecutor) or 'single' (SingleThreadedExecutor)", "", True),
-    ParamSpec("publish_signals", True, "Publish ~/signals for recording and plotting", "", True),
-    ParamSpec("safety.watchdog_periods", 10, "Command the safe torque when no valid measurement arrived for this many control periods", "periods", True),
-    ParamSpec("safety.reinit_after", 0.1, "After a watchdog trip, restart the observer from the rest state only if the gap was longer than this", "s", True),
-    ParamSpec("safety.safe_torque", 0.0, "Torque commanded by the watchdog, a safe stop and deactivation", "N m", True),
-    ParamSpec("safety.max_jump", 0.5, "Reject a measurement that moved more than this since the previous one", "rad", True),
-    ParamSpec("safety.tip_limits", [-math.pi, math.pi], "Safe stop (latched until re-activation) when theta_t leaves [min, max]", "rad", True),
-    ParamSpec("safety.hub_limits", [-1000.0, 1000.0], "Safe stop when theta_c leaves [min, max] (default: effectively none)", "rad", True),
-    ParamSpec("rt.gc", "freeze", "'freeze': no cyclic garbage collection in the loop (default); 'default': Python's collector", "", True),
-    ParamSpec("rt.priority", 0, "SCHED_FIFO priority for the process (0: normal scheduling; needs CAP_SYS_NICE)", "", True),
-    ParamSpec("rt.cpus", [-1.0], "CPUs to pin the process to; [-1] for no pinning (default)", "", True),
-    ParamSpec("diagnostics_period", 1.0, "Period of /diagnostics (also published on every change)", "s", True),
-]
+from flexlink_control.params import FO_SMC_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
 #: Parameters a set-parameters call may change at run time (after verification).
 RUNTIME = {s.name for s in FO_SMC_PARAMS if not s.read_only}
