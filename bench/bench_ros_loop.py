@@ -64,6 +64,7 @@ def main():
         ("fo_smc, SingleThreadedExecutor", ctrl + ["-p", "executor:=single"]),
         ("fo_smc, EventsExecutor, no ~/signals", ctrl + ["-p", "publish_signals:=false"]),
         ("floor: echo node, SingleThreadedExecutor", [PY, str(ROOT / "bench" / "echo_node.py"), "single"]),
+        ("floor: echo node, hand-written wait-set loop", [PY, str(ROOT / "bench" / "echo_waitset.py")]),
     ]
     if only:
         configs = [configs[int(i)] for i in only.split(",")]

@@ -66,7 +66,9 @@ def main():
                 "SingleThreadedExecutor (slower: default is the EventsExecutor), SCHED_FIFO 50 with one CPU per process "
                 "(p50 down to about 0.3 ms, late fraction unchanged at 0.5-0.9 %), `RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS` and "
                 "`FASTDDS_BUILTIN_TRANSPORTS=SHM` (no clear change), freezing the garbage collector (kept: no cost), not publishing ~/signals "
-                "(small gain, not worth losing the telemetry). Default kept: EventsExecutor, reliable keep-last QoS, preallocated messages, "
+                "(small gain, not worth losing the telemetry), and a hand-written wait-set loop in place of the executor (bench/echo_waitset.py, "
+                "floor only, 10 s against the EventsExecutor floor in the same run: p50 404 vs 424 us, p99 813 vs 818 us, late 0.74 vs 0.79 %: "
+                "no gain worth leaving the supported executor API). Default kept: EventsExecutor, reliable keep-last QoS, preallocated messages, "
                 "command published before telemetry. On a PREEMPT_RT kernel with `rt.priority` set, or with a C++ hardware interface, the tail is "
                 "expected to shrink; not measured here.", ""]
     ls = load("lockstep")
