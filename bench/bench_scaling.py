@@ -48,18 +48,16 @@ def main(n_calls=5000):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
-    ax[0].plot([r["modes"] for r in plant_rows], [r["median_us"] for r in plant_rows], "o-", label="median")
-    ax[0].plot([r["modes"] for r in plant_rows], [r["p99_us"] for r in plant_rows], "s--", label="p99")
-    ax[0].set_xlabel("simulated modes")
-    ax[0].set_ylabel("us per plant step (measure + step)")
-    ax[0].grid(alpha=0.3)
-    ax[0].legend()
-    ax[1].plot([r["observer_order"] for r in ctrl_rows], [r["median_us"] for r in ctrl_rows], "o-", label="median")
-    ax[1].plot([r["observer_order"] for r in ctrl_rows], [r["p99_us"] for r in ctrl_rows], "s--", label="p99")
-    ax[1].set_xlabel("observer order v")
-    ax[1].set_ylabel("us per FO-SMC step")
-    ax[1].grid(alpha=0.3)
-    ax[1].legend()
+    panels = ((plant_rows, "modes", "simulated modes", "us per plant step (measure + step)"),
+              (ctrl_rows, "observer_order", "observer order v", "us per FO-SMC step"))
+    for a, (rows, key, xlabel, ylabel) in zip(ax, panels):
+        x = [r[key] for r in rows]
+        a.plot(x, [r["median_us"] for r in rows], "o-", label="median")
+        a.plot(x, [r["p99_us"] for r in rows], "s--", label="p99")
+        a.set_xlabel(xlabel)
+        a.set_ylabel(ylabel)
+        a.grid(alpha=0.3)
+        a.legend()
     fig.tight_layout()
     out = ROOT / "docs" / "figures"
     out.mkdir(parents=True, exist_ok=True)

@@ -198,9 +198,6 @@ def merge_defaults(schema: list[ParamSpec], given: dict, *, strict: bool = True)
     specs = {s.name: s for s in schema}
     out = {s.name: s.default for s in schema}
     for name, value in given.items():
-        if name in ("use_sim_time",):
-            out[name] = value
-            continue
         if name not in specs:
             if strict:
                 raise ConfigError(f"unknown parameter {name!r}")

@@ -36,7 +36,7 @@ from std_msgs.msg import Float64MultiArray
 from flexlink_control.assembly import build_plant
 from flexlink_control.errors import FlexlinkError
 from flexlink_control.nodes.common import LOOP_QOS, TELEMETRY_QOS, declare_schema, make_executor, fatal, realtime_setup, run_main
-from flexlink_control.params import PLANT_PARAMS, ParamSpec
+from flexlink_control.params import PLANT_PARAMS, strip_node_params
 
 __all__ = ["PlantSimNode", "main"]
 
@@ -47,7 +47,7 @@ class PlantSimNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("plant_sim", **kwargs)
         self.params = declare_schema(self, PLANT_PARAMS + NODE_PARAMS)
-        pp = {k: v for k, v in self.params.items() if k not in {s.name for s in NODE_PARAMS}}
+        pp = strip_node_params(self.params, NODE_PARAMS)
         self.plant = build_plant(pp)
         self.timing = self.params["timing"]
         if self.timing not in ("realtime", "lockstep"):

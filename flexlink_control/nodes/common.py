@@ -63,13 +63,11 @@ def declare_schema(node, schema: list[ParamSpec]) -> dict:
     return out
 
 
-def spin_node(node, executor, stop: Callable[[], bool] | None = None, period: float = 0.05) -> None:
-    """``spin_once`` loop: exits on SIGINT/SIGTERM (see ros-notes) or when ``stop()``."""
+def spin_node(node, executor, period: float = 0.05) -> None:
+    """``spin_once`` loop: exits on SIGINT/SIGTERM (``EventsExecutor.spin()`` would not; ros-notes)."""
     executor.add_node(node)
     while rclpy.ok(context=node.context):
         executor.spin_once(timeout_sec=period)
-        if stop is not None and stop():
-            break
 
 
 def run_main(make_and_run: Callable[[], int], args=None) -> int:

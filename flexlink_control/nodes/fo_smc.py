@@ -31,7 +31,7 @@ from std_msgs.msg import Float64MultiArray
 
 from flexlink_control.assembly import build_controller, build_design, build_reference
 from flexlink_control.errors import FlexlinkError
-from flexlink_control.params import FO_SMC_PARAMS, ParamSpec
+from flexlink_control.params import FO_SMC_PARAMS, strip_node_params
 from flexlink_control.safety import SafeLoop, SafetyConfig
 
 from .common import LOOP_QOS, TELEMETRY_QOS, declare_schema, fatal, make_executor, realtime_setup, run_main, spin_node
@@ -50,7 +50,6 @@ class FoSmcNode(LifecycleNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("fo_smc", **kwargs)
         self.params = declare_schema(self, FO_SMC_PARAMS + NODE_PARAMS)
-        self._node_param_names = {s.name for s in NODE_PARAMS}
         self.loop: SafeLoop | None = None
         self.design = None
         self.active = False
@@ -64,7 +63,6 @@ class FoSmcNode(LifecycleNode):
         self._idx = (0, 1)
         self._t0_ns = None
         self._ref = (self.params["reference.target"], 0.0, 0.0)
-        self._diag_last = None
         self.cmd_pub = None
         self.sig_pub = None
         self.published = {"commands": 0, "signals": 0}
@@ -75,11 +73,7 @@ class FoSmcNode(LifecycleNode):
 
     # ------------------------------------------------------------------ helpers
     def _design_params(self, params: dict) -> dict:
-        d = {k: v for k, v in params.items() if k not in self._node_param_names}
-        for k in ("observer.G", "observer.D", "observer.H", "observer.T"):
-            if not d.get(k):
-                d[k] = []
-        return d
+        return strip_node_params(params, NODE_PARAMS)
 
     def _build(self, params: dict):
         dp = self._design_params(params)
@@ -243,7 +237,7 @@ class FoSmcNode(LifecycleNode):
             ref = self._ref
         else:
             ref = self.reference((ns - self._t0_ns) * 1e-9)
-        was = loop.status(0.0)[0] if loop.watchdog_tripped else None
+        was_tripped = loop.watchdog_tripped
         u, stepped = loop.on_measurement(self._now(), ns, pos[i], pos[j], ref)
         self._command(u)
         if stepped and self._pub_signals:
@@ -253,7 +247,7 @@ class FoSmcNode(LifecycleNode):
             s.position = [r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2]]
             self.sig_pub.publish(s)
             self.published["signals"] += 1
-        if was is not None and not loop.watchdog_tripped:
+        if was_tripped and not loop.watchdog_tripped:
             how = "observer re-initialised" if loop.count.reinitialisations > self._reinits_seen else "short gap, observer continues"
             self._reinits_seen = loop.count.reinitialisations
             self.get_logger().info(f"measurements are back: {how}, commanding again")
@@ -293,7 +287,6 @@ class FoSmcNode(LifecycleNode):
         st.values = values
         arr.status = [st]
         self.diag_pub.publish(arr)
-        self._diag_last = (level, message)
 
 
 def _rt(node) -> None:
