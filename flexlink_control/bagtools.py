@@ -249,6 +249,7 @@ def _assemble(data: dict, bag: Path) -> dict:
         "controller_steps": int(sig_t.size),
         "commands": int(recv_cmd.size),
         "measurement_rate_hz": float((t_js.size - 1) / (t_js[-1] - t_js[0])) if t_js.size > 1 and t_js[-1] > t_js[0] else None,
+        "period_median_us": float(np.median(per) * 1e6) if per.size else None,
         "period_jitter_std_us": float(np.std(per) * 1e6) if per.size else None,
         "unanswered_measurements": int(t_js.size - sig_t.size),
         "command_latency_at_recorder_p50_us": float(np.percentile(lat, 50) * 1e6) if lat.size else None,

@@ -216,6 +216,7 @@ class PlantSimNode(Node):
             "wall_seconds": float(pt[-1] - pt[0]) if pt.size > 1 else 0.0,
             "simulated_seconds": float(self.k * self.dt),
             "measurement_rate_hz": float((pt.size - 1) / (pt[-1] - pt[0])) if pt.size > 1 else None,
+            "period_median_us": float(np.median(per) * 1e6) if per.size else None,
             "period_jitter_std_us": float(np.std(per) * 1e6) if per.size else None,
             "period_max_us": float(np.max(per) * 1e6) if per.size else None,
             "latency_p50_us": (pct(lat, 50) or 0) * 1e6 if lat.size else None,

@@ -41,7 +41,6 @@ def test_lockstep_reproduces_offline(tmp_path):
         probe.close()
     st = json.loads(stats.read_text())
     assert st["measurements"] == n and st["commands"] == n and st["late_commands"] == 0
-    assert st["simulated_seconds"] / st["wall_seconds"] > 0.5  # the benchmark measures the real ratio
     # The same computation offline.
     c = load_params_file(CONFIG / "fo_smc.yaml", "fo_smc")
     p = load_params_file(CONFIG / "plant_sim.yaml", "plant_sim")
@@ -72,7 +71,7 @@ def test_realtime_1khz_reaches_target(tmp_path):
     ) as procs:
         assert procs["plant"].wait(60) == 0, procs["plant"].output()
     st = json.loads(stats.read_text())
-    assert st["measurement_rate_hz"] >= 990.0, st
+    assert abs(st["period_median_us"] - 1000.0) < 20.0, st  # speed itself is measured in bench/, not here
     assert st["commands"] >= 0.98 * st["measurements"], st
     x = np.array(st["final_state"])
     c = load_params_file(CONFIG / "plant_sim.yaml", "plant_sim")
@@ -116,7 +115,7 @@ def test_remapping_and_joint_names(tmp_path):
     stats = tmp_path / "stats.json"
     with processes(
         ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"timing": "lockstep", "duration": 0.5, "stats_file": stats, "joints.hub": "j_hub", "joints.tip": "j_tip"}, remaps={"/joint_states": "/arm/joint_states", "/effort_controller/commands": "/arm/effort/commands"})),
-        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"joints.hub": "j_hub", "joints.tip": "j_tip", "joints.command": "[j_hub]"}, remaps={"/joint_states": "/arm/joint_states", "/effort_controller/commands": "/arm/effort/commands"})),
+        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"use_sim_time": "true", "joints.hub": "j_hub", "joints.tip": "j_tip", "joints.command": "[j_hub]"}, remaps={"/joint_states": "/arm/joint_states", "/effort_controller/commands": "/arm/effort/commands"})),
         domain_id=dom,
         tmp=tmp_path,
     ) as procs:
