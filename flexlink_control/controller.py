@@ -122,12 +122,16 @@ class FOSMC:
         """Observer state (a view of the internal buffer)."""
         return self._w[self._p:]
 
+    def initial_eta(self, y: tuple[float, float] | np.ndarray) -> np.ndarray:
+        """The observer's start for measurement y: T times the least-deflection rest state."""
+        return self._x0_map @ np.asarray(y, dtype=float)
+
     def reset(self, y: tuple[float, float] | np.ndarray | None = None) -> None:
         """Re-initialise the observer, from measurement y when given (else zero)."""
         p = self._p
         self._w[:] = 0.0
         if y is not None:
-            self._w[p:] = self._x0_map @ np.asarray(y, dtype=float)
+            self._w[p:] = self.initial_eta(y)
         self._u_prev = 0.0
         self.initialised = y is not None
 

@@ -112,7 +112,7 @@ def run_closed_loop_fast(controller: FOSMC, plant, reference: Reference, duratio
     controller.reset()
     r = np.empty(5)
     noisy = bool(plant.noise_std[0] > 0.0 or plant.noise_std[1] > 0.0)
-    noise = (plant._rng.standard_normal((n, 2)) * plant.noise_std).tolist() if noisy else None
+    noise = plant.noise_samples(n).tolist() if noisy else None
     q = plant.quantization
     dist = plant.disturbance
     um_plant = plant.u_max
@@ -132,8 +132,8 @@ def run_closed_loop_fast(controller: FOSMC, plant, reference: Reference, duratio
         if q > 0.0:
             yc = q * round(yc / q)
             yt = q * round(yt / q)
-        if k == 0:  # the controller's own start: eta_0 = T C^+ y_0
-            z[nx:m] = controller._x0_map @ np.array([yc, yt])
+        if k == 0:  # the controller's own start (least-deflection rest state)
+            z[nx:m] = controller.initial_eta((yc, yt))
             de0, de1 = (o.D @ z[nx:m]).tolist()
         th_d, dth_d, ddth_d = refs[k]
         u, ua, sigma = law(g00 * yc + g01 * yt + de0, g10 * yc + g11 * yt + de1, th_d, dth_d, ddth_d)

@@ -117,6 +117,10 @@ class Plant:
         self.k = 0
         self.last_u = 0.0
 
+    def noise_samples(self, n: int) -> np.ndarray:
+        """The next n measurement-noise pairs (n x 2), drawn as n calls of measure() would draw them."""
+        return self._rng.standard_normal((int(n), 2)) * self.noise_std
+
     def measure(self) -> tuple[float, float]:
         """theta_c, theta_t at the current sample (noise and quantisation applied)."""
         yc = float(self._c0 @ self.x)
