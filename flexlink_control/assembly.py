@@ -19,6 +19,7 @@ from .design import (
     SlidingSurface,
     Verification,
     closed_loop_matrix,
+    gain_reduction_scan,
     composite_matrix,
     discretize,
     functional_matrix,
@@ -86,6 +87,7 @@ class Design:
     composite_eigs: np.ndarray  # eig(A_C) of the paper's eq. 24 (continuous, design model)
     sliding_poles: np.ndarray
     darouach: dict = field(default_factory=dict)
+    gain_scan: dict = field(default_factory=dict)  # closed loop (truth if checked) with the control scaled by 0.02..1
     source_observer: FunctionalObserver | None = None  # as given (continuous), if any
 
     @property
@@ -95,6 +97,21 @@ class Design:
     @property
     def nq(self) -> int:
         return self.design_model.nmodes + 1
+
+    @property
+    def conditionally_stable(self) -> bool:
+        """Stable at full gain but unstable for some smaller loop gain (saturation can then lock it into oscillation)."""
+        return bool(self.gain_scan.get("unstable_gains"))
+
+    def gain_scan_summary(self) -> str:
+        g = self.gain_scan
+        if not g:
+            return "saturation gain scan not run"
+        if not g["unstable_gains"]:
+            return f"stable for every loop gain {min(g['gains']):g}..1 (no saturation-induced oscillation predicted)"
+        bad = g["unstable_gains"]
+        return (f"conditionally stable: unstable for loop gains {min(bad):.3g}..{max(bad):.3g} (saturation can lock the loop into "
+                "a saturated oscillation from large errors; docs/design.md)")
 
     def x0_map(self) -> np.ndarray:
         """eta_0 = T x_rest(y): the observer's start from the first measurement (see rest_state_map)."""
@@ -130,6 +147,12 @@ class Design:
             "truth_modes": self.truth_modes,
             "decay_rate_truth_per_s": (math.log(self.rho_truth) / self.dt) if self.rho_truth else None,
             "composite_eigenvalues": {"real": m(self.composite_eigs.real), "imag": m(self.composite_eigs.imag)},
+            "saturation_gain_scan": {
+                "model": f"{self.truth_modes}-mode truth" if self.rho_truth is not None else "design model",
+                "stable_down_to_gain": self.gain_scan.get("stable_down_to"),
+                "unstable_gains": self.gain_scan.get("unstable_gains", []),
+                "conditionally_stable": self.conditionally_stable,
+            },
             "order_q_darouach": {
                 "feasible": self.darouach.get("feasible"),
                 "unstable_N_eigenvalues": [[z.real, z.imag] for z in np.atleast_1d(self.darouach.get("unstable_eigenvalues", []))],
@@ -224,10 +247,12 @@ def build_design(params: dict, *, check_truth: bool | None = None) -> Design:
     if not rho_d < 1.0:
         raise DesignError(f"the closed loop on the design model is unstable: spectral radius {rho_d:.6g} >= 1")
     rho_t = None
+    scan = gain_reduction_scan(obs, Ad, Bd, dm.C)
     if truth_modes:
         tm = state_space(md_all, truth_modes)
         Adt, Bdt = discretize(tm.A, tm.B, dt)
         rho_t = spectral_radius(closed_loop_matrix(obs, Adt, Bdt, tm.C))
+        scan = gain_reduction_scan(obs, Adt, Bdt, tm.C)
         need = params["verify.require_truth_stable"] if check_truth is None else check_truth
         if need and not rho_t < 1.0:
             raise DesignError(
@@ -252,6 +277,7 @@ def build_design(params: dict, *, check_truth: bool | None = None) -> Design:
         composite_eigs=comp[np.argsort(-comp.real)],
         sliding_poles=sliding_poles(dm.A, dm.B, surface),
         darouach=darouach_order_q(Ad, dm.C, F, discrete=True),
+        gain_scan=scan,
         source_observer=source_obs,
     )
 

@@ -100,6 +100,7 @@ def cmd_design(a: argparse.Namespace) -> int:
         print(f"  condition 5: v = {rep['observer_order']} >= rank(F - G C) = {r['condition_5_rank_F_minus_GC']}")
         print(f"  cond([C; T]) = {r['cond_C_T']:.3g}")
         print(f"  closed loop spectral radius: design model {d.rho_design:.6f}, {d.truth_modes}-mode truth {d.rho_truth:.6f}" if d.rho_truth else f"  closed loop spectral radius: design model {d.rho_design:.6f}")
+        print(f"  saturation: {d.gain_scan_summary()}")
         if d.darouach.get("feasible") is False:
             ev = ", ".join(f"{z.real:.5g}" + (f"{z.imag:+.3g}j" if abs(z.imag) > 1e-12 else "") for z in d.darouach["unstable_eigenvalues"])
             print(f"  no stable order-{int(np.linalg.matrix_rank(d.F))} observer exists for this F (Darouach 2000: the unique N has unstable eigenvalue(s) {ev})")

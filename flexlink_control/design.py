@@ -52,6 +52,8 @@ __all__ = [
     "verify_observer",
     "closed_loop_matrix",
     "spectral_radius",
+    "gain_reduction_scan",
+    "GAIN_GRID",
     "smallest_feasible_order",
     "rest_state_map",
     "composite_matrix",
@@ -321,13 +323,15 @@ def rest_state_map(C: np.ndarray) -> np.ndarray:
     return M
 
 
-def closed_loop_matrix(obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray) -> np.ndarray:
+def closed_loop_matrix(obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray, gain: float = 1.0) -> np.ndarray:
     """Discrete closed loop of the observer-based controller and a (truth) plant.
 
-    Linear part only (no switching term, no saturation): ``u = [1 0] g_hat``.
+    Linear part only (no switching term, no saturation): ``u = gain [1 0] g_hat``,
+    the same torque applied to the plant and fed to the observer. ``gain < 1`` is
+    what a saturated actuator does to the loop (see ``gain_reduction_scan``).
     """
-    Ky = obs.G[:1] @ C_t
-    Ke = obs.D[:1]
+    Ky = gain * (obs.G[:1] @ C_t)
+    Ke = gain * obs.D[:1]
     top = np.hstack([Ad_t + Bd_t @ Ky, Bd_t @ Ke])
     bot = np.hstack([obs.L @ C_t + obs.H @ Ky, obs.N + obs.H @ Ke])
     return np.vstack([top, bot])
@@ -335,6 +339,33 @@ def closed_loop_matrix(obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarr
 
 def spectral_radius(M: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+#: Loop-gain factors of the saturation scan: 0.02 .. 1, log-spaced (a linear command 50x the torque limit maps to ~0.025).
+GAIN_GRID = tuple(float(g) for g in np.logspace(math.log10(0.02), 0.0, 25))
+
+
+def gain_reduction_scan(obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray,
+                        gains: Sequence[float] = GAIN_GRID) -> dict:
+    """Spectral radius of the closed loop with the control scaled by each factor in ``gains``.
+
+    A saturation ``sat(u)`` acts on a large command like a gain between 0 and 1
+    (its describing function). A loop stable at gain 1 but unstable for some
+    smaller gain is *conditionally stable*: once the torque saturates it can lock
+    into a saturated oscillation although its linearisation is stable. The
+    full-state SMC with the paper's surface is stable for every gain in (0, 1];
+    an observer-based loop need not be. Returns ``{"gains", "rho", "unstable_gains",
+    "stable_down_to"}`` where ``stable_down_to`` is the smallest grid gain g such that
+    the loop is stable for every grid gain in [g, 1] (None if unstable at 1).
+    """
+    gs = [float(g) for g in sorted(gains)]
+    rho = [spectral_radius(closed_loop_matrix(obs, Ad_t, Bd_t, C_t, g)) for g in gs]
+    low = None
+    for g, r in zip(reversed(gs), reversed(rho)):
+        if r >= 1.0:
+            break
+        low = g
+    return {"gains": gs, "rho": rho, "unstable_gains": [g for g, r in zip(gs, rho) if r >= 1.0], "stable_down_to": low}
 
 
 def composite_matrix(A: np.ndarray, B: np.ndarray, F: np.ndarray, obs: FunctionalObserver) -> np.ndarray:

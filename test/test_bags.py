@@ -60,14 +60,19 @@ def test_record_counts_match_publishers_realtime(tmp_path):
     assert counts["/joint_states"] == n  # every measurement the plant published
     assert counts["/plant_sim/ground_truth"] == n
     assert counts["/effort_controller/commands"] == published["commands"]  # incl. the watchdog's zeros after the run
-    assert counts["/fo_smc/signals"] == published["signals"] == n  # one control step per measurement
+    assert counts["/fo_smc/signals"] == published["signals"]  # the recorder lost nothing the controller published
+    # One control step per measurement it receives. In realtime a controller stalled for more than the
+    # queue depth (100 samples) loses the oldest ones by design (KEEP_LAST); seen once under a CPU hog
+    # (66 of 5001). Exactly one step per measurement is asserted in lockstep.
+    assert published["signals"] >= 0.95 * n
     # Read back: report from the bag.
     out = tmp_path / "report"
     r = flexlink("report", str(bag), "--out", str(out), "--overlay")
     assert r.returncode == 0, r.stderr
     m = json.loads((out / "metrics.json").read_text())
     # The plant's command count also holds the watchdog's safe torque after the run; steps do not.
-    assert m["timing"]["measurements"] == n and m["timing"]["controller_steps"] == n
+    assert m["timing"]["measurements"] == n and m["timing"]["controller_steps"] == published["signals"]
+    assert m["timing"]["unanswered_measurements"] == n - published["signals"]
     assert m["settling_time_1mrad"] < 4.0 and abs(m["final_tip_error"]) < 1e-3  # realtime: late commands vary
     assert abs(m["timing"]["period_median_us"] - 1000.0) < 20.0  # 1 kHz stamps (median: a stall of the VM is not a rate)
     assert "max_abs_diff_theta_t" in m["offline_comparison"]
@@ -80,7 +85,9 @@ def test_record_counts_match_publishers_realtime(tmp_path):
 
 
 def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
-    bag, st, _, _ = _closed_loop_with_recorder(tmp_path, timing="lockstep", duration=2.0, storage="sqlite3")
+    bag, st, log, _ = _closed_loop_with_recorder(tmp_path, timing="lockstep", duration=2.0, storage="sqlite3")
+    counts = json.loads(log.strip().splitlines()[-1])
+    assert counts["/joint_states"] == counts["/fo_smc/signals"] == st["measurements"] == 2001  # one step per measurement
     assert "storage_identifier: sqlite3" in (bag / "metadata.yaml").read_text()
     r = flexlink("report", str(bag), "--out", str(tmp_path / "rep"), "--overlay", "--scenario", "regulation")
     assert r.returncode == 0, r.stderr

@@ -131,6 +131,8 @@ class FoSmcNode(LifecycleNode):
             + (f"{d.rho_truth:.5f} ({d.truth_modes}-mode truth)" if d.rho_truth else "not checked (truth)")
             + f"; u_max {ctrl.u_max} N m; watchdog {wd * 1e3:g} ms; reference {p['reference.mode']}"
         )
+        if d.conditionally_stable:
+            self.get_logger().warning(d.gain_scan_summary())
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state) -> TransitionCallbackReturn:
