@@ -140,7 +140,15 @@ def cmd_tune(a: argparse.Namespace) -> int:
     def progress(i, f, best):
         print(f"restart {i + 1}/{a.restarts}: cost {f:.6f} (best {best:.6f})", file=sys.stderr, flush=True)
 
-    res = tune_observer(md, n, nt, F, 1.0 / params["rate_hz"], restarts=a.restarts, seed=a.seed, progress=progress)
+    start = None
+    if a.start_from_config:
+        N0 = np.asarray(params["observer.N"], dtype=float)
+        v0 = int(round(math.sqrt(N0.size)))
+        N0 = N0.reshape(v0, v0)
+        if params["observer.time_domain"] != "continuous" or np.count_nonzero(N0 - np.diag(np.diag(N0))) or np.any(np.diag(N0) >= 0.0):
+            raise FlexlinkError("--start-from-config needs a continuous-time, diagonal, Hurwitz observer.N in the config")
+        start = np.concatenate([np.log(-np.diag(N0)), np.asarray(params["observer.L"], dtype=float)])
+    res = tune_observer(md, n, nt, F, 1.0 / params["rate_hz"], restarts=a.restarts, seed=a.seed, start=start, progress=progress)
     if a.polish:
         from .tuning import polish_observer
 
@@ -241,6 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--truth-modes", type=int, default=0)
     p.add_argument("--restarts", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--start-from-config", action="store_true", help="start the first restart from the config's N and L (how the shipped design was refined)")
     p.add_argument("--polish", action="store_true", help="second stage: minimise the simulated late tip error (docs/design.md)")
     p.add_argument("--out", help="write the parameters file here (default: stdout)")
     p.set_defaults(func=cmd_tune)

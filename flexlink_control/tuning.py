@@ -7,16 +7,23 @@ with the modes the design model leaves out.  ``tune_observer`` searches them
 Nelder-Mead, minimising
 
     rho(1.0) + w_r * sum_s max(0, rho(s) - rho_max) + w_c * log10(cond [C; T])
+             + w_g * sum_{t, g} max(0, rho_t(g) - rho_max_gain)
+             + w_cm * max(0, log10(cond [C; T] / cond_max))
 
 where ``rho(s)`` is the spectral radius of the discrete closed loop with the
 truth model whose natural frequencies are scaled by ``s`` (default
 0.9, 0.95, 1.0, 1.05, 1.1): stability is required across +-10 % frequency
 errors, speed is bought at the nominal model, and [C; T] is kept well
-conditioned so that noise is not amplified.
+conditioned so that noise is not amplified.  ``rho_t(g)`` is the same loop
+with the control scaled by ``g`` (``gains``, 0.02..0.9) on the truths
+``t`` (frequencies x 0.9, 1, 1.1 and the nominal frequencies with each
+damping ratio in ``zetas``): a saturated actuator lowers the loop gain, and a
+loop that is unstable at a lower gain can lock into a saturated oscillation
+(``design.gain_reduction_scan``).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 import time
 from typing import Callable, Sequence
@@ -28,7 +35,10 @@ from .design import closed_loop_matrix, discretize, observer_from_free, spectral
 from .errors import DesignError
 from .model import ModalData, state_space
 
-__all__ = ["TuneResult", "tune_observer"]
+__all__ = ["TuneResult", "tune_observer", "polish_observer", "TUNE_GAINS"]
+
+#: Loop-gain factors the tuning keeps stable (what saturation does to the loop; 0.02 ~ a command 50x the limit).
+TUNE_GAINS = tuple(float(g) for g in np.logspace(math.log10(0.02), math.log10(0.9), 12))
 
 
 @dataclass
@@ -53,6 +63,12 @@ def tune_observer(
     rho_max: float = 0.997,
     w_robust: float = 20.0,
     w_cond: float = 1e-4,
+    gains: Sequence[float] = TUNE_GAINS,
+    zetas: Sequence[float] = (0.02,),
+    rho_max_gain: float = 0.9998,
+    w_gain: float = 50.0,
+    cond_max: float = 6e3,
+    w_cond_max: float = 1.0,
     restarts: int = 20,
     seed: int = 0,
     start: np.ndarray | None = None,
@@ -84,6 +100,8 @@ def tune_observer(
         A_, B_ = discretize(tm.A, tm.B, dt)
         truths[float(s)] = (A_, B_, tm.C)
     nominal = min(truths, key=lambda s: abs(s - 1.0))
+    gain_truths = _gain_truths(modal.truncated(truth_modes), dt, zetas)
+    gains = tuple(float(g) for g in gains)
     evals = 0
 
     def build(z: np.ndarray) -> FunctionalObserver:
@@ -102,7 +120,9 @@ def tune_observer(
         ver = verify_observer(o, Ad, Bd, dm.C, F)
         rs = {s: spectral_radius(closed_loop_matrix(o, *t)) for s, t in truths.items()}
         pen = sum(max(0.0, r - rho_max) for s, r in rs.items() if s != nominal)
-        return rs[nominal] + w_robust * pen + w_cond * math.log10(max(ver.cond_CT, 1.0))
+        lc = math.log10(max(ver.cond_CT, 1.0))
+        return (rs[nominal] + w_robust * pen + w_cond * lc + w_gain * _gain_penalty(o, gain_truths, gains, rho_max_gain)
+                + w_cond_max * max(0.0, lc - math.log10(cond_max)))
 
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
@@ -132,6 +152,21 @@ def tune_observer(
     )
 
 
+def _gain_truths(truth: ModalData, dt: float, zetas: Sequence[float]) -> list:
+    """Discrete truth models for the gain scan: frequencies x 0.9, 1, 1.1, and nominal with other damping."""
+    models = [truth.with_frequency_scale(s) for s in (0.9, 1.0, 1.1)] + [replace(truth, zeta=float(z)) for z in zetas]
+    out = []
+    for m in models:
+        tm = state_space(m)
+        A_, B_ = discretize(tm.A, tm.B, dt)
+        out.append((A_, B_, tm.C))
+    return out
+
+
+def _gain_penalty(o: FunctionalObserver, truths: list, gains: Sequence[float], rho_max: float) -> float:
+    return sum(max(0.0, spectral_radius(closed_loop_matrix(o, *t, g)) - rho_max) for t in truths for g in gains)
+
+
 def polish_observer(
     modal: ModalData,
     design_modes: int,
@@ -147,6 +182,9 @@ def polish_observer(
     rho_max_robust: float = 0.996,
     rho_max_nominal: float = 0.9912,
     cond_max: float = 5e3,
+    gains: Sequence[float] = TUNE_GAINS,
+    zetas: Sequence[float] = (0.02,),
+    rho_max_gain: float = 0.9998,
     rounds: int = 4,
     maxiter: int = 400,
     progress: Callable[[int, float], None] | None = None,
@@ -178,6 +216,7 @@ def polish_observer(
         A_, B_ = discretize(ts.A, ts.B, dt)
         off.append((A_, B_, ts.C))
     x0 = PAPER_X0 if x0 is None else x0
+    gain_truths = _gain_truths(truth, dt, zetas)
     v = start.order
     from .design import rest_state_map
 
@@ -205,6 +244,7 @@ def polish_observer(
             return 1e4
         pen = 1e5 * sum(max(0.0, spectral_radius(closed_loop_matrix(o, *t)) - rho_max_robust) for t in off)
         pen += 1e5 * max(0.0, spectral_radius(closed_loop_matrix(o, Adn, Bdn, tm.C)) - rho_max_nominal)
+        pen += 1e5 * _gain_penalty(o, gain_truths, gains, rho_max_gain)
         lc = math.log10(verify_observer(o, Ad, Bd, dm.C, F).cond_CT)
         if pen > 50:
             return 1e3 + pen

@@ -154,3 +154,72 @@ def test_step_matches_reference_implementation():
         assert a.u_applied == pytest.approx(ua, rel=1e-9, abs=1e-10)
         assert a.sigma == pytest.approx(sig, rel=1e-9, abs=1e-10)
         plant.step(a.u_applied)
+
+
+# --- Saturation: conditional stability (docs/design.md, "Saturation") ------------------------------
+# The observer (N, L) shipped before 2026-12-14: stable at full loop gain (spectral radius 0.99169 with
+# the 5-mode truth) but unstable for loop gains 0.17..0.52, which a saturated actuator produces.
+FORMER_N = [-72.33985540196736, 0.0, 0.0, 0.0, 0.0, -26.20038892084153, 0.0, 0.0, 0.0, 0.0, -12.667104806991203, 0.0, 0.0, 0.0, 0.0, -56.263145468187545]
+FORMER_L = [0.17232683461173307, 2.0947695993243003, -0.06304114270090996, 6.908360146583016, 0.06685690536449779, -2.3966310464662435, 0.14359229375357885, 3.173198351224006]
+
+
+def _truth_scan(d, **plant_over):
+    from flexlink_control.design import discretize, gain_reduction_scan
+
+    _, p = _cfg()
+    p.update(plant_over)
+    plant = build_plant(p)
+    A, B = discretize(plant.ss.A, plant.ss.B, plant.dt)
+    return gain_reduction_scan(d.observer, A, B, plant.ss.C)
+
+
+def test_full_state_smc_stable_for_every_loop_gain():
+    # The reference point of the scan: the paper's surface with the true state fed back is not
+    # conditionally stable, so any conditional stability comes from the observer.
+    from flexlink_control.design import GAIN_GRID, discretize, spectral_radius
+
+    c, p = _cfg()
+    d = build_design(c)
+    for over in ({}, {"model.zeta": 0.02}):
+        pp = dict(p, **over)
+        plant = build_plant(pp)
+        A, B = discretize(plant.ss.A, plant.ss.B, plant.dt)
+        K = np.zeros((1, A.shape[0]))
+        K[0, [0, 1, 2, 6, 7, 8]] = d.F[0]
+        assert max(spectral_radius(A + g * B @ K) for g in GAIN_GRID) < 1.0
+
+
+def test_shipped_design_stable_for_every_loop_gain():
+    c, _ = _cfg()
+    d = build_design(c)
+    assert not d.conditionally_stable and d.gain_scan["stable_down_to"] == pytest.approx(0.02)
+    om = load_params_file(config_path("plant_sim.yaml"), "plant_sim")["model.omega"]
+    for over in ({"model.omega": [w * 0.9 for w in om]}, {"model.omega": [w * 1.1 for w in om]}, {"model.zeta": 0.02}):
+        assert _truth_scan(d, **over)["unstable_gains"] == [], over
+
+
+def test_gain_scan_predicts_the_saturated_limit_cycle():
+    # The former design: the scan flags it, and in closed loop with a lightly damped plant
+    # (zeta 0.02, the model says 0.05) or a slow ramp it locks into a saturated ~20 Hz oscillation.
+    # The shipped design, stable for every gain, settles in both.
+    c, _ = _cfg()
+    old = dict(c, **{"observer.N": FORMER_N, "observer.L": FORMER_L})
+    d_old = build_design(old)
+    assert d_old.conditionally_stable
+    bad = d_old.gain_scan["unstable_gains"]
+    assert 0.15 < min(bad) < 0.2 and 0.5 < max(bad) < 0.55, bad
+    assert d_old.rho_truth < 1.0  # linearly stable: the failure is invisible to the usual check
+    cases = [("regulation", {"model.zeta": 0.02}, {}), ("ramp", {}, {"reference.initial": math.pi / 8, "reference.rate": 0.2})]
+    for mode, plant_over, ref_over in cases:
+        for ctrl, should_settle in ((old, False), (c, True)):
+            cc = dict(ctrl, **{"reference.mode": mode}, **ref_over)
+            _, p = _cfg()
+            p.update(plant_over)
+            tr = run_closed_loop(build_controller(build_design(cc), cc), build_plant(p), build_reference(cc), 8.0)
+            late = tr.t >= 6.0
+            saturated = np.mean(np.abs(tr.u[late]) >= 0.5 - 1e-9)
+            err = np.max(np.abs(tr.tip_true[late] - tr.theta_d[late]))
+            if should_settle:
+                assert err < 1e-3 and saturated == 0.0, (mode, err, saturated)
+            else:
+                assert saturated > 0.8 and err > 5e-3, (mode, err, saturated)
