@@ -148,7 +148,8 @@ def cmd_tune(a: argparse.Namespace) -> int:
         if params["observer.time_domain"] != "continuous" or np.count_nonzero(N0 - np.diag(np.diag(N0))) or np.any(np.diag(N0) >= 0.0):
             raise FlexlinkError("--start-from-config needs a continuous-time, diagonal, Hurwitz observer.N in the config")
         start = np.concatenate([np.log(-np.diag(N0)), np.asarray(params["observer.L"], dtype=float)])
-    res = tune_observer(md, n, nt, F, 1.0 / params["rate_hz"], restarts=a.restarts, seed=a.seed, start=start, progress=progress)
+    res = tune_observer(md, n, nt, F, 1.0 / params["rate_hz"], restarts=a.restarts, seed=a.seed, start=start, progress=progress,
+                        offset_max=a.max_disturbance_offset)
     if a.polish:
         from .tuning import polish_observer
 
@@ -249,6 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--truth-modes", type=int, default=0)
     p.add_argument("--restarts", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-disturbance-offset", type=float, default=math.inf, metavar="RAD_PER_NM",
+                   help="bound the steady tip offset per N m of constant disturbance torque (trades against margin; docs/design.md)")
     p.add_argument("--start-from-config", action="store_true", help="start the first restart from the config's N and L (how the shipped design was refined)")
     p.add_argument("--polish", action="store_true", help="second stage: minimise the simulated late tip error (docs/design.md)")
     p.add_argument("--out", help="write the parameters file here (default: stdout)")

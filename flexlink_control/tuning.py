@@ -9,6 +9,7 @@ Nelder-Mead, minimising
     rho(1.0) + w_r * sum_s max(0, rho(s) - rho_max) + w_c * log10(cond [C; T])
              + w_g * sum_{t, g} max(0, rho_t(g) - rho_max_gain)
              + w_cm * max(0, log10(cond [C; T] / cond_max))
+             + w_o * max(0, |offset| - offset_max)
 
 where ``rho(s)`` is the spectral radius of the discrete closed loop with the
 truth model whose natural frequencies are scaled by ``s`` (default
@@ -19,7 +20,8 @@ with the control scaled by ``g`` (``gains``, 0.02..0.9) on the truths
 ``t`` (frequencies x 0.9, 1, 1.1 and the nominal frequencies with each
 damping ratio in ``zetas``): a saturated actuator lowers the loop gain, and a
 loop that is unstable at a lower gain can lock into a saturated oscillation
-(``design.gain_reduction_scan``).
+(``design.gain_reduction_scan``).  ``offset`` is the steady tip offset per
+N m of constant disturbance torque (``disturbance_offset``; rad per N m).
 """
 from __future__ import annotations
 
@@ -35,7 +37,7 @@ from .design import closed_loop_matrix, discretize, observer_from_free, spectral
 from .errors import DesignError
 from .model import ModalData, state_space
 
-__all__ = ["TuneResult", "tune_observer", "polish_observer", "TUNE_GAINS"]
+__all__ = ["TuneResult", "tune_observer", "polish_observer", "disturbance_offset", "TUNE_GAINS"]
 
 #: Loop-gain factors the tuning keeps stable (what saturation does to the loop; 0.02 ~ a command 50x the limit).
 TUNE_GAINS = tuple(float(g) for g in np.logspace(math.log10(0.02), math.log10(0.9), 12))
@@ -69,6 +71,8 @@ def tune_observer(
     w_gain: float = 50.0,
     cond_max: float = 6e3,
     w_cond_max: float = 1.0,
+    offset_max: float = math.inf,
+    w_offset: float = 1.0,
     restarts: int = 20,
     seed: int = 0,
     start: np.ndarray | None = None,
@@ -102,6 +106,7 @@ def tune_observer(
     nominal = min(truths, key=lambda s: abs(s - 1.0))
     gain_truths = _gain_truths(modal.truncated(truth_modes), dt, zetas)
     gains = tuple(float(g) for g in gains)
+    A1, B1, C1 = truths[nominal]
     evals = 0
 
     def build(z: np.ndarray) -> FunctionalObserver:
@@ -122,7 +127,8 @@ def tune_observer(
         pen = sum(max(0.0, r - rho_max) for s, r in rs.items() if s != nominal)
         lc = math.log10(max(ver.cond_CT, 1.0))
         return (rs[nominal] + w_robust * pen + w_cond * lc + w_gain * _gain_penalty(o, gain_truths, gains, rho_max_gain)
-                + w_cond_max * max(0.0, lc - math.log10(cond_max)))
+                + w_cond_max * max(0.0, lc - math.log10(cond_max))
+                + (w_offset * max(0.0, abs(disturbance_offset(o, A1, B1, C1)) - offset_max) if math.isfinite(offset_max) else 0.0))
 
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
@@ -150,6 +156,16 @@ def tune_observer(
         evaluations=evals,
         seconds=time.perf_counter() - t0,
     )
+
+
+def disturbance_offset(o: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray) -> float:
+    """Steady tip offset [rad] per N m of constant input disturbance (the law has no integral action)."""
+    M = closed_loop_matrix(o, Ad_t, Bd_t, C_t)
+    nx = Ad_t.shape[0]
+    rhs = np.zeros(M.shape[0])
+    rhs[:nx] = Bd_t[:, 0]
+    z = np.linalg.solve(np.eye(M.shape[0]) - M, rhs)
+    return float(C_t[1] @ z[:nx])
 
 
 def _gain_truths(truth: ModalData, dt: float, zetas: Sequence[float]) -> list:

@@ -223,3 +223,20 @@ def test_gain_scan_predicts_the_saturated_limit_cycle():
                 assert err < 1e-3 and saturated == 0.0, (mode, err, saturated)
             else:
                 assert saturated > 0.8 and err > 5e-3, (mode, err, saturated)
+
+
+def test_disturbance_offset_predicts_simulated_steady_state():
+    # The linear steady-state analysis used by `flexlink tune --max-disturbance-offset` against the
+    # simulated closed loop with a 0.01 N m constant disturbance torque (no integral action: an offset stays).
+    from flexlink_control.design import discretize
+    from flexlink_control.tuning import disturbance_offset
+
+    c, p = _cfg()
+    d = build_design(c)
+    plant = build_plant(p)
+    A, B = discretize(plant.ss.A, plant.ss.B, plant.dt)
+    predicted = 0.01 * disturbance_offset(d.observer, A, B, plant.ss.C)
+    tr, _ = run("regulation", 8.0, plant_over={"disturbance": 0.01})
+    simulated = float(np.mean(tr.tip_true[-500:] - tr.theta_d[-500:]))
+    assert abs(predicted) > 1e-4
+    assert simulated == pytest.approx(predicted, rel=0.02)

@@ -68,9 +68,15 @@ class Driver(Probe):
     def call(self, srv_type, name, req, timeout=10):
         cli = self.node.create_client(srv_type, name)
         assert cli.wait_for_service(timeout_sec=timeout), name
-        fut = cli.call_async(req)
-        assert self.spin_until(fut.done, timeout), name
-        return fut.result()
+        # wait_for_service sees the server's request reader; the server's response writer may not
+        # have matched our response reader yet, and a response sent then is lost (rmw_fastrtps#390;
+        # seen once here under load). Let discovery settle, and re-send once if no answer comes.
+        self.spin_until(lambda: False, 0.5)
+        for attempt in range(2):
+            fut = cli.call_async(req)
+            if self.spin_until(fut.done, timeout / 2):
+                return fut.result()
+        raise AssertionError(f"{name}: no response in {timeout} s (two requests)")
 
     def set_param(self, name, value):
         v = ParameterValue()
