@@ -247,8 +247,9 @@ def build_design(params: dict, *, check_truth: bool | None = None) -> Design:
     if not rho_d < 1.0:
         raise DesignError(f"the closed loop on the design model is unstable: spectral radius {rho_d:.6g} >= 1")
     rho_t = None
-    scan = gain_reduction_scan(obs, Ad, Bd, dm.C)
-    if truth_modes:
+    if not truth_modes:
+        scan = gain_reduction_scan(obs, Ad, Bd, dm.C)
+    else:
         tm = state_space(md_all, truth_modes)
         Adt, Bdt = discretize(tm.A, tm.B, dt)
         rho_t = spectral_radius(closed_loop_matrix(obs, Adt, Bdt, tm.C))

@@ -98,11 +98,7 @@ def tune_observer(
     if truth_modes > modal.nmodes:
         raise DesignError(f"the modal source has {modal.nmodes} modes; the truth model needs {truth_modes}")
     Ad, Bd = discretize(dm.A, dm.B, dt)
-    truths = {}
-    for s in scales:
-        tm = state_space(modal.truncated(truth_modes).with_frequency_scale(s))
-        A_, B_ = discretize(tm.A, tm.B, dt)
-        truths[float(s)] = (A_, B_, tm.C)
+    truths = {float(s): _discrete_plant(modal.truncated(truth_modes).with_frequency_scale(s), dt) for s in scales}
     nominal = min(truths, key=lambda s: abs(s - 1.0))
     gain_truths = _gain_truths(modal.truncated(truth_modes), dt, zetas)
     gains = tuple(float(g) for g in gains)
@@ -168,15 +164,17 @@ def disturbance_offset(o: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray
     return float(C_t[1] @ z[:nx])
 
 
+def _discrete_plant(m: ModalData, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Ad, Bd, C) of the full state-space model of ``m``, ZOH at ``dt``: a truth for closed_loop_matrix."""
+    tm = state_space(m)
+    A_, B_ = discretize(tm.A, tm.B, dt)
+    return A_, B_, tm.C
+
+
 def _gain_truths(truth: ModalData, dt: float, zetas: Sequence[float]) -> list:
     """Discrete truth models for the gain scan: frequencies x 0.9, 1, 1.1, and nominal with other damping."""
     models = [truth.with_frequency_scale(s) for s in (0.9, 1.0, 1.1)] + [replace(truth, zeta=float(z)) for z in zetas]
-    out = []
-    for m in models:
-        tm = state_space(m)
-        A_, B_ = discretize(tm.A, tm.B, dt)
-        out.append((A_, B_, tm.C))
-    return out
+    return [_discrete_plant(m, dt) for m in models]
 
 
 def _gain_penalty(o: FunctionalObserver, truths: list, gains: Sequence[float], rho_max: float) -> float:
@@ -224,13 +222,8 @@ def polish_observer(
     GB = surface.GB(dm.B)
     nq = design_modes + 1
     truth = modal.truncated(truth_modes)
-    tm = state_space(truth)
-    Adn, Bdn = discretize(tm.A, tm.B, dt)
-    off = []
-    for s in scales:
-        ts = state_space(truth.with_frequency_scale(s))
-        A_, B_ = discretize(ts.A, ts.B, dt)
-        off.append((A_, B_, ts.C))
+    Adn, Bdn, Cn = _discrete_plant(truth, dt)
+    off = [_discrete_plant(truth.with_frequency_scale(s), dt) for s in scales]
     x0 = PAPER_X0 if x0 is None else x0
     gain_truths = _gain_truths(truth, dt, zetas)
     v = start.order
@@ -259,7 +252,7 @@ def polish_observer(
         except (DesignError, np.linalg.LinAlgError, ValueError):
             return 1e4
         pen = 1e5 * sum(max(0.0, spectral_radius(closed_loop_matrix(o, *t)) - rho_max_robust) for t in off)
-        pen += 1e5 * max(0.0, spectral_radius(closed_loop_matrix(o, Adn, Bdn, tm.C)) - rho_max_nominal)
+        pen += 1e5 * max(0.0, spectral_radius(closed_loop_matrix(o, Adn, Bdn, Cn)) - rho_max_nominal)
         pen += 1e5 * _gain_penalty(o, gain_truths, gains, rho_max_gain)
         lc = math.log10(verify_observer(o, Ad, Bd, dm.C, F).cond_CT)
         if pen > 50:
@@ -277,6 +270,6 @@ def polish_observer(
         if progress is not None:
             progress(i, f)
     o = build(z)
-    rho = {1.0: spectral_radius(closed_loop_matrix(o, Adn, Bdn, tm.C))}
+    rho = {1.0: spectral_radius(closed_loop_matrix(o, Adn, Bdn, Cn))}
     rho.update({float(s): spectral_radius(closed_loop_matrix(o, *t)) for s, t in zip(scales, off)})
     return TuneResult(observer=o, cost=f, rho=rho, cond_CT=verify_observer(o, Ad, Bd, dm.C, F).cond_CT, evaluations=n_eval, seconds=time.perf_counter() - t0)
