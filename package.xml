@@ -11,7 +11,10 @@
   <maintainer email="dev@flexlink.invalid">flexlink_control developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every package the installed modules import (test/test_dependencies.py checks it).
+       rosbags (flexlink record / report) has no rosdep key: pip install rosbags==0.11.9 (README). -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

@@ -15,6 +15,13 @@ sample by sample, what may be commanded:
   torque) until :meth:`clear_stop`;
 * a non-finite torque is never returned: the safe torque is, and the
   observer is re-initialised.
+
+:class:`SourceLock` decides which publisher of the measurement topic is *the*
+sensor: the first one whose messages carry the hub or tip joint. Messages of
+other publishers without those joints (other drivers' joints on a shared
+/joint_states) are ignored; those with them are refused as a foreign source.
+When the locked source has been silent for the watchdog time and another
+source speaks, the lock moves to it (a restarted driver gets a new identity).
 """
 from __future__ import annotations
 
@@ -23,9 +30,9 @@ import math
 
 from .controller import FOSMC, StepResult
 
-__all__ = ["SafetyConfig", "SafeLoop", "REJECT_REASONS"]
+__all__ = ["SafetyConfig", "SafeLoop", "SourceLock", "REJECT_REASONS"]
 
-REJECT_REASONS = ("non_finite", "missing_joint", "stamp_repeated", "stamp_out_of_order", "implausible_jump")
+REJECT_REASONS = ("non_finite", "missing_joint", "stamp_repeated", "stamp_out_of_order", "implausible_jump", "foreign_source")
 
 
 @dataclass(frozen=True)
@@ -66,6 +73,8 @@ class SafeLoop:
         self.last_result: StepResult | None = None
         self.last_reject: str | None = None
         self.last_reject_time = -math.inf
+        self.conflict: str | None = None  # the last foreign-source conflict, for /diagnostics
+        self.conflict_time = -math.inf
         self._now = 0.0
 
     # ------------------------------------------------------------------
@@ -74,6 +83,16 @@ class SafeLoop:
         self.last_reject = reason
         self.last_reject_time = self._now
         return self.last_command
+
+    def now_conflicted(self, now: float) -> bool:
+        """Whether a foreign-source conflict was seen in the last second."""
+        return now - self.conflict_time < 1.0
+
+    def refuse_foreign(self, now: float, conflict: str) -> None:
+        """Count a measurement of a foreign source; nothing is commanded in answer to it."""
+        self.count.rejected["foreign_source"] += 1
+        self.conflict = conflict
+        self.conflict_time = now
 
     def on_measurement(self, now: float, stamp_ns: int, yc: float, yt: float, ref: tuple[float, float, float]) -> tuple[float, bool]:
         """Returns (torque to command, whether the controller stepped)."""
@@ -144,6 +163,8 @@ class SafeLoop:
         """(level, message) in diagnostic_msgs terms: 0 OK, 1 WARN, 2 ERROR."""
         if self.stopped is not None:
             return 2, f"safe stop: {self.stopped}"
+        if self.now_conflicted(now):
+            return 2, f"measurement conflict: {self.conflict}"
         if self.watchdog_tripped:
             return 2, f"watchdog: no valid measurement for more than {self.config.watchdog_timeout * 1e3:.0f} ms; commanding {self.config.safe_torque} N m"
         if self.last_valid_time is None:
@@ -151,3 +172,47 @@ class SafeLoop:
         if now - self.last_reject_time < 1.0:
             return 1, f"rejected a measurement in the last second ({self.last_reject})"
         return 0, "running"
+
+
+class SourceLock:
+    """Which publisher of the measurement topic is the sensor (see the module docstring).
+
+    ``silence`` is the time [s] after which a silent locked source may be replaced
+    (the watchdog time). Sources are compared by an opaque identity (the
+    publisher GID); ``None`` means "unknown" and is treated as one source.
+    """
+
+    ACCEPT, IGNORE, FOREIGN = "accept", "ignore", "foreign"
+
+    def __init__(self, silence: float) -> None:
+        self.silence = silence
+        self.source: bytes | None = None
+        self.locked = False
+        self.last_heard = -math.inf
+        self.moves = 0
+        self.moved_from: bytes | None = None
+
+    def classify(self, source: bytes | None, carries_joints: bool, now: float) -> str:
+        """ACCEPT (process it), IGNORE (drop silently) or FOREIGN (refuse and count)."""
+        if self.locked and source == self.source:
+            self.last_heard = now
+            return self.ACCEPT
+        if not carries_joints:
+            return self.IGNORE
+        if not self.locked:
+            self.source, self.locked, self.last_heard = source, True, now
+            return self.ACCEPT
+        if now - self.last_heard > self.silence:
+            self.moved_from = self.source
+            self.source, self.last_heard = source, now
+            self.moves += 1
+            return self.ACCEPT
+        return self.FOREIGN
+
+    def reset(self) -> None:
+        self.source, self.locked, self.last_heard = None, False, -math.inf
+
+
+def short_id(source: bytes | None) -> str:
+    """A publisher GID in a readable form (its last 6 bytes in hex)."""
+    return "unknown" if source is None else source[-6:].hex()

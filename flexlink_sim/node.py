@@ -73,6 +73,11 @@ class PlantSimNode(Node):
         self.late = 0
         self.rejected_commands = 0
         self.clamped_commands = 0
+        self.command_timeout = self.params["command_timeout"]
+        self._last_cmd_wall: float | None = None
+        self.timeouts = 0  # episodes: the command went stale and zero torque was applied
+        self.timed_out_ticks = 0
+        self._timed_out = False
         cap = self.max_steps + 2 if self.max_steps else 600_000
         self._lat = np.full(cap, np.nan)
         self._pub_wall = 0.0
@@ -91,6 +96,10 @@ class PlantSimNode(Node):
             self.clamped_commands += 1
         self.u_cmd = u
         self.commands += 1
+        self._last_cmd_wall = now
+        if self._timed_out:
+            self._timed_out = False
+            self.get_logger().info("commands are back: applying them again")
         if not self.answered:
             self.answered = True
             if self.k < self._lat.size:
@@ -126,8 +135,22 @@ class PlantSimNode(Node):
             self._clock_msg.clock.nanosec = nsec
             self.clock_pub.publish(self._clock_msg)
 
+    def _torque(self) -> float:
+        """The held command, or zero once it is older than ``command_timeout`` (a safe driver)."""
+        if self.command_timeout <= 0.0 or self._last_cmd_wall is None:
+            return self.u_cmd
+        if time.perf_counter() - self._last_cmd_wall <= self.command_timeout:
+            return self.u_cmd
+        if not self._timed_out:
+            self._timed_out = True
+            self.timeouts += 1
+            self.get_logger().warning(
+                f"no command for more than {self.command_timeout:g} s: applying zero torque until commands return")
+        self.timed_out_ticks += 1
+        return 0.0
+
     def advance(self) -> None:
-        self.plant.step(self.u_cmd)
+        self.plant.step(self._torque())
         self.k += 1
 
     # ------------------------------------------------------------------
@@ -213,6 +236,8 @@ class PlantSimNode(Node):
             "late_fraction": float(self.late / max(self.k, 1)),
             "rejected_commands": int(self.rejected_commands),
             "clamped_commands": int(self.clamped_commands),
+            "command_timeouts": int(self.timeouts),
+            "timed_out_ticks": int(self.timed_out_ticks),
             "wall_seconds": float(pt[-1] - pt[0]) if pt.size > 1 else 0.0,
             "simulated_seconds": float(self.k * self.dt),
             "measurement_rate_hz": float((pt.size - 1) / (pt[-1] - pt[0])) if pt.size > 1 else None,

@@ -32,9 +32,11 @@ def _fmt(v) -> str:
 
 
 def table(schema) -> str:
-    rows = ["| name | type | default | unit | read-only | description |", "|---|---|---|---|---|---|"]
+    rows = ["| name | type | default | unit | allowed | read-only | description |", "|---|---|---|---|---|---|---|"]
     for s in schema:
-        rows.append(f"| `{s.name}` | {s.kind} | `{_fmt(s.default)}` | {s.unit or '-'} | {'yes' if s.read_only else 'no'} | {s.description} |")
+        allowed = (s.allowed or "-").replace("|", "\\|")
+        rows.append(f"| `{s.name}` | {s.kind} | `{_fmt(s.default)}` | {s.unit or '-'} | {allowed} | "
+                    f"{'yes' if s.read_only else 'no'} | {s.description} |")
     return "\n".join(rows)
 
 

@@ -171,7 +171,7 @@ def test_runtime_parameters_verified(tmp_path):
         try:
             drv.wait_connected()
             r = drv.set_param("surface.k1", -5.0)
-            assert not r.successful and "surface.k1 must be positive" in r.reason
+            assert not r.successful and "surface.k1 = -5.0 is refused" in r.reason
             N = np.diag([3.0, -20.0, -30.0, -40.0]).ravel().tolist()
             r = drv.set_param("observer.N", N)
             assert not r.successful and "condition 1 (N Hurwitz) fails" in r.reason

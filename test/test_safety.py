@@ -107,3 +107,32 @@ def test_short_gap_resumes_without_reinit(loop):
     y = np.array([0.41, 0.41])
     expected = c.observer.N @ eta + c.observer.L @ y + c.observer.H[:, 0] * u
     np.testing.assert_allclose(c.eta, expected, rtol=1e-12)
+
+
+def test_source_lock_first_source_with_joints_wins():
+    from flexlink_control.safety import SourceLock
+
+    lock = SourceLock(silence=0.01)
+    # a gripper driver speaks first: no lock, ignored
+    assert lock.classify(b"grip", False, 0.000) == lock.IGNORE and not lock.locked
+    assert lock.classify(b"arm", True, 0.001) == lock.ACCEPT and lock.source == b"arm"
+    assert lock.classify(b"grip", False, 0.002) == lock.IGNORE
+    # a second source of hub/tip is refused while the locked one speaks
+    assert lock.classify(b"sim", True, 0.003) == lock.FOREIGN
+    assert lock.classify(b"arm", True, 0.004) == lock.ACCEPT
+    # the locked source without the joints is still the locked source (the loop rejects it)
+    assert lock.classify(b"arm", False, 0.005) == lock.ACCEPT
+    assert lock.classify(b"sim", True, 0.0149) == lock.FOREIGN  # silent 9.9 ms < 10 ms
+    # silent for longer than the watchdog time: the lock moves
+    assert lock.classify(b"sim", True, 0.0151) == lock.ACCEPT and lock.source == b"sim" and lock.moves == 1
+    assert lock.classify(b"arm", True, 0.016) == lock.FOREIGN
+    lock.reset()
+    assert lock.classify(b"arm", True, 1.0) == lock.ACCEPT and lock.source == b"arm"
+
+
+def test_foreign_source_counted_and_reported_as_error(loop):
+    loop.refuse_foreign(1.0, "publisher ab sends hub/tip")
+    assert loop.count.rejected["foreign_source"] == 1
+    level, msg = loop.status(1.5)
+    assert level == 2 and "measurement conflict: publisher ab" in msg
+    assert loop.status(2.1)[0] != 2  # a second after the last conflict

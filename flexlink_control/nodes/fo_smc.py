@@ -31,8 +31,8 @@ from std_msgs.msg import Float64MultiArray
 
 from flexlink_control.assembly import build_controller, build_design, build_reference
 from flexlink_control.errors import FlexlinkError
-from flexlink_control.params import FO_SMC_PARAMS, strip_node_params
-from flexlink_control.safety import SafeLoop, SafetyConfig
+from flexlink_control.params import FO_SMC_PARAMS, coerce, strip_node_params
+from flexlink_control.safety import SafeLoop, SafetyConfig, SourceLock, short_id
 
 from .common import LOOP_QOS, TELEMETRY_QOS, declare_schema, fatal, make_executor, realtime_setup, run_main, spin_node
 
@@ -42,8 +42,7 @@ SIGNAL_NAMES = ["sigma", "g_hat_0", "g_hat_1", "u", "u_applied", "theta_d", "dth
 
 from flexlink_control.params import FO_SMC_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
-#: Parameters a set-parameters call may change at run time (after verification).
-RUNTIME = {s.name for s in FO_SMC_PARAMS if not s.read_only}
+_SPECS = {s.name: s for s in FO_SMC_PARAMS + NODE_PARAMS}
 
 
 class FoSmcNode(LifecycleNode):
@@ -67,6 +66,9 @@ class FoSmcNode(LifecycleNode):
         self.sig_pub = None
         self.published = {"commands": 0, "signals": 0}
         self._reinits_seen = 0
+        self._js_publisher_count = 0
+        self._by_gid = True
+        self.source_lock = SourceLock(silence=0.01)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -114,12 +116,22 @@ class FoSmcNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self.config_error = None
         self.loop = SafeLoop(ctrl, cfg)
+        self.source_lock = SourceLock(silence=cfg.watchdog_timeout)
+        self._by_gid = p["executor"] == "single"
+        if not self._by_gid:
+            self.get_logger().warning(
+                "executor 'events' gives no publisher identity (rclpy 9.1.2's EventsExecutor fails on "
+                "message-info callbacks): the source lock falls back to counting publishers, and "
+                "measurements are refused while /joint_states has more than one; use executor 'single' "
+                "(the default) to lock onto one publisher by its GID"
+            )
         self._cmd_data = [0.0] * ncmd
         self.hub, self.tip = p["joints.hub"], p["joints.tip"]
         self._pub_signals = p["publish_signals"]
         self.cmd_pub = self.create_publisher(Float64MultiArray, "/effort_controller/commands", LOOP_QOS)
         self.sig_pub = self.create_publisher(JointState, "~/signals", TELEMETRY_QOS)
-        self._subs = [self.create_subscription(JointState, "/joint_states", self._on_measurement, LOOP_QOS)]
+        cb = self._on_measurement_info if self._by_gid else self._on_measurement_counted
+        self._subs = [self.create_subscription(JointState, "/joint_states", cb, LOOP_QOS)]
         if p["reference.mode"] == "topic":
             self._subs.append(self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10))
         wd = cfg.watchdog_timeout
@@ -140,6 +152,7 @@ class FoSmcNode(LifecycleNode):
             self.loop.clear_stop()
             self.loop.watchdog_tripped = False
             self.loop.last_valid_time = None
+            self.source_lock.reset()
             self._t0_ns = None
         self.active = True
         self._publish_diagnostics()
@@ -175,9 +188,12 @@ class FoSmcNode(LifecycleNode):
             if prm.name not in self.params:
                 continue
             v = prm.value
-            if isinstance(self.params[prm.name], list) and v is not None:
+            if v is not None and not isinstance(v, (str, bool, int, float)):
                 v = list(v)
-            changed[prm.name] = v
+            try:
+                changed[prm.name] = coerce(_SPECS[prm.name], v)
+            except FlexlinkError as exc:
+                return SetParametersResult(successful=False, reason=f"rejected: {exc}")
         if not changed:
             return SetParametersResult(successful=True)
         new = dict(self.params)
@@ -214,9 +230,53 @@ class FoSmcNode(LifecycleNode):
         if all(math.isfinite(x) for x in v[:3]):
             self._ref = (v[0], v[1], v[2])
 
-    def _on_measurement(self, msg: JointState) -> None:
+    def _carries_joints(self, msg: JointState) -> bool:
+        names = msg.name
+        return names == self._names_cache or self.hub in names or self.tip in names
+
+    def _on_measurement_info(self, msg: JointState, info) -> None:
+        """Executor 'single': lock onto one publisher by the GID in the message info."""
         if not self.active:
             return
+        gid = info.get("publisher_gid")
+        src = bytes(gid["data"]) if gid else None
+        lock = self.source_lock
+        before = lock.source
+        verdict = lock.classify(src, self._carries_joints(msg), self._now())
+        if verdict == lock.IGNORE:
+            return
+        if verdict == lock.FOREIGN:
+            self._foreign(f"publisher {short_id(src)} sends {self.hub}/{self.tip} on /joint_states; "
+                          f"locked to publisher {short_id(lock.source)}")
+            return
+        if before != lock.source:
+            if before is None:
+                self.get_logger().info(f"measurements: locked to publisher {short_id(lock.source)}")
+            else:
+                self.get_logger().warning(
+                    f"measurements: publisher {short_id(before)} silent for more than "
+                    f"{lock.silence * 1e3:g} ms, lock moved to publisher {short_id(lock.source)}")
+        self._on_measurement(msg)
+
+    def _on_measurement_counted(self, msg: JointState) -> None:
+        """Executor 'events' (no publisher identity): refuse while more than one publisher exists."""
+        if not self.active:
+            return
+        if self._js_publisher_count > 1 and self._carries_joints(msg):
+            self._foreign(f"{self._js_publisher_count} publishers on /joint_states and executor 'events' cannot "
+                          "tell them apart; measurements refused")
+            return
+        self._on_measurement(msg)
+
+    def _foreign(self, conflict: str) -> None:
+        now = self._now()
+        first = not self.loop.now_conflicted(now)
+        self.loop.refuse_foreign(now, conflict)
+        if first:
+            self.get_logger().error(f"measurement conflict: {conflict}")
+            self._publish_diagnostics()
+
+    def _on_measurement(self, msg: JointState) -> None:
         loop = self.loop
         names = msg.name
         if names != self._names_cache:
@@ -258,6 +318,8 @@ class FoSmcNode(LifecycleNode):
     def _on_watchdog_timer(self) -> None:
         if not self.active or self.loop is None:
             return
+        if not self._by_gid:
+            self._js_publisher_count = self.count_publishers("/joint_states")
         before = self.loop.watchdog_tripped
         if self.loop.check_watchdog(self._now()):
             self._command(self.loop.config.safe_torque)

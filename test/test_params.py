@@ -1,0 +1,108 @@
+"""The parameter schema refuses every bad value it can name, at every edge, with one line."""
+from __future__ import annotations
+
+import math
+
+import pytest
+import yaml
+
+from flexlink_control.errors import ConfigError
+from flexlink_control.params import (
+    FO_SMC_NODE_PARAMS,
+    FO_SMC_PARAMS,
+    PLANT_NODE_PARAMS,
+    PLANT_PARAMS,
+    ParamSpec,
+    coerce,
+    load_params_file,
+    merge_defaults,
+)
+
+ALL = FO_SMC_PARAMS + FO_SMC_NODE_PARAMS + PLANT_PARAMS + PLANT_NODE_PARAMS
+
+
+def bad_values(spec: ParamSpec) -> list:
+    """The bad values a parameter's type and declared range allow us to name."""
+    k = spec.kind
+    out: list = []
+    if k == "double":
+        out += [math.nan, math.inf, -math.inf, "abc", [1.0]]
+    elif k == "int":
+        out += [1.5, "abc", True]
+    elif k == "bool":
+        out += ["yes", 1]
+    elif k == "string":
+        out += [3.0, ["a"]]
+        if spec.choices:
+            out.append("bogus")
+        if spec.nonempty:
+            out.append("")
+    elif k == "string_array":
+        out += [[1.0], "hub"]
+        if spec.nonempty:
+            out += [[], [""]]
+    elif k == "double_array":
+        n = spec.length or max(1, len(spec.default))
+        out += [[math.nan] * n, [math.inf] * n, "abc", ["a"] * n]
+        if spec.length is not None:
+            out.append([0.0] * (spec.length + 1))
+    if k in ("double", "int", "double_array"):
+        wrap = (lambda x: [x] * (spec.length or max(1, len(spec.default)))) if k == "double_array" else (lambda x: x)
+        cast = int if k == "int" else float
+        if spec.lo is not None:
+            below = spec.lo if spec.lo_open else spec.lo - (1 if k == "int" else max(1.0, abs(spec.lo)))
+            out.append(wrap(cast(below)))
+        if spec.hi is not None:
+            above = spec.hi if spec.hi_open else spec.hi + (1 if k == "int" else max(1.0, abs(spec.hi)))
+            out.append(wrap(cast(above)))
+        if k != "int":
+            out.append(wrap(1e300))  # absurd magnitude
+    return out
+
+
+def test_every_number_has_a_range_and_every_string_a_rule():
+    for s in ALL:
+        if s.kind in ("double", "int", "double_array"):
+            assert s.lo is not None and s.hi is not None, f"{s.name} has no range"
+        if s.kind == "string" and s.name not in ("stats_file", "latency_file"):
+            assert s.choices or s.nonempty, f"{s.name} has neither choices nor a non-empty rule"
+
+
+def test_defaults_are_allowed():
+    for s in ALL:
+        assert coerce(s, s.default) == s.default
+
+
+@pytest.mark.parametrize("spec", ALL, ids=lambda s: s.name)
+def test_every_bad_value_refused_with_the_parameter_named(spec):
+    for v in bad_values(spec):
+        with pytest.raises(ConfigError, match=rf"^parameter {spec.name}\b") as e:
+            coerce(spec, v)
+        assert "\n" not in str(e.value)
+
+
+def test_rate_limit_minus_one_refused():
+    spec = next(s for s in FO_SMC_PARAMS if s.name == "control.rate_limit")
+    with pytest.raises(ConfigError, match=r"control.rate_limit = -1.0 is refused: below the lower bound 0"):
+        coerce(spec, -1.0)
+
+
+def test_zero_rate_refused_before_it_reaches_the_design():
+    spec = next(s for s in FO_SMC_PARAMS if s.name == "rate_hz")
+    with pytest.raises(ConfigError, match="rate_hz = 0.0 is refused"):
+        coerce(spec, 0.0)
+
+
+@pytest.mark.parametrize("name, value", [("control.rate_limit", -1.0), ("surface.k1", ".nan"), ("reference.mode", "bogus"),
+                                         ("observer.L", "[.inf, 0, 0, 0, 0, 0, 0, 0]"), ("safety.tip_limits", "[1.0]")])
+def test_parameters_file_refused_on_load(tmp_path, name, value):
+    """The parameters-file edge (CLI, builders): the same refusal as the node's."""
+    f = tmp_path / "p.yaml"
+    head, _, leaf = name.rpartition(".")
+    body = f"{leaf}: {value}"
+    text = "fo_smc:\n  ros__parameters:\n" + (f"    {head}:\n      {body}\n" if head else f"    {body}\n")
+    f.write_text(text)
+    given = load_params_file(f, "fo_smc")
+    assert name in given, yaml.safe_load(text)
+    with pytest.raises(ConfigError, match=rf"parameter {name} = .* is refused"):
+        merge_defaults(FO_SMC_PARAMS + FO_SMC_NODE_PARAMS, given)
