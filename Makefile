@@ -1,6 +1,7 @@
 # flexlink_control: the two commands of the README, and a few more.
 #   make demo   set up .venv and run the paper's regulation scenario on the embedded simulator
-#   make test   set up .venv and run the test suite
+#   make test   set up .venv, lint (ruff) and run the whole test suite
+#   make test-fast   lint and the tests without ROS processes or long runs (under a minute)
 SHELL := /bin/bash
 PY ?= python3
 VENV := .venv
@@ -9,7 +10,7 @@ STAMP := $(VENV)/.installed
 OUT ?= out/demo
 SCENARIO ?= regulation
 
-.PHONY: venv demo test bench figures clean
+.PHONY: venv demo test test-fast lint bench figures clean
 
 $(STAMP): requirements.txt requirements-dev.txt constraints.txt setup.py
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -23,8 +24,15 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/python scripts/demo.py --scenario $(SCENARIO) --out $(OUT)
 
-test: $(STAMP)
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+test: lint
 	$(BIN)/python -m pytest -q test
+
+test-fast: lint
+	$(BIN)/python -m pytest -q -m "not ros and not slow" test
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py

@@ -1,4 +1,5 @@
 """flexlink_control: an ament_python package that also installs with pip."""
+
 from glob import glob
 
 from setuptools import setup

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Lockstep throughput: simulated seconds per wall-clock second, plant_sim + fo_smc as processes."""
+"""Lockstep throughput: simulated seconds per wall second, plant_sim + fo_smc as processes."""
+
 from __future__ import annotations
 
 import json
@@ -17,25 +18,74 @@ CFG = ROOT / "config"
 
 def run(duration, executor):
     tmp = Path(tempfile.mkdtemp())
-    env = dict(os.environ, ROS_DOMAIN_ID=str(1 + os.getpid() % 101), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(ROOT))
+    env = dict(
+        os.environ,
+        ROS_DOMAIN_ID=str(1 + os.getpid() % 101),
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        PYTHONPATH=str(ROOT),
+    )
     stats = tmp / "stats.json"
-    ctrl = subprocess.Popen([PY, "-m", "flexlink_control.nodes.fo_smc", "--ros-args", "--params-file", str(CFG / "fo_smc.yaml"), "-p", "use_sim_time:=true", "-p", f"executor:={executor}"],
-                            env=env, stdout=open(tmp / "ctrl.log", "w"), stderr=subprocess.STDOUT)
-    plant = subprocess.run([PY, "-m", "flexlink_sim.node", "--ros-args", "--params-file", str(CFG / "plant_sim.yaml"), "-p", "timing:=lockstep",
-                            "-p", f"duration:={duration}", "-p", f"stats_file:={stats}", "-p", f"executor:={executor}"], env=env, capture_output=True, text=True, timeout=600)
+    ctrl = subprocess.Popen(
+        [
+            PY,
+            "-m",
+            "flexlink_control.nodes.fo_smc",
+            "--ros-args",
+            "--params-file",
+            str(CFG / "fo_smc.yaml"),
+            "-p",
+            "use_sim_time:=true",
+            "-p",
+            f"executor:={executor}",
+        ],
+        env=env,
+        stdout=open(tmp / "ctrl.log", "w"),
+        stderr=subprocess.STDOUT,
+    )
+    plant = subprocess.run(
+        [
+            PY,
+            "-m",
+            "flexlink_sim.node",
+            "--ros-args",
+            "--params-file",
+            str(CFG / "plant_sim.yaml"),
+            "-p",
+            "timing:=lockstep",
+            "-p",
+            f"duration:={duration}",
+            "-p",
+            f"stats_file:={stats}",
+            "-p",
+            f"executor:={executor}",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     ctrl.send_signal(2)
     ctrl.wait(10)
     if plant.returncode != 0:
         raise RuntimeError(plant.stdout + plant.stderr)
     st = json.loads(stats.read_text())
-    return {"executor": executor, "simulated_s": st["simulated_seconds"], "wall_s": st["wall_seconds"], "x_realtime": st["simulated_seconds"] / st["wall_seconds"],
-            "latency_p50_us": st["latency_p50_us"], "latency_p99_us": st["latency_p99_us"]}
+    return {
+        "executor": executor,
+        "simulated_s": st["simulated_seconds"],
+        "wall_s": st["wall_seconds"],
+        "x_realtime": st["simulated_seconds"] / st["wall_seconds"],
+        "latency_p50_us": st["latency_p50_us"],
+        "latency_p99_us": st["latency_p99_us"],
+    }
 
 
 def main(duration=10.0):
     runs = [run(duration, e) for e in ("events", "single")]
     for r in runs:
-        print(f"lockstep ({r['executor']}): {r['simulated_s']:.1f} simulated s in {r['wall_s']:.2f} s = {r['x_realtime']:.2f}x real time; round trip p50 {r['latency_p50_us']:.0f} us")
+        print(
+            f"lockstep ({r['executor']}): {r['simulated_s']:.1f} simulated s in {r['wall_s']:.2f} "
+            f"s = {r['x_realtime']:.2f}x real time; round trip p50 {r['latency_p50_us']:.0f} us"
+        )
     save("lockstep", {"runs": runs, "target_x_realtime": 2.0})
     return runs
 

@@ -7,6 +7,7 @@ the fused loop (``run_closed_loop_fast``), the object loop the nodes run
 rtol 1e-9, atol 1e-12) integrating the plant's ODE over each sample with the
 torque held, the same controller object stepping between samples.
 """
+
 from __future__ import annotations
 
 import time
@@ -14,8 +15,9 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from common import save, shipped
 from flexlink_control.simulate import run_closed_loop, run_closed_loop_fast
+
+from common import save, shipped
 
 DURATION = 10.0
 
@@ -62,18 +64,25 @@ def main():
     t_base, tip_base = timeit(lambda: baseline_solve_ivp(DURATION), repeat=1)
     res = {
         "duration_s": DURATION,
-        "fast_wall_s": t_fast, "fast_x_realtime": DURATION / t_fast,
-        "object_loop_wall_s": t_exact, "object_loop_x_realtime": DURATION / t_exact,
-        "solve_ivp_wall_s": t_base, "solve_ivp_x_realtime": DURATION / t_base,
+        "fast_wall_s": t_fast,
+        "fast_x_realtime": DURATION / t_fast,
+        "object_loop_wall_s": t_exact,
+        "object_loop_x_realtime": DURATION / t_exact,
+        "solve_ivp_wall_s": t_base,
+        "solve_ivp_x_realtime": DURATION / t_base,
         "fast_vs_solve_ivp": t_base / t_fast,
         "max_tip_diff_fast_vs_solve_ivp": float(np.max(np.abs(tr_fast.tip_true - tip_base))),
         "max_tip_diff_fast_vs_object": float(np.max(np.abs(tr_fast.tip_true - tr_exact.tip_true))),
         "target_x_realtime": 200.0,
     }
     save("offline", res)
-    print(f"offline 10 s: fused {res['fast_x_realtime']:.0f}x real time, object loop {res['object_loop_x_realtime']:.0f}x, "
-          f"solve_ivp baseline {res['solve_ivp_x_realtime']:.2f}x ({res['fast_vs_solve_ivp']:.0f}x slower than fused); "
-          f"max tip difference vs solve_ivp {res['max_tip_diff_fast_vs_solve_ivp']:.1e} rad")
+    print(
+        f"offline 10 s: fused {res['fast_x_realtime']:.0f}x real time, object loop "
+        f"{res['object_loop_x_realtime']:.0f}x, "
+        f"solve_ivp baseline {res['solve_ivp_x_realtime']:.2f}x ({res['fast_vs_solve_ivp']:.0f}x "
+        "slower than fused); "
+        f"max tip difference vs solve_ivp {res['max_tip_diff_fast_vs_solve_ivp']:.1e} rad"
+    )
     return res
 
 

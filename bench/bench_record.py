@@ -1,5 +1,8 @@
 #!/usr/bin/env python3
-"""flexlink record over a 60 s realtime run at 1 kHz: the count in the bag against the count published."""
+"""flexlink record over a 60 s realtime run at 1 kHz: the count in the bag against the count
+published.
+"""
+
 from __future__ import annotations
 
 import argparse
@@ -24,16 +27,67 @@ def main():
     ap.add_argument("--duration", type=float, default=60.0)
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp())
-    env = dict(os.environ, ROS_DOMAIN_ID=str(1 + os.getpid() % 101), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(ROOT))
-    ctrl = subprocess.Popen([PY, "-m", "flexlink_control.nodes.fo_smc", "--ros-args", "--params-file", str(CFG / "fo_smc.yaml")], env=env,
-                            stdout=open(tmp / "ctrl.log", "w"), stderr=subprocess.STDOUT)
+    env = dict(
+        os.environ,
+        ROS_DOMAIN_ID=str(1 + os.getpid() % 101),
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        PYTHONPATH=str(ROOT),
+    )
+    ctrl = subprocess.Popen(
+        [
+            PY,
+            "-m",
+            "flexlink_control.nodes.fo_smc",
+            "--ros-args",
+            "--params-file",
+            str(CFG / "fo_smc.yaml"),
+        ],
+        env=env,
+        stdout=open(tmp / "ctrl.log", "w"),
+        stderr=subprocess.STDOUT,
+    )
     ready = tmp / "ready"
-    rec = subprocess.Popen([PY, "-m", "flexlink_control.cli", "record", "--out", str(tmp / "bag"), "--ready-file", str(ready), "--json",
-                            "--wait-publishers", "/fo_smc/signals", "/effort_controller/commands"], env=env, stdout=subprocess.PIPE, stderr=open(tmp / "rec.log", "w"), text=True)
+    rec = subprocess.Popen(
+        [
+            PY,
+            "-m",
+            "flexlink_control.cli",
+            "record",
+            "--out",
+            str(tmp / "bag"),
+            "--ready-file",
+            str(ready),
+            "--json",
+            "--wait-publishers",
+            "/fo_smc/signals",
+            "/effort_controller/commands",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=open(tmp / "rec.log", "w"),
+        text=True,
+    )
     while not ready.exists():
         time.sleep(0.05)
-    plant = subprocess.run([PY, "-m", "flexlink_sim.node", "--ros-args", "--params-file", str(CFG / "plant_sim.yaml"), "-p", f"duration:={a.duration}",
-                            "-p", f"stats_file:={tmp / 'stats.json'}", "-p", "min_subscribers:=2"], env=env, capture_output=True, text=True)
+    subprocess.run(
+        [
+            PY,
+            "-m",
+            "flexlink_sim.node",
+            "--ros-args",
+            "--params-file",
+            str(CFG / "plant_sim.yaml"),
+            "-p",
+            f"duration:={a.duration}",
+            "-p",
+            f"stats_file:={tmp / 'stats.json'}",
+            "-p",
+            "min_subscribers:=2",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     ctrl.send_signal(signal.SIGINT)
     ctrl.wait(15)
     time.sleep(1.0)
@@ -43,12 +97,25 @@ def main():
     st = json.loads((tmp / "stats.json").read_text())
     log = (tmp / "ctrl.log").read_text()
     pub = dict((k, int(v)) for k, v in re.findall(r"(\w+)=(\d+)", log.strip().splitlines()[-1]))
-    published = {"/joint_states": st["measurements"], "/plant_sim/ground_truth": st["measurements"],
-                 "/effort_controller/commands": pub["commands"], "/fo_smc/signals": pub["signals"]}
-    res = {"duration_s": a.duration, "recorded": counts, "published": published,
-           "lost": {t: published[t] - counts.get(t, 0) for t in published}, "bag_bytes": sum(f.stat().st_size for f in (tmp / "bag").iterdir())}
+    published = {
+        "/joint_states": st["measurements"],
+        "/plant_sim/ground_truth": st["measurements"],
+        "/effort_controller/commands": pub["commands"],
+        "/fo_smc/signals": pub["signals"],
+    }
+    res = {
+        "duration_s": a.duration,
+        "recorded": counts,
+        "published": published,
+        "lost": {t: published[t] - counts.get(t, 0) for t in published},
+        "bag_bytes": sum(f.stat().st_size for f in (tmp / "bag").iterdir()),
+    }
     save("record", res)
-    print(f"record {a.duration:g} s at 1 kHz: " + ", ".join(f"{t} {counts.get(t, 0)}/{published[t]}" for t in published) + f"; bag {res['bag_bytes'] / 1e6:.1f} MB")
+    print(
+        f"record {a.duration:g} s at 1 kHz: "
+        + ", ".join(f"{t} {counts.get(t, 0)}/{published[t]}" for t in published)
+        + f"; bag {res['bag_bytes'] / 1e6:.1f} MB"
+    )
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ for --duration seconds; the first is the floor, a minimal rclpy echo node on
 the same topics and QoS.  Latency is measured at the plant: measurement
 publish to command receipt (perf_counter in one process).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -14,7 +15,6 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 from common import ROOT, save
@@ -32,10 +32,30 @@ def run(name, answer_cmd, duration, plant_over=()):
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONPATH"] = str(ROOT)
     stats = tmp / "stats.json"
-    ans = subprocess.Popen(PREFIX_A + answer_cmd, env=env, stdout=open(tmp / "answer.log", "w"), stderr=subprocess.STDOUT)
-    plant_cmd = [PY, "-m", "flexlink_sim.node", "--ros-args", "--params-file", str(CFG / "plant_sim.yaml"),
-                 "-p", f"duration:={duration}", "-p", f"stats_file:={stats}", "-p", "wait_for_controller:=60.0", *plant_over]
-    plant = subprocess.run(PREFIX_P + plant_cmd, env=env, capture_output=True, text=True, timeout=duration * 3 + 120)
+    ans = subprocess.Popen(
+        PREFIX_A + answer_cmd,
+        env=env,
+        stdout=open(tmp / "answer.log", "w"),
+        stderr=subprocess.STDOUT,
+    )
+    plant_cmd = [
+        PY,
+        "-m",
+        "flexlink_sim.node",
+        "--ros-args",
+        "--params-file",
+        str(CFG / "plant_sim.yaml"),
+        "-p",
+        f"duration:={duration}",
+        "-p",
+        f"stats_file:={stats}",
+        "-p",
+        "wait_for_controller:=60.0",
+        *plant_over,
+    ]
+    plant = subprocess.run(
+        PREFIX_P + plant_cmd, env=env, capture_output=True, text=True, timeout=duration * 3 + 120
+    )
     ans.send_signal(2)
     try:
         ans.wait(10)
@@ -46,9 +66,14 @@ def run(name, answer_cmd, duration, plant_over=()):
     st = json.loads(stats.read_text())
     st.pop("final_state", None)
     st["name"] = name
-    print(f"{name:42s} rate {st['measurement_rate_hz']:.1f} Hz, late {st['late_commands']} ({100 * st['late_fraction']:.3f} %), "
-          f"latency p50 {st['latency_p50_us']:.0f} p99 {st['latency_p99_us']:.0f} max {st['latency_max_us']:.0f} us, "
-          f"period jitter std {st['period_jitter_std_us']:.1f} us", flush=True)
+    print(
+        f"{name:42s} rate {st['measurement_rate_hz']:.1f} Hz, late {st['late_commands']} "
+        f"({100 * st['late_fraction']:.3f} %), "
+        f"latency p50 {st['latency_p50_us']:.0f} p99 {st['latency_p99_us']:.0f} max "
+        f"{st['latency_max_us']:.0f} us, "
+        f"period jitter std {st['period_jitter_std_us']:.1f} us",
+        flush=True,
+    )
     return st
 
 
@@ -56,15 +81,31 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=60.0)
     a = ap.parse_args()
-    ctrl = [PY, "-m", "flexlink_control.nodes.fo_smc", "--ros-args", "--params-file", str(CFG / "fo_smc.yaml")]
+    ctrl = [
+        PY,
+        "-m",
+        "flexlink_control.nodes.fo_smc",
+        "--ros-args",
+        "--params-file",
+        str(CFG / "fo_smc.yaml"),
+    ]
     only = os.environ.get("BENCH_ONLY")
     configs = [
         ("floor: echo node, EventsExecutor", [PY, str(ROOT / "bench" / "echo_node.py"), "events"]),
-        ("fo_smc, EventsExecutor (default)", ctrl),
-        ("fo_smc, SingleThreadedExecutor", ctrl + ["-p", "executor:=single"]),
-        ("fo_smc, EventsExecutor, no ~/signals", ctrl + ["-p", "publish_signals:=false"]),
-        ("floor: echo node, SingleThreadedExecutor", [PY, str(ROOT / "bench" / "echo_node.py"), "single"]),
-        ("floor: echo node, hand-written wait-set loop", [PY, str(ROOT / "bench" / "echo_waitset.py")]),
+        ("fo_smc, SingleThreadedExecutor (default: source lock by GID)", ctrl),
+        ("fo_smc, EventsExecutor", ctrl + ["-p", "executor:=events"]),
+        (
+            "fo_smc, EventsExecutor, no ~/signals",
+            ctrl + ["-p", "executor:=events", "-p", "publish_signals:=false"],
+        ),
+        (
+            "floor: echo node, SingleThreadedExecutor",
+            [PY, str(ROOT / "bench" / "echo_node.py"), "single"],
+        ),
+        (
+            "floor: echo node, hand-written wait-set loop",
+            [PY, str(ROOT / "bench" / "echo_waitset.py")],
+        ),
     ]
     if only:
         configs = [configs[int(i)] for i in only.split(",")]
@@ -73,7 +114,14 @@ def main():
     for r in results:
         r["p99_vs_floor"] = r["latency_p99_us"] / floor["latency_p99_us"]
         r["p50_vs_floor"] = r["latency_p50_us"] / floor["latency_p50_us"]
-    save("ros_loop", {"duration_s": a.duration, "runs": results, "targets": {"late_fraction": 0.001, "p99_vs_floor": 1.1}})
+    save(
+        "ros_loop",
+        {
+            "duration_s": a.duration,
+            "runs": results,
+            "targets": {"late_fraction": 0.001, "p99_vs_floor": 1.1},
+        },
+    )
     return results
 
 

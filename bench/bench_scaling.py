@@ -5,17 +5,25 @@ Plant: modes computed from the paper's physical parameters (model.source physics
 Controller: order v = 2 n_design observers (n_design = 1..5 design modes, v = n_x - 2),
 surfaces placed by poles, random stable N and L (the cost does not depend on them).
 """
+
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
-from common import ROOT, save, stats_us, timed
 from flexlink_control.controller import FOSMC
-from flexlink_control.design import discretize, functional_matrix, observer_from_free, rest_state_map, surface_from_poles
+from flexlink_control.design import (
+    discretize,
+    functional_matrix,
+    observer_from_free,
+    rest_state_map,
+    surface_from_poles,
+)
 from flexlink_control.model import PAPER_PHYSICAL, PhysicalParams, compute_modes, state_space
 from flexlink_sim.plant import Plant
+
+from common import ROOT, save, stats_us, timed
 
 
 def main(n_calls=5000):
@@ -48,8 +56,10 @@ def main(n_calls=5000):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
-    panels = ((plant_rows, "modes", "simulated modes", "us per plant step (measure + step)"),
-              (ctrl_rows, "observer_order", "observer order v", "us per FO-SMC step"))
+    panels = (
+        (plant_rows, "modes", "simulated modes", "us per plant step (measure + step)"),
+        (ctrl_rows, "observer_order", "observer order v", "us per FO-SMC step"),
+    )
     for a, (rows, key, xlabel, ylabel) in zip(ax, panels):
         x = [r[key] for r in rows]
         a.plot(x, [r["median_us"] for r in rows], "o-", label="median")
@@ -63,9 +73,15 @@ def main(n_calls=5000):
     out.mkdir(parents=True, exist_ok=True)
     fig.savefig(out / "scaling.png", dpi=110)
     for r in plant_rows:
-        print(f"plant {r['modes']:2d} modes: {r['median_us']:.2f} us median, {r['p99_us']:.2f} us p99")
+        print(
+            f"plant {r['modes']:2d} modes: {r['median_us']:.2f} us median, {r['p99_us']:.2f} us "
+            "p99"
+        )
     for r in ctrl_rows:
-        print(f"controller order {r['observer_order']:2d}: {r['median_us']:.2f} us median, {r['p99_us']:.2f} us p99")
+        print(
+            f"controller order {r['observer_order']:2d}: {r['median_us']:.2f} us median, "
+            f"{r['p99_us']:.2f} us p99"
+        )
 
 
 if __name__ == "__main__":

@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
-"""Microseconds per FO-SMC update: the package's step against a straightforward numpy implementation.
+"""Microseconds per FO-SMC update: the package's step against a straightforward numpy
+implementation.
 
 Both run in the same process on the same measurement sequence (a closed-loop
 regulation run); the per-call time is measured with perf_counter around each call.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,7 +34,11 @@ class NaiveFOSMC:
         dxd = np.zeros(self.nx)
         dxd[0], dxd[self.nq] = dth, ddth
         sigma = g[1] - self.Gamma @ xd
-        u = g[0] - self.k2 / self.GB * np.sign(sigma) + (self.Gamma @ dxd + self.k1 * (self.Gamma @ xd)) / self.GB
+        u = (
+            g[0]
+            - self.k2 / self.GB * np.sign(sigma)
+            + (self.Gamma @ dxd + self.k1 * (self.Gamma @ xd)) / self.GB
+        )
         ua = float(np.clip(u, -self.u_max, self.u_max))
         self.eta = self.N @ self.eta + self.L @ y + self.H * ua
         return ua
@@ -57,13 +63,21 @@ def main(n=20000):
     # overhead of the timing harness itself
     it = iter(ys)
     empty = timed(lambda: next(it), n)
-    res = {"package_step": stats_us(fast), "naive_numpy_step": stats_us(base), "harness_overhead": stats_us(empty)}
+    res = {
+        "package_step": stats_us(fast),
+        "naive_numpy_step": stats_us(base),
+        "harness_overhead": stats_us(empty),
+    }
     res["speedup_median"] = res["naive_numpy_step"]["median_us"] / res["package_step"]["median_us"]
     res["target_median_us"] = 5.0
     save("step", res)
-    print(f"FO-SMC step: {res['package_step']['median_us']:.2f} us median, {res['package_step']['p99_us']:.2f} us p99 "
-          f"(naive numpy: {res['naive_numpy_step']['median_us']:.2f} / {res['naive_numpy_step']['p99_us']:.2f} us; "
-          f"harness {res['harness_overhead']['median_us']:.2f} us) -> {res['speedup_median']:.1f}x")
+    print(
+        f"FO-SMC step: {res['package_step']['median_us']:.2f} us median, "
+        f"{res['package_step']['p99_us']:.2f} us p99 "
+        f"(naive numpy: {res['naive_numpy_step']['median_us']:.2f} / "
+        f"{res['naive_numpy_step']['p99_us']:.2f} us; "
+        f"harness {res['harness_overhead']['median_us']:.2f} us) -> {res['speedup_median']:.1f}x"
+    )
     return res
 
 

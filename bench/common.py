@@ -1,4 +1,5 @@
 """Shared helpers of the benchmarks: the shipped configs, timing statistics, machine info."""
+
 from __future__ import annotations
 
 import datetime
@@ -36,12 +37,21 @@ def shipped(mode="regulation"):
 
 def stats_us(samples_s) -> dict:
     a = np.asarray(samples_s) * 1e6
-    return {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99)), "max_us": float(np.max(a)), "n": int(a.size)}
+    return {
+        "median_us": float(np.median(a)),
+        "p99_us": float(np.percentile(a, 99)),
+        "max_us": float(np.max(a)),
+        "n": int(a.size),
+    }
 
 
 def machine() -> dict:
     try:
-        cpu = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
+        cpu = next(
+            ln.split(":", 1)[1].strip()
+            for ln in open("/proc/cpuinfo")
+            if ln.startswith("model name")
+        )
     except Exception:  # noqa: BLE001
         cpu = platform.processor()
     import scipy
@@ -53,7 +63,9 @@ def machine() -> dict:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "scipy": scipy.__version__,
-        "git": subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip(),
+        "git": subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+        ).stdout.strip(),
     }
 
 

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""The floor: a minimal rclpy node that answers every JointState with a Float64MultiArray at once."""
+"""The floor: a minimal rclpy node answering every JointState with a Float64MultiArray."""
+
 import sys
 
 import rclpy
@@ -18,8 +19,11 @@ def main():
     msg = Float64MultiArray()
     msg.data = [0.0]
     import gc
+
     if "--gc-freeze" in sys.argv:
-        gc.collect(); gc.freeze(); gc.disable()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
     node.create_subscription(JointState, "/joint_states", lambda m: pub.publish(msg), LOOP_QOS)
     ex = make_executor(kind)
     ex.add_node(node)

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
 """The floor with a hand-written wait-set loop instead of an executor (rclpy internals)."""
+
 import sys
 
 import rclpy

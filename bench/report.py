@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
 """docs/performance.md from bench/results/*.json."""
+
 from __future__ import annotations
 
 import json
@@ -20,103 +21,239 @@ def verdict(ok):
 
 
 def main():
-    out = ["# Performance", "", "Measured by `make bench` (`python bench/run_all.py`; add `--soak` for the 10-minute soak).",
-           "Every figure stands next to its baseline from the same run. This is a shared 2-core machine: absolute",
-           "times vary by up to 2x between runs (seen here), ratios much less.", ""]
+    out = [
+        "# Performance",
+        "",
+        "Measured by `make bench` (`python bench/run_all.py`; add `--soak` for the 10-minute "
+        "soak).",
+        "Every figure stands next to its baseline from the same run. This is a shared 2-core "
+        "machine: absolute",
+        "times vary by up to 2x between runs (seen here), ratios much less.",
+        "",
+    ]
     m = None
     for name in ("step", "offline", "ros_loop", "lockstep", "scaling", "soak", "soak_fault"):
         d = load(name)
         if d and m is None:
             m = d["machine"]
     if m:
-        out += [f"Machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}; commit {m['git']}; {m['date']}.", ""]
+        out += [
+            f"Machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy {m['numpy']}, "
+            f"scipy {m['scipy']}; commit {m['git']}; {m['date']}.",
+            "",
+        ]
     s = load("step")
     if s:
         p, b = s["package_step"], s["naive_numpy_step"]
-        out += ["## 1. Control step (`bench/bench_step.py`)", "",
-                "| implementation | median | p99 |", "|---|---|---|",
-                f"| flexlink_control `FOSMC.step` | {p['median_us']:.2f} us | {p['p99_us']:.2f} us |",
-                f"| straightforward numpy implementation of the same law (baseline) | {b['median_us']:.2f} us | {b['p99_us']:.2f} us |", "",
-                f"{s['speedup_median']:.1f}x faster than the baseline. Target at most 5 us median: {verdict(p['median_us'] <= 5.0)}. "
-                "How: one 6x6 product [g_hat; N eta + L y] = M [y; eta] into a preallocated buffer, scalar law in Python floats, no array allocation per sample.", ""]
+        out += [
+            "## 1. Control step (`bench/bench_step.py`)",
+            "",
+            "| implementation | median | p99 |",
+            "|---|---|---|",
+            f"| flexlink_control `FOSMC.step` | {p['median_us']:.2f} us | {p['p99_us']:.2f} us |",
+            "| straightforward numpy implementation of the same law (baseline) | "
+            f"{b['median_us']:.2f} us | {b['p99_us']:.2f} us |",
+            "",
+            f"{s['speedup_median']:.1f}x faster than the baseline. Target at most 5 us median: "
+            f"{verdict(p['median_us'] <= 5.0)}. "
+            "How: one 6x6 product [g_hat; N eta + L y] = M [y; eta] into a preallocated buffer, "
+            "scalar law in Python floats, no array allocation per sample.",
+            "",
+        ]
     o = load("offline")
     if o:
-        out += ["## 2. Offline closed loop, 10 s at 1 kHz, 5-mode plant (`bench/bench_offline.py`)", "",
-                "| implementation | wall time | x real time |", "|---|---|---|",
-                f"| fused loop `run_closed_loop_fast` (plant and observer one product) | {o['fast_wall_s']:.3f} s | {o['fast_x_realtime']:.0f}x |",
-                f"| object loop `run_closed_loop` (what the nodes run; `flexlink simulate`) | {o['object_loop_wall_s']:.3f} s | {o['object_loop_x_realtime']:.0f}x |",
-                f"| baseline: `scipy.integrate.solve_ivp` (RK45, rtol 1e-9) per sample, same controller | {o['solve_ivp_wall_s']:.2f} s | {o['solve_ivp_x_realtime']:.1f}x |", "",
-                f"The fused loop is {o['fast_vs_solve_ivp']:.0f}x faster than the baseline; the tips agree to {o['max_tip_diff_fast_vs_solve_ivp']:.1e} rad "
-                f"(fused vs object loop: {o['max_tip_diff_fast_vs_object']:.1e} rad). Target at least 200x real time: {verdict(o['fast_x_realtime'] >= 200)} (fused loop, best of 5).", ""]
+        out += [
+            "## 2. Offline closed loop, 10 s at 1 kHz, 5-mode plant (`bench/bench_offline.py`)",
+            "",
+            "| implementation | wall time | x real time |",
+            "|---|---|---|",
+            "| fused loop `run_closed_loop_fast` (plant and observer one product) | "
+            f"{o['fast_wall_s']:.3f} s | {o['fast_x_realtime']:.0f}x |",
+            "| object loop `run_closed_loop` (what the nodes run; `flexlink simulate`) | "
+            f"{o['object_loop_wall_s']:.3f} s | {o['object_loop_x_realtime']:.0f}x |",
+            "| baseline: `scipy.integrate.solve_ivp` (RK45, rtol 1e-9) per sample, same "
+            f"controller | {o['solve_ivp_wall_s']:.2f} s | {o['solve_ivp_x_realtime']:.1f}x |",
+            "",
+            f"The fused loop is {o['fast_vs_solve_ivp']:.0f}x faster than the baseline; the tips "
+            f"agree to {o['max_tip_diff_fast_vs_solve_ivp']:.1e} rad "
+            f"(fused vs object loop: {o['max_tip_diff_fast_vs_object']:.1e} rad). Target at least "
+            f"200x real time: {verdict(o['fast_x_realtime'] >= 200)} (fused loop, best of 5).",
+            "",
+        ]
     rl = load("ros_loop")
     if rl:
-        out += [f"## 3. The ROS loop at 1 kHz, {rl['duration_s']:.0f} s per configuration, realtime, separate processes (`bench/bench_ros_loop.py`)", "",
-                "Latency: from the plant's measurement publish to its receipt of the answering command (one clock, in plant_sim). "
-                "Late: the answer had not arrived when the next 1 ms tick came.", "",
-                "| configuration | rate | late commands | latency p50 | p99 | max | p99 / floor | period jitter (std) |", "|---|---|---|---|---|---|---|---|"]
+        out += [
+            f"## 3. The ROS loop at 1 kHz, {rl['duration_s']:.0f} s per configuration, realtime, "
+            "separate processes (`bench/bench_ros_loop.py`)",
+            "",
+            "Latency: from the plant's measurement publish to its receipt of the answering "
+            "command (one clock, in plant_sim). "
+            "Late: the answer had not arrived when the next 1 ms tick came.",
+            "",
+            "| configuration | rate | late commands | latency p50 | p99 | max | p99 / floor | "
+            "period jitter (std) |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for r in rl["runs"]:
-            out.append(f"| {r['name']} | {r['measurement_rate_hz']:.1f} Hz | {r['late_commands']} ({100 * r['late_fraction']:.2f} %) | {r['latency_p50_us']:.0f} us | "
-                       f"{r['latency_p99_us']:.0f} us | {r['latency_max_us']:.0f} us | {r['p99_vs_floor']:.2f} | {r['period_jitter_std_us']:.0f} us |")
+            out.append(
+                f"| {r['name']} | {r['measurement_rate_hz']:.1f} Hz | {r['late_commands']} "
+                f"({100 * r['late_fraction']:.2f} %) | {r['latency_p50_us']:.0f} us | "
+                f"{r['latency_p99_us']:.0f} us | {r['latency_max_us']:.0f} us | "
+                f"{r['p99_vs_floor']:.2f} | {r['period_jitter_std_us']:.0f} us |"
+            )
         d = next(r for r in rl["runs"] if "default" in r["name"])
-        out += ["", f"Targets: fewer than 0.1 % late commands: {verdict(d['late_fraction'] < 0.001)} ({100 * d['late_fraction']:.2f} %); "
-                f"p99 latency at most 1.1x the echo floor: {verdict(d['p99_vs_floor'] <= 1.1)} ({d['p99_vs_floor']:.2f}x).", "",
-                "Why the late-command target is missed: the floor itself (a bare rclpy echo node) misses it. An rclpy round trip through Fast DDS "
-                "on this machine has a median of about 0.5 ms and a tail beyond 1 ms in about 1 % of the samples, whatever the controller does; "
-                "fo_smc adds its step (about 3 us) and its message handling on top. Tried and measured (10 s runs while developing): "
-                "SingleThreadedExecutor (slower: default is the EventsExecutor), SCHED_FIFO 50 with one CPU per process "
-                "(p50 down to about 0.3 ms, late fraction unchanged at 0.5-0.9 %), `RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS` and "
-                "`FASTDDS_BUILTIN_TRANSPORTS=SHM` (no clear change), freezing the garbage collector (kept: no cost), not publishing ~/signals "
-                "(small gain, not worth losing the telemetry), and a hand-written wait-set loop in place of the executor (bench/echo_waitset.py, "
-                "floor only, 10 s against the EventsExecutor floor in the same run: p50 404 vs 424 us, p99 813 vs 818 us, late 0.74 vs 0.79 %: "
-                "no gain worth leaving the supported executor API). Default kept: EventsExecutor, reliable keep-last QoS, preallocated messages, "
-                "command published before telemetry. On a PREEMPT_RT kernel with `rt.priority` set, or with a C++ hardware interface, the tail is "
-                "expected to shrink; not measured here.", ""]
+        out += [
+            "",
+            f"Targets: fewer than 0.1 % late commands: {verdict(d['late_fraction'] < 0.001)} "
+            f"({100 * d['late_fraction']:.2f} %); "
+            f"p99 latency at most 1.1x the echo floor: {verdict(d['p99_vs_floor'] <= 1.1)} "
+            f"({d['p99_vs_floor']:.2f}x).",
+            "",
+            "Why the late-command target is missed: the floor itself (a bare rclpy echo node) "
+            "misses it. An rclpy round trip through Fast DDS "
+            "on this machine has a median of about 0.5 ms and a tail beyond 1 ms in about 1 % of "
+            "the samples, whatever the controller does; "
+            "fo_smc adds its step (about 3 us) and its message handling on top. Tried and "
+            "measured (10 s runs while developing): "
+            "the EventsExecutor (faster, the default until the source lock needed the publisher "
+            "GID, which rclpy 9.1.2's EventsExecutor cannot deliver), SCHED_FIFO 50 with one CPU "
+            "per process "
+            "(p50 down to about 0.3 ms, late fraction unchanged at 0.5-0.9 %), "
+            "`RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS` and "
+            "`FASTDDS_BUILTIN_TRANSPORTS=SHM` (no clear change), freezing the garbage collector "
+            "(kept: no cost), not publishing ~/signals "
+            "(small gain, not worth losing the telemetry), and a hand-written wait-set loop in "
+            "place of the executor (bench/echo_waitset.py, "
+            "floor only, 10 s against the EventsExecutor floor in the same run: p50 404 vs 424 "
+            "us, p99 813 vs 818 us, late 0.74 vs 0.79 %: "
+            "no gain worth leaving the supported executor API). Default: SingleThreadedExecutor "
+            "(for the source lock; docs/safety.md), reliable keep-last QoS, preallocated "
+            "messages, "
+            "command published before telemetry. On a PREEMPT_RT kernel with `rt.priority` set, "
+            "or with a C++ hardware interface, the tail is "
+            "expected to shrink; not measured here.",
+            "",
+        ]
     ls = load("lockstep")
     if ls:
-        out += ["## 4. Lockstep throughput (`bench/bench_lockstep.py`)", "", "| executor (both nodes) | simulated / wall | round trip p50 |", "|---|---|---|"]
+        out += [
+            "## 4. Lockstep throughput (`bench/bench_lockstep.py`)",
+            "",
+            "| executor (both nodes) | simulated / wall | round trip p50 |",
+            "|---|---|---|",
+        ]
         for r in ls["runs"]:
-            out.append(f"| {r['executor']} | {r['x_realtime']:.2f}x | {r['latency_p50_us']:.0f} us |")
+            out.append(
+                f"| {r['executor']} | {r['x_realtime']:.2f}x | {r['latency_p50_us']:.0f} us |"
+            )
         ev = next(r for r in ls["runs"] if r["executor"] == "events")
-        out += ["", f"Target at least 2x: {verdict(ev['x_realtime'] >= 2.0)} ({ev['x_realtime']:.2f}x with the default executor). "
-                "Each simulated millisecond is one full round trip through the middleware, so the ceiling is 1 / (round trip).", ""]
+        out += [
+            "",
+            f"Target at least 2x: {verdict(ev['x_realtime'] >= 2.0)} ({ev['x_realtime']:.2f}x "
+            "with the default executor). "
+            "Each simulated millisecond is one full round trip through the middleware, so the "
+            "ceiling is 1 / (round trip).",
+            "",
+        ]
     sc = load("scaling")
     if sc:
-        out += ["## 5. Scaling (`bench/bench_scaling.py`)", "", "![](figures/scaling.png)", "",
-                "| simulated modes | states | plant step median | p99 |", "|---|---|---|---|"]
+        out += [
+            "## 5. Scaling (`bench/bench_scaling.py`)",
+            "",
+            "![](figures/scaling.png)",
+            "",
+            "| simulated modes | states | plant step median | p99 |",
+            "|---|---|---|---|",
+        ]
         for r in sc["plant_step"]:
-            out.append(f"| {r['modes']} | {r['states']} | {r['median_us']:.2f} us | {r['p99_us']:.2f} us |")
-        out += ["", "| design modes | observer order | FO-SMC step median | p99 |", "|---|---|---|---|"]
+            out.append(
+                f"| {r['modes']} | {r['states']} | {r['median_us']:.2f} us | {r['p99_us']:.2f} us "
+                "|"
+            )
+        out += [
+            "",
+            "| design modes | observer order | FO-SMC step median | p99 |",
+            "|---|---|---|---|",
+        ]
         for r in sc["controller_step"]:
-            out.append(f"| {r['design_modes']} | {r['observer_order']} | {r['median_us']:.2f} us | {r['p99_us']:.2f} us |")
-        out += ["", "Both are dominated by the fixed cost of a numpy call, not by the matrix size, up to 20 modes and order 10.", ""]
+            out.append(
+                f"| {r['design_modes']} | {r['observer_order']} | {r['median_us']:.2f} us | "
+                f"{r['p99_us']:.2f} us |"
+            )
+        out += [
+            "",
+            "Both are dominated by the fixed cost of a numpy call, not by the matrix size, up to "
+            "20 modes and order 10.",
+            "",
+        ]
     rc = load("record")
     if rc:
-        out += [f"## Recording (`bench/bench_record.py`, {rc['duration_s']:.0f} s realtime at 1 kHz, `flexlink record`, MCAP)", "",
-                "| topic | published | in the bag | lost |", "|---|---|---|---|"]
+        out += [
+            f"## Recording (`bench/bench_record.py`, {rc['duration_s']:.0f} s realtime at 1 kHz, "
+            "`flexlink record`, MCAP)",
+            "",
+            "| topic | published | in the bag | lost |",
+            "|---|---|---|---|",
+        ]
         for t, n in rc["published"].items():
             out.append(f"| {t} | {n} | {rc['recorded'].get(t, 0)} | {rc['lost'][t]} |")
         out += ["", f"Bag size {rc['bag_bytes'] / 1e6:.1f} MB.", ""]
-    for name, title in (("soak", "Soak"), ("soak_fault", "Fault: plant_sim killed half-way and restarted")):
+    for name, title in (
+        ("soak", "Soak"),
+        ("soak_fault", "Fault: plant_sim killed half-way and restarted"),
+    ):
         k = load(name)
         if not k:
             continue
-        out += [f"## {title} (`bench/soak.py --duration {k['duration_s']:.0f}{' --fault' if k['fault'] else ''}`)", "",
-                f"* measurements {k['measurements']}, control steps {k['controller_steps']}, commands received {k['commands']}"
-                + (f"; measurements not stepped {k['measurements_not_stepped']}, commands lost {k['commands_lost']}" if not k["fault"] else ""),
-                f"* late commands {k['late_commands']} ({100 * k['late_fraction']:.2f} %); latency p50 {k['latency_p50_us']:.0f} us, p99 {k['latency_p99_us']:.0f} us, max {k['latency_max_us']:.0f} us",
-                f"* latency p99 by {k['windows'][1]['t_s'] - k['windows'][0]['t_s']:.0f} s window: first {k['windows'][0]['p99_us']:.0f} us, last {k['windows'][-1]['p99_us']:.0f} us, "
-                f"largest {max(w['p99_us'] for w in k['windows']):.0f} us" if len(k["windows"]) > 1 else "* (one window)",
-                f"* resident memory fo_smc {k['rss_ctrl_first_mib']:.1f} MiB (first quarter) -> {k['rss_ctrl_last_mib']:.1f} MiB (last quarter)"
-                + (f"; plant_sim {k['rss_plant_first_mib']:.1f} -> {k['rss_plant_last_mib']:.1f} MiB" if k.get("rss_plant_first_mib") else ""),
-                f"* watchdog trips {k['watchdog_trips']}, resumed {k['resumed']}; final tip error {k['final_tip_error'] * 1e3:.3f} mrad", ""]
+        out += [
+            f"## {title} (`bench/soak.py --duration "
+            f"{k['duration_s']:.0f}{' --fault' if k['fault'] else ''}`)",
+            "",
+            f"* measurements {k['measurements']}, control steps {k['controller_steps']}, commands "
+            f"received {k['commands']}"
+            + (
+                f"; measurements not stepped {k['measurements_not_stepped']}, commands lost "
+                f"{k['commands_lost']}"
+                if not k["fault"]
+                else ""
+            ),
+            f"* late commands {k['late_commands']} ({100 * k['late_fraction']:.2f} %); latency "
+            f"p50 {k['latency_p50_us']:.0f} us, p99 {k['latency_p99_us']:.0f} us, max "
+            f"{k['latency_max_us']:.0f} us",
+            f"* latency p99 by {k['windows'][1]['t_s'] - k['windows'][0]['t_s']:.0f} s window: "
+            f"first {k['windows'][0]['p99_us']:.0f} us, last {k['windows'][-1]['p99_us']:.0f} us, "
+            ""
+            f"largest {max(w['p99_us'] for w in k['windows']):.0f} us"
+            if len(k["windows"]) > 1
+            else "* (one window)",
+            f"* resident memory fo_smc {k['rss_ctrl_first_mib']:.1f} MiB (first quarter) -> "
+            f"{k['rss_ctrl_last_mib']:.1f} MiB (last quarter)"
+            + (
+                f"; plant_sim {k['rss_plant_first_mib']:.1f} -> {k['rss_plant_last_mib']:.1f} MiB"
+                if k.get("rss_plant_first_mib")
+                else ""
+            ),
+            f"* watchdog trips {k['watchdog_trips']}, resumed {k['resumed']}; final tip error "
+            f"{k['final_tip_error'] * 1e3:.3f} mrad",
+            "",
+        ]
         if not k["fault"] and k["watchdog_trips"] > 1:
-            out += [f"Of the {k['watchdog_trips']} watchdog trips, one is the end of the run (the plant stops); the other {k['watchdog_trips'] - 1} are "
-                    "false alarms: gaps of more than 10 ms between measurements (the largest latency above is "
-                    f"{k['latency_max_us'] / 1e3:.0f} ms), from either Python process being descheduled on this shared 2-core machine. Each one "
-                    "commands the safe torque for a moment; after a gap under `safety.reinit_after` (0.1 s) the observer continues, after a longer one it "
-                    "restarts from the rest state; the loop recovered every time and nothing was lost. "
-                    "On a machine like this one, raise `safety.watchdog_periods` (20-50); on a real-time host the default of 10 periods is the "
-                    "intended setting.", ""]
+            out += [
+                f"Of the {k['watchdog_trips']} watchdog trips, one is the end of the run (the "
+                f"plant stops); the other {k['watchdog_trips'] - 1} are "
+                "false alarms: gaps of more than 10 ms between measurements (the largest latency "
+                "above is "
+                f"{k['latency_max_us'] / 1e3:.0f} ms), from either Python process being "
+                "descheduled on this shared 2-core machine. Each one "
+                "commands the safe torque for a moment; after a gap under `safety.reinit_after` "
+                "(0.1 s) the observer continues, after a longer one it "
+                "restarts from the rest state; the loop recovered every time and nothing was "
+                "lost. "
+                "On a machine like this one, raise `safety.watchdog_periods` (20-50); on a "
+                "real-time host the default of 10 periods is the "
+                "intended setting.",
+                "",
+            ]
     (ROOT / "docs" / "performance.md").write_text("\n".join(out) + "\n")
     print("wrote docs/performance.md")
 

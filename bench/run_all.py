@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Run every benchmark and write docs/performance.md.
 
-  python bench/run_all.py              # everything but the 10-minute soak (about 10 minutes)
-  python bench/run_all.py --soak       # also the 10-minute soak and the fault run
-  python bench/run_all.py --report     # only regenerate docs/performance.md from bench/results/
+python bench/run_all.py              # everything but the 10-minute soak (about 10 minutes)
+python bench/run_all.py --soak       # also the 10-minute soak and the fault run
+python bench/run_all.py --report     # only regenerate docs/performance.md from bench/results/
 """
+
 from __future__ import annotations
 
 import argparse

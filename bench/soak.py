@@ -8,6 +8,7 @@ Samples the resident memory of both processes every 2 s, and from the plant's
 per-sample record computes, per window, the command latency (p50, p99) and the
 late fraction; checks that every measurement was answered (nothing lost).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,22 +38,65 @@ def rss_kb(pid: int) -> int:
     return 0
 
 
-def soak(duration: float, *, fault: bool = False, window: float = 10.0, domain: int | None = None, quiet=False) -> dict:
+def soak(
+    duration: float,
+    *,
+    fault: bool = False,
+    window: float = 10.0,
+    domain: int | None = None,
+    quiet=False,
+) -> dict:
     tmp = Path(tempfile.mkdtemp())
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain or (1 + os.getpid() % 101)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(ROOT))
-    ctrl = subprocess.Popen([PY, "-m", "flexlink_control.nodes.fo_smc", "--ros-args", "--params-file", str(CFG / "fo_smc.yaml")],
-                            env=env, stdout=open(tmp / "ctrl.log", "w"), stderr=subprocess.STDOUT)
+    env = dict(
+        os.environ,
+        ROS_DOMAIN_ID=str(domain or (1 + os.getpid() % 101)),
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        PYTHONPATH=str(ROOT),
+    )
+    ctrl = subprocess.Popen(
+        [
+            PY,
+            "-m",
+            "flexlink_control.nodes.fo_smc",
+            "--ros-args",
+            "--params-file",
+            str(CFG / "fo_smc.yaml"),
+        ],
+        env=env,
+        stdout=open(tmp / "ctrl.log", "w"),
+        stderr=subprocess.STDOUT,
+    )
 
     def start_plant(tag, dur):
-        return subprocess.Popen([PY, "-m", "flexlink_sim.node", "--ros-args", "--params-file", str(CFG / "plant_sim.yaml"), "-p", f"duration:={dur}",
-                                 "-p", f"stats_file:={tmp / (tag + '.json')}", "-p", f"latency_file:={tmp / (tag + '.npz')}", "-p", "wait_for_controller:=60.0"],
-                                env=env, stdout=open(tmp / f"{tag}.log", "w"), stderr=subprocess.STDOUT)
+        return subprocess.Popen(
+            [
+                PY,
+                "-m",
+                "flexlink_sim.node",
+                "--ros-args",
+                "--params-file",
+                str(CFG / "plant_sim.yaml"),
+                "-p",
+                f"duration:={dur}",
+                "-p",
+                f"stats_file:={tmp / (tag + '.json')}",
+                "-p",
+                f"latency_file:={tmp / (tag + '.npz')}",
+                "-p",
+                "wait_for_controller:=60.0",
+            ],
+            env=env,
+            stdout=open(tmp / f"{tag}.log", "w"),
+            stderr=subprocess.STDOUT,
+        )
 
     mem = []
     phases = []
     try:
         first = duration / 2 if fault else duration
-        plant = start_plant("plant1", first if not fault else duration)  # killed half-way when fault
+        plant = start_plant(
+            "plant1", first if not fault else duration
+        )  # killed half-way when fault
         t0 = time.monotonic()
         t_kill = t0 + first + 5.0 if fault else None
         killed = False
@@ -72,7 +116,12 @@ def soak(duration: float, *, fault: bool = False, window: float = 10.0, domain: 
                     raise RuntimeError((tmp / "plant1.log").read_text())
                 break
             if not quiet and int(mem[-1][0]) % 60 < 2:
-                print(f"  soak: {mem[-1][0]:.0f} s, RSS fo_smc {mem[-1][1] / 1024:.1f} MiB, plant_sim {mem[-1][2] / 1024:.1f} MiB", file=sys.stderr, flush=True)
+                print(
+                    f"  soak: {mem[-1][0]:.0f} s, RSS fo_smc {mem[-1][1] / 1024:.1f} MiB, "
+                    f"plant_sim {mem[-1][2] / 1024:.1f} MiB",
+                    file=sys.stderr,
+                    flush=True,
+                )
     finally:
         ctrl.send_signal(signal.SIGINT)
         try:
@@ -86,25 +135,36 @@ def soak(duration: float, *, fault: bool = False, window: float = 10.0, domain: 
     per = int(window * 1000)
     windows = []
     for i in range(0, pt.size - per + 1, per):
-        l = la[i : i + per]
-        ok = np.isfinite(l)
-        windows.append({"t_s": i / 1000.0, "p50_us": float(np.median(l[ok]) * 1e6), "p99_us": float(np.percentile(l[ok], 99) * 1e6),
-                        "late_fraction": float(np.mean(l[ok] > 1e-3))})
+        lw = la[i : i + per]
+        ok = np.isfinite(lw)
+        windows.append(
+            {
+                "t_s": i / 1000.0,
+                "p50_us": float(np.median(lw[ok]) * 1e6),
+                "p99_us": float(np.percentile(lw[ok], 99) * 1e6),
+                "late_fraction": float(np.mean(lw[ok] > 1e-3)),
+            }
+        )
     mem = np.array(mem)
     ctrl_log = (tmp / "ctrl.log").read_text()
     half = max(1, len(mem) // 4)
     import re
 
-    m = re.search(r"stopping after (\d+) control steps, (\d+) measurements rejected, (\d+) watchdog trips", ctrl_log)
+    m = re.search(
+        r"stopping after (\d+) control steps, (\d+) measurements rejected, (\d+) watchdog trips",
+        ctrl_log,
+    )
     steps = int(m.group(1)) if m else -1
     pub = re.search(r"published commands=(\d+)", ctrl_log)
     res = {
         "duration_s": duration,
         "controller_steps": steps,
         "controller_commands_published": int(pub.group(1)) if pub else -1,
-        # plant -> controller: every measurement became a control step (only meaningful without a fault)
+        # plant -> controller: every measurement became a control step (only meaningful without a
+        # fault)
         "measurements_not_stepped": (st["measurements"] - steps) if not fault else None,
-        # controller -> plant: every step's command arrived (extra commands are the watchdog's zeros)
+        # controller -> plant: every step's command arrived (extra commands are the watchdog's
+        # zeros)
         "commands_lost": max(0, steps - st["commands"]) if not fault else None,
         "fault": fault,
         "measurements": st["measurements"],
@@ -121,7 +181,11 @@ def soak(duration: float, *, fault: bool = False, window: float = 10.0, domain: 
         "windows": windows,
         "watchdog_trips": ctrl_log.count("watchdog: no valid measurement"),
         "resumed": ctrl_log.count("measurements are back"),
-        "final_tip_error": float(st["final_state"][0] + np.dot([0.3214, -1.6407, 2.4586, -2.3010, 2.1568], st["final_state"][1:6]) - np.pi / 4),
+        "final_tip_error": float(
+            st["final_state"][0]
+            + np.dot([0.3214, -1.6407, 2.4586, -2.3010, 2.1568], st["final_state"][1:6])
+            - np.pi / 4
+        ),
         "phases": phases,
     }
     return res
@@ -138,11 +202,17 @@ def main():
     r = soak(a.duration, fault=a.fault)
     save("soak_fault" if a.fault else "soak", r)
     w = r["windows"]
-    print(f"soak {a.duration:g} s{' with fault' if a.fault else ''}: {r['measurements']} measurements, {r['controller_steps']} control steps, {r['commands']} commands received "
-          f"(not stepped {r['measurements_not_stepped']}, commands lost {r['commands_lost']}), "
-          f"late {100 * r['late_fraction']:.3f} %, latency p50 {r['latency_p50_us']:.0f} p99 {r['latency_p99_us']:.0f} us; "
-          f"p99 first/last window {w[0]['p99_us']:.0f}/{w[-1]['p99_us']:.0f} us; RSS fo_smc {r['rss_ctrl_first_mib']:.1f} -> {r['rss_ctrl_last_mib']:.1f} MiB; "
-          f"watchdog trips {r['watchdog_trips']}, resumed {r['resumed']}; final tip error {r['final_tip_error'] * 1e3:.3f} mrad")
+    print(
+        f"soak {a.duration:g} s{' with fault' if a.fault else ''}: {r['measurements']} "
+        f"measurements, {r['controller_steps']} control steps, {r['commands']} commands received "
+        f"(not stepped {r['measurements_not_stepped']}, commands lost {r['commands_lost']}), "
+        f"late {100 * r['late_fraction']:.3f} %, latency p50 {r['latency_p50_us']:.0f} p99 "
+        f"{r['latency_p99_us']:.0f} us; "
+        f"p99 first/last window {w[0]['p99_us']:.0f}/{w[-1]['p99_us']:.0f} us; RSS fo_smc "
+        f"{r['rss_ctrl_first_mib']:.1f} -> {r['rss_ctrl_last_mib']:.1f} MiB; "
+        f"watchdog trips {r['watchdog_trips']}, resumed {r['resumed']}; final tip error "
+        f"{r['final_tip_error'] * 1e3:.3f} mrad"
+    )
 
 
 if __name__ == "__main__":

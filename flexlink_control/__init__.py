@@ -4,6 +4,7 @@ The numerical core (``model``, ``design``, ``controller``, ``reference``,
 ``assembly``, ``simulate``) does not import ROS; the nodes in
 ``flexlink_control.nodes`` and ``flexlink_sim.node`` are thin shells around it.
 """
+
 import os as _os
 
 # Every matrix here is at most a few dozen rows: BLAS threads only add

@@ -5,10 +5,11 @@ invalid one with a :class:`DesignError` naming the failed condition;
 ``build_controller`` and ``build_plant`` make the objects the nodes and the
 offline tools run.
 """
+
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import linalg
@@ -19,25 +20,39 @@ from .design import (
     SlidingSurface,
     Verification,
     closed_loop_matrix,
-    gain_reduction_scan,
     composite_matrix,
+    darouach_order_q,
     discretize,
     functional_matrix,
+    gain_reduction_scan,
     observer_from_free,
+    rest_state_map,
     sliding_poles,
     spectral_radius,
     surface_from_poles,
     verify_observer,
-    darouach_order_q,
-    rest_state_map,
 )
-from .errors import ConfigError, DesignError, FlexlinkError
-from .model import ModalData, PhysicalParams, StateSpace, compute_modes, modal_from_table, state_space
+from .errors import ConfigError, DesignError
+from .model import (
+    ModalData,
+    PhysicalParams,
+    StateSpace,
+    compute_modes,
+    modal_from_table,
+    state_space,
+)
 from .params import FO_SMC_PARAMS, PLANT_PARAMS, merge_defaults
 from .reference import Reference
 from .validation import check_matrix
 
-__all__ = ["Design", "modal_from_params", "build_design", "build_controller", "build_reference", "build_plant"]
+__all__ = [
+    "Design",
+    "modal_from_params",
+    "build_design",
+    "build_controller",
+    "build_reference",
+    "build_plant",
+]
 
 
 def _physical(params: dict) -> PhysicalParams:
@@ -62,7 +77,14 @@ def modal_from_params(params: dict, nmodes: int) -> ModalData:
         return compute_modes(phys, nmodes)
     if src == "table":
         J = params["model.J"] or phys.total_inertia
-        md = modal_from_table(params["model.omega"], params["model.phi_prime_0"], params["model.phi_tip"], J=J, length=phys.length, zeta=phys.zeta)
+        md = modal_from_table(
+            params["model.omega"],
+            params["model.phi_prime_0"],
+            params["model.phi_tip"],
+            J=J,
+            length=phys.length,
+            zeta=phys.zeta,
+        )
         if md.nmodes < nmodes:
             raise ConfigError(f"model.omega lists {md.nmodes} modes but {nmodes} are needed")
         return md.truncated(nmodes)
@@ -87,7 +109,9 @@ class Design:
     composite_eigs: np.ndarray  # eig(A_C) of the paper's eq. 24 (continuous, design model)
     sliding_poles: np.ndarray
     darouach: dict = field(default_factory=dict)
-    gain_scan: dict = field(default_factory=dict)  # closed loop (truth if checked) with the control scaled by 0.02..1
+    gain_scan: dict = field(
+        default_factory=dict
+    )  # closed loop (truth if checked) with the control scaled by 0.02..1
     source_observer: FunctionalObserver | None = None  # as given (continuous), if any
 
     @property
@@ -100,7 +124,9 @@ class Design:
 
     @property
     def conditionally_stable(self) -> bool:
-        """Stable at full gain but unstable for some smaller loop gain (saturation can then lock it into oscillation)."""
+        """Stable at full gain but unstable for some smaller loop gain (saturation can then lock it
+        into oscillation).
+        """
         return bool(self.gain_scan.get("unstable_gains"))
 
     def gain_scan_summary(self) -> str:
@@ -108,13 +134,19 @@ class Design:
         if not g:
             return "saturation gain scan not run"
         if not g["unstable_gains"]:
-            return f"stable for every loop gain {min(g['gains']):g}..1 (no saturation-induced oscillation predicted)"
+            return (
+                f"stable for every loop gain {min(g['gains']):g}..1 "
+                "(no saturation-induced oscillation predicted)"
+            )
         bad = g["unstable_gains"]
-        return (f"conditionally stable: unstable for loop gains {min(bad):.3g}..{max(bad):.3g} (saturation can lock the loop into "
-                "a saturated oscillation from large errors; docs/design.md)")
+        return (
+            f"conditionally stable: unstable for loop gains {min(bad):.3g}..{max(bad):.3g} "
+            "(saturation can lock the loop into "
+            "a saturated oscillation from large errors; docs/design.md)"
+        )
 
     def x0_map(self) -> np.ndarray:
-        """eta_0 = T x_rest(y): the observer's start from the first measurement (see rest_state_map)."""
+        """eta_0 = T x_rest(y): the observer's start from the first measurement."""
         return self.observer.T @ rest_state_map(self.design_model.C)
 
     def report(self) -> dict:
@@ -133,7 +165,10 @@ class Design:
             "Gamma_B": self.GB,
             "k1": self.surface.k1,
             "k2": self.surface.k2,
-            "sliding_poles": {"real": m(self.sliding_poles.real), "imag": m(self.sliding_poles.imag)},
+            "sliding_poles": {
+                "real": m(self.sliding_poles.real),
+                "imag": m(self.sliding_poles.imag),
+            },
             "F": m(self.F),
             "N": m(o.N),
             "L": m(o.L),
@@ -145,17 +180,27 @@ class Design:
             "spectral_radius_design": self.rho_design,
             "spectral_radius_truth": self.rho_truth,
             "truth_modes": self.truth_modes,
-            "decay_rate_truth_per_s": (math.log(self.rho_truth) / self.dt) if self.rho_truth else None,
-            "composite_eigenvalues": {"real": m(self.composite_eigs.real), "imag": m(self.composite_eigs.imag)},
+            "decay_rate_truth_per_s": (math.log(self.rho_truth) / self.dt)
+            if self.rho_truth
+            else None,
+            "composite_eigenvalues": {
+                "real": m(self.composite_eigs.real),
+                "imag": m(self.composite_eigs.imag),
+            },
             "saturation_gain_scan": {
-                "model": f"{self.truth_modes}-mode truth" if self.rho_truth is not None else "design model",
+                "model": f"{self.truth_modes}-mode truth"
+                if self.rho_truth is not None
+                else "design model",
                 "stable_down_to_gain": self.gain_scan.get("stable_down_to"),
                 "unstable_gains": self.gain_scan.get("unstable_gains", []),
                 "conditionally_stable": self.conditionally_stable,
             },
             "order_q_darouach": {
                 "feasible": self.darouach.get("feasible"),
-                "unstable_N_eigenvalues": [[z.real, z.imag] for z in np.atleast_1d(self.darouach.get("unstable_eigenvalues", []))],
+                "unstable_N_eigenvalues": [
+                    [z.real, z.imag]
+                    for z in np.atleast_1d(self.darouach.get("unstable_eigenvalues", []))
+                ],
             },
         }
 
@@ -187,14 +232,26 @@ def build_design(params: dict, *, check_truth: bool | None = None) -> Design:
     Ad, Bd = discretize(dm.A, dm.B, dt)
 
     if params["surface.mode"] == "given":
-        surface = SlidingSurface.make(params["surface.gamma"], params["surface.k1"], params["surface.k2"], dm.B)
+        surface = SlidingSurface.make(
+            params["surface.gamma"], params["surface.k1"], params["surface.k2"], dm.B
+        )
     elif params["surface.mode"] == "poles":
         pr, pi = params["surface.poles_real"], params["surface.poles_imag"]
         if len(pr) != len(pi):
-            raise DesignError("surface.poles_real and surface.poles_imag must have the same length")
-        surface = surface_from_poles(dm.A, dm.B, np.asarray(pr) + 1j * np.asarray(pi), params["surface.k1"], params["surface.k2"])
+            raise DesignError(
+                "surface.poles_real and surface.poles_imag must have the same length"
+            )
+        surface = surface_from_poles(
+            dm.A,
+            dm.B,
+            np.asarray(pr) + 1j * np.asarray(pi),
+            params["surface.k1"],
+            params["surface.k2"],
+        )
     else:
-        raise ConfigError(f"surface.mode must be 'given' or 'poles'; got {params['surface.mode']!r}")
+        raise ConfigError(
+            f"surface.mode must be 'given' or 'poles'; got {params['surface.mode']!r}"
+        )
     F = functional_matrix(dm.A, dm.B, surface)
 
     v = params["observer.order"]
@@ -205,11 +262,16 @@ def build_design(params: dict, *, check_truth: bool | None = None) -> Design:
     explicit = [bool(params[f"observer.{k}"]) for k in "GDHT"]
     domain = params["observer.time_domain"]
     if domain not in ("discrete", "continuous"):
-        raise ConfigError(f"observer.time_domain must be 'discrete' or 'continuous'; got {domain!r}")
+        raise ConfigError(
+            f"observer.time_domain must be 'discrete' or 'continuous'; got {domain!r}"
+        )
     source_obs = None
     if any(explicit):
         if not all(explicit):
-            raise DesignError("observer.G, observer.D, observer.H and observer.T must be given together (or all left empty)")
+            raise DesignError(
+                "observer.G, observer.D, observer.H and observer.T must be given together (or all "
+                "left empty)"
+            )
         obs = FunctionalObserver(
             N=N,
             L=L,
@@ -232,11 +294,17 @@ def build_design(params: dict, *, check_truth: bool | None = None) -> Design:
             Nd = linalg.expm(N * dt)
             ev = np.linalg.eigvals(N)
             if np.max(ev.real) >= 0.0:
-                raise DesignError(f"condition 1 (N Hurwitz) fails: max real part of eig(N) is {np.max(ev.real):.6g} >= 0")
+                raise DesignError(
+                    "condition 1 (N Hurwitz) fails: max real part of eig(N) is "
+                    f"{np.max(ev.real):.6g} >= 0"
+                )
             N = Nd
         ev = np.linalg.eigvals(N)
         if np.max(np.abs(ev)) >= 1.0:
-            raise DesignError(f"condition 1 (N Schur) fails: spectral radius of observer.N is {np.max(np.abs(ev)):.6g} >= 1")
+            raise DesignError(
+                "condition 1 (N Schur) fails: spectral radius of observer.N is "
+                f"{np.max(np.abs(ev)):.6g} >= 1"
+            )
         obs = observer_from_free(Ad, Bd, dm.C, F, N, L, dt)
     ver = verify_observer(obs, Ad, Bd, dm.C, F)
     fails = ver.failures()
@@ -245,7 +313,9 @@ def build_design(params: dict, *, check_truth: bool | None = None) -> Design:
 
     rho_d = spectral_radius(closed_loop_matrix(obs, Ad, Bd, dm.C))
     if not rho_d < 1.0:
-        raise DesignError(f"the closed loop on the design model is unstable: spectral radius {rho_d:.6g} >= 1")
+        raise DesignError(
+            f"the closed loop on the design model is unstable: spectral radius {rho_d:.6g} >= 1"
+        )
     rho_t = None
     if not truth_modes:
         scan = gain_reduction_scan(obs, Ad, Bd, dm.C)
@@ -257,12 +327,17 @@ def build_design(params: dict, *, check_truth: bool | None = None) -> Design:
         need = params["verify.require_truth_stable"] if check_truth is None else check_truth
         if need and not rho_t < 1.0:
             raise DesignError(
-                f"the closed loop with the {truth_modes}-mode truth model is unstable (spectral radius {rho_t:.6g} >= 1): "
+                f"the closed loop with the {truth_modes}-mode truth model is unstable (spectral "
+                f"radius {rho_t:.6g} >= 1): "
                 "observation spillover; re-tune the observer with 'flexlink tune'"
             )
     # The paper's composite matrix (continuous, with a continuous N = log(Nd)/dt).
     Nc = np.real(linalg.logm(obs.N)) / dt
-    comp = np.linalg.eigvals(composite_matrix(dm.A, dm.B, F, FunctionalObserver(Nc, obs.L, obs.H, obs.G, obs.D, obs.T, None)))
+    comp = np.linalg.eigvals(
+        composite_matrix(
+            dm.A, dm.B, F, FunctionalObserver(Nc, obs.L, obs.H, obs.G, obs.D, obs.T, None)
+        )
+    )
     return Design(
         dt=dt,
         design_model=dm,

@@ -9,6 +9,7 @@ deserialized or serialized again.  The bag is a standard rosbag2 directory
 The report reads bags from ``flexlink record`` and from ``ros2 bag record``,
 in either storage, with ``rosbags.highlevel.AnyReader``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -41,6 +42,7 @@ class BagError(FlexlinkError):
 # Recording
 # ----------------------------------------------------------------------------
 
+
 def _ros_type(name: str):
     pkg, _, typ = name.split("/")
     mod = __import__(f"{pkg}.msg", fromlist=[typ])
@@ -67,7 +69,7 @@ def record(
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
-    from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy, HistoryPolicy
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -99,10 +101,18 @@ def record(
                     topics[t] = known[t][0]
                     unknown.remove(t)
         if unknown:
-            raise BagError(f"cannot find the type of topic(s) {', '.join(unknown)}; give it as TOPIC:pkg/msg/Type")
+            raise BagError(
+                f"cannot find the type of topic(s) {', '.join(unknown)}; give it as "
+                "TOPIC:pkg/msg/Type"
+            )
         writer = Writer(out, version=9, storage_plugin=plugin)
         writer.open()
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=1000,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
         last = [0.0]
         first = [None]
         write = writer.write
@@ -125,14 +135,21 @@ def record(
             while rclpy.ok() and any(node.count_publishers(t) < 1 for t in wait_publishers):
                 ex.spin_once(timeout_sec=0.05)
                 if time.monotonic() > t_end:
-                    raise BagError("no publisher appeared on " + ", ".join(t for t in wait_publishers if node.count_publishers(t) < 1))
+                    raise BagError(
+                        "no publisher appeared on "
+                        + ", ".join(t for t in wait_publishers if node.count_publishers(t) < 1)
+                    )
             t_end = time.monotonic() + 0.5
             while rclpy.ok() and time.monotonic() < t_end:
                 ex.spin_once(timeout_sec=0.05)
         if ready_file:
             Path(ready_file).write_text("ready\n")
         if not quiet:
-            print(f"recording {', '.join(topics)} into {out} ({storage}); Ctrl-C to stop", file=sys.stderr, flush=True)
+            print(
+                f"recording {', '.join(topics)} into {out} ({storage}); Ctrl-C to stop",
+                file=sys.stderr,
+                flush=True,
+            )
         t0 = time.monotonic()
         while rclpy.ok():
             ex.spin_once(timeout_sec=0.05)
@@ -161,6 +178,7 @@ def record(
 # Reading
 # ----------------------------------------------------------------------------
 
+
 def _stamp(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
@@ -179,7 +197,10 @@ def read_run(bag: str | Path) -> dict:
         reader = AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_KILTED))
         reader.open()
     except (AnyReaderError, Exception) as exc:  # noqa: BLE001 - rosbags raises several kinds
-        raise BagError(f"cannot read bag {bag}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+        raise BagError(
+            f"cannot read bag {bag}: "
+            f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+        ) from None
     try:
         names = {c.topic for c in reader.connections}
         need = ["/joint_states", "/fo_smc/signals"]
@@ -187,9 +208,17 @@ def read_run(bag: str | Path) -> dict:
         if reader.message_count == 0:
             raise BagError(f"bag {bag} holds no messages")
         if missing:
-            raise BagError(f"bag {bag} lacks topic(s) {', '.join(missing)} (it has {', '.join(sorted(names)) or 'none'})")
+            raise BagError(
+                f"bag {bag} lacks topic(s) {', '.join(missing)} (it has "
+                f"{', '.join(sorted(names)) or 'none'})"
+            )
         data: dict[str, list] = {"js": [], "sig": [], "gt": [], "cmd": []}
-        key = {"/joint_states": "js", "/fo_smc/signals": "sig", "/plant_sim/ground_truth": "gt", "/effort_controller/commands": "cmd"}
+        key = {
+            "/joint_states": "js",
+            "/fo_smc/signals": "sig",
+            "/plant_sim/ground_truth": "gt",
+            "/effort_controller/commands": "cmd",
+        }
         conns = [c for c in reader.connections if c.topic in key]
         try:
             for conn, t_ns, raw in reader.messages(connections=conns):
@@ -206,7 +235,9 @@ def _assemble(data: dict, bag: Path) -> dict:
     js = data["js"]
     sig = data["sig"]
     if not js or not sig:
-        raise BagError(f"bag {bag} has no messages on {'/joint_states' if not js else '/fo_smc/signals'}")
+        raise BagError(
+            f"bag {bag} has no messages on {'/joint_states' if not js else '/fo_smc/signals'}"
+        )
     # Joint names: the first two entries of the plant's JointState are hub, tip.
     t_js = np.array([_stamp(m) for _, m in js])
     yc = np.array([m.position[0] for _, m in js])
@@ -248,19 +279,35 @@ def _assemble(data: dict, bag: Path) -> dict:
         "measurements": int(t_js.size),
         "controller_steps": int(sig_t.size),
         "commands": int(recv_cmd.size),
-        "measurement_rate_hz": float((t_js.size - 1) / (t_js[-1] - t_js[0])) if t_js.size > 1 and t_js[-1] > t_js[0] else None,
+        "measurement_rate_hz": float((t_js.size - 1) / (t_js[-1] - t_js[0]))
+        if t_js.size > 1 and t_js[-1] > t_js[0]
+        else None,
         "period_median_us": float(np.median(per) * 1e6) if per.size else None,
         "period_jitter_std_us": float(np.std(per) * 1e6) if per.size else None,
         "unanswered_measurements": int(t_js.size - sig_t.size),
-        "command_latency_at_recorder_p50_us": float(np.percentile(lat, 50) * 1e6) if lat.size else None,
-        "command_latency_at_recorder_p99_us": float(np.percentile(lat, 99) * 1e6) if lat.size else None,
+        "command_latency_at_recorder_p50_us": float(np.percentile(lat, 50) * 1e6)
+        if lat.size
+        else None,
+        "command_latency_at_recorder_p99_us": float(np.percentile(lat, 99) * 1e6)
+        if lat.size
+        else None,
         "command_latency_at_recorder_max_us": float(np.max(lat) * 1e6) if lat.size else None,
     }
     return run
 
 
-def report(bag: str | Path, out: str | Path, *, overlay: bool = False, controller: str | None = None, plant: str | None = None, scenario: str | None = None) -> dict:
-    """Figures and metrics.json from a bag; with ``overlay``, side by side with the offline simulation."""
+def report(
+    bag: str | Path,
+    out: str | Path,
+    *,
+    overlay: bool = False,
+    controller: str | None = None,
+    plant: str | None = None,
+    scenario: str | None = None,
+) -> dict:
+    """Figures and metrics.json from a bag; with ``overlay``, side by side with the offline
+    simulation.
+    """
     from .plotting import paper_figures
     from .simulate import Trajectory, metrics
 
@@ -290,7 +337,13 @@ def report(bag: str | Path, out: str | Path, *, overlay: bool = False, controlle
     cols = tr.as_columns()
     if "theta" not in run:
         cols.pop("theta")
-    paper_figures(cols, out, title=f"ROS run{(', ' + scenario) if scenario else ''}", overlay=ov, u_max=float(np.max(np.abs(run["u"]))) or None)
+    paper_figures(
+        cols,
+        out,
+        title=f"ROS run{(', ' + scenario) if scenario else ''}",
+        overlay=ov,
+        u_max=float(np.max(np.abs(run["u"]))) or None,
+    )
     (out / "metrics.json").write_text(json.dumps(_clean(m), indent=2) + "\n")
     return m
 
@@ -310,7 +363,11 @@ def _offline_overlay(run: dict, controller, plant, scenario):
     n = min(tr.t.size, run["t"].size)
     cols = tr.as_columns()
     diff = {}
-    for k, key_run in (("theta_t", "tip_true" if "tip_true" in run else "theta_t"), ("u", "u"), ("sigma", "sigma")):
+    for k, key_run in (
+        ("theta_t", "tip_true" if "tip_true" in run else "theta_t"),
+        ("u", "u"),
+        ("sigma", "sigma"),
+    ):
         a = run[key_run][:n]
         b = (tr.tip_true if k == "theta_t" else cols[k])[:n]
         ok = np.isfinite(a)
@@ -333,6 +390,7 @@ def _clean(o):
 # CLI
 # ----------------------------------------------------------------------------
 
+
 def _parse_topics(items: list[str] | None) -> dict | None:
     if not items:
         return None
@@ -344,27 +402,61 @@ def _parse_topics(items: list[str] | None) -> dict | None:
 
 
 def cmd_record(a: argparse.Namespace) -> int:
-    counts = record(a.out, _parse_topics(a.topics), storage=a.storage, duration=a.duration, until_idle=a.until_idle, ready_file=a.ready_file, wait_publishers=a.wait_publishers, quiet=a.quiet)
+    counts = record(
+        a.out,
+        _parse_topics(a.topics),
+        storage=a.storage,
+        duration=a.duration,
+        until_idle=a.until_idle,
+        ready_file=a.ready_file,
+        wait_publishers=a.wait_publishers,
+        quiet=a.quiet,
+    )
     if a.json:
         print(json.dumps(counts))
     return 0
 
 
 def cmd_report(a: argparse.Namespace) -> int:
-    m = report(a.bag, a.out, overlay=a.overlay, controller=a.controller, plant=a.plant, scenario=a.scenario)
+    m = report(
+        a.bag,
+        a.out,
+        overlay=a.overlay,
+        controller=a.controller,
+        plant=a.plant,
+        scenario=a.scenario,
+    )
     print(json.dumps(_clean(m)))
     return 0
 
 
 def add_subcommands(sub) -> None:
-    p = sub.add_parser("record", help="record the loop's topics into a rosbag2 directory (MCAP by default)")
+    p = sub.add_parser(
+        "record", help="record the loop's topics into a rosbag2 directory (MCAP by default)"
+    )
     p.add_argument("--out", required=True, help="new bag directory")
-    p.add_argument("--topics", nargs="+", help="topics to record, as /name or /name:pkg/msg/Type (default: the loop's topics)")
+    p.add_argument(
+        "--topics",
+        nargs="+",
+        help="topics to record, as /name or /name:pkg/msg/Type (default: the loop's topics)",
+    )
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
-    p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: run until Ctrl-C)")
-    p.add_argument("--until-idle", type=float, default=0.0, help="stop when nothing arrived for this many seconds after the first message")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=0.0,
+        help="stop after this many seconds (0: run until Ctrl-C)",
+    )
+    p.add_argument(
+        "--until-idle",
+        type=float,
+        default=0.0,
+        help="stop when nothing arrived for this many seconds after the first message",
+    )
     p.add_argument("--ready-file", help=argparse.SUPPRESS)
-    p.add_argument("--wait-publishers", nargs="+", help="start only when these topics have publishers")
+    p.add_argument(
+        "--wait-publishers", nargs="+", help="start only when these topics have publishers"
+    )
     p.add_argument("--json", action="store_true", help="print the counts per topic as JSON")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_record)
@@ -372,7 +464,12 @@ def add_subcommands(sub) -> None:
     p = sub.add_parser("report", help="the paper's figures and metrics.json from a bag")
     p.add_argument("bag")
     p.add_argument("--out", required=True)
-    p.add_argument("--overlay", action="store_true", help="overlay the offline simulation of the same scenario and state the largest difference")
+    p.add_argument(
+        "--overlay",
+        action="store_true",
+        help="overlay the offline simulation of the same scenario and state the largest "
+        "difference",
+    )
     p.add_argument("--controller", help="fo_smc parameters file for the overlay")
     p.add_argument("--plant", help="plant_sim parameters file for the overlay")
     p.add_argument("--scenario", choices=("regulation", "tracking", "step", "ramp"))

@@ -4,6 +4,7 @@ Subcommands: ``modal``, ``design``, ``tune``, ``simulate``, ``record``,
 ``report``.  Errors in the input are reported in one line on stderr with
 exit status 2; a design that is invalid or infeasible exits with status 3.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -47,7 +48,9 @@ def _print_json(obj) -> None:
 def cmd_modal(a: argparse.Namespace) -> int:
     from .model import PhysicalParams, compute_modes
 
-    p = PhysicalParams(rho=a.rho, length=a.length, EI=a.EI, J0=a.J0, m_p=a.mp, J_p=a.Jp, zeta=a.zeta)
+    p = PhysicalParams(
+        rho=a.rho, length=a.length, EI=a.EI, J0=a.J0, m_p=a.mp, J_p=a.Jp, zeta=a.zeta
+    )
     md = compute_modes(p, a.modes)
     out = {
         "beta": md.beta.tolist(),
@@ -61,9 +64,14 @@ def cmd_modal(a: argparse.Namespace) -> int:
         _print_json(out)
     else:
         print(f"J = {p.total_inertia:.6g} kg m^2")
-        print(f"{'mode':>4} {'beta l':>10} {'omega [rad/s]':>14} {'phi_i(0)':>12} {'phi_i(l)':>12}")
+        print(
+            f"{'mode':>4} {'beta l':>10} {'omega [rad/s]':>14} {'phi_i(0)':>12} {'phi_i(l)':>12}"
+        )
         for i in range(md.nmodes):
-            print(f"{i + 1:>4} {md.beta[i] * p.length:>10.5f} {md.omega[i]:>14.4f} {md.phi_prime_0[i]:>12.5f} {md.phi_tip[i]:>12.5f}")
+            print(
+                f"{i + 1:>4} {md.beta[i] * p.length:>10.5f} {md.omega[i]:>14.4f} "
+                f"{md.phi_prime_0[i]:>12.5f} {md.phi_tip[i]:>12.5f}"
+            )
     return 0
 
 
@@ -71,14 +79,18 @@ def _controller_params(path: str | None) -> dict:
     from .params import FO_SMC_NODE_PARAMS, load_params_file, strip_node_params
     from .resources import config_path
 
-    return strip_node_params(load_params_file(path or config_path("fo_smc.yaml"), "fo_smc"), FO_SMC_NODE_PARAMS)
+    return strip_node_params(
+        load_params_file(path or config_path("fo_smc.yaml"), "fo_smc"), FO_SMC_NODE_PARAMS
+    )
 
 
 def _plant_params(path: str | None) -> dict:
     from .params import PLANT_NODE_PARAMS, load_params_file, strip_node_params
     from .resources import config_path
 
-    return strip_node_params(load_params_file(path or config_path("plant_sim.yaml"), "plant_sim"), PLANT_NODE_PARAMS)
+    return strip_node_params(
+        load_params_file(path or config_path("plant_sim.yaml"), "plant_sim"), PLANT_NODE_PARAMS
+    )
 
 
 def cmd_design(a: argparse.Namespace) -> int:
@@ -91,19 +103,42 @@ def cmd_design(a: argparse.Namespace) -> int:
         _print_json(rep)
     else:
         r = rep["residuals"]
-        print(f"valid FO-SMC design: observer order {rep['observer_order']}, design model {rep['design_modes']} modes, dt = {d.dt:g} s")
-        print(f"  Gamma B = {rep['Gamma_B']:.6g}; sliding poles {np.round(d.sliding_poles, 3).tolist()}")
+        print(
+            f"valid FO-SMC design: observer order {rep['observer_order']}, design model "
+            f"{rep['design_modes']} modes, dt = {d.dt:g} s"
+        )
+        print(
+            f"  Gamma B = {rep['Gamma_B']:.6g}; sliding poles "
+            f"{np.round(d.sliding_poles, 3).tolist()}"
+        )
         print(f"  condition 1: spectral radius of N = {r['condition_1_N_spectral_radius']:.6f}")
-        print(f"  condition 2: |T A - N T - L C| = {r['condition_2_sylvester_residual']:.2e} (relative)")
+        print(
+            f"  condition 2: |T A - N T - L C| = {r['condition_2_sylvester_residual']:.2e} "
+            "(relative)"
+        )
         print(f"  condition 3: |H - T B|         = {r['condition_3_input_residual']:.2e}")
         print(f"  condition 4: |F - G C - D T|   = {r['condition_4_output_residual']:.2e}")
-        print(f"  condition 5: v = {rep['observer_order']} >= rank(F - G C) = {r['condition_5_rank_F_minus_GC']}")
+        print(
+            f"  condition 5: v = {rep['observer_order']} >= rank(F - G C) = "
+            f"{r['condition_5_rank_F_minus_GC']}"
+        )
         print(f"  cond([C; T]) = {r['cond_C_T']:.3g}")
-        print(f"  closed loop spectral radius: design model {d.rho_design:.6f}, {d.truth_modes}-mode truth {d.rho_truth:.6f}" if d.rho_truth else f"  closed loop spectral radius: design model {d.rho_design:.6f}")
+        print(
+            f"  closed loop spectral radius: design model {d.rho_design:.6f}, "
+            f"{d.truth_modes}-mode truth {d.rho_truth:.6f}"
+            if d.rho_truth
+            else f"  closed loop spectral radius: design model {d.rho_design:.6f}"
+        )
         print(f"  saturation: {d.gain_scan_summary()}")
         if d.darouach.get("feasible") is False:
-            ev = ", ".join(f"{z.real:.5g}" + (f"{z.imag:+.3g}j" if abs(z.imag) > 1e-12 else "") for z in d.darouach["unstable_eigenvalues"])
-            print(f"  no stable order-{int(np.linalg.matrix_rank(d.F))} observer exists for this F (Darouach 2000: the unique N has unstable eigenvalue(s) {ev})")
+            ev = ", ".join(
+                f"{z.real:.5g}" + (f"{z.imag:+.3g}j" if abs(z.imag) > 1e-12 else "")
+                for z in d.darouach["unstable_eigenvalues"]
+            )
+            print(
+                f"  no stable order-{int(np.linalg.matrix_rank(d.F))} observer exists for this F "
+                f"(Darouach 2000: the unique N has unstable eigenvalue(s) {ev})"
+            )
     return 0
 
 
@@ -122,7 +157,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
     import yaml
 
     from .assembly import modal_from_params
-    from .design import discretize, functional_matrix, SlidingSurface, surface_from_poles
+    from .design import SlidingSurface, functional_matrix, surface_from_poles
     from .model import state_space
     from .params import FO_SMC_PARAMS, merge_defaults
     from .tuning import tune_observer
@@ -132,30 +167,77 @@ def cmd_tune(a: argparse.Namespace) -> int:
     md = modal_from_params(params, max(n, nt))
     dm = state_space(md, n)
     if params["surface.mode"] == "given":
-        S = SlidingSurface.make(params["surface.gamma"], params["surface.k1"], params["surface.k2"], dm.B)
+        S = SlidingSurface.make(
+            params["surface.gamma"], params["surface.k1"], params["surface.k2"], dm.B
+        )
     else:
-        S = surface_from_poles(dm.A, dm.B, np.asarray(params["surface.poles_real"]) + 1j * np.asarray(params["surface.poles_imag"]), params["surface.k1"], params["surface.k2"])
+        S = surface_from_poles(
+            dm.A,
+            dm.B,
+            np.asarray(params["surface.poles_real"])
+            + 1j * np.asarray(params["surface.poles_imag"]),
+            params["surface.k1"],
+            params["surface.k2"],
+        )
     F = functional_matrix(dm.A, dm.B, S)
 
     def progress(i, f, best):
-        print(f"restart {i + 1}/{a.restarts}: cost {f:.6f} (best {best:.6f})", file=sys.stderr, flush=True)
+        print(
+            f"restart {i + 1}/{a.restarts}: cost {f:.6f} (best {best:.6f})",
+            file=sys.stderr,
+            flush=True,
+        )
 
     start = None
     if a.start_from_config:
         N0 = np.asarray(params["observer.N"], dtype=float)
         v0 = int(round(math.sqrt(N0.size)))
         N0 = N0.reshape(v0, v0)
-        if params["observer.time_domain"] != "continuous" or np.count_nonzero(N0 - np.diag(np.diag(N0))) or np.any(np.diag(N0) >= 0.0):
-            raise FlexlinkError("--start-from-config needs a continuous-time, diagonal, Hurwitz observer.N in the config")
-        start = np.concatenate([np.log(-np.diag(N0)), np.asarray(params["observer.L"], dtype=float)])
-    res = tune_observer(md, n, nt, F, 1.0 / params["rate_hz"], restarts=a.restarts, seed=a.seed, start=start, progress=progress,
-                        offset_max=a.max_disturbance_offset)
+        if (
+            params["observer.time_domain"] != "continuous"
+            or np.count_nonzero(N0 - np.diag(np.diag(N0)))
+            or np.any(np.diag(N0) >= 0.0)
+        ):
+            raise FlexlinkError(
+                "--start-from-config needs a continuous-time, diagonal, Hurwitz observer.N in the "
+                "config"
+            )
+        start = np.concatenate(
+            [np.log(-np.diag(N0)), np.asarray(params["observer.L"], dtype=float)]
+        )
+    res = tune_observer(
+        md,
+        n,
+        nt,
+        F,
+        1.0 / params["rate_hz"],
+        restarts=a.restarts,
+        seed=a.seed,
+        start=start,
+        progress=progress,
+        offset_max=a.max_disturbance_offset,
+    )
     if a.polish:
         from .tuning import polish_observer
 
-        print("stage 2: polishing on the simulated scenarios (minutes) ...", file=sys.stderr, flush=True)
-        res = polish_observer(md, n, nt, S, F, 1.0 / params["rate_hz"], res.observer, u_max=params["control.u_max"],
-                              progress=lambda i, f: print(f"polish round {i + 1}: cost {f:.4f}", file=sys.stderr, flush=True))
+        print(
+            "stage 2: polishing on the simulated scenarios (minutes) ...",
+            file=sys.stderr,
+            flush=True,
+        )
+        res = polish_observer(
+            md,
+            n,
+            nt,
+            S,
+            F,
+            1.0 / params["rate_hz"],
+            res.observer,
+            u_max=params["control.u_max"],
+            progress=lambda i, f: print(
+                f"polish round {i + 1}: cost {f:.4f}", file=sys.stderr, flush=True
+            ),
+        )
     o = res.observer
     params["observer.order"] = o.order
     from scipy import linalg as _la
@@ -165,7 +247,11 @@ def cmd_tune(a: argparse.Namespace) -> int:
     params["observer.L"] = o.L.ravel().tolist()
     for k in "GDHT":
         params[f"observer.{k}"] = []
-    print(f"spectral radii by frequency scale: {res.rho}; cond([C; T]) = {res.cond_CT:.3g}; {res.evaluations} evaluations in {res.seconds:.1f} s", file=sys.stderr)
+    print(
+        f"spectral radii by frequency scale: {res.rho}; cond([C; T]) = {res.cond_CT:.3g}; "
+        f"{res.evaluations} evaluations in {res.seconds:.1f} s",
+        file=sys.stderr,
+    )
     tree: dict = {}
     for name, value in params.items():
         node = tree
@@ -173,7 +259,9 @@ def cmd_tune(a: argparse.Namespace) -> int:
         for q in parents:
             node = node.setdefault(q, {})
         node[leaf] = value
-    text = yaml.safe_dump({"fo_smc": {"ros__parameters": tree}}, sort_keys=False, default_flow_style=None, width=120)
+    text = yaml.safe_dump(
+        {"fo_smc": {"ros__parameters": tree}}, sort_keys=False, default_flow_style=None, width=120
+    )
     if a.out:
         Path(a.out).write_text(text)
         print(f"wrote {a.out}", file=sys.stderr)
@@ -195,9 +283,14 @@ def cmd_simulate(a: argparse.Namespace) -> int:
     ctrl = build_controller(design, cparams)
     plant = build_plant(pparams)
     if abs(plant.dt - design.dt) > 1e-12:
-        raise FlexlinkError(f"the plant runs at {1 / plant.dt:g} Hz but the controller was designed for {1 / design.dt:g} Hz")
+        raise FlexlinkError(
+            f"the plant runs at {1 / plant.dt:g} Hz but the controller was designed for "
+            f"{1 / design.dt:g} Hz"
+        )
     ref = build_reference(cparams)
-    duration = a.duration if a.duration is not None else (4.0 if a.scenario == "regulation" else 6.0)
+    duration = (
+        a.duration if a.duration is not None else (4.0 if a.scenario == "regulation" else 6.0)
+    )
     if not duration > 0:
         raise FlexlinkError(f"--duration must be positive; got {duration}")
     out = Path(a.out)
@@ -210,20 +303,35 @@ def cmd_simulate(a: argparse.Namespace) -> int:
     tr = run_closed_loop(ctrl, plant, ref, duration, progress=progress)
     tr.write_csv(out / "trajectory.csv")
     m = metrics(tr)
-    m.update(scenario=a.scenario, spectral_radius_truth=design.rho_truth, observer_order=design.observer.order)
+    m.update(
+        scenario=a.scenario,
+        spectral_radius_truth=design.rho_truth,
+        observer_order=design.observer.order,
+    )
     (out / "metrics.json").write_text(json.dumps(_jsonable(m), indent=2) + "\n")
     if not a.no_figures:
-        paper_figures(tr.as_columns(), out, title=f"{a.scenario} (offline)", u_max=merge_defaults(FO_SMC_PARAMS, cparams)["control.u_max"])
+        paper_figures(
+            tr.as_columns(),
+            out,
+            title=f"{a.scenario} (offline)",
+            u_max=merge_defaults(FO_SMC_PARAMS, cparams)["control.u_max"],
+        )
     print(json.dumps(_jsonable(m)))
     return 0
 
 
 # ----------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="flexlink", description="Functional-observer based sliding mode control of a single-link flexible manipulator.")
+    ap = argparse.ArgumentParser(
+        prog="flexlink",
+        description="Functional-observer based sliding mode control of a single-link flexible "
+        "manipulator.",
+    )
     sub = ap.add_subparsers(dest="cmd", required=True)
 
-    p = sub.add_parser("modal", help="natural frequencies and mode shapes from physical parameters")
+    p = sub.add_parser(
+        "modal", help="natural frequencies and mode shapes from physical parameters"
+    )
     p.add_argument("--rho", type=float, required=True, help="linear mass density [kg/m]")
     p.add_argument("--length", type=float, required=True, help="link length [m]")
     p.add_argument("--EI", type=float, required=True, help="flexural rigidity [N m^2]")
@@ -236,7 +344,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_modal)
 
     p = sub.add_parser("design", help="build and verify a design from a parameters file")
-    p.add_argument("config", nargs="?", help="fo_smc parameters file (default: the installed config/fo_smc.yaml)")
+    p.add_argument(
+        "config",
+        nargs="?",
+        help="fo_smc parameters file (default: the installed config/fo_smc.yaml)",
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_design)
 
@@ -245,20 +357,43 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tries", type=int, default=200)
     p.set_defaults(func=cmd_existence)
 
-    p = sub.add_parser("tune", help="search the observer's free parameters (N, L) against spillover; writes a parameters file")
+    p = sub.add_parser(
+        "tune",
+        help="search the observer's free parameters (N, L) against spillover; writes a parameters "
+        "file",
+    )
     p.add_argument("config", nargs="?")
     p.add_argument("--truth-modes", type=int, default=0)
     p.add_argument("--restarts", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-disturbance-offset", type=float, default=math.inf, metavar="RAD_PER_NM",
-                   help="bound the steady tip offset per N m of constant disturbance torque (trades against margin; docs/design.md)")
-    p.add_argument("--start-from-config", action="store_true", help="start the first restart from the config's N and L (how the shipped design was refined)")
-    p.add_argument("--polish", action="store_true", help="second stage: minimise the simulated late tip error (docs/design.md)")
+    p.add_argument(
+        "--max-disturbance-offset",
+        type=float,
+        default=math.inf,
+        metavar="RAD_PER_NM",
+        help="bound the steady tip offset per N m of constant disturbance torque (trades against "
+        "margin; docs/design.md)",
+    )
+    p.add_argument(
+        "--start-from-config",
+        action="store_true",
+        help="start the first restart from the config's N and L (how the shipped design was "
+        "refined)",
+    )
+    p.add_argument(
+        "--polish",
+        action="store_true",
+        help="second stage: minimise the simulated late tip error (docs/design.md)",
+    )
     p.add_argument("--out", help="write the parameters file here (default: stdout)")
     p.set_defaults(func=cmd_tune)
 
-    p = sub.add_parser("simulate", help="offline closed loop; writes trajectory.csv, metrics.json and figures")
-    p.add_argument("--scenario", choices=("regulation", "tracking", "step", "ramp"), default="regulation")
+    p = sub.add_parser(
+        "simulate", help="offline closed loop; writes trajectory.csv, metrics.json and figures"
+    )
+    p.add_argument(
+        "--scenario", choices=("regulation", "tracking", "step", "ramp"), default="regulation"
+    )
     p.add_argument("--duration", type=float)
     p.add_argument("--controller", help="fo_smc parameters file")
     p.add_argument("--plant", help="plant_sim parameters file")

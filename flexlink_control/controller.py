@@ -5,7 +5,8 @@ Per sample k, with measurement ``y_k = [theta_c, theta_t]`` and reference
 
 * ``g_hat = G y_k + D eta_k``                              (paper eq. 14b)
 * ``sigma_hat = g_hat[1] - Gamma x_d``
-* ``u = g_hat[0] - (Gamma B)^-1 k2 sgn(sigma_hat) + (Gamma B)^-1 (Gamma x_d' + k1 Gamma x_d)``  (eq. 25)
+* ``u = g_hat[0] - (Gamma B)^-1 k2 sgn(sigma_hat) + (Gamma B)^-1 (Gamma x_d' + k1 Gamma x_d)``
+  (eq. 25)
 * ``u_applied = clip(u, -u_max, u_max)`` (optionally rate limited)
 * ``eta_{k+1} = N eta_k + L y_k + H u_applied``            (eq. 14a, discrete)
 
@@ -16,10 +17,11 @@ that was actually applied.
 The per-sample path does no allocation beyond Python floats: one 2-D dot
 product into a preallocated buffer and scalar arithmetic.
 """
+
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -120,7 +122,7 @@ class FOSMC:
     @property
     def eta(self) -> np.ndarray:
         """Observer state (a view of the internal buffer)."""
-        return self._w[self._p:]
+        return self._w[self._p :]
 
     def initial_eta(self, y: tuple[float, float] | np.ndarray) -> np.ndarray:
         """The observer's start for measurement y: T times the least-deflection rest state."""
@@ -135,7 +137,9 @@ class FOSMC:
         self._u_prev = 0.0
         self.initialised = y is not None
 
-    def law(self, g0: float, g1: float, theta_d: float, dtheta_d: float, ddtheta_d: float) -> tuple[float, float, float]:
+    def law(
+        self, g0: float, g1: float, theta_d: float, dtheta_d: float, ddtheta_d: float
+    ) -> tuple[float, float, float]:
         """The scalar part of the law: (u, u_applied, sigma) from the functional estimates.
 
         Updates the rate limiter's memory; does not touch the observer.
@@ -159,7 +163,14 @@ class FOSMC:
         self._u_prev = ua
         return u, ua, sigma
 
-    def step(self, theta_c: float, theta_t: float, theta_d: float, dtheta_d: float = 0.0, ddtheta_d: float = 0.0) -> StepResult:
+    def step(
+        self,
+        theta_c: float,
+        theta_t: float,
+        theta_d: float,
+        dtheta_d: float = 0.0,
+        ddtheta_d: float = 0.0,
+    ) -> StepResult:
         """One control step; returns torque and signals.  Initialises on first call."""
         if not self.initialised:
             self.reset((theta_c, theta_t))

@@ -27,18 +27,18 @@ systems", IEEE Trans. Autom. Control 45(5), 2000, pp. 940-943.
 C. Edwards and S. K. Spurgeon, "Sliding Mode Control: Theory and
 Applications", Taylor & Francis, 1998 (regular form, ch. 3).
 """
+
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import math
-from typing import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 from scipy import linalg, signal
 
 from .errors import DesignError
-from .model import StateSpace
-from .validation import check_finite_array, check_matrix, check_positive, check_nonnegative
+from .validation import check_matrix, check_nonnegative, check_positive
 
 __all__ = [
     "SlidingSurface",
@@ -80,7 +80,10 @@ class SlidingSurface:
         k2 = check_nonnegative("surface.k2", k2, exc=DesignError)
         gb = float((G @ B).item())
         if abs(gb) < 1e-9 * max(1.0, float(np.linalg.norm(G)) * float(np.linalg.norm(B))):
-            raise DesignError(f"surface.gamma gives Gamma B = {gb:.3g}: the sliding surface must satisfy Gamma B != 0")
+            raise DesignError(
+                f"surface.gamma gives Gamma B = {gb:.3g}: the sliding surface must satisfy Gamma "
+                "B != 0"
+            )
         return SlidingSurface(Gamma=G, k1=k1, k2=k2)
 
     def GB(self, B: np.ndarray) -> float:
@@ -105,7 +108,9 @@ def functional_matrix(A: np.ndarray, B: np.ndarray, surface: SlidingSurface) -> 
     return np.vstack([F1, G])
 
 
-def surface_from_poles(A: np.ndarray, B: np.ndarray, poles: Sequence[complex], k1: float, k2: float) -> SlidingSurface:
+def surface_from_poles(
+    A: np.ndarray, B: np.ndarray, poles: Sequence[complex], k1: float, k2: float
+) -> SlidingSurface:
     """Sliding surface whose sliding-mode dynamics have the given poles (regular form).
 
     With an orthogonal ``Tr`` such that ``Tr B = [0; b2]`` the state splits into
@@ -118,7 +123,9 @@ def surface_from_poles(A: np.ndarray, B: np.ndarray, poles: Sequence[complex], k
     nx = A.shape[0]
     p = np.asarray(poles, dtype=complex)
     if p.size != nx - 1:
-        raise DesignError(f"surface.poles must hold {nx - 1} poles for a model with {nx} states; got {p.size}")
+        raise DesignError(
+            f"surface.poles must hold {nx - 1} poles for a model with {nx} states; got {p.size}"
+        )
     if not np.all(np.isfinite(p)) or np.any(p.real >= 0.0):
         raise DesignError(f"surface.poles must all have negative real parts; got {p.tolist()}")
     # Orthogonal transform bringing B to [0 ... 0 b2].
@@ -147,6 +154,7 @@ def sliding_poles(A: np.ndarray, B: np.ndarray, surface: SlidingSurface) -> np.n
 # ----------------------------------------------------------------------------
 # Functional observer
 # ----------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class FunctionalObserver:
@@ -185,23 +193,34 @@ class Verification:
     def failures(self, tol: float = RESIDUAL_TOL) -> list[str]:
         out = []
         if self.discrete and not self.n_stability < 1.0:
-            out.append(f"condition 1 (N Schur) fails: spectral radius of N is {self.n_stability:.6g} >= 1")
+            out.append(
+                f"condition 1 (N Schur) fails: spectral radius of N is {self.n_stability:.6g} >= 1"
+            )
         if not self.discrete and not self.n_stability < 0.0:
-            out.append(f"condition 1 (N Hurwitz) fails: max real part of eig(N) is {self.n_stability:.6g} >= 0")
+            out.append(
+                "condition 1 (N Hurwitz) fails: max real part of eig(N) is "
+                f"{self.n_stability:.6g} >= 0"
+            )
         if not self.sylvester <= tol:
-            out.append(f"condition 2 (T A - N T - L C = 0) fails: relative residual {self.sylvester:.3g}")
+            out.append(
+                f"condition 2 (T A - N T - L C = 0) fails: relative residual {self.sylvester:.3g}"
+            )
         if not self.input <= tol:
             out.append(f"condition 3 (H = T B) fails: relative residual {self.input:.3g}")
         if not self.output <= tol:
             out.append(f"condition 4 (F = G C + D T) fails: relative residual {self.output:.3g}")
         if self.order < self.rank_F_minus_GC:
-            out.append(f"condition 5 (v >= rank(F - G C)) fails: v = {self.order} < {self.rank_F_minus_GC}")
+            out.append(
+                f"condition 5 (v >= rank(F - G C)) fails: v = {self.order} < "
+                f"{self.rank_F_minus_GC}"
+            )
         return out
 
     def as_dict(self) -> dict:
         d = {
             "order": self.order,
-            "condition_1_N_" + ("spectral_radius" if self.discrete else "max_real_eig"): self.n_stability,
+            "condition_1_N_"
+            + ("spectral_radius" if self.discrete else "max_real_eig"): self.n_stability,
             "condition_2_sylvester_residual": self.sylvester,
             "condition_3_input_residual": self.input,
             "condition_4_output_residual": self.output,
@@ -218,8 +237,10 @@ def _rel(res: np.ndarray, *terms: np.ndarray) -> float:
     return r / scale if scale > 0 else r
 
 
-def verify_observer(obs: FunctionalObserver, A: np.ndarray, B: np.ndarray, C: np.ndarray, F: np.ndarray) -> Verification:
-    """Residuals of the five conditions; A, B are continuous or ZOH matrices to match ``obs.dt``."""
+def verify_observer(
+    obs: FunctionalObserver, A: np.ndarray, B: np.ndarray, C: np.ndarray, F: np.ndarray
+) -> Verification:
+    """Residuals of the five conditions; A, B continuous or ZOH matrices to match ``obs.dt``."""
     N, L, H, G, D, T = obs.N, obs.L, obs.H, obs.G, obs.D, obs.T
     ev = np.linalg.eigvals(N)
     stab = float(np.max(np.abs(ev))) if obs.dt is not None else float(np.max(ev.real))
@@ -241,7 +262,15 @@ def verify_observer(obs: FunctionalObserver, A: np.ndarray, B: np.ndarray, C: np
     )
 
 
-def observer_from_free(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, F: np.ndarray, N: np.ndarray, L: np.ndarray, dt: float) -> FunctionalObserver:
+def observer_from_free(
+    Ad: np.ndarray,
+    Bd: np.ndarray,
+    C: np.ndarray,
+    F: np.ndarray,
+    N: np.ndarray,
+    L: np.ndarray,
+    dt: float,
+) -> FunctionalObserver:
     """Complete a discrete observer from its free parameters N (v x v) and L (v x p).
 
     Raises
@@ -258,7 +287,10 @@ def observer_from_free(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, F: np.ndar
     evA = np.linalg.eigvals(Ad)
     gap = float(np.min(np.abs(evN[:, None] - evA[None, :])))
     if gap < 1e-9:
-        raise DesignError(f"observer.N shares an eigenvalue with the plant (distance {gap:.2g}): T A - N T = L C has no unique solution")
+        raise DesignError(
+            f"observer.N shares an eigenvalue with the plant (distance {gap:.2g}): T A - N T = L "
+            "C has no unique solution"
+        )
     T = linalg.solve_sylvester(-N, Ad, L @ C)
     CT = np.vstack([C, T])
     GD, *_ = np.linalg.lstsq(CT.T, F.T, rcond=None)
@@ -267,7 +299,8 @@ def observer_from_free(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, F: np.ndar
     res = _rel(F - GD @ CT, F, GD @ CT)
     if not res <= RESIDUAL_TOL:
         raise DesignError(
-            f"condition 4 (F = G C + D T) cannot hold for this N and L: F is not in the row space of [C; T] (relative residual {res:.3g})"
+            "condition 4 (F = G C + D T) cannot hold for this N and L: F is not in the row space "
+            f"of [C; T] (relative residual {res:.3g})"
         )
     return FunctionalObserver(N=N, L=L, H=T @ Bd, G=G, D=D, T=T, dt=dt)
 
@@ -289,15 +322,20 @@ def darouach_order_q(A: np.ndarray, C: np.ndarray, F: np.ndarray, *, discrete: b
         # Unique solution [Gk K N] [C A; C; F] = F A gives N (Darouach's eq. 10);
         # condition (ii) fails exactly at its unstable eigenvalues.
         X = np.linalg.solve(R.T, (F @ A).T).T
-        N = X[:, 2 * C.shape[0]:]
+        N = X[:, 2 * C.shape[0] :]
         ev = np.linalg.eigvals(N)
         unstable = ev[np.abs(ev) >= 1.0] if discrete else ev[ev.real >= 0.0]
-        out.update(exact=True, N_eigenvalues=ev, unstable_eigenvalues=unstable,
-                   feasible=bool(out["rank_condition_1"] and unstable.size == 0))
+        out.update(
+            exact=True,
+            N_eigenvalues=ev,
+            unstable_eigenvalues=unstable,
+            feasible=bool(out["rank_condition_1"] and unstable.size == 0),
+        )
     else:
         # N is not unique; the rank test alone does not settle it here.
-        out.update(exact=False, N_eigenvalues=None, unstable_eigenvalues=np.array([]),
-                   feasible=None)
+        out.update(
+            exact=False, N_eigenvalues=None, unstable_eigenvalues=np.array([]), feasible=None
+        )
     return out
 
 
@@ -323,7 +361,9 @@ def rest_state_map(C: np.ndarray) -> np.ndarray:
     return M
 
 
-def closed_loop_matrix(obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray, gain: float = 1.0) -> np.ndarray:
+def closed_loop_matrix(
+    obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray, gain: float = 1.0
+) -> np.ndarray:
     """Discrete closed loop of the observer-based controller and a (truth) plant.
 
     Linear part only (no switching term, no saturation): ``u = gain [1 0] g_hat``,
@@ -341,12 +381,18 @@ def spectral_radius(M: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 
-#: Loop-gain factors of the saturation scan: 0.02 .. 1, log-spaced (a linear command 50x the torque limit maps to ~0.025).
+#: Loop-gain factors of the saturation scan: 0.02 .. 1, log-spaced (a linear command 50x the torque
+#: limit maps to ~0.025).
 GAIN_GRID = tuple(float(g) for g in np.logspace(math.log10(0.02), 0.0, 25))
 
 
-def gain_reduction_scan(obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray,
-                        gains: Sequence[float] = GAIN_GRID) -> dict:
+def gain_reduction_scan(
+    obs: FunctionalObserver,
+    Ad_t: np.ndarray,
+    Bd_t: np.ndarray,
+    C_t: np.ndarray,
+    gains: Sequence[float] = GAIN_GRID,
+) -> dict:
     """Spectral radius of the closed loop with the control scaled by each factor in ``gains``.
 
     A saturation ``sat(u)`` acts on a large command like a gain between 0 and 1
@@ -365,10 +411,17 @@ def gain_reduction_scan(obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndar
         if r >= 1.0:
             break
         low = g
-    return {"gains": gs, "rho": rho, "unstable_gains": [g for g, r in zip(gs, rho) if r >= 1.0], "stable_down_to": low}
+    return {
+        "gains": gs,
+        "rho": rho,
+        "unstable_gains": [g for g, r in zip(gs, rho) if r >= 1.0],
+        "stable_down_to": low,
+    }
 
 
-def composite_matrix(A: np.ndarray, B: np.ndarray, F: np.ndarray, obs: FunctionalObserver) -> np.ndarray:
+def composite_matrix(
+    A: np.ndarray, B: np.ndarray, F: np.ndarray, obs: FunctionalObserver
+) -> np.ndarray:
     """The paper's composite A_C = [[A + B[1 0]F, -B[1 0]D], [0, N]] (eq. 24)."""
     nx, v = A.shape[0], obs.order
     top = np.hstack([A + B @ F[:1], -B @ obs.D[:1]])
@@ -416,7 +469,9 @@ def smallest_feasible_order(
             best = min(best, _rel(F - GD.T @ CT, F, GD.T @ CT))
         ok = best <= RESIDUAL_TOL
         report["orders"][v] = {
-            "method": "randomised search" if v < nx - p else "full-rank [C; T] (reduced-order bound)",
+            "method": "randomised search"
+            if v < nx - p
+            else "full-rank [C; T] (reduced-order bound)",
             "feasible": ok,
             "best_relative_residual": best,
         }

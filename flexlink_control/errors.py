@@ -2,6 +2,7 @@
 
 They subclass ``ValueError`` so that callers may catch either.
 """
+
 from __future__ import annotations
 
 __all__ = ["FlexlinkError", "ModelError", "DesignError", "ConfigError"]

@@ -20,17 +20,18 @@ Brent's method; the count is checked against the number requested.
 
 Nothing in this module imports ROS.
 """
+
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import math
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 from scipy import optimize
 
 from .errors import ModelError
-from .validation import check_finite_array, check_positive, check_nonnegative
+from .validation import check_finite_array, check_nonnegative, check_positive
 
 __all__ = [
     "PhysicalParams",
@@ -135,7 +136,8 @@ class ModalData:
         """The first ``n`` modes."""
         if not 1 <= n <= self.nmodes:
             raise ModelError(
-                f"number of modes must be between 1 and {self.nmodes} for this modal source; got {n}"
+                f"number of modes must be between 1 and {self.nmodes} for this modal source; got "
+                f"{n}"
             )
         return ModalData(
             omega=self.omega[:n].copy(),
@@ -189,6 +191,7 @@ class StateSpace:
 # Boundary-value problem
 # ----------------------------------------------------------------------------
 
+
 def _basis(b: float, x: np.ndarray, length: float, order: int) -> np.ndarray:
     """Derivative ``order`` of the basis functions at points x; shape (len(x), 4)."""
     x = np.asarray(x, dtype=float)
@@ -240,19 +243,21 @@ def _bc_matrices(b: np.ndarray, p: PhysicalParams) -> np.ndarray:
     b = np.asarray(b, dtype=float)[:, None]
     L = p.length
     z = np.zeros_like(b)
-    l = np.full_like(b, L)
+    x_tip = np.full_like(b, L)
 
     def bas(x, order):
         s, c = np.sin(b * x), np.cos(b * x)
         e1, e2 = np.exp(-b * x), np.exp(b * (x - L))
-        cols = {0: (s, c, e1, e2), 1: (c, -s, -e1, e2), 2: (-s, -c, e1, e2), 3: (-c, s, -e1, e2)}[order]
+        cols = {0: (s, c, e1, e2), 1: (c, -s, -e1, e2), 2: (-s, -c, e1, e2), 3: (-c, s, -e1, e2)}[
+            order
+        ]
         return b**order * np.concatenate(cols, axis=1)
 
     b4 = b**4
     r1 = bas(z, 0)
     r2 = bas(z, 1) if math.isinf(p.J0) else bas(z, 2) + (p.J0 / p.rho) * b4 * bas(z, 1)
-    r3 = bas(l, 2) - (p.J_p / p.rho) * b4 * bas(l, 1)
-    r4 = bas(l, 3) + (p.m_p / p.rho) * b4 * bas(l, 0)
+    r3 = bas(x_tip, 2) - (p.J_p / p.rho) * b4 * bas(x_tip, 1)
+    r4 = bas(x_tip, 3) + (p.m_p / p.rho) * b4 * bas(x_tip, 0)
     M = np.stack([r1, r2, r3, r4], axis=1)
     return M / np.max(np.abs(M), axis=2, keepdims=True)
 
@@ -279,14 +284,23 @@ def _roots(params: PhysicalParams, n: int) -> np.ndarray:
             elif f[i + 1] == 0.0:
                 continue  # picked up as the left end of the next interval
             else:
-                r = optimize.brentq(characteristic_determinant, grid[i], grid[i + 1], args=(params,), xtol=1e-15, rtol=1e-15, maxiter=200)
+                r = optimize.brentq(
+                    characteristic_determinant,
+                    grid[i],
+                    grid[i + 1],
+                    args=(params,),
+                    xtol=1e-15,
+                    rtol=1e-15,
+                    maxiter=200,
+                )
             roots.append(r)
             if len(roots) == n:
                 break
         lo = float(grid[-1])
         if lo * L > 10.0 * (n + 2) * math.pi:
             raise ModelError(
-                f"found only {len(roots)} of {n} roots of the characteristic equation; check the physical parameters"
+                f"found only {len(roots)} of {n} roots of the characteristic equation; check the "
+                "physical parameters"
             )
     return np.asarray(roots[:n])
 
@@ -311,7 +325,10 @@ def compute_modes(params: PhysicalParams, n: int) -> ModalData:
         raise ModelError(f"number of modes n must be an integer between 1 and 60; got {n!r}")
     n = int(n)
     if math.isinf(params.J0):
-        raise ModelError("J0 = inf (clamped root) has roots but no rigid-body model; use a finite J0 for a model")
+        raise ModelError(
+            "J0 = inf (clamped root) has roots but no rigid-body model; use a finite J0 for a "
+            "model"
+        )
     betas = _roots(params, n)
     coeffs = np.empty((n, 4))
     for i, b in enumerate(betas):
@@ -397,14 +414,17 @@ def modal_from_table(
         raise ModelError("omega must hold at least one natural frequency")
     if not (om.size == d0.size == pl.size):
         raise ModelError(
-            f"omega, phi_prime_0 and phi_tip must have the same length; got {om.size}, {d0.size} and {pl.size}"
+            f"omega, phi_prime_0 and phi_tip must have the same length; got {om.size}, {d0.size} "
+            f"and {pl.size}"
         )
     if np.any(om <= 0.0):
         raise ModelError(f"omega must be positive; got {om.tolist()}")
     check_positive("J", J)
     check_positive("length", length)
     check_nonnegative("zeta", zeta)
-    return ModalData(omega=om, phi_prime_0=d0, phi_tip=pl, J=float(J), length=float(length), zeta=float(zeta))
+    return ModalData(
+        omega=om, phi_prime_0=d0, phi_tip=pl, J=float(J), length=float(length), zeta=float(zeta)
+    )
 
 
 def state_space(modal: ModalData, n: int | None = None) -> StateSpace:

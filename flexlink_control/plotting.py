@@ -1,8 +1,9 @@
 """Figures like the paper's (figs. 2-7): positions, sliding variable, control input."""
+
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping
 
 import numpy as np
 
@@ -39,7 +40,11 @@ def paper_figures(
     paths = []
 
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True)
-    for ax, key, label in zip(axes, ("theta_c", "theta_t", "theta"), (r"clamped angle $\theta_c$", r"tip angle $\theta_t$", r"centre-of-mass angle $\theta$")):
+    for ax, key, label in zip(
+        axes,
+        ("theta_c", "theta_t", "theta"),
+        (r"clamped angle $\theta_c$", r"tip angle $\theta_t$", r"centre-of-mass angle $\theta$"),
+    ):
         if key in cols and cols[key] is not None and len(cols[key]):
             ax.plot(t, cols[key], lw=1.2, label=label)
         if overlay is not None and key in overlay:
@@ -57,10 +62,36 @@ def paper_figures(
     paths.append(p)
 
     suffix = f": {title}" if title else ""
-    paths.append(_one(plt, t, cols["sigma"], r"$\hat\sigma$", overlay, "sigma", overlay_label, r"sliding variable $\sigma$",
-                      f"Sliding surface{suffix}", out / "sliding.png", [0.0]))
-    paths.append(_one(plt, t, cols["u"], r"torque $u$ applied", overlay, "u", overlay_label, "N m",
-                      f"Control input{suffix}", out / "control.png", [-u_max, u_max] if u_max else []))
+    paths.append(
+        _one(
+            plt,
+            t,
+            cols["sigma"],
+            r"$\hat\sigma$",
+            overlay,
+            "sigma",
+            overlay_label,
+            r"sliding variable $\sigma$",
+            f"Sliding surface{suffix}",
+            out / "sliding.png",
+            [0.0],
+        )
+    )
+    paths.append(
+        _one(
+            plt,
+            t,
+            cols["u"],
+            r"torque $u$ applied",
+            overlay,
+            "u",
+            overlay_label,
+            "N m",
+            f"Control input{suffix}",
+            out / "control.png",
+            [-u_max, u_max] if u_max else [],
+        )
+    )
     return paths
 
 

@@ -5,10 +5,11 @@
 * ``step``: ``initial`` until ``step_time``, then ``target``;
 * ``ramp``: from ``initial`` at ``rate`` rad/s until ``target`` is reached.
 """
+
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 
 from .errors import ConfigError
 
@@ -27,7 +28,9 @@ class Reference:
 
     def __post_init__(self) -> None:
         if self.mode not in REFERENCE_MODES:
-            raise ConfigError(f"reference.mode must be one of {', '.join(REFERENCE_MODES)}; got {self.mode!r}")
+            raise ConfigError(
+                f"reference.mode must be one of {', '.join(REFERENCE_MODES)}; got {self.mode!r}"
+            )
         for name in ("target", "initial", "step_time", "rate"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
@@ -53,4 +56,8 @@ class Reference:
         dur = abs(span) / self.rate
         if t >= dur:
             return self.target, 0.0, 0.0
-        return self.initial + math.copysign(self.rate, span) * t, math.copysign(self.rate, span), 0.0
+        return (
+            self.initial + math.copysign(self.rate, span) * t,
+            math.copysign(self.rate, span),
+            0.0,
+        )

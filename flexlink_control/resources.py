@@ -1,4 +1,5 @@
 """Where the installed parameter files are."""
+
 from __future__ import annotations
 
 import os
@@ -26,7 +27,11 @@ def config_dir() -> Path:
     for c in candidates:
         if (c / "fo_smc.yaml").is_file():
             return c
-    raise ConfigError("cannot find the installed config/ directory of flexlink_control (looked in " + ", ".join(map(str, candidates)) + ")")
+    raise ConfigError(
+        "cannot find the installed config/ directory of flexlink_control (looked in "
+        + ", ".join(map(str, candidates))
+        + ")"
+    )
 
 
 def config_path(name: str) -> Path:

@@ -23,16 +23,24 @@ other publishers without those joints (other drivers' joints on a shared
 When the locked source has been silent for the watchdog time and another
 source speaks, the lock moves to it (a restarted driver gets a new identity).
 """
+
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import math
+from dataclasses import dataclass, field
 
 from .controller import FOSMC, StepResult
 
 __all__ = ["SafetyConfig", "SafeLoop", "SourceLock", "REJECT_REASONS"]
 
-REJECT_REASONS = ("non_finite", "missing_joint", "stamp_repeated", "stamp_out_of_order", "implausible_jump", "foreign_source")
+REJECT_REASONS = (
+    "non_finite",
+    "missing_joint",
+    "stamp_repeated",
+    "stamp_out_of_order",
+    "implausible_jump",
+    "foreign_source",
+)
 
 
 @dataclass(frozen=True)
@@ -94,7 +102,9 @@ class SafeLoop:
         self.conflict = conflict
         self.conflict_time = now
 
-    def on_measurement(self, now: float, stamp_ns: int, yc: float, yt: float, ref: tuple[float, float, float]) -> tuple[float, bool]:
+    def on_measurement(
+        self, now: float, stamp_ns: int, yc: float, yt: float, ref: tuple[float, float, float]
+    ) -> tuple[float, bool]:
         """Returns (torque to command, whether the controller stepped)."""
         self._now = now
         if not (math.isfinite(yc) and math.isfinite(yt)):
@@ -116,7 +126,10 @@ class SafeLoop:
         self.last_valid_time = now
         if self.watchdog_tripped:
             self.watchdog_tripped = False
-            if self.last_valid_time_before is None or now - self.last_valid_time_before > self.config.reinit_after:
+            if (
+                self.last_valid_time_before is None
+                or now - self.last_valid_time_before > self.config.reinit_after
+            ):
                 self.controller.reset((yc, yt))
                 self.count.reinitialisations += 1
             else:
@@ -144,7 +157,7 @@ class SafeLoop:
         return self.last_command, True
 
     def check_watchdog(self, now: float) -> bool:
-        """True when the watchdog has (just or already) tripped; the command is then the safe torque."""
+        """True when the watchdog has (just or already) tripped: the command is the safe torque."""
         if self.last_valid_time is None:
             return False  # not armed before the first valid measurement
         if not self.watchdog_tripped and now - self.last_valid_time > self.config.watchdog_timeout:
@@ -166,7 +179,12 @@ class SafeLoop:
         if self.now_conflicted(now):
             return 2, f"measurement conflict: {self.conflict}"
         if self.watchdog_tripped:
-            return 2, f"watchdog: no valid measurement for more than {self.config.watchdog_timeout * 1e3:.0f} ms; commanding {self.config.safe_torque} N m"
+            return (
+                2,
+                "watchdog: no valid measurement for more than "
+                f"{self.config.watchdog_timeout * 1e3:.0f} ms; commanding "
+                f"{self.config.safe_torque} N m",
+            )
         if self.last_valid_time is None:
             return 1, "waiting for measurements"
         if now - self.last_reject_time < 1.0:

@@ -4,10 +4,11 @@ One sample ``k`` does exactly what the lockstep ROS loop does:
 measure ``y_k``, compute ``u_k`` with the reference at ``t_k``, apply it over
 ``[t_k, t_k + h)``.  Results are columns of a :class:`Trajectory`.
 """
+
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -15,7 +16,13 @@ import numpy as np
 from .controller import FOSMC
 from .reference import Reference
 
-__all__ = ["Trajectory", "run_closed_loop", "run_closed_loop_fast", "metrics", "TRAJECTORY_COLUMNS"]
+__all__ = [
+    "Trajectory",
+    "run_closed_loop",
+    "run_closed_loop_fast",
+    "metrics",
+    "TRAJECTORY_COLUMNS",
+]
 
 TRAJECTORY_COLUMNS = ("t", "theta", "theta_c", "theta_t", "theta_d", "sigma", "u")
 
@@ -38,7 +45,14 @@ class Trajectory:
     def write_csv(self, path) -> None:
         cols = self.as_columns()
         data = np.column_stack([cols[c] for c in TRAJECTORY_COLUMNS])
-        np.savetxt(path, data, delimiter=",", header=",".join(TRAJECTORY_COLUMNS), comments="", fmt="%.12g")
+        np.savetxt(
+            path,
+            data,
+            delimiter=",",
+            header=",".join(TRAJECTORY_COLUMNS),
+            comments="",
+            fmt="%.12g",
+        )
 
 
 def run_closed_loop(
@@ -52,7 +66,10 @@ def run_closed_loop(
     """Simulate ``duration`` seconds; returns the trajectory sampled at the control rate."""
     dt = plant.dt
     n = int(round(duration / dt)) + 1
-    out = {k: np.empty(n) for k in ("t", "theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")}
+    out = {
+        k: np.empty(n)
+        for k in ("t", "theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
+    }
     controller.reset()
     step = controller.step
     c1 = plant.ss.C[1]
@@ -75,7 +92,9 @@ def run_closed_loop(
     return Trajectory(**out)
 
 
-def run_closed_loop_fast(controller: FOSMC, plant, reference: Reference, duration: float) -> Trajectory:
+def run_closed_loop_fast(
+    controller: FOSMC, plant, reference: Reference, duration: float
+) -> Trajectory:
     """The same closed loop as :func:`run_closed_loop`, with plant and observer fused.
 
     Plant state x and observer state eta are one vector s = [x; eta], advanced by
@@ -136,7 +155,9 @@ def run_closed_loop_fast(controller: FOSMC, plant, reference: Reference, duratio
             z[nx:m] = controller.initial_eta((yc, yt))
             de0, de1 = (o.D @ z[nx:m]).tolist()
         th_d, dth_d, ddth_d = refs[k]
-        u, ua, sigma = law(g00 * yc + g01 * yt + de0, g10 * yc + g11 * yt + de1, th_d, dth_d, ddth_d)
+        u, ua, sigma = law(
+            g00 * yc + g01 * yt + de0, g10 * yc + g11 * yt + de1, th_d, dth_d, ddth_d
+        )
         up = um_plant if ua > um_plant else (-um_plant if ua < -um_plant else ua)
         th_l[k] = th
         yc_l[k] = yc
@@ -146,7 +167,8 @@ def run_closed_loop_fast(controller: FOSMC, plant, reference: Reference, duratio
         sg_l[k] = sigma
         ur_l[k] = u
         u_l[k] = up
-        # The observer gets the controller's applied torque; the plant adds its own saturation and disturbance.
+        # The observer gets the controller's applied torque; the plant adds its own saturation and
+        # disturbance.
         z[m] = yc
         z[m + 1] = yt
         z[m + 2] = ua
@@ -176,7 +198,7 @@ def metrics(tr: Trajectory, *, use_true_tip: bool = True) -> dict:
     err = tip - tr.theta_d
     finite = bool(np.all(np.isfinite(tip)) and np.all(np.isfinite(tr.u)))
     final_d = tr.theta_d[-1]
-    d0 = tr.theta_d[0]
+    tr.theta_d[0]
     # Overshoot beyond the final reference, in the direction of motion.
     direction = math.copysign(1.0, final_d - tip[0]) if final_d != tip[0] else 1.0
     over = float(np.max(direction * (tip - final_d))) if tip.size else 0.0

@@ -23,23 +23,32 @@ loop that is unstable at a lower gain can lock into a saturated oscillation
 (``design.gain_reduction_scan``).  ``offset`` is the steady tip offset per
 N m of constant disturbance torque (``disturbance_offset``; rad per N m).
 """
+
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
 import math
 import time
+from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
 import numpy as np
 from scipy import optimize
 
-from .design import closed_loop_matrix, discretize, observer_from_free, spectral_radius, verify_observer, FunctionalObserver
+from .design import (
+    FunctionalObserver,
+    closed_loop_matrix,
+    discretize,
+    observer_from_free,
+    spectral_radius,
+    verify_observer,
+)
 from .errors import DesignError
 from .model import ModalData, state_space
 
 __all__ = ["TuneResult", "tune_observer", "polish_observer", "disturbance_offset", "TUNE_GAINS"]
 
-#: Loop-gain factors the tuning keeps stable (what saturation does to the loop; 0.02 ~ a command 50x the limit).
+#: Loop-gain factors the tuning keeps stable (what saturation does to the loop; 0.02 ~ a command
+#: 50x the limit).
 TUNE_GAINS = tuple(float(g) for g in np.logspace(math.log10(0.02), math.log10(0.9), 12))
 
 
@@ -96,9 +105,14 @@ def tune_observer(
     nx = dm.nstates
     v = nx - 2 if order is None else int(order)
     if truth_modes > modal.nmodes:
-        raise DesignError(f"the modal source has {modal.nmodes} modes; the truth model needs {truth_modes}")
+        raise DesignError(
+            f"the modal source has {modal.nmodes} modes; the truth model needs {truth_modes}"
+        )
     Ad, Bd = discretize(dm.A, dm.B, dt)
-    truths = {float(s): _discrete_plant(modal.truncated(truth_modes).with_frequency_scale(s), dt) for s in scales}
+    truths = {
+        float(s): _discrete_plant(modal.truncated(truth_modes).with_frequency_scale(s), dt)
+        for s in scales
+    }
     nominal = min(truths, key=lambda s: abs(s - 1.0))
     gain_truths = _gain_truths(modal.truncated(truth_modes), dt, zetas)
     gains = tuple(float(g) for g in gains)
@@ -122,9 +136,18 @@ def tune_observer(
         rs = {s: spectral_radius(closed_loop_matrix(o, *t)) for s, t in truths.items()}
         pen = sum(max(0.0, r - rho_max) for s, r in rs.items() if s != nominal)
         lc = math.log10(max(ver.cond_CT, 1.0))
-        return (rs[nominal] + w_robust * pen + w_cond * lc + w_gain * _gain_penalty(o, gain_truths, gains, rho_max_gain)
-                + w_cond_max * max(0.0, lc - math.log10(cond_max))
-                + (w_offset * max(0.0, abs(disturbance_offset(o, A1, B1, C1)) - offset_max) if math.isfinite(offset_max) else 0.0))
+        return (
+            rs[nominal]
+            + w_robust * pen
+            + w_cond * lc
+            + w_gain * _gain_penalty(o, gain_truths, gains, rho_max_gain)
+            + w_cond_max * max(0.0, lc - math.log10(cond_max))
+            + (
+                w_offset * max(0.0, abs(disturbance_offset(o, A1, B1, C1)) - offset_max)
+                if math.isfinite(offset_max)
+                else 0.0
+            )
+        )
 
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
@@ -133,10 +156,20 @@ def tune_observer(
         if i == 0 and start is not None:
             z0 = np.asarray(start, dtype=float)
         else:
-            z0 = np.concatenate([rng.uniform(math.log(5.0), math.log(150.0), v), rng.standard_normal(2 * v) * rng.choice([0.3, 1.0, 3.0])])
+            z0 = np.concatenate(
+                [
+                    rng.uniform(math.log(5.0), math.log(150.0), v),
+                    rng.standard_normal(2 * v) * rng.choice([0.3, 1.0, 3.0]),
+                ]
+            )
         x = z0
         for _ in range(2):
-            res = optimize.minimize(cost, x, method="Nelder-Mead", options=dict(maxiter=5000, xatol=1e-7, fatol=1e-10, adaptive=True))
+            res = optimize.minimize(
+                cost,
+                x,
+                method="Nelder-Mead",
+                options=dict(maxiter=5000, xatol=1e-7, fatol=1e-10, adaptive=True),
+            )
             x = res.x
         if res.fun < best_f:
             best_x, best_f = res.x, float(res.fun)
@@ -154,8 +187,10 @@ def tune_observer(
     )
 
 
-def disturbance_offset(o: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray) -> float:
-    """Steady tip offset [rad] per N m of constant input disturbance (the law has no integral action)."""
+def disturbance_offset(
+    o: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray
+) -> float:
+    """Steady tip offset [rad] per N m of constant input disturbance (no integral action)."""
     M = closed_loop_matrix(o, Ad_t, Bd_t, C_t)
     nx = Ad_t.shape[0]
     rhs = np.zeros(M.shape[0])
@@ -165,20 +200,32 @@ def disturbance_offset(o: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray
 
 
 def _discrete_plant(m: ModalData, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(Ad, Bd, C) of the full state-space model of ``m``, ZOH at ``dt``: a truth for closed_loop_matrix."""
+    """(Ad, Bd, C) of the full state-space model of ``m``, ZOH at ``dt``: a truth for
+    closed_loop_matrix.
+    """
     tm = state_space(m)
     A_, B_ = discretize(tm.A, tm.B, dt)
     return A_, B_, tm.C
 
 
 def _gain_truths(truth: ModalData, dt: float, zetas: Sequence[float]) -> list:
-    """Discrete truth models for the gain scan: frequencies x 0.9, 1, 1.1, and nominal with other damping."""
-    models = [truth.with_frequency_scale(s) for s in (0.9, 1.0, 1.1)] + [replace(truth, zeta=float(z)) for z in zetas]
+    """Discrete truth models for the gain scan: frequencies x 0.9, 1, 1.1, and nominal with other
+    damping.
+    """
+    models = [truth.with_frequency_scale(s) for s in (0.9, 1.0, 1.1)] + [
+        replace(truth, zeta=float(z)) for z in zetas
+    ]
     return [_discrete_plant(m, dt) for m in models]
 
 
-def _gain_penalty(o: FunctionalObserver, truths: list, gains: Sequence[float], rho_max: float) -> float:
-    return sum(max(0.0, spectral_radius(closed_loop_matrix(o, *t, g)) - rho_max) for t in truths for g in gains)
+def _gain_penalty(
+    o: FunctionalObserver, truths: list, gains: Sequence[float], rho_max: float
+) -> float:
+    return sum(
+        max(0.0, spectral_radius(closed_loop_matrix(o, *t, g)) - rho_max)
+        for t in truths
+        for g in gains
+    )
 
 
 def polish_observer(
@@ -251,8 +298,12 @@ def polish_observer(
             o = build(z)
         except (DesignError, np.linalg.LinAlgError, ValueError):
             return 1e4
-        pen = 1e5 * sum(max(0.0, spectral_radius(closed_loop_matrix(o, *t)) - rho_max_robust) for t in off)
-        pen += 1e5 * max(0.0, spectral_radius(closed_loop_matrix(o, Adn, Bdn, Cn)) - rho_max_nominal)
+        pen = 1e5 * sum(
+            max(0.0, spectral_radius(closed_loop_matrix(o, *t)) - rho_max_robust) for t in off
+        )
+        pen += 1e5 * max(
+            0.0, spectral_radius(closed_loop_matrix(o, Adn, Bdn, Cn)) - rho_max_nominal
+        )
         pen += 1e5 * _gain_penalty(o, gain_truths, gains, rho_max_gain)
         lc = math.log10(verify_observer(o, Ad, Bd, dm.C, F).cond_CT)
         if pen > 50:
@@ -264,7 +315,12 @@ def polish_observer(
     f = cost(z)
     n_eval = 0
     for i in range(rounds):
-        res = optimize.minimize(cost, z, method="Nelder-Mead", options=dict(maxiter=maxiter, adaptive=True, xatol=1e-6, fatol=1e-6))
+        res = optimize.minimize(
+            cost,
+            z,
+            method="Nelder-Mead",
+            options=dict(maxiter=maxiter, adaptive=True, xatol=1e-6, fatol=1e-6),
+        )
         z, f = res.x, float(res.fun)
         n_eval += res.nfev
         if progress is not None:
@@ -272,4 +328,11 @@ def polish_observer(
     o = build(z)
     rho = {1.0: spectral_radius(closed_loop_matrix(o, Adn, Bdn, Cn))}
     rho.update({float(s): spectral_radius(closed_loop_matrix(o, *t)) for s, t in zip(scales, off)})
-    return TuneResult(observer=o, cost=f, rho=rho, cond_CT=verify_observer(o, Ad, Bd, dm.C, F).cond_CT, evaluations=n_eval, seconds=time.perf_counter() - t0)
+    return TuneResult(
+        observer=o,
+        cost=f,
+        rho=rho,
+        cond_CT=verify_observer(o, Ad, Bd, dm.C, F).cond_CT,
+        evaluations=n_eval,
+        seconds=time.perf_counter() - t0,
+    )

@@ -3,6 +3,7 @@
 Each raises a :class:`~flexlink_control.errors.FlexlinkError` subclass whose
 message names the parameter and says what was expected.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,14 +35,18 @@ def check_positive(name: str, value: Any, exc: type[Exception] = ModelError) -> 
     return v
 
 
-def check_nonnegative(name: str, value: Any, exc: type[Exception] = ModelError, *, allow_inf: bool = False) -> float:
+def check_nonnegative(
+    name: str, value: Any, exc: type[Exception] = ModelError, *, allow_inf: bool = False
+) -> float:
     v = _as_float(name, value, exc)
     if v < 0.0 or (math.isinf(v) and not allow_inf):
         raise exc(f"{name} must be non-negative and finite; got {value!r}")
     return v
 
 
-def check_finite_array(name: str, value: Any, *, ndim: int | None = None, exc: type[Exception] = ModelError) -> np.ndarray:
+def check_finite_array(
+    name: str, value: Any, *, ndim: int | None = None, exc: type[Exception] = ModelError
+) -> np.ndarray:
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -53,11 +58,16 @@ def check_finite_array(name: str, value: Any, *, ndim: int | None = None, exc: t
     return a
 
 
-def check_matrix(name: str, value: Any, shape: tuple[int, int], exc: type[Exception] = ModelError) -> np.ndarray:
-    """A finite 2-D array of the given shape (a 1-D array is reshaped row-major if its size fits)."""
+def check_matrix(
+    name: str, value: Any, shape: tuple[int, int], exc: type[Exception] = ModelError
+) -> np.ndarray:
+    """A finite 2-D array of the given shape (a 1-D array of the right size is read row-major)."""
     a = check_finite_array(name, value, exc=exc)
     if a.ndim == 1 and a.size == shape[0] * shape[1]:
         a = a.reshape(shape)
     if a.shape != shape:
-        raise exc(f"{name} has the wrong shape; expected {shape[0]}x{shape[1]} instead of {'x'.join(map(str, a.shape)) or 'scalar'}")
+        raise exc(
+            f"{name} has the wrong shape; expected {shape[0]}x{shape[1]} instead of "
+            f"{'x'.join(map(str, a.shape)) or 'scalar'}"
+        )
     return a

@@ -19,6 +19,7 @@ Timing modes:
 At exit it logs (and with ``stats_file`` writes as JSON) the loop
 statistics: measurement rate, late commands, command latency.
 """
+
 from __future__ import annotations
 
 import json
@@ -35,7 +36,15 @@ from std_msgs.msg import Float64MultiArray
 
 from flexlink_control.assembly import build_plant
 from flexlink_control.errors import FlexlinkError
-from flexlink_control.nodes.common import LOOP_QOS, TELEMETRY_QOS, declare_schema, make_executor, fatal, realtime_setup, run_main
+from flexlink_control.nodes.common import (
+    LOOP_QOS,
+    TELEMETRY_QOS,
+    declare_schema,
+    fatal,
+    make_executor,
+    realtime_setup,
+    run_main,
+)
 from flexlink_control.params import PLANT_PARAMS, strip_node_params
 
 __all__ = ["PlantSimNode", "main"]
@@ -58,13 +67,19 @@ class PlantSimNode(Node):
         self.max_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
         self.js_pub = self.create_publisher(JointState, "/joint_states", LOOP_QOS)
         self.gt_pub = self.create_publisher(JointState, "~/ground_truth", TELEMETRY_QOS)
-        self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.timing == "lockstep" else None
-        self.cmd_sub = self.create_subscription(Float64MultiArray, "/effort_controller/commands", self._on_command, LOOP_QOS)
+        self.clock_pub = (
+            self.create_publisher(Clock, "/clock", 10) if self.timing == "lockstep" else None
+        )
+        self.cmd_sub = self.create_subscription(
+            Float64MultiArray, "/effort_controller/commands", self._on_command, LOOP_QOS
+        )
         self._js = JointState()
         self._js.name = [self.params["joints.hub"], self.params["joints.tip"]]
         self._gt = JointState()
         n = self.plant.modal.nmodes
-        self._gt.name = ["theta", "tip_deflection", "theta_c", "theta_t"] + [f"p_{i + 1}" for i in range(n)]
+        self._gt.name = ["theta", "tip_deflection", "theta_c", "theta_t"] + [
+            f"p_{i + 1}" for i in range(n)
+        ]
         self._clock_msg = Clock()
         self.u_cmd = 0.0
         self.k = 0  # index of the last measurement published
@@ -145,7 +160,9 @@ class PlantSimNode(Node):
             self._timed_out = True
             self.timeouts += 1
             self.get_logger().warning(
-                f"no command for more than {self.command_timeout:g} s: applying zero torque until commands return")
+                f"no command for more than {self.command_timeout:g} s: applying zero torque until "
+                "commands return"
+            )
         self.timed_out_ticks += 1
         return 0.0
 
@@ -167,7 +184,10 @@ class PlantSimNode(Node):
             executor.spin_once(timeout_sec=0.05)
             if time.monotonic() > deadline:
                 if required:
-                    raise FlexlinkError("lockstep: no controller connected to /joint_states and /effort_controller/commands")
+                    raise FlexlinkError(
+                        "lockstep: no controller connected to /joint_states and "
+                        "/effort_controller/commands"
+                    )
                 self.get_logger().warning(f"no controller after {wait} s; starting anyway")
                 return
         t_end = time.monotonic() + 0.3  # let discovery settle on both sides
@@ -207,10 +227,14 @@ class PlantSimNode(Node):
             while not self.answered and rclpy.ok(context=self.context):
                 executor.spin_once(timeout_sec=0.05)
                 if not self.answered and time.monotonic() - t_wait > 0.5 and not resent:
-                    self.js_pub.publish(self._js)  # same stamp: the controller answers without stepping
+                    self.js_pub.publish(
+                        self._js
+                    )  # same stamp: the controller answers without stepping
                     resent = True
                 if time.monotonic() - t_wait > timeout:
-                    raise FlexlinkError(f"lockstep: no command answered measurement {self.k} within {timeout} s")
+                    raise FlexlinkError(
+                        f"lockstep: no command answered measurement {self.k} within {timeout} s"
+                    )
             self.advance()
             if self.max_steps is not None and self.k > self.max_steps:
                 self.k -= 1
@@ -240,7 +264,9 @@ class PlantSimNode(Node):
             "timed_out_ticks": int(self.timed_out_ticks),
             "wall_seconds": float(pt[-1] - pt[0]) if pt.size > 1 else 0.0,
             "simulated_seconds": float(self.k * self.dt),
-            "measurement_rate_hz": float((pt.size - 1) / (pt[-1] - pt[0])) if pt.size > 1 else None,
+            "measurement_rate_hz": float((pt.size - 1) / (pt[-1] - pt[0]))
+            if pt.size > 1
+            else None,
             "period_median_us": float(np.median(per) * 1e6) if per.size else None,
             "period_jitter_std_us": float(np.std(per) * 1e6) if per.size else None,
             "period_max_us": float(np.max(per) * 1e6) if per.size else None,
@@ -262,7 +288,9 @@ def main(args=None) -> int:
         code = 0
         p = node.params
         cpus = [int(c) for c in p["rt.cpus"] if c >= 0]
-        done = realtime_setup(node.get_logger(), priority=p["rt.priority"], cpus=cpus or None, gc_mode=p["rt.gc"])
+        done = realtime_setup(
+            node.get_logger(), priority=p["rt.priority"], cpus=cpus or None, gc_mode=p["rt.gc"]
+        )
         if done:
             node.get_logger().info("real-time setup: " + ", ".join(done))
         try:
@@ -275,12 +303,18 @@ def main(args=None) -> int:
         finally:
             st = node.stats()
             node.get_logger().info(
-                f"{st['measurements']} measurements, {st['commands']} commands, {st['late_commands']} late, "
-                f"rate {st['measurement_rate_hz'] or 0:.1f} Hz, latency p50 {st['latency_p50_us'] or 0:.0f} us p99 {st['latency_p99_us'] or 0:.0f} us"
+                f"{st['measurements']} measurements, {st['commands']} commands, "
+                f"{st['late_commands']} late, "
+                f"rate {st['measurement_rate_hz'] or 0:.1f} Hz, latency p50 "
+                f"{st['latency_p50_us'] or 0:.0f} us p99 {st['latency_p99_us'] or 0:.0f} us"
             )
             if node.params["latency_file"]:
                 n = min(node.k + 1, node._pub_times.size)
-                np.savez(node.params["latency_file"], publish_time=node._pub_times[:n], latency=node._lat[:n])
+                np.savez(
+                    node.params["latency_file"],
+                    publish_time=node._pub_times[:n],
+                    latency=node._lat[:n],
+                )
             if node.params["stats_file"]:
                 with open(node.params["stats_file"], "w") as f:
                     json.dump(st, f, indent=2)

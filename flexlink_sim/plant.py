@@ -5,10 +5,11 @@ measurement is ``y_k = C x_k`` plus optional Gaussian noise and quantisation.
 Exact for a torque held constant over each sample, as a hardware amplifier
 driven at the control rate does.  Nothing here imports ROS.
 """
+
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,7 +20,20 @@ from flexlink_control.model import ModalData, state_space
 __all__ = ["Plant", "GroundTruth", "PAPER_X0"]
 
 #: The paper's initial state X(0) for the 5-mode simulation (section IV).
-PAPER_X0 = (math.pi / 8, 0.001, 0.002, 0.002, 0.002, 0.001, 0.0, 0.0001, 0.0002, 0.0002, 0.0003, 0.0002)
+PAPER_X0 = (
+    math.pi / 8,
+    0.001,
+    0.002,
+    0.002,
+    0.002,
+    0.001,
+    0.0,
+    0.0001,
+    0.0002,
+    0.0002,
+    0.0003,
+    0.0002,
+)
 
 
 @dataclass
@@ -118,7 +132,7 @@ class Plant:
         self.last_u = 0.0
 
     def noise_samples(self, n: int) -> np.ndarray:
-        """The next n measurement-noise pairs (n x 2), drawn as n calls of measure() would draw them."""
+        """The next n measurement-noise pairs (n x 2), as n calls of measure() would draw them."""
         return self._rng.standard_normal((int(n), 2)) * self.noise_std
 
     def measure(self) -> tuple[float, float]:

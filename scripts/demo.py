@@ -6,6 +6,7 @@ three processes on a private ROS domain, runs the paper's scenario, stops
 them cleanly, and writes the report (figures, metrics.json, side by side with
 the offline simulation).  Usage: ``python scripts/demo.py --scenario regulation --out out/demo``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,7 +28,11 @@ def exe(name: str) -> list[str]:
     p = BIN / name
     if p.exists():
         return [str(p)]
-    mod = {"fo_smc": "flexlink_control.nodes.fo_smc", "plant_sim": "flexlink_sim.node", "flexlink": "flexlink_control.cli"}[name]
+    mod = {
+        "fo_smc": "flexlink_control.nodes.fo_smc",
+        "plant_sim": "flexlink_sim.node",
+        "flexlink": "flexlink_control.cli",
+    }[name]
     return [sys.executable, "-m", mod]
 
 
@@ -46,7 +51,9 @@ def stop(p: subprocess.Popen, name: str, timeout: float = 10.0) -> int:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", choices=("regulation", "tracking"), default="regulation")
-    ap.add_argument("--duration", type=float, help="simulated seconds (default 4 regulation, 6 tracking)")
+    ap.add_argument(
+        "--duration", type=float, help="simulated seconds (default 4 regulation, 6 tracking)"
+    )
     ap.add_argument("--out", default="out/demo")
     ap.add_argument("--timing", choices=("realtime", "lockstep"), default="realtime")
     a = ap.parse_args()
@@ -63,26 +70,79 @@ def main() -> int:
     logs = {n: open(out / f"{n}.log", "w") for n in ("record", "plant_sim", "fo_smc")}
     procs: dict[str, subprocess.Popen] = {}
     ready = Path(tempfile.mkdtemp()) / "ready"
-    print(f"demo: {a.scenario}, {duration:g} s at 1 kHz ({a.timing}), ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; logs in {out}/", flush=True)
+    print(
+        f"demo: {a.scenario}, {duration:g} s at 1 kHz ({a.timing}), "
+        f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; logs in {out}/",
+        flush=True,
+    )
     try:
         # Controller and recorder first; the plant starts when both are connected,
         # so that the bag holds the run from its first sample.
         procs["fo_smc"] = subprocess.Popen(
-            exe("fo_smc") + ["--ros-args", "--params-file", str(cfg / "fo_smc.yaml"), "-p", f"reference.mode:={a.scenario}", "-p", f"use_sim_time:={'true' if a.timing == 'lockstep' else 'false'}"],
-            env=env, stdout=logs["fo_smc"], stderr=subprocess.STDOUT,
+            exe("fo_smc")
+            + [
+                "--ros-args",
+                "--params-file",
+                str(cfg / "fo_smc.yaml"),
+                "-p",
+                f"reference.mode:={a.scenario}",
+                "-p",
+                f"use_sim_time:={'true' if a.timing == 'lockstep' else 'false'}",
+            ],
+            env=env,
+            stdout=logs["fo_smc"],
+            stderr=subprocess.STDOUT,
         )
         procs["record"] = subprocess.Popen(
-            exe("flexlink") + ["record", "--out", str(out / "bag"), "--until-idle", "2.0", "--ready-file", str(ready), "--wait-publishers", "/fo_smc/signals", "/effort_controller/commands"],
-            env=env, stdout=logs["record"], stderr=subprocess.STDOUT,
+            exe("flexlink")
+            + [
+                "record",
+                "--out",
+                str(out / "bag"),
+                "--until-idle",
+                "2.0",
+                "--ready-file",
+                str(ready),
+                "--wait-publishers",
+                "/fo_smc/signals",
+                "/effort_controller/commands",
+            ],
+            env=env,
+            stdout=logs["record"],
+            stderr=subprocess.STDOUT,
         )
         t_end = time.monotonic() + 60
         while not ready.exists():
-            if procs["record"].poll() is not None or procs["fo_smc"].poll() is not None or time.monotonic() > t_end:
-                raise RuntimeError(f"the controller or the recorder did not start; see {out}/fo_smc.log and record.log")
+            if (
+                procs["record"].poll() is not None
+                or procs["fo_smc"].poll() is not None
+                or time.monotonic() > t_end
+            ):
+                raise RuntimeError(
+                    f"the controller or the recorder did not start; see {out}/fo_smc.log and "
+                    "record.log"
+                )
             time.sleep(0.05)
         procs["plant_sim"] = subprocess.Popen(
-            exe("plant_sim") + ["--ros-args", "--params-file", str(cfg / "plant_sim.yaml"), "-p", f"timing:={a.timing}", "-p", f"duration:={duration}", "-p", "min_subscribers:=2", "-p", "wait_for_controller:=30.0", "-p", f"stats_file:={out / 'plant_stats.json'}"],
-            env=env, stdout=logs["plant_sim"], stderr=subprocess.STDOUT,
+            exe("plant_sim")
+            + [
+                "--ros-args",
+                "--params-file",
+                str(cfg / "plant_sim.yaml"),
+                "-p",
+                f"timing:={a.timing}",
+                "-p",
+                f"duration:={duration}",
+                "-p",
+                "min_subscribers:=2",
+                "-p",
+                "wait_for_controller:=30.0",
+                "-p",
+                f"stats_file:={out / 'plant_stats.json'}",
+            ],
+            env=env,
+            stdout=logs["plant_sim"],
+            stderr=subprocess.STDOUT,
         )
         print("demo: plant_sim, fo_smc and the recorder are running ...", flush=True)
         rc = procs["plant_sim"].wait(timeout=duration * 20 + 60)
@@ -101,7 +161,13 @@ def main() -> int:
             stop(p, n)
         for f in logs.values():
             f.close()
-    r = subprocess.run(exe("flexlink") + ["report", str(out / "bag"), "--out", str(out), "--overlay", "--scenario", a.scenario], env=env, capture_output=True, text=True)
+    r = subprocess.run(
+        exe("flexlink")
+        + ["report", str(out / "bag"), "--out", str(out), "--overlay", "--scenario", a.scenario],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     if r.returncode != 0:
         print(r.stderr, file=sys.stderr)
         return 1
@@ -110,13 +176,24 @@ def main() -> int:
     tm = m["timing"]
     st_s = m["settling_time_1mrad"]
     st_txt = f"{st_s:.3f} s on" if isinstance(st_s, (int, float)) else "never (within the run)"
-    print(f"demo: {a.scenario} done. |theta_t - theta_d| < 1 mrad from t = {st_txt}; "
-          f"final tip error {m['final_tip_error'] * 1e3:.3f} mrad; peak torque {m['peak_torque']:.3f} N m")
-    print(f"demo: loop: {st['measurements']} measurements at {st['measurement_rate_hz']:.1f} Hz, {st['late_commands']} late commands, "
-          f"latency p50 {st['latency_p50_us']:.0f} us p99 {st['latency_p99_us']:.0f} us; bag: {tm['measurements']} measurements, {tm['controller_steps']} controller steps")
+    print(
+        f"demo: {a.scenario} done. |theta_t - theta_d| < 1 mrad from t = {st_txt}; "
+        f"final tip error {m['final_tip_error'] * 1e3:.3f} mrad; peak torque "
+        f"{m['peak_torque']:.3f} N m"
+    )
+    print(
+        f"demo: loop: {st['measurements']} measurements at {st['measurement_rate_hz']:.1f} Hz, "
+        f"{st['late_commands']} late commands, "
+        f"latency p50 {st['latency_p50_us']:.0f} us p99 {st['latency_p99_us']:.0f} us; bag: "
+        f"{tm['measurements']} measurements, {tm['controller_steps']} controller steps"
+    )
     d = m.get("offline_comparison", {})
     if d:
-        print(f"demo: largest difference from the offline simulation: tip {d.get('max_abs_diff_theta_t', float('nan')) * 1e3:.3f} mrad, torque {d.get('max_abs_diff_u', float('nan')):.3f} N m")
+        print(
+            "demo: largest difference from the offline simulation: tip "
+            f"{d.get('max_abs_diff_theta_t', float('nan')) * 1e3:.3f} mrad, torque "
+            f"{d.get('max_abs_diff_u', float('nan')):.3f} N m"
+        )
     print(f"demo: figures {out}/positions.png, sliding.png, control.png; bag {out}/bag")
     return 0
 

@@ -4,6 +4,7 @@
 ``python scripts/param_docs.py --write`` updates README.md between the
 ``<!-- params:NODE -->`` markers; without ``--write`` it prints the tables.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,11 +33,16 @@ def _fmt(v) -> str:
 
 
 def table(schema) -> str:
-    rows = ["| name | type | default | unit | allowed | read-only | description |", "|---|---|---|---|---|---|---|"]
+    rows = [
+        "| name | type | default | unit | allowed | read-only | description |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for s in schema:
         allowed = (s.allowed or "-").replace("|", "\\|")
-        rows.append(f"| `{s.name}` | {s.kind} | `{_fmt(s.default)}` | {s.unit or '-'} | {allowed} | "
-                    f"{'yes' if s.read_only else 'no'} | {s.description} |")
+        rows.append(
+            f"| `{s.name}` | {s.kind} | `{_fmt(s.default)}` | {s.unit or '-'} | {allowed} | "
+            f"{'yes' if s.read_only else 'no'} | {s.description} |"
+        )
     return "\n".join(rows)
 
 

@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
-"""Robustness of the shipped design: frequency errors, measurement noise, quantisation, disturbance.
+"""Robustness of the shipped design: frequency errors, measurement noise, quantisation,
+disturbance.
 
 Prints a markdown table (used in docs/design.md).  Each row is an offline
 closed loop of the shipped configs with one change to the plant.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,18 +37,27 @@ def row(label, plant_over, mode="regulation", duration=None):
     m = metrics(tr)
     late = tr.t >= dur - 2.0
     err = tr.tip_true[late] - tr.theta_d[late]
-    return f"| {label} | {mode} | {rho:.5f} | {m['settling_time_1mrad']:.3f} | {np.sqrt(np.mean(err**2)) * 1e3:.4f} | {np.std(tr.u[late]):.2e} | {m['max_overshoot'] * 1e3:.1f} |"
+    rms = np.sqrt(np.mean(err**2)) * 1e3
+    return (
+        f"| {label} | {mode} | {rho:.5f} | {m['settling_time_1mrad']:.3f} | {rms:.4f} | "
+        f"{np.std(tr.u[late]):.2e} | {m['max_overshoot'] * 1e3:.1f} |"
+    )
 
 
 def main() -> None:
     c = load_params_file(ROOT / "config/plant_sim.yaml", "plant_sim")
     om = c["model.omega"]
-    print("| plant change | scenario | spectral radius (linear) | settles < 1 mrad at [s] | RMS tip error, last 2 s [mrad] | torque std, last 2 s [N m] | overshoot [mrad] |")
+    print(
+        "| plant change | scenario | spectral radius (linear) | settles < 1 mrad at [s] | RMS tip "
+        "error, last 2 s [mrad] | torque std, last 2 s [N m] | overshoot [mrad] |"
+    )
     print("|---|---|---|---|---|---|---|")
     for mode in ("regulation", "tracking"):
         print(row("none (nominal)", {}, mode))
         for s in (0.9, 0.95, 1.05, 1.1):
-            print(row(f"all omega x {s}", {"model.omega": [w * s for w in om]}, mode, duration=10.0))
+            print(
+                row(f"all omega x {s}", {"model.omega": [w * s for w in om]}, mode, duration=10.0)
+            )
     for sd in (1e-5, 1e-4):
         print(row(f"noise std {sd:g} rad", {"noise_std": [sd, sd]}))
     print(row("encoder quantisation 2*pi/2^16 rad", {"quantization": 2 * math.pi / 2**16}))

@@ -3,6 +3,7 @@
 Each test gets its own ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST;
 children are always stopped (SIGINT, then SIGKILL after a timeout).
 """
+
 from __future__ import annotations
 
 import itertools
@@ -39,7 +40,9 @@ class Proc:
         self.cmd = cmd
         self.log = log
         self._f = open(log, "w")
-        self.p = subprocess.Popen(cmd, env=env, stdout=self._f, stderr=subprocess.STDOUT, start_new_session=True)
+        self.p = subprocess.Popen(
+            cmd, env=env, stdout=self._f, stderr=subprocess.STDOUT, start_new_session=True
+        )
 
     def wait(self, timeout):
         return self.p.wait(timeout=timeout)
@@ -61,7 +64,9 @@ class Proc:
         return self.log.read_text()
 
 
-def node_cmd(module: str, *param_files, overrides: dict | None = None, remaps: dict | None = None) -> list[str]:
+def node_cmd(
+    module: str, *param_files, overrides: dict | None = None, remaps: dict | None = None
+) -> list[str]:
     cmd = [sys.executable, "-m", module, "--ros-args"]
     for f in param_files:
         cmd += ["--params-file", str(f)]
@@ -103,7 +108,9 @@ class Probe:
         self.msgs = {k: [] for k in subs}
         qos = QoSProfile(depth=qos_depth, reliability=ReliabilityPolicy.RELIABLE)
         for key, (msg_type, topic) in subs.items():
-            self.node.create_subscription(msg_type, topic, lambda m, k=key: self.msgs[k].append(m), qos)
+            self.node.create_subscription(
+                msg_type, topic, lambda m, k=key: self.msgs[k].append(m), qos
+            )
 
     def spin_until(self, cond, timeout: float) -> bool:
         t_end = time.monotonic() + timeout

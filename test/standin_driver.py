@@ -7,6 +7,7 @@ tip encoder, then the arm joint) at --rate Hz, takes /effort_controller/commands
 as one value per controlled joint [gripper_joint, arm_joint], drops wrong-size
 commands, holds the last command.  The physics is the package's plant core.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,7 +47,9 @@ def main() -> int:
         state["u"] = msg.data[1]
         state["commands"] += 1
 
-    sub = node.create_subscription(Float64MultiArray, "/effort_controller/commands", on_cmd, LOOP_QOS)
+    sub = node.create_subscription(
+        Float64MultiArray, "/effort_controller/commands", on_cmd, LOOP_QOS
+    )
     pub = node.create_publisher(JointState, "/joint_states", LOOP_QOS)
     ex = make_executor("events")
     ex.add_node(node)
@@ -73,8 +76,17 @@ def main() -> int:
             ex.spin_once(timeout_sec=rem)
         plant.step(state["u"])
     tr = plant.truth()
-    Path(a.stats).write_text(json.dumps({"measurements": n + 1, "commands": state["commands"], "bad_commands": state["bad"],
-                                         "final_tip": tr.theta_t, "max_gripper_command": state["grip"]}))
+    Path(a.stats).write_text(
+        json.dumps(
+            {
+                "measurements": n + 1,
+                "commands": state["commands"],
+                "bad_commands": state["bad"],
+                "final_tip": tr.theta_t,
+                "max_gripper_command": state["grip"],
+            }
+        )
+    )
     node.destroy_node()
     rclpy.shutdown()
     return 0

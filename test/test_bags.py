@@ -1,8 +1,8 @@
 """flexlink record / report on real closed-loop runs, and bad bags."""
+
 from __future__ import annotations
 
 import json
-import os
 import re
 import signal
 import subprocess
@@ -11,6 +11,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+pytestmark = pytest.mark.ros  # node processes (make test-fast leaves them out)
 
 pytest.importorskip("rclpy")
 
@@ -22,30 +24,76 @@ FLEXLINK = [sys.executable, "-m", "flexlink_control.cli"]
 
 def flexlink(*args, env=None, timeout=300):
     env = env or ros_env(new_domain_id())
-    return subprocess.run([*FLEXLINK, *args], capture_output=True, text=True, env=env, timeout=timeout)
+    return subprocess.run(
+        [*FLEXLINK, *args], capture_output=True, text=True, env=env, timeout=timeout
+    )
 
 
-def _closed_loop_with_recorder(tmp_path, *, timing, duration, storage="mcap", stop_recorder_after=None):
+def _closed_loop_with_recorder(
+    tmp_path, *, timing, duration, storage="mcap", stop_recorder_after=None
+):
     dom = new_domain_id()
     env = ros_env(dom)
     bag = tmp_path / "bag"
     ready = tmp_path / "ready"
     stats = tmp_path / "stats.json"
-    ctrl_over = {"use_sim_time": "true"} if timing == "lockstep" else {}  # the watchdog follows simulated time
-    with processes(("ctrl", node_cmd("flexlink_control.nodes.fo_smc", CONFIG / "fo_smc.yaml", overrides=ctrl_over)), domain_id=dom, tmp=tmp_path) as procs:
-        rec = Proc([*FLEXLINK, "record", "--out", str(bag), "--storage", storage, "--ready-file", str(ready), "--wait-publishers", "/fo_smc/signals", "/effort_controller/commands", "--json"], env, tmp_path / "record.log")
+    ctrl_over = (
+        {"use_sim_time": "true"} if timing == "lockstep" else {}
+    )  # the watchdog follows simulated time
+    with processes(
+        (
+            "ctrl",
+            node_cmd("flexlink_control.nodes.fo_smc", CONFIG / "fo_smc.yaml", overrides=ctrl_over),
+        ),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
+        rec = Proc(
+            [
+                *FLEXLINK,
+                "record",
+                "--out",
+                str(bag),
+                "--storage",
+                storage,
+                "--ready-file",
+                str(ready),
+                "--wait-publishers",
+                "/fo_smc/signals",
+                "/effort_controller/commands",
+                "--json",
+            ],
+            env,
+            tmp_path / "record.log",
+        )
         try:
             t_end = time.monotonic() + 60
             while not ready.exists():
                 assert rec.p.poll() is None and time.monotonic() < t_end, rec.output()
                 time.sleep(0.05)
-            plant = Proc(node_cmd("flexlink_sim.node", CONFIG / "plant_sim.yaml", overrides={"timing": timing, "duration": duration, "stats_file": stats, "min_subscribers": 2, "wait_for_controller": 30.0}), env, tmp_path / "plant.log")
+            plant = Proc(
+                node_cmd(
+                    "flexlink_sim.node",
+                    CONFIG / "plant_sim.yaml",
+                    overrides={
+                        "timing": timing,
+                        "duration": duration,
+                        "stats_file": stats,
+                        "min_subscribers": 2,
+                        "wait_for_controller": 30.0,
+                    },
+                ),
+                env,
+                tmp_path / "plant.log",
+            )
             if stop_recorder_after is not None:
                 time.sleep(stop_recorder_after)
                 assert rec.stop(signal.SIGTERM) == 0, rec.output()
             assert plant.wait(duration * 20 + 60) == 0, plant.output()
             plant.stop()
-            assert procs["ctrl"].stop() == 0  # the controller stops publishing before the recorder stops
+            assert (
+                procs["ctrl"].stop() == 0
+            )  # the controller stops publishing before the recorder stops
             time.sleep(1.0)  # let the recorder drain
         finally:
             rec.stop(signal.SIGINT)
@@ -56,13 +104,21 @@ def test_record_counts_match_publishers_realtime(tmp_path):
     bag, st, log, ctrl_log = _closed_loop_with_recorder(tmp_path, timing="realtime", duration=5.0)
     counts = json.loads(log.strip().splitlines()[-1])
     n = st["measurements"]
-    published = {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", ctrl_log.strip().splitlines()[-1])}
+    published = {
+        k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", ctrl_log.strip().splitlines()[-1])
+    }
     assert counts["/joint_states"] == n  # every measurement the plant published
     assert counts["/plant_sim/ground_truth"] == n
-    assert counts["/effort_controller/commands"] == published["commands"]  # incl. the watchdog's zeros after the run
-    assert counts["/fo_smc/signals"] == published["signals"]  # the recorder lost nothing the controller published
-    # One control step per measurement it receives. In realtime a controller stalled for more than the
-    # queue depth (100 samples) loses the oldest ones by design (KEEP_LAST); seen once under a CPU hog
+    assert (
+        counts["/effort_controller/commands"] == published["commands"]
+    )  # incl. the watchdog's zeros after the run
+    assert (
+        counts["/fo_smc/signals"] == published["signals"]
+    )  # the recorder lost nothing the controller published
+    # One control step per measurement it receives. In realtime a controller stalled for more than
+    # the
+    # queue depth (100 samples) loses the oldest ones by design (KEEP_LAST); seen once under a CPU
+    # hog
     # (66 of 5001). Exactly one step per measurement is asserted in lockstep.
     assert published["signals"] >= 0.95 * n
     # Read back: report from the bag.
@@ -71,12 +127,25 @@ def test_record_counts_match_publishers_realtime(tmp_path):
     assert r.returncode == 0, r.stderr
     m = json.loads((out / "metrics.json").read_text())
     # The plant's command count also holds the watchdog's safe torque after the run; steps do not.
-    assert m["timing"]["measurements"] == n and m["timing"]["controller_steps"] == published["signals"]
+    assert (
+        m["timing"]["measurements"] == n
+        and m["timing"]["controller_steps"] == published["signals"]
+    )
     assert m["timing"]["unanswered_measurements"] == n - published["signals"]
-    assert m["settling_time_1mrad"] < 4.0 and abs(m["final_tip_error"]) < 1e-3  # realtime: late commands vary
-    assert abs(m["timing"]["period_median_us"] - 1000.0) < 20.0  # 1 kHz stamps (median: a stall of the VM is not a rate)
+    assert (
+        m["settling_time_1mrad"] < 4.0 and abs(m["final_tip_error"]) < 1e-3
+    )  # realtime: late commands vary
+    assert (
+        abs(m["timing"]["period_median_us"] - 1000.0) < 20.0
+    )  # 1 kHz stamps (median: a stall of the VM is not a rate)
     assert "max_abs_diff_theta_t" in m["offline_comparison"]
-    for k in ("settling_time_1mrad", "peak_torque", "final_tip_error", "rms_tip_error", "max_overshoot"):
+    for k in (
+        "settling_time_1mrad",
+        "peak_torque",
+        "final_tip_error",
+        "rms_tip_error",
+        "max_overshoot",
+    ):
         assert k in m
     for png in ("positions.png", "sliding.png", "control.png"):
         assert (out / png).stat().st_size > 10_000
@@ -85,11 +154,17 @@ def test_record_counts_match_publishers_realtime(tmp_path):
 
 
 def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
-    bag, st, log, _ = _closed_loop_with_recorder(tmp_path, timing="lockstep", duration=2.0, storage="sqlite3")
+    bag, st, log, _ = _closed_loop_with_recorder(
+        tmp_path, timing="lockstep", duration=2.0, storage="sqlite3"
+    )
     counts = json.loads(log.strip().splitlines()[-1])
-    assert counts["/joint_states"] == counts["/fo_smc/signals"] == st["measurements"] == 2001  # one step per measurement
+    assert (
+        counts["/joint_states"] == counts["/fo_smc/signals"] == st["measurements"] == 2001
+    )  # one step per measurement
     assert "storage_identifier: sqlite3" in (bag / "metadata.yaml").read_text()
-    r = flexlink("report", str(bag), "--out", str(tmp_path / "rep"), "--overlay", "--scenario", "regulation")
+    r = flexlink(
+        "report", str(bag), "--out", str(tmp_path / "rep"), "--overlay", "--scenario", "regulation"
+    )
     assert r.returncode == 0, r.stderr
     m = json.loads((tmp_path / "rep" / "metrics.json").read_text())
     d = m["offline_comparison"]
@@ -99,7 +174,9 @@ def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
 def test_sigterm_leaves_valid_bag(tmp_path):
     from rosbags.highlevel import AnyReader
 
-    bag, st, _, _ = _closed_loop_with_recorder(tmp_path, timing="realtime", duration=8.0, stop_recorder_after=5.0)
+    bag, st, _, _ = _closed_loop_with_recorder(
+        tmp_path, timing="realtime", duration=8.0, stop_recorder_after=5.0
+    )
     with AnyReader([bag]) as reader:
         n = sum(1 for _ in reader.messages())
         assert n == reader.message_count > 1000
@@ -123,7 +200,10 @@ def test_bad_bags_one_line_errors(tmp_path):
     other = tmp_path / "other"
     with Writer(other, version=9, storage_plugin=StoragePlugin.MCAP) as w:
         c = w.add_connection("/foo", "std_msgs/msg/Float64MultiArray", typestore=ts)
-        msg = ts.types["std_msgs/msg/Float64MultiArray"](layout=ts.types["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0), data=__import__("numpy").array([1.0]))
+        msg = ts.types["std_msgs/msg/Float64MultiArray"](
+            layout=ts.types["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0),
+            data=__import__("numpy").array([1.0]),
+        )
         w.write(c, 1, ts.serialize_cdr(msg, "std_msgs/msg/Float64MultiArray"))
     cases.append((other, "lacks topic(s) /joint_states, /fo_smc/signals"))
     nomsg = tmp_path / "nomsg"

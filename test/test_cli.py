@@ -1,4 +1,5 @@
 """The flexlink command line tool, run as a user runs it (a subprocess)."""
+
 from __future__ import annotations
 
 import csv
@@ -16,11 +17,35 @@ ROOT = Path(__file__).resolve().parent.parent
 def flexlink(*args, check=False):
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    return subprocess.run([sys.executable, "-m", "flexlink_control.cli", *args], capture_output=True, text=True, env=env, timeout=300, check=check)
+    return subprocess.run(
+        [sys.executable, "-m", "flexlink_control.cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        check=check,
+    )
 
 
 def test_modal_json_paper():
-    r = flexlink("modal", "--rho", "0.5", "--length", "1", "--EI", "1", "--J0", "0.002", "--mp", "0", "--Jp", "0", "--modes", "4", "--json")
+    r = flexlink(
+        "modal",
+        "--rho",
+        "0.5",
+        "--length",
+        "1",
+        "--EI",
+        "1",
+        "--J0",
+        "0.002",
+        "--mp",
+        "0",
+        "--Jp",
+        "0",
+        "--modes",
+        "4",
+        "--json",
+    )
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert set(d) >= {"beta", "omega", "phi_prime_0", "phi_tip"}
@@ -31,7 +56,10 @@ def test_modal_json_paper():
     "args, msg",
     [
         (["--rho", "0.5", "--length", "-1", "--EI", "1"], "length must be positive"),
-        (["--rho", "0.5", "--length", "1", "--EI", "1", "--modes", "0"], "number of modes n must be"),
+        (
+            ["--rho", "0.5", "--length", "1", "--EI", "1", "--modes", "0"],
+            "number of modes n must be",
+        ),
         (["--rho", "nan", "--length", "1", "--EI", "1"], "rho must be a number"),
     ],
 )
@@ -47,10 +75,23 @@ def test_design_json_shipped():
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["observer_order"] == 4
-    for k in ("F", "N", "L", "H", "G", "D", "T", "residuals", "spectral_radius_design", "spectral_radius_truth"):
+    for k in (
+        "F",
+        "N",
+        "L",
+        "H",
+        "G",
+        "D",
+        "T",
+        "residuals",
+        "spectral_radius_design",
+        "spectral_radius_truth",
+    ):
         assert k in d
     res = d["residuals"]
-    assert res["condition_2_sylvester_residual"] < 1e-9 and res["condition_4_output_residual"] < 1e-9
+    assert (
+        res["condition_2_sylvester_residual"] < 1e-9 and res["condition_4_output_residual"] < 1e-9
+    )
     assert d["spectral_radius_truth"] < 1.0
     assert d["order_q_darouach"]["feasible"] is False
 
@@ -78,14 +119,22 @@ def test_design_missing_file_and_bad_yaml(tmp_path):
 
 def test_simulate_writes_outputs(tmp_path):
     out = tmp_path / "run"
-    r = flexlink("simulate", "--scenario", "regulation", "--duration", "2", "--out", str(out), "--quiet")
+    r = flexlink(
+        "simulate", "--scenario", "regulation", "--duration", "2", "--out", str(out), "--quiet"
+    )
     assert r.returncode == 0, r.stderr
     with open(out / "trajectory.csv") as f:
         rows = list(csv.reader(f))
     assert rows[0] == ["t", "theta", "theta_c", "theta_t", "theta_d", "sigma", "u"]
     assert len(rows) == 2002
     m = json.loads((out / "metrics.json").read_text())
-    for k in ("settling_time_1mrad", "peak_torque", "final_tip_error", "rms_tip_error", "max_overshoot"):
+    for k in (
+        "settling_time_1mrad",
+        "peak_torque",
+        "final_tip_error",
+        "rms_tip_error",
+        "max_overshoot",
+    ):
         assert k in m
     assert m["settling_time_1mrad"] <= 1.2
     for png in ("positions.png", "sliding.png", "control.png"):
@@ -94,8 +143,16 @@ def test_simulate_writes_outputs(tmp_path):
 
 def test_one_file_for_node_and_cli(tmp_path):
     # node-only parameters (safety, executor, use_sim_time) in the same file do not bother the CLI
-    text = (ROOT / "config" / "fo_smc.yaml").read_text().replace(
-        "    rate_hz: 1000.0\n", "    rate_hz: 1000.0\n    use_sim_time: false\n    executor: events\n    safety:\n      watchdog_periods: 20\n", 1)
+    text = (
+        (ROOT / "config" / "fo_smc.yaml")
+        .read_text()
+        .replace(
+            "    rate_hz: 1000.0\n",
+            "    rate_hz: 1000.0\n    use_sim_time: false\n    executor: events\n    safety:\n    "
+            "  watchdog_periods: 20\n",
+            1,
+        )
+    )
     f = tmp_path / "fo_smc.yaml"
     f.write_text(text)
     r = flexlink("design", str(f), "--json")

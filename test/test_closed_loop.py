@@ -4,6 +4,7 @@ The paper (section IV) claims convergence of theta_t to pi/4 (regulation) and to
 exp(-t/2) sin t + 1 - exp(-t/2) (tracking) with |u| <= 0.5 N m; our targets:
 |theta_t - theta_d| < 1 mrad from 1.2 s on (regulation) and 1.8 s on (tracking).
 """
+
 from __future__ import annotations
 
 import math
@@ -12,14 +13,15 @@ import numpy as np
 import pytest
 
 from flexlink_control.assembly import build_controller, build_design, build_plant, build_reference
-from flexlink_control.controller import FOSMC
 from flexlink_control.params import load_params_file
 from flexlink_control.resources import config_path
 from flexlink_control.simulate import metrics, run_closed_loop
 
 
 def _cfg():
-    return load_params_file(config_path("fo_smc.yaml"), "fo_smc"), load_params_file(config_path("plant_sim.yaml"), "plant_sim")
+    return load_params_file(config_path("fo_smc.yaml"), "fo_smc"), load_params_file(
+        config_path("plant_sim.yaml"), "plant_sim"
+    )
 
 
 def run(mode, duration, plant_over=None, ctrl_over=None):
@@ -32,7 +34,9 @@ def run(mode, duration, plant_over=None, ctrl_over=None):
     return tr, metrics(tr)
 
 
-@pytest.mark.parametrize("mode, limit, duration", [("regulation", 1.2, 4.0), ("tracking", 1.8, 6.0)])
+@pytest.mark.parametrize(
+    "mode, limit, duration", [("regulation", 1.2, 4.0), ("tracking", 1.8, 6.0)]
+)
 def test_acceptance(mode, limit, duration):
     tr, m = run(mode, duration)
     assert m["finite"]
@@ -80,13 +84,16 @@ def test_observer_gets_applied_torque():
     ctrl = build_controller(d, c)
     r = ctrl.step(math.pi / 8, math.pi / 8, math.pi / 4)
     assert abs(r.u) > 0.5 and abs(r.u_applied) == 0.5
-    eta_expected = d.observer.N @ (d.x0_map() @ np.array([math.pi / 8, math.pi / 8])) + d.observer.L @ np.array([math.pi / 8] * 2) + d.observer.H[:, 0] * r.u_applied
+    eta_expected = (
+        d.observer.N @ (d.x0_map() @ np.array([math.pi / 8, math.pi / 8]))
+        + d.observer.L @ np.array([math.pi / 8] * 2)
+        + d.observer.H[:, 0] * r.u_applied
+    )
     np.testing.assert_allclose(ctrl.eta, eta_expected, rtol=1e-12)
 
 
 def test_robust_to_frequency_error_and_noise():
     # +-10 % natural frequencies in the plant, noise 1e-5 rad: still converges.
-    import flexlink_control.model as model
 
     for scale in (0.9, 1.1):
         c, p = _cfg()
@@ -100,7 +107,9 @@ def test_robust_to_frequency_error_and_noise():
 
 
 def test_boundary_layer_and_rate_limit_options():
-    tr, m = run("regulation", 4.0, ctrl_over={"control.boundary_layer": 0.01, "control.rate_limit": 0.1})
+    tr, m = run(
+        "regulation", 4.0, ctrl_over={"control.boundary_layer": 0.01, "control.rate_limit": 0.1}
+    )
     assert m["finite"] and m["settling_time_1mrad"] < 1.5
     assert np.max(np.abs(np.diff(tr.u))) <= 0.1 + 1e-12
     # A rate limit of 0.03 N m per sample is too slow for the shipped design (docs/design.md):
@@ -156,11 +165,39 @@ def test_step_matches_reference_implementation():
         plant.step(a.u_applied)
 
 
-# --- Saturation: conditional stability (docs/design.md, "Saturation") ------------------------------
-# The observer (N, L) shipped before 2026-12-14: stable at full loop gain (spectral radius 0.99169 with
+# --- Saturation: conditional stability (docs/design.md, "Saturation")
+# ------------------------------
+# The observer (N, L) shipped before 2026-12-14: stable at full loop gain (spectral radius 0.99169
+# with
 # the 5-mode truth) but unstable for loop gains 0.17..0.52, which a saturated actuator produces.
-FORMER_N = [-72.33985540196736, 0.0, 0.0, 0.0, 0.0, -26.20038892084153, 0.0, 0.0, 0.0, 0.0, -12.667104806991203, 0.0, 0.0, 0.0, 0.0, -56.263145468187545]
-FORMER_L = [0.17232683461173307, 2.0947695993243003, -0.06304114270090996, 6.908360146583016, 0.06685690536449779, -2.3966310464662435, 0.14359229375357885, 3.173198351224006]
+FORMER_N = [
+    -72.33985540196736,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    -26.20038892084153,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    -12.667104806991203,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    -56.263145468187545,
+]
+FORMER_L = [
+    0.17232683461173307,
+    2.0947695993243003,
+    -0.06304114270090996,
+    6.908360146583016,
+    0.06685690536449779,
+    -2.3966310464662435,
+    0.14359229375357885,
+    3.173198351224006,
+]
 
 
 def _truth_scan(d, **plant_over):
@@ -194,7 +231,11 @@ def test_shipped_design_stable_for_every_loop_gain():
     d = build_design(c)
     assert not d.conditionally_stable and d.gain_scan["stable_down_to"] == pytest.approx(0.02)
     om = load_params_file(config_path("plant_sim.yaml"), "plant_sim")["model.omega"]
-    for over in ({"model.omega": [w * 0.9 for w in om]}, {"model.omega": [w * 1.1 for w in om]}, {"model.zeta": 0.02}):
+    for over in (
+        {"model.omega": [w * 0.9 for w in om]},
+        {"model.omega": [w * 1.1 for w in om]},
+        {"model.zeta": 0.02},
+    ):
         assert _truth_scan(d, **over)["unstable_gains"] == [], over
 
 
@@ -209,13 +250,18 @@ def test_gain_scan_predicts_the_saturated_limit_cycle():
     bad = d_old.gain_scan["unstable_gains"]
     assert 0.15 < min(bad) < 0.2 and 0.5 < max(bad) < 0.55, bad
     assert d_old.rho_truth < 1.0  # linearly stable: the failure is invisible to the usual check
-    cases = [("regulation", {"model.zeta": 0.02}, {}), ("ramp", {}, {"reference.initial": math.pi / 8, "reference.rate": 0.2})]
+    cases = [
+        ("regulation", {"model.zeta": 0.02}, {}),
+        ("ramp", {}, {"reference.initial": math.pi / 8, "reference.rate": 0.2}),
+    ]
     for mode, plant_over, ref_over in cases:
         for ctrl, should_settle in ((old, False), (c, True)):
             cc = dict(ctrl, **{"reference.mode": mode}, **ref_over)
             _, p = _cfg()
             p.update(plant_over)
-            tr = run_closed_loop(build_controller(build_design(cc), cc), build_plant(p), build_reference(cc), 8.0)
+            tr = run_closed_loop(
+                build_controller(build_design(cc), cc), build_plant(p), build_reference(cc), 8.0
+            )
             late = tr.t >= 6.0
             saturated = np.mean(np.abs(tr.u[late]) >= 0.5 - 1e-9)
             err = np.max(np.abs(tr.tip_true[late] - tr.theta_d[late]))
@@ -227,7 +273,8 @@ def test_gain_scan_predicts_the_saturated_limit_cycle():
 
 def test_disturbance_offset_predicts_simulated_steady_state():
     # The linear steady-state analysis used by `flexlink tune --max-disturbance-offset` against the
-    # simulated closed loop with a 0.01 N m constant disturbance torque (no integral action: an offset stays).
+    # simulated closed loop with a 0.01 N m constant disturbance torque (no integral action: an
+    # offset stays).
     from flexlink_control.design import discretize
     from flexlink_control.tuning import disturbance_offset
 

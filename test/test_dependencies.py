@@ -1,4 +1,5 @@
 """package.xml declares every ROS package and library the installed code imports (rosdep keys)."""
+
 from __future__ import annotations
 
 import ast
@@ -9,7 +10,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 OWN = {"flexlink_control", "flexlink_sim"}
 #: Python libraries by their rosdep keys (rosdistro's rosdep/python.yaml).
-ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib"}
+ROSDEP_KEYS = {
+    "numpy": "python3-numpy",
+    "scipy": "python3-scipy",
+    "yaml": "python3-yaml",
+    "matplotlib": "python3-matplotlib",
+}
 #: Imported, but without a rosdep key: the README's ROS section gives the pip line.
 NO_ROSDEP_KEY = {"rosbags"}
 
@@ -51,9 +57,15 @@ def test_package_xml_declares_every_import():
 
 def test_packages_without_rosdep_key_are_in_the_readme():
     readme = (ROOT / "README.md").read_text()
-    pins = {ln.split("==")[0]: ln.strip() for ln in (ROOT / "requirements.txt").read_text().splitlines() if "==" in ln}
+    pins = {
+        ln.split("==")[0]: ln.strip()
+        for ln in (ROOT / "requirements.txt").read_text().splitlines()
+        if "==" in ln
+    }
     for name in NO_ROSDEP_KEY:
-        assert name in imported_packages(), f"{name} is no longer imported: drop it from NO_ROSDEP_KEY"
+        assert name in imported_packages(), (
+            f"{name} is no longer imported: drop it from NO_ROSDEP_KEY"
+        )
         assert f"pip install {pins[name]}" in readme, f"README must say: pip install {pins[name]}"
 
 

@@ -3,6 +3,7 @@
 Numbers from ../shared/docs/paper-review.md sections 3-5 (computed from the
 paper's Table 1 and printed matrices) and the paper's Table 2.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -11,6 +12,7 @@ from scipy import signal
 
 from flexlink_control.assembly import build_design
 from flexlink_control.design import (
+    FunctionalObserver,
     SlidingSurface,
     closed_loop_matrix,
     darouach_order_q,
@@ -21,9 +23,8 @@ from flexlink_control.design import (
     spectral_radius,
     surface_from_poles,
     verify_observer,
-    FunctionalObserver,
 )
-from flexlink_control.errors import DesignError, ConfigError
+from flexlink_control.errors import ConfigError, DesignError
 from flexlink_control.model import PAPER_TABLE1, modal_from_table, state_space
 from flexlink_control.params import load_params_file
 from flexlink_control.resources import config_path
@@ -44,9 +45,13 @@ def paper():
 def test_gamma_b_and_F1_review(paper):
     _, d2, _, S, F = paper
     assert S.GB(d2.B) == pytest.approx(1.0003, abs=1e-4)
-    np.testing.assert_allclose(F[0], [-429.57, -149.51, -828.84, -62.53, 2.3552, 6.8578], atol=0.006, rtol=2e-4)
+    np.testing.assert_allclose(
+        F[0], [-429.57, -149.51, -828.84, -62.53, 2.3552, 6.8578], atol=0.006, rtol=2e-4
+    )
     # the paper prints F1 = [-429.69, -149.55, -829.13, -62.55, 2.3555, 6.8609]: rounding of Gamma.
-    np.testing.assert_allclose(F[0], [-429.6914, -149.5454, -829.1284, -62.5493, 2.3555, 6.8609], rtol=1e-3)
+    np.testing.assert_allclose(
+        F[0], [-429.6914, -149.5454, -829.1284, -62.5493, 2.3555, 6.8609], rtol=1e-3
+    )
     np.testing.assert_array_equal(F[1], GAMMA)
 
 
@@ -82,7 +87,12 @@ def test_printed_observer_violates_theorem(paper):
     G = np.array([[216.8704, -10.7626], [0.1858, 0.0924]])
     D = np.array([[-984.9503, 159.5181], [9.6574, -1.0438]])
     H = np.array([[0.5678], [-0.7321]])
-    T = np.array([[0.5882, -0.1581, -0.0039, 0.0969, -0.0004, 0.0005], [-0.3529, -0.1216, -0.0181, 0.3183, -0.0788, -0.0033]])
+    T = np.array(
+        [
+            [0.5882, -0.1581, -0.0039, 0.0969, -0.0004, 0.0005],
+            [-0.3529, -0.1216, -0.0181, 0.3183, -0.0788, -0.0033],
+        ]
+    )
     R2 = T @ d2.A - N @ T - L @ d2.C
     assert np.max(np.abs(R2)) == pytest.approx(32.5, abs=0.1)  # review: entries up to 32.5
     assert (G @ d2.C + D @ T)[0, 1] == pytest.approx(7250.2, abs=0.5)  # review: vs F[0,1] = -149.5
@@ -94,7 +104,10 @@ def test_printed_observer_violates_theorem(paper):
 
 def test_paper_as_printed_config_refused():
     params = load_params_file(config_path("paper_as_printed.yaml"), "fo_smc")
-    with pytest.raises(DesignError, match=r"condition 2 \(T A - N T - L C = 0\) fails: relative residual .*condition 4"):
+    with pytest.raises(
+        DesignError,
+        match=r"condition 2 \(T A - N T - L C = 0\) fails: relative residual .*condition 4",
+    ):
         build_design(params)
 
 
@@ -147,7 +160,9 @@ def test_surface_from_poles_places_sliding_dynamics(paper):
     F = functional_matrix(d2.A, d2.B, S)
     ev = np.linalg.eigvals(d2.A + d2.B @ F[:1])
     expected = np.concatenate([poles, [-40.0]])
-    np.testing.assert_allclose(np.sort_complex(ev), np.sort_complex(expected), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(
+        np.sort_complex(ev), np.sort_complex(expected), rtol=1e-6, atol=1e-6
+    )
 
 
 def test_gamma_b_zero_refused(paper):
@@ -160,14 +175,18 @@ def test_gamma_b_zero_refused(paper):
 
 def test_wrong_shapes_and_nan(paper):
     _, d2, _, _, F = paper
-    with pytest.raises(DesignError, match="surface.gamma has the wrong shape; expected 1x6 instead of 5"):
+    with pytest.raises(
+        DesignError, match="surface.gamma has the wrong shape; expected 1x6 instead of 5"
+    ):
         SlidingSurface.make(GAMMA[:5], K1, K2, d2.B)
     with pytest.raises(DesignError, match="surface.gamma must hold only finite"):
         SlidingSurface.make([np.nan] * 6, K1, K2, d2.B)
     with pytest.raises(DesignError, match="surface.k1 must be positive"):
         SlidingSurface.make(GAMMA, -1.0, K2, d2.B)
     Ad, Bd = discretize(d2.A, d2.B, 1e-3)
-    with pytest.raises(DesignError, match="observer.L has the wrong shape; expected 4x2 instead of 3x2"):
+    with pytest.raises(
+        DesignError, match="observer.L has the wrong shape; expected 4x2 instead of 3x2"
+    ):
         observer_from_free(Ad, Bd, d2.C, F, np.eye(4) * 0.9, np.ones((3, 2)), 1e-3)
 
 
@@ -181,7 +200,9 @@ def test_non_schur_N_refused():
     N = np.diag(np.exp(np.diag(np.array(p["observer.N"]).reshape(4, 4)) * 1e-3))
     N[0, 0] = 1.02
     p["observer.N"] = N.ravel().tolist()
-    with pytest.raises(DesignError, match=r"condition 1 \(N Schur\) fails: spectral radius of observer.N is 1.02"):
+    with pytest.raises(
+        DesignError, match=r"condition 1 \(N Schur\) fails: spectral radius of observer.N is 1.02"
+    ):
         build_design(p)
 
 
@@ -264,25 +285,33 @@ class TestShippedDesign:
 
 
 def test_continuous_N_gives_the_same_design_at_other_rates():
-    # The shipped N is continuous-time: at 500 Hz it is re-discretised and still stable on the truth.
+    # The shipped N is continuous-time: at 500 Hz it is re-discretised and still stable on the
+    # truth.
     p = _shipped()
     p["rate_hz"] = 500.0
     d = build_design(p)
     assert d.rho_truth < 1.0
     # Reading the 1 kHz discrete N as if it were for 500 Hz is refused: spillover.
     p["observer.time_domain"] = "discrete"
-    p["observer.N"] = np.diag(np.exp(np.diag(np.array(_shipped()["observer.N"]).reshape(4, 4)) * 1e-3)).ravel().tolist()
+    p["observer.N"] = (
+        np.diag(np.exp(np.diag(np.array(_shipped()["observer.N"]).reshape(4, 4)) * 1e-3))
+        .ravel()
+        .tolist()
+    )
     with pytest.raises(DesignError, match="truth model is unstable"):
         build_design(p)
 
 
+@pytest.mark.slow  # about a minute of tuning
 def test_tune_from_shipped_start_stays_valid_and_robust():
     from flexlink_control.tuning import tune_observer
 
     p = _shipped()
     d = build_design(p)
     md = modal_from_table(**PAPER_TABLE1, J=J, length=1.0, zeta=0.05)
-    z0 = np.concatenate([np.log(-np.diag(np.array(p["observer.N"]).reshape(4, 4))), np.array(p["observer.L"])])
+    z0 = np.concatenate(
+        [np.log(-np.diag(np.array(p["observer.N"]).reshape(4, 4))), np.array(p["observer.L"])]
+    )
     res = tune_observer(md, 2, 5, d.F, 1e-3, restarts=1, start=z0)
     v = verify_observer(res.observer, d.Ad, d.Bd, d.design_model.C, d.F)
     assert v.failures() == []

@@ -1,4 +1,5 @@
 """Docs and configs say what the code does; the core stays free of ROS."""
+
 from __future__ import annotations
 
 import subprocess
@@ -32,10 +33,13 @@ def test_shipped_config_equals_schema_defaults(node, schema):
 def test_core_does_not_import_ros():
     code = (
         "import sys\n"
-        "import flexlink_control.model, flexlink_control.design, flexlink_control.controller, flexlink_control.safety\n"
-        "import flexlink_control.simulate, flexlink_control.assembly, flexlink_control.tuning, flexlink_sim.plant\n"
+        "import flexlink_control.model, flexlink_control.design, flexlink_control.controller, "
+        "flexlink_control.safety\n"
+        "import flexlink_control.simulate, flexlink_control.assembly, flexlink_control.tuning, "
+        "flexlink_sim.plant\n"
         "import flexlink_control.cli\n"
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosbags', 'sensor_msgs', 'std_msgs')]\n"
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosbags', 'sensor_msgs', "
+        "'std_msgs')]\n"
         "print(bad); sys.exit(1 if bad else 0)\n"
     )
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)

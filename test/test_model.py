@@ -5,6 +5,7 @@ section 1-2 (beta l, omega_5 = 286.44, computed phi'(0), phi(l)); clamped-free a
 pinned-free beam roots (Blevins, "Formulas for Natural Frequency and Mode Shape",
 table 8-1: 1.87510, 4.69409, 7.85476 and 3.92660, 7.06858, 10.21018).
 """
+
 from __future__ import annotations
 
 import math
@@ -18,7 +19,6 @@ from flexlink_control.model import (
     PhysicalParams,
     _basis,
     _bc_matrices,
-    characteristic_determinant,
     compute_modes,
     mass_gram,
     modal_from_table,
@@ -47,13 +47,16 @@ def test_paper_beta_l_review():
 
 def test_paper_mode_shape_values_review():
     md = compute_modes(PAPER, 5)
-    np.testing.assert_allclose(md.phi_prime_0, [7.8259, 14.6803, 12.1284, 6.4761, 3.7648], atol=1e-4)
+    np.testing.assert_allclose(
+        md.phi_prime_0, [7.8259, 14.6803, 12.1284, 6.4761, 3.7648], atol=1e-4
+    )
     np.testing.assert_allclose(md.phi_tip, [-2.6954, 2.3268, -2.4970, 2.7380, -2.7982], atol=1e-4)
     assert np.all(md.phi_prime_0 > 0)
 
 
 def test_table1_mode_shapes_disagree_with_model():
-    # phi'(0)/phi(l) does not depend on normalisation: mode 1 is -2.90 by the model, 102 in Table 1.
+    # phi'(0)/phi(l) does not depend on normalisation: mode 1 is -2.90 by the model, 102 in Table
+    # 1.
     md = compute_modes(PAPER, 1)
     assert md.phi_prime_0[0] / md.phi_tip[0] == pytest.approx(-2.90, abs=0.01)
     assert 32.8184 / 0.3214 == pytest.approx(102.1, abs=0.1)
@@ -86,7 +89,9 @@ def test_length_scaling():
 
 CASES = [
     PAPER,
-    PhysicalParams(rho=0.5, length=1.0, EI=1.0, J0=0.002, m_p=5.0, J_p=0.0),  # payload 10x link mass
+    PhysicalParams(
+        rho=0.5, length=1.0, EI=1.0, J0=0.002, m_p=5.0, J_p=0.0
+    ),  # payload 10x link mass
     PhysicalParams(rho=0.5, length=1.0, EI=1.0, J0=0.002, m_p=5.0, J_p=0.05),
     PhysicalParams(rho=2.0, length=0.7, EI=30.0, J0=0.5, m_p=0.3, J_p=0.001, zeta=0.02),
 ]
@@ -136,9 +141,13 @@ def test_state_space_structure():
     assert J == pytest.approx(0.002 + 0.5 / 3)
     assert ss.A.shape == (6, 6) and ss.B.shape == (6, 1) and ss.C.shape == (2, 6)
     np.testing.assert_allclose(ss.A[3:, :3], -np.diag([0.0, md.omega[0] ** 2, md.omega[1] ** 2]))
-    np.testing.assert_allclose(ss.A[3:, 3:], -np.diag([0.0, 2 * 0.05 * md.omega[0], 2 * 0.05 * md.omega[1]]))
+    np.testing.assert_allclose(
+        ss.A[3:, 3:], -np.diag([0.0, 2 * 0.05 * md.omega[0], 2 * 0.05 * md.omega[1]])
+    )
     np.testing.assert_allclose(ss.B[3:, 0], [1 / J, md.phi_prime_0[0], md.phi_prime_0[1]])
-    np.testing.assert_allclose(ss.C[:, :3], [[1, *md.phi_prime_0], [1, *(md.phi_tip / PAPER.length)]])
+    np.testing.assert_allclose(
+        ss.C[:, :3], [[1, *md.phi_prime_0], [1, *(md.phi_tip / PAPER.length)]]
+    )
     np.testing.assert_allclose(ss.C[:, 3:], 0.0)
 
 

@@ -3,6 +3,7 @@
 `ros2 run PKG EXE` finds the package prefix through the ament index and runs
 <prefix>/lib/PKG/EXE (../shared/docs/ros-notes.md); this test does the same.
 """
+
 from __future__ import annotations
 
 import os
@@ -14,6 +15,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+pytestmark = pytest.mark.ros  # node processes (make test-fast leaves them out)
 
 from rosutil import new_domain_id, ros_env
 
@@ -27,8 +30,22 @@ def install(tmp_path_factory):
         pytest.skip("colcon is not installed")
     ws = tmp_path_factory.mktemp("ws")
     r = subprocess.run(
-        [colcon, "--log-base", str(ws / "log"), "build", "--base-paths", str(ROOT), "--build-base", str(ws / "build"), "--install-base", str(ws / "install")],
-        cwd=ws, capture_output=True, text=True, timeout=600,
+        [
+            colcon,
+            "--log-base",
+            str(ws / "log"),
+            "build",
+            "--base-paths",
+            str(ROOT),
+            "--build-base",
+            str(ws / "build"),
+            "--install-base",
+            str(ws / "install"),
+        ],
+        cwd=ws,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert r.returncode == 0, r.stdout + r.stderr
     return ws / "install"
@@ -56,18 +73,37 @@ def test_install_tree(install):
 
 def test_ros2_run_resolution_and_start(install, tmp_path):
     env = _env(install)
-    code = "from ament_index_python.packages import get_package_prefix; import flexlink_control; print(get_package_prefix('flexlink_control')); print(flexlink_control.__file__)"
-    r = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True, check=True)
+    code = (
+        "from ament_index_python.packages import get_package_prefix; import flexlink_control; "
+        "print(get_package_prefix('flexlink_control')); print(flexlink_control.__file__)"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     prefix, modfile = r.stdout.split()
     assert Path(prefix) == install / "flexlink_control"
     assert str(install) in modfile  # the installed package, not the checkout
     exe = Path(prefix) / "lib" / "flexlink_control" / "fo_smc"
     params = Path(prefix) / "share" / "flexlink_control" / "config" / "fo_smc.yaml"
     log = open(tmp_path / "fo_smc.log", "w")
-    p = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(params)], env=env, cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT)
+    p = subprocess.Popen(
+        [str(exe), "--ros-args", "--params-file", str(params)],
+        env=env,
+        cwd=tmp_path,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
     try:
         t_end = time.monotonic() + 60
-        while time.monotonic() < t_end and "design verified" not in (tmp_path / "fo_smc.log").read_text():
+        while (
+            time.monotonic() < t_end
+            and "design verified" not in (tmp_path / "fo_smc.log").read_text()
+        ):
             assert p.poll() is None, (tmp_path / "fo_smc.log").read_text()
             time.sleep(0.1)
         assert "design verified" in (tmp_path / "fo_smc.log").read_text()
@@ -82,6 +118,13 @@ def test_ros2_run_resolution_and_start(install, tmp_path):
 def test_installed_cli_finds_installed_configs(install, tmp_path):
     env = _env(install)
     exe = install / "flexlink_control" / "lib" / "flexlink_control" / "flexlink"
-    r = subprocess.run([str(exe), "design", "--json"], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [str(exe), "design", "--json"],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert '"observer_order": 4' in r.stdout

@@ -1,4 +1,5 @@
 """The parameter schema refuses every bad value it can name, at every edge, with one line."""
+
 from __future__ import annotations
 
 import math
@@ -47,13 +48,25 @@ def bad_values(spec: ParamSpec) -> list:
         if spec.length is not None:
             out.append([0.0] * (spec.length + 1))
     if k in ("double", "int", "double_array"):
-        wrap = (lambda x: [x] * (spec.length or max(1, len(spec.default)))) if k == "double_array" else (lambda x: x)
+        wrap = (
+            (lambda x: [x] * (spec.length or max(1, len(spec.default))))
+            if k == "double_array"
+            else (lambda x: x)
+        )
         cast = int if k == "int" else float
         if spec.lo is not None:
-            below = spec.lo if spec.lo_open else spec.lo - (1 if k == "int" else max(1.0, abs(spec.lo)))
+            below = (
+                spec.lo
+                if spec.lo_open
+                else spec.lo - (1 if k == "int" else max(1.0, abs(spec.lo)))
+            )
             out.append(wrap(cast(below)))
         if spec.hi is not None:
-            above = spec.hi if spec.hi_open else spec.hi + (1 if k == "int" else max(1.0, abs(spec.hi)))
+            above = (
+                spec.hi
+                if spec.hi_open
+                else spec.hi + (1 if k == "int" else max(1.0, abs(spec.hi)))
+            )
             out.append(wrap(cast(above)))
         if k != "int":
             out.append(wrap(1e300))  # absurd magnitude
@@ -83,7 +96,9 @@ def test_every_bad_value_refused_with_the_parameter_named(spec):
 
 def test_rate_limit_minus_one_refused():
     spec = next(s for s in FO_SMC_PARAMS if s.name == "control.rate_limit")
-    with pytest.raises(ConfigError, match=r"control.rate_limit = -1.0 is refused: below the lower bound 0"):
+    with pytest.raises(
+        ConfigError, match=r"control.rate_limit = -1.0 is refused: below the lower bound 0"
+    ):
         coerce(spec, -1.0)
 
 
@@ -93,14 +108,24 @@ def test_zero_rate_refused_before_it_reaches_the_design():
         coerce(spec, 0.0)
 
 
-@pytest.mark.parametrize("name, value", [("control.rate_limit", -1.0), ("surface.k1", ".nan"), ("reference.mode", "bogus"),
-                                         ("observer.L", "[.inf, 0, 0, 0, 0, 0, 0, 0]"), ("safety.tip_limits", "[1.0]")])
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("control.rate_limit", -1.0),
+        ("surface.k1", ".nan"),
+        ("reference.mode", "bogus"),
+        ("observer.L", "[.inf, 0, 0, 0, 0, 0, 0, 0]"),
+        ("safety.tip_limits", "[1.0]"),
+    ],
+)
 def test_parameters_file_refused_on_load(tmp_path, name, value):
     """The parameters-file edge (CLI, builders): the same refusal as the node's."""
     f = tmp_path / "p.yaml"
     head, _, leaf = name.rpartition(".")
     body = f"{leaf}: {value}"
-    text = "fo_smc:\n  ros__parameters:\n" + (f"    {head}:\n      {body}\n" if head else f"    {body}\n")
+    text = "fo_smc:\n  ros__parameters:\n" + (
+        f"    {head}:\n      {body}\n" if head else f"    {body}\n"
+    )
     f.write_text(text)
     given = load_params_file(f, "fo_smc")
     assert name in given, yaml.safe_load(text)

@@ -1,5 +1,6 @@
 """Mistaken setups, with the nodes as processes: a second source on /joint_states, other drivers'
 joints, a restarted driver, every bad parameter at start-up and at run time, a dead controller."""
+
 from __future__ import annotations
 
 import json
@@ -10,17 +11,24 @@ import time
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.ros  # node processes (make test-fast leaves them out)
+
 rclpy = pytest.importorskip("rclpy")
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from flexlink_control.errors import ConfigError  # noqa: E402
 from flexlink_control.nodes.common import LOOP_QOS  # noqa: E402
-from flexlink_control.params import FO_SMC_NODE_PARAMS, FO_SMC_PARAMS, PLANT_NODE_PARAMS, PLANT_PARAMS  # noqa: E402
+from flexlink_control.params import (
+    FO_SMC_NODE_PARAMS,
+    FO_SMC_PARAMS,
+    PLANT_NODE_PARAMS,
+    PLANT_PARAMS,
+)  # noqa: E402
 
 from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
 from test_params import bad_values  # noqa: E402
@@ -35,7 +43,11 @@ def final_tip(stats_file) -> float:
 
 
 def conflicts(drv) -> list[str]:
-    return [m.status[0].message for m in drv.msgs["diag"] if m.status[0].level == bytes([2]) and "conflict" in m.status[0].message]
+    return [
+        m.status[0].message
+        for m in drv.msgs["diag"]
+        if m.status[0].level == bytes([2]) and "conflict" in m.status[0].message
+    ]
 
 
 # ------------------------------------------------------------------ one source of measurements
@@ -43,8 +55,15 @@ def test_second_source_refused_arm_still_settles(tmp_path):
     """A simulator left running publishes hub/tip = [0, 0] at 1 kHz beside the real source."""
     dom = new_domain_id()
     stats = tmp_path / "plant.json"
-    plant = node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"duration": 5.0, "stats_file": stats})
-    with processes(("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")), ("plant", plant), domain_id=dom, tmp=tmp_path) as procs:
+    plant = node_cmd(
+        PLANT, CONFIG / "plant_sim.yaml", overrides={"duration": 5.0, "stats_file": stats}
+    )
+    with processes(
+        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")),
+        ("plant", plant),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
         drv = Driver(dom)
         try:
             assert drv.spin_until(lambda: len(drv.msgs["cmd"]) > 300, 60), procs["ctrl"].output()
@@ -63,15 +82,24 @@ def test_second_source_refused_arm_still_settles(tmp_path):
     assert conflicts(drv), "no ERROR on /diagnostics naming the conflict"
     assert "sends hub/tip on /joint_states; locked to publisher" in conflicts(drv)[0]
     assert "measurement conflict" in out and "locked to publisher" in out
-    foreign = max(int(kv.value) for m in drv.msgs["diag"] for kv in m.status[0].values if kv.key == "rejected_foreign_source")
+    foreign = max(
+        int(kv.value)
+        for m in drv.msgs["diag"]
+        for kv in m.status[0].values
+        if kv.key == "rejected_foreign_source"
+    )
     assert foreign > 1000
 
 
 def test_other_joints_on_joint_states_ignored(tmp_path):
-    """A gripper driver publishes its own joints on /joint_states: no extra commands, no rejections."""
+    """A gripper driver publishes its joints on /joint_states: no extra commands, no rejections."""
     dom = new_domain_id()
     over = {"safety.watchdog_periods": 50}
-    with processes(("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over)), domain_id=dom, tmp=tmp_path):
+    with processes(
+        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over)),
+        domain_id=dom,
+        tmp=tmp_path,
+    ):
         drv = Driver(dom)
         try:
             grip = drv.node.create_publisher(JointState, "/joint_states", LOOP_QOS)
@@ -99,17 +127,27 @@ def test_other_joints_on_joint_states_ignored(tmp_path):
 
 
 def test_restarted_driver_moves_the_lock(tmp_path):
-    """The simulator dies and a new one (a new publisher) starts: the lock moves, control resumes."""
+    """The simulator dies, a new one (a new publisher) starts: the lock moves, control resumes."""
     dom = new_domain_id()
     env = ros_env(dom)
-    with processes(("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")), domain_id=dom, tmp=tmp_path) as procs:
+    with processes(
+        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")), domain_id=dom, tmp=tmp_path
+    ) as procs:
         drv = Probe(dom, {"cmd": (Float64MultiArray, "/effort_controller/commands")})
         try:
             p1 = Proc(node_cmd(PLANT, CONFIG / "plant_sim.yaml"), env, tmp_path / "plant1.log")
             assert drv.spin_until(lambda: len(drv.msgs["cmd"]) > 1000, 60)
             p1.stop(signal.SIGKILL)
             stats = tmp_path / "plant2.json"
-            p2 = Proc(node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"duration": 3.0, "stats_file": stats}), env, tmp_path / "plant2.log")
+            p2 = Proc(
+                node_cmd(
+                    PLANT,
+                    CONFIG / "plant_sim.yaml",
+                    overrides={"duration": 3.0, "stats_file": stats},
+                ),
+                env,
+                tmp_path / "plant2.log",
+            )
             assert p2.wait(60) == 0, p2.output()
             p2.stop()
             out = procs["ctrl"].output()
@@ -123,7 +161,11 @@ def test_events_executor_refuses_while_two_sources(tmp_path):
     """Executor 'events' has no publisher identity: with two publishers it refuses, and says so."""
     dom = new_domain_id()
     over = {"executor": "events", "safety.watchdog_periods": 50}
-    with processes(("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over)), domain_id=dom, tmp=tmp_path) as procs:
+    with processes(
+        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over)),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
         drv = Driver(dom)
         try:
             drv.wait_connected()
@@ -135,7 +177,9 @@ def test_events_executor_refuses_while_two_sources(tmp_path):
             drv.spin_until(lambda: False, 0.3)  # the controller's graph poll sees it too
             drv.stream(50)
             assert drv.spin_until(lambda: bool(conflicts(drv)), 3), procs["ctrl"].output()
-            answered = [m for m in drv.msgs["cmd"][n:] if m.data[0] != 0.0]  # not the watchdog's zeros
+            answered = [
+                m for m in drv.msgs["cmd"][n:] if m.data[0] != 0.0
+            ]  # not the watchdog's zeros
             assert len(answered) < 50, len(answered)  # refused, not all answered
             drv.node.destroy_publisher(second)
         finally:
@@ -182,7 +226,9 @@ def test_every_bad_parameter_refused_at_start_up(node_kind):
 
 def test_bad_parameters_file_stops_the_process_with_one_line(tmp_path):
     f = tmp_path / "bad.yaml"
-    f.write_text((CONFIG / "fo_smc.yaml").read_text().replace("rate_limit: 0.0", "rate_limit: -1.0"))
+    f.write_text(
+        (CONFIG / "fo_smc.yaml").read_text().replace("rate_limit: 0.0", "rate_limit: -1.0")
+    )
     assert "rate_limit: -1.0" in f.read_text()
     dom = new_domain_id()
     with processes(("ctrl", node_cmd(CTRL, f)), domain_id=dom, tmp=tmp_path) as procs:
@@ -206,15 +252,22 @@ def _value(v) -> ParameterValue:
     elif all(isinstance(x, str) for x in v):
         pv.type, pv.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, list(v)
     else:
-        pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, [float(x) for x in v]
+        pv.type, pv.double_array_value = (
+            ParameterType.PARAMETER_DOUBLE_ARRAY,
+            [float(x) for x in v],
+        )
     return pv
 
 
 def _as_python(pv: ParameterValue):
-    return {ParameterType.PARAMETER_DOUBLE: lambda: pv.double_value, ParameterType.PARAMETER_INTEGER: lambda: pv.integer_value,
-            ParameterType.PARAMETER_STRING: lambda: pv.string_value, ParameterType.PARAMETER_BOOL: lambda: pv.bool_value,
-            ParameterType.PARAMETER_DOUBLE_ARRAY: lambda: list(pv.double_array_value),
-            ParameterType.PARAMETER_STRING_ARRAY: lambda: list(pv.string_array_value)}[pv.type]()
+    return {
+        ParameterType.PARAMETER_DOUBLE: lambda: pv.double_value,
+        ParameterType.PARAMETER_INTEGER: lambda: pv.integer_value,
+        ParameterType.PARAMETER_STRING: lambda: pv.string_value,
+        ParameterType.PARAMETER_BOOL: lambda: pv.bool_value,
+        ParameterType.PARAMETER_DOUBLE_ARRAY: lambda: list(pv.double_array_value),
+        ParameterType.PARAMETER_STRING_ARRAY: lambda: list(pv.string_array_value),
+    }[pv.type]()
 
 
 def test_every_bad_parameter_refused_at_run_time(tmp_path):
@@ -222,15 +275,30 @@ def test_every_bad_parameter_refused_at_run_time(tmp_path):
     the commands afterwards are exactly those of the unchanged design, finite and within u_max."""
     dom = new_domain_id()
     writable = _writable(FO_SMC_PARAMS + FO_SMC_NODE_PARAMS)
-    cases = [(s, v) for s in writable for v in bad_values(s) if not (isinstance(v, list) and not v)]
+    cases = [
+        (s, v) for s in writable for v in bad_values(s) if not (isinstance(v, list) and not v)
+    ]
     # wrong lengths the design refuses (the schema cannot know v or n)
-    cases += [(s, s.default[:-1]) for s in writable if s.name in ("observer.N", "observer.L", "surface.gamma")]
-    with processes(("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"safety.watchdog_periods": 50})), domain_id=dom, tmp=tmp_path):
+    cases += [
+        (s, s.default[:-1])
+        for s in writable
+        if s.name in ("observer.N", "observer.L", "surface.gamma")
+    ]
+    with processes(
+        (
+            "ctrl",
+            node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"safety.watchdog_periods": 50}),
+        ),
+        domain_id=dom,
+        tmp=tmp_path,
+    ):
         drv = Driver(dom)
         try:
             set_cli = drv.node.create_client(SetParameters, "/fo_smc/set_parameters")
             get_cli = drv.node.create_client(GetParameters, "/fo_smc/get_parameters")
-            assert set_cli.wait_for_service(timeout_sec=60) and get_cli.wait_for_service(timeout_sec=10)
+            assert set_cli.wait_for_service(timeout_sec=60) and get_cli.wait_for_service(
+                timeout_sec=10
+            )
             drv.spin_until(lambda: False, 0.5)  # let the response writers match (rmw_fastrtps#390)
 
             def call(cli, req):
@@ -241,14 +309,23 @@ def test_every_bad_parameter_refused_at_run_time(tmp_path):
                 raise AssertionError("no response")
 
             names = [s.name for s in writable]
-            before = [_as_python(v) for v in call(get_cli, GetParameters.Request(names=names)).values]
+            before = [
+                _as_python(v) for v in call(get_cli, GetParameters.Request(names=names)).values
+            ]
             refused = []
             for spec, v in cases:
-                r = call(set_cli, SetParameters.Request(parameters=[ParameterMsg(name=spec.name, value=_value(v))])).results[0]
+                r = call(
+                    set_cli,
+                    SetParameters.Request(
+                        parameters=[ParameterMsg(name=spec.name, value=_value(v))]
+                    ),
+                ).results[0]
                 assert not r.successful, (spec.name, v)
                 assert spec.name in r.reason, (spec.name, v, r.reason)
                 refused.append(spec.name)
-            after = [_as_python(v) for v in call(get_cli, GetParameters.Request(names=names)).values]
+            after = [
+                _as_python(v) for v in call(get_cli, GetParameters.Request(names=names)).values
+            ]
             assert after == before
             drv.wait_connected()
             drv.stream(200)
@@ -263,14 +340,26 @@ def test_every_bad_parameter_refused_at_run_time(tmp_path):
 
 # ------------------------------------------------------------------ a dead controller
 def test_plant_command_timeout_applies_zero_torque(tmp_path):
-    """The controller sends 0.3 N m for about 0.5 s and dies: after command_timeout the plant coasts."""
+    """The controller sends 0.3 N m for about 0.5 s and dies: after command_timeout it coasts."""
     dom = new_domain_id()
     stats = tmp_path / "plant.json"
-    over = {"duration": 2.0, "stats_file": stats, "command_timeout": 0.05, "initial_state": "[0.0]", "wait_for_controller": 30.0}
-    with processes(("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides=over)), domain_id=dom, tmp=tmp_path) as procs:
+    over = {
+        "duration": 2.0,
+        "stats_file": stats,
+        "command_timeout": 0.05,
+        "initial_state": "[0.0]",
+        "wait_for_controller": 30.0,
+    }
+    with processes(
+        ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides=over)),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
         pr = Probe(dom, {"js": (JointState, "/joint_states")})
         try:
-            pub = pr.node.create_publisher(Float64MultiArray, "/effort_controller/commands", LOOP_QOS)
+            pub = pr.node.create_publisher(
+                Float64MultiArray, "/effort_controller/commands", LOOP_QOS
+            )
             assert pr.spin_until(lambda: len(pr.msgs["js"]) > 0, 60), procs["plant"].output()
             t_end = time.perf_counter() + 0.5
             while time.perf_counter() < t_end:
@@ -285,4 +374,6 @@ def test_plant_command_timeout_applies_zero_torque(tmp_path):
     assert out.count("no command for more than 0.05 s") == 1
     J = 0.002 + 0.5 / 3.0  # J0 + rho l^3 / 3 of the plant (Table-1 arm)
     rate = st["final_state"][6]  # theta' of the rigid mode: 0.3 N m for 0.5-0.6 s, then coasting
-    assert 0.3 * 0.4 / J < rate < 0.3 * 0.8 / J, rate  # held for the whole 2 s it would be 3.6 rad/s
+    assert 0.3 * 0.4 / J < rate < 0.3 * 0.8 / J, (
+        rate
+    )  # held for the whole 2 s it would be 3.6 rad/s

@@ -1,4 +1,5 @@
 """The real nodes, as separate processes, on their own ROS domain."""
+
 from __future__ import annotations
 
 import json
@@ -7,6 +8,8 @@ import signal
 
 import numpy as np
 import pytest
+
+pytestmark = pytest.mark.ros  # node processes (make test-fast leaves them out)
 
 rclpy = pytest.importorskip("rclpy")
 
@@ -25,18 +28,51 @@ CTRL = "flexlink_control.nodes.fo_smc"
 def test_lockstep_reproduces_offline(tmp_path):
     dom = new_domain_id()
     duration = 2.0
-    probe = Probe(dom, {"gt": (JointState, "/plant_sim/ground_truth"), "sig": (JointState, "/fo_smc/signals"), "js": (JointState, "/joint_states")})
+    probe = Probe(
+        dom,
+        {
+            "gt": (JointState, "/plant_sim/ground_truth"),
+            "sig": (JointState, "/fo_smc/signals"),
+            "js": (JointState, "/joint_states"),
+        },
+    )
     stats = tmp_path / "stats.json"
     try:
-        with processes(("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"use_sim_time": "true"})), domain_id=dom, tmp=tmp_path) as procs:
+        with processes(
+            ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"use_sim_time": "true"})),
+            domain_id=dom,
+            tmp=tmp_path,
+        ) as procs:
             # The probe must be connected to the controller's signals before the run starts.
-            assert probe.spin_until(lambda: probe.node.count_publishers("/fo_smc/signals") > 0, 60), procs["ctrl"].output()
+            assert probe.spin_until(
+                lambda: probe.node.count_publishers("/fo_smc/signals") > 0, 60
+            ), procs["ctrl"].output()
             probe.spin_until(lambda: False, 0.5)
-            procs["plant"] = Proc(node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"timing": "lockstep", "duration": duration, "stats_file": stats, "min_subscribers": 2}), ros_env(dom), tmp_path / "plant.log")
+            procs["plant"] = Proc(
+                node_cmd(
+                    PLANT,
+                    CONFIG / "plant_sim.yaml",
+                    overrides={
+                        "timing": "lockstep",
+                        "duration": duration,
+                        "stats_file": stats,
+                        "min_subscribers": 2,
+                    },
+                ),
+                ros_env(dom),
+                tmp_path / "plant.log",
+            )
             n = int(duration * 1000) + 1
-            ok = probe.spin_until(lambda: len(probe.msgs["sig"]) >= n and len(probe.msgs["gt"]) >= n, 120)
+            ok = probe.spin_until(
+                lambda: len(probe.msgs["sig"]) >= n and len(probe.msgs["gt"]) >= n, 120
+            )
             assert procs["plant"].wait(60) == 0, procs["plant"].output()
-            assert ok, (len(probe.msgs["sig"]), len(probe.msgs["gt"]), procs["plant"].output(), procs["ctrl"].output())
+            assert ok, (
+                len(probe.msgs["sig"]),
+                len(probe.msgs["gt"]),
+                procs["plant"].output(),
+                procs["ctrl"].output(),
+            )
     finally:
         probe.close()
     st = json.loads(stats.read_text())
@@ -64,14 +100,23 @@ def test_realtime_1khz_reaches_target(tmp_path):
     dom = new_domain_id()
     stats = tmp_path / "stats.json"
     with processes(
-        ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"timing": "realtime", "duration": 4.0, "stats_file": stats})),
+        (
+            "plant",
+            node_cmd(
+                PLANT,
+                CONFIG / "plant_sim.yaml",
+                overrides={"timing": "realtime", "duration": 4.0, "stats_file": stats},
+            ),
+        ),
         ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")),
         domain_id=dom,
         tmp=tmp_path,
     ) as procs:
         assert procs["plant"].wait(60) == 0, procs["plant"].output()
     st = json.loads(stats.read_text())
-    assert abs(st["period_median_us"] - 1000.0) < 20.0, st  # speed itself is measured in bench/, not here
+    assert abs(st["period_median_us"] - 1000.0) < 20.0, (
+        st
+    )  # speed itself is measured in bench/, not here
     assert st["commands"] >= 0.98 * st["measurements"], st
     x = np.array(st["final_state"])
     c = load_params_file(CONFIG / "plant_sim.yaml", "plant_sim")
@@ -90,7 +135,9 @@ def test_nodes_exit_cleanly_on_signal(tmp_path, sig):
     ) as procs:
         probe = Probe(dom, {"js": (JointState, "/joint_states")})
         try:
-            assert probe.spin_until(lambda: len(probe.msgs["js"]) > 200, 30), procs["plant"].output()
+            assert probe.spin_until(lambda: len(probe.msgs["js"]) > 200, 30), procs[
+                "plant"
+            ].output()
         finally:
             probe.close()
         for name in ("ctrl", "plant"):
@@ -100,7 +147,9 @@ def test_nodes_exit_cleanly_on_signal(tmp_path, sig):
 
 def test_fo_smc_refuses_invalid_design(tmp_path):
     dom = new_domain_id()
-    with processes(("ctrl", node_cmd(CTRL, CONFIG / "paper_as_printed.yaml")), domain_id=dom, tmp=tmp_path) as procs:
+    with processes(
+        ("ctrl", node_cmd(CTRL, CONFIG / "paper_as_printed.yaml")), domain_id=dom, tmp=tmp_path
+    ) as procs:
         rc = procs["ctrl"].wait(60)
         out = procs["ctrl"].output()
     assert rc == 1
@@ -114,8 +163,41 @@ def test_remapping_and_joint_names(tmp_path):
     dom = new_domain_id()
     stats = tmp_path / "stats.json"
     with processes(
-        ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"timing": "lockstep", "duration": 0.5, "stats_file": stats, "joints.hub": "j_hub", "joints.tip": "j_tip"}, remaps={"/joint_states": "/arm/joint_states", "/effort_controller/commands": "/arm/effort/commands"})),
-        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"use_sim_time": "true", "joints.hub": "j_hub", "joints.tip": "j_tip", "joints.command": "[j_hub]"}, remaps={"/joint_states": "/arm/joint_states", "/effort_controller/commands": "/arm/effort/commands"})),
+        (
+            "plant",
+            node_cmd(
+                PLANT,
+                CONFIG / "plant_sim.yaml",
+                overrides={
+                    "timing": "lockstep",
+                    "duration": 0.5,
+                    "stats_file": stats,
+                    "joints.hub": "j_hub",
+                    "joints.tip": "j_tip",
+                },
+                remaps={
+                    "/joint_states": "/arm/joint_states",
+                    "/effort_controller/commands": "/arm/effort/commands",
+                },
+            ),
+        ),
+        (
+            "ctrl",
+            node_cmd(
+                CTRL,
+                CONFIG / "fo_smc.yaml",
+                overrides={
+                    "use_sim_time": "true",
+                    "joints.hub": "j_hub",
+                    "joints.tip": "j_tip",
+                    "joints.command": "[j_hub]",
+                },
+                remaps={
+                    "/joint_states": "/arm/joint_states",
+                    "/effort_controller/commands": "/arm/effort/commands",
+                },
+            ),
+        ),
         domain_id=dom,
         tmp=tmp_path,
     ) as procs:

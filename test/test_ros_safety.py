@@ -1,5 +1,6 @@
 """fo_smc against a scripted driver: watchdog, bad measurements, runtime parameters, lifecycle,
 the hardware-swap contract, and plant_sim's command checks and faults."""
+
 from __future__ import annotations
 
 import json
@@ -9,13 +10,16 @@ import time
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.ros  # node processes (make test-fast leaves them out)
+
 rclpy = pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
 from lifecycle_msgs.msg import Transition  # noqa: E402
 from lifecycle_msgs.srv import ChangeState, GetState  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
@@ -29,7 +33,13 @@ class Driver(Probe):
     """Publishes measurements like a joint_state_broadcaster; records commands and diagnostics."""
 
     def __init__(self, dom, names=("hub", "tip")):
-        super().__init__(dom, {"cmd": (Float64MultiArray, "/effort_controller/commands"), "diag": (DiagnosticArray, "/diagnostics")})
+        super().__init__(
+            dom,
+            {
+                "cmd": (Float64MultiArray, "/effort_controller/commands"),
+                "diag": (DiagnosticArray, "/diagnostics"),
+            },
+        )
         from flexlink_control.nodes.common import LOOP_QOS
 
         self.pub = self.node.create_publisher(JointState, "/joint_states", LOOP_QOS)
@@ -37,7 +47,13 @@ class Driver(Probe):
         self.k = 0
 
     def wait_connected(self, timeout=60):
-        assert self.spin_until(lambda: self.pub.get_subscription_count() > 0 and self.node.count_publishers("/effort_controller/commands") > 0, timeout)
+        assert self.spin_until(
+            lambda: (
+                self.pub.get_subscription_count() > 0
+                and self.node.count_publishers("/effort_controller/commands") > 0
+            ),
+            timeout,
+        )
         self.spin_until(lambda: False, 0.3)
 
     def send(self, pos, names=None, stamp_k=None):
@@ -105,7 +121,9 @@ def _ctrl(**over):
 def test_watchdog_zero_torque_diagnostics_and_resume(tmp_path):
     dom = new_domain_id()
     # 50 ms: no false trip from a stall of this test's own Python driver while it streams
-    with processes(("ctrl", _ctrl(**{"safety.watchdog_periods": 50})), domain_id=dom, tmp=tmp_path) as procs:
+    with processes(
+        ("ctrl", _ctrl(**{"safety.watchdog_periods": 50})), domain_id=dom, tmp=tmp_path
+    ) as procs:
         drv = Driver(dom)
         try:
             drv.wait_connected()
@@ -114,11 +132,16 @@ def test_watchdog_zero_torque_diagnostics_and_resume(tmp_path):
             got = [m.data[0] for m in drv.msgs["cmd"][:300]]
             np.testing.assert_allclose(got, expected_commands(300, (0.4, 0.4)), rtol=0, atol=1e-12)
             n0 = 300
-            # Silence: within the watchdog time plus a margin the command is zero and /diagnostics says ERROR.
-            assert drv.spin_until(lambda: drv.last_diag() is not None and drv.last_diag().level == bytes([2]), 2.0), procs["ctrl"].output()
+            # Silence: within the watchdog time plus a margin the command is zero and /diagnostics
+            # says ERROR.
+            assert drv.spin_until(
+                lambda: drv.last_diag() is not None and drv.last_diag().level == bytes([2]), 2.0
+            ), procs["ctrl"].output()
             assert "watchdog" in drv.last_diag().message
             assert len(drv.msgs["cmd"]) > n0 and drv.msgs["cmd"][-1].data[0] == 0.0
-            drv.spin_until(lambda: False, 0.3)  # longer than safety.reinit_after: a restart from rest
+            drv.spin_until(
+                lambda: False, 0.3
+            )  # longer than safety.reinit_after: a restart from rest
             # Measurements return: commanding resumes, the observer was re-initialised.
             n1 = len(drv.msgs["cmd"])
             drv.stream(200, pos=(0.5, 0.5))
@@ -137,7 +160,7 @@ def test_watchdog_zero_torque_diagnostics_and_resume(tmp_path):
 
 def test_bad_measurements_rejected_never_nonfinite(tmp_path):
     dom = new_domain_id()
-    with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path) as procs:
+    with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path):
         drv = Driver(dom)
         try:
             drv.wait_connected()
@@ -188,19 +211,36 @@ def test_runtime_parameters_verified(tmp_path):
 
 def test_lifecycle_without_autostart(tmp_path):
     dom = new_domain_id()
-    with processes(("ctrl", _ctrl(autostart="false", **{"safety.watchdog_periods": 50})), domain_id=dom, tmp=tmp_path) as procs:
+    with processes(
+        ("ctrl", _ctrl(autostart="false", **{"safety.watchdog_periods": 50})),
+        domain_id=dom,
+        tmp=tmp_path,
+    ):
         drv = Driver(dom)
         try:
             st = drv.call(GetState, "/fo_smc/get_state", GetState.Request(), timeout=60)
             assert st.current_state.label == "unconfigured"
             for tid in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
-                assert drv.call(ChangeState, "/fo_smc/change_state", ChangeState.Request(transition=Transition(id=tid))).success
+                assert drv.call(
+                    ChangeState,
+                    "/fo_smc/change_state",
+                    ChangeState.Request(transition=Transition(id=tid)),
+                ).success
             drv.wait_connected()
             drv.stream(100)
             assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 100, 5)
-            np.testing.assert_allclose([m.data[0] for m in drv.msgs["cmd"][:100]], expected_commands(100, (0.4, 0.4)), rtol=0, atol=1e-12)
+            np.testing.assert_allclose(
+                [m.data[0] for m in drv.msgs["cmd"][:100]],
+                expected_commands(100, (0.4, 0.4)),
+                rtol=0,
+                atol=1e-12,
+            )
             n = len(drv.msgs["cmd"])
-            assert drv.call(ChangeState, "/fo_smc/change_state", ChangeState.Request(transition=Transition(id=Transition.TRANSITION_DEACTIVATE))).success
+            assert drv.call(
+                ChangeState,
+                "/fo_smc/change_state",
+                ChangeState.Request(transition=Transition(id=Transition.TRANSITION_DEACTIVATE)),
+            ).success
             assert drv.spin_until(lambda: len(drv.msgs["cmd"]) > n, 3)
             assert drv.msgs["cmd"][-1].data[0] == 0.0
             m = len(drv.msgs["cmd"])
@@ -214,24 +254,47 @@ def test_lifecycle_without_autostart(tmp_path):
 def test_lifecycle_configure_fails_for_invalid_design(tmp_path):
     dom = new_domain_id()
     cmd = node_cmd(CTRL, CONFIG / "paper_as_printed.yaml", overrides={"autostart": "false"})
-    with processes(("ctrl", cmd), domain_id=dom, tmp=tmp_path) as procs:
+    with processes(("ctrl", cmd), domain_id=dom, tmp=tmp_path):
         drv = Driver(dom)
         try:
-            r = drv.call(ChangeState, "/fo_smc/change_state", ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)), timeout=60)
+            r = drv.call(
+                ChangeState,
+                "/fo_smc/change_state",
+                ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)),
+                timeout=60,
+            )
             assert not r.success
             st = drv.call(GetState, "/fo_smc/get_state", GetState.Request())
             assert st.current_state.label == "unconfigured"
-            assert drv.spin_until(lambda: drv.last_diag() is not None and "condition 2" in drv.last_diag().message, 3)
+            assert drv.spin_until(
+                lambda: drv.last_diag() is not None and "condition 2" in drv.last_diag().message, 3
+            )
         finally:
             drv.close()
 
 
 def test_hardware_swap_standin_driver(tmp_path):
-    """A ros2_control-like driver: other joint names, 500 Hz, an extra joint, 2-joint command array."""
+    """A ros2_control-like driver: other joint names, 500 Hz, an extra joint, 2-joint commands."""
     dom = new_domain_id()
     stats = tmp_path / "driver.json"
-    driver = [__import__("sys").executable, str(ROOT / "test" / "standin_driver.py"), "--rate", "500", "--duration", "4", "--stats", str(stats)]
-    ctrl = _ctrl(**{"rate_hz": 500.0, "joints.hub": "arm_joint", "joints.tip": "arm_tip_encoder", "joints.command": "[gripper_joint, arm_joint]"})
+    driver = [
+        __import__("sys").executable,
+        str(ROOT / "test" / "standin_driver.py"),
+        "--rate",
+        "500",
+        "--duration",
+        "4",
+        "--stats",
+        str(stats),
+    ]
+    ctrl = _ctrl(
+        **{
+            "rate_hz": 500.0,
+            "joints.hub": "arm_joint",
+            "joints.tip": "arm_tip_encoder",
+            "joints.command": "[gripper_joint, arm_joint]",
+        }
+    )
     with processes(("ctrl", ctrl), ("driver", driver), domain_id=dom, tmp=tmp_path) as procs:
         assert procs["driver"].wait(120) == 0, procs["driver"].output() + procs["ctrl"].output()
     st = json.loads(stats.read_text())
@@ -243,12 +306,25 @@ def test_hardware_swap_standin_driver(tmp_path):
 def test_plant_rejects_nonfinite_and_clamps(tmp_path):
     dom = new_domain_id()
     stats = tmp_path / "plant.json"
-    with processes(("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"duration": 2.0, "stats_file": stats, "wait_for_controller": 30.0})), domain_id=dom, tmp=tmp_path) as procs:
+    with processes(
+        (
+            "plant",
+            node_cmd(
+                PLANT,
+                CONFIG / "plant_sim.yaml",
+                overrides={"duration": 2.0, "stats_file": stats, "wait_for_controller": 30.0},
+            ),
+        ),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
         pr = Probe(dom, {"js": (JointState, "/joint_states")})
         try:
             from flexlink_control.nodes.common import LOOP_QOS
 
-            pub = pr.node.create_publisher(Float64MultiArray, "/effort_controller/commands", LOOP_QOS)
+            pub = pr.node.create_publisher(
+                Float64MultiArray, "/effort_controller/commands", LOOP_QOS
+            )
             assert pr.spin_until(lambda: pub.get_subscription_count() > 0, 30)
             for v in ([float("nan")], [float("inf")], [], [7.0], [0.1]):
                 pub.publish(Float64MultiArray(data=v))
@@ -265,16 +341,32 @@ def test_plant_killed_and_restarted(tmp_path):
     """The simulator dies mid-run and comes back: zero torque meanwhile, then control resumes."""
     dom = new_domain_id()
     env = ros_env(dom)
-    with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path) as procs:
-        drv = Probe(dom, {"cmd": (Float64MultiArray, "/effort_controller/commands"), "diag": (DiagnosticArray, "/diagnostics")})
+    with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path):
+        drv = Probe(
+            dom,
+            {
+                "cmd": (Float64MultiArray, "/effort_controller/commands"),
+                "diag": (DiagnosticArray, "/diagnostics"),
+            },
+        )
         try:
             p1 = Proc(node_cmd(PLANT, CONFIG / "plant_sim.yaml"), env, tmp_path / "plant1.log")
             assert drv.spin_until(lambda: len(drv.msgs["cmd"]) > 1500, 60)
             p1.stop(__import__("signal").SIGKILL)
-            assert drv.spin_until(lambda: drv.msgs["diag"] and drv.msgs["diag"][-1].status[0].level == bytes([2]), 3)
+            assert drv.spin_until(
+                lambda: drv.msgs["diag"] and drv.msgs["diag"][-1].status[0].level == bytes([2]), 3
+            )
             assert drv.msgs["cmd"][-1].data[0] == 0.0
             stats = tmp_path / "plant2.json"
-            p2 = Proc(node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"duration": 4.0, "stats_file": stats}), env, tmp_path / "plant2.log")
+            p2 = Proc(
+                node_cmd(
+                    PLANT,
+                    CONFIG / "plant_sim.yaml",
+                    overrides={"duration": 4.0, "stats_file": stats},
+                ),
+                env,
+                tmp_path / "plant2.log",
+            )
             assert p2.wait(60) == 0, p2.output()
             p2.stop()
             drv.spin_until(lambda: False, 1.2)
@@ -288,7 +380,11 @@ def test_plant_killed_and_restarted(tmp_path):
 
 def test_reference_from_topic(tmp_path):
     dom = new_domain_id()
-    with processes(("ctrl", _ctrl(**{"reference.mode": "topic", "safety.watchdog_periods": 50})), domain_id=dom, tmp=tmp_path) as procs:
+    with processes(
+        ("ctrl", _ctrl(**{"reference.mode": "topic", "safety.watchdog_periods": 50})),
+        domain_id=dom,
+        tmp=tmp_path,
+    ):
         drv = Driver(dom)
         try:
             ref_pub = drv.node.create_publisher(Float64MultiArray, "/fo_smc/reference", 10)
@@ -306,4 +402,6 @@ def test_reference_from_topic(tmp_path):
     c = load_params_file(CONFIG / "fo_smc.yaml", "fo_smc")
     ctrl = build_controller(build_design(c), c)
     expected = [ctrl.step(0.4, 0.4, 0.5).u_applied for _ in range(100)]
-    np.testing.assert_allclose([m.data[0] for m in drv.msgs["cmd"][:100]], expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        [m.data[0] for m in drv.msgs["cmd"][:100]], expected, rtol=0, atol=1e-12
+    )

@@ -1,4 +1,5 @@
 """The safety logic around the law (core, no ROS)."""
+
 from __future__ import annotations
 
 import math
@@ -124,7 +125,11 @@ def test_source_lock_first_source_with_joints_wins():
     assert lock.classify(b"arm", False, 0.005) == lock.ACCEPT
     assert lock.classify(b"sim", True, 0.0149) == lock.FOREIGN  # silent 9.9 ms < 10 ms
     # silent for longer than the watchdog time: the lock moves
-    assert lock.classify(b"sim", True, 0.0151) == lock.ACCEPT and lock.source == b"sim" and lock.moves == 1
+    assert (
+        lock.classify(b"sim", True, 0.0151) == lock.ACCEPT
+        and lock.source == b"sim"
+        and lock.moves == 1
+    )
     assert lock.classify(b"arm", True, 0.016) == lock.FOREIGN
     lock.reset()
     assert lock.classify(b"arm", True, 1.0) == lock.ACCEPT and lock.source == b"arm"

@@ -1,4 +1,5 @@
 """Helpers shared by the nodes: parameter declaration from a schema, QoS, spinning."""
+
 from __future__ import annotations
 
 import sys
@@ -64,7 +65,7 @@ def declare_schema(node, schema: list[ParamSpec]) -> dict:
 
 
 def spin_node(node, executor, period: float = 0.05) -> None:
-    """``spin_once`` loop: exits on SIGINT/SIGTERM (``EventsExecutor.spin()`` would not; ros-notes)."""
+    """``spin_once`` loop: exits on SIGINT/SIGTERM (``EventsExecutor.spin()`` does not)."""
     executor.add_node(node)
     while rclpy.ok(context=node.context):
         executor.spin_once(timeout_sec=period)
@@ -110,7 +111,9 @@ def make_executor(kind: str, context=None):
     raise FlexlinkError(f"executor must be 'events' or 'single'; got {kind!r}")
 
 
-def realtime_setup(logger, *, priority: int = 0, cpus: list[int] | None = None, gc_mode: str = "freeze") -> list[str]:
+def realtime_setup(
+    logger, *, priority: int = 0, cpus: list[int] | None = None, gc_mode: str = "freeze"
+) -> list[str]:
     """Process-level real-time measures for a loop node; returns what was applied.
 
     * ``gc_mode``: 'freeze' moves every object alive after start-up out of the

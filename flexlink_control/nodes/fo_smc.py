@@ -17,6 +17,7 @@ at start-up, so a plain ``ros2 run flexlink_control fo_smc`` just works; with
 autostart, a design that fails verification ends the process with one
 ``[FATAL]`` line and exit status 1.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,11 +35,29 @@ from flexlink_control.errors import FlexlinkError
 from flexlink_control.params import FO_SMC_PARAMS, coerce, strip_node_params
 from flexlink_control.safety import SafeLoop, SafetyConfig, SourceLock, short_id
 
-from .common import LOOP_QOS, TELEMETRY_QOS, declare_schema, fatal, make_executor, realtime_setup, run_main, spin_node
+from .common import (
+    LOOP_QOS,
+    TELEMETRY_QOS,
+    declare_schema,
+    fatal,
+    make_executor,
+    realtime_setup,
+    run_main,
+    spin_node,
+)
 
 __all__ = ["FoSmcNode", "main", "SIGNAL_NAMES", "NODE_PARAMS"]
 
-SIGNAL_NAMES = ["sigma", "g_hat_0", "g_hat_1", "u", "u_applied", "theta_d", "dtheta_d", "ddtheta_d"]
+SIGNAL_NAMES = [
+    "sigma",
+    "g_hat_0",
+    "g_hat_1",
+    "u",
+    "u_applied",
+    "theta_d",
+    "dtheta_d",
+    "ddtheta_d",
+]
 
 from flexlink_control.params import FO_SMC_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
@@ -109,7 +128,9 @@ class FoSmcNode(LifecycleNode):
                 hub_limits=(hlo, hhi),
             )
             if abs(cfg.safe_torque) > ctrl.u_max:
-                raise FlexlinkError(f"safety.safe_torque {cfg.safe_torque} exceeds control.u_max {ctrl.u_max}")
+                raise FlexlinkError(
+                    f"safety.safe_torque {cfg.safe_torque} exceeds control.u_max {ctrl.u_max}"
+                )
         except (FlexlinkError, ValueError) as exc:
             self.config_error = str(exc)
             self.get_logger().error(f"configure failed: {exc}")
@@ -120,28 +141,42 @@ class FoSmcNode(LifecycleNode):
         self._by_gid = p["executor"] == "single"
         if not self._by_gid:
             self.get_logger().warning(
-                "executor 'events' gives no publisher identity (rclpy 9.1.2's EventsExecutor fails on "
+                "executor 'events' gives no publisher identity (rclpy 9.1.2's EventsExecutor "
+                "fails on "
                 "message-info callbacks): the source lock falls back to counting publishers, and "
-                "measurements are refused while /joint_states has more than one; use executor 'single' "
+                "measurements are refused while /joint_states has more than one; use executor "
+                "'single' "
                 "(the default) to lock onto one publisher by its GID"
             )
         self._cmd_data = [0.0] * ncmd
         self.hub, self.tip = p["joints.hub"], p["joints.tip"]
         self._pub_signals = p["publish_signals"]
-        self.cmd_pub = self.create_publisher(Float64MultiArray, "/effort_controller/commands", LOOP_QOS)
+        self.cmd_pub = self.create_publisher(
+            Float64MultiArray, "/effort_controller/commands", LOOP_QOS
+        )
         self.sig_pub = self.create_publisher(JointState, "~/signals", TELEMETRY_QOS)
         cb = self._on_measurement_info if self._by_gid else self._on_measurement_counted
         self._subs = [self.create_subscription(JointState, "/joint_states", cb, LOOP_QOS)]
         if p["reference.mode"] == "topic":
-            self._subs.append(self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10))
+            self._subs.append(
+                self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10)
+            )
         wd = cfg.watchdog_timeout
-        self._timers = [self.create_timer(max(min(wd / 2.0, 0.005), 0.001), self._on_watchdog_timer)]
+        self._timers = [
+            self.create_timer(max(min(wd / 2.0, 0.005), 0.001), self._on_watchdog_timer)
+        ]
         d = self.design
         self.get_logger().info(
-            f"design verified: observer order {d.observer.order}, design model {d.design_model.nmodes} modes, "
+            f"design verified: observer order {d.observer.order}, design model "
+            f"{d.design_model.nmodes} modes, "
             f"closed-loop spectral radius {d.rho_design:.5f} (design) / "
-            + (f"{d.rho_truth:.5f} ({d.truth_modes}-mode truth)" if d.rho_truth else "not checked (truth)")
-            + f"; u_max {ctrl.u_max} N m; watchdog {wd * 1e3:g} ms; reference {p['reference.mode']}"
+            + (
+                f"{d.rho_truth:.5f} ({d.truth_modes}-mode truth)"
+                if d.rho_truth
+                else "not checked (truth)"
+            )
+            + f"; u_max {ctrl.u_max} N m; watchdog {wd * 1e3:g} ms; reference "
+            f"{p['reference.mode']}"
         )
         if d.conditionally_stable:
             self.get_logger().warning(d.gain_scan_summary())
@@ -207,7 +242,10 @@ class FoSmcNode(LifecycleNode):
             ctrl.reset(self.loop.last_y)  # continue from the last measurement
             self.loop.controller = ctrl
             self.design, self.reference = design, ref
-            self.get_logger().info(f"parameters changed ({', '.join(sorted(changed))}): design re-verified, observer re-initialised")
+            self.get_logger().info(
+                f"parameters changed ({', '.join(sorted(changed))}): design re-verified, observer "
+                "re-initialised"
+            )
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ loop
@@ -246,25 +284,33 @@ class FoSmcNode(LifecycleNode):
         if verdict == lock.IGNORE:
             return
         if verdict == lock.FOREIGN:
-            self._foreign(f"publisher {short_id(src)} sends {self.hub}/{self.tip} on /joint_states; "
-                          f"locked to publisher {short_id(lock.source)}")
+            self._foreign(
+                f"publisher {short_id(src)} sends {self.hub}/{self.tip} on /joint_states; "
+                f"locked to publisher {short_id(lock.source)}"
+            )
             return
         if before != lock.source:
             if before is None:
-                self.get_logger().info(f"measurements: locked to publisher {short_id(lock.source)}")
+                self.get_logger().info(
+                    f"measurements: locked to publisher {short_id(lock.source)}"
+                )
             else:
                 self.get_logger().warning(
                     f"measurements: publisher {short_id(before)} silent for more than "
-                    f"{lock.silence * 1e3:g} ms, lock moved to publisher {short_id(lock.source)}")
+                    f"{lock.silence * 1e3:g} ms, lock moved to publisher {short_id(lock.source)}"
+                )
         self._on_measurement(msg)
 
     def _on_measurement_counted(self, msg: JointState) -> None:
-        """Executor 'events' (no publisher identity): refuse while more than one publisher exists."""
+        """Executor 'events' (no publisher identity): refuse while there are several publishers."""
         if not self.active:
             return
         if self._js_publisher_count > 1 and self._carries_joints(msg):
-            self._foreign(f"{self._js_publisher_count} publishers on /joint_states and executor 'events' cannot "
-                          "tell them apart; measurements refused")
+            self._foreign(
+                f"{self._js_publisher_count} publishers on /joint_states and executor 'events' "
+                "cannot "
+                "tell them apart; measurements refused"
+            )
             return
         self._on_measurement(msg)
 
@@ -310,7 +356,11 @@ class FoSmcNode(LifecycleNode):
             self.sig_pub.publish(s)
             self.published["signals"] += 1
         if was_tripped and not loop.watchdog_tripped:
-            how = "observer re-initialised" if loop.count.reinitialisations > self._reinits_seen else "short gap, observer continues"
+            how = (
+                "observer re-initialised"
+                if loop.count.reinitialisations > self._reinits_seen
+                else "short gap, observer continues"
+            )
             self._reinits_seen = loop.count.reinitialisations
             self.get_logger().info(f"measurements are back: {how}, commanding again")
             self._publish_diagnostics()
@@ -334,17 +384,26 @@ class FoSmcNode(LifecycleNode):
         st.name = f"{self.get_name()}: FO-SMC control loop"
         st.hardware_id = "flexlink"
         if self.loop is None:
-            level, message = (2, f"not configured: {self.config_error}") if self.config_error else (1, "not configured")
+            level, message = (
+                (2, f"not configured: {self.config_error}")
+                if self.config_error
+                else (1, "not configured")
+            )
             values = []
         else:
             level, message = self.loop.status(self._now())
             if not self.active:
                 level, message = 1, "inactive: commanding the safe torque"
             c = self.loop.count
-            values = [KeyValue(key="steps", value=str(c.steps)), KeyValue(key="watchdog_trips", value=str(c.watchdog_trips)),
-                      KeyValue(key="limit_stops", value=str(c.limit_stops)), KeyValue(key="non_finite_torque", value=str(c.non_finite_torque)),
-                      KeyValue(key="reinitialisations", value=str(c.reinitialisations)),
-                      KeyValue(key="resumed_without_reinit", value=str(c.resumed_without_reinit)), KeyValue(key="last_command", value=f"{self.loop.last_command:.6g}")]
+            values = [
+                KeyValue(key="steps", value=str(c.steps)),
+                KeyValue(key="watchdog_trips", value=str(c.watchdog_trips)),
+                KeyValue(key="limit_stops", value=str(c.limit_stops)),
+                KeyValue(key="non_finite_torque", value=str(c.non_finite_torque)),
+                KeyValue(key="reinitialisations", value=str(c.reinitialisations)),
+                KeyValue(key="resumed_without_reinit", value=str(c.resumed_without_reinit)),
+                KeyValue(key="last_command", value=f"{self.loop.last_command:.6g}"),
+            ]
             values += [KeyValue(key=f"rejected_{k}", value=str(v)) for k, v in c.rejected.items()]
         st.level = bytes([level])
         st.message = message
@@ -356,7 +415,9 @@ class FoSmcNode(LifecycleNode):
 def _rt(node) -> None:
     p = node.params
     cpus = [int(c) for c in p["rt.cpus"] if c >= 0]
-    done = realtime_setup(node.get_logger(), priority=p["rt.priority"], cpus=cpus or None, gc_mode=p["rt.gc"])
+    done = realtime_setup(
+        node.get_logger(), priority=p["rt.priority"], cpus=cpus or None, gc_mode=p["rt.gc"]
+    )
     if done:
         node.get_logger().info("real-time setup: " + ", ".join(done))
 
@@ -377,9 +438,19 @@ def main(args=None) -> int:
             spin_node(node, ex)
         finally:
             c = node.loop.count if node.loop else None
-            msg = f"stopping after {c.steps} control steps, {sum(c.rejected.values())} measurements rejected, {c.watchdog_trips} watchdog trips" if c else "stopping"
+            msg = (
+                f"stopping after {c.steps} control steps, {sum(c.rejected.values())} measurements "
+                f"rejected, {c.watchdog_trips} watchdog trips"
+                if c
+                else "stopping"
+            )
             print(f"[INFO] [fo_smc]: {msg}", file=sys.stderr, flush=True)
-            print("[INFO] [fo_smc]: published " + " ".join(f"{k}={v}" for k, v in node.published.items()), file=sys.stderr, flush=True)
+            print(
+                "[INFO] [fo_smc]: published "
+                + " ".join(f"{k}={v}" for k, v in node.published.items()),
+                file=sys.stderr,
+                flush=True,
+            )
             try:
                 if node.active:
                     node._command(node.loop.config.safe_torque if node.loop else 0.0)
