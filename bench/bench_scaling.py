@@ -12,22 +12,22 @@ import math
 
 import numpy as np
 
+from flexlink_control import paper
 from flexlink_control.controller import FOSMC
 from flexlink_control.design import (
-    discretize,
     functional_matrix,
     observer_from_free,
     rest_state_map,
     surface_from_poles,
 )
-from flexlink_control.model import PAPER_PHYSICAL, PhysicalParams, compute_modes, state_space
-from flexlink_sim.plant import Plant
+from flexlink_control.model import PhysicalParams, compute_modes, state_space
+from flexlink_control.plant import Plant
 
 from common import ROOT, save, stats_us, timed
 
 
 def main(n_calls=5000):
-    phys = PhysicalParams(**PAPER_PHYSICAL)
+    phys = PhysicalParams(**paper.PHYSICAL)
     md = compute_modes(phys, 20)
     plant_rows = []
     for n in (2, 3, 5, 8, 10, 15, 20):
@@ -42,7 +42,7 @@ def main(n_calls=5000):
         poles = -np.linspace(10.0, 60.0, nx - 1)
         S = surface_from_poles(dm.A, dm.B, poles, 50.0, 0.001)
         F = functional_matrix(dm.A, dm.B, S)
-        Ad, Bd = discretize(dm.A, dm.B, 1e-3)
+        Ad, Bd = dm.discretize(1e-3)
         v = nx - 2
         N = np.diag(np.exp(-np.linspace(20.0, 80.0, v) * 1e-3))
         o = observer_from_free(Ad, Bd, dm.C, F, N, rng.standard_normal((v, 2)), 1e-3)

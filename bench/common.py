@@ -16,7 +16,8 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from flexlink_control.assembly import build_controller, build_design, build_plant, build_reference  # noqa: E402
+from flexlink_control.assembly import build_controller, build_design, build_reference  # noqa: E402
+from flexlink_control.loader import build_plant  # noqa: E402
 from flexlink_control.params import load_params_file  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results"

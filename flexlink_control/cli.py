@@ -8,13 +8,13 @@ exit status 2; a design that is invalid or infeasible exits with status 3.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from . import jsonio
 from .errors import DesignError, FlexlinkError
 
 __all__ = ["main"]
@@ -23,25 +23,8 @@ EXIT_INPUT = 2
 EXIT_DESIGN = 3
 
 
-def _jsonable(o):
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _jsonable(o.tolist())
-    if isinstance(o, (np.floating, float)):
-        f = float(o)
-        return f if math.isfinite(f) else (None if math.isnan(f) else ("inf" if f > 0 else "-inf"))
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, complex):
-        return [o.real, o.imag]
-    return o
-
-
 def _print_json(obj) -> None:
-    print(json.dumps(_jsonable(obj), indent=2))
+    print(jsonio.dumps(obj))
 
 
 # ----------------------------------------------------------------------------
@@ -75,28 +58,11 @@ def cmd_modal(a: argparse.Namespace) -> int:
     return 0
 
 
-def _controller_params(path: str | None) -> dict:
-    from .params import FO_SMC_NODE_PARAMS, load_params_file, strip_node_params
-    from .resources import config_path
-
-    return strip_node_params(
-        load_params_file(path or config_path("fo_smc.yaml"), "fo_smc"), FO_SMC_NODE_PARAMS
-    )
-
-
-def _plant_params(path: str | None) -> dict:
-    from .params import PLANT_NODE_PARAMS, load_params_file, strip_node_params
-    from .resources import config_path
-
-    return strip_node_params(
-        load_params_file(path or config_path("plant_sim.yaml"), "plant_sim"), PLANT_NODE_PARAMS
-    )
-
-
 def cmd_design(a: argparse.Namespace) -> int:
     from .assembly import build_design
+    from .loader import controller_params
 
-    params = _controller_params(a.config)
+    params = controller_params(a.config)
     d = build_design(params)
     rep = d.report()
     if a.json:
@@ -130,10 +96,10 @@ def cmd_design(a: argparse.Namespace) -> int:
             else f"  closed loop spectral radius: design model {d.rho_design:.6f}"
         )
         print(f"  saturation: {d.gain_scan_summary()}")
-        if d.darouach.get("feasible") is False:
+        if d.darouach.feasible is False:
             ev = ", ".join(
                 f"{z.real:.5g}" + (f"{z.imag:+.3g}j" if abs(z.imag) > 1e-12 else "")
-                for z in d.darouach["unstable_eigenvalues"]
+                for z in d.darouach.unstable_eigenvalues
             )
             print(
                 f"  no stable order-{int(np.linalg.matrix_rank(d.F))} observer exists for this F "
@@ -145,8 +111,9 @@ def cmd_design(a: argparse.Namespace) -> int:
 def cmd_existence(a: argparse.Namespace) -> int:
     from .assembly import build_design
     from .design import smallest_feasible_order
+    from .loader import controller_params
 
-    params = _controller_params(a.config)
+    params = controller_params(a.config)
     d = build_design(params, check_truth=False)
     rep = smallest_feasible_order(d.Ad, d.design_model.C, d.F, tries=a.tries)
     _print_json(rep)
@@ -156,29 +123,22 @@ def cmd_existence(a: argparse.Namespace) -> int:
 def cmd_tune(a: argparse.Namespace) -> int:
     import yaml
 
-    from .assembly import modal_from_params
-    from .design import SlidingSurface, functional_matrix, surface_from_poles
+    from .assembly import build_surface
+    from .config import ControllerConfig
+    from .design import functional_matrix
+    from .loader import controller_params
     from .model import state_space
-    from .params import FO_SMC_PARAMS, merge_defaults
-    from .tuning import tune_observer
+    from .params import merge_defaults
+    from .schema import FO_SMC_PARAMS
+    from .tuning import NLCodec, tune_observer
+    from .validation import check_matrix
 
-    params = merge_defaults(FO_SMC_PARAMS, _controller_params(a.config))
-    n, nt = params["model.design_modes"], a.truth_modes or params["verify.truth_modes"]
-    md = modal_from_params(params, max(n, nt))
+    params = merge_defaults(FO_SMC_PARAMS, controller_params(a.config))
+    cfg = ControllerConfig.from_params(params)
+    n, nt = cfg.design_modes, a.truth_modes or cfg.verify.truth_modes
+    md = cfg.model.modal(max(n, nt))
     dm = state_space(md, n)
-    if params["surface.mode"] == "given":
-        S = SlidingSurface.make(
-            params["surface.gamma"], params["surface.k1"], params["surface.k2"], dm.B
-        )
-    else:
-        S = surface_from_poles(
-            dm.A,
-            dm.B,
-            np.asarray(params["surface.poles_real"])
-            + 1j * np.asarray(params["surface.poles_imag"]),
-            params["surface.k1"],
-            params["surface.k2"],
-        )
+    S = build_surface(cfg.surface, dm)
     F = functional_matrix(dm.A, dm.B, S)
 
     def progress(i, f, best):
@@ -190,27 +150,20 @@ def cmd_tune(a: argparse.Namespace) -> int:
 
     start = None
     if a.start_from_config:
-        N0 = np.asarray(params["observer.N"], dtype=float)
-        v0 = int(round(math.sqrt(N0.size)))
-        N0 = N0.reshape(v0, v0)
-        if (
-            params["observer.time_domain"] != "continuous"
-            or np.count_nonzero(N0 - np.diag(np.diag(N0)))
-            or np.any(np.diag(N0) >= 0.0)
-        ):
-            raise FlexlinkError(
-                "--start-from-config needs a continuous-time, diagonal, Hurwitz observer.N in the "
-                "config"
-            )
-        start = np.concatenate(
-            [np.log(-np.diag(N0)), np.asarray(params["observer.L"], dtype=float)]
-        )
+        if cfg.observer.time_domain != "continuous":
+            raise FlexlinkError("--start-from-config needs a continuous-time observer.N")
+        v0 = cfg.observer.order
+        N0 = check_matrix("observer.N", list(cfg.observer.N), (v0, v0), exc=FlexlinkError)
+        try:
+            start = NLCodec(v0, cfg.dt).encode(N0, cfg.observer.L)
+        except DesignError as exc:
+            raise FlexlinkError(f"--start-from-config: {exc}") from None
     res = tune_observer(
         md,
         n,
         nt,
         F,
-        1.0 / params["rate_hz"],
+        cfg.dt,
         restarts=a.restarts,
         seed=a.seed,
         start=start,
@@ -231,22 +184,14 @@ def cmd_tune(a: argparse.Namespace) -> int:
             nt,
             S,
             F,
-            1.0 / params["rate_hz"],
+            cfg.dt,
             res.observer,
-            u_max=params["control.u_max"],
+            u_max=cfg.control.u_max,
             progress=lambda i, f: print(
                 f"polish round {i + 1}: cost {f:.4f}", file=sys.stderr, flush=True
             ),
         )
-    o = res.observer
-    params["observer.order"] = o.order
-    from scipy import linalg as _la
-
-    params["observer.time_domain"] = "continuous"
-    params["observer.N"] = (np.real(_la.logm(o.N)) * params["rate_hz"]).ravel().tolist()
-    params["observer.L"] = o.L.ravel().tolist()
-    for k in "GDHT":
-        params[f"observer.{k}"] = []
+    params.update(NLCodec.to_params(res.observer))
     print(
         f"spectral radii by frequency scale: {res.rho}; cond([C; T]) = {res.cond_CT:.3g}; "
         f"{res.evaluations} evaluations in {res.seconds:.1f} s",
@@ -271,23 +216,12 @@ def cmd_tune(a: argparse.Namespace) -> int:
 
 
 def cmd_simulate(a: argparse.Namespace) -> int:
-    from .assembly import build_controller, build_design, build_plant, build_reference
-    from .params import FO_SMC_PARAMS, merge_defaults
+    from .loader import Setup
     from .plotting import paper_figures
-    from .simulate import metrics, run_closed_loop
+    from .simulate import metrics
 
-    cparams = _controller_params(a.controller)
-    pparams = _plant_params(a.plant)
-    cparams["reference.mode"] = a.scenario
-    design = build_design(cparams)
-    ctrl = build_controller(design, cparams)
-    plant = build_plant(pparams)
-    if abs(plant.dt - design.dt) > 1e-12:
-        raise FlexlinkError(
-            f"the plant runs at {1 / plant.dt:g} Hz but the controller was designed for "
-            f"{1 / design.dt:g} Hz"
-        )
-    ref = build_reference(cparams)
+    setup = Setup.from_files(a.controller, a.plant, scenario=a.scenario)
+    design = setup.design
     duration = (
         a.duration if a.duration is not None else (4.0 if a.scenario == "regulation" else 6.0)
     )
@@ -300,7 +234,7 @@ def cmd_simulate(a: argparse.Namespace) -> int:
         if not a.quiet and t > 0 and int(round(t)) % 1 == 0:
             print(f"  simulated {t:.0f} / {duration:g} s", file=sys.stderr, flush=True)
 
-    tr = run_closed_loop(ctrl, plant, ref, duration, progress=progress)
+    tr = setup.run(duration, progress=progress)
     tr.write_csv(out / "trajectory.csv")
     m = metrics(tr)
     m.update(
@@ -308,15 +242,15 @@ def cmd_simulate(a: argparse.Namespace) -> int:
         spectral_radius_truth=design.rho_truth,
         observer_order=design.observer.order,
     )
-    (out / "metrics.json").write_text(json.dumps(_jsonable(m), indent=2) + "\n")
+    jsonio.write(out / "metrics.json", m)
     if not a.no_figures:
         paper_figures(
             tr.as_columns(),
             out,
             title=f"{a.scenario} (offline)",
-            u_max=merge_defaults(FO_SMC_PARAMS, cparams)["control.u_max"],
+            u_max=setup.config.control.u_max,
         )
-    print(json.dumps(_jsonable(m)))
+    print(jsonio.dumps(m, indent=None))
     return 0
 
 
@@ -403,9 +337,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_simulate)
 
     try:
-        from . import bagtools
+        from . import bagrecord, bagreport
 
-        bagtools.add_subcommands(sub)
+        bagrecord.add_subcommand(sub)
+        bagreport.add_subcommand(sub)
     except ImportError:  # pragma: no cover - rosbags missing
         pass
     return ap

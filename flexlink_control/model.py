@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
-from scipy import optimize
+from scipy import linalg, optimize
 
 from .errors import ModelError
 from .validation import check_finite_array, check_nonnegative, check_positive
@@ -41,8 +41,6 @@ __all__ = [
     "compute_modes",
     "modal_from_table",
     "state_space",
-    "PAPER_PHYSICAL",
-    "PAPER_TABLE1",
 ]
 
 #: Number of Gauss-Legendre nodes used for the mass inner product.
@@ -185,6 +183,17 @@ class StateSpace:
     @property
     def nmodes(self) -> int:
         return (self.nstates - 2) // 2
+
+    def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(Ad, Bd): exact zero-order hold at period ``dt`` (as python-control's
+        ``StateSpace.sample(dt, 'zoh')``), by the matrix exponential of [[A, B], [0, 0]] dt."""
+        check_positive("dt", dt)
+        nx, nu = self.B.shape
+        M = np.zeros((nx + nu, nx + nu))
+        M[:nx, :nx] = self.A
+        M[:nx, nx:] = self.B
+        E = linalg.expm(M * dt)
+        return E[:nx, :nx], E[:nx, nx:]
 
 
 # ----------------------------------------------------------------------------
@@ -448,15 +457,3 @@ def state_space(modal: ModalData, n: int | None = None) -> StateSpace:
     C[1, 0] = 1.0
     C[1, 1:nq] = m.phi_tip / m.length
     return StateSpace(A=A, B=B, C=C)
-
-
-#: The paper's Table 1 physical parameters.
-PAPER_PHYSICAL = dict(rho=0.5, length=1.0, EI=1.0, J0=0.002, m_p=0.0, J_p=0.0, zeta=0.05)
-
-#: The paper's Table 1 modal values as printed (omega_5 = 286.84 is a typo for
-#: 286.44, see docs/paper.md; the mode-shape values do not follow from the model).
-PAPER_TABLE1 = dict(
-    omega=[20.53, 55.88, 101.36, 177.66, 286.84],
-    phi_prime_0=[32.8184, 10.4096, 6.1588, 3.8529, 2.4422],
-    phi_tip=[0.3214, -1.6407, 2.4586, -2.3010, 2.1568],
-)

@@ -50,7 +50,7 @@ class SafetyConfig:
     safe_torque: float = 0.0  # N m
     max_jump: float = 0.5  # rad per sample
     tip_limits: tuple[float, float] = (-math.pi, math.pi)
-    hub_limits: tuple[float, float] = (-math.inf, math.inf)
+    hub_limits: tuple[float, float] = (-1000.0, 1000.0)  # as the schema: effectively none
 
 
 @dataclass
@@ -165,6 +165,17 @@ class SafeLoop:
             self.count.watchdog_trips += 1
             self.last_command = self.config.safe_torque
         return self.watchdog_tripped
+
+    def rearm(self) -> None:
+        """On (re-)activation: no latched stop, the watchdog disarmed until the next sample."""
+        self.clear_stop()
+        self.watchdog_tripped = False
+        self.last_valid_time = None
+
+    def replace_controller(self, controller: FOSMC) -> None:
+        """Run ``controller`` from now on, its observer started from the last measurement."""
+        controller.reset(self.last_y)
+        self.controller = controller
 
     def clear_stop(self) -> None:
         """Clear a latched safe stop; the observer restarts from the next measurement."""

@@ -32,24 +32,82 @@ from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy import optimize
+from scipy import linalg, optimize
 
+from .controller import FOSMC
 from .design import (
     FunctionalObserver,
     closed_loop_matrix,
-    discretize,
     observer_from_free,
+    rest_state_map,
     spectral_radius,
     verify_observer,
 )
 from .errors import DesignError
 from .model import ModalData, state_space
+from .plant import PAPER_X0, Plant
+from .reference import Reference
+from .simulate import run_closed_loop
 
-__all__ = ["TuneResult", "tune_observer", "polish_observer", "disturbance_offset", "TUNE_GAINS"]
+__all__ = [
+    "NLCodec",
+    "TuneResult",
+    "tune_observer",
+    "polish_observer",
+    "disturbance_offset",
+    "TUNE_GAINS",
+]
 
 #: Loop-gain factors the tuning keeps stable (what saturation does to the loop; 0.02 ~ a command
 #: 50x the limit).
 TUNE_GAINS = tuple(float(g) for g in np.logspace(math.log10(0.02), math.log10(0.9), 12))
+
+
+@dataclass(frozen=True)
+class NLCodec:
+    """The one encoding of the observer's free parameters as the search vector z.
+
+    ``z = [log(-lambda_1) .. log(-lambda_v), L row-major]`` with the continuous poles
+    ``lambda_i < 0`` of a diagonal N: every z is a Hurwitz (continuous) and Schur (discrete,
+    ``N_d = exp(N dt)``) observer, so the search needs no constraint on stability.
+    """
+
+    order: int
+    dt: float
+    outputs: int = 2
+
+    def decode(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N_d, L): the discrete diagonal N and the gain L of ``z``."""
+        v = self.order
+        z = np.asarray(z, dtype=float)
+        return np.diag(np.exp(-np.exp(z[:v]) * self.dt)), z[v:].reshape(v, self.outputs)
+
+    def encode(self, N_continuous: np.ndarray, L: np.ndarray) -> np.ndarray:
+        """``z`` of a diagonal, Hurwitz continuous-time N and L."""
+        N = np.asarray(N_continuous, dtype=float)
+        if N.shape != (self.order, self.order) or np.count_nonzero(N - np.diag(np.diag(N))):
+            raise DesignError(f"the tuner's N must be diagonal {self.order} x {self.order}")
+        if np.any(np.diag(N) >= 0.0):
+            raise DesignError("the tuner's N must be Hurwitz (negative diagonal)")
+        return np.concatenate([np.log(-np.diag(N)), np.asarray(L, dtype=float).ravel()])
+
+    def encode_observer(self, o: FunctionalObserver) -> np.ndarray:
+        """``z`` of a discrete observer with a diagonal N (for instance a tuning result)."""
+        return self.encode(np.diag(np.log(np.diag(o.N)) / self.dt), o.L)
+
+    @staticmethod
+    def to_params(o: FunctionalObserver) -> dict:
+        """The observer.* parameters of a discrete observer: continuous N = log(N_d) / dt, L,
+        G, D, H, T left to be computed."""
+        N = np.real(linalg.logm(o.N)) / o.dt
+        out = {
+            "observer.order": o.order,
+            "observer.time_domain": "continuous",
+            "observer.N": N.ravel().tolist(),
+            "observer.L": o.L.ravel().tolist(),
+        }
+        out.update({f"observer.{k}": [] for k in "GDHT"})
+        return out
 
 
 @dataclass
@@ -108,7 +166,7 @@ def tune_observer(
         raise DesignError(
             f"the modal source has {modal.nmodes} modes; the truth model needs {truth_modes}"
         )
-    Ad, Bd = discretize(dm.A, dm.B, dt)
+    Ad, Bd = dm.discretize(dt)
     truths = {
         float(s): _discrete_plant(modal.truncated(truth_modes).with_frequency_scale(s), dt)
         for s in scales
@@ -119,11 +177,10 @@ def tune_observer(
     A1, B1, C1 = truths[nominal]
     evals = 0
 
+    codec = NLCodec(v, dt)
+
     def build(z: np.ndarray) -> FunctionalObserver:
-        poles = -np.exp(z[:v])
-        N = np.diag(np.exp(poles * dt))
-        L = z[v:].reshape(v, 2)
-        return observer_from_free(Ad, Bd, dm.C, F, N, L, dt)
+        return observer_from_free(Ad, Bd, dm.C, F, *codec.decode(z), dt)
 
     def cost(z: np.ndarray) -> float:
         nonlocal evals
@@ -204,7 +261,7 @@ def _discrete_plant(m: ModalData, dt: float) -> tuple[np.ndarray, np.ndarray, np
     closed_loop_matrix.
     """
     tm = state_space(m)
-    A_, B_ = discretize(tm.A, tm.B, dt)
+    A_, B_ = tm.discretize(dt)
     return A_, B_, tm.C
 
 
@@ -258,14 +315,8 @@ def polish_observer(
     ``rho_max_robust``, the nominal one below ``rho_max_nominal`` and
     cond([C; T]) below ``cond_max``.  Starts from ``start`` (a stage-one result).
     """
-    from flexlink_sim.plant import PAPER_X0, Plant
-
-    from .controller import FOSMC
-    from .reference import Reference
-    from .simulate import run_closed_loop
-
     dm = state_space(modal, design_modes)
-    Ad, Bd = discretize(dm.A, dm.B, dt)
+    Ad, Bd = dm.discretize(dt)
     GB = surface.GB(dm.B)
     nq = design_modes + 1
     truth = modal.truncated(truth_modes)
@@ -274,13 +325,12 @@ def polish_observer(
     x0 = PAPER_X0 if x0 is None else x0
     gain_truths = _gain_truths(truth, dt, zetas)
     v = start.order
-    from .design import rest_state_map
-
     Cp = rest_state_map(dm.C)
 
+    codec = NLCodec(v, dt)
+
     def build(z):
-        N = np.diag(np.exp(-np.exp(z[:v]) * dt))
-        return observer_from_free(Ad, Bd, dm.C, F, N, z[v:].reshape(v, 2), dt)
+        return observer_from_free(Ad, Bd, dm.C, F, *codec.decode(z), dt)
 
     def late_error(o):
         J = 0.0
@@ -310,7 +360,7 @@ def polish_observer(
             return 1e3 + pen
         return late_error(o) + pen + 0.5 * lc + 200.0 * max(0.0, lc - math.log10(cond_max))
 
-    z = np.concatenate([np.log(-np.log(np.diag(start.N)) / dt), start.L.ravel()])
+    z = codec.encode_observer(start)
     t0 = time.perf_counter()
     f = cost(z)
     n_eval = 0

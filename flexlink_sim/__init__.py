@@ -1,3 +1,1 @@
-"""flexlink_sim: the embedded plant simulator (numerical core in plant.py, ROS node in node.py)."""
-
-import flexlink_control  # noqa: F401  (sets single-threaded BLAS before numpy loads)
+"""flexlink_sim: the plant simulator node (plant_sim); the plant is flexlink_control.plant."""

@@ -34,22 +34,23 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from flexlink_control.assembly import build_plant
 from flexlink_control.errors import FlexlinkError
+from flexlink_control.loader import build_plant
 from flexlink_control.nodes.common import (
     LOOP_QOS,
     TELEMETRY_QOS,
+    apply_realtime,
     declare_schema,
     fatal,
     make_executor,
-    realtime_setup,
     run_main,
 )
-from flexlink_control.params import PLANT_PARAMS, strip_node_params
+from flexlink_control.params import strip_node_params
+from flexlink_control.schema import PLANT_PARAMS
 
 __all__ = ["PlantSimNode", "main"]
 
-from flexlink_control.params import PLANT_NODE_PARAMS as NODE_PARAMS  # noqa: E402
+from flexlink_control.schema import PLANT_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
 
 class PlantSimNode(Node):
@@ -241,6 +242,11 @@ class PlantSimNode(Node):
                 break
             self.publish_measurement()
 
+    def latency_arrays(self) -> dict:
+        """Per-sample publish times and command latencies [s] of the samples so far."""
+        n = min(self.k + 1, self._pub_times.size)
+        return {"publish_time": self._pub_times[:n], "latency": self._lat[:n]}
+
     def stats(self) -> dict:
         n = min(self.k + 1, self._pub_times.size)
         pt = self._pub_times[:n]
@@ -286,13 +292,7 @@ def main(args=None) -> int:
             return fatal("plant_sim", f"refusing to start: {exc}")
         ex.add_node(node)
         code = 0
-        p = node.params
-        cpus = [int(c) for c in p["rt.cpus"] if c >= 0]
-        done = realtime_setup(
-            node.get_logger(), priority=p["rt.priority"], cpus=cpus or None, gc_mode=p["rt.gc"]
-        )
-        if done:
-            node.get_logger().info("real-time setup: " + ", ".join(done))
+        apply_realtime(node)
         try:
             if node.timing == "realtime":
                 node.run_realtime(ex)
@@ -309,12 +309,7 @@ def main(args=None) -> int:
                 f"{st['latency_p50_us'] or 0:.0f} us p99 {st['latency_p99_us'] or 0:.0f} us"
             )
             if node.params["latency_file"]:
-                n = min(node.k + 1, node._pub_times.size)
-                np.savez(
-                    node.params["latency_file"],
-                    publish_time=node._pub_times[:n],
-                    latency=node._lat[:n],
-                )
+                np.savez(node.params["latency_file"], **node.latency_arrays())
             if node.params["stats_file"]:
                 with open(node.params["stats_file"], "w") as f:
                     json.dump(st, f, indent=2)

@@ -15,9 +15,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flexlink_control.nodes.fo_smc import NODE_PARAMS as CTRL_NODE  # noqa: E402
-from flexlink_control.params import FO_SMC_PARAMS, PLANT_PARAMS  # noqa: E402
-from flexlink_sim.node import NODE_PARAMS as PLANT_NODE  # noqa: E402
+from flexlink_control.schema import (  # noqa: E402
+    FO_SMC_NODE_PARAMS,
+    FO_SMC_PARAMS,
+    PLANT_NODE_PARAMS,
+    PLANT_PARAMS,
+)
 
 
 def _fmt(v) -> str:
@@ -46,7 +49,10 @@ def table(schema) -> str:
     return "\n".join(rows)
 
 
-TABLES = {"fo_smc": FO_SMC_PARAMS + CTRL_NODE, "plant_sim": PLANT_PARAMS + PLANT_NODE}
+TABLES = {
+    "fo_smc": FO_SMC_PARAMS + FO_SMC_NODE_PARAMS,
+    "plant_sim": PLANT_PARAMS + PLANT_NODE_PARAMS,
+}
 
 
 def render(text: str) -> str:

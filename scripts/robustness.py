@@ -17,8 +17,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flexlink_control.assembly import build_controller, build_design, build_plant, build_reference  # noqa: E402
-from flexlink_control.design import closed_loop_matrix, discretize, spectral_radius  # noqa: E402
+from flexlink_control.assembly import build_controller, build_design, build_reference  # noqa: E402
+from flexlink_control.design import closed_loop_matrix, spectral_radius  # noqa: E402
+from flexlink_control.loader import build_plant  # noqa: E402
 from flexlink_control.params import load_params_file  # noqa: E402
 from flexlink_control.simulate import metrics, run_closed_loop  # noqa: E402
 
@@ -30,7 +31,7 @@ def row(label, plant_over, mode="regulation", duration=None):
     p.update(plant_over)
     d = build_design(c)
     plant = build_plant(p)
-    A, B = discretize(plant.ss.A, plant.ss.B, plant.dt)
+    A, B = plant.ss.discretize(plant.dt)
     rho = spectral_radius(closed_loop_matrix(d.observer, A, B, plant.ss.C))
     dur = duration or (5.0 if mode == "regulation" else 7.0)
     tr = run_closed_loop(build_controller(d, c), plant, build_reference(c), dur)

@@ -22,9 +22,10 @@ import rclpy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from flexlink_control.model import PAPER_TABLE1, modal_from_table  # noqa: E402
+from flexlink_control import paper
+from flexlink_control.model import modal_from_table  # noqa: E402
 from flexlink_control.nodes.common import LOOP_QOS, make_executor  # noqa: E402
-from flexlink_sim.plant import Plant  # noqa: E402
+from flexlink_control.plant import Plant  # noqa: E402
 
 
 def main() -> int:
@@ -35,7 +36,7 @@ def main() -> int:
     a = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node("standin_driver")
-    md = modal_from_table(**PAPER_TABLE1, J=0.002 + 0.5 / 3, length=1.0, zeta=0.05)
+    md = modal_from_table(**paper.TABLE1, J=0.002 + 0.5 / 3, length=1.0, zeta=0.05)
     plant = Plant(md, 1.0 / a.rate)
     state = {"u": 0.0, "commands": 0, "bad": 0, "grip": 0.0}
 

@@ -12,7 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from flexlink_control.assembly import build_controller, build_design, build_plant, build_reference
+from flexlink_control.assembly import build_controller, build_design, build_reference
+from flexlink_control.loader import build_plant
 from flexlink_control.params import load_params_file
 from flexlink_control.resources import config_path
 from flexlink_control.simulate import metrics, run_closed_loop
@@ -201,26 +202,26 @@ FORMER_L = [
 
 
 def _truth_scan(d, **plant_over):
-    from flexlink_control.design import discretize, gain_reduction_scan
+    from flexlink_control.design import gain_reduction_scan
 
     _, p = _cfg()
     p.update(plant_over)
     plant = build_plant(p)
-    A, B = discretize(plant.ss.A, plant.ss.B, plant.dt)
+    A, B = plant.ss.discretize(plant.dt)
     return gain_reduction_scan(d.observer, A, B, plant.ss.C)
 
 
 def test_full_state_smc_stable_for_every_loop_gain():
     # The reference point of the scan: the paper's surface with the true state fed back is not
     # conditionally stable, so any conditional stability comes from the observer.
-    from flexlink_control.design import GAIN_GRID, discretize, spectral_radius
+    from flexlink_control.design import GAIN_GRID, spectral_radius
 
     c, p = _cfg()
     d = build_design(c)
     for over in ({}, {"model.zeta": 0.02}):
         pp = dict(p, **over)
         plant = build_plant(pp)
-        A, B = discretize(plant.ss.A, plant.ss.B, plant.dt)
+        A, B = plant.ss.discretize(plant.dt)
         K = np.zeros((1, A.shape[0]))
         K[0, [0, 1, 2, 6, 7, 8]] = d.F[0]
         assert max(spectral_radius(A + g * B @ K) for g in GAIN_GRID) < 1.0
@@ -229,14 +230,14 @@ def test_full_state_smc_stable_for_every_loop_gain():
 def test_shipped_design_stable_for_every_loop_gain():
     c, _ = _cfg()
     d = build_design(c)
-    assert not d.conditionally_stable and d.gain_scan["stable_down_to"] == pytest.approx(0.02)
+    assert not d.conditionally_stable and d.gain_scan.stable_down_to == pytest.approx(0.02)
     om = load_params_file(config_path("plant_sim.yaml"), "plant_sim")["model.omega"]
     for over in (
         {"model.omega": [w * 0.9 for w in om]},
         {"model.omega": [w * 1.1 for w in om]},
         {"model.zeta": 0.02},
     ):
-        assert _truth_scan(d, **over)["unstable_gains"] == [], over
+        assert _truth_scan(d, **over).unstable_gains == (), over
 
 
 def test_gain_scan_predicts_the_saturated_limit_cycle():
@@ -247,7 +248,7 @@ def test_gain_scan_predicts_the_saturated_limit_cycle():
     old = dict(c, **{"observer.N": FORMER_N, "observer.L": FORMER_L})
     d_old = build_design(old)
     assert d_old.conditionally_stable
-    bad = d_old.gain_scan["unstable_gains"]
+    bad = d_old.gain_scan.unstable_gains
     assert 0.15 < min(bad) < 0.2 and 0.5 < max(bad) < 0.55, bad
     assert d_old.rho_truth < 1.0  # linearly stable: the failure is invisible to the usual check
     cases = [
@@ -275,13 +276,12 @@ def test_disturbance_offset_predicts_simulated_steady_state():
     # The linear steady-state analysis used by `flexlink tune --max-disturbance-offset` against the
     # simulated closed loop with a 0.01 N m constant disturbance torque (no integral action: an
     # offset stays).
-    from flexlink_control.design import discretize
     from flexlink_control.tuning import disturbance_offset
 
     c, p = _cfg()
     d = build_design(c)
     plant = build_plant(p)
-    A, B = discretize(plant.ss.A, plant.ss.B, plant.dt)
+    A, B = plant.ss.discretize(plant.dt)
     predicted = 0.01 * disturbance_offset(d.observer, A, B, plant.ss.C)
     tr, _ = run("regulation", 8.0, plant_over={"disturbance": 0.01})
     simulated = float(np.mean(tr.tip_true[-500:] - tr.theta_d[-500:]))

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from flexlink_control import paper as paper_data
 from flexlink_control.assembly import build_design
 from flexlink_control.design import (
     FunctionalObserver,
     SlidingSurface,
     closed_loop_matrix,
     darouach_order_q,
-    discretize,
     functional_matrix,
     observer_from_free,
     smallest_feasible_order,
@@ -25,7 +25,7 @@ from flexlink_control.design import (
     verify_observer,
 )
 from flexlink_control.errors import ConfigError, DesignError
-from flexlink_control.model import PAPER_TABLE1, modal_from_table, state_space
+from flexlink_control.model import modal_from_table, state_space
 from flexlink_control.params import load_params_file
 from flexlink_control.resources import config_path
 
@@ -36,7 +36,7 @@ J = 0.002 + 0.5 / 3  # paper eq. 1b with Table 1
 
 @pytest.fixture(scope="module")
 def paper():
-    md = modal_from_table(**PAPER_TABLE1, J=J, length=1.0, zeta=0.05)
+    md = modal_from_table(**paper_data.TABLE1, J=J, length=1.0, zeta=0.05)
     d2, t5 = state_space(md, 2), state_space(md, 5)
     S = SlidingSurface.make(GAMMA, K1, K2, d2.B)
     return md, d2, t5, S, functional_matrix(d2.A, d2.B, S)
@@ -58,22 +58,22 @@ def test_gamma_b_and_F1_review(paper):
 def test_no_stable_order2_observer_continuous(paper):
     _, d2, _, _, F = paper
     r = darouach_order_q(d2.A, d2.C, F, discrete=False)
-    assert r["rank_condition_1"] and r["exact"]
-    np.testing.assert_allclose(np.sort(r["N_eigenvalues"].real), [-72.87, 14.85], atol=0.01)
-    assert r["feasible"] is False
+    assert r.rank_condition_1 and r.exact
+    np.testing.assert_allclose(np.sort(r.N_eigenvalues.real), [-72.87, 14.85], atol=0.01)
+    assert r.feasible is False
 
 
 def test_no_stable_order2_observer_discrete(paper):
     _, d2, _, _, F = paper
-    Ad, _ = discretize(d2.A, d2.B, 1e-3)
+    Ad, _ = d2.discretize(1e-3)
     r = darouach_order_q(Ad, d2.C, F, discrete=True)
-    assert r["feasible"] is False
-    assert np.max(np.abs(r["N_eigenvalues"])) == pytest.approx(np.exp(14.855e-3), abs=1e-4)
+    assert r.feasible is False
+    assert np.max(np.abs(r.N_eigenvalues)) == pytest.approx(np.exp(14.855e-3), abs=1e-4)
 
 
 def test_smallest_order_search_reports_4(paper):
     _, d2, _, _, F = paper
-    Ad, _ = discretize(d2.A, d2.B, 1e-3)
+    Ad, _ = d2.discretize(1e-3)
     rep = smallest_feasible_order(Ad, d2.C, F, tries=30)
     assert rep["orders"][2]["feasible"] is False
     assert rep["orders"][3]["feasible"] is False  # search evidence (review section 4)
@@ -120,9 +120,9 @@ def test_ideal_full_state_smc_on_truth(paper):
     assert np.max(ev.real) == pytest.approx(-5.07, abs=0.01)
 
 
-def test_discretize_matches_scipy(paper):
+def test_state_space_discretize_matches_scipy(paper):
     _, d2, _, _, _ = paper
-    Ad, Bd = discretize(d2.A, d2.B, 1e-3)
+    Ad, Bd = d2.discretize(1e-3)
     Ad2, Bd2, *_ = signal.cont2discrete((d2.A, d2.B, d2.C, np.zeros((2, 1))), 1e-3, method="zoh")
     np.testing.assert_allclose(Ad, Ad2, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(Bd, Bd2, rtol=1e-12, atol=1e-16)
@@ -130,7 +130,7 @@ def test_discretize_matches_scipy(paper):
 
 def test_observer_from_free_meets_conditions_and_error_decays_as_N(paper):
     _, d2, _, _, F = paper
-    Ad, Bd = discretize(d2.A, d2.B, 1e-3)
+    Ad, Bd = d2.discretize(1e-3)
     rng = np.random.default_rng(3)
     N = np.diag([0.95, 0.96, 0.97, 0.98])
     L = rng.standard_normal((4, 2))
@@ -183,7 +183,7 @@ def test_wrong_shapes_and_nan(paper):
         SlidingSurface.make([np.nan] * 6, K1, K2, d2.B)
     with pytest.raises(DesignError, match="surface.k1 must be positive"):
         SlidingSurface.make(GAMMA, -1.0, K2, d2.B)
-    Ad, Bd = discretize(d2.A, d2.B, 1e-3)
+    Ad, Bd = d2.discretize(1e-3)
     with pytest.raises(
         DesignError, match="observer.L has the wrong shape; expected 4x2 instead of 3x2"
     ):
@@ -274,10 +274,10 @@ class TestShippedDesign:
         assert np.max(design.composite_eigs.real) < 0.0
 
     def test_robust_to_frequency_errors(self, design):
-        md = modal_from_table(**PAPER_TABLE1, J=J, length=1.0, zeta=0.05)
+        md = modal_from_table(**paper_data.TABLE1, J=J, length=1.0, zeta=0.05)
         for s in (0.9, 0.95, 1.05, 1.1):
             t = state_space(md.with_frequency_scale(s), 5)
-            Ad, Bd = discretize(t.A, t.B, 1e-3)
+            Ad, Bd = t.discretize(1e-3)
             assert spectral_radius(closed_loop_matrix(design.observer, Ad, Bd, t.C)) < 0.997, s
 
     def test_conditioning(self, design):
@@ -308,7 +308,7 @@ def test_tune_from_shipped_start_stays_valid_and_robust():
 
     p = _shipped()
     d = build_design(p)
-    md = modal_from_table(**PAPER_TABLE1, J=J, length=1.0, zeta=0.05)
+    md = modal_from_table(**paper_data.TABLE1, J=J, length=1.0, zeta=0.05)
     z0 = np.concatenate(
         [np.log(-np.diag(np.array(p["observer.N"]).reshape(4, 4))), np.array(p["observer.L"])]
     )

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from flexlink_control.params import FO_SMC_PARAMS, PLANT_PARAMS, load_params_file, merge_defaults
+from flexlink_control.params import load_params_file, merge_defaults
+from flexlink_control.schema import FO_SMC_PARAMS, PLANT_PARAMS
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -36,7 +37,7 @@ def test_core_does_not_import_ros():
         "import flexlink_control.model, flexlink_control.design, flexlink_control.controller, "
         "flexlink_control.safety\n"
         "import flexlink_control.simulate, flexlink_control.assembly, flexlink_control.tuning, "
-        "flexlink_sim.plant\n"
+        "flexlink_control.plant\n"
         "import flexlink_control.cli\n"
         "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosbags', 'sensor_msgs', "
         "'std_msgs')]\n"
@@ -44,3 +45,12 @@ def test_core_does_not_import_ros():
     )
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_architecture_lists_every_module():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import line_counts
+
+    doc = (ROOT / "docs" / "architecture.md").read_text()
+    for path in line_counts.module_files().values():
+        assert f"`{path.relative_to(ROOT)}`" in doc, "run: python scripts/line_counts.py --write"

@@ -13,9 +13,9 @@ import math
 import numpy as np
 import pytest
 
+from flexlink_control import paper
 from flexlink_control.errors import ModelError
 from flexlink_control.model import (
-    PAPER_PHYSICAL,
     PhysicalParams,
     _basis,
     _bc_matrices,
@@ -25,7 +25,7 @@ from flexlink_control.model import (
     state_space,
 )
 
-PAPER = PhysicalParams(**PAPER_PHYSICAL)
+PAPER = PhysicalParams(**paper.PHYSICAL)
 
 
 def test_paper_omega_table1():

@@ -8,15 +8,12 @@ import pytest
 import yaml
 
 from flexlink_control.errors import ConfigError
-from flexlink_control.params import (
+from flexlink_control.params import ParamSpec, coerce, load_params_file, merge_defaults
+from flexlink_control.schema import (
     FO_SMC_NODE_PARAMS,
     FO_SMC_PARAMS,
     PLANT_NODE_PARAMS,
     PLANT_PARAMS,
-    ParamSpec,
-    coerce,
-    load_params_file,
-    merge_defaults,
 )
 
 ALL = FO_SMC_PARAMS + FO_SMC_NODE_PARAMS + PLANT_PARAMS + PLANT_NODE_PARAMS

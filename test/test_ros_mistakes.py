@@ -23,12 +23,12 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from flexlink_control.errors import ConfigError  # noqa: E402
 from flexlink_control.nodes.common import LOOP_QOS  # noqa: E402
-from flexlink_control.params import (
+from flexlink_control.schema import (  # noqa: E402
     FO_SMC_NODE_PARAMS,
     FO_SMC_PARAMS,
     PLANT_NODE_PARAMS,
     PLANT_PARAMS,
-)  # noqa: E402
+)
 
 from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
 from test_params import bad_values  # noqa: E402

@@ -15,7 +15,8 @@ rclpy = pytest.importorskip("rclpy")
 
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from flexlink_control.assembly import build_controller, build_design, build_plant, build_reference  # noqa: E402
+from flexlink_control.assembly import build_controller, build_design, build_reference  # noqa: E402
+from flexlink_control.loader import build_plant  # noqa: E402
 from flexlink_control.params import load_params_file  # noqa: E402
 from flexlink_control.simulate import run_closed_loop  # noqa: E402
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexlink_control.assembly import build_controller, build_design, build_plant, build_reference
+from flexlink_control.assembly import build_controller, build_design, build_reference
+from flexlink_control.loader import build_plant
 from flexlink_control.params import load_params_file
 from flexlink_control.resources import config_path
 from flexlink_control.simulate import run_closed_loop, run_closed_loop_fast

@@ -111,6 +111,18 @@ def make_executor(kind: str, context=None):
     raise FlexlinkError(f"executor must be 'events' or 'single'; got {kind!r}")
 
 
+def apply_realtime(node) -> None:
+    """The ``rt.*`` parameters of a node applied to its process, with one INFO line."""
+    from flexlink_control.config import RtConfig
+
+    rt = RtConfig.from_params(node.params)
+    done = realtime_setup(
+        node.get_logger(), priority=rt.priority, cpus=list(rt.cpus) or None, gc_mode=rt.gc
+    )
+    if done:
+        node.get_logger().info("real-time setup: " + ", ".join(done))
+
+
 def realtime_setup(
     logger, *, priority: int = 0, cpus: list[int] | None = None, gc_mode: str = "freeze"
 ) -> list[str]:

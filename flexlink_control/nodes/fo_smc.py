@@ -31,17 +31,19 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from flexlink_control.assembly import build_controller, build_design, build_reference
+from flexlink_control.config import ControllerConfig, safety_config
 from flexlink_control.errors import FlexlinkError
-from flexlink_control.params import FO_SMC_PARAMS, coerce, strip_node_params
-from flexlink_control.safety import SafeLoop, SafetyConfig, SourceLock, short_id
+from flexlink_control.params import coerce, strip_node_params
+from flexlink_control.safety import SafeLoop, SourceLock, short_id
+from flexlink_control.schema import FO_SMC_PARAMS
 
 from .common import (
     LOOP_QOS,
     TELEMETRY_QOS,
+    apply_realtime,
     declare_schema,
     fatal,
     make_executor,
-    realtime_setup,
     run_main,
     spin_node,
 )
@@ -59,7 +61,7 @@ SIGNAL_NAMES = [
     "ddtheta_d",
 ]
 
-from flexlink_control.params import FO_SMC_NODE_PARAMS as NODE_PARAMS  # noqa: E402
+from flexlink_control.schema import FO_SMC_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
 _SPECS = {s.name: s for s in FO_SMC_PARAMS + NODE_PARAMS}
 
@@ -93,21 +95,12 @@ class FoSmcNode(LifecycleNode):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     # ------------------------------------------------------------------ helpers
-    def _design_params(self, params: dict) -> dict:
-        return strip_node_params(params, NODE_PARAMS)
-
     def _build(self, params: dict):
-        dp = self._design_params(params)
-        design = build_design(dp)
-        ctrl = build_controller(design, dp)
-        ref = build_reference(dp)
-        if params["reference.mode"] == "topic":
-            ref = None
-        hub = params["joints.hub"]
-        cmd_joints = list(params["joints.command"])
-        if hub not in cmd_joints:
-            raise FlexlinkError(f"joints.command {cmd_joints} must contain the hub joint {hub!r}")
-        return design, ctrl, ref, cmd_joints.index(hub), len(cmd_joints)
+        cfg = ControllerConfig.from_params(strip_node_params(params, NODE_PARAMS))
+        design = build_design(cfg)
+        ctrl = build_controller(design, cfg)
+        ref = None if cfg.reference.mode == "topic" else build_reference(cfg)
+        return design, ctrl, ref, cfg.joints.command_index, len(cfg.joints.command)
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -117,16 +110,7 @@ class FoSmcNode(LifecycleNode):
         p = self.params
         try:
             self.design, ctrl, self.reference, self._cmd_index, ncmd = self._build(p)
-            lo, hi = p["safety.tip_limits"]
-            hlo, hhi = p["safety.hub_limits"]
-            cfg = SafetyConfig(
-                watchdog_timeout=p["safety.watchdog_periods"] * self.design.dt,
-                reinit_after=p["safety.reinit_after"],
-                safe_torque=p["safety.safe_torque"],
-                max_jump=p["safety.max_jump"],
-                tip_limits=(lo, hi),
-                hub_limits=(hlo, hhi),
-            )
+            cfg = safety_config(p, self.design.dt)
             if abs(cfg.safe_torque) > ctrl.u_max:
                 raise FlexlinkError(
                     f"safety.safe_torque {cfg.safe_torque} exceeds control.u_max {ctrl.u_max}"
@@ -184,9 +168,7 @@ class FoSmcNode(LifecycleNode):
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         if self.loop is not None:
-            self.loop.clear_stop()
-            self.loop.watchdog_tripped = False
-            self.loop.last_valid_time = None
+            self.loop.rearm()
             self.source_lock.reset()
             self._t0_ns = None
         self.active = True
@@ -239,8 +221,7 @@ class FoSmcNode(LifecycleNode):
             return SetParametersResult(successful=False, reason=f"rejected: {exc}")
         self.params = new
         if self.loop is not None:
-            ctrl.reset(self.loop.last_y)  # continue from the last measurement
-            self.loop.controller = ctrl
+            self.loop.replace_controller(ctrl)  # continues from the last measurement
             self.design, self.reference = design, ref
             self.get_logger().info(
                 f"parameters changed ({', '.join(sorted(changed))}): design re-verified, observer "
@@ -412,16 +393,6 @@ class FoSmcNode(LifecycleNode):
         self.diag_pub.publish(arr)
 
 
-def _rt(node) -> None:
-    p = node.params
-    cpus = [int(c) for c in p["rt.cpus"] if c >= 0]
-    done = realtime_setup(
-        node.get_logger(), priority=p["rt.priority"], cpus=cpus or None, gc_mode=p["rt.gc"]
-    )
-    if done:
-        node.get_logger().info("real-time setup: " + ", ".join(done))
-
-
 def main(args=None) -> int:
     def run() -> int:
         try:
@@ -434,7 +405,7 @@ def main(args=None) -> int:
                 if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                     return fatal("fo_smc", f"refusing to start: {node.config_error}")
                 node.trigger_activate()
-            _rt(node)
+            apply_realtime(node)
             spin_node(node, ex)
         finally:
             c = node.loop.count if node.loop else None

@@ -13,27 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexlink_control.design import discretize
-from flexlink_control.errors import ConfigError
-from flexlink_control.model import ModalData, state_space
+from . import paper
+from .errors import ConfigError
+from .model import ModalData, state_space
 
 __all__ = ["Plant", "GroundTruth", "PAPER_X0"]
 
 #: The paper's initial state X(0) for the 5-mode simulation (section IV).
-PAPER_X0 = (
-    math.pi / 8,
-    0.001,
-    0.002,
-    0.002,
-    0.002,
-    0.001,
-    0.0,
-    0.0001,
-    0.0002,
-    0.0002,
-    0.0003,
-    0.0002,
-)
+PAPER_X0 = paper.X0
 
 
 @dataclass
@@ -102,7 +89,7 @@ class Plant:
         if not math.isfinite(disturbance):
             raise ConfigError(f"disturbance must be finite; got {disturbance!r}")
         self.dt = float(dt)
-        self.Ad, self.Bd = discretize(self.ss.A, self.ss.B, self.dt)
+        self.Ad, self.Bd = self.ss.discretize(self.dt)
         self._b = np.ascontiguousarray(self.Bd[:, 0])
         self._x0 = np.zeros(nx)
         self._x0[: x0.size] = x0
@@ -112,11 +99,11 @@ class Plant:
         self.noise_std = ns
         self.quantization = float(quantization)
         self.disturbance = float(disturbance)
+        self._seed = seed
         self._rng = np.random.default_rng(seed)
         self._c0 = np.ascontiguousarray(self.ss.C[0])
         self._c1 = np.ascontiguousarray(self.ss.C[1])
         self.k = 0
-        self.last_u = 0.0
 
     @property
     def nstates(self) -> int:
@@ -126,10 +113,25 @@ class Plant:
     def t(self) -> float:
         return self.k * self.dt
 
+    @classmethod
+    def from_config(cls, cfg) -> "Plant":
+        """The plant of a :class:`~flexlink_control.config.PlantConfig`."""
+        return cls(
+            cfg.model.modal(cfg.modes),
+            cfg.dt,
+            cfg.initial_state,
+            u_max=cfg.u_max,
+            noise_std=cfg.noise_std,
+            quantization=cfg.quantization,
+            disturbance=cfg.disturbance,
+            seed=cfg.seed,
+        )
+
     def reset(self) -> None:
+        """Back to the initial state, with the noise generator re-seeded (a run repeats)."""
         self.x[:] = self._x0
         self.k = 0
-        self.last_u = 0.0
+        self._rng = np.random.default_rng(self._seed)
 
     def noise_samples(self, n: int) -> np.ndarray:
         """The next n measurement-noise pairs (n x 2), as n calls of measure() would draw them."""
@@ -157,7 +159,6 @@ class Plant:
         self._xn += self._b * (ua + self.disturbance)
         self.x, self._xn = self._xn, self.x
         self.k += 1
-        self.last_u = ua
         return ua
 
     def truth(self) -> GroundTruth:

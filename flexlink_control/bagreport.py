@@ -1,0 +1,246 @@
+"""``flexlink report``: the paper's figures and metrics.json from a bag of the loop.
+
+Reads bags from ``flexlink record`` and from ``ros2 bag record``, in either storage, with
+``rosbags.highlevel.AnyReader``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from . import jsonio
+from .bagerrors import BagError
+
+__all__ = ["read_run", "report", "add_subcommand"]
+
+
+def _stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def read_run(bag: str | Path) -> dict:
+    """The loop's signals from a bag, as arrays (one row per measurement)."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.typesys import Stores, get_typestore
+
+    bag = Path(bag)
+    if not bag.exists():
+        raise BagError(f"no bag at {bag}")
+    if bag.is_dir() and not (bag / "metadata.yaml").exists():
+        raise BagError(f"{bag} is not a rosbag2 directory: metadata.yaml is missing")
+    try:
+        reader = AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_KILTED))
+        reader.open()
+    except (AnyReaderError, Exception) as exc:  # noqa: BLE001 - rosbags raises several kinds
+        raise BagError(
+            f"cannot read bag {bag}: "
+            f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+        ) from None
+    try:
+        names = {c.topic for c in reader.connections}
+        need = ["/joint_states", "/fo_smc/signals"]
+        missing = [t for t in need if t not in names]
+        if reader.message_count == 0:
+            raise BagError(f"bag {bag} holds no messages")
+        if missing:
+            raise BagError(
+                f"bag {bag} lacks topic(s) {', '.join(missing)} (it has "
+                f"{', '.join(sorted(names)) or 'none'})"
+            )
+        data: dict[str, list] = {"js": [], "sig": [], "gt": [], "cmd": []}
+        key = {
+            "/joint_states": "js",
+            "/fo_smc/signals": "sig",
+            "/plant_sim/ground_truth": "gt",
+            "/effort_controller/commands": "cmd",
+        }
+        conns = [c for c in reader.connections if c.topic in key]
+        try:
+            for conn, t_ns, raw in reader.messages(connections=conns):
+                msg = reader.deserialize(raw, conn.msgtype)
+                data[key[conn.topic]].append((t_ns, msg))
+        except Exception as exc:  # noqa: BLE001
+            raise BagError(f"cannot read bag {bag}: {exc}") from None
+    finally:
+        reader.close()
+    return _assemble(data, bag)
+
+
+def _assemble(data: dict, bag: Path) -> dict:
+    js = data["js"]
+    sig = data["sig"]
+    if not js or not sig:
+        raise BagError(
+            f"bag {bag} has no messages on {'/joint_states' if not js else '/fo_smc/signals'}"
+        )
+    # Joint names: the first two entries of the plant's JointState are hub, tip.
+    t_js = np.array([_stamp(m) for _, m in js])
+    yc = np.array([m.position[0] for _, m in js])
+    yt = np.array([m.position[1] for _, m in js])
+    names = list(sig[0][1].name)
+    idx = {n: i for i, n in enumerate(names)}
+    sig_t = np.array([_stamp(m) for _, m in sig])
+    sig_v = np.array([list(m.position) for _, m in sig])
+    t0 = sig_t[0]
+    run = {
+        "t": sig_t - t0,
+        "sigma": sig_v[:, idx["sigma"]],
+        "u": sig_v[:, idx["u_applied"]],
+        "u_raw": sig_v[:, idx["u"]],
+        "theta_d": sig_v[:, idx["theta_d"]],
+    }
+    # Measurements and ground truth aligned on the controller's stamps.
+    pos = {round(s * 1e9): i for i, s in enumerate(t_js)}
+    sel = np.array([pos.get(round(s * 1e9), -1) for s in sig_t])
+    ok = sel >= 0
+    run["theta_c"] = np.where(ok, yc[sel], np.nan)
+    run["theta_t"] = np.where(ok, yt[sel], np.nan)
+    if data["gt"]:
+        gt_t = {round(_stamp(m) * 1e9): m for _, m in data["gt"]}
+        gt_names = list(data["gt"][0][1].name)
+        try:
+            i_th, i_tip = gt_names.index("theta"), gt_names.index("theta_t")
+        except ValueError:
+            raise BagError(
+                f"bag {bag}: /plant_sim/ground_truth lacks the joints theta, theta_t "
+                f"(has {gt_names})"
+            ) from None
+        th, tip = [], []
+        for s in sig_t:
+            m = gt_t.get(round(s * 1e9))
+            th.append(m.position[i_th] if m is not None else np.nan)
+            tip.append(m.position[i_tip] if m is not None else np.nan)
+        run["theta"] = np.array(th)
+        run["tip_true"] = np.array(tip)
+    # Loop timing from stamps and receive times.
+    per = np.diff(t_js)
+    recv_js = np.array([t for t, _ in js], dtype=np.int64)
+    recv_cmd = np.array([t for t, _ in data["cmd"]], dtype=np.int64)
+    n = min(recv_js.size, recv_cmd.size)
+    lat = (recv_cmd[:n] - recv_js[:n]) * 1e-9 if n else np.array([])
+    run["timing"] = {
+        "measurements": int(t_js.size),
+        "controller_steps": int(sig_t.size),
+        "commands": int(recv_cmd.size),
+        "measurement_rate_hz": float((t_js.size - 1) / (t_js[-1] - t_js[0]))
+        if t_js.size > 1 and t_js[-1] > t_js[0]
+        else None,
+        "period_median_us": float(np.median(per) * 1e6) if per.size else None,
+        "period_jitter_std_us": float(np.std(per) * 1e6) if per.size else None,
+        "unanswered_measurements": int(t_js.size - sig_t.size),
+        "command_latency_at_recorder_p50_us": float(np.percentile(lat, 50) * 1e6)
+        if lat.size
+        else None,
+        "command_latency_at_recorder_p99_us": float(np.percentile(lat, 99) * 1e6)
+        if lat.size
+        else None,
+        "command_latency_at_recorder_max_us": float(np.max(lat) * 1e6) if lat.size else None,
+    }
+    return run
+
+
+def report(
+    bag: str | Path,
+    out: str | Path,
+    *,
+    overlay: bool = False,
+    controller: str | None = None,
+    plant: str | None = None,
+    scenario: str | None = None,
+) -> dict:
+    """Figures and metrics.json from a bag; with ``overlay``, side by side with the offline
+    simulation.
+    """
+    from .plotting import paper_figures
+    from .simulate import Trajectory, metrics
+
+    run = read_run(bag)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t = run["t"]
+    tip = run.get("tip_true", run["theta_t"])
+    tr = Trajectory(
+        t=t,
+        theta=run.get("theta", np.full_like(t, np.nan)),
+        theta_c=run["theta_c"],
+        theta_t=run["theta_t"],
+        theta_d=run["theta_d"],
+        sigma=run["sigma"],
+        u=run["u"],
+        u_raw=run["u_raw"],
+        tip_true=np.where(np.isfinite(tip), tip, run["theta_t"]),
+    )
+    m = metrics(tr)
+    m["tip_source"] = "ground truth" if "tip_true" in run else "measured theta_t"
+    m["timing"] = run["timing"]
+    ov = None
+    if overlay:
+        ov, diff = _offline_overlay(run, controller, plant, scenario)
+        m["offline_comparison"] = diff
+    cols = tr.as_columns()
+    if "theta" not in run:
+        cols.pop("theta")
+    paper_figures(
+        cols,
+        out,
+        title=f"ROS run{(', ' + scenario) if scenario else ''}",
+        overlay=ov,
+        u_max=float(np.max(np.abs(run["u"]))) or None,
+    )
+    jsonio.write(out / "metrics.json", m)
+    return m
+
+
+def _offline_overlay(run: dict, controller, plant, scenario):
+    from .loader import Setup
+
+    setup = Setup.from_files(controller, plant, scenario=scenario or None)
+    tr = setup.run(float(run["t"][-1]))
+    n = min(tr.t.size, run["t"].size)
+    cols = tr.as_columns()
+    diff = {}
+    for k, key_run in (
+        ("theta_t", "tip_true" if "tip_true" in run else "theta_t"),
+        ("u", "u"),
+        ("sigma", "sigma"),
+    ):
+        a = run[key_run][:n]
+        b = (tr.tip_true if k == "theta_t" else cols[k])[:n]
+        ok = np.isfinite(a)
+        if ok.any():
+            i = int(np.argmax(np.abs(a[ok] - b[ok])))
+            diff[f"max_abs_diff_{k}"] = float(np.abs(a[ok] - b[ok])[i])
+            diff[f"at_t_{k}"] = float(run["t"][:n][ok][i])
+    return cols, diff
+
+
+def cmd_report(a: argparse.Namespace) -> int:
+    m = report(
+        a.bag,
+        a.out,
+        overlay=a.overlay,
+        controller=a.controller,
+        plant=a.plant,
+        scenario=a.scenario,
+    )
+    print(jsonio.dumps(m, indent=None))
+    return 0
+
+
+def add_subcommand(sub) -> None:
+    p = sub.add_parser("report", help="the paper's figures and metrics.json from a bag")
+    p.add_argument("bag")
+    p.add_argument("--out", required=True)
+    p.add_argument(
+        "--overlay",
+        action="store_true",
+        help="overlay the offline simulation of the same scenario and state the largest "
+        "difference",
+    )
+    p.add_argument("--controller", help="fo_smc parameters file for the overlay")
+    p.add_argument("--plant", help="plant_sim parameters file for the overlay")
+    p.add_argument("--scenario", choices=("regulation", "tracking", "step", "ramp"))
+    p.set_defaults(func=cmd_report)

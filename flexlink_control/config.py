@@ -1,0 +1,344 @@
+"""Typed configurations: the flat, validated parameters of a node turned into frozen dataclasses.
+
+A parameters file (or a node's declared parameters) is a flat ``{dotted.name: value}`` dict.
+It is validated once, at the edge, against the schema (:mod:`.schema`: type, range, choices,
+length) and then becomes one of these configs, which the builders (:mod:`.assembly`,
+:mod:`.loader`), :class:`~flexlink_control.safety.SafeLoop` and the plant take. Nothing below
+the edge sees a dict of parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+from .errors import ConfigError
+from .model import ModalData, PhysicalParams, compute_modes, modal_from_table
+from .params import merge_defaults
+from .safety import SafetyConfig
+from .schema import FO_SMC_NODE_PARAMS, FO_SMC_PARAMS, PLANT_NODE_PARAMS, PLANT_PARAMS
+
+__all__ = [
+    "ModelConfig",
+    "SurfaceConfig",
+    "ObserverConfig",
+    "ControlConfig",
+    "ReferenceConfig",
+    "VerifyConfig",
+    "JointsConfig",
+    "ControllerConfig",
+    "PlantConfig",
+    "RtConfig",
+    "safety_config",
+]
+
+
+def _tuple(v) -> tuple:
+    return tuple(v)
+
+
+def _validated(schema, node_schema, params: Mapping, strict: bool) -> dict:
+    """``params`` without the node-only names, checked against ``schema``, defaults filled in."""
+    node_only = {s.name for s in node_schema} | {"use_sim_time"}
+    return merge_defaults(
+        schema, {k: v for k, v in params.items() if k not in node_only}, strict=strict
+    )
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """``model.*``: where the modal data come from (a table, or the physics of the link)."""
+
+    source: str
+    omega: tuple[float, ...]
+    phi_prime_0: tuple[float, ...]
+    phi_tip: tuple[float, ...]
+    J: float
+    rho: float
+    length: float
+    EI: float
+    J0: float
+    m_p: float
+    J_p: float
+    zeta: float
+
+    @classmethod
+    def from_params(cls, p: Mapping) -> "ModelConfig":
+        return cls(
+            source=p["model.source"],
+            omega=_tuple(p["model.omega"]),
+            phi_prime_0=_tuple(p["model.phi_prime_0"]),
+            phi_tip=_tuple(p["model.phi_tip"]),
+            J=p["model.J"],
+            rho=p["model.rho"],
+            length=p["model.length"],
+            EI=p["model.EI"],
+            J0=p["model.J0"],
+            m_p=p["model.m_p"],
+            J_p=p["model.J_p"],
+            zeta=p["model.zeta"],
+        )
+
+    @property
+    def physical(self) -> PhysicalParams:
+        return PhysicalParams(
+            rho=self.rho,
+            length=self.length,
+            EI=self.EI,
+            J0=self.J0,
+            m_p=self.m_p,
+            J_p=self.J_p,
+            zeta=self.zeta,
+        )
+
+    def modal(self, nmodes: int) -> ModalData:
+        """Modal data with at least ``nmodes`` modes."""
+        if isinstance(nmodes, bool) or not isinstance(nmodes, int) or nmodes < 1:
+            raise ConfigError(f"number of modes must be an integer >= 1; got {nmodes!r}")
+        phys = self.physical
+        if self.source == "physics":
+            return compute_modes(phys, nmodes)
+        J = self.J or phys.total_inertia
+        md = modal_from_table(
+            self.omega, self.phi_prime_0, self.phi_tip, J=J, length=phys.length, zeta=phys.zeta
+        )
+        if md.nmodes < nmodes:
+            raise ConfigError(f"model.omega lists {md.nmodes} modes but {nmodes} are needed")
+        return md.truncated(nmodes)
+
+
+@dataclass(frozen=True)
+class SurfaceConfig:
+    """``surface.*``: the sliding surface, given (Gamma) or placed (poles), and k1, k2."""
+
+    mode: str
+    gamma: tuple[float, ...]
+    poles: tuple[complex, ...]
+    k1: float
+    k2: float
+
+    @classmethod
+    def from_params(cls, p: Mapping) -> "SurfaceConfig":
+        pr, pi = p["surface.poles_real"], p["surface.poles_imag"]
+        if len(pr) != len(pi):
+            raise ConfigError(
+                f"surface.poles_real ({len(pr)} values) and surface.poles_imag ({len(pi)} "
+                "values) must have the same length"
+            )
+        return cls(
+            mode=p["surface.mode"],
+            gamma=_tuple(p["surface.gamma"]),
+            poles=tuple(complex(a, b) for a, b in zip(pr, pi)),
+            k1=p["surface.k1"],
+            k2=p["surface.k2"],
+        )
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """``observer.*``: the free parameters N, L (and optionally G, D, H, T) and their domain."""
+
+    time_domain: str
+    order: int
+    N: tuple[float, ...]
+    L: tuple[float, ...]
+    G: tuple[float, ...]
+    D: tuple[float, ...]
+    H: tuple[float, ...]
+    T: tuple[float, ...]
+
+    @classmethod
+    def from_params(cls, p: Mapping) -> "ObserverConfig":
+        return cls(
+            time_domain=p["observer.time_domain"],
+            order=p["observer.order"],
+            **{k: _tuple(p[f"observer.{k}"]) for k in "NLGDHT"},
+        )
+
+    @property
+    def explicit(self) -> bool:
+        """G, D, H and T are given (not computed from N and L)."""
+        given = [bool(getattr(self, k)) for k in "GDHT"]
+        if any(given) and not all(given):
+            raise ConfigError(
+                "observer.G, observer.D, observer.H and observer.T must be given together (or "
+                "all left empty)"
+            )
+        return all(given)
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """``control.*``: saturation, boundary layer, rate limit (``inf``: none)."""
+
+    u_max: float
+    boundary_layer: float
+    rate_limit: float
+
+    @classmethod
+    def from_params(cls, p: Mapping) -> "ControlConfig":
+        rl = p["control.rate_limit"]
+        return cls(
+            u_max=p["control.u_max"],
+            boundary_layer=p["control.boundary_layer"],
+            rate_limit=rl if rl > 0.0 else float("inf"),
+        )
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """``reference.*``; mode ``topic`` means the node takes theta_d from a topic."""
+
+    mode: str
+    target: float
+    initial: float
+    step_time: float
+    rate: float
+
+    @classmethod
+    def from_params(cls, p: Mapping) -> "ReferenceConfig":
+        return cls(
+            mode=p["reference.mode"],
+            target=p["reference.target"],
+            initial=p["reference.initial"],
+            step_time=p["reference.step_time"],
+            rate=p["reference.rate"],
+        )
+
+
+@dataclass(frozen=True)
+class VerifyConfig:
+    """``verify.*``: the truth model the closed loop is checked against when a design loads."""
+
+    truth_modes: int
+    require_truth_stable: bool
+
+
+@dataclass(frozen=True)
+class JointsConfig:
+    hub: str
+    tip: str
+    command: tuple[str, ...]
+
+    @property
+    def command_index(self) -> int:
+        """The hub's slot in the command array."""
+        if self.hub not in self.command:
+            raise ConfigError(
+                f"joints.command {list(self.command)} must contain the hub joint {self.hub!r}"
+            )
+        return self.command.index(self.hub)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything fo_smc's design and law need (the node-only parameters are elsewhere)."""
+
+    model: ModelConfig
+    design_modes: int
+    rate_hz: float
+    surface: SurfaceConfig
+    observer: ObserverConfig
+    verify: VerifyConfig
+    control: ControlConfig
+    reference: ReferenceConfig
+    joints: JointsConfig
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @classmethod
+    def from_params(cls, params: Mapping, *, strict: bool = True) -> "ControllerConfig":
+        """Validate flat fo_smc parameters against the schema (defaults filled in) once.
+
+        With ``strict`` an unknown name is an error; node-only names (safety, executor, ...)
+        are accepted and left out.
+        """
+        p = _validated(FO_SMC_PARAMS, FO_SMC_NODE_PARAMS, params, strict)
+        return cls(
+            model=ModelConfig.from_params(p),
+            design_modes=p["model.design_modes"],
+            rate_hz=p["rate_hz"],
+            surface=SurfaceConfig.from_params(p),
+            observer=ObserverConfig.from_params(p),
+            verify=VerifyConfig(p["verify.truth_modes"], p["verify.require_truth_stable"]),
+            control=ControlConfig.from_params(p),
+            reference=ReferenceConfig.from_params(p),
+            joints=JointsConfig(p["joints.hub"], p["joints.tip"], _tuple(p["joints.command"])),
+        )
+
+    @classmethod
+    def coerce(cls, cfg: "ControllerConfig | Mapping") -> "ControllerConfig":
+        """A config as it is, or flat parameters validated into one."""
+        return cfg if isinstance(cfg, cls) else cls.from_params(cfg)
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The simulated plant (plant_sim's model, rate, initial state and imperfections)."""
+
+    model: ModelConfig
+    modes: int
+    rate_hz: float
+    initial_state: tuple[float, ...]
+    u_max: float
+    noise_std: tuple[float, float]
+    quantization: float
+    disturbance: float
+    seed: int
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @classmethod
+    def from_params(cls, params: Mapping, *, strict: bool = True) -> "PlantConfig":
+        p = _validated(PLANT_PARAMS, PLANT_NODE_PARAMS, params, strict)
+        return cls(
+            model=ModelConfig.from_params(p),
+            modes=p["model.modes"],
+            rate_hz=p["rate_hz"],
+            initial_state=_tuple(p["initial_state"]),
+            u_max=p["u_max"],
+            noise_std=(p["noise_std"][0], p["noise_std"][1]),
+            quantization=p["quantization"],
+            disturbance=p["disturbance"],
+            seed=p["seed"],
+        )
+
+    @classmethod
+    def coerce(cls, cfg: "PlantConfig | Mapping") -> "PlantConfig":
+        return cfg if isinstance(cfg, cls) else cls.from_params(cfg)
+
+
+@dataclass(frozen=True)
+class RtConfig:
+    """``rt.*``: process-level real-time measures of a node."""
+
+    gc: str
+    priority: int
+    cpus: tuple[int, ...]
+
+    @classmethod
+    def from_params(cls, p: Mapping) -> "RtConfig":
+        return cls(p["rt.gc"], p["rt.priority"], tuple(int(c) for c in p["rt.cpus"] if c >= 0))
+
+
+def safety_config(p: Mapping, dt: float) -> SafetyConfig:
+    """``safety.*`` of fo_smc (watchdog in periods of ``dt``) as a :class:`SafetyConfig`."""
+    lo, hi = p["safety.tip_limits"]
+    hlo, hhi = p["safety.hub_limits"]
+    if not (lo < hi and hlo < hhi):
+        raise ConfigError(
+            f"safety.tip_limits {[lo, hi]} and safety.hub_limits {[hlo, hhi]} must be [min, max] "
+            "with min < max"
+        )
+    return SafetyConfig(
+        watchdog_timeout=p["safety.watchdog_periods"] * dt,
+        reinit_after=p["safety.reinit_after"],
+        safe_torque=p["safety.safe_torque"],
+        max_jump=p["safety.max_jump"],
+        tip_limits=(lo, hi),
+        hub_limits=(hlo, hhi),
+    )

@@ -1,0 +1,101 @@
+"""The closed loop of a design with a (truth) plant: its matrix, spectral radius, the
+saturation gain scan, and the paper's composite matrix (eq. 24)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .observer import FunctionalObserver
+
+__all__ = [
+    "closed_loop_matrix",
+    "spectral_radius",
+    "GAIN_GRID",
+    "GainScan",
+    "gain_reduction_scan",
+    "composite_matrix",
+]
+
+
+def closed_loop_matrix(
+    obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray, gain: float = 1.0
+) -> np.ndarray:
+    """Discrete closed loop of the observer-based controller and a (truth) plant.
+
+    Linear part only (no switching term, no saturation): ``u = gain [1 0] g_hat``,
+    the same torque applied to the plant and fed to the observer. ``gain < 1`` is
+    what a saturated actuator does to the loop (see ``gain_reduction_scan``).
+    """
+    Ky = gain * (obs.G[:1] @ C_t)
+    Ke = gain * obs.D[:1]
+    top = np.hstack([Ad_t + Bd_t @ Ky, Bd_t @ Ke])
+    bot = np.hstack([obs.L @ C_t + obs.H @ Ky, obs.N + obs.H @ Ke])
+    return np.vstack([top, bot])
+
+
+def spectral_radius(M: np.ndarray) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+#: Loop-gain factors of the saturation scan: 0.02 .. 1, log-spaced (a linear command 50x the torque
+#: limit maps to ~0.025).
+GAIN_GRID = tuple(float(g) for g in np.logspace(math.log10(0.02), 0.0, 25))
+
+
+@dataclass(frozen=True)
+class GainScan:
+    """The closed loop's spectral radius ``rho`` at each loop gain of ``gains`` (ascending).
+
+    ``stable_down_to`` is the smallest grid gain g such that the loop is stable for every
+    grid gain in [g, 1] (None if unstable at 1).
+    """
+
+    gains: tuple[float, ...]
+    rho: tuple[float, ...]
+    unstable_gains: tuple[float, ...]
+    stable_down_to: float | None
+
+
+def gain_reduction_scan(
+    obs: FunctionalObserver,
+    Ad_t: np.ndarray,
+    Bd_t: np.ndarray,
+    C_t: np.ndarray,
+    gains: Sequence[float] = GAIN_GRID,
+) -> GainScan:
+    """Spectral radius of the closed loop with the control scaled by each factor in ``gains``.
+
+    A saturation ``sat(u)`` acts on a large command like a gain between 0 and 1
+    (its describing function). A loop stable at gain 1 but unstable for some
+    smaller gain is *conditionally stable*: once the torque saturates it can lock
+    into a saturated oscillation although its linearisation is stable. The
+    full-state SMC with the paper's surface is stable for every gain in (0, 1];
+    an observer-based loop need not be.
+    """
+    gs = [float(g) for g in sorted(gains)]
+    rho = [spectral_radius(closed_loop_matrix(obs, Ad_t, Bd_t, C_t, g)) for g in gs]
+    low = None
+    for g, r in zip(reversed(gs), reversed(rho)):
+        if r >= 1.0:
+            break
+        low = g
+    return GainScan(
+        gains=tuple(gs),
+        rho=tuple(rho),
+        unstable_gains=tuple(g for g, r in zip(gs, rho) if r >= 1.0),
+        stable_down_to=low,
+    )
+
+
+def composite_matrix(
+    A: np.ndarray, B: np.ndarray, F: np.ndarray, obs: FunctionalObserver
+) -> np.ndarray:
+    """The paper's composite A_C = [[A + B[1 0]F, -B[1 0]D], [0, N]] (eq. 24)."""
+    nx, v = A.shape[0], obs.order
+    top = np.hstack([A + B @ F[:1], -B @ obs.D[:1]])
+    bot = np.hstack([np.zeros((v, nx)), obs.N])
+    return np.vstack([top, bot])

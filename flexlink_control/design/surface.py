@@ -1,0 +1,94 @@
+"""The sliding surface sigma = Gamma (x - x_d) and the functional matrix F it defines.
+
+Regular form after Edwards and Spurgeon, "Sliding Mode Control: Theory and Applications",
+1998, ch. 3.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy import signal
+
+from ..errors import DesignError
+from ..validation import check_matrix, check_nonnegative, check_positive
+
+__all__ = ["SlidingSurface", "functional_matrix", "surface_from_poles", "sliding_poles"]
+
+
+@dataclass(frozen=True)
+class SlidingSurface:
+    """sigma = Gamma (x - x_d) with gains k1 > 0 (linear) and k2 >= 0 (switching)."""
+
+    Gamma: np.ndarray
+    k1: float
+    k2: float
+
+    @staticmethod
+    def make(Gamma: Sequence[float], k1: float, k2: float, B: np.ndarray) -> "SlidingSurface":
+        nx = B.shape[0]
+        G = check_matrix("surface.gamma", Gamma, (1, nx), exc=DesignError)
+        k1 = check_positive("surface.k1", k1, exc=DesignError)
+        k2 = check_nonnegative("surface.k2", k2, exc=DesignError)
+        gb = float((G @ B).item())
+        if abs(gb) < 1e-9 * max(1.0, float(np.linalg.norm(G)) * float(np.linalg.norm(B))):
+            raise DesignError(
+                f"surface.gamma gives Gamma B = {gb:.3g}: the sliding surface must satisfy Gamma "
+                "B != 0"
+            )
+        return SlidingSurface(Gamma=G, k1=k1, k2=k2)
+
+    def GB(self, B: np.ndarray) -> float:
+        return float((self.Gamma @ B).item())
+
+
+def functional_matrix(A: np.ndarray, B: np.ndarray, surface: SlidingSurface) -> np.ndarray:
+    """F = [-(Gamma B)^-1 (Gamma A + k1 Gamma); Gamma], shape (2, nstates)."""
+    G = surface.Gamma
+    F1 = -(G @ A + surface.k1 * G) / surface.GB(B)
+    return np.vstack([F1, G])
+
+
+def surface_from_poles(
+    A: np.ndarray, B: np.ndarray, poles: Sequence[complex], k1: float, k2: float
+) -> SlidingSurface:
+    """Sliding surface whose sliding-mode dynamics have the given poles (regular form).
+
+    With an orthogonal ``Tr`` such that ``Tr B = [0; b2]`` the state splits into
+    ``z1`` (nstates - 1) and ``z2`` (1).  On ``sigma = 0`` with
+    ``sigma = S2 (K z1 + z2)`` the reduced dynamics are ``z1' = (A11 - A12 K) z1``,
+    so ``K`` places the ``nstates - 1`` poles, and ``Gamma = [K 1] Tr`` scaled
+    to ``Gamma B = 1``.  Closed-loop eigenvalues of ``A + B F1`` are the poles
+    and ``-k1``.
+    """
+    nx = A.shape[0]
+    p = np.asarray(poles, dtype=complex)
+    if p.size != nx - 1:
+        raise DesignError(
+            f"surface.poles must hold {nx - 1} poles for a model with {nx} states; got {p.size}"
+        )
+    if not np.all(np.isfinite(p)) or np.any(p.real >= 0.0):
+        raise DesignError(f"surface.poles must all have negative real parts; got {p.tolist()}")
+    # Orthogonal transform bringing B to [0 ... 0 b2].
+    Q, _ = np.linalg.qr(np.hstack([B, np.eye(nx)]))
+    Tr = np.roll(Q.T, -1, axis=0)  # last row is along B
+    Ar = Tr @ A @ Tr.T
+    A11, A12 = Ar[:-1, :-1], Ar[:-1, -1:]
+    try:
+        K = signal.place_poles(A11, A12, p).gain_matrix
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise DesignError(f"surface.poles cannot be placed: {exc}") from None
+    Gamma = np.hstack([K, np.ones((1, 1))]) @ Tr
+    Gamma = Gamma / float((Gamma @ B).item())
+    return SlidingSurface.make(Gamma, k1, k2, B)
+
+
+def sliding_poles(A: np.ndarray, B: np.ndarray, surface: SlidingSurface) -> np.ndarray:
+    """Eigenvalues of the ideal closed loop A + B F1 without -k1 (sorted by real part)."""
+    F = functional_matrix(A, B, surface)
+    ev = np.linalg.eigvals(A + B @ F[:1])
+    i = int(np.argmin(np.abs(ev + surface.k1)))
+    ev = np.delete(ev, i)
+    return ev[np.argsort(-ev.real)]

@@ -1,0 +1,525 @@
+"""The parameter schemas of the nodes: the single source of truth for names, types, defaults,
+units, allowed values and read-only flags.
+
+``FO_SMC_PARAMS`` and ``PLANT_PARAMS`` describe the design and the plant (the offline tools read
+them from the same YAML files as the nodes); ``FO_SMC_NODE_PARAMS`` and ``PLANT_NODE_PARAMS`` are
+what only the nodes use (executor, safety, real time, statistics). The README's parameter tables
+are generated from these lists (scripts/param_docs.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+from . import paper
+from .params import ParamSpec, bounds
+
+__all__ = [
+    "MODEL_PARAMS",
+    "FO_SMC_PARAMS",
+    "PLANT_PARAMS",
+    "FO_SMC_NODE_PARAMS",
+    "PLANT_NODE_PARAMS",
+    "RT_PARAMS",
+    "DEFAULT_N",
+    "DEFAULT_L",
+]
+
+#: Shorthands for the allowed ranges below.
+POSITIVE = bounds(0.0, None, lo_open=True)
+NONNEGATIVE = bounds(0.0)
+ANGLE = bounds(-1000.0, 1000.0)  # rad: a generous bound that still catches an absurd magnitude
+MATRIX = bounds(-1e6, 1e6)  # elements of N, L, G, D, H, T and Gamma
+
+#: The modal description shared by the controller (design model) and the plant (truth).
+MODEL_PARAMS = [
+    ParamSpec(
+        "model.source",
+        "table",
+        "Modal source: 'table' (omega, phi_prime_0, phi_tip given) or 'physics' (computed from "
+        "rho, length, EI, J0, m_p, J_p)",
+        read_only=True,
+        choices=("table", "physics"),
+    ),
+    ParamSpec(
+        "model.omega",
+        list(paper.TABLE1["omega"]),
+        "Natural frequencies, table source (paper Table 1)",
+        "rad/s",
+        True,
+        **bounds(0.0, 1e5, lo_open=True),
+    ),
+    ParamSpec(
+        "model.phi_prime_0",
+        list(paper.TABLE1["phi_prime_0"]),
+        "Mode slopes at the hub phi_i'(0), table source (paper Table 1)",
+        "1/(m sqrt(kg))",
+        True,
+        **MATRIX,
+    ),
+    ParamSpec(
+        "model.phi_tip",
+        list(paper.TABLE1["phi_tip"]),
+        "Mode values at the tip phi_i(l), table source (paper Table 1)",
+        "1/sqrt(kg)",
+        True,
+        **MATRIX,
+    ),
+    ParamSpec(
+        "model.J",
+        0.0,
+        "Total inertia J for the table source; 0 computes J0 + rho l^3/3 + J_p + m_p l^2",
+        "kg m^2",
+        True,
+        **bounds(0.0, 1e4),
+    ),
+    ParamSpec(
+        "model.rho",
+        paper.PHYSICAL["rho"],
+        "Linear mass density",
+        "kg/m",
+        True,
+        **bounds(0.0, 1e4, lo_open=True),
+    ),
+    ParamSpec(
+        "model.length",
+        paper.PHYSICAL["length"],
+        "Link length l",
+        "m",
+        True,
+        **bounds(0.0, 100.0, lo_open=True),
+    ),
+    ParamSpec(
+        "model.EI",
+        paper.PHYSICAL["EI"],
+        "Flexural rigidity",
+        "N m^2",
+        True,
+        **bounds(0.0, 1e9, lo_open=True),
+    ),
+    ParamSpec("model.J0", paper.PHYSICAL["J0"], "Hub inertia", "kg m^2", True, **bounds(0.0, 1e4)),
+    ParamSpec("model.m_p", 0.0, "Payload mass", "kg", True, **bounds(0.0, 1e4)),
+    ParamSpec("model.J_p", 0.0, "Payload inertia", "kg m^2", True, **bounds(0.0, 1e4)),
+    ParamSpec(
+        "model.zeta", paper.PHYSICAL["zeta"], "Modal damping ratio", "-", True, **bounds(0.0, 1.0)
+    ),
+]
+
+#: The shipped FO-SMC design: the paper's Gamma, k1, k2 with an order-4
+#: discrete observer whose free parameters (N, L) were found by
+#: ``flexlink tune`` (see docs/design.md).
+DEFAULT_N = [
+    -83.66801552646811,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    -18.39770965787501,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    -13.491130108623912,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    -65.95057702289954,
+]
+DEFAULT_L = [
+    0.1658026047142762,
+    4.5681982543766555,
+    -0.008198579113557437,
+    0.4616359550816177,
+    0.03240303501286959,
+    -1.4647472522243912,
+    0.08204772936110732,
+    4.521490636792222,
+]
+
+FO_SMC_PARAMS = MODEL_PARAMS + [
+    ParamSpec(
+        "model.design_modes",
+        2,
+        "Number of modes of the design model (the paper uses 2)",
+        "",
+        True,
+        **bounds(1, 10),
+    ),
+    ParamSpec(
+        "rate_hz",
+        1000.0,
+        "Control rate the observer is discretised for; measurements should arrive at this rate",
+        "Hz",
+        True,
+        **bounds(1.0, 1e5),
+    ),
+    ParamSpec(
+        "surface.mode",
+        "given",
+        "'given' (surface.gamma) or 'poles' (surface.poles_real/imag placed in regular form)",
+        "",
+        True,
+        choices=("given", "poles"),
+    ),
+    ParamSpec(
+        "surface.gamma",
+        list(paper.TABLE2["gamma"]),
+        "Sliding surface Gamma (paper Table 2)",
+        "",
+        False,
+        **MATRIX,
+    ),
+    ParamSpec(
+        "surface.poles_real",
+        [-10.0, -20.0, -20.0, -40.0, -40.0],
+        "Real parts of the sliding-mode poles (surface.mode = poles)",
+        "1/s",
+        False,
+        **bounds(-1e4, 0.0, hi_open=True),
+    ),
+    ParamSpec(
+        "surface.poles_imag",
+        [0.0, 20.0, -20.0, 50.0, -50.0],
+        "Imaginary parts of the sliding-mode poles",
+        "rad/s",
+        False,
+        **bounds(-1e4, 1e4),
+    ),
+    ParamSpec(
+        "surface.k1",
+        paper.TABLE2["k1"],
+        "Linear reaching gain k1 (paper Table 2)",
+        "1/s",
+        False,
+        **bounds(0.0, 1e4, lo_open=True),
+    ),
+    ParamSpec(
+        "surface.k2",
+        paper.TABLE2["k2"],
+        "Switching gain k2 (paper Table 2)",
+        "",
+        False,
+        **bounds(0.0, 1e3),
+    ),
+    ParamSpec(
+        "observer.time_domain",
+        "continuous",
+        "'continuous' (N Hurwitz in 1/s, discretised by ZOH at rate_hz) or 'discrete' (N Schur, "
+        "for rate_hz only)",
+        "",
+        True,
+        choices=("continuous", "discrete"),
+    ),
+    ParamSpec("observer.order", 4, "Observer order v", "", True, **bounds(1, 40)),
+    ParamSpec(
+        "observer.N",
+        DEFAULT_N,
+        "Observer matrix N (v x v, row-major; 1/s when continuous)",
+        "",
+        False,
+        **MATRIX,
+    ),
+    ParamSpec("observer.L", DEFAULT_L, "Observer gain L (v x 2, row-major)", "", False, **MATRIX),
+    ParamSpec("observer.G", [], "G (2 x 2); empty: computed from N and L", "", True, **MATRIX),
+    ParamSpec("observer.D", [], "D (2 x v); empty: computed from N and L", "", True, **MATRIX),
+    ParamSpec("observer.H", [], "H (v x 1); empty: computed as T B", "", True, **MATRIX),
+    ParamSpec(
+        "observer.T", [], "T (v x 2n+2); empty: solved from T A - N T = L C", "", True, **MATRIX
+    ),
+    ParamSpec(
+        "verify.truth_modes",
+        5,
+        "Modes of the truth model the closed loop is checked against when the design loads (0: "
+        "skip)",
+        "",
+        True,
+        **bounds(0, 20),
+    ),
+    ParamSpec(
+        "verify.require_truth_stable",
+        True,
+        "Refuse a design whose linear closed loop with the truth model is not stable",
+        "",
+        True,
+    ),
+    ParamSpec(
+        "control.u_max",
+        paper.U_MAX,
+        "Torque saturation (paper: within +-0.5 N m)",
+        "N m",
+        True,
+        **bounds(0.0, 1e4, lo_open=True),
+    ),
+    ParamSpec(
+        "control.boundary_layer",
+        0.0,
+        "Boundary layer phi of sat(sigma/phi); 0 uses sgn(sigma)",
+        "",
+        False,
+        **bounds(0.0, 1e3),
+    ),
+    ParamSpec(
+        "control.rate_limit",
+        0.0,
+        "Largest torque change per sample; 0 for none",
+        "N m/sample",
+        False,
+        **bounds(0.0, 1e4),
+    ),
+    ParamSpec(
+        "reference.mode",
+        "regulation",
+        "Reference: regulation | tracking | step | ramp | topic",
+        "",
+        choices=("regulation", "tracking", "step", "ramp", "topic"),
+    ),
+    ParamSpec("reference.target", paper.TARGET, "Target angle (paper: pi/4)", "rad", **ANGLE),
+    ParamSpec("reference.initial", 0.0, "Initial angle for step and ramp", "rad", **ANGLE),
+    ParamSpec("reference.step_time", 0.0, "Time of the step", "s", **bounds(0.0, 1e6)),
+    ParamSpec("reference.rate", 0.5, "Ramp rate", "rad/s", **bounds(-100.0, 100.0)),
+    ParamSpec(
+        "joints.hub",
+        "hub",
+        "Joint name of the clamped (hub) angle theta_c in JointState",
+        "",
+        True,
+        nonempty=True,
+    ),
+    ParamSpec(
+        "joints.tip",
+        "tip",
+        "Joint name of the tip angle theta_t in JointState",
+        "",
+        True,
+        nonempty=True,
+    ),
+    ParamSpec(
+        "joints.command",
+        ["hub"],
+        "Joint names of the command array (the hub torque goes in the hub's slot, 0 elsewhere)",
+        "",
+        True,
+        nonempty=True,
+    ),
+]
+
+PLANT_PARAMS = MODEL_PARAMS + [
+    ParamSpec(
+        "model.modes", 5, "Number of simulated modes (truth model)", "", True, **bounds(1, 20)
+    ),
+    ParamSpec("rate_hz", 1000.0, "Simulation and publishing rate", "Hz", True, **bounds(1.0, 1e5)),
+    ParamSpec(
+        "timing",
+        "realtime",
+        "'realtime' (wall clock, latest command held) or 'lockstep' (wait for the answer to each "
+        "measurement, publish /clock)",
+        "",
+        True,
+        choices=("realtime", "lockstep"),
+    ),
+    ParamSpec(
+        "initial_state",
+        list(paper.X0),
+        "Initial state X(0) = [theta, p_1..p_n, theta', p_1'..p_n'] (paper), zero-padded",
+        "rad, rad/s",
+        True,
+        **ANGLE,
+    ),
+    ParamSpec(
+        "u_max",
+        paper.U_MAX,
+        "Actuator torque saturation",
+        "N m",
+        True,
+        **bounds(0.0, 1e4, lo_open=True),
+    ),
+    ParamSpec(
+        "noise_std",
+        [0.0, 0.0],
+        "Measurement noise standard deviation on theta_c, theta_t",
+        "rad",
+        True,
+        **bounds(0.0, 10.0),
+        length=2,
+    ),
+    ParamSpec(
+        "quantization", 0.0, "Encoder resolution (0: none)", "rad", True, **bounds(0.0, 1.0)
+    ),
+    ParamSpec("disturbance", 0.0, "Constant disturbance torque", "N m", True, **bounds(-1e4, 1e4)),
+    ParamSpec("seed", 0, "Seed of the measurement noise", "", True, **bounds(0, 2**32 - 1)),
+    ParamSpec(
+        "duration",
+        0.0,
+        "Stop after this much simulated time (0: run until stopped)",
+        "s",
+        True,
+        **bounds(0.0, 1e6),
+    ),
+    ParamSpec(
+        "lockstep_timeout",
+        5.0,
+        "Lockstep: give up waiting for a command after this long (wall clock)",
+        "s",
+        True,
+        **bounds(0.0, 3600.0, lo_open=True),
+    ),
+    ParamSpec("joints.hub", "hub", "Joint name of theta_c", "", True, nonempty=True),
+    ParamSpec("joints.tip", "tip", "Joint name of theta_t", "", True, nonempty=True),
+]
+
+
+#: Process-level real-time settings, the same for both nodes.
+RT_PARAMS = [
+    ParamSpec(
+        "rt.gc",
+        "freeze",
+        "'freeze': no cyclic garbage collection in the loop (default); 'default': Python's "
+        "collector",
+        "",
+        True,
+        choices=("freeze", "default"),
+    ),
+    ParamSpec(
+        "rt.priority",
+        0,
+        "SCHED_FIFO priority for the process (0: normal scheduling; needs CAP_SYS_NICE)",
+        "",
+        True,
+        **bounds(0, 99),
+    ),
+    ParamSpec(
+        "rt.cpus",
+        [-1.0],
+        "CPUs to pin the process to; [-1] for no pinning (default)",
+        "",
+        True,
+        **bounds(-1.0, 4096.0),
+    ),
+]
+
+#: Parameters of the fo_smc node that are not part of the design (executor, safety, real time).
+FO_SMC_NODE_PARAMS = [
+    ParamSpec(
+        "autostart",
+        True,
+        "Configure and activate at start-up (a plain ros2 run just works)",
+        "",
+        True,
+    ),
+    ParamSpec(
+        "executor",
+        "single",
+        "'single' (SingleThreadedExecutor: locks onto one /joint_states publisher by its GID) or "
+        "'events' (rclpy.experimental.EventsExecutor: lower latency, no publisher identity; "
+        "refuses measurements while /joint_states has more than one publisher)",
+        "",
+        True,
+        choices=("events", "single"),
+    ),
+    ParamSpec("publish_signals", True, "Publish ~/signals for recording and plotting", "", True),
+    ParamSpec(
+        "safety.watchdog_periods",
+        10,
+        "Command the safe torque when no valid measurement arrived for this many control periods",
+        "periods",
+        True,
+        **bounds(1, 100000),
+    ),
+    ParamSpec(
+        "safety.reinit_after",
+        0.1,
+        "After a watchdog trip, restart the observer from the rest state only if the gap was "
+        "longer than this",
+        "s",
+        True,
+        **bounds(0.0, 3600.0),
+    ),
+    ParamSpec(
+        "safety.safe_torque",
+        0.0,
+        "Torque commanded by the watchdog, a safe stop and deactivation",
+        "N m",
+        True,
+        **bounds(-1e4, 1e4),
+    ),
+    ParamSpec(
+        "safety.max_jump",
+        0.5,
+        "Reject a measurement that moved more than this since the previous one",
+        "rad",
+        True,
+        **bounds(0.0, 1000.0, lo_open=True),
+    ),
+    ParamSpec(
+        "safety.tip_limits",
+        [-math.pi, math.pi],
+        "Safe stop (latched until re-activation) when theta_t leaves [min, max]",
+        "rad",
+        True,
+        **ANGLE,
+        length=2,
+    ),
+    ParamSpec(
+        "safety.hub_limits",
+        [-1000.0, 1000.0],
+        "Safe stop when theta_c leaves [min, max] (default: effectively none)",
+        "rad",
+        True,
+        **ANGLE,
+        length=2,
+    ),
+    *RT_PARAMS,
+    ParamSpec(
+        "diagnostics_period",
+        1.0,
+        "Period of /diagnostics (also published on every change)",
+        "s",
+        True,
+        **bounds(0.0, 3600.0, lo_open=True),
+    ),
+]
+
+#: Parameters of the plant_sim node that are not part of the plant model.
+PLANT_NODE_PARAMS = [
+    ParamSpec(
+        "executor", "events", "'events' or 'single'", "", True, choices=("events", "single")
+    ),
+    *RT_PARAMS,
+    ParamSpec(
+        "stats_file", "", "Write loop statistics as JSON here at exit ('' for none)", "", True
+    ),
+    ParamSpec(
+        "latency_file",
+        "",
+        "Write per-sample publish times and command latencies (.npz) here at exit ('' for none)",
+        "",
+        True,
+    ),
+    ParamSpec(
+        "command_timeout",
+        0.0,
+        "Apply zero torque when no command arrived for this long, as a safe driver does (0: hold "
+        "the last command forever, as a JointGroupEffortController)",
+        "s",
+        True,
+        **bounds(0.0, 3600.0),
+    ),
+    ParamSpec(
+        "wait_for_controller",
+        10.0,
+        "Wait up to this long for a controller on /effort_controller/commands before starting (0: "
+        "start at once)",
+        "s",
+        True,
+        **bounds(0.0, 3600.0),
+    ),
+    ParamSpec(
+        "min_subscribers",
+        1,
+        "Start only when /joint_states has this many subscribers (controller plus recorders)",
+        "",
+        True,
+        **bounds(0, 1000),
+    ),
+]
