@@ -16,24 +16,22 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from flexlink_control.assembly import build_controller, build_design, build_reference  # noqa: E402
-from flexlink_control.loader import build_plant  # noqa: E402
-from flexlink_control.params import load_params_file  # noqa: E402
+from flexlink_control.loader import Setup, controller_params, plant_params  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results"
 
 
 def configs():
-    c = load_params_file(ROOT / "config/fo_smc.yaml", "fo_smc")
-    p = load_params_file(ROOT / "config/plant_sim.yaml", "plant_sim")
-    return c, p
+    return controller_params(ROOT / "config/fo_smc.yaml"), plant_params(
+        ROOT / "config/plant_sim.yaml"
+    )
 
 
 def shipped(mode="regulation"):
-    c, p = configs()
-    c["reference.mode"] = mode
-    d = build_design(c)
-    return d, build_controller(d, c), build_plant(p), build_reference(c)
+    s = Setup.from_files(
+        ROOT / "config/fo_smc.yaml", ROOT / "config/plant_sim.yaml", scenario=mode
+    )
+    return s.design, s.controller, s.plant, s.reference
 
 
 def stats_us(samples_s) -> dict:

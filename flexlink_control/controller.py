@@ -14,8 +14,9 @@ with ``x_d = [theta_d, 0.., theta_d', 0..]``.  ``sgn`` may be replaced by the
 boundary layer ``sat(sigma/phi)``.  The observer always receives the torque
 that was actually applied.
 
-The per-sample path does no allocation beyond Python floats: one 2-D dot
-product into a preallocated buffer and scalar arithmetic.
+The per-sample path allocates no arrays: one 2-D dot product into a preallocated buffer,
+scalar arithmetic, and the small :class:`StepResult` record it returns (a few Python floats;
+the fused offline loop calls :meth:`FOSMC.law` and avoids even that).
 """
 
 from __future__ import annotations

@@ -272,10 +272,10 @@ def _bc_matrices(b: np.ndarray, p: PhysicalParams) -> np.ndarray:
 
 
 def _roots(params: PhysicalParams, n: int) -> np.ndarray:
-    """The first n positive roots: sign changes on a grid of pi/(100 l), refined by Brent.
+    """The first n positive roots: sign changes on a grid of step 0.01 / l, refined by Brent.
 
-    Consecutive roots of this self-adjoint problem are about pi/l apart (at
-    least pi/(2 l) in every case tested, docs/model.md), so a grid 100 times
+    Consecutive roots of this self-adjoint problem are about pi/l apart (at least pi/(2 l) in
+    the cases of test_model.py: bare link, hub inertia, payload), so a grid more than 150 times
     finer cannot step over a pair of them.
     """
     L = params.length

@@ -137,24 +137,38 @@ class Plant:
         """The next n measurement-noise pairs (n x 2), as n calls of measure() would draw them."""
         return self._rng.standard_normal((int(n), 2)) * self.noise_std
 
+    @property
+    def noisy(self) -> bool:
+        return bool(self.noise_std[0] > 0.0 or self.noise_std[1] > 0.0)
+
+    def quantize(self, y: float) -> float:
+        """An angle as the encoder reports it (``quantization`` 0: unchanged)."""
+        q = self.quantization
+        return q * round(y / q) if q > 0.0 else y
+
+    def saturate(self, u: float) -> float:
+        """The torque the actuator applies for a command ``u``."""
+        um = self.u_max
+        return um if u > um else (-um if u < -um else float(u))
+
+    def load_state(self, x: np.ndarray, samples: int) -> None:
+        """Set the state after ``samples`` more samples were simulated elsewhere (fused loop)."""
+        self.x[:] = x
+        self.k += int(samples)
+
     def measure(self) -> tuple[float, float]:
         """theta_c, theta_t at the current sample (noise and quantisation applied)."""
         yc = float(self._c0 @ self.x)
         yt = float(self._c1 @ self.x)
-        if self.noise_std[0] > 0.0 or self.noise_std[1] > 0.0:
+        if self.noisy:
             nz = self._rng.standard_normal(2) * self.noise_std
             yc += float(nz[0])
             yt += float(nz[1])
-        q = self.quantization
-        if q > 0.0:
-            yc = q * round(yc / q)
-            yt = q * round(yt / q)
-        return yc, yt
+        return self.quantize(yc), self.quantize(yt)
 
     def step(self, u: float) -> float:
         """Advance one sample with torque u held; returns the torque applied (saturated)."""
-        um = self.u_max
-        ua = um if u > um else (-um if u < -um else float(u))
+        ua = self.saturate(u)
         np.dot(self.Ad, self.x, out=self._xn)
         self._xn += self._b * (ua + self.disturbance)
         self.x, self._xn = self._xn, self.x

@@ -130,11 +130,11 @@ def run_closed_loop_fast(
     z[:nx] = plant.x
     controller.reset()
     r = np.empty(5)
-    noisy = bool(plant.noise_std[0] > 0.0 or plant.noise_std[1] > 0.0)
+    noisy = plant.noisy
     noise = plant.noise_samples(n).tolist() if noisy else None
-    q = plant.quantization
+    quantize = plant.quantize if plant.quantization > 0.0 else None
+    saturate = plant.saturate
     dist = plant.disturbance
-    um_plant = plant.u_max
     law = controller.law
     refs = [reference(k * dt) for k in range(n)]
     names = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
@@ -148,9 +148,9 @@ def run_closed_loop_fast(
         if noisy:
             yc += noise[k][0]
             yt += noise[k][1]
-        if q > 0.0:
-            yc = q * round(yc / q)
-            yt = q * round(yt / q)
+        if quantize is not None:
+            yc = quantize(yc)
+            yt = quantize(yt)
         if k == 0:  # the controller's own start (least-deflection rest state)
             z[nx:m] = controller.initial_eta((yc, yt))
             de0, de1 = (o.D @ z[nx:m]).tolist()
@@ -158,7 +158,7 @@ def run_closed_loop_fast(
         u, ua, sigma = law(
             g00 * yc + g01 * yt + de0, g10 * yc + g11 * yt + de1, th_d, dth_d, ddth_d
         )
-        up = um_plant if ua > um_plant else (-um_plant if ua < -um_plant else ua)
+        up = saturate(ua)
         th_l[k] = th
         yc_l[k] = yc
         yt_l[k] = yt
@@ -176,8 +176,7 @@ def run_closed_loop_fast(
         if up != ua or dist != 0.0:
             z2[:nx] += Bd * (up + dist - ua)
         z, z2 = z2, z
-    plant.x[:] = z[:nx]
-    plant.k += n
+    plant.load_state(z[:nx], n)
     t = np.arange(n) * dt
     return Trajectory(t=t, **{k: np.asarray(val) for k, val in cols.items()})
 

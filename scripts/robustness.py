@@ -17,24 +17,23 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flexlink_control.assembly import build_controller, build_design, build_reference  # noqa: E402
 from flexlink_control.design import closed_loop_matrix, spectral_radius  # noqa: E402
-from flexlink_control.loader import build_plant  # noqa: E402
-from flexlink_control.params import load_params_file  # noqa: E402
-from flexlink_control.simulate import metrics, run_closed_loop  # noqa: E402
+from flexlink_control.loader import Setup, plant_params  # noqa: E402
+from flexlink_control.simulate import metrics  # noqa: E402
 
 
 def row(label, plant_over, mode="regulation", duration=None):
-    c = load_params_file(ROOT / "config/fo_smc.yaml", "fo_smc")
-    p = load_params_file(ROOT / "config/plant_sim.yaml", "plant_sim")
-    c["reference.mode"] = mode
-    p.update(plant_over)
-    d = build_design(c)
-    plant = build_plant(p)
+    s = Setup.from_files(
+        ROOT / "config/fo_smc.yaml",
+        ROOT / "config/plant_sim.yaml",
+        scenario=mode,
+        plant_overrides=plant_over,
+    )
+    plant = s.plant
     A, B = plant.ss.discretize(plant.dt)
-    rho = spectral_radius(closed_loop_matrix(d.observer, A, B, plant.ss.C))
+    rho = spectral_radius(closed_loop_matrix(s.design.observer, A, B, plant.ss.C))
     dur = duration or (5.0 if mode == "regulation" else 7.0)
-    tr = run_closed_loop(build_controller(d, c), plant, build_reference(c), dur)
+    tr = s.run(dur)
     m = metrics(tr)
     late = tr.t >= dur - 2.0
     err = tr.tip_true[late] - tr.theta_d[late]
@@ -46,8 +45,7 @@ def row(label, plant_over, mode="regulation", duration=None):
 
 
 def main() -> None:
-    c = load_params_file(ROOT / "config/plant_sim.yaml", "plant_sim")
-    om = c["model.omega"]
+    om = plant_params(ROOT / "config/plant_sim.yaml")["model.omega"]
     print(
         "| plant change | scenario | spectral radius (linear) | settles < 1 mrad at [s] | RMS tip "
         "error, last 2 s [mrad] | torque std, last 2 s [N m] | overshoot [mrad] |"

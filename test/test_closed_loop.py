@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from flexlink_control.assembly import build_controller, build_design, build_reference
-from flexlink_control.loader import build_plant
+from flexlink_control.loader import Setup, build_plant
 from flexlink_control.params import load_params_file
 from flexlink_control.resources import config_path
 from flexlink_control.simulate import metrics, run_closed_loop
@@ -26,12 +26,8 @@ def _cfg():
 
 
 def run(mode, duration, plant_over=None, ctrl_over=None):
-    c, p = _cfg()
-    c["reference.mode"] = mode
-    c.update(ctrl_over or {})
-    p.update(plant_over or {})
-    d = build_design(c)
-    tr = run_closed_loop(build_controller(d, c), build_plant(p), build_reference(c), duration)
+    s = Setup.from_files(scenario=mode, controller_overrides=ctrl_over, plant_overrides=plant_over)
+    tr = s.run(duration)
     return tr, metrics(tr)
 
 

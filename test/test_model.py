@@ -55,11 +55,14 @@ def test_paper_mode_shape_values_review():
 
 
 def test_table1_mode_shapes_disagree_with_model():
-    # phi'(0)/phi(l) does not depend on normalisation: mode 1 is -2.90 by the model, 102 in Table
-    # 1.
+    # phi'(0)/phi(l) does not depend on normalisation: mode 1 is -2.90 by the model, 102.1 in
+    # Table 1 as printed (32.8184 / 0.3214, docs/paper.md).
     md = compute_modes(PAPER, 1)
-    assert md.phi_prime_0[0] / md.phi_tip[0] == pytest.approx(-2.90, abs=0.01)
-    assert 32.8184 / 0.3214 == pytest.approx(102.1, abs=0.1)
+    model_ratio = md.phi_prime_0[0] / md.phi_tip[0]
+    table_ratio = paper.TABLE1["phi_prime_0"][0] / paper.TABLE1["phi_tip"][0]
+    assert model_ratio == pytest.approx(-2.90, abs=0.01)
+    assert table_ratio == pytest.approx(102.1, abs=0.1)
+    assert abs(table_ratio / model_ratio) > 30  # not a normalisation or sign convention
 
 
 def test_clamped_free_limit():

@@ -118,11 +118,15 @@ def test_other_joints_on_joint_states_ignored(tmp_path):
             drv.close()
     # Apart from the watchdog's zeros (after the stream, or during a stall of this test's own
     # Python loop), every command answers one hub/tip measurement: none answers the gripper.
+    # The measurements are identical, so the law's sequence is a fresh start's whatever was lost:
+    # a controller stalled for longer than its KEEP_LAST(100) queue (50 ms of both streams here)
+    # drops the oldest samples by design (test_bags.py); at most 5 % may go that way.
     expected = expected_commands(300, (0.4, 0.4))
     assert 0.0 not in expected
     law = [m.data[0] for m in drv.msgs["cmd"] if m.data[0] != 0.0]
-    np.testing.assert_allclose(law, expected, rtol=0, atol=1e-12)
-    assert v["steps"] == "300"
+    assert 0.95 * 300 <= len(law) <= 300, len(law)
+    np.testing.assert_allclose(law, expected[: len(law)], rtol=0, atol=1e-12)
+    assert v["steps"] == str(len(law))
     assert all(v[k] == "0" for k in v if k.startswith("rejected_")), v
 
 

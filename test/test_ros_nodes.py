@@ -15,10 +15,8 @@ rclpy = pytest.importorskip("rclpy")
 
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from flexlink_control.assembly import build_controller, build_design, build_reference  # noqa: E402
-from flexlink_control.loader import build_plant  # noqa: E402
+from flexlink_control.loader import Setup  # noqa: E402
 from flexlink_control.params import load_params_file  # noqa: E402
-from flexlink_control.simulate import run_closed_loop  # noqa: E402
 
 from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
 
@@ -79,10 +77,7 @@ def test_lockstep_reproduces_offline(tmp_path):
     st = json.loads(stats.read_text())
     assert st["measurements"] == n and st["commands"] == n and st["late_commands"] == 0
     # The same computation offline.
-    c = load_params_file(CONFIG / "fo_smc.yaml", "fo_smc")
-    p = load_params_file(CONFIG / "plant_sim.yaml", "plant_sim")
-    d = build_design(c)
-    tr = run_closed_loop(build_controller(d, c), build_plant(p), build_reference(c), duration)
+    tr = Setup.from_files(CONFIG / "fo_smc.yaml", CONFIG / "plant_sim.yaml").run(duration)
     gt = probe.msgs["gt"][:n]
     sig = probe.msgs["sig"][:n]
     ks = [round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) / 1e6) for m in gt]

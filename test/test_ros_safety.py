@@ -106,11 +106,9 @@ class Driver(Probe):
 
 def expected_commands(n, y):
     """The offline law from a fresh start on n identical measurements (regulation to pi/4)."""
-    from flexlink_control.assembly import build_controller, build_design
-    from flexlink_control.params import load_params_file
+    from flexlink_control.loader import Setup
 
-    c = load_params_file(CONFIG / "fo_smc.yaml", "fo_smc")
-    ctrl = build_controller(build_design(c), c)
+    ctrl = Setup.from_files(CONFIG / "fo_smc.yaml").controller
     return [ctrl.step(y[0], y[1], math.pi / 4).u_applied for _ in range(n)]
 
 
@@ -396,11 +394,9 @@ def test_reference_from_topic(tmp_path):
             assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 100, 5)
         finally:
             drv.close()
-    from flexlink_control.assembly import build_controller, build_design
-    from flexlink_control.params import load_params_file
+    from flexlink_control.loader import Setup
 
-    c = load_params_file(CONFIG / "fo_smc.yaml", "fo_smc")
-    ctrl = build_controller(build_design(c), c)
+    ctrl = Setup.from_files(CONFIG / "fo_smc.yaml").controller
     expected = [ctrl.step(0.4, 0.4, 0.5).u_applied for _ in range(100)]
     np.testing.assert_allclose(
         [m.data[0] for m in drv.msgs["cmd"][:100]], expected, rtol=0, atol=1e-12

@@ -5,23 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexlink_control.assembly import build_controller, build_design, build_reference
-from flexlink_control.loader import build_plant
-from flexlink_control.params import load_params_file
-from flexlink_control.resources import config_path
+from flexlink_control.loader import Setup
 from flexlink_control.simulate import run_closed_loop, run_closed_loop_fast
 
 
 def _pair(mode, plant_over=None, ctrl_over=None):
     out = []
     for _ in range(2):
-        c = load_params_file(config_path("fo_smc.yaml"), "fo_smc")
-        p = load_params_file(config_path("plant_sim.yaml"), "plant_sim")
-        c["reference.mode"] = mode
-        c.update(ctrl_over or {})
-        p.update(plant_over or {})
-        d = build_design(c)
-        out.append((build_controller(d, c), build_plant(p), build_reference(c)))
+        s = Setup.from_files(
+            scenario=mode, controller_overrides=ctrl_over, plant_overrides=plant_over
+        )
+        out.append((s.controller, s.plant, s.reference))
     return out
 
 
