@@ -34,6 +34,7 @@ fo_smc:
     verify:
       truth_modes: 5
       require_truth_stable: true
+      require_delay_stable: true   # also with the command one period late (transport delay)
     control:
       u_max: 0.5
       boundary_layer: 0.0

@@ -22,8 +22,16 @@ plant_sim:
     initial_state: [0.39269908169872414, 0.001, 0.002, 0.002, 0.002, 0.001, 0.0, 0.0001, 0.0002, 0.0002, 0.0003, 0.0002]
     u_max: 0.5
     noise_std: [0.0, 0.0]
-    quantization: 0.0
-    disturbance: 0.0
+    quantization: [0.0, 0.0]   # encoder resolution of theta_c, theta_t [rad]
+    disturbance: 0.0           # d0 + a sin(2 pi f t) on the hub [N m]
+    disturbance_amplitude: 0.0
+    disturbance_frequency: 0.0 # [Hz]
+    friction:                  # on the hub: viscous w + coulomb sgn(w), breakaway stiction
+      coulomb: 0.0
+      viscous: 0.0
+      stiction: 0.0
+    delay: 0.0                 # input delay [samples] (offline and lockstep)
+    substeps: 20               # per period, for Coulomb friction and delays
     seed: 0
     duration: 0.0              # 0: run until stopped
     joints:

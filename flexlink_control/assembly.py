@@ -27,6 +27,7 @@ from .design import (
     closed_loop_matrix,
     composite_matrix,
     darouach_order_q,
+    delayed_closed_loop_matrix,
     functional_matrix,
     gain_reduction_scan,
     observer_from_free,
@@ -77,6 +78,7 @@ class Design:
     sliding_poles: np.ndarray
     darouach: DarouachTest
     gain_scan: GainScan  # closed loop (truth if checked) with the control scaled by 0.02..1
+    rho_delay: float  # spectral radius (truth if checked) with the command one period late
 
     @property
     def GB(self) -> float:
@@ -141,6 +143,7 @@ class Design:
             "spectral_radius_design": self.rho_design,
             "spectral_radius_truth": self.rho_truth,
             "truth_modes": self.truth_modes,
+            "spectral_radius_one_sample_delay": self.rho_delay,
             "decay_rate_truth_per_s": (math.log(self.rho_truth) / self.dt)
             if self.rho_truth
             else None,
@@ -264,6 +267,13 @@ def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = 
             )
     else:
         truth = (Ad, Bd, dm.C)
+    rho_delay = spectral_radius(delayed_closed_loop_matrix(obs, *truth))
+    if cfg.verify.require_delay_stable and not rho_delay < 1.0 and check_truth is not False:
+        raise DesignError(
+            f"the closed loop is unstable when the command reaches the plant one period late "
+            f"(spectral radius {rho_delay:.6g} >= 1): a realtime loop has such a transport delay; "
+            "re-tune the observer, or set verify.require_delay_stable: false to accept it"
+        )
     # The paper's composite matrix (continuous, with a continuous N = log(Nd)/dt).
     Nc = np.real(linalg.logm(obs.N)) / dt
     cont = FunctionalObserver(Nc, obs.L, obs.H, obs.G, obs.D, obs.T, None)
@@ -284,6 +294,7 @@ def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = 
         sliding_poles=sliding_poles(dm.A, dm.B, surface),
         darouach=darouach_order_q(Ad, dm.C, F, discrete=True),
         gain_scan=gain_reduction_scan(obs, *truth),
+        rho_delay=rho_delay,
     )
 
 

@@ -95,6 +95,7 @@ def cmd_design(a: argparse.Namespace) -> int:
             if d.rho_truth
             else f"  closed loop spectral radius: design model {d.rho_design:.6f}"
         )
+        print(f"  command one period late: closed loop spectral radius {d.rho_delay:.6f}")
         print(f"  saturation: {d.gain_scan_summary()}")
         if d.darouach.feasible is False:
             ev = ", ".join(

@@ -212,6 +212,7 @@ class VerifyConfig:
 
     truth_modes: int
     require_truth_stable: bool
+    require_delay_stable: bool = True
 
 
 @dataclass(frozen=True)
@@ -262,7 +263,11 @@ class ControllerConfig:
             rate_hz=p["rate_hz"],
             surface=SurfaceConfig.from_params(p),
             observer=ObserverConfig.from_params(p),
-            verify=VerifyConfig(p["verify.truth_modes"], p["verify.require_truth_stable"]),
+            verify=VerifyConfig(
+                p["verify.truth_modes"],
+                p["verify.require_truth_stable"],
+                p["verify.require_delay_stable"],
+            ),
             control=ControlConfig.from_params(p),
             reference=ReferenceConfig.from_params(p),
             joints=JointsConfig(p["joints.hub"], p["joints.tip"], _tuple(p["joints.command"])),
@@ -284,8 +289,15 @@ class PlantConfig:
     initial_state: tuple[float, ...]
     u_max: float
     noise_std: tuple[float, float]
-    quantization: float
+    quantization: tuple[float, float]
     disturbance: float
+    disturbance_amplitude: float
+    disturbance_frequency: float
+    friction_coulomb: float
+    friction_viscous: float
+    friction_stiction: float
+    delay: float
+    substeps: int
     seed: int
 
     @property
@@ -302,8 +314,15 @@ class PlantConfig:
             initial_state=_tuple(p["initial_state"]),
             u_max=p["u_max"],
             noise_std=(p["noise_std"][0], p["noise_std"][1]),
-            quantization=p["quantization"],
+            quantization=(p["quantization"][0], p["quantization"][1]),
             disturbance=p["disturbance"],
+            disturbance_amplitude=p["disturbance_amplitude"],
+            disturbance_frequency=p["disturbance_frequency"],
+            friction_coulomb=p["friction.coulomb"],
+            friction_viscous=p["friction.viscous"],
+            friction_stiction=p["friction.stiction"],
+            delay=p["delay"],
+            substeps=p["substeps"],
             seed=p["seed"],
         )
 

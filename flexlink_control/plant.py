@@ -1,9 +1,26 @@
-"""The plant: exact zero-order-hold simulation of the n-mode flexible link.
+"""The plant: exact zero-order-hold simulation of the n-mode flexible link, and what hardware adds.
 
-``x_{k+1} = Ad x_k + Bd (sat(u_k) + d_k)`` with ``Ad = exp(A h)``; the
-measurement is ``y_k = C x_k`` plus optional Gaussian noise and quantisation.
-Exact for a torque held constant over each sample, as a hardware amplifier
-driven at the control rate does.  Nothing here imports ROS.
+``x_{k+1} = Ad x_k + Bd (sat(u_k) + d_k)`` with ``Ad = exp(A h)``; the measurement is
+``y_k = C x_k`` plus optional Gaussian noise and quantisation (per channel). Exact for a torque
+held constant over each sample, as a hardware amplifier driven at the control rate does.
+
+What a real arm adds, each exact or stated:
+
+* a disturbance torque ``d0 + a sin(2 pi f t)`` on the hub: the sinusoid's response over a
+  period is exact (its ZOH integral is precomputed from the matrix exponential of the plant
+  augmented with a harmonic oscillator);
+* hub friction ``viscous * w + coulomb * sgn(w)`` on the hub angular velocity
+  ``w = d/dt theta_c`` with breakaway torque ``stiction`` (>= coulomb): the viscous part is
+  folded into A (exact); Coulomb friction is integrated on ``substeps`` sub-steps per period
+  with exact ZOH between them; a velocity reversal inside a sub-step is located (linear
+  interpolation of w, then the exact propagation to that instant) and the hub sticks there; a
+  stuck hub stays stuck while the torque needed to hold it (the applied torque plus the elastic
+  reaction) is within ``stiction``;
+* an input delay of ``delay`` samples (fractional allowed): the command of sample k acts from
+  ``t_k + delay h``, resolved to the sub-step (h / substeps). Realtime plant_sim passes the real
+  arrival instants instead (:meth:`Plant.advance`).
+
+Nothing here imports ROS.
 """
 
 from __future__ import annotations
@@ -21,6 +38,23 @@ __all__ = ["Plant", "GroundTruth", "PAPER_X0"]
 
 #: The paper's initial state X(0) for the 5-mode simulation (section IV).
 PAPER_X0 = paper.X0
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Hub friction: viscous [N m s/rad], Coulomb and breakaway (stiction) torques [N m]."""
+
+    coulomb: float = 0.0
+    viscous: float = 0.0
+    stiction: float = 0.0  # 0: equal to coulomb
+
+    @property
+    def breakaway(self) -> float:
+        return max(self.stiction, self.coulomb)
+
+    @property
+    def dry(self) -> bool:
+        return self.coulomb > 0.0 or self.stiction > 0.0
 
 
 @dataclass
@@ -65,8 +99,13 @@ class Plant:
         nmodes: int | None = None,
         u_max: float = 0.5,
         noise_std: tuple[float, float] = (0.0, 0.0),
-        quantization: float = 0.0,
+        quantization: float | tuple[float, float] = 0.0,
         disturbance: float = 0.0,
+        disturbance_amplitude: float = 0.0,
+        disturbance_frequency: float = 0.0,
+        friction: Friction = Friction(),
+        delay: float = 0.0,
+        substeps: int = 20,
         seed: int = 0,
     ) -> None:
         self.modal = modal if nmodes is None else modal.truncated(nmodes)
@@ -84,26 +123,77 @@ class Plant:
         ns = np.asarray(noise_std, dtype=float)
         if ns.shape != (2,) or np.any(ns < 0.0) or not np.all(np.isfinite(ns)):
             raise ConfigError(f"noise_std must be two non-negative numbers; got {noise_std!r}")
-        if not (quantization >= 0.0 and math.isfinite(quantization)):
-            raise ConfigError(f"quantization must be >= 0; got {quantization!r}")
-        if not math.isfinite(disturbance):
-            raise ConfigError(f"disturbance must be finite; got {disturbance!r}")
+        q = np.broadcast_to(np.asarray(quantization, dtype=float), (2,)).copy()
+        if np.any(q < 0.0) or not np.all(np.isfinite(q)):
+            raise ConfigError(f"quantization must be >= 0 on both channels; got {quantization!r}")
+        for name, v in (
+            ("disturbance", disturbance),
+            ("disturbance_amplitude", disturbance_amplitude),
+            ("disturbance_frequency", disturbance_frequency),
+        ):
+            if not math.isfinite(v):
+                raise ConfigError(f"{name} must be finite; got {v!r}")
+        if not disturbance_frequency >= 0.0:
+            raise ConfigError(f"disturbance_frequency must be >= 0; got {disturbance_frequency!r}")
+        fr = friction
+        if min(fr.coulomb, fr.viscous, fr.stiction) < 0.0 or not all(
+            math.isfinite(v) for v in (fr.coulomb, fr.viscous, fr.stiction)
+        ):
+            raise ConfigError(f"friction torques must be finite and >= 0; got {fr}")
+        if fr.stiction and fr.stiction < fr.coulomb:
+            raise ConfigError(
+                f"friction.stiction ({fr.stiction}) must be >= friction.coulomb ({fr.coulomb})"
+            )
+        if not (math.isfinite(delay) and delay >= 0.0):
+            raise ConfigError(f"delay must be >= 0 samples; got {delay!r}")
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ConfigError(f"substeps must be an integer >= 1; got {substeps!r}")
         self.dt = float(dt)
-        self.Ad, self.Bd = self.ss.discretize(self.dt)
+        self.friction = fr
+        #: hub angular velocity w = cv . x (theta' + sum phi_i'(0) p_i')
+        nq = nx // 2
+        self._cv = np.zeros(nx)
+        self._cv[nq:] = self.ss.C[0, :nq]
+        A = self.ss.A - fr.viscous * np.outer(self.ss.B[:, 0], self._cv)  # viscous: exact in A
+        self._A = A
+        self._B = np.ascontiguousarray(self.ss.B[:, 0])
+        self.Ad, self.Bd = _zoh(A, self.ss.B, self.dt)
         self._b = np.ascontiguousarray(self.Bd[:, 0])
+        self.disturbance_amplitude = float(disturbance_amplitude)
+        self.disturbance_frequency = float(disturbance_frequency)
+        self._omega_d = 2.0 * math.pi * self.disturbance_frequency
+        self.delay = float(delay)
+        self.substeps = int(substeps)
+        self._delay_whole = int(math.floor(self.delay))
+        self._delay_sub = int(round((self.delay - self._delay_whole) * self.substeps))
+        if self._delay_sub == self.substeps:
+            self._delay_whole, self._delay_sub = self._delay_whole + 1, 0
+        #: the exact path (one product per period) unless sub-steps are needed
+        self.exact = not (fr.dry or self._delay_sub or self._delay_whole)
+        hs = self.dt / self.substeps
+        self._As, self._Bs = _zoh(A, self.ss.B, hs)
+        self._bs = np.ascontiguousarray(self._Bs[:, 0])
+        self._sin_period = _sinusoid_zoh(A, self._B, self.dt, self._omega_d)
+        self._sin_sub = _sinusoid_zoh(A, self._B, hs, self._omega_d)
+        self._cvB = float(self._cv @ self._B)
+        self._cvA = self._cv @ A
+        self._queue: list[float] = [0.0] * self._delay_whole  # commands not yet applied
+        self._u_active = 0.0  # the command acting at the start of the current period
+        self.stuck = False
         self._x0 = np.zeros(nx)
         self._x0[: x0.size] = x0
         self.x = self._x0.copy()
         self._xn = np.zeros(nx)
         self.u_max = float(u_max)
         self.noise_std = ns
-        self.quantization = float(quantization)
+        self.quantization = q
         self.disturbance = float(disturbance)
         self._seed = seed
         self._rng = np.random.default_rng(seed)
         self._c0 = np.ascontiguousarray(self.ss.C[0])
         self._c1 = np.ascontiguousarray(self.ss.C[1])
         self.k = 0
+        self.stuck = fr.dry and self.hub_velocity == 0.0
 
     @property
     def nstates(self) -> int:
@@ -124,6 +214,11 @@ class Plant:
             noise_std=cfg.noise_std,
             quantization=cfg.quantization,
             disturbance=cfg.disturbance,
+            disturbance_amplitude=cfg.disturbance_amplitude,
+            disturbance_frequency=cfg.disturbance_frequency,
+            friction=Friction(cfg.friction_coulomb, cfg.friction_viscous, cfg.friction_stiction),
+            delay=cfg.delay,
+            substeps=cfg.substeps,
             seed=cfg.seed,
         )
 
@@ -132,6 +227,9 @@ class Plant:
         self.x[:] = self._x0
         self.k = 0
         self._rng = np.random.default_rng(self._seed)
+        self._queue = [0.0] * self._delay_whole
+        self._u_active = 0.0
+        self.stuck = self.friction.dry and self.hub_velocity == 0.0
 
     def noise_samples(self, n: int) -> np.ndarray:
         """The next n measurement-noise pairs (n x 2), as n calls of measure() would draw them."""
@@ -141,9 +239,14 @@ class Plant:
     def noisy(self) -> bool:
         return bool(self.noise_std[0] > 0.0 or self.noise_std[1] > 0.0)
 
-    def quantize(self, y: float) -> float:
-        """An angle as the encoder reports it (``quantization`` 0: unchanged)."""
-        q = self.quantization
+    @property
+    def hub_velocity(self) -> float:
+        """d/dt theta_c [rad/s]."""
+        return float(self._cv @ self.x)
+
+    def quantize(self, y: float, channel: int = 0) -> float:
+        """An angle as the encoder of ``channel`` (0 hub, 1 tip) reports it (0: unchanged)."""
+        q = self.quantization[channel]
         return q * round(y / q) if q > 0.0 else y
 
     def saturate(self, u: float) -> float:
@@ -164,16 +267,131 @@ class Plant:
             nz = self._rng.standard_normal(2) * self.noise_std
             yc += float(nz[0])
             yt += float(nz[1])
-        return self.quantize(yc), self.quantize(yt)
+        return self.quantize(yc, 0), self.quantize(yt, 1)
 
     def step(self, u: float) -> float:
-        """Advance one sample with torque u held; returns the torque applied (saturated)."""
+        """Advance one sample with command u (held, or after ``delay``); returns the torque
+        applied (saturated) from the end of the delay on."""
         ua = self.saturate(u)
-        np.dot(self.Ad, self.x, out=self._xn)
-        self._xn += self._b * (ua + self.disturbance)
-        self.x, self._xn = self._xn, self.x
-        self.k += 1
+        if self.exact:
+            np.dot(self.Ad, self.x, out=self._xn)
+            self._xn += self._b * (ua + self.disturbance)
+            if self.disturbance_amplitude:
+                self._xn += self._sinusoid(self._sin_period, self.k * self.dt)
+            self.x, self._xn = self._xn, self.x
+            self.k += 1
+            return ua
+        self._queue.append(ua)
+        u_new = self._queue.pop(0)
+        changes = [(0, self._u_active)]
+        if u_new != self._u_active:
+            changes.append((self._delay_sub, u_new))
+        self._integrate(changes)
+        self._u_active = u_new
         return ua
+
+    def advance(self, changes: list[tuple[float, float]]) -> None:
+        """Advance one period with the commands that arrived during it (realtime plant_sim).
+
+        ``changes`` lists (fraction of the period at which a command arrived, command); the
+        command acting before the first one is the last of the previous period. Fractions are
+        resolved to sub-steps (h / substeps).
+        """
+        steps = [(0, self._u_active)]
+        for frac, u in changes:
+            j = min(self.substeps, max(0, int(round(frac * self.substeps))))
+            steps.append((j, self.saturate(u)))
+        if changes:
+            self._u_active = steps[-1][1]
+        self._integrate(steps)
+
+    # ------------------------------------------------------------------ sub-stepped path
+    def _sinusoid(self, M: tuple[np.ndarray, np.ndarray] | None, t: float) -> np.ndarray:
+        Ms, Mc = M
+        w = self._omega_d
+        return self.disturbance_amplitude * (Ms * math.sin(w * t) + Mc * math.cos(w * t))
+
+    def _integrate(self, changes: list[tuple[int, float]]) -> None:
+        """One period on sub-steps; ``changes`` = [(sub-step index, command), ...] ascending."""
+        S, hs = self.substeps, self.dt / self.substeps
+        t0 = self.k * self.dt
+        ci, u = 0, changes[0][1]
+        for j in range(S):
+            while ci + 1 < len(changes) and changes[ci + 1][0] <= j:
+                ci += 1
+                u = changes[ci][1]
+            self._substep(u + self.disturbance, t0 + j * hs, hs)
+        self.k += 1
+
+    def _ext(self, u: float, t: float) -> float:
+        """The external hub torque at time t (command + disturbance)."""
+        if self.disturbance_amplitude:
+            return u + self.disturbance_amplitude * math.sin(self._omega_d * t)
+        return u
+
+    def _propagate(self, x: np.ndarray, u: float, t: float, h: float) -> np.ndarray:
+        """Exact ZOH over h with the constant torque u and the sinusoidal disturbance from t."""
+        if h == self.dt / self.substeps:
+            xn = self._As @ x + self._bs * u
+            if self.disturbance_amplitude:
+                xn += self._sinusoid(self._sin_sub, t)
+            return xn
+        Ah, Bh = _zoh(self._A, self.ss.B, h)
+        xn = Ah @ x + Bh[:, 0] * u
+        if self.disturbance_amplitude:
+            xn += self._sinusoid(_sinusoid_zoh(self._A, self._B, h, self._omega_d), t)
+        return xn
+
+    def _hold_torque(self, x: np.ndarray, u_ext: float) -> float:
+        """The friction torque that keeps the hub's acceleration at zero."""
+        return -(float(self._cvA @ x) / self._cvB + u_ext)
+
+    def _stop_hub(self, x: np.ndarray) -> None:
+        """Zero the hub velocity (the impulse that stops a slipping hub when it sticks)."""
+        x -= self._B * (float(self._cv @ x) / self._cvB)
+
+    def _substep(self, u: float, t: float, hs: float) -> None:
+        fr = self.friction
+        x = self.x
+        if not fr.dry:
+            self.x = self._propagate(x, u, t, hs)
+            return
+        if self.stuck:
+            f = self._hold_torque(x, self._ext(u, t))
+            if abs(f) <= fr.breakaway:
+                xn = self._propagate(x, u + f, t, hs)
+                self._stop_hub(xn)
+                self.x = xn
+                return
+            self.stuck = False
+            direction = -math.copysign(1.0, f)  # the hub starts to move against the hold torque
+        else:
+            direction = math.copysign(1.0, float(self._cv @ x))
+        f = -fr.coulomb * direction
+        xn = self._propagate(x, u + f, t, hs)
+        w0, w1 = float(self._cv @ x), float(self._cv @ xn)
+        if w1 * direction < 0.0 or (w1 == 0.0 and fr.coulomb > 0.0):
+            # the hub reverses inside the sub-step: stop it there, then stick or slip back
+            theta = w0 / (w0 - w1) if w0 != w1 else 0.0
+            theta = min(1.0, max(0.0, theta))
+            xm = self._propagate(x, u + f, t, theta * hs) if theta > 0.0 else x.copy()
+            self._stop_hub(xm)
+            self.x = xm
+            self.stuck = True
+            rest = (1.0 - theta) * hs
+            if rest > 1e-15 * hs:
+                fh = self._hold_torque(xm, self._ext(u, t + theta * hs))
+                if abs(fh) <= fr.breakaway:
+                    xn = self._propagate(xm, u + fh, t + theta * hs, rest)
+                    self._stop_hub(xn)
+                else:
+                    self.stuck = False
+                    xn = self._propagate(
+                        xm, u + fr.coulomb * math.copysign(1.0, fh), t + theta * hs, rest
+                    )
+                self.x = xn
+            return
+        self.x = xn
 
     def truth(self) -> GroundTruth:
         n = self.modal.nmodes
@@ -185,3 +403,25 @@ class Plant:
             theta_c=float(self._c0 @ self.x),
             theta_t=float(self._c1 @ self.x),
         )
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order hold of (A, B) over h."""
+    from .model import StateSpace
+
+    return StateSpace(A, B, np.zeros((0, A.shape[0]))).discretize(h)
+
+
+def _sinusoid_zoh(A: np.ndarray, b: np.ndarray, h: float, w: float):
+    """(Ms, Mc): the state increment over [t, t + h] of the input sin(w (t + s)) along b is
+    ``Ms sin(w t) + Mc cos(w t)``, from the exponential of A augmented with an oscillator."""
+    nx = A.shape[0]
+    M = np.zeros((nx + 2, nx + 2))
+    M[:nx, :nx] = A
+    M[:nx, nx] = b  # input = first oscillator state c1(s) = sin(w (t + s))
+    M[nx, nx + 1] = w  # c1' = w c2, c2' = -w c1  (c1 = sin, c2 = cos)
+    M[nx + 1, nx] = -w
+    from scipy import linalg
+
+    E = linalg.expm(M * h)
+    return np.ascontiguousarray(E[:nx, nx]), np.ascontiguousarray(E[:nx, nx + 1])

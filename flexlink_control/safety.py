@@ -243,5 +243,6 @@ class SourceLock:
 
 
 def short_id(source: bytes | None) -> str:
-    """A publisher GID in a readable form (its last 6 bytes in hex)."""
-    return "unknown" if source is None else source[-6:].hex()
+    """A publisher GID in hex (all of it: two processes' publishers differ in the prefix, two
+    publishers of one process in the suffix)."""
+    return "unknown" if source is None else source.hex()

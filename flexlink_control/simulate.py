@@ -102,7 +102,11 @@ def run_closed_loop_fast(
     Q = [[0, 0, Bd], [L, H]]; the outputs are one product ``R s``.  The scalar
     law is :meth:`FOSMC.law`, shared with the controller.  For sweeps and
     benchmarks; it agrees with :func:`run_closed_loop` to rounding (test_simulate.py).
+    A plant that needs sub-steps (Coulomb friction, a delay) or has a sinusoidal disturbance
+    runs in :func:`run_closed_loop` instead.
     """
+    if not plant.exact or plant.disturbance_amplitude:
+        return run_closed_loop(controller, plant, reference, duration)
     dt = plant.dt
     n = int(round(duration / dt)) + 1
     o = controller.observer
@@ -132,7 +136,7 @@ def run_closed_loop_fast(
     r = np.empty(5)
     noisy = plant.noisy
     noise = plant.noise_samples(n).tolist() if noisy else None
-    quantize = plant.quantize if plant.quantization > 0.0 else None
+    quantize = plant.quantize if plant.quantization.any() else None
     saturate = plant.saturate
     dist = plant.disturbance
     law = controller.law
@@ -149,8 +153,8 @@ def run_closed_loop_fast(
             yc += noise[k][0]
             yt += noise[k][1]
         if quantize is not None:
-            yc = quantize(yc)
-            yt = quantize(yt)
+            yc = quantize(yc, 0)
+            yt = quantize(yt, 1)
         if k == 0:  # the controller's own start (least-deflection rest state)
             z[nx:m] = controller.initial_eta((yc, yt))
             de0, de1 = (o.D @ z[nx:m]).tolist()

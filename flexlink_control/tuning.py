@@ -10,6 +10,7 @@ Nelder-Mead, minimising
              + w_g * sum_{t, g} max(0, rho_t(g) - rho_max_gain)
              + w_cm * max(0, log10(cond [C; T] / cond_max))
              + w_o * max(0, |offset| - offset_max)
+             + w_d * max(0, rho_delay - rho_max_delay)
 
 where ``rho(s)`` is the spectral radius of the discrete closed loop with the
 truth model whose natural frequencies are scaled by ``s`` (default
@@ -21,7 +22,8 @@ with the control scaled by ``g`` (``gains``, 0.02..0.9) on the truths
 damping ratio in ``zetas``): a saturated actuator lowers the loop gain, and a
 loop that is unstable at a lower gain can lock into a saturated oscillation
 (``design.gain_reduction_scan``).  ``offset`` is the steady tip offset per
-N m of constant disturbance torque (``disturbance_offset``; rad per N m).
+N m of constant disturbance torque (``disturbance_offset``; rad per N m). ``rho_delay`` is
+the nominal loop with the command one period late (``design.delayed_closed_loop_matrix``).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from .controller import FOSMC
 from .design import (
     FunctionalObserver,
     closed_loop_matrix,
+    delayed_closed_loop_matrix,
     observer_from_free,
     rest_state_map,
     spectral_radius,
@@ -140,6 +143,8 @@ def tune_observer(
     w_cond_max: float = 1.0,
     offset_max: float = math.inf,
     w_offset: float = 1.0,
+    rho_max_delay: float = 0.9995,
+    w_delay: float = 50.0,
     restarts: int = 20,
     seed: int = 0,
     start: np.ndarray | None = None,
@@ -199,6 +204,8 @@ def tune_observer(
             + w_cond * lc
             + w_gain * _gain_penalty(o, gain_truths, gains, rho_max_gain)
             + w_cond_max * max(0.0, lc - math.log10(cond_max))
+            + w_delay
+            * max(0.0, spectral_radius(delayed_closed_loop_matrix(o, A1, B1, C1)) - rho_max_delay)
             + (
                 w_offset * max(0.0, abs(disturbance_offset(o, A1, B1, C1)) - offset_max)
                 if math.isfinite(offset_max)
@@ -355,6 +362,9 @@ def polish_observer(
             0.0, spectral_radius(closed_loop_matrix(o, Adn, Bdn, Cn)) - rho_max_nominal
         )
         pen += 1e5 * _gain_penalty(o, gain_truths, gains, rho_max_gain)
+        pen += 1e5 * max(
+            0.0, spectral_radius(delayed_closed_loop_matrix(o, Adn, Bdn, Cn)) - rho_max_gain
+        )
         lc = math.log10(verify_observer(o, Ad, Bd, dm.C, F).cond_CT)
         if pen > 50:
             return 1e3 + pen

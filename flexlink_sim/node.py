@@ -97,6 +97,7 @@ class PlantSimNode(Node):
         cap = self.max_steps + 2 if self.max_steps else 600_000
         self._lat = np.full(cap, np.nan)
         self._pub_wall = 0.0
+        self._arrivals: list[tuple[float, float]] = []  # (fraction of the period, command)
         self._pub_times = np.full(cap, np.nan)
         self.done = False
 
@@ -113,6 +114,8 @@ class PlantSimNode(Node):
         self.u_cmd = u
         self.commands += 1
         self._last_cmd_wall = now
+        if self.timing == "realtime":  # acts from its arrival on (exact ZOH split of the period)
+            self._arrivals.append(((now - self._pub_wall) / self.dt, u))
         if self._timed_out:
             self._timed_out = False
             self.get_logger().info("commands are back: applying them again")
@@ -168,7 +171,22 @@ class PlantSimNode(Node):
         return 0.0
 
     def advance(self) -> None:
-        self.plant.step(self._torque())
+        """Integrate the period that ends now.
+
+        Realtime: each command acts from the moment it arrived (a command that came after the
+        period ended acts in the next one from its start); a timed-out command is zero from the
+        period's start. Lockstep: the command answering this period's measurement, held (or
+        after the plant's ``delay``).
+        """
+        u = self._torque()
+        if self.timing == "realtime":
+            if self._timed_out:
+                self.plant.advance([(0.0, 0.0)])
+            else:
+                self.plant.advance([(min(f, 1.0), v) for f, v in self._arrivals])
+            self._arrivals.clear()
+        else:
+            self.plant.step(u)
         self.k += 1
 
     # ------------------------------------------------------------------
@@ -279,6 +297,12 @@ class PlantSimNode(Node):
             "latency_p50_us": (pct(lat, 50) or 0) * 1e6 if lat.size else None,
             "latency_p99_us": (pct(lat, 99) or 0) * 1e6 if lat.size else None,
             "latency_max_us": float(np.max(lat)) * 1e6 if lat.size else None,
+            # realtime: the command delay in periods, as the plant applied it (from arrival on)
+            "command_delay_periods": {
+                f"p{q}": float(np.percentile(lat, q) / self.dt) for q in (10, 50, 90, 99)
+            }
+            if lat.size
+            else None,
             "final_state": self.plant.x.tolist(),
         }
 

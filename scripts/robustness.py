@@ -59,7 +59,7 @@ def main() -> None:
             )
     for sd in (1e-5, 1e-4):
         print(row(f"noise std {sd:g} rad", {"noise_std": [sd, sd]}))
-    print(row("encoder quantisation 2*pi/2^16 rad", {"quantization": 2 * math.pi / 2**16}))
+    print(row("encoder quantisation 2*pi/2^16 rad", {"quantization": [2 * math.pi / 2**16] * 2}))
     print(row("disturbance torque 0.01 N m", {"disturbance": 0.01}))
     print(row("zeta 0.02 instead of 0.05", {"model.zeta": 0.02}, duration=10.0))
 

@@ -283,3 +283,11 @@ def test_disturbance_offset_predicts_simulated_steady_state():
     simulated = float(np.mean(tr.tip_true[-500:] - tr.theta_d[-500:]))
     assert abs(predicted) > 1e-4
     assert simulated == pytest.approx(predicted, rel=0.02)
+
+
+@pytest.mark.parametrize("delay", [0.5, 1.0])
+def test_shipped_design_settles_with_an_input_delay(delay):
+    # The plant applies each command `delay` periods late (the realtime loop's transport delay
+    # is about half a period here): still within 1 mrad from 1.2 s (1.118 s without).
+    tr, m = run("regulation", 4.0, plant_over={"delay": delay})
+    assert m["settling_time_1mrad"] < 1.2 and abs(m["final_tip_error"]) < 1e-4

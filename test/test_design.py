@@ -333,3 +333,27 @@ def test_rest_state_map_least_deflection(paper):
     a = d2.C[0, 1:3] - d2.C[1, 1:3]
     p_other = x[1:3] + 0.01 * np.array([a[1], -a[0]])  # another p on the same constraint line
     assert np.linalg.norm(x[1:3]) < np.linalg.norm(p_other)
+
+
+def test_delayed_closed_loop_matrix_closed_form():
+    # x+ = x + u with u = -1.5 x: stable at once (|1 - 1.5| = 0.5); one period late the loop is
+    # z^2 - z + 1.5 = 0, |z| = sqrt(1.5) > 1.
+    from flexlink_control.design import delayed_closed_loop_matrix
+
+    o = FunctionalObserver(
+        N=np.zeros((1, 1)),
+        L=np.zeros((1, 2)),
+        H=np.zeros((1, 1)),
+        G=np.array([[-1.5, 0.0], [0.0, 0.0]]),
+        D=np.zeros((2, 1)),
+        T=np.zeros((1, 1)),
+        dt=1e-3,
+    )
+    A, B, C = np.eye(1), np.ones((1, 1)), np.array([[1.0], [0.0]])
+    assert spectral_radius(closed_loop_matrix(o, A, B, C)) == pytest.approx(0.5)
+    assert spectral_radius(delayed_closed_loop_matrix(o, A, B, C)) == pytest.approx(1.5**0.5)
+
+
+def test_shipped_design_stable_with_a_one_sample_delay(design):
+    assert design.rho_delay < 1.0
+    assert design.report()["spectral_radius_one_sample_delay"] == design.rho_delay

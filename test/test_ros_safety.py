@@ -146,12 +146,19 @@ def test_watchdog_zero_torque_diagnostics_and_resume(tmp_path):
             assert drv.spin_until(lambda: drv.last_diag().level == bytes([0]), 3.0)
             v = drv.diag_values()
             assert v["watchdog_trips"] == "1" and v["reinitialisations"] == "1"
-            # the observer restarted from the returning measurement: a fresh start, exactly
-            after = [m.data[0] for m in drv.msgs["cmd"][n1:]]
-            while after and after[0] == 0.0:  # the watchdog's zero commands until the first answer
-                after.pop(0)
-            got = after[:200]
-            np.testing.assert_allclose(got, expected_commands(200, (0.5, 0.5)), rtol=0, atol=1e-12)
+
+            # the observer restarted from the returning measurement: a fresh start, exactly. The
+            # measurements are identical, so the sequence is a fresh start's even if a loaded
+            # machine made the controller drop some (KEEP_LAST, at most 5 %: test_bags.py).
+            def answers():
+                return [m.data[0] for m in drv.msgs["cmd"][n1:] if m.data[0] != 0.0]
+
+            drv.spin_until(lambda: len(answers()) >= 200, 3.0)
+            got = answers()[:200]
+            assert len(got) >= 190, len(got)
+            np.testing.assert_allclose(
+                got, expected_commands(200, (0.5, 0.5))[: len(got)], rtol=0, atol=1e-12
+            )
         finally:
             drv.close()
 

@@ -27,7 +27,7 @@ def _pair(mode, plant_over=None, ctrl_over=None):
         ("regulation", {"noise_std": [1e-5, 2e-5], "seed": 3}, {}),
         (
             "regulation",
-            {"quantization": 1e-4, "disturbance": 0.01},
+            {"quantization": [1e-4, 1e-4], "disturbance": 0.01},
             {"control.boundary_layer": 0.01},
         ),
         ("regulation", {"u_max": 0.3}, {"control.rate_limit": 0.2}),

@@ -35,6 +35,7 @@ from .analysis import (
     GainScan,
     closed_loop_matrix,
     composite_matrix,
+    delayed_closed_loop_matrix,
     gain_reduction_scan,
     spectral_radius,
 )
@@ -64,6 +65,7 @@ __all__ = [
     "darouach_order_q",
     "smallest_feasible_order",
     "closed_loop_matrix",
+    "delayed_closed_loop_matrix",
     "spectral_radius",
     "GAIN_GRID",
     "GainScan",

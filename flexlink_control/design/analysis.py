@@ -13,6 +13,7 @@ from .observer import FunctionalObserver
 
 __all__ = [
     "closed_loop_matrix",
+    "delayed_closed_loop_matrix",
     "spectral_radius",
     "GAIN_GRID",
     "GainScan",
@@ -35,6 +36,26 @@ def closed_loop_matrix(
     top = np.hstack([Ad_t + Bd_t @ Ky, Bd_t @ Ke])
     bot = np.hstack([obs.L @ C_t + obs.H @ Ky, obs.N + obs.H @ Ke])
     return np.vstack([top, bot])
+
+
+def delayed_closed_loop_matrix(
+    obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray, gain: float = 1.0
+) -> np.ndarray:
+    """The closed loop of :func:`closed_loop_matrix` with the command reaching the plant one
+    period late (``x_{k+1} = Ad x_k + Bd u_{k-1}``) while the observer is fed the command it
+    computed (``u_k``): state ``[x; eta; u_{k-1}]``. A realtime loop answers within a period,
+    so this bounds what its transport delay does."""
+    nx, v = Ad_t.shape[0], obs.order
+    Ky = gain * (obs.G[:1] @ C_t)
+    Ke = gain * obs.D[:1]
+    M = np.zeros((nx + v + 1, nx + v + 1))
+    M[:nx, :nx] = Ad_t
+    M[:nx, -1:] = Bd_t
+    M[nx : nx + v, :nx] = obs.L @ C_t + obs.H @ Ky
+    M[nx : nx + v, nx : nx + v] = obs.N + obs.H @ Ke
+    M[-1:, :nx] = Ky
+    M[-1:, nx : nx + v] = Ke
+    return M
 
 
 def spectral_radius(M: np.ndarray) -> float:

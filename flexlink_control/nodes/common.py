@@ -12,7 +12,15 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from flexlink_control.params import ParamSpec
 
-__all__ = ["declare_schema", "LOOP_QOS", "TELEMETRY_QOS", "spin_node", "run_main", "make_executor"]
+__all__ = [
+    "declare_schema",
+    "LOOP_QOS",
+    "MEASUREMENT_QOS",
+    "TELEMETRY_QOS",
+    "spin_node",
+    "run_main",
+    "make_executor",
+]
 
 #: QoS of the loop topics (measurements and commands): reliable, volatile,
 #: keep last 100.  Reliable because best effort lost over half of the answers
@@ -24,6 +32,18 @@ __all__ = ["declare_schema", "LOOP_QOS", "TELEMETRY_QOS", "spin_node", "run_main
 LOOP_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: QoS of fo_smc's measurement subscription: as LOOP_QOS with a history of 1000 samples. The
+#: observer needs every sample in order: a controller stalled for a moment (a loaded machine, a
+#: second publisher on /joint_states doubling the traffic) catches up on its backlog instead of
+#: dropping the oldest samples, which would put the observer out of step with the plant (seen
+#: here: 4 % of the samples dropped and the arm 12 mrad off after 5 s).
+MEASUREMENT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

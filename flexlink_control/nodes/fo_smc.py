@@ -39,6 +39,7 @@ from flexlink_control.schema import FO_SMC_PARAMS
 
 from .common import (
     LOOP_QOS,
+    MEASUREMENT_QOS,
     TELEMETRY_QOS,
     apply_realtime,
     declare_schema,
@@ -121,7 +122,7 @@ class FoSmcNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self.config_error = None
         self.loop = SafeLoop(ctrl, cfg)
-        self.source_lock = SourceLock(silence=cfg.watchdog_timeout)
+        self.source_lock = SourceLock(silence=p["safety.source_timeout"])
         self._by_gid = p["executor"] == "single"
         if not self._by_gid:
             self.get_logger().warning(
@@ -140,7 +141,7 @@ class FoSmcNode(LifecycleNode):
         )
         self.sig_pub = self.create_publisher(JointState, "~/signals", TELEMETRY_QOS)
         cb = self._on_measurement_info if self._by_gid else self._on_measurement_counted
-        self._subs = [self.create_subscription(JointState, "/joint_states", cb, LOOP_QOS)]
+        self._subs = [self.create_subscription(JointState, "/joint_states", cb, MEASUREMENT_QOS)]
         if p["reference.mode"] == "topic":
             self._subs.append(
                 self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10)
@@ -159,6 +160,7 @@ class FoSmcNode(LifecycleNode):
                 if d.rho_truth
                 else "not checked (truth)"
             )
+            + f", {d.rho_delay:.5f} with the command one period late"
             + f"; u_max {ctrl.u_max} N m; watchdog {wd * 1e3:g} ms; reference "
             f"{p['reference.mode']}"
         )
