@@ -28,6 +28,7 @@ from .design import (
     composite_matrix,
     darouach_order_q,
     delayed_closed_loop_matrix,
+    disturbance_functional,
     functional_matrix,
     gain_reduction_scan,
     observer_from_free,
@@ -79,6 +80,12 @@ class Design:
     darouach: DarouachTest
     gain_scan: GainScan  # closed loop (truth if checked) with the control scaled by 0.02..1
     rho_delay: float  # spectral radius (truth if checked) with the command one period late
+    observer_model: StateSpace  # what the observer is designed on (with d if it estimates one)
+    Fo: np.ndarray  # the functional the observer estimates (F, or [F1 -1; Gamma 0] with d)
+
+    @property
+    def estimates_disturbance(self) -> bool:
+        return self.observer_model.nstates > self.design_model.nstates
 
     @property
     def GB(self) -> float:
@@ -109,8 +116,11 @@ class Design:
         )
 
     def x0_map(self) -> np.ndarray:
-        """eta_0 = T x_rest(y): the observer's start from the first measurement."""
-        return self.observer.T @ rest_state_map(self.design_model.C)
+        """eta_0 = T x_rest(y): the observer's start from the first measurement (d = 0)."""
+        rest = rest_state_map(self.design_model.C)
+        if self.estimates_disturbance:
+            rest = np.vstack([rest, np.zeros((1, rest.shape[1]))])
+        return self.observer.T @ rest
 
     def report(self) -> dict:
         """Everything ``flexlink design --json`` prints."""
@@ -123,6 +133,7 @@ class Design:
             "valid": True,
             "dt": self.dt,
             "observer_order": o.order,
+            "estimates_disturbance": self.estimates_disturbance,
             "design_modes": self.design_model.nmodes,
             "Gamma": m(self.surface.Gamma[0]),
             "Gamma_B": self.GB,
@@ -242,8 +253,12 @@ def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = 
     Ad, Bd = dm.discretize(dt)
     surface = build_surface(cfg.surface, dm)
     F = functional_matrix(dm.A, dm.B, surface)
-    obs = build_observer(cfg.observer, dm, Ad, Bd, F, dt)
-    ver = verify_observer(obs, Ad, Bd, dm.C, F)
+    om, Fo = (dm, F)
+    if cfg.observer.disturbance:
+        om, Fo = dm.with_input_disturbance(), disturbance_functional(F)
+    Ado, Bdo = om.discretize(dt)
+    obs = build_observer(cfg.observer, om, Ado, Bdo, Fo, dt)
+    ver = verify_observer(obs, Ado, Bdo, om.C, Fo)
     fails = ver.failures()
     if fails:
         raise DesignError("invalid observer: " + "; ".join(fails))
@@ -292,9 +307,11 @@ def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = 
         truth_modes=truth_modes,
         composite_eigs=comp[np.argsort(-comp.real)],
         sliding_poles=sliding_poles(dm.A, dm.B, surface),
-        darouach=darouach_order_q(Ad, dm.C, F, discrete=True),
+        darouach=darouach_order_q(Ado, om.C, Fo, discrete=True),
         gain_scan=gain_reduction_scan(obs, *truth),
         rho_delay=rho_delay,
+        observer_model=om,
+        Fo=Fo,
     )
 
 

@@ -116,7 +116,8 @@ def cmd_existence(a: argparse.Namespace) -> int:
 
     params = controller_params(a.config)
     d = build_design(params, check_truth=False)
-    rep = smallest_feasible_order(d.Ad, d.design_model.C, d.F, tries=a.tries)
+    om = d.observer_model  # with the disturbance state when the observer estimates one
+    rep = smallest_feasible_order(om.discretize(d.dt)[0], om.C, d.Fo, tries=a.tries)
     _print_json(rep)
     return 0
 
@@ -126,7 +127,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
 
     from .assembly import build_surface
     from .config import ControllerConfig
-    from .design import functional_matrix
+    from .design import disturbance_functional, functional_matrix
     from .loader import controller_params
     from .model import state_space
     from .params import merge_defaults
@@ -141,6 +142,9 @@ def cmd_tune(a: argparse.Namespace) -> int:
     dm = state_space(md, n)
     S = build_surface(cfg.surface, dm)
     F = functional_matrix(dm.A, dm.B, S)
+    dist = cfg.observer.disturbance
+    if dist:
+        F = disturbance_functional(F)
 
     def progress(i, f, best):
         print(
@@ -170,6 +174,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
         start=start,
         progress=progress,
         offset_max=a.max_disturbance_offset,
+        disturbance=dist,
     )
     if a.polish:
         from .tuning import polish_observer
@@ -188,6 +193,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
             cfg.dt,
             res.observer,
             u_max=cfg.control.u_max,
+            disturbance=dist,
             progress=lambda i, f: print(
                 f"polish round {i + 1}: cost {f:.4f}", file=sys.stderr, flush=True
             ),

@@ -140,6 +140,7 @@ class ObserverConfig:
 
     time_domain: str
     order: int
+    disturbance: bool
     N: tuple[float, ...]
     L: tuple[float, ...]
     G: tuple[float, ...]
@@ -152,6 +153,7 @@ class ObserverConfig:
         return cls(
             time_domain=p["observer.time_domain"],
             order=p["observer.order"],
+            disturbance=p["observer.disturbance"],
             **{k: _tuple(p[f"observer.{k}"]) for k in "NLGDHT"},
         )
 

@@ -182,7 +182,18 @@ class StateSpace:
 
     @property
     def nmodes(self) -> int:
-        return (self.nstates - 2) // 2
+        return (self.nstates - 2) // 2  # (an augmented model's extra state is not a mode)
+
+    def with_input_disturbance(self) -> "StateSpace":
+        """The model augmented with a constant disturbance d on the input (d' = 0):
+        state [x; d], ``x' = A x + B (u + d)``, the same outputs."""
+        nx = self.nstates
+        A = np.zeros((nx + 1, nx + 1))
+        A[:nx, :nx] = self.A
+        A[:nx, nx:] = self.B
+        B = np.vstack([self.B, np.zeros((1, self.B.shape[1]))])
+        C = np.hstack([self.C, np.zeros((self.C.shape[0], 1))])
+        return StateSpace(A=A, B=B, C=C)
 
     def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(Ad, Bd): exact zero-order hold at period ``dt`` (as python-control's

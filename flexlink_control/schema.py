@@ -213,6 +213,14 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
     ),
     ParamSpec("observer.order", 4, "Observer order v", "", True, **bounds(1, 40)),
     ParamSpec(
+        "observer.disturbance",
+        False,
+        "Estimate a constant matched disturbance torque d (design model augmented with d' = 0, "
+        "observer for [F1 x - d; Gamma x]) so that the law cancels it; order v = 2 n + 1",
+        "",
+        True,
+    ),
+    ParamSpec(
         "observer.N",
         DEFAULT_N,
         "Observer matrix N (v x v, row-major; 1/s when continuous)",

@@ -149,6 +149,7 @@ def tune_observer(
     seed: int = 0,
     start: np.ndarray | None = None,
     progress: Callable[[int, float, float], None] | None = None,
+    disturbance: bool = False,
 ) -> TuneResult:
     """Search N (diagonal, Schur) and L for the most robust fast closed loop.
 
@@ -165,6 +166,8 @@ def tune_observer(
         A known parameter vector to start the first restart from.
     """
     dm = state_space(modal, design_modes)
+    if disturbance:  # F is then the augmented functional [F1 -1; Gamma 0]
+        dm = dm.with_input_disturbance()
     nx = dm.nstates
     v = nx - 2 if order is None else int(order)
     if truth_modes > modal.nmodes:
@@ -303,6 +306,7 @@ def polish_observer(
     *,
     u_max: float = 0.5,
     x0=None,
+    disturbance: bool = False,
     scales: Sequence[float] = (0.9, 0.95, 1.05, 1.1),
     rho_max_robust: float = 0.996,
     rho_max_nominal: float = 0.9912,
@@ -323,16 +327,19 @@ def polish_observer(
     cond([C; T]) below ``cond_max``.  Starts from ``start`` (a stage-one result).
     """
     dm = state_space(modal, design_modes)
-    Ad, Bd = dm.discretize(dt)
     GB = surface.GB(dm.B)
     nq = design_modes + 1
+    Cp = rest_state_map(dm.C)
+    if disturbance:  # F is then the augmented functional [F1 -1; Gamma 0]
+        dm = dm.with_input_disturbance()
+        Cp = np.vstack([Cp, np.zeros((1, 2))])
+    Ad, Bd = dm.discretize(dt)
     truth = modal.truncated(truth_modes)
     Adn, Bdn, Cn = _discrete_plant(truth, dt)
     off = [_discrete_plant(truth.with_frequency_scale(s), dt) for s in scales]
     x0 = PAPER_X0 if x0 is None else x0
     gain_truths = _gain_truths(truth, dt, zetas)
     v = start.order
-    Cp = rest_state_map(dm.C)
 
     codec = NLCodec(v, dt)
 

@@ -120,6 +120,29 @@ def test_realtime_1khz_reaches_target(tmp_path):
     assert abs(tip - math.pi / 4) < 1e-3, (tip, st)
 
 
+def test_lockstep_disturbance_rejection_in_the_node(tmp_path):
+    """The node with config/fo_smc_disturbance.yaml against a plant with a 0.05 N m offset
+    torque and half a period of input delay: no steady tip error (< 0.05 mrad)."""
+    dom = new_domain_id()
+    stats = tmp_path / "stats.json"
+    plant_over = {"timing": "lockstep", "duration": 4.0, "stats_file": stats}
+    plant_over.update({"disturbance": 0.05, "delay": 0.5})
+    with processes(
+        (
+            "ctrl",
+            node_cmd(CTRL, CONFIG / "fo_smc_disturbance.yaml", overrides={"use_sim_time": "true"}),
+        ),
+        ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides=plant_over)),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
+        assert procs["plant"].wait(120) == 0, procs["plant"].output() + procs["ctrl"].output()
+    x = np.array(json.loads(stats.read_text())["final_state"])
+    c = load_params_file(CONFIG / "plant_sim.yaml", "plant_sim")
+    tip = x[0] + np.dot(c["model.phi_tip"], x[1:6])
+    assert abs(tip - math.pi / 4) < 5e-5, tip
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_nodes_exit_cleanly_on_signal(tmp_path, sig):
     dom = new_domain_id()

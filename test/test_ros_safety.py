@@ -118,9 +118,10 @@ def _ctrl(**over):
 
 def test_watchdog_zero_torque_diagnostics_and_resume(tmp_path):
     dom = new_domain_id()
-    # 50 ms: no false trip from a stall of this test's own Python driver while it streams
+    # 200 ms: no false trip from a stall of this test's own Python driver while it streams (a
+    # 50 ms watchdog tripped once mid-stream in a full run here)
     with processes(
-        ("ctrl", _ctrl(**{"safety.watchdog_periods": 50})), domain_id=dom, tmp=tmp_path
+        ("ctrl", _ctrl(**{"safety.watchdog_periods": 200})), domain_id=dom, tmp=tmp_path
     ) as procs:
         drv = Driver(dom)
         try:
@@ -129,7 +130,7 @@ def test_watchdog_zero_torque_diagnostics_and_resume(tmp_path):
             assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 300, 5)
             got = [m.data[0] for m in drv.msgs["cmd"][:300]]
             np.testing.assert_allclose(got, expected_commands(300, (0.4, 0.4)), rtol=0, atol=1e-12)
-            n0 = 300
+            n0 = len(drv.msgs["cmd"])
             # Silence: within the watchdog time plus a margin the command is zero and /diagnostics
             # says ERROR.
             assert drv.spin_until(

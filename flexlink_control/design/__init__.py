@@ -48,11 +48,18 @@ from .observer import (
     rest_state_map,
     verify_observer,
 )
-from .surface import SlidingSurface, functional_matrix, sliding_poles, surface_from_poles
+from .surface import (
+    SlidingSurface,
+    disturbance_functional,
+    functional_matrix,
+    sliding_poles,
+    surface_from_poles,
+)
 
 __all__ = [
     "SlidingSurface",
     "functional_matrix",
+    "disturbance_functional",
     "surface_from_poles",
     "sliding_poles",
     "FunctionalObserver",

@@ -15,7 +15,13 @@ from scipy import signal
 from ..errors import DesignError
 from ..validation import check_matrix, check_nonnegative, check_positive
 
-__all__ = ["SlidingSurface", "functional_matrix", "surface_from_poles", "sliding_poles"]
+__all__ = [
+    "SlidingSurface",
+    "functional_matrix",
+    "disturbance_functional",
+    "surface_from_poles",
+    "sliding_poles",
+]
 
 
 @dataclass(frozen=True)
@@ -49,6 +55,15 @@ def functional_matrix(A: np.ndarray, B: np.ndarray, surface: SlidingSurface) -> 
     G = surface.Gamma
     F1 = -(G @ A + surface.k1 * G) / surface.GB(B)
     return np.vstack([F1, G])
+
+
+def disturbance_functional(F: np.ndarray) -> np.ndarray:
+    """F for the model augmented with an input disturbance d: ``[F1 -1; Gamma 0]``.
+
+    With ``x' = A x + B (u + d)`` the equivalent control is ``F1 x - d``: an observer of this
+    functional hands the law the disturbance to cancel (a matched disturbance is rejected).
+    """
+    return np.hstack([F, np.array([[-1.0], [0.0]])])
 
 
 def surface_from_poles(

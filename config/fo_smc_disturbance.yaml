@@ -1,0 +1,51 @@
+# fo_smc with disturbance rejection (ROS 2 parameters file).
+#   ros2 run flexlink_control fo_smc --ros-args --params-file config/fo_smc_disturbance.yaml
+#   flexlink design config/fo_smc_disturbance.yaml
+# As config/fo_smc.yaml, but the observer also estimates a constant matched disturbance torque d
+# (the design model augmented with d' = 0; observer of [F1 x - d; Gamma x], order 5), which the
+# law cancels: a constant torque offset (amplifier offset, gravity on a tilted axis, cable drag)
+# leaves no steady tip error. N and L: `flexlink tune --start-from-config` (docs/design.md,
+# "Disturbance rejection"). Same nominal speed and robustness checks as the shipped design.
+fo_smc:
+  ros__parameters:
+    rate_hz: 1000.0
+    model:
+      source: table            # the paper's Table 1 (see docs/paper.md for why not 'physics')
+      omega: [20.53, 55.88, 101.36, 177.66, 286.84]
+      phi_prime_0: [32.8184, 10.4096, 6.1588, 3.8529, 2.4422]
+      phi_tip: [0.3214, -1.6407, 2.4586, -2.3010, 2.1568]
+      J: 0.0                   # 0: J0 + rho l^3/3 + J_p + m_p l^2 = 0.168667
+      rho: 0.5
+      length: 1.0
+      EI: 1.0
+      J0: 0.002
+      m_p: 0.0
+      J_p: 0.0
+      zeta: 0.05
+      design_modes: 2
+    surface:
+      mode: given
+      gamma: [6.3461, 1.8134, 4.1048, 0.8301, -0.0635, -0.1765]
+      k1: 67.71
+      k2: 0.001
+    observer:
+      time_domain: continuous    # N below is Hurwitz (1/s); discretised at rate_hz
+      order: 5                   # 2 n + 2 states + d, minus 2 outputs
+      disturbance: true          # estimate and cancel a constant input disturbance
+      N: [-107.4371582631486, 0.0, 0.0, 0.0, 0.0, 0.0, -15.229319516820336, 0.0, 0.0, 0.0, 0.0, 0.0, -13.283101499988781, 0.0, 0.0, 0.0, 0.0, 0.0, -63.22641269268224, 0.0, 0.0, 0.0, 0.0, 0.0, -8.114438617119108]
+      L: [0.16800464422198752, 3.2665306185479714, -0.010864836403770417, 1.0071344573708634, 0.009732666608432364, -1.24388037617184, 0.03978687529927301, 3.2182625868257, 0.025995169718685197, 0.11677539236976037]
+    verify:
+      truth_modes: 5
+      require_truth_stable: true
+      require_delay_stable: true   # also with the command one period late (transport delay)
+    control:
+      u_max: 0.5
+      boundary_layer: 0.0
+      rate_limit: 0.0
+    reference:
+      mode: regulation         # regulation | tracking | step | ramp | topic
+      target: 0.7853981633974483
+    joints:
+      hub: hub
+      tip: tip
+      command: [hub]
