@@ -12,7 +12,8 @@
   <license>Apache-2.0</license>
 
   <!-- Every package the installed modules import (test/test_dependencies.py checks it).
-       rosbags (flexlink record / report) has no rosdep key: pip install rosbags==0.11.9 (README). -->
+       rosbags (flexlink record / report) and python-control (control, the design's system norms)
+       have no rosdep keys: pip install rosbags==0.11.9 control==0.10.2 (README). -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

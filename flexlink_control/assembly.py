@@ -22,6 +22,7 @@ from .design import (
     DarouachTest,
     FunctionalObserver,
     GainScan,
+    NoiseGain,
     SlidingSurface,
     Verification,
     closed_loop_matrix,
@@ -31,6 +32,7 @@ from .design import (
     disturbance_functional,
     functional_matrix,
     gain_reduction_scan,
+    noise_gain,
     observer_from_free,
     rest_state_map,
     sliding_poles,
@@ -80,6 +82,7 @@ class Design:
     darouach: DarouachTest
     gain_scan: GainScan  # closed loop (truth if checked) with the control scaled by 0.02..1
     rho_delay: float  # spectral radius (truth if checked) with the command one period late
+    noise: NoiseGain  # torque std per rad of measurement noise (truth if checked)
     observer_model: StateSpace  # what the observer is designed on (with d if it estimates one)
     Fo: np.ndarray  # the functional the observer estimates (F, or [F1 -1; Gamma 0] with d)
 
@@ -155,6 +158,12 @@ class Design:
             "spectral_radius_truth": self.rho_truth,
             "truth_modes": self.truth_modes,
             "spectral_radius_one_sample_delay": self.rho_delay,
+            "noise_to_torque_h2": {
+                "hub": self.noise.hub,
+                "tip": self.noise.tip,
+                "both": self.noise.both,
+                "torque_std_at_1mrad": self.noise.torque_std(1e-3),
+            },
             "decay_rate_truth_per_s": (math.log(self.rho_truth) / self.dt)
             if self.rho_truth
             else None,
@@ -310,6 +319,7 @@ def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = 
         darouach=darouach_order_q(Ado, om.C, Fo, discrete=True),
         gain_scan=gain_reduction_scan(obs, *truth),
         rho_delay=rho_delay,
+        noise=noise_gain(obs, *truth, dt),
         observer_model=om,
         Fo=Fo,
     )

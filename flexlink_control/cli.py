@@ -96,6 +96,11 @@ def cmd_design(a: argparse.Namespace) -> int:
             else f"  closed loop spectral radius: design model {d.rho_design:.6f}"
         )
         print(f"  command one period late: closed loop spectral radius {d.rho_delay:.6f}")
+        print(
+            f"  measurement noise to torque (H2, linear loop): {d.noise.hub:.4g} (hub), "
+            f"{d.noise.tip:.4g} (tip) N m per rad; 1 mrad white noise on both: torque std "
+            f"{d.noise.torque_std(1e-3):.3g} N m"
+        )
         print(f"  saturation: {d.gain_scan_summary()}")
         if d.darouach.feasible is False:
             ev = ", ".join(
@@ -174,6 +179,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
         start=start,
         progress=progress,
         offset_max=a.max_disturbance_offset,
+        w_noise=a.noise_weight,
         disturbance=dist,
     )
     if a.polish:
@@ -314,6 +320,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="RAD_PER_NM",
         help="bound the steady tip offset per N m of constant disturbance torque (trades against "
         "margin; docs/design.md)",
+    )
+    p.add_argument(
+        "--noise-weight",
+        type=float,
+        default=0.0,
+        help="weight of the torque std under 1 mrad measurement noise (H2 norm) in the cost "
+        "(docs/design.md)",
     )
     p.add_argument(
         "--start-from-config",

@@ -11,6 +11,7 @@ Nelder-Mead, minimising
              + w_cm * max(0, log10(cond [C; T] / cond_max))
              + w_o * max(0, |offset| - offset_max)
              + w_d * max(0, rho_delay - rho_max_delay)
+             + w_n * sigma_u(1 mrad)
 
 where ``rho(s)`` is the spectral radius of the discrete closed loop with the
 truth model whose natural frequencies are scaled by ``s`` (default
@@ -23,7 +24,9 @@ damping ratio in ``zetas``): a saturated actuator lowers the loop gain, and a
 loop that is unstable at a lower gain can lock into a saturated oscillation
 (``design.gain_reduction_scan``).  ``offset`` is the steady tip offset per
 N m of constant disturbance torque (``disturbance_offset``; rad per N m). ``rho_delay`` is
-the nominal loop with the command one period late (``design.delayed_closed_loop_matrix``).
+the nominal loop with the command one period late (``design.delayed_closed_loop_matrix``);
+``sigma_u(1 mrad)`` the torque std [N m] under 1 mrad white noise on both angles, from the H2
+norm of the nominal loop (``design.noise_gain``; weight ``w_noise``, 0 by default).
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ from .design import (
     FunctionalObserver,
     closed_loop_matrix,
     delayed_closed_loop_matrix,
+    noise_gain,
     observer_from_free,
     rest_state_map,
     spectral_radius,
@@ -145,6 +149,7 @@ def tune_observer(
     w_offset: float = 1.0,
     rho_max_delay: float = 0.9995,
     w_delay: float = 50.0,
+    w_noise: float = 0.0,
     restarts: int = 20,
     seed: int = 0,
     start: np.ndarray | None = None,
@@ -209,6 +214,7 @@ def tune_observer(
             + w_cond_max * max(0.0, lc - math.log10(cond_max))
             + w_delay
             * max(0.0, spectral_radius(delayed_closed_loop_matrix(o, A1, B1, C1)) - rho_max_delay)
+            + (w_noise * noise_gain(o, A1, B1, C1, dt).torque_std(1e-3) if w_noise else 0.0)
             + (
                 w_offset * max(0.0, abs(disturbance_offset(o, A1, B1, C1)) - offset_max)
                 if math.isfinite(offset_max)

@@ -56,8 +56,9 @@ LAYERS = {
     "flexlink_sim": SHELL,
     "flexlink_sim.node": SHELL,
 }
-#: Third-party packages the core may import (ament_index_python: only to find config/).
-CORE_EXTERNAL = {"numpy", "scipy", "yaml", "ament_index_python"}
+#: Third-party packages the core may import (ament_index_python: only to find config/;
+#: control: python-control's system norms).
+CORE_EXTERNAL = {"numpy", "scipy", "yaml", "ament_index_python", "control"}
 
 
 def module_files() -> dict[str, Path]:
@@ -183,7 +184,7 @@ def test_core_imports_no_ros_no_plotting(graph):
         for m, e in ext.items()
         if LAYERS[m] == CORE and e - CORE_EXTERNAL - _stdlib()
     }
-    assert not bad, f"core modules import outside numpy/scipy/yaml: {bad}"
+    assert not bad, f"core modules import outside numpy/scipy/yaml/control: {bad}"
 
 
 def test_the_graph_sees_function_level_imports(tmp_path):

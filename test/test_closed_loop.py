@@ -291,3 +291,15 @@ def test_shipped_design_settles_with_an_input_delay(delay):
     # is about half a period here): still within 1 mrad from 1.2 s (1.118 s without).
     tr, m = run("regulation", 4.0, plant_over={"delay": delay})
     assert m["settling_time_1mrad"] < 1.2 and abs(m["final_tip_error"]) < 1e-4
+
+
+def test_noise_gain_predicts_the_simulated_torque_noise():
+    # The H2 norm of the linear loop from measurement noise to torque (python-control) against
+    # the simulated torque std with 0.1 mrad white noise on both angles (linear: no saturation
+    # at rest). Shipped design: predicted 0.0320 N m, simulated 0.0325 N m (seed 1).
+    s = Setup.from_files(plant_overrides={"noise_std": [1e-4, 1e-4], "seed": 1})
+    predicted = s.design.noise.torque_std(1e-4)
+    tr = s.run(8.0)
+    simulated = float(np.std(tr.u[tr.t >= 6.0]))
+    assert predicted == pytest.approx(simulated, rel=0.05)
+    assert s.design.noise.tip > s.design.noise.hub  # the tip sensor is the noisy path

@@ -17,7 +17,7 @@ ROSDEP_KEYS = {
     "matplotlib": "python3-matplotlib",
 }
 #: Imported, but without a rosdep key: the README's ROS section gives the pip line.
-NO_ROSDEP_KEY = {"rosbags"}
+NO_ROSDEP_KEY = {"rosbags", "control"}
 
 
 def imported_packages() -> dict[str, set[str]]:
@@ -66,7 +66,8 @@ def test_packages_without_rosdep_key_are_in_the_readme():
         assert name in imported_packages(), (
             f"{name} is no longer imported: drop it from NO_ROSDEP_KEY"
         )
-        assert f"pip install {pins[name]}" in readme, f"README must say: pip install {pins[name]}"
+        lines = [ln for ln in readme.splitlines() if "pip install" in ln and pins[name] in ln]
+        assert lines, f"README must say: pip install {pins[name]}"
 
 
 def test_nothing_declared_that_is_not_used():

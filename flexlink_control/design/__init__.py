@@ -33,10 +33,12 @@ from __future__ import annotations
 from .analysis import (
     GAIN_GRID,
     GainScan,
+    NoiseGain,
     closed_loop_matrix,
     composite_matrix,
     delayed_closed_loop_matrix,
     gain_reduction_scan,
+    noise_gain,
     spectral_radius,
 )
 from .existence import DarouachTest, darouach_order_q, smallest_feasible_order
@@ -77,5 +79,7 @@ __all__ = [
     "GAIN_GRID",
     "GainScan",
     "gain_reduction_scan",
+    "NoiseGain",
+    "noise_gain",
     "composite_matrix",
 ]

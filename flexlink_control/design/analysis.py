@@ -18,6 +18,8 @@ __all__ = [
     "GAIN_GRID",
     "GainScan",
     "gain_reduction_scan",
+    "NoiseGain",
+    "noise_gain",
     "composite_matrix",
 ]
 
@@ -110,6 +112,44 @@ def gain_reduction_scan(
         unstable_gains=tuple(g for g, r in zip(gs, rho) if r >= 1.0),
         stable_down_to=low,
     )
+
+
+@dataclass(frozen=True)
+class NoiseGain:
+    """Torque standard deviation [N m] per rad of white measurement noise (per sample), from the
+    H2 norm of the discrete linear loop: on theta_c alone, on theta_t alone, on both (equal,
+    independent)."""
+
+    hub: float
+    tip: float
+    both: float
+
+    def torque_std(self, noise_std: float) -> float:
+        """The torque's std for white noise of ``noise_std`` rad on both angles (linear loop)."""
+        return self.both * noise_std
+
+
+def noise_gain(
+    obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray, dt: float
+) -> NoiseGain:
+    """The H2 norms (python-control, ``control.norm(p=2)``) from measurement noise n on
+    y = C x + n to the torque u = G0 y + D0 eta of the loop of :func:`closed_loop_matrix`.
+
+    The std of u for white noise of std s on a channel is s times that channel's norm; the
+    saturation makes a real loop quieter than this once the torque reaches the limit.
+    """
+    import control  # python-control: the system norm, not written here
+
+    M = closed_loop_matrix(obs, Ad_t, Bd_t, C_t)
+    G0, D0 = obs.G[:1], obs.D[:1]
+    Bn = np.vstack([Bd_t @ G0, obs.L + obs.H @ G0])
+    Cu = np.hstack([G0 @ C_t, D0])
+
+    def h2(cols):
+        sys_ = control.ss(M, Bn[:, cols], Cu, G0[:, cols], dt)
+        return float(control.norm(sys_, p=2, method="scipy", print_warning=False))
+
+    return NoiseGain(hub=h2([0]), tip=h2([1]), both=h2([0, 1]))
 
 
 def composite_matrix(
