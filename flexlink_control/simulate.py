@@ -137,7 +137,7 @@ def run_closed_loop_fast(
     noisy = plant.noisy
     noise = plant.noise_samples(n).tolist() if noisy else None
     quantize = plant.quantize if plant.quantization.any() else None
-    saturate = plant.saturate
+    um = plant.u_max  # the actuator's limit (Plant.saturate, inlined: one call per step costs 3 %)
     dist = plant.disturbance
     law = controller.law
     refs = [reference(k * dt) for k in range(n)]
@@ -162,7 +162,7 @@ def run_closed_loop_fast(
         u, ua, sigma = law(
             g00 * yc + g01 * yt + de0, g10 * yc + g11 * yt + de1, th_d, dth_d, ddth_d
         )
-        up = saturate(ua)
+        up = um if ua > um else (-um if ua < -um else ua)
         th_l[k] = th
         yc_l[k] = yc
         yt_l[k] = yt
