@@ -4,8 +4,9 @@
 # As config/fo_smc.yaml, but the observer also estimates a constant matched disturbance torque d
 # (the design model augmented with d' = 0; observer of [F1 x - d; Gamma x], order 5), which the
 # law cancels: a constant torque offset (amplifier offset, gravity on a tilted axis, cable drag)
-# leaves no steady tip error. N and L: `flexlink tune --start-from-config` (docs/design.md,
-# "Disturbance rejection"). Same nominal speed and robustness checks as the shipped design.
+# leaves no steady tip error. N and L: `flexlink tune --start-from-config --noise-weight 0.3`
+# (docs/design.md, "Disturbance rejection" and "Noise"): the same robustness checks as the shipped
+# design, and seven times less torque noise (0.043 instead of 0.30 N m at 1 mrad sensor noise).
 fo_smc:
   ros__parameters:
     rate_hz: 1000.0
@@ -32,8 +33,8 @@ fo_smc:
       time_domain: continuous    # N below is Hurwitz (1/s); discretised at rate_hz
       order: 5                   # 2 n + 2 states + d, minus 2 outputs
       disturbance: true          # estimate and cancel a constant input disturbance
-      N: [-107.4371582631486, 0.0, 0.0, 0.0, 0.0, 0.0, -15.229319516820336, 0.0, 0.0, 0.0, 0.0, 0.0, -13.283101499988781, 0.0, 0.0, 0.0, 0.0, 0.0, -63.22641269268224, 0.0, 0.0, 0.0, 0.0, 0.0, -8.114438617119108]
-      L: [0.16800464422198752, 3.2665306185479714, -0.010864836403770417, 1.0071344573708634, 0.009732666608432364, -1.24388037617184, 0.03978687529927301, 3.2182625868257, 0.025995169718685197, 0.11677539236976037]
+      N: [-70.05148305130905, 0.0, 0.0, 0.0, 0.0, 0.0, -15.463063173127368, 0.0, 0.0, 0.0, 0.0, 0.0, -14.447670331151379, 0.0, 0.0, 0.0, 0.0, 0.0, -54.30463394987243, 0.0, 0.0, 0.0, 0.0, 0.0, -6.160101731983624]
+      L: [0.15441028171657067, 4.504799575248682, -0.01050000529189013, 1.5209786825063356, 0.006993660322464599, -1.002435244016805, 0.022851595057153982, 1.2960337476343051, 0.024859341046143766, 0.5530662326983048]
     verify:
       truth_modes: 5
       require_truth_stable: true

@@ -214,7 +214,7 @@ def tune_observer(
             + w_cond_max * max(0.0, lc - math.log10(cond_max))
             + w_delay
             * max(0.0, spectral_radius(delayed_closed_loop_matrix(o, A1, B1, C1)) - rho_max_delay)
-            + (w_noise * noise_gain(o, A1, B1, C1, dt).torque_std(1e-3) if w_noise else 0.0)
+            + (w_noise * _noise_std(o, A1, B1, C1, dt, rs[nominal]) if w_noise else 0.0)
             + (
                 w_offset * max(0.0, abs(disturbance_offset(o, A1, B1, C1)) - offset_max)
                 if math.isfinite(offset_max)
@@ -289,6 +289,15 @@ def _gain_truths(truth: ModalData, dt: float, zetas: Sequence[float]) -> list:
         replace(truth, zeta=float(z)) for z in zetas
     ]
     return [_discrete_plant(m, dt) for m in models]
+
+
+def _noise_std(o: FunctionalObserver, A, B, C, dt: float, rho: float) -> float:
+    """Torque std [N m] under 1 mrad white noise on both angles (H2 of the nominal loop),
+    capped at 10 N m: an unstable loop has an infinite norm, which a simplex cannot compare."""
+    if not rho < 1.0:
+        return 10.0
+    v = noise_gain(o, A, B, C, dt, per_channel=False).torque_std(1e-3)
+    return min(v, 10.0) if math.isfinite(v) else 10.0
 
 
 def _gain_penalty(

@@ -130,13 +130,20 @@ class NoiseGain:
 
 
 def noise_gain(
-    obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray, dt: float
+    obs: FunctionalObserver,
+    Ad_t: np.ndarray,
+    Bd_t: np.ndarray,
+    C_t: np.ndarray,
+    dt: float,
+    *,
+    per_channel: bool = True,
 ) -> NoiseGain:
     """The H2 norms (python-control, ``control.norm(p=2)``) from measurement noise n on
     y = C x + n to the torque u = G0 y + D0 eta of the loop of :func:`closed_loop_matrix`.
 
     The std of u for white noise of std s on a channel is s times that channel's norm; the
-    saturation makes a real loop quieter than this once the torque reaches the limit.
+    saturation makes a real loop quieter than this once the torque reaches the limit. Without
+    ``per_channel`` only ``both`` is computed (hub and tip are NaN): a third of the work.
     """
     import control  # python-control: the system norm, not written here
 
@@ -149,6 +156,8 @@ def noise_gain(
         sys_ = control.ss(M, Bn[:, cols], Cu, G0[:, cols], dt)
         return float(control.norm(sys_, p=2, method="scipy", print_warning=False))
 
+    if not per_channel:
+        return NoiseGain(hub=math.nan, tip=math.nan, both=h2([0, 1]))
     return NoiseGain(hub=h2([0]), tip=h2([1]), both=h2([0, 1]))
 
 
