@@ -16,7 +16,7 @@ from typing import Mapping
 import numpy as np
 from scipy import linalg
 
-from .config import ControlConfig, ControllerConfig, ModelConfig, ObserverConfig, SurfaceConfig
+from .config import ControlConfig, ControllerConfig, ObserverConfig, SurfaceConfig
 from .controller import FOSMC
 from .design import (
     DarouachTest,
@@ -41,25 +41,18 @@ from .design import (
     verify_observer,
 )
 from .errors import DesignError
-from .model import ModalData, StateSpace, state_space
+from .model import StateSpace, state_space
 from .reference import Reference
 from .validation import check_matrix
 
 __all__ = [
     "Design",
-    "modal_from_params",
     "build_surface",
     "build_observer",
     "build_design",
     "build_controller",
     "build_reference",
 ]
-
-
-def modal_from_params(params: Mapping | ModelConfig, nmodes: int) -> ModalData:
-    """Modal data with at least ``nmodes`` modes from a model config (or model.* parameters)."""
-    cfg = params if isinstance(params, ModelConfig) else ModelConfig.from_params(params)
-    return cfg.modal(nmodes)
 
 
 @dataclass

@@ -14,7 +14,7 @@ from typing import Mapping
 
 from .errors import ConfigError
 from .model import ModalData, PhysicalParams, compute_modes, modal_from_table
-from .params import merge_defaults
+from .params import merge_defaults, strip_node_params
 from .safety import SafetyConfig
 from .schema import FO_SMC_NODE_PARAMS, FO_SMC_PARAMS, PLANT_NODE_PARAMS, PLANT_PARAMS
 
@@ -39,10 +39,7 @@ def _tuple(v) -> tuple:
 
 def _validated(schema, node_schema, params: Mapping, strict: bool) -> dict:
     """``params`` without the node-only names, checked against ``schema``, defaults filled in."""
-    node_only = {s.name for s in node_schema} | {"use_sim_time"}
-    return merge_defaults(
-        schema, {k: v for k, v in params.items() if k not in node_only}, strict=strict
-    )
+    return merge_defaults(schema, strip_node_params(dict(params), node_schema), strict=strict)
 
 
 @dataclass(frozen=True)

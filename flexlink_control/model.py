@@ -197,14 +197,20 @@ class StateSpace:
 
     def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(Ad, Bd): exact zero-order hold at period ``dt`` (as python-control's
-        ``StateSpace.sample(dt, 'zoh')``), by the matrix exponential of [[A, B], [0, 0]] dt."""
-        check_positive("dt", dt)
-        nx, nu = self.B.shape
-        M = np.zeros((nx + nu, nx + nu))
-        M[:nx, :nx] = self.A
-        M[:nx, nx:] = self.B
-        E = linalg.expm(M * dt)
-        return E[:nx, :nx], E[:nx, nx:]
+        ``StateSpace.sample(dt, 'zoh')``)."""
+        return zoh(self.A, self.B, dt)
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order hold of x' = A x + B u over ``dt``: the matrix exponential of
+    [[A, B], [0, 0]] dt."""
+    check_positive("dt", dt)
+    nx, nu = B.shape
+    M = np.zeros((nx + nu, nx + nu))
+    M[:nx, :nx] = A
+    M[:nx, nx:] = B
+    E = linalg.expm(M * dt)
+    return E[:nx, :nx], E[:nx, nx:]
 
 
 # ----------------------------------------------------------------------------

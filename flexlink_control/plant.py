@@ -29,10 +29,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import linalg
 
 from . import paper
 from .errors import ConfigError
-from .model import ModalData, state_space
+from .model import ModalData, state_space, zoh
 
 __all__ = ["Plant", "GroundTruth", "PAPER_X0"]
 
@@ -157,7 +158,7 @@ class Plant:
         A = self.ss.A - fr.viscous * np.outer(self.ss.B[:, 0], self._cv)  # viscous: exact in A
         self._A = A
         self._B = np.ascontiguousarray(self.ss.B[:, 0])
-        self.Ad, self.Bd = _zoh(A, self.ss.B, self.dt)
+        self.Ad, self.Bd = zoh(A, self.ss.B, self.dt)
         self._b = np.ascontiguousarray(self.Bd[:, 0])
         self.disturbance_amplitude = float(disturbance_amplitude)
         self.disturbance_frequency = float(disturbance_frequency)
@@ -171,15 +172,15 @@ class Plant:
         #: the exact path (one product per period) unless sub-steps are needed
         self.exact = not (fr.dry or self._delay_sub or self._delay_whole)
         hs = self.dt / self.substeps
-        self._As, self._Bs = _zoh(A, self.ss.B, hs)
+        self._As, self._Bs = zoh(A, self.ss.B, hs)
         self._bs = np.ascontiguousarray(self._Bs[:, 0])
-        self._sin_period = _sinusoid_zoh(A, self._B, self.dt, self._omega_d)
-        self._sin_sub = _sinusoid_zoh(A, self._B, hs, self._omega_d)
+        if self.disturbance_amplitude:  # the sinusoid's exact increments over h and h / S
+            self._sin_period = _sinusoid_zoh(A, self._B, self.dt, self._omega_d)
+            self._sin_sub = _sinusoid_zoh(A, self._B, hs, self._omega_d)
         self._cvB = float(self._cv @ self._B)
         self._cvA = self._cv @ A
         self._queue: list[float] = [0.0] * self._delay_whole  # commands not yet applied
         self._u_active = 0.0  # the command acting at the start of the current period
-        self.stuck = False
         self._x0 = np.zeros(nx)
         self._x0[: x0.size] = x0
         self.x = self._x0.copy()
@@ -306,7 +307,7 @@ class Plant:
         self._integrate(steps)
 
     # ------------------------------------------------------------------ sub-stepped path
-    def _sinusoid(self, M: tuple[np.ndarray, np.ndarray] | None, t: float) -> np.ndarray:
+    def _sinusoid(self, M: tuple[np.ndarray, np.ndarray], t: float) -> np.ndarray:
         Ms, Mc = M
         w = self._omega_d
         return self.disturbance_amplitude * (Ms * math.sin(w * t) + Mc * math.cos(w * t))
@@ -320,7 +321,7 @@ class Plant:
             while ci + 1 < len(changes) and changes[ci + 1][0] <= j:
                 ci += 1
                 u = changes[ci][1]
-            self._substep(u + self.disturbance, t0 + j * hs, hs)
+            self._substep(u + self.disturbance, t0 + j * hs)
         self.k += 1
 
     def _ext(self, u: float, t: float) -> float:
@@ -329,14 +330,15 @@ class Plant:
             return u + self.disturbance_amplitude * math.sin(self._omega_d * t)
         return u
 
-    def _propagate(self, x: np.ndarray, u: float, t: float, h: float) -> np.ndarray:
-        """Exact ZOH over h with the constant torque u and the sinusoidal disturbance from t."""
-        if h == self.dt / self.substeps:
+    def _propagate(self, x: np.ndarray, u: float, t: float, h: float | None = None) -> np.ndarray:
+        """Exact ZOH over h (None: one sub-step, precomputed) with the constant torque u and the
+        sinusoidal disturbance from t."""
+        if h is None:
             xn = self._As @ x + self._bs * u
             if self.disturbance_amplitude:
                 xn += self._sinusoid(self._sin_sub, t)
             return xn
-        Ah, Bh = _zoh(self._A, self.ss.B, h)
+        Ah, Bh = zoh(self._A, self.ss.B, h)
         xn = Ah @ x + Bh[:, 0] * u
         if self.disturbance_amplitude:
             xn += self._sinusoid(_sinusoid_zoh(self._A, self._B, h, self._omega_d), t)
@@ -350,16 +352,16 @@ class Plant:
         """Zero the hub velocity (the impulse that stops a slipping hub when it sticks)."""
         x -= self._B * (float(self._cv @ x) / self._cvB)
 
-    def _substep(self, u: float, t: float, hs: float) -> None:
-        fr = self.friction
+    def _substep(self, u: float, t: float) -> None:
+        fr, hs = self.friction, self.dt / self.substeps
         x = self.x
         if not fr.dry:
-            self.x = self._propagate(x, u, t, hs)
+            self.x = self._propagate(x, u, t)
             return
         if self.stuck:
             f = self._hold_torque(x, self._ext(u, t))
             if abs(f) <= fr.breakaway:
-                xn = self._propagate(x, u + f, t, hs)
+                xn = self._propagate(x, u + f, t)
                 self._stop_hub(xn)
                 self.x = xn
                 return
@@ -368,7 +370,7 @@ class Plant:
         else:
             direction = math.copysign(1.0, float(self._cv @ x))
         f = -fr.coulomb * direction
-        xn = self._propagate(x, u + f, t, hs)
+        xn = self._propagate(x, u + f, t)
         w0, w1 = float(self._cv @ x), float(self._cv @ xn)
         if w1 * direction < 0.0 or (w1 == 0.0 and fr.coulomb > 0.0):
             # the hub reverses inside the sub-step: stop it there, then stick or slip back
@@ -405,13 +407,6 @@ class Plant:
         )
 
 
-def _zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order hold of (A, B) over h."""
-    from .model import StateSpace
-
-    return StateSpace(A, B, np.zeros((0, A.shape[0]))).discretize(h)
-
-
 def _sinusoid_zoh(A: np.ndarray, b: np.ndarray, h: float, w: float):
     """(Ms, Mc): the state increment over [t, t + h] of the input sin(w (t + s)) along b is
     ``Ms sin(w t) + Mc cos(w t)``, from the exponential of A augmented with an oscillator."""
@@ -421,7 +416,5 @@ def _sinusoid_zoh(A: np.ndarray, b: np.ndarray, h: float, w: float):
     M[:nx, nx] = b  # input = first oscillator state c1(s) = sin(w (t + s))
     M[nx, nx + 1] = w  # c1' = w c2, c2' = -w c1  (c1 = sin, c2 = cos)
     M[nx + 1, nx] = -w
-    from scipy import linalg
-
     E = linalg.expm(M * h)
     return np.ascontiguousarray(E[:nx, nx]), np.ascontiguousarray(E[:nx, nx + 1])

@@ -20,8 +20,9 @@ sample by sample, what may be commanded:
 sensor: the first one whose messages carry the hub or tip joint. Messages of
 other publishers without those joints (other drivers' joints on a shared
 /joint_states) are ignored; those with them are refused as a foreign source.
-When the locked source has been silent for the watchdog time and another
-source speaks, the lock moves to it (a restarted driver gets a new identity).
+When the locked source has been silent for ``silence`` (fo_smc:
+``safety.source_timeout``) and another source speaks, the lock moves to it (a
+restarted driver gets a new identity).
 """
 
 from __future__ import annotations
@@ -207,7 +208,7 @@ class SourceLock:
     """Which publisher of the measurement topic is the sensor (see the module docstring).
 
     ``silence`` is the time [s] after which a silent locked source may be replaced
-    (the watchdog time). Sources are compared by an opaque identity (the
+    (fo_smc: ``safety.source_timeout``). Sources are compared by an opaque identity (the
     publisher GID); ``None`` means "unknown" and is treated as one source.
     """
 
@@ -219,7 +220,6 @@ class SourceLock:
         self.locked = False
         self.last_heard = -math.inf
         self.moves = 0
-        self.moved_from: bytes | None = None
 
     def classify(self, source: bytes | None, carries_joints: bool, now: float) -> str:
         """ACCEPT (process it), IGNORE (drop silently) or FOREIGN (refuse and count)."""
@@ -232,7 +232,6 @@ class SourceLock:
             self.source, self.locked, self.last_heard = source, True, now
             return self.ACCEPT
         if now - self.last_heard > self.silence:
-            self.moved_from = self.source
             self.source, self.last_heard = source, now
             self.moves += 1
             return self.ACCEPT

@@ -45,7 +45,6 @@ from flexlink_control.nodes.common import (
     make_executor,
     run_main,
 )
-from flexlink_control.params import strip_node_params
 from flexlink_control.schema import PLANT_PARAMS
 
 __all__ = ["PlantSimNode", "main"]
@@ -57,8 +56,7 @@ class PlantSimNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("plant_sim", **kwargs)
         self.params = declare_schema(self, PLANT_PARAMS + NODE_PARAMS)
-        pp = strip_node_params(self.params, NODE_PARAMS)
-        self.plant = build_plant(pp)
+        self.plant = build_plant(self.params)  # node-only parameters are set aside there
         self.timing = self.params["timing"]
         if self.timing not in ("realtime", "lockstep"):
             raise FlexlinkError(f"timing must be 'realtime' or 'lockstep'; got {self.timing!r}")
@@ -178,7 +176,7 @@ class PlantSimNode(Node):
         period's start. Lockstep: the command answering this period's measurement, held (or
         after the plant's ``delay``).
         """
-        u = self._torque()
+        u = self._torque()  # also detects (and logs) the command timeout
         if self.timing == "realtime":
             if self._timed_out:
                 self.plant.advance([(0.0, 0.0)])

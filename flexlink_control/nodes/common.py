@@ -10,6 +10,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from flexlink_control.config import RtConfig
 from flexlink_control.params import ParamSpec
 
 __all__ = [
@@ -133,8 +134,6 @@ def make_executor(kind: str, context=None):
 
 def apply_realtime(node) -> None:
     """The ``rt.*`` parameters of a node applied to its process, with one INFO line."""
-    from flexlink_control.config import RtConfig
-
     rt = RtConfig.from_params(node.params)
     done = realtime_setup(
         node.get_logger(), priority=rt.priority, cpus=list(rt.cpus) or None, gc_mode=rt.gc

@@ -33,7 +33,7 @@ from std_msgs.msg import Float64MultiArray
 from flexlink_control.assembly import build_controller, build_design, build_reference
 from flexlink_control.config import ControllerConfig, safety_config
 from flexlink_control.errors import FlexlinkError
-from flexlink_control.params import coerce, strip_node_params
+from flexlink_control.params import coerce
 from flexlink_control.safety import SafeLoop, SourceLock, short_id
 from flexlink_control.schema import FO_SMC_PARAMS
 
@@ -90,14 +90,14 @@ class FoSmcNode(LifecycleNode):
         self._reinits_seen = 0
         self._js_publisher_count = 0
         self._by_gid = True
-        self.source_lock = SourceLock(silence=0.01)
+        self.source_lock: SourceLock | None = None  # made at configure
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     # ------------------------------------------------------------------ helpers
     def _build(self, params: dict):
-        cfg = ControllerConfig.from_params(strip_node_params(params, NODE_PARAMS))
+        cfg = ControllerConfig.from_params(params)  # node-only parameters are set aside there
         design = build_design(cfg)
         ctrl = build_controller(design, cfg)
         ref = None if cfg.reference.mode == "topic" else build_reference(cfg)
@@ -127,11 +127,9 @@ class FoSmcNode(LifecycleNode):
         if not self._by_gid:
             self.get_logger().warning(
                 "executor 'events' gives no publisher identity (rclpy 9.1.2's EventsExecutor "
-                "fails on "
-                "message-info callbacks): the source lock falls back to counting publishers, and "
-                "measurements are refused while /joint_states has more than one; use executor "
-                "'single' "
-                "(the default) to lock onto one publisher by its GID"
+                "fails on message-info callbacks): the source lock falls back to counting "
+                "publishers, and measurements are refused while /joint_states has more than one; "
+                "use executor 'single' (the default) to lock onto one publisher by its GID"
             )
         self._cmd_data = [0.0] * ncmd
         self.hub, self.tip = p["joints.hub"], p["joints.tip"]
@@ -291,8 +289,7 @@ class FoSmcNode(LifecycleNode):
         if self._js_publisher_count > 1 and self._carries_joints(msg):
             self._foreign(
                 f"{self._js_publisher_count} publishers on /joint_states and executor 'events' "
-                "cannot "
-                "tell them apart; measurements refused"
+                "cannot tell them apart; measurements refused"
             )
             return
         self._on_measurement(msg)
