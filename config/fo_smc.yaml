@@ -1,9 +1,15 @@
-# fo_smc: FO-SMC controller parameters (ROS 2 parameters file).
+# fo_smc: FO-SMC controller parameters (ROS 2 parameters file): the shipped default.
 #   ros2 run flexlink_control fo_smc --ros-args --params-file config/fo_smc.yaml
 #   flexlink design config/fo_smc.yaml
-# The sliding surface is the paper's (Table 2); the order-4 observer's free parameters
-# N (continuous-time poles, so that the design holds at any rate_hz) and L were found by the two-stage search of docs/design.md. G, D, H and T
-# are not stored: they are solved exactly from N and L when the design loads.
+# The paper's sliding surface (Table 2) and an observer that also estimates a constant matched
+# disturbance torque d (the design model augmented with d' = 0; observer of [F1 x - d; Gamma x],
+# order 5), which the law cancels: a constant torque offset (amplifier offset, gravity on a
+# tilted axis, cable drag) leaves no steady tip error. N (continuous-time poles, so that the design
+# holds at any rate_hz) and L: `flexlink tune --start-from-config --noise-weight 0.3`
+# (docs/design.md, "Disturbance rejection" and "Noise"): the robustness checks of the paper-only
+# design (config/fo_smc_paper.yaml), seven times less torque noise (0.043 instead of 0.30 N m at
+# 1 mrad sensor noise), regulation and tracking as fast. G, D, H and T are not stored: they are
+# solved exactly from N and L when the design loads.
 fo_smc:
   ros__parameters:
     rate_hz: 1000.0
@@ -27,10 +33,11 @@ fo_smc:
       k1: 67.71
       k2: 0.001
     observer:
-      time_domain: continuous    # N below is Hurwitz (1/s); the observer runs discretised at rate_hz
-      order: 4
-      N: [-83.66801552646811, 0.0, 0.0, 0.0, 0.0, -18.39770965787501, 0.0, 0.0, 0.0, 0.0, -13.491130108623912, 0.0, 0.0, 0.0, 0.0, -65.95057702289954]   # continuous-time, 1/s: discretised by ZOH at rate_hz
-      L: [0.1658026047142762, 4.5681982543766555, -0.008198579113557437, 0.4616359550816177, 0.03240303501286959, -1.4647472522243912, 0.08204772936110732, 4.521490636792222]
+      time_domain: continuous    # N below is Hurwitz (1/s); discretised at rate_hz
+      order: 5                   # 2 n + 2 states + d, minus 2 outputs
+      disturbance: true          # estimate and cancel a constant input disturbance
+      N: [-70.05148305130905, 0.0, 0.0, 0.0, 0.0, 0.0, -15.463063173127368, 0.0, 0.0, 0.0, 0.0, 0.0, -14.447670331151379, 0.0, 0.0, 0.0, 0.0, 0.0, -54.30463394987243, 0.0, 0.0, 0.0, 0.0, 0.0, -6.160101731983624]
+      L: [0.15441028171657067, 4.504799575248682, -0.01050000529189013, 1.5209786825063356, 0.006993660322464599, -1.002435244016805, 0.022851595057153982, 1.2960337476343051, 0.024859341046143766, 0.5530662326983048]
     verify:
       truth_modes: 5
       require_truth_stable: true

@@ -17,6 +17,7 @@ fo_smc:
     observer:
       time_domain: continuous
       order: 2
+      disturbance: false
       N: [-0.5, 2.0, -2.0, -0.5]
       L: [1.0, 0.0, 0.0, 1.0]
       G: [216.8704, -10.7626, 0.1858, 0.0924]

@@ -19,6 +19,7 @@ from scipy import linalg
 from .config import ControlConfig, ControllerConfig, ObserverConfig, SurfaceConfig
 from .controller import FOSMC
 from .design import (
+    DampingScan,
     DarouachTest,
     FunctionalObserver,
     GainScan,
@@ -32,6 +33,8 @@ from .design import (
     disturbance_functional,
     functional_matrix,
     gain_reduction_scan,
+    hub_damping_scan,
+    hub_damping_truths,
     noise_gain,
     observer_from_free,
     rest_state_map,
@@ -75,6 +78,7 @@ class Design:
     darouach: DarouachTest
     gain_scan: GainScan  # closed loop (truth if checked) with the control scaled by 0.02..1
     rho_delay: float  # spectral radius (truth if checked) with the command one period late
+    friction_scan: DampingScan  # ... with viscous hub damping 1e-3..1e4 J omega_1 added
     noise: NoiseGain  # torque std per rad of measurement noise (truth if checked)
     observer_model: StateSpace  # what the observer is designed on (with d if it estimates one)
     Fo: np.ndarray  # the functional the observer estimates (F, or [F1 -1; Gamma 0] with d)
@@ -109,6 +113,21 @@ class Design:
             f"conditionally stable: unstable for loop gains {min(bad):.3g}..{max(bad):.3g} "
             "(saturation can lock the loop into a saturated oscillation from large errors; "
             "docs/design.md)"
+        )
+
+    def friction_scan_summary(self) -> str:
+        f = self.friction_scan
+        lo, hi = min(f.damping), max(f.damping)
+        if f.stable:
+            return (
+                f"stable for every viscous hub damping {lo:.3g}..{hi:.3g} N m s/rad "
+                "(no Coulomb-friction limit cycle predicted)"
+            )
+        bad = f.unstable_damping
+        return (
+            f"unstable for viscous hub damping {min(bad):.3g}..{max(bad):.3g} N m s/rad "
+            f"(spectral radius up to {f.worst:.6f}): Coulomb friction on the hub is predicted to "
+            "make it hunt (a limit cycle; docs/design.md)"
         )
 
     def x0_map(self) -> np.ndarray:
@@ -151,6 +170,12 @@ class Design:
             "spectral_radius_truth": self.rho_truth,
             "truth_modes": self.truth_modes,
             "spectral_radius_one_sample_delay": self.rho_delay,
+            "hub_friction_scan": {
+                "damping_N_m_s_per_rad": list(self.friction_scan.damping),
+                "spectral_radius": list(self.friction_scan.rho),
+                "unstable_damping": list(self.friction_scan.unstable_damping),
+                "hunting_predicted": not self.friction_scan.stable,
+            },
             "noise_to_torque_h2": {
                 "hub": self.noise.hub,
                 "tip": self.noise.tip,
@@ -291,6 +316,16 @@ def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = 
             f"(spectral radius {rho_delay:.6g} >= 1): a realtime loop has such a transport delay; "
             "re-tune the observer, or set verify.require_delay_stable: false to accept it"
         )
+    damped = hub_damping_truths(tm if truth_modes else dm, dt, float(md_all.J * md_all.omega[0]))
+    fscan = hub_damping_scan(obs, damped)
+    if cfg.verify.require_friction_stable and not fscan.stable and check_truth is not False:
+        bad = fscan.unstable_damping
+        raise DesignError(
+            f"the closed loop is unstable with viscous hub damping {min(bad):.3g}..{max(bad):.3g} "
+            f"N m s/rad (spectral radius up to {fscan.worst:.6g}): Coulomb friction on "
+            "the hub would make it hunt; re-tune with 'flexlink tune --friction-weight', or set "
+            "verify.require_friction_stable: false to accept it"
+        )
     # The paper's composite matrix (continuous, with a continuous N = log(Nd)/dt).
     Nc = np.real(linalg.logm(obs.N)) / dt
     cont = FunctionalObserver(Nc, obs.L, obs.H, obs.G, obs.D, obs.T, None)
@@ -312,6 +347,7 @@ def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = 
         darouach=darouach_order_q(Ado, om.C, Fo, discrete=True),
         gain_scan=gain_reduction_scan(obs, *truth),
         rho_delay=rho_delay,
+        friction_scan=fscan,
         noise=noise_gain(obs, *truth, dt),
         observer_model=om,
         Fo=Fo,

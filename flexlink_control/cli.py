@@ -102,6 +102,7 @@ def cmd_design(a: argparse.Namespace) -> int:
             f"{d.noise.torque_std(1e-3):.3g} N m"
         )
         print(f"  saturation: {d.gain_scan_summary()}")
+        print(f"  hub friction: {d.friction_scan_summary()}")
         if d.darouach.feasible is False:
             ev = ", ".join(
                 f"{z.real:.5g}" + (f"{z.imag:+.3g}j" if abs(z.imag) > 1e-12 else "")
@@ -180,6 +181,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
         progress=progress,
         offset_max=a.max_disturbance_offset,
         w_noise=a.noise_weight,
+        w_friction=a.friction_weight,
         disturbance=dist,
     )
     if a.polish:
@@ -327,6 +329,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0,
         help="weight of the torque std under 1 mrad measurement noise (H2 norm) in the cost "
         "(docs/design.md)",
+    )
+    p.add_argument(
+        "--friction-weight",
+        type=float,
+        default=0.0,
+        help="weight of the instability with viscous hub damping (the hunting Coulomb friction "
+        "causes) in the cost (docs/design.md)",
     )
     p.add_argument(
         "--start-from-config",

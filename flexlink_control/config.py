@@ -212,6 +212,7 @@ class VerifyConfig:
     truth_modes: int
     require_truth_stable: bool
     require_delay_stable: bool = True
+    require_friction_stable: bool = False
 
 
 @dataclass(frozen=True)
@@ -266,6 +267,7 @@ class ControllerConfig:
                 p["verify.truth_modes"],
                 p["verify.require_truth_stable"],
                 p["verify.require_delay_stable"],
+                p["verify.require_friction_stable"],
             ),
             control=ControlConfig.from_params(p),
             reference=ReferenceConfig.from_params(p),

@@ -195,6 +195,21 @@ class StateSpace:
         C = np.hstack([self.C, np.zeros((self.C.shape[0], 1))])
         return StateSpace(A=A, B=B, C=C)
 
+    def hub_velocity_row(self) -> np.ndarray:
+        """The row c with theta_c' = c x (the hub angle's rate: its output row shifted onto the
+        velocities)."""
+        nq = self.nmodes + 1
+        c = np.zeros(self.nstates)
+        c[nq : 2 * nq] = self.C[0, :nq]
+        return c
+
+    def with_hub_damping(self, c: float) -> "StateSpace":
+        """The model with viscous hub friction ``-c theta_c'`` added to the torque [N m s/rad]."""
+        if c == 0.0:
+            return self
+        A = self.A - c * np.outer(self.B[:, 0], self.hub_velocity_row())
+        return StateSpace(A=A, B=self.B, C=self.C)
+
     def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(Ad, Bd): exact zero-order hold at period ``dt`` (as python-control's
         ``StateSpace.sample(dt, 'zoh')``)."""

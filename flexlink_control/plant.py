@@ -152,10 +152,8 @@ class Plant:
         self.dt = float(dt)
         self.friction = fr
         #: hub angular velocity w = cv . x (theta' + sum phi_i'(0) p_i')
-        nq = nx // 2
-        self._cv = np.zeros(nx)
-        self._cv[nq:] = self.ss.C[0, :nq]
-        A = self.ss.A - fr.viscous * np.outer(self.ss.B[:, 0], self._cv)  # viscous: exact in A
+        self._cv = self.ss.hub_velocity_row()
+        A = self.ss.with_hub_damping(fr.viscous).A  # viscous friction: exact, in A
         self._A = A
         self._B = np.ascontiguousarray(self.ss.B[:, 0])
         self.Ad, self.Bd = zoh(A, self.ss.B, self.dt)

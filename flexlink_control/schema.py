@@ -105,36 +105,47 @@ MODEL_PARAMS = [
     ),
 ]
 
-#: The shipped FO-SMC design: the paper's Gamma, k1, k2 with an order-4
-#: discrete observer whose free parameters (N, L) were found by
+#: The shipped FO-SMC design: the paper's Gamma, k1, k2 with an order-5 discrete observer of
+#: [F1 x - d; Gamma x] (the disturbance estimate d) whose free parameters (N, L) were found by
 #: ``flexlink tune`` (see docs/design.md).
 DEFAULT_N = [
-    -83.66801552646811,
+    -70.05148305130905,
     0.0,
     0.0,
     0.0,
     0.0,
-    -18.39770965787501,
+    0.0,
+    -15.463063173127368,
     0.0,
     0.0,
     0.0,
     0.0,
-    -13.491130108623912,
+    0.0,
+    -14.447670331151379,
     0.0,
     0.0,
     0.0,
     0.0,
-    -65.95057702289954,
+    0.0,
+    -54.30463394987243,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    -6.160101731983624,
 ]
 DEFAULT_L = [
-    0.1658026047142762,
-    4.5681982543766555,
-    -0.008198579113557437,
-    0.4616359550816177,
-    0.03240303501286959,
-    -1.4647472522243912,
-    0.08204772936110732,
-    4.521490636792222,
+    0.15441028171657067,
+    4.504799575248682,
+    -0.01050000529189013,
+    1.5209786825063356,
+    0.006993660322464599,
+    -1.002435244016805,
+    0.022851595057153982,
+    1.2960337476343051,
+    0.024859341046143766,
+    0.5530662326983048,
 ]
 
 FO_SMC_PARAMS = MODEL_PARAMS + [
@@ -211,10 +222,10 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         True,
         choices=("continuous", "discrete"),
     ),
-    ParamSpec("observer.order", 4, "Observer order v", "", True, **bounds(1, 40)),
+    ParamSpec("observer.order", 5, "Observer order v", "", True, **bounds(1, 40)),
     ParamSpec(
         "observer.disturbance",
-        False,
+        True,
         "Estimate a constant matched disturbance torque d (design model augmented with d' = 0, "
         "observer for [F1 x - d; Gamma x]) so that the law cancels it; order v = 2 n + 1",
         "",
@@ -256,6 +267,14 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         True,
         "Refuse a design whose closed loop (truth model) is unstable when the command reaches "
         "the plant one period late",
+        "",
+        True,
+    ),
+    ParamSpec(
+        "verify.require_friction_stable",
+        False,
+        "Refuse a design whose closed loop (truth model) is unstable for some viscous hub "
+        "damping: such a loop hunts (a limit cycle) under Coulomb friction on the hub",
         "",
         True,
     ),

@@ -12,6 +12,7 @@ Nelder-Mead, minimising
              + w_o * max(0, |offset| - offset_max)
              + w_d * max(0, rho_delay - rho_max_delay)
              + w_n * sigma_u(1 mrad)
+             + w_f * sum_c max(0, rho_c - 1)
 
 where ``rho(s)`` is the spectral radius of the discrete closed loop with the
 truth model whose natural frequencies are scaled by ``s`` (default
@@ -27,6 +28,9 @@ N m of constant disturbance torque (``disturbance_offset``; rad per N m). ``rho_
 the nominal loop with the command one period late (``design.delayed_closed_loop_matrix``);
 ``sigma_u(1 mrad)`` the torque std [N m] under 1 mrad white noise on both angles, from the H2
 norm of the nominal loop (``design.noise_gain``; weight ``w_noise``, 0 by default).
+``rho_c`` is the nominal loop with viscous hub damping c (``design.hub_damping_scan``, every
+other point of its grid; weight ``w_friction``, 0 by default): a loop unstable for some c hunts
+under Coulomb friction.
 """
 
 from __future__ import annotations
@@ -41,9 +45,11 @@ from scipy import linalg, optimize
 
 from .controller import FOSMC
 from .design import (
+    DAMPING_GRID,
     FunctionalObserver,
     closed_loop_matrix,
     delayed_closed_loop_matrix,
+    hub_damping_truths,
     noise_gain,
     observer_from_free,
     rest_state_map,
@@ -150,6 +156,7 @@ def tune_observer(
     rho_max_delay: float = 0.9995,
     w_delay: float = 50.0,
     w_noise: float = 0.0,
+    w_friction: float = 0.0,
     restarts: int = 20,
     seed: int = 0,
     start: np.ndarray | None = None,
@@ -188,6 +195,11 @@ def tune_observer(
     gain_truths = _gain_truths(modal.truncated(truth_modes), dt, zetas)
     gains = tuple(float(g) for g in gains)
     A1, B1, C1 = truths[nominal]
+    damped = []
+    if w_friction:
+        tm = state_space(modal.truncated(truth_modes))
+        scale = float(modal.J * modal.omega[0])
+        damped = [t[1:] for t in hub_damping_truths(tm, dt, scale, DAMPING_GRID[::2])]
     evals = 0
 
     codec = NLCodec(v, dt)
@@ -215,6 +227,7 @@ def tune_observer(
             + w_delay
             * max(0.0, spectral_radius(delayed_closed_loop_matrix(o, A1, B1, C1)) - rho_max_delay)
             + (w_noise * _noise_std(o, A1, B1, C1, dt, rs[nominal]) if w_noise else 0.0)
+            + w_friction * _friction_penalty(o, damped)
             + (
                 w_offset * max(0.0, abs(disturbance_offset(o, A1, B1, C1)) - offset_max)
                 if math.isfinite(offset_max)
@@ -298,6 +311,11 @@ def _noise_std(o: FunctionalObserver, A, B, C, dt: float, rho: float) -> float:
         return 10.0
     v = noise_gain(o, A, B, C, dt, per_channel=False).torque_std(1e-3)
     return min(v, 10.0) if math.isfinite(v) else 10.0
+
+
+def _friction_penalty(o: FunctionalObserver, damped: list) -> float:
+    """How far the loops with viscous hub damping are from stable (0 when all are)."""
+    return sum(max(0.0, spectral_radius(closed_loop_matrix(o, *t)) - (1.0 - 1e-9)) for t in damped)
 
 
 def _gain_penalty(

@@ -74,7 +74,7 @@ def test_design_json_shipped():
     r = flexlink("design", "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
-    assert d["observer_order"] == 4
+    assert d["observer_order"] == 5 and d["estimates_disturbance"] is True
     for k in (
         "F",
         "N",
@@ -93,7 +93,9 @@ def test_design_json_shipped():
         res["condition_2_sylvester_residual"] < 1e-9 and res["condition_4_output_residual"] < 1e-9
     )
     assert d["spectral_radius_truth"] < 1.0
-    assert d["order_q_darouach"]["feasible"] is False
+    # With the disturbance state the order-q test does not settle it (N not unique there);
+    # without it (the paper-only design) no stable order-2 observer exists: test_design.py.
+    assert d["order_q_darouach"]["feasible"] is None
 
 
 def test_design_paper_as_printed_refused():

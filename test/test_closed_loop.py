@@ -18,15 +18,21 @@ from flexlink_control.params import load_params_file
 from flexlink_control.resources import config_path
 from flexlink_control.simulate import metrics, run_closed_loop
 
+#: The paper-only design (observer of F x, no disturbance estimate): this file checks the paper's
+#: method in closed loop; the shipped default's own targets are in test_disturbance.py.
+PAPER = config_path("fo_smc_paper.yaml")
+
 
 def _cfg():
-    return load_params_file(config_path("fo_smc.yaml"), "fo_smc"), load_params_file(
+    return load_params_file(PAPER, "fo_smc"), load_params_file(
         config_path("plant_sim.yaml"), "plant_sim"
     )
 
 
 def run(mode, duration, plant_over=None, ctrl_over=None):
-    s = Setup.from_files(scenario=mode, controller_overrides=ctrl_over, plant_overrides=plant_over)
+    s = Setup.from_files(
+        PAPER, scenario=mode, controller_overrides=ctrl_over, plant_overrides=plant_over
+    )
     tr = s.run(duration)
     return tr, metrics(tr)
 
@@ -297,7 +303,7 @@ def test_noise_gain_predicts_the_simulated_torque_noise():
     # The H2 norm of the linear loop from measurement noise to torque (python-control) against
     # the simulated torque std with 0.1 mrad white noise on both angles (linear: no saturation
     # at rest). Shipped design: predicted 0.0320 N m, simulated 0.0325 N m (seed 1).
-    s = Setup.from_files(plant_overrides={"noise_std": [1e-4, 1e-4], "seed": 1})
+    s = Setup.from_files(PAPER, plant_overrides={"noise_std": [1e-4, 1e-4], "seed": 1})
     predicted = s.design.noise.torque_std(1e-4)
     tr = s.run(8.0)
     simulated = float(np.std(tr.u[tr.t >= 6.0]))

@@ -191,7 +191,7 @@ def test_wrong_shapes_and_nan(paper):
 
 
 def _shipped():
-    return load_params_file(config_path("fo_smc.yaml"), "fo_smc")
+    return load_params_file(config_path("fo_smc_paper.yaml"), "fo_smc")
 
 
 def test_non_schur_N_refused():
@@ -252,7 +252,9 @@ def design():
     return build_design(_shipped())
 
 
-class TestShippedDesign:
+class TestPaperOnlyDesign:
+    """config/fo_smc_paper.yaml: the paper's method (observer of F x), tuned against spillover."""
+
     def test_conditions(self, design):
         v = design.verification
         assert v.failures() == []

@@ -1,7 +1,7 @@
 """Disturbance rejection and a quiet torque: the observer estimates a matched constant
 disturbance (design model augmented with d' = 0), the law cancels it, and N, L were tuned with
-the torque noise in the cost (config/fo_smc_disturbance.yaml; docs/design.md). The targets are
-issue 10's."""
+the torque noise in the cost (config/fo_smc.yaml, the shipped default; docs/design.md). The
+targets are issue 10's."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from flexlink_control.resources import config_path
 from flexlink_control.simulate import metrics
 from flexlink_control.tuning import _discrete_plant, _gain_truths, disturbance_offset
 
-CFG = config_path("fo_smc_disturbance.yaml")
+CFG = config_path("fo_smc.yaml")
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +47,7 @@ def design_truth(design):
     return ControllerConfig.from_params(controller_params(CFG)).model.modal(5)
 
 
-def test_robust_as_the_shipped_design(design):
+def test_robust_as_the_paper_only_design(design):
     md = design_truth(design)
     for s in (0.9, 0.95, 1.0, 1.05, 1.1):
         t = _discrete_plant(md.with_frequency_scale(s), design.dt)
@@ -68,8 +68,10 @@ def test_constant_disturbance_rejected():
 
 
 def test_shipped_observer_cannot_reject_it():
-    # The reference point: the same disturbance on the shipped design leaves an offset.
-    tr = Setup.from_files(plant_overrides={"disturbance": 0.05}).run(6.0)
+    # The reference point: the same disturbance on the paper-only design leaves an offset.
+    tr = Setup.from_files(
+        config_path("fo_smc_paper.yaml"), plant_overrides={"disturbance": 0.05}
+    ).run(6.0)
     assert abs(tr.tip_true[-1] - tr.theta_d[-1]) > 1e-3
 
 

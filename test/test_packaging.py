@@ -127,4 +127,4 @@ def test_installed_cli_finds_installed_configs(install, tmp_path):
         timeout=120,
     )
     assert r.returncode == 0, r.stderr
-    assert '"observer_order": 4' in r.stdout
+    assert '"observer_order": 5' in r.stdout

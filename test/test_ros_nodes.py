@@ -121,7 +121,7 @@ def test_realtime_1khz_reaches_target(tmp_path):
 
 
 def test_lockstep_disturbance_rejection_in_the_node(tmp_path):
-    """The node with config/fo_smc_disturbance.yaml against a plant with a 0.05 N m offset
+    """The node with config/fo_smc.yaml against a plant with a 0.05 N m offset
     torque and half a period of input delay: no steady tip error (< 0.05 mrad)."""
     dom = new_domain_id()
     stats = tmp_path / "stats.json"
@@ -130,7 +130,7 @@ def test_lockstep_disturbance_rejection_in_the_node(tmp_path):
     with processes(
         (
             "ctrl",
-            node_cmd(CTRL, CONFIG / "fo_smc_disturbance.yaml", overrides={"use_sim_time": "true"}),
+            node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"use_sim_time": "true"}),
         ),
         ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides=plant_over)),
         domain_id=dom,

@@ -201,7 +201,7 @@ def test_runtime_parameters_verified(tmp_path):
             drv.wait_connected()
             r = drv.set_param("surface.k1", -5.0)
             assert not r.successful and "surface.k1 = -5.0 is refused" in r.reason
-            N = np.diag([3.0, -20.0, -30.0, -40.0]).ravel().tolist()
+            N = np.diag([3.0, -20.0, -30.0, -40.0, -50.0]).ravel().tolist()
             r = drv.set_param("observer.N", N)
             assert not r.successful and "condition 1 (N Hurwitz) fails" in r.reason
             r = drv.set_param("control.u_max", 5.0)
@@ -368,7 +368,7 @@ def test_plant_killed_and_restarted(tmp_path):
                 node_cmd(
                     PLANT,
                     CONFIG / "plant_sim.yaml",
-                    overrides={"duration": 4.0, "stats_file": stats},
+                    overrides={"duration": 6.0, "stats_file": stats},
                 ),
                 env,
                 tmp_path / "plant2.log",

@@ -31,13 +31,17 @@ Applications", Taylor & Francis, 1998 (regular form, ch. 3).
 from __future__ import annotations
 
 from .analysis import (
+    DAMPING_GRID,
     GAIN_GRID,
+    DampingScan,
     GainScan,
     NoiseGain,
     closed_loop_matrix,
     composite_matrix,
     delayed_closed_loop_matrix,
     gain_reduction_scan,
+    hub_damping_scan,
+    hub_damping_truths,
     noise_gain,
     spectral_radius,
 )
@@ -74,6 +78,10 @@ __all__ = [
     "darouach_order_q",
     "smallest_feasible_order",
     "closed_loop_matrix",
+    "DAMPING_GRID",
+    "DampingScan",
+    "hub_damping_scan",
+    "hub_damping_truths",
     "delayed_closed_loop_matrix",
     "spectral_radius",
     "GAIN_GRID",

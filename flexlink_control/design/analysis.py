@@ -18,6 +18,10 @@ __all__ = [
     "GAIN_GRID",
     "GainScan",
     "gain_reduction_scan",
+    "DAMPING_GRID",
+    "DampingScan",
+    "hub_damping_scan",
+    "hub_damping_truths",
     "NoiseGain",
     "noise_gain",
     "composite_matrix",
@@ -111,6 +115,59 @@ def gain_reduction_scan(
         rho=tuple(rho),
         unstable_gains=tuple(g for g, r in zip(gs, rho) if r >= 1.0),
         stable_down_to=low,
+    )
+
+
+#: Hub viscous damping of the friction scan, as multiples of the arm's own scale J * omega_1
+#: (rigid inertia times the first natural frequency): 1e-3 .. 1e4, log-spaced.
+DAMPING_GRID = tuple(float(c) for c in np.logspace(-3.0, 4.0, 22))
+
+
+@dataclass(frozen=True)
+class DampingScan:
+    """The closed loop's spectral radius ``rho`` with viscous hub damping ``c`` [N m s/rad] added
+    to the plant, for each ``c`` of ``damping`` (ascending).
+
+    Coulomb friction F_c sgn(w) acts on a hub swinging at velocity amplitude W like viscous
+    damping 4 F_c / (pi W) (its describing function), every value from 0 (fast) to infinity
+    (stuck) as W varies. A loop that is unstable for some damping c is therefore predicted to
+    lock into a friction limit cycle ("hunting") where 4 F_c / (pi W) = c, whatever F_c: a
+    Coulomb torque of 0.02 N m made the shipped default swing its hub by +-38 mrad at 1.5 Hz.
+    """
+
+    damping: tuple[float, ...]
+    rho: tuple[float, ...]
+    unstable_damping: tuple[float, ...]
+
+    @property
+    def stable(self) -> bool:
+        return not self.unstable_damping
+
+    @property
+    def worst(self) -> float:
+        return max(self.rho)
+
+
+def hub_damping_truths(
+    truth, dt: float, scale: float, grid: Sequence[float] = DAMPING_GRID
+) -> list[tuple[float, np.ndarray, np.ndarray, np.ndarray]]:
+    """``(c, Ad, Bd, C)`` of the continuous model ``truth`` (a StateSpace) with hub damping
+    c = ``scale`` * g for each g of ``grid``, zero-order hold at ``dt``: the plants of
+    :func:`hub_damping_scan`, computed once."""
+    out = []
+    for g in sorted(grid):
+        c = float(scale * g)
+        m = truth.with_hub_damping(c)
+        out.append((c, *m.discretize(dt), m.C))
+    return out
+
+
+def hub_damping_scan(obs: FunctionalObserver, truths: Sequence[tuple]) -> DampingScan:
+    """The loop of :func:`closed_loop_matrix` on each plant of :func:`hub_damping_truths`."""
+    cs = tuple(t[0] for t in truths)
+    rho = tuple(spectral_radius(closed_loop_matrix(obs, *t[1:])) for t in truths)
+    return DampingScan(
+        damping=cs, rho=rho, unstable_damping=tuple(c for c, r in zip(cs, rho) if r >= 1.0)
     )
 
 
