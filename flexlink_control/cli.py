@@ -1,6 +1,6 @@
 """The ``flexlink`` command line tool.
 
-Subcommands: ``modal``, ``design``, ``tune``, ``simulate``, ``record``,
+Subcommands: ``modal``, ``design``, ``tune``, ``robustness``, ``simulate``, ``record``,
 ``report``.  Errors in the input are reported in one line on stderr with
 exit status 2; a design that is invalid or infeasible exits with status 3.
 """
@@ -269,6 +269,76 @@ def cmd_simulate(a: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_robustness(a: argparse.Namespace) -> int:
+    from .loader import controller_params, plant_params
+    from .montecarlo import PassRule, run_robustness
+    from .plotting import robustness_figure
+
+    if a.samples < 1:
+        raise FlexlinkError(f"--samples must be >= 1; got {a.samples}")
+    if a.workers is not None and a.workers < 1:
+        raise FlexlinkError(f"--workers must be >= 1; got {a.workers}")
+    rule = PassRule(settle_by=a.settle_by)
+    if not 0.0 < rule.settle_by < rule.duration:
+        raise FlexlinkError(f"--settle-by must be in (0, {rule.duration:g}) s; got {a.settle_by}")
+    c, p = controller_params(a.config), plant_params(a.plant)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    step = max(1, a.samples // 20)
+
+    def progress(done, total):
+        if not a.quiet and (done % step == 0 or done == total):
+            print(f"  {done} / {total} samples", file=sys.stderr, flush=True)
+
+    rep = run_robustness(
+        c, p, a.samples, seed=a.seed, rule=rule, workers=a.workers, progress=progress
+    )
+    jsonio.write(out / "robustness.json", rep)
+    lines = [
+        f"{rep['samples']} samples (seed {rep['seed']}, {rep['workers']} workers, "
+        f"{rep['wall_time_s']:.1f} s); pass rule: {rep['pass_rule']}",
+        "",
+        f"pass fraction: {rep['pass_fraction'] * 100:.1f} %; settling time p50 / p90 / p99: "
+        + " / ".join(
+            "never" if v is None else f"{v:.3f} s"
+            for v in rep["settling_time_percentiles_s"].values()
+        ),
+        "",
+        "| worst sample | within 1 mrad from [s] | peak late tip error [mrad] | omega scale "
+        "(mode 1) | zeta | J [kg m^2] | noise [rad] | delay [samples] | disturbance [N m] "
+        "| Coulomb [N m] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    om0 = p["model.omega"][0]
+    for r in rep["worst"]:
+        q = r["plant"]
+        lines.append(
+            f"| {r['index']} | {r['settling_time']:.3f} | {r['late_peak_tip_error'] * 1e3:.3f} "
+            f"| {q['model.omega'][0] / om0:.3f} | {q['model.zeta']:.3f} | {q['model.J']:.4f} "
+            f"| {q['noise_std'][0]:.2e} | {q['delay']:.2f} | {q['disturbance']:+.4f} "
+            f"| {q['friction.coulomb']:.4f} |"
+        )
+    (out / "robustness.md").write_text("\n".join(lines) + "\n")
+    if not a.no_figures:
+        robustness_figure(rep, out / "robustness.png")
+    print(
+        jsonio.dumps(
+            {
+                k: rep[k]
+                for k in (
+                    "samples",
+                    "pass_fraction",
+                    "settling_time_percentiles_s",
+                    "wall_time_s",
+                    "workers",
+                )
+            },
+            indent=None,
+        )
+    )
+    return 0
+
+
 # ----------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
@@ -305,6 +375,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", nargs="?")
     p.add_argument("--tries", type=int, default=200)
     p.set_defaults(func=cmd_existence)
+
+    p = sub.add_parser(
+        "robustness",
+        help="Monte Carlo: the design's regulation on plants drawn around the nominal one "
+        "(frequencies, damping, inertia, noise, delay, disturbance, friction), on all cores",
+    )
+    p.add_argument("config", nargs="?", help="fo_smc parameters file (default: the shipped one)")
+    p.add_argument("--plant", help="plant_sim parameters file of the nominal plant")
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument(
+        "--settle-by", type=float, default=2.5, help="pass: within 1 mrad from this time [s]"
+    )
+    p.add_argument("--out", required=True, help="directory for robustness.json, .md, .png")
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_robustness)
 
     p = sub.add_parser(
         "tune",

@@ -7,7 +7,7 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["paper_figures"]
+__all__ = ["paper_figures", "robustness_figure"]
 
 
 def _plt():
@@ -109,6 +109,33 @@ def _one(plt, t, y, label, overlay, key, overlay_label, ylabel, title, path, hli
     ax.legend(fontsize=8)
     ax.set_title(title)
     fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def robustness_figure(report: Mapping, path: str | Path) -> Path:
+    """The settling-time distribution and the worst late tip errors of a Monte Carlo report
+    (``montecarlo.run_robustness``)."""
+    plt = _plt()
+    res = report["results"]
+    ts = np.array([r["settling_time"] for r in res])
+    late = np.array([r["late_peak_tip_error"] for r in res]) * 1e3
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    fin = ts[np.isfinite(ts)]
+    a.hist(fin, bins=40, color="tab:blue")
+    a.set_xlabel("within 1 mrad from [s]")
+    a.set_ylabel("samples")
+    a.set_title(f"{len(fin)} of {len(ts)} settle; pass {report['pass_fraction'] * 100:.1f} %")
+    order = np.sort(late[np.isfinite(late)])[::-1]
+    b.semilogy(np.arange(1, order.size + 1), np.maximum(order, 1e-6), ".", ms=3)
+    b.axhline(1.0, color="tab:red", lw=0.8, label="1 mrad")
+    b.set_xlabel("sample, worst first")
+    b.set_ylabel("peak |tip error| after settle_by [mrad]")
+    b.legend()
+    fig.suptitle(report["pass_rule"], fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

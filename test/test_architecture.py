@@ -44,6 +44,7 @@ LAYERS = {
     "flexlink_control.simulate": SIMULATION,
     "flexlink_control.tuning": SIMULATION,
     "flexlink_control.loader": SIMULATION,
+    "flexlink_control.montecarlo": SIMULATION,
     # shells (ROS nodes) and tools (command line, bags, figures)
     "flexlink_control.plotting": SHELL,
     "flexlink_control.bagerrors": SHELL,

@@ -1,0 +1,159 @@
+"""Monte Carlo robustness: one design against many plants drawn around the nominal one.
+
+Each sample is the regulation problem (the paper's X(0) to pi/4) on a plant whose natural
+frequencies, damping, hub inertia, sensor noise, input delay, constant disturbance and hub
+friction are drawn at random (:data:`RANGES`); the design is built once per worker process and
+only the plant changes. A sample passes when its tip stays within ``tol`` of the target from
+``settle_by`` seconds on and the torque stays finite (the pass rule is recorded with the
+results). ``flexlink robustness`` is the command.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+
+from .config import PlantConfig
+from .loader import Setup, build_plant
+from .simulate import run_closed_loop_fast, settling_time
+
+__all__ = ["RANGES", "PassRule", "draw_plants", "run_robustness"]
+
+#: What is drawn, uniformly (log-uniform for zeta), per sample: the factor on each natural
+#: frequency (drawn per mode), the modal damping ratio, the factor on the rigid inertia J (the
+#: hub side: a table model has no separate payload), the sensor noise std [rad], the input delay
+#: [samples], the constant disturbance [N m] and the Coulomb hub friction [N m].
+RANGES: dict[str, tuple[float, float]] = {
+    "omega_scale": (0.9, 1.1),
+    "zeta": (0.01, 0.1),
+    "J_scale": (0.8, 1.2),
+    "noise_std": (0.0, 1e-4),
+    "delay": (0.0, 1.0),
+    "disturbance": (-0.05, 0.05),
+    "coulomb": (0.0, 0.005),
+}
+
+
+@dataclass(frozen=True)
+class PassRule:
+    tol: float = 1e-3  # rad, on the true tip angle
+    settle_by: float = 2.5  # s: within tol from then on
+    duration: float = 4.0  # s of regulation per sample
+
+    def text(self) -> str:
+        return (
+            f"|theta_t - pi/4| < {self.tol * 1e3:g} mrad from t = {self.settle_by:g} s to the end "
+            f"of a {self.duration:g} s regulation run, torque finite"
+        )
+
+
+def draw_plants(
+    base: Mapping, n: int, seed: int, ranges: Mapping[str, tuple[float, float]] = RANGES
+) -> list[dict]:
+    """``n`` plant-parameter overrides of the flat plant parameters ``base`` (seeded)."""
+    rng = np.random.default_rng(seed)
+    omega = np.asarray(base["model.omega"], dtype=float)
+    J0 = PlantConfig.coerce(dict(base)).model.modal(len(omega)).J
+    out = []
+    for i in range(n):
+
+        def u(key):
+            lo, hi = ranges[key]
+            return float(rng.uniform(lo, hi))
+
+        zlo, zhi = ranges["zeta"]
+        lo, hi = ranges["omega_scale"]
+        out.append(
+            {
+                "model.omega": (omega * rng.uniform(lo, hi, omega.size)).tolist(),
+                "model.zeta": float(math.exp(rng.uniform(math.log(zlo), math.log(zhi)))),
+                "model.J": float(J0 * u("J_scale")),
+                "noise_std": [u("noise_std")] * 2,
+                "delay": u("delay"),
+                "disturbance": u("disturbance"),
+                "friction.coulomb": u("coulomb"),
+                "seed": int(seed * 100003 + i),
+            }
+        )
+    return out
+
+
+def _finite(v: float) -> float | None:
+    return v if math.isfinite(v) else None
+
+
+_WORKER: dict = {}
+
+
+def _init(controller_params: dict, plant_params: dict) -> None:
+    _WORKER["setup"] = Setup.from_params(controller_params, plant_params, scenario="regulation")
+    _WORKER["plant"] = plant_params
+
+
+def _run_one(job: tuple[int, dict, PassRule]) -> dict:
+    i, over, rule = job
+    s = _WORKER["setup"]
+    plant = build_plant(dict(_WORKER["plant"], **over))
+    tr = run_closed_loop_fast(s.controller, plant, s.reference, rule.duration)
+    err = tr.tip_true - tr.theta_d
+    finite = bool(np.all(np.isfinite(err)) and np.all(np.isfinite(tr.u)))
+    ts = settling_time(tr.t, err, rule.tol) if finite else math.inf
+    late = tr.t >= rule.settle_by
+    return {
+        "index": i,
+        "passed": finite and ts <= rule.settle_by,
+        "settling_time": ts,
+        "final_tip_error": float(err[-1]) if finite else math.nan,
+        "late_peak_tip_error": float(np.max(np.abs(err[late]))) if finite else math.inf,
+        "plant": over,
+    }
+
+
+def run_robustness(
+    controller_params: dict,
+    plant_params: dict,
+    samples: int,
+    *,
+    seed: int = 0,
+    rule: PassRule = PassRule(),
+    workers: int | None = None,
+    ranges: Mapping[str, tuple[float, float]] = RANGES,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict:
+    """Run ``samples`` closed loops on all cores (``workers``); the report of robustness.json."""
+    t0 = time.perf_counter()
+    plants = draw_plants(plant_params, samples, seed, ranges)
+    workers = workers or os.cpu_count() or 1
+    jobs = [(i, p, rule) for i, p in enumerate(plants)]
+    results = []
+    with ProcessPoolExecutor(
+        max_workers=workers, initializer=_init, initargs=(controller_params, plant_params)
+    ) as ex:
+        for r in ex.map(_run_one, jobs, chunksize=max(1, samples // (workers * 8))):
+            results.append(r)
+            if progress is not None:
+                progress(len(results), samples)
+    wall = time.perf_counter() - t0
+    passed = [r for r in results if r["passed"]]
+    worst = sorted(results, key=lambda r: -r["late_peak_tip_error"])[:10]
+    ts = np.array([r["settling_time"] for r in results])
+    return {
+        "samples": samples,
+        "seed": seed,
+        "workers": workers,
+        "pass_rule": rule.text(),
+        "pass_fraction": len(passed) / samples if samples else math.nan,
+        "settling_time_percentiles_s": {
+            str(q): _finite(float(np.percentile(ts, q, method="nearest"))) for q in (50, 90, 99)
+        },
+        "ranges": {k: list(v) for k, v in ranges.items()},
+        "worst": worst,
+        "results": results,
+        "wall_time_s": wall,
+    }

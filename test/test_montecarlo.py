@@ -1,0 +1,71 @@
+"""flexlink robustness: plants drawn around the nominal one, the pass rule, the report."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from test_cli import flexlink
+
+from flexlink_control.loader import Setup, controller_params, plant_params
+from flexlink_control.montecarlo import RANGES, PassRule, draw_plants, run_robustness
+from flexlink_control.simulate import metrics
+
+
+def test_draws_are_seeded_and_in_range():
+    base = plant_params()
+    a, b = draw_plants(base, 50, 3), draw_plants(base, 50, 3)
+    assert a == b and a != draw_plants(base, 50, 4)
+    for q in a:
+        for w, w0 in zip(q["model.omega"], base["model.omega"]):
+            assert 0.9 * w0 <= w <= 1.1 * w0
+        assert RANGES["zeta"][0] <= q["model.zeta"] <= RANGES["zeta"][1]
+        assert 0.0 <= q["delay"] <= 1.0 and 0.0 <= q["friction.coulomb"] <= 0.005
+        assert abs(q["disturbance"]) <= 0.05 and q["noise_std"][0] <= 1e-4
+
+
+def test_nominal_samples_reproduce_the_offline_run():
+    # Every range collapsed onto the nominal plant: each sample is the shipped regulation run,
+    # settling when `flexlink simulate` says (1.107 s), and all pass.
+    nominal = {k: (v, v) for k, v in (("omega_scale", 1.0), ("zeta", 0.05), ("J_scale", 1.0))}
+    nominal.update({k: (0.0, 0.0) for k in ("noise_std", "delay", "disturbance", "coulomb")})
+    rep = run_robustness(controller_params(), plant_params(), 4, workers=2, ranges=nominal)
+    expected = metrics(Setup.from_files().run(4.0))["settling_time_1mrad"]
+    assert rep["pass_fraction"] == 1.0
+    assert all(r["settling_time"] == pytest.approx(expected, abs=1e-9) for r in rep["results"])
+
+
+def test_pass_rule_is_the_settling_time():
+    rule = PassRule(settle_by=1.2)
+    rep = run_robustness(controller_params(), plant_params(), 6, seed=1, rule=rule, workers=2)
+    assert len(rep["results"]) == 6 and rep["pass_rule"] == rule.text()
+    for r in rep["results"]:
+        assert r["passed"] == (r["settling_time"] <= 1.2)
+    assert rep["pass_fraction"] == sum(r["passed"] for r in rep["results"]) / 6
+    worst = [r["late_peak_tip_error"] for r in rep["worst"]]
+    assert worst == sorted(worst, reverse=True)
+
+
+def test_command_writes_json_table_figure(tmp_path):
+    r = flexlink(
+        "robustness", "--samples", "4", "--workers", "2", "--out", str(tmp_path), "--quiet"
+    )
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "robustness.json").read_text())
+    assert rep["samples"] == 4 and "wall_time_s" in rep
+    assert (tmp_path / "robustness.png").stat().st_size > 1000
+    assert "pass fraction" in (tmp_path / "robustness.md").read_text()
+
+
+@pytest.mark.parametrize(
+    "args, msg",
+    [
+        (["--samples", "0"], "--samples must be >= 1"),
+        (["--settle-by", "5"], "--settle-by must be in"),
+        (["--workers", "0"], "--workers must be >= 1"),
+    ],
+)
+def test_bad_arguments_one_line(tmp_path, args, msg):
+    r = flexlink("robustness", *args, "--out", str(tmp_path))
+    assert r.returncode == 2 and msg in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
