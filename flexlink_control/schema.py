@@ -636,4 +636,37 @@ PLANT_NODE_PARAMS = [
         True,
         **bounds(0, 1000),
     ),
+    ParamSpec(
+        "beam_rate_hz",
+        30.0,
+        "Rate of ~/beam (visualization_msgs/MarkerArray: the deflected link, its tip and the "
+        "reference tip, for RViz and Foxglove; 0: off)",
+        "Hz",
+        True,
+        **bounds(0.0, 1000.0),
+    ),
+    ParamSpec(
+        "beam_points",
+        41,
+        "Points of the link's LINE_STRIP in ~/beam",
+        "",
+        True,
+        **bounds(20, 10000),
+    ),
+    ParamSpec(
+        "frame_id",
+        "world",
+        "Frame of ~/beam (the hub at its origin, rotation about z)",
+        "",
+        True,
+        nonempty=True,
+    ),
+    ParamSpec(
+        "beam_reference_topic",
+        "/fo_smc/signals",
+        "Where ~/beam reads the reference angle (a JointState with a theta_d entry, as fo_smc's "
+        "signals; '' for no reference marker)",
+        "",
+        True,
+    ),
 ]

@@ -7,6 +7,12 @@ one element) and publishes its ground truth on ``~/ground_truth``
 (sensor_msgs/JointState: names theta, tip_deflection, theta_c, theta_t,
 p_1..p_n; position in rad or m).
 
+``~/beam`` (visualization_msgs/MarkerArray, every ``beam_rate_hz``, in ``frame_id``, stamped
+like the measurement it shows): the deflected link as a LINE_STRIP of ``beam_points`` points
+(``flexlink_control.beam``: the model's mode shapes, or for the table source a cubic that ends at
+the model's tip deflection), a sphere at the tip, and a sphere at the reference tip (the last
+``theta_d`` on ``beam_reference_topic``). Built after the measurement is out, off its path.
+
 Timing modes:
 
 * ``realtime``: wall clock; the latest command is held, as a hardware
@@ -29,11 +35,14 @@ import time
 
 import numpy as np
 import rclpy
+from geometry_msgs.msg import Point
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from visualization_msgs.msg import Marker, MarkerArray
 
+from flexlink_control.beam import BeamShape
 from flexlink_control.errors import FlexlinkError
 from flexlink_control.loader import build_plant
 from flexlink_control.nodes.common import (
@@ -98,6 +107,67 @@ class PlantSimNode(Node):
         self._arrivals: list[tuple[float, float]] = []  # (fraction of the period, command)
         self._pub_times = np.full(cap, np.nan)
         self.done = False
+        self._setup_beam()
+
+    # ------------------------------------------------------------------
+    def _setup_beam(self) -> None:
+        rate = self.params["beam_rate_hz"]
+        self.beam_every = max(1, int(round(1.0 / (rate * self.dt)))) if rate > 0 else 0
+        self.beams_published = 0
+        if not self.beam_every:
+            return
+        self.beam = BeamShape(self.plant.modal, self.params["beam_points"])
+        self.beam_pub = self.create_publisher(MarkerArray, "~/beam", 10)
+        frame = self.params["frame_id"]
+
+        def marker(ns, kind, rgba, size):
+            m = Marker()
+            m.header.frame_id = frame
+            m.ns, m.id, m.type, m.action = ns, 0, kind, Marker.ADD
+            m.pose.orientation.w = 1.0
+            m.scale.x = m.scale.y = m.scale.z = size
+            m.color.r, m.color.g, m.color.b, m.color.a = rgba
+            return m
+
+        self._strip = marker("link", Marker.LINE_STRIP, (0.12, 0.47, 0.71, 1.0), 0.01)
+        self._strip.points = [Point() for _ in self.beam.s]
+        self._tip = marker("tip", Marker.SPHERE, (1.0, 0.5, 0.05, 1.0), 0.04)
+        self._ref = marker("reference_tip", Marker.SPHERE, (0.17, 0.63, 0.17, 0.6), 0.05)
+        self._theta_d: float | None = None
+        self._theta_d_index: int | None = None
+        topic = self.params["beam_reference_topic"]
+        if topic:
+            try:
+                self.create_subscription(JointState, topic, self._on_reference_signal, 1)
+            except Exception as exc:  # noqa: BLE001 - rclpy's name exceptions have no common base
+                raise FlexlinkError(
+                    f"parameter beam_reference_topic = {topic!r} is not a valid topic name "
+                    f"({type(exc).__name__})"
+                ) from None
+
+    def _on_reference_signal(self, msg: JointState) -> None:
+        if self._theta_d_index is None:
+            if "theta_d" not in msg.name:
+                return
+            self._theta_d_index = list(msg.name).index("theta_d")
+        self._theta_d = float(msg.position[self._theta_d_index])
+
+    def publish_beam(self, stamp, tr) -> None:
+        """The link, its tip and the reference tip at the state just measured."""
+        x, y = self.beam.xy(tr.theta, tr.p)
+        for pt, xi, yi in zip(self._strip.points, x.tolist(), y.tolist()):
+            pt.x, pt.y = xi, yi
+        self._tip.pose.position.x, self._tip.pose.position.y = float(x[-1]), float(y[-1])
+        markers = [self._strip, self._tip]
+        if self._theta_d is not None:
+            L = self.beam.length
+            self._ref.pose.position.x = L * math.cos(self._theta_d)
+            self._ref.pose.position.y = L * math.sin(self._theta_d)
+            markers.append(self._ref)
+        for m in markers:
+            m.header.stamp = stamp
+        self.beam_pub.publish(MarkerArray(markers=markers))
+        self.beams_published += 1
 
     # ------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray) -> None:
@@ -151,6 +221,8 @@ class PlantSimNode(Node):
             self._clock_msg.clock.sec = sec
             self._clock_msg.clock.nanosec = nsec
             self.clock_pub.publish(self._clock_msg)
+        if self.beam_every and self.k % self.beam_every == 0:
+            self.publish_beam(js.header.stamp, tr)
 
     def _torque(self) -> float:
         """The held command, or zero once it is older than ``command_timeout`` (a safe driver)."""
@@ -301,6 +373,7 @@ class PlantSimNode(Node):
             }
             if lat.size
             else None,
+            "beams_published": int(self.beams_published),
             "final_state": self.plant.x.tolist(),
         }
 

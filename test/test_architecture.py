@@ -39,6 +39,7 @@ LAYERS = {
     "flexlink_control.reference": CORE,
     "flexlink_control.config": CORE,
     "flexlink_control.assembly": CORE,
+    "flexlink_control.beam": CORE,
     # simulation: the plant, closed-loop runners, design by simulation, the one builder
     "flexlink_control.plant": SIMULATION,
     "flexlink_control.simulate": SIMULATION,

@@ -74,7 +74,9 @@ def test_every_number_has_a_range_and_every_string_a_rule():
     for s in ALL:
         if s.kind in ("double", "int", "double_array"):
             assert s.lo is not None and s.hi is not None, f"{s.name} has no range"
-        if s.kind == "string" and s.name not in ("stats_file", "latency_file"):
+        # files and the reference topic may be '' (none); plant_sim checks the topic's name itself
+        optional = ("stats_file", "latency_file", "beam_reference_topic")
+        if s.kind == "string" and s.name not in optional:
             assert s.choices or s.nonempty, f"{s.name} has neither choices nor a non-empty rule"
 
 
