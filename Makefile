@@ -40,7 +40,7 @@ bench: $(STAMP)
 figures: $(STAMP)
 	$(BIN)/python scripts/demo.py --scenario regulation --out docs/figures/regulation
 	$(BIN)/python scripts/demo.py --scenario tracking --out docs/figures/tracking
-	rm -rf docs/figures/*/bag docs/figures/*/*.log
+	rm -rf docs/figures/*/bag docs/figures/*/*.log docs/figures/*/report.html
 
 clean:
 	rm -rf build install log out .pytest_cache

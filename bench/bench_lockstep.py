@@ -10,7 +10,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from common import ROOT, save
+from common import ROOT, fo_smc_cmd, save
 
 PY = sys.executable
 CFG = ROOT / "config"
@@ -26,18 +26,7 @@ def run(duration, executor):
     )
     stats = tmp / "stats.json"
     ctrl = subprocess.Popen(
-        [
-            PY,
-            "-m",
-            "flexlink_control.nodes.fo_smc",
-            "--ros-args",
-            "--params-file",
-            str(CFG / "fo_smc.yaml"),
-            "-p",
-            "use_sim_time:=true",
-            "-p",
-            f"executor:={executor}",
-        ],
+        fo_smc_cmd("use_sim_time:=true", f"executor:={executor}"),
         env=env,
         stdout=open(tmp / "ctrl.log", "w"),
         stderr=subprocess.STDOUT,

@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from common import ROOT, save
+from common import ROOT, fo_smc_cmd, save
 
 PY = sys.executable
 CFG = ROOT / "config"
@@ -34,14 +34,7 @@ def main():
         PYTHONPATH=str(ROOT),
     )
     ctrl = subprocess.Popen(
-        [
-            PY,
-            "-m",
-            "flexlink_control.nodes.fo_smc",
-            "--ros-args",
-            "--params-file",
-            str(CFG / "fo_smc.yaml"),
-        ],
+        fo_smc_cmd(),
         env=env,
         stdout=open(tmp / "ctrl.log", "w"),
         stderr=subprocess.STDOUT,

@@ -17,7 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from common import ROOT, save
+from common import ROOT, fo_smc_cmd, save
 
 PY = sys.executable
 PREFIX_A = os.environ.get("BENCH_PREFIX_ANSWER", "").split()
@@ -81,14 +81,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=60.0)
     a = ap.parse_args()
-    ctrl = [
-        PY,
-        "-m",
-        "flexlink_control.nodes.fo_smc",
-        "--ros-args",
-        "--params-file",
-        str(CFG / "fo_smc.yaml"),
-    ]
+    ctrl = fo_smc_cmd()
     only = os.environ.get("BENCH_ONLY")
     configs = [
         ("floor: echo node, EventsExecutor", [PY, str(ROOT / "bench" / "echo_node.py"), "events"]),

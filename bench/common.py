@@ -21,6 +21,25 @@ from flexlink_control.loader import Setup, controller_params, plant_params  # no
 RESULTS = ROOT / "bench" / "results"
 
 
+def node_cmd(module: str, params: str, *overrides: str) -> list[str]:
+    """The command line of a node with a shipped parameters file and ``name:=value`` overrides."""
+    cmd = [
+        sys.executable,
+        "-m",
+        module,
+        "--ros-args",
+        "--params-file",
+        str(ROOT / "config" / params),
+    ]
+    for o in overrides:
+        cmd += ["-p", o]
+    return cmd
+
+
+def fo_smc_cmd(*overrides: str) -> list[str]:
+    return node_cmd("flexlink_control.nodes.fo_smc", "fo_smc.yaml", *overrides)
+
+
 def configs():
     return controller_params(ROOT / "config/fo_smc.yaml"), plant_params(
         ROOT / "config/plant_sim.yaml"

@@ -198,6 +198,24 @@ def main():
         for t, n in rc["published"].items():
             out.append(f"| {t} | {n} | {rc['recorded'].get(t, 0)} | {rc['lost'][t]} |")
         out += ["", f"Bag size {rc['bag_bytes'] / 1e6:.1f} MB.", ""]
+    bm = load("beam")
+    if bm:
+        off, on = bm["late_fraction_off"], bm["late_fraction_on"]
+        out += [
+            f"## Markers on ~/beam (`bench/bench_beam.py`, {bm['duration_s']:.0f} s realtime "
+            "runs, plant_sim against fo_smc, markers off and on alternately)",
+            "",
+            "| ~/beam | late commands per run [%] | mean [%] |",
+            "|---|---|---|",
+            f"| off | {', '.join(f'{100 * v:.2f}' for v in off)} | "
+            f"{100 * sum(off) / len(off):.2f} |",
+            f"| on (30 Hz, reference read from /fo_smc/signals) | "
+            f"{', '.join(f'{100 * v:.2f}' for v in on)} | {100 * sum(on) / len(on):.2f} |",
+            "",
+            "Within the run-to-run spread of the runs without markers: "
+            f"{verdict(bm['within_spread_of_off'])}.",
+            "",
+        ]
     for name, title in (
         ("soak", "Soak"),
         ("soak_fault", "Fault: plant_sim killed half-way and restarted"),

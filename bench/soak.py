@@ -53,15 +53,10 @@ def soak(
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
         PYTHONPATH=str(ROOT),
     )
+    from common import fo_smc_cmd  # bench/ is on sys.path (main)
+
     ctrl = subprocess.Popen(
-        [
-            PY,
-            "-m",
-            "flexlink_control.nodes.fo_smc",
-            "--ros-args",
-            "--params-file",
-            str(CFG / "fo_smc.yaml"),
-        ],
+        fo_smc_cmd(),
         env=env,
         stdout=open(tmp / "ctrl.log", "w"),
         stderr=subprocess.STDOUT,

@@ -14,7 +14,7 @@ import numpy as np
 from . import jsonio
 from .bagerrors import BagError
 
-__all__ = ["read_run", "report", "add_subcommand"]
+__all__ = ["read_run", "report", "write_html", "add_subcommand"]
 
 
 def _stamp(msg) -> float:
@@ -108,13 +108,22 @@ def _assemble(data: dict, bag: Path) -> dict:
                 f"bag {bag}: /plant_sim/ground_truth lacks the joints theta, theta_t "
                 f"(has {gt_names})"
             ) from None
+        extra = {
+            k: gt_names.index(n)
+            for k, n in (("theta_c_true", "theta_c"), ("tip_deflection", "tip_deflection"))
+            if n in gt_names
+        }
         th, tip = [], []
+        more: dict[str, list] = {k: [] for k in extra}
         for s in sig_t:
             m = gt_t.get(round(s * 1e9))
             th.append(m.position[i_th] if m is not None else np.nan)
             tip.append(m.position[i_tip] if m is not None else np.nan)
+            for k, j in extra.items():
+                more[k].append(m.position[j] if m is not None else np.nan)
         run["theta"] = np.array(th)
         run["tip_true"] = np.array(tip)
+        run.update({k: np.array(v) for k, v in more.items()})
     # Loop timing from stamps and receive times.
     per = np.diff(t_js)
     recv_js = np.array([t for t, _ in js], dtype=np.int64)
@@ -150,13 +159,18 @@ def report(
     controller: str | None = None,
     plant: str | None = None,
     scenario: str | None = None,
+    html: bool = False,
+    animation: str | Path | None = None,
 ) -> dict:
     """Figures and metrics.json from a bag; with ``overlay``, side by side with the offline
-    simulation.
+    simulation; with ``html`` also one self-contained report.html (``animation``: a GIF to embed
+    too).
     """
     from .plotting import paper_figures
     from .simulate import Trajectory, metrics
 
+    if animation is not None and not Path(animation).is_file():
+        raise BagError(f"--embed: no file at {animation}")
     run = read_run(bag)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -183,7 +197,7 @@ def report(
     cols = tr.as_columns()
     if "theta" not in run:
         cols.pop("theta")
-    paper_figures(
+    figures = paper_figures(
         cols,
         out,
         title=f"ROS run{(', ' + scenario) if scenario else ''}",
@@ -191,7 +205,116 @@ def report(
         u_max=float(np.max(np.abs(run["u"]))) or None,
     )
     jsonio.write(out / "metrics.json", m)
+    if html:
+        write_html(
+            out / "report.html",
+            m,
+            figures + ([animation] if animation else []),
+            bag=Path(bag),
+            controller=controller,
+            plant=plant,
+        )
     return m
+
+
+def _version() -> dict:
+    """The package version and, in a git checkout, its commit."""
+    import subprocess
+
+    from . import __version__
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        r = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+        commit = r.stdout.strip() if r.returncode == 0 else "unknown (not a git checkout)"
+    except (OSError, subprocess.TimeoutExpired):
+        commit = "unknown (no git)"
+    return {"version": __version__, "commit": commit}
+
+
+def _table(rows) -> str:
+    from html import escape
+
+    body = "".join(
+        f"<tr><th>{escape(str(k))}</th><td>{escape(_fmt(v))}</td></tr>" for k, v in rows
+    )
+    return f"<table>{body}</table>"
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def write_html(
+    path: str | Path,
+    metrics: dict,
+    figures: list,
+    *,
+    bag: Path,
+    controller: str | None = None,
+    plant: str | None = None,
+) -> Path:
+    """One self-contained report.html: the figures embedded (base64), the metrics and loop
+    timing, the parameters of the design and plant files (the shipped ones unless given; a bag
+    does not record them), the package version and commit."""
+    import base64
+    from html import escape
+
+    from .loader import controller_params, plant_params
+
+    imgs = []
+    for f in figures:
+        f = Path(f)
+        mime = "image/gif" if f.suffix.lower() == ".gif" else "image/png"
+        data = base64.b64encode(f.read_bytes()).decode("ascii")
+        imgs.append(
+            f'<figure><img alt="{escape(f.stem)}" src="data:{mime};base64,{data}">'
+            f"<figcaption>{escape(f.name)}</figcaption></figure>"
+        )
+    m = {k: v for k, v in metrics.items() if not isinstance(v, dict)}
+    timing = metrics.get("timing", {})
+    comp = metrics.get("offline_comparison", {})
+    ver = _version()
+    params = []
+    for title, fn, given in (
+        ("fo_smc parameters", controller_params, controller),
+        ("plant_sim parameters", plant_params, plant),
+    ):
+        src = given or "the installed default (the bag does not record parameters)"
+        rows = sorted(fn(given).items())
+        params.append(
+            f"<details><summary>{escape(title)}: {escape(str(src))}</summary>"
+            f"{_table(rows)}</details>"
+        )
+    css = (
+        "body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
+        "table{border-collapse:collapse;margin:0.5em 0}th,td{border:1px solid #ccc;"
+        "padding:2px 8px;text-align:left;font-size:90%}img{max-width:100%}"
+        "figure{margin:1em 0}"
+    )
+    doc = (
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>"
+        f"<title>flexlink_control run report: {escape(bag.name)}</title>"
+        f"<style>{css}</style></head><body>"
+        f"<h1>flexlink_control run report</h1><p>bag: <code>{escape(str(bag))}</code></p>"
+        f"<h2>Metrics</h2>{_table(m.items())}"
+        f"<h2>Loop timing</h2>{_table(timing.items())}"
+        + (f"<h2>Against the offline simulation</h2>{_table(comp.items())}" if comp else "")
+        + f"<h2>Figures</h2>{''.join(imgs)}"
+        f"<h2>Parameters</h2>{''.join(params)}"
+        f"<h2>Package</h2>{_table(ver.items())}"
+        "</body></html>\n"
+    )
+    path = Path(path)
+    path.write_text(doc)
+    return path
 
 
 def _offline_overlay(run: dict, controller, plant, scenario):
@@ -225,6 +348,8 @@ def cmd_report(a: argparse.Namespace) -> int:
         controller=a.controller,
         plant=a.plant,
         scenario=a.scenario,
+        html=a.html,
+        animation=a.embed,
     )
     print(jsonio.dumps(m, indent=None))
     return 0
@@ -243,4 +368,6 @@ def add_subcommand(sub) -> None:
     p.add_argument("--controller", help="fo_smc parameters file for the overlay")
     p.add_argument("--plant", help="plant_sim parameters file for the overlay")
     p.add_argument("--scenario", choices=("regulation", "tracking", "step", "ramp"))
+    p.add_argument("--html", action="store_true", help="also write one self-contained report.html")
+    p.add_argument("--embed", help="an animation (GIF) to embed in report.html")
     p.set_defaults(func=cmd_report)

@@ -454,10 +454,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_simulate)
 
     try:
-        from . import bagrecord, bagreport
+        from . import animation, bagrecord, bagreport
 
         bagrecord.add_subcommand(sub)
         bagreport.add_subcommand(sub)
+        animation.add_subcommand(sub)
     except ImportError:  # pragma: no cover - rosbags missing
         pass
     return ap

@@ -161,16 +161,15 @@ def main() -> int:
             stop(p, n)
         for f in logs.values():
             f.close()
-    r = subprocess.run(
-        exe("flexlink")
-        + ["report", str(out / "bag"), "--out", str(out), "--overlay", "--scenario", a.scenario],
-        env=env,
-        capture_output=True,
-        text=True,
-    )
-    if r.returncode != 0:
-        print(r.stderr, file=sys.stderr)
-        return 1
+    for cmd in (
+        ["animate", str(out / "bag"), "--out", str(out / "beam.gif"), "--fps", "20"],
+        ["report", str(out / "bag"), "--out", str(out), "--overlay", "--scenario", a.scenario]
+        + ["--html", "--embed", str(out / "beam.gif")],
+    ):
+        r = subprocess.run(exe("flexlink") + cmd, env=env, capture_output=True, text=True)
+        if r.returncode != 0:
+            print(r.stderr, file=sys.stderr)
+            return 1
     m = json.loads((out / "metrics.json").read_text())
     st = json.loads((out / "plant_stats.json").read_text())
     tm = m["timing"]
@@ -194,7 +193,11 @@ def main() -> int:
             f"{d.get('max_abs_diff_theta_t', float('nan')) * 1e3:.3f} mrad, torque "
             f"{d.get('max_abs_diff_u', float('nan')):.3f} N m"
         )
-    print(f"demo: figures {out}/positions.png, sliding.png, control.png; bag {out}/bag")
+    print(
+        f"demo: figures {out}/positions.png, sliding.png, control.png; animation {out}/beam.gif; "
+        f"report {out}/report.html; "
+        f"bag {out}/bag"
+    )
     return 0
 
 

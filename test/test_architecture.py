@@ -48,6 +48,7 @@ LAYERS = {
     "flexlink_control.montecarlo": SIMULATION,
     # shells (ROS nodes) and tools (command line, bags, figures)
     "flexlink_control.plotting": SHELL,
+    "flexlink_control.animation": SHELL,
     "flexlink_control.bagerrors": SHELL,
     "flexlink_control.bagrecord": SHELL,
     "flexlink_control.bagreport": SHELL,

@@ -169,6 +169,51 @@ def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
     m = json.loads((tmp_path / "rep" / "metrics.json").read_text())
     d = m["offline_comparison"]
     assert d["max_abs_diff_theta_t"] < 1e-9 and d["max_abs_diff_u"] < 1e-9, d
+    # the same bag animated (ground truth: the cubic link) and as one self-contained HTML report
+    from PIL import Image
+
+    gif = tmp_path / "beam.gif"
+    r = flexlink("animate", str(bag), "--out", str(gif), "--fps", "10")
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["shape"].startswith("ground truth") and Image.open(gif).n_frames == 21  # 2 s
+    r = flexlink(
+        "report", str(bag), "--out", str(tmp_path / "rep2"), "--html", "--embed", str(gif)
+    )
+    assert r.returncode == 0, r.stderr
+    _check_html(tmp_path / "rep2" / "report.html", figures=4)
+
+
+def _check_html(path, figures):
+    import base64
+    from html.parser import HTMLParser
+
+    class P(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.imgs, self.tables, self.stack = [], 0, []
+
+        def handle_starttag(self, tag, attrs):
+            if tag not in ("img", "meta", "br", "hr", "link"):  # void elements have no end tag
+                self.stack.append(tag)
+            if tag == "img":
+                self.imgs.append(dict(attrs)["src"])
+            self.tables += tag == "table"
+
+        def handle_endtag(self, tag):
+            assert self.stack and self.stack.pop() == tag, tag  # well nested
+
+    text = path.read_text()
+    p = P()
+    p.feed(text)
+    assert p.stack == []
+    assert len(p.imgs) == figures
+    for src in p.imgs:  # embedded, not linked
+        head, data = src.split(",", 1)
+        raw = base64.b64decode(data)
+        assert raw[:4] in (b"\x89PNG", b"GIF8"), head
+    assert p.tables >= 5  # metrics, timing, two parameter tables, package
+    assert "settling_time_1mrad" in text and "commit" in text
 
 
 def test_sigterm_leaves_valid_bag(tmp_path):

@@ -161,3 +161,22 @@ def test_one_file_for_node_and_cli(tmp_path):
     assert r.returncode == 0, r.stderr
     r = flexlink("design", str(f).replace("fo_smc.yaml", "nope.yaml"))
     assert r.returncode == 2
+
+
+@pytest.mark.parametrize(
+    "args, msg",
+    [
+        (["--out", "x.txt"], "--out must end in .gif or .mp4"),
+        (["--out", "x.gif", "--fps", "0"], "--fps must be positive"),
+        (["--out", "x.gif", "--speed", "-1"], "--speed must be positive"),
+    ],
+)
+def test_animate_bad_arguments_one_line(tmp_path, args, msg):
+    r = flexlink("animate", str(tmp_path / "nobag"), *args)
+    assert r.returncode == 2 and msg in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_animate_missing_bag_one_line(tmp_path):
+    r = flexlink("animate", str(tmp_path / "nobag"), "--out", str(tmp_path / "a.gif"))
+    assert r.returncode == 2 and "no bag at" in r.stderr

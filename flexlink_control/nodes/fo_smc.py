@@ -407,6 +407,11 @@ def main(args=None) -> int:
             apply_realtime(node)
             spin_node(node, ex)
         finally:
+            try:  # the last command (the safe torque) first, so that the counts below include it
+                if node.active:
+                    node._command(node.loop.config.safe_torque if node.loop else 0.0)
+            except Exception:  # noqa: BLE001 - the context may be gone after a signal
+                pass
             c = node.loop.count if node.loop else None
             msg = (
                 f"stopping after {c.steps} control steps, {sum(c.rejected.values())} measurements "
@@ -422,8 +427,6 @@ def main(args=None) -> int:
                 flush=True,
             )
             try:
-                if node.active:
-                    node._command(node.loop.config.safe_torque if node.loop else 0.0)
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - the context may be gone after a signal
                 pass
