@@ -26,6 +26,7 @@ from .design import (
     NoiseGain,
     SlidingSurface,
     Verification,
+    auto_surface_speed,
     closed_loop_matrix,
     composite_matrix,
     darouach_order_q,
@@ -37,6 +38,7 @@ from .design import (
     hub_damping_truths,
     noise_gain,
     observer_from_free,
+    optimal_surface,
     rest_state_map,
     sliding_poles,
     spectral_radius,
@@ -210,8 +212,16 @@ def _matrix(name: str, values, shape: tuple[int, int]) -> np.ndarray:
     return check_matrix(name, list(values), shape, exc=DesignError)
 
 
-def build_surface(cfg: SurfaceConfig, dm: StateSpace) -> SlidingSurface:
-    """The sliding surface of ``cfg`` for the design model ``dm``."""
+def build_surface(
+    cfg: SurfaceConfig, dm: StateSpace, *, J: float | None = None, u_max: float | None = None
+) -> SlidingSurface:
+    """The sliding surface of ``cfg`` for the design model ``dm`` (``auto`` needs the arm's rigid
+    inertia J and the torque limit)."""
+    if cfg.mode == "auto":
+        if J is None or u_max is None:
+            raise DesignError("surface.mode auto needs the rigid inertia J and control.u_max")
+        lam = auto_surface_speed(J, u_max, cfg.auto_move, cfg.auto_speed)
+        return optimal_surface(dm.A, dm.B, dm.C, lam, cfg.k1, cfg.k2)
     if cfg.mode == "poles":
         return surface_from_poles(dm.A, dm.B, np.array(cfg.poles), cfg.k1, cfg.k2)
     return SlidingSurface.make(cfg.gamma, cfg.k1, cfg.k2, dm.B)
@@ -278,7 +288,7 @@ def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = 
     md_all = cfg.model.modal(max(n, truth_modes))
     dm = state_space(md_all, n)
     Ad, Bd = dm.discretize(dt)
-    surface = build_surface(cfg.surface, dm)
+    surface = build_surface(cfg.surface, dm, J=md_all.J, u_max=cfg.control.u_max)
     F = functional_matrix(dm.A, dm.B, surface)
     om, Fo = (dm, F)
     if cfg.observer.disturbance:

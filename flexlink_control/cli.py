@@ -146,7 +146,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
     n, nt = cfg.design_modes, a.truth_modes or cfg.verify.truth_modes
     md = cfg.model.modal(max(n, nt))
     dm = state_space(md, n)
-    S = build_surface(cfg.surface, dm)
+    S = build_surface(cfg.surface, dm, J=md.J, u_max=cfg.control.u_max)
     F = functional_matrix(dm.A, dm.B, S)
     dist = cfg.observer.disturbance
     if dist:
@@ -305,16 +305,21 @@ def cmd_robustness(a: argparse.Namespace) -> int:
         ),
         "",
         "| worst sample | within 1 mrad from [s] | peak late tip error [mrad] | omega scale "
-        "(mode 1) | zeta | J [kg m^2] | noise [rad] | delay [samples] | disturbance [N m] "
+        "(mode 1) | zeta | J (table) or J0 (physics) [kg m^2] | noise [rad] | delay [samples] "
+        "| disturbance [N m] "
         "| Coulomb [N m] |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     om0 = p["model.omega"][0]
     for r in rep["worst"]:
         q = r["plant"]
+        if "model.EI" in q:  # a physics arm: omega ~ sqrt(EI), J0 for the hub
+            om, J = math.sqrt(q["model.EI"] / p["model.EI"]), q["model.J0"]
+        else:
+            om, J = q["model.omega"][0] / om0, q["model.J"]
         lines.append(
             f"| {r['index']} | {r['settling_time']:.3f} | {r['late_peak_tip_error'] * 1e3:.3f} "
-            f"| {q['model.omega'][0] / om0:.3f} | {q['model.zeta']:.3f} | {q['model.J']:.4f} "
+            f"| {om:.3f} | {q['model.zeta']:.3f} | {J:.4f} "
             f"| {q['noise_std'][0]:.2e} | {q['delay']:.2f} | {q['disturbance']:+.4f} "
             f"| {q['friction.coulomb']:.4f} |"
         )

@@ -9,6 +9,7 @@ the edge sees a dict of parameters.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -113,6 +114,8 @@ class SurfaceConfig:
     poles: tuple[complex, ...]
     k1: float
     k2: float
+    auto_speed: float = 4.0
+    auto_move: float = math.pi / 8
 
     @classmethod
     def from_params(cls, p: Mapping) -> "SurfaceConfig":
@@ -128,6 +131,8 @@ class SurfaceConfig:
             poles=tuple(complex(a, b) for a, b in zip(pr, pi)),
             k1=p["surface.k1"],
             k2=p["surface.k2"],
+            auto_speed=p["surface.auto_speed"],
+            auto_move=p["surface.auto_move"],
         )
 
 

@@ -26,9 +26,10 @@ from .simulate import run_closed_loop_fast, settling_time
 __all__ = ["RANGES", "PassRule", "draw_plants", "run_robustness"]
 
 #: What is drawn, uniformly (log-uniform for zeta), per sample: the factor on each natural
-#: frequency (drawn per mode), the modal damping ratio, the factor on the rigid inertia J (the
-#: hub side: a table model has no separate payload), the sensor noise std [rad], the input delay
-#: [samples], the constant disturbance [N m] and the Coulomb hub friction [N m].
+#: frequency (drawn per mode for a table model; for a physics model all together, through EI),
+#: the modal damping ratio, the factor on the rigid inertia J (table) or the hub inertia J0
+#: (physics), the sensor noise std [rad], the input delay [samples], the constant disturbance
+#: [N m] and the Coulomb hub friction [N m].
 RANGES: dict[str, tuple[float, float]] = {
     "omega_scale": (0.9, 1.1),
     "zeta": (0.01, 0.1),
@@ -59,6 +60,7 @@ def draw_plants(
     """``n`` plant-parameter overrides of the flat plant parameters ``base`` (seeded)."""
     rng = np.random.default_rng(seed)
     omega = np.asarray(base["model.omega"], dtype=float)
+    physics = PlantConfig.coerce(dict(base)).model.source == "physics"
     J0 = PlantConfig.coerce(dict(base)).model.modal(len(omega)).J
     out = []
     for i in range(n):
@@ -69,11 +71,22 @@ def draw_plants(
 
         zlo, zhi = ranges["zeta"]
         lo, hi = ranges["omega_scale"]
+        if physics:
+            # a physical arm: the frequencies follow from EI (omega ~ sqrt(EI): all together),
+            # the hub side from J0
+            arm = {
+                "model.EI": float(base["model.EI"] * rng.uniform(lo, hi) ** 2),
+                "model.J0": float(base["model.J0"] * u("J_scale")),
+            }
+        else:
+            arm = {
+                "model.omega": (omega * rng.uniform(lo, hi, omega.size)).tolist(),
+                "model.J": float(J0 * u("J_scale")),
+            }
         out.append(
             {
-                "model.omega": (omega * rng.uniform(lo, hi, omega.size)).tolist(),
+                **arm,
                 "model.zeta": float(math.exp(rng.uniform(math.log(zlo), math.log(zhi)))),
-                "model.J": float(J0 * u("J_scale")),
                 "noise_std": [u("noise_std")] * 2,
                 "delay": u("delay"),
                 "disturbance": u("disturbance"),

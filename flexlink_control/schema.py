@@ -168,10 +168,29 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
     ParamSpec(
         "surface.mode",
         "given",
-        "'given' (surface.gamma) or 'poles' (surface.poles_real/imag placed in regular form)",
+        "'given' (surface.gamma), 'poles' (surface.poles_real/imag placed in regular form) or "
+        "'auto' (the optimal sliding surface of the arm: docs/design.md)",
         "",
         True,
-        choices=("given", "poles"),
+        choices=("given", "poles", "auto"),
+    ),
+    ParamSpec(
+        "surface.auto_speed",
+        4.0,
+        "surface.mode auto: the tip's convergence rate lambda in units of 1 / T_rigid, T_rigid = "
+        "2 sqrt(surface.auto_move J / control.u_max)",
+        "",
+        True,
+        **bounds(0.1, 100.0),
+    ),
+    ParamSpec(
+        "surface.auto_move",
+        math.pi / 8,
+        "surface.mode auto: the move [rad] whose rigid time-optimal time T_rigid sets the time "
+        "scale (the paper's X(0) to pi/4)",
+        "rad",
+        True,
+        **bounds(1e-4, 100.0, lo_open=True),
     ),
     ParamSpec(
         "surface.gamma",

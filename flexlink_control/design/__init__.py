@@ -56,8 +56,10 @@ from .observer import (
 )
 from .surface import (
     SlidingSurface,
+    auto_surface_speed,
     disturbance_functional,
     functional_matrix,
+    optimal_surface,
     sliding_poles,
     surface_from_poles,
 )
@@ -67,6 +69,8 @@ __all__ = [
     "functional_matrix",
     "disturbance_functional",
     "surface_from_poles",
+    "optimal_surface",
+    "auto_surface_speed",
     "sliding_poles",
     "FunctionalObserver",
     "Verification",

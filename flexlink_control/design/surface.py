@@ -6,6 +6,7 @@ Regular form after Edwards and Spurgeon, "Sliding Mode Control: Theory and Appli
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -20,6 +21,8 @@ __all__ = [
     "functional_matrix",
     "disturbance_functional",
     "surface_from_poles",
+    "optimal_surface",
+    "auto_surface_speed",
     "sliding_poles",
 ]
 
@@ -96,6 +99,58 @@ def surface_from_poles(
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise DesignError(f"surface.poles cannot be placed: {exc}") from None
     Gamma = np.hstack([K, np.ones((1, 1))]) @ Tr
+    Gamma = Gamma / float((Gamma @ B).item())
+    return SlidingSurface.make(Gamma, k1, k2, B)
+
+
+def auto_surface_speed(J: float, u_max: float, move: float, speed: float) -> float:
+    """lambda = speed / T_rigid, T_rigid = 2 sqrt(move J / u_max): the rigid time-optimal time of
+    ``move`` rad at torque ``u_max`` sets the surface's time scale."""
+    return speed / (2.0 * math.sqrt(move * J / u_max))
+
+
+def optimal_surface(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, lam: float, k1: float, k2: float
+) -> SlidingSurface:
+    """The sliding surface that minimises a quadratic cost of the sliding motion (Utkin and Young,
+    1978): in regular form z = [z1; z2] (``z2`` along B) the sliding motion is z1' = A11 z1 + A12
+    z2 with z2 = -K z1 on sigma = 0, an LQR problem for K with z2 as its input
+    (python-control's ``lqr`` with the cross term). The cost, all in rad^2 of the tip:
+
+        integral of  theta_t^2 + theta_t'^2 / lam^2 + sum_i (q_i^2 + q_i'^2 / omega_i^2)
+
+    with q_i = phi_i(l) p_i / l the tip angle of mode i: the tip converges at about ``lam`` and
+    every mode's tip motion and energy is penalised alike, whatever the arm's units. Gamma =
+    [K 1] Tr, scaled to Gamma B = 1.
+    """
+    import control  # python-control's LQR (continuous Riccati equation), not written here
+
+    nx = A.shape[0]
+    nq = nx // 2
+    n = nq - 1
+    ct = C[1]
+    ctv = np.zeros(nx)
+    ctv[nq:] = ct[:nq]
+    Q = np.outer(ct, ct) + np.outer(ctv, ctv) / lam**2
+    omega2 = -np.diag(A[nq:, :nq])[1:]
+    for i in range(n):
+        ci = np.zeros(nx)
+        ci[1 + i] = ct[1 + i]
+        cv = np.zeros(nx)
+        cv[nq + 1 + i] = ct[1 + i]
+        Q += np.outer(ci, ci) + np.outer(cv, cv) / omega2[i]
+    Qf, _ = np.linalg.qr(np.hstack([B, np.eye(nx)]))
+    Tr = np.roll(Qf.T, -1, axis=0)  # last row is along B
+    Ar = Tr @ A @ Tr.T
+    Qr = Tr @ Q @ Tr.T
+    Qr = 0.5 * (Qr + Qr.T)
+    try:
+        K, _, _ = control.lqr(Ar[:-1, :-1], Ar[:-1, -1:], Qr[:-1, :-1], Qr[-1:, -1:], Qr[:-1, -1:])
+    except Exception as exc:  # noqa: BLE001 - python-control raises several kinds
+        raise DesignError(
+            f"surface.mode auto: the optimal surface has no solution ({exc})"
+        ) from None
+    Gamma = np.hstack([np.asarray(K), np.ones((1, 1))]) @ Tr
     Gamma = Gamma / float((Gamma @ B).item())
     return SlidingSurface.make(Gamma, k1, k2, B)
 
