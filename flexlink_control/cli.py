@@ -141,6 +141,10 @@ def cmd_tune(a: argparse.Namespace) -> int:
     from .tuning import NLCodec, tune_observer
     from .validation import check_matrix
 
+    if a.restarts < 1:
+        raise FlexlinkError(f"--restarts must be >= 1; got {a.restarts}")
+    if not a.time_budget > 0:
+        raise FlexlinkError(f"--time-budget must be positive; got {a.time_budget}")
     params = merge_defaults(FO_SMC_PARAMS, controller_params(a.config))
     cfg = ControllerConfig.from_params(params)
     n, nt = cfg.design_modes, a.truth_modes or cfg.verify.truth_modes
@@ -160,15 +164,24 @@ def cmd_tune(a: argparse.Namespace) -> int:
         )
 
     start = None
-    if a.start_from_config:
-        if cfg.observer.time_domain != "continuous":
-            raise FlexlinkError("--start-from-config needs a continuous-time observer.N")
+    if not a.no_warm_start:
+        # The first restart starts from the config's N and L (what the shipped designs were
+        # refined from); a config whose N cannot seed the search (discrete, not diagonal, another
+        # order) starts from random points, said so. --start-from-config insists on it.
+        why = None
         v0 = cfg.observer.order
-        N0 = check_matrix("observer.N", list(cfg.observer.N), (v0, v0), exc=FlexlinkError)
-        try:
-            start = NLCodec(v0, cfg.dt).encode(N0, cfg.observer.L)
-        except DesignError as exc:
-            raise FlexlinkError(f"--start-from-config: {exc}") from None
+        if cfg.observer.time_domain != "continuous":
+            why = "its observer.N is discrete-time"
+        else:
+            try:
+                N0 = check_matrix("observer.N", list(cfg.observer.N), (v0, v0), exc=FlexlinkError)
+                start = NLCodec(v0, cfg.dt).encode(N0, cfg.observer.L)
+            except (FlexlinkError, DesignError) as exc:
+                why = str(exc)
+        if why is not None:
+            if a.start_from_config:
+                raise FlexlinkError(f"--start-from-config: {why}")
+            print(f"warm start skipped ({why}): random starts", file=sys.stderr, flush=True)
     res = tune_observer(
         md,
         n,
@@ -183,6 +196,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
         w_noise=a.noise_weight,
         w_friction=a.friction_weight,
         disturbance=dist,
+        time_budget=a.time_budget,
     )
     if a.polish:
         from .tuning import polish_observer
@@ -212,6 +226,18 @@ def cmd_tune(a: argparse.Namespace) -> int:
         f"{res.evaluations} evaluations in {res.seconds:.1f} s",
         file=sys.stderr,
     )
+    from .assembly import build_design
+
+    try:  # what flexlink design and fo_smc will check
+        build_design(params)
+    except DesignError as exc:
+        print(
+            f"flexlink tune: no design met the requirements in {res.seconds:.0f} s: {exc}. "
+            "Relax: a longer --time-budget or more --restarts, a slower surface "
+            "(surface.auto_speed, surface.k1), or the failed verify.* requirement",
+            file=sys.stderr,
+        )
+        return 3
     tree: dict = {}
     for name, value in params.items():
         node = tree
@@ -433,8 +459,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--start-from-config",
         action="store_true",
-        help="start the first restart from the config's N and L (how the shipped design was "
-        "refined)",
+        help="insist that the first restart starts from the config's N and L (the default when "
+        "they can seed it; how the shipped designs were refined)",
+    )
+    p.add_argument(
+        "--no-warm-start", action="store_true", help="random starts only (reproduces old tunes)"
+    )
+    p.add_argument(
+        "--time-budget",
+        type=float,
+        default=170.0,
+        metavar="SECONDS",
+        help="stop searching after this long and keep the best so far (default 170 s: a tune "
+        "ends within 3 minutes)",
     )
     p.add_argument(
         "--polish",

@@ -53,6 +53,7 @@ from .design import (
     noise_gain,
     observer_from_free,
     rest_state_map,
+    spectral_radii,
     spectral_radius,
     verify_observer,
 )
@@ -162,6 +163,7 @@ def tune_observer(
     start: np.ndarray | None = None,
     progress: Callable[[int, float, float], None] | None = None,
     disturbance: bool = False,
+    time_budget: float = math.inf,
 ) -> TuneResult:
     """Search N (diagonal, Schur) and L for the most robust fast closed loop.
 
@@ -215,7 +217,7 @@ def tune_observer(
         except (DesignError, np.linalg.LinAlgError, ValueError):
             return 10.0
         ver = verify_observer(o, Ad, Bd, dm.C, F)
-        rs = {s: spectral_radius(closed_loop_matrix(o, *t)) for s, t in truths.items()}
+        rs = dict(zip(truths, spectral_radii(o, list(truths.values()))[:, 0].tolist()))
         pen = sum(max(0.0, r - rho_max) for s, r in rs.items() if s != nominal)
         lc = math.log10(max(ver.cond_CT, 1.0))
         return (
@@ -237,8 +239,16 @@ def tune_observer(
 
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
+    deadline = t0 + time_budget
+
+    def stop_at_deadline(*_):
+        if time.perf_counter() > deadline:
+            raise StopIteration  # scipy ends the search and returns its best point so far
+
     best_x, best_f = None, math.inf
     for i in range(restarts):
+        if i > 0 and time.perf_counter() > deadline:
+            break
         if i == 0 and start is not None:
             z0 = np.asarray(start, dtype=float)
         else:
@@ -255,6 +265,7 @@ def tune_observer(
                 x,
                 method="Nelder-Mead",
                 options=dict(maxiter=5000, xatol=1e-7, fatol=1e-10, adaptive=True),
+                callback=stop_at_deadline,
             )
             x = res.x
         if res.fun < best_f:
@@ -315,17 +326,15 @@ def _noise_std(o: FunctionalObserver, A, B, C, dt: float, rho: float) -> float:
 
 def _friction_penalty(o: FunctionalObserver, damped: list) -> float:
     """How far the loops with viscous hub damping are from stable (0 when all are)."""
-    return sum(max(0.0, spectral_radius(closed_loop_matrix(o, *t)) - (1.0 - 1e-9)) for t in damped)
+    if not damped:
+        return 0.0
+    return float(np.sum(np.maximum(0.0, spectral_radii(o, damped) - (1.0 - 1e-9))))
 
 
 def _gain_penalty(
     o: FunctionalObserver, truths: list, gains: Sequence[float], rho_max: float
 ) -> float:
-    return sum(
-        max(0.0, spectral_radius(closed_loop_matrix(o, *t, g)) - rho_max)
-        for t in truths
-        for g in gains
-    )
+    return float(np.sum(np.maximum(0.0, spectral_radii(o, truths, gains) - rho_max)))
 
 
 def polish_observer(

@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -180,3 +181,32 @@ def test_animate_bad_arguments_one_line(tmp_path, args, msg):
 def test_animate_missing_bag_one_line(tmp_path):
     r = flexlink("animate", str(tmp_path / "nobag"), "--out", str(tmp_path / "a.gif"))
     assert r.returncode == 2 and "no bag at" in r.stderr
+
+
+def test_tune_keeps_its_time_budget_and_refuses_what_fails(tmp_path):
+    # Table 1's arm cannot be made friction-stable (docs/design.md, "Hub friction"), so a tune
+    # that must verify it ends with exit 3 naming the failed requirement, within its budget,
+    # and writes no file.
+    src = (ROOT / "config" / "fo_smc.yaml").read_text()
+    f = tmp_path / "c.yaml"
+    f.write_text(
+        src.replace(
+            "require_delay_stable: true",
+            "require_delay_stable: true\n      require_friction_stable: true",
+        )
+    )
+    out = tmp_path / "out.yaml"
+    t0 = time.monotonic()
+    r = flexlink("tune", str(f), "--time-budget", "3", "--out", str(out))
+    assert r.returncode == 3, r.stderr
+    assert "no design met the requirements" in r.stderr and "hub damping" in r.stderr
+    assert time.monotonic() - t0 < 60 and not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args, msg",
+    [(["--restarts", "0"], "--restarts must be >= 1"), (["--time-budget", "0"], "--time-budget")],
+)
+def test_tune_bad_arguments(args, msg):
+    r = flexlink("tune", *args)
+    assert r.returncode == 2 and msg in r.stderr

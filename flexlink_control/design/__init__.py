@@ -43,6 +43,7 @@ from .analysis import (
     hub_damping_scan,
     hub_damping_truths,
     noise_gain,
+    spectral_radii,
     spectral_radius,
 )
 from .existence import DarouachTest, darouach_order_q, smallest_feasible_order
@@ -88,6 +89,7 @@ __all__ = [
     "hub_damping_truths",
     "delayed_closed_loop_matrix",
     "spectral_radius",
+    "spectral_radii",
     "GAIN_GRID",
     "GainScan",
     "gain_reduction_scan",

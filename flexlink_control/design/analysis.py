@@ -15,6 +15,7 @@ __all__ = [
     "closed_loop_matrix",
     "delayed_closed_loop_matrix",
     "spectral_radius",
+    "spectral_radii",
     "GAIN_GRID",
     "GainScan",
     "gain_reduction_scan",
@@ -66,6 +67,32 @@ def delayed_closed_loop_matrix(
 
 def spectral_radius(M: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def spectral_radii(
+    obs: FunctionalObserver, truths: Sequence[tuple], gains: Sequence[float] = (1.0,)
+) -> np.ndarray:
+    """Spectral radii of :func:`closed_loop_matrix` for every truth ``(Ad, Bd, C)`` of ``truths``
+    (all with one state dimension) at every loop gain of ``gains``: shape (truths, gains).
+
+    The loop is affine in the gain, M(g) = M0 + g M1, so all matrices are built by broadcasting and
+    their eigenvalues come from one stacked ``numpy.linalg.eigvals`` call: the tuner's inner loop.
+    """
+    g = np.asarray(gains, dtype=float)
+    G0, D0 = obs.G[:1], obs.D[:1]
+    mats = []
+    for Ad_t, Bd_t, C_t in truths:
+        nx = Ad_t.shape[0]
+        Ky = G0 @ C_t
+        M0 = np.zeros((nx + obs.order, nx + obs.order))
+        M0[:nx, :nx] = Ad_t
+        M0[nx:, :nx] = obs.L @ C_t
+        M0[nx:, nx:] = obs.N
+        M1 = np.vstack([np.hstack([Bd_t @ Ky, Bd_t @ D0]), np.hstack([obs.H @ Ky, obs.H @ D0])])
+        mats.append(M0[None] + g[:, None, None] * M1[None])
+    stack = np.concatenate(mats)
+    rho = np.max(np.abs(np.linalg.eigvals(stack)), axis=-1)
+    return rho.reshape(len(truths), g.size)
 
 
 #: Loop-gain factors of the saturation scan: 0.02 .. 1, log-spaced (a linear command 50x the torque
