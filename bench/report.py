@@ -147,10 +147,13 @@ def main():
                 f"| {r['executor']} | {r['x_realtime']:.2f}x | {r['latency_p50_us']:.0f} us |"
             )
         ev = next(r for r in ls["runs"] if r["executor"] == "events")
+        sg = next(r for r in ls["runs"] if r["executor"] == "single")
         out += [
             "",
-            f"Target at least 2x: {verdict(ev['x_realtime'] >= 2.0)} ({ev['x_realtime']:.2f}x "
-            "with the default executor). "
+            f"Target at least 2x: {verdict(ev['x_realtime'] >= 2.0)} with the EventsExecutor "
+            f"({ev['x_realtime']:.2f}x); with fo_smc's default SingleThreadedExecutor (the one "
+            "that delivers the publisher GID for the source lock, docs/safety.md) "
+            f"{verdict(sg['x_realtime'] >= 2.0)} ({sg['x_realtime']:.2f}x). "
             "Each simulated millisecond is one full round trip through the middleware, so the "
             "ceiling is 1 / (round trip).",
             "",

@@ -52,6 +52,7 @@ from flexlink_control.nodes.common import (
     declare_schema,
     fatal,
     make_executor,
+    publish,
     run_main,
 )
 from flexlink_control.schema import PLANT_PARAMS
@@ -166,7 +167,7 @@ class PlantSimNode(Node):
             markers.append(self._ref)
         for m in markers:
             m.header.stamp = stamp
-        self.beam_pub.publish(MarkerArray(markers=markers))
+        publish(self.beam_pub, MarkerArray(markers=markers), self.context)
         self.beams_published += 1
 
     # ------------------------------------------------------------------
@@ -211,16 +212,16 @@ class PlantSimNode(Node):
         self._pub_wall = time.perf_counter()
         if self.k < self._pub_times.size:
             self._pub_times[self.k] = self._pub_wall
-        self.js_pub.publish(js)
+        publish(self.js_pub, js, self.context)
         tr = self.plant.truth()
         gt = self._gt
         gt.header.stamp = js.header.stamp
         gt.position = [tr.theta, tr.tip_deflection, tr.theta_c, tr.theta_t] + tr.p.tolist()
-        self.gt_pub.publish(gt)
+        publish(self.gt_pub, gt, self.context)
         if self.clock_pub is not None:
             self._clock_msg.clock.sec = sec
             self._clock_msg.clock.nanosec = nsec
-            self.clock_pub.publish(self._clock_msg)
+            publish(self.clock_pub, self._clock_msg, self.context)
         if self.beam_every and self.k % self.beam_every == 0:
             self.publish_beam(js.header.stamp, tr)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 from typing import Callable
 
 import rclpy
@@ -110,6 +111,26 @@ def run_main(make_and_run: Callable[[], int], args=None) -> int:
         if rclpy.ok():
             rclpy.shutdown()
     return code
+
+
+def publish(pub, msg, context) -> bool:
+    """Publish; False if the publish failed because a signal is shutting the context down.
+
+    rclpy's signal handler invalidates the middleware before the context reports that it is no
+    longer ok, so a publish can fail with RCLError while ``rclpy.ok()`` is still True (seen in
+    CI: "cannot publish data" at SIGTERM). The failure path waits up to 0.5 s for the context to
+    stop; a failure without a shutdown is raised.
+    """
+    try:
+        pub.publish(msg)
+        return True
+    except Exception:  # noqa: BLE001 - rclpy's RCLError has no public base class
+        deadline = time.monotonic() + 0.5
+        while rclpy.ok(context=context) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if rclpy.ok(context=context):
+            raise
+        return False
 
 
 def fatal(node_name: str, message: str) -> int:

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 import sys
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -45,6 +44,7 @@ from .common import (
     declare_schema,
     fatal,
     make_executor,
+    publish,
     run_main,
     spin_node,
 )
@@ -236,13 +236,8 @@ class FoSmcNode(LifecycleNode):
         data = self._cmd_data
         data[self._cmd_index] = u
         self._cmd.data = data
-        try:
-            self.cmd_pub.publish(self._cmd)
-        except Exception:  # noqa: BLE001 - rclpy's RCLError once a signal has shut the context down
-            if rclpy.ok(context=self.context):
-                raise
-            return
-        self.published["commands"] += 1
+        if publish(self.cmd_pub, self._cmd, self.context):
+            self.published["commands"] += 1
 
     def _on_reference(self, msg: Float64MultiArray) -> None:
         v = list(msg.data) + [0.0, 0.0, 0.0]
@@ -333,7 +328,7 @@ class FoSmcNode(LifecycleNode):
             s = self._sig
             s.header.stamp = st
             s.position = [r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2]]
-            self.sig_pub.publish(s)
+            publish(self.sig_pub, s, self.context)
             self.published["signals"] += 1
         if was_tripped and not loop.watchdog_tripped:
             how = (
@@ -389,7 +384,7 @@ class FoSmcNode(LifecycleNode):
         st.message = message
         st.values = values
         arr.status = [st]
-        self.diag_pub.publish(arr)
+        publish(self.diag_pub, arr, self.context)
 
 
 def main(args=None) -> int:
