@@ -4,26 +4,16 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
-from common import ROOT, fo_smc_cmd, save
-
-PY = sys.executable
-CFG = ROOT / "config"
+from common import fo_smc_cmd, plant_cmd, ros_env, save
 
 
 def run(duration, executor):
     tmp = Path(tempfile.mkdtemp())
-    env = dict(
-        os.environ,
-        ROS_DOMAIN_ID=str(1 + os.getpid() % 101),
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        PYTHONPATH=str(ROOT),
-    )
+    env = ros_env()
     stats = tmp / "stats.json"
     ctrl = subprocess.Popen(
         fo_smc_cmd("use_sim_time:=true", f"executor:={executor}"),
@@ -32,22 +22,12 @@ def run(duration, executor):
         stderr=subprocess.STDOUT,
     )
     plant = subprocess.run(
-        [
-            PY,
-            "-m",
-            "flexlink_sim.node",
-            "--ros-args",
-            "--params-file",
-            str(CFG / "plant_sim.yaml"),
-            "-p",
+        plant_cmd(
             "timing:=lockstep",
-            "-p",
             f"duration:={duration}",
-            "-p",
             f"stats_file:={stats}",
-            "-p",
             f"executor:={executor}",
-        ],
+        ),
         env=env,
         capture_output=True,
         text=True,

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import signal
 import subprocess
@@ -16,10 +15,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from common import ROOT, fo_smc_cmd, save
+from common import fo_smc_cmd, plant_cmd, ros_env, save
 
 PY = sys.executable
-CFG = ROOT / "config"
 
 
 def main():
@@ -27,12 +25,7 @@ def main():
     ap.add_argument("--duration", type=float, default=60.0)
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp())
-    env = dict(
-        os.environ,
-        ROS_DOMAIN_ID=str(1 + os.getpid() % 101),
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        PYTHONPATH=str(ROOT),
-    )
+    env = ros_env()
     ctrl = subprocess.Popen(
         fo_smc_cmd(),
         env=env,
@@ -63,20 +56,9 @@ def main():
     while not ready.exists():
         time.sleep(0.05)
     subprocess.run(
-        [
-            PY,
-            "-m",
-            "flexlink_sim.node",
-            "--ros-args",
-            "--params-file",
-            str(CFG / "plant_sim.yaml"),
-            "-p",
-            f"duration:={a.duration}",
-            "-p",
-            f"stats_file:={tmp / 'stats.json'}",
-            "-p",
-            "min_subscribers:=2",
-        ],
+        plant_cmd(
+            f"duration:={a.duration}", f"stats_file:={tmp / 'stats.json'}", "min_subscribers:=2"
+        ),
         env=env,
         capture_output=True,
         text=True,

@@ -17,20 +17,16 @@ import sys
 import tempfile
 from pathlib import Path
 
-from common import ROOT, fo_smc_cmd, save
+from common import ROOT, fo_smc_cmd, plant_cmd, ros_env, save
 
 PY = sys.executable
 PREFIX_A = os.environ.get("BENCH_PREFIX_ANSWER", "").split()
 PREFIX_P = os.environ.get("BENCH_PREFIX_PLANT", "").split()
-CFG = ROOT / "config"
 
 
 def run(name, answer_cmd, duration, plant_over=()):
     tmp = Path(tempfile.mkdtemp())
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 101)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONPATH"] = str(ROOT)
+    env = ros_env()
     stats = tmp / "stats.json"
     ans = subprocess.Popen(
         PREFIX_A + answer_cmd,
@@ -38,23 +34,10 @@ def run(name, answer_cmd, duration, plant_over=()):
         stdout=open(tmp / "answer.log", "w"),
         stderr=subprocess.STDOUT,
     )
-    plant_cmd = [
-        PY,
-        "-m",
-        "flexlink_sim.node",
-        "--ros-args",
-        "--params-file",
-        str(CFG / "plant_sim.yaml"),
-        "-p",
-        f"duration:={duration}",
-        "-p",
-        f"stats_file:={stats}",
-        "-p",
-        "wait_for_controller:=60.0",
-        *plant_over,
-    ]
+    cmd = plant_cmd(f"duration:={duration}", f"stats_file:={stats}", "wait_for_controller:=60.0")
+    cmd += list(plant_over)
     plant = subprocess.run(
-        PREFIX_P + plant_cmd, env=env, capture_output=True, text=True, timeout=duration * 3 + 120
+        PREFIX_P + cmd, env=env, capture_output=True, text=True, timeout=duration * 3 + 120
     )
     ans.send_signal(2)
     try:

@@ -40,6 +40,21 @@ def fo_smc_cmd(*overrides: str) -> list[str]:
     return node_cmd("flexlink_control.nodes.fo_smc", "fo_smc.yaml", *overrides)
 
 
+def plant_cmd(*overrides: str) -> list[str]:
+    return node_cmd("flexlink_sim.node", "plant_sim.yaml", *overrides)
+
+
+def ros_env(domain: int | None = None) -> dict:
+    """The environment of a benchmark's nodes: their own ROS domain, localhost discovery, this
+    checkout on the path."""
+    return dict(
+        os.environ,
+        ROS_DOMAIN_ID=str(domain or (1 + os.getpid() % 101)),
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        PYTHONPATH=str(ROOT),
+    )
+
+
 def configs():
     return controller_params(ROOT / "config/fo_smc.yaml"), plant_params(
         ROOT / "config/plant_sim.yaml"

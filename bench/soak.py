@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -24,8 +23,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-PY = sys.executable
-CFG = ROOT / "config"
 
 
 def rss_kb(pid: int) -> int:
@@ -47,13 +44,9 @@ def soak(
     quiet=False,
 ) -> dict:
     tmp = Path(tempfile.mkdtemp())
-    env = dict(
-        os.environ,
-        ROS_DOMAIN_ID=str(domain or (1 + os.getpid() % 101)),
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        PYTHONPATH=str(ROOT),
-    )
-    from common import fo_smc_cmd  # bench/ is on sys.path (main)
+    from common import fo_smc_cmd, plant_cmd, ros_env  # bench/ is on sys.path (main)
+
+    env = ros_env(domain)
 
     ctrl = subprocess.Popen(
         fo_smc_cmd(),
@@ -64,22 +57,12 @@ def soak(
 
     def start_plant(tag, dur):
         return subprocess.Popen(
-            [
-                PY,
-                "-m",
-                "flexlink_sim.node",
-                "--ros-args",
-                "--params-file",
-                str(CFG / "plant_sim.yaml"),
-                "-p",
+            plant_cmd(
                 f"duration:={dur}",
-                "-p",
                 f"stats_file:={tmp / (tag + '.json')}",
-                "-p",
                 f"latency_file:={tmp / (tag + '.npz')}",
-                "-p",
                 "wait_for_controller:=60.0",
-            ],
+            ),
             env=env,
             stdout=open(tmp / f"{tag}.log", "w"),
             stderr=subprocess.STDOUT,
