@@ -60,8 +60,9 @@ def draw_plants(
     """``n`` plant-parameter overrides of the flat plant parameters ``base`` (seeded)."""
     rng = np.random.default_rng(seed)
     omega = np.asarray(base["model.omega"], dtype=float)
-    physics = PlantConfig.coerce(dict(base)).model.source == "physics"
-    J0 = PlantConfig.coerce(dict(base)).model.modal(len(omega)).J
+    model = PlantConfig.coerce(dict(base)).model
+    physics = model.source == "physics"
+    J0 = model.modal(len(omega)).J
     out = []
     for i in range(n):
 

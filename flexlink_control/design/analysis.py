@@ -29,6 +29,20 @@ __all__ = [
 ]
 
 
+def _loop_parts(
+    obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(M0, M1) with the loop of :func:`closed_loop_matrix` at gain g equal to M0 + g M1."""
+    nx = Ad_t.shape[0]
+    Ky, Ke = obs.G[:1] @ C_t, obs.D[:1]
+    M0 = np.zeros((nx + obs.order, nx + obs.order))
+    M0[:nx, :nx] = Ad_t
+    M0[nx:, :nx] = obs.L @ C_t
+    M0[nx:, nx:] = obs.N
+    M1 = np.vstack([np.hstack([Bd_t @ Ky, Bd_t @ Ke]), np.hstack([obs.H @ Ky, obs.H @ Ke])])
+    return M0, M1
+
+
 def closed_loop_matrix(
     obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray, gain: float = 1.0
 ) -> np.ndarray:
@@ -38,11 +52,8 @@ def closed_loop_matrix(
     the same torque applied to the plant and fed to the observer. ``gain < 1`` is
     what a saturated actuator does to the loop (see ``gain_reduction_scan``).
     """
-    Ky = gain * (obs.G[:1] @ C_t)
-    Ke = gain * obs.D[:1]
-    top = np.hstack([Ad_t + Bd_t @ Ky, Bd_t @ Ke])
-    bot = np.hstack([obs.L @ C_t + obs.H @ Ky, obs.N + obs.H @ Ke])
-    return np.vstack([top, bot])
+    M0, M1 = _loop_parts(obs, Ad_t, Bd_t, C_t)
+    return M0 + gain * M1
 
 
 def delayed_closed_loop_matrix(
@@ -79,16 +90,9 @@ def spectral_radii(
     their eigenvalues come from one stacked ``numpy.linalg.eigvals`` call: the tuner's inner loop.
     """
     g = np.asarray(gains, dtype=float)
-    G0, D0 = obs.G[:1], obs.D[:1]
     mats = []
-    for Ad_t, Bd_t, C_t in truths:
-        nx = Ad_t.shape[0]
-        Ky = G0 @ C_t
-        M0 = np.zeros((nx + obs.order, nx + obs.order))
-        M0[:nx, :nx] = Ad_t
-        M0[nx:, :nx] = obs.L @ C_t
-        M0[nx:, nx:] = obs.N
-        M1 = np.vstack([np.hstack([Bd_t @ Ky, Bd_t @ D0]), np.hstack([obs.H @ Ky, obs.H @ D0])])
+    for t in truths:
+        M0, M1 = _loop_parts(obs, *t)
         mats.append(M0[None] + g[:, None, None] * M1[None])
     stack = np.concatenate(mats)
     rho = np.max(np.abs(np.linalg.eigvals(stack)), axis=-1)
@@ -131,7 +135,7 @@ def gain_reduction_scan(
     an observer-based loop need not be.
     """
     gs = [float(g) for g in sorted(gains)]
-    rho = [spectral_radius(closed_loop_matrix(obs, Ad_t, Bd_t, C_t, g)) for g in gs]
+    rho = spectral_radii(obs, [(Ad_t, Bd_t, C_t)], gs)[0].tolist()
     low = None
     for g, r in zip(reversed(gs), reversed(rho)):
         if r >= 1.0:
@@ -192,7 +196,7 @@ def hub_damping_truths(
 def hub_damping_scan(obs: FunctionalObserver, truths: Sequence[tuple]) -> DampingScan:
     """The loop of :func:`closed_loop_matrix` on each plant of :func:`hub_damping_truths`."""
     cs = tuple(t[0] for t in truths)
-    rho = tuple(spectral_radius(closed_loop_matrix(obs, *t[1:])) for t in truths)
+    rho = tuple(spectral_radii(obs, [t[1:] for t in truths])[:, 0].tolist())
     return DampingScan(
         damping=cs, rho=rho, unstable_damping=tuple(c for c, r in zip(cs, rho) if r >= 1.0)
     )
