@@ -26,6 +26,7 @@ setup(
     entry_points={
         "console_scripts": [
             "fo_smc = flexlink_control.nodes.fo_smc:main",
+            "excite = flexlink_control.nodes.excite:main",
             "plant_sim = flexlink_sim.node:main",
             "flexlink = flexlink_control.cli:main",
         ],

@@ -129,14 +129,12 @@ def cmd_existence(a: argparse.Namespace) -> int:
 
 
 def cmd_tune(a: argparse.Namespace) -> int:
-    import yaml
-
     from .assembly import build_surface
     from .config import ControllerConfig
     from .design import disturbance_functional, functional_matrix
     from .loader import controller_params
     from .model import state_space
-    from .params import merge_defaults
+    from .params import dump_params_file, merge_defaults
     from .schema import FO_SMC_PARAMS
     from .tuning import NLCodec, tune_observer
     from .validation import check_matrix
@@ -238,16 +236,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 3
-    tree: dict = {}
-    for name, value in params.items():
-        node = tree
-        *parents, leaf = name.split(".")
-        for q in parents:
-            node = node.setdefault(q, {})
-        node[leaf] = value
-    text = yaml.safe_dump(
-        {"fo_smc": {"ros__parameters": tree}}, sort_keys=False, default_flow_style=None, width=120
-    )
+    text = dump_params_file(params, "fo_smc")
     if a.out:
         Path(a.out).write_text(text)
         print(f"wrote {a.out}", file=sys.stderr)
@@ -496,11 +485,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_simulate)
 
     try:
-        from . import animation, bagrecord, bagreport
+        from . import animation, bagrecord, bagreport, recordings
 
         bagrecord.add_subcommand(sub)
         bagreport.add_subcommand(sub)
         animation.add_subcommand(sub)
+        recordings.add_subcommand(sub)
     except ImportError:  # pragma: no cover - rosbags missing
         pass
     return ap

@@ -10,8 +10,10 @@ the edge sees a dict of parameters.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Mapping
+
+import numpy as np
 
 from .errors import ConfigError
 from .model import ModalData, PhysicalParams, compute_modes, modal_from_table
@@ -58,7 +60,7 @@ class ModelConfig:
     J0: float
     m_p: float
     J_p: float
-    zeta: float
+    zeta: float | tuple[float, ...]  # one for every mode, or one per mode
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ModelConfig":
@@ -74,7 +76,7 @@ class ModelConfig:
             J0=p["model.J0"],
             m_p=p["model.m_p"],
             J_p=p["model.J_p"],
-            zeta=p["model.zeta"],
+            zeta=_tuple(p["model.zeta"]) if isinstance(p["model.zeta"], list) else p["model.zeta"],
         )
 
     @property
@@ -86,7 +88,7 @@ class ModelConfig:
             J0=self.J0,
             m_p=self.m_p,
             J_p=self.J_p,
-            zeta=self.zeta,
+            zeta=0.0 if isinstance(self.zeta, tuple) else self.zeta,
         )
 
     def modal(self, nmodes: int) -> ModalData:
@@ -94,15 +96,24 @@ class ModelConfig:
         if isinstance(nmodes, bool) or not isinstance(nmodes, int) or nmodes < 1:
             raise ConfigError(f"number of modes must be an integer >= 1; got {nmodes!r}")
         phys = self.physical
+        if isinstance(self.zeta, tuple) and len(self.zeta) < nmodes:
+            raise ConfigError(
+                f"model.zeta lists {len(self.zeta)} damping ratios but {nmodes} modes are needed "
+                "(give one value for all modes, or one per mode)"
+            )
         if self.source == "physics":
-            return compute_modes(phys, nmodes)
-        J = self.J or phys.total_inertia
-        md = modal_from_table(
-            self.omega, self.phi_prime_0, self.phi_tip, J=J, length=phys.length, zeta=phys.zeta
-        )
-        if md.nmodes < nmodes:
-            raise ConfigError(f"model.omega lists {md.nmodes} modes but {nmodes} are needed")
-        return md.truncated(nmodes)
+            md = compute_modes(phys, nmodes)
+        else:
+            J = self.J or phys.total_inertia
+            md = modal_from_table(
+                self.omega, self.phi_prime_0, self.phi_tip, J=J, length=phys.length, zeta=phys.zeta
+            )
+            if md.nmodes < nmodes:
+                raise ConfigError(f"model.omega lists {md.nmodes} modes but {nmodes} are needed")
+            md = md.truncated(nmodes)
+        if isinstance(self.zeta, tuple):
+            md = replace(md, zeta=np.asarray(self.zeta[: md.nmodes], dtype=float))
+        return md
 
 
 @dataclass(frozen=True)

@@ -108,8 +108,8 @@ class ModalData:
         Total inertia [kg m^2].
     length : float
         Link length [m] (the tip angle is theta + sum phi_i(l) p_i / l).
-    zeta : float
-        Modal damping ratio.
+    zeta : float or ndarray, shape (n,)
+        Modal damping ratio: one for every mode, or one per mode.
     beta : ndarray or None
         Spatial frequencies [1/m] when computed from physics.
     source : str
@@ -121,7 +121,7 @@ class ModalData:
     phi_tip: np.ndarray
     J: float
     length: float
-    zeta: float
+    zeta: float | np.ndarray
     beta: np.ndarray | None = None
     source: str = "table"
     coeffs: np.ndarray | None = field(default=None, repr=False)
@@ -143,7 +143,7 @@ class ModalData:
             phi_tip=self.phi_tip[:n].copy(),
             J=self.J,
             length=self.length,
-            zeta=self.zeta,
+            zeta=self.zeta[:n].copy() if np.ndim(self.zeta) else self.zeta,
             beta=None if self.beta is None else self.beta[:n].copy(),
             source=self.source,
             coeffs=None if self.coeffs is None else self.coeffs[:n].copy(),

@@ -23,6 +23,7 @@ __all__ = [
     "ParamSpec",
     "bounds",
     "coerce",
+    "dump_params_file",
     "flatten",
     "load_params_file",
     "merge_defaults",
@@ -54,6 +55,8 @@ class ParamSpec:
     length: int | None = None
     finite: bool = True
     nonempty: bool = False
+    #: a double that also accepts a list of doubles (one value per item, e.g. per mode)
+    per_item: bool = False
 
     @property
     def kind(self) -> str:
@@ -154,6 +157,21 @@ def load_params_file(path: str | Path, node_name: str) -> dict:
     return out
 
 
+def dump_params_file(params: dict, node_name: str) -> str:
+    """Flat ``{dotted.name: value}`` parameters as a ROS 2 parameters file for ``node_name``
+    (``/**`` for every node), the inverse of :func:`load_params_file`."""
+    tree: dict = {}
+    for name, value in params.items():
+        node = tree
+        *parents, leaf = name.split(".")
+        for q in parents:
+            node = node.setdefault(q, {})
+        node[leaf] = value
+    return yaml.safe_dump(
+        {node_name: {"ros__parameters": tree}}, sort_keys=False, default_flow_style=None, width=120
+    )
+
+
 def merge_defaults(schema: list[ParamSpec], given: dict, *, strict: bool = True) -> dict:
     """Schema defaults overridden by ``given``; unknown names and wrong types are errors."""
     specs = {s.name: s for s in schema}
@@ -195,7 +213,7 @@ def _check_allowed(spec: ParamSpec, value: Any) -> None:
             raise _refuse(spec, value, f"{len(value)} values instead of {spec.length}")
         if spec.nonempty and (not value or any(not x for x in value)):
             raise _refuse(spec, value, "empty")
-        items = value if spec.kind == "double_array" else []
+        items = value if spec.kind == "double_array" or spec.per_item else []
     else:
         if spec.nonempty and not value:
             raise _refuse(spec, value, "empty")
@@ -223,6 +241,15 @@ def _coerce_type(spec: ParamSpec, value: Any) -> Any:
             raise bad
         return value
     if kind == "double":
+        if spec.per_item and isinstance(value, (list, tuple)):
+            if not value or any(
+                isinstance(x, bool) or not isinstance(x, (int, float)) for x in value
+            ):
+                raise ConfigError(
+                    f"parameter {spec.name} must be a double or a non-empty list of doubles; "
+                    f"got {value!r}"
+                )
+            return [float(x) for x in value]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad
         return float(value)

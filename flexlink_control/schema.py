@@ -23,6 +23,7 @@ __all__ = [
     "RT_PARAMS",
     "DEFAULT_N",
     "DEFAULT_L",
+    "EXCITE_PARAMS",
 ]
 
 #: Shorthands for the allowed ranges below.
@@ -101,7 +102,13 @@ MODEL_PARAMS = [
     ParamSpec("model.m_p", 0.0, "Payload mass", "kg", True, **bounds(0.0, 1e4)),
     ParamSpec("model.J_p", 0.0, "Payload inertia", "kg m^2", True, **bounds(0.0, 1e4)),
     ParamSpec(
-        "model.zeta", paper.PHYSICAL["zeta"], "Modal damping ratio", "-", True, **bounds(0.0, 1.0)
+        "model.zeta",
+        paper.PHYSICAL["zeta"],
+        "Modal damping ratio: one value for every mode, or a list with one per mode",
+        "-",
+        True,
+        per_item=True,
+        **bounds(0.0, 1.0),
     ),
 ]
 
@@ -688,4 +695,100 @@ PLANT_NODE_PARAMS = [
         "",
         True,
     ),
+]
+
+
+def _by_name(schema: list[ParamSpec], *names: str) -> list[ParamSpec]:
+    found = {s.name: s for s in schema}
+    return [found[n] for n in names]
+
+
+#: The excite node (identification): its loop, joints and torque limit as fo_smc's, the
+#: excitation law's parameters (flexlink_control.excitation) and fo_smc's node parameters
+#: (safety, executor, real time).
+EXCITE_PARAMS = [
+    ParamSpec(
+        "rate_hz",
+        1000.0,
+        "Loop rate; measurements should arrive at this rate",
+        "Hz",
+        True,
+        **bounds(1.0, 1e5),
+    ),
+    *_by_name(FO_SMC_PARAMS, "control.u_max", "joints.hub", "joints.tip", "joints.command"),
+    ParamSpec(
+        "excite.kp",
+        1.0,
+        "Proportional gain of the collocated PD that holds the hub about the set angle",
+        "N m/rad",
+        True,
+        **POSITIVE,
+    ),
+    ParamSpec("excite.kd", 0.2, "Derivative gain of the PD", "N m s/rad", True, **POSITIVE),
+    ParamSpec(
+        "excite.derivative_cutoff_hz",
+        50.0,
+        "Cut-off of the first-order filter on the hub rate of the PD",
+        "Hz",
+        True,
+        **POSITIVE,
+    ),
+    ParamSpec("excite.set_angle", 0.0, "Hub set angle of the PD", "rad", True, **ANGLE),
+    ParamSpec(
+        "excite.relative",
+        True,
+        "The set angle is about the first measured hub angle (true) or absolute (false)",
+        "",
+        True,
+    ),
+    ParamSpec(
+        "excite.waveform",
+        "chirp",
+        "Test torque: 'chirp' (logarithmic sweep) or 'multisine' (Schroeder phases)",
+        "",
+        True,
+        choices=("chirp", "multisine"),
+    ),
+    ParamSpec("excite.f_low", 0.2, "Lowest frequency of the test torque", "Hz", True, **POSITIVE),
+    ParamSpec(
+        "excite.f_high",
+        100.0,
+        "Highest frequency of the test torque (below rate_hz / 2)",
+        "Hz",
+        True,
+        **POSITIVE,
+    ),
+    ParamSpec(
+        "excite.amplitude",
+        0.3,
+        "Peak of the test torque (below control.u_max: the PD needs the rest)",
+        "N m",
+        True,
+        **POSITIVE,
+    ),
+    ParamSpec(
+        "excite.duration",
+        20.0,
+        "Length of the test torque",
+        "s",
+        True,
+        **bounds(0.0, 3600.0, lo_open=True),
+    ),
+    ParamSpec(
+        "excite.hold_before",
+        1.0,
+        "PD only, before the test torque",
+        "s",
+        True,
+        **bounds(0.0, 3600.0),
+    ),
+    ParamSpec(
+        "excite.hold_after",
+        2.0,
+        "PD only, after the test torque; then the node commands the safe torque and exits",
+        "s",
+        True,
+        **bounds(0.0, 3600.0),
+    ),
+    ParamSpec("excite.lines", 200, "Lines of the multisine", "", True, **bounds(1, 100000)),
 ]

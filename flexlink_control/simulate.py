@@ -17,6 +17,7 @@ from .controller import FOSMC
 from .reference import Reference
 
 __all__ = [
+    "record_excitation",
     "Trajectory",
     "run_closed_loop",
     "run_closed_loop_fast",
@@ -215,3 +216,20 @@ def metrics(tr: Trajectory, *, use_true_tip: bool = True) -> dict:
         "duration": float(tr.t[-1]),
         "samples": int(tr.t.size),
     }
+
+
+def record_excitation(law, plant, *, source: str = "simulated"):
+    """Run an excitation law (:class:`~flexlink_control.excitation.Excitation`) on ``plant``
+    from its current state until the law's sequence ends; returns the
+    :class:`~flexlink_control.identify.Recording` (the torque applied, both measured angles)."""
+    from .identify import Recording
+
+    n = int(round(law.cfg.total / plant.dt))
+    t = np.arange(n) * plant.dt
+    u = np.empty(n)
+    y = np.empty((n, 2))
+    for k in range(n):
+        yc, yt = plant.measure()
+        y[k] = yc, yt
+        u[k] = plant.step(law.step(yc, yt).u_applied)
+    return Recording(t, u, y[:, 0], y[:, 1], source=source)

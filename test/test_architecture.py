@@ -40,7 +40,10 @@ LAYERS = {
     "flexlink_control.config": CORE,
     "flexlink_control.assembly": CORE,
     "flexlink_control.beam": CORE,
-    # simulation: the plant, closed-loop runners, design by simulation, the one builder
+    "flexlink_control.excitation": CORE,
+    # simulation: the plant, closed-loop runners, design by simulation, the one builder, and
+    # identification from recorded data (nfoursid imports matplotlib, which the core may not)
+    "flexlink_control.identify": SIMULATION,
     "flexlink_control.plant": SIMULATION,
     "flexlink_control.simulate": SIMULATION,
     "flexlink_control.tuning": SIMULATION,
@@ -52,10 +55,12 @@ LAYERS = {
     "flexlink_control.bagerrors": SHELL,
     "flexlink_control.bagrecord": SHELL,
     "flexlink_control.bagreport": SHELL,
+    "flexlink_control.recordings": SHELL,
     "flexlink_control.cli": SHELL,
     "flexlink_control.nodes": SHELL,
     "flexlink_control.nodes.common": SHELL,
     "flexlink_control.nodes.fo_smc": SHELL,
+    "flexlink_control.nodes.excite": SHELL,
     "flexlink_sim": SHELL,
     "flexlink_sim.node": SHELL,
 }

@@ -15,9 +15,10 @@ ROSDEP_KEYS = {
     "scipy": "python3-scipy",
     "yaml": "python3-yaml",
     "matplotlib": "python3-matplotlib",
+    "pandas": "python3-pandas",
 }
 #: Imported, but without a rosdep key: the README's ROS section gives the pip line.
-NO_ROSDEP_KEY = {"rosbags", "control"}
+NO_ROSDEP_KEY = {"rosbags", "control", "nfoursid"}
 
 
 def imported_packages() -> dict[str, set[str]]:

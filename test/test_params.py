@@ -23,7 +23,11 @@ def bad_values(spec: ParamSpec) -> list:
     """The bad values a parameter's type and declared range allow us to name."""
     k = spec.kind
     out: list = []
-    if k == "double":
+    if k == "double" and spec.per_item:  # a double or a list of them (one per item)
+        out += [math.nan, math.inf, -math.inf, "abc", [], ["a"], [math.nan]]
+        if spec.hi is not None:
+            out.append([spec.hi, spec.hi + 1.0])
+    elif k == "double":
         out += [math.nan, math.inf, -math.inf, "abc", [1.0]]
     elif k == "int":
         out += [1.5, "abc", True]

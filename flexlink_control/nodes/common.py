@@ -89,7 +89,7 @@ def declare_schema(node, schema: list[ParamSpec]) -> dict:
 def spin_node(node, executor, period: float = 0.05) -> None:
     """``spin_once`` loop: exits on SIGINT/SIGTERM (``EventsExecutor.spin()`` does not)."""
     executor.add_node(node)
-    while rclpy.ok(context=node.context):
+    while rclpy.ok(context=node.context) and not getattr(node, "done", False):
         executor.spin_once(timeout_sec=period)
 
 

@@ -64,13 +64,21 @@ SIGNAL_NAMES = [
 
 from flexlink_control.schema import FO_SMC_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
-_SPECS = {s.name: s for s in FO_SMC_PARAMS + NODE_PARAMS}
-
 
 class FoSmcNode(LifecycleNode):
+    """The node shell around one control law in a :class:`SafeLoop`; subclasses (``excite``)
+    change the law (:meth:`_build`), the schema and the names below."""
+
+    NODE_NAME = "fo_smc"
+    SCHEMA = FO_SMC_PARAMS + NODE_PARAMS
+    LOOP_NAME = "FO-SMC control loop"
+    SIGNALS = SIGNAL_NAMES
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("fo_smc", **kwargs)
-        self.params = declare_schema(self, FO_SMC_PARAMS + NODE_PARAMS)
+        super().__init__(self.NODE_NAME, **kwargs)
+        self._specs = {s.name: s for s in self.SCHEMA}
+        self.params = declare_schema(self, self.SCHEMA)
+        self.done = False  # the law finished its job: the node stops (excite)
         self.loop: SafeLoop | None = None
         self.design = None
         self.active = False
@@ -79,11 +87,11 @@ class FoSmcNode(LifecycleNode):
         self._timers = []
         self._cmd = Float64MultiArray()
         self._sig = JointState()
-        self._sig.name = list(SIGNAL_NAMES)
+        self._sig.name = list(self.SIGNALS)
         self._names_cache = None
         self._idx = (0, 1)
         self._t0_ns = None
-        self._ref = (self.params["reference.target"], 0.0, 0.0)
+        self._ref = (self.params.get("reference.target", 0.0), 0.0, 0.0)
         self.cmd_pub = None
         self.sig_pub = None
         self.published = {"commands": 0, "signals": 0}
@@ -111,7 +119,7 @@ class FoSmcNode(LifecycleNode):
         p = self.params
         try:
             self.design, ctrl, self.reference, self._cmd_index, ncmd = self._build(p)
-            cfg = safety_config(p, self.design.dt)
+            cfg = safety_config(p, ctrl.dt)
             if abs(cfg.safe_torque) > ctrl.u_max:
                 raise FlexlinkError(
                     f"safety.safe_torque {cfg.safe_torque} exceeds control.u_max {ctrl.u_max}"
@@ -140,7 +148,7 @@ class FoSmcNode(LifecycleNode):
         self.sig_pub = self.create_publisher(JointState, "~/signals", TELEMETRY_QOS)
         cb = self._on_measurement_info if self._by_gid else self._on_measurement_counted
         self._subs = [self.create_subscription(JointState, "/joint_states", cb, MEASUREMENT_QOS)]
-        if p["reference.mode"] == "topic":
+        if p.get("reference.mode") == "topic":
             self._subs.append(
                 self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10)
             )
@@ -148,6 +156,11 @@ class FoSmcNode(LifecycleNode):
         self._timers = [
             self.create_timer(max(min(wd / 2.0, 0.005), 0.001), self._on_watchdog_timer)
         ]
+        self._log_configured(ctrl, wd)
+        return TransitionCallbackReturn.SUCCESS
+
+    def _log_configured(self, ctrl, wd: float) -> None:
+        p = self.params
         d = self.design
         self.get_logger().info(
             f"design verified: observer order {d.observer.order}, design model "
@@ -164,7 +177,6 @@ class FoSmcNode(LifecycleNode):
         )
         if d.conditionally_stable:
             self.get_logger().warning(d.gain_scan_summary())
-        return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         if self.loop is not None:
@@ -208,7 +220,7 @@ class FoSmcNode(LifecycleNode):
             if v is not None and not isinstance(v, (str, bool, int, float)):
                 v = list(v)
             try:
-                changed[prm.name] = coerce(_SPECS[prm.name], v)
+                changed[prm.name] = coerce(self._specs[prm.name], v)
             except FlexlinkError as exc:
                 return SetParametersResult(successful=False, reason=f"rejected: {exc}")
         if not changed:
@@ -330,6 +342,8 @@ class FoSmcNode(LifecycleNode):
             s.position = [r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2]]
             publish(self.sig_pub, s, self.context)
             self.published["signals"] += 1
+        if stepped:
+            self._after_step()
         if was_tripped and not loop.watchdog_tripped:
             how = (
                 "observer re-initialised"
@@ -339,6 +353,9 @@ class FoSmcNode(LifecycleNode):
             self._reinits_seen = loop.count.reinitialisations
             self.get_logger().info(f"measurements are back: {how}, commanding again")
             self._publish_diagnostics()
+
+    def _after_step(self) -> None:
+        """Called after every step of the law (the excite node ends its sequence here)."""
 
     def _on_watchdog_timer(self) -> None:
         if not self.active or self.loop is None:
@@ -356,7 +373,7 @@ class FoSmcNode(LifecycleNode):
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         st = DiagnosticStatus()
-        st.name = f"{self.get_name()}: FO-SMC control loop"
+        st.name = f"{self.get_name()}: {self.LOOP_NAME}"
         st.hardware_id = "flexlink"
         if self.loop is None:
             level, message = (
@@ -387,17 +404,20 @@ class FoSmcNode(LifecycleNode):
         publish(self.diag_pub, arr, self.context)
 
 
-def main(args=None) -> int:
+def main(args=None, node_class=None) -> int:
+    cls = node_class or FoSmcNode
+    name = cls.NODE_NAME
+
     def run() -> int:
         try:
-            node = FoSmcNode()
+            node = cls()
             ex = make_executor(node.params["executor"])
         except (FlexlinkError, ValueError) as exc:
-            return fatal("fo_smc", f"refusing to start: {exc}")
+            return fatal(name, f"refusing to start: {exc}")
         try:
             if node.params["autostart"]:
                 if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
-                    return fatal("fo_smc", f"refusing to start: {node.config_error}")
+                    return fatal(name, f"refusing to start: {node.config_error}")
                 node.trigger_activate()
             apply_realtime(node)
             spin_node(node, ex)
@@ -414,9 +434,9 @@ def main(args=None) -> int:
                 if c
                 else "stopping"
             )
-            print(f"[INFO] [fo_smc]: {msg}", file=sys.stderr, flush=True)
+            print(f"[INFO] [{name}]: {msg}", file=sys.stderr, flush=True)
             print(
-                "[INFO] [fo_smc]: published "
+                f"[INFO] [{name}]: published "
                 + " ".join(f"{k}={v}" for k, v in node.published.items()),
                 file=sys.stderr,
                 flush=True,

@@ -1,0 +1,532 @@
+"""Identify the table model of an arm from a recording of its torque and both angles.
+
+The model (the package's ``model.source: table``, :func:`~flexlink_control.model.state_space`):
+
+    theta_c / u = 1 / (J s^2) + sum_i phi_i'(0)^2          / (s^2 + 2 zeta_i omega_i s + omega_i^2)
+    theta_t / u = 1 / (J s^2) + sum_i phi_i'(0) phi_i(l)/l / (s^2 + 2 zeta_i omega_i s + omega_i^2)
+
+with ``phi_i'(0) > 0``, the rigid mode and ``n`` flexible ones, the torque held over each sample.
+
+Two steps, each a library's work:
+
+1. **Subspace identification** (``nfoursid``: N4SID / PO-MOESP, Van Overschee and De Moor 1994)
+   of the decimated data gives the modes' frequencies and damping as a starting point. Decimation
+   (``scipy.signal.decimate``, the same anti-alias filter on torque and angles, so the relation
+   between them is kept) puts the excited band near the decimated Nyquist frequency.
+2. **Output-error fit with variable projection** (Golub and Pereyra 1973) at the full rate: for
+   given (omega_i, zeta_i) every other parameter enters linearly — 1/J, the residues
+   phi'(0)^2 and phi'(0) phi(l)/l, a residual flexibility (the static compliance of modes above
+   the fitted ones, a term D u_{k-1} per output), and the free response of an unknown initial
+   state — so a linear least-squares problem eliminates them and
+   ``scipy.optimize.least_squares`` searches (log omega_i, log zeta_i) only. The regressors are
+   the exact zero-order-hold responses (``scipy.signal.cont2discrete``, ``lfilter``). An
+   output-error fit with a measured torque is consistent on closed-loop data when the noise is
+   white and the torque of sample k depends on measurements up to k (the collocated PD of the
+   excitation does not need to be known).
+
+Modes above the requested ones but inside the excited band are fitted too (``extra_modes``) and
+then dropped, so that they do not bias the requested ones. Standard errors come from the
+Jacobian of the full problem at the optimum (``sigma^2 (J^T J)^-1``, delta method for J, phi'(0)
+and phi(l)); they hold for white measurement noise and a correct model order.
+
+Nothing here imports ROS.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, signal
+
+from .errors import FlexlinkError
+from .model import ModalData, modal_from_table
+
+__all__ = [
+    "IdentificationError",
+    "Recording",
+    "Identification",
+    "identify",
+    "excited_band",
+]
+
+#: A record must span this many periods of the lowest mode it is asked to identify.
+MIN_PERIODS = 5.0
+#: Torque counts as "mostly saturated" when more than this fraction sits at its extreme.
+MAX_SATURATED_FRACTION = 0.2
+#: The excited band: where the torque's spectrum is within this factor of its in-band median.
+BAND_FLOOR = 1e-3
+
+
+class IdentificationError(FlexlinkError):
+    """A recording that cannot give the model (too short, not excited, saturated, malformed)."""
+
+
+@dataclass(frozen=True)
+class Recording:
+    """Uniformly sampled torque and angles (SI units).
+
+    ``u[k]`` is the torque applied over ``[t[k], t[k+1])``; ``theta_c[k]``, ``theta_t[k]`` are
+    measured at ``t[k]`` (so ``theta[k+1]`` is the first to feel ``u[k]``).
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    theta_c: np.ndarray
+    theta_t: np.ndarray
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        arrays = {}
+        for name in ("t", "u", "theta_c", "theta_t"):
+            a = np.asarray(getattr(self, name), dtype=float).ravel()
+            if not np.all(np.isfinite(a)):
+                bad = int(np.flatnonzero(~np.isfinite(a))[0])
+                raise IdentificationError(f"{self._where()}{name} is not finite at sample {bad}")
+            arrays[name] = a
+            object.__setattr__(self, name, a)
+        sizes = {k: v.size for k, v in arrays.items()}
+        if len(set(sizes.values())) != 1:
+            raise IdentificationError(f"{self._where()}columns differ in length: {sizes}")
+        t = arrays["t"]
+        if t.size < 3:
+            raise IdentificationError(f"{self._where()}holds {t.size} samples; at least 3 needed")
+        d = np.diff(t)
+        if np.any(d <= 0.0):
+            k = int(np.flatnonzero(d <= 0.0)[0])
+            raise IdentificationError(
+                f"{self._where()}stamps do not increase at sample {k + 1} "
+                f"(t = {t[k]:.6f} then {t[k + 1]:.6f} s)"
+            )
+        med = float(np.median(d))
+        dev = np.abs(d - med) / med
+        if np.max(dev) > 0.01:
+            k = int(np.argmax(dev))
+            raise IdentificationError(
+                f"{self._where()}is not uniformly sampled: step {d[k] * 1e3:.4g} ms at sample "
+                f"{k + 1} against the median {med * 1e3:.4g} ms (resample it first)"
+            )
+
+    def _where(self) -> str:
+        return f"{self.source}: " if self.source else ""
+
+    @property
+    def dt(self) -> float:
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def samples(self) -> int:
+        return int(self.t.size)
+
+
+@dataclass
+class Identification:
+    """The identified table model, its standard errors and the fit quality."""
+
+    J: float
+    omega: np.ndarray
+    zeta: np.ndarray
+    phi_prime_0: np.ndarray
+    phi_tip: np.ndarray
+    length: float
+    stderr: dict
+    vaf: dict  # variance accounted for per output [%]
+    fit_modes: int  # modes in the fit (the requested ones and those above them)
+    rms_residual: dict  # per output [rad]
+    decimation: int
+    band_hz: tuple[float, float]
+    seconds: float
+    samples: int
+    dt: float
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def nmodes(self) -> int:
+        return int(self.omega.size)
+
+    def modal(self) -> ModalData:
+        """The identified model as the package's modal data (table source)."""
+        md = modal_from_table(
+            self.omega, self.phi_prime_0, self.phi_tip, J=self.J, length=self.length, zeta=0.0
+        )
+        return ModalData(
+            omega=md.omega,
+            phi_prime_0=md.phi_prime_0,
+            phi_tip=md.phi_tip,
+            J=md.J,
+            length=md.length,
+            zeta=np.asarray(self.zeta, dtype=float).copy(),
+        )
+
+    def params(self) -> dict:
+        """The parameters-file fragment (flat ``model.*`` keys)."""
+        return {
+            "model.source": "table",
+            "model.modes": self.nmodes,
+            "model.J": float(self.J),
+            "model.length": float(self.length),
+            "model.omega": [float(v) for v in self.omega],
+            "model.zeta": [float(v) for v in self.zeta],
+            "model.phi_prime_0": [float(v) for v in self.phi_prime_0],
+            "model.phi_tip": [float(v) for v in self.phi_tip],
+        }
+
+    def to_json(self) -> dict:
+        """The same keys without the prefix, lists per mode, with uncertainties and fit quality."""
+        return {
+            "J": float(self.J),
+            "omega": [float(v) for v in self.omega],
+            "zeta": [float(v) for v in self.zeta],
+            "phi_prime_0": [float(v) for v in self.phi_prime_0],
+            "phi_tip": [float(v) for v in self.phi_tip],
+            "length": float(self.length),
+            "stderr": {
+                k: (float(v) if np.ndim(v) == 0 else [float(x) for x in v])
+                for k, v in self.stderr.items()
+            },
+            "vaf_percent": {k: float(v) for k, v in self.vaf.items()},
+            "rms_residual_rad": {k: float(v) for k, v in self.rms_residual.items()},
+            "fit_modes": int(self.fit_modes),
+            "decimation": int(self.decimation),
+            "excited_band_hz": [float(self.band_hz[0]), float(self.band_hz[1])],
+            "samples": int(self.samples),
+            "dt": float(self.dt),
+            "seconds": float(self.seconds),
+            **self.extra,
+        }
+
+
+# ----------------------------------------------------------------------------
+# Checks on the data
+# ----------------------------------------------------------------------------
+
+
+def excited_band(u: np.ndarray, dt: float) -> tuple[float, float]:
+    """The band [Hz] in which the torque carries energy (Welch spectrum above ``BAND_FLOOR``
+    times its median over the frequencies above the lowest resolved one).
+
+    Returns (0, 0) for a constant torque.
+    """
+    u = np.asarray(u, dtype=float)
+    v = u - np.mean(u)
+    if not np.any(np.abs(v) > 1e-12 * max(1.0, float(np.max(np.abs(u))))):
+        return 0.0, 0.0
+    nper = int(min(u.size, max(256, 2 ** int(math.log2(max(u.size // 8, 1))))))
+    f, p = signal.welch(v, fs=1.0 / dt, nperseg=nper)
+    f, p = f[1:], p[1:]
+    ref = float(np.max(p))
+    on = np.flatnonzero(p >= BAND_FLOOR * ref)
+    if on.size == 0:
+        return 0.0, 0.0
+    return float(f[on[0]]), float(f[on[-1]])
+
+
+def _check(rec: Recording, modes: int, nparams: int) -> tuple[float, float]:
+    where = rec._where()
+    if rec.samples < nparams:
+        raise IdentificationError(
+            f"{where}{rec.samples} samples are fewer than the {nparams} parameters of a "
+            f"{modes}-mode fit"
+        )
+    umax = float(np.max(np.abs(rec.u)))
+    if umax == 0.0:
+        raise IdentificationError(f"{where}the torque is zero throughout: nothing was excited")
+    at_limit = float(np.mean(np.abs(rec.u) >= 0.999 * umax))
+    if at_limit > MAX_SATURATED_FRACTION:
+        raise IdentificationError(
+            f"{where}the torque is mostly saturated ({at_limit * 100:.0f} % of samples at "
+            f"+-{umax:.4g} N m): lower the excitation amplitude"
+        )
+    band = excited_band(rec.u, rec.dt)
+    if band[1] <= 0.0:
+        raise IdentificationError(f"{where}the torque is constant: nothing was excited")
+    return band
+
+
+# ----------------------------------------------------------------------------
+# The fit
+# ----------------------------------------------------------------------------
+
+
+def _zoh_filter(den: list[float], dt: float) -> tuple[np.ndarray, np.ndarray]:
+    b, a, _ = signal.cont2discrete(([1.0], den), dt, method="zoh")
+    return np.ravel(b), np.ravel(a)
+
+
+class _Problem:
+    """The separable least-squares problem: columns Phi(omega, zeta), linear parameters c."""
+
+    def __init__(self, rec: Recording, m: int) -> None:
+        self.dt = rec.dt
+        self.u = rec.u
+        self.y = np.concatenate([rec.theta_c, rec.theta_t])
+        self.N = rec.samples
+        self.m = m
+        t = rec.t - rec.t[0]
+        self.t = t
+        self.tn = t / max(t[-1], self.dt)
+        b, a = _zoh_filter([1.0, 0.0, 0.0], self.dt)
+        self.rigid = signal.lfilter(b, a, self.u)
+        self.u1 = np.concatenate(([0.0], self.u[:-1]))
+        # column layout
+        self.ncols = 1 + 2 * m + 2 + 2 * (3 + 2 * m)
+
+    def modal_columns(self, w: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        g = np.empty((self.m, self.N))
+        free = np.empty((2 * self.m, self.N))
+        for i in range(self.m):
+            b, a = _zoh_filter([1.0, 2.0 * z[i] * w[i], w[i] ** 2], self.dt)
+            g[i] = signal.lfilter(b, a, self.u)
+            s = z[i] * w[i]
+            wd = w[i] * math.sqrt(max(1.0 - z[i] ** 2, 1e-12))
+            e = np.exp(-s * self.t)
+            free[2 * i] = e * np.cos(wd * self.t)
+            free[2 * i + 1] = e * np.sin(wd * self.t)
+        return g, free
+
+    def matrix(self, theta: np.ndarray) -> np.ndarray:
+        m, N = self.m, self.N
+        w = np.exp(theta[:m])
+        z = np.exp(theta[m:])
+        g, free = self.modal_columns(w, z)
+        nuis = np.vstack([np.ones(N), self.tn, self.tn**2, free])  # 3 + 2m rows
+        P = np.zeros((2 * N, self.ncols))
+        P[:N, 0] = self.rigid
+        P[N:, 0] = self.rigid
+        P[:N, 1 : 1 + m] = g.T
+        P[N:, 1 + m : 1 + 2 * m] = g.T
+        j = 1 + 2 * m
+        P[:N, j] = self.u1
+        P[N:, j + 1] = self.u1
+        j += 2
+        k = nuis.shape[0]
+        P[:N, j : j + k] = nuis.T
+        P[N:, j + k : j + 2 * k] = nuis.T
+        return P
+
+    def solve(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        P = self.matrix(theta)
+        s = np.linalg.norm(P, axis=0)
+        s[s == 0.0] = 1.0
+        c, *_ = np.linalg.lstsq(P / s, self.y, rcond=None)
+        c = c / s
+        return c, self.y - P @ c, P
+
+    def residual(self, theta: np.ndarray) -> np.ndarray:
+        return self.solve(theta)[1]
+
+
+def _subspace_modes(rec: Recording, order: int, band: tuple[float, float]):
+    """Frequencies [rad/s] and damping ratios of the oscillatory poles of an N4SID model of the
+    decimated data, lowest first (nfoursid)."""
+    import pandas as pd
+    from nfoursid.nfoursid import NFourSID
+
+    fs = 1.0 / rec.dt
+    q = max(1, int(fs // (2.5 * band[1])))
+    u, yc, yt = rec.u, rec.theta_c, rec.theta_t
+    if q > 1:
+        kw = dict(ftype="fir", zero_phase=True)
+        u = signal.decimate(u, q, **kw)
+        yc = signal.decimate(yc, q, **kw)
+        yt = signal.decimate(yt, q, **kw)
+    rows = max(20, order + 4)
+    if u.size < 4 * rows:
+        raise IdentificationError(
+            f"{rec._where()}too short: {rec.duration:.3g} s holds {u.size} samples after "
+            f"decimation by {q}, fewer than the {4 * rows} the subspace step needs"
+        )
+    df = pd.DataFrame({"u": u, "yc": yc, "yt": yt})
+    nf = NFourSID(df, output_columns=["yc", "yt"], input_columns=["u"], num_block_rows=rows)
+    nf.subspace_identification()
+    ss, _ = nf.system_identification(rank=order)
+    ev = np.linalg.eigvals(ss.a).astype(complex)
+    ev = ev[np.abs(ev) > 0.0]
+    s = np.log(ev) / (rec.dt * q)
+    s = s[np.imag(s) > 1e-9]
+    w = np.abs(s)
+    z = -np.real(s) / w
+    nyq = math.pi / (rec.dt * q)
+    keep = (z > 0.0) & (z < 0.5) & (w < 0.8 * nyq) & (w < 2.0 * math.pi * band[1] * 1.5)
+    o = np.argsort(w[keep])
+    return w[keep][o], z[keep][o], q
+
+
+def identify(
+    rec: Recording,
+    modes: int,
+    length: float,
+    *,
+    extra_modes: int = 2,
+    progress=None,
+) -> Identification:
+    """The table model with ``modes`` flexible modes that explains ``rec``.
+
+    Parameters
+    ----------
+    rec : Recording
+    modes : int
+        Flexible modes to report (>= 1).
+    length : float
+        Link length l [m] (the tip angle is theta + sum phi_i(l) p_i / l).
+    extra_modes : int
+        Modes above the requested ones fitted as well, when the data shows them (then dropped).
+    progress : callable(str) or None
+        Told what each step does.
+
+    Raises
+    ------
+    IdentificationError
+        Too short, not excited, saturated, or fewer modes in the data than requested.
+    """
+    if isinstance(modes, bool) or not isinstance(modes, (int, np.integer)) or modes < 1:
+        raise IdentificationError(f"modes must be an integer >= 1; got {modes!r}")
+    if not (isinstance(length, (int, float)) and math.isfinite(length) and length > 0.0):
+        raise IdentificationError(f"length must be positive; got {length!r}")
+    say = progress or (lambda _msg: None)
+    t0 = time.perf_counter()
+    where = rec._where()
+    m_try = modes + max(0, int(extra_modes))
+    band = _check(rec, modes, 2 * modes + 1 + 2 * modes + 2 + 2 * (3 + 2 * modes) + 2 * modes)
+    say(
+        f"{rec.samples} samples at {1.0 / rec.dt:.6g} Hz ({rec.duration:.3g} s), torque excites "
+        f"{band[0]:.3g}..{band[1]:.4g} Hz"
+    )
+    w0, z0, q = _subspace_modes(rec, 2 + 2 * m_try, band)
+    say(
+        f"subspace (N4SID, decimated by {q}): modes at "
+        + (", ".join(f"{v / (2 * math.pi):.4g}" for v in w0) or "none")
+        + " Hz"
+    )
+    if w0.size < modes:
+        raise IdentificationError(
+            f"{where}found {w0.size} of {modes} modes in the excited band "
+            f"{band[0]:.3g}..{band[1]:.4g} Hz: excite higher frequencies or ask for fewer modes"
+        )
+    f_low = w0[0] / (2.0 * math.pi)
+    if rec.duration < MIN_PERIODS / f_low:
+        raise IdentificationError(
+            f"{where}too short for the lowest mode: {rec.duration:.3g} s holds "
+            f"{rec.duration * f_low:.1f} periods of {f_low:.3g} Hz; record at least "
+            f"{MIN_PERIODS / f_low:.3g} s"
+        )
+    if band[0] > f_low:
+        raise IdentificationError(
+            f"{where}no excitation below {band[0]:.3g} Hz, above the lowest mode at "
+            f"{f_low:.3g} Hz: extend the excitation band down"
+        )
+    w0 = w0[:m_try]
+    z0 = np.clip(z0[:m_try], 1e-4, 0.4)
+    # Output error by variable projection; modes whose hub residue comes out <= 0 are not modes
+    # of this arm (a collocated residue phi'(0)^2 is positive) and are dropped.
+    while True:
+        m = w0.size
+        prob = _Problem(rec, m)
+        say(f"output-error fit of {m} modes (variable projection, {2 * m} nonlinear parameters)")
+        th0 = np.concatenate([np.log(w0), np.log(z0)])
+        res = optimize.least_squares(prob.residual, th0, method="trf", x_scale=1.0, xtol=1e-12)
+        c, r, P = prob.solve(res.x)
+        a = c[1 : 1 + m]
+        keep = np.flatnonzero(a > 0.0)
+        if keep.size == m or keep.size == 0:
+            break
+        say(f"dropped {m - keep.size} fitted mode(s) with a hub residue <= 0 (not the arm's)")
+        w0 = np.exp(res.x[:m])[keep]
+        z0 = np.exp(res.x[m:])[keep]
+    found = int(keep.size)
+    if found < modes:
+        raise IdentificationError(
+            f"{where}found {found} of {modes} modes in the excited band "
+            f"{band[0]:.3g}..{band[1]:.4g} Hz: excite higher frequencies or ask for fewer modes"
+        )
+    w = np.exp(res.x[:m])
+    z = np.exp(res.x[m:])
+    o = np.argsort(w)
+    f_top = w[o][modes - 1] / (2.0 * math.pi)
+    if f_top > band[1]:
+        raise IdentificationError(
+            f"{where}mode {modes} ({f_top:.4g} Hz) lies above the excited band "
+            f"{band[0]:.3g}..{band[1]:.4g} Hz: excite up to at least {1.5 * f_top:.3g} Hz or ask "
+            "for fewer modes"
+        )
+    # Covariance of every parameter from the Jacobian of the full problem.
+    cov_th, cov_c, cov_thc = _covariance(prob, res.x, c, r, P)
+    N = rec.samples
+    g = c[0]
+    b = c[1 + m : 1 + 2 * m]
+    sel = o[:modes]
+    J = 1.0 / g
+    d0 = np.sqrt(a[sel])
+    tip = length * b[sel] / d0
+    se_logw = np.sqrt(np.diag(cov_th)[:m])
+    se_logz = np.sqrt(np.diag(cov_th)[m:])
+    se_J = math.sqrt(cov_c[0, 0]) / g**2
+    se_d0 = np.empty(modes)
+    se_tip = np.empty(modes)
+    for k, i in enumerate(sel):
+        ia, ib = 1 + i, 1 + m + i
+        va, vb, cab = cov_c[ia, ia], cov_c[ib, ib], cov_c[ia, ib]
+        se_d0[k] = math.sqrt(max(va, 0.0)) / (2.0 * d0[k])
+        ga = -length * b[i] / (2.0 * a[i] ** 1.5)
+        gb = length / math.sqrt(a[i])
+        se_tip[k] = math.sqrt(max(ga * ga * va + gb * gb * vb + 2 * ga * gb * cab, 0.0))
+    yc, yt = rec.theta_c, rec.theta_t
+    rc, rt = r[:N], r[N:]
+    vaf = {
+        "theta_c": 100.0 * (1.0 - np.var(rc) / max(np.var(yc), 1e-300)),
+        "theta_t": 100.0 * (1.0 - np.var(rt) / max(np.var(yt), 1e-300)),
+    }
+    out = Identification(
+        J=float(J),
+        omega=w[sel],
+        zeta=z[sel],
+        phi_prime_0=d0,
+        phi_tip=tip,
+        length=float(length),
+        stderr={
+            "J": se_J,
+            "omega": w[sel] * se_logw[sel],
+            "zeta": z[sel] * se_logz[sel],
+            "phi_prime_0": se_d0,
+            "phi_tip": se_tip,
+        },
+        vaf=vaf,
+        fit_modes=m,
+        rms_residual={"theta_c": float(np.std(rc)), "theta_t": float(np.std(rt))},
+        decimation=q,
+        band_hz=band,
+        seconds=time.perf_counter() - t0,
+        samples=N,
+        dt=rec.dt,
+    )
+    say(
+        f"done in {out.seconds:.2f} s: VAF {vaf['theta_c']:.4f} % (hub), "
+        f"{vaf['theta_t']:.4f} % (tip)"
+    )
+    return out
+
+
+def _covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarray, P: np.ndarray):
+    """sigma^2 (J^T J)^-1 of the full problem (nonlinear and linear parameters)."""
+    nth = th.size
+    cols = [np.empty(0)] * nth
+    for j in range(nth):
+        h = 1e-6
+        e = np.zeros(nth)
+        e[j] = h
+        dP = (prob.matrix(th + e) - prob.matrix(th - e)) / (2.0 * h)
+        cols[j] = -(dP @ c)
+    Jac = np.hstack([np.column_stack(cols), -P])
+    s = np.linalg.norm(Jac, axis=0)
+    s[s == 0.0] = 1.0
+    Js = Jac / s
+    dof = max(r.size - Jac.shape[1], 1)
+    sigma2 = float(r @ r) / dof
+    cov = np.linalg.pinv(Js.T @ Js) * sigma2 / np.outer(s, s)
+    return cov[:nth, :nth], cov[nth:, nth:], cov[:nth, nth:]

@@ -1,0 +1,110 @@
+"""excite: the excitation node for identification, on fo_smc's topics and with its guards.
+
+A collocated PD holds the hub about a set angle while a logarithmic chirp or a multisine torque
+excites the arm (:mod:`flexlink_control.excitation`); after ``excite.hold_after`` seconds of the
+PD alone the node commands the safe torque, logs what it did and exits with status 0, so that a
+script can wait for it. Record ``/joint_states`` and ``/effort_controller/commands`` meanwhile
+(``flexlink record``) and identify the arm from the bag (``flexlink identify``,
+docs/your-arm.md).
+
+Topics, lifecycle (``autostart``), watchdog, bad-sample rejection, position limits, the
+source lock on ``/joint_states`` and ``/diagnostics`` are fo_smc's (:class:`FoSmcNode`).
+``~/signals`` names: u_test, u_pd, set_angle, u, u_applied, theta_d, dtheta_d, ddtheta_d.
+
+    ros2 run flexlink_control excite --ros-args --params-file config/excite.yaml
+"""
+
+from __future__ import annotations
+
+import sys
+
+from flexlink_control.excitation import Excitation, ExcitationConfig
+from flexlink_control.schema import EXCITE_PARAMS, FO_SMC_NODE_PARAMS
+
+from .fo_smc import FoSmcNode
+from .fo_smc import main as _main
+
+__all__ = ["ExciteNode", "main", "SIGNAL_NAMES"]
+
+SIGNAL_NAMES = [
+    "u_test",
+    "u_pd",
+    "set_angle",
+    "u",
+    "u_applied",
+    "theta_d",
+    "dtheta_d",
+    "ddtheta_d",
+]
+
+
+def excitation_config(p: dict) -> ExcitationConfig:
+    """``excite.*`` and ``control.u_max`` of the node's parameters, validated."""
+    return ExcitationConfig(
+        kp=p["excite.kp"],
+        kd=p["excite.kd"],
+        derivative_cutoff_hz=p["excite.derivative_cutoff_hz"],
+        set_angle=p["excite.set_angle"],
+        relative=p["excite.relative"],
+        waveform=p["excite.waveform"],
+        f_low=p["excite.f_low"],
+        f_high=p["excite.f_high"],
+        amplitude=p["excite.amplitude"],
+        duration=p["excite.duration"],
+        hold_before=p["excite.hold_before"],
+        hold_after=p["excite.hold_after"],
+        lines=p["excite.lines"],
+        u_max=p["control.u_max"],
+    )
+
+
+class ExciteNode(FoSmcNode):
+    NODE_NAME = "excite"
+    SCHEMA = EXCITE_PARAMS + FO_SMC_NODE_PARAMS
+    LOOP_NAME = "excitation loop"
+    SIGNALS = SIGNAL_NAMES
+
+    def _build(self, params: dict):
+        from flexlink_control.config import JointsConfig
+
+        cfg = excitation_config(params)
+        ctrl = Excitation(cfg, 1.0 / params["rate_hz"])
+        joints = JointsConfig(
+            hub=params["joints.hub"],
+            tip=params["joints.tip"],
+            command=tuple(params["joints.command"]),
+        )
+        self.design = None
+        return None, ctrl, None, joints.command_index, len(joints.command)
+
+    def on_configure(self, state):
+        ret = super().on_configure(state)
+        self.design = None
+        return ret
+
+    def _log_configured(self, ctrl, wd: float) -> None:
+        c = ctrl.cfg
+        self.get_logger().info(
+            f"excitation: PD kp {c.kp:g} N m/rad, kd {c.kd:g} N m s/rad; {c.waveform} "
+            f"{c.f_low:g}..{c.f_high:g} Hz, peak {c.amplitude:g} N m for {c.duration:g} s after "
+            f"{c.hold_before:g} s of holding, then {c.hold_after:g} s of holding and stop "
+            f"({c.total:g} s); u_max {ctrl.u_max} N m; watchdog {wd * 1e3:g} ms"
+        )
+
+    def _after_step(self) -> None:
+        law = self.loop.controller
+        if law.finished and not self.done:
+            self._command(self.loop.config.safe_torque)
+            self.get_logger().info(
+                f"excitation finished after {law.k} samples ({law.k * law.dt:.3f} s): safe "
+                "torque commanded, stopping"
+            )
+            self.done = True
+
+
+def main(args=None) -> int:
+    return _main(args, node_class=ExciteNode)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,267 @@
+"""Recordings for identification: a rosbag2 directory or a CSV file as a :class:`Recording`.
+
+* **Bag** (MCAP or sqlite3, as ``flexlink record`` or ``ros2 bag record`` writes it):
+  ``/joint_states`` (the first two positions are theta_c, theta_t; header stamps) and
+  ``/effort_controller/commands`` (std_msgs/Float64MultiArray, the hub torque first). Commands
+  carry no stamp. The torque over ``[t_k, t_{k+1})`` is the command that answered measurement
+  k: when there are at least as many commands as measurements (fo_smc and excite answer every
+  one), the k-th command; otherwise the first command received after measurement k (a
+  recorder's two subscriptions may deliver a command and its measurement in either order, so
+  the count is the better key when it holds), and a measurement nobody answered keeps the
+  previous torque (counted and reported). Exact in lockstep; in real time a command acts a
+  fraction of a period late (docs/your-arm.md). A measurement re-sent with the same stamp
+  (lockstep's resend) counts once.
+* **CSV**: a header with the columns ``t, u, theta_c, theta_t`` (any order, more allowed), SI
+  units, uniformly sampled, ``u[k]`` the torque applied from ``t[k]`` to ``t[k+1]``.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from .bagerrors import BagError
+from .identify import IdentificationError, Recording
+
+__all__ = ["load_recording", "read_csv", "read_bag"]
+
+COLUMNS = ("t", "u", "theta_c", "theta_t")
+JOINT_TOPIC = "/joint_states"
+COMMAND_TOPIC = "/effort_controller/commands"
+
+
+def load_recording(path: str | Path) -> tuple[Recording, dict]:
+    """A bag directory (or ``.mcap``/``.db3`` file) or a ``.csv`` file; returns the recording
+    and what the reader noticed (counts of measurements, commands, unanswered ones)."""
+    p = Path(path)
+    if not p.exists():
+        raise IdentificationError(f"no recording at {p}")
+    if p.is_file() and p.suffix.lower() == ".csv":
+        return read_csv(p), {"format": "csv"}
+    return read_bag(p)
+
+
+def read_csv(path: str | Path) -> Recording:
+    p = Path(path)
+    try:
+        with p.open(newline="") as fh:
+            reader = csv.reader(fh)
+            header = next(reader, None)
+            if header is None:
+                raise IdentificationError(f"{p}: the file is empty")
+            names = [h.strip() for h in header]
+            missing = [c for c in COLUMNS if c not in names]
+            if missing:
+                raise IdentificationError(
+                    f"{p}: missing column(s) {', '.join(missing)} (has {', '.join(names)}; "
+                    f"needs {', '.join(COLUMNS)})"
+                )
+            idx = [names.index(c) for c in COLUMNS]
+            rows = []
+            for line, row in enumerate(reader, start=2):
+                if not row or all(not x.strip() for x in row):
+                    continue
+                try:
+                    rows.append([float(row[i]) for i in idx])
+                except (ValueError, IndexError):
+                    raise IdentificationError(
+                        f"{p}, line {line}: expected numbers in columns {', '.join(COLUMNS)}"
+                    ) from None
+    except OSError as exc:
+        raise IdentificationError(f"cannot read {p}: {exc.strerror}") from None
+    if not rows:
+        raise IdentificationError(f"{p}: no data rows")
+    a = np.asarray(rows)
+    return Recording(a[:, 0], a[:, 1], a[:, 2], a[:, 3], source=str(p))
+
+
+def read_bag(path: str | Path) -> tuple[Recording, dict]:
+    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.typesys import Stores, get_typestore
+
+    p = Path(path)
+    if p.is_dir() and not (p / "metadata.yaml").exists():
+        raise IdentificationError(
+            f"{p} is neither a CSV file nor a rosbag2 directory (metadata.yaml is missing)"
+        )
+    try:
+        reader = AnyReader([p], default_typestore=get_typestore(Stores.ROS2_KILTED))
+        reader.open()
+    except (AnyReaderError, Exception) as exc:  # noqa: BLE001 - rosbags raises several kinds
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise BagError(f"cannot read bag {p}: {first}") from None
+    try:
+        names = {c.topic for c in reader.connections}
+        missing = [t for t in (JOINT_TOPIC, COMMAND_TOPIC) if t not in names]
+        if missing:
+            raise IdentificationError(
+                f"bag {p} lacks topic(s) {', '.join(missing)} (it has "
+                f"{', '.join(sorted(names)) or 'none'})"
+            )
+        conns = [c for c in reader.connections if c.topic in (JOINT_TOPIC, COMMAND_TOPIC)]
+        stamps: list[float] = []
+        yc: list[float] = []
+        yt: list[float] = []
+        u: list[float] = []  # the command received after measurement k (NaN: none)
+        commands: list[float] = []  # every command, in order
+        for conn, _t, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == JOINT_TOPIC:
+                if len(msg.position) < 2:
+                    raise IdentificationError(
+                        f"bag {p}: a {JOINT_TOPIC} message has {len(msg.position)} positions; "
+                        "needs theta_c, theta_t"
+                    )
+                s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                if stamps and s == stamps[-1]:
+                    continue  # the same measurement sent again
+                stamps.append(s)
+                yc.append(float(msg.position[0]))
+                yt.append(float(msg.position[1]))
+                u.append(np.nan)
+            elif len(msg.data) >= 1:
+                commands.append(float(msg.data[0]))
+                if stamps and np.isnan(u[-1]):
+                    u[-1] = float(msg.data[0])
+    finally:
+        reader.close()
+    if not stamps:
+        raise IdentificationError(f"bag {p} has no messages on {JOINT_TOPIC}")
+    ua = np.asarray(u)
+    by_count = len(commands) >= len(stamps)
+    if by_count:
+        ua = np.asarray(commands[: len(stamps)])
+    answered = np.isfinite(ua)
+    if not np.any(answered):
+        raise IdentificationError(f"bag {p}: no command on {COMMAND_TOPIC} answers a measurement")
+    first = int(np.flatnonzero(answered)[0])
+    last = int(np.flatnonzero(answered)[-1])
+    sl = slice(first, last + 1)
+    ua = ua[sl]
+    unanswered = int(np.sum(~np.isfinite(ua)))
+    for k in range(1, ua.size):  # a measurement nobody answered: the torque stays
+        if not np.isfinite(ua[k]):
+            ua[k] = ua[k - 1]
+    info = {
+        "format": "bag",
+        "measurements": len(stamps),
+        "used": int(ua.size),
+        "unanswered": unanswered,
+        "commands": len(commands),
+        "pairing": "by count" if by_count else "by arrival",
+    }
+    rec = Recording(
+        np.asarray(stamps)[sl], ua, np.asarray(yc)[sl], np.asarray(yt)[sl], source=f"bag {p}"
+    )
+    return rec, info
+
+
+# ----------------------------------------------------------------------------
+# flexlink identify
+# ----------------------------------------------------------------------------
+
+
+def arm_configs(ident, controller: dict, plant: dict) -> tuple[dict, dict]:
+    """fo_smc and plant_sim parameters for the identified arm: the given ones with the
+    identified table model, the sliding surface chosen from the arm (``surface.mode: auto``),
+    the design and truth models of the identified modes; the observer's N, L kept (a warm start
+    for ``flexlink tune``)."""
+    import math
+
+    model = ident.params()
+    n = ident.nmodes
+    c = dict(controller)
+    c.update({k: v for k, v in model.items() if k != "model.modes"})
+    c["model.design_modes"] = min(int(c.get("model.design_modes", 2)), n)
+    c["surface.mode"] = "auto"
+    c["verify.truth_modes"] = n
+    p = dict(plant)
+    p.update(model)
+    x0 = [0.0] * (2 * n + 2)
+    x0[0] = math.pi / 8
+    p["initial_state"] = x0
+    return c, p
+
+
+def cmd_identify(a) -> int:
+    import math
+    import sys
+
+    from . import jsonio
+    from .identify import identify
+    from .loader import controller_params, plant_params
+    from .params import dump_params_file
+
+    def say(msg: str) -> None:
+        if not a.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    rec, info = load_recording(a.data)
+    if info.get("unanswered"):
+        say(f"{info['unanswered']} of {info['used']} measurements had no command: torque held")
+    ident = identify(rec, a.modes, a.length, extra_modes=a.extra_modes, progress=say)
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    header = (
+        f"# identified by: flexlink identify {a.data} --modes {a.modes} --length {a.length:g}\n"
+        f"# {ident.samples} samples, VAF {ident.vaf['theta_c']:.4f} % (hub) "
+        f"{ident.vaf['theta_t']:.4f} % (tip); a fragment for any node (/**)\n"
+    )
+    out.write_text(header + dump_params_file(ident.params(), "/**"))
+    say(f"wrote {out}")
+    for i in range(ident.nmodes):
+        se = ident.stderr
+        say(
+            f"  mode {i + 1}: {ident.omega[i] / (2 * math.pi):.4f} Hz "
+            f"(omega {ident.omega[i]:.4f} +- {se['omega'][i]:.2g} rad/s), zeta "
+            f"{ident.zeta[i]:.4f} +- {se['zeta'][i]:.2g}, phi'(0) {ident.phi_prime_0[i]:.4f}, "
+            f"phi(l) {ident.phi_tip[i]:.4f}"
+        )
+    say(f"  J {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2")
+    doc = dict(ident.to_json(), recording=info)
+    if a.configs:
+        d = Path(a.configs)
+        d.mkdir(parents=True, exist_ok=True)
+        c, p = arm_configs(ident, controller_params(a.controller), plant_params(a.plant))
+        (d / "fo_smc.yaml").write_text(header + dump_params_file(c, "fo_smc"))
+        (d / "plant_sim.yaml").write_text(header + dump_params_file(p, "plant_sim"))
+        jsonio.write(d / "model.json", doc)
+        say(
+            f"wrote {d / 'fo_smc.yaml'}, {d / 'plant_sim.yaml'} and {d / 'model.json'}; next: "
+            f"flexlink tune {d / 'fo_smc.yaml'} --out {d / 'fo_smc.yaml'}"
+        )
+    if a.json:
+        print(jsonio.dumps(doc))
+    return 0
+
+
+def add_subcommand(sub) -> None:
+    p = sub.add_parser(
+        "identify",
+        help="the arm's table model (J, omega, zeta, phi'(0), phi(l)) from a bag or CSV "
+        "recording of torque and both angles",
+    )
+    p.add_argument("data", help="rosbag2 directory, or CSV with columns t, u, theta_c, theta_t")
+    p.add_argument("--modes", type=int, required=True, help="flexible modes to identify")
+    p.add_argument("--length", type=float, required=True, help="link length l [m]")
+    p.add_argument("--out", required=True, help="parameters-file fragment to write (model.*)")
+    p.add_argument(
+        "--json", action="store_true", help="print the model, standard errors and fit quality"
+    )
+    p.add_argument(
+        "--configs",
+        help="also write fo_smc.yaml, plant_sim.yaml and model.json for this arm into this "
+        "directory (from --controller / --plant, default the installed ones)",
+    )
+    p.add_argument("--controller", help="fo_smc parameters file to start --configs from")
+    p.add_argument("--plant", help="plant_sim parameters file to start --configs from")
+    p.add_argument(
+        "--extra-modes",
+        type=int,
+        default=2,
+        help="modes above the requested ones fitted too when the data shows them (default 2)",
+    )
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_identify)

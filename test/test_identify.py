@@ -1,0 +1,320 @@
+"""Identification (flexlink_control.identify) on data from the core plant, its errors, the CSV
+path, the excitation law and per-mode damping.
+
+Targets of issue 12 (simulated data, sensor noise 1e-5 rad, 20 s at 1 kHz, 3 flexible modes of
+a 5-mode arm): omega within 0.5 %, J within 1 %, phi'(0) and phi(l) within 3 %, zeta within
+20 %. The arm is not the paper's (a payload, another stiffness and hub).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from flexlink_control.config import ControllerConfig
+from flexlink_control.errors import ConfigError
+from flexlink_control.excitation import Excitation, ExcitationConfig, excitation_torque
+from flexlink_control.identify import IdentificationError, Recording, identify
+from flexlink_control.loader import controller_params
+from flexlink_control.model import PhysicalParams, compute_modes, state_space
+from flexlink_control.params import load_params_file
+from flexlink_control.plant import Plant
+from flexlink_control.simulate import record_excitation
+
+ARM = PhysicalParams(rho=0.8, length=0.9, EI=2.5, J0=0.01, m_p=0.05, J_p=0.0, zeta=0.02)
+DT = 1e-3
+
+
+def _record(noise=1e-5, duration=20.0, seed=1, arm=ARM, **excite) -> tuple[Recording, object]:
+    truth = compute_modes(arm, 5)
+    plant = Plant(truth, DT, x0=np.zeros(12), noise_std=(noise, noise), seed=seed)
+    cfg = ExcitationConfig(duration=duration, hold_before=0.0, hold_after=0.0, **excite)
+    return record_excitation(Excitation(cfg, DT), plant), truth
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    rec, truth = _record()
+    return rec, truth, identify(rec, 3, ARM.length)
+
+
+def _rel(a, b):
+    return np.abs(np.asarray(a) - np.asarray(b)) / np.abs(np.asarray(b))
+
+
+def test_targets_on_the_core_plant(nominal):
+    rec, truth, idn = nominal
+    assert rec.samples == 20000
+    assert np.all(_rel(idn.omega, truth.omega[:3]) < 0.005)
+    assert _rel(idn.J, truth.J) < 0.01
+    assert np.all(_rel(idn.phi_prime_0, truth.phi_prime_0[:3]) < 0.03)
+    assert np.all(_rel(idn.phi_tip, truth.phi_tip[:3]) < 0.03)
+    assert np.all(_rel(idn.zeta, 0.02) < 0.2)
+    assert np.all(idn.phi_prime_0 > 0.0)
+    assert min(idn.vaf.values()) > 99.0
+
+
+def test_standard_errors_cover_the_errors(nominal):
+    """Each estimate within 5 standard errors of the truth (white noise, modes above fitted)."""
+    _, truth, idn = nominal
+    se = idn.stderr
+    assert np.all(np.abs(idn.omega - truth.omega[:3]) < 5 * se["omega"] + 1e-9)
+    assert np.all(se["omega"] > 0) and se["J"] > 0
+    assert abs(idn.J - truth.J) < 5 * se["J"] + 1e-6 * truth.J
+
+
+def test_model_reproduces_the_truth_response(nominal):
+    """The identified 3-mode model and the truth's first 3 modes: same frequency response of
+    both outputs within 3 % at the modes' half-power points and at 0.5 Hz."""
+    _, truth, idn = nominal
+    ss_id = state_space(idn.modal())
+    ss_tr = state_space(replace(truth.truncated(3), zeta=0.02))
+
+    def frf(ss, w):
+        n = ss.A.shape[0]
+        return ss.C @ np.linalg.solve(1j * w * np.eye(n) - ss.A, ss.B)
+
+    for w in [2 * math.pi * 0.5] + [float(v) * 1.02 for v in truth.omega[:3]]:
+        h1, h2 = frf(ss_id, w), frf(ss_tr, w)
+        assert np.all(np.abs(h1 - h2) <= 0.03 * np.abs(h2)), w
+
+
+def test_parameters_fragment_is_a_valid_model(nominal, tmp_path):
+    _, truth, idn = nominal
+    p = controller_params()
+    p.update({k: v for k, v in idn.params().items() if k != "model.modes"})
+    p["model.design_modes"] = 2
+    cfg = ControllerConfig.from_params(p)
+    md = cfg.model.modal(3)
+    assert md.zeta.shape == (3,)
+    np.testing.assert_allclose(md.omega, idn.omega)
+    js = idn.to_json()
+    for k in ("J", "omega", "zeta", "phi_prime_0", "phi_tip"):
+        assert k in js and k in js["stderr"]
+    assert set(js["vaf_percent"]) == {"theta_c", "theta_t"}
+
+
+def test_csv_path_and_cli(nominal, tmp_path):
+    rec, truth, _ = nominal
+    f = tmp_path / "arm.csv"
+    with f.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["theta_t", "t", "u", "theta_c", "extra"])  # any order, more allowed
+        for k in range(rec.samples):
+            w.writerow([rec.theta_t[k], rec.t[k], rec.u[k], rec.theta_c[k], 0])
+    out = tmp_path / "m" / "model.yaml"
+    r = subprocess.run(
+        [sys.executable, "-m", "flexlink_control.cli", "identify", str(f), "--modes", "3"]
+        + ["--length", "0.9", "--out", str(out), "--json", "--configs", str(tmp_path / "arm")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    import json
+
+    doc = json.loads(r.stdout)
+    assert np.all(_rel(doc["omega"], truth.omega[:3]) < 0.005)
+    frag = load_params_file(out, "fo_smc")  # the /** fragment serves any node
+    assert frag["model.source"] == "table" and len(frag["model.zeta"]) == 3
+    c = load_params_file(tmp_path / "arm" / "fo_smc.yaml", "fo_smc")
+    assert c["surface.mode"] == "auto" and c["verify.truth_modes"] == 3
+    assert load_params_file(tmp_path / "arm" / "plant_sim.yaml", "plant_sim")["model.modes"] == 3
+
+
+# ----------------------------------------------------------------------------- errors
+
+
+def _cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "flexlink_control.cli", "identify", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_cli_errors_are_one_line_exit_2(tmp_path):
+    f = tmp_path / "bad.csv"
+    f.write_text("t,u,theta_c\n0,0,0\n")
+    r = _cli(str(f), "--modes", "3", "--length", "1", "--out", str(tmp_path / "m.yaml"))
+    assert r.returncode == 2 and "missing column(s) theta_t" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    r = _cli(str(tmp_path / "none"), "--modes", "3", "--length", "1", "--out", "x.yaml")
+    assert r.returncode == 2 and "no recording at" in r.stderr
+    d = tmp_path / "dir"
+    d.mkdir()
+    r = _cli(str(d), "--modes", "3", "--length", "1", "--out", "x.yaml")
+    assert r.returncode == 2 and "metadata.yaml is missing" in r.stderr
+
+
+def _rec(n=2000, **over):
+    t = np.arange(n) * DT
+    a = dict(t=t, u=np.sin(t * 40.0), theta_c=np.zeros(n), theta_t=np.zeros(n))
+    a.update(over)
+    return Recording(**a)
+
+
+def test_stamps_must_increase_uniformly():
+    t = np.arange(100) * DT
+    t[50] = t[49]
+    with pytest.raises(IdentificationError, match="do not increase at sample 50"):
+        _rec(100, t=t)
+    t = np.arange(100) * DT
+    t[60:] += 0.0005
+    with pytest.raises(IdentificationError, match="not uniformly sampled"):
+        _rec(100, t=t)
+    with pytest.raises(IdentificationError, match="not finite at sample 3"):
+        _rec(10, u=np.array([0, 0, 0, np.nan, 0, 0, 0, 0, 0, 0.0]))
+
+
+def test_no_torque_saturated_torque_and_too_few_samples():
+    with pytest.raises(IdentificationError, match="torque is zero"):
+        identify(_rec(u=np.zeros(2000)), 3, 1.0)
+    with pytest.raises(IdentificationError, match="mostly saturated"):
+        identify(_rec(u=0.5 * np.sign(np.sin(np.arange(2000) * 0.05))), 3, 1.0)
+    with pytest.raises(IdentificationError, match="fewer than the .* parameters"):
+        identify(_rec(n=30), 3, 1.0)
+
+
+def test_too_short_for_the_lowest_mode():
+    rec, _ = _record(duration=1.0)  # the lowest mode is at 3.87 Hz: 5 periods need 1.29 s
+    with pytest.raises(IdentificationError, match="too short for the lowest mode"):
+        identify(rec, 3, ARM.length)
+
+
+def test_no_excitation_in_the_band_of_a_mode():
+    rec, _ = _record(duration=10.0, f_low=0.2, f_high=12.0)  # modes 3.9, 9.1, 20.4 Hz
+    with pytest.raises(IdentificationError, match="of 3 modes in the excited band"):
+        identify(rec, 3, ARM.length, extra_modes=0)
+
+
+# ----------------------------------------------------------------------------- excitation
+
+
+def test_excitation_law():
+    cfg = ExcitationConfig(duration=2.0, hold_before=0.5, hold_after=0.5, amplitude=0.2)
+    x = excitation_torque(cfg, DT)
+    assert x.size == 2000 and abs(np.max(np.abs(x)) - 0.2) < 1e-12
+    law = Excitation(cfg, DT)
+    r = law.step(0.1, 0.1)  # the set angle is the first hub angle (relative)
+    assert law.set_angle == 0.1 and r.u_applied == 0.0 and law.phase == "hold_before"
+    r = law.step(0.2, 0.2)  # 0.1 rad past the set angle: the PD pushes back
+    assert r.u_applied < -cfg.kp * 0.1 + 1e-12
+    for _ in range(2997):
+        law.step(0.1, 0.1)
+    assert not law.finished
+    law.step(0.1, 0.1)
+    assert law.finished and law.step(5.0, 5.0).u_applied == 0.0
+    ms = excitation_torque(replace(cfg, waveform="multisine", lines=50), DT)
+    assert abs(np.max(np.abs(ms)) - 0.2) < 1e-12
+
+
+def test_excitation_rejects_bad_settings():
+    with pytest.raises(ConfigError, match="amplitude must be in"):
+        ExcitationConfig(amplitude=0.6)
+    with pytest.raises(ConfigError, match="f_low .* must be below"):
+        ExcitationConfig(f_low=10.0, f_high=5.0)
+    with pytest.raises(ConfigError, match="Nyquist"):
+        Excitation(ExcitationConfig(f_high=600.0), DT)
+    with pytest.raises(ConfigError, match="waveform"):
+        ExcitationConfig(waveform="square")
+
+
+def test_model_zeta_per_mode():
+    p = controller_params()
+    p["model.zeta"] = [0.01, 0.03, 0.05, 0.07, 0.09]
+    md = ControllerConfig.from_params(p).model.modal(5)
+    np.testing.assert_allclose(md.zeta, [0.01, 0.03, 0.05, 0.07, 0.09])
+    ss = state_space(md, 2)
+    # damping row of mode 2: -2 zeta_2 omega_2
+    assert ss.A[3 + 2, 3 + 2] == pytest.approx(-2 * 0.03 * md.omega[1])
+    p["model.zeta"] = [0.01, 0.03]
+    with pytest.raises(ConfigError, match="lists 2 damping ratios but 5 modes"):
+        ControllerConfig.from_params(p).model.modal(5)
+    p["model.zeta"] = [0.01, 2.0]
+    with pytest.raises(ConfigError, match="above the upper bound"):
+        ControllerConfig.from_params(p)
+
+
+# ----------------------------------------------------------------------------- bags
+
+
+def _write_bag(path, rec: Recording, *, commands=True, swap_every=0, skip=()):
+    """A bag as flexlink record writes it, from a recording (receive times 100 us after the
+    stamps; every ``swap_every``-th command arrives before its measurement)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_KILTED)
+    JS = ts.types["sensor_msgs/msg/JointState"]
+    Header = ts.types["std_msgs/msg/Header"]
+    Time = ts.types["builtin_interfaces/msg/Time"]
+    F64 = ts.types["std_msgs/msg/Float64MultiArray"]
+    Layout = ts.types["std_msgs/msg/MultiArrayLayout"]
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        cj = w.add_connection("/joint_states", JS.__msgtype__, typestore=ts)
+        cc = (
+            w.add_connection("/effort_controller/commands", F64.__msgtype__, typestore=ts)
+            if commands
+            else None
+        )
+        for k in range(rec.samples):
+            ns = int(round(rec.t[k] * 1e9)) + 1_000_000_000
+            js = JS(
+                header=Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id=""),
+                name=["hub", "tip"],
+                position=np.array([rec.theta_c[k], rec.theta_t[k]]),
+                velocity=np.array([], dtype=float),
+                effort=np.array([], dtype=float),
+            )
+            msgs = [(ns + 50_000, cj, ts.serialize_cdr(js, JS.__msgtype__))]
+            if cc is not None and k not in skip:
+                cmd = F64(layout=Layout(dim=[], data_offset=0), data=np.array([rec.u[k]]))
+                late = swap_every and k % swap_every == 0
+                msgs.append(
+                    (
+                        ns + (20_000 if late else 100_000),
+                        cc,
+                        ts.serialize_cdr(cmd, F64.__msgtype__),
+                    )
+                )
+            for t, c, raw in sorted(msgs, key=lambda m: m[0]):
+                w.write(c, t, raw)
+
+
+def test_bag_pairs_commands_by_count_whatever_the_arrival_order(nominal, tmp_path):
+    from flexlink_control.recordings import load_recording
+
+    rec, _, _ = nominal
+    short = Recording(rec.t[:3000], rec.u[:3000], rec.theta_c[:3000], rec.theta_t[:3000])
+    _write_bag(tmp_path / "b", short, swap_every=7)
+    got, info = load_recording(tmp_path / "b")
+    assert info["pairing"] == "by count" and info["used"] == 3000
+    np.testing.assert_array_equal(got.u, short.u)
+    np.testing.assert_allclose(got.t - got.t[0], short.t, atol=1e-9)
+
+
+def test_bag_with_missing_commands_pairs_by_arrival_and_holds(nominal, tmp_path):
+    from flexlink_control.recordings import load_recording
+
+    rec, _, _ = nominal
+    short = Recording(rec.t[:500], rec.u[:500], rec.theta_c[:500], rec.theta_t[:500])
+    _write_bag(tmp_path / "b", short, skip=(10, 11))
+    got, info = load_recording(tmp_path / "b")
+    assert info["pairing"] == "by arrival" and info["unanswered"] == 2
+    assert got.u[10] == got.u[11] == short.u[9] and got.u[12] == short.u[12]
+
+
+def test_bag_without_commands_is_refused(nominal, tmp_path):
+    rec, _, _ = nominal
+    short = Recording(rec.t[:100], rec.u[:100], rec.theta_c[:100], rec.theta_t[:100])
+    _write_bag(tmp_path / "b", short, commands=False)
+    r = _cli(str(tmp_path / "b"), "--modes", "3", "--length", "1", "--out", "x.yaml")
+    assert r.returncode == 2 and "lacks topic(s) /effort_controller/commands" in r.stderr

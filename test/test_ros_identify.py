@@ -1,0 +1,173 @@
+"""The identification path through the nodes: excite + plant_sim (lockstep) + flexlink record,
+then flexlink identify on the bag; the slow tier goes on to tune and to the closed loop on the
+arm's 5-mode truth (issue 12's end-to-end test).
+
+The arm was never seen by the package (physical parameters unlike the paper's: a payload, a
+heavier hub, another stiffness): rho 0.8 kg/m, l 0.9 m, EI 2.5 N m^2, J0 0.01 kg m^2,
+m_p 0.05 kg, zeta 0.02, 5 modes, sensor noise 1e-5 rad.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+pytest.importorskip("rclpy")
+
+from flexlink_control.model import PhysicalParams, compute_modes  # noqa: E402
+from flexlink_control.params import dump_params_file, load_params_file  # noqa: E402
+
+from rosutil import CONFIG, Proc, new_domain_id, node_cmd, ros_env  # noqa: E402
+
+FLEXLINK = [sys.executable, "-m", "flexlink_control.cli"]
+ARM = dict(rho=0.8, length=0.9, EI=2.5, J0=0.01, m_p=0.05, J_p=0.0, zeta=0.02)
+EXCITE_S = 12.0  # test torque; 1 s hold before, 2 s after
+
+
+def _arm_plant_file(tmp, **over):
+    p = {f"model.{k}": v for k, v in ARM.items()}
+    p.update({"model.source": "physics", "model.modes": 5, "noise_std": [1e-5, 1e-5]})
+    p["initial_state"] = [0.0] * 12
+    p.update(over)
+    f = tmp / "arm_plant.yaml"
+    f.write_text(dump_params_file(p, "plant_sim"))
+    return f
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """One excitation run recorded to a bag: (bag, excite log, plant log, tmp dir)."""
+    tmp = tmp_path_factory.mktemp("identify")
+    env = ros_env(new_domain_id())
+    bag, ready = tmp / "bag", tmp / "ready"
+    total = 1.0 + EXCITE_S + 2.0
+    ex = Proc(
+        node_cmd(
+            "flexlink_control.nodes.excite",
+            CONFIG / "excite.yaml",
+            overrides={"use_sim_time": "true", "excite.duration": EXCITE_S},
+        ),
+        env,
+        tmp / "excite.log",
+    )
+    rec = Proc(
+        [*FLEXLINK, "record", "--out", str(bag), "--ready-file", str(ready)]
+        + ["--wait-publishers", "/effort_controller/commands"]
+        + ["--topics", "/joint_states", "/effort_controller/commands"],
+        env,
+        tmp / "record.log",
+    )
+    plant = None
+    try:
+        t_end = time.monotonic() + 60
+        while not ready.exists():
+            assert rec.p.poll() is None and time.monotonic() < t_end, rec.output()
+            time.sleep(0.05)
+        plant = Proc(
+            node_cmd(
+                "flexlink_sim.node",
+                CONFIG / "plant_sim.yaml",
+                _arm_plant_file(tmp),
+                overrides={
+                    "timing": "lockstep",
+                    "duration": total,
+                    "min_subscribers": 2,
+                    "wait_for_controller": 30.0,
+                },
+            ),
+            env,
+            tmp / "plant.log",
+        )
+        assert plant.wait(600) == 0, plant.output()
+        assert ex.wait(30) == 0, ex.output()  # the excite node ends by itself
+        time.sleep(1.0)
+    finally:
+        rec.stop(signal.SIGINT)
+        ex.stop()
+        if plant is not None:
+            plant.stop()
+    return bag, ex.output(), tmp
+
+
+def _rel(a, b):
+    return np.abs(np.asarray(a) - np.asarray(b)) / np.abs(np.asarray(b))
+
+
+def test_excite_node_runs_its_sequence_and_stops(recorded):
+    _, log, _ = recorded
+    assert "excitation finished after 15000 samples (15.000 s)" in log
+    assert "0 measurements rejected, 0 watchdog trips" in log
+
+
+def test_identify_from_the_bag(recorded):
+    bag, _, tmp = recorded
+    out = tmp / "model.yaml"
+    r = subprocess.run(
+        [*FLEXLINK, "identify", str(bag), "--modes", "3", "--length", "0.9", "--out", str(out)]
+        + ["--json", "--configs", str(tmp / "arm")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    truth = compute_modes(PhysicalParams(**ARM), 5)
+    assert doc["recording"]["pairing"] == "by count"
+    assert doc["recording"]["unanswered"] == 0
+    assert np.all(_rel(doc["omega"], truth.omega[:3]) < 0.005)
+    assert _rel(doc["J"], truth.J) < 0.01
+    assert np.all(_rel(doc["phi_prime_0"], truth.phi_prime_0[:3]) < 0.03)
+    assert np.all(_rel(doc["phi_tip"], truth.phi_tip[:3]) < 0.03)
+    assert np.all(_rel(doc["zeta"], 0.02) < 0.2)
+
+
+@pytest.mark.slow
+def test_end_to_end_tune_and_control_the_identified_arm(recorded):
+    """identify -> tune (defaults) -> design accepts -> the loop settles on the 5-mode truth
+    within 1 mrad of pi/4 no later than 2 T_rigid + 2 T_1 (issue 11's bound)."""
+    bag, _, tmp = recorded
+    arm = tmp / "e2e"
+    r = subprocess.run(
+        [*FLEXLINK, "identify", str(bag), "--modes", "3", "--length", "0.9"]
+        + ["--out", str(arm / "model.yaml"), "--configs", str(arm), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    tuned = arm / "fo_smc_tuned.yaml"
+    r = subprocess.run(
+        [*FLEXLINK, "tune", str(arm / "fo_smc.yaml"), "--out", str(tuned)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([*FLEXLINK, "design", str(tuned)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    from flexlink_control.loader import Setup
+    from flexlink_control.simulate import metrics
+
+    truth_plant = _arm_plant_file(
+        tmp, initial_state=[math.pi / 8] + [0.0] * 11, noise_std=[0.0, 0.0]
+    )
+    assert load_params_file(tuned, "fo_smc")["model.source"] == "table"
+    s = Setup.from_files(tuned, truth_plant)
+    m = metrics(s.run(6.0))
+    J = PhysicalParams(**ARM).total_inertia
+    w1 = compute_modes(PhysicalParams(**ARM), 1).omega[0]
+    bound = 2 * 2 * math.sqrt(math.pi / 8 * J / 0.5) + 2 * 2 * math.pi / w1
+    assert m["settling_time_1mrad"] is not None and m["settling_time_1mrad"] <= bound, (
+        m["settling_time_1mrad"],
+        bound,
+    )
+    assert m["peak_torque"] <= 0.5 + 1e-12
