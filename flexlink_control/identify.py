@@ -39,7 +39,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize, signal
+from scipy import linalg, optimize, signal
 
 from .errors import FlexlinkError
 from .model import ModalData, modal_from_table
@@ -54,10 +54,14 @@ __all__ = [
 
 #: A record must span this many periods of the lowest mode it is asked to identify.
 MIN_PERIODS = 5.0
+#: A fitted mode whose hub residue has a standard error above this fraction of itself is noise.
+MAX_RESIDUE_SE = 0.5
 #: Torque counts as "mostly saturated" when more than this fraction sits at its extreme.
 MAX_SATURATED_FRACTION = 0.2
-#: The excited band: where the torque's spectrum is within this factor of its in-band median.
+#: The excited band: where the torque's spectrum is within this factor of its peak ...
 BAND_FLOOR = 1e-3
+#: ... and its coherence with the tip angle at least this.
+MIN_COHERENCE = 0.5
 
 
 class IdentificationError(FlexlinkError):
@@ -77,6 +81,9 @@ class Recording:
     theta_c: np.ndarray
     theta_t: np.ndarray
     source: str = ""
+    #: the samples are uniform and only the stamps jitter (a driver that samples on its own
+    #: clock and stamps in software): the median step replaces the stamps
+    uniform: bool = False
 
     def __post_init__(self) -> None:
         arrays = {}
@@ -101,12 +108,18 @@ class Recording:
                 f"(t = {t[k]:.6f} then {t[k + 1]:.6f} s)"
             )
         med = float(np.median(d))
+        if self.uniform:
+            object.__setattr__(self, "t", t[0] + med * np.arange(t.size))
+            return
         dev = np.abs(d - med) / med
         if np.max(dev) > 0.01:
             k = int(np.argmax(dev))
             raise IdentificationError(
                 f"{self._where()}is not uniformly sampled: step {d[k] * 1e3:.4g} ms at sample "
-                f"{k + 1} against the median {med * 1e3:.4g} ms (resample it first)"
+                f"{k + 1} against the median {med * 1e3:.4g} ms "
+                f"({np.mean(dev > 0.01) * 100:.3g} % "
+                "of the steps off by more than 1 %): resample it, or, if the arm was sampled on a "
+                "steady clock and only the stamps jitter, pass --uniform"
             )
 
     def _where(self) -> str:
@@ -207,9 +220,13 @@ class Identification:
 # ----------------------------------------------------------------------------
 
 
-def excited_band(u: np.ndarray, dt: float) -> tuple[float, float]:
-    """The band [Hz] in which the torque carries energy (Welch spectrum above ``BAND_FLOOR``
-    times its median over the frequencies above the lowest resolved one).
+def excited_band(u: np.ndarray, dt: float, y: np.ndarray | None = None) -> tuple[float, float]:
+    """The band [Hz] in which the torque carries energy and, given the tip angle ``y``, explains
+    it: the Welch spectrum of the torque above ``BAND_FLOOR`` times its peak, and the coherence
+    of torque and tip angle (``scipy.signal.coherence``) above ``MIN_COHERENCE``. The second test
+    drops the flat torque noise that the PD on the noisy hub angle adds at high frequency: the arm
+    does not respond there above the sensor noise. (Not the hub angle: the PD makes the torque
+    a function of the hub sensor's own noise, coherent with it at every frequency.)
 
     Returns (0, 0) for a constant torque.
     """
@@ -219,12 +236,17 @@ def excited_band(u: np.ndarray, dt: float) -> tuple[float, float]:
         return 0.0, 0.0
     nper = int(min(u.size, max(256, 2 ** int(math.log2(max(u.size // 8, 1))))))
     f, p = signal.welch(v, fs=1.0 / dt, nperseg=nper)
-    f, p = f[1:], p[1:]
-    ref = float(np.max(p))
-    on = np.flatnonzero(p >= BAND_FLOOR * ref)
+    on = np.flatnonzero(p[1:] >= BAND_FLOOR * float(np.max(p[1:]))) + 1
     if on.size == 0:
         return 0.0, 0.0
-    return float(f[on[0]]), float(f[on[-1]])
+    lo, hi = float(f[on[0]]), float(f[on[-1]])
+    if y is not None:  # the top only: few segments make the lowest bins' coherence unreliable
+        _, coh = signal.coherence(v, np.asarray(y, dtype=float), fs=1.0 / dt, nperseg=nper)
+        top = np.flatnonzero((p >= BAND_FLOOR * float(np.max(p[1:]))) & (coh >= MIN_COHERENCE))
+        top = top[top > 0]
+        if top.size:
+            hi = min(hi, float(f[top[-1]]))
+    return lo, hi
 
 
 def _check(rec: Recording, modes: int, nparams: int) -> tuple[float, float]:
@@ -243,7 +265,7 @@ def _check(rec: Recording, modes: int, nparams: int) -> tuple[float, float]:
             f"{where}the torque is mostly saturated ({at_limit * 100:.0f} % of samples at "
             f"+-{umax:.4g} N m): lower the excitation amplitude"
         )
-    band = excited_band(rec.u, rec.dt)
+    band = excited_band(rec.u, rec.dt, rec.theta_t)
     if band[1] <= 0.0:
         raise IdentificationError(f"{where}the torque is constant: nothing was excited")
     return band
@@ -262,20 +284,43 @@ def _zoh_filter(den: list[float], dt: float) -> tuple[np.ndarray, np.ndarray]:
 class _Problem:
     """The separable least-squares problem: columns Phi(omega, zeta), linear parameters c."""
 
-    def __init__(self, rec: Recording, m: int) -> None:
+    def __init__(self, rec: Recording, m: int, delay: float | None = None) -> None:
         self.dt = rec.dt
-        self.u = rec.u
+        self.u0 = rec.u
+        self.delay = delay  # samples; None: estimated (the last nonlinear parameter)
         self.y = np.concatenate([rec.theta_c, rec.theta_t])
         self.N = rec.samples
         self.m = m
         t = rec.t - rec.t[0]
         self.t = t
         self.tn = t / max(t[-1], self.dt)
-        b, a = _zoh_filter([1.0, 0.0, 0.0], self.dt)
-        self.rigid = signal.lfilter(b, a, self.u)
-        self.u1 = np.concatenate(([0.0], self.u[:-1]))
+        self._rigid_filter = _zoh_filter([1.0, 0.0, 0.0], self.dt)
+        self._tau = None
+        self._set_delay(0.0 if delay is None else delay)
         # column layout
         self.ncols = 1 + 2 * m + 2 + 2 * (3 + 2 * m)
+
+    def _set_delay(self, tau: float) -> None:
+        """The torque as it acts ``tau`` samples late (linear interpolation between samples:
+        the ZOH torque delayed by a fraction f of a period is (1 - f) u_k + f u_{k-1} to first
+        order), and the regressors that depend on it alone."""
+        tau = max(float(tau), 0.0)
+        if tau == self._tau:
+            return
+        self._tau = tau
+        d = int(math.floor(tau))
+        f = tau - d
+        u = self.u0
+        sh = np.zeros_like(u)
+        sh[d:] = u[: u.size - d] if d else u
+        sh1 = np.zeros_like(u)
+        sh1[d + 1 :] = u[: u.size - d - 1]
+        self.u = (1.0 - f) * sh + f * sh1
+        self.rigid = signal.lfilter(*self._rigid_filter, self.u)
+        self.u1 = np.concatenate(([0.0], self.u[:-1]))
+
+    def tau(self, theta: np.ndarray) -> float:
+        return float(theta[2 * self.m]) if self.delay is None else float(self.delay)
 
     def modal_columns(self, w: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         g = np.empty((self.m, self.N))
@@ -292,8 +337,9 @@ class _Problem:
 
     def matrix(self, theta: np.ndarray) -> np.ndarray:
         m, N = self.m, self.N
+        self._set_delay(self.tau(theta))
         w = np.exp(theta[:m])
-        z = np.exp(theta[m:])
+        z = np.exp(theta[m : 2 * m])
         g, free = self.modal_columns(w, z)
         nuis = np.vstack([np.ones(N), self.tn, self.tn**2, free])  # 3 + 2m rows
         P = np.zeros((2 * N, self.ncols))
@@ -314,7 +360,14 @@ class _Problem:
         P = self.matrix(theta)
         s = np.linalg.norm(P, axis=0)
         s[s == 0.0] = 1.0
-        c, *_ = np.linalg.lstsq(P / s, self.y, rcond=None)
+        Q = P / s
+        # The scaled columns are well conditioned (cond ~ 20 on the arms of the tests), so the
+        # normal equations (Cholesky) are as accurate as an SVD here and several times faster;
+        # lstsq where the Cholesky factorisation fails.
+        try:
+            c = linalg.cho_solve(linalg.cho_factor(Q.T @ Q), Q.T @ self.y, check_finite=False)
+        except linalg.LinAlgError:
+            c, *_ = np.linalg.lstsq(Q, self.y, rcond=None)
         c = c / s
         return c, self.y - P @ c, P
 
@@ -329,14 +382,15 @@ def _subspace_modes(rec: Recording, order: int, band: tuple[float, float]):
     from nfoursid.nfoursid import NFourSID
 
     fs = 1.0 / rec.dt
-    q = max(1, int(fs // (2.5 * band[1])))
+    rows = max(20, order + 4)
+    # decimate to about 2.5 x the band's top, keeping 10 x rows samples for the Hankel matrices
+    q = max(1, min(int(fs // (2.5 * band[1])), rec.samples // (10 * rows)))
     u, yc, yt = rec.u, rec.theta_c, rec.theta_t
     if q > 1:
         kw = dict(ftype="fir", zero_phase=True)
         u = signal.decimate(u, q, **kw)
         yc = signal.decimate(yc, q, **kw)
         yt = signal.decimate(yt, q, **kw)
-    rows = max(20, order + 4)
     if u.size < 4 * rows:
         raise IdentificationError(
             f"{rec._where()}too short: {rec.duration:.3g} s holds {u.size} samples after "
@@ -353,7 +407,12 @@ def _subspace_modes(rec: Recording, order: int, band: tuple[float, float]):
     w = np.abs(s)
     z = -np.real(s) / w
     nyq = math.pi / (rec.dt * q)
-    keep = (z > 0.0) & (z < 0.5) & (w < 0.8 * nyq) & (w < 2.0 * math.pi * band[1] * 1.5)
+    # Poles with fewer than 2 periods in the record are the rigid mode's pair (near z = 1, which
+    # noise turns into a slow complex pair), not modes.
+    w_min = 2.0 * math.pi * 2.0 / rec.duration
+    keep = (
+        (z > 0.0) & (z < 0.5) & (w > w_min) & (w < 0.8 * nyq) & (w < 2.0 * math.pi * band[1] * 1.5)
+    )
     o = np.argsort(w[keep])
     return w[keep][o], z[keep][o], q
 
@@ -364,6 +423,8 @@ def identify(
     length: float,
     *,
     extra_modes: int = 2,
+    delay: float | None = None,
+    max_delay: float = 2.0,
     progress=None,
 ) -> Identification:
     """The table model with ``modes`` flexible modes that explains ``rec``.
@@ -377,6 +438,10 @@ def identify(
         Link length l [m] (the tip angle is theta + sum phi_i(l) p_i / l).
     extra_modes : int
         Modes above the requested ones fitted as well, when the data shows them (then dropped).
+    delay : float or None
+        How many samples late the recorded torque acts on the arm (a command computed from
+        measurement k that arrives a fraction of a period later, a driver's latency); None
+        estimates it in [0, ``max_delay``] with the modes (0 in lockstep; about 0.5 in real time).
     progress : callable(str) or None
         Told what each step does.
 
@@ -407,7 +472,8 @@ def identify(
     if w0.size < modes:
         raise IdentificationError(
             f"{where}found {w0.size} of {modes} modes in the excited band "
-            f"{band[0]:.3g}..{band[1]:.4g} Hz: excite higher frequencies or ask for fewer modes"
+            f"{band[0]:.3g}..{band[1]:.4g} Hz: excite higher frequencies, record longer or ask "
+            "for fewer modes"
         )
     f_low = w0[0] / (2.0 * math.pi)
     if rec.duration < MIN_PERIODS / f_low:
@@ -427,26 +493,42 @@ def identify(
     # of this arm (a collocated residue phi'(0)^2 is positive) and are dropped.
     while True:
         m = w0.size
-        prob = _Problem(rec, m)
+        prob = _Problem(rec, m, delay)
         say(f"output-error fit of {m} modes (variable projection, {2 * m} nonlinear parameters)")
-        th0 = np.concatenate([np.log(w0), np.log(z0)])
-        res = optimize.least_squares(prob.residual, th0, method="trf", x_scale=1.0, xtol=1e-12)
+        est = [0.1] if delay is None else []
+        th0 = np.concatenate([np.log(w0), np.log(z0), est])
+        lo = np.concatenate([np.log(w0 / 1.5), np.full(m, math.log(1e-4)), [0.0] * len(est)])
+        hi = np.concatenate([np.log(w0 * 1.5), np.full(m, math.log(0.9)), [max_delay] * len(est)])
+        res = optimize.least_squares(
+            prob.residual, np.clip(th0, lo, hi), bounds=(lo, hi), method="trf", xtol=1e-10
+        )
         c, r, P = prob.solve(res.x)
         a = c[1 : 1 + m]
-        keep = np.flatnonzero(a > 0.0)
+        # Covariance of every parameter from the Jacobian of the full problem.
+        cov_th, cov_c, cov_thc = _covariance(prob, res.x, c, r, P)
+        se_a = np.sqrt(np.maximum(np.diag(cov_c)[1 : 1 + m], 0.0))
+        # A mode of the arm shows on the hub with a positive, determined residue phi'(0)^2; a
+        # pole that noise or a neighbour made up has none (<= 0, or a standard error over
+        # MAX_RESIDUE_SE of itself) and is dropped.
+        keep = np.flatnonzero((a > 0.0) & (se_a < MAX_RESIDUE_SE * np.abs(a)))
         if keep.size == m or keep.size == 0:
             break
-        say(f"dropped {m - keep.size} fitted mode(s) with a hub residue <= 0 (not the arm's)")
+        say(
+            f"dropped {m - keep.size} fitted mode(s) whose hub residue is <= 0 or undetermined "
+            "(not the arm's)"
+        )
         w0 = np.exp(res.x[:m])[keep]
-        z0 = np.exp(res.x[m:])[keep]
+        z0 = np.exp(res.x[m : 2 * m])[keep]
     found = int(keep.size)
     if found < modes:
         raise IdentificationError(
             f"{where}found {found} of {modes} modes in the excited band "
-            f"{band[0]:.3g}..{band[1]:.4g} Hz: excite higher frequencies or ask for fewer modes"
+            f"{band[0]:.3g}..{band[1]:.4g} Hz: excite higher frequencies, record longer or ask "
+            "for fewer modes"
         )
     w = np.exp(res.x[:m])
-    z = np.exp(res.x[m:])
+    z = np.exp(res.x[m : 2 * m])
+    tau = prob.tau(res.x)
     o = np.argsort(w)
     f_top = w[o][modes - 1] / (2.0 * math.pi)
     if f_top > band[1]:
@@ -455,8 +537,6 @@ def identify(
             f"{band[0]:.3g}..{band[1]:.4g} Hz: excite up to at least {1.5 * f_top:.3g} Hz or ask "
             "for fewer modes"
         )
-    # Covariance of every parameter from the Jacobian of the full problem.
-    cov_th, cov_c, cov_thc = _covariance(prob, res.x, c, r, P)
     N = rec.samples
     g = c[0]
     b = c[1 + m : 1 + 2 * m]
@@ -465,7 +545,7 @@ def identify(
     d0 = np.sqrt(a[sel])
     tip = length * b[sel] / d0
     se_logw = np.sqrt(np.diag(cov_th)[:m])
-    se_logz = np.sqrt(np.diag(cov_th)[m:])
+    se_logz = np.sqrt(np.diag(cov_th)[m : 2 * m])
     se_J = math.sqrt(cov_c[0, 0]) / g**2
     se_d0 = np.empty(modes)
     se_tip = np.empty(modes)
@@ -504,9 +584,18 @@ def identify(
         seconds=time.perf_counter() - t0,
         samples=N,
         dt=rec.dt,
+        extra={
+            "delay_samples": tau,
+            "delay_samples_stderr": (
+                float(math.sqrt(max(cov_th[2 * m, 2 * m], 0.0))) if delay is None else 0.0
+            ),
+            "delay_estimated": delay is None,
+        },
     )
     say(
-        f"done in {out.seconds:.2f} s: VAF {vaf['theta_c']:.4f} % (hub), "
+        f"done in {out.seconds:.2f} s: torque acts {tau:.3f} samples late"
+        + (" (estimated)" if delay is None else " (given)")
+        + f"; VAF {vaf['theta_c']:.4f} % (hub), "
         f"{vaf['theta_t']:.4f} % (tip)"
     )
     return out
@@ -520,7 +609,10 @@ def _covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarray, P:
         h = 1e-6
         e = np.zeros(nth)
         e[j] = h
-        dP = (prob.matrix(th + e) - prob.matrix(th - e)) / (2.0 * h)
+        if j == 2 * prob.m and th[j] < h:  # the delay at its bound 0: a forward difference
+            dP = (prob.matrix(th + e) - P) / h
+        else:
+            dP = (prob.matrix(th + e) - prob.matrix(th - e)) / (2.0 * h)
         cols[j] = -(dP @ c)
     Jac = np.hstack([np.column_stack(cols), -P])
     s = np.linalg.norm(Jac, axis=0)

@@ -192,6 +192,9 @@ class Plant:
         self._c0 = np.ascontiguousarray(self.ss.C[0])
         self._c1 = np.ascontiguousarray(self.ss.C[1])
         self.k = 0
+        #: the actuator's torque averaged over the last period (what a driver reports as the
+        #: hub's effort: the command after saturation and delay; no disturbance, no friction)
+        self.torque = 0.0
         self.stuck = fr.dry and self.hub_velocity == 0.0
 
     @property
@@ -225,6 +228,7 @@ class Plant:
         """Back to the initial state, with the noise generator re-seeded (a run repeats)."""
         self.x[:] = self._x0
         self.k = 0
+        self.torque = 0.0
         self._rng = np.random.default_rng(self._seed)
         self._queue = [0.0] * self._delay_whole
         self._u_active = 0.0
@@ -279,6 +283,7 @@ class Plant:
                 self._xn += self._sinusoid(self._sin_period, self.k * self.dt)
             self.x, self._xn = self._xn, self.x
             self.k += 1
+            self.torque = ua
             return ua
         self._queue.append(ua)
         u_new = self._queue.pop(0)
@@ -315,11 +320,14 @@ class Plant:
         S, hs = self.substeps, self.dt / self.substeps
         t0 = self.k * self.dt
         ci, u = 0, changes[0][1]
+        total = 0.0
         for j in range(S):
             while ci + 1 < len(changes) and changes[ci + 1][0] <= j:
                 ci += 1
                 u = changes[ci][1]
+            total += u
             self._substep(u + self.disturbance, t0 + j * hs)
+        self.torque = total / S
         self.k += 1
 
     def _ext(self, u: float, t: float) -> float:

@@ -2,15 +2,25 @@
 
 * **Bag** (MCAP or sqlite3, as ``flexlink record`` or ``ros2 bag record`` writes it):
   ``/joint_states`` (the first two positions are theta_c, theta_t; header stamps) and
-  ``/effort_controller/commands`` (std_msgs/Float64MultiArray, the hub torque first). Commands
-  carry no stamp. The torque over ``[t_k, t_{k+1})`` is the command that answered measurement
-  k: when there are at least as many commands as measurements (fo_smc and excite answer every
-  one), the k-th command; otherwise the first command received after measurement k (a
-  recorder's two subscriptions may deliver a command and its measurement in either order, so
-  the count is the better key when it holds), and a measurement nobody answered keeps the
-  previous torque (counted and reported). Exact in lockstep; in real time a command acts a
-  fraction of a period late (docs/your-arm.md). A measurement re-sent with the same stamp
-  (lockstep's resend) counts once.
+  ``/effort_controller/commands`` (std_msgs/Float64MultiArray, the hub torque first). The torque
+  over ``[t_k, t_{k+1})`` is found, best first:
+
+  0. **measured**: the hub's ``effort`` in the next ``/joint_states`` message, when the driver
+     reports it (plant_sim does: the torque averaged over the period; a hardware driver reports
+     its measured effort), so latency and late commands are in it;
+  1. **by stamp** from a controller's ``~/signals`` (``/excite/signals``, ``/fo_smc/signals``:
+     stamped with the measurement they answer, ``u_applied`` among their names) when the bag
+     has them: exact;
+  2. **by count** when there are as many commands as measurements: the k-th command;
+  3. **by arrival** otherwise: the commands received between two measurements answer the newest
+     of the (last ``PAIRING_WINDOW``) measurements still unanswered, in order (two commands after
+     two measurements: a late one and an on-time one); older unanswered ones were skipped by the
+     controller and keep the previous torque (counted and reported). A mistake stays one sample.
+
+  Commands carry no stamp, and a recorder's two subscriptions may deliver a command and its
+  measurement in either order, hence the order of preference. In real time a command acts a
+  fraction of a period late: ``identify`` estimates that delay. A measurement re-sent with the
+  same stamp (lockstep's resend) counts once.
 * **CSV**: a header with the columns ``t, u, theta_c, theta_t`` (any order, more allowed), SI
   units, uniformly sampled, ``u[k]`` the torque applied from ``t[k]`` to ``t[k+1]``.
 """
@@ -29,21 +39,24 @@ __all__ = ["load_recording", "read_csv", "read_bag"]
 
 COLUMNS = ("t", "u", "theta_c", "theta_t")
 JOINT_TOPIC = "/joint_states"
+#: By arrival, a command answers the oldest of the last this many unanswered measurements.
+PAIRING_WINDOW = 3
 COMMAND_TOPIC = "/effort_controller/commands"
 
 
-def load_recording(path: str | Path) -> tuple[Recording, dict]:
+def load_recording(path: str | Path, *, uniform: bool = False) -> tuple[Recording, dict]:
     """A bag directory (or ``.mcap``/``.db3`` file) or a ``.csv`` file; returns the recording
-    and what the reader noticed (counts of measurements, commands, unanswered ones)."""
+    and what the reader noticed (counts of measurements, commands, unanswered ones).
+    ``uniform``: the samples are uniform, only the stamps jitter (:class:`Recording`)."""
     p = Path(path)
     if not p.exists():
         raise IdentificationError(f"no recording at {p}")
     if p.is_file() and p.suffix.lower() == ".csv":
-        return read_csv(p), {"format": "csv"}
-    return read_bag(p)
+        return read_csv(p, uniform=uniform), {"format": "csv"}
+    return read_bag(p, uniform=uniform)
 
 
-def read_csv(path: str | Path) -> Recording:
+def read_csv(path: str | Path, *, uniform: bool = False) -> Recording:
     p = Path(path)
     try:
         with p.open(newline="") as fh:
@@ -74,10 +87,10 @@ def read_csv(path: str | Path) -> Recording:
     if not rows:
         raise IdentificationError(f"{p}: no data rows")
     a = np.asarray(rows)
-    return Recording(a[:, 0], a[:, 1], a[:, 2], a[:, 3], source=str(p))
+    return Recording(a[:, 0], a[:, 1], a[:, 2], a[:, 3], source=str(p), uniform=uniform)
 
 
-def read_bag(path: str | Path) -> tuple[Recording, dict]:
+def read_bag(path: str | Path, *, uniform: bool = False) -> tuple[Recording, dict]:
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
 
@@ -100,12 +113,36 @@ def read_bag(path: str | Path) -> tuple[Recording, dict]:
                 f"bag {p} lacks topic(s) {', '.join(missing)} (it has "
                 f"{', '.join(sorted(names)) or 'none'})"
             )
-        conns = [c for c in reader.connections if c.topic in (JOINT_TOPIC, COMMAND_TOPIC)]
-        stamps: list[float] = []
+        sig_topics = {
+            c.topic
+            for c in reader.connections
+            if c.topic.endswith("/signals") and c.msgtype == "sensor_msgs/msg/JointState"
+        }
+        conns = [
+            c
+            for c in reader.connections
+            if c.topic in (JOINT_TOPIC, COMMAND_TOPIC) or c.topic in sig_topics
+        ]
+        stamps: list[int] = []
         yc: list[float] = []
         yt: list[float] = []
-        u: list[float] = []  # the command received after measurement k (NaN: none)
+        arrival: list[float] = []  # the command that answered measurement k, by arrival
+        pending: list[int] = []  # measurements not answered yet (the last few)
+        interval: list[float] = []  # commands received since the last measurement
         commands: list[float] = []  # every command, in order
+
+        def settle() -> None:
+            """The commands of one interval answer the newest measurements still pending; older
+            pending ones were skipped by the controller."""
+            n = min(len(interval), len(pending))
+            if n:
+                for k, v in zip(pending[-n:], interval[-n:]):
+                    arrival[k] = v
+                del pending[:]
+            interval.clear()
+
+        by_stamp: dict[int, float] = {}  # measurement stamp -> u_applied (a controller's signals)
+        effort: list[float] = []  # the hub's effort reported with measurement k (NaN: none)
         for conn, _t, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == JOINT_TOPIC:
@@ -114,25 +151,44 @@ def read_bag(path: str | Path) -> tuple[Recording, dict]:
                         f"bag {p}: a {JOINT_TOPIC} message has {len(msg.position)} positions; "
                         "needs theta_c, theta_t"
                     )
-                s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                if stamps and s == stamps[-1]:
+                ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                if stamps and ns == stamps[-1]:
                     continue  # the same measurement sent again
-                stamps.append(s)
+                settle()
+                stamps.append(ns)
                 yc.append(float(msg.position[0]))
                 yt.append(float(msg.position[1]))
-                u.append(np.nan)
-            elif len(msg.data) >= 1:
-                commands.append(float(msg.data[0]))
-                if stamps and np.isnan(u[-1]):
-                    u[-1] = float(msg.data[0])
+                arrival.append(np.nan)
+                effort.append(float(msg.effort[0]) if len(msg.effort) >= 1 else np.nan)
+                pending.append(len(stamps) - 1)
+                del pending[:-PAIRING_WINDOW]
+            elif conn.topic == COMMAND_TOPIC:
+                if len(msg.data) >= 1:
+                    commands.append(float(msg.data[0]))
+                    interval.append(float(msg.data[0]))
+            elif "u_applied" in msg.name:
+                i = list(msg.name).index("u_applied")
+                if len(msg.position) > i:
+                    ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                    by_stamp[ns] = float(msg.position[i])
+        settle()
     finally:
         reader.close()
     if not stamps:
         raise IdentificationError(f"bag {p} has no messages on {JOINT_TOPIC}")
-    ua = np.asarray(u)
-    by_count = len(commands) >= len(stamps)
-    if by_count:
-        ua = np.asarray(commands[: len(stamps)])
+    eff = np.asarray(effort)
+    if eff.size > 1 and np.all(np.isfinite(eff[1:])) and np.any(eff[1:] != 0.0):
+        pairing = "measured (effort in /joint_states)"
+        ua = np.append(eff[1:], np.nan)  # the effort at k + 1 acted over [t_k, t_{k+1})
+    elif by_stamp:
+        pairing = "by stamp (" + ", ".join(sorted(sig_topics)) + ")"
+        ua = np.array([by_stamp.get(ns, np.nan) for ns in stamps])
+    elif len(commands) == len(stamps):
+        pairing = "by count"
+        ua = np.asarray(commands)
+    else:
+        pairing = "by arrival"
+        ua = np.asarray(arrival)
     answered = np.isfinite(ua)
     if not np.any(answered):
         raise IdentificationError(f"bag {p}: no command on {COMMAND_TOPIC} answers a measurement")
@@ -150,10 +206,15 @@ def read_bag(path: str | Path) -> tuple[Recording, dict]:
         "used": int(ua.size),
         "unanswered": unanswered,
         "commands": len(commands),
-        "pairing": "by count" if by_count else "by arrival",
+        "pairing": pairing,
     }
     rec = Recording(
-        np.asarray(stamps)[sl], ua, np.asarray(yc)[sl], np.asarray(yt)[sl], source=f"bag {p}"
+        np.asarray(stamps, dtype=float)[sl] * 1e-9,
+        ua,
+        np.asarray(yc)[sl],
+        np.asarray(yt)[sl],
+        source=f"bag {p}",
+        uniform=uniform,
     )
     return rec, info
 
@@ -198,10 +259,12 @@ def cmd_identify(a) -> int:
         if not a.quiet:
             print(msg, file=sys.stderr, flush=True)
 
-    rec, info = load_recording(a.data)
+    rec, info = load_recording(a.data, uniform=a.uniform)
     if info.get("unanswered"):
         say(f"{info['unanswered']} of {info['used']} measurements had no command: torque held")
-    ident = identify(rec, a.modes, a.length, extra_modes=a.extra_modes, progress=say)
+    ident = identify(
+        rec, a.modes, a.length, extra_modes=a.extra_modes, delay=a.delay, progress=say
+    )
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     header = (
@@ -262,6 +325,18 @@ def add_subcommand(sub) -> None:
         type=int,
         default=2,
         help="modes above the requested ones fitted too when the data shows them (default 2)",
+    )
+    p.add_argument(
+        "--uniform",
+        action="store_true",
+        help="the arm was sampled on a steady clock and only the stamps jitter (software "
+        "stamps, plant_sim in real time): use the median step",
+    )
+    p.add_argument(
+        "--delay",
+        type=float,
+        default=None,
+        help="samples the recorded torque acts late (default: estimated, 0..2)",
     )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_identify)

@@ -1,7 +1,9 @@
 """plant_sim: the embedded plant simulator node.
 
 Publishes ``/joint_states`` (sensor_msgs/JointState; names ``joints.hub``,
-``joints.tip``; position = [theta_c, theta_t] rad) at ``rate_hz``, takes the
+``joints.tip``; position = [theta_c, theta_t] rad; effort = [the hub torque averaged over the
+period that ended at this measurement, 0] N m, as a driver reports its measured effort) at
+``rate_hz``, takes the
 hub torque from ``/effort_controller/commands`` (std_msgs/Float64MultiArray,
 one element) and publishes its ground truth on ``~/ground_truth``
 (sensor_msgs/JointState: names theta, tip_deflection, theta_c, theta_t,
@@ -208,6 +210,7 @@ class PlantSimNode(Node):
         js.header.stamp.sec = sec
         js.header.stamp.nanosec = nsec
         js.position = [yc, yt]
+        js.effort = [self.plant.torque, 0.0]
         self.answered = False
         self._pub_wall = time.perf_counter()
         if self.k < self._pub_times.size:

@@ -183,15 +183,25 @@ def test_no_torque_saturated_torque_and_too_few_samples():
         identify(_rec(n=30), 3, 1.0)
 
 
-def test_too_short_for_the_lowest_mode():
-    rec, _ = _record(duration=1.0)  # the lowest mode is at 3.87 Hz: 5 periods need 1.29 s
-    with pytest.raises(IdentificationError, match="too short for the lowest mode"):
-        identify(rec, 3, ARM.length)
+def test_too_short_for_the_lowest_mode(nominal):
+    """1.2 s cut from the chirp where it passes the lowest mode (3.87 Hz at 9.5 s): the mode is
+    seen, but 4.6 periods are fewer than the 5 asked for."""
+    rec, _, _ = nominal
+    k = slice(9000, 10200)
+    cut = Recording(rec.t[k], rec.u[k], rec.theta_c[k], rec.theta_t[k])
+    with pytest.raises(
+        IdentificationError, match="too short for the lowest mode: 1.2 s holds 4.6"
+    ):
+        identify(cut, 1, ARM.length)
+    with pytest.raises(IdentificationError, match="record longer"):
+        identify(
+            Recording(rec.t[:1000], rec.u[:1000], rec.theta_c[:1000], rec.theta_t[:1000]), 3, 1
+        )
 
 
 def test_no_excitation_in_the_band_of_a_mode():
     rec, _ = _record(duration=10.0, f_low=0.2, f_high=12.0)  # modes 3.9, 9.1, 20.4 Hz
-    with pytest.raises(IdentificationError, match="of 3 modes in the excited band"):
+    with pytest.raises(IdentificationError, match="(of 3 modes in|lies above) the excited band"):
         identify(rec, 3, ARM.length, extra_modes=0)
 
 
@@ -246,9 +256,10 @@ def test_model_zeta_per_mode():
 # ----------------------------------------------------------------------------- bags
 
 
-def _write_bag(path, rec: Recording, *, commands=True, swap_every=0, skip=()):
+def _write_bag(path, rec: Recording, *, commands=True, swap_every=0, skip=(), effort=False):
     """A bag as flexlink record writes it, from a recording (receive times 100 us after the
-    stamps; every ``swap_every``-th command arrives before its measurement)."""
+    stamps; every ``swap_every``-th command arrives before its measurement; ``effort``: the
+    measurement carries the torque of the period before it, as plant_sim's does)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -272,7 +283,7 @@ def _write_bag(path, rec: Recording, *, commands=True, swap_every=0, skip=()):
                 name=["hub", "tip"],
                 position=np.array([rec.theta_c[k], rec.theta_t[k]]),
                 velocity=np.array([], dtype=float),
-                effort=np.array([], dtype=float),
+                effort=np.array([rec.u[k - 1] if k else 0.0, 0.0] if effort else [], dtype=float),
             )
             msgs = [(ns + 50_000, cj, ts.serialize_cdr(js, JS.__msgtype__))]
             if cc is not None and k not in skip:
@@ -312,9 +323,46 @@ def test_bag_with_missing_commands_pairs_by_arrival_and_holds(nominal, tmp_path)
     assert got.u[10] == got.u[11] == short.u[9] and got.u[12] == short.u[12]
 
 
+def test_bag_with_measured_effort_uses_it(nominal, tmp_path):
+    from flexlink_control.recordings import load_recording
+
+    rec, _, _ = nominal
+    short = Recording(rec.t[:400], rec.u[:400], rec.theta_c[:400], rec.theta_t[:400])
+    _write_bag(tmp_path / "b", short, effort=True, skip=(5, 6, 7))  # commands do not matter
+    got, info = load_recording(tmp_path / "b")
+    assert info["pairing"].startswith("measured")
+    assert got.samples == 399  # the last measurement's torque is not known yet
+    np.testing.assert_array_equal(got.u, short.u[:399])
+
+
 def test_bag_without_commands_is_refused(nominal, tmp_path):
     rec, _, _ = nominal
     short = Recording(rec.t[:100], rec.u[:100], rec.theta_c[:100], rec.theta_t[:100])
     _write_bag(tmp_path / "b", short, commands=False)
     r = _cli(str(tmp_path / "b"), "--modes", "3", "--length", "1", "--out", "x.yaml")
     assert r.returncode == 2 and "lacks topic(s) /effort_controller/commands" in r.stderr
+
+
+def test_a_late_torque_is_estimated_and_does_not_bias_the_model():
+    """The plant applies each torque 0.55 samples late (a command that arrives in the middle of
+    its period, as in real time): the delay is found and the targets still hold."""
+    truth = compute_modes(ARM, 5)
+    plant = Plant(truth, DT, x0=np.zeros(12), noise_std=(1e-5, 1e-5), seed=3, delay=0.55)
+    cfg = ExcitationConfig(duration=10.0, hold_before=0.0, hold_after=0.0)
+    idn = identify(record_excitation(Excitation(cfg, DT), plant), 3, ARM.length)
+    assert abs(idn.extra["delay_samples"] - 0.55) < 0.02
+    assert np.all(_rel(idn.omega, truth.omega[:3]) < 0.005)
+    assert np.all(_rel(idn.phi_tip, truth.phi_tip[:3]) < 0.03)
+    assert np.all(_rel(idn.zeta, 0.02) < 0.2)
+
+
+def test_plant_reports_the_torque_averaged_over_the_period():
+    plant = Plant(compute_modes(ARM, 2), DT, x0=np.zeros(6))
+    plant.step(0.2)
+    assert plant.torque == 0.2
+    plant.step(9.0)
+    assert plant.torque == plant.u_max  # after saturation
+    rt = Plant(compute_modes(ARM, 2), DT, x0=np.zeros(6))  # real time: commands as they arrive
+    rt.advance([(0.0, 0.2)])
+    rt.advance([(0.25, 0.4)])  # 0.2 for a quarter of the period, then 0.4
+    assert rt.torque == pytest.approx(0.25 * 0.2 + 0.75 * 0.4)

@@ -121,7 +121,7 @@ def test_identify_from_the_bag(recorded):
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     truth = compute_modes(PhysicalParams(**ARM), 5)
-    assert doc["recording"]["pairing"] == "by count"
+    assert doc["recording"]["pairing"].startswith("measured")  # plant_sim reports its effort
     assert doc["recording"]["unanswered"] == 0
     assert np.all(_rel(doc["omega"], truth.omega[:3]) < 0.005)
     assert _rel(doc["J"], truth.J) < 0.01
