@@ -64,9 +64,16 @@ def test_install_tree(install):
     pfx = install / "flexlink_control"
     assert (pfx / "share/ament_index/resource_index/packages/flexlink_control").is_file()
     assert (pfx / "share/flexlink_control/package.xml").is_file()
-    for y in ("fo_smc.yaml", "plant_sim.yaml", "paper_as_printed.yaml"):
-        assert (pfx / "share/flexlink_control/config" / y).is_file()
-    for exe in ("fo_smc", "plant_sim", "flexlink"):
+    for y in (
+        "fo_smc.yaml",
+        "plant_sim.yaml",
+        "paper_as_printed.yaml",
+        "excite.yaml",
+        "physical/fo_smc.yaml",
+        "practice_arm/plant_sim.yaml",
+    ):
+        assert (pfx / "share/flexlink_control/config" / y).is_file(), y
+    for exe in ("fo_smc", "excite", "plant_sim", "flexlink"):
         p = pfx / "lib/flexlink_control" / exe
         assert p.is_file() and os.access(p, os.X_OK), exe
 

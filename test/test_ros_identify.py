@@ -30,13 +30,14 @@ from rosutil import CONFIG, Proc, new_domain_id, node_cmd, ros_env  # noqa: E402
 
 FLEXLINK = [sys.executable, "-m", "flexlink_control.cli"]
 ARM = dict(rho=0.8, length=0.9, EI=2.5, J0=0.01, m_p=0.05, J_p=0.0, zeta=0.02)
+PRACTICE = CONFIG / "practice_arm" / "plant_sim.yaml"
 EXCITE_S = 12.0  # test torque; 1 s hold before, 2 s after
 
 
 def _arm_plant_file(tmp, **over):
-    p = {f"model.{k}": v for k, v in ARM.items()}
-    p.update({"model.source": "physics", "model.modes": 5, "noise_std": [1e-5, 1e-5]})
-    p["initial_state"] = [0.0] * 12
+    """config/practice_arm/plant_sim.yaml (the arm above), with overrides."""
+    p = load_params_file(PRACTICE, "plant_sim")
+    assert {k: p[f"model.{k}"] for k in ARM} == ARM  # the docstring's arm
     p.update(over)
     f = tmp / "arm_plant.yaml"
     f.write_text(dump_params_file(p, "plant_sim"))
