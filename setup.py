@@ -31,6 +31,7 @@ setup(
         "console_scripts": [
             "fo_smc = flexlink_control.nodes.fo_smc:main",
             "excite = flexlink_control.nodes.excite:main",
+            "baseline = flexlink_control.nodes.baseline:main",
             "plant_sim = flexlink_sim.node:main",
             "flexlink = flexlink_control.cli:main",
         ],

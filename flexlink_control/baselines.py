@@ -41,10 +41,23 @@ __all__ = [
     "FullStateSMC",
     "time_optimal_bound",
     "LAWS",
+    "TUNED_PARAMS",
+    "DEFAULT_BASELINES",
 ]
 
 #: The laws ``flexlink compare`` and the baseline node know.
 LAWS = ("fo_smc", "pd", "pd_zv", "pd_zvd", "lqg", "smc_full_state")
+
+#: What each baseline tunes (log-parameters searched), with its start.
+TUNED_PARAMS: dict[str, dict[str, float]] = {
+    "pd": {"kp": 2.0, "kd": 0.4, "kt": 0.5},
+    "pd_zv": {"kp": 2.0, "kd": 0.4, "kt": 0.5, "shaper_scale": 1.0},
+    "pd_zvd": {"kp": 2.0, "kd": 0.4, "kt": 0.5, "shaper_scale": 1.0},
+    "lqg": {"q_tip": 1e3, "q_rate": 0.1, "q_modes": 1e-3, "w": 1e-6, "v": 1e-6},
+}
+#: Untuned defaults (the starts above; the shaper at the design model's first closed-loop mode).
+DEFAULT_BASELINES: dict[str, dict] = {k: dict(v) for k, v in TUNED_PARAMS.items()}
+DEFAULT_BASELINES["lqg"].update({"r": 1.0, "integral": False, "q_int": 0.0})
 
 
 def time_optimal_bound(J: float, u_max: float, move: float) -> float:
@@ -243,7 +256,7 @@ class LQG:
         q_int: float = 0.0,
     ) -> "LQG":
         """LQR weights: q_tip on the tip angle, q_rate on the tip rate, q_modes on every modal
-        coordinate and rate, r on the torque; Kalman: process noise w on the torque channel,
+        coordinate and rate, r on the torque; Kalman: process noise w on every state,
         measurement noise v [rad^2] on both angles (python-control ``dlqr`` and ``dlqe``)."""
         import control
 
@@ -263,7 +276,9 @@ class LQG:
             B = np.vstack([Bd, [[0.0]]])
             Q = np.block([[Q, np.zeros((n, 1))], [np.zeros((1, n)), q_int * np.ones((1, 1))]])
         K, _, _ = control.dlqr(A, B, Q, np.array([[r]]))
-        _, P, _ = control.dlqe(Ad, Bd, C, np.array([[w]]), v * np.eye(2))
+        # process noise w on every state (on the torque channel alone, the filter leaves the
+        # Table-1 arm's first mode estimated at -0.7 +- 1.7j 1/s: a 6 s tail whatever the LQR)
+        _, P, _ = control.dlqe(Ad, np.eye(n), C, w * np.eye(n), v * np.eye(2))
         M = P @ C.T @ np.linalg.inv(C @ P @ C.T + v * np.eye(2))
         return cls(Ad, Bd, C, K, M, dt, J=J, u_max=u_max, integral=integral)
 

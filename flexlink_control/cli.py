@@ -484,6 +484,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_simulate)
 
+    from . import compare
+
+    compare.add_subcommand(sub)
+
     try:
         from . import animation, bagrecord, bagreport, recordings
 

@@ -24,6 +24,7 @@ __all__ = [
     "DEFAULT_N",
     "DEFAULT_L",
     "EXCITE_PARAMS",
+    "BASELINE_PARAMS",
 ]
 
 #: Shorthands for the allowed ranges below.
@@ -792,3 +793,50 @@ EXCITE_PARAMS = [
     ),
     ParamSpec("excite.lines", 200, "Lines of the multisine", "", True, **bounds(1, 100000)),
 ]
+
+
+def _baseline_params() -> list[ParamSpec]:
+    from .baselines import DEFAULT_BASELINES
+
+    out = [
+        ParamSpec(
+            "law",
+            "lqg",
+            "The control law: pd (collocated PD), pd_zv / pd_zvd (with a ZV / ZVD shaper on the "
+            "reference), lqg (LQR + Kalman filter), fo_smc",
+            "",
+            True,
+            choices=("pd", "pd_zv", "pd_zvd", "lqg", "fo_smc"),
+        ),
+        ParamSpec(
+            "controller_file",
+            "",
+            "fo_smc parameters file whose model, rate, torque limit, reference and joints the law "
+            "uses ('' for the installed config/fo_smc.yaml)",
+            "",
+            True,
+        ),
+    ]
+    for law, params in DEFAULT_BASELINES.items():
+        for k, v in params.items():
+            if isinstance(v, bool):
+                out.append(ParamSpec(f"{law}.{k}", v, f"{law}: {k}", "", True))
+            elif k == "kt":
+                out.append(ParamSpec(f"{law}.{k}", float(v), f"{law}: {k}", "", True, **MATRIX))
+            else:
+                out.append(
+                    ParamSpec(
+                        f"{law}.{k}",
+                        float(v),
+                        f"{law}: {k}",
+                        "",
+                        True,
+                        **bounds(0.0, 1e12, lo_open=k != "q_int"),
+                    )
+                )
+    return out
+
+
+#: The baseline node: the law, where its arm comes from, and every law's parameters (the
+#: defaults are the untuned starts; config/baselines.yaml holds the tuned ones).
+BASELINE_PARAMS = _baseline_params()

@@ -16,6 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from flexlink_control.schema import (  # noqa: E402
+    BASELINE_PARAMS,
     EXCITE_PARAMS,
     FO_SMC_NODE_PARAMS,
     FO_SMC_PARAMS,
@@ -54,6 +55,7 @@ TABLES = {
     "fo_smc": FO_SMC_PARAMS + FO_SMC_NODE_PARAMS,
     "plant_sim": PLANT_PARAMS + PLANT_NODE_PARAMS,
     "excite": EXCITE_PARAMS,
+    "baseline": BASELINE_PARAMS,
 }
 
 

@@ -50,6 +50,7 @@ LAYERS = {
     "flexlink_control.tuning": SIMULATION,
     "flexlink_control.loader": SIMULATION,
     "flexlink_control.montecarlo": SIMULATION,
+    "flexlink_control.compare": SIMULATION,
     # shells (ROS nodes) and tools (command line, bags, figures)
     "flexlink_control.plotting": SHELL,
     "flexlink_control.animation": SHELL,
@@ -62,6 +63,7 @@ LAYERS = {
     "flexlink_control.nodes.common": SHELL,
     "flexlink_control.nodes.fo_smc": SHELL,
     "flexlink_control.nodes.excite": SHELL,
+    "flexlink_control.nodes.baseline": SHELL,
     "flexlink_sim": SHELL,
     "flexlink_sim.node": SHELL,
 }

@@ -1,0 +1,139 @@
+"""The baselines (flexlink_control.baselines) and flexlink compare (flexlink_control.compare)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from flexlink_control import paper
+from flexlink_control.baselines import LAWS, PD, time_optimal_bound, zv, zvd
+from flexlink_control.compare import (
+    SCENARIOS,
+    _setup,
+    build_law,
+    compare,
+    load_baselines,
+    run_law,
+)
+from flexlink_control.loader import controller_params, plant_params
+from flexlink_control.resources import config_path
+
+C, P = controller_params(), plant_params()
+
+
+def test_time_optimal_bound_of_the_paper_move():
+    """Issue 13: 2 sqrt(dtheta J / u_max) = 0.728 s for the paper's pi/8 move (J of Table 1:
+    J0 + rho l^3 / 3 = 0.16867 kg m^2, u_max 0.5 N m)."""
+    assert time_optimal_bound(paper.J, paper.U_MAX, math.pi / 8) == pytest.approx(0.728, abs=5e-4)
+
+
+def _residual(shaper, omega, zeta, dt=1e-4, T=6.0):
+    """Residual vibration amplitude of a second-order mode after a shaped unit step."""
+    n = int(T / dt)
+    u = np.zeros(n)
+    for a, d in zip(shaper.amplitudes, shaper.delays):
+        u[d:] += a
+    A = np.array([[0.0, 1.0], [-(omega**2), -2 * zeta * omega]])
+    B, Cm, D = np.array([[0.0], [omega**2]]), np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    Ad, Bd, Cd, Dd, _ = signal.cont2discrete((A, B, Cm, D), dt, "zoh")
+    y = signal.dlsim((Ad, Bd, Cd, Dd, dt), u)[1][:, 0]
+    tail = y[int(0.7 * n) :]
+    return float(np.max(np.abs(tail - 1.0)))
+
+
+def test_zv_and_zvd_cancel_the_mode_and_zvd_is_robust():
+    """Singer and Seering (1990): ZV leaves no residual vibration at its design frequency; ZVD
+    also none, and at a 15 % frequency error under a tenth of the unshaped residual."""
+    w, z = 2 * math.pi * 1.0, 0.01
+    none = _residual(zv(w, 1e-9, 1e-4).__class__(amplitudes=(1.0,), delays=(0,)), w, z)
+    assert _residual(zv(w, z, 1e-4), w, z) < 0.01 * none
+    assert _residual(zvd(w, z, 1e-4), w, z) < 0.01 * none
+    assert _residual(zvd(w, z, 1e-4), 1.15 * w, z) < 0.1 * none
+    assert _residual(zv(w, z, 1e-4), 1.15 * w, z) > _residual(zvd(w, z, 1e-4), 1.15 * w, z)
+    s = zvd(w, z, 1e-3)
+    assert sum(s.amplitudes) == pytest.approx(1.0) and s.delays[0] == 0
+
+
+def test_pd_is_collocated_and_clipped():
+    law = PD(2.0, 0.5, 1e-3, u_max=0.5)
+    r = law.step(0.0, 0.0, 0.1)
+    assert r.u == pytest.approx(0.2) and r.u_applied == pytest.approx(0.2)
+    r = law.step(0.0, 0.0, 1.0)
+    assert r.u_applied == 0.5 and r.u > 0.5
+
+
+def test_lqg_loop_and_filter_are_stable():
+    s, _ = _setup(C, P, "regulation")
+    law = build_law(
+        "lqg", s.design, s.config, load_baselines(config_path("baselines.yaml"))["lqg"]
+    )
+    A_lqr = law.Ad - np.outer(law.Bd, law.K[: law.n])
+    A_est = law.Ad @ (np.eye(law.n) - law.M @ law.C)
+    assert max(abs(np.linalg.eigvals(A_lqr))) < 1.0
+    assert max(abs(np.linalg.eigvals(A_est))) < 1.0
+
+
+def test_fo_smc_row_is_flexlink_simulate(tmp_path):
+    """The fo_smc row of the comparison is flexlink simulate's run of the same scenario."""
+    m = run_law("fo_smc", C, P, "regulation")
+    r = subprocess.run(
+        [sys.executable, "-m", "flexlink_control.cli", "simulate", "--scenario", "regulation"]
+        + ["--duration", "8", "--out", str(tmp_path), "--no-figures", "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    sim = json.loads((tmp_path / "metrics.json").read_text())
+    for k in ("settling_time_1mrad", "peak_torque", "final_tip_error", "rms_tip_error"):
+        assert m[k] == sim[k], k
+
+
+def test_compare_writes_json_table_and_figures(tmp_path):
+    r = subprocess.run(
+        [sys.executable, "-m", "flexlink_control.cli", "compare", "--controllers", "fo_smc", "pd"]
+        + ["--scenarios", "regulation", "delay_1", "--out", str(tmp_path), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / "comparison.json").read_text())
+    assert set(doc["controllers"]) == {"fo_smc", "pd"}
+    assert set(doc["controllers"]["pd"]) == {"regulation", "delay_1"}
+    for k in ("settling_time_1mrad", "peak_torque", "final_tip_error", "rms_tip_error"):
+        assert k in doc["controllers"]["fo_smc"]["regulation"]
+    assert "max_overshoot" in doc["controllers"]["pd"]["delay_1"]
+    assert "torque_std" in doc["controllers"]["pd"]["delay_1"]
+    assert doc["time_optimal_bound"] == pytest.approx(0.728, abs=5e-4)
+    assert "| regulation | fo_smc |" in (tmp_path / "comparison.md").read_text()
+    assert (tmp_path / "regulation.png").stat().st_size > 10_000
+
+
+def test_compare_refuses_unknown_names(tmp_path):
+    r = subprocess.run(
+        [sys.executable, "-m", "flexlink_control.cli", "compare", "--controllers", "mpc"]
+        + ["--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2 and "unknown controller(s) mpc" in r.stderr
+
+
+@pytest.mark.slow
+def test_every_law_on_every_scenario_within_the_torque_limit():
+    """Issue 13's acceptance on the shipped arm: every law within |u| <= 0.5 N m in every
+    scenario; the tuned LQG settles no later than the untuned 3.69 s (issue 13) on the nominal
+    regulation."""
+    doc, _ = compare(C, P, LAWS, tuple(SCENARIOS), load_baselines(config_path("baselines.yaml")))
+    for law, rows in doc["controllers"].items():
+        for s, m in rows.items():
+            assert m["peak_torque"] <= 0.5 + 1e-12, (law, s)
+            assert m["finite"], (law, s)
+    assert doc["controllers"]["lqg"]["regulation"]["settling_time_1mrad"] <= 3.69

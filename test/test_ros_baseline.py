@@ -1,0 +1,79 @@
+"""The baseline node: each law in lockstep against plant_sim reproduces the offline closed loop
+(flexlink compare's run) and the node refuses what it cannot run."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+pytest.importorskip("rclpy")
+
+from flexlink_control.compare import _law, load_baselines  # noqa: E402
+from flexlink_control.loader import Setup  # noqa: E402
+from flexlink_control.simulate import run_closed_loop  # noqa: E402
+
+from rosutil import CONFIG, new_domain_id, node_cmd, processes  # noqa: E402
+
+BASELINE = "flexlink_control.nodes.baseline"
+PLANT = "flexlink_sim.node"
+DURATION = 1.0
+
+
+def _offline_final_state(law: str) -> np.ndarray:
+    s = Setup.from_files(scenario="regulation")
+    ctrl = _law(law, s, load_baselines(CONFIG / "baselines.yaml").get(law))
+    s.plant.reset()
+    run_closed_loop(ctrl, s.plant, s.reference, DURATION)
+    return s.plant.x.copy()
+
+
+@pytest.mark.parametrize("law", ["pd", "pd_zv", "pd_zvd", "lqg"])
+def test_each_law_in_lockstep_is_the_offline_loop(tmp_path, law):
+    dom = new_domain_id()
+    stats = tmp_path / "stats.json"
+    with processes(
+        (
+            "ctrl",
+            node_cmd(
+                BASELINE,
+                CONFIG / "baselines.yaml",
+                overrides={"use_sim_time": "true", "law": law},
+            ),
+        ),
+        (
+            "plant",
+            node_cmd(
+                PLANT,
+                CONFIG / "plant_sim.yaml",
+                overrides={"timing": "lockstep", "duration": DURATION, "stats_file": stats},
+            ),
+        ),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
+        assert procs["plant"].wait(120) == 0, procs["plant"].output() + procs["ctrl"].output()
+        out = procs["ctrl"].output()
+    assert f"law {law} " in out
+    x = np.array(json.loads(stats.read_text())["final_state"])
+    np.testing.assert_allclose(x, _offline_final_state(law), rtol=0, atol=1e-9)
+
+
+def test_full_state_smc_is_refused_by_the_node(tmp_path):
+    """It needs the true state: the node refuses it in one line, exit 1 (a fatal start)."""
+    import subprocess
+
+    from rosutil import ros_env
+
+    r = subprocess.run(
+        node_cmd(BASELINE, CONFIG / "baselines.yaml", overrides={"law": "smc_full_state"}),
+        env=ros_env(new_domain_id()),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 1
+    assert "parameter law = 'smc_full_state' is refused" in r.stdout + r.stderr
