@@ -296,7 +296,11 @@ def cmd_robustness(a: argparse.Namespace) -> int:
     rule = PassRule(settle_by=a.settle_by)
     if not 0.0 < rule.settle_by < rule.duration:
         raise FlexlinkError(f"--settle-by must be in (0, {rule.duration:g}) s; got {a.settle_by}")
-    c, p = controller_params(a.config), plant_params(a.plant)
+    from .params import merge_defaults
+    from .schema import PLANT_PARAMS
+
+    c = controller_params(a.config)
+    p = merge_defaults(PLANT_PARAMS, plant_params(a.plant))  # a fragment: defaults filled in
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     step = max(1, a.samples // 20)

@@ -21,6 +21,8 @@ import numpy as np
 
 from .config import PlantConfig
 from .loader import Setup, build_plant
+from .params import merge_defaults, strip_node_params
+from .schema import PLANT_NODE_PARAMS, PLANT_PARAMS
 from .simulate import run_closed_loop_fast, settling_time
 
 __all__ = ["RANGES", "PassRule", "draw_plants", "run_robustness"]
@@ -59,8 +61,10 @@ def draw_plants(
 ) -> list[dict]:
     """``n`` plant-parameter overrides of the flat plant parameters ``base`` (seeded)."""
     rng = np.random.default_rng(seed)
+    # a plant file may be a fragment (config/practice_arm/plant_sim.yaml): defaults filled in
+    base = merge_defaults(PLANT_PARAMS, strip_node_params(dict(base), PLANT_NODE_PARAMS))
     omega = np.asarray(base["model.omega"], dtype=float)
-    model = PlantConfig.coerce(dict(base)).model
+    model = PlantConfig.coerce(base).model
     physics = model.source == "physics"
     J0 = model.modal(len(omega)).J
     out = []

@@ -170,6 +170,8 @@ class Plant:
         #: the exact path (one product per period) unless sub-steps are needed
         self.exact = not (fr.dry or self._delay_sub or self._delay_whole)
         hs = self.dt / self.substeps
+        self._segments: dict[tuple[int, int], np.ndarray] = {}
+        self._stuck_powers: tuple[np.ndarray, np.ndarray] | None = None
         self._As, self._Bs = zoh(A, self.ss.B, hs)
         self._bs = np.ascontiguousarray(self._Bs[:, 0])
         if self.disturbance_amplitude:  # the sinusoid's exact increments over h and h / S
@@ -315,8 +317,87 @@ class Plant:
         w = self._omega_d
         return self.disturbance_amplitude * (Ms * math.sin(w * t) + Mc * math.cos(w * t))
 
+    def _segment(self, j0: int, j1: int) -> np.ndarray:
+        """The state increment per unit torque held from sub-step j0 to j1 of a period, seen at
+        the period's end: exp(A (h - j1 hs)) Gamma((j1 - j0) hs) (cached)."""
+        key = (j0, j1)
+        g = self._segments.get(key)
+        if g is None:
+            S, hs = self.substeps, self.dt / self.substeps
+            _, G = zoh(self._A, self.ss.B, (j1 - j0) * hs)
+            g = linalg.expm(self._A * ((S - j1) * hs)) @ G[:, 0]
+            self._segments[key] = g
+        return g
+
+    def _whole_period(self, changes: list[tuple[int, float]]) -> bool:
+        """One period in one product when that is exact: the torque piecewise constant, no
+        sinusoidal disturbance, and with dry friction a hub that slips the same way from the
+        start of the period to its end (the Coulomb torque is then a constant too). Returns False,
+        having changed nothing, when the sub-stepped path is needed (a stuck hub, a hub at rest,
+        a velocity reversal inside the period)."""
+        if self.disturbance_amplitude:
+            return False
+        fr = self.friction
+        f = 0.0
+        direction = 0.0
+        if fr.dry:
+            if self.stuck:
+                return self._stuck_period(changes)
+            w0 = float(self._cv @ self.x)
+            if w0 == 0.0:
+                return False
+            direction = 1.0 if w0 > 0.0 else -1.0
+            f = -fr.coulomb * direction
+        S = self.substeps
+        xn = self.Ad @ self.x
+        total = 0.0
+        ends = [c[0] for c in changes[1:]] + [S]
+        for (j0, u), j1 in zip(changes, ends):
+            if j1 > j0:
+                xn += self._segment(j0, j1) * (u + self.disturbance + f)
+                total += u * (j1 - j0)
+        if fr.dry and float(self._cv @ xn) * direction <= 0.0:
+            return False  # the hub reverses (or stops) inside the period: locate it on sub-steps
+        self.x = xn
+        self.torque = total / S
+        self.k += 1
+        return True
+
+    def _stuck_period(self, changes: list[tuple[int, float]]) -> bool:
+        """A stuck hub's period in one product, with the sub-steps' arithmetic: while stuck, one
+        sub-step is x <- P (A_s - b_s cvA / cvB) x, whatever the torque (the hold torque absorbs
+        it; P zeroes the hub velocity), so S of them are one matrix power. Exact when the hold
+        torque stays within the breakaway torque at every sub-step, checked at once (vectorised);
+        otherwise nothing changes and the sub-stepped path takes the period."""
+        if self._stuck_powers is None:
+            S = self.substeps
+            P = np.eye(self.nstates) - np.outer(self._B, self._cv) / self._cvB
+            M = P @ (self._As - np.outer(self._bs, self._cvA) / self._cvB)
+            pw = [np.eye(self.nstates)]
+            for _ in range(S):
+                pw.append(M @ pw[-1])
+            R = np.array([self._cvA @ m for m in pw[:S]]) / self._cvB
+            self._stuck_powers = (pw[S], R)
+        MS, R = self._stuck_powers
+        S = self.substeps
+        u_sub = np.empty(S)
+        ends = [c[0] for c in changes[1:]] + [S]
+        for (j0, u), j1 in zip(changes, ends):
+            if j1 > j0:
+                u_sub[j0:j1] = u
+        hold = -(R @ self.x) - (u_sub + self.disturbance)
+        if np.max(np.abs(hold)) > self.friction.breakaway:
+            return False
+        self.x = MS @ self.x
+        self.torque = float(np.mean(u_sub))
+        self.k += 1
+        return True
+
     def _integrate(self, changes: list[tuple[int, float]]) -> None:
-        """One period on sub-steps; ``changes`` = [(sub-step index, command), ...] ascending."""
+        """One period; ``changes`` = [(sub-step index, command), ...] ascending. In one product
+        where that is exact (:meth:`_whole_period`), else on sub-steps."""
+        if self._whole_period(changes):
+            return
         S, hs = self.substeps, self.dt / self.substeps
         t0 = self.k * self.dt
         ci, u = 0, changes[0][1]

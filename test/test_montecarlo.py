@@ -57,6 +57,27 @@ def test_command_writes_json_table_figure(tmp_path):
     assert "pass fraction" in (tmp_path / "robustness.md").read_text()
 
 
+def test_a_plant_file_fragment_is_completed_with_defaults(tmp_path):
+    """config/practice_arm/plant_sim.yaml holds only the arm (a fragment over the shipped file):
+    robustness fills in the rest (a KeyError on model.omega before)."""
+    from flexlink_control.resources import config_path
+
+    r = flexlink(
+        "robustness",
+        str(config_path("practice_arm/fo_smc.yaml")),
+        "--plant",
+        str(config_path("practice_arm/plant_sim.yaml")),
+        "--samples",
+        "2",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+        "--no-figures",
+    )
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "robustness.json").read_text())["samples"] == 2
+
+
 @pytest.mark.parametrize(
     "args, msg",
     [

@@ -69,11 +69,14 @@ def test_install_tree(install):
         "plant_sim.yaml",
         "paper_as_printed.yaml",
         "excite.yaml",
+        "baselines.yaml",
         "physical/fo_smc.yaml",
+        "physical/baselines.yaml",
         "practice_arm/plant_sim.yaml",
+        "practice_arm/fo_smc.yaml",
     ):
         assert (pfx / "share/flexlink_control/config" / y).is_file(), y
-    for exe in ("fo_smc", "excite", "plant_sim", "flexlink"):
+    for exe in ("fo_smc", "excite", "baseline", "plant_sim", "flexlink"):
         p = pfx / "lib/flexlink_control" / exe
         assert p.is_file() and os.access(p, os.X_OK), exe
 

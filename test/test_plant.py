@@ -177,3 +177,35 @@ def test_friction_on_the_flexible_link_still_settles_the_hub():
     for _ in range(5000):
         p.step(0.0)
     assert p.stuck and abs(p.hub_velocity) < 1e-12 and np.all(np.isfinite(p.x))
+
+
+def _substepped_only(plant):
+    """The same plant with the whole-period paths switched off (every period on sub-steps)."""
+    plant._whole_period = lambda changes: False
+    return plant
+
+
+@pytest.mark.parametrize(
+    "over",
+    [
+        {"delay": 0.5},
+        {"delay": 1.0},
+        {"friction.coulomb": 0.003, "friction.viscous": 0.002},
+        {"friction.coulomb": 0.02, "friction.stiction": 0.03, "delay": 0.3},
+    ],
+)
+def test_whole_period_paths_agree_with_the_sub_steps(over):
+    """Plant._whole_period / _stuck_period take a period in one product where that is exact;
+    against the sub-stepped path alone, the closed loop's tip agrees to rounding (a stick/slip
+    decision at a boundary may flip on rounding, hence 1e-6 rad, not 1e-12)."""
+    from flexlink_control.loader import Setup
+    from flexlink_control.simulate import run_closed_loop
+
+    runs = []
+    for fast in (True, False):
+        s = Setup.from_files(plant_overrides=over)
+        if not fast:
+            _substepped_only(s.plant)
+        s.plant.reset()
+        runs.append(run_closed_loop(s.controller, s.plant, s.reference, 3.0).tip_true)
+    assert np.max(np.abs(runs[0] - runs[1])) < 1e-6
