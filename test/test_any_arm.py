@@ -16,32 +16,45 @@ from flexlink_control.loader import Setup, plant_params
 from flexlink_control.resources import config_path
 from flexlink_control.simulate import metrics
 
-ARM = {"rho": "1.0", "J0": "0.1", "m_p": "0.1", "J_p": "0.005"}
+#: The arms, as changes to config/physical/ (the paper's link: rho 0.5, l 1, EI 1, J0 0.002):
+#: issue 11's payload arm (J 0.538 kg m^2, first mode 1.0 Hz) and a short, stiff, light bare
+#: link (J 0.0226 kg m^2, first mode 14.0 Hz).
+ARMS = {
+    "payload": {"rho": "1.0", "J0": "0.1", "m_p": "0.1", "J_p": "0.005"},
+    "stiff": {"rho": "0.3", "length": "0.6", "EI": "2.0", "J0": "0.001"},
+}
+PHYSICAL = {"rho": "0.5", "length": "1.0", "EI": "1.0", "J0": "0.002", "m_p": "0.0", "J_p": "0.0"}
 
 
-def _arm_file(src, dst, drop=()):
+def _arm_file(src, dst, arm, drop=()):
     s = src.read_text()
-    for k, v in ARM.items():
-        old = {"rho": "0.5", "J0": "0.002", "m_p": "0.0", "J_p": "0.0"}[k]
-        s = s.replace(f"      {k}: {old}\n", f"      {k}: {v}\n")
+    for k, v in arm.items():
+        line = f"      {k}: {PHYSICAL[k]}\n"
+        assert line in s, (src, k)
+        s = s.replace(line, f"      {k}: {v}\n")
     for d in drop:
         s = s.replace(d, "")
     dst.write_text(s)
     return dst
 
 
-@pytest.mark.slow  # one default tune: about 3 minutes
-def test_default_tune_of_a_payload_arm(tmp_path):
+@pytest.mark.slow  # one default tune per arm: about 3 minutes each
+@pytest.mark.parametrize("name", list(ARMS))
+def test_default_tune_of_another_arm(tmp_path, name):
+    """Measured: payload arm 2.364 s against the bound 4.59 s; stiff arm 0.464 s against
+    0.676 s (both tuned in 2 min 52 s here)."""
+    arm = ARMS[name]
     ctrl = _arm_file(
         config_path("physical/fo_smc.yaml"),
         tmp_path / "arm.yaml",
+        arm,
         drop=[
             "      require_friction_stable: true  # and with every viscous hub damping (no "
             "friction hunting)\n"
         ],
     )
-    plant = _arm_file(config_path("physical/plant_sim.yaml"), tmp_path / "arm_plant.yaml")
-    assert "J0: 0.1" in ctrl.read_text() and "J0: 0.1" in plant.read_text()
+    plant = _arm_file(config_path("physical/plant_sim.yaml"), tmp_path / "arm_plant.yaml", arm)
+    assert f"J0: {arm['J0']}" in ctrl.read_text() and f"J0: {arm['J0']}" in plant.read_text()
     out = tmp_path / "tuned.yaml"
     t0 = time.monotonic()
     r = flexlink("tune", str(ctrl), "--out", str(out))
@@ -55,5 +68,5 @@ def test_default_tune_of_a_payload_arm(tmp_path):
     md = s.plant.modal
     bound = 2 * 2 * math.sqrt(math.pi / 8 * md.J / 0.5) + 2 * 2 * math.pi / md.omega[0]
     m = metrics(s.run(6.0))
-    assert m["settling_time_1mrad"] <= bound, (m, bound)  # measured 2.364 s, bound 4.59 s
-    assert plant_params(plant)["model.J0"] == 0.1
+    assert m["settling_time_1mrad"] <= bound, (m, bound)
+    assert plant_params(plant)["model.J0"] == float(arm["J0"])
