@@ -31,12 +31,16 @@ def test_beam_markers_match_the_ground_truth(tmp_path, source):
     duration, rate, points = 1.0, 100.0, 25
     probe = Probe(
         dom,
-        {"beam": (MarkerArray, "/plant_sim/beam"), "gt": (JointState, "/plant_sim/ground_truth")},
+        {
+            "beam": (MarkerArray, "/plant_sim/beam"),
+            "gt": (JointState, "/plant_sim/ground_truth"),
+            "js": (JointState, "/joint_states"),  # so that min_subscribers 2 waits for the probe
+        },
     )
     plant_over = {
         "timing": "lockstep",
         "duration": duration,
-        "min_subscribers": 1,
+        "min_subscribers": 2,  # fo_smc and the probe: a probe discovered late missed beams
         "beam_rate_hz": rate,
         "beam_points": points,
         "frame_id": "arm_base",
