@@ -155,8 +155,20 @@ def cmd_tune(a: argparse.Namespace) -> int:
         F = disturbance_functional(F)
 
     def progress(i, f, best):
+        if a.quiet:
+            return
         print(
             f"restart {i + 1}/{a.restarts}: cost {f:.6f} (best {best:.6f})",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    budget = f" of {a.time_budget:g} s" if math.isfinite(a.time_budget) else ""
+
+    def heartbeat(i, seconds, best, evals):
+        print(
+            f"  restart {i + 1}/{a.restarts}: {seconds:.0f} s{budget}, lowest cost so far "
+            f"{best:.6f}, {evals} evaluations",
             file=sys.stderr,
             flush=True,
         )
@@ -195,6 +207,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
         w_friction=a.friction_weight,
         disturbance=dist,
         time_budget=a.time_budget,
+        heartbeat=None if a.quiet else heartbeat,
     )
     if a.polish:
         from .tuning import polish_observer
@@ -472,6 +485,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="second stage: minimise the simulated late tip error (docs/design.md)",
     )
     p.add_argument("--out", help="write the parameters file here (default: stdout)")
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress lines (restarts, every 15 s inside one)"
+    )
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser(

@@ -23,6 +23,7 @@ Nothing in this module imports ROS.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -408,9 +409,19 @@ def mass_gram(modal: ModalData, params: PhysicalParams) -> np.ndarray:
     return _gram(modal.coeffs, modal.beta, params)
 
 
+@functools.lru_cache(maxsize=4)
+def _gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [-1, 1] (cached: a Monte Carlo solves modes per
+    drawn plant, and the nodes cost half of it)."""
+    xg, wg = np.polynomial.legendre.leggauss(n)
+    xg.setflags(write=False)
+    wg.setflags(write=False)
+    return xg, wg
+
+
 def _gram(coeffs: np.ndarray, betas: np.ndarray, p: PhysicalParams) -> np.ndarray:
     L = p.length
-    xg, wg = np.polynomial.legendre.leggauss(_QUAD_NODES)
+    xg, wg = _gauss_legendre(_QUAD_NODES)
     x = 0.5 * L * (xg + 1.0)
     w = 0.5 * L * wg
     n = betas.size

@@ -172,6 +172,8 @@ class Plant:
         hs = self.dt / self.substeps
         self._segments: dict[tuple[int, int], np.ndarray] = {}
         self._stuck_powers: tuple[np.ndarray, np.ndarray] | None = None
+        self._slip_powers: tuple[np.ndarray, ...] | None = None
+        self._series: tuple | None = None
         self._As, self._Bs = zoh(A, self.ss.B, hs)
         self._bs = np.ascontiguousarray(self._Bs[:, 0])
         if self.disturbance_amplitude:  # the sinusoid's exact increments over h and h / S
@@ -363,12 +365,9 @@ class Plant:
         self.k += 1
         return True
 
-    def _stuck_period(self, changes: list[tuple[int, float]]) -> bool:
-        """A stuck hub's period in one product, with the sub-steps' arithmetic: while stuck, one
-        sub-step is x <- P (A_s - b_s cvA / cvB) x, whatever the torque (the hold torque absorbs
-        it; P zeroes the hub velocity), so S of them are one matrix power. Exact when the hold
-        torque stays within the breakaway torque at every sub-step, checked at once (vectorised);
-        otherwise nothing changes and the sub-stepped path takes the period."""
+    def _stuck_run_powers(self) -> tuple[np.ndarray, np.ndarray]:
+        """(M^k for k = 0..S, R) with M the stuck hub's sub-step and R[k] = cvA M^k / cvB, so
+        that the hold torque k sub-steps on is -(R[k] x) - u_ext (built once)."""
         if self._stuck_powers is None:
             S = self.substeps
             P = np.eye(self.nstates) - np.outer(self._B, self._cv) / self._cvB
@@ -376,10 +375,20 @@ class Plant:
             pw = [np.eye(self.nstates)]
             for _ in range(S):
                 pw.append(M @ pw[-1])
+            Mk = np.array(pw)
             R = np.array([self._cvA @ m for m in pw[:S]]) / self._cvB
-            self._stuck_powers = (pw[S], R)
-        MS, R = self._stuck_powers
+            self._stuck_powers = (Mk, R)
+        return self._stuck_powers
+
+    def _stuck_period(self, changes: list[tuple[int, float]]) -> bool:
+        """A stuck hub's period in one product, with the sub-steps' arithmetic: while stuck, one
+        sub-step is x <- P (A_s - b_s cvA / cvB) x, whatever the torque (the hold torque absorbs
+        it; P zeroes the hub velocity), so S of them are one matrix power. Exact when the hold
+        torque stays within the breakaway torque at every sub-step, checked at once (vectorised);
+        otherwise nothing changes and the sub-stepped path takes the period."""
+        Mk, R = self._stuck_run_powers()
         S = self.substeps
+        MS = Mk[S]
         u_sub = np.empty(S)
         ends = [c[0] for c in changes[1:]] + [S]
         for (j0, u), j1 in zip(changes, ends):
@@ -395,9 +404,18 @@ class Plant:
 
     def _integrate(self, changes: list[tuple[int, float]]) -> None:
         """One period; ``changes`` = [(sub-step index, command), ...] ascending. In one product
-        where that is exact (:meth:`_whole_period`), else on sub-steps."""
+        where that is exact (:meth:`_whole_period`), else from friction event to friction event
+        (:meth:`_event_period`), else (a sinusoidal disturbance) on sub-steps."""
         if self._whole_period(changes):
             return
+        if self.disturbance_amplitude:
+            self._substep_period(changes)
+        else:
+            self._event_period(changes)
+
+    def _substep_period(self, changes: list[tuple[int, float]]) -> None:
+        """One period on sub-steps, one :meth:`_substep` each (the reference the one-product
+        and event paths are tested against)."""
         S, hs = self.substeps, self.dt / self.substeps
         t0 = self.k * self.dt
         ci, u = 0, changes[0][1]
@@ -409,6 +427,71 @@ class Plant:
             total += u
             self._substep(u + self.disturbance, t0 + j * hs)
         self.torque = total / S
+        self.k += 1
+
+    def _sub_powers(self):
+        """Sub-step powers for :meth:`_event_period` (built once): As^k (k = 0..S), the hub
+        velocity rows cv As^k, the input columns As^k bs and the lower-triangular Toeplitz map
+        from the sub-steps' torques to the hub velocities after each sub-step."""
+        if self._slip_powers is None:
+            S = self.substeps
+            pw = [np.eye(self.nstates)]
+            for _ in range(S):
+                pw.append(self._As @ pw[-1])
+            Ap = np.array(pw)  # (S + 1, n, n)
+            Gb = Ap[:S] @ self._bs  # (S, n): As^k bs
+            cw = Ap.transpose(0, 2, 1) @ self._cv  # (S + 1, n): cv As^k
+            tw = Gb @ self._cv  # cv As^k bs
+            T = np.zeros((S, S))
+            for k in range(S):
+                T[k, : k + 1] = tw[k::-1]
+            self._slip_powers = (Ap, Gb, cw, T)
+        return self._slip_powers
+
+    def _event_period(self, changes: list[tuple[int, float]]) -> None:
+        """One period with dry friction, the same arithmetic as the sub-steps but with the runs
+        of sub-steps between friction events taken at once: while slipping, the hub velocities
+        after every remaining sub-step are one product (the Coulomb torque is a constant until the
+        first reversal); while stuck, the hold torques are (:meth:`_stuck_period`'s powers). Only
+        the sub-step of an event (a reversal, a breakaway) is taken on its own
+        (:meth:`_substep`)."""
+        S, hs = self.substeps, self.dt / self.substeps
+        t0 = self.k * self.dt
+        u_sub = np.empty(S)
+        ends = [c[0] for c in changes[1:]] + [S]
+        for (j0, u), j1 in zip(changes, ends):
+            if j1 > j0:
+                u_sub[j0:j1] = u
+        v_sub = u_sub + self.disturbance
+        Ap, Gb, cw, T = self._sub_powers()
+        Mk, R = self._stuck_run_powers()
+        fr = self.friction
+        j = 0
+        while j < S:
+            K = S - j
+            if self.stuck:
+                over = np.abs(R[:K] @ self.x + v_sub[j:]) > fr.breakaway  # |hold torque|
+                m = int(over.argmax()) if over.any() else K
+                if m:
+                    self.x = Mk[m] @ self.x
+                    j += m
+            else:
+                w0 = float(self._cv @ self.x)
+                if w0 == 0.0:
+                    m = 0
+                else:
+                    d = 1.0 if w0 > 0.0 else -1.0
+                    v = v_sub[j:] - fr.coulomb * d
+                    w = cw[1 : K + 1] @ self.x + T[:K, :K] @ v
+                    bad = w * d <= 0.0 if fr.coulomb > 0.0 else w * d < 0.0
+                    m = int(bad.argmax()) if bad.any() else K
+                    if m:
+                        self.x = Ap[m] @ self.x + v[:m][::-1] @ Gb[:m]
+                        j += m
+            if j < S:  # the event's sub-step, on its own
+                self._substep(float(v_sub[j]), t0 + j * hs)
+                j += 1
+        self.torque = float(u_sub.sum()) / S
         self.k += 1
 
     def _ext(self, u: float, t: float) -> float:
@@ -425,11 +508,43 @@ class Plant:
             if self.disturbance_amplitude:
                 xn += self._sinusoid(self._sin_sub, t)
             return xn
+        if not self.disturbance_amplitude and h <= self.dt / self.substeps:
+            xn = self._short_zoh(x, u, h)
+            if xn is not None:
+                return xn
         Ah, Bh = zoh(self._A, self.ss.B, h)
         xn = Ah @ x + Bh[:, 0] * u
         if self.disturbance_amplitude:
             xn += self._sinusoid(_sinusoid_zoh(self._A, self._B, h, self._omega_d), t)
         return xn
+
+    def _short_zoh(self, x: np.ndarray, u: float, h: float) -> np.ndarray | None:
+        """The exact ZOH over a fraction h of a sub-step (where a reversal stops the hub) by the
+        power series of exp(A h), truncated where the next term is below 1e-17 relative for the
+        whole sub-step: x(h) = sum_k h^k / k! (A^k x + h / (k + 1) A^k b u), with the powers
+        A^k stacked once, so one product gives every A^k x. None when ||A hs|| is too large for a
+        short series (the caller takes expm)."""
+        if self._series is None:
+            hs = self.dt / self.substeps
+            ref = float(np.linalg.norm(self._As, 1))
+            pw, Ak, coef = [np.eye(self.nstates)], np.eye(self.nstates), 1.0
+            while len(pw) < 40:  # until the next term is below 1e-17 of exp(A hs), 1-norm
+                Ak = self._A @ Ak
+                coef *= hs / len(pw)
+                if coef * float(np.linalg.norm(Ak, 1)) <= 1e-17 * ref:
+                    break
+                pw.append(Ak)
+            else:
+                self._series = ()
+            if self._series is None:
+                m = len(pw)
+                P = np.vstack(pw)  # (m n, n)
+                self._series = (m, P, (P @ self._B).reshape(m, -1))
+        if not self._series:
+            return None
+        m, P, PB = self._series
+        c = np.cumprod(np.concatenate(([1.0], h / np.arange(1, m))))  # h^k / k!
+        return c @ (P @ x).reshape(m, -1) + (u * h) * ((c / np.arange(1, m + 1)) @ PB)
 
     def _hold_torque(self, x: np.ndarray, u_ext: float) -> float:
         """The friction torque that keeps the hub's acceleration at zero."""

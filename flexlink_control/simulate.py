@@ -106,8 +106,10 @@ def run_closed_loop_fast(
     A plant that needs sub-steps (Coulomb friction, a delay) or has a sinusoidal disturbance
     runs in :func:`run_closed_loop` instead.
     """
-    if not plant.exact or plant.disturbance_amplitude:
+    if plant.disturbance_amplitude:
         return run_closed_loop(controller, plant, reference, duration)
+    if not plant.exact:
+        return _run_closed_loop_friction(controller, plant, reference, duration)
     dt = plant.dt
     n = int(round(duration / dt)) + 1
     o = controller.observer
@@ -182,6 +184,106 @@ def run_closed_loop_fast(
             z2[:nx] += Bd * (up + dist - ua)
         z, z2 = z2, z
     plant.load_state(z[:nx], n)
+    t = np.arange(n) * dt
+    return Trajectory(t=t, **{k: np.asarray(val) for k, val in cols.items()})
+
+
+def _run_closed_loop_friction(
+    controller: FOSMC, plant, reference: Reference, duration: float
+) -> Trajectory:
+    """:func:`run_closed_loop` for a plant with hub friction or an input delay (no sinusoidal
+    disturbance), with the measurement, the observer and the plant's ordinary period inlined:
+    a period whose torque is piecewise constant and whose hub slips one way throughout (or that
+    has no dry friction) is one product here, as in ``Plant._whole_period``; a stuck hub and a
+    period with a friction event go to the plant's own ``_stuck_period`` / ``_event_period``.
+    The plant's delay queue is the plant's. Agrees with :func:`run_closed_loop` to rounding
+    (test_simulate.py)."""
+    dt = plant.dt
+    n = int(round(duration / dt)) + 1
+    C = np.ascontiguousarray(plant.ss.C[:2])
+    M = controller._M
+    H = controller._H
+    controller.reset()
+    w = controller._w  # [y; eta], the controller's own buffer (its state after the run)
+    out = np.empty(w.size)
+    noisy = plant.noisy
+    noise = plant.noise_samples(n).tolist() if noisy else None
+    quantize = plant.quantize if plant.quantization.any() else None
+    saturate = plant.saturate
+    dist = plant.disturbance
+    fr = plant.friction
+    dry = fr.dry
+    coulomb = fr.coulomb
+    S = plant.substeps
+    jd = plant._delay_sub
+    Ad = plant.Ad
+    cv = plant._cv
+    seg_full = plant._segment(0, S)
+    seg_a = plant._segment(0, jd) if jd else None
+    seg_b = plant._segment(jd, S) if jd else None
+    queue = plant._queue
+    law = controller.law
+    refs = [reference(k * dt) for k in range(n)]
+    names = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
+    cols = {k: [0.0] * n for k in names}
+    th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = (cols[k] for k in names)
+    dot = np.dot
+    for k in range(n):
+        x = plant.x
+        yc_t, yt_t = dot(C, x).tolist()
+        yc, yt = yc_t, yt_t
+        if noisy:
+            yc += noise[k][0]
+            yt += noise[k][1]
+        if quantize is not None:
+            yc = quantize(yc, 0)
+            yt = quantize(yt, 1)
+        if k == 0:
+            controller.reset((yc, yt))  # the least-deflection rest state, in w[2:]
+        w[0] = yc
+        w[1] = yt
+        dot(M, w, out=out)
+        g0, g1 = out[:2].tolist()
+        th_d, dth_d, ddth_d = refs[k]
+        u, ua, sigma = law(g0, g1, th_d, dth_d, ddth_d)
+        w[2:] = out[2:] + H * ua
+        th_l[k] = float(x[0])
+        yc_l[k] = yc
+        yt_l[k] = yt
+        tip_l[k] = yt_t
+        thd_l[k] = th_d
+        sg_l[k] = sigma
+        ur_l[k] = u
+        # the plant's step: saturate, delay queue, one period
+        up = saturate(ua)
+        u_l[k] = up
+        queue.append(up)
+        u_new = queue.pop(0)
+        u_old = plant._u_active
+        plant._u_active = u_new
+        changed = u_new != u_old
+        if not dry or not plant.stuck:
+            if dry:
+                w0 = float(cv @ x)
+                direction = 1.0 if w0 > 0.0 else (-1.0 if w0 < 0.0 else 0.0)
+                f = -coulomb * direction
+            else:
+                direction, f = 1.0, 0.0
+            if direction:
+                if changed and jd:
+                    xn = dot(Ad, x) + seg_a * (u_old + dist + f) + seg_b * (u_new + dist + f)
+                    tq = (u_old * jd + u_new * (S - jd)) / S
+                else:
+                    xn = dot(Ad, x) + seg_full * (u_new + dist + f)
+                    tq = u_new
+                if not dry or float(cv @ xn) * direction > 0.0:
+                    plant.x = xn
+                    plant.torque = tq
+                    plant.k += 1
+                    continue
+        changes = [(0, u_old), (jd, u_new)] if changed else [(0, u_old)]
+        if not (plant.stuck and plant._stuck_period(changes)):
+            plant._event_period(changes)
     t = np.arange(n) * dt
     return Trajectory(t=t, **{k: np.asarray(val) for k, val in cols.items()})
 

@@ -164,6 +164,8 @@ def tune_observer(
     progress: Callable[[int, float, float], None] | None = None,
     disturbance: bool = False,
     time_budget: float = math.inf,
+    heartbeat: Callable[[int, float, float, int], None] | None = None,
+    heartbeat_every: float = 15.0,
 ) -> TuneResult:
     """Search N (diagonal, Schur) and L for the most robust fast closed loop.
 
@@ -178,6 +180,10 @@ def tune_observer(
         (N, L) yields an exact observer.
     start : ndarray, optional
         A known parameter vector to start the first restart from.
+    heartbeat : callable, optional
+        Called inside a restart at most every ``heartbeat_every`` seconds with (restart index,
+        seconds so far, lowest cost so far over all restarts, evaluations so far): progress for a
+        search whose restarts take minutes.
     """
     dm = state_space(modal, design_modes)
     if disturbance:  # F is then the augmented functional [F1 -1; Gamma 0]
@@ -209,7 +215,15 @@ def tune_observer(
     def build(z: np.ndarray) -> FunctionalObserver:
         return observer_from_free(Ad, Bd, dm.C, F, *codec.decode(z), dt)
 
+    lowest = [math.inf]
+
     def cost(z: np.ndarray) -> float:
+        f = _cost(z)
+        if f < lowest[0]:
+            lowest[0] = f
+        return f
+
+    def _cost(z: np.ndarray) -> float:
         nonlocal evals
         evals += 1
         try:
@@ -241,14 +255,22 @@ def tune_observer(
     t0 = time.perf_counter()
     deadline = t0 + time_budget
 
+    restart = 0
+    beat = [t0]
+
     def stop_at_deadline(*_):
-        if time.perf_counter() > deadline:
+        now = time.perf_counter()
+        if heartbeat is not None and now - beat[0] >= heartbeat_every:
+            beat[0] = now
+            heartbeat(restart, now - t0, lowest[0], evals)
+        if now > deadline:
             raise StopIteration  # scipy ends the search and returns its best point so far
 
     best_x, best_f = None, math.inf
     for i in range(restarts):
         if i > 0 and time.perf_counter() > deadline:
             break
+        restart = i
         if i == 0 and start is not None:
             z0 = np.asarray(start, dtype=float)
         else:

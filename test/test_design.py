@@ -359,3 +359,32 @@ def test_delayed_closed_loop_matrix_closed_form():
 def test_shipped_design_stable_with_a_one_sample_delay(design):
     assert design.rho_delay < 1.0
     assert design.report()["spectral_radius_one_sample_delay"] == design.rho_delay
+
+
+def test_tune_reports_progress_inside_a_restart():
+    """tune_observer's heartbeat: called inside a restart (one restart here, cut by the time
+    budget), its seconds increasing and its lowest cost never rising, the last one no lower than
+    the result's cost (which is the lowest evaluated)."""
+    from flexlink_control.tuning import tune_observer
+
+    p = _shipped()
+    d = build_design(p)
+    md = modal_from_table(**paper_data.TABLE1, J=J, length=1.0, zeta=0.05)
+    beats = []
+    res = tune_observer(
+        md,
+        2,
+        5,
+        d.F,
+        1e-3,
+        restarts=1,
+        time_budget=2.0,
+        heartbeat=lambda i, s, f, n: beats.append((i, s, f, n)),
+        heartbeat_every=0.3,
+    )
+    assert len(beats) >= 3, beats
+    assert all(b[0] == 0 for b in beats)
+    secs, costs, evals = ([b[k] for b in beats] for k in (1, 2, 3))
+    assert secs == sorted(secs) and evals == sorted(evals) and evals[-1] < res.evaluations
+    assert all(a >= b for a, b in zip(costs, costs[1:]))
+    assert costs[-1] >= res.cost - 1e-12

@@ -179,9 +179,12 @@ def test_friction_on_the_flexible_link_still_settles_the_hub():
     assert p.stuck and abs(p.hub_velocity) < 1e-12 and np.all(np.isfinite(p.x))
 
 
-def _substepped_only(plant):
-    """The same plant with the whole-period paths switched off (every period on sub-steps)."""
+def _substepped_only(plant, events=False):
+    """The same plant with the whole-period paths switched off: every period on sub-steps, or
+    (``events``) on the event path (runs of sub-steps at once between friction events)."""
     plant._whole_period = lambda changes: False
+    if not events:
+        plant._event_period = plant._substep_period
     return plant
 
 
@@ -209,3 +212,62 @@ def test_whole_period_paths_agree_with_the_sub_steps(over):
         s.plant.reset()
         runs.append(run_closed_loop(s.controller, s.plant, s.reference, 3.0).tip_true)
     assert np.max(np.abs(runs[0] - runs[1])) < 1e-6
+
+
+@pytest.mark.parametrize(
+    "over",
+    [
+        {"friction.coulomb": 0.003, "friction.viscous": 0.002, "delay": 0.4},
+        {"friction.coulomb": 0.02, "friction.stiction": 0.03, "delay": 0.3},
+        {"friction.coulomb": 0.005, "disturbance": 0.01},
+    ],
+)
+def test_event_path_agrees_with_the_sub_steps(over):
+    """Plant._event_period takes the sub-steps between friction events (a reversal, a
+    breakaway) as one product each: every period on it against every period on sub-steps, the
+    closed loop's tip agrees to 1e-6 rad and the hub sticks at the same number of samples give or
+    take rounding at a boundary."""
+    from flexlink_control.loader import Setup
+    from flexlink_control.simulate import run_closed_loop
+
+    runs, stuck = [], []
+    for events in (True, False):
+        s = Setup.from_files(plant_overrides=over)
+        _substepped_only(s.plant, events=events)
+        s.plant.reset()
+        n = 0
+        step = s.plant.step
+
+        def counting(u, step=step):
+            nonlocal n
+            r = step(u)
+            n += s.plant.stuck
+            return r
+
+        s.plant.step = counting
+        runs.append(run_closed_loop(s.controller, s.plant, s.reference, 3.0).tip_true)
+        stuck.append(n)
+    assert stuck[1] > 100  # the hub does stick in these runs (the events are exercised)
+    assert abs(stuck[0] - stuck[1]) <= 5
+    assert np.max(np.abs(runs[0] - runs[1])) < 1e-6
+
+
+def test_short_zoh_series_is_the_exact_zoh():
+    """Plant._short_zoh (the power series for the fraction of a sub-step at a reversal) against
+    scipy's expm-based ZOH, on the 5-mode truth of the shipped plant and of a stiff arm."""
+    from flexlink_control.loader import Setup
+    from flexlink_control.model import zoh
+
+    for over in ({}, {"model.omega": [700.0, 2600.0, 6000.0, 11000.0, 17000.0]}):
+        s = Setup.from_files(plant_overrides=dict(over, **{"friction.coulomb": 0.01}))
+        p = s.plant
+        rng = np.random.default_rng(1)
+        hs = p.dt / p.substeps
+        for _ in range(20):
+            x = rng.standard_normal(p.nstates)
+            h = float(rng.uniform(0.0, hs))
+            Ah, Bh = zoh(p._A, p.ss.B, h)
+            ref = Ah @ x + Bh[:, 0] * 0.3
+            got = p._short_zoh(x, 0.3, h)
+            assert got is not None
+            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())

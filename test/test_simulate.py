@@ -31,6 +31,16 @@ def _pair(mode, plant_over=None, ctrl_over=None):
             {"control.boundary_layer": 0.01},
         ),
         ("regulation", {"u_max": 0.3}, {"control.rate_limit": 0.2}),
+        # the friction/delay loop (_run_closed_loop_friction)
+        ("regulation", {"delay": 0.4}, {}),
+        ("regulation", {"delay": 1.0, "noise_std": [1e-5, 1e-5], "seed": 2}, {}),
+        ("tracking", {"friction.coulomb": 0.004, "delay": 0.7, "disturbance": 0.02}, {}),
+        (
+            "regulation",
+            {"friction.coulomb": 0.02, "friction.stiction": 0.03, "friction.viscous": 0.002},
+            {},
+        ),
+        ("regulation", {"friction.coulomb": 0.003, "delay": 2.3}, {"control.rate_limit": 0.2}),
     ],
 )
 def test_fast_loop_matches(mode, plant_over, ctrl_over):
@@ -41,3 +51,6 @@ def test_fast_loop_matches(mode, plant_over, ctrl_over):
         np.testing.assert_allclose(getattr(b, k), getattr(a, k), rtol=0, atol=1e-9, err_msg=k)
     np.testing.assert_allclose(b.u, a.u, rtol=0, atol=1e-8)
     np.testing.assert_allclose(p2.x, p1.x, rtol=0, atol=1e-9)
+    assert p2.k == p1.k
+    if not p2.exact:  # the friction/delay loop keeps the plant's torque too
+        assert abs(p2.torque - p1.torque) < 1e-9
