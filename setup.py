@@ -15,10 +15,10 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
         ("share/" + package_name + "/config/physical", sorted(glob("config/physical/*.yaml"))),
-        (
-            "share/" + package_name + "/config/practice_arm",
-            sorted(glob("config/practice_arm/*.yaml")),
-        ),
+    ]
+    + [
+        ("share/" + package_name + "/config/" + arm, sorted(glob("config/" + arm + "/*.yaml")))
+        for arm in ("practice_arm", "payload_arm", "stiff_arm")
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -38,6 +38,40 @@ def _arm_file(src, dst, arm, drop=()):
     return dst
 
 
+#: The shipped designs of issue 11's arms (each tuned with `flexlink tune`'s defaults), with the
+#: settling time measured when they were tuned [s] (docs/design.md, "Any arm").
+SHIPPED = {
+    "physical": 1.088,
+    "practice_arm": 1.568,
+    "payload_arm": 2.364,
+    "stiff_arm": 0.464,
+}
+
+
+def _bound(md) -> float:
+    """Issue 11's bound 2 T_rigid + 2 T_1, T_rigid = 2 sqrt(pi/8 J / u_max) (u_max 0.5 N m)."""
+    return 2 * 2 * math.sqrt(math.pi / 8 * md.J / 0.5) + 2 * 2 * math.pi / md.omega[0]
+
+
+@pytest.mark.parametrize("arm", list(SHIPPED))
+def test_shipped_arm_design_verifies_and_settles_within_the_bound(arm):
+    """config/<arm>/fo_smc.yaml: `flexlink design` accepts it and the regulation on the arm's
+    5-mode truth (config/<arm>/plant_sim.yaml) stays within 1 mrad of pi/4 from no later than
+    2 T_rigid + 2 T_1."""
+    ctrl, plant = config_path(f"{arm}/fo_smc.yaml"), config_path(f"{arm}/plant_sim.yaml")
+    d = flexlink("design", str(ctrl), "--json")
+    assert d.returncode == 0, d.stderr
+    assert json.loads(d.stdout)["spectral_radius_truth"] < 1.0
+    x0 = plant_params(plant)["initial_state"]
+    # the move of the bound, pi/8 -> pi/4 (the practice arm's file starts at rest at 0)
+    over = {} if x0[0] == pytest.approx(math.pi / 8) else {"initial_state": [math.pi / 8]}
+    s = Setup.from_files(ctrl, plant, scenario="regulation", plant_overrides=over)
+    m = metrics(s.run(6.0))
+    assert m["settling_time_1mrad"] <= _bound(s.plant.modal), m
+    if SHIPPED[arm] is not None:
+        assert m["settling_time_1mrad"] == pytest.approx(SHIPPED[arm], abs=0.01)
+
+
 @pytest.mark.slow  # one default tune per arm: about 3 minutes each
 @pytest.mark.parametrize("name", list(ARMS))
 def test_default_tune_of_another_arm(tmp_path, name):
@@ -65,8 +99,7 @@ def test_default_tune_of_another_arm(tmp_path, name):
     assert d.returncode == 0, d.stderr
     assert json.loads(d.stdout)["spectral_radius_truth"] < 1.0
     s = Setup.from_files(out, plant)
-    md = s.plant.modal
-    bound = 2 * 2 * math.sqrt(math.pi / 8 * md.J / 0.5) + 2 * 2 * math.pi / md.omega[0]
+    bound = _bound(s.plant.modal)
     m = metrics(s.run(6.0))
     assert m["settling_time_1mrad"] <= bound, (m, bound)
     assert plant_params(plant)["model.J0"] == float(arm["J0"])

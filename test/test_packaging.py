@@ -74,6 +74,10 @@ def test_install_tree(install):
         "physical/baselines.yaml",
         "practice_arm/plant_sim.yaml",
         "practice_arm/fo_smc.yaml",
+        "payload_arm/plant_sim.yaml",
+        "payload_arm/fo_smc.yaml",
+        "stiff_arm/plant_sim.yaml",
+        "stiff_arm/fo_smc.yaml",
     ):
         assert (pfx / "share/flexlink_control/config" / y).is_file(), y
     for exe in ("fo_smc", "excite", "baseline", "plant_sim", "flexlink"):

@@ -1,0 +1,117 @@
+#!/usr/bin/env python3
+"""Monte Carlo speed: ``flexlink robustness`` with 1000 samples on each shipped arm.
+
+Issue 11's target: 1000 samples of a 4 s regulation within 60 s on this machine (all cores).
+Per arm (the shipped designs: Table 1, the physical preset, the practice arm, the payload arm
+and the stiff arm), the wall time of ``run_robustness`` with 1000 samples on all cores and its
+pass fraction; as the baseline in the same run, the first 40 drawn samples on one core through
+the object loop the nodes run (``run_closed_loop``: plant.measure, controller.step, plant.step)
+and through the loop the Monte Carlo runs (``run_closed_loop_fast``), so that the speed-up reads
+as a ratio whatever the machine's load. Writes bench/results/robustness.json and
+docs/robustness/speed.md.
+
+    python bench/bench_robustness.py [--samples 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+from flexlink_control import montecarlo as mc
+from flexlink_control.loader import build_plant, controller_params, plant_params
+from flexlink_control.resources import config_path
+from flexlink_control.simulate import run_closed_loop, run_closed_loop_fast
+
+from common import save
+
+ROOT = Path(__file__).resolve().parent.parent
+DOC = ROOT / "docs" / "robustness" / "speed.md"
+ARMS = {
+    "Table 1 (config/)": ("fo_smc.yaml", "plant_sim.yaml"),
+    "physical preset (config/physical/)": ("physical/fo_smc.yaml", "physical/plant_sim.yaml"),
+    "practice arm (config/practice_arm/)": (
+        "practice_arm/fo_smc.yaml",
+        "practice_arm/plant_sim.yaml",
+    ),
+    "payload arm (config/payload_arm/)": ("payload_arm/fo_smc.yaml", "payload_arm/plant_sim.yaml"),
+    "stiff arm (config/stiff_arm/)": ("stiff_arm/fo_smc.yaml", "stiff_arm/plant_sim.yaml"),
+}
+BASELINE_SAMPLES = 40
+TARGET_S = 60.0
+
+
+def _loops(c: dict, p: dict, n: int) -> tuple[float, float]:
+    """Seconds per sample on one core: object loop, Monte Carlo loop (the same drawn plants)."""
+    mc._init(c, p)
+    s = mc._WORKER["setup"]
+    plants = mc.draw_plants(p, n, 0)
+    out = []
+    for loop in (run_closed_loop, run_closed_loop_fast):
+        t0 = time.perf_counter()
+        for over in plants:
+            loop(s.controller, build_plant(dict(p, **over)), s.reference, mc.PassRule().duration)
+        out.append((time.perf_counter() - t0) / n)
+    return out[0], out[1]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=1000)
+    a = ap.parse_args()
+    rows = []
+    for name, (cf, pf) in ARMS.items():
+        c = controller_params(config_path(cf))
+        p = plant_params(config_path(pf))
+        obj, fast = _loops(c, p, BASELINE_SAMPLES)
+        rep = mc.run_robustness(c, p, a.samples, seed=0)
+        row = {
+            "arm": name,
+            "controller": cf,
+            "plant": pf,
+            "samples": a.samples,
+            "workers": rep["workers"],
+            "wall_s": rep["wall_time_s"],
+            "pass_fraction": rep["pass_fraction"],
+            "object_loop_s_per_sample": obj,
+            "mc_loop_s_per_sample": fast,
+        }
+        rows.append(row)
+        print(
+            f"{name}: {a.samples} samples in {row['wall_s']:.1f} s ({rep['workers']} workers), "
+            f"pass {row['pass_fraction']:.1%}; per sample on one core: object loop {obj:.3f} s, "
+            f"Monte Carlo loop {fast:.3f} s ({obj / fast:.1f}x)",
+            flush=True,
+        )
+    save("robustness", {"rows": rows, "target_s": TARGET_S, "cpus": os.cpu_count()})
+    lines = [
+        "# Monte Carlo speed (bench/bench_robustness.py)",
+        "",
+        f"`flexlink robustness` with {a.samples} samples of the 4 s regulation, seed 0, on all "
+        f"{os.cpu_count()} cores of this machine; issue 11's target is {TARGET_S:g} s. The "
+        f"baseline, measured in the same run: the first {BASELINE_SAMPLES} drawn plants on one "
+        "core through the object loop the nodes run (`run_closed_loop`) and through the Monte "
+        "Carlo's loop (`run_closed_loop_fast`: measurement, observer and the plant's ordinary "
+        "period inlined, friction events on the plant's event path).",
+        "",
+        "| arm | wall time | within 60 s | pass | per sample, object loop "
+        "| per sample, Monte Carlo loop | ratio |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['arm']} | {r['wall_s']:.1f} s | {'yes' if r['wall_s'] <= TARGET_S else 'no'} "
+            f"| {r['pass_fraction']:.1%} | {r['object_loop_s_per_sample'] * 1e3:.0f} ms | "
+            f"{r['mc_loop_s_per_sample'] * 1e3:.0f} ms | "
+            f"{r['object_loop_s_per_sample'] / r['mc_loop_s_per_sample']:.1f}x |"
+        )
+    DOC.parent.mkdir(parents=True, exist_ok=True)
+    DOC.write_text("\n".join(lines) + "\n")
+    print(f"wrote {DOC}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,40 @@
+# plant_sim for issue 11's payload arm: the paper's link material doubled (rho 1), a heavy hub (J0 0.1) and a payload
+# (m_p 0.1, J_p 0.005); J = 0.538 kg m^2, first mode 1.0 Hz (6.31 rad/s).
+# The truth: 5 modes solved from the physical parameters.
+#   ros2 run flexlink_control plant_sim --ros-args --params-file config/payload_arm/plant_sim.yaml
+plant_sim:
+  ros__parameters:
+    rate_hz: 1000.0
+    timing: realtime           # realtime | lockstep
+    model:
+      source: physics
+      omega: [20.53, 55.88, 101.36, 177.66, 286.84]
+      phi_prime_0: [32.8184, 10.4096, 6.1588, 3.8529, 2.4422]
+      phi_tip: [0.3214, -1.6407, 2.4586, -2.3010, 2.1568]
+      J: 0.0
+      rho: 1.0
+      length: 1.0
+      EI: 1.0
+      J0: 0.1
+      m_p: 0.1
+      J_p: 0.005
+      zeta: 0.05
+      modes: 5
+    initial_state: [0.39269908169872414, 0.001, 0.002, 0.002, 0.002, 0.001, 0.0, 0.0001, 0.0002, 0.0002, 0.0003, 0.0002]
+    u_max: 0.5
+    noise_std: [0.0, 0.0]
+    quantization: [0.0, 0.0]   # encoder resolution of theta_c, theta_t [rad]
+    disturbance: 0.0           # d0 + a sin(2 pi f t) on the hub [N m]
+    disturbance_amplitude: 0.0
+    disturbance_frequency: 0.0 # [Hz]
+    friction:                  # on the hub: viscous w + coulomb sgn(w), breakaway stiction
+      coulomb: 0.0
+      viscous: 0.0
+      stiction: 0.0
+    delay: 0.0                 # input delay [samples] (offline and lockstep)
+    substeps: 20               # per period, for Coulomb friction and delays
+    seed: 0
+    duration: 0.0              # 0: run until stopped
+    joints:
+      hub: hub
+      tip: tip
