@@ -45,6 +45,7 @@ TARGET_S = 60.0
 
 def _loops(c: dict, p: dict, n: int) -> tuple[float, float]:
     """Seconds per sample on one core: object loop, Monte Carlo loop (the same drawn plants)."""
+    duration = mc.PassRule.for_params(c, p).duration
     mc._init(c, p)
     s = mc._WORKER["setup"]
     plants = mc.draw_plants(p, n, 0)
@@ -52,7 +53,7 @@ def _loops(c: dict, p: dict, n: int) -> tuple[float, float]:
     for loop in (run_closed_loop, run_closed_loop_fast):
         t0 = time.perf_counter()
         for over in plants:
-            loop(s.controller, build_plant(dict(p, **over)), s.reference, mc.PassRule().duration)
+            loop(s.controller, build_plant(dict(p, **over)), s.reference, duration)
         out.append((time.perf_counter() - t0) / n)
     return out[0], out[1]
 
@@ -66,7 +67,7 @@ def main() -> int:
         c = controller_params(config_path(cf))
         p = plant_params(config_path(pf))
         obj, fast = _loops(c, p, BASELINE_SAMPLES)
-        rep = mc.run_robustness(c, p, a.samples, seed=0)
+        rep = mc.run_robustness(c, p, a.samples, seed=0, rule=mc.PassRule.for_params(c, p))
         row = {
             "arm": name,
             "controller": cf,
@@ -75,6 +76,8 @@ def main() -> int:
             "workers": rep["workers"],
             "wall_s": rep["wall_time_s"],
             "pass_fraction": rep["pass_fraction"],
+            "settle_by": rep["rule"]["settle_by"],
+            "duration": rep["rule"]["duration"],
             "object_loop_s_per_sample": obj,
             "mc_loop_s_per_sample": fast,
         }
@@ -96,13 +99,15 @@ def main() -> int:
         "Carlo's loop (`run_closed_loop_fast`: measurement, observer and the plant's ordinary "
         "period inlined, friction events on the plant's event path).",
         "",
-        "| arm | wall time | within 60 s | pass | per sample, object loop "
+        "| arm | pass rule: within 1 mrad from | wall time | within 60 s | pass "
+        "| per sample, object loop "
         "| per sample, Monte Carlo loop | ratio |",
-        "|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['arm']} | {r['wall_s']:.1f} s | {'yes' if r['wall_s'] <= TARGET_S else 'no'} "
+            f"| {r['arm']} | {r['settle_by']:g} s of {r['duration']:g} | {r['wall_s']:.1f} s "
+            f"| {'yes' if r['wall_s'] <= TARGET_S else 'no'} "
             f"| {r['pass_fraction']:.1%} | {r['object_loop_s_per_sample'] * 1e3:.0f} ms | "
             f"{r['mc_loop_s_per_sample'] * 1e3:.0f} ms | "
             f"{r['object_loop_s_per_sample'] / r['mc_loop_s_per_sample']:.1f}x |"

@@ -45,7 +45,7 @@ from .design import (
     surface_from_poles,
     verify_observer,
 )
-from .errors import DesignError
+from .errors import ConfigError, DesignError
 from .model import StateSpace, state_space
 from .reference import Reference
 from .validation import check_matrix
@@ -364,10 +364,54 @@ def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = 
     )
 
 
+def reference_state_map(dm: StateSpace, feedforward: str = "rigid") -> np.ndarray:
+    """Mx with x_d = Mx [theta_d, theta_d', theta_d'', theta_d^(3)] for the design model ``dm``.
+
+    ``rigid`` is the paper's x_d = [theta_d, 0.., theta_d', 0..]: the link straight on the
+    reference. A reference that accelerates needs the torque J theta_d'', which bends the link;
+    that x_d is then not a trajectory of the model, and the difference acts on the sliding motion
+    as an unmatched disturbance on the modes (on the physical preset the paper's tracking problem
+    ends 2 to 7 mrad off for seconds). ``quasi_static`` puts in x_d the modes' static deflection
+    under that torque, q_i = b_i J theta_d'' / omega_i^2 (b_i the mode's input gain, from the
+    design model's A and B), and shifts the rigid angle so that the reference state's tip angle
+    is theta_d: at constant acceleration x_d is then exactly a trajectory of the model (with the
+    torque J theta_d''), otherwise the residual is of the order of theta_d^(3) and theta_d^(4)
+    over omega_i^2. Regulation is unchanged (the derivatives vanish)."""
+    if feedforward not in ("rigid", "quasi_static"):
+        raise ConfigError(
+            f"reference.feedforward must be rigid or quasi_static; got {feedforward!r}"
+        )
+    nq = dm.nmodes + 1
+    Mx = np.zeros((2 * nq, 4))
+    Mx[0, 0] = Mx[nq, 1] = 1.0
+    if feedforward == "rigid":
+        return Mx
+    A, B, C = dm.A, dm.B[:, 0], dm.C
+    J = 1.0 / B[nq]
+    for i in range(1, nq):
+        q = B[nq + i] * J / -A[nq + i, i]  # static deflection per unit theta_d''
+        Mx[i, 2] = Mx[nq + i, 3] = q
+        tip = C[1, i] * q  # the tip angle this deflection adds
+        Mx[0, 2] -= tip
+        Mx[nq, 3] -= tip
+    return Mx
+
+
+def reference_gains(design: Design, feedforward: str = "rigid") -> tuple[float, ...]:
+    """(r0, r1, r2, r3) with Gamma x_d = sum_k r_k theta_d^(k), the k-th derivative of theta_d,
+    for the reference state of :func:`reference_state_map`."""
+    Mx = reference_state_map(design.design_model, feedforward)
+    return tuple(float(v) for v in design.surface.Gamma[0] @ Mx)
+
+
 def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Mapping) -> FOSMC:
-    """The discrete FO-SMC law of ``design`` with the control settings of ``cfg``."""
+    """The discrete FO-SMC law of ``design`` with the control settings of ``cfg`` (and its
+    ``reference.feedforward`` when ``cfg`` is a whole controller config)."""
+    feedforward = "rigid"
     if not isinstance(cfg, ControlConfig):
-        cfg = ControllerConfig.coerce(cfg).control
+        full = ControllerConfig.coerce(cfg)
+        cfg = full.control
+        feedforward = full.reference.feedforward
     return FOSMC(
         design.observer,
         design.surface,
@@ -377,6 +421,7 @@ def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Map
         boundary_layer=cfg.boundary_layer,
         rate_limit=cfg.rate_limit,
         x0_map=design.x0_map(),
+        reference_gains=reference_gains(design, feedforward),
     )
 
 

@@ -174,7 +174,7 @@ class PD:
             self._prev = float(y[0])
             self._shape.reset(float(y[0]))
 
-    def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0) -> StepResult:
+    def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0, *higher) -> StepResult:
         if not self.initialised:
             self.reset((theta_c, theta_t))
         a = self._a
@@ -220,7 +220,7 @@ class LQG:
         if y is not None:  # at rest, no deflection: theta = theta_c
             self.x[0] = float(y[0])
 
-    def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0) -> StepResult:
+    def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0, *higher) -> StepResult:
         if not self.initialised:
             self.reset((theta_c, theta_t))
         y = np.array([theta_c, theta_t])
@@ -305,8 +305,8 @@ class FullStateSMC:
         self.law.reset(y)
         self.initialised = y is not None
 
-    def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0) -> StepResult:
+    def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0, *higher) -> StepResult:
         self.initialised = True
         g0, g1 = (self.F @ self.plant.x[self._idx]).tolist()
-        u, ua, sigma = self.law.law(g0, g1, theta_d, dtheta_d, ddtheta_d)
+        u, ua, sigma = self.law.law(g0, g1, theta_d, dtheta_d, ddtheta_d, *higher)
         return StepResult(u=u, u_applied=ua, sigma=sigma, g0=g0, g1=g1)

@@ -306,14 +306,14 @@ def cmd_robustness(a: argparse.Namespace) -> int:
         raise FlexlinkError(f"--samples must be >= 1; got {a.samples}")
     if a.workers is not None and a.workers < 1:
         raise FlexlinkError(f"--workers must be >= 1; got {a.workers}")
-    rule = PassRule(settle_by=a.settle_by)
-    if not 0.0 < rule.settle_by < rule.duration:
-        raise FlexlinkError(f"--settle-by must be in (0, {rule.duration:g}) s; got {a.settle_by}")
+    if a.settle_by is not None and not a.settle_by > 0.0:
+        raise FlexlinkError(f"--settle-by must be positive; got {a.settle_by}")
     from .params import merge_defaults
     from .schema import PLANT_PARAMS
 
     c = controller_params(a.config)
     p = merge_defaults(PLANT_PARAMS, plant_params(a.plant))  # a fragment: defaults filled in
+    rule = PassRule.for_params(c, p, settle_by=a.settle_by)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     step = max(1, a.samples // 20)
@@ -424,7 +424,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     p.add_argument(
-        "--settle-by", type=float, default=2.5, help="pass: within 1 mrad from this time [s]"
+        "--settle-by",
+        type=float,
+        default=None,
+        help="pass: within 1 mrad from this time [s] (default: the later of 2.5 s and the arm's "
+        "2 T_rigid + 2 T_1; the run lasts 1.5 s longer, at least 4 s)",
     )
     p.add_argument("--out", required=True, help="directory for robustness.json, .md, .png")
     p.add_argument("--no-figures", action="store_true")

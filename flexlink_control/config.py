@@ -209,6 +209,7 @@ class ReferenceConfig:
     initial: float
     step_time: float
     rate: float
+    feedforward: str = "rigid"
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ReferenceConfig":
@@ -218,6 +219,7 @@ class ReferenceConfig:
             initial=p["reference.initial"],
             step_time=p["reference.step_time"],
             rate=p["reference.rate"],
+            feedforward=p.get("reference.feedforward", "rigid"),
         )
 
 

@@ -10,7 +10,9 @@ Per sample k, with measurement ``y_k = [theta_c, theta_t]`` and reference
 * ``u_applied = clip(u, -u_max, u_max)`` (optionally rate limited)
 * ``eta_{k+1} = N eta_k + L y_k + H u_applied``            (eq. 14a, discrete)
 
-with ``x_d = [theta_d, 0.., theta_d', 0..]``.  ``sgn`` may be replaced by the
+with ``x_d = [theta_d, 0.., theta_d', 0..]`` (the paper's), or with ``reference.feedforward:
+quasi_static`` the modes' quasi-static deflection under the rigid feedforward torque added
+(:func:`~flexlink_control.assembly.reference_gains`).  ``sgn`` may be replaced by the
 boundary layer ``sat(sigma/phi)``.  The observer always receives the torque
 that was actually applied.
 
@@ -79,6 +81,7 @@ class FOSMC:
         boundary_layer: float = 0.0,
         rate_limit: float = math.inf,
         x0_map: np.ndarray | None = None,
+        reference_gains: tuple[float, float, float, float] | None = None,
     ) -> None:
         if observer.dt is None:
             raise ConfigError("FOSMC runs a discrete-time observer; this one is continuous-time")
@@ -108,6 +111,16 @@ class FOSMC:
         gam = surface.Gamma[0]
         self._g_pos = float(gam[0])
         self._g_vel = float(gam[nq])
+        # Gamma x_d = sum_k r_k (k-th derivative of theta_d): the paper's x_d = [theta_d, 0..,
+        # theta_d', 0..] gives (Gamma_theta, Gamma_theta', 0, 0); a reference state with the
+        # modes' deflection (reference.feedforward: quasi_static) has terms in the second and
+        # third derivatives too.
+        r = (self._g_pos, self._g_vel, 0.0, 0.0) if reference_gains is None else reference_gains
+        self.reference_gains = tuple(float(v) for v in r)
+        self._g_acc, self._g_jerk = self.reference_gains[2:]
+        self._higher = bool(self._g_acc or self._g_jerk)
+        if self._higher:
+            self._g_pos, self._g_vel = self.reference_gains[:2]
         self._inv_gb = 1.0 / GB
         self._k1 = surface.k1
         self._k2_gb = surface.k2 / GB
@@ -139,14 +152,26 @@ class FOSMC:
         self.initialised = y is not None
 
     def law(
-        self, g0: float, g1: float, theta_d: float, dtheta_d: float, ddtheta_d: float
+        self,
+        g0: float,
+        g1: float,
+        theta_d: float,
+        dtheta_d: float,
+        ddtheta_d: float,
+        d3theta_d: float = 0.0,
+        d4theta_d: float = 0.0,
     ) -> tuple[float, float, float]:
-        """The scalar part of the law: (u, u_applied, sigma) from the functional estimates.
+        """The scalar part of the law: (u, u_applied, sigma) from the functional estimates and
+        the reference with its derivatives (the third and fourth only matter with
+        ``reference_gains`` that use them).
 
         Updates the rate limiter's memory; does not touch the observer.
         """
         gxd = self._g_pos * theta_d + self._g_vel * dtheta_d
         gdxd = self._g_pos * dtheta_d + self._g_vel * ddtheta_d
+        if self._higher:
+            gxd += self._g_acc * ddtheta_d + self._g_jerk * d3theta_d
+            gdxd += self._g_acc * d3theta_d + self._g_jerk * d4theta_d
         sigma = g1 - gxd
         phi = self.boundary_layer
         if phi > 0.0:
@@ -171,6 +196,8 @@ class FOSMC:
         theta_d: float,
         dtheta_d: float = 0.0,
         ddtheta_d: float = 0.0,
+        d3theta_d: float = 0.0,
+        d4theta_d: float = 0.0,
     ) -> StepResult:
         """One control step; returns torque and signals.  Initialises on first call."""
         if not self.initialised:
@@ -181,7 +208,7 @@ class FOSMC:
         out = self._out
         np.dot(self._M, w, out=out)
         g0, g1 = out[:2].tolist()
-        u, ua, sigma = self.law(g0, g1, theta_d, dtheta_d, ddtheta_d)
+        u, ua, sigma = self.law(g0, g1, theta_d, dtheta_d, ddtheta_d, d3theta_d, d4theta_d)
         # eta_{k+1} = N eta + L y + H u_applied
         np.multiply(self._H, ua, out=self._hu)
         np.add(self._out_eta, self._hu, out=self._w_eta)

@@ -160,6 +160,7 @@ class Excitation:
         theta_d: float = 0.0,
         dtheta_d: float = 0.0,
         ddtheta_d: float = 0.0,
+        *higher: float,
     ) -> StepResult:
         """One sample; the reference arguments are ignored (the set angle is the reference)."""
         if not self.initialised:

@@ -49,6 +49,28 @@ class PassRule:
     settle_by: float = 2.5  # s: within tol from then on
     duration: float = 4.0  # s of regulation per sample
 
+    @classmethod
+    def for_arm(cls, J: float, omega_1: float, u_max: float, settle_by: float | None = None):
+        """The default rule for an arm: within 1 mrad from the later of 2.5 s and issue 11's
+        bound 2 T_rigid + 2 T_1 (T_rigid = 2 sqrt(pi/8 J / u_max), T_1 = 2 pi / omega_1), in a
+        run 1.5 s longer than that. The paper's arm and every arm as fast gets the 2.5 s / 4 s
+        rule; a slow arm (a heavy payload: bound 4.6 s) is not failed for being slow."""
+        if settle_by is None:
+            bound = 4.0 * math.sqrt(math.pi / 8.0 * J / u_max) + 4.0 * math.pi / omega_1
+            settle_by = max(2.5, round(bound, 2))
+        return cls(settle_by=settle_by, duration=max(4.0, settle_by + 1.5))
+
+    @classmethod
+    def for_params(cls, controller: Mapping, plant: Mapping, settle_by: float | None = None):
+        """:meth:`for_arm` of the nominal plant's parameters (a fragment is filled in) and the
+        controller's torque limit: what ``flexlink robustness`` applies by default."""
+        from .config import ControllerConfig
+
+        p = merge_defaults(PLANT_PARAMS, strip_node_params(dict(plant), PLANT_NODE_PARAMS))
+        md = PlantConfig.coerce(p).model.modal(1)
+        u_max = ControllerConfig.coerce(controller).control.u_max
+        return cls.for_arm(md.J, float(md.omega[0]), u_max, settle_by=settle_by)
+
     def text(self) -> str:
         return (
             f"|theta_t - pi/4| < {self.tol * 1e3:g} mrad from t = {self.settle_by:g} s to the end "
@@ -153,7 +175,8 @@ def run_robustness(
     with ProcessPoolExecutor(
         max_workers=workers, initializer=_init, initargs=(controller_params, plant_params)
     ) as ex:
-        for r in ex.map(_run_one, jobs, chunksize=max(1, samples // (workers * 8))):
+        # small chunks: the last one is what one core runs while the others wait
+        for r in ex.map(_run_one, jobs, chunksize=max(1, samples // (workers * 32))):
             results.append(r)
             if progress is not None:
                 progress(len(results), samples)
@@ -166,6 +189,7 @@ def run_robustness(
         "seed": seed,
         "workers": workers,
         "pass_rule": rule.text(),
+        "rule": {"tol": rule.tol, "settle_by": rule.settle_by, "duration": rule.duration},
         "pass_fraction": len(passed) / samples if samples else math.nan,
         "settling_time_percentiles_s": {
             str(q): _finite(float(np.percentile(ts, q, method="nearest"))) for q in (50, 90, 99)

@@ -457,11 +457,14 @@ class Plant:
         (:meth:`_substep`)."""
         S, hs = self.substeps, self.dt / self.substeps
         t0 = self.k * self.dt
-        u_sub = np.empty(S)
-        ends = [c[0] for c in changes[1:]] + [S]
-        for (j0, u), j1 in zip(changes, ends):
-            if j1 > j0:
-                u_sub[j0:j1] = u
+        if len(changes) == 1:
+            u_sub = np.full(S, changes[0][1])
+        else:
+            u_sub = np.empty(S)
+            ends = [c[0] for c in changes[1:]] + [S]
+            for (j0, u), j1 in zip(changes, ends):
+                if j1 > j0:
+                    u_sub[j0:j1] = u
         v_sub = u_sub + self.disturbance
         Ap, Gb, cw, T = self._sub_powers()
         Mk, R = self._stuck_run_powers()
@@ -471,7 +474,9 @@ class Plant:
             K = S - j
             if self.stuck:
                 over = np.abs(R[:K] @ self.x + v_sub[j:]) > fr.breakaway  # |hold torque|
-                m = int(over.argmax()) if over.any() else K
+                m = int(over.argmax())
+                if not over[m]:
+                    m = K
                 if m:
                     self.x = Mk[m] @ self.x
                     j += m
@@ -484,7 +489,9 @@ class Plant:
                     v = v_sub[j:] - fr.coulomb * d
                     w = cw[1 : K + 1] @ self.x + T[:K, :K] @ v
                     bad = w * d <= 0.0 if fr.coulomb > 0.0 else w * d < 0.0
-                    m = int(bad.argmax()) if bad.any() else K
+                    m = int(bad.argmax())
+                    if not bad[m]:
+                        m = K
                     if m:
                         self.x = Ap[m] @ self.x + v[:m][::-1] @ Gb[:m]
                         j += m
@@ -539,12 +546,21 @@ class Plant:
             if self._series is None:
                 m = len(pw)
                 P = np.vstack(pw)  # (m n, n)
-                self._series = (m, P, (P @ self._B).reshape(m, -1))
+                k = np.arange(m, dtype=float)
+                fact = np.cumprod(np.concatenate(([1.0], k[1:])))  # k!
+                self._series = (
+                    m,
+                    P,
+                    (P @ self._B).reshape(m, -1),
+                    k,
+                    1.0 / fact,
+                    1.0 / (fact * (k + 1.0)),
+                )
         if not self._series:
             return None
-        m, P, PB = self._series
-        c = np.cumprod(np.concatenate(([1.0], h / np.arange(1, m))))  # h^k / k!
-        return c @ (P @ x).reshape(m, -1) + (u * h) * ((c / np.arange(1, m + 1)) @ PB)
+        m, P, PB, k, inv_f, inv_f1 = self._series
+        hk = h**k
+        return (hk * inv_f) @ (P @ x).reshape(m, -1) + (u * h) * ((hk * inv_f1) @ PB)
 
     def _hold_torque(self, x: np.ndarray, u_ext: float) -> float:
         """The friction torque that keeps the hub's acceleration at zero."""

@@ -227,7 +227,8 @@ def read_bag(path: str | Path, *, uniform: bool = False) -> tuple[Recording, dic
 def arm_configs(ident, controller: dict, plant: dict) -> tuple[dict, dict]:
     """fo_smc and plant_sim parameters for the identified arm: the given ones with the
     identified table model, the sliding surface chosen from the arm (``surface.mode: auto``),
-    the design and truth models of the identified modes; the observer's N, L kept (a warm start
+    the reference state with the modes' quasi-static deflection (``reference.feedforward``), the
+    design and truth models of the identified modes; the observer's N, L kept (a warm start
     for ``flexlink tune``)."""
     import math
 
@@ -237,6 +238,7 @@ def arm_configs(ident, controller: dict, plant: dict) -> tuple[dict, dict]:
     c.update({k: v for k, v in model.items() if k != "model.modes"})
     c["model.design_modes"] = min(int(c.get("model.design_modes", 2)), n)
     c["surface.mode"] = "auto"
+    c["reference.feedforward"] = "quasi_static"  # tracking on an arm that is not Table 1's
     c["verify.truth_modes"] = n
     p = dict(plant)
     p.update(model)

@@ -43,12 +43,7 @@ class Reference:
         if m == "regulation":
             return self.target, 0.0, 0.0
         if m == "tracking":
-            e = math.exp(-0.5 * t)
-            s, c = math.sin(t), math.cos(t)
-            th = e * s + 1.0 - e
-            dth = e * (c - 0.5 * s) + 0.5 * e
-            ddth = e * (-s - c + 0.25 * s) - 0.25 * e
-            return th, dth, ddth
+            return self.full(t)[:3]
         if m == "step":
             return (self.target if t >= self.step_time else self.initial), 0.0, 0.0
         # ramp
@@ -60,4 +55,23 @@ class Reference:
             self.initial + math.copysign(self.rate, span) * t,
             math.copysign(self.rate, span),
             0.0,
+        )
+
+    def full(self, t: float) -> tuple[float, float, float, float, float]:
+        """theta_d and its first four derivatives at t (the quasi-static feedforward of
+        ``reference.feedforward`` needs the third and fourth). The tracking reference
+        1 + exp(-t/2) (sin t - 1): its k-th derivative is exp(-t/2) g_k(t) with g_0 = sin t - 1
+        and g_{k+1} = g_k' - g_k / 2. Step and ramp: their derivatives between the corners
+        (zero beyond the rate)."""
+        if self.mode != "tracking":
+            th, d1, d2 = self(t)
+            return th, d1, d2, 0.0, 0.0
+        e = math.exp(-0.5 * t)
+        s, c = math.sin(t), math.cos(t)
+        return (
+            e * s + 1.0 - e,
+            e * (c - 0.5 * s) + 0.5 * e,
+            e * (-s - c + 0.25 * s) - 0.25 * e,
+            e * (1.375 * s - 0.25 * c + 0.125),
+            e * (1.5 * c - 0.4375 * s - 0.0625),
         )

@@ -341,6 +341,14 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
     ParamSpec("reference.step_time", 0.0, "Time of the step", "s", **bounds(0.0, 1e6)),
     ParamSpec("reference.rate", 0.5, "Ramp rate", "rad/s", **bounds(-100.0, 100.0)),
     ParamSpec(
+        "reference.feedforward",
+        "rigid",
+        "Reference state x_d: rigid (the paper's: the link straight on theta_d) | quasi_static "
+        "(with the modes' deflection under the torque J theta_d''; for tracking, docs/design.md)",
+        "",
+        choices=("rigid", "quasi_static"),
+    ),
+    ParamSpec(
         "joints.hub",
         "hub",
         "Joint name of the clamped (hub) angle theta_c in JointState",

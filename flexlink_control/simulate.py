@@ -56,6 +56,12 @@ class Trajectory:
         )
 
 
+def _full(reference) -> Callable[[float], tuple]:
+    """theta_d with its derivatives at t: Reference.full (four derivatives, for a quasi-static
+    feedforward), or a plain callable's (theta_d, theta_d', theta_d'')."""
+    return getattr(reference, "full", reference)
+
+
 def run_closed_loop(
     controller: FOSMC,
     plant,
@@ -74,11 +80,13 @@ def run_closed_loop(
     controller.reset()
     step = controller.step
     c1 = plant.ss.C[1]
+    full = _full(reference)
     for k in range(n):
         t = k * dt
         yc, yt = plant.measure()
-        th_d, dth_d, ddth_d = reference(t)
-        r = step(yc, yt, th_d, dth_d, ddth_d)
+        ref = full(t)
+        th_d = ref[0]
+        r = step(yc, yt, *ref)
         out["t"][k] = t
         out["theta"][k] = plant.x[0]
         out["theta_c"][k] = yc
@@ -143,7 +151,8 @@ def run_closed_loop_fast(
     um = plant.u_max  # the actuator's limit (Plant.saturate, inlined: one call per step costs 3 %)
     dist = plant.disturbance
     law = controller.law
-    refs = [reference(k * dt) for k in range(n)]
+    full = _full(reference)
+    refs = [full(k * dt) for k in range(n)]
     names = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
     cols = {k: [0.0] * n for k in names}
     th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = (cols[k] for k in names)
@@ -161,10 +170,9 @@ def run_closed_loop_fast(
         if k == 0:  # the controller's own start (least-deflection rest state)
             z[nx:m] = controller.initial_eta((yc, yt))
             de0, de1 = (o.D @ z[nx:m]).tolist()
-        th_d, dth_d, ddth_d = refs[k]
-        u, ua, sigma = law(
-            g00 * yc + g01 * yt + de0, g10 * yc + g11 * yt + de1, th_d, dth_d, ddth_d
-        )
+        ref = refs[k]
+        th_d = ref[0]
+        u, ua, sigma = law(g00 * yc + g01 * yt + de0, g10 * yc + g11 * yt + de1, *ref)
         up = um if ua > um else (-um if ua < -um else ua)
         th_l[k] = th
         yc_l[k] = yc
@@ -200,12 +208,16 @@ def _run_closed_loop_friction(
     (test_simulate.py)."""
     dt = plant.dt
     n = int(round(duration / dt)) + 1
-    C = np.ascontiguousarray(plant.ss.C[:2])
+    C = np.zeros((3, plant.nstates))  # theta_c, theta_t and theta from one product
+    C[:2] = plant.ss.C[:2]
+    C[2, 0] = 1.0
     M = controller._M
     H = controller._H
     controller.reset()
     w = controller._w  # [y; eta], the controller's own buffer (its state after the run)
     out = np.empty(w.size)
+    w_eta, out_eta, hu = w[2:], out[2:], np.empty(w.size - 2)
+    multiply, add = np.multiply, np.add
     noisy = plant.noisy
     noise = plant.noise_samples(n).tolist() if noisy else None
     quantize = plant.quantize if plant.quantization.any() else None
@@ -223,14 +235,15 @@ def _run_closed_loop_friction(
     seg_b = plant._segment(jd, S) if jd else None
     queue = plant._queue
     law = controller.law
-    refs = [reference(k * dt) for k in range(n)]
+    full = _full(reference)
+    refs = [full(k * dt) for k in range(n)]
     names = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
     cols = {k: [0.0] * n for k in names}
     th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = (cols[k] for k in names)
     dot = np.dot
     for k in range(n):
         x = plant.x
-        yc_t, yt_t = dot(C, x).tolist()
+        yc_t, yt_t, th = dot(C, x).tolist()
         yc, yt = yc_t, yt_t
         if noisy:
             yc += noise[k][0]
@@ -244,10 +257,12 @@ def _run_closed_loop_friction(
         w[1] = yt
         dot(M, w, out=out)
         g0, g1 = out[:2].tolist()
-        th_d, dth_d, ddth_d = refs[k]
-        u, ua, sigma = law(g0, g1, th_d, dth_d, ddth_d)
-        w[2:] = out[2:] + H * ua
-        th_l[k] = float(x[0])
+        ref = refs[k]
+        th_d = ref[0]
+        u, ua, sigma = law(g0, g1, *ref)
+        multiply(H, ua, out=hu)
+        add(out_eta, hu, out=w_eta)
+        th_l[k] = th
         yc_l[k] = yc
         yt_l[k] = yt
         tip_l[k] = yt_t

@@ -82,7 +82,7 @@ def test_a_plant_file_fragment_is_completed_with_defaults(tmp_path):
     "args, msg",
     [
         (["--samples", "0"], "--samples must be >= 1"),
-        (["--settle-by", "5"], "--settle-by must be in"),
+        (["--settle-by", "0"], "--settle-by must be positive"),
         (["--workers", "0"], "--workers must be >= 1"),
     ],
 )
@@ -90,3 +90,19 @@ def test_bad_arguments_one_line(tmp_path, args, msg):
     r = flexlink("robustness", *args, "--out", str(tmp_path))
     assert r.returncode == 2 and msg in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_default_pass_rule_follows_the_arm():
+    """PassRule.for_params: the later of 2.5 s and issue 11's bound 2 T_rigid + 2 T_1, in a run
+    1.5 s longer (at least 4 s). Table 1 (J 0.1687, omega_1 20.53 rad/s: bound 2.07 s) keeps the
+    2.5 s / 4 s rule; the payload arm (J 0.538 kg m^2, omega_1 6.31 rad/s: T_rigid 1.300 s,
+    T_1 0.996 s) gets 4.59 s / 6.09 s."""
+    from flexlink_control.loader import controller_params, plant_params
+    from flexlink_control.resources import config_path
+
+    r = PassRule.for_params(controller_params(None), plant_params(None))
+    assert (r.settle_by, r.duration) == (2.5, 4.0)
+    c = controller_params(config_path("payload_arm/fo_smc.yaml"))
+    r = PassRule.for_params(c, plant_params(config_path("payload_arm/plant_sim.yaml")))
+    assert r.settle_by == pytest.approx(4.59, abs=0.005) and r.duration == r.settle_by + 1.5
+    assert PassRule.for_params(c, {}, settle_by=3.0).settle_by == 3.0

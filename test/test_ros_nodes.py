@@ -24,7 +24,16 @@ PLANT = "flexlink_sim.node"
 CTRL = "flexlink_control.nodes.fo_smc"
 
 
-def test_lockstep_reproduces_offline(tmp_path):
+@pytest.mark.parametrize(
+    "ctrl_file, plant_file, scenario",
+    [
+        ("fo_smc.yaml", "plant_sim.yaml", None),
+        # the quasi-static feedforward (reference.feedforward) through the node: the reference's
+        # third and fourth derivatives reach the law as offline
+        ("physical/fo_smc.yaml", "physical/plant_sim.yaml", "tracking"),
+    ],
+)
+def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
     dom = new_domain_id()
     duration = 2.0
     probe = Probe(
@@ -38,7 +47,15 @@ def test_lockstep_reproduces_offline(tmp_path):
     stats = tmp_path / "stats.json"
     try:
         with processes(
-            ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"use_sim_time": "true"})),
+            (
+                "ctrl",
+                node_cmd(
+                    CTRL,
+                    CONFIG / ctrl_file,
+                    overrides={"use_sim_time": "true"}
+                    | ({"reference.mode": scenario} if scenario else {}),
+                ),
+            ),
             domain_id=dom,
             tmp=tmp_path,
         ) as procs:
@@ -50,7 +67,7 @@ def test_lockstep_reproduces_offline(tmp_path):
             procs["plant"] = Proc(
                 node_cmd(
                     PLANT,
-                    CONFIG / "plant_sim.yaml",
+                    CONFIG / plant_file,
                     overrides={
                         "timing": "lockstep",
                         "duration": duration,
@@ -77,7 +94,7 @@ def test_lockstep_reproduces_offline(tmp_path):
     st = json.loads(stats.read_text())
     assert st["measurements"] == n and st["commands"] == n and st["late_commands"] == 0
     # The same computation offline.
-    tr = Setup.from_files(CONFIG / "fo_smc.yaml", CONFIG / "plant_sim.yaml").run(duration)
+    tr = Setup.from_files(CONFIG / ctrl_file, CONFIG / plant_file, scenario=scenario).run(duration)
     gt = probe.msgs["gt"][:n]
     sig = probe.msgs["sig"][:n]
     ks = [round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) / 1e6) for m in gt]

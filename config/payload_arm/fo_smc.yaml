@@ -44,7 +44,8 @@ fo_smc:
       T: []
     verify: {truth_modes: 5, require_truth_stable: true, require_delay_stable: true, require_friction_stable: false}
     control: {u_max: 0.5, boundary_layer: 0.0, rate_limit: 0.0}
-    reference: {mode: regulation, target: 0.7853981633974483, initial: 0.0, step_time: 0.0, rate: 0.5}
+    reference: {mode: regulation, target: 0.7853981633974483, initial: 0.0, step_time: 0.0, rate: 0.5,
+      feedforward: quasi_static}  # the modes' deflection in x_d (tracking; docs/design.md)
     joints:
       hub: hub
       tip: tip

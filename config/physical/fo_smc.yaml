@@ -48,6 +48,7 @@ fo_smc:
     reference:
       mode: regulation         # regulation | tracking | step | ramp | topic
       target: 0.7853981633974483
+      feedforward: quasi_static  # x_d with the modes' deflection under J theta_d'' (tracking 2.33 s, not 8.06 s)
     joints:
       hub: hub
       tip: tip

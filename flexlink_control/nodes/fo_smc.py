@@ -331,7 +331,7 @@ class FoSmcNode(LifecycleNode):
         if self.reference is None:
             ref = self._ref
         else:
-            ref = self.reference((ns - self._t0_ns) * 1e-9)
+            ref = self.reference.full((ns - self._t0_ns) * 1e-9)
         was_tripped = loop.watchdog_tripped
         u, stepped = loop.on_measurement(self._now(), ns, pos[i], pos[j], ref)
         self._command(u)
