@@ -43,19 +43,33 @@ BASELINE_SAMPLES = 40
 TARGET_S = 60.0
 
 
-def _loops(c: dict, p: dict, n: int) -> tuple[float, float]:
-    """Seconds per sample on one core: object loop, Monte Carlo loop (the same drawn plants)."""
+def _substeps_only(plant):
+    """The plant as it was before issue 11's work: every period on its 20 sub-steps."""
+    plant._whole_period = lambda changes: False
+    plant._event_period = plant._substep_period
+    return plant
+
+
+def _loops(c: dict, p: dict, n: int) -> tuple[float, float, float]:
+    """Seconds per sample on one core over the same drawn plants: the object loop on a plant
+    taking every period on sub-steps (``n // 4`` plants), the object loop, the Monte Carlo
+    loop."""
     duration = mc.PassRule.for_params(c, p).duration
     mc._init(c, p)
     s = mc._WORKER["setup"]
     plants = mc.draw_plants(p, n, 0)
     out = []
-    for loop in (run_closed_loop, run_closed_loop_fast):
+    for loop, m, prep in (
+        (run_closed_loop, max(1, n // 4), _substeps_only),
+        (run_closed_loop, n, None),
+        (run_closed_loop_fast, n, None),
+    ):
         t0 = time.perf_counter()
-        for over in plants:
-            loop(s.controller, build_plant(dict(p, **over)), s.reference, duration)
-        out.append((time.perf_counter() - t0) / n)
-    return out[0], out[1]
+        for over in plants[:m]:
+            plant = build_plant(dict(p, **over))
+            loop(s.controller, prep(plant) if prep else plant, s.reference, duration)
+        out.append((time.perf_counter() - t0) / m)
+    return out[0], out[1], out[2]
 
 
 def main() -> int:
@@ -66,7 +80,7 @@ def main() -> int:
     for name, (cf, pf) in ARMS.items():
         c = controller_params(config_path(cf))
         p = plant_params(config_path(pf))
-        obj, fast = _loops(c, p, BASELINE_SAMPLES)
+        sub, obj, fast = _loops(c, p, BASELINE_SAMPLES)
         rep = mc.run_robustness(c, p, a.samples, seed=0, rule=mc.PassRule.for_params(c, p))
         row = {
             "arm": name,
@@ -78,14 +92,16 @@ def main() -> int:
             "pass_fraction": rep["pass_fraction"],
             "settle_by": rep["rule"]["settle_by"],
             "duration": rep["rule"]["duration"],
+            "substeps_only_s_per_sample": sub,
             "object_loop_s_per_sample": obj,
             "mc_loop_s_per_sample": fast,
         }
         rows.append(row)
         print(
             f"{name}: {a.samples} samples in {row['wall_s']:.1f} s ({rep['workers']} workers), "
-            f"pass {row['pass_fraction']:.1%}; per sample on one core: object loop {obj:.3f} s, "
-            f"Monte Carlo loop {fast:.3f} s ({obj / fast:.1f}x)",
+            f"pass {row['pass_fraction']:.1%}; per sample on one core: sub-steps only "
+            f"{sub:.3f} s, object loop {obj:.3f} s, Monte Carlo loop {fast:.3f} s "
+            f"({sub / fast:.1f}x)",
             flush=True,
         )
     save("robustness", {"rows": rows, "target_s": TARGET_S, "cpus": os.cpu_count()})
@@ -97,20 +113,24 @@ def main() -> int:
         f"baseline, measured in the same run: the first {BASELINE_SAMPLES} drawn plants on one "
         "core through the object loop the nodes run (`run_closed_loop`) and through the Monte "
         "Carlo's loop (`run_closed_loop_fast`: measurement, observer and the plant's ordinary "
-        "period inlined, friction events on the plant's event path).",
+        "period inlined, friction events on the plant's event path), and the first "
+        f"{BASELINE_SAMPLES // 4} through the object loop with every period on 20 sub-steps (the "
+        "plant before issue 11's work); the ratio is that over the Monte Carlo loop. Timing on "
+        "this shared 2-core machine varies by up to 2x between runs (docs/design.md lists the "
+        "runs of 2026-12-15); the ratios hold within a run.",
         "",
         "| arm | pass rule: within 1 mrad from | wall time | within 60 s | pass "
-        "| per sample, object loop "
-        "| per sample, Monte Carlo loop | ratio |",
-        "|---|---|---|---|---|---|---|---|",
+        "| per sample: sub-steps only | object loop | Monte Carlo loop | ratio |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['arm']} | {r['settle_by']:g} s of {r['duration']:g} | {r['wall_s']:.1f} s "
             f"| {'yes' if r['wall_s'] <= TARGET_S else 'no'} "
-            f"| {r['pass_fraction']:.1%} | {r['object_loop_s_per_sample'] * 1e3:.0f} ms | "
+            f"| {r['pass_fraction']:.1%} | {r['substeps_only_s_per_sample'] * 1e3:.0f} ms "
+            f"| {r['object_loop_s_per_sample'] * 1e3:.0f} ms | "
             f"{r['mc_loop_s_per_sample'] * 1e3:.0f} ms | "
-            f"{r['object_loop_s_per_sample'] / r['mc_loop_s_per_sample']:.1f}x |"
+            f"{r['substeps_only_s_per_sample'] / r['mc_loop_s_per_sample']:.1f}x |"
         )
     DOC.parent.mkdir(parents=True, exist_ok=True)
     DOC.write_text("\n".join(lines) + "\n")

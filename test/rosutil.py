@@ -17,6 +17,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config"
+FLEXLINK = [sys.executable, "-m", "flexlink_control.cli"]
 _ids = itertools.count()
 
 
@@ -89,6 +90,24 @@ def processes(*specs, domain_id: int, tmp: Path):
     finally:
         for p in procs.values():
             p.stop()
+
+
+def start_recorder(out: Path, env: dict, log: Path, *args: str, timeout: float = 60.0) -> "Proc":
+    """``flexlink record --out OUT ARGS``, returned once it records (its ready file exists);
+    stopped again if it exits or is not ready within ``timeout``."""
+    ready = Path(str(out) + ".ready")
+    rec = Proc(
+        [*FLEXLINK, "record", "--out", str(out), "--ready-file", str(ready), *args], env, log
+    )
+    t_end = time.monotonic() + timeout
+    try:
+        while not ready.exists():
+            assert rec.p.poll() is None and time.monotonic() < t_end, rec.output()
+            time.sleep(0.05)
+    except BaseException:
+        rec.stop(signal.SIGINT)
+        raise
+    return rec
 
 
 class Probe:

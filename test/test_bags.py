@@ -6,7 +6,6 @@ import json
 import re
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -16,10 +15,18 @@ pytestmark = pytest.mark.ros  # node processes (make test-fast leaves them out)
 
 pytest.importorskip("rclpy")
 
-from rosutil import CONFIG, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
+from rosutil import (  # noqa: E402
+    CONFIG,
+    FLEXLINK,
+    Proc,
+    new_domain_id,
+    node_cmd,
+    processes,
+    ros_env,
+    start_recorder,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
-FLEXLINK = [sys.executable, "-m", "flexlink_control.cli"]
 
 
 def flexlink(*args, env=None, timeout=300):
@@ -35,7 +42,6 @@ def _closed_loop_with_recorder(
     dom = new_domain_id()
     env = ros_env(dom)
     bag = tmp_path / "bag"
-    ready = tmp_path / "ready"
     stats = tmp_path / "stats.json"
     ctrl_over = (
         {"use_sim_time": "true"} if timing == "lockstep" else {}
@@ -48,29 +54,14 @@ def _closed_loop_with_recorder(
         domain_id=dom,
         tmp=tmp_path,
     ) as procs:
-        rec = Proc(
-            [
-                *FLEXLINK,
-                "record",
-                "--out",
-                str(bag),
-                "--storage",
-                storage,
-                "--ready-file",
-                str(ready),
-                "--wait-publishers",
-                "/fo_smc/signals",
-                "/effort_controller/commands",
-                "--json",
-            ],
+        rec = start_recorder(
+            bag,
             env,
             tmp_path / "record.log",
+            *("--storage", storage, "--json"),
+            *("--wait-publishers", "/fo_smc/signals", "/effort_controller/commands"),
         )
         try:
-            t_end = time.monotonic() + 60
-            while not ready.exists():
-                assert rec.p.poll() is None and time.monotonic() < t_end, rec.output()
-                time.sleep(0.05)
             plant = Proc(
                 node_cmd(
                     "flexlink_sim.node",
@@ -132,9 +123,8 @@ def test_record_counts_match_publishers_realtime(tmp_path):
         and m["timing"]["controller_steps"] == published["signals"]
     )
     assert m["timing"]["unanswered_measurements"] == n - published["signals"]
-    assert (
-        m["settling_time_1mrad"] < 4.0 and abs(m["final_tip_error"]) < 1e-3
-    )  # realtime: late commands vary
+    # realtime: late commands vary; metrics.json writes a never-settled run as "inf"
+    assert float(m["settling_time_1mrad"]) < 4.0 and abs(m["final_tip_error"]) < 1e-3, m
     assert (
         abs(m["timing"]["period_median_us"] - 1000.0) < 20.0
     )  # 1 kHz stamps (median: a stall of the VM is not a rate)

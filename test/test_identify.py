@@ -125,6 +125,7 @@ def test_csv_path_and_cli(nominal, tmp_path):
     assert frag["model.source"] == "table" and len(frag["model.zeta"]) == 3
     c = load_params_file(tmp_path / "arm" / "fo_smc.yaml", "fo_smc")
     assert c["surface.mode"] == "auto" and c["verify.truth_modes"] == 3
+    assert c["reference.feedforward"] == "quasi_static"
     assert load_params_file(tmp_path / "arm" / "plant_sim.yaml", "plant_sim")["model.modes"] == 3
 
 

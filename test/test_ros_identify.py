@@ -13,7 +13,6 @@ import json
 import math
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -26,9 +25,16 @@ pytest.importorskip("rclpy")
 from flexlink_control.model import PhysicalParams, compute_modes  # noqa: E402
 from flexlink_control.params import dump_params_file, load_params_file  # noqa: E402
 
-from rosutil import CONFIG, Proc, new_domain_id, node_cmd, ros_env  # noqa: E402
+from rosutil import (  # noqa: E402
+    CONFIG,
+    FLEXLINK,
+    Proc,
+    new_domain_id,
+    node_cmd,
+    ros_env,
+    start_recorder,
+)
 
-FLEXLINK = [sys.executable, "-m", "flexlink_control.cli"]
 ARM = dict(rho=0.8, length=0.9, EI=2.5, J0=0.01, m_p=0.05, J_p=0.0, zeta=0.02)
 PRACTICE = CONFIG / "practice_arm" / "plant_sim.yaml"
 EXCITE_S = 12.0  # test torque; 1 s hold before, 2 s after
@@ -49,7 +55,7 @@ def recorded(tmp_path_factory):
     """One excitation run recorded to a bag: (bag, excite log, plant log, tmp dir)."""
     tmp = tmp_path_factory.mktemp("identify")
     env = ros_env(new_domain_id())
-    bag, ready = tmp / "bag", tmp / "ready"
+    bag = tmp / "bag"
     total = 1.0 + EXCITE_S + 2.0
     ex = Proc(
         node_cmd(
@@ -60,19 +66,16 @@ def recorded(tmp_path_factory):
         env,
         tmp / "excite.log",
     )
-    rec = Proc(
-        [*FLEXLINK, "record", "--out", str(bag), "--ready-file", str(ready)]
-        + ["--wait-publishers", "/effort_controller/commands"]
-        + ["--topics", "/joint_states", "/effort_controller/commands"],
-        env,
-        tmp / "record.log",
-    )
     plant = None
+    rec = None
     try:
-        t_end = time.monotonic() + 60
-        while not ready.exists():
-            assert rec.p.poll() is None and time.monotonic() < t_end, rec.output()
-            time.sleep(0.05)
+        rec = start_recorder(
+            bag,
+            env,
+            tmp / "record.log",
+            *("--wait-publishers", "/effort_controller/commands"),
+            *("--topics", "/joint_states", "/effort_controller/commands"),
+        )
         plant = Proc(
             node_cmd(
                 "flexlink_sim.node",
@@ -92,7 +95,8 @@ def recorded(tmp_path_factory):
         assert ex.wait(30) == 0, ex.output()  # the excite node ends by itself
         time.sleep(1.0)
     finally:
-        rec.stop(signal.SIGINT)
+        if rec is not None:
+            rec.stop(signal.SIGINT)
         ex.stop()
         if plant is not None:
             plant.stop()
