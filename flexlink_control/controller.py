@@ -12,9 +12,10 @@ Per sample k, with measurement ``y_k = [theta_c, theta_t]`` and reference
 
 with ``x_d = [theta_d, 0.., theta_d', 0..]`` (the paper's), or with ``reference.feedforward:
 quasi_static`` the modes' quasi-static deflection under the rigid feedforward torque added
-(:func:`~flexlink_control.assembly.reference_gains`).  ``sgn`` may be replaced by the
-boundary layer ``sat(sigma/phi)``.  The observer always receives the torque
-that was actually applied.
+(:func:`~flexlink_control.assembly.reference_gains`; the deflection of the modes beyond the
+design model is then taken off ``y_k``, :func:`~flexlink_control.assembly.measurement_offsets`).
+``sgn`` may be replaced by the boundary layer ``sat(sigma/phi)``.  The observer always receives
+the torque that was actually applied.
 
 The per-sample path allocates no arrays: one 2-D dot product into a preallocated buffer,
 scalar arithmetic, and the small :class:`StepResult` record it returns (a few Python floats;
@@ -82,6 +83,7 @@ class FOSMC:
         rate_limit: float = math.inf,
         x0_map: np.ndarray | None = None,
         reference_gains: tuple[float, float, float, float] | None = None,
+        measurement_offsets: tuple[float, float] = (0.0, 0.0),
     ) -> None:
         if observer.dt is None:
             raise ConfigError("FOSMC runs a discrete-time observer; this one is continuous-time")
@@ -119,6 +121,12 @@ class FOSMC:
         self.reference_gains = tuple(float(v) for v in r)
         self._g_acc, self._g_jerk = self.reference_gains[2:]
         self._higher = bool(self._g_acc or self._g_jerk)
+        # (theta_c, theta_t) per unit theta_d'' that the modes beyond the design model add
+        # statically (reference.feedforward: quasi_static), taken off the measurement before the
+        # observer sees it
+        self.measurement_offsets = tuple(float(v) for v in measurement_offsets)
+        self._off_c, self._off_t = self.measurement_offsets
+        self._offsets = bool(self._off_c or self._off_t)
         if self._higher:
             self._g_pos, self._g_vel = self.reference_gains[:2]
         self._inv_gb = 1.0 / GB
@@ -200,6 +208,9 @@ class FOSMC:
         d4theta_d: float = 0.0,
     ) -> StepResult:
         """One control step; returns torque and signals.  Initialises on first call."""
+        if self._offsets:
+            theta_c -= self._off_c * ddtheta_d
+            theta_t -= self._off_t * ddtheta_d
         if not self.initialised:
             self.reset((theta_c, theta_t))
         w = self._w

@@ -344,7 +344,8 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         "reference.feedforward",
         "rigid",
         "Reference state x_d: rigid (the paper's: the link straight on theta_d) | quasi_static "
-        "(with the modes' deflection under the torque J theta_d''; for tracking, docs/design.md)",
+        "(with the modes' deflection under the torque J theta_d'', the truth modes' taken off "
+        "the measurement; for tracking, docs/design.md)",
         "",
         choices=("rigid", "quasi_static"),
     ),

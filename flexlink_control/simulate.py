@@ -151,6 +151,8 @@ def run_closed_loop_fast(
     um = plant.u_max  # the actuator's limit (Plant.saturate, inlined: one call per step costs 3 %)
     dist = plant.disturbance
     law = controller.law
+    offsets = controller._offsets
+    off_c, off_t = controller.measurement_offsets
     full = _full(reference)
     refs = [full(k * dt) for k in range(n)]
     names = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
@@ -167,16 +169,19 @@ def run_closed_loop_fast(
         if quantize is not None:
             yc = quantize(yc, 0)
             yt = quantize(yt, 1)
+        ref = refs[k]
+        th_d = ref[0]
+        yc_l[k] = yc
+        yt_l[k] = yt
+        if offsets:  # what the controller takes off the measurement (FOSMC.step)
+            yc -= off_c * ref[2]
+            yt -= off_t * ref[2]
         if k == 0:  # the controller's own start (least-deflection rest state)
             z[nx:m] = controller.initial_eta((yc, yt))
             de0, de1 = (o.D @ z[nx:m]).tolist()
-        ref = refs[k]
-        th_d = ref[0]
         u, ua, sigma = law(g00 * yc + g01 * yt + de0, g10 * yc + g11 * yt + de1, *ref)
         up = um if ua > um else (-um if ua < -um else ua)
         th_l[k] = th
-        yc_l[k] = yc
-        yt_l[k] = yt
         tip_l[k] = yt_t
         thd_l[k] = th_d
         sg_l[k] = sigma
@@ -235,6 +240,8 @@ def _run_closed_loop_friction(
     seg_b = plant._segment(jd, S) if jd else None
     queue = plant._queue
     law = controller.law
+    offsets = controller._offsets
+    off_c, off_t = controller.measurement_offsets
     full = _full(reference)
     refs = [full(k * dt) for k in range(n)]
     names = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
@@ -251,20 +258,23 @@ def _run_closed_loop_friction(
         if quantize is not None:
             yc = quantize(yc, 0)
             yt = quantize(yt, 1)
+        ref = refs[k]
+        th_d = ref[0]
+        yc_l[k] = yc
+        yt_l[k] = yt
+        if offsets:  # what the controller takes off the measurement (FOSMC.step)
+            yc -= off_c * ref[2]
+            yt -= off_t * ref[2]
         if k == 0:
             controller.reset((yc, yt))  # the least-deflection rest state, in w[2:]
         w[0] = yc
         w[1] = yt
         dot(M, w, out=out)
         g0, g1 = out[:2].tolist()
-        ref = refs[k]
-        th_d = ref[0]
         u, ua, sigma = law(g0, g1, *ref)
         multiply(H, ua, out=hu)
         add(out_eta, hu, out=w_eta)
         th_l[k] = th
-        yc_l[k] = yc
-        yt_l[k] = yt
         tip_l[k] = yt_t
         thd_l[k] = th_d
         sg_l[k] = sigma

@@ -69,12 +69,12 @@ def test_regulation_unchanged_by_the_feedforward():
 @pytest.mark.parametrize(
     "ctrl, plant, rigid, quasi",
     [
-        # measured 2026-12-15: 1.303 / 1.168 s (Table 1), 8.061 / 2.332 s (physical preset),
-        # 8.791 / 2.987 s (payload arm), 1.774 / 0.474 s (stiff arm)
-        ("fo_smc.yaml", "plant_sim.yaml", 1.303, 1.168),
-        ("physical/fo_smc.yaml", "physical/plant_sim.yaml", 8.061, 2.332),
-        ("payload_arm/fo_smc.yaml", "payload_arm/plant_sim.yaml", 8.791, 2.987),
-        ("stiff_arm/fo_smc.yaml", "stiff_arm/plant_sim.yaml", 1.774, 0.474),
+        # measured 2026-12-15: 1.303 / 1.162 s (Table 1), 8.061 / 1.143 s (physical preset),
+        # 8.791 / 2.999 s (payload arm), 1.774 / 0.468 s (stiff arm)
+        ("fo_smc.yaml", "plant_sim.yaml", 1.303, 1.162),
+        ("physical/fo_smc.yaml", "physical/plant_sim.yaml", 8.061, 1.143),
+        ("payload_arm/fo_smc.yaml", "payload_arm/plant_sim.yaml", 8.791, 2.999),
+        ("stiff_arm/fo_smc.yaml", "stiff_arm/plant_sim.yaml", 1.774, 0.468),
     ],
 )
 def test_tracking_settles_sooner_with_the_quasi_static_reference(ctrl, plant, rigid, quasi):
@@ -86,3 +86,30 @@ def test_tracking_settles_sooner_with_the_quasi_static_reference(ctrl, plant, ri
     assert ts["rigid"] == pytest.approx(rigid, abs=0.01)
     assert ts["quasi_static"] == pytest.approx(quasi, abs=0.01)
     assert ts["quasi_static"] < ts["rigid"]
+
+
+def test_measurement_offsets_of_the_modes_beyond_the_design_model():
+    """With quasi_static the controller takes the static deflection of the modes it knows beyond
+    the design model (verify.truth_modes) off the measurement while the reference accelerates;
+    with the observer estimating a disturbance, leaving them in costs the physical preset's
+    tracking 2.332 s instead of 1.143 s. Zero for rigid and when no mode lies beyond. With them,
+    FO-SMC tracks within 0.02 s of the full-state SMC on the same reference (1.130 s)."""
+    from flexlink_control.assembly import measurement_offsets
+    from flexlink_control.compare import run_law
+    from flexlink_control.config import ControllerConfig
+    from flexlink_control.loader import plant_params
+
+    c = controller_params(config_path("physical/fo_smc.yaml"))
+    oc, ot = measurement_offsets(ControllerConfig.coerce(c))
+    assert oc > 0.0 and ot != 0.0  # hub: phi_i'(0)^2 J / omega_i^2 > 0 for modes 3..5
+    assert measurement_offsets(
+        ControllerConfig.coerce(dict(c, **{"reference.feedforward": "rigid"}))
+    ) == (0.0, 0.0)
+    assert measurement_offsets(ControllerConfig.coerce(dict(c, **{"verify.truth_modes": 2}))) == (
+        0.0,
+        0.0,
+    )
+    p = plant_params(config_path("physical/plant_sim.yaml"))
+    fo = run_law("fo_smc", c, p, "tracking")["settling_time_1mrad"]
+    fs = run_law("smc_full_state", c, p, "tracking")["settling_time_1mrad"]
+    assert fo == pytest.approx(1.143, abs=0.01) and abs(fo - fs) < 0.02, (fo, fs)

@@ -31,6 +31,9 @@ def _pair(mode, plant_over=None, ctrl_over=None):
             {"control.boundary_layer": 0.01},
         ),
         ("regulation", {"u_max": 0.3}, {"control.rate_limit": 0.2}),
+        # the quasi-static reference state with its measurement offsets (FOSMC.step)
+        ("tracking", {}, {"reference.feedforward": "quasi_static"}),
+        ("tracking", {"friction.coulomb": 0.004}, {"reference.feedforward": "quasi_static"}),
         # the friction/delay loop (_run_closed_loop_friction)
         ("regulation", {"delay": 0.4}, {}),
         ("regulation", {"delay": 1.0, "noise_std": [1e-5, 1e-5], "seed": 2}, {}),
