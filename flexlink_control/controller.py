@@ -119,7 +119,7 @@ class FOSMC:
         # third derivatives too.
         r = (self._g_pos, self._g_vel, 0.0, 0.0) if reference_gains is None else reference_gains
         self.reference_gains = tuple(float(v) for v in r)
-        self._g_acc, self._g_jerk = self.reference_gains[2:]
+        self._g_pos, self._g_vel, self._g_acc, self._g_jerk = self.reference_gains
         self._higher = bool(self._g_acc or self._g_jerk)
         # (theta_c, theta_t) per unit theta_d'' that the modes beyond the design model add
         # statically (reference.feedforward: quasi_static), taken off the measurement before the
@@ -127,8 +127,6 @@ class FOSMC:
         self.measurement_offsets = tuple(float(v) for v in measurement_offsets)
         self._off_c, self._off_t = self.measurement_offsets
         self._offsets = bool(self._off_c or self._off_t)
-        if self._higher:
-            self._g_pos, self._g_vel = self.reference_gains[:2]
         self._inv_gb = 1.0 / GB
         self._k1 = surface.k1
         self._k2_gb = surface.k2 / GB

@@ -365,6 +365,18 @@ class Plant:
         self.k += 1
         return True
 
+    def _sub_torques(self, changes: list[tuple[int, float]]) -> np.ndarray:
+        """The command acting in each sub-step of the period, from ``changes``."""
+        S = self.substeps
+        if len(changes) == 1:
+            return np.full(S, changes[0][1])
+        u_sub = np.empty(S)
+        ends = [c[0] for c in changes[1:]] + [S]
+        for (j0, u), j1 in zip(changes, ends):
+            if j1 > j0:
+                u_sub[j0:j1] = u
+        return u_sub
+
     def _stuck_run_powers(self) -> tuple[np.ndarray, np.ndarray]:
         """(M^k for k = 0..S, R) with M the stuck hub's sub-step and R[k] = cvA M^k / cvB, so
         that the hold torque k sub-steps on is -(R[k] x) - u_ext (built once)."""
@@ -387,13 +399,8 @@ class Plant:
         torque stays within the breakaway torque at every sub-step, checked at once (vectorised);
         otherwise nothing changes and the sub-stepped path takes the period."""
         Mk, R = self._stuck_run_powers()
-        S = self.substeps
-        MS = Mk[S]
-        u_sub = np.empty(S)
-        ends = [c[0] for c in changes[1:]] + [S]
-        for (j0, u), j1 in zip(changes, ends):
-            if j1 > j0:
-                u_sub[j0:j1] = u
+        MS = Mk[self.substeps]
+        u_sub = self._sub_torques(changes)
         hold = -(R @ self.x) - (u_sub + self.disturbance)
         if np.max(np.abs(hold)) > self.friction.breakaway:
             return False
@@ -457,14 +464,7 @@ class Plant:
         (:meth:`_substep`)."""
         S, hs = self.substeps, self.dt / self.substeps
         t0 = self.k * self.dt
-        if len(changes) == 1:
-            u_sub = np.full(S, changes[0][1])
-        else:
-            u_sub = np.empty(S)
-            ends = [c[0] for c in changes[1:]] + [S]
-            for (j0, u), j1 in zip(changes, ends):
-                if j1 > j0:
-                    u_sub[j0:j1] = u
+        u_sub = self._sub_torques(changes)
         v_sub = u_sub + self.disturbance
         Ap, Gb, cw, T = self._sub_powers()
         Mk, R = self._stuck_run_powers()

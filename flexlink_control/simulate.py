@@ -111,8 +111,9 @@ def run_closed_loop_fast(
     Q = [[0, 0, Bd], [L, H]]; the outputs are one product ``R s``.  The scalar
     law is :meth:`FOSMC.law`, shared with the controller.  For sweeps and
     benchmarks; it agrees with :func:`run_closed_loop` to rounding (test_simulate.py).
-    A plant that needs sub-steps (Coulomb friction, a delay) or has a sinusoidal disturbance
-    runs in :func:`run_closed_loop` instead.
+    A plant that needs sub-steps (Coulomb friction, a delay) runs in
+    :func:`_run_closed_loop_friction`, one with a sinusoidal disturbance in
+    :func:`run_closed_loop`.
     """
     if plant.disturbance_amplitude:
         return run_closed_loop(controller, plant, reference, duration)
@@ -145,19 +146,13 @@ def run_closed_loop_fast(
     z[:nx] = plant.x
     controller.reset()
     r = np.empty(5)
-    noisy = plant.noisy
-    noise = plant.noise_samples(n).tolist() if noisy else None
-    quantize = plant.quantize if plant.quantization.any() else None
+    noisy, noise, quantize, refs, cols = _loop_io(plant, reference, n)
     um = plant.u_max  # the actuator's limit (Plant.saturate, inlined: one call per step costs 3 %)
     dist = plant.disturbance
     law = controller.law
     offsets = controller._offsets
     off_c, off_t = controller.measurement_offsets
-    full = _full(reference)
-    refs = [full(k * dt) for k in range(n)]
-    names = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
-    cols = {k: [0.0] * n for k in names}
-    th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = (cols[k] for k in names)
+    th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = cols.values()
     dot = np.dot
     for k in range(n):
         dot(R, z, out=r)
@@ -197,8 +192,27 @@ def run_closed_loop_fast(
             z2[:nx] += Bd * (up + dist - ua)
         z, z2 = z2, z
     plant.load_state(z[:nx], n)
-    t = np.arange(n) * dt
-    return Trajectory(t=t, **{k: np.asarray(val) for k, val in cols.items()})
+    return _trajectory(cols, n, dt)
+
+
+#: The columns the fused loops fill, in the order they unpack them.
+_LOOP_COLUMNS = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
+
+
+def _loop_io(plant, reference, n: int):
+    """What both fused loops read and fill: (noisy, the noise pairs as measure() would draw
+    them, the quantiser or None, the reference with its derivatives at every sample, the output
+    columns as lists of ``n``)."""
+    noisy = plant.noisy
+    noise = plant.noise_samples(n).tolist() if noisy else None
+    quantize = plant.quantize if plant.quantization.any() else None
+    full = _full(reference)
+    refs = [full(k * plant.dt) for k in range(n)]
+    return noisy, noise, quantize, refs, {k: [0.0] * n for k in _LOOP_COLUMNS}
+
+
+def _trajectory(cols: dict, n: int, dt: float) -> Trajectory:
+    return Trajectory(t=np.arange(n) * dt, **{k: np.asarray(v) for k, v in cols.items()})
 
 
 def _run_closed_loop_friction(
@@ -223,9 +237,7 @@ def _run_closed_loop_friction(
     out = np.empty(w.size)
     w_eta, out_eta, hu = w[2:], out[2:], np.empty(w.size - 2)
     multiply, add = np.multiply, np.add
-    noisy = plant.noisy
-    noise = plant.noise_samples(n).tolist() if noisy else None
-    quantize = plant.quantize if plant.quantization.any() else None
+    noisy, noise, quantize, refs, cols = _loop_io(plant, reference, n)
     saturate = plant.saturate
     dist = plant.disturbance
     fr = plant.friction
@@ -242,11 +254,7 @@ def _run_closed_loop_friction(
     law = controller.law
     offsets = controller._offsets
     off_c, off_t = controller.measurement_offsets
-    full = _full(reference)
-    refs = [full(k * dt) for k in range(n)]
-    names = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
-    cols = {k: [0.0] * n for k in names}
-    th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = (cols[k] for k in names)
+    th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = cols.values()
     dot = np.dot
     for k in range(n):
         x = plant.x
@@ -309,8 +317,7 @@ def _run_closed_loop_friction(
         changes = [(0, u_old), (jd, u_new)] if changed else [(0, u_old)]
         if not (plant.stuck and plant._stuck_period(changes)):
             plant._event_period(changes)
-    t = np.arange(n) * dt
-    return Trajectory(t=t, **{k: np.asarray(val) for k, val in cols.items()})
+    return _trajectory(cols, n, dt)
 
 
 def settling_time(t: np.ndarray, err: np.ndarray, tol: float) -> float:

@@ -215,12 +215,12 @@ def tune_observer(
     def build(z: np.ndarray) -> FunctionalObserver:
         return observer_from_free(Ad, Bd, dm.C, F, *codec.decode(z), dt)
 
-    lowest = [math.inf]
+    lowest = math.inf  # over every evaluation, for the heartbeat
 
     def cost(z: np.ndarray) -> float:
+        nonlocal lowest
         f = _cost(z)
-        if f < lowest[0]:
-            lowest[0] = f
+        lowest = min(lowest, f)
         return f
 
     def _cost(z: np.ndarray) -> float:
@@ -256,13 +256,14 @@ def tune_observer(
     deadline = t0 + time_budget
 
     restart = 0
-    beat = [t0]
+    beat = t0
 
     def stop_at_deadline(*_):
+        nonlocal beat
         now = time.perf_counter()
-        if heartbeat is not None and now - beat[0] >= heartbeat_every:
-            beat[0] = now
-            heartbeat(restart, now - t0, lowest[0], evals)
+        if heartbeat is not None and now - beat >= heartbeat_every:
+            beat = now
+            heartbeat(restart, now - t0, lowest, evals)
         if now > deadline:
             raise StopIteration  # scipy ends the search and returns its best point so far
 
