@@ -173,6 +173,18 @@ def cmd_tune(a: argparse.Namespace) -> int:
             flush=True,
         )
 
+    # a requirement the result is verified on is in the cost by default: without it the search
+    # can end on a design the verification then refuses (seen: an arm whose own start passed)
+    friction_weight = a.friction_weight
+    if friction_weight is None:
+        friction_weight = 50.0 if cfg.verify.require_friction_stable else 0.0
+        if friction_weight and not a.quiet:
+            print(
+                "friction weight 50 in the cost (verify.require_friction_stable is set)",
+                file=sys.stderr,
+                flush=True,
+            )
+
     start = None
     if not a.no_warm_start:
         # The first restart starts from the config's N and L (what the shipped designs were
@@ -204,7 +216,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
         progress=progress,
         offset_max=a.max_disturbance_offset,
         w_noise=a.noise_weight,
-        w_friction=a.friction_weight,
+        w_friction=friction_weight,
         disturbance=dist,
         time_budget=a.time_budget,
         heartbeat=None if a.quiet else heartbeat,
@@ -462,9 +474,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--friction-weight",
         type=float,
-        default=0.0,
+        default=None,
         help="weight of the instability with viscous hub damping (the hunting Coulomb friction "
-        "causes) in the cost (docs/design.md)",
+        "causes) in the cost (default: 50 when the config sets verify.require_friction_stable, "
+        "else 0; docs/design.md)",
     )
     p.add_argument(
         "--start-from-config",

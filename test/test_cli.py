@@ -203,6 +203,19 @@ def test_tune_keeps_its_time_budget_and_refuses_what_fails(tmp_path):
     assert time.monotonic() - t0 < 60 and not out.exists()
 
 
+def test_tune_puts_a_required_friction_check_into_its_cost(tmp_path):
+    # A config that requires friction stability is tuned with the friction term by default
+    # (without it the search ended, on an arm whose own start passed, on a design the final
+    # verification refused); an explicit --friction-weight wins.
+    cfg = str(ROOT / "config" / "physical" / "fo_smc.yaml")
+    r = flexlink("tune", cfg, "--time-budget", "2", "--out", str(tmp_path / "a.yaml"))
+    assert "friction weight 50 in the cost" in r.stderr, r.stderr
+    r = flexlink(
+        "tune", cfg, "--time-budget", "2", "--friction-weight", "0", "--out", str(tmp_path / "b")
+    )
+    assert "friction weight" not in r.stderr, r.stderr
+
+
 @pytest.mark.parametrize(
     "args, msg",
     [(["--restarts", "0"], "--restarts must be >= 1"), (["--time-budget", "0"], "--time-budget")],
