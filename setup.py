@@ -1,25 +1,31 @@
 """flexlink_control: an ament_python package that also installs with pip."""
 
-from glob import glob
+from pathlib import Path
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 package_name = "flexlink_control"
+
+
+def _config_files() -> list[tuple[str, list[str]]]:
+    """Every YAML file under config/, installed to share/<package>/config/ with its folder."""
+    out: dict[str, list[str]] = {}
+    for f in sorted(Path("config").rglob("*.yaml")):
+        out.setdefault(str(Path("share", package_name, f.parent)), []).append(str(f))
+    return sorted(out.items())
+
 
 setup(
     name=package_name,
     version="0.1.0",
-    packages=["flexlink_control", "flexlink_control.nodes", "flexlink_sim"],
+    # Found, not listed: a subpackage missing from a hand-written list is left out of every
+    # non-editable install (colcon build without --symlink-install, pip install .).
+    packages=find_packages(include=["flexlink_control", "flexlink_control.*", "flexlink_sim"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
-        ("share/" + package_name + "/config/physical", sorted(glob("config/physical/*.yaml"))),
     ]
-    + [
-        ("share/" + package_name + "/config/" + arm, sorted(glob("config/" + arm + "/*.yaml")))
-        for arm in ("practice_arm", "payload_arm", "stiff_arm")
-    ],
+    + _config_files(),
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="flexlink_control developers",
