@@ -47,6 +47,7 @@ from .design import (
 )
 from .errors import ConfigError, DesignError
 from .model import StateSpace, state_space
+from .monitor import ConsistencyMonitor, MonitorConfig
 from .reference import Reference
 from .validation import check_matrix
 
@@ -57,6 +58,7 @@ __all__ = [
     "build_design",
     "build_controller",
     "build_reference",
+    "build_monitor",
 ]
 
 
@@ -453,3 +455,13 @@ def build_reference(cfg: ControllerConfig | Mapping) -> Reference:
         step_time=r.step_time,
         rate=r.rate,
     )
+
+
+def build_monitor(cfg: ControllerConfig | Mapping, monitor: MonitorConfig) -> ConsistencyMonitor:
+    """The consistency monitor of a controller config: its Kalman filter runs on the richest
+    model the config knows (the truth model's modes, ``verify.truth_modes``, when that is more
+    than the design model's), so that modes the law ignores are not read as a disturbance."""
+    cfg = ControllerConfig.coerce(cfg)
+    n = max(cfg.design_modes, cfg.verify.truth_modes)
+    model = state_space(cfg.model.modal(n), n)
+    return ConsistencyMonitor(model, cfg.dt, cfg.control.u_max, monitor)

@@ -17,6 +17,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .model import ModalData, PhysicalParams, compute_modes, modal_from_table
+from .monitor import MonitorConfig
 from .params import merge_defaults, strip_node_params
 from .safety import SafetyConfig
 from .schema import FO_SMC_NODE_PARAMS, FO_SMC_PARAMS, PLANT_NODE_PARAMS, PLANT_PARAMS
@@ -357,10 +358,16 @@ class RtConfig:
     gc: str
     priority: int
     cpus: tuple[int, ...]
+    lock_memory: bool = False
 
     @classmethod
     def from_params(cls, p: Mapping) -> "RtConfig":
-        return cls(p["rt.gc"], p["rt.priority"], tuple(int(c) for c in p["rt.cpus"] if c >= 0))
+        return cls(
+            p["rt.gc"],
+            p["rt.priority"],
+            tuple(int(c) for c in p["rt.cpus"] if c >= 0),
+            p.get("rt.lock_memory", False),
+        )
 
 
 def safety_config(p: Mapping, dt: float) -> SafetyConfig:
@@ -379,4 +386,21 @@ def safety_config(p: Mapping, dt: float) -> SafetyConfig:
         max_jump=p["safety.max_jump"],
         tip_limits=(lo, hi),
         hub_limits=(hlo, hhi),
+    )
+
+
+def monitor_config(p: Mapping) -> MonitorConfig | None:
+    """``monitor.*`` of a controller node as a :class:`~flexlink_control.monitor.MonitorConfig`
+    (None when ``monitor.enabled`` is false)."""
+    if not p["monitor.enabled"]:
+        return None
+    return MonitorConfig(
+        disturbance_limit=p["monitor.disturbance_limit"],
+        response_time=p["monitor.response_time"],
+        residual_limit=p["monitor.residual_limit"],
+        window=p["monitor.window"],
+        arm_after=p["monitor.arm_after"],
+        noise_std=p["monitor.noise_std"],
+        speed_factor=p["monitor.speed_factor"],
+        error_margin=p["monitor.error_margin"],
     )

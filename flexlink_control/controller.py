@@ -49,6 +49,8 @@ class StepResult:
 class FOSMC:
     """Discrete functional-observer based sliding mode controller.
 
+    :meth:`step` takes the driver's reported torque (``effort``) to correct the observer.
+
     Parameters
     ----------
     observer : FunctionalObserver
@@ -85,6 +87,7 @@ class FOSMC:
         reference_gains: tuple[float, float, float, float] | None = None,
         measurement_offsets: tuple[float, float] = (0.0, 0.0),
     ) -> None:
+        self.accepts_effort = True
         if observer.dt is None:
             raise ConfigError("FOSMC runs a discrete-time observer; this one is continuous-time")
         if not u_max > 0.0:
@@ -136,6 +139,7 @@ class FOSMC:
         self._rate_limited = math.isfinite(self.rate_limit)
         self._x0_map = np.zeros((v, p)) if x0_map is None else np.asarray(x0_map, dtype=float)
         self._u_prev = 0.0
+        self._fed = 0.0  # the torque the observer was last fed
         self.initialised = False
 
     # ------------------------------------------------------------------
@@ -155,6 +159,7 @@ class FOSMC:
         if y is not None:
             self._w[p:] = self.initial_eta(y)
         self._u_prev = 0.0
+        self._fed = 0.0
         self.initialised = y is not None
 
     def law(
@@ -204,8 +209,19 @@ class FOSMC:
         ddtheta_d: float = 0.0,
         d3theta_d: float = 0.0,
         d4theta_d: float = 0.0,
+        effort: float | None = None,
     ) -> StepResult:
-        """One control step; returns torque and signals.  Initialises on first call."""
+        """One control step; returns torque and signals.  Initialises on first call.
+
+        ``effort``: the torque that actually acted over the period that ended at this
+        measurement, as the driver reports it (``JointState.effort``). The observer's last
+        update assumed the command it was given; the difference (a command that came late, was
+        lost or clamped) is corrected exactly, since the update is linear in the torque:
+        ``eta_k += H (effort - u_fed)``.
+        """
+        if effort is not None and self.initialised:
+            np.multiply(self._H, effort - self._fed, out=self._hu)
+            np.add(self._w_eta, self._hu, out=self._w_eta)
         if self._offsets:
             theta_c -= self._off_c * ddtheta_d
             theta_t -= self._off_t * ddtheta_d
@@ -221,4 +237,5 @@ class FOSMC:
         # eta_{k+1} = N eta + L y + H u_applied
         np.multiply(self._H, ua, out=self._hu)
         np.add(self._out_eta, self._hu, out=self._w_eta)
+        self._fed = ua
         return StepResult(u=u, u_applied=ua, sigma=sigma, g0=g0, g1=g1)

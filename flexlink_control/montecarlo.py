@@ -19,8 +19,10 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from .assembly import build_monitor
 from .config import PlantConfig
 from .loader import Setup, build_plant
+from .monitor import MonitorConfig
 from .params import merge_defaults, strip_node_params
 from .schema import PLANT_NODE_PARAMS, PLANT_PARAMS
 from .simulate import run_closed_loop_fast, settling_time
@@ -132,8 +134,11 @@ _WORKER: dict = {}
 
 
 def _init(controller_params: dict, plant_params: dict) -> None:
-    _WORKER["setup"] = Setup.from_params(controller_params, plant_params, scenario="regulation")
+    s = Setup.from_params(controller_params, plant_params, scenario="regulation")
+    _WORKER["setup"] = s
     _WORKER["plant"] = plant_params
+    _WORKER["monitor"] = build_monitor(s.config, MonitorConfig())
+    _WORKER["move"] = s.reference.envelope()
 
 
 def _run_one(job: tuple[int, dict, PassRule]) -> dict:
@@ -145,8 +150,16 @@ def _run_one(job: tuple[int, dict, PassRule]) -> dict:
     finite = bool(np.all(np.isfinite(err)) and np.all(np.isfinite(tr.u)))
     ts = settling_time(tr.t, err, rule.tol) if finite else math.inf
     late = tr.t >= rule.settle_by
+    # the node's consistency monitor, replayed on the loop: it must not trip on a healthy plant
+    mon = _WORKER["monitor"]
+    lo, hi, vmax = _WORKER["move"]
+    y0 = float(tr.theta_t[0])
+    mon.reset((tr.theta_c[0], y0), distance=max(abs(hi - y0), abs(lo - y0)), reference_speed=vmax)
+    peak, trip = mon.replay(tr.theta_c, tr.theta_t, tr.u, tr.theta_d) if finite else (math.inf, 0)
     return {
         "index": i,
+        "monitor_peak": float(peak),
+        "monitor_trip_time": None if trip is None else float(tr.t[trip]),
         "passed": finite and ts <= rule.settle_by,
         "settling_time": ts,
         "final_tip_error": float(err[-1]) if finite else math.nan,
@@ -191,6 +204,8 @@ def run_robustness(
         "pass_rule": rule.text(),
         "rule": {"tol": rule.tol, "settle_by": rule.settle_by, "duration": rule.duration},
         "pass_fraction": len(passed) / samples if samples else math.nan,
+        "monitor_trips": sum(r["monitor_trip_time"] is not None for r in results),
+        "monitor_peak": max((r["monitor_peak"] for r in results), default=0.0),
         "settling_time_percentiles_s": {
             str(q): _finite(float(np.percentile(ts, q, method="nearest"))) for q in (50, 90, 99)
         },

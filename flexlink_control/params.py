@@ -10,7 +10,9 @@ flat ``{dotted.name: value}`` dict, exactly what rclpy would declare.
 
 from __future__ import annotations
 
+import difflib
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,7 +29,10 @@ __all__ = [
     "flatten",
     "load_params_file",
     "merge_defaults",
+    "params_file_sections",
+    "section_matches",
     "strip_node_params",
+    "unknown_parameter",
 ]
 
 
@@ -172,6 +177,45 @@ def dump_params_file(params: dict, node_name: str) -> str:
     )
 
 
+def unknown_parameter(name: str, known) -> ConfigError:
+    """The error for a parameter name no schema knows, with the closest known name.
+
+    The one wording of this refusal: the offline tools (:func:`merge_defaults`) and the nodes
+    (start-up and set-parameters at run time) all use it.
+    """
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
+    hint = f" (did you mean {close[0]}?)" if close else ""
+    return ConfigError(f"unknown parameter {name!r}{hint}")
+
+
+def _section_pattern(key: str) -> re.Pattern:
+    """rcl's node-name wildcards: ``*`` one name token, ``**`` any number of tokens."""
+    key = key if key.startswith("/") else "/" + key
+    out = ""
+    for tok in key.strip("/").split("/"):
+        if tok == "**":
+            out += "(/[^/]+)*"
+        else:
+            out += "/" + re.escape(tok).replace(r"\*", "[^/]+")
+    return re.compile(out + "$")
+
+
+def section_matches(key: str, fully_qualified_name: str) -> bool:
+    """Whether the section ``key`` of a parameters file applies to the node
+    ``fully_qualified_name`` (``/ns/name``), as rcl matches it (``/**``, ``/*/name``, ``name``)."""
+    return bool(_section_pattern(str(key)).match(fully_qualified_name))
+
+
+def params_file_sections(path: str | Path) -> list[str]:
+    """The node sections of a ROS 2 parameters file (its top-level keys)."""
+    p = Path(path)
+    try:
+        doc = yaml.safe_load(p.read_text())
+    except (OSError, yaml.YAMLError):
+        return []  # rcl reports an unreadable file itself, before the node exists
+    return [str(k) for k in doc] if isinstance(doc, dict) else []
+
+
 def merge_defaults(schema: list[ParamSpec], given: dict, *, strict: bool = True) -> dict:
     """Schema defaults overridden by ``given``; unknown names and wrong types are errors."""
     specs = {s.name: s for s in schema}
@@ -179,7 +223,7 @@ def merge_defaults(schema: list[ParamSpec], given: dict, *, strict: bool = True)
     for name, value in given.items():
         if name not in specs:
             if strict:
-                raise ConfigError(f"unknown parameter {name!r}")
+                raise unknown_parameter(name, specs)
             continue
         out[name] = _coerce(specs[name], value)
     return out

@@ -75,3 +75,14 @@ class Reference:
             e * (1.375 * s - 0.25 * c + 0.125),
             e * (1.5 * c - 0.4375 * s - 0.0625),
         )
+
+    def envelope(self, horizon: float = 20.0, dt: float = 0.001) -> tuple[float, float, float]:
+        """(lowest, highest, fastest |theta_d'|) of the reference over ``horizon`` seconds: the
+        move it asks for (the consistency monitor's runaway limits)."""
+        n = int(round(horizon / dt)) + 1
+        lo = hi = self(0.0)[0]
+        vmax = 0.0
+        for k in range(0, n, 10):
+            th, v, _ = self(k * dt)
+            lo, hi, vmax = min(lo, th), max(hi, th), max(vmax, abs(v))
+        return lo, hi, vmax

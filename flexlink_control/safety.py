@@ -11,26 +11,32 @@ sample by sample, what may be commanded:
   command the safe torque; when measurements return after more than
   ``reinit_after`` seconds the observer is re-initialised from the first one
   (the rest state), after a shorter gap it simply continues;
-* position limits on the tip and hub angles latch a safe stop (the safe
-  torque) until :meth:`clear_stop`;
+* position limits on the tip and hub angles (measured, and as the consistency monitor predicts
+  them) latch a controlled stop until :meth:`clear_stop`: with a
+  :class:`~flexlink_control.monitor.ConsistencyMonitor`, the hub is braked within u_max until
+  the arm is at rest, then the safe torque is commanded (without one, the safe torque at once);
+* the monitor's own trips latch the same stop: a source that does not answer the commands
+  (braked on the model, open loop, since its measurements are not to be trusted) and a runaway
+  (braked on the measurements); so does :meth:`fault` (a second source while running);
 * a non-finite torque is never returned: the safe torque is, and the
   observer is re-initialised.
 
 :class:`SourceLock` decides which publisher of the measurement topic is *the*
-sensor: the first one whose messages carry the hub or tip joint. Messages of
-other publishers without those joints (other drivers' joints on a shared
-/joint_states) are ignored; those with them are refused as a foreign source.
-When the locked source has been silent for ``silence`` (fo_smc:
-``safety.source_timeout``) and another source speaks, the lock moves to it (a
-restarted driver gets a new identity).
+sensor, and does not guess: with a named driver node only that node's publisher; with none, only
+a publisher that is the one possible source in the graph (other drivers' joints on a shared
+/joint_states are ignored). A second source while locked is a fault (a controlled stop); a
+silent source's lock moves only to a publisher of the named node, or to the only sender left.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 
 from .controller import FOSMC, StepResult
+from .errors import ConfigError
+from .monitor import Brake, ConsistencyMonitor
 
 __all__ = ["SafetyConfig", "SafeLoop", "SourceLock", "REJECT_REASONS"]
 
@@ -61,6 +67,10 @@ class Counters:
     watchdog_trips: int = 0
     non_finite_torque: int = 0
     limit_stops: int = 0
+    monitor_trips: int = 0
+    faults: int = 0
+    effort_mismatches: int = 0  # the reported torque differed from the command the law assumed
+    max_effort_mismatch: float = 0.0  # N m
     reinitialisations: int = 0
     resumed_without_reinit: int = 0
 
@@ -68,9 +78,28 @@ class Counters:
 class SafeLoop:
     """The control law with its guards; times are seconds on a monotonic clock."""
 
-    def __init__(self, controller: FOSMC, config: SafetyConfig = SafetyConfig()) -> None:
+    def __init__(
+        self,
+        controller: FOSMC,
+        config: SafetyConfig = SafetyConfig(),
+        monitor: ConsistencyMonitor | None = None,
+        move: tuple[float, float, float] | None = None,
+    ) -> None:
+        """``move``: the reference's (lowest angle, highest angle [rad], largest speed [rad/s])
+        (:meth:`~flexlink_control.reference.Reference.envelope`) for the monitor's runaway
+        limits; None when the reference is not known in advance (a topic)."""
         self.controller = controller
         self.config = config
+        self.monitor = monitor
+        self.move = move
+        self.brake = Brake(monitor, config.safe_torque) if monitor is not None else None
+        #: None: not known yet whether the driver reports its torque; False: it does, and has not
+        #: yet shown that it applies the commands; True: the monitor may judge
+        self._confirmed: bool | None = None
+        self._matched = 0
+        self._pushing = 0
+        self.confirm_timeout = 2.0  # s of commanding a torque
+        self._command_before = 0.0
         self.count = Counters()
         self.last_stamp: int | None = None  # ns
         self.last_y: tuple[float, float] | None = None
@@ -104,9 +133,19 @@ class SafeLoop:
         self.conflict_time = now
 
     def on_measurement(
-        self, now: float, stamp_ns: int, yc: float, yt: float, ref: tuple[float, float, float]
+        self,
+        now: float,
+        stamp_ns: int,
+        yc: float,
+        yt: float,
+        ref: tuple[float, float, float],
+        effort: float | None = None,
     ) -> tuple[float, bool]:
-        """Returns (torque to command, whether the controller stepped)."""
+        """Returns (torque to command, whether the controller stepped).
+
+        ``effort``: the torque the driver reports for the period that ended at this measurement
+        (None or non-finite: not reported); a law that accepts it corrects its observer with it.
+        """
         self._now = now
         if not (math.isfinite(yc) and math.isfinite(yt)):
             return self.reject("non_finite"), False
@@ -132,30 +171,160 @@ class SafeLoop:
                 or now - self.last_valid_time_before > self.config.reinit_after
             ):
                 self.controller.reset((yc, yt))
+                self._confirmed = None  # perhaps another driver: it must show it again
+                self._reset_monitor(yc, yt)
                 self.count.reinitialisations += 1
             else:
                 # A short gap (a stalled process, a hiccup): the observer's state is still close;
                 # restarting it from rest would kick a moving arm.
                 self.count.resumed_without_reinit += 1
+        mon = self.monitor
+        if mon is not None and (not mon.initialised or not self.controller.initialised):
+            self._reset_monitor(yc, yt)
+        if effort is not None and not math.isfinite(effort):
+            effort = None
+        if self.stopped is not None:
+            return self._stopping(yc, yt), False
+        judge = mon is not None and self._commands_confirmed(effort, now, yc, yt)
+        if self.stopped is not None:  # the driver never applied the commands
+            return self.last_command, False
         lo, hi = self.config.tip_limits
         hlo, hhi = self.config.hub_limits
-        if self.stopped is None and not (lo <= yt <= hi and hlo <= yc <= hhi):
-            self.stopped = f"position limit: theta_t = {yt:.4g} rad, theta_c = {yc:.4g} rad"
+        if not (lo <= yt <= hi and hlo <= yc <= hhi):
             self.count.limit_stops += 1
-        if self.stopped is not None:
-            self.last_command = self.config.safe_torque
-            return self.last_command, False
-        r = self.controller.step(yc, yt, *ref)
+            reason = f"position limit: theta_t = {yt:.4g} rad, theta_c = {yc:.4g} rad"
+            return self._stop(reason, open_loop=False, yc=yc, yt=yt), False
+        if mon is not None:
+            ec, et = mon.y_hat()
+            if not (lo <= et <= hi and hlo <= ec <= hhi):
+                self.count.limit_stops += 1
+                reason = (
+                    f"position limit (estimate): theta_t = {et:.4g} rad, theta_c = {ec:.4g} rad"
+                )
+                return self._stop(reason, open_loop=False, yc=yc, yt=yt), False
+            verdict = mon.check(yt, ref[0] if self.move is not None else None) if judge else None
+            if verdict is not None:
+                self.count.monitor_trips += 1
+                return self._stop(
+                    verdict.message, open_loop=verdict.kind == "no_response", yc=yc, yt=yt
+                ), False
+        if effort is not None and self.controller.initialised:
+            mm = abs(effort - self.last_command)
+            if mm > 1e-9:
+                self.count.effort_mismatches += 1
+                if mm > self.count.max_effort_mismatch:
+                    self.count.max_effort_mismatch = mm
+        if effort is not None and getattr(self.controller, "accepts_effort", False):
+            r = self.controller.step(yc, yt, *ref, effort=effort)
+        else:
+            r = self.controller.step(yc, yt, *ref)
         self.last_result = r
         self.count.steps += 1
         if not math.isfinite(r.u_applied):
             self.count.non_finite_torque += 1
             self.controller.reset((yc, yt))
+            self._reset_monitor(yc, yt)
             self.count.reinitialisations += 1
             self.last_command = self.config.safe_torque
             return self.last_command, True
+        self._command_before = self.last_command
         self.last_command = r.u_applied
+        if mon is not None:
+            mon.feed(yc, yt, r.u_applied)
         return self.last_command, True
+
+    def _commands_confirmed(self, effort, now: float, yc: float, yt: float) -> bool:
+        """Whether the monitor may judge: the driver applies the commands.
+
+        A driver that reports its torque (``effort``) must first show that it follows the
+        commands (20 samples in a row within 5 % of u_max of one of the last two commands, with
+        a command beyond that tolerance): a restarted driver whose command subscription is still
+        being matched by the middleware applies nothing for a while, and the monitor would read
+        that as an arm that does not answer. At confirmation the monitor restarts from the
+        measurement. A driver that never follows the commands within ``confirm_timeout`` while
+        the law commands a torque is a fault. A driver that reports no torque is trusted from the
+        start (the monitor's ``arm_after`` still applies).
+        """
+        if self._confirmed:
+            return True
+        if effort is None:
+            if self._confirmed is None:
+                self._confirmed = True
+            return bool(self._confirmed)
+        self._confirmed = False
+        u1, u2 = self.last_command, self._command_before
+        tol = 0.05 * self.controller.u_max
+        if abs(u1) > tol:
+            self._pushing += 1
+            if min(u1, u2) - tol <= effort <= max(u1, u2) + tol:
+                self._matched += 1
+            else:
+                self._matched = 0
+        if self._matched >= 20:
+            self._confirmed = True
+            self._reset_monitor(yc, yt)
+            return True
+        if self._pushing * self.monitor.dt > self.confirm_timeout:
+            self.count.faults += 1
+            self._stop(
+                f"the driver does not apply the commands: it reports {effort:+.3g} N m while "
+                f"{u1:+.3g} N m was commanded, for {self.confirm_timeout:g} s of commanding",
+                open_loop=True,
+            )
+        return False
+
+    # ------------------------------------------------------------------ the controlled stop
+    def _reset_monitor(self, yc: float, yt: float) -> None:
+        mon = self.monitor
+        if mon is None:
+            return
+        if not self._confirmed:
+            self._matched = self._pushing = 0
+        if self.move is None:
+            lo, hi = self.config.tip_limits
+            mon.reset((yc, yt), distance=min(hi - lo, 2 * math.pi))
+        else:
+            lo, hi, speed = self.move
+            mon.reset((yc, yt), distance=max(abs(hi - yt), abs(lo - yt)), reference_speed=speed)
+
+    def _stop(self, reason: str, *, open_loop: bool, yc=None, yt=None) -> float:
+        """Latch a controlled stop; returns the first command of it."""
+        self.stopped = reason
+        if self.brake is None:
+            self.last_command = self.config.safe_torque
+            return self.last_command
+        self.brake.start(open_loop=open_loop)
+        return self._stopping(yc, yt)
+
+    def _stopping(self, yc, yt) -> float:
+        """The command while a stop is latched: the brake's (fed the measurement unless it
+        brakes open loop), then the safe torque."""
+        b = self.brake
+        if b is None or not b.active:
+            self.last_command = self.config.safe_torque
+            return self.last_command
+        u = b.command(self.controller.u_max)
+        if not b.open_loop and yc is not None:
+            self.monitor.feed(yc, yt, u)
+        self.last_command = u
+        return u
+
+    def fault(self, reason: str) -> float:
+        """A fault outside the measurements' values (a second source while running): the
+        controlled stop on the model alone. Returns the first command of it."""
+        if self.stopped is not None:
+            return self.last_command
+        self.count.faults += 1
+        if self.monitor is None or not self.monitor.initialised:
+            self.stopped = reason
+            self.last_command = self.config.safe_torque
+            return self.last_command
+        return self._stop(reason, open_loop=True)
+
+    @property
+    def braking(self) -> bool:
+        """Whether a controlled stop is still braking (not yet at rest)."""
+        return self.brake is not None and self.brake.active and not self.brake.at_rest
 
     def check_watchdog(self, now: float) -> bool:
         """True when the watchdog has (just or already) tripped: the command is the safe torque."""
@@ -183,10 +352,22 @@ class SafeLoop:
         self.stopped = None
         self.controller.reset(None)
         self.last_y = None
+        if self.brake is not None:
+            self.brake.active = False
+        if self.monitor is not None:
+            self.monitor.initialised = False
+        self._confirmed = None
 
     def status(self, now: float) -> tuple[int, str]:
         """(level, message) in diagnostic_msgs terms: 0 OK, 1 WARN, 2 ERROR."""
         if self.stopped is not None:
+            if self.braking:
+                return 2, f"controlled stop: {self.stopped}; braking"
+            if self.brake is not None and self.brake.active:
+                return 2, (
+                    f"controlled stop: {self.stopped}; at rest, commanding "
+                    f"{self.config.safe_torque} N m"
+                )
             return 2, f"safe stop: {self.stopped}"
         if self.now_conflicted(now):
             return 2, f"measurement conflict: {self.conflict}"
@@ -204,41 +385,180 @@ class SafeLoop:
         return 0, "running"
 
 
-class SourceLock:
-    """Which publisher of the measurement topic is the sensor (see the module docstring).
+_NODE_NAME = re.compile(r"/?([A-Za-z_][A-Za-z0-9_]*/)*[A-Za-z_][A-Za-z0-9_]*")
 
-    ``silence`` is the time [s] after which a silent locked source may be replaced
-    (fo_smc: ``safety.source_timeout``). Sources are compared by an opaque identity (the
-    publisher GID); ``None`` means "unknown" and is treated as one source.
+
+class SourceLock:
+    """Which publisher of the measurement topic is the arm's sensor (module docstring).
+
+    Parameters
+    ----------
+    silence : float
+        After this long [s] without a message a locked source counts as silent
+        (fo_smc: ``safety.source_timeout``).
+    source_node : str
+        The node whose publisher the lock may go to (``name`` or ``/namespace/name``;
+        fo_smc: ``measurement.source_node``); empty for none named.
+    listen : float
+        With none named, how long [s, wall clock] to listen for other senders before the first
+        lock (fo_smc: ``measurement.listen_time``; default ``silence``).
+
+    Sources are compared by an opaque identity (the publisher GID; ``None`` means "unknown"
+    and is treated as one source). :meth:`set_publishers` gives the graph: every publisher of
+    the topic by identity, with its node's fully qualified name.
+
+    With a named node the lock goes to a publisher of that node only, and moves only to
+    another publisher of it after the locked one fell silent (a restarted driver); other
+    nodes' messages with the joints are ignored (and reported). With none named, the first
+    lock needs the sender to be the only publisher of the topic that may carry the joints
+    (publishers seen sending other joints only do not count): a stale simulator and the real
+    driver side by side are refused until one is gone or named. Once locked, another sender
+    of the joints is a fault, unless the locked one has been silent and the new one is the
+    only sender heard since.
     """
 
     ACCEPT, IGNORE, FOREIGN = "accept", "ignore", "foreign"
+    #: before a first lock with no node named: listening for ``silence`` seconds (wall clock)
+    #: for other senders of the joints, which the graph may not show yet
+    LISTEN = "listen"
+    #: refused before a lock: several possible sources, or a sender not yet in the graph
+    AMBIGUOUS, WAIT = "ambiguous", "wait"
+    #: another node's joints while the named node is locked: ignored, reported
+    OTHER_NODE = "other_node"
 
-    def __init__(self, silence: float) -> None:
+    def __init__(self, silence: float, source_node: str = "", listen: float | None = None) -> None:
         self.silence = silence
+        self.listen = silence if listen is None else listen
+        self.source_node = source_node.strip()
+        if self.source_node and not _NODE_NAME.fullmatch(self.source_node):
+            raise ConfigError(
+                f"measurement.source_node {source_node!r} is not a node name (name or "
+                "/namespace/name: letters, digits, underscores)"
+            )
+        self.publishers: dict = {}
+        self._names: dict = {}  # every publisher's node as the graph last named it
+        self.others: set = set()  # publishers seen sending other joints only
+        self.heard: dict = {}  # identity -> last time it sent the joints
         self.source: bytes | None = None
         self.locked = False
         self.last_heard = -math.inf
         self.moves = 0
+        self.message = ""
+        self._listen_from: float | None = None
 
-    def classify(self, source: bytes | None, carries_joints: bool, now: float) -> str:
-        """ACCEPT (process it), IGNORE (drop silently) or FOREIGN (refuse and count)."""
+    def set_publishers(self, publishers: dict) -> None:
+        """The graph: ``{identity: '/namespace/name'}`` of every publisher of the topic (None for
+        a publisher whose node the middleware has not named yet)."""
+        self.publishers = dict(publishers)
+        self._names.update({g: n for g, n in publishers.items() if n})
+
+    def node_of(self, source) -> str:
+        """The node of a publisher, as the graph names it (or named it while it was there)."""
+        return (
+            self.publishers.get(source) or self._names.get(source) or ("a node not yet identified")
+        )
+
+    def matches(self, fqn: str | None) -> bool:
+        """Whether the node ``fqn`` (``/ns/name``) is the named source node."""
+        if fqn is None:
+            return False
+        want = self.source_node
+        return fqn == want if want.startswith("/") else fqn.rsplit("/", 1)[-1] == want
+
+    def candidates(self) -> list:
+        return [g for g in self.publishers if g not in self.others]
+
+    def classify(
+        self, source: bytes | None, carries_joints: bool, now: float, wall: float | None = None
+    ) -> str:
+        """One message's verdict; :attr:`message` says why for the refusals. ``now`` is the
+        node's clock, ``wall`` a monotonic wall clock (default ``now``; they differ on
+        simulated time, which stands still while a lockstep peer waits for an answer)."""
+        wall = now if wall is None else wall
         if self.locked and source == self.source:
             self.last_heard = now
             return self.ACCEPT
         if not carries_joints:
+            if source not in self.heard:
+                self.others.add(source)
             return self.IGNORE
+        self.others.discard(source)
+        self.heard[source] = now
+        if self.source_node:
+            return self._named(source, now)
         if not self.locked:
-            self.source, self.locked, self.last_heard = source, True, now
-            return self.ACCEPT
+            # The graph is eventually consistent: a publisher's data can flow before the graph
+            # names it. So the first lock also needs a while of listening with no other sender
+            # of the joints heard, whatever the graph says.
+            if self._listen_from is None:
+                self._listen_from = wall
+            if wall - self._listen_from < self.listen:
+                self.message = "listening for other sources before the first lock"
+                return self.LISTEN
+            other = [g for g, t in self.heard.items() if g != source and now - t <= self.silence]
+            if other:
+                names = sorted({self.node_of(g) for g in other} | {self.node_of(source)})
+                self.message = (
+                    f"{len(other) + 1} sources send the joints on /joint_states ("
+                    + ", ".join(names)
+                    + "): refusing to guess; stop the stale one or name the arm's driver with "
+                    "measurement.source_node"
+                )
+                return self.AMBIGUOUS
+            cands = self.candidates()
+            if source not in self.publishers and source is not None:
+                self.message = f"publisher {short_id(source)} is not in the graph yet"
+                return self.WAIT
+            if source is None or cands == [source]:
+                return self._lock(source, now)
+            names = sorted(self.node_of(g) for g in cands)
+            self.message = (
+                f"{len(cands)} publishers of /joint_states may send the joints ("
+                + ", ".join(names)
+                + "): refusing to guess; stop the stale one or name the arm's driver with "
+                "measurement.source_node"
+            )
+            return self.AMBIGUOUS
         if now - self.last_heard > self.silence:
-            self.source, self.last_heard = source, now
-            self.moves += 1
-            return self.ACCEPT
+            recent = [g for g, t in self.heard.items() if now - t <= self.silence]
+            if recent == [source]:
+                self.moves += 1
+                return self._lock(source, now)
+        self.message = (
+            f"a second source of the joints: {self.node_of(source)} (publisher "
+            f"{short_id(source)}) beside {self.node_of(self.source)} (publisher "
+            f"{short_id(self.source)})"
+        )
         return self.FOREIGN
+
+    def _named(self, source, now: float) -> str:
+        fqn = self.publishers.get(source)
+        if fqn is None:
+            self.message = f"publisher {short_id(source)} is not in the graph yet"
+            # while the named node's publisher drives the arm, a sender not yet identified is
+            # ignored; before, nothing is driven until it is identified
+            return self.OTHER_NODE if self.locked else self.WAIT
+        if not self.matches(fqn):
+            self.message = (
+                f"{fqn} sends the joints on /joint_states; ignored (the arm's driver is "
+                f"{self.source_node})"
+            )
+            return self.OTHER_NODE
+        if not self.locked or now - self.last_heard > self.silence:
+            if self.locked:
+                self.moves += 1
+            return self._lock(source, now)
+        self.message = f"two publishers of {fqn} send the joints at once"
+        return self.FOREIGN
+
+    def _lock(self, source, now: float) -> str:
+        self.source, self.locked, self.last_heard = source, True, now
+        return self.ACCEPT
 
     def reset(self) -> None:
         self.source, self.locked, self.last_heard = None, False, -math.inf
+        self.heard.clear()
+        self._listen_from = None
 
 
 def short_id(source: bytes | None) -> str:

@@ -523,11 +523,21 @@ RT_PARAMS = [
     ),
     ParamSpec(
         "rt.priority",
-        0,
-        "SCHED_FIFO priority for the process (0: normal scheduling; needs CAP_SYS_NICE)",
+        50,
+        "SCHED_FIFO priority for the process (0: normal scheduling). Needs the privilege (an "
+        "rtprio limit for the user's group, or CAP_SYS_NICE); without it the node warns once "
+        "and runs with normal scheduling",
         "",
         True,
         **bounds(0, 99),
+    ),
+    ParamSpec(
+        "rt.lock_memory",
+        True,
+        "Lock the process's memory (mlockall), so that the loop never waits for a page; "
+        "needs a memlock limit or CAP_IPC_LOCK, else one warning",
+        "",
+        True,
     ),
     ParamSpec(
         "rt.cpus",
@@ -618,6 +628,111 @@ FO_SMC_NODE_PARAMS = [
         True,
         **ANGLE,
         length=2,
+    ),
+    ParamSpec(
+        "measurement.source_node",
+        "plant_sim",
+        "The node whose /joint_states are the arm's (its name, or /namespace/name): plant_sim, "
+        "or on hardware your driver (for example joint_state_broadcaster); the source lock goes "
+        "only to its publisher and never elsewhere. Empty: no name; refuse to command while "
+        "more than one node may send the joints, and stop when a second source appears while "
+        "running",
+        "",
+        True,
+    ),
+    ParamSpec(
+        "measurement.listen_time",
+        1.0,
+        "With no source node named: listen this long before the first lock for other senders "
+        "of the joints (the graph can name a publisher later than its data arrives); nothing is "
+        "commanded meanwhile",
+        "s",
+        True,
+        **bounds(0.0, 60.0),
+    ),
+    ParamSpec(
+        "measurement.use_effort",
+        True,
+        "Correct the observer with the hub torque the driver reports for the past period "
+        "(JointState.effort, when present and finite): a late, lost or clamped command then "
+        "does not corrupt the estimate (plant_sim and ros2_control effort state interfaces "
+        "report it)",
+        "",
+        True,
+    ),
+    ParamSpec(
+        "monitor.enabled",
+        True,
+        "Run the consistency monitor (does the arm answer the commands?) and brake to rest on "
+        "a fault, a position limit or a runaway (false: the safe torque at once, no monitor)",
+        "",
+        True,
+    ),
+    ParamSpec(
+        "monitor.disturbance_limit",
+        0.0,
+        "Stop when the monitor's estimated input disturbance exceeds this (0: 0.8 u_max)",
+        "N m",
+        True,
+        **bounds(0.0, 1e4),
+    ),
+    ParamSpec(
+        "monitor.response_time",
+        0.03,
+        "Time for the monitor's disturbance estimate to reach 63 % of a step",
+        "s",
+        True,
+        **bounds(0.001, 10.0),
+    ),
+    ParamSpec(
+        "monitor.residual_limit",
+        0.025,
+        "Stop when the monitor's rigid angle leaves its open-loop prediction from the commands "
+        "by more than this within one window",
+        "rad",
+        True,
+        **bounds(0.0, 10.0, lo_open=True),
+    ),
+    ParamSpec(
+        "monitor.window",
+        0.05,
+        "Window of the open-loop prediction",
+        "s",
+        True,
+        **bounds(0.001, 10.0),
+    ),
+    ParamSpec(
+        "monitor.arm_after",
+        0.1,
+        "The monitor's trip rules wait this long after a (re)start while its filter converges",
+        "s",
+        True,
+        **bounds(0.0, 10.0),
+    ),
+    ParamSpec(
+        "monitor.noise_std",
+        1e-4,
+        "Measurement noise the monitor's filter assumes",
+        "rad",
+        True,
+        **bounds(0.0, 1.0, lo_open=True),
+    ),
+    ParamSpec(
+        "monitor.speed_factor",
+        2.0,
+        "Runaway: stop when the rigid body moves faster than this times the speed the move "
+        "needs (a bang-bang move over its distance, plus the reference's speed)",
+        "",
+        True,
+        **bounds(1.0, 1000.0),
+    ),
+    ParamSpec(
+        "monitor.error_margin",
+        0.3,
+        "Runaway: stop when the tip error exceeds the move's distance by this",
+        "rad",
+        True,
+        **bounds(0.0, 1000.0, lo_open=True),
     ),
     *RT_PARAMS,
     ParamSpec(

@@ -66,7 +66,8 @@ from flexlink_control.schema import PLANT_NODE_PARAMS as NODE_PARAMS  # noqa: E4
 
 class PlantSimNode(Node):
     def __init__(self, **kwargs) -> None:
-        super().__init__("plant_sim", **kwargs)
+        # undeclared names reach the schema check (refused there, with a suggestion)
+        super().__init__("plant_sim", allow_undeclared_parameters=True, **kwargs)
         self.params = declare_schema(self, PLANT_PARAMS + NODE_PARAMS)
         self.plant = build_plant(self.params)  # node-only parameters are set aside there
         self.timing = self.params["timing"]
@@ -315,15 +316,14 @@ class PlantSimNode(Node):
         timeout = self.params["lockstep_timeout"]
         self.publish_measurement()
         while rclpy.ok(context=self.context):
-            t_wait = time.monotonic()
-            resent = False
+            t_wait = t_sent = time.monotonic()
             while not self.answered and rclpy.ok(context=self.context):
                 executor.spin_once(timeout_sec=0.05)
-                if not self.answered and time.monotonic() - t_wait > 0.5 and not resent:
-                    self.js_pub.publish(
-                        self._js
-                    )  # same stamp: the controller answers without stepping
-                    resent = True
+                if not self.answered and time.monotonic() - t_sent > 0.5:
+                    # same stamp: a controller that stepped on it answers without stepping; one
+                    # that did not answer yet (it listens for other sources first) takes it now
+                    self.js_pub.publish(self._js)
+                    t_sent = time.monotonic()
                 if time.monotonic() - t_wait > timeout:
                     raise FlexlinkError(
                         f"lockstep: no command answered measurement {self.k} within {timeout} s"
@@ -391,7 +391,7 @@ def main(args=None) -> int:
             return fatal("plant_sim", f"refusing to start: {exc}")
         ex.add_node(node)
         code = 0
-        apply_realtime(node)
+        apply_realtime(node, wall_clock=node.timing == "realtime")
         try:
             if node.timing == "realtime":
                 node.run_realtime(ex)

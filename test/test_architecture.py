@@ -36,6 +36,7 @@ LAYERS = {
     "flexlink_control.design.analysis": CORE,
     "flexlink_control.controller": CORE,
     "flexlink_control.safety": CORE,
+    "flexlink_control.monitor": CORE,
     "flexlink_control.reference": CORE,
     "flexlink_control.config": CORE,
     "flexlink_control.assembly": CORE,

@@ -9,7 +9,12 @@ from pathlib import Path
 import pytest
 
 from flexlink_control.params import load_params_file, merge_defaults
-from flexlink_control.schema import FO_SMC_PARAMS, PLANT_PARAMS
+from flexlink_control.schema import (
+    FO_SMC_NODE_PARAMS,
+    FO_SMC_PARAMS,
+    PLANT_NODE_PARAMS,
+    PLANT_PARAMS,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -22,7 +27,13 @@ def test_readme_parameter_tables_up_to_date():
     assert param_docs.render(text) == text, "run: python scripts/param_docs.py --write"
 
 
-@pytest.mark.parametrize("node, schema", [("fo_smc", FO_SMC_PARAMS), ("plant_sim", PLANT_PARAMS)])
+@pytest.mark.parametrize(
+    "node, schema",
+    [
+        ("fo_smc", FO_SMC_PARAMS + FO_SMC_NODE_PARAMS),
+        ("plant_sim", PLANT_PARAMS + PLANT_NODE_PARAMS),
+    ],
+)
 def test_shipped_config_equals_schema_defaults(node, schema):
     given = load_params_file(ROOT / "config" / f"{node}.yaml", node)
     merged = merge_defaults(schema, given)  # unknown names or wrong types raise

@@ -79,7 +79,13 @@ def test_every_number_has_a_range_and_every_string_a_rule():
         if s.kind in ("double", "int", "double_array"):
             assert s.lo is not None and s.hi is not None, f"{s.name} has no range"
         # files and the reference topic may be '' (none); plant_sim checks the topic's name itself
-        optional = ("stats_file", "latency_file", "beam_reference_topic")
+        # and the source node may be '' (none named; SourceLock checks a name's form)
+        optional = (
+            "stats_file",
+            "latency_file",
+            "beam_reference_topic",
+            "measurement.source_node",
+        )
         if s.kind == "string" and s.name not in optional:
             assert s.choices or s.nonempty, f"{s.name} has neither choices nor a non-empty rule"
 

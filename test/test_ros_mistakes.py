@@ -15,6 +15,7 @@ pytestmark = pytest.mark.ros  # node processes (make test-fast leaves them out)
 
 rclpy = pytest.importorskip("rclpy")
 
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
@@ -32,7 +33,7 @@ from flexlink_control.schema import (  # noqa: E402
 
 from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
 from test_params import bad_values  # noqa: E402
-from test_ros_safety import CTRL, PLANT, Driver, expected_commands  # noqa: E402
+from test_ros_safety import CTRL, PLANT, SCRIPTED, Driver, expected_commands  # noqa: E402
 
 PAPER_PHI_TIP = [0.3214, -1.6407, 2.4586, -2.3010, 2.1568]  # paper Table 1, the plant's truth
 
@@ -51,57 +52,224 @@ def conflicts(drv) -> list[str]:
 
 
 # ------------------------------------------------------------------ one source of measurements
-def test_second_source_refused_arm_still_settles(tmp_path):
-    """A simulator left running publishes hub/tip = [0, 0] at 1 kHz beside the real source.
+def initial_tip(plant_file=CONFIG / "plant_sim.yaml") -> float:
+    from flexlink_control.loader import Setup
 
-    The loop runs in lockstep: in real time, three busy processes on this 2-core machine starved
-    the loop itself (23 % late commands, commands lost), and that, not the second source, decided
-    the result (it failed 2 of 3 runs on 2026-12-15 on the code of 2026-12-14 as on today's). The
-    source lock is the same code in either timing."""
+    s = Setup.from_files(CONFIG / "fo_smc.yaml", plant_file)
+    return float(s.plant.ss.C[1] @ s.plant.x)
+
+
+def _stale_beside_real(tmp_path, ctrl_over: dict, *, stale_first: bool, duration=5.0):
+    """plant_sim (lockstep) and fo_smc, with a stale simulator publishing hub/tip = [0, 0] at
+    1 kHz from this test's node ``/probe``: publishing before the nodes start (``stale_first``,
+    as a simulator left running is), or from the 300th command on. Returns (final tip, ctrl
+    log, probe)."""
     dom = new_domain_id()
     stats = tmp_path / "plant.json"
     plant = node_cmd(
         PLANT,
         CONFIG / "plant_sim.yaml",
-        overrides={"duration": 5.0, "stats_file": stats, "timing": "lockstep"},
+        overrides={"duration": duration, "stats_file": stats, "timing": "lockstep"},
     )
-    with processes(
-        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"use_sim_time": "true"})),
-        ("plant", plant),
-        domain_id=dom,
-        tmp=tmp_path,
-    ) as procs:
-        drv = Driver(dom)
-        try:
-            assert drv.spin_until(lambda: len(drv.msgs["cmd"]) > 300, 60), procs["ctrl"].output()
-            t_next = time.perf_counter()
-            while procs["plant"].p.poll() is None:  # the wrong source, until the run ends
-                drv.send([0.0, 0.0])
-                t_next += 1e-3
-                drv.ex.spin_once(timeout_sec=max(0.0, t_next - time.perf_counter()))
-            assert procs["plant"].wait(30) == 0, procs["plant"].output()
+    ctrl = node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"use_sim_time": "true", **ctrl_over})
+    drv = Probe(
+        dom,
+        {
+            "cmd": (Float64MultiArray, "/effort_controller/commands"),
+            "diag": (DiagnosticArray, "/diagnostics"),
+        },
+    )
+    m = JointState(name=["hub", "tip"], position=[0.0, 0.0])
+    k = 0
+    stale = None
+
+    def stream_until(cond, timeout):
+        nonlocal k
+        t_next, t_end = time.perf_counter(), time.monotonic() + timeout
+        while not cond() and time.monotonic() < t_end:
+            if stale is not None:
+                k += 1
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 10**9)
+                stale.publish(m)
+            t_next += 1e-3
+            drv.ex.spin_once(timeout_sec=max(0.0, t_next - time.perf_counter()))
+
+    try:
+        if stale_first:
+            stale = drv.node.create_publisher(JointState, "/joint_states", LOOP_QOS)
+            stream_until(lambda: False, 2.0)
+        with processes(("ctrl", ctrl), ("plant", plant), domain_id=dom, tmp=tmp_path) as procs:
+            if not stale_first:
+                stream_until(lambda: len(drv.msgs["cmd"]) > 300, 60)
+                assert len(drv.msgs["cmd"]) > 300, procs["ctrl"].output()
+                stale = drv.node.create_publisher(JointState, "/joint_states", LOOP_QOS)
+            stream_until(lambda: procs["plant"].p.poll() is not None, 120)
+            assert procs["plant"].wait(60) == 0, procs["plant"].output()
             drv.spin_until(lambda: False, 1.2)
             out = procs["ctrl"].output()
+    finally:
+        drv.close()
+    assert k > 100, "the stale source published"
+    return final_tip(stats), out, drv
+
+
+def _errors(drv) -> list[str]:
+    return [m.status[0].message for m in drv.msgs["diag"] if m.status[0].level == bytes([2])]
+
+
+# DDS discovery of this test's own participant can lag by seconds on a loaded 2-core
+# machine (seen in full-suite runs, never alone): the scenario is re-run, not loosened.
+@pytest.mark.flaky(reruns=2)
+def test_stale_source_already_publishing_is_refused(tmp_path):
+    """Issue 26's scenario: a stale simulator publishes [0, 0] before fo_smc activates. fo_smc
+    does not guess: it commands the safe torque, says why on /diagnostics naming both nodes,
+    and the real arm does not move beyond 0.05 rad from its start."""
+    tip, out, drv = _stale_beside_real(
+        tmp_path, {"measurement.source_node": "''"}, stale_first=True, duration=3.0
+    )
+    assert abs(tip - initial_tip()) < 0.05, (tip, initial_tip())
+    errors = _errors(drv)
+    # both publishers by node name (the middleware may name a new participant's node late)
+    assert any(
+        ("2 publishers" in e or "2 sources" in e)
+        and "/probe" in e
+        and ("/plant_sim" in e or "not yet identified" in e)
+        and "refusing to guess" in e
+        for e in errors
+    ), (errors[:3], out)
+    assert all(abs(c.data[0]) == 0.0 for c in drv.msgs["cmd"]), "commanded on a guess"
+
+
+# DDS discovery of this test's own participant can lag by seconds on a loaded 2-core
+# machine (seen in full-suite runs, never alone): the scenario is re-run, not loosened.
+@pytest.mark.flaky(reruns=2)
+def test_named_source_settles_beside_a_stale_one(tmp_path):
+    """The same, with measurement.source_node: plant_sim: the lock goes to plant_sim's
+    publisher only and the arm settles at pi/4 within 1 mrad."""
+    tip, out, drv = _stale_beside_real(
+        tmp_path, {"measurement.source_node": "plant_sim"}, stale_first=True
+    )
+    assert abs(tip - math.pi / 4) < 1e-3, (tip, out)
+    assert "locked to /plant_sim" in out
+    # ignored, by name once the graph names it (the graph may lag the data)
+    assert (
+        "/probe sends the joints on /joint_states; ignored" in out
+        or "is not in the graph yet" in out
+    ), out
+
+
+# DDS discovery of this test's own participant can lag by seconds on a loaded 2-core
+# machine (seen in full-suite runs, never alone): the scenario is re-run, not loosened.
+@pytest.mark.flaky(reruns=2)
+def test_second_source_while_running_is_a_controlled_stop(tmp_path):
+    """A second source of the joints appears while fo_smc drives the arm (none named): the
+    controlled stop brakes the arm to rest on the model; /diagnostics says why."""
+    tip, out, drv = _stale_beside_real(
+        tmp_path, {"measurement.source_node": "''"}, stale_first=False, duration=4.0
+    )
+    errors = _errors(drv)
+    assert any("controlled stop: measurement conflict" in e for e in errors), errors[:3]
+    assert "a second source of the joints: /probe" in out, out
+    # at rest by the end: the last commands are the safe torque
+    assert drv.msgs["cmd"][-1].data[0] == 0.0
+
+
+# DDS discovery of this test's own participant can lag by seconds on a loaded 2-core
+# machine (seen in full-suite runs, never alone): the scenario is re-run, not loosened.
+@pytest.mark.flaky(reruns=2)
+def test_named_source_ignores_a_second_one_while_running(tmp_path):
+    tip, out, drv = _stale_beside_real(
+        tmp_path, {"measurement.source_node": "plant_sim"}, stale_first=False
+    )
+    assert abs(tip - math.pi / 4) < 1e-3, (tip, out)
+    assert not any("controlled stop" in e for e in _errors(drv))
+
+
+# ------------------------------------------------------------------ unknown parameters
+@pytest.mark.parametrize(
+    "module, file, name, value, suggestion",
+    [
+        (CTRL, "fo_smc.yaml", "safety.tip_limts", "[-0.1,0.1]", "safety.tip_limits"),
+        (CTRL, "fo_smc.yaml", "surface.kk2", "0.1", "surface.k2"),
+        (PLANT, "plant_sim.yaml", "model.lenght", "1.0", "model.length"),
+        ("flexlink_control.nodes.excite", "excite.yaml", "excite.amplitud", "0.1", None),
+    ],
+)
+def test_unknown_parameter_refused_with_the_closest_name(
+    tmp_path, module, file, name, value, suggestion
+):
+    """A typo in a parameters file (here given with -p, the same overrides) is a [FATAL] line
+    naming it and the closest known name, exit 1: the offline tools' rule."""
+    from flexlink_control.params import unknown_parameter
+    from flexlink_control.schema import EXCITE_PARAMS
+
+    if suggestion is None:
+        known = [s.name for s in EXCITE_PARAMS + FO_SMC_NODE_PARAMS]
+        suggestion = str(unknown_parameter(name, known)).split("did you mean ")[1].rstrip("?)")
+        assert suggestion == "excite.amplitude"
+    f = tmp_path / "typo.yaml"
+    f.write_text((CONFIG / file).read_text())
+    cmd = node_cmd(module, f, overrides={name: value})
+    with processes(("node", cmd), domain_id=new_domain_id(), tmp=tmp_path) as procs:
+        code = procs["node"].wait(60)
+        out = procs["node"].output()
+    assert code == 1, out
+    fatal = [ln for ln in out.splitlines() if "[FATAL]" in ln]
+    assert len(fatal) == 1, out
+    assert f"unknown parameter '{name}' (did you mean {suggestion}?)" in fatal[0], fatal[0]
+
+
+def test_typo_in_the_file_itself_refused(tmp_path):
+    """issue 26's own example: ``safety.tip_limts`` written in fo_smc's file."""
+    f = tmp_path / "fo_smc.yaml"
+    f.write_text(
+        (CONFIG / "fo_smc.yaml")
+        .read_text()
+        .replace(
+            "  ros__parameters:\n",
+            "  ros__parameters:\n    safety:\n      tip_limts: [-0.1, 0.1]\n",
+            1,
+        )
+    )
+    assert "tip_limts" in f.read_text()
+    with processes(("ctrl", node_cmd(CTRL, f)), domain_id=new_domain_id(), tmp=tmp_path) as p:
+        code = p["ctrl"].wait(60)
+        out = p["ctrl"].output()
+    assert code == 1 and "did you mean safety.tip_limits?" in out, out
+
+
+def test_file_for_another_node_refused(tmp_path):
+    cmd = node_cmd(CTRL, CONFIG / "practice_arm" / "plant_sim.yaml")
+    with processes(("ctrl", cmd), domain_id=new_domain_id(), tmp=tmp_path) as procs:
+        code = procs["ctrl"].wait(60)
+        out = procs["ctrl"].output()
+    assert code == 1, out
+    fatal = [ln for ln in out.splitlines() if "[FATAL]" in ln]
+    assert (
+        len(fatal) == 1 and "has no section for node '/fo_smc' (sections: plant_sim)" in fatal[0]
+    )
+    assert "design verified" not in out
+
+
+def test_unknown_parameter_refused_at_run_time(tmp_path):
+    """set-parameters with a typo: refused with the suggestion, nothing changes."""
+    dom = new_domain_id()
+    with processes(("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml")), domain_id=dom, tmp=tmp_path):
+        drv = Driver(dom)
+        try:
+            v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.2)
+            req = SetParameters.Request(parameters=[ParameterMsg(name="surface.kk2", value=v)])
+            r = drv.call(SetParameters, "/fo_smc/set_parameters", req, timeout=60).results[0]
         finally:
             drv.close()
-    assert drv.k > 500, "the wrong source published"  # (the lockstep run takes 1-5 s)
-    assert abs(final_tip(stats) - math.pi / 4) < 1e-3, (final_tip(stats), out)
-    assert conflicts(drv), "no ERROR on /diagnostics naming the conflict"
-    assert "sends hub/tip on /joint_states; locked to publisher" in conflicts(drv)[0]
-    assert "measurement conflict" in out and "locked to publisher" in out
-    foreign = max(
-        int(kv.value)
-        for m in drv.msgs["diag"]
-        for kv in m.status[0].values
-        if kv.key == "rejected_foreign_source"
-    )
-    assert foreign >= 1  # /diagnostics counts them (published at 1 Hz of simulated time here)
+    assert not r.successful
+    assert "unknown parameter 'surface.kk2' (did you mean surface.k2?)" in r.reason, r.reason
 
 
 def test_other_joints_on_joint_states_ignored(tmp_path):
     """A gripper driver publishes its joints on /joint_states: no extra commands, no rejections."""
     dom = new_domain_id()
-    over = {"safety.watchdog_periods": 50}
+    over = {"safety.watchdog_periods": 50, **SCRIPTED}
     with processes(
         ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over)),
         domain_id=dom,
@@ -112,6 +280,12 @@ def test_other_joints_on_joint_states_ignored(tmp_path):
             grip = drv.node.create_publisher(JointState, "/joint_states", LOOP_QOS)
             drv.wait_connected()
             g = JointState(name=["gripper_left", "gripper_right"], position=[0.01, 0.01])
+            # The gripper driver runs first: until fo_smc has seen that it sends other joints
+            # only, two publishers may carry the arm's and fo_smc would not guess.
+            for _ in range(50):
+                grip.publish(g)
+                drv.ex.spin_once(timeout_sec=0.002)
+            drv.spin_until(lambda: False, 0.3)
             t_next = time.perf_counter()
             for _ in range(300):
                 grip.publish(g)  # the gripper first, so the lock cannot go to it by order
@@ -164,14 +338,14 @@ def test_restarted_driver_moves_the_lock(tmp_path):
             out = procs["ctrl"].output()
         finally:
             drv.close()
-    assert "lock moved to publisher" in out, out
+    assert "lock moved to" in out, out
     assert abs(final_tip(stats) - math.pi / 4) < 1e-3
 
 
 def test_events_executor_refuses_while_two_sources(tmp_path):
     """Executor 'events' has no publisher identity: with two publishers it refuses, and says so."""
     dom = new_domain_id()
-    over = {"executor": "events", "safety.watchdog_periods": 50}
+    over = {"executor": "events", "safety.watchdog_periods": 50, **SCRIPTED}
     with processes(
         ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over)),
         domain_id=dom,
@@ -298,7 +472,9 @@ def test_every_bad_parameter_refused_at_run_time(tmp_path):
     with processes(
         (
             "ctrl",
-            node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"safety.watchdog_periods": 50}),
+            node_cmd(
+                CTRL, CONFIG / "fo_smc.yaml", overrides={"safety.watchdog_periods": 50, **SCRIPTED}
+            ),
         ),
         domain_id=dom,
         tmp=tmp_path,

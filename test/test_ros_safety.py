@@ -112,8 +112,19 @@ def expected_commands(n, y):
     return [ctrl.step(y[0], y[1], math.pi / 4).u_applied for _ in range(n)]
 
 
+#: A scripted driver streams measurements that do not answer the commands: it is not an arm,
+#: and the consistency monitor would (rightly) stop the loop after its 0.1 s of arming. Its
+#: tests count commands from its first measurement on: no listening before the first lock (it
+#: is the only publisher of /joint_states there).
+SCRIPTED = {
+    "monitor.enabled": "false",
+    "measurement.listen_time": 0.0,
+    "measurement.source_node": "''",  # the scripted driver is /probe, not plant_sim
+}
+
+
 def _ctrl(**over):
-    return node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over)
+    return node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={**SCRIPTED, **over})
 
 
 def test_watchdog_zero_torque_diagnostics_and_resume(tmp_path):

@@ -110,29 +110,92 @@ def test_short_gap_resumes_without_reinit(loop):
     np.testing.assert_allclose(c.eta, expected, rtol=1e-12)
 
 
-def test_source_lock_first_source_with_joints_wins():
+def test_source_lock_unnamed_needs_one_possible_source():
+    """No guessing: the first lock only when the sender is the one publisher that may carry the
+    joints; a gripper seen sending other joints does not count; a second sender while locked is
+    a fault, a silent source's lock moves only to the only sender left."""
     from flexlink_control.safety import SourceLock
 
     lock = SourceLock(silence=0.01)
-    # a gripper driver speaks first: no lock, ignored
-    assert lock.classify(b"grip", False, 0.000) == lock.IGNORE and not lock.locked
-    assert lock.classify(b"arm", True, 0.001) == lock.ACCEPT and lock.source == b"arm"
-    assert lock.classify(b"grip", False, 0.002) == lock.IGNORE
-    # a second source of hub/tip is refused while the locked one speaks
-    assert lock.classify(b"sim", True, 0.003) == lock.FOREIGN
-    assert lock.classify(b"arm", True, 0.004) == lock.ACCEPT
+    lock.set_publishers({b"grip": "/gripper", b"arm": "/plant_sim", b"sim": "/stale_sim"})
+    assert lock.classify(b"grip", False, -0.02) == lock.IGNORE and not lock.locked
+    # the first lock listens for silence (0.01 s) for other senders before anything
+    assert lock.classify(b"arm", True, -0.015) == lock.LISTEN and not lock.locked
+    assert lock.classify(b"arm", True, -0.0051) == lock.LISTEN
+    # a stale simulator and the real driver both in the graph: refused, both named
+    assert lock.classify(b"sim", True, 0.001) == lock.AMBIGUOUS and not lock.locked
+    assert "/plant_sim" in lock.message and "/stale_sim" in lock.message
+    assert "/gripper" not in lock.message  # it sends other joints only
+    assert lock.classify(b"arm", True, 0.002) == lock.AMBIGUOUS and not lock.locked
+    # the stale one is gone from the graph, but was heard within silence: still refused
+    lock.set_publishers({b"grip": "/gripper", b"arm": "/plant_sim"})
+    assert lock.classify(b"arm", True, 0.003) == lock.AMBIGUOUS
+    assert "2 sources send the joints" in lock.message and "/stale_sim" in lock.message
+    # and not heard for longer: the real one is the only possible source
+    assert lock.classify(b"arm", True, 0.0115) == lock.ACCEPT and lock.source == b"arm"
+    assert lock.classify(b"grip", False, 0.004) == lock.IGNORE
     # the locked source without the joints is still the locked source (the loop rejects it)
     assert lock.classify(b"arm", False, 0.005) == lock.ACCEPT
-    assert lock.classify(b"sim", True, 0.0149) == lock.FOREIGN  # silent 9.9 ms < 10 ms
-    # silent for longer than the watchdog time: the lock moves
-    assert (
-        lock.classify(b"sim", True, 0.0151) == lock.ACCEPT
-        and lock.source == b"sim"
-        and lock.moves == 1
-    )
-    assert lock.classify(b"arm", True, 0.016) == lock.FOREIGN
+    # a sender not in the graph yet is waited for before any lock
+    fresh = SourceLock(silence=0.01)
+    fresh.set_publishers({b"arm": "/plant_sim"})
+    assert fresh.classify(b"new", True, 0.0) == fresh.LISTEN
+    assert fresh.classify(b"new", True, 0.02) == fresh.WAIT and not fresh.locked
+    # a sender the graph does not show yet, heard while listening: refused
+    lag = SourceLock(silence=0.01)
+    lag.set_publishers({b"arm": "/plant_sim"})
+    assert lag.classify(b"arm", True, 0.0) == lag.LISTEN
+    assert lag.classify(b"ghost", True, 0.005) == lag.LISTEN
+    assert lag.classify(b"arm", True, 0.011) == lag.AMBIGUOUS and not lag.locked
+    # a second source of the joints while locked is a fault, until the locked one is silent
+    lock.set_publishers({b"arm": "/plant_sim", b"sim": "/stale_sim"})
+    assert lock.classify(b"sim", True, 0.0214) == lock.FOREIGN  # silent 9.9 ms < 10 ms
+    assert "/stale_sim" in lock.message and "/plant_sim" in lock.message
+    assert lock.classify(b"sim", True, 0.0216) == lock.ACCEPT and lock.moves == 1
+    assert lock.classify(b"arm", True, 0.022) == lock.FOREIGN
+    # silent, but two senders heard since: no move
+    two = SourceLock(silence=0.01)
+    two.set_publishers({b"a": "/a"})
+    assert two.classify(b"a", True, -0.02) == two.LISTEN
+    assert two.classify(b"a", True, 0.0) == two.ACCEPT
+    two.set_publishers({b"a": "/a", b"b": "/b", b"c": "/c"})
+    assert two.classify(b"b", True, 0.005) == two.FOREIGN
+    assert two.classify(b"c", True, 0.006) == two.FOREIGN
+    assert two.classify(b"b", True, 0.0105) == two.FOREIGN and two.source == b"a"
     lock.reset()
-    assert lock.classify(b"arm", True, 1.0) == lock.ACCEPT and lock.source == b"arm"
+    lock.set_publishers({b"arm": "/plant_sim"})
+    assert lock.classify(b"arm", True, 1.0) == lock.LISTEN
+    assert lock.classify(b"arm", True, 1.02) == lock.ACCEPT and lock.source == b"arm"
+    # the listening runs on the wall clock: simulated time may stand still meanwhile
+    sim = SourceLock(silence=0.5)
+    sim.set_publishers({b"arm": "/plant_sim"})
+    assert sim.classify(b"arm", True, 0.0, wall=100.0) == sim.LISTEN
+    assert sim.classify(b"arm", True, 0.0, wall=100.6) == sim.ACCEPT
+
+
+def test_source_lock_named_node_only():
+    """measurement.source_node: the lock goes to that node's publisher only, never elsewhere;
+    another node's joints are ignored; a restarted driver (a new publisher of the same node)
+    takes the lock after the old one fell silent."""
+    from flexlink_control.safety import SourceLock
+
+    lock = SourceLock(silence=0.01, source_node="plant_sim")
+    lock.set_publishers({b"sim": "/stale_sim", b"arm": "/plant_sim"})
+    assert lock.classify(b"sim", True, 0.000) == lock.OTHER_NODE and not lock.locked
+    assert "/stale_sim" in lock.message and "plant_sim" in lock.message
+    assert lock.classify(b"arm", True, 0.001) == lock.ACCEPT and lock.source == b"arm"
+    assert lock.classify(b"sim", True, 0.002) == lock.OTHER_NODE
+    assert lock.classify(b"sim", True, 1.000) == lock.OTHER_NODE and lock.source == b"arm"
+    lock.set_publishers({b"sim": "/stale_sim", b"arm": "/plant_sim", b"arm2": "/plant_sim"})
+    assert lock.classify(b"arm2", True, 0.003) == lock.FOREIGN  # the old one still speaks
+    assert lock.classify(b"arm2", True, 1.5) == lock.ACCEPT and lock.source == b"arm2"
+    # a namespace-qualified name matches that namespace only
+    ns = SourceLock(silence=0.01, source_node="/robot1/joint_state_broadcaster")
+    ns.set_publishers(
+        {b"a": "/robot2/joint_state_broadcaster", b"b": "/robot1/joint_state_broadcaster"}
+    )
+    assert ns.classify(b"a", True, 0.0) == ns.OTHER_NODE
+    assert ns.classify(b"b", True, 0.0) == ns.ACCEPT
 
 
 def test_foreign_source_counted_and_reported_as_error(loop):

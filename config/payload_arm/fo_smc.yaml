@@ -50,3 +50,7 @@ fo_smc:
       hub: hub
       tip: tip
       command: [hub]
+    measurement:
+      # the node whose /joint_states are the arm's: on hardware, your driver (for example
+      # joint_state_broadcaster); empty: refuse to guess between several publishers
+      source_node: plant_sim

@@ -12,10 +12,18 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from flexlink_control.config import RtConfig
-from flexlink_control.params import ParamSpec
+from flexlink_control.errors import ConfigError
+from flexlink_control.params import (
+    ParamSpec,
+    params_file_sections,
+    section_matches,
+    unknown_parameter,
+)
 
 __all__ = [
     "declare_schema",
+    "check_overrides",
+    "refuse_unknown_parameters",
     "LOOP_QOS",
     "MEASUREMENT_QOS",
     "TELEMETRY_QOS",
@@ -61,6 +69,75 @@ TELEMETRY_QOS = QoSProfile(
 )
 
 
+#: Parameters that rclpy itself declares on every node (not in a node's schema).
+ROS_OWN_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+
+#: The command line the process was started with (``run_main`` records it): the nodes read
+#: their ``--params-file`` arguments from it to refuse a file that has no section for them.
+_CLI_ARGS: list[str] | None = None
+
+
+def _is_ros_own(name: str) -> bool:
+    return name in ROS_OWN_PARAMETERS or name.startswith("qos_overrides.")
+
+
+def ros_params_files(args: list[str]) -> list[str]:
+    """The ``--params-file`` arguments inside the ``--ros-args`` parts of a command line."""
+    out, inside, it = [], False, iter(args)
+    for a in it:
+        if a == "--ros-args":
+            inside = True
+        elif a == "--":
+            inside = False
+        elif inside and a == "--params-file":
+            f = next(it, None)
+            if f is not None:
+                out.append(f)
+    return out
+
+
+def check_overrides(node, schema: list[ParamSpec], args: list[str] | None = None) -> None:
+    """Refuse what rclpy would silently ignore: a parameters file with no section for this node,
+    and a parameter (from a file or ``-p``) that the node's schema does not know.
+
+    rclpy drops overrides that a node never declares, so a typo such as
+    ``safety.tip_limts`` would leave the limit at its default. Raises
+    :class:`~flexlink_control.errors.ConfigError` naming the file's sections, or the unknown
+    name and the closest known one (the offline tools' wording).
+    """
+    fqn = node.get_fully_qualified_name()
+    for f in ros_params_files(args if args is not None else (_CLI_ARGS or sys.argv)):
+        sections = params_file_sections(f)
+        if sections and not any(section_matches(k, fqn) for k in sections):
+            raise ConfigError(
+                f"parameters file {f} has no section for node {fqn!r} (sections: "
+                f"{', '.join(sections)}): it is meant for another node"
+            )
+    known = {s.name for s in schema}
+    # rclpy keeps every override given for this node here (files and -p), declared or not
+    for name in sorted(getattr(node, "_parameter_overrides", {})):
+        if name not in known and not _is_ros_own(name):
+            raise unknown_parameter(name, known)
+
+
+def refuse_unknown_parameters(node, schema: list[ParamSpec]) -> None:
+    """At run time, a set-parameters request for a name outside the schema fails with the
+    same message as at start-up (the node is made with ``allow_undeclared_parameters`` so that
+    the request reaches this check instead of rclpy's bare "undeclared parameter")."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    known = {s.name for s in schema}
+
+    def check(params) -> SetParametersResult:
+        for prm in params:
+            if prm.name not in known and not _is_ros_own(prm.name):
+                exc = unknown_parameter(prm.name, known)
+                return SetParametersResult(successful=False, reason=f"rejected: {exc}")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(check)
+
+
 def declare_schema(node, schema: list[ParamSpec]) -> dict:
     """Declare every parameter of ``schema``; returns the flat {name: value} dict.
 
@@ -68,8 +145,13 @@ def declare_schema(node, schema: list[ParamSpec]) -> dict:
     double is accepted; the value is then checked and converted by the
     schema (:func:`flexlink_control.params.coerce`), which raises a
     :class:`~flexlink_control.errors.ConfigError` naming the parameter.
+    Unknown names and a parameters file for another node are refused first
+    (:func:`check_overrides`), and at run time too (:func:`refuse_unknown_parameters`).
     """
     from flexlink_control.params import coerce
+
+    check_overrides(node, schema)
+    refuse_unknown_parameters(node, schema)
 
     out = {}
     for s in schema:
@@ -95,6 +177,8 @@ def spin_node(node, executor, period: float = 0.05) -> None:
 
 def run_main(make_and_run: Callable[[], int], args=None) -> int:
     """rclpy.init, run, and shut down cleanly on Ctrl-C, SIGTERM and fatal errors."""
+    global _CLI_ARGS
+    _CLI_ARGS = list(args) if args is not None else list(sys.argv)
     rclpy.init(args=args)
     code = 0
     try:
@@ -153,18 +237,60 @@ def make_executor(kind: str, context=None):
     raise FlexlinkError(f"executor must be 'events' or 'single'; got {kind!r}")
 
 
-def apply_realtime(node) -> None:
-    """The ``rt.*`` parameters of a node applied to its process, with one INFO line."""
+def apply_realtime(node, wall_clock: bool | None = None) -> None:
+    """The ``rt.*`` parameters of a node applied to its process, with one INFO line (and one
+    WARNING line naming how to grant what the process may not do).
+
+    Real-time scheduling and memory locking only for a loop on the wall clock: a node that
+    follows /clock (``use_sim_time``, a lockstep simulation) runs as fast as its peer answers,
+    and two such processes at SCHED_FIFO would take both cores from everything else, the
+    middleware's own discovery threads included.
+    """
     rt = RtConfig.from_params(node.params)
+    if wall_clock is None:
+        wall_clock = not node.get_parameter("use_sim_time").value
     done = realtime_setup(
-        node.get_logger(), priority=rt.priority, cpus=list(rt.cpus) or None, gc_mode=rt.gc
+        node.get_logger(),
+        priority=rt.priority if wall_clock else 0,
+        cpus=list(rt.cpus) or None,
+        gc_mode=rt.gc,
+        lock_memory=rt.lock_memory and wall_clock,
     )
+    if not wall_clock and (rt.priority or rt.lock_memory):
+        done.append("no SCHED_FIFO and no memory locking: the loop follows simulated time")
     if done:
         node.get_logger().info("real-time setup: " + ", ".join(done))
 
 
+#: How to grant the real-time privileges, in the words of ros2_control's real-time guide.
+GRANT_HINT = (
+    "grant them with limits for your group in /etc/security/limits.conf ('@realtime - rtprio "
+    "98' and '@realtime - memlock unlimited', add yourself to the group, log in again) or the "
+    "capabilities (setcap cap_sys_nice,cap_ipc_lock+ep on the interpreter); rt.priority: 0 and "
+    "rt.lock_memory: false silence this"
+)
+
+
+def _mlockall() -> None:
+    import ctypes
+    import ctypes.util
+
+    libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+    MCL_CURRENT, MCL_FUTURE = 1, 2
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+        import os
+
+        err = ctypes.get_errno()
+        raise OSError(err, os.strerror(err))
+
+
 def realtime_setup(
-    logger, *, priority: int = 0, cpus: list[int] | None = None, gc_mode: str = "freeze"
+    logger,
+    *,
+    priority: int = 0,
+    cpus: list[int] | None = None,
+    gc_mode: str = "freeze",
+    lock_memory: bool = False,
 ) -> list[str]:
     """Process-level real-time measures for a loop node; returns what was applied.
 
@@ -172,14 +298,17 @@ def realtime_setup(
       cyclic collector's reach and disables automatic collection (the loop
       allocates only short-lived, acyclic objects; measured effect in
       docs/performance.md); 'default' leaves the collector alone.
-    * ``priority`` > 0: SCHED_FIFO at that priority (needs CAP_SYS_NICE; a
-      warning, not an error, when refused).
+    * ``priority`` > 0: SCHED_FIFO at that priority.
+    * ``lock_memory``: mlockall(MCL_CURRENT | MCL_FUTURE).
     * ``cpus``: pin the process to these CPUs.
+
+    What the process lacks the privilege for is reported in one warning line that says how to
+    grant it; the node runs on with normal scheduling.
     """
     import gc
     import os
 
-    done = []
+    done, refused = [], []
     if gc_mode == "freeze":
         gc.collect()
         gc.freeze()
@@ -192,7 +321,20 @@ def realtime_setup(
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
             done.append(f"SCHED_FIFO {priority}")
         except (PermissionError, OSError) as exc:
-            logger.warning(f"cannot set SCHED_FIFO priority {priority}: {exc}")
+            refused.append(f"SCHED_FIFO priority {priority} ({exc.strerror or exc})")
+    if lock_memory:
+        try:
+            _mlockall()
+            done.append("memory locked")
+        except OSError as exc:
+            refused.append(f"memory locking ({exc.strerror or exc})")
+    if refused:
+        logger.warning(
+            "real time: no "
+            + " and no ".join(refused)
+            + "; running with normal scheduling; "
+            + GRANT_HINT
+        )
     if cpus:
         try:
             os.sched_setaffinity(0, set(cpus))

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
@@ -29,8 +30,13 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from flexlink_control.assembly import build_controller, build_design, build_reference
-from flexlink_control.config import ControllerConfig, safety_config
+from flexlink_control.assembly import (
+    build_controller,
+    build_design,
+    build_monitor,
+    build_reference,
+)
+from flexlink_control.config import ControllerConfig, monitor_config, safety_config
 from flexlink_control.errors import FlexlinkError
 from flexlink_control.params import coerce
 from flexlink_control.safety import SafeLoop, SourceLock, short_id
@@ -75,7 +81,8 @@ class FoSmcNode(LifecycleNode):
     SIGNALS = SIGNAL_NAMES
 
     def __init__(self, **kwargs) -> None:
-        super().__init__(self.NODE_NAME, **kwargs)
+        # undeclared names reach the schema check (refused there, with a suggestion)
+        super().__init__(self.NODE_NAME, allow_undeclared_parameters=True, **kwargs)
         self._specs = {s.name: s for s in self.SCHEMA}
         self.params = declare_schema(self, self.SCHEMA)
         self.done = False  # the law finished its job: the node stops (excite)
@@ -99,6 +106,10 @@ class FoSmcNode(LifecycleNode):
         self._js_publisher_count = 0
         self._by_gid = True
         self.source_lock: SourceLock | None = None  # made at configure
+        self._arm: ControllerConfig | None = None  # the arm's config (_build sets it)
+        self._graph_gids: set = set()
+        self._polled_for: set = set()
+        self._other_time = -1e9
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -106,6 +117,7 @@ class FoSmcNode(LifecycleNode):
     # ------------------------------------------------------------------ helpers
     def _build(self, params: dict):
         cfg = ControllerConfig.from_params(params)  # node-only parameters are set aside there
+        self._arm = cfg
         design = build_design(cfg)
         ctrl = build_controller(design, cfg)
         ref = None if cfg.reference.mode == "topic" else build_reference(cfg)
@@ -129,8 +141,15 @@ class FoSmcNode(LifecycleNode):
             self.get_logger().error(f"configure failed: {exc}")
             return TransitionCallbackReturn.FAILURE
         self.config_error = None
-        self.loop = SafeLoop(ctrl, cfg)
-        self.source_lock = SourceLock(silence=p["safety.source_timeout"])
+        mcfg = monitor_config(p)
+        monitor = build_monitor(self._arm, mcfg) if (mcfg and self._arm is not None) else None
+        move = self.reference.envelope() if self.reference is not None else None
+        self.loop = SafeLoop(ctrl, cfg, monitor, move)
+        self.source_lock = SourceLock(
+            silence=p["safety.source_timeout"],
+            source_node=p["measurement.source_node"],
+            listen=p["measurement.listen_time"],
+        )
         self._by_gid = p["executor"] == "single"
         if not self._by_gid:
             self.get_logger().warning(
@@ -142,6 +161,7 @@ class FoSmcNode(LifecycleNode):
         self._cmd_data = [0.0] * ncmd
         self.hub, self.tip = p["joints.hub"], p["joints.tip"]
         self._pub_signals = p["publish_signals"]
+        self._use_effort = p["measurement.use_effort"]
         self.cmd_pub = self.create_publisher(
             Float64MultiArray, "/effort_controller/commands", LOOP_QOS
         )
@@ -154,10 +174,34 @@ class FoSmcNode(LifecycleNode):
             )
         wd = cfg.watchdog_timeout
         self._timers = [
-            self.create_timer(max(min(wd / 2.0, 0.005), 0.001), self._on_watchdog_timer)
+            self.create_timer(max(min(wd / 2.0, 0.005), 0.001), self._on_watchdog_timer),
+            self.create_timer(0.1, self._poll_graph),
         ]
+        self._poll_graph()
         self._log_configured(ctrl, wd)
+        if monitor is not None:
+            det = monitor.detection_time()
+            self.get_logger().info(
+                f"consistency monitor: a source that freezes while the law commands u_max "
+                f"trips it within {det * 1e3:.0f} ms (estimated input disturbance beyond "
+                f"{monitor.limit:.3g} N m), or as soon as the measured motion leaves the "
+                f"commands' prediction by {mcfg.residual_limit * 1e3:g} mrad; runaway at "
+                f"{mcfg.speed_factor:g} x the move's speed or {mcfg.error_margin:g} rad beyond "
+                "it; a stop brakes to rest within u_max"
+            )
         return TransitionCallbackReturn.SUCCESS
+
+    def _poll_graph(self) -> None:
+        """The publishers of /joint_states with their nodes' names, for the source lock."""
+        if self.source_lock is None or not self._by_gid:
+            return
+        pubs = {}
+        for info in self.get_publishers_info_by_topic("/joint_states"):
+            ns = info.node_namespace.rstrip("/")
+            known = "_UNKNOWN_" not in info.node_name  # the middleware has not said yet
+            pubs[bytes(info.endpoint_gid)] = f"{ns}/{info.node_name}" if known else None
+        self._graph_gids = set(pubs)
+        self.source_lock.set_publishers(pubs)
 
     def _log_configured(self, ctrl, wd: float) -> None:
         p = self.params
@@ -266,28 +310,47 @@ class FoSmcNode(LifecycleNode):
             return
         gid = info.get("publisher_gid")
         src = bytes(gid["data"]) if gid else None
+        if src is not None and src not in self._graph_gids and src not in self._polled_for:
+            self._polled_for.add(src)  # once per publisher: a poll costs a millisecond
+            self._poll_graph()  # a publisher the last poll did not see
         lock = self.source_lock
-        before = lock.source
-        verdict = lock.classify(src, self._carries_joints(msg), self._now())
-        if verdict == lock.IGNORE:
+        before = lock.source if lock.locked else None
+        verdict = lock.classify(src, self._carries_joints(msg), self._now(), time.monotonic())
+        if verdict in (lock.IGNORE, lock.LISTEN):
+            return  # (a lockstep plant resends an unanswered measurement after 0.5 s)
+        if verdict == lock.OTHER_NODE:
+            self._other_node(lock.message)
+            return
+        if verdict in (lock.AMBIGUOUS, lock.WAIT):
+            self._foreign(lock.message)
+            self._command(self.loop.config.safe_torque)  # nothing is driven on a guess
             return
         if verdict == lock.FOREIGN:
-            self._foreign(
-                f"publisher {short_id(src)} sends {self.hub}/{self.tip} on /joint_states; "
-                f"locked to publisher {short_id(lock.source)}"
-            )
+            first = self.loop.stopped is None
+            self._foreign(lock.message)
+            u = self.loop.fault(f"measurement conflict: {lock.message}")
+            if first:
+                self._command(u)
+                self._publish_diagnostics()
             return
         if before != lock.source:
+            who = f"{lock.node_of(lock.source)} (publisher {short_id(lock.source)})"
             if before is None:
-                self.get_logger().info(
-                    f"measurements: locked to publisher {short_id(lock.source)}"
-                )
+                self.get_logger().info(f"measurements: locked to {who}")
             else:
                 self.get_logger().warning(
                     f"measurements: publisher {short_id(before)} silent for more than "
-                    f"{lock.silence * 1e3:g} ms, lock moved to publisher {short_id(lock.source)}"
+                    f"{lock.silence * 1e3:g} ms, lock moved to {who}"
                 )
         self._on_measurement(msg)
+
+    def _other_node(self, message: str) -> None:
+        now = self._now()
+        first = now - self._other_time > 1.0
+        self._other_time = now
+        self.loop.count.rejected["foreign_source"] += 1
+        if first:
+            self.get_logger().warning(f"measurements: {message}")
 
     def _on_measurement_counted(self, msg: JointState) -> None:
         """Executor 'events' (no publisher identity): refuse while there are several publishers."""
@@ -332,8 +395,13 @@ class FoSmcNode(LifecycleNode):
             ref = self._ref
         else:
             ref = self.reference.full((ns - self._t0_ns) * 1e-9)
+        effort = None
+        if self._use_effort:
+            eff = msg.effort
+            if len(eff) > i:
+                effort = eff[i]
         was_tripped = loop.watchdog_tripped
-        u, stepped = loop.on_measurement(self._now(), ns, pos[i], pos[j], ref)
+        u, stepped = loop.on_measurement(self._now(), ns, pos[i], pos[j], ref, effort)
         self._command(u)
         if stepped and self._pub_signals:
             r = loop.last_result
@@ -395,7 +463,18 @@ class FoSmcNode(LifecycleNode):
                 KeyValue(key="reinitialisations", value=str(c.reinitialisations)),
                 KeyValue(key="resumed_without_reinit", value=str(c.resumed_without_reinit)),
                 KeyValue(key="last_command", value=f"{self.loop.last_command:.6g}"),
+                KeyValue(key="monitor_trips", value=str(c.monitor_trips)),
+                KeyValue(key="faults", value=str(c.faults)),
+                KeyValue(key="effort_mismatches", value=str(c.effort_mismatches)),
+                KeyValue(key="max_effort_mismatch", value=f"{c.max_effort_mismatch:.4g}"),
             ]
+            m = self.loop.monitor
+            if m is not None:
+                values += [
+                    KeyValue(key="monitor_disturbance", value=f"{m.d_hat:.4g}"),
+                    KeyValue(key="monitor_residual", value=f"{m.residual:.4g}"),
+                    KeyValue(key="monitor_peak_ratio", value=f"{m.peak_ratio:.3g}"),
+                ]
             values += [KeyValue(key=f"rejected_{k}", value=str(v)) for k, v in c.rejected.items()]
         st.level = bytes([level])
         st.message = message

@@ -1,0 +1,273 @@
+"""The consistency monitor and the controlled stop, on the simulated plant (no ROS).
+
+The loop here is the node's: every measurement through :class:`SafeLoop` (with the monitor),
+its command to the plant, one period per sample.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from flexlink_control.assembly import build_monitor
+from flexlink_control.loader import Setup
+from flexlink_control.monitor import ConsistencyMonitor, MonitorConfig
+from flexlink_control.safety import SafeLoop, SafetyConfig
+from flexlink_control.simulate import run_closed_loop
+
+
+def _setup(arm: str = "", scenario: str = "regulation", **plant) -> Setup:
+    return Setup.from_files(
+        f"config/{arm}fo_smc.yaml",
+        f"config/{arm}plant_sim.yaml",
+        scenario=scenario,
+        plant_overrides=plant or None,
+    )
+
+
+class _Reversed:
+    """A law whose torque has the wrong sign (a loop made to diverge)."""
+
+    def __init__(self, ctrl):
+        self.c = ctrl
+        self.u_max = ctrl.u_max
+
+    @property
+    def initialised(self):
+        return self.c.initialised
+
+    def reset(self, y=None):
+        self.c.reset(y)
+
+    def step(self, *a):
+        r = self.c.step(*a)
+        r.u_applied = -r.u_applied
+        return r
+
+
+def run_safe(
+    s: Setup, duration: float, *, measure=None, law=None, safety=SafetyConfig(), lost=None
+):
+    """The node's loop offline. ``measure(k, yc, yt)`` may replace the measurement (a faulty
+    source); with ``lost(k)`` given, the driver reports its torque (effort) and the commands of
+    the samples where ``lost(k)`` is true never reach it. Returns (loop, commands, rigid angle,
+    rigid velocity, trip index)."""
+    mon = build_monitor(s.config, MonitorConfig())
+    loop = SafeLoop(law or s.controller, safety, mon, move=s.reference.envelope())
+    s.plant.reset()
+    s.controller.reset()
+    nq = len(s.plant.x) // 2
+    n = int(round(duration / s.plant.dt)) + 1
+    us, th, vel = np.empty(n), np.empty(n), np.empty(n)
+    trip = None
+    held = 0.0
+    for k in range(n):
+        yc, yt = s.plant.measure()
+        if measure is not None:
+            yc, yt = measure(k, yc, yt)
+        effort = None if lost is None else (s.plant.torque if k else 0.0)
+        u, _ = loop.on_measurement(
+            k * s.plant.dt, k * 1_000_000, yc, yt, s.reference.full(k * 0.001), effort
+        )
+        if loop.stopped is not None and trip is None:
+            trip = k
+        th[k], vel[k] = s.plant.x[0], s.plant.x[nq]
+        if lost is not None and lost(k):
+            u = held
+        held = u
+        us[k] = s.plant.step(u)
+    return loop, us, th, vel, trip
+
+
+@pytest.mark.parametrize("arm", ["", "physical/", "practice_arm/"])
+@pytest.mark.parametrize("scenario", ["regulation", "tracking"])
+def test_monitor_does_not_act_on_a_healthy_loop(arm, scenario):
+    """The shipped arms, both scenarios: no trip, and the commands are the plain loop's to the
+    last bit (the monitor only watches)."""
+    s = _setup(arm, scenario)
+    loop, us, *_ = run_safe(s, 4.0)
+    assert loop.stopped is None and loop.count.monitor_trips == 0
+    assert loop.monitor.peak_ratio < 0.8, loop.monitor.peak_ratio
+    s.plant.reset()
+    ref = run_closed_loop(s.controller, s.plant, s.reference, 4.0)
+    np.testing.assert_array_equal(us, ref.u)
+
+
+@pytest.mark.parametrize("arm", ["", "physical/", "practice_arm/"])
+def test_frozen_measurement_stops_the_arm_at_rest(arm):
+    """The source keeps publishing its first sample (a frozen encoder): the monitor trips and
+    the brake, on the model alone, stops the arm within 0.2 rad of where it was, at rest
+    (issue 26's acceptance)."""
+    s = _setup(arm)
+    first = {}
+
+    def frozen(k, yc, yt):
+        first.setdefault("y", (yc, yt))
+        return first["y"]
+
+    loop, us, th, vel, trip = run_safe(s, 3.0, measure=frozen)
+    assert trip is not None and "does not answer" in loop.stopped, loop.stopped
+    assert trip * 0.001 <= 0.1 + loop.monitor.detection_time() + 0.01
+    assert abs(th[-1] - th[0]) < 0.2, (th[0], th[-1])
+    assert abs(vel[-1]) < 0.02 and np.all(np.abs(vel[-500:]) < 0.02)
+    assert abs(us[-1]) == loop.config.safe_torque == 0.0  # at rest: the safe torque
+    assert "at rest" in loop.status(3.0)[1]
+    assert np.all(np.abs(us) <= s.controller.u_max)
+
+
+def test_stale_source_does_not_drive_the_arm_away():
+    """The measurements are a stale simulator's [0, 0] while the real arm is at X(0) (pi/8):
+    the law drives at u_max for nothing; the monitor stops it within 0.05 rad of its start."""
+    s = _setup()
+    loop, us, th, vel, trip = run_safe(s, 3.0, measure=lambda k, yc, yt: (0.0, 0.0))
+    assert trip is not None
+    assert abs(th[-1] - th[0]) < 0.05 and np.max(np.abs(th - th[0])) < 0.05
+    assert abs(vel[-1]) < 0.02
+
+
+def test_diverging_loop_stops_within_half_a_radian_at_rest():
+    """A law with the wrong sign runs the arm away from the target: the runaway rule trips, and
+    the brake (on the measurements) stops it within 0.5 rad of where it tripped, at rest."""
+    s = _setup()
+    loop, us, th, vel, trip = run_safe(s, 4.0, law=_Reversed(s.controller))
+    assert trip is not None and "runaway" in loop.stopped, loop.stopped
+    assert np.max(np.abs(th[trip:] - th[trip])) < 0.5
+    assert abs(vel[-1]) < 0.02 and "at rest" in loop.status(4.0)[1]
+
+
+def test_position_limit_at_speed_is_a_controlled_stop():
+    """The tip leaves its limit while moving at about 1 rad/s: the stop brakes it to rest
+    (before, the safe torque of 0 N m let a frictionless link coast on)."""
+    s = _setup()
+    loop, us, th, vel, trip = run_safe(s, 3.0, safety=SafetyConfig(tip_limits=(-1.0, 0.6)))
+    assert trip is not None and "position limit" in loop.stopped
+    assert abs(vel[trip]) > 0.5  # it was moving
+    assert abs(vel[-1]) < 0.02
+    assert np.max(th[trip:]) - th[trip] < vel[trip] ** 2 / (2 * 0.5 / 0.169) + 0.1
+    # the same stop without the monitor (monitor.enabled false): the old coasting
+    loop2 = SafeLoop(s.controller, SafetyConfig(tip_limits=(-1.0, 0.6)))
+    s.plant.reset()
+    s.controller.reset()
+    for k in range(3000):
+        u, _ = loop2.on_measurement(
+            k * 1e-3, k * 1_000_000, *s.plant.measure(), (math.pi / 4, 0, 0)
+        )
+        s.plant.step(u)
+    assert abs(s.plant.x[len(s.plant.x) // 2]) > 0.5  # still moving
+
+
+def test_detection_time_matches_the_filter():
+    """detection_time is the filter's own step response: a unit disturbance step simulated
+    through the filter equations crosses the limit when it says."""
+    s = _setup()
+    mon = build_monitor(s.config, MonitorConfig())
+    assert mon.limit == pytest.approx(0.8 * s.controller.u_max)
+    det = mon.detection_time()
+    assert 0.02 < det < 0.1
+    # simulate: plant = the monitor's own model, the measurement frozen, u = u_max
+    mon.reset((0.0, 0.0))
+    mon._armed_at = 0
+    k = 0
+    while mon.check(0.0, None) is None:
+        mon.feed(0.0, 0.0, s.controller.u_max)
+        k += 1
+        assert k < 1000
+    assert abs(k * mon.dt - det) <= 2 * mon.dt
+    assert mon.detection_time(0.3) == math.inf  # below the limit: never
+
+
+def test_monitor_filter_is_a_kalman_filter():
+    """The gain is dlqe's: the error dynamics are stable and the estimate of a constant input
+    disturbance on the model itself converges to it."""
+    s = _setup()
+    mon = build_monitor(s.config, MonitorConfig())
+    F = mon.A - mon.L @ mon.C
+    assert np.max(np.abs(np.linalg.eigvals(F))) < 1.0
+    rng = np.random.default_rng(1)
+    z = np.zeros(mon.nz)
+    z[-1] = 0.07  # the true disturbance
+    mon.reset((0.0, 0.0))
+    for _ in range(3000):
+        u = float(rng.uniform(-0.2, 0.2))
+        y = mon.C @ z
+        mon.feed(float(y[0]), float(y[1]), u)
+        z = mon.A @ z + mon.B * u
+    assert mon.d_hat == pytest.approx(0.07, abs=1e-3)
+
+
+def test_monitor_rejects_a_bad_response_time():
+    s = _setup()
+    with pytest.raises(Exception, match="response_time"):
+        ConsistencyMonitor(s.design.design_model, 0.001, 0.5, MonitorConfig(response_time=0.0))
+
+
+@pytest.mark.slow
+def test_no_false_trip_over_the_monte_carlo_of_the_shipped_design():
+    """1000 plants drawn around the shipped one (frequencies, damping, inertia, noise, delay,
+    disturbance, friction): the monitor, replayed on each loop, never trips (issue 26)."""
+    from flexlink_control.loader import controller_params, plant_params
+    from flexlink_control.montecarlo import PassRule, run_robustness
+
+    cp, pp = controller_params("config/fo_smc.yaml"), plant_params("config/plant_sim.yaml")
+    r = run_robustness(cp, pp, 1000, rule=PassRule.for_params(cp, pp))
+    assert r["monitor_trips"] == 0, [x for x in r["results"] if x["monitor_trip_time"]][:3]
+    assert r["monitor_peak"] < 1.0
+
+
+def test_restarted_driver_whose_commands_arrive_late_is_not_a_fault():
+    """A restarted driver reports its torque but applies none of the commands for its first
+    0.4 s (its command subscription still being matched): the monitor waits until the driver
+    has shown that it follows the commands, then judges; the arm settles."""
+    s = _setup()
+    loop, us, th, vel, trip = run_safe(s, 4.0, lost=lambda k: k < 400)
+    assert trip is None, loop.stopped
+    assert loop._confirmed is True
+    tip = float(s.plant.ss.C[1] @ s.plant.x)
+    assert abs(tip - math.pi / 4) < 1e-3
+
+
+def test_driver_that_never_applies_the_commands_is_a_fault():
+    """A driver reports a torque of its own (a stale simulator reporting its 0 N m) while the law
+    commands one: after 2 s of commanding, a controlled stop says so."""
+    s = _setup()
+    loop, us, th, vel, trip = run_safe(s, 4.0, lost=lambda k: True)
+    assert trip is not None and "does not apply the commands" in loop.stopped, loop.stopped
+    assert 1.9 < trip * 1e-3 < 2.3
+
+
+def test_effort_corrects_the_observer():
+    """A command lost on the way (the driver holds the previous one) corrupts the observer's
+    estimate unless it learns what acted: with the reported effort of the past period, the law's
+    outputs are those of an observer fed the acted torques directly (to rounding)."""
+    s = _setup()
+    a = s.controller
+    b = _setup().controller  # (a deepcopy would break the controller's preallocated views)
+    c = _setup().controller  # no effort: what the loop did before
+    s.plant.reset()
+    a.reset()
+    b.reset()
+    c.reset()
+    worst_c = 0.0
+    rng = np.random.default_rng(3)
+    held, effort = 0.0, None
+    diffs = []
+    for k in range(1500):
+        yc, yt = s.plant.measure()
+        ref = s.reference.full(k * 1e-3)
+        ra = a.step(yc, yt, *ref, effort=effort)
+        rb = b.step(yc, yt, *ref)
+        rc = c.step(yc, yt, *ref)
+        diffs.append(abs(ra.u - rb.u) + abs(ra.g1 - rb.g1))
+        worst_c = max(worst_c, abs(rc.g1 - rb.g1))
+        acted = held if rng.random() < 0.2 else ra.u_applied  # 20 % of the commands lost
+        held = acted
+        # b learns what acted at once; a only from the next measurement's effort
+        b.eta[:] += b._H * (acted - rb.u_applied)
+        b._fed = acted
+        s.plant.step(acted)
+        effort = s.plant.torque
+    assert max(diffs) < 1e-9, max(diffs)
+    assert max(diffs[:2]) == 0.0 and len(diffs) == 1500
+    assert worst_c > 1e-3, worst_c  # without it the estimate is off
