@@ -271,3 +271,33 @@ def test_effort_corrects_the_observer():
     assert max(diffs) < 1e-9, max(diffs)
     assert max(diffs[:2]) == 0.0 and len(diffs) == 1500
     assert worst_c > 1e-3, worst_c  # without it the estimate is off
+
+
+@pytest.mark.parametrize("arm", ["", "physical/"])
+def test_no_false_trip_over_the_comparison_scenarios(arm):
+    """flexlink compare's scenarios (frequencies +-10 %, low damping, payload, noise up to
+    1 mrad, disturbance, delay, friction) with FO-SMC: the monitor, replayed on each loop, never
+    trips. Left out on the Table 1 arm: its 'payload' plant is not that arm with a payload but
+    the paper's link from its physics (Table 1 has no mode shapes for another payload,
+    docs/comparison.md), a different arm whose torque the monitor's model cannot explain (it
+    trips there: docs/safety.md)."""
+    from flexlink_control.compare import SCENARIOS, _setup
+    from flexlink_control.loader import controller_params, plant_params
+    from flexlink_control.simulate import run_closed_loop_fast
+
+    cp = controller_params(f"config/{arm}fo_smc.yaml")
+    pp = plant_params(f"config/{arm}plant_sim.yaml")
+    peaks = {}
+    names = [n for n in SCENARIOS if not (arm == "" and n == "payload")]
+    for name in names:
+        setup, duration = _setup(cp, pp, name)
+        setup.plant.reset()
+        tr = run_closed_loop_fast(setup.controller, setup.plant, setup.reference, duration)
+        mon = build_monitor(setup.config, MonitorConfig())
+        lo, hi, v = setup.reference.envelope()
+        y0 = float(tr.theta_t[0])
+        mon.reset((tr.theta_c[0], y0), distance=max(abs(hi - y0), abs(lo - y0)), reference_speed=v)
+        peak, trip = mon.replay(tr.theta_c, tr.theta_t, tr.u, tr.theta_d)
+        peaks[name] = round(peak, 3)
+        assert trip is None, (name, peaks)
+    assert len(peaks) == len(names) >= 10
