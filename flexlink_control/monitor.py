@@ -49,8 +49,6 @@ class MonitorConfig:
 
     Parameters
     ----------
-    enabled : bool
-        Run the monitor at all.
     disturbance_limit : float
         Trip when the estimated input disturbance exceeds this [N m]; 0 for 0.8 u_max (a
         source that freezes while the law saturates makes it approach u_max).
@@ -82,7 +80,6 @@ class MonitorConfig:
         a disturbance, while its rigid angle stops following the commands at once).
     """
 
-    enabled: bool = True
     disturbance_limit: float = 0.0
     arm_after: float = 0.1
     response_time: float = 0.03
@@ -133,7 +130,6 @@ class ConsistencyMonitor:
         self.C = aug.C
         self.nz = self.A.shape[0]
         self.nq = model.nmodes + 1
-        self.hub_rate_row = np.append(model.hub_velocity_row(), 0.0)
         self.L = self._gain()
         # one product per sample: z_{k+1} = (A - L C) z + B u + L y
         self._M = np.hstack([self.A - self.L @ self.C, self.B[:, None], self.L])
@@ -242,13 +238,17 @@ class ConsistencyMonitor:
         self.speed_limit = self.config.speed_factor * max(v_need, 0.1)
         self.error_limit = abs(distance) + self.config.error_margin
 
+    def reset_for_move(self, y, move: tuple[float, float, float]) -> None:
+        """:meth:`reset` with the runaway limits of a reference's envelope ``(lowest angle,
+        highest angle, largest speed)`` (:meth:`~flexlink_control.reference.Reference.envelope`)
+        seen from the tip angle ``y[1]``."""
+        lo, hi, speed = move
+        yt = float(y[1])
+        self.reset(y, distance=max(abs(hi - yt), abs(lo - yt)), reference_speed=speed)
+
     @property
     def d_hat(self) -> float:
         return float(self.z[-1])
-
-    @property
-    def hub_rate(self) -> float:
-        return float(self.hub_rate_row @ self.z)
 
     @property
     def rigid_rate(self) -> float:

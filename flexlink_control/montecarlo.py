@@ -152,9 +152,7 @@ def _run_one(job: tuple[int, dict, PassRule]) -> dict:
     late = tr.t >= rule.settle_by
     # the node's consistency monitor, replayed on the loop: it must not trip on a healthy plant
     mon = _WORKER["monitor"]
-    lo, hi, vmax = _WORKER["move"]
-    y0 = float(tr.theta_t[0])
-    mon.reset((tr.theta_c[0], y0), distance=max(abs(hi - y0), abs(lo - y0)), reference_speed=vmax)
+    mon.reset_for_move((tr.theta_c[0], tr.theta_t[0]), _WORKER["move"])
     peak, trip = mon.replay(tr.theta_c, tr.theta_t, tr.u, tr.theta_d) if finite else (math.inf, 0)
     return {
         "index": i,

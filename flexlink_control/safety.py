@@ -185,7 +185,7 @@ class SafeLoop:
             effort = None
         if self.stopped is not None:
             return self._stopping(yc, yt), False
-        judge = mon is not None and self._commands_confirmed(effort, now, yc, yt)
+        judge = mon is not None and self._commands_confirmed(effort, yc, yt)
         if self.stopped is not None:  # the driver never applied the commands
             return self.last_command, False
         lo, hi = self.config.tip_limits
@@ -233,7 +233,7 @@ class SafeLoop:
             mon.feed(yc, yt, r.u_applied)
         return self.last_command, True
 
-    def _commands_confirmed(self, effort, now: float, yc: float, yt: float) -> bool:
+    def _commands_confirmed(self, effort, yc: float, yt: float) -> bool:
         """Whether the monitor may judge: the driver applies the commands.
 
         A driver that reports its torque (``effort``) must first show that it follows the
@@ -284,8 +284,7 @@ class SafeLoop:
             lo, hi = self.config.tip_limits
             mon.reset((yc, yt), distance=min(hi - lo, 2 * math.pi))
         else:
-            lo, hi, speed = self.move
-            mon.reset((yc, yt), distance=max(abs(hi - yt), abs(lo - yt)), reference_speed=speed)
+            mon.reset_for_move((yc, yt), self.move)
 
     def _stop(self, reason: str, *, open_loop: bool, yc=None, yt=None) -> float:
         """Latch a controlled stop; returns the first command of it."""
