@@ -78,9 +78,17 @@ def soak(
         t0 = time.monotonic()
         t_kill = t0 + first + 5.0 if fault else None
         killed = False
+        locked = False
         while True:
             time.sleep(2.0)
-            mem.append((time.monotonic() - t0, rss_kb(ctrl.pid), rss_kb(plant.pid)))
+            # Memory is sampled from the first lock on: before it the controller is still importing
+            # and building its design (its RSS climbs from 160 to 520 MiB then), which is start-up,
+            # not growth. A process that has ended reads 0 and is not a sample.
+            sample = (time.monotonic() - t0, rss_kb(ctrl.pid), rss_kb(plant.pid))
+            if locked or "measurements: locked to" in (tmp / "ctrl.log").read_text():
+                locked = True
+                if sample[1] and sample[2]:
+                    mem.append(sample)
             if fault and not killed and time.monotonic() >= t_kill:
                 plant.send_signal(signal.SIGKILL)
                 plant.wait()
@@ -93,7 +101,7 @@ def soak(
                 if plant.returncode != 0:
                     raise RuntimeError((tmp / "plant1.log").read_text())
                 break
-            if not quiet and int(mem[-1][0]) % 60 < 2:
+            if not quiet and mem and int(mem[-1][0]) % 60 < 2:
                 print(
                     f"  soak: {mem[-1][0]:.0f} s, RSS fo_smc {mem[-1][1] / 1024:.1f} MiB, "
                     f"plant_sim {mem[-1][2] / 1024:.1f} MiB",
