@@ -141,6 +141,8 @@ def soak(
         ctrl_log,
     )
     steps = int(m.group(1)) if m else -1
+    wh = re.search(r"(\d+) stale answers withheld", ctrl_log)
+    withheld = int(wh.group(1)) if wh else 0
     pub = re.search(r"published commands=(\d+)", ctrl_log)
     res = {
         "duration_s": duration,
@@ -151,7 +153,9 @@ def soak(
         "measurements_not_stepped": (st["measurements"] - steps) if not fault else None,
         # controller -> plant: every step's command arrived (extra commands are the watchdog's
         # zeros)
-        "commands_lost": max(0, steps - st["commands"]) if not fault else None,
+        # (an answer withheld after a stall, fo_smc's no-burst rule, is not lost)
+        "commands_lost": max(0, steps - withheld - st["commands"]) if not fault else None,
+        "withheld_stale_answers": withheld,
         "fault": fault,
         "measurements": st["measurements"],
         "commands": st["commands"],

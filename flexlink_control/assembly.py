@@ -439,6 +439,7 @@ def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Map
         u_max=cfg.u_max,
         boundary_layer=cfg.boundary_layer,
         rate_limit=cfg.rate_limit,
+        delay_periods=max(cfg.delay_periods, 0),  # auto (-1): 0 until a node resolves it
         x0_map=design.x0_map(),
         reference_gains=reference_gains(design, feedforward),
         measurement_offsets=offsets,

@@ -161,10 +161,12 @@ def report(
     scenario: str | None = None,
     html: bool = False,
     animation: str | Path | None = None,
+    overlay_delay: float | None = None,
 ) -> dict:
     """Figures and metrics.json from a bag; with ``overlay``, side by side with the offline
     simulation; with ``html`` also one self-contained report.html (``animation``: a GIF to embed
-    too).
+    too). ``overlay_delay``: the command delay of the offline run in periods (None: the plant
+    file's ``delay``); a realtime run of plant_sim with ``command_timing: next_tick`` has 1.
     """
     from .plotting import paper_figures
     from .simulate import Trajectory, metrics
@@ -192,7 +194,7 @@ def report(
     m["timing"] = run["timing"]
     ov = None
     if overlay:
-        ov, diff = _offline_overlay(run, controller, plant, scenario)
+        ov, diff = _offline_overlay(run, controller, plant, scenario, overlay_delay)
         m["offline_comparison"] = diff
     cols = tr.as_columns()
     if "theta" not in run:
@@ -317,11 +319,13 @@ def write_html(
     return path
 
 
-def _offline_overlay(run: dict, controller, plant, scenario):
+def _offline_overlay(run: dict, controller, plant, scenario, delay: float | None = None):
     from .loader import Setup
 
-    setup = Setup.from_files(controller, plant, scenario=scenario or None)
-    tr = setup.run(float(run["t"][-1]))
+    over = None if delay is None else {"delay": float(delay)}
+    setup = Setup.from_files(controller, plant, scenario=scenario or None, plant_overrides=over)
+    # with a delay given: fo_smc's loop against a driver (the observer fed the reported effort)
+    tr = setup.run(float(run["t"][-1]), node_loop=delay is not None)
     n = min(tr.t.size, run["t"].size)
     cols = tr.as_columns()
     diff = {}
@@ -350,6 +354,7 @@ def cmd_report(a: argparse.Namespace) -> int:
         scenario=a.scenario,
         html=a.html,
         animation=a.embed,
+        overlay_delay=a.overlay_delay,
     )
     print(jsonio.dumps(m, indent=None))
     return 0
@@ -367,6 +372,13 @@ def add_subcommand(sub) -> None:
     )
     p.add_argument("--controller", help="fo_smc parameters file for the overlay")
     p.add_argument("--plant", help="plant_sim parameters file for the overlay")
+    p.add_argument(
+        "--overlay-delay",
+        type=float,
+        metavar="PERIODS",
+        help="command delay of the offline run (default: the plant file's delay); 1 for a "
+        "realtime plant_sim with command_timing next_tick, the default",
+    )
     p.add_argument("--scenario", choices=("regulation", "tracking", "step", "ramp"))
     p.add_argument("--html", action="store_true", help="also write one self-contained report.html")
     p.add_argument("--embed", help="an animation (GIF) to embed in report.html")

@@ -32,6 +32,7 @@ __all__ = [
     "JointsConfig",
     "ControllerConfig",
     "PlantConfig",
+    "TimingFaults",
     "RtConfig",
     "safety_config",
 ]
@@ -190,6 +191,7 @@ class ControlConfig:
     u_max: float
     boundary_layer: float
     rate_limit: float
+    delay_periods: int = -1  # -1: auto (the node's clock decides; 0 offline)
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ControlConfig":
@@ -198,6 +200,7 @@ class ControlConfig:
             u_max=p["control.u_max"],
             boundary_layer=p["control.boundary_layer"],
             rate_limit=rl if rl > 0.0 else float("inf"),
+            delay_periods=p["control.delay_periods"],
         )
 
 
@@ -300,6 +303,37 @@ class ControllerConfig:
 
 
 @dataclass(frozen=True)
+class TimingFaults:
+    """``faults.*``: what the link between controller and driver does wrong (offline, lockstep)."""
+
+    late_probability: float = 0.0
+    late_periods: int = 3
+    lost_probability: float = 0.0
+    stall_period: float = 0.0
+    stall_duration: float = 0.0
+    seed: int = 0
+
+    @property
+    def active(self) -> bool:
+        return bool(
+            self.late_probability
+            or self.lost_probability
+            or (self.stall_period and self.stall_duration)
+        )
+
+    @classmethod
+    def from_params(cls, p: Mapping) -> "TimingFaults":
+        return cls(
+            late_probability=p["faults.late_probability"],
+            late_periods=p["faults.late_periods"],
+            lost_probability=p["faults.lost_probability"],
+            stall_period=p["faults.stall_period"],
+            stall_duration=p["faults.stall_duration"],
+            seed=p["faults.seed"],
+        )
+
+
+@dataclass(frozen=True)
 class PlantConfig:
     """The simulated plant (plant_sim's model, rate, initial state and imperfections)."""
 
@@ -319,6 +353,7 @@ class PlantConfig:
     delay: float
     substeps: int
     seed: int
+    faults: TimingFaults = TimingFaults()
 
     @property
     def dt(self) -> float:
@@ -344,6 +379,7 @@ class PlantConfig:
             delay=p["delay"],
             substeps=p["substeps"],
             seed=p["seed"],
+            faults=TimingFaults.from_params(p),
         )
 
     @classmethod

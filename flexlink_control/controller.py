@@ -83,6 +83,7 @@ class FOSMC:
         u_max: float = 0.5,
         boundary_layer: float = 0.0,
         rate_limit: float = math.inf,
+        delay_periods: int = 0,
         x0_map: np.ndarray | None = None,
         reference_gains: tuple[float, float, float, float] | None = None,
         measurement_offsets: tuple[float, float] = (0.0, 0.0),
@@ -96,6 +97,14 @@ class FOSMC:
             raise ConfigError(f"control.boundary_layer must be >= 0; got {boundary_layer!r}")
         if not rate_limit > 0.0:
             raise ConfigError(f"control.rate_limit must be positive; got {rate_limit!r}")
+        if (
+            isinstance(delay_periods, bool)
+            or not isinstance(delay_periods, int)
+            or delay_periods < 0
+        ):
+            raise ConfigError(
+                f"control.delay_periods must be an integer >= 0; got {delay_periods!r}"
+            )
         self.observer = observer
         self.surface = surface
         self.dt = float(observer.dt)
@@ -140,6 +149,10 @@ class FOSMC:
         self._x0_map = np.zeros((v, p)) if x0_map is None else np.asarray(x0_map, dtype=float)
         self._u_prev = 0.0
         self._fed = 0.0  # the torque the observer was last fed
+        #: the torques fed, newest last: the one fed delay_periods before the last is what the
+        #: driver's timing contract says acted over the period a reported effort describes
+        self.delay_periods = delay_periods
+        self._fed_hist = [0.0] * (delay_periods + 1)
         self.initialised = False
 
     # ------------------------------------------------------------------
@@ -160,6 +173,7 @@ class FOSMC:
             self._w[p:] = self.initial_eta(y)
         self._u_prev = 0.0
         self._fed = 0.0
+        self._fed_hist = [0.0] * (self.delay_periods + 1)
         self.initialised = y is not None
 
     def law(
@@ -200,6 +214,30 @@ class FOSMC:
         self._u_prev = ua
         return u, ua, sigma
 
+    @property
+    def expected_effort(self) -> float:
+        """The torque the timing contract says acts over the period the next measurement ends:
+        the command fed ``delay_periods`` before the last one."""
+        return self._fed_hist[0]
+
+    def set_delay_periods(self, d: int) -> None:
+        """The driver's timing contract (see ``control.delay_periods``); forgets the history."""
+        if isinstance(d, bool) or not isinstance(d, int) or d < 0:
+            raise ConfigError(f"control.delay_periods must be an integer >= 0; got {d!r}")
+        self.delay_periods = d
+        self._fed_hist = [0.0] * (d + 1)
+
+    def retract(self, acted: float) -> None:
+        """The last step's command was not sent (fo_smc's no-burst rule: the answer to a
+        measurement that waited in a queue is withheld); ``acted`` is the torque that acts
+        instead (the last one sent). The observer's last update and the rate limiter's memory
+        are corrected to it, exactly as :meth:`step` corrects with a reported effort."""
+        np.multiply(self._H, acted - self._fed, out=self._hu)
+        np.add(self._w_eta, self._hu, out=self._w_eta)
+        self._fed = float(acted)
+        self._fed_hist[-1] = float(acted)
+        self._u_prev = float(acted)
+
     def step(
         self,
         theta_c: float,
@@ -214,13 +252,15 @@ class FOSMC:
         """One control step; returns torque and signals.  Initialises on first call.
 
         ``effort``: the torque that actually acted over the period that ended at this
-        measurement, as the driver reports it (``JointState.effort``). The observer's last
-        update assumed the command it was given; the difference (a command that came late, was
-        lost or clamped) is corrected exactly, since the update is linear in the torque:
-        ``eta_k += H (effort - u_fed)``.
+        measurement, as the driver reports it (``JointState.effort``). The observer is fed
+        each command as it is computed; under the driver's timing contract the period's torque
+        is the command fed ``delay_periods`` before the last one. A reported effort that differs
+        from it (a command that came late, was lost or clamped) corrects the observer by the
+        difference, exactly as the update is linear in the torque: ``eta_k += H (effort -
+        expected)``. With ``delay_periods`` 0 the expected torque is the last one fed.
         """
         if effort is not None and self.initialised:
-            np.multiply(self._H, effort - self._fed, out=self._hu)
+            np.multiply(self._H, effort - self._fed_hist[0], out=self._hu)
             np.add(self._w_eta, self._hu, out=self._w_eta)
         if self._offsets:
             theta_c -= self._off_c * ddtheta_d
@@ -238,4 +278,7 @@ class FOSMC:
         np.multiply(self._H, ua, out=self._hu)
         np.add(self._out_eta, self._hu, out=self._w_eta)
         self._fed = ua
+        hist = self._fed_hist  # (reset() above may have made a new one)
+        hist.pop(0)
+        hist.append(ua)
         return StepResult(u=u, u_applied=ua, sigma=sigma, g0=g0, g1=g1)

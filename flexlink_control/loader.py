@@ -18,13 +18,13 @@ from typing import Callable, Mapping
 from .assembly import Design, build_controller, build_design, build_reference
 from .config import ControllerConfig, PlantConfig
 from .controller import FOSMC
-from .errors import FlexlinkError
+from .errors import ConfigError, FlexlinkError
 from .params import load_params_file, strip_node_params
 from .plant import Plant
 from .reference import Reference
 from .resources import config_path
 from .schema import FO_SMC_NODE_PARAMS, PLANT_NODE_PARAMS
-from .simulate import Trajectory, run_closed_loop, run_closed_loop_fast
+from .simulate import Trajectory, run_closed_loop, run_closed_loop_fast, run_closed_loop_timed
 
 __all__ = ["Setup", "controller_params", "plant_params", "build_plant"]
 
@@ -106,15 +106,43 @@ class Setup:
         p.update(plant_overrides or {})
         return cls.from_params(c, p, scenario=scenario, check_truth=check_truth)
 
+    def whole_delay(self) -> int:
+        """The plant's delay in whole periods, as a loop with timing faults needs it."""
+        d = self.plant_config.delay
+        if d != int(d):
+            raise ConfigError(
+                f"faults.* model the channel at the sample level: delay must be whole periods "
+                f"(1 for a realtime plant_sim or a ros2_control driver); got {d:g}"
+            )
+        return int(d)
+
     def run(
         self,
         duration: float,
         *,
         fast: bool = False,
         progress: Callable[[float], None] | None = None,
+        node_loop: bool = False,
     ) -> Trajectory:
-        """Simulate ``duration`` seconds from the plant's initial state (the loop is reset)."""
+        """Simulate ``duration`` seconds from the plant's initial state (the loop is reset).
+
+        With timing faults in the plant config, or with ``node_loop``, the loop is fo_smc's
+        against a driver (:func:`~flexlink_control.simulate.run_closed_loop_timed`: the plant's
+        delay in whole periods, the observer fed the reported effort)."""
         self.plant.reset()
+        faults = self.plant_config.faults
+        if faults.active or node_loop:
+            delay = self.whole_delay()
+            if self.config.control.delay_periods < 0:  # auto: the contract of this driver
+                self.controller.set_delay_periods(delay)
+            return run_closed_loop_timed(
+                self.controller,
+                self.plant,
+                self.reference,
+                duration,
+                faults,
+                delay=delay,
+            )
         if fast:
             return run_closed_loop_fast(self.controller, self.plant, self.reference, duration)
         return run_closed_loop(

@@ -35,7 +35,7 @@ from . import paper
 from .errors import ConfigError
 from .model import ModalData, state_space, zoh
 
-__all__ = ["Plant", "GroundTruth", "PAPER_X0"]
+__all__ = ["Plant", "GroundTruth", "CommandChannel", "PAPER_X0"]
 
 #: The paper's initial state X(0) for the 5-mode simulation (section IV).
 PAPER_X0 = paper.X0
@@ -623,6 +623,64 @@ class Plant:
             theta_c=float(self._c0 @ self.x),
             theta_t=float(self._c1 @ self.x),
         )
+
+
+class CommandChannel:
+    """The link from the controller to the driver, at the sample level: the command computed
+    at tick k acts from tick ``k + delay`` (``delay`` whole periods: 1 is plant_sim's realtime
+    ``command_timing: next_tick`` and a ros2_control driver's read/update/write), unless it is
+    late (with ``late_probability``: 1..``late_periods`` periods more; the ones after it queue
+    behind it, an in-order channel) or lost (``lost_probability``: never). At every tick the
+    driver applies the newest command that has arrived, else it holds the previous one.
+
+    Parameters
+    ----------
+    delay : int
+        Whole periods from computation to action of an on-time command.
+    faults : TimingFaults
+        Late and lost probabilities, and their seed.
+    """
+
+    def __init__(self, delay: int, faults) -> None:
+        if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+            raise ConfigError(f"a command channel's delay is whole periods >= 0; got {delay!r}")
+        self.delay = delay
+        self.faults = faults
+        self.reset()
+
+    def reset(self) -> None:
+        self._rng = np.random.default_rng(self.faults.seed)
+        self._pending: list[tuple[int, float]] = []  # (arrival tick, command), in order
+        self._last_arrival = -1
+        self.acting = 0.0
+        self.late = 0
+        self.lost = 0
+
+    def send(self, k: int, u: float) -> None:
+        """The command computed at tick ``k``."""
+        f = self.faults
+        r = self._rng.random()
+        if r < f.lost_probability:
+            self.lost += 1
+            return
+        arrival = k + self.delay
+        if r < f.lost_probability + f.late_probability:
+            self.late += 1
+            arrival += int(self._rng.integers(1, f.late_periods + 1))
+        arrival = max(arrival, self._last_arrival)  # in order: none overtakes a late one
+        self._last_arrival = arrival
+        self._pending.append((arrival, u))
+
+    def at_tick(self, j: int) -> float:
+        """The torque acting over period [j, j + 1): the newest command arrived by tick j."""
+        pend = self._pending
+        i = 0
+        while i < len(pend) and pend[i][0] <= j:
+            i += 1
+        if i:
+            self.acting = pend[i - 1][1]
+            del pend[:i]
+        return self.acting
 
 
 def _sinusoid_zoh(A: np.ndarray, b: np.ndarray, h: float, w: float):

@@ -73,6 +73,8 @@ class Counters:
     max_effort_mismatch: float = 0.0  # N m
     reinitialisations: int = 0
     resumed_without_reinit: int = 0
+    withheld: int = 0  # answers to measurements that waited in the queue, not sent (no burst)
+    stalls: int = 0  # episodes of such waiting
 
 
 class SafeLoop:
@@ -100,6 +102,7 @@ class SafeLoop:
         self._pushing = 0
         self.confirm_timeout = 2.0  # s of commanding a torque
         self._command_before = 0.0
+        self._withholding = False
         self.count = Counters()
         self.last_stamp: int | None = None  # ns
         self.last_y: tuple[float, float] | None = None
@@ -209,7 +212,7 @@ class SafeLoop:
                     verdict.message, open_loop=verdict.kind == "no_response", yc=yc, yt=yt
                 ), False
         if effort is not None and self.controller.initialised:
-            mm = abs(effort - self.last_command)
+            mm = abs(effort - getattr(self.controller, "expected_effort", self.last_command))
             if mm > 1e-9:
                 self.count.effort_mismatches += 1
                 if mm > self.count.max_effort_mismatch:
@@ -232,6 +235,25 @@ class SafeLoop:
         if mon is not None:
             mon.feed(yc, yt, r.u_applied)
         return self.last_command, True
+
+    def withhold(self) -> float:
+        """The last step answered a measurement that waited in the queue behind newer ones: its
+        command is not sent (after a stall only the newest is answered, no burst of stale
+        commands). The law's observer and rate limiter are told that the last command sent
+        acts instead (:meth:`FOSMC.retract`); returns that command."""
+        if not self._withholding:
+            self.count.stalls += 1
+            self._withholding = True
+        self.count.withheld += 1
+        sent = self._command_before
+        if hasattr(self.controller, "retract"):
+            self.controller.retract(sent)
+        self.last_command = sent
+        return sent
+
+    def sent(self) -> None:
+        """The last step's command was sent (ends a stall episode)."""
+        self._withholding = False
 
     def _commands_confirmed(self, effort, yc: float, yt: float) -> bool:
         """Whether the monitor may judge: the driver applies the commands.

@@ -330,6 +330,19 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         **bounds(0.0, 1e4),
     ),
     ParamSpec(
+        "control.delay_periods",
+        -1,
+        "Periods from a measurement to the action of its command under the driver's timing "
+        "contract; -1: auto, 1 on the wall clock (a ros2_control driver's tick, plant_sim's "
+        "realtime next_tick) and 0 on simulated time (lockstep plant_sim, delay 0). The observer "
+        "is fed each command as it is computed (the loop verify.require_delay_stable checks) and "
+        "corrected only by a reported effort that differs from the command sent this many "
+        "periods before (a late, lost or clamped one)",
+        "periods",
+        False,
+        **bounds(-1, 100),
+    ),
+    ParamSpec(
         "reference.mode",
         "regulation",
         "Reference: regulation | tracking | step | ramp | topic",
@@ -489,6 +502,59 @@ PLANT_PARAMS = MODEL_PARAMS + [
         **bounds(1, 1000),
     ),
     ParamSpec("seed", 0, "Seed of the measurement noise", "", True, **bounds(0, 2**32 - 1)),
+    ParamSpec(
+        "faults.late_probability",
+        0.0,
+        "Offline and lockstep: probability per period that the command misses its tick and "
+        "arrives 1..faults.late_periods periods later (uniform); later commands queue behind it, "
+        "as on an in-order channel",
+        "",
+        True,
+        **bounds(0.0, 1.0),
+    ),
+    ParamSpec(
+        "faults.late_periods",
+        3,
+        "Largest extra delay of a late command",
+        "periods",
+        True,
+        **bounds(1, 1000),
+    ),
+    ParamSpec(
+        "faults.lost_probability",
+        0.0,
+        "Offline and lockstep: probability per period that the command never arrives (the "
+        "driver holds the previous one)",
+        "",
+        True,
+        **bounds(0.0, 1.0),
+    ),
+    ParamSpec(
+        "faults.stall_period",
+        0.0,
+        "Offline: the controller stalls every this long (0: never), as a process preempted or "
+        "stopped; it then steps its observer through the measurements that waited and answers "
+        "only the newest (fo_smc's no-burst rule)",
+        "s",
+        True,
+        **bounds(0.0, 3600.0),
+    ),
+    ParamSpec(
+        "faults.stall_duration",
+        0.0,
+        "Offline: how long each stall lasts",
+        "s",
+        True,
+        **bounds(0.0, 10.0),
+    ),
+    ParamSpec(
+        "faults.seed",
+        0,
+        "Seed of the late and lost draws",
+        "",
+        True,
+        **bounds(0, 2**32 - 1),
+    ),
     ParamSpec(
         "duration",
         0.0,
@@ -769,6 +835,18 @@ PLANT_NODE_PARAMS = [
         "s",
         True,
         **bounds(0.0, 3600.0),
+    ),
+    ParamSpec(
+        "command_timing",
+        "next_tick",
+        "Realtime: when a command acts. 'next_tick': as a ros2_control driver (read, update, "
+        "write each tick), the latest command received by a tick acts over the whole next "
+        "period, so the answer to measurement k acts from tick k+1 and the torque of each period "
+        "is one command (offline: the plant's delay: 1); 'arrival': from the instant it arrives "
+        "(delay 0.3..1+ periods, varying). Lockstep ignores it (the plant's delay applies)",
+        "",
+        True,
+        choices=("next_tick", "arrival"),
     ),
     ParamSpec(
         "wait_for_controller",

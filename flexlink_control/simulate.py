@@ -21,6 +21,7 @@ __all__ = [
     "Trajectory",
     "run_closed_loop",
     "run_closed_loop_fast",
+    "run_closed_loop_timed",
     "metrics",
     "TRAJECTORY_COLUMNS",
 ]
@@ -39,6 +40,8 @@ class Trajectory:
     u: np.ndarray  # torque applied [N m]
     u_raw: np.ndarray  # torque before saturation
     tip_true: np.ndarray  # noise-free tip angle
+    #: what the timing faults did (:func:`run_closed_loop_timed`), else None
+    timing: dict | None = None
 
     def as_columns(self) -> dict[str, np.ndarray]:
         return {c: getattr(self, c) for c in TRAJECTORY_COLUMNS}
@@ -99,6 +102,87 @@ def run_closed_loop(
         if progress is not None and k % 1000 == 0:
             progress(t)
     return Trajectory(**out)
+
+
+def run_closed_loop_timed(
+    controller: FOSMC,
+    plant,
+    reference: Reference,
+    duration: float,
+    faults,
+    *,
+    delay: int = 1,
+    effort_feedback: bool = True,
+) -> Trajectory:
+    """The loop as it runs in real time, at the sample level, with timing faults.
+
+    The command computed at tick k goes through a
+    :class:`~flexlink_control.plant.CommandChannel` (``delay`` periods, late and lost commands
+    of ``faults``); the driver applies the newest command arrived at each tick and reports it
+    as the effort of the period, which the observer takes (fo_smc's ``measurement.use_effort``)
+    when ``effort_feedback``. A stall (``faults.stall_period``, ``stall_duration``) stops the
+    controller: the measurements wait, and when it runs again it steps its observer through
+    them with their efforts, withholds their answers (:meth:`FOSMC.retract` to the last command
+    sent) and answers only the newest, as fo_smc does. ``u`` is the torque that acted.
+    ``timing`` of the result counts late, lost and withheld commands and stalls.
+    """
+    from .plant import CommandChannel
+
+    dt = plant.dt
+    n = int(round(duration / dt)) + 1
+    out = {k: np.empty(n) for k in ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u")}
+    out.update(u_raw=np.empty(n), tip_true=np.empty(n))
+    ch = CommandChannel(delay, faults)
+    controller.reset()
+    step, retract = controller.step, controller.retract
+    c1 = plant.ss.C[1]
+    full = _full(reference)
+    T = int(round(faults.stall_period / dt))  # stalls in whole periods
+    S = int(round(faults.stall_duration / dt))
+    stalls = withheld = 0
+    backlog: list[tuple] = []
+    sent = 0.0
+    sigma = u_raw = 0.0
+    for k in range(n):
+        t = k * dt
+        out["theta"][k] = plant.x[0]
+        out["tip_true"][k] = c1 @ plant.x
+        yc, yt = plant.measure()
+        ref = full(t)
+        effort = plant.torque if (effort_feedback and k > 0) else None
+        stalled = T > 0 and S > 0 and k >= T and k % T < S
+        if stalled:
+            if not backlog:
+                stalls += 1
+            backlog.append((yc, yt, ref, effort))
+        else:
+            for b_yc, b_yt, b_ref, b_eff in backlog:
+                step(b_yc, b_yt, *b_ref, effort=b_eff)
+                retract(sent)
+                withheld += 1
+            backlog.clear()
+            r = step(yc, yt, *ref, effort=effort)
+            sent = r.u_applied
+            sigma, u_raw = r.sigma, r.u
+            ch.send(k, sent)
+        if plant.exact:  # no delay queue in the plant: its own step (the same arithmetic)
+            plant.step(ch.at_tick(k))
+        else:  # the channel is the delay: the plant's queue is bypassed
+            plant.advance([(0.0, ch.at_tick(k))])
+        out["theta_c"][k] = yc
+        out["theta_t"][k] = yt
+        out["theta_d"][k] = ref[0]
+        out["sigma"][k] = sigma
+        out["u_raw"][k] = u_raw
+        out["u"][k] = plant.torque
+    tr = Trajectory(t=np.arange(n) * dt, **out)
+    tr.timing = {
+        "late_commands": ch.late,
+        "lost_commands": ch.lost,
+        "stalls": stalls,
+        "withheld_commands": withheld,
+    }
+    return tr
 
 
 def run_closed_loop_fast(

@@ -101,6 +101,8 @@ class PlantSimNode(Node):
         self.rejected_commands = 0
         self.clamped_commands = 0
         self.command_timeout = self.params["command_timeout"]
+        self.command_timing = self.params["command_timing"]
+        self._u_tick = 0.0  # next_tick: the command latched at the last tick, acting until next
         self._last_cmd_wall: float | None = None
         self.timeouts = 0  # episodes: the command went stale and zero torque was applied
         self.timed_out_ticks = 0
@@ -186,7 +188,8 @@ class PlantSimNode(Node):
         self.u_cmd = u
         self.commands += 1
         self._last_cmd_wall = now
-        if self.timing == "realtime":  # acts from its arrival on (exact ZOH split of the period)
+        if self.timing == "realtime" and self.command_timing == "arrival":
+            # acts from its arrival on (exact ZOH split of the period)
             self._arrivals.append(((now - self._pub_wall) / self.dt, u))
         if self._timed_out:
             self._timed_out = False
@@ -248,13 +251,19 @@ class PlantSimNode(Node):
     def advance(self) -> None:
         """Integrate the period that ends now.
 
-        Realtime: each command acts from the moment it arrived (a command that came after the
-        period ended acts in the next one from its start); a timed-out command is zero from the
-        period's start. Lockstep: the command answering this period's measurement, held (or
-        after the plant's ``delay``).
+        Realtime, ``command_timing: next_tick``: the command latched at the period's start (the
+        latest received by then) acts over the whole period, and the latest received by now is
+        latched for the next one, as a ros2_control driver writes the latest command at each
+        tick. ``arrival``: each command acts from the moment it arrived (one that came after the
+        period ended acts in the next one from its start). A timed-out command is zero.
+        Lockstep: the command answering this period's measurement, held (or after the plant's
+        ``delay``).
         """
         u = self._torque()  # also detects (and logs) the command timeout
-        if self.timing == "realtime":
+        if self.timing == "realtime" and self.command_timing == "next_tick":
+            self.plant.advance([(0.0, self._u_tick)])
+            self._u_tick = u
+        elif self.timing == "realtime":
             if self._timed_out:
                 self.plant.advance([(0.0, 0.0)])
             else:
@@ -371,7 +380,9 @@ class PlantSimNode(Node):
             "latency_p50_us": (pct(lat, 50) or 0) * 1e6 if lat.size else None,
             "latency_p99_us": (pct(lat, 99) or 0) * 1e6 if lat.size else None,
             "latency_max_us": float(np.max(lat)) * 1e6 if lat.size else None,
-            # realtime: the command delay in periods, as the plant applied it (from arrival on)
+            "command_timing": self.command_timing if self.timing == "realtime" else None,
+            # realtime: the command delay in periods from the measurement to its answer's arrival
+            # (with next_tick it acts from the next tick, one period after the measurement)
             "command_delay_periods": {
                 f"p{q}": float(np.percentile(lat, q) / self.dt) for q in (10, 50, 90, 99)
             }

@@ -163,7 +163,10 @@ def main() -> int:
             f.close()
     for cmd in (
         ["animate", str(out / "bag"), "--out", str(out / "beam.gif"), "--fps", "20"],
+        # plant_sim in realtime applies each command from the next tick (command_timing:
+        # next_tick): the offline run it is compared with has that one-period delay
         ["report", str(out / "bag"), "--out", str(out), "--overlay", "--scenario", a.scenario]
+        + ["--overlay-delay", "1" if a.timing == "realtime" else "0"]
         + ["--html", "--embed", str(out / "beam.gif")],
     ):
         r = subprocess.run(exe("flexlink") + cmd, env=env, capture_output=True, text=True)
@@ -189,7 +192,8 @@ def main() -> int:
     d = m.get("offline_comparison", {})
     if d:
         print(
-            "demo: largest difference from the offline simulation: tip "
+            "demo: largest difference from the offline simulation "
+            f"(command delay {'1 period' if a.timing == 'realtime' else '0'}): tip "
             f"{d.get('max_abs_diff_theta_t', float('nan')) * 1e3:.3f} mrad, torque "
             f"{d.get('max_abs_diff_u', float('nan')):.3f} N m"
         )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import signal
 
 import numpy as np
@@ -126,11 +127,16 @@ def test_realtime_1khz_reaches_target(tmp_path):
         tmp=tmp_path,
     ) as procs:
         assert procs["plant"].wait(60) == 0, procs["plant"].output()
+        procs["ctrl"].stop()
+        log = procs["ctrl"].output()
     st = json.loads(stats.read_text())
     assert abs(st["period_median_us"] - 1000.0) < 20.0, (
         st
     )  # speed itself is measured in bench/, not here
-    assert st["commands"] >= 0.98 * st["measurements"], st
+    # every measurement answered, or its answer withheld because newer ones waited behind it
+    withheld = int(re.search(r"(\d+) stale answers withheld", log).group(1))
+    assert st["commands"] + withheld >= 0.98 * st["measurements"], (st, withheld)
+    assert withheld <= 0.05 * st["measurements"], log
     x = np.array(st["final_state"])
     c = load_params_file(CONFIG / "plant_sim.yaml", "plant_sim")
     tip = x[0] + np.dot(c["model.phi_tip"], x[1:6]) / 1.0

@@ -110,6 +110,9 @@ class FoSmcNode(LifecycleNode):
         self._graph_gids: set = set()
         self._polled_for: set = set()
         self._other_time = -1e9
+        self._queued_for: float | None = None  # s the measurement being stepped waited
+        self._withheld_run = 0
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -120,6 +123,11 @@ class FoSmcNode(LifecycleNode):
         self._arm = cfg
         design = build_design(cfg)
         ctrl = build_controller(design, cfg)
+        if cfg.control.delay_periods < 0:
+            # auto: a lockstep plant applies the answer within its period; a driver on the wall
+            # clock from its next tick (control.delay_periods)
+            sim = bool(self.get_parameter("use_sim_time").value)
+            ctrl.set_delay_periods(0 if sim else 1)
         ref = None if cfg.reference.mode == "topic" else build_reference(cfg)
         return design, ctrl, ref, cfg.joints.command_index, len(cfg.joints.command)
 
@@ -342,6 +350,8 @@ class FoSmcNode(LifecycleNode):
                     f"measurements: publisher {short_id(before)} silent for more than "
                     f"{lock.silence * 1e3:g} ms, lock moved to {who}"
                 )
+        rx = info.get("received_timestamp") or 0
+        self._queued_for = (time.time_ns() - rx) * 1e-9 if rx > 0 else None
         self._on_measurement(msg)
 
     def _other_node(self, message: str) -> None:
@@ -402,7 +412,12 @@ class FoSmcNode(LifecycleNode):
                 effort = eff[i]
         was_tripped = loop.watchdog_tripped
         u, stepped = loop.on_measurement(self._now(), ns, pos[i], pos[j], ref, effort)
-        self._command(u)
+        if stepped and self._waited(loop):
+            u = loop.withhold()  # newer measurements wait behind this one: answer only those
+        else:
+            if stepped:
+                loop.sent()
+            self._command(u)
         if stepped and self._pub_signals:
             r = loop.last_result
             s = self._sig
@@ -421,6 +436,19 @@ class FoSmcNode(LifecycleNode):
             self._reinits_seen = loop.count.reinitialisations
             self.get_logger().info(f"measurements are back: {how}, commanding again")
             self._publish_diagnostics()
+
+    def _waited(self, loop) -> bool:
+        """Whether the measurement just stepped waited in the queue for more than 2.5 periods
+        (wall clock: the middleware's reception time): newer ones are then waiting behind it
+        and its answer would reach the driver stale, in a burst (after a stall). At most 100 in
+        a row are withheld (the queue's depth: a controller that never catches up still
+        commands)."""
+        age = self._queued_for
+        if age is None or self._sim_time or age <= 2.5 * loop.controller.dt:
+            self._withheld_run = 0
+            return False
+        self._withheld_run += 1
+        return self._withheld_run <= 100
 
     def _after_step(self) -> None:
         """Called after every step of the law (the excite node ends its sequence here)."""
@@ -467,6 +495,8 @@ class FoSmcNode(LifecycleNode):
                 KeyValue(key="faults", value=str(c.faults)),
                 KeyValue(key="effort_mismatches", value=str(c.effort_mismatches)),
                 KeyValue(key="max_effort_mismatch", value=f"{c.max_effort_mismatch:.4g}"),
+                KeyValue(key="stalls", value=str(c.stalls)),
+                KeyValue(key="withheld_stale_answers", value=str(c.withheld)),
             ]
             m = self.loop.monitor
             if m is not None:
@@ -494,11 +524,13 @@ def main(args=None, node_class=None) -> int:
         except (FlexlinkError, ValueError) as exc:
             return fatal(name, f"refusing to start: {exc}")
         try:
+            # before the subscriptions exist: locking the memory takes half a second here, and
+            # a plant publishing meanwhile would find a backlog at the first step
+            apply_realtime(node)
             if node.params["autostart"]:
                 if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                     return fatal(name, f"refusing to start: {node.config_error}")
                 node.trigger_activate()
-            apply_realtime(node)
             spin_node(node, ex)
         finally:
             try:  # the last command (the safe torque) first, so that the counts below include it
@@ -509,7 +541,8 @@ def main(args=None, node_class=None) -> int:
             c = node.loop.count if node.loop else None
             msg = (
                 f"stopping after {c.steps} control steps, {sum(c.rejected.values())} measurements "
-                f"rejected, {c.watchdog_trips} watchdog trips"
+                f"rejected, {c.watchdog_trips} watchdog trips, {c.withheld} stale answers "
+                f"withheld in {c.stalls} stalls"
                 if c
                 else "stopping"
             )
