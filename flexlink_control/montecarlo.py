@@ -21,11 +21,12 @@ import numpy as np
 
 from .assembly import build_monitor
 from .config import PlantConfig
+from .errors import ConfigError
 from .loader import Setup, build_plant
 from .monitor import MonitorConfig
 from .params import merge_defaults, strip_node_params
 from .schema import PLANT_NODE_PARAMS, PLANT_PARAMS
-from .simulate import run_closed_loop_fast, settling_time
+from .simulate import run_closed_loop_fast, run_closed_loop_timed, settling_time
 
 __all__ = ["RANGES", "PassRule", "draw_plants", "run_robustness"]
 
@@ -91,6 +92,14 @@ def draw_plants(
     model = PlantConfig.coerce(base).model
     physics = model.source == "physics"
     J0 = model.modal(len(omega)).J
+    # timing faults (faults.*) go through fo_smc's loop at the sample level: the delay is then the
+    # plant file's, in whole periods (the channel's), and each sample draws its own late and
+    # lost commands
+    faults = PlantConfig.coerce(base).faults.active
+    if faults and base["delay"] != int(base["delay"]):
+        raise ConfigError(
+            f"faults.* need the plant's delay in whole periods; got delay = {base['delay']:g}"
+        )
     out = []
     for i in range(n):
 
@@ -123,6 +132,9 @@ def draw_plants(
                 "seed": int(seed * 100003 + i),
             }
         )
+        if faults:
+            out[-1]["delay"] = float(base["delay"])
+            out[-1]["faults.seed"] = int(seed * 100003 + i)
     return out
 
 
@@ -144,8 +156,16 @@ def _init(controller_params: dict, plant_params: dict) -> None:
 def _run_one(job: tuple[int, dict, PassRule]) -> dict:
     i, over, rule = job
     s = _WORKER["setup"]
-    plant = build_plant(dict(_WORKER["plant"], **over))
-    tr = run_closed_loop_fast(s.controller, plant, s.reference, rule.duration)
+    pcfg = PlantConfig.coerce(dict(_WORKER["plant"], **over))
+    plant = build_plant(pcfg)
+    if pcfg.faults.active:
+        if s.config.control.delay_periods < 0:  # auto: the channel's contract
+            s.controller.set_delay_periods(int(pcfg.delay))
+        tr = run_closed_loop_timed(
+            s.controller, plant, s.reference, rule.duration, pcfg.faults, delay=int(pcfg.delay)
+        )
+    else:
+        tr = run_closed_loop_fast(s.controller, plant, s.reference, rule.duration)
     err = tr.tip_true - tr.theta_d
     finite = bool(np.all(np.isfinite(err)) and np.all(np.isfinite(tr.u)))
     ts = settling_time(tr.t, err, rule.tol) if finite else math.inf

@@ -828,6 +828,14 @@ PLANT_NODE_PARAMS = [
         True,
     ),
     ParamSpec(
+        "trajectory_file",
+        "",
+        "Write the ground truth per sample (t, theta, tip angle theta_t, the torque that acted "
+        "over the period) as .npz here at exit, for benchmarks and tests ('' for none)",
+        "",
+        True,
+    ),
+    ParamSpec(
         "command_timeout",
         0.0,
         "Apply zero torque when no command arrived for this long, as a safe driver does (0: hold "

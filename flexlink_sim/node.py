@@ -45,6 +45,7 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
 from flexlink_control.beam import BeamShape
+from flexlink_control.config import TimingFaults
 from flexlink_control.errors import FlexlinkError
 from flexlink_control.loader import build_plant
 from flexlink_control.nodes.common import (
@@ -57,6 +58,7 @@ from flexlink_control.nodes.common import (
     publish,
     run_main,
 )
+from flexlink_control.plant import CommandChannel
 from flexlink_control.schema import PLANT_PARAMS
 
 __all__ = ["PlantSimNode", "main"]
@@ -74,6 +76,7 @@ class PlantSimNode(Node):
         if self.timing not in ("realtime", "lockstep"):
             raise FlexlinkError(f"timing must be 'realtime' or 'lockstep'; got {self.timing!r}")
         self.dt = self.plant.dt
+        self._channel = self._fault_channel()
         self.dt_ns = int(round(self.dt * 1e9))
         self.duration = self.params["duration"]
         self.max_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
@@ -97,6 +100,9 @@ class PlantSimNode(Node):
         self.k = 0  # index of the last measurement published
         self.answered = True
         self.commands = 0
+        self._tick_commands = 0  # commands received since the last tick
+        self.burst_ticks = 0  # ticks at which 3 or more commands had arrived (a burst)
+        self.max_commands_per_tick = 0
         self.late = 0
         self.rejected_commands = 0
         self.clamped_commands = 0
@@ -112,8 +118,32 @@ class PlantSimNode(Node):
         self._pub_wall = 0.0
         self._arrivals: list[tuple[float, float]] = []  # (fraction of the period, command)
         self._pub_times = np.full(cap, np.nan)
+        self._keep_traj = bool(self.params["trajectory_file"])
+        self._traj = np.full((cap if self._keep_traj else 0, 3), np.nan)  # theta, tip, torque
         self.done = False
         self._setup_beam()
+
+    def _fault_channel(self):
+        """faults.* in lockstep: the command channel of the offline loop (late and lost commands
+        through a CommandChannel with the plant's delay in whole periods), so a lockstep run with
+        faults reproduces ``Setup.run`` with the same parameters."""
+        f = TimingFaults.from_params(self.params)
+        if not f.active:
+            return None
+        if self.timing == "realtime":
+            raise FlexlinkError(
+                "faults.* are simulated in lockstep and offline; a realtime run has real ones "
+                "(set them to 0, or timing: lockstep)"
+            )
+        if f.stall_period and f.stall_duration:
+            raise FlexlinkError(
+                "faults.stall_* model the controller (offline only); stop fo_smc itself for a "
+                "real stall (bench/bench_stress.py)"
+            )
+        d = self.plant.delay
+        if d != int(d):
+            raise FlexlinkError(f"faults.* need a delay in whole periods; got delay = {d:g}")
+        return CommandChannel(int(d), f)
 
     # ------------------------------------------------------------------
     def _setup_beam(self) -> None:
@@ -187,6 +217,7 @@ class PlantSimNode(Node):
             self.clamped_commands += 1
         self.u_cmd = u
         self.commands += 1
+        self._tick_commands += 1
         self._last_cmd_wall = now
         if self.timing == "realtime" and self.command_timing == "arrival":
             # acts from its arrival on (exact ZOH split of the period)
@@ -221,6 +252,9 @@ class PlantSimNode(Node):
             self._pub_times[self.k] = self._pub_wall
         publish(self.js_pub, js, self.context)
         tr = self.plant.truth()
+        if self._keep_traj and self.k < self._traj.shape[0]:
+            self._traj[self.k, 0] = tr.theta
+            self._traj[self.k, 1] = tr.theta_t
         gt = self._gt
         gt.header.stamp = js.header.stamp
         gt.position = [tr.theta, tr.tip_deflection, tr.theta_c, tr.theta_t] + tr.p.tolist()
@@ -260,6 +294,10 @@ class PlantSimNode(Node):
         ``delay``).
         """
         u = self._torque()  # also detects (and logs) the command timeout
+        if self._tick_commands >= 3:
+            self.burst_ticks += 1
+        self.max_commands_per_tick = max(self.max_commands_per_tick, self._tick_commands)
+        self._tick_commands = 0
         if self.timing == "realtime" and self.command_timing == "next_tick":
             self.plant.advance([(0.0, self._u_tick)])
             self._u_tick = u
@@ -269,8 +307,17 @@ class PlantSimNode(Node):
             else:
                 self.plant.advance([(min(f, 1.0), v) for f, v in self._arrivals])
             self._arrivals.clear()
+        elif self._channel is not None:  # lockstep with faults: through the channel
+            self._channel.send(self.k, u)
+            a = self._channel.at_tick(self.k)
+            if self.plant.exact:
+                self.plant.step(a)
+            else:
+                self.plant.advance([(0.0, a)])
         else:
             self.plant.step(u)
+        if self._keep_traj and self.k < self._traj.shape[0]:
+            self._traj[self.k, 2] = self.plant.torque
         self.k += 1
 
     # ------------------------------------------------------------------
@@ -365,6 +412,8 @@ class PlantSimNode(Node):
             "commands": int(self.commands),
             "late_commands": int(self.late),
             "late_fraction": float(self.late / max(self.k, 1)),
+            "burst_ticks": int(self.burst_ticks),
+            "max_commands_per_tick": int(self.max_commands_per_tick),
             "rejected_commands": int(self.rejected_commands),
             "clamped_commands": int(self.clamped_commands),
             "command_timeouts": int(self.timeouts),
@@ -418,6 +467,16 @@ def main(args=None) -> int:
                 f"rate {st['measurement_rate_hz'] or 0:.1f} Hz, latency p50 "
                 f"{st['latency_p50_us'] or 0:.0f} us p99 {st['latency_p99_us'] or 0:.0f} us"
             )
+            if node.params["trajectory_file"]:
+                n = min(node.k + 1, node._traj.shape[0])
+                tj = node._traj[:n]
+                np.savez(
+                    node.params["trajectory_file"],
+                    t=np.arange(n) * node.dt,
+                    theta=tj[:, 0],
+                    tip_true=tj[:, 1],
+                    torque=tj[:, 2],
+                )
             if node.params["latency_file"]:
                 np.savez(node.params["latency_file"], **node.latency_arrays())
             if node.params["stats_file"]:

@@ -246,3 +246,66 @@ def test_remapping_and_joint_names(tmp_path):
         assert procs["plant"].wait(60) == 0, procs["plant"].output() + procs["ctrl"].output()
     st = json.loads(stats.read_text())
     assert st["commands"] == st["measurements"] == 501
+
+
+def test_lockstep_with_timing_faults_reproduces_the_offline_node_loop(tmp_path):
+    """Late and lost commands through plant_sim's command channel (lockstep, one period of
+    delay, faults.*), fo_smc with the one-period contract correcting its observer from the
+    reported effort: the ground truth equals the offline loop of the same parameters
+    (Setup.run: run_closed_loop_timed) to 1e-9."""
+    dom = new_domain_id()
+    duration = 1.5
+    faults = {
+        "delay": 1.0,
+        "faults.late_probability": 0.2,
+        "faults.late_periods": 2,
+        "faults.lost_probability": 0.1,
+        "faults.seed": 3,
+    }
+    traj = tmp_path / "traj.npz"
+    with processes(
+        (
+            "ctrl",
+            node_cmd(
+                CTRL,
+                CONFIG / "fo_smc.yaml",
+                overrides={"use_sim_time": "true", "control.delay_periods": 1},
+            ),
+        ),
+        (
+            "plant",
+            node_cmd(
+                PLANT,
+                CONFIG / "plant_sim.yaml",
+                overrides={
+                    "timing": "lockstep",
+                    "duration": duration,
+                    "trajectory_file": traj,
+                    **faults,
+                },
+            ),
+        ),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
+        assert procs["plant"].wait(120) == 0, procs["plant"].output() + procs["ctrl"].output()
+    ros = np.load(traj)
+    s = Setup.from_files(CONFIG / "fo_smc.yaml", CONFIG / "plant_sim.yaml", plant_overrides=faults)
+    tr = s.run(duration)
+    assert tr.timing["late_commands"] > 100 and tr.timing["lost_commands"] > 50
+    n = tr.t.size
+    np.testing.assert_allclose(ros["tip_true"][:n], tr.tip_true, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ros["torque"][:n], tr.u, rtol=0, atol=1e-9)
+
+
+def test_realtime_plant_refuses_simulated_faults(tmp_path):
+    dom = new_domain_id()
+    over = {"timing": "realtime", "faults.lost_probability": 0.1}
+    with processes(
+        ("plant", node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides=over)),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
+        assert procs["plant"].wait(60) == 1
+        out = procs["plant"].output()
+    assert "faults.* are simulated in lockstep and offline" in out, out

@@ -151,3 +151,28 @@ def test_faults_need_a_whole_period_delay():
     s = _setup(delay=0.5, **{"faults.lost_probability": 0.1})
     with pytest.raises(ConfigError, match="whole periods"):
         s.run(0.1)
+
+
+def test_robustness_runs_the_node_loop_when_the_plant_has_faults():
+    """With faults.* in the plant file every sample runs fo_smc's loop through the channel with
+    the file's whole-period delay and its own draws: sample i is Setup.run of its plant."""
+    from flexlink_control.loader import controller_params, plant_params
+    from flexlink_control.montecarlo import PassRule, run_robustness
+    from flexlink_control.resources import config_path
+    from flexlink_control.simulate import settling_time
+
+    c = controller_params(config_path("fo_smc.yaml"))
+    p = plant_params(config_path("plant_sim.yaml"))
+    p.update({"delay": 1.0, "faults.late_probability": 0.3, "faults.lost_probability": 0.1})
+    r = run_robustness(c, p, 3, seed=2, workers=1, rule=PassRule())
+    plants = [s["plant"] for s in r["results"]]
+    assert all(q["delay"] == 1.0 for q in plants)  # the channel's, not drawn
+    assert len({q["faults.seed"] for q in plants}) == 3  # each sample its own draws
+    for res in r["results"]:
+        s = Setup.from_params(c, dict(p, **res["plant"]), scenario="regulation")
+        tr = s.run(PassRule().duration)
+        assert tr.timing["late_commands"] > 500
+        assert settling_time(tr.t, tr.tip_true - tr.theta_d, 1e-3) == res["settling_time"]
+    p["delay"] = 0.5
+    with pytest.raises(ConfigError, match="whole periods"):
+        run_robustness(c, p, 1, workers=1)

@@ -1,0 +1,250 @@
+#!/usr/bin/env python3
+"""Real time under stress: N runs of the demo's setup per condition, settling counted.
+
+  python bench/bench_stress.py --runs 5                     # every condition, both scenarios
+  python bench/bench_stress.py --runs 20 --conditions busy1 --scheduling normal
+
+Each run starts fo_smc and the recorder (``flexlink record``), then plant_sim in realtime at
+1 kHz (the shipped configs, as ``make demo``), and reads the plant's ground truth per sample
+(``trajectory_file``). Conditions: ``quiet``; ``busy1`` / ``busy2``: one or two Python busy
+loops at normal priority beside the nodes (a compile, RViz); ``sigstop``: fo_smc stopped for
+30 ms once a second (SIGSTOP/SIGCONT). Scheduling: ``fifo`` (the nodes' default rt.priority,
+SCHED_FIFO where the process may) or ``normal`` (rt.priority 0, what a user without the
+privilege gets). A run settles when the true tip stays within 1 mrad of the reference to the
+end, with the settling time compared against the offline run of the node's loop (one period
+of command delay, the observer fed the reported effort: ``Setup.run(node_loop=True)``).
+Results: bench/results/stress.json and a table for docs/performance.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+
+from flexlink_control.loader import Setup  # noqa: E402
+from flexlink_control.simulate import settling_time  # noqa: E402
+
+from common import fo_smc_cmd, plant_cmd, ros_env, save  # noqa: E402
+
+CONDITIONS = ("quiet", "busy1", "busy2", "sigstop")
+DURATION = {"regulation": 4.0, "tracking": 6.0}
+BUSY = "while True: pass"
+
+
+def offline(scenario: str) -> tuple[float, object]:
+    """The offline settling time of the node's loop and its reference (for the runs)."""
+    s = Setup.from_files(
+        ROOT / "config/fo_smc.yaml",
+        ROOT / "config/plant_sim.yaml",
+        scenario=scenario,
+        plant_overrides={"delay": 1.0},
+    )
+    tr = s.run(DURATION[scenario], node_loop=True)
+    return settling_time(tr.t, tr.tip_true - tr.theta_d, 1e-3), s.reference
+
+
+def one_run(scenario: str, condition: str, scheduling: str, reference, domain: int) -> dict:
+    tmp = Path(tempfile.mkdtemp())
+    env = ros_env(domain)
+    rt = ["rt.priority:=0"] if scheduling == "normal" else []
+    logs = {n: open(tmp / f"{n}.log", "w") for n in ("ctrl", "rec", "plant")}
+    ready = tmp / "ready"
+    procs: dict[str, subprocess.Popen] = {}
+    hogs: list[subprocess.Popen] = []
+    stop_flag = threading.Event()
+    stops = [0]
+    try:
+        procs["ctrl"] = subprocess.Popen(
+            fo_smc_cmd(f"reference.mode:={scenario}", *rt),
+            env=env,
+            stdout=logs["ctrl"],
+            stderr=subprocess.STDOUT,
+        )
+        procs["rec"] = subprocess.Popen(
+            [sys.executable, "-m", "flexlink_control.cli", "record", "--out", str(tmp / "bag")]
+            + ["--until-idle", "2.0", "--ready-file", str(ready), "--wait-publishers"]
+            + ["/fo_smc/signals", "/effort_controller/commands"],
+            env=env,
+            stdout=logs["rec"],
+            stderr=subprocess.STDOUT,
+        )
+        t_end = time.monotonic() + 60
+        while not ready.exists():
+            if time.monotonic() > t_end or any(p.poll() is not None for p in procs.values()):
+                raise RuntimeError(f"fo_smc or the recorder did not start: {tmp}")
+            time.sleep(0.05)
+        n_busy = {"busy1": 1, "busy2": 2}.get(condition, 0)
+        hogs = [subprocess.Popen([sys.executable, "-c", BUSY]) for _ in range(n_busy)]
+        procs["plant"] = subprocess.Popen(
+            plant_cmd(
+                f"duration:={DURATION[scenario]}",
+                "min_subscribers:=2",
+                "wait_for_controller:=30.0",
+                f"stats_file:={tmp / 'stats.json'}",
+                f"trajectory_file:={tmp / 'traj.npz'}",
+                *rt,
+            ),
+            env=env,
+            stdout=logs["plant"],
+            stderr=subprocess.STDOUT,
+        )
+        if condition == "sigstop":
+
+            def stopper():
+                pid = procs["ctrl"].pid
+                while not stop_flag.wait(1.0):
+                    os.kill(pid, signal.SIGSTOP)
+                    time.sleep(0.030)
+                    os.kill(pid, signal.SIGCONT)
+                    stops[0] += 1
+
+            threading.Thread(target=stopper, daemon=True).start()
+        if procs["plant"].wait(DURATION[scenario] * 20 + 60) != 0:
+            raise RuntimeError(f"plant_sim failed: {(tmp / 'plant.log').read_text()[-2000:]}")
+    finally:
+        stop_flag.set()
+        for h in hogs:
+            h.kill()
+            h.wait()
+        for name in ("ctrl", "rec", "plant"):
+            p = procs.get(name)
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGCONT)
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(15)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+        for f in logs.values():
+            f.close()
+    st = json.loads((tmp / "stats.json").read_text())
+    tj = np.load(tmp / "traj.npz")
+    t, tip, tq = tj["t"], tj["tip_true"], tj["torque"]
+    ok = np.isfinite(tip)
+    t, tip, tq = t[ok], tip[ok], tq[ok]
+    thd = np.array([reference.full(x)[0] for x in t])
+    err = tip - thd
+    ctrl_log = (tmp / "ctrl.log").read_text()
+    import re
+
+    wh = re.search(r"(\d+) stale answers withheld in (\d+) stalls", ctrl_log)
+    return {
+        "settling_time": settling_time(t, err, 1e-3),
+        "final_error": float(err[-1]),
+        "peak_torque": float(np.nanmax(np.abs(tq))),
+        "measurements": st["measurements"],
+        "commands": st["commands"],
+        "late": st["late_commands"],
+        "burst_ticks": st["burst_ticks"],
+        "max_commands_per_tick": st["max_commands_per_tick"],
+        "withheld": int(wh.group(1)) if wh else None,
+        "stalls_seen": int(wh.group(2)) if wh else None,
+        "sigstops": stops[0],
+        "watchdog_trips": ctrl_log.count("watchdog: no valid measurement"),
+        "error_lines": ctrl_log.count("[ERROR]"),
+    }
+
+
+def summarise(runs: list[dict], t_off: float) -> dict:
+    ts = np.array([r["settling_time"] for r in runs])
+    fin = np.isfinite(ts)
+    return {
+        "runs": len(runs),
+        "settled": int(np.sum(fin & (np.abs([r["final_error"] for r in runs]) < 1e-3))),
+        "within_offline_plus_0.05s": int(np.sum(ts <= t_off + 0.05)),
+        "within_offline_plus_0.3s": int(np.sum(ts <= t_off + 0.3)),
+        "settling_min_s": float(np.min(ts)) if len(ts) else None,
+        "settling_max_s": float(np.max(ts)) if len(ts) else None,
+        "late_fraction_max": max(r["late"] / r["measurements"] for r in runs),
+        "lost_max": max(max(0, r["measurements"] - r["commands"]) for r in runs),
+        "withheld_max": max((r["withheld"] or 0) for r in runs),
+        "burst_ticks_max": max(r["burst_ticks"] for r in runs),
+        "peak_torque_max": max(r["peak_torque"] for r in runs),
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5, help="runs per condition (default 5)")
+    ap.add_argument("--conditions", nargs="+", choices=CONDITIONS, default=list(CONDITIONS))
+    ap.add_argument(
+        "--scheduling", nargs="+", choices=("fifo", "normal"), default=["fifo", "normal"]
+    )
+    ap.add_argument("--scenarios", nargs="+", choices=tuple(DURATION), default=list(DURATION))
+    a = ap.parse_args()
+    if a.runs < 1:
+        print("bench_stress: --runs must be at least 1", file=sys.stderr)
+        return 2
+    results = {"root": os.geteuid() == 0, "conditions": {}}
+    total = len(a.scenarios) * len(a.conditions) * len(a.scheduling) * a.runs
+    done = 0
+    t0 = time.monotonic()
+    for sc in a.scenarios:
+        t_off, ref = offline(sc)
+        results.setdefault("offline_settling_s", {})[sc] = t_off
+        for cond in a.conditions:
+            for sched in a.scheduling:
+                runs = []
+                for i in range(a.runs):
+                    runs.append(one_run(sc, cond, sched, ref, 1 + (os.getpid() + done) % 101))
+                    done += 1
+                    r = runs[-1]
+                    print(
+                        f"  [{done}/{total}, {time.monotonic() - t0:.0f} s] {sc} {cond} {sched}: "
+                        f"settled {r['settling_time']:.3f} s, final {r['final_error'] * 1e3:+.3f} "
+                        f"mrad, late {r['late']}, withheld {r['withheld']}, bursts "
+                        f"{r['burst_ticks']}",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                key = f"{sc}/{cond}/{sched}"
+                results["conditions"][key] = {"summary": summarise(runs, t_off), "runs": runs}
+    save("stress", results)
+    print(table(results))
+    return 0
+
+
+def table(results: dict) -> str:
+    lines = [
+        "| scenario | condition | scheduling | settled (1 mrad) | within offline + 0.05 s | "
+        "within + 0.3 s | settling range | late (max) | lost (max) | withheld (max) | "
+        "burst ticks (max) | peak torque |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for key, v in results["conditions"].items():
+        sc, cond, sched = key.split("/")
+        s = v["summary"]
+        n = s["runs"]
+        lines.append(
+            f"| {sc} | {cond} | {sched} | {s['settled']}/{n} | "
+            f"{s['within_offline_plus_0.05s']}/{n} | {s['within_offline_plus_0.3s']}/{n} | "
+            f"{s['settling_min_s']:.3f}..{s['settling_max_s']:.3f} s | "
+            f"{100 * s['late_fraction_max']:.1f} % | {s['lost_max']} | {s['withheld_max']} | "
+            f"{s['burst_ticks_max']} | {s['peak_torque_max']:.3f} N m |"
+        )
+    off = results["offline_settling_s"]
+    lines.append("")
+    lines.append(
+        "Offline (the node's loop, one period of delay): "
+        + ", ".join(f"{k} {v:.3f} s" for k, v in off.items())
+        + f"; run as root: {results['root']}."
+    )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
