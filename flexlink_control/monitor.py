@@ -290,6 +290,18 @@ class ConsistencyMonitor:
         w[self.nz + 2] = yt
         self.z[:] = self._M @ w
 
+    def refeed(self, u: float) -> None:
+        """The torque of the last :meth:`feed` was not sent and ``u`` acts instead (a withheld
+        stale answer): the filter, the open-loop prediction and the history take ``u``, exactly
+        (both are linear in the torque)."""
+        if self._k == 0:
+            return
+        du = u - float(self._w[self.nz])
+        self._w[self.nz] = u
+        self._hist_u[(self._k - 1) % self._hist_u.size] = u
+        self._zp += self.B * du
+        self.z += self._M[:, self.nz] * du
+
     def check(self, yt: float, theta_d: float | None) -> MonitorVerdict | None:
         """The trip rules on the current (predicted) state; ``theta_d`` the reference angle
         (None: no tip-error rule)."""

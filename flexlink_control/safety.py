@@ -248,6 +248,8 @@ class SafeLoop:
         sent = self._command_before
         if hasattr(self.controller, "retract"):
             self.controller.retract(sent)
+        if self.monitor is not None:
+            self.monitor.refeed(sent)
         self.last_command = sent
         return sent
 

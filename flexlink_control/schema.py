@@ -727,6 +727,15 @@ FO_SMC_NODE_PARAMS = [
         True,
     ),
     ParamSpec(
+        "measurement.answer_newest_only",
+        True,
+        "Wall clock: when several measurements wait in the queue (after a stall), step the "
+        "observer through all of them and answer only the newest (the others' commands would "
+        "reach the driver late, in a burst); false answers every one",
+        "",
+        True,
+    ),
+    ParamSpec(
         "monitor.enabled",
         True,
         "Run the consistency monitor (does the arm answer the commands?) and brake to rest on "

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
 import time
 
 import numpy as np
@@ -120,6 +122,9 @@ SCRIPTED = {
     "monitor.enabled": "false",
     "measurement.listen_time": 0.0,
     "measurement.source_node": "''",  # the scripted driver is /probe, not plant_sim
+    # every command is compared with the offline law: none withheld when this Python driver's
+    # messages bunch up (test_stall_answers_only_the_newest tests the rule)
+    "measurement.answer_newest_only": "false",
 }
 
 
@@ -420,3 +425,38 @@ def test_reference_from_topic(tmp_path):
     np.testing.assert_allclose(
         [m.data[0] for m in drv.msgs["cmd"][:100]], expected, rtol=0, atol=1e-12
     )
+
+
+def test_stall_answers_only_the_newest(tmp_path):
+    """fo_smc stopped (SIGSTOP) while 30 measurements arrive: when it runs again it steps its
+    observer through all of them and answers only the newest, no burst of stale commands."""
+    dom = new_domain_id()
+    over = {"safety.watchdog_periods": 500, "measurement.answer_newest_only": "true"}
+    with processes(("ctrl", _ctrl(**over)), domain_id=dom, tmp=tmp_path) as procs:
+        drv = Driver(dom)
+        try:
+            drv.wait_connected()
+            drv.stream(50)
+            assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 50, 5)
+            drv.spin_until(lambda: False, 0.2)
+            before = len(drv.msgs["cmd"])
+            pid = procs["ctrl"].p.pid
+            os.kill(pid, signal.SIGSTOP)
+            try:
+                drv.stream(30)
+            finally:
+                os.kill(pid, signal.SIGCONT)
+            drv.spin_until(lambda: False, 0.5)
+            after = len(drv.msgs["cmd"]) - before
+            assert 1 <= after <= 3, after  # the newest (a message sent just before SIGSTOP took)
+            assert drv.spin_until(
+                lambda: (
+                    drv.last_diag() is not None
+                    and int(drv.diag_values().get("withheld_stale_answers", 0)) >= 27
+                ),
+                5,
+            ), drv.diag_values()
+            v = drv.diag_values()
+            assert v["steps"] == "80"  # every measurement stepped the observer
+        finally:
+            drv.close()

@@ -26,6 +26,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import InvalidHandle
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -110,8 +111,6 @@ class FoSmcNode(LifecycleNode):
         self._graph_gids: set = set()
         self._polled_for: set = set()
         self._other_time = -1e9
-        self._queued_for: float | None = None  # s the measurement being stepped waited
-        self._withheld_run = 0
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
@@ -181,8 +180,10 @@ class FoSmcNode(LifecycleNode):
                 self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10)
             )
         wd = cfg.watchdog_timeout
+        self._watchdog_period = max(min(wd / 2.0, 0.005), 0.001)
+        self._last_watchdog_call = None
         self._timers = [
-            self.create_timer(max(min(wd / 2.0, 0.005), 0.001), self._on_watchdog_timer),
+            self.create_timer(self._watchdog_period, self._on_watchdog_timer),
             self.create_timer(0.1, self._poll_graph),
         ]
         self._poll_graph()
@@ -313,11 +314,49 @@ class FoSmcNode(LifecycleNode):
         return names == self._names_cache or self.hub in names or self.tip in names
 
     def _on_measurement_info(self, msg: JointState, info) -> None:
-        """Executor 'single': lock onto one publisher by the GID in the message info."""
+        """Executor 'single': lock onto one publisher by the GID in the message info.
+
+        No burst after a stall: on the wall clock the measurements already waiting behind this
+        one are taken at once (:meth:`_take_waiting`); all of them step the observer, and only
+        the newest is answered (the others' answers are withheld, ``SafeLoop.withhold``)."""
         if not self.active:
             return
-        gid = info.get("publisher_gid")
-        src = bytes(gid["data"]) if gid else None
+        waiting = self._take_waiting()
+        if not waiting:
+            self._on_measurement_source(msg, info, answer=True)
+            return
+        queue = [(msg, info), *waiting]
+        # the answer goes to the newest from the locked source (another node's joint states,
+        # a gripper's, may be the newest message)
+        last = len(queue) - 1
+        lock = self.source_lock
+        if lock.locked:
+            mine = [n for n, (_, i) in enumerate(queue) if _gid(i) == lock.source]
+            last = mine[-1] if mine else last
+        for n, (m, i) in enumerate(queue):
+            self._on_measurement_source(m, i, answer=n == last)
+
+    def _take_waiting(self) -> list:
+        """The measurements that wait in the subscription's queue now (wall clock only: in
+        lockstep there is never more than one). rclpy has no public call for this; its executors
+        take with ``Subscription.handle.take_message``, and so does this."""
+        if self._sim_time or not self._subs or not self.params["measurement.answer_newest_only"]:
+            return []
+        sub = self._subs[0]
+        out = []
+        try:
+            with sub.handle:
+                while len(out) < 1000:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if got is None:
+                        break
+                    out.append(got)
+        except (AttributeError, InvalidHandle):  # another rclpy: the executor takes them singly
+            pass
+        return out
+
+    def _on_measurement_source(self, msg: JointState, info, *, answer: bool) -> None:
+        src = _gid(info)
         if src is not None and src not in self._graph_gids and src not in self._polled_for:
             self._polled_for.add(src)  # once per publisher: a poll costs a millisecond
             self._poll_graph()  # a publisher the last poll did not see
@@ -350,9 +389,7 @@ class FoSmcNode(LifecycleNode):
                     f"measurements: publisher {short_id(before)} silent for more than "
                     f"{lock.silence * 1e3:g} ms, lock moved to {who}"
                 )
-        rx = info.get("received_timestamp") or 0
-        self._queued_for = (time.time_ns() - rx) * 1e-9 if rx > 0 else None
-        self._on_measurement(msg)
+        self._on_measurement(msg, answer=answer)
 
     def _other_node(self, message: str) -> None:
         now = self._now()
@@ -382,7 +419,9 @@ class FoSmcNode(LifecycleNode):
             self.get_logger().error(f"measurement conflict: {conflict}")
             self._publish_diagnostics()
 
-    def _on_measurement(self, msg: JointState) -> None:
+    def _on_measurement(self, msg: JointState, answer: bool = True) -> None:
+        """One measurement through the guarded law; ``answer`` False: newer ones wait behind it,
+        so the observer steps but the command is withheld."""
         loop = self.loop
         names = msg.name
         if names != self._names_cache:
@@ -412,7 +451,7 @@ class FoSmcNode(LifecycleNode):
                 effort = eff[i]
         was_tripped = loop.watchdog_tripped
         u, stepped = loop.on_measurement(self._now(), ns, pos[i], pos[j], ref, effort)
-        if stepped and self._waited(loop):
+        if stepped and not answer:
             u = loop.withhold()  # newer measurements wait behind this one: answer only those
         else:
             if stepped:
@@ -437,24 +476,17 @@ class FoSmcNode(LifecycleNode):
             self.get_logger().info(f"measurements are back: {how}, commanding again")
             self._publish_diagnostics()
 
-    def _waited(self, loop) -> bool:
-        """Whether the measurement just stepped waited in the queue for more than 2.5 periods
-        (wall clock: the middleware's reception time): newer ones are then waiting behind it
-        and its answer would reach the driver stale, in a burst (after a stall). At most 100 in
-        a row are withheld (the queue's depth: a controller that never catches up still
-        commands)."""
-        age = self._queued_for
-        if age is None or self._sim_time or age <= 2.5 * loop.controller.dt:
-            self._withheld_run = 0
-            return False
-        self._withheld_run += 1
-        return self._withheld_run <= 100
-
     def _after_step(self) -> None:
         """Called after every step of the law (the excite node ends its sequence here)."""
 
     def _on_watchdog_timer(self) -> None:
         if not self.active or self.loop is None:
+            return
+        mono = time.monotonic()
+        last, self._last_watchdog_call = self._last_watchdog_call, mono
+        if last is not None and mono - last > 3.0 * self._watchdog_period:
+            # this process itself was stalled (preempted, stopped): the measurements it missed
+            # wait in its queue; judge the source once they have been taken
             return
         if not self._by_gid:
             self._js_publisher_count = self.count_publishers("/joint_states")
@@ -511,6 +543,12 @@ class FoSmcNode(LifecycleNode):
         st.values = values
         arr.status = [st]
         publish(self.diag_pub, arr, self.context)
+
+
+def _gid(info) -> bytes | None:
+    """The publisher GID of a message info (None where the middleware gives none)."""
+    gid = info.get("publisher_gid")
+    return bytes(gid["data"]) if gid else None
 
 
 def main(args=None, node_class=None) -> int:
