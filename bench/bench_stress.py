@@ -185,6 +185,7 @@ def main() -> int:
         "--scheduling", nargs="+", choices=("fifo", "normal"), default=["fifo", "normal"]
     )
     ap.add_argument("--scenarios", nargs="+", choices=tuple(DURATION), default=list(DURATION))
+    ap.add_argument("--name", default="stress", help="results file bench/results/NAME.json")
     a = ap.parse_args()
     if a.runs < 1:
         print("bench_stress: --runs must be at least 1", file=sys.stderr)
@@ -213,7 +214,7 @@ def main() -> int:
                     )
                 key = f"{sc}/{cond}/{sched}"
                 results["conditions"][key] = {"summary": summarise(runs, t_off), "runs": runs}
-    save("stress", results)
+    save(a.name, results)
     print(table(results))
     return 0
 

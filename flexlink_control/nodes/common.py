@@ -284,6 +284,27 @@ def _mlockall() -> None:
         raise OSError(err, os.strerror(err))
 
 
+def _for_every_thread(fn) -> int:
+    """``fn(tid)`` for every thread of this process; returns how many. Linux scheduling
+    attributes are per thread: the middleware's threads (Fast DDS's sender and receivers,
+    started with the node) would otherwise stay at normal priority, and a busy program beside
+    the loop delays the commands they send by a scheduler slice (measured: 20 ms outages of
+    the commands with the main thread at SCHED_FIFO and a busy loop beside it). Threads started
+    later inherit from the thread that starts them."""
+    import os
+
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        try:
+            fn(tid)
+        except ProcessLookupError:  # the thread ended meanwhile
+            pass
+    return len(tids)
+
+
 def realtime_setup(
     logger,
     *,
@@ -318,8 +339,10 @@ def realtime_setup(
         raise ValueError(f"gc must be 'freeze' or 'default'; got {gc_mode!r}")
     if priority > 0:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            done.append(f"SCHED_FIFO {priority}")
+            n = _for_every_thread(
+                lambda tid: os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            )
+            done.append(f"SCHED_FIFO {priority} ({n} threads)")
         except (PermissionError, OSError) as exc:
             refused.append(f"SCHED_FIFO priority {priority} ({exc.strerror or exc})")
     if lock_memory:
@@ -337,7 +360,7 @@ def realtime_setup(
         )
     if cpus:
         try:
-            os.sched_setaffinity(0, set(cpus))
+            _for_every_thread(lambda tid: os.sched_setaffinity(tid, set(cpus)))
             done.append(f"CPUs {sorted(cpus)}")
         except OSError as exc:
             logger.warning(f"cannot pin to CPUs {cpus}: {exc}")
