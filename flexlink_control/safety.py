@@ -191,6 +191,12 @@ class SafeLoop:
         judge = mon is not None and self._commands_confirmed(effort, yc, yt)
         if self.stopped is not None:  # the driver never applied the commands
             return self.last_command, False
+        if judge and effort is not None:
+            # a driver shown to apply the commands reports the torque of the past period: the
+            # monitor takes it in place of the command it was fed, so that a late, lost or
+            # withheld command is not read as a disturbance (the arm not answering the torque
+            # it got still is)
+            mon.refeed(effort)
         lo, hi = self.config.tip_limits
         hlo, hhi = self.config.hub_limits
         if not (lo <= yt <= hi and hlo <= yc <= hhi):
