@@ -23,6 +23,8 @@ __all__ = [
     "run_closed_loop_fast",
     "run_closed_loop_timed",
     "metrics",
+    "settling_time",
+    "SETTLE_HOLD",
     "TRAJECTORY_COLUMNS",
 ]
 
@@ -404,14 +406,24 @@ def _run_closed_loop_friction(
     return _trajectory(cols, n, dt)
 
 
-def settling_time(t: np.ndarray, err: np.ndarray, tol: float) -> float:
-    """First time after which |err| stays below tol (inf if it never does)."""
+#: A run counts as settled only if its error stays in the band for at least this long before
+#: the run ends [s] (about one period of the first mode of the paper's arm, 2 pi / 20.5 rad/s):
+#: a crossing into the band in the last samples is not settling. One definition for simulate,
+#: report, robustness, compare and the benchmarks.
+SETTLE_HOLD = 0.3
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, tol: float, hold: float = SETTLE_HOLD) -> float:
+    """First time after which |err| stays below tol to the end of the run, provided that is at
+    least ``hold`` seconds before the end (inf otherwise, and if it never does)."""
     bad = np.flatnonzero(~(np.abs(err) < tol))
     if bad.size == 0:
-        return float(t[0])
-    if bad[-1] == t.size - 1:
+        ts = float(t[0])
+    elif bad[-1] == t.size - 1:
         return math.inf
-    return float(t[bad[-1] + 1])
+    else:
+        ts = float(t[bad[-1] + 1])
+    return ts if float(t[-1]) - ts >= hold - 1e-12 else math.inf
 
 
 def metrics(tr: Trajectory, *, use_true_tip: bool = True) -> dict:
@@ -426,10 +438,11 @@ def metrics(tr: Trajectory, *, use_true_tip: bool = True) -> dict:
     over = float(np.max(direction * (tip - final_d))) if tip.size else 0.0
     return {
         "settling_time_1mrad": settling_time(tr.t, err, 1e-3),
+        "settling_hold_s": SETTLE_HOLD,
         "peak_torque": float(np.max(np.abs(tr.u))),
         "final_tip_error": float(err[-1]),
         "rms_tip_error": float(np.sqrt(np.mean(err**2))),
-        "max_overshoot": max(0.0, over),
+        "max_overshoot_rad": max(0.0, over),
         "finite": finite,
         "duration": float(tr.t[-1]),
         "samples": int(tr.t.size),

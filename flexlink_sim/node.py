@@ -116,6 +116,7 @@ class PlantSimNode(Node):
         cap = self.max_steps + 2 if self.max_steps else 600_000
         self._lat = np.full(cap, np.nan)
         self._pub_wall = 0.0
+        self._t0_ns: int | None = None  # realtime: the ROS time of tick 0
         self._arrivals: list[tuple[float, float]] = []  # (fraction of the period, command)
         self._pub_times = np.full(cap, np.nan)
         self._keep_traj = bool(self.params["trajectory_file"])
@@ -231,10 +232,17 @@ class PlantSimNode(Node):
                 self._lat[self.k] = now - self._pub_wall
 
     def _stamp(self):
+        """Lockstep: k h. Realtime: the tick's scheduled instant on the ROS clock (the run's
+        start plus k h), which is the time the simulated physics has reached; the instant of
+        the publish call would add its jitter (about 0.1 ms) to every stamp, and a controller
+        that follows a moving reference by the stamps would see that jitter as a reference
+        error."""
         t_ns = self.k * self.dt_ns
         if self.timing == "lockstep":
             return t_ns // 1_000_000_000, t_ns % 1_000_000_000
-        now = self.get_clock().now().nanoseconds
+        if self._t0_ns is None:
+            self._t0_ns = self.get_clock().now().nanoseconds - t_ns
+        now = self._t0_ns + t_ns
         return now // 1_000_000_000, now % 1_000_000_000
 
     def publish_measurement(self) -> None:
@@ -366,6 +374,8 @@ class PlantSimNode(Node):
             t_next += dt
             if time.perf_counter() - t_next > 0.1:  # fell far behind: resynchronise
                 t_next = time.perf_counter() + dt
+                # the stamps stay the physics' time (tick 0 plus k h): the simulated arm did not
+                # move while this process was stalled
 
     def run_lockstep(self, executor) -> None:
         self.wait_for_peers(executor, required=True)
@@ -461,12 +471,16 @@ def main(args=None) -> int:
             code = fatal("plant_sim", str(exc))
         finally:
             st = node.stats()
-            node.get_logger().info(
+            line = (
                 f"{st['measurements']} measurements, {st['commands']} commands, "
                 f"{st['late_commands']} late, "
                 f"rate {st['measurement_rate_hz'] or 0:.1f} Hz, latency p50 "
                 f"{st['latency_p50_us'] or 0:.0f} us p99 {st['latency_p99_us'] or 0:.0f} us"
             )
+            if rclpy.ok(context=node.context):
+                node.get_logger().info(line)
+            else:  # stopped by a signal: /rosout is gone with the context
+                print(f"[INFO] [plant_sim]: {line}", file=sys.stderr, flush=True)
             if node.params["trajectory_file"]:
                 n = min(node.k + 1, node._traj.shape[0])
                 tj = node._traj[:n]

@@ -47,7 +47,7 @@ def row(label, plant_over, mode="regulation", duration=None, target=""):
     peak = np.max(np.abs(err)) * 1e3
     return (
         f"| {label} | {mode} | {rho:.5f} | {m['settling_time_1mrad']:.3f} | {rms:.4f} | "
-        f"{peak:.4f} | {np.std(tr.u[late]):.2e} | {m['max_overshoot'] * 1e3:.1f} | {target} |"
+        f"{peak:.4f} | {np.std(tr.u[late]):.2e} | {m['max_overshoot_rad'] * 1e3:.1f} | {target} |"
     )
 
 

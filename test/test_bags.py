@@ -134,7 +134,7 @@ def test_record_counts_match_publishers_realtime(tmp_path):
         "peak_torque",
         "final_tip_error",
         "rms_tip_error",
-        "max_overshoot",
+        "max_overshoot_rad",
     ):
         assert k in m
     for png in ("positions.png", "sliding.png", "control.png"):

@@ -136,7 +136,7 @@ def test_simulate_writes_outputs(tmp_path):
         "peak_torque",
         "final_tip_error",
         "rms_tip_error",
-        "max_overshoot",
+        "max_overshoot_rad",
     ):
         assert k in m
     assert m["settling_time_1mrad"] <= 1.2

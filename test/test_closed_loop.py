@@ -66,7 +66,7 @@ def test_regulation_overshoot_below_ideal_full_state_smc():
         peak = max(peak, float(plant.ss.C[1] @ plant.x) - math.pi / 4)
         plant.step(u)
     _, m = run("regulation", 4.0)
-    assert 0.0 < m["max_overshoot"] <= peak, (m["max_overshoot"], peak)
+    assert 0.0 < m["max_overshoot_rad"] <= peak, (m["max_overshoot_rad"], peak)
 
 
 def test_restart_at_rest_on_target_is_undisturbed():

@@ -109,7 +109,7 @@ def test_compare_writes_json_table_and_figures(tmp_path):
     assert set(doc["controllers"]["pd"]) == {"regulation", "delay_1"}
     for k in ("settling_time_1mrad", "peak_torque", "final_tip_error", "rms_tip_error"):
         assert k in doc["controllers"]["fo_smc"]["regulation"]
-    assert "max_overshoot" in doc["controllers"]["pd"]["delay_1"]
+    assert "max_overshoot_rad" in doc["controllers"]["pd"]["delay_1"]
     assert "torque_std" in doc["controllers"]["pd"]["delay_1"]
     assert doc["time_optimal_bound"] == pytest.approx(0.728, abs=5e-4)
     assert "| regulation | fo_smc |" in (tmp_path / "comparison.md").read_text()

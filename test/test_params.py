@@ -83,6 +83,7 @@ def test_every_number_has_a_range_and_every_string_a_rule():
         optional = (
             "stats_file",
             "latency_file",
+            "trajectory_file",
             "beam_reference_topic",
             "measurement.source_node",
         )

@@ -217,6 +217,25 @@ class NoiseGain:
         return self.both * noise_std
 
 
+def h2_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> float:
+    """The H2 norm of the discrete system (A, B, C, D): sqrt(trace(C P C' + D D')) with P the
+    controllability Gramian, ``P = A P A' + B B'`` (python-control's ``dlyap``); ``inf`` when
+    A is not Schur stable.
+
+    ``control.norm(p=2)`` is not used: it returns ``inf`` for a stable loop whenever an
+    eigenvalue of P comes out at -1e-17 instead of 0 (one noise channel does not reach every
+    state), which it reads as a pole on the unit circle; seen on a tuned design whose hub
+    channel it called infinite while this gives 2317 N m/rad.
+    """
+    import control  # python-control: the Lyapunov solve
+
+    if spectral_radius(A) >= 1.0:
+        return math.inf
+    P = control.dlyap(A, B @ B.T, method="scipy")
+    v = float(np.trace(C @ P @ C.T + D @ D.T))
+    return math.sqrt(max(v, 0.0))
+
+
 def noise_gain(
     obs: FunctionalObserver,
     Ad_t: np.ndarray,
@@ -233,7 +252,6 @@ def noise_gain(
     saturation makes a real loop quieter than this once the torque reaches the limit. Without
     ``per_channel`` only ``both`` is computed (hub and tip are NaN): a third of the work.
     """
-    import control  # python-control: the system norm, not written here
 
     M = closed_loop_matrix(obs, Ad_t, Bd_t, C_t)
     G0, D0 = obs.G[:1], obs.D[:1]
@@ -241,8 +259,7 @@ def noise_gain(
     Cu = np.hstack([G0 @ C_t, D0])
 
     def h2(cols):
-        sys_ = control.ss(M, Bn[:, cols], Cu, G0[:, cols], dt)
-        return float(control.norm(sys_, p=2, method="scipy", print_warning=False))
+        return h2_norm(M, Bn[:, cols], Cu, G0[:, cols])
 
     if not per_channel:
         return NoiseGain(hub=math.nan, tip=math.nan, both=h2([0, 1]))

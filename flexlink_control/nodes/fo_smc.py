@@ -182,6 +182,7 @@ class FoSmcNode(LifecycleNode):
         wd = cfg.watchdog_timeout
         self._watchdog_period = max(min(wd / 2.0, 0.005), 0.001)
         self._last_watchdog_call = None
+        self._trip_log: tuple[float, str] | None = None  # a watchdog trip not yet logged
         self._timers = [
             self.create_timer(self._watchdog_period, self._on_watchdog_timer),
             self.create_timer(0.1, self._poll_graph),
@@ -494,8 +495,33 @@ class FoSmcNode(LifecycleNode):
         if self.loop.check_watchdog(self._now()):
             self._command(self.loop.config.safe_torque)
             if not before:
-                self.get_logger().error(self.loop.status(self._now())[1])
+                # the log line waits up to 0.2 s for the graph: a source that ended normally
+                # (plant_sim at the end of its run, a driver shut down) leaves the graph at
+                # once, and that is not an error; one still there but silent is
+                self._trip_log = (mono, self.loop.status(self._now())[1])
                 self._publish_diagnostics()
+            self._judge_trip(mono)
+        elif self._trip_log is not None:  # back before the judgement: it was a gap
+            self.get_logger().warning(self._trip_log[1] + " (a gap: measurements are back)")
+            self._trip_log = None
+
+    def _judge_trip(self, mono: float) -> None:
+        if self._trip_log is None:
+            return
+        t0, message = self._trip_log
+        src = self.source_lock.source if self.source_lock is not None else None
+        if self._by_gid and src is not None:
+            self._poll_graph()
+            if src not in self._graph_gids:
+                self.get_logger().info(
+                    f"measurements ended: {self.source_lock.node_of(src)} left the graph; "
+                    f"commanding {self.loop.config.safe_torque} N m"
+                )
+                self._trip_log = None
+                return
+        if mono - t0 >= 0.2:
+            self.get_logger().error(message)
+            self._trip_log = None
 
     def _publish_diagnostics(self) -> None:
         arr = DiagnosticArray()
