@@ -186,7 +186,27 @@ def main() -> int:
     )
     ap.add_argument("--scenarios", nargs="+", choices=tuple(DURATION), default=list(DURATION))
     ap.add_argument("--name", default="stress", help="results file bench/results/NAME.json")
+    ap.add_argument(
+        "--table",
+        nargs="+",
+        metavar="NAME",
+        help="only print the table of saved results (bench/results/NAME.json, in order)",
+    )
     a = ap.parse_args()
+    if a.table:
+        merged = {"conditions": {}, "offline_settling_s": {}, "root": True}
+        for name in a.table:
+            f = ROOT / "bench" / "results" / f"{name}.json"
+            if not f.is_file():
+                print(f"bench_stress: no results at {f}", file=sys.stderr)
+                return 2
+            r = json.loads(f.read_text())
+            for k, v in r["conditions"].items():  # a condition run again keeps both rows
+                merged["conditions"][k if k not in merged["conditions"] else f"{k}/{name}"] = v
+            merged["offline_settling_s"].update(r["offline_settling_s"])
+            merged["root"] = merged["root"] and r["root"]
+        print(table(merged))
+        return 0
     if a.runs < 1:
         print("bench_stress: --runs must be at least 1", file=sys.stderr)
         return 2
@@ -227,7 +247,7 @@ def table(results: dict) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key, v in results["conditions"].items():
-        sc, cond, sched = key.split("/")
+        sc, cond, sched = key.split("/")[:3]
         s = v["summary"]
         n = s["runs"]
         lines.append(
