@@ -44,11 +44,25 @@ DURATION = {"regulation": 4.0, "tracking": 6.0}
 BUSY = "while True: pass"
 
 
+#: An arm's own parameters files over the shipped ones (``--arm DIR``: DIR/fo_smc.yaml and
+#: DIR/plant_sim.yaml, as docs/your-arm.md runs them); None: the shipped arm.
+ARM: Path | None = None
+
+
+def _with_arm(cmd: list[str], name: str) -> list[str]:
+    """The node's command line with the arm's file after the shipped one."""
+    if ARM is None:
+        return cmd
+    i = cmd.index("--params-file") + 2
+    return cmd[:i] + ["--params-file", str(ARM / name)] + cmd[i:]
+
+
 def offline(scenario: str) -> tuple[float, object]:
     """The offline settling time of the node's loop and its reference (for the runs)."""
+    arm = ARM or ROOT / "config"
     s = Setup.from_files(
-        ROOT / "config/fo_smc.yaml",
-        ROOT / "config/plant_sim.yaml",
+        arm / "fo_smc.yaml",
+        arm / "plant_sim.yaml",
         scenario=scenario,
         plant_overrides={"delay": 1.0},
     )
@@ -68,7 +82,7 @@ def one_run(scenario: str, condition: str, scheduling: str, reference, domain: i
     stops = [0]
     try:
         procs["ctrl"] = subprocess.Popen(
-            fo_smc_cmd(f"reference.mode:={scenario}", *rt),
+            _with_arm(fo_smc_cmd(f"reference.mode:={scenario}", *rt), "fo_smc.yaml"),
             env=env,
             stdout=logs["ctrl"],
             stderr=subprocess.STDOUT,
@@ -89,13 +103,16 @@ def one_run(scenario: str, condition: str, scheduling: str, reference, domain: i
         n_busy = {"busy1": 1, "busy2": 2}.get(condition, 0)
         hogs = [subprocess.Popen([sys.executable, "-c", BUSY]) for _ in range(n_busy)]
         procs["plant"] = subprocess.Popen(
-            plant_cmd(
-                f"duration:={DURATION[scenario]}",
-                "min_subscribers:=2",
-                "wait_for_controller:=30.0",
-                f"stats_file:={tmp / 'stats.json'}",
-                f"trajectory_file:={tmp / 'traj.npz'}",
-                *rt,
+            _with_arm(
+                plant_cmd(
+                    f"duration:={DURATION[scenario]}",
+                    "min_subscribers:=2",
+                    "wait_for_controller:=30.0",
+                    f"stats_file:={tmp / 'stats.json'}",
+                    f"trajectory_file:={tmp / 'traj.npz'}",
+                    *rt,
+                ),
+                "plant_sim.yaml",
             ),
             env=env,
             stdout=logs["plant"],
@@ -187,6 +204,11 @@ def main() -> int:
     ap.add_argument("--scenarios", nargs="+", choices=tuple(DURATION), default=list(DURATION))
     ap.add_argument("--name", default="stress", help="results file bench/results/NAME.json")
     ap.add_argument(
+        "--arm",
+        metavar="DIR",
+        help="an arm's fo_smc.yaml and plant_sim.yaml over the shipped ones (config/practice_arm)",
+    )
+    ap.add_argument(
         "--table",
         nargs="+",
         metavar="NAME",
@@ -210,7 +232,16 @@ def main() -> int:
     if a.runs < 1:
         print("bench_stress: --runs must be at least 1", file=sys.stderr)
         return 2
-    results = {"root": os.geteuid() == 0, "conditions": {}}
+    global ARM
+    if a.arm:
+        ARM = Path(a.arm).resolve()
+        if not all((ARM / f).is_file() for f in ("fo_smc.yaml", "plant_sim.yaml")):
+            print(
+                f"bench_stress: --arm {a.arm} needs fo_smc.yaml and plant_sim.yaml",
+                file=sys.stderr,
+            )
+            return 2
+    results = {"root": os.geteuid() == 0, "arm": str(ARM) if ARM else "shipped", "conditions": {}}
     total = len(a.scenarios) * len(a.conditions) * len(a.scheduling) * a.runs
     done = 0
     t0 = time.monotonic()

@@ -45,11 +45,15 @@ def record(
     ready_file: str | None = None,
     wait_publishers: list[str] | None = None,
     quiet: bool = False,
+    topic_timeout: float = 0.0,
 ) -> dict[str, int]:
     """Record ``topics`` ({name: type, or '' to discover}) into a new bag at ``out``.
 
-    Stops on SIGINT/SIGTERM, after ``duration`` seconds (0: never), or when no
-    message arrived for ``until_idle`` seconds after the first one (0: never).
+    A topic given without a type is recorded from the moment it appears in the graph (its type
+    read there), as ``ros2 bag record`` does: a recorder started before the node that publishes
+    it loses nothing that node sends. ``topic_timeout`` > 0: fail (BagError) when a listed topic
+    has not appeared by then. Stops on SIGINT/SIGTERM, after ``duration`` seconds (0: never),
+    or when no message arrived for ``until_idle`` seconds after the first one (0: never).
     The bag is closed properly in every case.  Returns the message count per topic.
     """
     import rclpy
@@ -75,21 +79,19 @@ def record(
     counts = {t: 0 for t in topics}
     writer = None
     try:
-        # Resolve the types of topics given without one.
+        # Topics given without a type: resolved from the graph, now (after ``discover`` s of
+        # discovery at most) or in the loop below when they appear.
         unknown = [t for t, ty in topics.items() if not ty]
         t_end = time.monotonic() + discover
         while unknown and time.monotonic() < t_end:
             ex.spin_once(timeout_sec=0.1)
             known = dict(node.get_topic_names_and_types())
             for t in list(unknown):
-                if t in known and known[t]:
+                if known.get(t):
                     topics[t] = known[t][0]
                     unknown.remove(t)
-        if unknown:
-            raise BagError(
-                f"cannot find the type of topic(s) {', '.join(unknown)}; give it as "
-                "TOPIC:pkg/msg/Type"
-            )
+            if any(topics[t] for t in topics) and len(unknown) < len(topics):
+                break  # something to record already: the rest is picked up as it appears
         writer = Writer(out, version=9, storage_plugin=plugin)
         writer.open()
         qos = QoSProfile(
@@ -102,7 +104,7 @@ def record(
         first = [None]
         write = writer.write
 
-        for topic, typ in topics.items():
+        def subscribe(topic: str, typ: str) -> None:
             conn = writer.add_connection(topic, typ, typestore=typestore)
 
             def cb(data, conn=conn, topic=topic):
@@ -114,6 +116,10 @@ def record(
                     first[0] = last[0]
 
             node.create_subscription(_ros_type(typ), topic, cb, qos, raw=True)
+
+        for topic, typ in topics.items():
+            if typ:
+                subscribe(topic, typ)
         if wait_publishers:
             # Do not report ready before the given publishers are matched.
             t_end = time.monotonic() + 30.0
@@ -130,15 +136,39 @@ def record(
         if ready_file:
             Path(ready_file).write_text("ready\n")
         if not quiet:
+            now_rec = [t for t in topics if t not in unknown]
             print(
-                f"recording {', '.join(topics)} into {out} ({storage}); Ctrl-C to stop",
+                f"recording {', '.join(now_rec) or 'nothing yet'} into {out} ({storage}); "
+                + (f"waiting for {', '.join(unknown)}; " if unknown else "")
+                + "Ctrl-C to stop",
                 file=sys.stderr,
                 flush=True,
             )
         t0 = time.monotonic()
+        t_graph = t0
         while rclpy.ok():
             ex.spin_once(timeout_sec=0.05)
             now = time.monotonic()
+            if unknown and now - t_graph >= 0.1:  # a listed topic that appeared: record it
+                t_graph = now
+                known = dict(node.get_topic_names_and_types())
+                for t in list(unknown):
+                    if known.get(t):
+                        topics[t] = known[t][0]
+                        unknown.remove(t)
+                        subscribe(t, topics[t])
+                        if not quiet:
+                            print(
+                                f"recording {t} ({topics[t]}) from now on: it appeared "
+                                f"{now - t0:.1f} s after the start",
+                                file=sys.stderr,
+                                flush=True,
+                            )
+                if unknown and topic_timeout > 0 and now - t0 > topic_timeout:
+                    raise BagError(
+                        f"topic(s) {', '.join(unknown)} did not appear within {topic_timeout:g} s"
+                        " (--topic-timeout)"
+                    )
             if duration > 0 and now - t0 >= duration:
                 break
             if until_idle > 0 and first[0] is not None and now - last[0] >= until_idle:
@@ -156,6 +186,8 @@ def record(
             rclpy.shutdown()
     if not quiet:
         print("recorded " + ", ".join(f"{t}: {n}" for t, n in counts.items()), file=sys.stderr)
+        if unknown:
+            print(f"never appeared: {', '.join(unknown)}", file=sys.stderr)
     return counts
 
 
@@ -179,6 +211,7 @@ def cmd_record(a: argparse.Namespace) -> int:
         ready_file=a.ready_file,
         wait_publishers=a.wait_publishers,
         quiet=a.quiet,
+        topic_timeout=a.topic_timeout,
     )
     if a.json:
         print(json.dumps(counts))
@@ -211,6 +244,14 @@ def add_subcommand(sub) -> None:
     p.add_argument("--ready-file", help=argparse.SUPPRESS)
     p.add_argument(
         "--wait-publishers", nargs="+", help="start only when these topics have publishers"
+    )
+    p.add_argument(
+        "--topic-timeout",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="fail (exit 2) when a listed topic has not appeared by then (default 0: wait as "
+        "long as the recording runs; a topic is recorded from the moment it appears)",
     )
     p.add_argument("--json", action="store_true", help="print the counts per topic as JSON")
     p.add_argument("--quiet", action="store_true")

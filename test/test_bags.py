@@ -251,3 +251,51 @@ def test_bad_bags_one_line_errors(tmp_path):
         assert r.returncode == 2, (path, r.stderr)
         assert msg in r.stderr, (path, r.stderr)
         assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_record_waits_for_a_listed_topic_and_records_it_from_when_it_appears(tmp_path):
+    """As ros2 bag record: a recorder started before the node that publishes a listed topic
+    (the page starts it before excite) records that topic from the moment it appears."""
+    import rclpy
+    from std_msgs.msg import Float64MultiArray
+
+    dom = new_domain_id()
+    env = ros_env(dom)
+    bag = tmp_path / "bag"
+    rec = Proc(
+        [*FLEXLINK, "record", "--out", str(bag), "--topics", "/late/signals", "--duration", "6"]
+        + ["--json"],
+        env,
+        tmp_path / "record.log",
+    )
+    time.sleep(2.5)  # the recorder is up and waiting
+    assert rec.p.poll() is None, rec.output()
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=dom)
+    try:
+        node = rclpy.create_node("late_publisher", context=ctx)
+        pub = node.create_publisher(Float64MultiArray, "/late/signals", 10)
+        t_end = time.monotonic() + 10
+        while pub.get_subscription_count() < 1 and time.monotonic() < t_end:
+            time.sleep(0.05)
+        assert pub.get_subscription_count() >= 1
+        time.sleep(0.3)
+        for i in range(20):
+            pub.publish(Float64MultiArray(data=[float(i)]))
+            time.sleep(0.01)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert rec.wait(30) == 0, rec.output()
+    out = rec.output()
+    assert json.loads(out.strip().splitlines()[-1]) == {"/late/signals": 20}, out
+    assert "recording /late/signals (std_msgs/msg/Float64MultiArray) from now on" in out
+
+
+def test_record_topic_timeout_is_a_one_line_error(tmp_path):
+    r = flexlink(
+        "record", "--out", str(tmp_path / "bag"), "--topics", "/never/there",
+        "--topic-timeout", "1", "--duration", "10",
+    )  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    assert "/never/there did not appear within 1 s" in r.stderr.strip().splitlines()[-1]
