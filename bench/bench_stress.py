@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -156,8 +157,6 @@ def one_run(scenario: str, condition: str, scheduling: str, reference, domain: i
     thd = np.array([reference.full(x)[0] for x in t])
     err = tip - thd
     ctrl_log = (tmp / "ctrl.log").read_text()
-    import re
-
     wh = re.search(r"(\d+) stale answers withheld in (\d+) stalls", ctrl_log)
     return {
         "settling_time": settling_time(t, err, 1e-3),

@@ -97,14 +97,6 @@ class FOSMC:
             raise ConfigError(f"control.boundary_layer must be >= 0; got {boundary_layer!r}")
         if not rate_limit > 0.0:
             raise ConfigError(f"control.rate_limit must be positive; got {rate_limit!r}")
-        if (
-            isinstance(delay_periods, bool)
-            or not isinstance(delay_periods, int)
-            or delay_periods < 0
-        ):
-            raise ConfigError(
-                f"control.delay_periods must be an integer >= 0; got {delay_periods!r}"
-            )
         self.observer = observer
         self.surface = surface
         self.dt = float(observer.dt)
@@ -148,11 +140,10 @@ class FOSMC:
         self._rate_limited = math.isfinite(self.rate_limit)
         self._x0_map = np.zeros((v, p)) if x0_map is None else np.asarray(x0_map, dtype=float)
         self._u_prev = 0.0
-        self._fed = 0.0  # the torque the observer was last fed
-        #: the torques fed, newest last: the one fed delay_periods before the last is what the
-        #: driver's timing contract says acted over the period a reported effort describes
-        self.delay_periods = delay_periods
-        self._fed_hist = [0.0] * (delay_periods + 1)
+        #: the torques fed, newest last (the last one is what the observer was last fed): the
+        #: one fed delay_periods before the last is what the driver's timing contract says
+        #: acted over the period a reported effort describes
+        self.set_delay_periods(delay_periods)
         self.initialised = False
 
     # ------------------------------------------------------------------
@@ -172,8 +163,7 @@ class FOSMC:
         if y is not None:
             self._w[p:] = self.initial_eta(y)
         self._u_prev = 0.0
-        self._fed = 0.0
-        self._fed_hist = [0.0] * (self.delay_periods + 1)
+        self.set_delay_periods(self.delay_periods)  # the history forgotten
         self.initialised = y is not None
 
     def law(
@@ -215,6 +205,15 @@ class FOSMC:
         return u, ua, sigma
 
     @property
+    def _fed(self) -> float:
+        """The torque the observer was last fed."""
+        return self._fed_hist[-1]
+
+    @_fed.setter
+    def _fed(self, u: float) -> None:
+        self._fed_hist[-1] = u
+
+    @property
     def expected_effort(self) -> float:
         """The torque the timing contract says acts over the period the next measurement ends:
         the command fed ``delay_periods`` before the last one."""
@@ -235,7 +234,6 @@ class FOSMC:
         np.multiply(self._H, acted - self._fed, out=self._hu)
         np.add(self._w_eta, self._hu, out=self._w_eta)
         self._fed = float(acted)
-        self._fed_hist[-1] = float(acted)
         self._u_prev = float(acted)
 
     def step(
@@ -277,7 +275,6 @@ class FOSMC:
         # eta_{k+1} = N eta + L y + H u_applied
         np.multiply(self._H, ua, out=self._hu)
         np.add(self._out_eta, self._hu, out=self._w_eta)
-        self._fed = ua
         hist = self._fed_hist  # (reset() above may have made a new one)
         hist.pop(0)
         hist.append(ua)

@@ -18,9 +18,9 @@ from typing import Callable, Mapping
 from .assembly import Design, build_controller, build_design, build_reference
 from .config import ControllerConfig, PlantConfig
 from .controller import FOSMC
-from .errors import ConfigError, FlexlinkError
+from .errors import FlexlinkError
 from .params import load_params_file, strip_node_params
-from .plant import Plant
+from .plant import Plant, whole_periods
 from .reference import Reference
 from .resources import config_path
 from .schema import FO_SMC_NODE_PARAMS, PLANT_NODE_PARAMS
@@ -106,15 +106,21 @@ class Setup:
         p.update(plant_overrides or {})
         return cls.from_params(c, p, scenario=scenario, check_truth=check_truth)
 
-    def whole_delay(self) -> int:
-        """The plant's delay in whole periods, as a loop with timing faults needs it."""
-        d = self.plant_config.delay
-        if d != int(d):
-            raise ConfigError(
-                f"faults.* model the channel at the sample level: delay must be whole periods "
-                f"(1 for a realtime plant_sim or a ros2_control driver); got {d:g}"
-            )
-        return int(d)
+    def run_node_loop(
+        self, duration: float, plant: Plant | None = None, plant_config: PlantConfig | None = None
+    ) -> Trajectory:
+        """fo_smc's loop against a driver (``simulate.run_closed_loop_timed``: the plant's delay
+        in whole periods, its timing faults, the observer fed the reported effort), on this
+        setup's plant or on ``plant`` built from ``plant_config``. An auto
+        ``control.delay_periods`` takes the plant's delay."""
+        if plant is None:
+            plant, plant_config = self.plant, self.plant_config
+        delay = whole_periods(plant_config.delay)
+        if self.config.control.delay_periods < 0:  # auto: the contract of this driver
+            self.controller.set_delay_periods(delay)
+        return run_closed_loop_timed(
+            self.controller, plant, self.reference, duration, plant_config.faults, delay=delay
+        )
 
     def run(
         self,
@@ -130,19 +136,8 @@ class Setup:
         against a driver (:func:`~flexlink_control.simulate.run_closed_loop_timed`: the plant's
         delay in whole periods, the observer fed the reported effort)."""
         self.plant.reset()
-        faults = self.plant_config.faults
-        if faults.active or node_loop:
-            delay = self.whole_delay()
-            if self.config.control.delay_periods < 0:  # auto: the contract of this driver
-                self.controller.set_delay_periods(delay)
-            return run_closed_loop_timed(
-                self.controller,
-                self.plant,
-                self.reference,
-                duration,
-                faults,
-                delay=delay,
-            )
+        if self.plant_config.faults.active or node_loop:
+            return self.run_node_loop(duration)
         if fast:
             return run_closed_loop_fast(self.controller, self.plant, self.reference, duration)
         return run_closed_loop(

@@ -21,12 +21,12 @@ import numpy as np
 
 from .assembly import build_monitor
 from .config import PlantConfig
-from .errors import ConfigError
 from .loader import Setup, build_plant
 from .monitor import MonitorConfig
 from .params import merge_defaults, strip_node_params
+from .plant import whole_periods
 from .schema import PLANT_NODE_PARAMS, PLANT_PARAMS
-from .simulate import run_closed_loop_fast, run_closed_loop_timed, settling_time
+from .simulate import run_closed_loop_fast, settling_time
 
 __all__ = ["RANGES", "PassRule", "draw_plants", "run_robustness"]
 
@@ -89,17 +89,16 @@ def draw_plants(
     # a plant file may be a fragment (config/practice_arm/plant_sim.yaml): defaults filled in
     base = merge_defaults(PLANT_PARAMS, strip_node_params(dict(base), PLANT_NODE_PARAMS))
     omega = np.asarray(base["model.omega"], dtype=float)
-    model = PlantConfig.coerce(base).model
+    pc = PlantConfig.coerce(base)
+    model = pc.model
     physics = model.source == "physics"
     J0 = model.modal(len(omega)).J
     # timing faults (faults.*) go through fo_smc's loop at the sample level: the delay is then the
     # plant file's, in whole periods (the channel's), and each sample draws its own late and
     # lost commands
-    faults = PlantConfig.coerce(base).faults.active
-    if faults and base["delay"] != int(base["delay"]):
-        raise ConfigError(
-            f"faults.* need the plant's delay in whole periods; got delay = {base['delay']:g}"
-        )
+    faults = pc.faults.active
+    if faults:
+        whole_periods(pc.delay)
     out = []
     for i in range(n):
 
@@ -159,11 +158,7 @@ def _run_one(job: tuple[int, dict, PassRule]) -> dict:
     pcfg = PlantConfig.coerce(dict(_WORKER["plant"], **over))
     plant = build_plant(pcfg)
     if pcfg.faults.active:
-        if s.config.control.delay_periods < 0:  # auto: the channel's contract
-            s.controller.set_delay_periods(int(pcfg.delay))
-        tr = run_closed_loop_timed(
-            s.controller, plant, s.reference, rule.duration, pcfg.faults, delay=int(pcfg.delay)
-        )
+        tr = s.run_node_loop(rule.duration, plant, pcfg)
     else:
         tr = run_closed_loop_fast(s.controller, plant, s.reference, rule.duration)
     err = tr.tip_true - tr.theta_d

@@ -35,7 +35,7 @@ from . import paper
 from .errors import ConfigError
 from .model import ModalData, state_space, zoh
 
-__all__ = ["Plant", "GroundTruth", "CommandChannel", "PAPER_X0"]
+__all__ = ["Plant", "GroundTruth", "CommandChannel", "whole_periods", "PAPER_X0"]
 
 #: The paper's initial state X(0) for the 5-mode simulation (section IV).
 PAPER_X0 = paper.X0
@@ -312,6 +312,14 @@ class Plant:
         if changes:
             self._u_active = steps[-1][1]
         self._integrate(steps)
+
+    def hold(self, u: float) -> None:
+        """One period under ``u`` from its start, the delay queue bypassed (a channel outside
+        the plant delays the commands: :class:`CommandChannel`)."""
+        if self.exact:  # no queue: the plant's own step, the same arithmetic
+            self.step(u)
+        else:
+            self.advance([(0.0, u)])
 
     # ------------------------------------------------------------------ sub-stepped path
     def _sinusoid(self, M: tuple[np.ndarray, np.ndarray], t: float) -> np.ndarray:
@@ -623,6 +631,16 @@ class Plant:
             theta_c=float(self._c0 @ self.x),
             theta_t=float(self._c1 @ self.x),
         )
+
+
+def whole_periods(delay: float) -> int:
+    """A plant's ``delay`` as the whole number of periods a :class:`CommandChannel` needs."""
+    if delay != int(delay):
+        raise ConfigError(
+            "faults.* need the plant's delay in whole periods (1 for a realtime plant_sim or a "
+            f"ros2_control driver); got delay = {delay:g}"
+        )
+    return int(delay)
 
 
 class CommandChannel:

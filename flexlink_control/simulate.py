@@ -167,10 +167,7 @@ def run_closed_loop_timed(
             sent = r.u_applied
             sigma, u_raw = r.sigma, r.u
             ch.send(k, sent)
-        if plant.exact:  # no delay queue in the plant: its own step (the same arithmetic)
-            plant.step(ch.at_tick(k))
-        else:  # the channel is the delay: the plant's queue is bypassed
-            plant.advance([(0.0, ch.at_tick(k))])
+        plant.hold(ch.at_tick(k))  # the channel is the delay
         out["theta_c"][k] = yc
         out["theta_t"][k] = yt
         out["theta_d"][k] = ref[0]

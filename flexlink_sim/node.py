@@ -58,7 +58,7 @@ from flexlink_control.nodes.common import (
     publish,
     run_main,
 )
-from flexlink_control.plant import CommandChannel
+from flexlink_control.plant import CommandChannel, whole_periods
 from flexlink_control.schema import PLANT_PARAMS
 
 __all__ = ["PlantSimNode", "main"]
@@ -141,10 +141,7 @@ class PlantSimNode(Node):
                 "faults.stall_* model the controller (offline only); stop fo_smc itself for a "
                 "real stall (bench/bench_stress.py)"
             )
-        d = self.plant.delay
-        if d != int(d):
-            raise FlexlinkError(f"faults.* need a delay in whole periods; got delay = {d:g}")
-        return CommandChannel(int(d), f)
+        return CommandChannel(whole_periods(self.plant.delay), f)
 
     # ------------------------------------------------------------------
     def _setup_beam(self) -> None:
@@ -307,7 +304,7 @@ class PlantSimNode(Node):
         self.max_commands_per_tick = max(self.max_commands_per_tick, self._tick_commands)
         self._tick_commands = 0
         if self.timing == "realtime" and self.command_timing == "next_tick":
-            self.plant.advance([(0.0, self._u_tick)])
+            self.plant.hold(self._u_tick)
             self._u_tick = u
         elif self.timing == "realtime":
             if self._timed_out:
@@ -317,11 +314,7 @@ class PlantSimNode(Node):
             self._arrivals.clear()
         elif self._channel is not None:  # lockstep with faults: through the channel
             self._channel.send(self.k, u)
-            a = self._channel.at_tick(self.k)
-            if self.plant.exact:
-                self.plant.step(a)
-            else:
-                self.plant.advance([(0.0, a)])
+            self.plant.hold(self._channel.at_tick(self.k))
         else:
             self.plant.step(u)
         if self._keep_traj and self.k < self._traj.shape[0]:

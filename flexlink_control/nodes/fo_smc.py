@@ -125,8 +125,7 @@ class FoSmcNode(LifecycleNode):
         if cfg.control.delay_periods < 0:
             # auto: a lockstep plant applies the answer within its period; a driver on the wall
             # clock from its next tick (control.delay_periods)
-            sim = bool(self.get_parameter("use_sim_time").value)
-            ctrl.set_delay_periods(0 if sim else 1)
+            ctrl.set_delay_periods(0 if self._sim_time else 1)
         ref = None if cfg.reference.mode == "topic" else build_reference(cfg)
         return design, ctrl, ref, cfg.joints.command_index, len(cfg.joints.command)
 
