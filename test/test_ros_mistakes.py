@@ -325,21 +325,24 @@ def test_restarted_driver_moves_the_lock(tmp_path):
             p1.stop(signal.SIGKILL)
             stats = tmp_path / "plant2.json"
             p2 = Proc(
-                node_cmd(
-                    PLANT,
-                    CONFIG / "plant_sim.yaml",
-                    overrides={"duration": 3.0, "stats_file": stats},
-                ),
+                node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"stats_file": stats}),
                 env,
                 tmp_path / "plant2.log",
             )
-            assert p2.wait(60) == 0, p2.output()
-            p2.stop()
+            # The new publisher's data can arrive before the ROS graph names its node (0.9 s
+            # here under load, 2.6 s once in CI): until then the controller refuses to drive.
+            # What is tested is that the lock moves and control resumes, so the clock for the
+            # move starts when the lock has moved.
+            assert drv.spin_until(lambda: "lock moved to" in procs["ctrl"].output(), 30), procs[
+                "ctrl"
+            ].output()
+            drv.spin_until(lambda: False, 3.0)  # the step settles in 1.1 s
+            assert p2.stop() == 0, p2.output()
             out = procs["ctrl"].output()
         finally:
             drv.close()
     assert "lock moved to" in out, out
-    assert abs(final_tip(stats) - math.pi / 4) < 1e-3
+    assert abs(final_tip(stats) - math.pi / 4) < 1e-3, out
 
 
 def test_events_executor_refuses_while_two_sources(tmp_path):

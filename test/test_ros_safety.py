@@ -363,7 +363,7 @@ def test_plant_killed_and_restarted(tmp_path):
     """The simulator dies mid-run and comes back: zero torque meanwhile, then control resumes."""
     dom = new_domain_id()
     env = ros_env(dom)
-    with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path):
+    with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path) as procs:
         drv = Probe(
             dom,
             {
@@ -381,17 +381,17 @@ def test_plant_killed_and_restarted(tmp_path):
             assert drv.msgs["cmd"][-1].data[0] == 0.0
             stats = tmp_path / "plant2.json"
             p2 = Proc(
-                node_cmd(
-                    PLANT,
-                    CONFIG / "plant_sim.yaml",
-                    overrides={"duration": 6.0, "stats_file": stats},
-                ),
+                node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"stats_file": stats}),
                 env,
                 tmp_path / "plant2.log",
             )
-            assert p2.wait(60) == 0, p2.output()
-            p2.stop()
-            drv.spin_until(lambda: False, 1.2)
+            # the new publisher's data may come before the graph names its node (2.6 s once in
+            # CI), and until then nothing is driven: the move's time starts when control resumes
+            assert drv.spin_until(lambda: "measurements are back" in procs["ctrl"].output(), 30), (
+                procs["ctrl"].output()
+            )
+            drv.spin_until(lambda: False, 3.0)  # the step settles in 1.1 s
+            assert p2.stop() == 0, p2.output()
         finally:
             drv.close()
     st = json.loads(stats.read_text())
