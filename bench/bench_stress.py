@@ -3,6 +3,7 @@
 
   python bench/bench_stress.py --runs 5                     # every condition, both scenarios
   python bench/bench_stress.py --runs 20 --conditions busy1 --scheduling normal
+  python bench/bench_stress.py --runs 10 --scenarios planned   # a planned move (flexlink plan)
 
 Each run starts fo_smc and the recorder (``flexlink record``), then plant_sim in realtime at
 1 kHz (the shipped configs, as ``make demo``), and reads the plant's ground truth per sample
@@ -41,7 +42,9 @@ from flexlink_control.simulate import settling_time  # noqa: E402
 from common import fo_smc_cmd, plant_cmd, ros_env, save  # noqa: E402
 
 CONDITIONS = ("quiet", "busy1", "busy2", "sigstop")
-DURATION = {"regulation": 4.0, "tracking": 6.0}
+DURATION = {"regulation": 4.0, "tracking": 6.0, "planned": 4.0}
+#: The plan file of the ``planned`` scenario (``flexlink plan`` of the arm, made in main).
+PLAN: Path | None = None
 BUSY = "while True: pass"
 
 
@@ -66,9 +69,22 @@ def offline(scenario: str) -> tuple[float, object]:
         arm / "plant_sim.yaml",
         scenario=scenario,
         plant_overrides={"delay": 1.0},
+        controller_overrides=_plan_params(scenario),
     )
     tr = s.run(DURATION[scenario], node_loop=True)
-    return settling_time(tr.t, tr.tip_true - tr.theta_d, 1e-3), s.reference
+    return settling_time(tr.t, _error(scenario, tr.t, tr.tip_true, s.reference), 1e-3), s.reference
+
+
+def _plan_params(scenario: str) -> dict:
+    return {"reference.plan_file": str(PLAN)} if scenario == "planned" else {}
+
+
+def _error(scenario: str, t, tip, reference):
+    """The tip's error: from the reference (regulation, tracking), from the target for a planned
+    move (its time to the target, not to the plan)."""
+    if scenario == "planned":
+        return tip - reference.target
+    return tip - np.array([reference.full(x)[0] for x in t])
 
 
 def one_run(scenario: str, condition: str, scheduling: str, reference, domain: int) -> dict:
@@ -83,7 +99,14 @@ def one_run(scenario: str, condition: str, scheduling: str, reference, domain: i
     stops = [0]
     try:
         procs["ctrl"] = subprocess.Popen(
-            _with_arm(fo_smc_cmd(f"reference.mode:={scenario}", *rt), "fo_smc.yaml"),
+            _with_arm(
+                fo_smc_cmd(
+                    f"reference.mode:={scenario}",
+                    *[f"{k}:={v}" for k, v in _plan_params(scenario).items()],
+                    *rt,
+                ),
+                "fo_smc.yaml",
+            ),
             env=env,
             stdout=logs["ctrl"],
             stderr=subprocess.STDOUT,
@@ -154,8 +177,7 @@ def one_run(scenario: str, condition: str, scheduling: str, reference, domain: i
     t, tip, tq = tj["t"], tj["tip_true"], tj["torque"]
     ok = np.isfinite(tip)
     t, tip, tq = t[ok], tip[ok], tq[ok]
-    thd = np.array([reference.full(x)[0] for x in t])
-    err = tip - thd
+    err = _error(scenario, t, tip, reference)
     ctrl_log = (tmp / "ctrl.log").read_text()
     wh = re.search(r"(\d+) stale answers withheld in (\d+) stalls", ctrl_log)
     return {
@@ -241,6 +263,17 @@ def main() -> int:
             )
             return 2
     results = {"root": os.geteuid() == 0, "arm": str(ARM) if ARM else "shipped", "conditions": {}}
+    if "planned" in a.scenarios:
+        global PLAN
+        from flexlink_control.cli import main as cli_main
+
+        PLAN = Path(tempfile.mkdtemp()) / "plan.json"
+        ctrl = (ARM or ROOT / "config") / "fo_smc.yaml"
+        if cli_main(["plan", str(ctrl), "--out", str(PLAN), "--quiet", "--no-figures"]) != 0:
+            return 1
+        results["plan"] = {
+            k: v for k, v in json.loads(PLAN.read_text()).items() if k not in ("u", "x", "model")
+        }
     total = len(a.scenarios) * len(a.conditions) * len(a.scheduling) * a.runs
     done = 0
     t0 = time.monotonic()

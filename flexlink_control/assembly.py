@@ -425,12 +425,14 @@ def measurement_offsets(cfg: ControllerConfig) -> tuple[float, float]:
 def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Mapping) -> FOSMC:
     """The discrete FO-SMC law of ``design`` with the control settings of ``cfg`` (and its
     ``reference.feedforward`` when ``cfg`` is a whole controller config)."""
-    feedforward, offsets = "rigid", (0.0, 0.0)
+    feedforward, offsets, planned = "rigid", (0.0, 0.0), False
     if not isinstance(cfg, ControlConfig):
         full = ControllerConfig.coerce(cfg)
         cfg = full.control
-        feedforward = full.reference.feedforward
-        offsets = measurement_offsets(full)
+        planned = full.reference.mode == "planned"
+        if not planned:  # a plan carries its own reference state and offsets
+            feedforward = full.reference.feedforward
+            offsets = measurement_offsets(full)
     return FOSMC(
         design.observer,
         design.surface,
@@ -443,12 +445,23 @@ def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Map
         x0_map=design.x0_map(),
         reference_gains=reference_gains(design, feedforward),
         measurement_offsets=offsets,
+        planned=planned,
     )
 
 
-def build_reference(cfg: ControllerConfig | Mapping) -> Reference:
-    """The reference generator (``topic`` mode: regulation until a reference arrives)."""
-    r = ControllerConfig.coerce(cfg).reference
+def build_reference(cfg: ControllerConfig | Mapping, design: Design | None = None):
+    """The reference generator (``topic`` mode: regulation until a reference arrives; ``planned``:
+    the plan of ``reference.plan_file`` bound to ``design``, built from ``cfg`` when None)."""
+    cfg = ControllerConfig.coerce(cfg)
+    r = cfg.reference
+    if r.mode == "planned":
+        from .planning import PlannedReference, load_plan
+
+        if not r.plan_file:
+            raise ConfigError(
+                "reference.mode planned needs reference.plan_file (make one with 'flexlink plan')"
+            )
+        return PlannedReference(load_plan(r.plan_file), design or build_design(cfg))
     return Reference(
         mode="regulation" if r.mode == "topic" else r.mode,
         target=r.target,

@@ -13,6 +13,7 @@ import numpy as np
 
 from . import jsonio
 from .bagerrors import BagError
+from .errors import FlexlinkError
 
 __all__ = ["read_run", "report", "write_html", "add_subcommand"]
 
@@ -162,11 +163,13 @@ def report(
     html: bool = False,
     animation: str | Path | None = None,
     overlay_delay: float | None = None,
+    plan: str | Path | None = None,
 ) -> dict:
     """Figures and metrics.json from a bag; with ``overlay``, side by side with the offline
     simulation; with ``html`` also one self-contained report.html (``animation``: a GIF to embed
     too). ``overlay_delay``: the command delay of the offline run in periods (None: the plant
     file's ``delay``); a realtime run of plant_sim with ``command_timing: next_tick`` has 1.
+    ``plan``: the plan file of a ``planned`` scenario.
     """
     from .plotting import paper_figures
     from .simulate import Trajectory, metrics
@@ -194,7 +197,7 @@ def report(
     m["timing"] = run["timing"]
     ov = None
     if overlay:
-        ov, diff = _offline_overlay(run, controller, plant, scenario, overlay_delay)
+        ov, diff = _offline_overlay(run, controller, plant, scenario, overlay_delay, plan)
         m["offline_comparison"] = diff
     cols = tr.as_columns()
     if "theta" not in run:
@@ -319,11 +322,19 @@ def write_html(
     return path
 
 
-def _offline_overlay(run: dict, controller, plant, scenario, delay: float | None = None):
+def _offline_overlay(run: dict, controller, plant, scenario, delay=None, plan=None):
     from .loader import Setup
 
     over = None if delay is None else {"delay": float(delay)}
-    setup = Setup.from_files(controller, plant, scenario=scenario or None, plant_overrides=over)
+    if scenario == "planned" and not plan:
+        raise FlexlinkError("--scenario planned needs --plan FILE (the plan the run used)")
+    setup = Setup.from_files(
+        controller,
+        plant,
+        scenario=scenario or None,
+        plant_overrides=over,
+        controller_overrides={"reference.plan_file": str(plan)} if plan else None,
+    )
     # with a delay given: fo_smc's loop against a driver (the observer fed the reported effort)
     tr = setup.run(float(run["t"][-1]), node_loop=delay is not None)
     n = min(tr.t.size, run["t"].size)
@@ -355,6 +366,7 @@ def cmd_report(a: argparse.Namespace) -> int:
         html=a.html,
         animation=a.embed,
         overlay_delay=a.overlay_delay,
+        plan=a.plan,
     )
     print(jsonio.dumps(m, indent=None))
     return 0
@@ -379,7 +391,8 @@ def add_subcommand(sub) -> None:
         help="command delay of the offline run (default: the plant file's delay); 1 for a "
         "realtime plant_sim with command_timing next_tick, the default",
     )
-    p.add_argument("--scenario", choices=("regulation", "tracking", "step", "ramp"))
+    p.add_argument("--scenario", choices=("regulation", "tracking", "step", "ramp", "planned"))
+    p.add_argument("--plan", help="with --scenario planned: the plan file the run used")
     p.add_argument("--html", action="store_true", help="also write one self-contained report.html")
     p.add_argument("--embed", help="an animation (GIF) to embed in report.html")
     p.set_defaults(func=cmd_report)

@@ -1,6 +1,6 @@
 """The ``flexlink`` command line tool.
 
-Subcommands: ``modal``, ``design``, ``tune``, ``robustness``, ``simulate``, ``record``,
+Subcommands: ``modal``, ``design``, ``tune``, ``robustness``, ``plan``, ``simulate``, ``record``,
 ``report``.  Errors in the input are reported in one line on stderr with
 exit status 2; a design that is invalid or infeasible exits with status 3.
 """
@@ -275,7 +275,12 @@ def cmd_simulate(a: argparse.Namespace) -> int:
     from .plotting import paper_figures
     from .simulate import metrics
 
-    setup = Setup.from_files(a.controller, a.plant, scenario=a.scenario)
+    over = {}
+    if a.scenario == "planned":
+        if not a.plan:
+            raise FlexlinkError("--scenario planned needs --plan FILE (made by 'flexlink plan')")
+        over["reference.plan_file"] = a.plan
+    setup = Setup.from_files(a.controller, a.plant, scenario=a.scenario, controller_overrides=over)
     design = setup.design
     duration = (
         a.duration if a.duration is not None else (4.0 if a.scenario == "regulation" else 6.0)
@@ -306,6 +311,89 @@ def cmd_simulate(a: argparse.Namespace) -> int:
             u_max=setup.config.control.u_max,
         )
     print(jsonio.dumps(m, indent=None))
+    return 0
+
+
+def _scales(text: str | None) -> tuple[float, ...]:
+    if not text:
+        return ()
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise FlexlinkError(f"--robust must be comma-separated numbers; got {text!r}") from None
+
+
+def cmd_plan(a: argparse.Namespace) -> int:
+    from .config import ControllerConfig, PlantConfig
+    from .loader import controller_params, plant_params
+    from .planning import plan_move
+
+    cfg = ControllerConfig.coerce(controller_params(a.config))
+    modes = a.modes or max(cfg.design_modes, cfg.verify.truth_modes)
+    if modes < cfg.design_modes:
+        raise FlexlinkError(f"--modes must be at least the design model's {cfg.design_modes}")
+    md = cfg.model.modal(modes)
+    start = a.start
+    if start is None:
+        start = float(PlantConfig.coerce(plant_params(a.plant)).initial_state[0])
+    target = cfg.reference.target if a.target is None else a.target
+    for name, v in (("--start", start), ("--target", target)):
+        if not math.isfinite(v):
+            raise FlexlinkError(f"{name} must be a finite angle; got {v!r}")
+    robust = _scales(a.robust)
+    rate = math.inf if a.rate_limit is None else a.rate_limit * cfg.dt  # per period
+
+    def progress(h, ok):
+        if not a.quiet:
+            word = "feasible" if ok else "infeasible"
+            print(f"  {h:.3f} s: {word}", file=sys.stderr, flush=True)
+
+    kw = dict(rate_limit=rate, vibration_tol=a.vibration_tol, max_horizon=a.max_horizon)
+    plan = plan_move(
+        md,
+        cfg.dt,
+        start,
+        target,
+        cfg.control.u_max,
+        margin=a.margin,
+        robust_scales=robust,
+        progress=progress,
+        **kw,
+    )
+    prices = []
+    if a.margin > 0.0 or robust:  # what the margin and the robustness cost
+        full = plan_move(md, cfg.dt, start, target, cfg.control.u_max, **kw)
+        prices.append(f"at full torque, nominal only: {full.horizon:.3f} s")
+        if a.margin > 0.0 and robust:
+            nom = plan_move(md, cfg.dt, start, target, cfg.control.u_max, margin=a.margin, **kw)
+            prices.append(f"with the margin, nominal only: {nom.horizon:.3f} s")
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    plan.save(out)
+    figure = None
+    if not a.no_figures:
+        from .plotting import plan_figure
+
+        figure = plan_figure(plan, out.with_suffix(".png"))
+    doc = plan.to_dict()
+    summary = {k: v for k, v in doc.items() if k not in ("u", "x", "model")}
+    summary.update(modes=modes, file=str(out), figure=str(figure) if figure else None)
+    if a.json:
+        _print_json(summary)
+        return 0
+    print(
+        f"minimum-time move {start:.6g} -> {target:.6g} rad of the {modes}-mode model: "
+        f"{plan.horizon:.3f} s at |u| <= {plan.u_limit:.4g} N m (rigid bang-bang bound "
+        f"{plan.rigid_bound:.3f} s); {plan.lp_solves} LPs in {plan.solve_seconds:.2f} s"
+    )
+    if robust:
+        vib = ", ".join(
+            f"x{s:g}: {plan.residual[f'tip_vibration_x{s:g}'] * 1e3:.3g} mrad" for s in robust
+        )
+        print(f"  residual tip vibration on the frequency-scaled truths: {vib}")
+    for line in prices:
+        print(f"  {line}")
+    print(f"  wrote {out}" + (f" and {figure}" if figure else ""))
     return 0
 
 
@@ -508,11 +596,60 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser(
+        "plan",
+        help="the minimum-time rest-to-rest move of the arm's model (LP per horizon, HiGHS): a "
+        "plan file for reference.mode planned, and a figure",
+    )
+    p.add_argument("config", nargs="?", help="fo_smc parameters file (default: the shipped one)")
+    p.add_argument(
+        "--start",
+        type=float,
+        help="start angle [rad] (default: the plant file's initial angle)",
+    )
+    p.add_argument("--plant", help="plant_sim parameters file for the default start")
+    p.add_argument("--target", type=float, help="target angle [rad] (default: reference.target)")
+    p.add_argument(
+        "--margin",
+        type=float,
+        default=0.2,
+        help="plan within u_max (1 - margin), so that the feedback keeps authority (default 0.2, "
+        "docs/design.md)",
+    )
+    p.add_argument("--rate-limit", type=float, help="largest torque rate [N m/s] (default none)")
+    p.add_argument(
+        "--robust",
+        metavar="SCALES",
+        help="also end with the tip's vibration within --vibration-tol on the models with the "
+        "frequencies scaled so, e.g. 0.9,1.1",
+    )
+    p.add_argument(
+        "--vibration-tol",
+        type=float,
+        default=1e-4,
+        help="residual tip vibration allowed on the --robust models [rad] (default 1e-4)",
+    )
+    p.add_argument(
+        "--modes",
+        type=int,
+        default=0,
+        help="modes of the model planned on (default: verify.truth_modes, else the design's)",
+    )
+    p.add_argument("--max-horizon", type=float, default=20.0, help="longest move searched [s]")
+    p.add_argument("--out", required=True, help="the plan file (JSON)")
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser(
         "simulate", help="offline closed loop; writes trajectory.csv, metrics.json and figures"
     )
     p.add_argument(
-        "--scenario", choices=("regulation", "tracking", "step", "ramp"), default="regulation"
+        "--scenario",
+        choices=("regulation", "tracking", "step", "ramp", "planned"),
+        default="regulation",
     )
+    p.add_argument("--plan", help="with --scenario planned: the plan file of 'flexlink plan'")
     p.add_argument("--duration", type=float)
     p.add_argument("--controller", help="fo_smc parameters file")
     p.add_argument("--plant", help="plant_sim parameters file")

@@ -214,6 +214,7 @@ class ReferenceConfig:
     step_time: float
     rate: float
     feedforward: str = "rigid"
+    plan_file: str = ""
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ReferenceConfig":
@@ -224,6 +225,7 @@ class ReferenceConfig:
             step_time=p["reference.step_time"],
             rate=p["reference.rate"],
             feedforward=p.get("reference.feedforward", "rigid"),
+            plan_file=p.get("reference.plan_file", ""),
         )
 
 

@@ -87,6 +87,7 @@ class FOSMC:
         x0_map: np.ndarray | None = None,
         reference_gains: tuple[float, float, float, float] | None = None,
         measurement_offsets: tuple[float, float] = (0.0, 0.0),
+        planned: bool = False,
     ) -> None:
         self.accepts_effort = True
         if observer.dt is None:
@@ -131,6 +132,10 @@ class FOSMC:
         self.measurement_offsets = tuple(float(v) for v in measurement_offsets)
         self._off_c, self._off_t = self.measurement_offsets
         self._offsets = bool(self._off_c or self._off_t)
+        #: a planned reference (:class:`~flexlink_control.planning.PlannedReference`): its tuple
+        #: is (theta_d, Gamma x_d, Gamma x_d', dy_c, dy_t), the products and the measurement's
+        #: offsets along the plan given, not made from theta_d's derivatives
+        self.planned = bool(planned)
         self._inv_gb = 1.0 / GB
         self._k1 = surface.k1
         self._k2_gb = surface.k2 / GB
@@ -182,9 +187,12 @@ class FOSMC:
 
         Updates the rate limiter's memory; does not touch the observer.
         """
-        gxd = self._g_pos * theta_d + self._g_vel * dtheta_d
-        gdxd = self._g_pos * dtheta_d + self._g_vel * ddtheta_d
-        if self._higher:
+        if self.planned:  # the reference tuple carries Gamma x_d and Gamma x_d' themselves
+            gxd, gdxd = dtheta_d, ddtheta_d
+        else:
+            gxd = self._g_pos * theta_d + self._g_vel * dtheta_d
+            gdxd = self._g_pos * dtheta_d + self._g_vel * ddtheta_d
+        if self._higher and not self.planned:
             gxd += self._g_acc * ddtheta_d + self._g_jerk * d3theta_d
             gdxd += self._g_acc * d3theta_d + self._g_jerk * d4theta_d
         sigma = g1 - gxd
@@ -260,7 +268,10 @@ class FOSMC:
         if effort is not None and self.initialised:
             np.multiply(self._H, effort - self._fed_hist[0], out=self._hu)
             np.add(self._w_eta, self._hu, out=self._w_eta)
-        if self._offsets:
+        if self.planned:  # the plan's modes beyond the design model, along the plan
+            theta_c -= d3theta_d
+            theta_t -= d4theta_d
+        elif self._offsets:
             theta_c -= self._off_c * ddtheta_d
             theta_t -= self._off_t * ddtheta_d
         if not self.initialised:

@@ -84,7 +84,7 @@ class Setup:
             plant_config=pcfg,
             design=design,
             controller=build_controller(design, cfg),
-            reference=build_reference(cfg),
+            reference=build_reference(cfg, design),
             plant=build_plant(pcfg),
         )
 

@@ -7,7 +7,7 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["paper_figures", "robustness_figure"]
+__all__ = ["paper_figures", "plan_figure", "robustness_figure"]
 
 
 def _plt():
@@ -134,6 +134,34 @@ def robustness_figure(report: Mapping, path: str | Path) -> Path:
     b.set_ylabel("peak |tip error| after settle_by [mrad]")
     b.legend()
     fig.suptitle(report["pass_rule"], fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plan_figure(plan, path: str | Path) -> Path:
+    """A planned move (:class:`~flexlink_control.planning.Plan`): its torque, and the hub and
+    tip angles of the model along it."""
+    plt = _plt()
+    t = np.arange(plan.x.shape[0]) * plan.dt
+    fig, (a, b) = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
+    a.plot(t, plan.hub(), lw=1.2, label=r"clamped angle $\theta_c$")
+    a.plot(t, plan.tip(), lw=1.2, label=r"tip angle $\theta_t$")
+    a.axhline(plan.target, color="k", lw=0.6, ls=":")
+    a.set_ylabel("angle [rad]")
+    a.legend()
+    a.set_title(
+        f"minimum-time move, {plan.modes}-mode model: {plan.horizon:.3f} s "
+        f"(rigid bound {plan.rigid_bound:.3f} s)"
+    )
+    b.step(t[:-1], plan.u, where="post", lw=1.0)
+    for s in (-1, 1):
+        b.axhline(s * plan.u_max, color="tab:red", lw=0.8)
+        b.axhline(s * plan.u_limit, color="tab:red", lw=0.6, ls="--")
+    b.set_ylabel("torque [N m]")
+    b.set_xlabel("t [s]")
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)

@@ -345,9 +345,10 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
     ParamSpec(
         "reference.mode",
         "regulation",
-        "Reference: regulation | tracking | step | ramp | topic",
+        "Reference: regulation | tracking | step | ramp | topic | planned (the move of "
+        "reference.plan_file, made by 'flexlink plan')",
         "",
-        choices=("regulation", "tracking", "step", "ramp", "topic"),
+        choices=("regulation", "tracking", "step", "ramp", "topic", "planned"),
     ),
     ParamSpec("reference.target", paper.TARGET, "Target angle (paper: pi/4)", "rad", **ANGLE),
     ParamSpec("reference.initial", 0.0, "Initial angle for step and ramp", "rad", **ANGLE),
@@ -361,6 +362,13 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         "the measurement; for tracking, docs/design.md)",
         "",
         choices=("rigid", "quasi_static"),
+    ),
+    ParamSpec(
+        "reference.plan_file",
+        "",
+        "With reference.mode planned: the plan file of 'flexlink plan' (its state is x_d, its "
+        "torque the feedforward; time from the first measurement)",
+        "",
     ),
     ParamSpec(
         "joints.hub",

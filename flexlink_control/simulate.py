@@ -234,6 +234,7 @@ def run_closed_loop_fast(
     dist = plant.disturbance
     law = controller.law
     offsets = controller._offsets
+    planned = controller.planned
     off_c, off_t = controller.measurement_offsets
     th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = cols.values()
     dot = np.dot
@@ -251,7 +252,10 @@ def run_closed_loop_fast(
         th_d = ref[0]
         yc_l[k] = yc
         yt_l[k] = yt
-        if offsets:  # what the controller takes off the measurement (FOSMC.step)
+        if planned:  # what the controller takes off the measurement (FOSMC.step)
+            yc -= ref[3]
+            yt -= ref[4]
+        elif offsets:
             yc -= off_c * ref[2]
             yt -= off_t * ref[2]
         if k == 0:  # the controller's own start (least-deflection rest state)
@@ -336,6 +340,7 @@ def _run_closed_loop_friction(
     queue = plant._queue
     law = controller.law
     offsets = controller._offsets
+    planned = controller.planned
     off_c, off_t = controller.measurement_offsets
     th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = cols.values()
     dot = np.dot
@@ -353,7 +358,10 @@ def _run_closed_loop_friction(
         th_d = ref[0]
         yc_l[k] = yc
         yt_l[k] = yt
-        if offsets:  # what the controller takes off the measurement (FOSMC.step)
+        if planned:  # what the controller takes off the measurement (FOSMC.step)
+            yc -= ref[3]
+            yt -= ref[4]
+        elif offsets:
             yc -= off_c * ref[2]
             yt -= off_t * ref[2]
         if k == 0:
@@ -429,12 +437,13 @@ def metrics(tr: Trajectory, *, use_true_tip: bool = True) -> dict:
     err = tip - tr.theta_d
     finite = bool(np.all(np.isfinite(tip)) and np.all(np.isfinite(tr.u)))
     final_d = tr.theta_d[-1]
-    tr.theta_d[0]
     # Overshoot beyond the final reference, in the direction of motion.
     direction = math.copysign(1.0, final_d - tip[0]) if final_d != tip[0] else 1.0
     over = float(np.max(direction * (tip - final_d))) if tip.size else 0.0
     return {
         "settling_time_1mrad": settling_time(tr.t, err, 1e-3),
+        # against the final reference: a planned move's time to its target (regulation: the same)
+        "settling_time_target_1mrad": settling_time(tr.t, tip - final_d, 1e-3),
         "settling_hold_s": SETTLE_HOLD,
         "peak_torque": float(np.max(np.abs(tr.u))),
         "final_tip_error": float(err[-1]),

@@ -50,14 +50,18 @@ def stop(p: subprocess.Popen, name: str, timeout: float = 10.0) -> int:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", choices=("regulation", "tracking"), default="regulation")
     ap.add_argument(
-        "--duration", type=float, help="simulated seconds (default 4 regulation, 6 tracking)"
+        "--scenario", choices=("regulation", "tracking", "planned"), default="regulation"
+    )
+    ap.add_argument(
+        "--duration",
+        type=float,
+        help="simulated seconds (default 4 regulation and planned, 6 tracking)",
     )
     ap.add_argument("--out", default="out/demo")
     ap.add_argument("--timing", choices=("realtime", "lockstep"), default="realtime")
     a = ap.parse_args()
-    duration = a.duration or (4.0 if a.scenario == "regulation" else 6.0)
+    duration = a.duration or (6.0 if a.scenario == "tracking" else 4.0)
     out = Path(a.out)
     if out.exists():
         shutil.rmtree(out)
@@ -75,6 +79,20 @@ def main() -> int:
         f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; logs in {out}/",
         flush=True,
     )
+    plan_args: list[str] = []
+    if a.scenario == "planned":  # the minimum-time move of the shipped arm (flexlink plan)
+        plan = out / "plan.json"
+        r = subprocess.run(
+            exe("flexlink") + ["plan", str(cfg / "fo_smc.yaml"), "--out", str(plan), "--quiet"],
+            env=env,
+            capture_output=True,
+            text=True,
+        )
+        if r.returncode != 0:
+            print(r.stderr, file=sys.stderr)
+            return 1
+        print("demo: " + r.stdout.splitlines()[0], flush=True)
+        plan_args = ["-p", f"reference.plan_file:={plan}"]
     try:
         # Controller and recorder first; the plant starts when both are connected,
         # so that the bag holds the run from its first sample.
@@ -88,6 +106,7 @@ def main() -> int:
                 f"reference.mode:={a.scenario}",
                 "-p",
                 f"use_sim_time:={'true' if a.timing == 'lockstep' else 'false'}",
+                *plan_args,
             ],
             env=env,
             stdout=logs["fo_smc"],
@@ -167,6 +186,7 @@ def main() -> int:
         # next_tick): the offline run it is compared with has that one-period delay
         ["report", str(out / "bag"), "--out", str(out), "--overlay", "--scenario", a.scenario]
         + ["--overlay-delay", "1" if a.timing == "realtime" else "0"]
+        + (["--plan", str(out / "plan.json")] if a.scenario == "planned" else [])
         + ["--html", "--embed", str(out / "beam.gif")],
     ):
         r = subprocess.run(exe("flexlink") + cmd, env=env, capture_output=True, text=True)
@@ -176,10 +196,12 @@ def main() -> int:
     m = json.loads((out / "metrics.json").read_text())
     st = json.loads((out / "plant_stats.json").read_text())
     tm = m["timing"]
-    st_s = m["settling_time_1mrad"]
+    planned = a.scenario == "planned"  # a move: its time to the target, not to the plan
+    st_s = m["settling_time_target_1mrad" if planned else "settling_time_1mrad"]
     st_txt = f"{st_s:.3f} s on" if isinstance(st_s, (int, float)) else "never (within the run)"
+    what = "target" if planned else "theta_d"
     print(
-        f"demo: {a.scenario} done. |theta_t - theta_d| < 1 mrad from t = {st_txt}; "
+        f"demo: {a.scenario} done. |theta_t - {what}| < 1 mrad from t = {st_txt}; "
         f"final tip error {m['final_tip_error'] * 1e3:.3f} mrad; peak torque "
         f"{m['peak_torque']:.3f} N m"
     )

@@ -43,6 +43,7 @@ LAYERS = {
     "flexlink_control.beam": CORE,
     "flexlink_control.excitation": CORE,
     "flexlink_control.baselines": CORE,
+    "flexlink_control.planning": CORE,
     # simulation: the plant, closed-loop runners, design by simulation, the one builder, and
     # identification from recorded data (nfoursid imports matplotlib, which the core may not)
     "flexlink_control.identify": SIMULATION,

@@ -86,6 +86,7 @@ def test_every_number_has_a_range_and_every_string_a_rule():
             "trajectory_file",
             "beam_reference_topic",
             "measurement.source_node",
+            "reference.plan_file",  # '' unless reference.mode planned (build_reference says so)
         )
         if s.kind == "string" and s.name not in optional:
             assert s.choices or s.nonempty, f"{s.name} has neither choices nor a non-empty rule"

@@ -16,6 +16,7 @@ rclpy = pytest.importorskip("rclpy")
 
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from flexlink_control.cli import main as cli_main  # noqa: E402
 from flexlink_control.loader import Setup  # noqa: E402
 from flexlink_control.params import load_params_file  # noqa: E402
 
@@ -32,11 +33,18 @@ CTRL = "flexlink_control.nodes.fo_smc"
         # the quasi-static feedforward (reference.feedforward) through the node: the reference's
         # third and fourth derivatives reach the law as offline
         ("physical/fo_smc.yaml", "physical/plant_sim.yaml", "tracking"),
+        # a planned move (flexlink plan): the plan file's reference and feedforward
+        ("physical/fo_smc.yaml", "physical/plant_sim.yaml", "planned"),
     ],
 )
 def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
     dom = new_domain_id()
     duration = 2.0
+    over = {}
+    if scenario == "planned":
+        plan = tmp_path / "plan.json"
+        assert cli_main(["plan", str(CONFIG / ctrl_file), "--out", str(plan), "--quiet"]) == 0
+        over["reference.plan_file"] = str(plan)
     probe = Probe(
         dom,
         {
@@ -54,7 +62,8 @@ def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
                     CTRL,
                     CONFIG / ctrl_file,
                     overrides={"use_sim_time": "true"}
-                    | ({"reference.mode": scenario} if scenario else {}),
+                    | ({"reference.mode": scenario} if scenario else {})
+                    | over,
                 ),
             ),
             domain_id=dom,
@@ -95,7 +104,9 @@ def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
     st = json.loads(stats.read_text())
     assert st["measurements"] == n and st["commands"] == n and st["late_commands"] == 0
     # The same computation offline.
-    tr = Setup.from_files(CONFIG / ctrl_file, CONFIG / plant_file, scenario=scenario).run(duration)
+    tr = Setup.from_files(
+        CONFIG / ctrl_file, CONFIG / plant_file, scenario=scenario, controller_overrides=over
+    ).run(duration)
     gt = probe.msgs["gt"][:n]
     sig = probe.msgs["sig"][:n]
     ks = [round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) / 1e6) for m in gt]

@@ -126,7 +126,7 @@ class FoSmcNode(LifecycleNode):
             # auto: a lockstep plant applies the answer within its period; a driver on the wall
             # clock from its next tick (control.delay_periods)
             ctrl.set_delay_periods(0 if self._sim_time else 1)
-        ref = None if cfg.reference.mode == "topic" else build_reference(cfg)
+        ref = None if cfg.reference.mode == "topic" else build_reference(cfg, design)
         return design, ctrl, ref, cfg.joints.command_index, len(cfg.joints.command)
 
     def _now(self) -> float:
