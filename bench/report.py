@@ -275,7 +275,40 @@ def main():
                 "intended setting.",
                 "",
             ]
-    (ROOT / "docs" / "performance.md").write_text("\n".join(out) + "\n")
+    pl = load("plan")
+    if pl:
+        out += [
+            "## Planning (`bench/bench_plan.py`, `flexlink plan`: the paper's move, margin 0.2)",
+            "",
+            "| arm | model | wall time | LPs | move | x a 1 s offline closed loop (baseline) |",
+            "|---|---|---|---|---|---|",
+        ]
+        ok = True
+        for arm, d in pl["arms"].items():
+            for name, c in d["cases"].items():
+                out.append(
+                    f"| {arm} | {name} | {c['wall_s']:.2f} s | {c['lp_solves']} | "
+                    f"{c['horizon_s']:.3f} s | {c['vs_closed_loop_1s']:.0f}x |"
+                )
+                if not c["robust_scales"]:
+                    ok &= c["wall_s"] <= (2.0 if c["modes"] == 2 else 10.0)
+        out += [
+            "",
+            f"Targets (issue 23) 2-mode within 2 s, 5-mode within 10 s: {verdict(ok)}.",
+            "",
+        ]
+    path = ROOT / "docs" / "performance.md"
+    # sections written by hand (the stress runs' tables and their reading) are kept
+    made = {ln for ln in out if ln.startswith("## ")}
+    if path.exists():
+        kept, keep = [], False
+        for ln in path.read_text().splitlines():
+            if ln.startswith("## "):
+                keep = ln not in made
+            if keep:
+                kept.append(ln)
+        out += kept
+    path.write_text("\n".join(out).rstrip("\n") + "\n")
     print("wrote docs/performance.md")
 
 

@@ -17,6 +17,8 @@ simulation, the safety loop and the node shell run any of them as they run
   the tip error and the rigid-body feed-forward J theta_d'';
 * :class:`FullStateSMC` — the paper's surface and law on the true state (what an observer can at
   best reach; not implementable: it reads the simulated plant's state);
+* :class:`PlannedPD` — a planned move (``flexlink plan``): its torque open loop (``plan_ol``),
+  or with PD on the deviation from the plan's hub and tip angles (``plan_pd``);
 * :func:`time_optimal_bound` — the rigid time-optimal (bang-bang) move time, a number.
 
 Nothing here imports ROS.
@@ -39,14 +41,28 @@ __all__ = [
     "PD",
     "LQG",
     "FullStateSMC",
+    "PlannedPD",
     "time_optimal_bound",
     "LAWS",
+    "PLANNED_LAWS",
     "TUNED_PARAMS",
     "DEFAULT_BASELINES",
 ]
 
 #: The laws ``flexlink compare`` and the baseline node know.
-LAWS = ("fo_smc", "pd", "pd_zv", "pd_zvd", "lqg", "smc_full_state")
+LAWS = (
+    "fo_smc",
+    "pd",
+    "pd_zv",
+    "pd_zvd",
+    "lqg",
+    "smc_full_state",
+    "fo_smc_planned",
+    "plan_ol",
+    "plan_pd",
+)
+#: The laws that run a plan (reference.plan_file): regulation moves only.
+PLANNED_LAWS = ("fo_smc_planned", "plan_ol", "plan_pd")
 
 #: What each baseline tunes (log-parameters searched), with its start.
 TUNED_PARAMS: dict[str, dict[str, float]] = {
@@ -54,6 +70,7 @@ TUNED_PARAMS: dict[str, dict[str, float]] = {
     "pd_zv": {"kp": 2.0, "kd": 0.4, "kt": 0.5, "shaper_scale": 1.0},
     "pd_zvd": {"kp": 2.0, "kd": 0.4, "kt": 0.5, "shaper_scale": 1.0},
     "lqg": {"q_tip": 1e3, "q_rate": 0.1, "q_modes": 1e-3, "w": 1e-6, "v": 1e-6},
+    "plan_pd": {"kp": 2.0, "kd": 0.4, "kt": 0.5},
 }
 #: Untuned defaults (the starts above; the shaper at the design model's first closed-loop mode).
 DEFAULT_BASELINES: dict[str, dict] = {k: dict(v) for k, v in TUNED_PARAMS.items()}
@@ -310,3 +327,57 @@ class FullStateSMC:
         g0, g1 = (self.F @ self.plant.x[self._idx]).tolist()
         u, ua, sigma = self.law.law(g0, g1, theta_d, dtheta_d, ddtheta_d, *higher)
         return StepResult(u=u, u_applied=ua, sigma=sigma, g0=g0, g1=g1)
+
+
+class PlannedPD:
+    """A planned move's torque plus PD on the deviation from the plan:
+
+    u = u_plan(k) + kp (hub_plan - theta_c) + kd (hub_plan' - w_c) + kt (tip_plan - theta_t)
+
+    (k counts the samples from the first measurement; after the move the plan rests on its
+    target with zero torque). All gains zero is the plan open loop. ``hub``, ``hub_rate`` and
+    ``tip`` are the plan's angles at every sample (one more than ``u``), ``w_c`` the hub rate as
+    :class:`PD` filters it. The reference passed to :meth:`step` is not used.
+    """
+
+    def __init__(self, u, hub, hub_rate, tip, kp, kd, kt, dt, *, u_max=0.5, cutoff_hz=100.0):
+        for name, v in (("kp", kp), ("kd", kd), ("kt", kt)):
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ConfigError(f"plan_pd.{name} must be >= 0; got {v!r}")
+        self.u_ff = np.append(np.asarray(u, float), 0.0)
+        self.hub, self.hub_rate, self.tip = (np.asarray(a, float) for a in (hub, hub_rate, tip))
+        if not self.hub.size == self.hub_rate.size == self.tip.size == self.u_ff.size:
+            raise ConfigError("a plan's torque and angles do not fit")
+        self.kp, self.kd, self.kt = float(kp), float(kd), float(kt)
+        self.dt, self.u_max = float(dt), float(u_max)
+        self._a = math.exp(-2.0 * math.pi * cutoff_hz * dt)
+        self._last = self.u_ff.size - 1
+        self.initialised = False
+        self._k = 0
+        self._prev = 0.0
+        self._w = 0.0
+
+    def reset(self, y=None) -> None:
+        self._k = 0
+        self._w = 0.0
+        self.initialised = y is not None
+        if y is not None:
+            self._prev = float(y[0])
+
+    def step(self, theta_c, theta_t, theta_d=0.0, dtheta_d=0.0, ddtheta_d=0.0, *higher):
+        if not self.initialised:
+            self.reset((theta_c, theta_t))
+        a = self._a
+        self._w = a * self._w + (1.0 - a) * (theta_c - self._prev) / self.dt
+        self._prev = theta_c
+        k = self._k if self._k < self._last else self._last
+        self._k += 1
+        hub_d, tip_d = float(self.hub[k]), float(self.tip[k])
+        u = (
+            float(self.u_ff[k])
+            + self.kp * (hub_d - theta_c)
+            + self.kd * (float(self.hub_rate[k]) - self._w)
+            + self.kt * (tip_d - theta_t)
+        )
+        ua = _clip(u, self.u_max)
+        return StepResult(u=u, u_applied=ua, sigma=tip_d - theta_t, g0=tip_d, g1=self._w)

@@ -65,6 +65,7 @@ def cmd_design(a: argparse.Namespace) -> int:
     params = controller_params(a.config)
     d = build_design(params)
     rep = d.report()
+    rep["minimum_time_move"] = _minimum_time(params, a.plant)
     if a.json:
         _print_json(rep)
     else:
@@ -101,6 +102,12 @@ def cmd_design(a: argparse.Namespace) -> int:
             f"{d.noise.tip:.4g} (tip) N m per rad; 1 mrad white noise on both: torque std "
             f"{d.noise.torque_std(1e-3):.3g} N m"
         )
+        mt = rep["minimum_time_move"]
+        print(
+            f"  minimum-time move {mt['start']:.6g} -> {mt['target']:.6g} rad at |u| <= "
+            f"{mt['u_max']:g} N m: {mt['flexible_s']:.3f} s for the {mt['modes']}-mode model "
+            f"(flexlink plan), rigid bang-bang bound {mt['rigid_s']:.3f} s"
+        )
         print(f"  saturation: {d.gain_scan_summary()}")
         print(f"  hub friction: {d.friction_scan_summary()}")
         if d.darouach.feasible is False:
@@ -113,6 +120,27 @@ def cmd_design(a: argparse.Namespace) -> int:
                 f"(Darouach 2000: the unique N has unstable eigenvalue(s) {ev})"
             )
     return 0
+
+
+def _minimum_time(params: dict, plant_file: str | None) -> dict:
+    """The arm's minimum-time rest-to-rest move (the plant file's initial angle to the
+    reference's target, full torque) beside the rigid body's bang-bang time."""
+    from .config import ControllerConfig, PlantConfig
+    from .loader import plant_params
+    from .planning import plan_move
+
+    cfg = ControllerConfig.coerce(params)
+    start = float(PlantConfig.coerce(plant_params(plant_file)).initial_state[0])
+    md = cfg.model.modal(max(cfg.design_modes, cfg.verify.truth_modes))
+    p = plan_move(md, cfg.dt, start, cfg.reference.target, cfg.control.u_max)
+    return {
+        "start": start,
+        "target": cfg.reference.target,
+        "u_max": cfg.control.u_max,
+        "modes": p.modes,
+        "flexible_s": p.horizon,
+        "rigid_s": p.rigid_bound,
+    }
 
 
 def cmd_existence(a: argparse.Namespace) -> int:
@@ -504,6 +532,10 @@ def build_parser() -> argparse.ArgumentParser:
         "config",
         nargs="?",
         help="fo_smc parameters file (default: the installed config/fo_smc.yaml)",
+    )
+    p.add_argument(
+        "--plant",
+        help="plant_sim parameters file whose initial angle starts the minimum-time move",
     )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_design)

@@ -17,10 +17,12 @@ in ``config/baselines.yaml`` (``scripts/tune_baselines.py``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 from typing import Callable, Mapping
 
 import numpy as np
@@ -30,12 +32,15 @@ from .baselines import (
     LAWS,
     LQG,
     PD,
+    PLANNED_LAWS,
     TUNED_PARAMS,
     FullStateSMC,
+    PlannedPD,
     time_optimal_bound,
     zv,
     zvd,
 )
+from .errors import ConfigError
 from .loader import Setup
 from .simulate import metrics, run_closed_loop
 
@@ -134,6 +139,8 @@ def build_law(
         return FullStateSMC(
             build_controller(design, cfg), design.F, design.design_model.nmodes, plant
         )
+    if name in PLANNED_LAWS:
+        return _planned_law(name, design, cfg, params)
     p = dict(DEFAULT_BASELINES.get(name, {}))
     p.update(params or {})
     if name.startswith("pd"):
@@ -160,6 +167,39 @@ def build_law(
     )
 
 
+def _planned_law(name: str, design, cfg, params: Mapping | None):
+    """A law that runs the plan of ``reference.plan_file``: FO-SMC with it as the reference
+    (``fo_smc_planned``), its torque open loop (``plan_ol``), or with PD (``plan_pd``)."""
+    from .assembly import build_controller
+    from .planning import load_plan
+
+    if not cfg.reference.plan_file:
+        raise ConfigError(f"{name} runs a plan: set reference.plan_file ('flexlink plan')")
+    if name == "fo_smc_planned":
+        planned = dataclasses.replace(
+            cfg, reference=dataclasses.replace(cfg.reference, mode="planned")
+        )
+        return build_controller(design, planned)
+    plan = load_plan(cfg.reference.plan_file)
+    if abs(plan.dt - cfg.dt) > 1e-12:
+        raise ConfigError(f"the plan is at {1 / plan.dt:g} Hz, the law at {cfg.rate_hz:g} Hz")
+    p = {"kp": 0.0, "kd": 0.0, "kt": 0.0}
+    if name == "plan_pd":
+        p = dict(DEFAULT_BASELINES["plan_pd"])
+        p.update(params or {})
+    return PlannedPD(
+        plan.u,
+        plan.hub(),
+        plan.hub_rate(),
+        plan.tip(),
+        p["kp"],
+        p["kd"],
+        p["kt"],
+        cfg.dt,
+        u_max=cfg.control.u_max,
+    )
+
+
 def _law(name: str, setup: Setup, params: Mapping | None = None):
     return build_law(
         name,
@@ -171,12 +211,42 @@ def _law(name: str, setup: Setup, params: Mapping | None = None):
     )
 
 
-def _setup(controller: Mapping, plant: Mapping, scenario: str) -> tuple[Setup, float]:
-    mode, over = SCENARIOS[scenario]
+def _setup(
+    controller: Mapping, plant: Mapping, scenario: str, mode: str | None = None
+) -> tuple[Setup, float]:
+    smode, over = SCENARIOS[scenario]
     p = dict(plant)
     p.update(over(p))
-    setup = Setup.from_params(dict(controller), p, scenario=mode)
-    return setup, DURATIONS[mode]
+    setup = Setup.from_params(dict(controller), p, scenario=mode or smode)
+    return setup, DURATIONS[smode]
+
+
+#: The torque margin of the plans the comparison makes (``flexlink plan``'s default).
+PLAN_MARGIN = 0.2
+
+
+def plan_params(controller: Mapping, plant: Mapping, *, margin: float = PLAN_MARGIN):
+    """(controller parameters with ``reference.plan_file``, the plan): the minimum-time move of
+    the controller's model (its truth modes) from the plant's initial angle to the reference's
+    target, within u_max (1 - margin), written to a temporary file; the controller's own plan
+    file when it names one."""
+    import tempfile
+
+    from .config import ControllerConfig, PlantConfig
+    from .planning import load_plan, plan_move
+
+    c = dict(controller)
+    if c.get("reference.plan_file"):
+        return c, load_plan(c["reference.plan_file"])
+    cfg = ControllerConfig.coerce(c)
+    pcfg = PlantConfig.coerce(dict(plant))
+    md = cfg.model.modal(max(cfg.design_modes, cfg.verify.truth_modes))
+    start = float(pcfg.initial_state[0])
+    plan = plan_move(md, cfg.dt, start, cfg.reference.target, cfg.control.u_max, margin=margin)
+    path = Path(tempfile.mkdtemp(prefix="flexlink_plan_")) / "plan.json"
+    plan.save(path)
+    c["reference.plan_file"] = str(path)
+    return c, plan
 
 
 def run_law(
@@ -188,11 +258,20 @@ def run_law(
     *,
     trajectory: bool = False,
 ):
-    """One law on one scenario: metrics of ``flexlink simulate`` plus the torque std."""
+    """One law on one scenario: metrics of ``flexlink simulate`` plus the torque std. A law that
+    runs a plan (:data:`PLANNED_LAWS`) runs on the regulation scenarios only (None on the
+    others), and its metrics are against the target, as the regulation's are."""
+    mode = SCENARIOS[scenario][0]
+    if name in PLANNED_LAWS and mode != "regulation":
+        return (None, None) if trajectory else None
     setup, duration = _setup(controller, plant, scenario)
+    if name == "fo_smc_planned":
+        setup = _setup(controller, plant, scenario, mode="planned")[0]
     law = _law(name, setup, params)
     setup.plant.reset()
     tr = run_closed_loop(law, setup.plant, setup.reference, duration)
+    if name == "fo_smc_planned":  # against the target (the regulation's theta_d), not the plan
+        tr.theta_d[:] = setup.reference.target
     m = metrics(tr)
     m["torque_std"] = float(np.std(tr.u))
     return (m, tr) if trajectory else m
@@ -201,6 +280,8 @@ def run_law(
 def _job(args):
     name, c, p, scenario, params = args
     m, tr = run_law(name, c, p, scenario, params, trajectory=True)
+    if tr is None:
+        return name, scenario, None, None
     err = tr.tip_true - tr.theta_d
     return name, scenario, m, (tr.t[::4], err[::4], tr.u[::4])
 
@@ -220,6 +301,9 @@ def compare(
         if s not in SCENARIOS:
             raise ValueError(f"unknown scenario {s!r}; one of {', '.join(SCENARIOS)}")
     t0 = time.perf_counter()
+    plan = None
+    if any(name in PLANNED_LAWS for name in laws):
+        controller, plan = plan_params(controller, plant)
     jobs = [
         (name, dict(controller), dict(plant), s, (baselines or {}).get(name))
         for name in laws
@@ -230,6 +314,8 @@ def compare(
     n = workers or os.cpu_count() or 1
     with ProcessPoolExecutor(max_workers=n) as ex:
         for i, (name, s, m, tr) in enumerate(ex.map(_job, jobs)):
+            if m is None:  # a planned law on a scenario that is not a move
+                continue
             out[name][s] = m
             traces[s][name] = tr
             if progress:
@@ -246,11 +332,24 @@ def compare(
             "u_max": setup.config.control.u_max,
             "move": move,
         },
+        "flexible_time_optimal_bound": _flexible_bound(controller, plant, move),
         "scenarios": list(scenarios),
         "wall_time_s": time.perf_counter() - t0,
         "workers": n,
     }
     return doc, traces
+
+
+def _flexible_bound(controller: Mapping, plant: Mapping, move: float) -> dict:
+    """The minimum-time rest-to-rest move of the controller's model (``flexlink plan`` at full
+    torque) from the plant's initial angle to the target: what no law can beat on that model."""
+    from .planning import PlanError
+
+    try:
+        p = plan_params(dict(controller, **{"reference.plan_file": ""}), plant, margin=0.0)[1]
+    except PlanError as exc:
+        return {"seconds": None, "why": str(exc)}
+    return {"seconds": p.horizon, "modes": p.modes, "move": move, "lp_solves": p.lp_solves}
 
 
 # ----------------------------------------------------------------------------
@@ -305,6 +404,8 @@ def tune_baseline(
     perturbed points (seeded) while the budget lasts; returns the best parameters and cost."""
     from scipy import optimize
 
+    if name in PLANNED_LAWS:  # one plan for every evaluation
+        controller = plan_params(controller, plant)[0]
     start = TUNED_PARAMS[name]
     keys = list(start)
     x0 = np.log([start[k] for k in keys])
@@ -401,7 +502,9 @@ def table(doc: dict) -> str:
     laws = list(doc["controllers"])
     for s in doc["scenarios"]:
         for law in laws:
-            m = doc["controllers"][law][s]
+            m = doc["controllers"][law].get(s)
+            if m is None:  # a planned law on a scenario that is not a move
+                continue
             lines.append(
                 f"| {s} | {law} | " + " | ".join(_fmt(k, m.get(k)) for k in TABLE_KEYS) + " |"
             )
@@ -477,9 +580,13 @@ def cmd_compare(a) -> int:
     doc["plant_file"] = str(a.plant or config_path("plant_sim.yaml"))
     doc["durations_s"] = dict(DURATIONS)
     jsonio.write(out / "comparison.json", doc)
+    fb = doc["flexible_time_optimal_bound"]["seconds"]
     md = [
         f"Time-optimal bound (rigid, bang-bang, 2 sqrt(move J / u_max)): "
-        f"{doc['time_optimal_bound']:.3f} s. {len(laws)} laws x {len(scen)} scenarios in "
+        f"{doc['time_optimal_bound']:.3f} s; the flexible link's minimum-time move (flexlink "
+        f"plan, full torque): {fb:.3f} s. Planned laws use the plan of flexlink plan with "
+        f"margin {PLAN_MARGIN:g} and run the regulation scenarios only. "
+        f"{len(laws)} laws x {len(scen)} scenarios in "
         f"{doc['wall_time_s']:.1f} s on {doc['workers']} workers.",
         "",
         table(doc),

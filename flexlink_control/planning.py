@@ -87,6 +87,12 @@ class Plan:
         """The planned clamped (hub) angle at every sample [rad]."""
         return self.x @ state_space(self.modal).C[0]
 
+    def hub_rate(self) -> np.ndarray:
+        """The planned clamped (hub) angle's rate at every sample [rad/s]."""
+        C0 = state_space(self.modal).C[0]
+        nq = C0.size // 2
+        return self.x[:, nq:] @ C0[:nq]
+
     # ------------------------------------------------------------------ file
     def to_dict(self) -> dict:
         m = self.modal

@@ -1030,10 +1030,11 @@ def _baseline_params() -> list[ParamSpec]:
             "law",
             "lqg",
             "The control law: pd (collocated PD), pd_zv / pd_zvd (with a ZV / ZVD shaper on the "
-            "reference), lqg (LQR + Kalman filter), fo_smc",
+            "reference), lqg (LQR + Kalman filter), fo_smc, plan_ol / plan_pd (the controller "
+            "file's reference.plan_file open loop / with PD on the deviation from the plan)",
             "",
             True,
-            choices=("pd", "pd_zv", "pd_zvd", "lqg", "fo_smc"),
+            choices=("pd", "pd_zv", "pd_zvd", "lqg", "fo_smc", "plan_ol", "plan_pd"),
         ),
         ParamSpec(
             "controller_file",

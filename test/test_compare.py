@@ -112,8 +112,34 @@ def test_compare_writes_json_table_and_figures(tmp_path):
     assert "max_overshoot_rad" in doc["controllers"]["pd"]["delay_1"]
     assert "torque_std" in doc["controllers"]["pd"]["delay_1"]
     assert doc["time_optimal_bound"] == pytest.approx(0.728, abs=5e-4)
+    # the flexible link's minimum-time move (flexlink plan at full torque; issue 23's LP)
+    assert doc["flexible_time_optimal_bound"]["seconds"] == pytest.approx(0.748, abs=1e-9)
     assert "| regulation | fo_smc |" in (tmp_path / "comparison.md").read_text()
     assert (tmp_path / "regulation.png").stat().st_size > 10_000
+
+
+def test_planned_laws_run_the_moves_only(tmp_path):
+    """The laws that run a plan (flexlink plan, margin 0.2) are compared on the regulation
+    scenarios and left out of the tracking ones; FO-SMC with the plan settles by 0.85 s."""
+    r = subprocess.run(
+        [sys.executable, "-m", "flexlink_control.cli", "compare", "--controllers"]
+        + ["fo_smc", "fo_smc_planned", "plan_ol", "--scenarios", "regulation", "tracking"]
+        + ["--out", str(tmp_path), "--quiet", "--no-figures"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / "comparison.json").read_text())
+    assert set(doc["controllers"]["fo_smc"]) == {"regulation", "tracking"}
+    assert set(doc["controllers"]["plan_ol"]) == {"regulation"}
+    planned = doc["controllers"]["fo_smc_planned"]["regulation"]
+    assert planned["settling_time_1mrad"] <= 0.85
+    assert (
+        planned["settling_time_1mrad"]
+        < doc["controllers"]["fo_smc"]["regulation"]["settling_time_1mrad"]
+    )
+    assert "| tracking | plan_ol |" not in (tmp_path / "comparison.md").read_text()
 
 
 def test_compare_refuses_unknown_names(tmp_path):

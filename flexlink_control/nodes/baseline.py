@@ -42,7 +42,7 @@ class BaselineNode(FoSmcNode):
         design = build_design(cfg)
         own = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith(law + ".")}
         ctrl = build_law(law, design, cfg, own)
-        ref = None if cfg.reference.mode == "topic" else build_reference(cfg)
+        ref = None if cfg.reference.mode == "topic" else build_reference(cfg, design)
         self._law_summary = f"{law} " + ", ".join(f"{k} {v:g}" for k, v in own.items())
         # the shell reads the joint names from the node's parameters: the arm's file has them
         params.update({"joints.hub": cfg.joints.hub, "joints.tip": cfg.joints.tip})
