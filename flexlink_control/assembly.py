@@ -459,7 +459,8 @@ def build_reference(cfg: ControllerConfig | Mapping, design: Design | None = Non
 
         if not r.plan_file:
             raise ConfigError(
-                "reference.mode planned needs reference.plan_file (make one with 'flexlink plan')"
+                "reference.mode planned needs reference.plan_file offline (make one with "
+                "'flexlink plan'); fo_smc without one plans a move per goal on ~/goal"
             )
         return PlannedReference(load_plan(r.plan_file), design or build_design(cfg))
     return Reference(

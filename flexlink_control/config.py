@@ -215,6 +215,7 @@ class ReferenceConfig:
     rate: float
     feedforward: str = "rigid"
     plan_file: str = ""
+    plan_margin: float = 0.2
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ReferenceConfig":
@@ -226,6 +227,7 @@ class ReferenceConfig:
             rate=p["reference.rate"],
             feedforward=p.get("reference.feedforward", "rigid"),
             plan_file=p.get("reference.plan_file", ""),
+            plan_margin=p.get("reference.plan_margin", 0.2),
         )
 
 

@@ -40,7 +40,15 @@ from scipy.optimize import linprog
 from .errors import ConfigError, FlexlinkError
 from .model import ModalData, state_space
 
-__all__ = ["Plan", "PlanError", "PlannedReference", "plan_move", "load_plan", "PLAN_FORMAT"]
+__all__ = [
+    "Plan",
+    "PlanError",
+    "PlannedReference",
+    "MoveSequence",
+    "plan_move",
+    "load_plan",
+    "PLAN_FORMAT",
+]
 
 PLAN_FORMAT = "flexlink-plan/1"
 
@@ -498,3 +506,82 @@ class PlannedReference:
         """(lowest, highest, fastest |rate|) of the planned tip (the monitor's runaway limits)."""
         th = self._theta
         return float(th.min()), float(th.max()), float(np.abs(self._dtheta).max())
+
+
+class MoveSequence:
+    """Planned moves one after another, each started at a time, as one reference (what fo_smc
+    runs with ``reference.mode: planned`` and no plan file: it holds the first measured angle and
+    plans a move per goal).
+
+    Before the first move and between moves the reference rests: x_d is the rest state at the
+    last target (Gamma x_d = Gamma_theta theta, Gamma x_d' = 0, no offsets). A move must start
+    where the one before it ends, at rest, and no earlier than its end. :meth:`full` gives the
+    tuple of :class:`PlannedReference`.
+    """
+
+    mode = "planned"
+
+    def __init__(self, design, hold: float) -> None:
+        if not math.isfinite(hold):
+            raise ConfigError(f"the hold angle must be finite; got {hold!r}")
+        self._design = design
+        self._g_pos = float(design.surface.Gamma[0][0])
+        self.hold = float(hold)
+        self.moves: list[tuple[float, PlannedReference]] = []
+
+    @property
+    def target(self) -> float:
+        """Where the reference rests after the last move."""
+        return self.moves[-1][1].target if self.moves else self.hold
+
+    @property
+    def end_time(self) -> float:
+        """When the last move ends [s] (-inf before the first)."""
+        if not self.moves:
+            return -math.inf
+        t0, r = self.moves[-1]
+        return t0 + r.plan.horizon
+
+    def add(self, t_start: float, plan: Plan) -> PlannedReference:
+        """Start ``plan`` at ``t_start`` [s] (bound to the design); returns the bound move."""
+        if abs(plan.start - self.target) > 1e-9:
+            raise ConfigError(
+                f"the move starts at {plan.start:.6g} rad but the reference rests at "
+                f"{self.target:.6g} rad"
+            )
+        if t_start < self.end_time - 1e-12:
+            raise ConfigError(
+                f"a move cannot start at {t_start:g} s, before the last one ends "
+                f"({self.end_time:g} s)"
+            )
+        r = PlannedReference(plan, self._design)
+        self.moves.append((float(t_start), r))
+        return r
+
+    def _current(self, t: float):
+        for t0, r in reversed(self.moves):
+            if t >= t0 - 1e-12:
+                return t0, r
+        return None
+
+    def full(self, t: float) -> tuple[float, float, float, float, float]:
+        cur = self._current(t)
+        if cur is None:
+            return self.hold, self._g_pos * self.hold, 0.0, 0.0, 0.0
+        t0, r = cur
+        return r.full(t - t0)
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        cur = self._current(t)
+        if cur is None:
+            return self.hold, 0.0, 0.0
+        t0, r = cur
+        return r(t - t0)
+
+    def envelope(self, horizon: float = 20.0, dt: float = 0.001) -> tuple[float, float, float]:
+        lo = hi = self.hold
+        v = 0.0
+        for _, r in self.moves:
+            a, b, s = r.envelope()
+            lo, hi, v = min(lo, a), max(hi, b), max(v, s)
+        return lo, hi, v

@@ -367,8 +367,17 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         "reference.plan_file",
         "",
         "With reference.mode planned: the plan file of 'flexlink plan' (its state is x_d, its "
-        "torque the feedforward; time from the first measurement)",
+        "torque the feedforward; time from the first measurement); '' in fo_smc: hold the first "
+        "measured angle and plan a move to every goal on ~/goal",
         "",
+    ),
+    ParamSpec(
+        "reference.plan_margin",
+        0.2,
+        "Torque margin of the moves fo_smc plans for goals: within u_max (1 - margin), so that "
+        "the feedback keeps authority (docs/design.md)",
+        "",
+        **bounds(0.0, 0.95),
     ),
     ParamSpec(
         "joints.hub",

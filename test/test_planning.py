@@ -240,3 +240,32 @@ def test_cli_plan_and_simulate(tmp_path, capsys):
     assert main(["plan", "--out", str(out), "--margin", "1.5"]) == 2
     assert main(["simulate", "--scenario", "planned", "--out", str(tmp_path / "s2")]) == 2
     assert "--plan" in capsys.readouterr().err
+
+
+def test_move_sequence_rests_then_moves_one_after_another(plans):
+    p, _ = plans["fo_smc.yaml"]
+    s = Setup.from_files(
+        config_path("fo_smc.yaml"),
+        config_path("plant_sim.yaml"),
+        scenario="planned",
+        controller_overrides={"reference.plan_file": str(plans["fo_smc.yaml"][1])},
+    )
+    from flexlink_control.planning import MoveSequence
+
+    seq = MoveSequence(s.design, MOVE[0])
+    g = s.design.surface.Gamma[0][0]
+    assert seq.full(5.0) == (MOVE[0], g * MOVE[0], 0.0, 0.0, 0.0)  # rest before any move
+    with pytest.raises(ConfigError, match="starts at"):
+        seq.add(1.0, plan_move(_truth("fo_smc.yaml")[1], 1e-3, 0.0, 0.5, 0.5, margin=0.2))
+    seq.add(1.0, p)
+    assert seq.full(1.0 + 0.3) == s.reference.full(0.3)  # the move, from its start
+    assert seq.full(0.999)[0] == MOVE[0]
+    assert seq.end_time == pytest.approx(1.0 + p.horizon)
+    assert seq.target == MOVE[1] and seq.full(50.0)[0] == pytest.approx(MOVE[1], abs=1e-12)
+    back = plan_move(_truth("fo_smc.yaml")[1], 1e-3, MOVE[1], MOVE[0], 0.5, margin=0.2)
+    with pytest.raises(ConfigError, match="before the last one ends"):
+        seq.add(1.5, back)
+    seq.add(seq.end_time, back)
+    lo, hi, v = seq.envelope()
+    assert (lo, hi) == (pytest.approx(MOVE[0], abs=0.05), pytest.approx(MOVE[1], abs=0.05))
+    assert v > 0.0

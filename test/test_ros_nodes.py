@@ -320,3 +320,92 @@ def test_realtime_plant_refuses_simulated_faults(tmp_path):
         assert procs["plant"].wait(60) == 1
         out = procs["plant"].output()
     assert "faults.* are simulated in lockstep and offline" in out, out
+
+
+def test_goals_are_planned_and_moved_to_in_turn(tmp_path):
+    """reference.mode planned without a plan file: fo_smc holds the first measured angle, plans a
+    minimum-time move per goal on ~/goal in its planner process, and starts each when its plan is
+    ready and the move before it has ended; a goal outside the tip limits is refused. The
+    lockstep run is the offline loop of the same moves (their plans and start times) to 1e-9."""
+    import math
+
+    from std_msgs.msg import Float64
+
+    from flexlink_control.planning import MoveSequence, plan_move
+    from flexlink_control.simulate import run_closed_loop
+
+    dom = new_domain_id()
+    goals = (math.pi / 4, 0.5)
+    probe = Probe(dom, {"gt": (JointState, "/plant_sim/ground_truth")})
+    goal_pub = probe.node.create_publisher(Float64, "/fo_smc/goal", 10)
+    stats = tmp_path / "stats.json"
+    over = {"use_sim_time": "true", "reference.mode": "planned"}
+    try:
+        with processes(
+            ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over)),
+            domain_id=dom,
+            tmp=tmp_path,
+        ) as procs:
+            assert probe.spin_until(
+                lambda: probe.node.count_subscribers("/fo_smc/goal") > 0, 60
+            ), procs["ctrl"].output()
+            procs["plant"] = Proc(
+                node_cmd(
+                    PLANT,
+                    CONFIG / "plant_sim.yaml",
+                    overrides={
+                        "timing": "lockstep",
+                        "duration": 60.0,  # stopped below, once both moves are done
+                        "stats_file": stats,
+                        "min_subscribers": 1,
+                    },
+                ),
+                ros_env(dom),
+                tmp_path / "plant.log",
+            )
+            assert probe.spin_until(lambda: len(probe.msgs["gt"]) > 100, 60)
+            for g in (10.0, *goals):  # the first is outside safety.tip_limits
+                goal_pub.publish(Float64(data=g))
+                probe.spin_until(lambda: False, 0.05)
+            # the planner runs niced beside the loop: its time is the machine's, not the test's
+            assert probe.spin_until(
+                lambda: len(re.findall("started at", procs["ctrl"].output())) == 2, 60
+            ), procs["ctrl"].output()
+            t2 = float(re.findall(r"started at t = ([0-9.]+) s", procs["ctrl"].output())[1])
+            n = int(round((t2 + 1.5) * 1000))  # the second move (0.85 s) and its settling
+            assert probe.spin_until(lambda: len(probe.msgs["gt"]) >= n, 60)
+            assert procs["plant"].stop() == 0, procs["plant"].output()
+            procs["ctrl"].stop()
+            log = procs["ctrl"].output()
+    finally:
+        probe.close()
+    assert "goal 10.0 rad refused: outside safety.tip_limits" in log, log
+    starts = [float(x) for x in re.findall(r"started at t = ([0-9.]+) s", log)]
+    assert len(starts) == 2, log
+    # offline: the same moves at the same times (a planned controller is built from any plan)
+    _write_plan(tmp_path / "p.json")
+    s = Setup.from_files(
+        CONFIG / "fo_smc.yaml",
+        CONFIG / "plant_sim.yaml",
+        scenario="planned",
+        controller_overrides={"reference.plan_file": str(tmp_path / "p.json")},
+    )
+    hold = float(s.plant.ss.C[1] @ s.plant.x)
+    seq = MoveSequence(s.design, hold)
+    cfg = s.config
+    md = cfg.model.modal(5)
+    start = hold
+    for t0, g in zip(starts, goals):
+        seq.add(t0, plan_move(md, cfg.dt, start, g, cfg.control.u_max, margin=0.2))
+        start = g
+    assert starts[1] >= starts[0] + seq.moves[0][1].plan.horizon - 1e-9  # one after the other
+    tr = run_closed_loop(s.controller, s.plant, seq, (n - 1) * 1e-3)
+    gt = probe.msgs["gt"][:n]
+    tip_ros = np.array([m.position[3] for m in gt])
+    np.testing.assert_allclose(tip_ros, tr.tip_true[: tip_ros.size], rtol=0, atol=1e-9)
+    assert abs(tip_ros[-1] - goals[1]) < 1e-3
+
+
+def _write_plan(path) -> None:
+    """Any plan file of the shipped arm (Setup needs one to build a planned controller)."""
+    assert cli_main(["plan", "--out", str(path), "--quiet", "--no-figures"]) == 0

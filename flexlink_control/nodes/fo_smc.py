@@ -8,7 +8,12 @@ ros2_control JointGroupEffortController convention).  Publishes
 names sigma, g_hat_0, g_hat_1, u, u_applied, theta_d, dtheta_d, ddtheta_d in
 ``position``) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz and
 on every change).  With ``reference.mode: topic`` it takes the reference from
-``~/reference`` (std_msgs/Float64MultiArray [theta_d, dtheta_d, ddtheta_d]).
+``~/reference`` (std_msgs/Float64MultiArray [theta_d, dtheta_d, ddtheta_d]).  With
+``reference.mode: planned`` it tracks the plan of ``reference.plan_file`` from its first
+measurement; without a plan file it holds the first measured tip angle and plans a minimum-time
+move to every goal on ``~/goal`` (std_msgs/Float64, the target tip angle [rad]) in a planner
+process of its own (normal priority; the loop never waits for it), each move starting when its
+plan is ready and the move before it has ended.
 
 Lifecycle: configure builds and verifies the design (an invalid one fails
 the transition with its reason); activate starts commanding; deactivate
@@ -20,6 +25,7 @@ autostart, a design that fails verification ends the process with one
 
 from __future__ import annotations
 
+import collections
 import math
 import sys
 import time
@@ -29,7 +35,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import InvalidHandle
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray
 
 from flexlink_control.assembly import (
     build_controller,
@@ -40,6 +46,7 @@ from flexlink_control.assembly import (
 from flexlink_control.config import ControllerConfig, monitor_config, safety_config
 from flexlink_control.errors import FlexlinkError
 from flexlink_control.params import coerce
+from flexlink_control.planning import MoveSequence
 from flexlink_control.safety import SafeLoop, SourceLock, short_id
 from flexlink_control.schema import FO_SMC_PARAMS
 
@@ -112,6 +119,15 @@ class FoSmcNode(LifecycleNode):
         self._polled_for: set = set()
         self._other_time = -1e9
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._goal_mode = False
+        self._planner = None
+        self._ready: collections.deque = collections.deque()  # (start, goal, t_asked, future)
+        self._plan_from: float | None = None
+        p = self.params
+        if p.get("reference.mode") == "planned" and not p.get("reference.plan_file"):
+            # the planner process starts now, before the real-time setup: it must not inherit
+            # SCHED_FIFO, and its imports (scipy's HiGHS) take a second
+            self._planner = _start_planner()
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -126,7 +142,10 @@ class FoSmcNode(LifecycleNode):
             # auto: a lockstep plant applies the answer within its period; a driver on the wall
             # clock from its next tick (control.delay_periods)
             ctrl.set_delay_periods(0 if self._sim_time else 1)
-        ref = None if cfg.reference.mode == "topic" else build_reference(cfg, design)
+        self._goal_mode = cfg.reference.mode == "planned" and not cfg.reference.plan_file
+        ref = None
+        if cfg.reference.mode != "topic" and not self._goal_mode:
+            ref = build_reference(cfg, design)
         return design, ctrl, ref, cfg.joints.command_index, len(cfg.joints.command)
 
     def _now(self) -> float:
@@ -177,6 +196,16 @@ class FoSmcNode(LifecycleNode):
         if p.get("reference.mode") == "topic":
             self._subs.append(
                 self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10)
+            )
+        if self._goal_mode:
+            if self._planner is None:
+                self._planner = _start_planner()
+            self._subs.append(self.create_subscription(Float64, "~/goal", self._on_goal, 10))
+            self.get_logger().info(
+                "planned moves on goals: holding the first measured tip angle; a goal on "
+                f"{self.resolve_topic_name('~/goal')} (std_msgs/Float64 [rad]) is planned "
+                f"(minimum time within u_max (1 - {self._arm.reference.plan_margin:g})) and "
+                "started when ready"
             )
         wd = cfg.watchdog_timeout
         self._watchdog_period = max(min(wd / 2.0, 0.005), 0.001)
@@ -236,6 +265,10 @@ class FoSmcNode(LifecycleNode):
             self.loop.rearm()
             self.source_lock.reset()
             self._t0_ns = None
+            if self._goal_mode:  # a new time base: hold where the arm is, forget the goals
+                self.reference = None
+                self._ready.clear()
+                self._plan_from = None
         self.active = True
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
@@ -391,6 +424,49 @@ class FoSmcNode(LifecycleNode):
                 )
         self._on_measurement(msg, answer=answer)
 
+    # ------------------------------------------------------------------ planned moves
+    def _on_goal(self, msg: Float64) -> None:
+        """A goal: plan the move to it in the planner process, from where the last goal ends."""
+        if not self.active or self.loop is None:
+            return
+        g = float(msg.data)
+        lo, hi = self.loop.config.tip_limits
+        log = self.get_logger()
+        if not (math.isfinite(g) and lo <= g <= hi):
+            log.error(f"goal {g!r} rad refused: outside safety.tip_limits [{lo:g}, {hi:g}]")
+            return
+        if self.reference is None:
+            log.warning(f"goal {g:.6g} rad refused: no measurement yet (the start is unknown)")
+            return
+        start = self.reference.target if self._plan_from is None else self._plan_from
+        cfg = self._arm
+        md = cfg.model.modal(max(cfg.design_modes, cfg.verify.truth_modes))
+        fut = self._planner.submit(
+            _plan, md, cfg.dt, start, g, cfg.control.u_max, cfg.reference.plan_margin
+        )
+        self._plan_from = g
+        item = (start, g, time.monotonic(), fut)
+        self._ready.append(item)
+        log.info(f"goal {g:.6g} rad: planning the move from {start:.6g} rad")
+
+    def _start_moves(self, t: float) -> None:
+        """Start the next planned move if its plan is ready and the move before it has ended."""
+        seq = self.reference
+        log = self.get_logger()
+        while self._ready and self._ready[0][3].done() and t >= seq.end_time - 1e-9:
+            start, g, asked, fut = self._ready.popleft()
+            try:
+                plan = fut.result()
+                seq.add(t, plan)
+            except Exception as exc:  # noqa: BLE001 - a failed plan: the goal is dropped
+                log.error(f"goal {g:.6g} rad dropped: {exc}")
+                self._plan_from = None if not self._ready else self._plan_from
+                continue
+            log.info(
+                f"move {start:.6g} -> {g:.6g} rad started at t = {t:.3f} s: "
+                f"{plan.horizon:.3f} s (planned in {time.monotonic() - asked:.2f} s)"
+            )
+
     def _other_node(self, message: str) -> None:
         now = self._now()
         first = now - self._other_time > 1.0
@@ -440,6 +516,14 @@ class FoSmcNode(LifecycleNode):
         ns = st.sec * 1_000_000_000 + st.nanosec
         if self._t0_ns is None:
             self._t0_ns = ns
+        if self._goal_mode:
+            if self.reference is None:
+                if not math.isfinite(pos[j]):
+                    self._command(loop.reject("non_finite"))
+                    return
+                self.reference = MoveSequence(self.design, pos[j])
+            if self._ready:
+                self._start_moves((ns - self._t0_ns) * 1e-9)
         if self.reference is None:
             ref = self._ref
         else:
@@ -461,6 +545,9 @@ class FoSmcNode(LifecycleNode):
             r = loop.last_result
             s = self._sig
             s.header.stamp = st
+            if self._arm is not None and self._arm.reference.mode == "planned":
+                # the law's tuple carries Gamma x_d: publish the planned tip angle and rate
+                ref = self.reference((ns - self._t0_ns) * 1e-9)
             s.position = [r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2]]
             publish(self.sig_pub, s, self.context)
             self.published["signals"] += 1
@@ -576,6 +663,39 @@ def _gid(info) -> bytes | None:
     return bytes(gid["data"]) if gid else None
 
 
+def _planner_init() -> None:
+    """The planner process runs at normal priority, niced: it must never compete with the loop."""
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass
+    try:
+        os.nice(10)
+    except OSError:
+        pass
+    import flexlink_control.planning  # noqa: F401 - the import cost is paid here, once
+
+
+def _start_planner():
+    """One planner process (spawned: no copy of the ROS context), warmed up at once."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ex = ProcessPoolExecutor(
+        max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_planner_init
+    )
+    ex.submit(math.sqrt, 1.0)  # start it now
+    return ex
+
+
+def _plan(modal, dt, start, target, u_max, margin):
+    from flexlink_control.planning import plan_move
+
+    return plan_move(modal, dt, start, target, u_max, margin=margin)
+
+
 def main(args=None, node_class=None) -> int:
     cls = node_class or FoSmcNode
     name = cls.NODE_NAME
@@ -616,6 +736,8 @@ def main(args=None, node_class=None) -> int:
                 file=sys.stderr,
                 flush=True,
             )
+            if node._planner is not None:
+                node._planner.shutdown(wait=False, cancel_futures=True)
             try:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - the context may be gone after a signal
