@@ -297,6 +297,19 @@ def main():
             f"Targets (issue 23) 2-mode within 2 s, 5-mode within 10 s: {verdict(ok)}.",
             "",
         ]
+    cl = load("cluster")
+    if cl:
+        out += [
+            "## A Dask LocalCluster against the local pool (`bench/bench_cluster.py`)",
+            "",
+            f"`flexlink robustness`'s study, {cl['samples']} samples, {cl['workers']} workers: "
+            f"local process pool {cl['pool_s'][0]:.1f} s and {cl['pool_s'][1]:.1f} s (before and "
+            f"after), `--cluster local:{cl['workers']}` {cl['cluster_s']:.1f} s (its start-up "
+            f"included): {cl['cluster_over_pool']:.3f} x the pool's mean. Target (issue 25) "
+            f"at most 1.15 x: {verdict(cl['cluster_over_pool'] <= 1.15)}. Identical results: "
+            f"{'yes' if cl['identical_results'] else '**no**'}.",
+            "",
+        ]
     path = ROOT / "docs" / "performance.md"
     # sections written by hand (the stress runs' tables and their reading) are kept
     made = {ln for ln in out if ln.startswith("## ")}

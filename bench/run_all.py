@@ -36,6 +36,7 @@ def main():
         run("bench_record.py", "--duration", a.ros_duration)
         run("bench_beam.py")
         run("bench_plan.py")
+        run("bench_cluster.py")
         if a.soak:
             run("soak.py", "--duration", "600")
             run("soak.py", "--duration", "60", "--fault")

@@ -445,17 +445,26 @@ def cmd_robustness(a: argparse.Namespace) -> int:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     step = max(1, a.samples // 20)
+    shown = [0]
 
-    def progress(done, total):
-        if not a.quiet and (done % step == 0 or done == total):
+    def progress(done, total):  # a cluster reports whole chunks: a line per step crossed
+        if not a.quiet and (done // step > shown[0] or done == total):
+            shown[0] = done // step
             print(f"  {done} / {total} samples", file=sys.stderr, flush=True)
 
     rep = run_robustness(
-        c, p, a.samples, seed=a.seed, rule=rule, workers=a.workers, progress=progress
+        c,
+        p,
+        a.samples,
+        seed=a.seed,
+        rule=rule,
+        workers=a.workers,
+        progress=progress,
+        cluster=a.cluster,
     )
     jsonio.write(out / "robustness.json", rep)
     lines = [
-        f"{rep['samples']} samples (seed {rep['seed']}, {rep['workers']} workers, "
+        f"{rep['samples']} samples (seed {rep['seed']}, {rep['ran_on']}, "
         f"{rep['wall_time_s']:.1f} s); pass rule: {rep['pass_rule']}",
         "",
         f"pass fraction: {rep['pass_fraction'] * 100:.1f} %; settling time p50 / p90 / p99: "
@@ -555,6 +564,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, default=1000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="run on a Dask cluster: tcp://HOST:PORT (its scheduler) or local:N (a LocalCluster "
+        "of N workers here); default: the local process pool (docs/cluster.md)",
+    )
     p.add_argument(
         "--settle-by",
         type=float,

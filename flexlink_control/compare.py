@@ -19,9 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Callable, Mapping
 
@@ -42,6 +40,7 @@ from .baselines import (
 )
 from .errors import ConfigError
 from .loader import Setup
+from .parallel import WorkPool
 from .simulate import metrics, run_closed_loop
 
 __all__ = [
@@ -277,8 +276,30 @@ def run_law(
     return (m, tr) if trajectory else m
 
 
+#: plan files written on this worker, by the plan's digest (a cluster's worker has no access to
+#: the file the study wrote: the plan travels with the job)
+_PLANS: dict[str, str] = {}
+
+
+def _local_plan(c: dict, plan_doc: dict | None) -> dict:
+    if plan_doc is None:
+        return c
+    import hashlib
+    import json
+    import tempfile
+
+    text = json.dumps(plan_doc)
+    key = hashlib.sha1(text.encode()).hexdigest()
+    if key not in _PLANS:
+        path = Path(tempfile.mkdtemp(prefix="flexlink_plan_")) / "plan.json"
+        path.write_text(text)
+        _PLANS[key] = str(path)
+    return dict(c, **{"reference.plan_file": _PLANS[key]})
+
+
 def _job(args):
-    name, c, p, scenario, params = args
+    name, c, p, scenario, params, plan_doc = args
+    c = _local_plan(c, plan_doc)
     m, tr = run_law(name, c, p, scenario, params, trajectory=True)
     if tr is None:
         return name, scenario, None, None
@@ -295,8 +316,10 @@ def compare(
     *,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    cluster: str | None = None,
 ) -> tuple[dict, dict]:
-    """Every law on every scenario on all cores; returns (comparison document, traces)."""
+    """Every law on every scenario on all cores, or on a Dask ``cluster``
+    (:class:`~flexlink_control.parallel.WorkPool`); returns (comparison document, traces)."""
     for s in scenarios:
         if s not in SCENARIOS:
             raise ValueError(f"unknown scenario {s!r}; one of {', '.join(SCENARIOS)}")
@@ -304,22 +327,21 @@ def compare(
     plan = None
     if any(name in PLANNED_LAWS for name in laws):
         controller, plan = plan_params(controller, plant)
+    plan_doc = plan.to_dict() if plan is not None else None
     jobs = [
-        (name, dict(controller), dict(plant), s, (baselines or {}).get(name))
+        (name, dict(controller), dict(plant), s, (baselines or {}).get(name), plan_doc)
         for name in laws
         for s in scenarios
     ]
     out: dict = {name: {} for name in laws}
     traces: dict = {s: {} for s in scenarios}
-    n = workers or os.cpu_count() or 1
-    with ProcessPoolExecutor(max_workers=n) as ex:
-        for i, (name, s, m, tr) in enumerate(ex.map(_job, jobs)):
+    with WorkPool(cluster, workers=workers) as pool:
+        n, where = pool.workers, pool.where
+        for name, s, m, tr in pool.map(_job, jobs, progress=progress):
             if m is None:  # a planned law on a scenario that is not a move
                 continue
             out[name][s] = m
             traces[s][name] = tr
-            if progress:
-                progress(i + 1, len(jobs))
     setup, _ = _setup(controller, plant, "regulation")
     md = setup.design
     J = 1.0 / md.design_model.B[md.nq, 0]
@@ -336,6 +358,7 @@ def compare(
         "scenarios": list(scenarios),
         "wall_time_s": time.perf_counter() - t0,
         "workers": n,
+        "ran_on": where,
     }
     return doc, traces
 
@@ -573,7 +596,9 @@ def cmd_compare(a) -> int:
         if not a.quiet and (done % step == 0 or done == total):
             print(f"  {done} / {total} runs", file=sys.stderr, flush=True)
 
-    doc, traces = compare(c, p, laws, scen, baselines, workers=a.workers, progress=progress)
+    doc, traces = compare(
+        c, p, laws, scen, baselines, workers=a.workers, progress=progress, cluster=a.cluster
+    )
     doc["baselines_file"] = str(base_file)
     doc["baselines"] = {k: v for k, v in baselines.items() if k in laws}
     doc["controller_file"] = str(a.controller or config_path("fo_smc.yaml"))
@@ -609,6 +634,11 @@ def add_subcommand(sub) -> None:
     p.add_argument("--plant", help="plant_sim parameters file (the truth)")
     p.add_argument("--baselines", help="baselines parameters file (default config/baselines.yaml)")
     p.add_argument("--workers", type=int, default=None)
+    p.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="run on a Dask cluster: tcp://HOST:PORT or local:N (default: the local pool)",
+    )
     p.add_argument("--out", required=True)
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--quiet", action="store_true")

@@ -11,9 +11,7 @@ results). ``flexlink robustness`` is the command.
 from __future__ import annotations
 
 import math
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Callable, Mapping
 
@@ -23,6 +21,7 @@ from .assembly import build_monitor
 from .config import PlantConfig
 from .loader import Setup, build_plant
 from .monitor import MonitorConfig
+from .parallel import WorkPool
 from .params import merge_defaults, strip_node_params
 from .plant import whole_periods
 from .schema import PLANT_NODE_PARAMS, PLANT_PARAMS
@@ -191,21 +190,23 @@ def run_robustness(
     workers: int | None = None,
     ranges: Mapping[str, tuple[float, float]] = RANGES,
     progress: Callable[[int, int], None] | None = None,
+    cluster: str | None = None,
 ) -> dict:
-    """Run ``samples`` closed loops on all cores (``workers``); the report of robustness.json."""
+    """Run ``samples`` closed loops on all cores (``workers``), or on a Dask ``cluster``
+    (:class:`~flexlink_control.parallel.WorkPool`); the report of robustness.json. Every sample
+    is drawn here from ``seed`` and its index, so where it runs does not change the results."""
     t0 = time.perf_counter()
     plants = draw_plants(plant_params, samples, seed, ranges)
-    workers = workers or os.cpu_count() or 1
     jobs = [(i, p, rule) for i, p in enumerate(plants)]
-    results = []
-    with ProcessPoolExecutor(
-        max_workers=workers, initializer=_init, initargs=(controller_params, plant_params)
-    ) as ex:
+    with WorkPool(
+        cluster, workers=workers, initializer=_init, initargs=(controller_params, plant_params)
+    ) as pool:
+        workers = pool.workers
+        where = pool.where
         # small chunks: the last one is what one core runs while the others wait
-        for r in ex.map(_run_one, jobs, chunksize=max(1, samples // (workers * 32))):
-            results.append(r)
-            if progress is not None:
-                progress(len(results), samples)
+        results = pool.map(
+            _run_one, jobs, chunksize=max(1, samples // (workers * 32)), progress=progress
+        )
     wall = time.perf_counter() - t0
     passed = [r for r in results if r["passed"]]
     worst = sorted(results, key=lambda r: -r["late_peak_tip_error"])[:10]
@@ -214,6 +215,7 @@ def run_robustness(
         "samples": samples,
         "seed": seed,
         "workers": workers,
+        "ran_on": where,
         "pass_rule": rule.text(),
         "rule": {"tol": rule.tol, "settle_by": rule.settle_by, "duration": rule.duration},
         "pass_fraction": len(passed) / samples if samples else math.nan,

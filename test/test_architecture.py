@@ -53,6 +53,7 @@ LAYERS = {
     "flexlink_control.loader": SIMULATION,
     "flexlink_control.montecarlo": SIMULATION,
     "flexlink_control.compare": SIMULATION,
+    "flexlink_control.parallel": SIMULATION,
     # shells (ROS nodes) and tools (command line, bags, figures)
     "flexlink_control.plotting": SHELL,
     "flexlink_control.animation": SHELL,

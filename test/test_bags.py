@@ -262,14 +262,19 @@ def test_record_waits_for_a_listed_topic_and_records_it_from_when_it_appears(tmp
     dom = new_domain_id()
     env = ros_env(dom)
     bag = tmp_path / "bag"
+    ready = tmp_path / "ready"
     rec = Proc(
         [*FLEXLINK, "record", "--out", str(bag), "--topics", "/late/signals", "--duration", "6"]
-        + ["--json"],
+        + ["--json", "--ready-file", str(ready)],
         env,
         tmp_path / "record.log",
     )
-    time.sleep(2.5)  # the recorder is up and waiting
-    assert rec.p.poll() is None, rec.output()
+    # the recorder is up and waiting (under load its start took more than 2.5 s once in CI, and
+    # the topic was then there before it looked)
+    t_end = time.monotonic() + 60
+    while not ready.exists() and rec.p.poll() is None and time.monotonic() < t_end:
+        time.sleep(0.05)
+    assert ready.exists() and rec.p.poll() is None, rec.output()
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=dom)
     try:

@@ -18,7 +18,7 @@ ROSDEP_KEYS = {
     "pandas": "python3-pandas",
 }
 #: Imported, but without a rosdep key: the README's ROS section gives the pip line.
-NO_ROSDEP_KEY = {"rosbags", "control", "nfoursid"}
+NO_ROSDEP_KEY = {"rosbags", "control", "nfoursid", "dask", "distributed"}
 
 
 def imported_packages() -> dict[str, set[str]]:

@@ -1,0 +1,106 @@
+"""Studies on a Dask cluster (--cluster): the same results as the local pool, lost workers re-run,
+bad addresses refused in one line."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+
+import pytest
+
+from flexlink_control.cli import main
+from flexlink_control.compare import compare
+from flexlink_control.errors import ConfigError
+from flexlink_control.loader import controller_params, plant_params
+from flexlink_control.montecarlo import PassRule, _init, _run_one, draw_plants, run_robustness
+from flexlink_control.parallel import WorkPool, parse_cluster
+from flexlink_control.params import merge_defaults
+from flexlink_control.schema import PLANT_PARAMS
+
+VOLATILE = ("wall_time_s", "workers", "ran_on")
+
+
+def _params():
+    c = controller_params()
+    p = merge_defaults(PLANT_PARAMS, plant_params())
+    return c, p
+
+
+def _same(a: dict) -> str:
+    return json.dumps({k: v for k, v in a.items() if k not in VOLATILE}, sort_keys=True)
+
+
+def test_parse_cluster():
+    assert parse_cluster(None) == ("pool", None)
+    assert parse_cluster("local:3") == ("local", 3)
+    assert parse_cluster("tcp://10.0.0.2:8786") == ("address", "tcp://10.0.0.2:8786")
+    for bad in ("local:0", "local:x", "10.0.0.2:8786", "dask"):
+        with pytest.raises(ConfigError):
+            parse_cluster(bad)
+
+
+def test_bad_cluster_is_one_line_exit_2(tmp_path, capsys):
+    assert main(["robustness", "--samples", "2", "--cluster", "dask", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--cluster must be local:N" in err
+    assert (
+        main(
+            [
+                "robustness",
+                "--samples",
+                "2",
+                "--cluster",
+                "tcp://127.0.0.1:1",
+                "--out",
+                str(tmp_path),
+                "--quiet",
+            ]
+        )
+        == 2
+    )
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:1" in capsys.readouterr().err
+
+
+def test_local_cluster_gives_the_pool_s_results_to_the_last_digit():
+    c, p = _params()
+    rule = PassRule.for_params(c, p)
+    pool = run_robustness(c, p, 10, seed=7, rule=rule, workers=2)
+    dask = run_robustness(c, p, 10, seed=7, rule=rule, cluster="local:2")
+    assert dask["ran_on"] == "Dask LocalCluster of 2 workers"
+    assert _same(dask) == _same(pool)
+
+
+def test_compare_on_a_local_cluster_is_the_pool_s(tmp_path):
+    """The plan of the planned laws travels with the jobs (a worker cannot read the study's
+    temporary file on another machine)."""
+    c, p = _params()
+    laws, scen = ("fo_smc", "fo_smc_planned"), ("regulation", "delay_1")
+    a, _ = compare(c, p, laws, scen, workers=2)
+    b, _ = compare(c, p, laws, scen, cluster="local:2")
+    assert json.dumps(a["controllers"], sort_keys=True) == json.dumps(
+        b["controllers"], sort_keys=True
+    )
+    assert b["controllers"]["fo_smc_planned"]["regulation"]["settling_time_1mrad"] <= 0.85
+
+
+def test_a_lost_worker_has_its_samples_re_run():
+    """A worker killed mid-study (SIGKILL): Dask re-runs its chunks and the study ends with every
+    sample, the same as the local pool's."""
+    c, p = _params()
+    rule = PassRule.for_params(c, p)
+    jobs = [(i, o, rule) for i, o in enumerate(draw_plants(p, 24, 11))]
+    with WorkPool(workers=2, initializer=_init, initargs=(c, p)) as pool:
+        expected = pool.map(_run_one, jobs)
+    killed = []
+    with WorkPool("local:2", initializer=_init, initargs=(c, p)) as pool:
+        pids = list(pool._client.run(os.getpid).values())
+
+        def progress(done, total):
+            if not killed and done >= 2:  # the study is under way: one worker dies
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+
+        got = pool.map(_run_one, jobs, chunksize=2, progress=progress)
+    assert killed
+    assert json.dumps(got, sort_keys=True) == json.dumps(expected, sort_keys=True)
