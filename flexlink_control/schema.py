@@ -3,8 +3,8 @@ units, allowed values and read-only flags.
 
 ``FO_SMC_PARAMS`` and ``PLANT_PARAMS`` describe the design and the plant (the offline tools read
 them from the same YAML files as the nodes); ``FO_SMC_NODE_PARAMS`` and ``PLANT_NODE_PARAMS`` are
-what only the nodes use (executor, safety, real time, statistics). The README's parameter tables
-are generated from these lists (scripts/param_docs.py).
+what only the nodes use (executor, safety, real time, statistics). The parameter tables of
+docs/parameters.md are generated from these lists (scripts/param_docs.py).
 """
 
 from __future__ import annotations

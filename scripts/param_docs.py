@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""Render the parameter tables of README.md from the schemas in flexlink_control/params.py.
+"""Render the parameter tables of docs/parameters.md from the schemas in
+flexlink_control/schema.py.
 
-``python scripts/param_docs.py --write`` updates README.md between the
+``python scripts/param_docs.py --write`` updates docs/parameters.md between the
 ``<!-- params:NODE -->`` markers; without ``--write`` it prints the tables.
 """
 
@@ -67,9 +68,9 @@ def render(text: str) -> str:
 
 
 if __name__ == "__main__":
-    readme = ROOT / "README.md"
+    page = ROOT / "docs" / "parameters.md"
     if "--write" in sys.argv:
-        readme.write_text(render(readme.read_text()))
+        page.write_text(render(page.read_text()))
     else:
         for node, schema in TABLES.items():
             print(f"## {node}\n\n{table(schema)}\n")

@@ -104,3 +104,35 @@ def test_a_lost_worker_has_its_samples_re_run():
         got = pool.map(_run_one, jobs, chunksize=2, progress=progress)
     assert killed
     assert json.dumps(got, sort_keys=True) == json.dumps(expected, sort_keys=True)
+
+
+def test_ctrl_c_cancels_and_leaves_no_worker(tmp_path):
+    """Ctrl-C in the middle of a study on a LocalCluster: exit 130, its processes gone."""
+    import subprocess
+    import sys
+    import time
+
+    import psutil
+
+    p = subprocess.Popen(
+        [sys.executable, "-m", "flexlink_control.cli", "robustness", "--samples", "400"]
+        + ["--cluster", "local:2", "--out", str(tmp_path)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        t_end = time.monotonic() + 120
+        line = ""
+        while "samples" not in line and time.monotonic() < t_end:  # the study is under way
+            line = p.stderr.readline()
+        assert "/ 400 samples" in line, line
+        kids = psutil.Process(p.pid).children(recursive=True)
+        assert len(kids) >= 2  # the workers (and their nannies' processes)
+        p.send_signal(signal.SIGINT)
+        assert p.wait(60) == 130
+        gone, alive = psutil.wait_procs(kids, timeout=20)
+        assert not alive, alive
+        assert not (tmp_path / "robustness.json").exists()  # nothing half written
+    finally:
+        if p.poll() is None:
+            p.kill()

@@ -19,12 +19,25 @@ from flexlink_control.schema import (
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_readme_parameter_tables_up_to_date():
+def test_parameter_tables_up_to_date():
     sys.path.insert(0, str(ROOT / "scripts"))
     import param_docs
 
-    text = (ROOT / "README.md").read_text()
+    text = (ROOT / "docs" / "parameters.md").read_text()
     assert param_docs.render(text) == text, "run: python scripts/param_docs.py --write"
+    for node in param_docs.TABLES:
+        assert f"<!-- params:{node} -->" in text, node
+
+
+def test_readme_is_short_and_its_links_exist():
+    """The README a newcomer reads: about 150 lines, every page it links there."""
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 160
+    for link in re.findall(r"\]\(([^)#]+)", text):
+        if not link.startswith("http"):
+            assert (ROOT / link).exists(), link
 
 
 @pytest.mark.parametrize(
