@@ -21,6 +21,12 @@ __all__ = ["main"]
 
 EXIT_INPUT = 2
 EXIT_DESIGN = 3
+#: ``flexlink tune``'s default weight of the torque noise under 1 mrad of sensor noise. 0.3 as the
+#: default was measured (issue 27): unseen arm 0.053 N m per mrad (2.91 without), payload arm
+#: 0.015 (1.61), but the stiff arm 0.335 (0.381) at 0.675 s instead of 0.464 s (bound 0.676 s): a
+#: fixed weight costs a fast arm its speed, so the default stays 0 and docs/your-arm.md says when
+#: to add it
+DEFAULT_NOISE_WEIGHT = 0.0
 
 
 def _print_json(obj) -> None:
@@ -280,7 +286,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
     from .assembly import build_design
 
     try:  # what flexlink design and fo_smc will check
-        build_design(params)
+        tuned = build_design(params)
     except DesignError as exc:
         print(
             f"flexlink tune: no design met the requirements in {res.seconds:.0f} s: {exc}. "
@@ -289,6 +295,11 @@ def cmd_tune(a: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 3
+    print(
+        f"torque noise under 1 mrad white noise on both angles: "
+        f"{tuned.noise.torque_std(1e-3):.3g} N m (--noise-weight {a.noise_weight:g})",
+        file=sys.stderr,
+    )
     text = dump_params_file(params, "fo_smc")
     if a.out:
         Path(a.out).write_text(text)
@@ -602,9 +613,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--noise-weight",
         type=float,
-        default=0.0,
+        default=DEFAULT_NOISE_WEIGHT,
         help="weight of the torque std under 1 mrad measurement noise (H2 norm) in the cost "
-        "(docs/design.md)",
+        f"(default {DEFAULT_NOISE_WEIGHT:g}; 0.3 for noisy sensors: docs/your-arm.md, step 6)",
     )
     p.add_argument(
         "--friction-weight",
