@@ -4,9 +4,10 @@
     python bench/bench_cluster.py [--samples 1000] [--workers 2]
 
 Runs ``flexlink robustness``'s study (the shipped arm, seed 0) on the local pool of N processes,
-then on ``--cluster local:N`` (the cluster's start-up included in its time), and once more on
-the pool (the pool's time is the mean of the two, to take the machine's drift out); checks that
-the results are identical; writes bench/results/cluster.json. Target (issue 25): the cluster
+then on ``--cluster local:N`` (the cluster's start-up included in its time), once more on the
+pool (the pool's time is the mean of the two, to take the machine's drift out), and on
+``--cluster local:1`` (samples per second against the number of workers); checks that the
+results are identical; writes bench/results/cluster.json. Target (issue 25): the cluster
 within 1.15 x the pool's time.
 """
 
@@ -46,6 +47,7 @@ def main() -> int:
         ("pool_1", {"workers": a.workers}),
         ("cluster", {"cluster": f"local:{a.workers}"}),
         ("pool_2", {"workers": a.workers}),
+        ("cluster_1", {"cluster": "local:1"}),  # the scaling: one worker against N
     ):
         t0 = time.perf_counter()
         rep = run_robustness(c, p, a.samples, seed=0, rule=rule, **kw)
@@ -64,7 +66,11 @@ def main() -> int:
         "pool_s": [runs["pool_1"][0], runs["pool_2"][0]],
         "cluster_s": runs["cluster"][0],
         "cluster_over_pool": ratio,
-        "identical_results": identical,
+        "identical_results": identical and same(runs["cluster_1"][1]) == same(runs["cluster"][1]),
+        "samples_per_s": {
+            "1": a.samples / runs["cluster_1"][0],
+            str(a.workers): a.samples / runs["cluster"][0],
+        },
         "pass_fraction": runs["cluster"][1]["pass_fraction"],
     }
     save("cluster", out)

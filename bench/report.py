@@ -307,7 +307,14 @@ def main():
             f"after), `--cluster local:{cl['workers']}` {cl['cluster_s']:.1f} s (its start-up "
             f"included): {cl['cluster_over_pool']:.3f} x the pool's mean. Target (issue 25) "
             f"at most 1.15 x: {verdict(cl['cluster_over_pool'] <= 1.15)}. Identical results: "
-            f"{'yes' if cl['identical_results'] else '**no**'}.",
+            f"{'yes' if cl['identical_results'] else '**no**'}."
+            + (
+                " Samples per second by LocalCluster workers: "
+                + ", ".join(f"{k}: {v:.1f}" for k, v in cl["samples_per_s"].items())
+                + " (this machine has 2 cores: more workers than cores cannot add)."
+                if "samples_per_s" in cl
+                else ""
+            ),
             "",
         ]
     path = ROOT / "docs" / "performance.md"

@@ -316,9 +316,23 @@ def cmd_simulate(a: argparse.Namespace) -> int:
 
     over = {}
     if a.scenario == "planned":
-        if not a.plan:
-            raise FlexlinkError("--scenario planned needs --plan FILE (made by 'flexlink plan')")
-        over["reference.plan_file"] = a.plan
+        plan = a.plan
+        if not plan:  # the minimum-time move of this arm, as `flexlink plan` makes it by default
+            from .compare import plan_params
+            from .loader import controller_params, plant_params
+
+            out_dir = Path(a.out)
+            out_dir.mkdir(parents=True, exist_ok=True)
+            made = plan_params(controller_params(a.controller), plant_params(a.plant))[1]
+            plan = str(out_dir / "plan.json")
+            made.save(plan)
+            if not a.quiet:
+                print(
+                    f"  planned the move {made.start:.6g} -> {made.target:.6g} rad: "
+                    f"{made.horizon:.3f} s ({plan})",
+                    file=sys.stderr,
+                )
+        over["reference.plan_file"] = plan
     setup = Setup.from_files(a.controller, a.plant, scenario=a.scenario, controller_overrides=over)
     design = setup.design
     duration = (
@@ -707,7 +721,11 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("regulation", "tracking", "step", "ramp", "planned"),
         default="regulation",
     )
-    p.add_argument("--plan", help="with --scenario planned: the plan file of 'flexlink plan'")
+    p.add_argument(
+        "--plan",
+        help="with --scenario planned: the plan file of 'flexlink plan' (default: plan the arm's "
+        "move now, margin 0.2, into OUT/plan.json)",
+    )
     p.add_argument("--duration", type=float)
     p.add_argument("--controller", help="fo_smc parameters file")
     p.add_argument("--plant", help="plant_sim parameters file")

@@ -238,8 +238,14 @@ def test_cli_plan_and_simulate(tmp_path, capsys):
     assert main(["plan", "--out", str(out), "--robust", "0.9,x"]) == 2
     assert "--robust" in capsys.readouterr().err
     assert main(["plan", "--out", str(out), "--margin", "1.5"]) == 2
-    assert main(["simulate", "--scenario", "planned", "--out", str(tmp_path / "s2")]) == 2
-    assert "--plan" in capsys.readouterr().err
+    # without --plan: the arm's move is planned into OUT/plan.json, as flexlink plan would
+    assert (
+        main(["simulate", "--scenario", "planned", "--out", str(tmp_path / "s2"), "--quiet"]) == 0
+    )
+    made = load_plan(tmp_path / "s2" / "plan.json")
+    assert made.horizon == pytest.approx(0.850, abs=1e-9) and made.margin == 0.2
+    m2 = json.loads((tmp_path / "s2" / "metrics.json").read_text())
+    assert m2["settling_time_target_1mrad"] == m["settling_time_target_1mrad"]
 
 
 def test_move_sequence_rests_then_moves_one_after_another(plans):

@@ -77,3 +77,50 @@ def test_full_state_smc_is_refused_by_the_node(tmp_path):
     )
     assert r.returncode == 1
     assert "parameter law = 'smc_full_state' is refused" in r.stdout + r.stderr
+
+
+def test_planned_move_plus_pd_in_the_node_is_the_offline_loop(tmp_path):
+    """law plan_pd: the plan of the controller file's reference.plan_file (flexlink plan), its
+    torque plus the tuned PD on the deviation, in lockstep, is the offline loop to 1e-9."""
+    from flexlink_control.cli import main as cli_main
+
+    plan = tmp_path / "plan.json"
+    assert cli_main(["plan", "--out", str(plan), "--quiet", "--no-figures"]) == 0
+    ctrl_file = tmp_path / "fo_smc.yaml"
+    ctrl_file.write_text(
+        (CONFIG / "fo_smc.yaml").read_text() + f"\n/**:\n  ros__parameters:\n"
+        f"    reference:\n      plan_file: {plan}\n"
+    )
+    dom = new_domain_id()
+    stats = tmp_path / "stats.json"
+    with processes(
+        (
+            "ctrl",
+            node_cmd(
+                BASELINE,
+                CONFIG / "baselines.yaml",
+                overrides={"use_sim_time": "true", "law": "plan_pd", "controller_file": ctrl_file},
+            ),
+        ),
+        (
+            "plant",
+            node_cmd(
+                PLANT,
+                CONFIG / "plant_sim.yaml",
+                overrides={"timing": "lockstep", "duration": DURATION, "stats_file": stats},
+            ),
+        ),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
+        assert procs["plant"].wait(120) == 0, procs["plant"].output() + procs["ctrl"].output()
+        out = procs["ctrl"].output()
+    assert "law plan_pd " in out, out
+    s = Setup.from_files(
+        ctrl_file, scenario="regulation", controller_overrides={"reference.plan_file": str(plan)}
+    )
+    law = _law("plan_pd", s, load_baselines(CONFIG / "baselines.yaml").get("plan_pd"))
+    s.plant.reset()
+    run_closed_loop(law, s.plant, s.reference, DURATION)
+    x = np.array(json.loads(stats.read_text())["final_state"])
+    np.testing.assert_allclose(x, s.plant.x, rtol=0, atol=1e-9)
