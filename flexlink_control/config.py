@@ -246,6 +246,7 @@ class JointsConfig:
     hub: str
     tip: str
     command: tuple[str, ...]
+    tip_signal: str = "angle"  # or "deflection": the tip joint carries theta_t - theta_c
 
     @property
     def command_index(self) -> int:
@@ -297,7 +298,12 @@ class ControllerConfig:
             ),
             control=ControlConfig.from_params(p),
             reference=ReferenceConfig.from_params(p),
-            joints=JointsConfig(p["joints.hub"], p["joints.tip"], _tuple(p["joints.command"])),
+            joints=JointsConfig(
+                p["joints.hub"],
+                p["joints.tip"],
+                _tuple(p["joints.command"]),
+                p.get("joints.tip_signal", "angle"),
+            ),
         )
 
     @classmethod
@@ -358,6 +364,7 @@ class PlantConfig:
     substeps: int
     seed: int
     faults: TimingFaults = TimingFaults()
+    tip_signal: str = "angle"
 
     @property
     def dt(self) -> float:
@@ -384,6 +391,7 @@ class PlantConfig:
             substeps=p["substeps"],
             seed=p["seed"],
             faults=TimingFaults.from_params(p),
+            tip_signal=p.get("tip_signal", "angle"),
         )
 
     @classmethod

@@ -108,8 +108,15 @@ class Plant:
         delay: float = 0.0,
         substeps: int = 20,
         seed: int = 0,
+        tip_signal: str = "angle",
     ) -> None:
         self.modal = modal if nmodes is None else modal.truncated(nmodes)
+        if tip_signal not in ("angle", "deflection"):
+            raise ConfigError(f"tip_signal must be angle or deflection; got {tip_signal!r}")
+        #: the tip sensor measures the deflection theta_t - theta_c (noise and resolution of
+        #: channel 1 act on it); :meth:`measure` still returns the tip angle a controller
+        #: reconstructs from it, theta_c + alpha, and :meth:`published` the pair as sent
+        self.deflection = tip_signal == "deflection"
         self.ss = state_space(self.modal)
         nx = self.ss.nstates
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
@@ -226,6 +233,7 @@ class Plant:
             delay=cfg.delay,
             substeps=cfg.substeps,
             seed=cfg.seed,
+            tip_signal=cfg.tip_signal,
         )
 
     def reset(self) -> None:
@@ -267,14 +275,24 @@ class Plant:
         self.k += int(samples)
 
     def measure(self) -> tuple[float, float]:
-        """theta_c, theta_t at the current sample (noise and quantisation applied)."""
+        """theta_c, theta_t at the current sample (noise and quantisation applied). With a
+        deflection sensor the noise and resolution of channel 1 act on alpha = theta_t -
+        theta_c and theta_t is theta_c + alpha as measured."""
         yc = float(self._c0 @ self.x)
         yt = float(self._c1 @ self.x)
+        if self.deflection:
+            yt -= yc
         if self.noisy:
             nz = self._rng.standard_normal(2) * self.noise_std
             yc += float(nz[0])
             yt += float(nz[1])
-        return self.quantize(yc, 0), self.quantize(yt, 1)
+        yc, yt = self.quantize(yc, 0), self.quantize(yt, 1)
+        return (yc, yc + yt) if self.deflection else (yc, yt)
+
+    def published(self, yc: float, yt: float) -> tuple[float, float]:
+        """What the tip joint carries for a measurement of :meth:`measure`: theta_t, or the
+        deflection theta_t - theta_c."""
+        return (yc, yt - yc) if self.deflection else (yc, yt)
 
     def step(self, u: float) -> float:
         """Advance one sample with command u (held, or after ``delay``); returns the torque

@@ -32,6 +32,8 @@ POSITIVE = bounds(0.0, None, lo_open=True)
 NONNEGATIVE = bounds(0.0)
 ANGLE = bounds(-1000.0, 1000.0)  # rad: a generous bound that still catches an absurd magnitude
 MATRIX = bounds(-1e6, 1e6)  # elements of N, L, G, D, H, T and Gamma
+#: What the tip joint of a JointState carries (joints.tip_signal, plant_sim's tip_signal).
+TIP_SIGNALS = ("angle", "deflection")
 
 #: The modal description shared by the controller (design model) and the plant (truth).
 MODEL_PARAMS = [
@@ -396,6 +398,16 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         nonempty=True,
     ),
     ParamSpec(
+        "joints.tip_signal",
+        "angle",
+        "What the tip joint's position is: angle (theta_t) | deflection (alpha = theta_t - "
+        "theta_c, relative to the hub: a strain gauge calibrated to an angle, the Quanser "
+        "convention; theta_t = theta_c + alpha)",
+        "",
+        True,
+        choices=TIP_SIGNALS,
+    ),
+    ParamSpec(
         "joints.command",
         ["hub"],
         "Joint names of the command array (the hub torque goes in the hub's slot, 0 elsewhere)",
@@ -452,6 +464,15 @@ PLANT_PARAMS = MODEL_PARAMS + [
         True,
         **bounds(0.0, 1.0),
         length=2,
+    ),
+    ParamSpec(
+        "tip_signal",
+        "angle",
+        "What the tip joint's position carries: angle (theta_t) | deflection (alpha = theta_t - "
+        "theta_c; noise_std[1] and quantization[1] then act on alpha)",
+        "",
+        True,
+        choices=TIP_SIGNALS,
     ),
     ParamSpec(
         "disturbance",

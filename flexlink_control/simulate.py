@@ -230,6 +230,7 @@ def run_closed_loop_fast(
     controller.reset()
     r = np.empty(5)
     noisy, noise, quantize, refs, cols = _loop_io(plant, reference, n)
+    defl = plant.deflection
     um = plant.u_max  # the actuator's limit (Plant.saturate, inlined: one call per step costs 3 %)
     dist = plant.disturbance
     law = controller.law
@@ -241,13 +242,15 @@ def run_closed_loop_fast(
     for k in range(n):
         dot(R, z, out=r)
         yc_t, yt_t, de0, de1, th = r.tolist()
-        yc, yt = yc_t, yt_t
+        yc, yt = yc_t, (yt_t - yc_t if defl else yt_t)  # Plant.measure
         if noisy:
             yc += noise[k][0]
             yt += noise[k][1]
         if quantize is not None:
             yc = quantize(yc, 0)
             yt = quantize(yt, 1)
+        if defl:
+            yt += yc
         ref = refs[k]
         th_d = ref[0]
         yc_l[k] = yc
@@ -325,6 +328,7 @@ def _run_closed_loop_friction(
     w_eta, out_eta, hu = w[2:], out[2:], np.empty(w.size - 2)
     multiply, add = np.multiply, np.add
     noisy, noise, quantize, refs, cols = _loop_io(plant, reference, n)
+    defl = plant.deflection
     saturate = plant.saturate
     dist = plant.disturbance
     fr = plant.friction
@@ -347,13 +351,15 @@ def _run_closed_loop_friction(
     for k in range(n):
         x = plant.x
         yc_t, yt_t, th = dot(C, x).tolist()
-        yc, yt = yc_t, yt_t
+        yc, yt = yc_t, (yt_t - yc_t if defl else yt_t)  # Plant.measure
         if noisy:
             yc += noise[k][0]
             yt += noise[k][1]
         if quantize is not None:
             yc = quantize(yc, 0)
             yt = quantize(yt, 1)
+        if defl:
+            yt += yc
         ref = refs[k]
         th_d = ref[0]
         yc_l[k] = yc

@@ -245,7 +245,7 @@ class PlantSimNode(Node):
     def publish_measurement(self) -> None:
         """Measurement first (it starts the controller's work), then ground truth and /clock."""
         sec, nsec = self._stamp()
-        yc, yt = self.plant.measure()
+        yc, yt = self.plant.published(*self.plant.measure())  # tip_signal: theta_t or alpha
         js = self._js
         js.header.stamp.sec = sec
         js.header.stamp.nanosec = nsec

@@ -409,3 +409,65 @@ def test_goals_are_planned_and_moved_to_in_turn(tmp_path):
 def _write_plan(path) -> None:
     """Any plan file of the shipped arm (Setup needs one to build a planned controller)."""
     assert cli_main(["plan", "--out", str(path), "--quiet", "--no-figures"]) == 0
+
+
+def test_a_deflection_sensor_through_the_nodes(tmp_path):
+    """plant_sim with tip_signal deflection publishes alpha = theta_t - theta_c in the tip joint;
+    fo_smc with joints.tip_signal deflection reads theta_t = theta_c + alpha: in lockstep the
+    loop is the offline one to 1e-9 (and the absolute-angle loop, without noise)."""
+    dom = new_domain_id()
+    duration = 1.0
+    probe = Probe(
+        dom,
+        {"gt": (JointState, "/plant_sim/ground_truth"), "js": (JointState, "/joint_states")},
+    )
+    stats = tmp_path / "stats.json"
+    over = {"use_sim_time": "true", "joints.tip_signal": "deflection"}
+    try:
+        with processes(
+            ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over)),
+            domain_id=dom,
+            tmp=tmp_path,
+        ) as procs:
+            assert probe.spin_until(
+                lambda: probe.node.count_subscribers("/joint_states") > 1, 60
+            ), procs["ctrl"].output()
+            procs["plant"] = Proc(
+                node_cmd(
+                    PLANT,
+                    CONFIG / "plant_sim.yaml",
+                    overrides={
+                        "timing": "lockstep",
+                        "duration": duration,
+                        "stats_file": stats,
+                        "min_subscribers": 2,
+                        "tip_signal": "deflection",
+                    },
+                ),
+                ros_env(dom),
+                tmp_path / "plant.log",
+            )
+            assert procs["plant"].wait(120) == 0, procs["plant"].output()
+            n = int(duration * 1000) + 1
+            probe.spin_until(lambda: len(probe.msgs["gt"]) >= n and len(probe.msgs["js"]) >= n, 10)
+    finally:
+        probe.close()
+
+    def k(m):
+        return round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) / 1e6)
+
+    gt = {k(m): m for m in probe.msgs["gt"]}
+    js = {k(m): m for m in probe.msgs["js"]}
+    both = [i for i in range(n) if i in gt and i in js]  # a probe may miss the first samples
+    assert len(both) > 0.9 * n
+    tip_true = np.array([gt[i].position[3] for i in both])
+    alpha = np.array([js[i].position[1] for i in both])
+    hub = np.array([js[i].position[0] for i in both])
+    np.testing.assert_allclose(alpha, tip_true - hub, rtol=0, atol=1e-12)  # no noise: alpha
+    tr = Setup.from_files(
+        CONFIG / "fo_smc.yaml",
+        CONFIG / "plant_sim.yaml",
+        plant_overrides={"tip_signal": "deflection"},
+    ).run(duration)
+    np.testing.assert_allclose(tip_true, tr.tip_true[both], rtol=0, atol=1e-9)
+    assert abs(alpha).max() > 1e-3  # the link does bend: the channel is not the tip angle

@@ -39,6 +39,7 @@ class BaselineNode(FoSmcNode):
         law = params["law"]
         cfg = ControllerConfig.from_params(controller_params(params["controller_file"] or None))
         self._arm = cfg  # the consistency monitor's arm
+        self._deflection = cfg.joints.tip_signal == "deflection"
         design = build_design(cfg)
         own = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith(law + ".")}
         ctrl = build_law(law, design, cfg, own)

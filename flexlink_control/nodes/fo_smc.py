@@ -120,6 +120,7 @@ class FoSmcNode(LifecycleNode):
         self._other_time = -1e9
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._goal_mode = False
+        self._deflection = False  # joints.tip_signal deflection (set at configure)
         self._planner = None
         self._ready: collections.deque = collections.deque()  # (start, goal, t_asked, future)
         self._plan_from: float | None = None
@@ -143,6 +144,7 @@ class FoSmcNode(LifecycleNode):
             # clock from its next tick (control.delay_periods)
             ctrl.set_delay_periods(0 if self._sim_time else 1)
         self._goal_mode = cfg.reference.mode == "planned" and not cfg.reference.plan_file
+        self._deflection = cfg.joints.tip_signal == "deflection"
         ref = None
         if cfg.reference.mode != "topic" and not self._goal_mode:
             ref = build_reference(cfg, design)
@@ -512,16 +514,19 @@ class FoSmcNode(LifecycleNode):
         if len(pos) <= max(i, j):
             self._command(loop.reject("missing_joint"))
             return
+        yc, yt = pos[i], pos[j]
+        if self._deflection:  # the tip joint carries alpha = theta_t - theta_c
+            yt = yc + yt
         st = msg.header.stamp
         ns = st.sec * 1_000_000_000 + st.nanosec
         if self._t0_ns is None:
             self._t0_ns = ns
         if self._goal_mode:
             if self.reference is None:
-                if not math.isfinite(pos[j]):
+                if not math.isfinite(yt):
                     self._command(loop.reject("non_finite"))
                     return
-                self.reference = MoveSequence(self.design, pos[j])
+                self.reference = MoveSequence(self.design, yt)
             if self._ready:
                 self._start_moves((ns - self._t0_ns) * 1e-9)
         if self.reference is None:
@@ -534,7 +539,7 @@ class FoSmcNode(LifecycleNode):
             if len(eff) > i:
                 effort = eff[i]
         was_tripped = loop.watchdog_tripped
-        u, stepped = loop.on_measurement(self._now(), ns, pos[i], pos[j], ref, effort)
+        u, stepped = loop.on_measurement(self._now(), ns, yc, yt, ref, effort)
         if stepped and not answer:
             u = loop.withhold()  # newer measurements wait behind this one: answer only those
         else:
