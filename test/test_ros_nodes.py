@@ -349,20 +349,8 @@ def test_goals_are_planned_and_moved_to_in_turn(tmp_path):
             assert probe.spin_until(
                 lambda: probe.node.count_subscribers("/fo_smc/goal") > 0, 60
             ), procs["ctrl"].output()
-            procs["plant"] = Proc(
-                node_cmd(
-                    PLANT,
-                    CONFIG / "plant_sim.yaml",
-                    overrides={
-                        "timing": "lockstep",
-                        "duration": 60.0,  # stopped below, once both moves are done
-                        "stats_file": stats,
-                        "min_subscribers": 1,
-                    },
-                ),
-                ros_env(dom),
-                tmp_path / "plant.log",
-            )
+            # stopped below, once both moves are done
+            procs["plant"] = _lockstep_plant(dom, tmp_path, 60.0, stats, min_subscribers=1)
             assert probe.spin_until(lambda: len(probe.msgs["gt"]) > 100, 60)
             for g in (10.0, *goals):  # the first is outside safety.tip_limits
                 goal_pub.publish(Float64(data=g))
@@ -400,9 +388,11 @@ def test_goals_are_planned_and_moved_to_in_turn(tmp_path):
         start = g
     assert starts[1] >= starts[0] + seq.moves[0][1].plan.horizon - 1e-9  # one after the other
     tr = run_closed_loop(s.controller, s.plant, seq, (n - 1) * 1e-3)
-    gt = probe.msgs["gt"][:n]
-    tip_ros = np.array([m.position[3] for m in gt])
-    np.testing.assert_allclose(tip_ros, tr.tip_true[: tip_ros.size], rtol=0, atol=1e-9)
+    gt = {_sample(m): m for m in probe.msgs["gt"]}  # the probe may miss the first samples
+    ks = [k for k in range(n) if k in gt]
+    assert len(ks) > 0.9 * n
+    tip_ros = np.array([gt[k].position[3] for k in ks])
+    np.testing.assert_allclose(tip_ros, tr.tip_true[ks], rtol=0, atol=1e-9)
     assert abs(tip_ros[-1] - goals[1]) < 1e-3
 
 
@@ -432,20 +422,8 @@ def test_a_deflection_sensor_through_the_nodes(tmp_path):
             assert probe.spin_until(
                 lambda: probe.node.count_subscribers("/joint_states") > 1, 60
             ), procs["ctrl"].output()
-            procs["plant"] = Proc(
-                node_cmd(
-                    PLANT,
-                    CONFIG / "plant_sim.yaml",
-                    overrides={
-                        "timing": "lockstep",
-                        "duration": duration,
-                        "stats_file": stats,
-                        "min_subscribers": 2,
-                        "tip_signal": "deflection",
-                    },
-                ),
-                ros_env(dom),
-                tmp_path / "plant.log",
+            procs["plant"] = _lockstep_plant(
+                dom, tmp_path, duration, stats, min_subscribers=2, tip_signal="deflection"
             )
             assert procs["plant"].wait(120) == 0, procs["plant"].output()
             n = int(duration * 1000) + 1
@@ -453,11 +431,8 @@ def test_a_deflection_sensor_through_the_nodes(tmp_path):
     finally:
         probe.close()
 
-    def k(m):
-        return round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) / 1e6)
-
-    gt = {k(m): m for m in probe.msgs["gt"]}
-    js = {k(m): m for m in probe.msgs["js"]}
+    gt = {_sample(m): m for m in probe.msgs["gt"]}
+    js = {_sample(m): m for m in probe.msgs["js"]}
     both = [i for i in range(n) if i in gt and i in js]  # a probe may miss the first samples
     assert len(both) > 0.9 * n
     tip_true = np.array([gt[i].position[3] for i in both])
@@ -471,3 +446,21 @@ def test_a_deflection_sensor_through_the_nodes(tmp_path):
     ).run(duration)
     np.testing.assert_allclose(tip_true, tr.tip_true[both], rtol=0, atol=1e-9)
     assert abs(alpha).max() > 1e-3  # the link does bend: the channel is not the tip angle
+
+
+def _lockstep_plant(dom, tmp_path, duration, stats, **over) -> Proc:
+    """plant_sim in lockstep with the shipped file and ``over``, logging to tmp_path/plant.log."""
+    return Proc(
+        node_cmd(
+            PLANT,
+            CONFIG / "plant_sim.yaml",
+            overrides={"timing": "lockstep", "duration": duration, "stats_file": stats, **over},
+        ),
+        ros_env(dom),
+        tmp_path / "plant.log",
+    )
+
+
+def _sample(m) -> int:
+    """The sample index of a message stamped at k ms (lockstep from t = 0)."""
+    return round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) / 1e6)
