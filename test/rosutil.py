@@ -21,9 +21,33 @@ FLEXLINK = [sys.executable, "-m", "flexlink_control.cli"]
 _ids = itertools.count()
 
 
+_held = None  # the lock file of the domain this process uses now
+
+
 def new_domain_id() -> int:
-    # 1..100, spread by pid so that concurrent test runs rarely share one.
-    return 1 + (os.getpid() * 7 + next(_ids)) % 100
+    """A ROS domain (1..100) no other process on this machine uses now: each one is claimed with
+    an exclusive lock on /tmp/flexlink-ros-domain-ID.lock, held until this process asks for the
+    next one (the tests run one after another). Two test runs at once on one machine shared
+    domains before, and one's plant_sim then answered the other's fo_smc."""
+    import fcntl
+    import tempfile
+
+    global _held
+    if _held is not None:
+        _held.close()  # the previous test's nodes are stopped: its domain is free again
+        _held = None
+    start = os.getpid() * 7 + next(_ids)
+    for i in range(100):
+        dom = 1 + (start + i) % 100
+        f = open(Path(tempfile.gettempdir()) / f"flexlink-ros-domain-{dom}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        _held = f
+        return dom
+    raise RuntimeError("every ROS domain 1..100 is in use by other test runs on this machine")
 
 
 def ros_env(domain_id: int) -> dict:
