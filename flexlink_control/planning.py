@@ -234,19 +234,16 @@ class _Problem:
             rows = np.r_[1:nq, nq + 1 : ns]
             self.robust.append((Ar, _responses(Ar, Br, nmax), rows, w))
 
-    def _powers(self, A, n):
-        return np.linalg.matrix_power(A, n)
-
     def constraints(self, n: int):
         """(A_eq, b_eq, A_ub, b_ub) for horizon n, rows scaled to unit size."""
         M = self.P[n - 1 :: -1].T if n > 0 else np.zeros((self.ns, 0))  # ns x n
-        b = self.xf - self._powers(self.Ad, n) @ self.x0
+        b = self.xf - np.linalg.matrix_power(self.Ad, n) @ self.x0
         s = np.maximum(np.abs(M).max(axis=1), 1e-300)
         A_eq, b_eq = M / s[:, None], b / s
         ub_rows, ub_rhs = [], []
         for Ar, Pr, rows, w in self.robust:
             Mr = Pr[n - 1 :: -1].T[rows] * w[:, None]
-            br = ((self.xf - self._powers(Ar, n) @ self.x0)[rows]) * w
+            br = ((self.xf - np.linalg.matrix_power(Ar, n) @ self.x0)[rows]) * w
             # |Mr u - br| <= 1
             ub_rows += [Mr, -Mr]
             ub_rhs += [1.0 + br, 1.0 - br]
@@ -470,13 +467,13 @@ class PlannedReference:
         Xd = X[:, idx]
         U = np.append(plan.u, 0.0)  # at rest on the target after the move
         gam = design.surface.Gamma[0]
-        self._theta = X @ state_space(plan.modal).C[1]
+        C = state_space(plan.modal).C  # the plan's model: hub and tip of all its modes
+        self._theta = X @ C[1]
         self._gxd = Xd @ gam
         self._gdxd = (Xd @ dm.A.T + np.outer(U, dm.B[:, 0])) @ gam
-        off = X @ state_space(plan.modal).C.T - Xd @ dm.C.T
+        off = X @ C.T - Xd @ dm.C.T
         self._off_c, self._off_t = off[:, 0], off[:, 1]
-        ctip = state_space(plan.modal).C[1]
-        self._dtheta = X[:, nq_p:] @ ctip[:nq_p]  # the tip's rate (C acts on positions)
+        self._dtheta = X[:, nq_p:] @ C[1, :nq_p]  # the tip's rate (C acts on positions)
         self._last = X.shape[0] - 1
 
     @property

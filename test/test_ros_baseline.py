@@ -31,9 +31,9 @@ def _offline_final_state(law: str) -> np.ndarray:
     return s.plant.x.copy()
 
 
-@pytest.mark.parametrize("law", ["pd", "pd_zv", "pd_zvd", "lqg"])
-def test_each_law_in_lockstep_is_the_offline_loop(tmp_path, law):
-    dom = new_domain_id()
+def _lockstep(tmp_path, baseline_over: dict) -> tuple[str, np.ndarray]:
+    """The baseline node (``baseline_over`` over the shipped baselines file, sim time) against
+    plant_sim in lockstep for DURATION: (the node's output, the plant's final state)."""
     stats = tmp_path / "stats.json"
     with processes(
         (
@@ -41,7 +41,7 @@ def test_each_law_in_lockstep_is_the_offline_loop(tmp_path, law):
             node_cmd(
                 BASELINE,
                 CONFIG / "baselines.yaml",
-                overrides={"use_sim_time": "true", "law": law},
+                overrides={"use_sim_time": "true", **baseline_over},
             ),
         ),
         (
@@ -52,13 +52,18 @@ def test_each_law_in_lockstep_is_the_offline_loop(tmp_path, law):
                 overrides={"timing": "lockstep", "duration": DURATION, "stats_file": stats},
             ),
         ),
-        domain_id=dom,
+        domain_id=new_domain_id(),
         tmp=tmp_path,
     ) as procs:
         assert procs["plant"].wait(120) == 0, procs["plant"].output() + procs["ctrl"].output()
         out = procs["ctrl"].output()
+    return out, np.array(json.loads(stats.read_text())["final_state"])
+
+
+@pytest.mark.parametrize("law", ["pd", "pd_zv", "pd_zvd", "lqg"])
+def test_each_law_in_lockstep_is_the_offline_loop(tmp_path, law):
+    out, x = _lockstep(tmp_path, {"law": law})
     assert f"law {law} " in out
-    x = np.array(json.loads(stats.read_text())["final_state"])
     np.testing.assert_allclose(x, _offline_final_state(law), rtol=0, atol=1e-9)
 
 
@@ -91,30 +96,7 @@ def test_planned_move_plus_pd_in_the_node_is_the_offline_loop(tmp_path):
         (CONFIG / "fo_smc.yaml").read_text() + f"\n/**:\n  ros__parameters:\n"
         f"    reference:\n      plan_file: {plan}\n"
     )
-    dom = new_domain_id()
-    stats = tmp_path / "stats.json"
-    with processes(
-        (
-            "ctrl",
-            node_cmd(
-                BASELINE,
-                CONFIG / "baselines.yaml",
-                overrides={"use_sim_time": "true", "law": "plan_pd", "controller_file": ctrl_file},
-            ),
-        ),
-        (
-            "plant",
-            node_cmd(
-                PLANT,
-                CONFIG / "plant_sim.yaml",
-                overrides={"timing": "lockstep", "duration": DURATION, "stats_file": stats},
-            ),
-        ),
-        domain_id=dom,
-        tmp=tmp_path,
-    ) as procs:
-        assert procs["plant"].wait(120) == 0, procs["plant"].output() + procs["ctrl"].output()
-        out = procs["ctrl"].output()
+    out, x = _lockstep(tmp_path, {"law": "plan_pd", "controller_file": ctrl_file})
     assert "law plan_pd " in out, out
     s = Setup.from_files(
         ctrl_file, scenario="regulation", controller_overrides={"reference.plan_file": str(plan)}
@@ -122,5 +104,4 @@ def test_planned_move_plus_pd_in_the_node_is_the_offline_loop(tmp_path):
     law = _law("plan_pd", s, load_baselines(CONFIG / "baselines.yaml").get("plan_pd"))
     s.plant.reset()
     run_closed_loop(law, s.plant, s.reference, DURATION)
-    x = np.array(json.loads(stats.read_text())["final_state"])
     np.testing.assert_allclose(x, s.plant.x, rtol=0, atol=1e-9)

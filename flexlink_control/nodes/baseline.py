@@ -40,6 +40,7 @@ class BaselineNode(FoSmcNode):
         cfg = ControllerConfig.from_params(controller_params(params["controller_file"] or None))
         self._arm = cfg  # the consistency monitor's arm
         self._deflection = cfg.joints.tip_signal == "deflection"
+        self._planned_ref = cfg.reference.mode == "planned"
         design = build_design(cfg)
         own = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith(law + ".")}
         ctrl = build_law(law, design, cfg, own)

@@ -121,6 +121,7 @@ class FoSmcNode(LifecycleNode):
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._goal_mode = False
         self._deflection = False  # joints.tip_signal deflection (set at configure)
+        self._planned_ref = False  # reference.mode planned: the signals carry the planned tip
         self._planner = None
         self._ready: collections.deque = collections.deque()  # (start, goal, t_asked, future)
         self._plan_from: float | None = None
@@ -145,6 +146,7 @@ class FoSmcNode(LifecycleNode):
             ctrl.set_delay_periods(0 if self._sim_time else 1)
         self._goal_mode = cfg.reference.mode == "planned" and not cfg.reference.plan_file
         self._deflection = cfg.joints.tip_signal == "deflection"
+        self._planned_ref = cfg.reference.mode == "planned"
         ref = None
         if cfg.reference.mode != "topic" and not self._goal_mode:
             ref = build_reference(cfg, design)
@@ -550,7 +552,7 @@ class FoSmcNode(LifecycleNode):
             r = loop.last_result
             s = self._sig
             s.header.stamp = st
-            if self._arm is not None and self._arm.reference.mode == "planned":
+            if self._planned_ref:
                 # the law's tuple carries Gamma x_d: publish the planned tip angle and rate
                 ref = self.reference((ns - self._t0_ns) * 1e-9)
             s.position = [r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2]]
