@@ -336,7 +336,12 @@ def test_goals_are_planned_and_moved_to_in_turn(tmp_path):
 
     dom = new_domain_id()
     goals = (math.pi / 4, 0.5)
-    probe = Probe(dom, {"gt": (JointState, "/plant_sim/ground_truth")})
+    # the probe on /joint_states too: the plant starts once it and fo_smc are matched (a probe
+    # matched late missed the first 1.2 s of ground truth in CI)
+    probe = Probe(
+        dom,
+        {"gt": (JointState, "/plant_sim/ground_truth"), "js": (JointState, "/joint_states")},
+    )
     goal_pub = probe.node.create_publisher(Float64, "/fo_smc/goal", 10)
     stats = tmp_path / "stats.json"
     over = {"use_sim_time": "true", "reference.mode": "planned"}
@@ -350,7 +355,7 @@ def test_goals_are_planned_and_moved_to_in_turn(tmp_path):
                 lambda: probe.node.count_subscribers("/fo_smc/goal") > 0, 60
             ), procs["ctrl"].output()
             # stopped below, once both moves are done
-            procs["plant"] = _lockstep_plant(dom, tmp_path, 60.0, stats, min_subscribers=1)
+            procs["plant"] = _lockstep_plant(dom, tmp_path, 60.0, stats, min_subscribers=2)
             assert probe.spin_until(lambda: len(probe.msgs["gt"]) > 100, 60)
             for g in (10.0, *goals):  # the first is outside safety.tip_limits
                 goal_pub.publish(Float64(data=g))
