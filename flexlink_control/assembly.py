@@ -290,7 +290,7 @@ def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = 
     md_all = cfg.model.modal(max(n, truth_modes))
     dm = state_space(md_all, n)
     Ad, Bd = dm.discretize(dt)
-    surface = build_surface(cfg.surface, dm, J=md_all.J, u_max=cfg.control.u_max)
+    surface = build_surface(cfg.surface, dm, J=md_all.J_command, u_max=cfg.control.u_max)
     F = functional_matrix(dm.A, dm.B, surface)
     om, Fo = (dm, F)
     if cfg.observer.disturbance:

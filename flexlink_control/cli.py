@@ -22,7 +22,7 @@ __all__ = ["main"]
 EXIT_INPUT = 2
 EXIT_DESIGN = 3
 #: ``flexlink tune``'s default weight of the torque noise under 1 mrad of sensor noise. 0.3 as the
-#: default was measured (issue 27): unseen arm 0.053 N m per mrad (2.91 without), payload arm
+#: default was measured: unseen arm 0.053 N m per mrad (2.91 without), payload arm
 #: 0.015 (1.61), but the stiff arm 0.335 (0.381) at 0.675 s instead of 0.464 s (bound 0.676 s): a
 #: fixed weight costs a fast arm its speed, so the default stays 0 and docs/your-arm.md says when
 #: to add it
@@ -66,6 +66,7 @@ def cmd_modal(a: argparse.Namespace) -> int:
 
 def cmd_design(a: argparse.Namespace) -> int:
     from .assembly import build_design
+    from .config import ControllerConfig
     from .loader import controller_params
 
     params = controller_params(a.config)
@@ -103,15 +104,16 @@ def cmd_design(a: argparse.Namespace) -> int:
             else f"  closed loop spectral radius: design model {d.rho_design:.6f}"
         )
         print(f"  command one period late: closed loop spectral radius {d.rho_delay:.6f}")
+        unit = ControllerConfig.coerce(params).model.actuator.unit
         print(
-            f"  measurement noise to torque (H2, linear loop): {d.noise.hub:.4g} (hub), "
-            f"{d.noise.tip:.4g} (tip) N m per rad; 1 mrad white noise on both: torque std "
-            f"{d.noise.torque_std(1e-3):.3g} N m"
+            f"  measurement noise to command (H2, linear loop): {d.noise.hub:.4g} (hub), "
+            f"{d.noise.tip:.4g} (tip) {unit} per rad; 1 mrad white noise on both: command std "
+            f"{d.noise.torque_std(1e-3):.3g} {unit}"
         )
         mt = rep["minimum_time_move"]
         print(
             f"  minimum-time move {mt['start']:.6g} -> {mt['target']:.6g} rad at |u| <= "
-            f"{mt['u_max']:g} N m: {mt['flexible_s']:.3f} s for the {mt['modes']}-mode model "
+            f"{mt['u_max']:g} {unit}: {mt['flexible_s']:.3f} s for the {mt['modes']}-mode model "
             f"(flexlink plan), rigid bang-bang bound {mt['rigid_s']:.3f} s"
         )
         print(f"  saturation: {d.gain_scan_summary()}")
@@ -182,7 +184,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
     n, nt = cfg.design_modes, a.truth_modes or cfg.verify.truth_modes
     md = cfg.model.modal(max(n, nt))
     dm = state_space(md, n)
-    S = build_surface(cfg.surface, dm, J=md.J, u_max=cfg.control.u_max)
+    S = build_surface(cfg.surface, dm, J=md.J_command, u_max=cfg.control.u_max)
     F = functional_matrix(dm.A, dm.B, S)
     dist = cfg.observer.disturbance
     if dist:
@@ -296,8 +298,9 @@ def cmd_tune(a: argparse.Namespace) -> int:
         )
         return 3
     print(
-        f"torque noise under 1 mrad white noise on both angles: "
-        f"{tuned.noise.torque_std(1e-3):.3g} N m (--noise-weight {a.noise_weight:g})",
+        f"command noise under 1 mrad white noise on both angles: "
+        f"{tuned.noise.torque_std(1e-3):.3g} {cfg.model.actuator.unit} "
+        f"(--noise-weight {a.noise_weight:g})",
         file=sys.stderr,
     )
     text = dump_params_file(params, "fo_smc")
@@ -436,7 +439,8 @@ def cmd_plan(a: argparse.Namespace) -> int:
         return 0
     print(
         f"minimum-time move {start:.6g} -> {target:.6g} rad of the {modes}-mode model: "
-        f"{plan.horizon:.3f} s at |u| <= {plan.u_limit:.4g} N m (rigid bang-bang bound "
+        f"{plan.horizon:.3f} s at |u| <= {plan.u_limit:.4g} {plan.modal.actuator.unit} (rigid "
+        "bang-bang bound "
         f"{plan.rigid_bound:.3f} s); {plan.lp_solves} LPs in {plan.solve_seconds:.2f} s"
     )
     if robust:

@@ -15,6 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .actuator import Actuator
 from .errors import ConfigError
 from .model import ModalData, PhysicalParams, compute_modes, modal_from_table
 from .monitor import MonitorConfig
@@ -63,6 +64,7 @@ class ModelConfig:
     m_p: float
     J_p: float
     zeta: float | tuple[float, ...]  # one for every mode, or one per mode
+    actuator: Actuator = Actuator()
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ModelConfig":
@@ -79,6 +81,17 @@ class ModelConfig:
             m_p=p["model.m_p"],
             J_p=p["model.J_p"],
             zeta=_tuple(p["model.zeta"]) if isinstance(p["model.zeta"], list) else p["model.zeta"],
+            actuator=Actuator(
+                kind=p["actuator.type"],
+                resistance=p["actuator.resistance"],
+                torque_constant=p["actuator.torque_constant"],
+                back_emf_constant=p["actuator.back_emf_constant"],
+                gear_ratio=p["actuator.gear_ratio"],
+                motor_efficiency=p["actuator.motor_efficiency"],
+                gear_efficiency=p["actuator.gear_efficiency"],
+                current_limit=p["actuator.current_limit"],
+                viscous=p["actuator.viscous"],
+            ),
         )
 
     @property
@@ -115,7 +128,7 @@ class ModelConfig:
             md = md.truncated(nmodes)
         if isinstance(self.zeta, tuple):
             md = replace(md, zeta=np.asarray(self.zeta[: md.nmodes], dtype=float))
-        return md
+        return md if self.actuator == Actuator() else replace(md, actuator=self.actuator)
 
 
 @dataclass(frozen=True)

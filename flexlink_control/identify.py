@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import linalg, optimize, signal
 
+from .actuator import TORQUE, Actuator
 from .errors import FlexlinkError
 from .model import ModalData, modal_from_table
 
@@ -158,6 +159,11 @@ class Identification:
     samples: int
     dt: float
     extra: dict = field(default_factory=dict)
+    #: the fit's residuals per output (theta_c, theta_t) [rad], for the figures
+    residuals: dict = field(default_factory=dict, repr=False)
+    #: a voltage-driven arm's equivalent motor (R_m 1 Ohm, k_t the gain, k_m the damping per
+    #: unit gain, no gears): the identified gain and damping, not the motor's parts
+    actuator: Actuator = TORQUE
 
     @property
     def nmodes(self) -> int:
@@ -175,6 +181,7 @@ class Identification:
             J=md.J,
             length=md.length,
             zeta=np.asarray(self.zeta, dtype=float).copy(),
+            actuator=self.actuator,
         )
 
     def params(self) -> dict:
@@ -188,6 +195,7 @@ class Identification:
             "model.zeta": [float(v) for v in self.zeta],
             "model.phi_prime_0": [float(v) for v in self.phi_prime_0],
             "model.phi_tip": [float(v) for v in self.phi_tip],
+            **(_actuator_params(self.actuator) if self.actuator.motor else {}),
         }
 
     def to_json(self) -> dict:
@@ -213,6 +221,36 @@ class Identification:
             "seconds": float(self.seconds),
             **self.extra,
         }
+
+
+def _actuator_params(a: Actuator) -> dict:
+    """The ``actuator.*`` keys of an actuator (every one, so that a fragment over another
+    file's motor replaces it whole)."""
+    return {
+        "actuator.type": a.kind,
+        "actuator.resistance": float(a.resistance),
+        "actuator.torque_constant": float(a.torque_constant),
+        "actuator.back_emf_constant": float(a.back_emf_constant),
+        "actuator.gear_ratio": float(a.gear_ratio),
+        "actuator.motor_efficiency": float(a.motor_efficiency),
+        "actuator.gear_efficiency": float(a.gear_efficiency),
+        "actuator.current_limit": float(a.current_limit),
+        "actuator.viscous": float(a.viscous),
+    }
+
+
+def _motor_damping_seed(rec: Recording, f_low: float) -> float:
+    """kappa from the rigid-body equation J_volt theta'' = u - kappa theta' by least squares on
+    the record smoothed below its lowest mode (the same Savitzky-Golay filter on all three
+    signals keeps the linear relation), clipped to >= 1e-6."""
+    n = rec.samples
+    win = int(round(0.5 / (f_low * rec.dt))) | 1
+    win = max(7, min(win, (n // 4) | 1))
+    acc = signal.savgol_filter(rec.theta_c, win, 3, deriv=2, delta=rec.dt)
+    vel = signal.savgol_filter(rec.theta_c, win, 3, deriv=1, delta=rec.dt)
+    u = signal.savgol_filter(rec.u, win, 3)
+    (a, b), *_ = np.linalg.lstsq(np.column_stack([u, -vel]), acc, rcond=None)
+    return float(max(b / a, 1e-6)) if a > 0.0 else 1e-3
 
 
 # ----------------------------------------------------------------------------
@@ -284,10 +322,20 @@ def _zoh_filter(den: list[float], dt: float) -> tuple[np.ndarray, np.ndarray]:
 class _Problem:
     """The separable least-squares problem: columns Phi(omega, zeta), linear parameters c."""
 
-    def __init__(self, rec: Recording, m: int, delay: float | None = None) -> None:
+    def __init__(
+        self, rec: Recording, m: int, delay: float | None = None, motor: bool = False
+    ) -> None:
         self.dt = rec.dt
         self.u0 = rec.u
-        self.delay = delay  # samples; None: estimated (the last nonlinear parameter)
+        self.delay = delay  # samples; None: estimated (a nonlinear parameter after the modes)
+        #: a DC motor: the arm is driven by u - kappa theta_c' (kappa the last nonlinear
+        #: parameter), the hub rate of each period its mean, the measured difference
+        self.motor = motor
+        hub = np.asarray(rec.theta_c, dtype=float)
+        w = np.empty_like(hub)
+        w[:-1] = np.diff(hub) / rec.dt
+        w[-1] = w[-2] if w.size > 1 else 0.0
+        self.w_hub = w
         self.y = np.concatenate([rec.theta_c, rec.theta_t])
         self.N = rec.samples
         self.m = m
@@ -316,18 +364,28 @@ class _Problem:
         sh1 = np.zeros_like(u)
         sh1[d + 1 :] = u[: u.size - d - 1]
         self.u = (1.0 - f) * sh + f * sh1
-        self.rigid = signal.lfilter(*self._rigid_filter, self.u)
-        self.u1 = np.concatenate(([0.0], self.u[:-1]))
+        self._drive(self.u)
+
+    def _drive(self, u: np.ndarray) -> None:
+        """The input the modes see (the torque, or a motor's u - kappa theta_c') and the
+        regressors that depend on it alone."""
+        self.ue = u
+        self.rigid = signal.lfilter(*self._rigid_filter, u)
+        self.u1 = np.concatenate(([0.0], u[:-1]))
 
     def tau(self, theta: np.ndarray) -> float:
         return float(theta[2 * self.m]) if self.delay is None else float(self.delay)
+
+    def kappa(self, theta: np.ndarray) -> float:
+        """A motor's damping per unit gain [command s/rad] (0 for a torque)."""
+        return float(theta[-1]) if self.motor else 0.0
 
     def modal_columns(self, w: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         g = np.empty((self.m, self.N))
         free = np.empty((2 * self.m, self.N))
         for i in range(self.m):
             b, a = _zoh_filter([1.0, 2.0 * z[i] * w[i], w[i] ** 2], self.dt)
-            g[i] = signal.lfilter(b, a, self.u)
+            g[i] = signal.lfilter(b, a, self.ue)
             s = z[i] * w[i]
             wd = w[i] * math.sqrt(max(1.0 - z[i] ** 2, 1e-12))
             e = np.exp(-s * self.t)
@@ -338,6 +396,8 @@ class _Problem:
     def matrix(self, theta: np.ndarray) -> np.ndarray:
         m, N = self.m, self.N
         self._set_delay(self.tau(theta))
+        if self.motor:
+            self._drive(self.u - self.kappa(theta) * self.w_hub)
         w = np.exp(theta[:m])
         z = np.exp(theta[m : 2 * m])
         g, free = self.modal_columns(w, z)
@@ -425,6 +485,8 @@ def identify(
     extra_modes: int = 2,
     delay: float | None = None,
     max_delay: float = 2.0,
+    motor: bool = False,
+    inertia: float | None = None,
     progress=None,
 ) -> Identification:
     """The table model with ``modes`` flexible modes that explains ``rec``.
@@ -442,6 +504,16 @@ def identify(
         How many samples late the recorded torque acts on the arm (a command computed from
         measurement k that arrives a fraction of a period later, a driver's latency); None
         estimates it in [0, ``max_delay``] with the modes (0 in lockstep; about 0.5 in real time).
+    motor : bool
+        The command is a DC motor's voltage: the arm is driven by b (u - kappa theta_c'), and
+        the back-EMF's (and the servo's) damping per unit gain, kappa, is estimated with the
+        modes (a nonlinear parameter; the hub rate of each period from the measured hub angle).
+        The model is then per volt; see ``inertia``.
+    inertia : float or None
+        With ``motor``: the arm's known total inertia J [kg m^2] (the servo's from its manual
+        and the link's), which splits the per-volt model into the motor's gain b = J / J_volt
+        [N m/V] and damping d = b kappa [N m s/rad]. None: the model stays per volt (J_volt as
+        model.J, gain 1, damping kappa), the same input-output behaviour.
     progress : callable(str) or None
         Told what each step does.
 
@@ -491,14 +563,34 @@ def identify(
     z0 = np.clip(z0[:m_try], 1e-4, 0.4)
     # Output error by variable projection; modes whose hub residue comes out <= 0 are not modes
     # of this arm (a collocated residue phi'(0)^2 is positive) and are dropped.
+    k0 = 0.0
+    if motor:
+        if inertia is not None and not (math.isfinite(inertia) and inertia > 0.0):
+            raise IdentificationError(f"inertia must be positive; got {inertia!r}")
+        k0 = _motor_damping_seed(rec, f_low)
+        say(f"motor: damping per unit gain {k0:.4g} s/rad from the rigid-body equation (seed)")
+        z0 = np.clip(z0 * 0.3, 1e-4, 0.4)  # the poles N4SID saw carry the back-EMF's damping
     while True:
         m = w0.size
-        prob = _Problem(rec, m, delay)
-        say(f"output-error fit of {m} modes (variable projection, {2 * m} nonlinear parameters)")
+        prob = _Problem(rec, m, delay, motor=motor)
         est = [0.1] if delay is None else []
-        th0 = np.concatenate([np.log(w0), np.log(z0), est])
-        lo = np.concatenate([np.log(w0 / 1.5), np.full(m, math.log(1e-4)), [0.0] * len(est)])
-        hi = np.concatenate([np.log(w0 * 1.5), np.full(m, math.log(0.9)), [max_delay] * len(est)])
+        kap = [k0] if motor else []
+        say(
+            f"output-error fit of {m} modes (variable projection, "
+            f"{2 * m + len(est) + len(kap)} nonlinear parameters)"
+        )
+        th0 = np.concatenate([np.log(w0), np.log(z0), est, kap])
+        lo = np.concatenate(
+            [np.log(w0 / 1.5), np.full(m, math.log(1e-4)), [0.0] * len(est), [0.0] * len(kap)]
+        )
+        hi = np.concatenate(
+            [
+                np.log(w0 * 1.5),
+                np.full(m, math.log(0.9)),
+                [max_delay] * len(est),
+                [100.0 * k0 + 1.0] * len(kap),
+            ]
+        )
         res = optimize.least_squares(
             prob.residual, np.clip(th0, lo, hi), bounds=(lo, hi), method="trf", xtol=1e-10
         )
@@ -544,9 +636,18 @@ def identify(
     J = 1.0 / g
     d0 = np.sqrt(a[sel])
     tip = length * b[sel] / d0
+    # a motor: the fit is per volt (J_volt = J / gain, residues times the gain); with the
+    # arm's inertia known the gain splits off, phi scales by 1 / sqrt(gain)
+    gain, se_gain, kappa, se_kappa = 1.0, 0.0, prob.kappa(res.x), 0.0
+    if motor:
+        se_kappa = float(math.sqrt(max(cov_th[-1, -1], 0.0)))
+        if inertia is not None:
+            gain = float(inertia) / J
+            se_gain = gain * (math.sqrt(cov_c[0, 0]) / g) * 1.0  # J_volt's relative error
+            J = float(inertia)
     se_logw = np.sqrt(np.diag(cov_th)[:m])
     se_logz = np.sqrt(np.diag(cov_th)[m : 2 * m])
-    se_J = math.sqrt(cov_c[0, 0]) / g**2
+    se_J = 0.0 if gain != 1.0 else math.sqrt(cov_c[0, 0]) / g**2
     se_d0 = np.empty(modes)
     se_tip = np.empty(modes)
     for k, i in enumerate(sel):
@@ -556,6 +657,9 @@ def identify(
         ga = -length * b[i] / (2.0 * a[i] ** 1.5)
         gb = length / math.sqrt(a[i])
         se_tip[k] = math.sqrt(max(ga * ga * va + gb * gb * vb + 2 * ga * gb * cab, 0.0))
+    if gain != 1.0:
+        root = math.sqrt(gain)
+        d0, tip, se_d0, se_tip = d0 / root, tip / root, se_d0 / root, se_tip / root
     yc, yt = rec.theta_c, rec.theta_t
     rc, rt = r[:N], r[N:]
     vaf = {
@@ -579,6 +683,7 @@ def identify(
         vaf=vaf,
         fit_modes=m,
         rms_residual={"theta_c": float(np.std(rc)), "theta_t": float(np.std(rt))},
+        residuals={"theta_c": rc.copy(), "theta_t": rt.copy()},
         decimation=q,
         band_hz=band,
         seconds=time.perf_counter() - t0,
@@ -592,8 +697,36 @@ def identify(
             "delay_estimated": delay is None,
         },
     )
+    if motor:
+        out.actuator = Actuator(
+            kind="dc_motor",
+            resistance=1.0,
+            torque_constant=gain,
+            back_emf_constant=kappa,
+        )
+        se_d = gain * kappa * math.hypot(se_gain / gain, se_kappa / max(kappa, 1e-300))
+        out.extra.update(
+            {
+                "motor": {
+                    "gain_N_m_per_V": gain,
+                    "gain_stderr": se_gain,
+                    "damping_N_m_s_per_rad": gain * kappa,
+                    "damping_stderr": se_d,
+                    "damping_per_gain_V_s_per_rad": kappa,
+                    "damping_per_gain_stderr": se_kappa,
+                    "inertia_given": inertia is not None,
+                }
+            }
+        )
+    if motor:
+        say(
+            f"motor: {gain:.5g} N m/V"
+            + (" (from the given inertia)" if inertia is not None else " (per volt: no inertia)")
+            + f", damping {gain * kappa:.4g} N m s/rad ({kappa:.4g} +- {se_kappa:.2g} V s/rad "
+            "per unit gain)"
+        )
     say(
-        f"done in {out.seconds:.2f} s: torque acts {tau:.3f} samples late"
+        f"done in {out.seconds:.2f} s: command acts {tau:.3f} samples late"
         + (" (estimated)" if delay is None else " (given)")
         + f"; VAF {vaf['theta_c']:.4f} % (hub), "
         f"{vaf['theta_t']:.4f} % (tip)"

@@ -31,6 +31,7 @@ from typing import Sequence
 import numpy as np
 from scipy import linalg, optimize
 
+from .actuator import TORQUE, Actuator
 from .errors import ModelError
 from .validation import check_finite_array, check_nonnegative, check_positive
 
@@ -115,6 +116,9 @@ class ModalData:
         Spatial frequencies [1/m] when computed from physics.
     source : str
         ``"physics"`` or ``"table"``.
+    actuator : Actuator
+        What the command drives (:mod:`flexlink_control.actuator`): the hub torque, or a DC
+        motor's voltage (its gain and back-EMF damping enter :func:`state_space`).
     """
 
     omega: np.ndarray
@@ -126,10 +130,18 @@ class ModalData:
     beta: np.ndarray | None = None
     source: str = "table"
     coeffs: np.ndarray | None = field(default=None, repr=False)
+    actuator: Actuator = TORQUE
 
     @property
     def nmodes(self) -> int:
         return int(self.omega.size)
+
+    @property
+    def J_command(self) -> float:
+        """J / b: the rigid inertia per command unit (J for a torque actuator), so that the
+        rigid time-optimal move of ``theta`` at the limit ``u_max`` takes 2 sqrt(theta
+        J_command / u_max) (a DC motor's back-EMF only lengthens it)."""
+        return self.J / self.actuator.gain
 
     def truncated(self, n: int) -> "ModalData":
         """The first ``n`` modes."""
@@ -148,6 +160,7 @@ class ModalData:
             beta=None if self.beta is None else self.beta[:n].copy(),
             source=self.source,
             coeffs=None if self.coeffs is None else self.coeffs[:n].copy(),
+            actuator=self.actuator,
         )
 
     def with_frequency_scale(self, scale: float) -> "ModalData":
@@ -162,6 +175,7 @@ class ModalData:
             zeta=self.zeta,
             beta=self.beta,
             source=self.source,
+            actuator=self.actuator,
         )
 
 
@@ -169,13 +183,15 @@ class ModalData:
 class StateSpace:
     """Continuous-time model x' = A x + B u, y = C x.
 
-    State ``x = [theta, p_1..p_n, theta_dot, p_1_dot..p_n_dot]``, input the hub
-    torque [N m], output ``y = [theta_c, theta_t]`` [rad].
+    State ``x = [theta, p_1..p_n, theta_dot, p_1_dot..p_n_dot]``, input the command (the hub
+    torque [N m], or a DC motor's voltage [V]), output ``y = [theta_c, theta_t]`` [rad].
+    ``gain`` is the actuator's torque per command unit (1 for a torque).
     """
 
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
+    gain: float = 1.0
 
     @property
     def nstates(self) -> int:
@@ -194,7 +210,7 @@ class StateSpace:
         A[:nx, nx:] = self.B
         B = np.vstack([self.B, np.zeros((1, self.B.shape[1]))])
         C = np.hstack([self.C, np.zeros((self.C.shape[0], 1))])
-        return StateSpace(A=A, B=B, C=C)
+        return StateSpace(A=A, B=B, C=C, gain=self.gain)
 
     def hub_velocity_row(self) -> np.ndarray:
         """The row c with theta_c' = c x (the hub angle's rate: its output row shifted onto the
@@ -205,11 +221,12 @@ class StateSpace:
         return c
 
     def with_hub_damping(self, c: float) -> "StateSpace":
-        """The model with viscous hub friction ``-c theta_c'`` added to the torque [N m s/rad]."""
+        """The model with viscous hub friction ``-c theta_c'`` added to the torque [N m s/rad]
+        (a torque: B / gain is the input of a unit torque)."""
         if c == 0.0:
             return self
-        A = self.A - c * np.outer(self.B[:, 0], self.hub_velocity_row())
-        return StateSpace(A=A, B=self.B, C=self.C)
+        A = self.A - (c / self.gain) * np.outer(self.B[:, 0], self.hub_velocity_row())
+        return StateSpace(A=A, B=self.B, C=self.C, gain=self.gain)
 
     def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(Ad, Bd): exact zero-order hold at period ``dt`` (as python-control's
@@ -480,7 +497,9 @@ def modal_from_table(
 
 
 def state_space(modal: ModalData, n: int | None = None) -> StateSpace:
-    """The paper's state-space model (eq. 8-10) with the first n modes."""
+    """The paper's state-space model (eq. 8-10) with the first n modes, driven through the
+    modal data's actuator: a DC motor scales B by its gain and adds its back-EMF damping; an
+    actuator's own viscous damping (``actuator.viscous``) is added for either kind."""
     m = modal if n is None else modal.truncated(n)
     k = m.nmodes
     nq = k + 1
@@ -499,4 +518,9 @@ def state_space(modal: ModalData, n: int | None = None) -> StateSpace:
     C[0, 1:nq] = m.phi_prime_0
     C[1, 0] = 1.0
     C[1, 1:nq] = m.phi_tip / m.length
-    return StateSpace(A=A, B=B, C=C)
+    ss = StateSpace(A=A, B=B, C=C)
+    act = m.actuator
+    ss = ss.with_hub_damping(act.damping)
+    if not act.motor:
+        return ss
+    return StateSpace(A=ss.A, B=ss.B * act.gain, C=ss.C, gain=act.gain)

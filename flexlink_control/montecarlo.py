@@ -53,7 +53,7 @@ class PassRule:
 
     @classmethod
     def for_arm(cls, J: float, omega_1: float, u_max: float, settle_by: float | None = None):
-        """The default rule for an arm: within 1 mrad from the later of 2.5 s and issue 11's
+        """The default rule for an arm: within 1 mrad from the later of 2.5 s and the arm's
         bound 2 T_rigid + 2 T_1 (T_rigid = 2 sqrt(pi/8 J / u_max), T_1 = 2 pi / omega_1), in a
         run 1.5 s longer than that. The paper's arm and every arm as fast gets the 2.5 s / 4 s
         rule; a slow arm (a heavy payload: bound 4.6 s) is not failed for being slow."""
@@ -71,7 +71,7 @@ class PassRule:
         p = merge_defaults(PLANT_PARAMS, strip_node_params(dict(plant), PLANT_NODE_PARAMS))
         md = PlantConfig.coerce(p).model.modal(1)
         u_max = ControllerConfig.coerce(controller).control.u_max
-        return cls.for_arm(md.J, float(md.omega[0]), u_max, settle_by=settle_by)
+        return cls.for_arm(md.J_command, float(md.omega[0]), u_max, settle_by=settle_by)
 
     def text(self) -> str:
         return (

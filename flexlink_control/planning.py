@@ -28,6 +28,7 @@ certificate for every horizon below the minimum.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -37,6 +38,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import linprog
 
+from .actuator import Actuator
 from .errors import ConfigError, FlexlinkError
 from .model import ModalData, state_space
 
@@ -127,6 +129,7 @@ class Plan:
                 "J": float(m.J),
                 "length": float(m.length),
                 "zeta": np.broadcast_to(m.zeta, m.omega.shape).tolist(),
+                "actuator": dataclasses.asdict(m.actuator),
             },
             "u": self.u.tolist(),
             "x": self.x.tolist(),
@@ -148,6 +151,7 @@ class Plan:
                 J=float(m["J"]),
                 length=float(m["length"]),
                 zeta=np.asarray(m["zeta"], float),
+                actuator=Actuator(**m.get("actuator", {})),
             )
             u = np.asarray(d["u"], float)
             x = np.asarray(d["x"], float)
@@ -330,7 +334,7 @@ def plan_move(
     t0 = time.perf_counter()
     lim = u_max * (1.0 - margin)
     move = abs(target - start)
-    rigid = 2.0 * math.sqrt(move * modal.J / lim)
+    rigid = 2.0 * math.sqrt(move * modal.J_command / lim)
     nmax = max(int(math.ceil(max_horizon / dt)), 1)
     pb = _Problem(modal, dt, start, target, lim, rate_limit, robust_scales, vibration_tol, nmax)
     solves = 0

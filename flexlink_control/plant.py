@@ -80,7 +80,7 @@ class Plant:
         Initial state (2 n + 2 values); shorter sequences are zero-padded,
         longer ones are an error.
     u_max : float
-        Torque saturation [N m].
+        Command saturation: torque [N m], or voltage [V] for a DC motor (``modal.actuator``).
     noise_std : (float, float)
         Standard deviation of the measurement noise on theta_c, theta_t [rad].
     quantization : float
@@ -157,6 +157,14 @@ class Plant:
         if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
             raise ConfigError(f"substeps must be an integer >= 1; got {substeps!r}")
         self.dt = float(dt)
+        #: the actuator (modal.actuator): with a DC motor the state space takes volts, and every
+        #: torque below (disturbance, friction) is held in volts too, torque / gain
+        self.actuator = act = self.modal.actuator
+        g = act.gain
+        if act.motor:
+            fr = Friction(fr.coulomb / g, fr.viscous, fr.stiction / g)
+            disturbance, disturbance_amplitude = disturbance / g, disturbance_amplitude / g
+        self.current_limited = act.motor and act.current_limit > 0.0
         self.friction = fr
         #: hub angular velocity w = cv . x (theta' + sum phi_i'(0) p_i')
         self._cv = self.ss.hub_velocity_row()
@@ -203,8 +211,9 @@ class Plant:
         self._c0 = np.ascontiguousarray(self.ss.C[0])
         self._c1 = np.ascontiguousarray(self.ss.C[1])
         self.k = 0
-        #: the actuator's torque averaged over the last period (what a driver reports as the
-        #: hub's effort: the command after saturation and delay; no disturbance, no friction)
+        #: the actuator's command averaged over the last period (what a driver reports as the
+        #: hub's effort: the command after saturation and delay; no disturbance, no friction;
+        #: volts for a DC motor)
         self.torque = 0.0
         self.stuck = fr.dry and self.hub_velocity == 0.0
 
@@ -265,8 +274,12 @@ class Plant:
         return q * round(y / q) if q > 0.0 else y
 
     def saturate(self, u: float) -> float:
-        """The torque the actuator applies for a command ``u``."""
+        """The command the actuator applies for ``u``: within +-u_max and, with a current
+        limit, within the voltages that keep the current below it at the hub's present rate."""
         um = self.u_max
+        if self.current_limited:
+            lo, hi = self.actuator.command_bounds(um, self.hub_velocity)
+            return hi if u > hi else (lo if u < lo else float(u))
         return um if u > um else (-um if u < -um else float(u))
 
     def load_state(self, x: np.ndarray, samples: int) -> None:

@@ -7,7 +7,7 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["paper_figures", "plan_figure", "robustness_figure"]
+__all__ = ["paper_figures", "plan_figure", "robustness_figure", "identification_figures"]
 
 
 def _plt():
@@ -160,10 +160,98 @@ def plan_figure(plan, path: str | Path) -> Path:
     for s in (-1, 1):
         b.axhline(s * plan.u_max, color="tab:red", lw=0.8)
         b.axhline(s * plan.u_limit, color="tab:red", lw=0.6, ls="--")
-    b.set_ylabel("torque [N m]")
+    b.set_ylabel(f"command [{plan.modal.actuator.unit}]")
     b.set_xlabel("t [s]")
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def empirical_frf(u: np.ndarray, y: np.ndarray, dt: float, nperseg: int):
+    """(f [Hz], H = P_yu / P_uu, coherence) by Welch's averaged periodograms (scipy.signal,
+    Hann windows, half overlap): the measured frequency response from command to angle."""
+    from scipy import signal
+
+    fs = 1.0 / dt
+    f, puu = signal.welch(u, fs=fs, nperseg=nperseg)
+    _, pyu = signal.csd(u, y, fs=fs, nperseg=nperseg)
+    _, coh = signal.coherence(u, y, fs=fs, nperseg=nperseg)
+    return f[1:], (pyu / puu)[1:], coh[1:]
+
+
+def model_frf(ss, f: np.ndarray, dt: float, delay: float = 0.0) -> np.ndarray:
+    """The frequency response (2 x len(f)) of the continuous model ``ss`` from its input to
+    [theta_c, theta_t], with the zero-order hold's and ``delay`` samples' phase."""
+    w = 2.0 * np.pi * f
+    n = ss.A.shape[0]
+    out = np.empty((2, f.size), dtype=complex)
+    for k, wk in enumerate(w):
+        out[:, k] = (ss.C @ np.linalg.solve(1j * wk * np.eye(n) - ss.A, ss.B))[:, 0]
+    hold = np.sinc(f * dt) * np.exp(-1j * w * dt * (0.5 + delay))  # ZOH: sin(x)/x e^{-j w h/2}
+    return out * hold
+
+
+def identification_figures(rec, ident, out_dir: str | Path) -> list[Path]:
+    """frf.png (measured against fitted frequency response of hub and tip, from the recorded
+    command, with the coherence) and residuals.png (the fit's residuals and their
+    autocorrelation, with the 95 % band of white noise); returns the paths."""
+    from .model import state_space
+
+    plt = _plt()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    dt = rec.dt
+    nper = int(min(rec.samples // 4, 2 ** round(np.log2(4.0 / dt))))
+    ss = state_space(ident.modal())
+    unit = ident.actuator.unit
+    lo, hi = ident.band_hz
+    fig, ax = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for j, (name, y) in enumerate((("hub", rec.theta_c), ("tip", rec.theta_t))):
+        f, H, coh = empirical_frf(rec.u, y, dt, nper)
+        keep = (f >= lo / 2) & (f <= hi)  # where the command excites the arm
+        f, H, coh = f[keep], H[keep], coh[keep]
+        M = model_frf(ss, f, dt, ident.extra.get("delay_samples", 0.0))[j]
+        ax[0, j].loglog(f, np.abs(H), ".", ms=2.5, color="0.45", label="measured (Welch)")
+        ax[0, j].loglog(f, np.abs(M), lw=1.3, color="tab:blue", label="identified model")
+        ax[0, j].set_ylabel(f"|{name} / command| [rad/{unit}]")
+        ax[0, j].set_title(f"{name} angle, {ident.nmodes} modes")
+        ax[0, j].legend(fontsize=8)
+        ax[1, j].semilogx(f, np.degrees(np.unwrap(np.angle(H))), ".", ms=2.5, color="0.45")
+        ax[1, j].semilogx(f, np.degrees(np.unwrap(np.angle(M))), lw=1.3, color="tab:blue")
+        ax[1, j].set_ylabel("phase [deg]")
+        ax[2, j].semilogx(f, coh, lw=1.0, color="tab:green")
+        ax[2, j].set_ylim(0.0, 1.05)
+        ax[2, j].set_ylabel("coherence")
+        ax[2, j].set_xlabel("frequency [Hz]")
+        for w in ident.omega:
+            for a in ax[:, j]:
+                a.axvline(w / (2 * np.pi), color="tab:red", lw=0.6, ls=":")  # fitted omega_i
+    fig.tight_layout()
+    p1 = out / "frf.png"
+    fig.savefig(p1, dpi=110)
+    plt.close(fig)
+
+    res = ident.residuals
+    fig, ax = plt.subplots(2, 2, figsize=(11, 6))
+    lags = np.arange(0, min(300, rec.samples // 10))
+    for j, name in enumerate(("theta_c", "theta_t")):
+        r = res[name]
+        ax[0, j].plot(rec.t, r * 1e3, lw=0.5)
+        ax[0, j].set_ylabel(f"residual {name} [mrad]")
+        ax[0, j].set_xlabel("t [s]")
+        r0 = r - r.mean()
+        ac = np.correlate(r0, r0, mode="full")[r0.size - 1 :][: lags.size]
+        ac = ac / ac[0] if ac[0] > 0 else ac
+        band = 1.96 / np.sqrt(r.size)
+        ax[1, j].vlines(lags * dt * 1e3, 0.0, ac, lw=0.8)
+        ax[1, j].axhspan(-band, band, color="tab:orange", alpha=0.3, label="95 % of white noise")
+        ax[1, j].set_xlabel("lag [ms]")
+        ax[1, j].set_ylabel("autocorrelation")
+        ax[1, j].legend(fontsize=8)
+    fig.tight_layout()
+    p2 = out / "residuals.png"
+    fig.savefig(p2, dpi=110)
+    plt.close(fig)
+    return [p1, p2]

@@ -28,6 +28,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -264,13 +265,37 @@ def cmd_identify(a) -> int:
     rec, info = load_recording(a.data, uniform=a.uniform)
     if info.get("unanswered"):
         say(f"{info['unanswered']} of {info['used']} measurements had no command: torque held")
+    if a.tip_signal == "deflection":  # a strain gauge's alpha: theta_t = theta_c + alpha
+        rec = dataclasses.replace(rec, theta_t=rec.theta_c + rec.theta_t)
+    motor = a.actuator == "dc_motor"
+    if a.inertia is not None and not motor:
+        raise IdentificationError("--inertia splits a motor's gain off: give --actuator dc_motor")
     ident = identify(
-        rec, a.modes, a.length, extra_modes=a.extra_modes, delay=a.delay, progress=say
+        rec,
+        a.modes,
+        a.length,
+        extra_modes=a.extra_modes,
+        delay=a.delay,
+        motor=motor,
+        inertia=a.inertia,
+        progress=say,
     )
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    opts = "".join(
+        f" --{k.replace('_', '-')} {v:g}"
+        if isinstance(v, float)
+        else f" --{k.replace('_', '-')} {v}"
+        for k, v in (
+            ("actuator", a.actuator if motor else None),
+            ("inertia", a.inertia),
+            ("tip_signal", a.tip_signal if a.tip_signal != "angle" else None),
+        )
+        if v is not None
+    )
     header = (
-        f"# identified by: flexlink identify {a.data} --modes {a.modes} --length {a.length:g}\n"
+        f"# identified by: flexlink identify {a.data} --modes {a.modes} --length {a.length:g}"
+        f"{opts}\n"
         f"# {ident.samples} samples, VAF {ident.vaf['theta_c']:.4f} % (hub) "
         f"{ident.vaf['theta_t']:.4f} % (tip); a fragment for any node (/**)\n"
     )
@@ -284,8 +309,22 @@ def cmd_identify(a) -> int:
             f"{ident.zeta[i]:.4f} +- {se['zeta'][i]:.2g}, phi'(0) {ident.phi_prime_0[i]:.4f}, "
             f"phi(l) {ident.phi_tip[i]:.4f}"
         )
-    say(f"  J {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2")
+    if motor and a.inertia is None:
+        say(f"  J per volt {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2 / (N m/V)")
+    else:
+        say(f"  J {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2")
+    if motor:
+        mo = ident.extra["motor"]
+        say(
+            f"  motor gain {mo['gain_N_m_per_V']:.6g} +- {mo['gain_stderr']:.2g} N m/V, damping "
+            f"{mo['damping_N_m_s_per_rad']:.6g} +- {mo['damping_stderr']:.2g} N m s/rad"
+        )
     doc = dict(ident.to_json(), recording=info)
+    if a.plots:
+        from .plotting import identification_figures
+
+        for f in identification_figures(rec, ident, a.plots):
+            say(f"wrote {f}")
     if a.configs:
         d = Path(a.configs)
         d.mkdir(parents=True, exist_ok=True)
@@ -339,6 +378,32 @@ def add_subcommand(sub) -> None:
         type=float,
         default=None,
         help="samples the recorded torque acts late (default: estimated, 0..2)",
+    )
+    p.add_argument(
+        "--actuator",
+        choices=("torque", "dc_motor"),
+        default="torque",
+        help="what the recorded command is: torque, or a DC motor's voltage (its gain and "
+        "damping are estimated with the modes; default torque)",
+    )
+    p.add_argument(
+        "--inertia",
+        type=float,
+        help="with --actuator dc_motor: the arm's known total inertia J [kg m^2] (servo and "
+        "link), which splits the gain [N m/V] off the per-volt model",
+    )
+    p.add_argument(
+        "--tip-signal",
+        choices=("angle", "deflection"),
+        default="angle",
+        help="what the tip joint carries: angle, or the deflection alpha = theta_t - theta_c "
+        "(a strain gauge; default angle)",
+    )
+    p.add_argument(
+        "--plots",
+        metavar="DIR",
+        help="write frf.png (measured against fitted frequency response of hub and tip, with "
+        "the coherence) and residuals.png (residuals and their autocorrelation) into DIR",
     )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_identify)

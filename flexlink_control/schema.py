@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 from . import paper
+from .actuator import ACTUATOR_TYPES
 from .params import ParamSpec, bounds
 
 __all__ = [
@@ -112,6 +113,82 @@ MODEL_PARAMS = [
         True,
         per_item=True,
         **bounds(0.0, 1.0),
+    ),
+    ParamSpec(
+        "actuator.type",
+        "torque",
+        "What the command drives: torque (the hub torque, N m) | dc_motor (a geared DC motor's "
+        "voltage, V: its gain and back-EMF damping enter the design model; control.u_max and "
+        "plant_sim's u_max are then volts)",
+        "",
+        True,
+        choices=ACTUATOR_TYPES,
+    ),
+    ParamSpec(
+        "actuator.resistance",
+        0.0,
+        "dc_motor: armature resistance R_m",
+        "Ohm",
+        True,
+        **bounds(0.0, 1e4),
+    ),
+    ParamSpec(
+        "actuator.torque_constant",
+        0.0,
+        "dc_motor: current-torque constant k_t",
+        "N m/A",
+        True,
+        **bounds(0.0, 1e3),
+    ),
+    ParamSpec(
+        "actuator.back_emf_constant",
+        0.0,
+        "dc_motor: back-EMF constant k_m",
+        "V s/rad",
+        True,
+        **bounds(0.0, 1e3),
+    ),
+    ParamSpec(
+        "actuator.gear_ratio",
+        1.0,
+        "dc_motor: total gear ratio K_g (motor turns per hub turn)",
+        "",
+        True,
+        **bounds(0.0, 1e5, lo_open=True),
+    ),
+    ParamSpec(
+        "actuator.motor_efficiency",
+        1.0,
+        "dc_motor: motor efficiency eta_m",
+        "",
+        True,
+        **bounds(0.0, 1.0, lo_open=True),
+    ),
+    ParamSpec(
+        "actuator.gear_efficiency",
+        1.0,
+        "dc_motor: gearbox efficiency eta_g",
+        "",
+        True,
+        **bounds(0.0, 1.0, lo_open=True),
+    ),
+    ParamSpec(
+        "actuator.current_limit",
+        0.0,
+        "dc_motor: the amplifier's current limit, simulated by plant_sim (0: none; the design "
+        "keeps the voltage limit)",
+        "A",
+        True,
+        **bounds(0.0, 1e4),
+    ),
+    ParamSpec(
+        "actuator.viscous",
+        0.0,
+        "The actuator's own viscous hub damping known to the design (a servo's B_eq: bearings "
+        "and gears seen at the hub), either type; plant_sim adds friction.viscous on top",
+        "N m s/rad",
+        True,
+        **bounds(0.0, 1e4),
     ),
 ]
 
@@ -310,8 +387,9 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
     ParamSpec(
         "control.u_max",
         paper.U_MAX,
-        "Torque saturation (paper: within +-0.5 N m)",
-        "N m",
+        "Command limit: the torque (paper: within +-0.5 N m), or the voltage with actuator.type "
+        "dc_motor",
+        "N m | V",
         True,
         **bounds(0.0, 1e4, lo_open=True),
     ),
@@ -442,8 +520,8 @@ PLANT_PARAMS = MODEL_PARAMS + [
     ParamSpec(
         "u_max",
         paper.U_MAX,
-        "Actuator torque saturation",
-        "N m",
+        "Actuator saturation: the torque, or the voltage with actuator.type dc_motor",
+        "N m | V",
         True,
         **bounds(0.0, 1e4, lo_open=True),
     ),

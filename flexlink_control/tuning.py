@@ -207,7 +207,9 @@ def tune_observer(
     if w_friction:
         tm = state_space(modal.truncated(truth_modes))
         scale = float(modal.J * modal.omega[0])
-        damped = [t[1:] for t in hub_damping_truths(tm, dt, scale, DAMPING_GRID[::2])]
+        damped = [
+            t[1:] for t in hub_damping_truths(tm, dt, scale, DAMPING_GRID)
+        ]  # the check's grid
     evals = 0
 
     codec = NLCodec(v, dt)

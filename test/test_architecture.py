@@ -26,6 +26,7 @@ LAYERS = {
     "flexlink_control.paper": CORE,
     "flexlink_control.jsonio": CORE,
     "flexlink_control.resources": CORE,
+    "flexlink_control.actuator": CORE,
     "flexlink_control.model": CORE,
     "flexlink_control.params": CORE,
     "flexlink_control.schema": CORE,

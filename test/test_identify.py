@@ -367,3 +367,23 @@ def test_plant_reports_the_torque_averaged_over_the_period():
     rt.advance([(0.0, 0.2)])
     rt.advance([(0.25, 0.4)])  # 0.2 for a quarter of the period, then 0.4
     assert rt.torque == pytest.approx(0.25 * 0.2 + 0.75 * 0.4)
+
+
+def test_identification_figures_and_the_measured_response(nominal, tmp_path):
+    """identify --plots: the measured frequency response (Welch, from the recorded torque) is
+    the truth's where the coherence is high (within 5 % in magnitude), the fitted model's too;
+    both figures are written."""
+    from flexlink_control.plotting import empirical_frf, identification_figures, model_frf
+
+    rec, truth, idn = nominal
+    f, H, coh = empirical_frf(rec.u, rec.theta_t, rec.dt, 4096)
+    ok = (coh > 0.99) & (f > 0.5) & (f < 0.8 * idn.band_hz[1])
+    assert ok.sum() > 50
+    tr = model_frf(state_space(replace(truth, zeta=0.02)), f[ok], rec.dt)[1]
+    fit = model_frf(state_space(idn.modal()), f[ok], rec.dt)[1]
+    assert np.median(np.abs(np.abs(H[ok]) / np.abs(tr) - 1.0)) < 0.05
+    assert np.median(np.abs(np.abs(fit) / np.abs(tr) - 1.0)) < 0.05
+    paths = identification_figures(rec, idn, tmp_path / "plots")
+    assert [p.name for p in paths] == ["frf.png", "residuals.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)
+    assert idn.residuals["theta_c"].shape == (rec.samples,)

@@ -410,34 +410,19 @@ def test_a_deflection_sensor_through_the_nodes(tmp_path):
     """plant_sim with tip_signal deflection publishes alpha = theta_t - theta_c in the tip joint;
     fo_smc with joints.tip_signal deflection reads theta_t = theta_c + alpha: in lockstep the
     loop is the offline one to 1e-9 (and the absolute-angle loop, without noise)."""
-    dom = new_domain_id()
     duration = 1.0
-    probe = Probe(
-        dom,
+    n = int(duration * 1000) + 1
+    msgs = _lockstep_run(
+        tmp_path,
         {"gt": (JointState, "/plant_sim/ground_truth"), "js": (JointState, "/joint_states")},
+        duration,
+        CONFIG / "fo_smc.yaml",
+        {"use_sim_time": "true", "joints.tip_signal": "deflection"},
+        tip_signal="deflection",
     )
-    stats = tmp_path / "stats.json"
-    over = {"use_sim_time": "true", "joints.tip_signal": "deflection"}
-    try:
-        with processes(
-            ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over)),
-            domain_id=dom,
-            tmp=tmp_path,
-        ) as procs:
-            assert probe.spin_until(
-                lambda: probe.node.count_subscribers("/joint_states") > 1, 60
-            ), procs["ctrl"].output()
-            procs["plant"] = _lockstep_plant(
-                dom, tmp_path, duration, stats, min_subscribers=2, tip_signal="deflection"
-            )
-            assert procs["plant"].wait(120) == 0, procs["plant"].output()
-            n = int(duration * 1000) + 1
-            probe.spin_until(lambda: len(probe.msgs["gt"]) >= n and len(probe.msgs["js"]) >= n, 10)
-    finally:
-        probe.close()
 
-    gt = {_sample(m): m for m in probe.msgs["gt"]}
-    js = {_sample(m): m for m in probe.msgs["js"]}
+    gt = {_sample(m): m for m in msgs["gt"]}
+    js = {_sample(m): m for m in msgs["js"]}
     both = [i for i in range(n) if i in gt and i in js]  # a probe may miss the first samples
     assert len(both) > 0.9 * n
     tip_true = np.array([gt[i].position[3] for i in both])
@@ -453,12 +438,74 @@ def test_a_deflection_sensor_through_the_nodes(tmp_path):
     assert abs(alpha).max() > 1e-3  # the link does bend: the channel is not the tip angle
 
 
-def _lockstep_plant(dom, tmp_path, duration, stats, **over) -> Proc:
-    """plant_sim in lockstep with the shipped file and ``over``, logging to tmp_path/plant.log."""
+def test_the_rotary_flexible_link_rig_through_the_nodes(tmp_path):
+    """The rig preset on its own topics (config/rotary_flexible_link/): plant_sim as the
+    stand-in driver publishes the servo's encoder and the strain gauge's deflection under the
+    rig's joint names, fo_smc commands volts (the servo's slot of /effort_controller/commands,
+    up to its 10 V), and in lockstep the loop is the offline one to 1e-9 (encoder steps, gauge
+    noise and all)."""
+    from std_msgs.msg import Float64MultiArray
+
+    rig = CONFIG / "rotary_flexible_link"
+    duration = 0.6
+    n = int(duration * 1000) + 1
+    msgs = _lockstep_run(
+        tmp_path,
+        {
+            "gt": (JointState, "/plant_sim/ground_truth"),
+            "js": (JointState, "/joint_states"),
+            "cmd": (Float64MultiArray, "/effort_controller/commands"),
+        },
+        duration,
+        rig / "fo_smc.yaml",
+        {"use_sim_time": "true"},
+        file=rig / "plant_sim.yaml",
+    )
+
+    assert list(msgs["js"][-1].name) == ["servo", "deflection"]
+    gt = {_sample(m): m for m in msgs["gt"]}
+    ks = [k for k in range(n) if k in gt]
+    assert len(ks) > 0.9 * n
+    tr = Setup.from_files(rig / "fo_smc.yaml", rig / "plant_sim.yaml").run(duration)
+    tip_true = np.array([gt[k].position[3] for k in ks])
+    np.testing.assert_allclose(tip_true, tr.tip_true[ks], rtol=0, atol=1e-9)
+    cmds = np.array([m.data[0] for m in msgs["cmd"]])
+    assert np.abs(cmds).max() == pytest.approx(10.0)  # volts: a torque of 10 N m it is not
+    assert abs(tr.tip_true[-1] - math.pi / 4) < 1e-3  # 45 degrees in 0.6 s
+
+
+def _lockstep_run(tmp_path, topics, duration, ctrl_file, ctrl_over, **plant_over) -> dict:
+    """fo_smc from ``ctrl_file`` with ``ctrl_over``, then plant_sim in lockstep for
+    ``duration`` s (``plant_over``: a ``file`` and overrides) once fo_smc listens; returns the
+    messages a probe took on ``topics`` ({key: (type, topic)})."""
+    dom = new_domain_id()
+    probe = Probe(dom, topics)
+    n = int(duration * 1000) + 1
+    try:
+        with processes(
+            ("ctrl", node_cmd(CTRL, ctrl_file, overrides=ctrl_over)), domain_id=dom, tmp=tmp_path
+        ) as procs:
+            assert probe.spin_until(
+                lambda: probe.node.count_subscribers("/joint_states") > 1, 60
+            ), procs["ctrl"].output()
+            stats = tmp_path / "stats.json"
+            procs["plant"] = _lockstep_plant(
+                dom, tmp_path, duration, stats, min_subscribers=2, **plant_over
+            )
+            assert procs["plant"].wait(120) == 0, procs["plant"].output()
+            probe.spin_until(lambda: all(len(probe.msgs[k]) >= n for k in ("gt", "js")), 10)
+    finally:
+        probe.close()
+    return probe.msgs
+
+
+def _lockstep_plant(dom, tmp_path, duration, stats, file=None, **over) -> Proc:
+    """plant_sim in lockstep with the shipped file (or ``file``) and ``over``, logging to
+    tmp_path/plant.log."""
     return Proc(
         node_cmd(
             PLANT,
-            CONFIG / "plant_sim.yaml",
+            file or CONFIG / "plant_sim.yaml",
             overrides={"timing": "lockstep", "duration": duration, "stats_file": stats, **over},
         ),
         ros_env(dom),
