@@ -223,7 +223,7 @@ def build_surface(
         if J is None or u_max is None:
             raise DesignError("surface.mode auto needs the rigid inertia J and control.u_max")
         lam = auto_surface_speed(J, u_max, cfg.auto_move, cfg.auto_speed)
-        return optimal_surface(dm.A, dm.B, dm.C, lam, cfg.k1, cfg.k2)
+        return optimal_surface(dm.A, dm.B, np.vstack([dm.C[0], dm.tip_row]), lam, cfg.k1, cfg.k2)
     if cfg.mode == "poles":
         return surface_from_poles(dm.A, dm.B, np.array(cfg.poles), cfg.k1, cfg.k2)
     return SlidingSurface.make(cfg.gamma, cfg.k1, cfg.k2, dm.B)
@@ -388,12 +388,12 @@ def reference_state_map(dm: StateSpace, feedforward: str = "rigid") -> np.ndarra
     Mx[0, 0] = Mx[nq, 1] = 1.0
     if feedforward == "rigid":
         return Mx
-    A, B, C = dm.A, dm.B[:, 0], dm.C
+    A, B, T = dm.A, dm.B[:, 0], dm.tip_row
     J = 1.0 / B[nq]
     for i in range(1, nq):
         q = B[nq + i] * J / -A[nq + i, i]  # static deflection per unit theta_d''
         Mx[i, 2] = Mx[nq + i, 3] = q
-        tip = C[1, i] * q  # the tip angle this deflection adds
+        tip = T[i] * q  # the tip angle this deflection adds
         Mx[0, 2] -= tip
         Mx[nq, 3] -= tip
     return Mx
@@ -419,7 +419,8 @@ def measurement_offsets(cfg: ControllerConfig) -> tuple[float, float]:
     md = cfg.model.modal(nt)
     k = slice(n, md.nmodes)
     q = md.phi_prime_0[k] * md.J / md.omega[k] ** 2  # static deflection per unit theta_d''
-    return float(md.phi_prime_0[k] @ q), float((md.phi_tip[k] / md.length) @ q)
+    C = state_space(md).C[:, 1 : md.nmodes + 1][:, k]  # what each channel reads of the modes
+    return float(C[0] @ q), float(C[1] @ q)
 
 
 def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Mapping) -> FOSMC:

@@ -65,6 +65,7 @@ class ModelConfig:
     J_p: float
     zeta: float | tuple[float, ...]  # one for every mode, or one per mode
     actuator: Actuator = Actuator()
+    tip_sensor: str = "angle"  # root_strain: the model's tip output is a root strain
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ModelConfig":
@@ -91,6 +92,13 @@ class ModelConfig:
                 gear_efficiency=p["actuator.gear_efficiency"],
                 current_limit=p["actuator.current_limit"],
                 viscous=p["actuator.viscous"],
+            ),
+            # the tip channel (fo_smc: joints.tip_signal, plant_sim: tip_signal): a root strain
+            # changes the model's output; angle and deflection do not (theta_c + alpha)
+            tip_sensor=(
+                "root_strain"
+                if p.get("joints.tip_signal", p.get("tip_signal")) == "root_strain"
+                else "angle"
             ),
         )
 
@@ -128,7 +136,9 @@ class ModelConfig:
             md = md.truncated(nmodes)
         if isinstance(self.zeta, tuple):
             md = replace(md, zeta=np.asarray(self.zeta[: md.nmodes], dtype=float))
-        return md if self.actuator == Actuator() else replace(md, actuator=self.actuator)
+        if self.actuator != Actuator():
+            md = replace(md, actuator=self.actuator)
+        return replace(md, tip_sensor=self.tip_sensor) if self.tip_sensor != "angle" else md
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ __all__ = [
     "compute_modes",
     "modal_from_table",
     "state_space",
+    "root_strain_row",
 ]
 
 #: Number of Gauss-Legendre nodes used for the mass inner product.
@@ -119,6 +120,9 @@ class ModalData:
     actuator : Actuator
         What the command drives (:mod:`flexlink_control.actuator`): the hub torque, or a DC
         motor's voltage (its gain and back-EMF damping enter :func:`state_space`).
+    tip_sensor : {"angle", "root_strain"}
+        What the model's second output measures: the tip angle, or a strain gauge at the root
+        (:func:`root_strain_row`); :attr:`StateSpace.tip_row` is the tip angle either way.
     """
 
     omega: np.ndarray
@@ -131,6 +135,7 @@ class ModalData:
     source: str = "table"
     coeffs: np.ndarray | None = field(default=None, repr=False)
     actuator: Actuator = TORQUE
+    tip_sensor: str = "angle"
 
     @property
     def nmodes(self) -> int:
@@ -161,6 +166,7 @@ class ModalData:
             source=self.source,
             coeffs=None if self.coeffs is None else self.coeffs[:n].copy(),
             actuator=self.actuator,
+            tip_sensor=self.tip_sensor,
         )
 
     def with_frequency_scale(self, scale: float) -> "ModalData":
@@ -176,6 +182,7 @@ class ModalData:
             beta=self.beta,
             source=self.source,
             actuator=self.actuator,
+            tip_sensor=self.tip_sensor,
         )
 
 
@@ -192,6 +199,14 @@ class StateSpace:
     B: np.ndarray
     C: np.ndarray
     gain: float = 1.0
+    #: the tip angle's row when C's second row measures something else (a root strain); None:
+    #: C[1] is the tip angle
+    tip: np.ndarray | None = None
+
+    @property
+    def tip_row(self) -> np.ndarray:
+        """The row t with theta_t = t x (the true tip angle, whatever the tip channel is)."""
+        return self.C[1] if self.tip is None else self.tip
 
     @property
     def nstates(self) -> int:
@@ -210,7 +225,8 @@ class StateSpace:
         A[:nx, nx:] = self.B
         B = np.vstack([self.B, np.zeros((1, self.B.shape[1]))])
         C = np.hstack([self.C, np.zeros((self.C.shape[0], 1))])
-        return StateSpace(A=A, B=B, C=C, gain=self.gain)
+        tip = None if self.tip is None else np.append(self.tip, 0.0)
+        return StateSpace(A=A, B=B, C=C, gain=self.gain, tip=tip)
 
     def hub_velocity_row(self) -> np.ndarray:
         """The row c with theta_c' = c x (the hub angle's rate: its output row shifted onto the
@@ -226,7 +242,7 @@ class StateSpace:
         if c == 0.0:
             return self
         A = self.A - (c / self.gain) * np.outer(self.B[:, 0], self.hub_velocity_row())
-        return StateSpace(A=A, B=self.B, C=self.C, gain=self.gain)
+        return StateSpace(A=A, B=self.B, C=self.C, gain=self.gain, tip=self.tip)
 
     def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(Ad, Bd): exact zero-order hold at period ``dt`` (as python-control's
@@ -518,9 +534,28 @@ def state_space(modal: ModalData, n: int | None = None) -> StateSpace:
     C[0, 1:nq] = m.phi_prime_0
     C[1, 0] = 1.0
     C[1, 1:nq] = m.phi_tip / m.length
-    ss = StateSpace(A=A, B=B, C=C)
+    tip = None
+    if m.tip_sensor == "root_strain":  # the tip channel measures the root strain
+        tip = C[1].copy()
+        C[1] = 0.0
+        C[1, 1:nq] = root_strain_row(m)
+    ss = StateSpace(A=A, B=B, C=C, tip=tip)
     act = m.actuator
     ss = ss.with_hub_damping(act.damping)
     if not act.motor:
         return ss
-    return StateSpace(A=ss.A, B=ss.B * act.gain, C=ss.C, gain=act.gain)
+    return StateSpace(A=ss.A, B=ss.B * act.gain, C=ss.C, gain=act.gain, tip=ss.tip)
+
+
+def root_strain_row(m: "ModalData") -> np.ndarray:
+    """The tip channel of a strain gauge at the root, per modal coordinate: s = sum_i c_i p_i.
+
+    The strain at the hub is proportional to the curvature w''(0) = sum_i phi_i''(0) p_i, and the
+    hub's boundary condition EI phi_i''(0) = -J0 omega_i^2 phi_i'(0) gives c_i proportional to
+    omega_i^2 phi_i'(0) for any modal source. The gain calibrates the gauge to an angle, as
+    Quanser calibrates its strain gauge: the first mode reads as its deflection alpha = theta_t -
+    theta_c (c_1 = phi_1(l) / l - phi_1'(0)); a higher mode, with more curvature at the root per
+    unit deflection, reads larger than its alpha."""
+    w2d = m.omega**2 * m.phi_prime_0
+    alpha_1 = m.phi_tip[0] / m.length - m.phi_prime_0[0]
+    return w2d * (alpha_1 / w2d[0])

@@ -91,7 +91,7 @@ class Plan:
 
     def tip(self) -> np.ndarray:
         """The planned tip angle at every sample [rad]."""
-        return self.x @ state_space(self.modal).C[1]
+        return self.x @ state_space(self.modal).tip_row
 
     def hub(self) -> np.ndarray:
         """The planned clamped (hub) angle at every sample [rad]."""
@@ -130,6 +130,7 @@ class Plan:
                 "length": float(m.length),
                 "zeta": np.broadcast_to(m.zeta, m.omega.shape).tolist(),
                 "actuator": dataclasses.asdict(m.actuator),
+                "tip_sensor": m.tip_sensor,
             },
             "u": self.u.tolist(),
             "x": self.x.tolist(),
@@ -152,6 +153,7 @@ class Plan:
                 length=float(m["length"]),
                 zeta=np.asarray(m["zeta"], float),
                 actuator=Actuator(**m.get("actuator", {})),
+                tip_sensor=str(m.get("tip_sensor", "angle")),
             )
             u = np.asarray(d["u"], float)
             x = np.asarray(d["x"], float)
@@ -230,7 +232,7 @@ class _Problem:
             ms = modal.with_frequency_scale(s)
             sr = state_space(ms)
             Ar, Br = sr.discretize(dt)
-            c = np.abs(sr.C[1, 1:nq])  # tip per unit modal coordinate
+            c = np.abs(sr.tip_row[1:nq])  # tip per unit modal coordinate
             k = nq - 1
             # |c_j q_j| and |c_j q_j' / omega_j| each within tol / (2 k): the tip's residual
             # vibration amplitude within tol
@@ -415,7 +417,7 @@ def residual_vibration(plan: Plan, scales=None) -> dict:
         x = plan.x[0].copy()
         for uk in plan.u:
             x = Ad @ x + Bd[:, 0] * uk
-        c = sr.C[1, 1:nq]
+        c = sr.tip_row[1:nq]
         amp = np.hypot(x[1:nq], x[nq + 1 :] / ms.omega)
         out[f"tip_vibration_x{s:g}"] = float(np.abs(c) @ amp)
     return out
@@ -471,13 +473,14 @@ class PlannedReference:
         Xd = X[:, idx]
         U = np.append(plan.u, 0.0)  # at rest on the target after the move
         gam = design.surface.Gamma[0]
-        C = state_space(plan.modal).C  # the plan's model: hub and tip of all its modes
-        self._theta = X @ C[1]
+        sp = state_space(plan.modal)  # the plan's model: hub and tip of all its modes
+        C, tip = sp.C, sp.tip_row  # C: what is measured (the tip channel may be a strain)
+        self._theta = X @ tip
         self._gxd = Xd @ gam
         self._gdxd = (Xd @ dm.A.T + np.outer(U, dm.B[:, 0])) @ gam
         off = X @ C.T - Xd @ dm.C.T
         self._off_c, self._off_t = off[:, 0], off[:, 1]
-        self._dtheta = X[:, nq_p:] @ C[1, :nq_p]  # the tip's rate (C acts on positions)
+        self._dtheta = X[:, nq_p:] @ tip[:nq_p]  # the tip's rate (the row acts on positions)
         self._last = X.shape[0] - 1
 
     @property

@@ -26,7 +26,7 @@ Nothing here imports ROS.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import linalg
@@ -111,8 +111,15 @@ class Plant:
         tip_signal: str = "angle",
     ) -> None:
         self.modal = modal if nmodes is None else modal.truncated(nmodes)
-        if tip_signal not in ("angle", "deflection"):
-            raise ConfigError(f"tip_signal must be angle or deflection; got {tip_signal!r}")
+        if tip_signal not in ("angle", "deflection", "root_strain"):
+            raise ConfigError(
+                f"tip_signal must be angle, deflection or root_strain; got {tip_signal!r}"
+            )
+        if (tip_signal == "root_strain") != (self.modal.tip_sensor == "root_strain"):
+            #: a root strain gauge is the model's tip output (model.root_strain_row)
+            self.modal = replace(
+                self.modal, tip_sensor="root_strain" if tip_signal == "root_strain" else "angle"
+            )
         #: the tip sensor measures the deflection theta_t - theta_c (noise and resolution of
         #: channel 1 act on it); :meth:`measure` still returns the tip angle a controller
         #: reconstructs from it, theta_c + alpha, and :meth:`published` the pair as sent
@@ -209,7 +216,8 @@ class Plant:
         self._seed = seed
         self._rng = np.random.default_rng(seed)
         self._c0 = np.ascontiguousarray(self.ss.C[0])
-        self._c1 = np.ascontiguousarray(self.ss.C[1])
+        self._c1 = np.ascontiguousarray(self.ss.C[1])  # the tip channel as measured
+        self._ct = np.ascontiguousarray(self.ss.tip_row)  # the tip angle
         self.k = 0
         #: the actuator's command averaged over the last period (what a driver reports as the
         #: hub's effort: the command after saturation and delay; no disturbance, no friction;
@@ -660,7 +668,7 @@ class Plant:
             p=p,
             tip_deflection=float(self.modal.phi_tip @ p),
             theta_c=float(self._c0 @ self.x),
-            theta_t=float(self._c1 @ self.x),
+            theta_t=float(self._ct @ self.x),
         )
 
 

@@ -34,7 +34,7 @@ NONNEGATIVE = bounds(0.0)
 ANGLE = bounds(-1000.0, 1000.0)  # rad: a generous bound that still catches an absurd magnitude
 MATRIX = bounds(-1e6, 1e6)  # elements of N, L, G, D, H, T and Gamma
 #: What the tip joint of a JointState carries (joints.tip_signal, plant_sim's tip_signal).
-TIP_SIGNALS = ("angle", "deflection")
+TIP_SIGNALS = ("angle", "deflection", "root_strain")
 
 #: The modal description shared by the controller (design model) and the plant (truth).
 MODEL_PARAMS = [
@@ -480,7 +480,8 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         "angle",
         "What the tip joint's position is: angle (theta_t) | deflection (alpha = theta_t - "
         "theta_c, relative to the hub: a strain gauge calibrated to an angle, the Quanser "
-        "convention; theta_t = theta_c + alpha)",
+        "convention; theta_t = theta_c + alpha) | root_strain (the curvature at the hub, "
+        "calibrated so that the first mode reads as its alpha; the observer is designed for it)",
         "",
         True,
         choices=TIP_SIGNALS,
@@ -547,7 +548,8 @@ PLANT_PARAMS = MODEL_PARAMS + [
         "tip_signal",
         "angle",
         "What the tip joint's position carries: angle (theta_t) | deflection (alpha = theta_t - "
-        "theta_c; noise_std[1] and quantization[1] then act on alpha)",
+        "theta_c; noise_std[1] and quantization[1] then act on alpha) | root_strain (a root "
+        "strain gauge calibrated on the first mode's alpha; ground_truth keeps theta_t)",
         "",
         True,
         choices=TIP_SIGNALS,

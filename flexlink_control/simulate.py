@@ -84,7 +84,7 @@ def run_closed_loop(
     }
     controller.reset()
     step = controller.step
-    c1 = plant.ss.C[1]
+    c1 = plant.ss.tip_row  # the tip angle (the tip channel may measure a root strain)
     full = _full(reference)
     for k in range(n):
         t = k * dt
@@ -137,7 +137,7 @@ def run_closed_loop_timed(
     ch = CommandChannel(delay, faults)
     controller.reset()
     step, retract = controller.step, controller.retract
-    c1 = plant.ss.C[1]
+    c1 = plant.ss.tip_row  # the tip angle (the tip channel may measure a root strain)
     full = _full(reference)
     T = int(round(faults.stall_period / dt))  # stalls in whole periods
     S = int(round(faults.stall_duration / dt))
@@ -215,12 +215,13 @@ def run_closed_loop_fast(
     PQ[:nx, m + 2] = Bd
     PQ[nx:m, m : m + 2] = o.L
     PQ[nx:m, m + 2] = o.H[:, 0]
-    R = np.zeros((5, m + 3))
+    R = np.zeros((6, m + 3))
     R[0, :nx] = C[0]
     R[1, :nx] = C[1]
     R[2, nx:m] = o.D[0]
     R[3, nx:m] = o.D[1]
     R[4, 0] = 1.0
+    R[5, :nx] = plant.ss.tip_row  # the tip angle (C[1] may be a root strain)
     G = o.G
     g00, g01, g10, g11 = float(G[0, 0]), float(G[0, 1]), float(G[1, 0]), float(G[1, 1])
     z = np.zeros(m + 3)
@@ -228,7 +229,7 @@ def run_closed_loop_fast(
     head = {id(z): z[:m], id(z2): z2[:m]}  # preallocated views of the state parts
     z[:nx] = plant.x
     controller.reset()
-    r = np.empty(5)
+    r = np.empty(6)
     noisy, noise, quantize, refs, cols = _loop_io(plant, reference, n)
     defl = plant.deflection
     um = plant.u_max  # the actuator's limit (Plant.saturate, inlined: one call per step costs 3 %)
@@ -241,7 +242,7 @@ def run_closed_loop_fast(
     dot = np.dot
     for k in range(n):
         dot(R, z, out=r)
-        yc_t, yt_t, de0, de1, th = r.tolist()
+        yc_t, yt_t, de0, de1, th, tip_t = r.tolist()
         yc, yt = yc_t, (yt_t - yc_t if defl else yt_t)  # Plant.measure
         if noisy:
             yc += noise[k][0]
@@ -267,7 +268,7 @@ def run_closed_loop_fast(
         u, ua, sigma = law(g00 * yc + g01 * yt + de0, g10 * yc + g11 * yt + de1, *ref)
         up = um if ua > um else (-um if ua < -um else ua)
         th_l[k] = th
-        tip_l[k] = yt_t
+        tip_l[k] = tip_t
         thd_l[k] = th_d
         sg_l[k] = sigma
         ur_l[k] = u
@@ -317,9 +318,10 @@ def _run_closed_loop_friction(
     (test_simulate.py)."""
     dt = plant.dt
     n = int(round(duration / dt)) + 1
-    C = np.zeros((3, plant.nstates))  # theta_c, theta_t and theta from one product
+    C = np.zeros((4, plant.nstates))  # theta_c, the tip channel, theta, theta_t: one product
     C[:2] = plant.ss.C[:2]
     C[2, 0] = 1.0
+    C[3] = plant.ss.tip_row
     M = controller._M
     H = controller._H
     controller.reset()
@@ -350,7 +352,7 @@ def _run_closed_loop_friction(
     dot = np.dot
     for k in range(n):
         x = plant.x
-        yc_t, yt_t, th = dot(C, x).tolist()
+        yc_t, yt_t, th, tip_t = dot(C, x).tolist()
         yc, yt = yc_t, (yt_t - yc_t if defl else yt_t)  # Plant.measure
         if noisy:
             yc += noise[k][0]
@@ -380,7 +382,7 @@ def _run_closed_loop_friction(
         multiply(H, ua, out=hu)
         add(out_eta, hu, out=w_eta)
         th_l[k] = th
-        tip_l[k] = yt_t
+        tip_l[k] = tip_t
         thd_l[k] = th_d
         sg_l[k] = sigma
         ur_l[k] = u

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from flexlink_control.loader import Setup
-from flexlink_control.simulate import run_closed_loop, run_closed_loop_fast
+from flexlink_control.simulate import metrics, run_closed_loop, run_closed_loop_fast
 
 
 def _setup(**plant):
@@ -54,3 +54,109 @@ def test_deflection_noise_and_resolution_act_on_alpha():
     np.testing.assert_allclose(a, np.round(a), rtol=0, atol=1e-6)  # on the grid of q
     with pytest.raises(Exception, match="tip_signal"):
         _setup(tip_signal="strain")
+
+
+# ----------------------------------------------------------------------------- root strain
+
+
+def _physical_modes(n=5):
+    from flexlink_control.config import PlantConfig
+    from flexlink_control.loader import plant_params
+    from flexlink_control.resources import config_path
+
+    return PlantConfig.coerce(plant_params(config_path("physical/plant_sim.yaml"))).model.modal(n)
+
+
+def test_root_strain_row_is_the_curvature_at_the_hub_calibrated_on_mode_1():
+    """c_i is proportional to phi_i''(0), the mode's curvature at the root (computed from the
+    mode shapes, not from the boundary condition the row uses), and the first mode reads as its
+    deflection alpha = theta_t - theta_c."""
+    from flexlink_control.model import mode_shape, root_strain_row
+
+    md = _physical_modes()
+    c = root_strain_row(md)
+    curv = np.array([mode_shape(md, i, np.array([0.0]), order=2)[0] for i in range(md.nmodes)])
+    np.testing.assert_allclose(c / c[0], curv / curv[0], rtol=1e-6)
+    assert c[0] == pytest.approx(md.phi_tip[0] / md.length - md.phi_prime_0[0], rel=1e-12)
+    assert abs(c[1]) > abs(md.phi_tip[1] / md.length - md.phi_prime_0[1])  # more strain per alpha
+
+
+def test_root_strain_plant_measures_the_strain_and_keeps_the_tip_angle():
+    from dataclasses import replace
+
+    from flexlink_control.model import root_strain_row, state_space
+    from flexlink_control.plant import Plant
+
+    md = _physical_modes()
+    x0 = [0.1, 0.003, -0.001, 0.0005]
+    p = Plant(md, 1e-3, x0, tip_signal="root_strain")
+    yc, ys = p.measure()
+    q = np.asarray(x0[1:])
+    assert ys == pytest.approx(float(root_strain_row(md)[:3] @ q), rel=1e-12)
+    ss = state_space(md)  # the angle model: the same hub, the tip angle
+    assert p.truth().theta_t == pytest.approx(float(ss.C[1] @ p.x), rel=1e-12)
+    assert yc == pytest.approx(float(ss.C[0] @ p.x), rel=1e-12)
+    assert p.published(yc, ys) == (yc, ys)  # the strain is published as measured
+    # the model's tip row is the tip angle whatever the channel measures
+    sr = state_space(replace(md, tip_sensor="root_strain"))
+    np.testing.assert_array_equal(sr.tip_row, ss.C[1])
+    np.testing.assert_array_equal(sr.with_input_disturbance().tip_row[:-1], ss.C[1])
+
+
+def test_rest_state_map_holds_for_either_tip_channel():
+    """The least-deflection rest state reproduces the measurement it came from, for a tip angle
+    and for a root strain (the tip channel without the rigid angle)."""
+    from dataclasses import replace
+
+    from flexlink_control.design import rest_state_map
+    from flexlink_control.model import state_space
+
+    md = _physical_modes(3)
+    rng = np.random.default_rng(0)
+    for sensor in ("angle", "root_strain"):
+        C = state_space(replace(md, tip_sensor=sensor)).C
+        M = rest_state_map(C)
+        for _ in range(5):
+            y = rng.standard_normal(2)
+            np.testing.assert_allclose(C @ (M @ y), y, atol=1e-12)
+
+
+def test_paper_arm_with_a_root_strain_gauge():
+    """Target (issue 24): the paper's arm with the root-strain output has a verified design
+    (config/paper_root_strain/: 3 design modes, observer order 7, the strain row in C) and
+    regulates no slower than 1.2 x the tip-angle design, on a truth of the modes it models
+    (measured 1.155 against 1.105 s). Against the 5-mode truth the target is missed: 2.40 s
+    against 1.11 s, the unmodelled modes' strain (40 to 1654 times their tip deflection's weight)
+    is observation spillover; this records that it still settles, and how the miss arises."""
+    from flexlink_control.resources import config_path
+
+    c, p = (
+        config_path("paper_root_strain/fo_smc.yaml"),
+        config_path("paper_root_strain/plant_sim.yaml"),
+    )
+    x0 = {"initial_state": [np.pi / 8]}
+    t = {}
+    for modes in (3, 5):
+        ang = Setup.from_files(plant_overrides={"model.modes": modes, **x0})
+        rs = Setup.from_files(c, p, plant_overrides={"model.modes": modes, **x0})
+        assert rs.plant.ss.C[1, 0] == 0.0 and rs.design.observer.order == 7
+        t[modes] = [metrics(s.run(5.0, fast=True))["settling_time_1mrad"] for s in (ang, rs)]
+    assert t[3][1] <= 1.2 * t[3][0], t
+    assert np.isfinite(t[5][1]) and t[5][1] < 3.0, t
+    assert t[5][1] > 1.2 * t[5][0], t  # the miss is real: if this fails, update the docs
+
+
+@pytest.mark.parametrize("over", [{"noise_std": [1e-4, 2e-4], "seed": 4}, {"delay": 0.5}])
+def test_fused_loop_matches_the_object_loop_with_a_root_strain_gauge(over):
+    from flexlink_control.resources import config_path
+
+    files = (
+        config_path("paper_root_strain/fo_smc.yaml"),
+        config_path("paper_root_strain/plant_sim.yaml"),
+    )
+    s1, s2 = (Setup.from_files(*files, plant_overrides=over) for _ in range(2))
+    a = run_closed_loop(s1.controller, s1.plant, s1.reference, 1.5)
+    b = run_closed_loop_fast(s2.controller, s2.plant, s2.reference, 1.5)
+    for k in ("tip_true", "theta_t", "theta_c", "u"):
+        np.testing.assert_allclose(getattr(b, k), getattr(a, k), rtol=0, atol=1e-9, err_msg=k)
+    assert np.abs(a.theta_t - a.tip_true).max() > 1e-3  # the channel is a strain, not the tip

@@ -173,22 +173,23 @@ def observer_from_free(
 
 
 def rest_state_map(C: np.ndarray) -> np.ndarray:
-    """Map a measurement y = [theta_c, theta_t] to the state at rest with the least deflection.
+    """Map a measurement y = [theta_c, y_t] to the state at rest with the least deflection.
 
-    Of all states x = [theta, p, 0, 0] with C x = y, the one with the least sum p_i^2:
-    with a = c_1 - c_2 (the rows of C over the modal coordinates),
-    p = a (y_c - y_t) / |a|^2 and theta = y_c - c_1 . p.  A link at rest and
-    undeformed (y_c = y_t) is estimated exactly, which is what matters when the
-    observer restarts after a watchdog trip.  Shape (nstates, 2).
+    Of all states x = [theta, p, 0, 0] with C x = y, the one with the least sum p_i^2: with
+    theta = y_c - c_1 . p eliminated (c_1, c_2 the rows of C over the modal coordinates, r the
+    tip channel's weight of theta: 1 for a tip angle, 0 for a root strain), a = c_2 - r c_1,
+    p = a (y_t - r y_c) / |a|^2. A link at rest and undeformed (y_c = y_t for a tip angle, a
+    zero strain) is estimated exactly, which is what matters when the observer restarts after a
+    watchdog trip. Shape (nstates, 2).
     """
     nx = C.shape[1]
     nq = nx // 2
-    c1, c2 = C[0, 1:nq], C[1, 1:nq]
-    a = c1 - c2
+    c1, c2, r = C[0, 1:nq], C[1, 1:nq], float(C[1, 0])
+    a = c2 - r * c1
     aa = float(a @ a)
     M = np.zeros((nx, 2))
     if aa > 0.0:
-        M[1:nq, 0] = a / aa
-        M[1:nq, 1] = -a / aa
+        M[1:nq, 0] = -r * a / aa
+        M[1:nq, 1] = a / aa
     M[0, :] = np.array([1.0, 0.0]) - c1 @ M[1:nq, :]
     return M
