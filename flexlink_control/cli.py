@@ -240,23 +240,56 @@ def cmd_tune(a: argparse.Namespace) -> int:
             if a.start_from_config:
                 raise FlexlinkError(f"--start-from-config: {why}")
             print(f"warm start skipped ({why}): random starts", file=sys.stderr, flush=True)
-    res = tune_observer(
-        md,
-        n,
-        nt,
-        F,
-        cfg.dt,
-        restarts=a.restarts,
-        seed=a.seed,
-        start=start,
-        progress=progress,
+    common = dict(
         offset_max=a.max_disturbance_offset,
         w_noise=a.noise_weight,
         w_friction=friction_weight,
         disturbance=dist,
         time_budget=a.time_budget,
-        heartbeat=None if a.quiet else heartbeat,
     )
+    if a.cluster is None:
+        res = tune_observer(
+            md,
+            n,
+            nt,
+            F,
+            cfg.dt,
+            restarts=a.restarts,
+            seed=a.seed,
+            start=start,
+            progress=progress,
+            heartbeat=None if a.quiet else heartbeat,
+            **common,
+        )
+    else:
+        from .parallel import WorkPool
+        from .tuning import tune_distributed
+
+        def finished(done, total):
+            if not a.quiet:
+                print(f"restarts finished: {done}/{total}", file=sys.stderr, flush=True)
+
+        with WorkPool(a.cluster) as pool:
+            if not a.quiet:
+                print(
+                    f"{a.restarts} restarts on {pool.where()}, each to convergence (at most "
+                    f"{a.time_budget:g} s)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            res = tune_distributed(
+                pool,
+                md,
+                n,
+                nt,
+                F,
+                cfg.dt,
+                restarts=a.restarts,
+                seed=a.seed,
+                start=start,
+                progress=finished,
+                **common,
+            )
     if a.polish:
         from .tuning import polish_observer
 
@@ -664,6 +697,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--polish",
         action="store_true",
         help="second stage: minimise the simulated late tip error (docs/design.md)",
+    )
+    p.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="every restart a job on a Dask cluster: tcp://HOST:PORT (its scheduler) or local:N "
+        "(a LocalCluster of N workers here); each restart runs to convergence, --time-budget "
+        "capping each one; the result depends only on --seed and --restarts (docs/cluster.md). "
+        "Default: the restarts in turn, here, within --time-budget",
     )
     p.add_argument("--out", help="write the parameters file here (default: stdout)")
     p.add_argument(

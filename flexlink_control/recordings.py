@@ -45,7 +45,9 @@ PAIRING_WINDOW = 3
 COMMAND_TOPIC = "/effort_controller/commands"
 
 
-def load_recording(path: str | Path, *, uniform: bool = False) -> tuple[Recording, dict]:
+def load_recording(
+    path: str | Path, *, uniform: bool = False, command_topic: str = COMMAND_TOPIC
+) -> tuple[Recording, dict]:
     """A bag directory (or ``.mcap``/``.db3`` file) or a ``.csv`` file; returns the recording
     and what the reader noticed (counts of measurements, commands, unanswered ones).
     ``uniform``: the samples are uniform, only the stamps jitter (:class:`Recording`)."""
@@ -54,7 +56,7 @@ def load_recording(path: str | Path, *, uniform: bool = False) -> tuple[Recordin
         raise IdentificationError(f"no recording at {p}")
     if p.is_file() and p.suffix.lower() == ".csv":
         return read_csv(p, uniform=uniform), {"format": "csv"}
-    return read_bag(p, uniform=uniform)
+    return read_bag(p, uniform=uniform, command_topic=command_topic)
 
 
 def read_csv(path: str | Path, *, uniform: bool = False) -> Recording:
@@ -91,7 +93,9 @@ def read_csv(path: str | Path, *, uniform: bool = False) -> Recording:
     return Recording(a[:, 0], a[:, 1], a[:, 2], a[:, 3], source=str(p), uniform=uniform)
 
 
-def read_bag(path: str | Path, *, uniform: bool = False) -> tuple[Recording, dict]:
+def read_bag(
+    path: str | Path, *, uniform: bool = False, command_topic: str = COMMAND_TOPIC
+) -> tuple[Recording, dict]:
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
 
@@ -108,7 +112,7 @@ def read_bag(path: str | Path, *, uniform: bool = False) -> tuple[Recording, dic
         raise BagError(f"cannot read bag {p}: {first}") from None
     try:
         names = {c.topic for c in reader.connections}
-        missing = [t for t in (JOINT_TOPIC, COMMAND_TOPIC) if t not in names]
+        missing = [t for t in (JOINT_TOPIC, command_topic) if t not in names]
         if missing:
             raise IdentificationError(
                 f"bag {p} lacks topic(s) {', '.join(missing)} (it has "
@@ -122,7 +126,7 @@ def read_bag(path: str | Path, *, uniform: bool = False) -> tuple[Recording, dic
         conns = [
             c
             for c in reader.connections
-            if c.topic in (JOINT_TOPIC, COMMAND_TOPIC) or c.topic in sig_topics
+            if c.topic in (JOINT_TOPIC, command_topic) or c.topic in sig_topics
         ]
         stamps: list[int] = []
         yc: list[float] = []
@@ -163,7 +167,7 @@ def read_bag(path: str | Path, *, uniform: bool = False) -> tuple[Recording, dic
                 effort.append(float(msg.effort[0]) if len(msg.effort) >= 1 else np.nan)
                 pending.append(len(stamps) - 1)
                 del pending[:-PAIRING_WINDOW]
-            elif conn.topic == COMMAND_TOPIC:
+            elif conn.topic == command_topic:
                 if len(msg.data) >= 1:
                     commands.append(float(msg.data[0]))
                     interval.append(float(msg.data[0]))
@@ -192,7 +196,7 @@ def read_bag(path: str | Path, *, uniform: bool = False) -> tuple[Recording, dic
         ua = np.asarray(arrival)
     answered = np.isfinite(ua)
     if not np.any(answered):
-        raise IdentificationError(f"bag {p}: no command on {COMMAND_TOPIC} answers a measurement")
+        raise IdentificationError(f"bag {p}: no command on {command_topic} answers a measurement")
     first = int(np.flatnonzero(answered)[0])
     last = int(np.flatnonzero(answered)[-1])
     sl = slice(first, last + 1)
@@ -262,7 +266,7 @@ def cmd_identify(a) -> int:
         if not a.quiet:
             print(msg, file=sys.stderr, flush=True)
 
-    rec, info = load_recording(a.data, uniform=a.uniform)
+    rec, info = load_recording(a.data, uniform=a.uniform, command_topic=a.command_topic)
     if info.get("unanswered"):
         say(f"{info['unanswered']} of {info['used']} measurements had no command: torque held")
     if a.tip_signal == "deflection":  # a strain gauge's alpha: theta_t = theta_c + alpha
@@ -398,6 +402,12 @@ def add_subcommand(sub) -> None:
         default="angle",
         help="what the tip joint carries: angle, or the deflection alpha = theta_t - theta_c "
         "(a strain gauge; default angle)",
+    )
+    p.add_argument(
+        "--command-topic",
+        default=COMMAND_TOPIC,
+        help=f"the bag's command topic (default {COMMAND_TOPIC}; a voltage interface's, for "
+        "example /voltage_controller/commands)",
     )
     p.add_argument(
         "--plots",

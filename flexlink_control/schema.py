@@ -734,7 +734,22 @@ RT_PARAMS = [
 ]
 
 #: Parameters of the fo_smc node that are not part of the design (executor, safety, real time).
+#: The command topic of the controller nodes and plant_sim: a ros2_control forward command
+#: controller's (a JointGroupEffortController for torque, another for a voltage interface).
+COMMAND_TOPIC = ParamSpec(
+    "command_topic",
+    "/effort_controller/commands",
+    "Where commands go (std_msgs/Float64MultiArray, one value per joint of joints.command): the "
+    "ros2_control command interface's controller, /effort_controller/commands for a "
+    "JointGroupEffortController, for example /voltage_controller/commands for a voltage "
+    "interface (actuator.type dc_motor)",
+    "",
+    True,
+    nonempty=True,
+)
+
 FO_SMC_NODE_PARAMS = [
+    COMMAND_TOPIC,
     ParamSpec(
         "autostart",
         True,
@@ -943,6 +958,7 @@ PLANT_NODE_PARAMS = [
     ParamSpec(
         "executor", "events", "'events' or 'single'", "", True, choices=("events", "single")
     ),
+    COMMAND_TOPIC,
     *RT_PARAMS,
     ParamSpec(
         "stats_file", "", "Write loop statistics as JSON here at exit ('' for none)", "", True
@@ -986,7 +1002,7 @@ PLANT_NODE_PARAMS = [
     ParamSpec(
         "wait_for_controller",
         10.0,
-        "Wait up to this long for a controller on /effort_controller/commands before starting (0: "
+        "Wait up to this long for a controller on command_topic before starting (0: "
         "start at once)",
         "s",
         True,

@@ -166,6 +166,7 @@ def tune_observer(
     time_budget: float = math.inf,
     heartbeat: Callable[[int, float, float, int], None] | None = None,
     heartbeat_every: float = 15.0,
+    maxiter: int = 5000,
 ) -> TuneResult:
     """Search N (diagonal, Schur) and L for the most robust fast closed loop.
 
@@ -289,7 +290,7 @@ def tune_observer(
                 cost,
                 x,
                 method="Nelder-Mead",
-                options=dict(maxiter=5000, xatol=1e-7, fatol=1e-10, adaptive=True),
+                options=dict(maxiter=maxiter, xatol=1e-7, fatol=1e-10, adaptive=True),
                 callback=stop_at_deadline,
             )
             x = res.x
@@ -305,6 +306,41 @@ def tune_observer(
         rho=rs,
         cond_CT=verify_observer(o, Ad, Bd, dm.C, F).cond_CT,
         evaluations=evals,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def _one_restart(job: tuple) -> TuneResult:
+    """One restart of :func:`tune_observer` (a job of :func:`tune_distributed`)."""
+    (args, kwargs), seed, start = job
+    return tune_observer(*args, **kwargs, restarts=1, seed=seed, start=start)
+
+
+def tune_distributed(
+    pool,
+    *args,
+    restarts: int = 20,
+    seed: int = 0,
+    start: np.ndarray | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    **kwargs,
+) -> TuneResult:
+    """:func:`tune_observer`'s restarts as jobs of their own on ``pool`` (a
+    :class:`~flexlink_control.parallel.WorkPool`: the local pool or a Dask cluster).
+
+    Restart i starts from a point drawn with the seed (``seed``, i) (restart 0 from ``start``
+    when given) and runs to convergence, ``time_budget`` being each restart's cap, not the
+    study's; the lowest cost wins (the lowest index on a tie). So the result depends only on
+    ``seed`` and ``restarts``, not on where or how fast the jobs run (unless a restart hits its
+    cap). ``progress(done, restarts)`` after each finished restart. ``evaluations`` sums the
+    restarts'; ``seconds`` is the wall time."""
+    t0 = time.perf_counter()
+    jobs = [((args, kwargs), [int(seed), i], start if i == 0 else None) for i in range(restarts)]
+    results = pool.map(_one_restart, jobs, chunksize=1, progress=progress)
+    best = min(range(len(results)), key=lambda i: (results[i].cost, i))
+    return replace(
+        results[best],
+        evaluations=sum(r.evaluations for r in results),
         seconds=time.perf_counter() - t0,
     )
 

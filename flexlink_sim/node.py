@@ -4,8 +4,8 @@ Publishes ``/joint_states`` (sensor_msgs/JointState; names ``joints.hub``,
 ``joints.tip``; position = [theta_c, theta_t] rad; effort = [the hub torque averaged over the
 period that ended at this measurement, 0] N m, as a driver reports its measured effort) at
 ``rate_hz``, takes the
-hub torque from ``/effort_controller/commands`` (std_msgs/Float64MultiArray,
-one element) and publishes its ground truth on ``~/ground_truth``
+hub command from ``command_topic`` (default ``/effort_controller/commands``;
+std_msgs/Float64MultiArray, one element: a torque, or volts with actuator.type dc_motor) and publishes its ground truth on ``~/ground_truth``
 (sensor_msgs/JointState: names theta, tip_deflection, theta_c, theta_t,
 p_1..p_n; position in rad or m).
 
@@ -85,9 +85,16 @@ class PlantSimNode(Node):
         self.clock_pub = (
             self.create_publisher(Clock, "/clock", 10) if self.timing == "lockstep" else None
         )
-        self.cmd_sub = self.create_subscription(
-            Float64MultiArray, "/effort_controller/commands", self._on_command, LOOP_QOS
-        )
+        topic = self.params["command_topic"]
+        try:
+            self.cmd_sub = self.create_subscription(
+                Float64MultiArray, topic, self._on_command, LOOP_QOS
+            )
+        except Exception as exc:  # noqa: BLE001 - rclpy's name exceptions have no common base
+            raise FlexlinkError(
+                f"parameter command_topic = {topic!r} is not a valid topic name "
+                f"({type(exc).__name__})"
+            ) from None
         self._js = JointState()
         self._js.name = [self.params["joints.hub"], self.params["joints.tip"]]
         self._gt = JointState()
@@ -337,7 +344,7 @@ class PlantSimNode(Node):
                 if required:
                     raise FlexlinkError(
                         "lockstep: no controller connected to /joint_states and "
-                        "/effort_controller/commands"
+                        f"{self.params['command_topic']}"
                     )
                 self.get_logger().warning(f"no controller after {wait} s; starting anyway")
                 return

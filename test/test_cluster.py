@@ -136,3 +136,50 @@ def test_ctrl_c_cancels_and_leaves_no_worker(tmp_path):
     finally:
         if p.poll() is None:
             p.kill()
+
+
+def _tune_problem():
+    """The shipped arm's tuning problem (the CLI's: design model, functional, truth modes)."""
+    from flexlink_control.assembly import build_surface
+    from flexlink_control.config import ControllerConfig
+    from flexlink_control.design import disturbance_functional, functional_matrix
+    from flexlink_control.model import state_space
+
+    cfg = ControllerConfig.coerce(controller_params())
+    n, nt = cfg.design_modes, cfg.verify.truth_modes
+    md = cfg.model.modal(max(n, nt))
+    dm = state_space(md, n)
+    S = build_surface(cfg.surface, dm, J=md.J_command, u_max=cfg.control.u_max)
+    F = disturbance_functional(functional_matrix(dm.A, dm.B, S))
+    return (md, n, nt, F, cfg.dt), dict(disturbance=True, maxiter=150)
+
+
+def test_tuning_restarts_on_a_cluster_are_the_pool_restarts():
+    """flexlink tune --cluster: every restart a job seeded from (seed, index); the local pool and
+    a LocalCluster of 2 find the same observer to the last digit, and the best of the restarts
+    is no worse than restart 0 alone."""
+    from flexlink_control.tuning import tune_distributed
+
+    args, kw = _tune_problem()
+    out = {}
+    for where in (None, "local:2"):
+        with WorkPool(where, workers=2) as pool:
+            out[where] = tune_distributed(pool, *args, restarts=3, seed=5, **kw)
+    a, b = out[None], out["local:2"]
+    assert a.cost == b.cost
+    assert a.observer.N.tobytes() == b.observer.N.tobytes()
+    assert a.observer.L.tobytes() == b.observer.L.tobytes()
+    with WorkPool(None, workers=1) as pool:
+        one = tune_distributed(pool, *args, restarts=1, seed=5, **kw)
+    assert a.cost <= one.cost
+    assert a.evaluations > one.evaluations
+
+
+def test_tune_cli_on_a_local_cluster(tmp_path):
+    out = tmp_path / "fo_smc.yaml"
+    args = ["tune", "--cluster", "local:2", "--restarts", "2", "--time-budget", "20"]
+    assert main(args + ["--out", str(out), "--quiet"]) == 0
+    from flexlink_control.assembly import build_design
+
+    build_design(controller_params(out))  # what it wrote designs
+    assert main(["tune", "--cluster", "local:0", "--out", str(out), "--quiet"]) == 2

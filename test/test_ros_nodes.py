@@ -441,9 +441,9 @@ def test_a_deflection_sensor_through_the_nodes(tmp_path):
 def test_the_rotary_flexible_link_rig_through_the_nodes(tmp_path):
     """The rig preset on its own topics (config/rotary_flexible_link/): plant_sim as the
     stand-in driver publishes the servo's encoder and the strain gauge's deflection under the
-    rig's joint names, fo_smc commands volts (the servo's slot of /effort_controller/commands,
-    up to its 10 V), and in lockstep the loop is the offline one to 1e-9 (encoder steps, gauge
-    noise and all)."""
+    rig's joint names, fo_smc commands volts on the voltage interface's controller
+    (command_topic /voltage_controller/commands, up to its 10 V), and in lockstep the loop is
+    the offline one to 1e-9 (encoder steps, gauge noise and all)."""
     from std_msgs.msg import Float64MultiArray
 
     rig = CONFIG / "rotary_flexible_link"
@@ -454,7 +454,7 @@ def test_the_rotary_flexible_link_rig_through_the_nodes(tmp_path):
         {
             "gt": (JointState, "/plant_sim/ground_truth"),
             "js": (JointState, "/joint_states"),
-            "cmd": (Float64MultiArray, "/effort_controller/commands"),
+            "cmd": (Float64MultiArray, "/voltage_controller/commands"),
         },
         duration,
         rig / "fo_smc.yaml",

@@ -6,6 +6,7 @@
 # of 3 V peak sweeps 0.2..60 Hz for 20 s (the first two modes at 4.65 and 19.2 Hz).
 excite:
   ros__parameters:
+    command_topic: /voltage_controller/commands  # a forward command controller on the servo's voltage interface
     control:
       u_max: 10.0              # V
     excite:

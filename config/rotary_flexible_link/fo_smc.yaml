@@ -31,6 +31,7 @@
 fo_smc:
   ros__parameters:
     rate_hz: 1000.0
+    command_topic: /voltage_controller/commands  # a forward command controller on the servo's voltage interface
     model:
       source: physics
       rho: 0.17060367454068243

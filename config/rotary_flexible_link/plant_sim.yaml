@@ -5,6 +5,7 @@
 plant_sim:
   ros__parameters:
     rate_hz: 1000.0
+    command_topic: /voltage_controller/commands  # a forward command controller on the servo's voltage interface
     timing: realtime           # realtime | lockstep
     model:
       source: physics

@@ -1,9 +1,9 @@
 """fo_smc: the FO-SMC controller, a managed (lifecycle) node.
 
 Subscribes ``/joint_states`` (sensor_msgs/JointState), runs one observer and
-SMC update per valid measurement and publishes the torque on
-``/effort_controller/commands`` (std_msgs/Float64MultiArray, the
-ros2_control JointGroupEffortController convention).  Publishes
+SMC update per valid measurement and publishes the command (a torque, or volts with
+actuator.type dc_motor) on ``command_topic`` (default ``/effort_controller/commands``;
+std_msgs/Float64MultiArray, the ros2_control forward command controller convention).  Publishes
 ``~/signals`` (sensor_msgs/JointState stamped with the measurement time;
 names sigma, g_hat_0, g_hat_1, u, u_applied, theta_d, dtheta_d, ddtheta_d in
 ``position``) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz and
@@ -191,9 +191,13 @@ class FoSmcNode(LifecycleNode):
         self.hub, self.tip = p["joints.hub"], p["joints.tip"]
         self._pub_signals = p["publish_signals"]
         self._use_effort = p["measurement.use_effort"]
-        self.cmd_pub = self.create_publisher(
-            Float64MultiArray, "/effort_controller/commands", LOOP_QOS
-        )
+        try:
+            self.cmd_pub = self.create_publisher(Float64MultiArray, p["command_topic"], LOOP_QOS)
+        except Exception as exc:  # noqa: BLE001 - rclpy's name exceptions have no common base
+            raise FlexlinkError(
+                f"parameter command_topic = {p['command_topic']!r} is not a valid topic name "
+                f"({type(exc).__name__})"
+            ) from None
         self.sig_pub = self.create_publisher(JointState, "~/signals", TELEMETRY_QOS)
         cb = self._on_measurement_info if self._by_gid else self._on_measurement_counted
         self._subs = [self.create_subscription(JointState, "/joint_states", cb, MEASUREMENT_QOS)]
