@@ -447,6 +447,7 @@ def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Map
         reference_gains=reference_gains(design, feedforward),
         measurement_offsets=offsets,
         planned=planned,
+        feedthrough=design.design_model.feedthrough,
     )
 
 

@@ -96,8 +96,9 @@ class ModelConfig:
             # the tip channel (fo_smc: joints.tip_signal, plant_sim: tip_signal): a root strain
             # changes the model's output; angle and deflection do not (theta_c + alpha)
             tip_sensor=(
-                "root_strain"
-                if p.get("joints.tip_signal", p.get("tip_signal")) == "root_strain"
+                sig
+                if (sig := p.get("joints.tip_signal", p.get("tip_signal")))
+                in ("root_strain", "tip_acceleration")
                 else "angle"
             ),
         )

@@ -88,8 +88,12 @@ class FOSMC:
         reference_gains: tuple[float, float, float, float] | None = None,
         measurement_offsets: tuple[float, float] = (0.0, 0.0),
         planned: bool = False,
+        feedthrough: float = 0.0,
     ) -> None:
         self.accepts_effort = True
+        #: a tip accelerometer's feedthrough D (y_t = C x + D u): the command that acted just
+        #: before the measurement times D is taken off it (the reported effort when there is one)
+        self.feedthrough = float(feedthrough)
         if observer.dt is None:
             raise ConfigError("FOSMC runs a discrete-time observer; this one is continuous-time")
         if not u_max > 0.0:
@@ -268,6 +272,9 @@ class FOSMC:
         if effort is not None and self.initialised:
             np.multiply(self._H, effort - self._fed_hist[0], out=self._hu)
             np.add(self._w_eta, self._hu, out=self._w_eta)
+        if self.feedthrough:  # an accelerometer: D times the command acting before t_k
+            acted = effort if effort is not None else self._fed_hist[0]
+            theta_t -= self.feedthrough * (acted if self.initialised else 0.0)
         if self.planned:  # the plan's modes beyond the design model, along the plan
             theta_c -= d3theta_d
             theta_t -= d4theta_d

@@ -120,9 +120,11 @@ class ModalData:
     actuator : Actuator
         What the command drives (:mod:`flexlink_control.actuator`): the hub torque, or a DC
         motor's voltage (its gain and back-EMF damping enter :func:`state_space`).
-    tip_sensor : {"angle", "root_strain"}
-        What the model's second output measures: the tip angle, or a strain gauge at the root
-        (:func:`root_strain_row`); :attr:`StateSpace.tip_row` is the tip angle either way.
+    tip_sensor : {"angle", "root_strain", "tip_acceleration"}
+        What the model's second output measures: the tip angle, a strain gauge at the root
+        (:func:`root_strain_row`), or a tip accelerometer's tangential acceleration l theta_t''
+        [m/s^2] (with the command's feedthrough, :attr:`StateSpace.feedthrough`);
+        :attr:`StateSpace.tip_row` is the tip angle either way.
     """
 
     omega: np.ndarray
@@ -199,9 +201,25 @@ class StateSpace:
     B: np.ndarray
     C: np.ndarray
     gain: float = 1.0
-    #: the tip angle's row when C's second row measures something else (a root strain); None:
-    #: C[1] is the tip angle
+    #: the tip angle's row when C's second row measures something else (a root strain, a tip
+    #: accelerometer); None: C[1] is the tip angle
     tip: np.ndarray | None = None
+    #: a tip accelerometer's lever l (its channel l theta_t'' = l t (A x + B u): C[1] = l t A,
+    #: the command's feedthrough l t B); 0: no accelerometer
+    accel: float = 0.0
+
+    @property
+    def feedthrough(self) -> float:
+        """D of the tip channel, y_t = C[1] x + D u: l t' B for an accelerometer (t' the tip
+        angle's row moved onto the velocities), else 0."""
+        return float(self.accel * (self.tip_rate_row() @ self.B[:, 0])) if self.accel else 0.0
+
+    def tip_rate_row(self) -> np.ndarray:
+        """The row with theta_t' = row x (the tip angle's row moved onto the velocities)."""
+        nq = self.nmodes + 1
+        t = np.zeros(self.nstates)
+        t[nq : 2 * nq] = self.tip_row[:nq]
+        return t
 
     @property
     def tip_row(self) -> np.ndarray:
@@ -226,7 +244,9 @@ class StateSpace:
         B = np.vstack([self.B, np.zeros((1, self.B.shape[1]))])
         C = np.hstack([self.C, np.zeros((self.C.shape[0], 1))])
         tip = None if self.tip is None else np.append(self.tip, 0.0)
-        return StateSpace(A=A, B=B, C=C, gain=self.gain, tip=tip)
+        if self.accel:  # the disturbance accelerates the tip as the command does
+            C[1, nx] = self.feedthrough
+        return StateSpace(A=A, B=B, C=C, gain=self.gain, tip=tip, accel=self.accel)
 
     def hub_velocity_row(self) -> np.ndarray:
         """The row c with theta_c' = c x (the hub angle's rate: its output row shifted onto the
@@ -242,7 +262,11 @@ class StateSpace:
         if c == 0.0:
             return self
         A = self.A - (c / self.gain) * np.outer(self.B[:, 0], self.hub_velocity_row())
-        return StateSpace(A=A, B=self.B, C=self.C, gain=self.gain, tip=self.tip)
+        C = self.C
+        if self.accel:  # the accelerometer reads the damped model's acceleration
+            C = C.copy()
+            C[1] = self.accel * (self.tip_rate_row() @ A)
+        return StateSpace(A=A, B=self.B, C=C, gain=self.gain, tip=self.tip, accel=self.accel)
 
     def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(Ad, Bd): exact zero-order hold at period ``dt`` (as python-control's
@@ -542,9 +566,13 @@ def state_space(modal: ModalData, n: int | None = None) -> StateSpace:
     ss = StateSpace(A=A, B=B, C=C, tip=tip)
     act = m.actuator
     ss = ss.with_hub_damping(act.damping)
-    if not act.motor:
-        return ss
-    return StateSpace(A=ss.A, B=ss.B * act.gain, C=ss.C, gain=act.gain, tip=ss.tip)
+    if act.motor:
+        ss = StateSpace(A=ss.A, B=ss.B * act.gain, C=ss.C, gain=act.gain, tip=ss.tip)
+    if m.tip_sensor == "tip_acceleration":  # l theta_t'' = l t' (A x + B u), A, B as driven
+        t = ss.C[1].copy()
+        ss = StateSpace(A=ss.A, B=ss.B, C=ss.C.copy(), gain=ss.gain, tip=t, accel=m.length)
+        ss.C[1] = m.length * (ss.tip_rate_row() @ ss.A)
+    return ss
 
 
 def root_strain_row(m: "ModalData") -> np.ndarray:

@@ -128,6 +128,10 @@ class ConsistencyMonitor:
         self.A, B = aug.discretize(dt)
         self.B = B[:, 0].copy()
         self.C = aug.C
+        #: the tip angle from the state when the tip channel measures something else (a root
+        #: strain, an accelerometer), and an accelerometer's feedthrough (taken off its reading)
+        self._tip = None if model.tip is None else aug.tip_row
+        self._ft = model.feedthrough
         self.nz = self.A.shape[0]
         self.nq = model.nmodes + 1
         self.L = self._gain()
@@ -244,6 +248,8 @@ class ConsistencyMonitor:
         seen from the tip angle ``y[1]``."""
         lo, hi, speed = move
         yt = float(y[1])
+        if self._tip is not None:  # the rest state's tip angle
+            yt = float(self._tip[: self.nz - 1] @ (self._rest_map @ np.asarray(y, dtype=float)))
         self.reset(y, distance=max(abs(hi - yt), abs(lo - yt)), reference_speed=speed)
 
     @property
@@ -285,6 +291,8 @@ class ConsistencyMonitor:
         zp[:] = self.A @ zp + self.B * u
         self._k += 1
         w = self._w
+        if self._ft:  # the reading has D times the torque of the period before it
+            yt -= self._ft * float(w[self.nz])
         w[self.nz] = u
         w[self.nz + 1] = yc
         w[self.nz + 2] = yt
@@ -307,6 +315,8 @@ class ConsistencyMonitor:
         (None: no tip-error rule)."""
         d = abs(float(self.z[-1]))
         v = abs(float(self.z[self.nq]))  # the rigid body's: the light hub rattles with the modes
+        if self._tip is not None:  # the tip channel is not the tip angle: its estimate
+            yt = float(self._tip @ self.z)
         err = abs(yt - theta_d) if theta_d is not None else 0.0
         ratios = (
             d / self.limit,

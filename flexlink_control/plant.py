@@ -111,14 +111,19 @@ class Plant:
         tip_signal: str = "angle",
     ) -> None:
         self.modal = modal if nmodes is None else modal.truncated(nmodes)
-        if tip_signal not in ("angle", "deflection", "root_strain"):
+        if tip_signal not in ("angle", "deflection", "root_strain", "tip_acceleration"):
             raise ConfigError(
-                f"tip_signal must be angle, deflection or root_strain; got {tip_signal!r}"
+                "tip_signal must be angle, deflection, root_strain or tip_acceleration; got "
+                f"{tip_signal!r}"
             )
-        if (tip_signal == "root_strain") != (self.modal.tip_sensor == "root_strain"):
-            #: a root strain gauge is the model's tip output (model.root_strain_row)
-            self.modal = replace(
-                self.modal, tip_sensor="root_strain" if tip_signal == "root_strain" else "angle"
+        sensor = tip_signal if tip_signal in ("root_strain", "tip_acceleration") else "angle"
+        if self.modal.tip_sensor != sensor:
+            #: a root strain gauge or an accelerometer is the model's tip output
+            self.modal = replace(self.modal, tip_sensor=sensor)
+        if sensor == "tip_acceleration" and (friction.coulomb or friction.stiction):
+            raise ConfigError(
+                "a tip accelerometer (tip_signal tip_acceleration) is simulated without Coulomb "
+                "friction (friction.coulomb, friction.stiction 0)"
             )
         #: the tip sensor measures the deflection theta_t - theta_c (noise and resolution of
         #: channel 1 act on it); :meth:`measure` still returns the tip angle a controller
@@ -218,6 +223,8 @@ class Plant:
         self._c0 = np.ascontiguousarray(self.ss.C[0])
         self._c1 = np.ascontiguousarray(self.ss.C[1])  # the tip channel as measured
         self._ct = np.ascontiguousarray(self.ss.tip_row)  # the tip angle
+        #: an accelerometer's feedthrough: its reading at t_k has the torque acting just before
+        self._ft = self.ss.feedthrough
         self.k = 0
         #: the actuator's command averaged over the last period (what a driver reports as the
         #: hub's effort: the command after saturation and delay; no disturbance, no friction;
@@ -301,6 +308,9 @@ class Plant:
         theta_c and theta_t is theta_c + alpha as measured."""
         yc = float(self._c0 @ self.x)
         yt = float(self._c1 @ self.x)
+        if self._ft:  # l theta_t'' just before t_k: the command and disturbance acting then
+            u = self.torque if self.exact else self._u_active
+            yt += self._ft * self._ext(u + self.disturbance, self.k * self.dt)
         if self.deflection:
             yt -= yc
         if self.noisy:

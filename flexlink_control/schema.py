@@ -34,7 +34,7 @@ NONNEGATIVE = bounds(0.0)
 ANGLE = bounds(-1000.0, 1000.0)  # rad: a generous bound that still catches an absurd magnitude
 MATRIX = bounds(-1e6, 1e6)  # elements of N, L, G, D, H, T and Gamma
 #: What the tip joint of a JointState carries (joints.tip_signal, plant_sim's tip_signal).
-TIP_SIGNALS = ("angle", "deflection", "root_strain")
+TIP_SIGNALS = ("angle", "deflection", "root_strain", "tip_acceleration")
 
 #: The modal description shared by the controller (design model) and the plant (truth).
 MODEL_PARAMS = [
@@ -481,7 +481,9 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         "What the tip joint's position is: angle (theta_t) | deflection (alpha = theta_t - "
         "theta_c, relative to the hub: a strain gauge calibrated to an angle, the Quanser "
         "convention; theta_t = theta_c + alpha) | root_strain (the curvature at the hub, "
-        "calibrated so that the first mode reads as its alpha; the observer is designed for it)",
+        "calibrated so that the first mode reads as its alpha; the observer is designed for it) "
+        "| tip_acceleration (a tip accelerometer's l theta_t'' [m/s^2]; the command's "
+        "feedthrough taken off)",
         "",
         True,
         choices=TIP_SIGNALS,
@@ -549,7 +551,8 @@ PLANT_PARAMS = MODEL_PARAMS + [
         "angle",
         "What the tip joint's position carries: angle (theta_t) | deflection (alpha = theta_t - "
         "theta_c; noise_std[1] and quantization[1] then act on alpha) | root_strain (a root "
-        "strain gauge calibrated on the first mode's alpha; ground_truth keeps theta_t)",
+        "strain gauge calibrated on the first mode's alpha; ground_truth keeps theta_t) | "
+        "tip_acceleration (l theta_t'' just before the sample [m/s^2]; noise_std[1] in m/s^2)",
         "",
         True,
         choices=TIP_SIGNALS,

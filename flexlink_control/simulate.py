@@ -198,7 +198,7 @@ def run_closed_loop_fast(
     :func:`_run_closed_loop_friction`, one with a sinusoidal disturbance in
     :func:`run_closed_loop`.
     """
-    if plant.disturbance_amplitude or plant.current_limited:
+    if plant.disturbance_amplitude or plant.current_limited or plant.ss.accel:
         return run_closed_loop(controller, plant, reference, duration)
     if not plant.exact:
         return _run_closed_loop_friction(controller, plant, reference, duration)

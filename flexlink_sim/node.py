@@ -3,11 +3,11 @@
 Publishes ``/joint_states`` (sensor_msgs/JointState; names ``joints.hub``,
 ``joints.tip``; position = [theta_c, theta_t] rad; effort = [the hub torque averaged over the
 period that ended at this measurement, 0] N m, as a driver reports its measured effort) at
-``rate_hz``, takes the
-hub command from ``command_topic`` (default ``/effort_controller/commands``;
-std_msgs/Float64MultiArray, one element: a torque, or volts with actuator.type dc_motor) and publishes its ground truth on ``~/ground_truth``
-(sensor_msgs/JointState: names theta, tip_deflection, theta_c, theta_t,
-p_1..p_n; position in rad or m).
+``rate_hz``, takes the hub command from ``command_topic`` (default
+``/effort_controller/commands``; std_msgs/Float64MultiArray, one element: a torque, or volts
+with actuator.type dc_motor) and publishes its ground truth on ``~/ground_truth``
+(sensor_msgs/JointState: names theta, tip_deflection, theta_c, theta_t, p_1..p_n; position in
+rad or m).
 
 ``~/beam`` (visualization_msgs/MarkerArray, every ``beam_rate_hz``, in ``frame_id``, stamped
 like the measurement it shows): the deflected link as a LINE_STRIP of ``beam_points`` points

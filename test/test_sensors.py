@@ -160,3 +160,51 @@ def test_fused_loop_matches_the_object_loop_with_a_root_strain_gauge(over):
     for k in ("tip_true", "theta_t", "theta_c", "u"):
         np.testing.assert_allclose(getattr(b, k), getattr(a, k), rtol=0, atol=1e-9, err_msg=k)
     assert np.abs(a.theta_t - a.tip_true).max() > 1e-3  # the channel is a strain, not the tip
+
+
+# ----------------------------------------------------------------------- tip accelerometer
+
+
+def test_accelerometer_reads_the_tip_acceleration_with_the_command_in_it():
+    """tip_signal tip_acceleration: the channel is l theta_t'' just before the sample (against
+    the second difference of the true tip angle, whose truncation error is of the order of
+    (omega dt)^2 / 12), and a change of the command shows at once by D = l t' B."""
+    from flexlink_control.plant import Friction, Plant
+
+    md = _physical_modes()
+    p = Plant(md, 1e-3, [0.3, 0.002, 0.001, 0.0005], tip_signal="tip_acceleration")
+    tips, reads = [], []
+    for _ in range(400):
+        reads.append(p.measure()[1])
+        tips.append(p.truth().theta_t)
+        p.step(0.2)
+    tips, reads = np.asarray(tips), np.asarray(reads)
+    fd = md.length * (tips[2:] - 2 * tips[1:-1] + tips[:-2]) / 1e-6
+    assert np.abs(fd[5:] - reads[6:-1]).max() < 5e-3 * np.abs(reads[6:]).max()
+    D = p.ss.feedthrough
+    assert D != 0.0  # (negative here: the tip first moves against the torque)
+    before = p.measure()[1]
+    p.torque = 0.5  # the torque of the period just ended (what the sensor feels at t_k^-)
+    assert p.measure()[1] - before == pytest.approx(D * (0.5 - 0.2), rel=1e-9)
+    with pytest.raises(Exception, match="Coulomb"):
+        Plant(md, 1e-3, tip_signal="tip_acceleration", friction=Friction(coulomb=0.01))
+
+
+def test_accelerometer_model_and_its_disturbance_row():
+    """The model's tip row is l t' A (t' the tip angle's rate row), the feedthrough l t' B; with
+    the input disturbance state the disturbance accelerates the tip as the command does; hub
+    damping changes the reading as it changes A."""
+    from dataclasses import replace
+
+    from flexlink_control.model import state_space
+
+    md = replace(_physical_modes(3), tip_sensor="tip_acceleration")
+    ss = state_space(md)
+    ang = state_space(replace(md, tip_sensor="angle"))
+    tv = ss.tip_rate_row()
+    np.testing.assert_allclose(ss.C[1], md.length * tv @ ss.A, atol=1e-12)
+    np.testing.assert_array_equal(ss.tip_row, ang.C[1])
+    aug = ss.with_input_disturbance()
+    assert aug.C[1, -1] == pytest.approx(ss.feedthrough)
+    damped = ss.with_hub_damping(0.3)
+    np.testing.assert_allclose(damped.C[1], md.length * tv @ damped.A, atol=1e-12)
