@@ -272,7 +272,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
         with WorkPool(a.cluster) as pool:
             if not a.quiet:
                 print(
-                    f"{a.restarts} restarts on {pool.where()}, each to convergence (at most "
+                    f"{a.restarts} restarts on {pool.where}, each to convergence (at most "
                     f"{a.time_budget:g} s)",
                     file=sys.stderr,
                     flush=True,

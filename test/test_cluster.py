@@ -175,10 +175,13 @@ def test_tuning_restarts_on_a_cluster_are_the_pool_restarts():
     assert a.evaluations > one.evaluations
 
 
-def test_tune_cli_on_a_local_cluster(tmp_path):
+def test_tune_cli_on_a_local_cluster(tmp_path, capsys):
     out = tmp_path / "fo_smc.yaml"
     args = ["tune", "--cluster", "local:2", "--restarts", "2", "--time-budget", "20"]
-    assert main(args + ["--out", str(out), "--quiet"]) == 0
+    assert main(args + ["--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "2 restarts on Dask LocalCluster of 2 workers" in err
+    assert "restarts finished: 2/2" in err
     from flexlink_control.assembly import build_design
 
     build_design(controller_params(out))  # what it wrote designs
