@@ -185,6 +185,48 @@ def test_named_source_ignores_a_second_one_while_running(tmp_path):
     assert not any("controlled stop" in e for e in _errors(drv))
 
 
+# DDS discovery of this test's own participant can lag by seconds on a loaded 2-core
+# machine (seen in full-suite runs, never alone): the scenario is re-run, not loosened.
+@pytest.mark.flaky(reruns=2)
+def test_a_second_controller_on_the_command_topic_is_a_controlled_stop(tmp_path):
+    """Another node starts publishing on fo_smc's command topic while fo_smc drives the arm
+    (two controllers on one arm): a controlled stop, /diagnostics and the log name the other
+    node, and the arm is brought to rest."""
+    dom = new_domain_id()
+    stats = tmp_path / "plant.json"
+    plant = node_cmd(
+        PLANT,
+        CONFIG / "plant_sim.yaml",
+        overrides={"duration": 4.0, "stats_file": stats, "timing": "lockstep"},
+    )
+    ctrl = node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides={"use_sim_time": "true"})
+    drv = Probe(
+        dom,
+        {
+            "cmd": (Float64MultiArray, "/effort_controller/commands"),
+            "diag": (DiagnosticArray, "/diagnostics"),
+        },
+    )
+    try:
+        with processes(("ctrl", ctrl), ("plant", plant), domain_id=dom, tmp=tmp_path) as procs:
+            drv.spin_until(lambda: len(drv.msgs["cmd"]) > 300, 60)
+            assert len(drv.msgs["cmd"]) > 300, procs["ctrl"].output()
+            rival = drv.node.create_publisher(
+                Float64MultiArray, "/effort_controller/commands", LOOP_QOS
+            )
+            drv.spin_until(lambda: procs["plant"].p.poll() is not None, 120)
+            assert procs["plant"].wait(60) == 0, procs["plant"].output()
+            drv.spin_until(lambda: False, 1.0)
+            out = procs["ctrl"].output()
+    finally:
+        drv.close()
+    assert rival is not None
+    assert "command conflict: /probe also commands the joints" in out, out[-2000:]
+    errors = _errors(drv)
+    assert any("controlled stop: command conflict" in e for e in errors), errors[:3]
+    assert drv.msgs["cmd"][-1].data[0] == 0.0
+
+
 # ------------------------------------------------------------------ unknown parameters
 @pytest.mark.parametrize(
     "module, file, name, value, suggestion",

@@ -379,6 +379,9 @@ def test_plant_killed_and_restarted(tmp_path):
                 lambda: drv.msgs["diag"] and drv.msgs["diag"][-1].status[0].level == bytes([2]), 3
             )
             assert drv.msgs["cmd"][-1].data[0] == 0.0
+            # (a loaded machine can stall the first simulator past the watchdog before the kill
+            # lands: its last messages then bring one "back" of their own; wait for a new one)
+            backs = procs["ctrl"].output().count("measurements are back")
             stats = tmp_path / "plant2.json"
             p2 = Proc(
                 node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"stats_file": stats}),
@@ -387,9 +390,9 @@ def test_plant_killed_and_restarted(tmp_path):
             )
             # the new publisher's data may come before the graph names its node (2.6 s once in
             # CI), and until then nothing is driven: the move's time starts when control resumes
-            assert drv.spin_until(lambda: "measurements are back" in procs["ctrl"].output(), 30), (
-                procs["ctrl"].output()
-            )
+            assert drv.spin_until(
+                lambda: procs["ctrl"].output().count("measurements are back") > backs, 30
+            ), procs["ctrl"].output()
             drv.spin_until(lambda: False, 3.0)  # the step settles in 1.1 s
             assert p2.stop() == 0, p2.output()
         finally:

@@ -108,6 +108,7 @@ class FoSmcNode(LifecycleNode):
         self._t0_ns = None
         self._ref = (self.params.get("reference.target", 0.0), 0.0, 0.0)
         self.cmd_pub = None
+        self._polls = 0  # graph polls (_poll_graph)
         self.sig_pub = None
         self.published = {"commands": 0, "signals": 0}
         self._reinits_seen = 0
@@ -238,7 +239,12 @@ class FoSmcNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _poll_graph(self) -> None:
-        """The publishers of /joint_states with their nodes' names, for the source lock."""
+        """The publishers of /joint_states with their nodes' names, for the source lock; and
+        any other node commanding the joints (:meth:`_check_commanders`, every tenth poll: a
+        graph query costs the loop's thread a few hundred microseconds)."""
+        self._polls += 1
+        if self._polls % 10 == 1:
+            self._check_commanders()
         if self.source_lock is None or not self._by_gid:
             return
         pubs = {}
@@ -248,6 +254,33 @@ class FoSmcNode(LifecycleNode):
             pubs[bytes(info.endpoint_gid)] = f"{ns}/{info.node_name}" if known else None
         self._graph_gids = set(pubs)
         self.source_lock.set_publishers(pubs)
+
+    def _check_commanders(self) -> None:
+        """Another node publishing on the command topic while this one drives: two controllers
+        on one arm, each fighting the other's commands. A controlled stop, said on /diagnostics
+        with the other node's name (when in doubt, do not drive)."""
+        if not self.active or self.loop is None or self.cmd_pub is None:
+            return
+        if self.loop.stopped is not None:
+            return
+        topic = self.cmd_pub.topic_name
+        me = self.get_fully_qualified_name()
+        others = sorted(
+            {
+                f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                for i in self.get_publishers_info_by_topic(topic)
+            }
+            - {me}
+        )
+        if not others:
+            return
+        reason = (
+            f"command conflict: {', '.join(others)} also commands the joints on {topic} (two "
+            "controllers on one arm)"
+        )
+        self.get_logger().error(reason)
+        self._command(self.loop.fault(reason))
+        self._publish_diagnostics()
 
     def _log_configured(self, ctrl, wd: float) -> None:
         p = self.params
