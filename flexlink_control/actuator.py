@@ -28,6 +28,18 @@ __all__ = ["Actuator", "TORQUE", "ACTUATOR_TYPES"]
 
 #: The actuator models (``actuator.type``).
 ACTUATOR_TYPES = ("torque", "dc_motor")
+#: The ``actuator.*`` parameters and the :class:`Actuator` fields they set.
+PARAM_FIELDS = {
+    "actuator.type": "kind",
+    "actuator.resistance": "resistance",
+    "actuator.torque_constant": "torque_constant",
+    "actuator.back_emf_constant": "back_emf_constant",
+    "actuator.gear_ratio": "gear_ratio",
+    "actuator.motor_efficiency": "motor_efficiency",
+    "actuator.gear_efficiency": "gear_efficiency",
+    "actuator.current_limit": "current_limit",
+    "actuator.viscous": "viscous",
+}
 
 
 @dataclass(frozen=True)
@@ -93,6 +105,15 @@ class Actuator:
             v = getattr(self, name)
             if not 0.0 < v <= 1.0:
                 raise ConfigError(f"actuator.{name} must be in (0, 1]; got {v!r}")
+
+    @classmethod
+    def from_params(cls, p) -> "Actuator":
+        """From flat ``actuator.*`` parameters (every one present)."""
+        return cls(**{f: p[name] for name, f in PARAM_FIELDS.items()})
+
+    def params(self) -> dict:
+        """The flat ``actuator.*`` parameters (every one: a fragment replaces a motor whole)."""
+        return {name: getattr(self, f) for name, f in PARAM_FIELDS.items()}
 
     @property
     def motor(self) -> bool:

@@ -275,6 +275,18 @@ def build_observer(
     return observer_from_free(Ad, Bd, dm.C, F, linalg.expm(N * dt) if continuous else N, L, dt)
 
 
+def design_problem(cfg: ControllerConfig, truth_modes: int | None = None):
+    """(modal data with max(design, truth) modes, the design model, its sliding surface, the
+    functional F): what :func:`build_design` and ``flexlink tune`` start from. ``truth_modes``
+    None: ``verify.truth_modes``."""
+    n = cfg.design_modes
+    nt = cfg.verify.truth_modes if truth_modes is None else truth_modes
+    md_all = cfg.model.modal(max(n, nt))
+    dm = state_space(md_all, n)
+    surface = build_surface(cfg.surface, dm, J=md_all.J_command, u_max=cfg.control.u_max)
+    return md_all, dm, surface, functional_matrix(dm.A, dm.B, surface)
+
+
 def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = None) -> Design:
     """Assemble and verify the design described by a controller config (or fo_smc parameters).
 
@@ -286,12 +298,9 @@ def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = 
         For parameters outside the schema.
     """
     cfg = ControllerConfig.coerce(cfg)
-    dt, n, truth_modes = cfg.dt, cfg.design_modes, cfg.verify.truth_modes
-    md_all = cfg.model.modal(max(n, truth_modes))
-    dm = state_space(md_all, n)
+    dt, truth_modes = cfg.dt, cfg.verify.truth_modes
+    md_all, dm, surface, F = design_problem(cfg)
     Ad, Bd = dm.discretize(dt)
-    surface = build_surface(cfg.surface, dm, J=md_all.J_command, u_max=cfg.control.u_max)
-    F = functional_matrix(dm.A, dm.B, surface)
     om, Fo = (dm, F)
     if cfg.observer.disturbance:
         om, Fo = dm.with_input_disturbance(), disturbance_functional(F)

@@ -165,11 +165,10 @@ def cmd_existence(a: argparse.Namespace) -> int:
 
 
 def cmd_tune(a: argparse.Namespace) -> int:
-    from .assembly import build_surface
+    from .assembly import design_problem
     from .config import ControllerConfig
-    from .design import disturbance_functional, functional_matrix
+    from .design import disturbance_functional
     from .loader import controller_params
-    from .model import state_space
     from .params import dump_params_file, merge_defaults
     from .schema import FO_SMC_PARAMS
     from .tuning import NLCodec, tune_observer
@@ -182,10 +181,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
     params = merge_defaults(FO_SMC_PARAMS, controller_params(a.config))
     cfg = ControllerConfig.from_params(params)
     n, nt = cfg.design_modes, a.truth_modes or cfg.verify.truth_modes
-    md = cfg.model.modal(max(n, nt))
-    dm = state_space(md, n)
-    S = build_surface(cfg.surface, dm, J=md.J_command, u_max=cfg.control.u_max)
-    F = functional_matrix(dm.A, dm.B, S)
+    md, dm, S, F = design_problem(cfg, nt)
     dist = cfg.observer.disturbance
     if dist:
         F = disturbance_functional(F)
@@ -240,7 +236,11 @@ def cmd_tune(a: argparse.Namespace) -> int:
             if a.start_from_config:
                 raise FlexlinkError(f"--start-from-config: {why}")
             print(f"warm start skipped ({why}): random starts", file=sys.stderr, flush=True)
+    problem = (md, n, nt, F, cfg.dt)
     common = dict(
+        restarts=a.restarts,
+        seed=a.seed,
+        start=start,
         offset_max=a.max_disturbance_offset,
         w_noise=a.noise_weight,
         w_friction=friction_weight,
@@ -249,17 +249,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
     )
     if a.cluster is None:
         res = tune_observer(
-            md,
-            n,
-            nt,
-            F,
-            cfg.dt,
-            restarts=a.restarts,
-            seed=a.seed,
-            start=start,
-            progress=progress,
-            heartbeat=None if a.quiet else heartbeat,
-            **common,
+            *problem, progress=progress, heartbeat=None if a.quiet else heartbeat, **common
         )
     else:
         from .parallel import WorkPool
@@ -277,19 +267,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
                     file=sys.stderr,
                     flush=True,
                 )
-            res = tune_distributed(
-                pool,
-                md,
-                n,
-                nt,
-                F,
-                cfg.dt,
-                restarts=a.restarts,
-                seed=a.seed,
-                start=start,
-                progress=finished,
-                **common,
-            )
+            res = tune_distributed(pool, *problem, progress=finished, **common)
     if a.polish:
         from .tuning import polish_observer
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from .actuator import Actuator
 from .errors import ConfigError
-from .model import ModalData, PhysicalParams, compute_modes, modal_from_table
+from .model import ModalData, PhysicalParams, compute_modes, modal_from_table, tip_sensor
 from .monitor import MonitorConfig
 from .params import merge_defaults, strip_node_params
 from .safety import SafetyConfig
@@ -82,25 +82,10 @@ class ModelConfig:
             m_p=p["model.m_p"],
             J_p=p["model.J_p"],
             zeta=_tuple(p["model.zeta"]) if isinstance(p["model.zeta"], list) else p["model.zeta"],
-            actuator=Actuator(
-                kind=p["actuator.type"],
-                resistance=p["actuator.resistance"],
-                torque_constant=p["actuator.torque_constant"],
-                back_emf_constant=p["actuator.back_emf_constant"],
-                gear_ratio=p["actuator.gear_ratio"],
-                motor_efficiency=p["actuator.motor_efficiency"],
-                gear_efficiency=p["actuator.gear_efficiency"],
-                current_limit=p["actuator.current_limit"],
-                viscous=p["actuator.viscous"],
-            ),
+            actuator=Actuator.from_params(p),
             # the tip channel (fo_smc: joints.tip_signal, plant_sim: tip_signal): a root strain
             # changes the model's output; angle and deflection do not (theta_c + alpha)
-            tip_sensor=(
-                sig
-                if (sig := p.get("joints.tip_signal", p.get("tip_signal")))
-                in ("root_strain", "tip_acceleration")
-                else "angle"
-            ),
+            tip_sensor=tip_sensor(p.get("joints.tip_signal", p.get("tip_signal", "angle"))),
         )
 
     @property

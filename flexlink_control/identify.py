@@ -195,7 +195,7 @@ class Identification:
             "model.zeta": [float(v) for v in self.zeta],
             "model.phi_prime_0": [float(v) for v in self.phi_prime_0],
             "model.phi_tip": [float(v) for v in self.phi_tip],
-            **(_actuator_params(self.actuator) if self.actuator.motor else {}),
+            **(self.actuator.params() if self.actuator.motor else {}),
         }
 
     def to_json(self) -> dict:
@@ -221,22 +221,6 @@ class Identification:
             "seconds": float(self.seconds),
             **self.extra,
         }
-
-
-def _actuator_params(a: Actuator) -> dict:
-    """The ``actuator.*`` keys of an actuator (every one, so that a fragment over another
-    file's motor replaces it whole)."""
-    return {
-        "actuator.type": a.kind,
-        "actuator.resistance": float(a.resistance),
-        "actuator.torque_constant": float(a.torque_constant),
-        "actuator.back_emf_constant": float(a.back_emf_constant),
-        "actuator.gear_ratio": float(a.gear_ratio),
-        "actuator.motor_efficiency": float(a.motor_efficiency),
-        "actuator.gear_efficiency": float(a.gear_efficiency),
-        "actuator.current_limit": float(a.current_limit),
-        "actuator.viscous": float(a.viscous),
-    }
 
 
 def _motor_damping_seed(rec: Recording, f_low: float) -> float:
@@ -643,7 +627,7 @@ def identify(
         se_kappa = float(math.sqrt(max(cov_th[-1, -1], 0.0)))
         if inertia is not None:
             gain = float(inertia) / J
-            se_gain = gain * (math.sqrt(cov_c[0, 0]) / g) * 1.0  # J_volt's relative error
+            se_gain = gain * math.sqrt(cov_c[0, 0]) / g  # J_volt's relative error
             J = float(inertia)
     se_logw = np.sqrt(np.diag(cov_th)[:m])
     se_logz = np.sqrt(np.diag(cov_th)[m : 2 * m])
@@ -701,8 +685,8 @@ def identify(
         out.actuator = Actuator(
             kind="dc_motor",
             resistance=1.0,
-            torque_constant=gain,
-            back_emf_constant=kappa,
+            torque_constant=float(gain),
+            back_emf_constant=float(kappa),
         )
         se_d = gain * kappa * math.hypot(se_gain / gain, se_kappa / max(kappa, 1e-300))
         out.extra.update(

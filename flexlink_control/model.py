@@ -44,7 +44,13 @@ __all__ = [
     "modal_from_table",
     "state_space",
     "root_strain_row",
+    "TIP_SENSORS",
+    "tip_sensor",
 ]
+
+#: What the model's second output can measure (``ModalData.tip_sensor``; a deflection sensor's
+#: alpha is read as the tip angle theta_c + alpha, so it is ``angle`` here).
+TIP_SENSORS = ("angle", "root_strain", "tip_acceleration")
 
 #: Number of Gauss-Legendre nodes used for the mass inner product.
 _QUAD_NODES = 400
@@ -216,10 +222,18 @@ class StateSpace:
 
     def tip_rate_row(self) -> np.ndarray:
         """The row with theta_t' = row x (the tip angle's row moved onto the velocities)."""
+        return self._rate_row(self.tip_row)
+
+    def _rate_row(self, row: np.ndarray) -> np.ndarray:
+        """An angle's row (acting on the positions) moved onto the velocities: its rate's."""
         nq = self.nmodes + 1
-        t = np.zeros(self.nstates)
-        t[nq : 2 * nq] = self.tip_row[:nq]
-        return t
+        r = np.zeros(self.nstates)
+        r[nq : 2 * nq] = row[:nq]
+        return r
+
+    def _accel_row(self, A: np.ndarray) -> np.ndarray:
+        """An accelerometer's row l t' A for the dynamics A (the feedthrough is l t' B)."""
+        return self.accel * (self.tip_rate_row() @ A)
 
     @property
     def tip_row(self) -> np.ndarray:
@@ -251,10 +265,7 @@ class StateSpace:
     def hub_velocity_row(self) -> np.ndarray:
         """The row c with theta_c' = c x (the hub angle's rate: its output row shifted onto the
         velocities)."""
-        nq = self.nmodes + 1
-        c = np.zeros(self.nstates)
-        c[nq : 2 * nq] = self.C[0, :nq]
-        return c
+        return self._rate_row(self.C[0])
 
     def with_hub_damping(self, c: float) -> "StateSpace":
         """The model with viscous hub friction ``-c theta_c'`` added to the torque [N m s/rad]
@@ -265,7 +276,7 @@ class StateSpace:
         C = self.C
         if self.accel:  # the accelerometer reads the damped model's acceleration
             C = C.copy()
-            C[1] = self.accel * (self.tip_rate_row() @ A)
+            C[1] = self._accel_row(A)
         return StateSpace(A=A, B=self.B, C=C, gain=self.gain, tip=self.tip, accel=self.accel)
 
     def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -571,8 +582,14 @@ def state_space(modal: ModalData, n: int | None = None) -> StateSpace:
     if m.tip_sensor == "tip_acceleration":  # l theta_t'' = l t' (A x + B u), A, B as driven
         t = ss.C[1].copy()
         ss = StateSpace(A=ss.A, B=ss.B, C=ss.C.copy(), gain=ss.gain, tip=t, accel=m.length)
-        ss.C[1] = m.length * (ss.tip_rate_row() @ ss.A)
+        ss.C[1] = ss._accel_row(ss.A)
     return ss
+
+
+def tip_sensor(tip_signal: str) -> str:
+    """The model's tip output for a node's ``tip_signal``: itself when the model measures it
+    (:data:`TIP_SENSORS`), else the tip angle (a deflection is read as theta_c + alpha)."""
+    return tip_signal if tip_signal in TIP_SENSORS else "angle"
 
 
 def root_strain_row(m: "ModalData") -> np.ndarray:

@@ -33,7 +33,7 @@ from scipy import linalg
 
 from . import paper
 from .errors import ConfigError
-from .model import ModalData, state_space, zoh
+from .model import ModalData, state_space, tip_sensor, zoh
 
 __all__ = ["Plant", "GroundTruth", "CommandChannel", "whole_periods", "PAPER_X0"]
 
@@ -116,7 +116,7 @@ class Plant:
                 "tip_signal must be angle, deflection, root_strain or tip_acceleration; got "
                 f"{tip_signal!r}"
             )
-        sensor = tip_signal if tip_signal in ("root_strain", "tip_acceleration") else "angle"
+        sensor = tip_sensor(tip_signal)
         if self.modal.tip_sensor != sensor:
             #: a root strain gauge or an accelerometer is the model's tip output
             self.modal = replace(self.modal, tip_sensor=sensor)

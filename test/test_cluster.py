@@ -140,18 +140,15 @@ def test_ctrl_c_cancels_and_leaves_no_worker(tmp_path):
 
 def _tune_problem():
     """The shipped arm's tuning problem (the CLI's: design model, functional, truth modes)."""
-    from flexlink_control.assembly import build_surface
+    from flexlink_control.assembly import design_problem
     from flexlink_control.config import ControllerConfig
-    from flexlink_control.design import disturbance_functional, functional_matrix
-    from flexlink_control.model import state_space
+    from flexlink_control.design import disturbance_functional
 
     cfg = ControllerConfig.coerce(controller_params())
-    n, nt = cfg.design_modes, cfg.verify.truth_modes
-    md = cfg.model.modal(max(n, nt))
-    dm = state_space(md, n)
-    S = build_surface(cfg.surface, dm, J=md.J_command, u_max=cfg.control.u_max)
-    F = disturbance_functional(functional_matrix(dm.A, dm.B, S))
-    return (md, n, nt, F, cfg.dt), dict(disturbance=True, maxiter=150)
+    md, _, _, F = design_problem(cfg)
+    nt = cfg.verify.truth_modes
+    args = (md, cfg.design_modes, nt, disturbance_functional(F), cfg.dt)
+    return args, dict(disturbance=True, maxiter=150)
 
 
 def test_tuning_restarts_on_a_cluster_are_the_pool_restarts():
