@@ -28,6 +28,64 @@ DEFAULT_TOPICS = {
 }
 
 
+#: where the recorded nodes' parameters go in the bag's metadata.yaml (``custom_data``)
+PARAMETERS_KEY = "flexlink/parameters"
+
+
+class _NodeParameters:
+    """The parameters of every node in the graph (the recorder's own aside), read once per node
+    from its parameter services (rcl_interfaces ListParameters, then GetParameters, both
+    asynchronous so that recording never waits), for the bag's metadata: what a report needs
+    to show the arm and the design that ran."""
+
+    def __init__(self, node) -> None:
+        self.node = node
+        self.values: dict[str, dict] = {}
+        self._pending: dict[str, tuple] = {}  # fqn -> (future, names or None while listing)
+        self._clients: dict[str, tuple] = {}
+
+    def poll(self) -> None:
+        from rcl_interfaces.srv import GetParameters, ListParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        me = self.node.get_fully_qualified_name()
+        for name, ns in self.node.get_node_names_and_namespaces():
+            fqn = ns.rstrip("/") + "/" + name
+            if fqn == me or fqn in self.values or fqn in self._pending:
+                continue
+            if fqn not in self._clients:
+                self._clients[fqn] = (
+                    self.node.create_client(ListParameters, f"{fqn}/list_parameters"),
+                    self.node.create_client(GetParameters, f"{fqn}/get_parameters"),
+                )
+            lc = self._clients[fqn][0]
+            if lc.service_is_ready():
+                self._pending[fqn] = (lc.call_async(ListParameters.Request()), None)
+        for fqn, (fut, names) in list(self._pending.items()):
+            if not fut.done():
+                continue
+            del self._pending[fqn]
+            res = fut.result()
+            if res is None:
+                continue
+            if names is None:  # listed: now their values
+                names = list(res.result.names)
+                req = GetParameters.Request(names=names)
+                self._pending[fqn] = (self._clients[fqn][1].call_async(req), names)
+            else:
+                self.values[fqn] = {
+                    n: parameter_value_to_python(v) for n, v in zip(names, res.values)
+                }
+
+    def close(self) -> None:
+        for pair in self._clients.values():
+            for c in pair:
+                try:
+                    self.node.destroy_client(c)
+                except Exception:  # noqa: BLE001 - the context may be gone
+                    pass
+
+
 def _ros_type(name: str):
     pkg, _, typ = name.split("/")
     mod = __import__(f"{pkg}.msg", fromlist=[typ])
@@ -78,6 +136,7 @@ def record(
     ex.add_node(node)
     counts = {t: 0 for t in topics}
     writer = None
+    params = _NodeParameters(node)
     try:
         # Topics given without a type: resolved from the graph, now (after ``discover`` s of
         # discovery at most) or in the loop below when they appear.
@@ -145,10 +204,13 @@ def record(
                 flush=True,
             )
         t0 = time.monotonic()
-        t_graph = t0
+        t_graph = t_params = t0
         while rclpy.ok():
             ex.spin_once(timeout_sec=0.05)
             now = time.monotonic()
+            if now - t_params >= 0.5:  # the nodes that appeared since: their parameters
+                t_params = now
+                params.poll()
             if unknown and now - t_graph >= 0.1:  # a listed topic that appeared: record it
                 t_graph = now
                 known = dict(node.get_topic_names_and_types())
@@ -177,6 +239,14 @@ def record(
         pass
     finally:
         if writer is not None:
+            if params is not None:
+                try:
+                    params.poll()  # answers that arrived last
+                except Exception:  # noqa: BLE001 - the context may be shutting down
+                    pass
+                if params.values:
+                    writer.set_custom_data(PARAMETERS_KEY, json.dumps(params.values))
+                params.close()
             writer.close()
         try:
             node.destroy_node()

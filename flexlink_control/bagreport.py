@@ -7,6 +7,7 @@ Reads bags from ``flexlink record`` and from ``ros2 bag record``, in either stor
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -152,6 +153,62 @@ def _assemble(data: dict, bag: Path) -> dict:
     return run
 
 
+def recorded_parameters(bag: str | Path) -> dict[str, dict]:
+    """The parameters ``flexlink record`` read from the running nodes, ``{node: {name:
+    value}}`` (from the bag's metadata.yaml ``custom_data``); {} for a bag without them."""
+    import yaml
+
+    from .bagrecord import PARAMETERS_KEY
+
+    try:
+        info = yaml.safe_load((Path(bag) / "metadata.yaml").read_text())
+        raw = (info["rosbag2_bagfile_information"].get("custom_data") or {}).get(PARAMETERS_KEY)
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return {}
+    if not raw:
+        return {}
+    try:
+        doc = json.loads(raw)
+    except ValueError:
+        return {}
+    return doc if isinstance(doc, dict) else {}
+
+
+#: how a recorded node is recognised: parameters only that node kind declares
+_NODE_KINDS = {
+    "fo_smc": ("observer.N", "observer.L", "surface.k1"),
+    "plant_sim": ("initial_state", "noise_std", "timing"),
+}
+
+
+def recorded_parameter_files(bag: str | Path, out: str | Path) -> dict[str, tuple[Path, str]]:
+    """The recorded fo_smc and plant_sim parameters as parameters files in ``out``
+    (``fo_smc.recorded.yaml``, ``plant_sim.recorded.yaml``): ``{kind: (file, node)}``, for the
+    kinds found. A node of a kind is recognised by its parameters (a renamed fo_smc too); with
+    several, the one named like the kind. Only the package's own parameters are kept."""
+    from .params import dump_params_file
+    from .schema import FO_SMC_NODE_PARAMS, PLANT_NODE_PARAMS
+
+    schema = {"fo_smc": FO_SMC_NODE_PARAMS, "plant_sim": PLANT_NODE_PARAMS}
+    rec = recorded_parameters(bag)
+    found = {}
+    for kind, marks in _NODE_KINDS.items():
+        nodes = [n for n, p in rec.items() if isinstance(p, dict) and all(m in p for m in marks)]
+        if not nodes:
+            continue
+        node = next((n for n in nodes if n.rsplit("/", 1)[-1] == kind), sorted(nodes)[0])
+        names = {spec.name for spec in schema[kind]}
+        params = {k: v for k, v in rec[node].items() if k in names}
+        f = Path(out) / f"{kind}.recorded.yaml"
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text(
+            f"# recorded by flexlink record from {node}'s parameter services at the run\n"
+            + dump_params_file(params, kind)
+        )
+        found[kind] = (f, node)
+    return found
+
+
 def report(
     bag: str | Path,
     out: str | Path,
@@ -179,6 +236,15 @@ def report(
     run = read_run(bag)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    # the parameters that ran, as the recorder read them, unless files are given
+    sources = {}
+    rec = recorded_parameter_files(bag, out)
+    if controller is None and "fo_smc" in rec:
+        controller = str(rec["fo_smc"][0])
+        sources["controller"] = f"recorded from {rec['fo_smc'][1]} ({controller})"
+    if plant is None and "plant_sim" in rec:
+        plant = str(rec["plant_sim"][0])
+        sources["plant"] = f"recorded from {rec['plant_sim'][1]} ({plant})"
     t = run["t"]
     tip = run.get("tip_true", run["theta_t"])
     tr = Trajectory(
@@ -195,6 +261,10 @@ def report(
     m = metrics(tr)
     m["tip_source"] = "ground truth" if "tip_true" in run else "measured theta_t"
     m["timing"] = run["timing"]
+    m["parameters"] = {
+        "controller": sources.get("controller", controller or "the installed default"),
+        "plant": sources.get("plant", plant or "the installed default"),
+    }
     ov = None
     if overlay:
         ov, diff = _offline_overlay(run, controller, plant, scenario, overlay_delay, plan)
@@ -218,6 +288,7 @@ def report(
             bag=Path(bag),
             controller=controller,
             plant=plant,
+            sources=sources,
         )
     return m
 
@@ -265,10 +336,12 @@ def write_html(
     bag: Path,
     controller: str | None = None,
     plant: str | None = None,
+    sources: dict | None = None,
 ) -> Path:
     """One self-contained report.html: the figures embedded (base64), the metrics and loop
-    timing, the parameters of the design and plant files (the shipped ones unless given; a bag
-    does not record them), the package version and commit."""
+    timing, the parameters of the design and plant (those ``flexlink record`` read from the
+    running nodes, ``sources`` saying so, or the given files, else the shipped ones), the
+    package version and commit."""
     import base64
     from html import escape
 
@@ -288,11 +361,19 @@ def write_html(
     comp = metrics.get("offline_comparison", {})
     ver = _version()
     params = []
-    for title, fn, given in (
-        ("fo_smc parameters", controller_params, controller),
-        ("plant_sim parameters", plant_params, plant),
+    sources = sources or {}
+    for title, fn, given, key in (
+        ("fo_smc parameters", controller_params, controller, "controller"),
+        ("plant_sim parameters", plant_params, plant, "plant"),
     ):
-        src = given or "the installed default (the bag does not record parameters)"
+        src = (
+            sources.get(key)
+            or given
+            or (
+                "the installed default (the bag holds no recorded parameters: not recorded by "
+                "flexlink record, or the node was not running)"
+            )
+        )
         rows = sorted(fn(given).items())
         params.append(
             f"<details><summary>{escape(title)}: {escape(str(src))}</summary>"

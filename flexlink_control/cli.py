@@ -21,12 +21,6 @@ __all__ = ["main"]
 
 EXIT_INPUT = 2
 EXIT_DESIGN = 3
-#: ``flexlink tune``'s default weight of the torque noise under 1 mrad of sensor noise. 0.3 as the
-#: default was measured: unseen arm 0.053 N m per mrad (2.91 without), payload arm
-#: 0.015 (1.61), but the stiff arm 0.335 (0.381) at 0.675 s instead of 0.464 s (bound 0.676 s): a
-#: fixed weight costs a fast arm its speed, so the default stays 0 and docs/your-arm.md says when
-#: to add it
-DEFAULT_NOISE_WEIGHT = 0.0
 
 
 def _print_json(obj) -> None:
@@ -104,12 +98,20 @@ def cmd_design(a: argparse.Namespace) -> int:
             else f"  closed loop spectral radius: design model {d.rho_design:.6f}"
         )
         print(f"  command one period late: closed loop spectral radius {d.rho_delay:.6f}")
-        unit = ControllerConfig.coerce(params).model.actuator.unit
+        ccfg = ControllerConfig.coerce(params)
+        unit = ccfg.model.actuator.unit
         print(
             f"  measurement noise to command (H2, linear loop): {d.noise.hub:.4g} (hub), "
             f"{d.noise.tip:.4g} (tip) {unit} per rad; 1 mrad white noise on both: command std "
             f"{d.noise.torque_std(1e-3):.3g} {unit}"
         )
+        if ccfg.verify.noisy_sensors:
+            sn = ccfg.verify.sensor_noise
+            at = d.noise.at(*sn)
+            print(
+                f"  at the sensors' noise (verify.sensor_noise {sn[0]:.3g}, {sn[1]:.3g}): command "
+                f"std {at:.3g} {unit}, {100 * at / ccfg.control.u_max:.2g} % of u_max"
+            )
         mt = rep["minimum_time_move"]
         print(
             f"  minimum-time move {mt['start']:.6g} -> {mt['target']:.6g} rad at |u| <= "
@@ -207,6 +209,11 @@ def cmd_tune(a: argparse.Namespace) -> int:
 
     # a requirement the result is verified on is in the cost by default: without it the search
     # can end on a design the verification then refuses (seen: an arm whose own start passed)
+    from .tuning import noise_weighting
+
+    noise = noise_weighting(cfg.verify.sensor_noise, cfg.control.u_max, a.noise_weight)
+    if not a.quiet:
+        print(f"noise in the cost: {noise.why}", file=sys.stderr, flush=True)
     friction_weight = a.friction_weight
     if friction_weight is None:
         friction_weight = 50.0 if cfg.verify.require_friction_stable else 0.0
@@ -242,7 +249,8 @@ def cmd_tune(a: argparse.Namespace) -> int:
         seed=a.seed,
         start=start,
         offset_max=a.max_disturbance_offset,
-        w_noise=a.noise_weight,
+        w_noise=noise.weight,
+        noise_std=noise.noise_std,
         w_friction=friction_weight,
         disturbance=dist,
         time_budget=a.time_budget,
@@ -310,10 +318,17 @@ def cmd_tune(a: argparse.Namespace) -> int:
         return 3
     print(
         f"command noise under 1 mrad white noise on both angles: "
-        f"{tuned.noise.torque_std(1e-3):.3g} {cfg.model.actuator.unit} "
-        f"(--noise-weight {a.noise_weight:g})",
+        f"{tuned.noise.torque_std(1e-3):.3g} {cfg.model.actuator.unit} ({noise.why})",
         file=sys.stderr,
     )
+    if cfg.verify.noisy_sensors:
+        sn = cfg.verify.sensor_noise
+        at = tuned.noise.at(*sn)
+        print(
+            f"command noise at the sensors' noise ({sn[0]:.3g}, {sn[1]:.3g}): {at:.3g} "
+            f"{cfg.model.actuator.unit}, {100 * at / cfg.control.u_max:.2g} % of u_max",
+            file=sys.stderr,
+        )
     text = dump_params_file(params, "fo_smc")
     if a.out:
         Path(a.out).write_text(text)
@@ -642,9 +657,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--noise-weight",
         type=float,
-        default=DEFAULT_NOISE_WEIGHT,
-        help="weight of the torque std under 1 mrad measurement noise (H2 norm) in the cost "
-        f"(default {DEFAULT_NOISE_WEIGHT:g}; 0.3 for noisy sensors: docs/your-arm.md, step 6)",
+        default=None,
+        help="weight of the command std under 1 mrad of noise on both channels (H2 norm) in the "
+        "cost (default: the command std at the sensors' own noise, verify.sensor_noise, which "
+        "flexlink identify measures, as a fraction of u_max; none for ideal sensors)",
     )
     p.add_argument(
         "--friction-weight",

@@ -248,6 +248,12 @@ class VerifyConfig:
     require_truth_stable: bool
     require_delay_stable: bool = True
     require_friction_stable: bool = False
+    #: the sensors' noise std (hub, tip channel) the design is judged at; (0, 0): ideal
+    sensor_noise: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def noisy_sensors(self) -> bool:
+        return any(s > 0.0 for s in self.sensor_noise)
 
 
 @dataclass(frozen=True)
@@ -304,6 +310,7 @@ class ControllerConfig:
                 p["verify.require_truth_stable"],
                 p["verify.require_delay_stable"],
                 p["verify.require_friction_stable"],
+                (float(p["verify.sensor_noise"][0]), float(p["verify.sensor_noise"][1])),
             ),
             control=ControlConfig.from_params(p),
             reference=ReferenceConfig.from_params(p),

@@ -83,8 +83,11 @@ class Recording:
     theta_t: np.ndarray
     source: str = ""
     #: the samples are uniform and only the stamps jitter (a driver that samples on its own
-    #: clock and stamps in software): the median step replaces the stamps
+    #: clock and stamps in software): the stamps' least-squares line replaces them
     uniform: bool = False
+    #: standard error of the period (s) that replaced the stamps (uniform), 0 when the stamps
+    #: are taken as they are; identify adds it to the model's standard errors
+    dt_stderr: float = 0.0
 
     def __post_init__(self) -> None:
         arrays = {}
@@ -110,7 +113,16 @@ class Recording:
             )
         med = float(np.median(d))
         if self.uniform:
-            object.__setattr__(self, "t", t[0] + med * np.arange(t.size))
+            # the period as the slope of the stamps against the sample index (unbiased for
+            # stamps that jitter about the samples; the median step is not, for skewed jitter)
+            k = np.arange(t.size, dtype=float)
+            kc = k - k.mean()
+            T = float(np.dot(kc, t - t.mean()) / np.dot(kc, kc))
+            a = float(t.mean() - T * k.mean())
+            res = t - (a + T * k)
+            se = math.sqrt(float(np.dot(res, res)) / max(t.size - 2, 1) / float(np.dot(kc, kc)))
+            object.__setattr__(self, "t", a + T * k)
+            object.__setattr__(self, "dt_stderr", se)
             return
         dev = np.abs(d - med) / med
         if np.max(dev) > 0.01:
@@ -169,6 +181,17 @@ class Identification:
     def nmodes(self) -> int:
         return int(self.omega.size)
 
+    def sensor_noise(self, tip_signal: str = "angle") -> tuple[float, float]:
+        """The sensors' noise std as the fit's residuals measure it (hub, tip channel): white
+        noise and quantisation, plus whatever the model misses, so an upper bound. With a
+        deflection sensor the tip angle was theta_c + alpha, so alpha's residual is the
+        difference of the two."""
+        hub, tip = self.rms_residual["theta_c"], self.rms_residual["theta_t"]
+        if tip_signal == "deflection":
+            r = self.residuals
+            tip = float(np.std(r["theta_t"] - r["theta_c"])) if r else math.nan
+        return float(hub), float(tip)
+
     def modal(self) -> ModalData:
         """The identified model as the package's modal data (table source)."""
         md = modal_from_table(
@@ -221,6 +244,24 @@ class Identification:
             "seconds": float(self.seconds),
             **self.extra,
         }
+
+
+#: how each estimate scales with the time base: a period taken (1 + e) too long gives omega /
+#: (1 + e), J (1 + e)^2 (J theta'' = u), phi'(0) and phi(l) / (1 + e) (residues / (1 + e)^2)
+_TIME_BASE_POWER = {"J": 2.0, "omega": 1.0, "phi_prime_0": 1.0, "phi_tip": 1.0}
+
+
+def _with_time_base(stderr: dict, values: dict, rel: float) -> dict:
+    """The fit's standard errors with the period's relative standard error ``rel`` added in
+    quadrature (independent of the fit's noise); zeta does not depend on the time base."""
+    if not rel > 0.0:
+        return stderr
+    out = dict(stderr)
+    for k, pw in _TIME_BASE_POWER.items():
+        v = np.abs(np.asarray(values[k], dtype=float)) * pw * rel
+        se = np.hypot(np.asarray(stderr[k], dtype=float), v)
+        out[k] = float(se) if np.ndim(se) == 0 else se
+    return out
 
 
 def _motor_damping_seed(rec: Recording, f_low: float) -> float:
@@ -657,13 +698,17 @@ def identify(
         phi_prime_0=d0,
         phi_tip=tip,
         length=float(length),
-        stderr={
-            "J": se_J,
-            "omega": w[sel] * se_logw[sel],
-            "zeta": z[sel] * se_logz[sel],
-            "phi_prime_0": se_d0,
-            "phi_tip": se_tip,
-        },
+        stderr=_with_time_base(
+            {
+                "J": se_J,
+                "omega": w[sel] * se_logw[sel],
+                "zeta": z[sel] * se_logz[sel],
+                "phi_prime_0": se_d0,
+                "phi_tip": se_tip,
+            },
+            {"J": float(J), "omega": w[sel], "phi_prime_0": d0, "phi_tip": tip},
+            rec.dt_stderr / rec.dt,
+        ),
         vaf=vaf,
         fit_modes=m,
         rms_residual={"theta_c": float(np.std(rc)), "theta_t": float(np.std(rt))},
@@ -679,6 +724,9 @@ def identify(
                 float(math.sqrt(max(cov_th[2 * m, 2 * m], 0.0))) if delay is None else 0.0
             ),
             "delay_estimated": delay is None,
+            # the period's standard error (uniform records: from the stamps' scatter about
+            # their line), in the standard errors above
+            "period_stderr_s": float(rec.dt_stderr),
         },
     )
     if motor:

@@ -213,8 +213,12 @@ def read_bag(
         "commands": len(commands),
         "pairing": pairing,
     }
+    # seconds from the first sample, from integer nanoseconds: epoch seconds (1.8e9) as a float
+    # are resolved to 2.4e-7 s, which made 1 ms steps 0.999936 or 1.000192 ms and biased a
+    # uniform record's period by 6.4e-5 (every frequency 0.0064 % high)
+    ns = np.asarray(stamps, dtype=np.int64)[sl]
     rec = Recording(
-        np.asarray(stamps, dtype=float)[sl] * 1e-9,
+        (ns - ns[0]) * 1e-9,
         ua,
         np.asarray(yc)[sl],
         np.asarray(yt)[sl],
@@ -229,11 +233,14 @@ def read_bag(
 # ----------------------------------------------------------------------------
 
 
-def arm_configs(ident, controller: dict, plant: dict) -> tuple[dict, dict]:
+def arm_configs(
+    ident, controller: dict, plant: dict, tip_signal: str = "angle"
+) -> tuple[dict, dict]:
     """fo_smc and plant_sim parameters for the identified arm: the given ones with the
     identified table model, the sliding surface chosen from the arm (``surface.mode: auto``),
     the reference state with the modes' quasi-static deflection (``reference.feedforward``), the
-    design and truth models of the identified modes; the observer's N, L kept (a warm start
+    design and truth models of the identified modes, the sensors' noise measured by the fit
+    (``verify.sensor_noise``; plant_sim's ``noise_std``); the observer's N, L kept (a warm start
     for ``flexlink tune``)."""
     import math
 
@@ -245,8 +252,11 @@ def arm_configs(ident, controller: dict, plant: dict) -> tuple[dict, dict]:
     c["surface.mode"] = "auto"
     c["reference.feedforward"] = "quasi_static"  # tracking on an arm that is not Table 1's
     c["verify.truth_modes"] = n
+    noise = list(ident.sensor_noise(tip_signal))
+    c["verify.sensor_noise"] = noise  # flexlink tune weighs the command noise at it
     p = dict(plant)
     p.update(model)
+    p["noise_std"] = noise  # the simulated arm has the real one's sensor noise
     x0 = [0.0] * (2 * n + 2)
     x0[0] = math.pi / 8
     p["initial_state"] = x0
@@ -317,6 +327,11 @@ def cmd_identify(a) -> int:
         say(f"  J per volt {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2 / (N m/V)")
     else:
         say(f"  J {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2")
+    sn = ident.sensor_noise(a.tip_signal)
+    say(
+        f"  sensor noise (the fit's residuals): hub {sn[0]:.3g} rad, tip channel {sn[1]:.3g}"
+        + (" (verify.sensor_noise in the fo_smc.yaml below: tune weighs it)" if a.configs else "")
+    )
     if motor:
         mo = ident.extra["motor"]
         say(
@@ -332,7 +347,9 @@ def cmd_identify(a) -> int:
     if a.configs:
         d = Path(a.configs)
         d.mkdir(parents=True, exist_ok=True)
-        c, p = arm_configs(ident, controller_params(a.controller), plant_params(a.plant))
+        c, p = arm_configs(
+            ident, controller_params(a.controller), plant_params(a.plant), a.tip_signal
+        )
         (d / "fo_smc.yaml").write_text(header + dump_params_file(c, "fo_smc"))
         (d / "plant_sim.yaml").write_text(header + dump_params_file(p, "plant_sim"))
         jsonio.write(d / "model.json", doc)

@@ -385,6 +385,17 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         True,
     ),
     ParamSpec(
+        "verify.sensor_noise",
+        [0.0, 0.0],
+        "The sensors' noise std on theta_c and on the tip channel, what the design is judged at "
+        "(flexlink identify measures it from the fit's residuals): flexlink tune weighs the "
+        "command noise it causes by default and flexlink design reports it; 0: ideal sensors",
+        "rad (tip channel: its unit)",
+        True,
+        **bounds(0.0, 10.0),
+        length=2,
+    ),
+    ParamSpec(
         "control.u_max",
         paper.U_MAX,
         "Command limit: the torque (paper: within +-0.5 N m), or the voltage with actuator.type "

@@ -11,7 +11,7 @@ Nelder-Mead, minimising
              + w_cm * max(0, log10(cond [C; T] / cond_max))
              + w_o * max(0, |offset| - offset_max)
              + w_d * max(0, rho_delay - rho_max_delay)
-             + w_n * sigma_u(1 mrad)
+             + w_n * sigma_u(noise_std)
              + w_f * sum_c max(0, rho_c - 1)
 
 where ``rho(s)`` is the spectral radius of the discrete closed loop with the
@@ -26,8 +26,9 @@ loop that is unstable at a lower gain can lock into a saturated oscillation
 (``design.gain_reduction_scan``).  ``offset`` is the steady tip offset per
 N m of constant disturbance torque (``disturbance_offset``; rad per N m). ``rho_delay`` is
 the nominal loop with the command one period late (``design.delayed_closed_loop_matrix``);
-``sigma_u(1 mrad)`` the torque std [N m] under 1 mrad white noise on both angles, from the H2
-norm of the nominal loop (``design.noise_gain``; weight ``w_noise``, 0 by default).
+``sigma_u`` the command std under white noise of ``noise_std`` on the two channels (1 mrad on
+both unless told), from the H2 norm of the nominal loop (``design.command_noise_std``; weight
+``w_noise``, 0 by default; :func:`noise_weighting` is ``flexlink tune``'s policy).
 ``rho_c`` is the nominal loop with viscous hub damping c (``design.hub_damping_scan``, every
 other point of its grid; weight ``w_friction``, 0 by default): a loop unstable for some c hunts
 under Coulomb friction.
@@ -48,9 +49,9 @@ from .design import (
     DAMPING_GRID,
     FunctionalObserver,
     closed_loop_matrix,
+    command_noise_std,
     delayed_closed_loop_matrix,
     hub_damping_truths,
-    noise_gain,
     observer_from_free,
     rest_state_map,
     spectral_radii,
@@ -75,6 +76,44 @@ __all__ = [
 #: Loop-gain factors the tuning keeps stable (what saturation does to the loop; 0.02 ~ a command
 #: 50x the limit).
 TUNE_GAINS = tuple(float(g) for g in np.logspace(math.log10(0.02), math.log10(0.9), 12))
+
+
+#: ``flexlink tune``'s default weight of the command noise at the sensors' own noise
+#: (``verify.sensor_noise``) as a fraction of u_max. Measured (docs/design.md, "Noise-aware
+#: tuning"): an unseen arm with 1e-5 rad of noise 2.91 -> 0.054 N m per mrad, the stiff arm with
+#: the same noise unchanged (0.464 s; a fixed weight 0.3 had cost it 0.2 s), the Quanser rig 0.101
+#: V per mrad (what a hand-set 0.3 gave). At 1e-5 rad and 0.5 N m it equals --noise-weight 0.05.
+SENSOR_NOISE_WEIGHT = 2.5
+
+
+@dataclass(frozen=True)
+class NoiseWeighting:
+    """The cost's noise term: ``weight`` times the command's std under white noise of
+    ``noise_std`` (hub, tip channel) on the measurements."""
+
+    weight: float = 0.0
+    noise_std: tuple[float, float] = (1e-3, 1e-3)
+    why: str = "no noise term (ideal sensors: verify.sensor_noise is 0)"
+
+
+def noise_weighting(
+    sensor_noise: tuple[float, float], u_max: float, weight: float | None = None
+) -> NoiseWeighting:
+    """The noise term of the tuning cost: an explicit ``weight`` on the command std under
+    1 mrad on both channels (``--noise-weight``); by default, the command std at the sensors' own
+    noise as a fraction of ``u_max``, weighted :data:`SENSOR_NOISE_WEIGHT` (none for ideal
+    sensors: an arm without noise keeps the speed a noise term would cost it)."""
+    if weight is not None:
+        return NoiseWeighting(float(weight), (1e-3, 1e-3), f"--noise-weight {weight:g}")
+    sn = (float(sensor_noise[0]), float(sensor_noise[1]))
+    if not any(v > 0.0 for v in sn):
+        return NoiseWeighting()
+    return NoiseWeighting(
+        SENSOR_NOISE_WEIGHT / float(u_max),
+        sn,
+        f"the command noise at the sensors' noise (verify.sensor_noise {sn[0]:.3g}, {sn[1]:.3g}) "
+        f"as a fraction of u_max, weight {SENSOR_NOISE_WEIGHT:g}",
+    )
 
 
 @dataclass(frozen=True)
@@ -157,6 +196,7 @@ def tune_observer(
     rho_max_delay: float = 0.9995,
     w_delay: float = 50.0,
     w_noise: float = 0.0,
+    noise_std: tuple[float, float] = (1e-3, 1e-3),
     w_friction: float = 0.0,
     restarts: int = 20,
     seed: int = 0,
@@ -245,7 +285,7 @@ def tune_observer(
             + w_cond_max * max(0.0, lc - math.log10(cond_max))
             + w_delay
             * max(0.0, spectral_radius(delayed_closed_loop_matrix(o, A1, B1, C1)) - rho_max_delay)
-            + (w_noise * _noise_std(o, A1, B1, C1, dt, rs[nominal]) if w_noise else 0.0)
+            + (w_noise * _noise_std(o, A1, B1, C1, noise_std, rs[nominal]) if w_noise else 0.0)
             + w_friction * _friction_penalty(o, damped)
             + (
                 w_offset * max(0.0, abs(disturbance_offset(o, A1, B1, C1)) - offset_max)
@@ -376,12 +416,13 @@ def _gain_truths(truth: ModalData, dt: float, zetas: Sequence[float]) -> list:
     return [_discrete_plant(m, dt) for m in models]
 
 
-def _noise_std(o: FunctionalObserver, A, B, C, dt: float, rho: float) -> float:
-    """Torque std [N m] under 1 mrad white noise on both angles (H2 of the nominal loop),
-    capped at 10 N m: an unstable loop has an infinite norm, which a simplex cannot compare."""
+def _noise_std(o: FunctionalObserver, A, B, C, noise_std, rho: float) -> float:
+    """Command std under white noise of ``noise_std`` (hub, tip) on the measurements (H2 of the
+    nominal loop), capped at 10: an unstable loop has an infinite norm, which a simplex cannot
+    compare."""
     if not rho < 1.0:
         return 10.0
-    v = noise_gain(o, A, B, C, dt, per_channel=False).torque_std(1e-3)
+    v = command_noise_std(o, A, B, C, noise_std)
     return min(v, 10.0) if math.isfinite(v) else 10.0
 
 

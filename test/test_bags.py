@@ -37,15 +37,15 @@ def flexlink(*args, env=None, timeout=300):
 
 
 def _closed_loop_with_recorder(
-    tmp_path, *, timing, duration, storage="mcap", stop_recorder_after=None
+    tmp_path, *, timing, duration, storage="mcap", stop_recorder_after=None, ctrl_over=None
 ):
     dom = new_domain_id()
     env = ros_env(dom)
     bag = tmp_path / "bag"
     stats = tmp_path / "stats.json"
-    ctrl_over = (
-        {"use_sim_time": "true"} if timing == "lockstep" else {}
-    )  # the watchdog follows simulated time
+    ctrl_over = dict(ctrl_over or {})
+    if timing == "lockstep":
+        ctrl_over["use_sim_time"] = "true"  # the watchdog follows simulated time
     with processes(
         (
             "ctrl",
@@ -144,9 +144,23 @@ def test_record_counts_match_publishers_realtime(tmp_path):
 
 
 def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
+    """The recorder reads the running nodes' parameters into the bag's metadata and the report
+    uses them: fo_smc runs to another target than its file's (0.7 rad), and the overlay without
+    --controller reproduces the run to 1e-9 only with the parameters that ran."""
     bag, st, log, _ = _closed_loop_with_recorder(
-        tmp_path, timing="lockstep", duration=2.0, storage="sqlite3"
+        tmp_path,
+        timing="lockstep",
+        duration=2.0,
+        storage="sqlite3",
+        ctrl_over={"reference.target": 0.7},
     )
+    from flexlink_control.bagreport import recorded_parameters
+    from flexlink_control.params import load_params_file
+
+    rec = recorded_parameters(bag)
+    assert rec["/fo_smc"]["reference.target"] == 0.7 and "/plant_sim" in rec, sorted(rec)
+    shipped = load_params_file(CONFIG / "fo_smc.yaml", "fo_smc")
+    assert rec["/fo_smc"]["observer.N"] == pytest.approx(shipped["observer.N"])
     counts = json.loads(log.strip().splitlines()[-1])
     assert (
         counts["/joint_states"] == counts["/fo_smc/signals"] == st["measurements"] == 2001
@@ -159,6 +173,10 @@ def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
     m = json.loads((tmp_path / "rep" / "metrics.json").read_text())
     d = m["offline_comparison"]
     assert d["max_abs_diff_theta_t"] < 1e-9 and d["max_abs_diff_u"] < 1e-9, d
+    assert m["parameters"]["controller"].startswith("recorded from /fo_smc"), m["parameters"]
+    from flexlink_control.bagreport import read_run
+
+    assert read_run(bag)["theta_d"][-1] == pytest.approx(0.7)  # the target that ran
     # the same bag animated (ground truth: the cubic link) and as one self-contained HTML report
     from PIL import Image
 
@@ -172,6 +190,8 @@ def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     _check_html(tmp_path / "rep2" / "report.html", figures=4)
+    html = (tmp_path / "rep2" / "report.html").read_text()
+    assert "recorded from /fo_smc" in html and "recorded from /plant_sim" in html
 
 
 def _check_html(path, figures):

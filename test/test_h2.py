@@ -53,3 +53,21 @@ def test_noise_gain_of_the_shipped_loop_is_its_impulse_response_energy():
     assert g.tip == pytest.approx(direct[1], rel=1e-9)
     assert g.both == pytest.approx(math.sqrt(direct[0] ** 2 + direct[1] ** 2), rel=1e-9)
     assert d.noise.both == pytest.approx(g.both, rel=1e-9)  # what flexlink design reports
+
+
+def test_command_noise_at_per_channel_stds_adds_the_channels():
+    """Independent noise of different stds on the two channels: one scaled H2 solve
+    (command_noise_std, what the tuner weighs) equals the per-channel norms combined,
+    sqrt((g_hub s_hub)^2 + (g_tip s_tip)^2) (NoiseGain.at, what flexlink design prints)."""
+    from flexlink_control.design import command_noise_std
+
+    s = Setup.from_files()
+    o = s.design.observer
+    Ad, Bd, C = s.plant.Ad, s.plant.Bd, s.plant.ss.C
+    g = noise_gain(o, Ad, Bd, C, s.plant.dt)
+    for sn in [(1e-3, 1e-3), (4.4e-4, 1e-4), (0.0, 2e-5)]:
+        one = command_noise_std(o, Ad, Bd, C, sn)
+        assert one == pytest.approx(g.at(*sn), rel=1e-9)
+    assert command_noise_std(o, Ad, Bd, C, (1e-3, 1e-3)) == pytest.approx(
+        g.torque_std(1e-3), rel=1e-9
+    )

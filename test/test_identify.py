@@ -257,7 +257,9 @@ def test_model_zeta_per_mode():
 # ----------------------------------------------------------------------------- bags
 
 
-def _write_bag(path, rec: Recording, *, commands=True, swap_every=0, skip=(), effort=False):
+def _write_bag(
+    path, rec: Recording, *, commands=True, swap_every=0, skip=(), effort=False, epoch_s=1
+):
     """A bag as flexlink record writes it, from a recording (receive times 100 us after the
     stamps; every ``swap_every``-th command arrives before its measurement; ``effort``: the
     measurement carries the torque of the period before it, as plant_sim's does)."""
@@ -278,7 +280,7 @@ def _write_bag(path, rec: Recording, *, commands=True, swap_every=0, skip=(), ef
             else None
         )
         for k in range(rec.samples):
-            ns = int(round(rec.t[k] * 1e9)) + 1_000_000_000
+            ns = int(round(rec.t[k] * 1e9)) + epoch_s * 1_000_000_000
             js = JS(
                 header=Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id=""),
                 name=["hub", "tip"],
@@ -387,3 +389,70 @@ def test_identification_figures_and_the_measured_response(nominal, tmp_path):
     assert [p.name for p in paths] == ["frf.png", "residuals.png"]
     assert all(p.stat().st_size > 10_000 for p in paths)
     assert idn.residuals["theta_c"].shape == (rec.samples,)
+
+
+def test_sensor_noise_is_measured_and_carried_into_the_configs(nominal):
+    """The fit's residuals measure the sensors' noise: 1e-5 rad white noise on both angles (the
+    record above) comes out within 10 %; arm_configs puts it in verify.sensor_noise (what
+    flexlink tune weighs) and in plant_sim's noise_std."""
+    from flexlink_control.loader import plant_params
+    from flexlink_control.recordings import arm_configs
+
+    _, _, idn = nominal
+    hub, tip = idn.sensor_noise()
+    assert hub == pytest.approx(1e-5, rel=0.1) and tip == pytest.approx(1e-5, rel=0.1)
+    c, p = arm_configs(idn, controller_params(), plant_params())
+    assert c["verify.sensor_noise"] == [hub, tip] and p["noise_std"] == [hub, tip]
+    assert ControllerConfig.from_params(c).verify.sensor_noise == (hub, tip)
+    # a deflection sensor: the tip angle was theta_c + alpha, alpha's own noise what is left
+    d = idn.sensor_noise("deflection")
+    r = idn.residuals
+    assert d[0] == hub and d[1] == pytest.approx(float(np.std(r["theta_t"] - r["theta_c"])))
+    assert d[1] == pytest.approx(math.sqrt(2) * 1e-5, rel=0.15)  # both angles' noise in alpha
+
+
+def test_bag_stamps_at_the_epoch_keep_their_nanoseconds(nominal, tmp_path):
+    """A driver stamps with the wall clock: 1.8e9 s since 1970. As float seconds those stamps are
+    resolved to 2.4e-7 s, which made 1 ms steps 0.999936 / 1.000192 ms and the median step of a
+    uniform record 6.4e-5 short (every identified frequency 0.0064 % high, 133 of its standard
+    errors on the practice arm). Loaded from integer nanoseconds, the period is exact."""
+    from flexlink_control.recordings import load_recording
+
+    rec, _, _ = nominal
+    short = Recording(rec.t[:3000], rec.u[:3000], rec.theta_c[:3000], rec.theta_t[:3000])
+    _write_bag(tmp_path / "b", short, epoch_s=1_797_772_510)
+    for uniform in (False, True):
+        got, _ = load_recording(tmp_path / "b", uniform=uniform)
+        assert got.dt == pytest.approx(1e-3, rel=1e-12), (uniform, got.dt)
+        np.testing.assert_allclose(np.diff(got.t), 1e-3, rtol=1e-9)
+        assert got.t[0] == 0.0
+
+
+@pytest.mark.slow  # six fits: about 40 s
+def test_standard_errors_are_right_at_their_stated_rate():
+    """A Monte Carlo of fits: six 6 s records (noise 1e-5 rad, each its own seed), stamped in
+    software (each 0..0.3 ms late, exponential: the samples uniform, --uniform), so that the
+    period comes from the stamps with its standard error. Over the 78 estimates (frequencies,
+    damping, phi'(0), phi(l), J), at least 85 % of the actual errors lie within 1.96 of the
+    stated standard errors and 95 % within 3 (the normal rates are 95 % and 99.7 %). Measured
+    here: 92 % and 97 % (39 estimates of three 8 s fits)."""
+    zs = []
+    for seed in range(6):
+        rec, truth = _record(duration=6.0, seed=seed + 10)
+        rng = np.random.default_rng(seed)
+        t = rec.t + rng.exponential(1e-4, rec.t.size)
+        rec = Recording(t, rec.u, rec.theta_c, rec.theta_t, uniform=True)
+        assert 0 < rec.dt_stderr < 1e-8 and rec.dt == pytest.approx(DT, rel=1e-5)
+        idn = identify(rec, 3, ARM.length)
+        for k, tv in [
+            ("omega", truth.omega[:3]),
+            ("zeta", np.full(3, ARM.zeta)),
+            ("phi_prime_0", truth.phi_prime_0[:3]),
+            ("phi_tip", truth.phi_tip[:3]),
+            ("J", truth.J),
+        ]:
+            err = np.atleast_1d(getattr(idn, k)) - np.atleast_1d(tv)
+            zs.append(err / np.atleast_1d(idn.stderr[k]))
+    z = np.abs(np.concatenate(zs))
+    assert z.size == 78
+    assert np.mean(z < 1.96) >= 0.85 and np.mean(z < 3.0) >= 0.95, np.sort(z)[-10:]

@@ -144,8 +144,10 @@ def test_fused_loop_matches_the_object_loop_on_the_rig():
     s1, s2 = (Setup.from_files(*_rig_files()) for _ in range(2))
     a = run_closed_loop(s1.controller, s1.plant, s1.reference, 1.0)
     b = run_closed_loop_fast(s2.controller, s2.plant, s2.reference, 1.0)
-    for k in ("tip_true", "theta_t", "theta_c", "u"):
-        np.testing.assert_allclose(getattr(b, k), getattr(a, k), rtol=0, atol=1e-9, err_msg=k)
+    # to rounding: 1e-9 rad, and 1e-9 of the 10 V range (on an AMD EPYC machine the two differed
+    # by 1.8e-9 V at sample 947; the machine of an earlier CI run passed 1e-9 V)
+    for k, tol in (("tip_true", 1e-9), ("theta_t", 1e-9), ("theta_c", 1e-9), ("u", 1e-8)):
+        np.testing.assert_allclose(getattr(b, k), getattr(a, k), rtol=0, atol=tol, err_msg=k)
 
 
 def test_link_stiffness_conversion_gives_quanser_3_hz():

@@ -1,6 +1,6 @@
 """The identification path through the nodes: excite + plant_sim (lockstep) + flexlink record,
-then flexlink identify on the bag; the slow tier goes on to tune and to the closed loop on the
-arm's 5-mode truth (issue 12's end-to-end test).
+then flexlink identify on the bag. The end-to-end path on to tune, design, robustness and the
+closed loop is docs/your-arm.md run as written (test_docs_check.py, slow tier).
 
 The arm was never seen by the package (physical parameters unlike the paper's: a payload, a
 heavier hub, another stiffness): rho 0.8 kg/m, l 0.9 m, EI 2.5 N m^2, J0 0.01 kg m^2,
@@ -10,7 +10,6 @@ m_p 0.05 kg, zeta 0.02, 5 modes, sensor noise 1e-5 rad.
 from __future__ import annotations
 
 import json
-import math
 import signal
 import subprocess
 import time
@@ -133,46 +132,3 @@ def test_identify_from_the_bag(recorded):
     assert np.all(_rel(doc["phi_prime_0"], truth.phi_prime_0[:3]) < 0.03)
     assert np.all(_rel(doc["phi_tip"], truth.phi_tip[:3]) < 0.03)
     assert np.all(_rel(doc["zeta"], 0.02) < 0.2)
-
-
-@pytest.mark.slow
-def test_end_to_end_tune_and_control_the_identified_arm(recorded):
-    """identify -> tune (defaults) -> design accepts -> the loop settles on the 5-mode truth
-    within 1 mrad of pi/4 no later than 2 T_rigid + 2 T_1 (issue 11's bound)."""
-    bag, _, tmp = recorded
-    arm = tmp / "e2e"
-    r = subprocess.run(
-        [*FLEXLINK, "identify", str(bag), "--modes", "3", "--length", "0.9"]
-        + ["--out", str(arm / "model.yaml"), "--configs", str(arm), "--quiet"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert r.returncode == 0, r.stderr
-    tuned = arm / "fo_smc_tuned.yaml"
-    r = subprocess.run(
-        [*FLEXLINK, "tune", str(arm / "fo_smc.yaml"), "--out", str(tuned)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert r.returncode == 0, r.stderr
-    r = subprocess.run([*FLEXLINK, "design", str(tuned)], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    from flexlink_control.loader import Setup
-    from flexlink_control.simulate import metrics
-
-    truth_plant = _arm_plant_file(
-        tmp, initial_state=[math.pi / 8] + [0.0] * 11, noise_std=[0.0, 0.0]
-    )
-    assert load_params_file(tuned, "fo_smc")["model.source"] == "table"
-    s = Setup.from_files(tuned, truth_plant)
-    m = metrics(s.run(6.0))
-    J = PhysicalParams(**ARM).total_inertia
-    w1 = compute_modes(PhysicalParams(**ARM), 1).omega[0]
-    bound = 2 * 2 * math.sqrt(math.pi / 8 * J / 0.5) + 2 * 2 * math.pi / w1
-    assert m["settling_time_1mrad"] is not None and m["settling_time_1mrad"] <= bound, (
-        m["settling_time_1mrad"],
-        bound,
-    )
-    assert m["peak_torque"] <= 0.5 + 1e-12

@@ -25,8 +25,9 @@
 #   The 1 A of [M] is the motor's continuous rating, not a limit the amplifier enforces.
 # Observer N, L: `flexlink tune config/rotary_flexible_link/fo_smc.yaml --noise-weight 0.3`
 # (2 min 50 s here): the encoder's 1.5 mrad steps and the gauge's noise are the arm's measurement
-# noise; without the weight the design passes 2.7 V per mrad of noise to the motor and the tip
-# jitters by 1 mrad at rest (with it 0.1 V, 0.6 mrad). Offline on plant_sim.yaml: 45 degrees
+# noise; without a noise term the design passes 2.7 V per mrad of noise to the motor and the tip
+# jitters by 1 mrad at rest (with it 0.1 V, 0.6 mrad). With verify.sensor_noise below, tune's
+# default weighs that noise itself (0.101 V per mrad with no option; docs/design.md). Offline on plant_sim.yaml: 45 degrees
 # within 1 mrad in 0.392 s (regulation), 0.196 s (planned: flexlink plan), bound 0.656 s.
 fo_smc:
   ros__parameters:
@@ -67,6 +68,7 @@ fo_smc:
       require_truth_stable: true
       require_delay_stable: true
       require_friction_stable: true
+      sensor_noise: [0.00044282, 0.0001]  # the encoder's steps (1.534 mrad / sqrt 12) and the gauge's noise
     control:
       u_max: 10.0              # V
       boundary_layer: 0.0

@@ -37,6 +37,7 @@ from .analysis import (
     GainScan,
     NoiseGain,
     closed_loop_matrix,
+    command_noise_std,
     composite_matrix,
     delayed_closed_loop_matrix,
     gain_reduction_scan,
@@ -94,6 +95,7 @@ __all__ = [
     "GainScan",
     "gain_reduction_scan",
     "NoiseGain",
+    "command_noise_std",
     "noise_gain",
     "composite_matrix",
 ]

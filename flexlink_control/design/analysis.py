@@ -216,6 +216,11 @@ class NoiseGain:
         """The torque's std for white noise of ``noise_std`` rad on both angles (linear loop)."""
         return self.both * noise_std
 
+    def at(self, hub_std: float, tip_std: float) -> float:
+        """The torque's std for independent white noise of these stds on the two channels (the
+        squared H2 norm adds over independent inputs)."""
+        return math.hypot(self.hub * hub_std, self.tip * tip_std)
+
 
 def h2_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> float:
     """The H2 norm of the discrete system (A, B, C, D): sqrt(trace(C P C' + D D')) with P the
@@ -264,6 +269,23 @@ def noise_gain(
     if not per_channel:
         return NoiseGain(hub=math.nan, tip=math.nan, both=h2([0, 1]))
     return NoiseGain(hub=h2([0]), tip=h2([1]), both=h2([0, 1]))
+
+
+def command_noise_std(
+    obs: FunctionalObserver,
+    Ad_t: np.ndarray,
+    Bd_t: np.ndarray,
+    C_t: np.ndarray,
+    sensor_noise: tuple[float, float],
+) -> float:
+    """The command's std under independent white noise of std ``sensor_noise`` (hub, tip
+    channel) on the measurements: one H2 solve of :func:`noise_gain`'s loop with the noise
+    inputs scaled (``inf`` when the loop is unstable)."""
+    M = closed_loop_matrix(obs, Ad_t, Bd_t, C_t)
+    G0, D0 = obs.G[:1], obs.D[:1]
+    S = np.diag(np.asarray(sensor_noise, dtype=float))
+    Bn = np.vstack([Bd_t @ G0, obs.L + obs.H @ G0]) @ S
+    return h2_norm(M, Bn, np.hstack([G0 @ C_t, D0]), G0 @ S)
 
 
 def composite_matrix(

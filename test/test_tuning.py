@@ -1,0 +1,65 @@
+"""flexlink_control.tuning: the noise term of the cost and flexlink tune's policy for it."""
+
+from __future__ import annotations
+
+import pytest
+
+from flexlink_control.assembly import design_problem
+from flexlink_control.config import ControllerConfig
+from flexlink_control.design import command_noise_std, disturbance_functional
+from flexlink_control.loader import controller_params
+from flexlink_control.model import state_space
+from flexlink_control.tuning import (
+    SENSOR_NOISE_WEIGHT,
+    NoiseWeighting,
+    noise_weighting,
+    tune_observer,
+)
+
+
+def test_noise_weighting_policy():
+    # ideal sensors: no noise term (an arm without noise keeps its speed)
+    assert noise_weighting((0.0, 0.0), 0.5) == NoiseWeighting()
+    # measured noise: the command std at that noise as a fraction of u_max
+    w = noise_weighting((1e-5, 2e-5), 0.5)
+    assert w.noise_std == (1e-5, 2e-5)
+    assert w.weight == pytest.approx(SENSOR_NOISE_WEIGHT / 0.5)
+    assert noise_weighting((1e-5, 2e-5), 10.0).weight == pytest.approx(SENSOR_NOISE_WEIGHT / 10)
+    # an explicit weight keeps its old meaning: 1 mrad on both channels
+    e = noise_weighting((1e-5, 2e-5), 0.5, weight=0.3)
+    assert (e.weight, e.noise_std) == (0.3, (1e-3, 1e-3)) and "--noise-weight 0.3" in e.why
+
+
+CFG = ControllerConfig.from_params(controller_params())
+
+
+def _search(w_noise, noise_std):
+    md, _, _, F = design_problem(CFG)
+    dist = CFG.observer.disturbance
+    return tune_observer(
+        md,
+        CFG.design_modes,
+        CFG.verify.truth_modes,
+        disturbance_functional(F) if dist else F,
+        CFG.dt,
+        restarts=1,
+        seed=3,
+        maxiter=400,
+        w_noise=w_noise,
+        noise_std=noise_std,
+        disturbance=dist,
+    )
+
+
+def test_the_noise_term_buys_a_quieter_command():
+    """One short seeded search without and with a heavy noise term at (2e-5, 1e-5) rad: the
+    weighted one ends with a command std at that noise at most 0.8 x the unweighted one's (a
+    cost that ignored noise_std or w_noise would give the same design)."""
+    sn = (2e-5, 1e-5)
+    plain = _search(0.0, sn)
+    weighted = _search(50.0 / 0.5, sn)  # a heavy weight: the wiring, not the default
+    tm = state_space(CFG.model.modal(CFG.verify.truth_modes))
+    tm = (*tm.discretize(CFG.dt), tm.C)
+    q0 = command_noise_std(plain.observer, *tm, sn)
+    q1 = command_noise_std(weighted.observer, *tm, sn)
+    assert q1 <= 0.8 * q0, (q0, q1)
