@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from flexlink_control.excitation import Excitation, ExcitationConfig
-from flexlink_control.identify import IdentificationError, identify
-from flexlink_control.model import PhysicalParams, compute_modes
-from flexlink_control.plant import Plant
-from flexlink_control.simulate import record_excitation
+from flexlink_control.core.excitation import Excitation, ExcitationConfig
+from flexlink_control.core.model import PhysicalParams, compute_modes
+from flexlink_control.sim.plant import Plant
+from flexlink_control.sim.simulate import record_excitation
+from flexlink_control.tools.identify import IdentificationError, identify
 
 from common import save
 

@@ -15,7 +15,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from flexlink_control.simulate import run_closed_loop, run_closed_loop_fast
+from flexlink_control.sim.simulate import run_closed_loop, run_closed_loop_fast
 
 from common import save, shipped
 

@@ -36,8 +36,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
 
-from flexlink_control.loader import Setup  # noqa: E402
-from flexlink_control.simulate import settling_time  # noqa: E402
+from flexlink_control.sim.loader import Setup  # noqa: E402
+from flexlink_control.sim.simulate import settling_time  # noqa: E402
 
 from common import fo_smc_cmd, plant_cmd, ros_env, save  # noqa: E402
 

@@ -16,7 +16,7 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from flexlink_control.loader import Setup, controller_params, plant_params  # noqa: E402
+from flexlink_control.sim.loader import Setup, controller_params, plant_params  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results"
 

@@ -11,7 +11,8 @@ rad or m).
 
 ``~/beam`` (visualization_msgs/MarkerArray, every ``beam_rate_hz``, in ``frame_id``, stamped
 like the measurement it shows): the deflected link as a LINE_STRIP of ``beam_points`` points
-(``flexlink_control.beam``: the model's mode shapes, or for the table source a cubic that ends at
+(``flexlink_control.core.beam``: the model's mode shapes, or for the table source a cubic that
+ends at
 the model's tip deflection), a sphere at the tip, and a sphere at the reference tip (the last
 ``theta_d`` on ``beam_reference_topic``). Built after the measurement is out, off its path.
 
@@ -44,10 +45,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
-from flexlink_control.beam import BeamShape
-from flexlink_control.config import TimingFaults
-from flexlink_control.errors import FlexlinkError
-from flexlink_control.loader import build_plant
+from flexlink_control.core.beam import BeamShape
+from flexlink_control.core.config import TimingFaults
+from flexlink_control.core.errors import FlexlinkError
+from flexlink_control.core.schema import PLANT_PARAMS
 from flexlink_control.nodes.common import (
     LOOP_QOS,
     TELEMETRY_QOS,
@@ -58,12 +59,12 @@ from flexlink_control.nodes.common import (
     publish,
     run_main,
 )
-from flexlink_control.plant import CommandChannel, whole_periods
-from flexlink_control.schema import PLANT_PARAMS
+from flexlink_control.sim.loader import build_plant
+from flexlink_control.sim.plant import CommandChannel, whole_periods
 
 __all__ = ["PlantSimNode", "main"]
 
-from flexlink_control.schema import PLANT_NODE_PARAMS as NODE_PARAMS  # noqa: E402
+from flexlink_control.core.schema import PLANT_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
 
 class PlantSimNode(Node):

@@ -21,9 +21,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flexlink_control.design import closed_loop_matrix, spectral_radius  # noqa: E402
-from flexlink_control.loader import Setup, plant_params  # noqa: E402
-from flexlink_control.simulate import metrics  # noqa: E402
+from flexlink_control.core.design import closed_loop_matrix, spectral_radius  # noqa: E402
+from flexlink_control.sim.loader import Setup, plant_params  # noqa: E402
+from flexlink_control.sim.simulate import metrics  # noqa: E402
 
 CONFIG = ROOT / "config/fo_smc.yaml"
 

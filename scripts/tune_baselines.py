@@ -3,9 +3,10 @@
 
     python scripts/tune_baselines.py [--budget 170] [--seed 0] [--laws pd pd_zv pd_zvd lqg plan_pd]
 
-Objective (flexlink_control.compare.objective): the worst time to stay within 1 mrad of pi/4 on
+Objective (flexlink_control.tools.compare.objective): the worst time to stay within 1 mrad of pi/4
+on
 the regulation of the shipped plant (5-mode truth) at 0.9, 1.0 and 1.1 x its frequencies, the
-torque saturated at u_max; Nelder-Mead on the log-parameters from flexlink_control.compare.
+torque saturated at u_max; Nelder-Mead on the log-parameters from flexlink_control.tools.compare.
 TUNED_PARAMS, restarted from seeded perturbations, within --budget seconds per law (flexlink
 tune's 170 s). Runs the laws in parallel on all cores.
 """
@@ -22,9 +23,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flexlink_control.compare import DEFAULT_BASELINES, tune_baseline  # noqa: E402
-from flexlink_control.loader import controller_params, plant_params  # noqa: E402
-from flexlink_control.params import dump_params_file, load_params_file  # noqa: E402
+from flexlink_control.core.params import dump_params_file, load_params_file  # noqa: E402
+from flexlink_control.sim.loader import controller_params, plant_params  # noqa: E402
+from flexlink_control.tools.compare import DEFAULT_BASELINES, tune_baseline  # noqa: E402
 
 
 def _one(args):

@@ -12,9 +12,9 @@ import time
 import pytest
 from test_cli import flexlink
 
-from flexlink_control.loader import Setup, plant_params
-from flexlink_control.resources import config_path
-from flexlink_control.simulate import metrics
+from flexlink_control.core.resources import config_path
+from flexlink_control.sim.loader import Setup, plant_params
+from flexlink_control.sim.simulate import metrics
 
 #: The arms, as changes to config/physical/ (the paper's link: rho 0.5, l 1, EI 1, J0 0.002):
 #: issue 11's payload arm (J 0.538 kg m^2, first mode 1.0 Hz) and a short, stiff, light bare

@@ -16,61 +16,30 @@ PACKAGES = ("flexlink_control", "flexlink_sim")
 
 CORE, SIMULATION, SHELL = 0, 1, 2
 LAYER_NAMES = {CORE: "core", SIMULATION: "simulation", SHELL: "shells and tools"}
-#: Every module's layer. A new module must be placed here (the test says so).
-LAYERS = {
-    # core: the model, the design and its analysis, the control law and its guards; no ROS,
-    # no simulator
-    "flexlink_control": CORE,
-    "flexlink_control.errors": CORE,
-    "flexlink_control.validation": CORE,
-    "flexlink_control.paper": CORE,
-    "flexlink_control.jsonio": CORE,
-    "flexlink_control.resources": CORE,
-    "flexlink_control.actuator": CORE,
-    "flexlink_control.model": CORE,
-    "flexlink_control.params": CORE,
-    "flexlink_control.schema": CORE,
-    "flexlink_control.design": CORE,
-    "flexlink_control.design.surface": CORE,
-    "flexlink_control.design.observer": CORE,
-    "flexlink_control.design.existence": CORE,
-    "flexlink_control.design.analysis": CORE,
-    "flexlink_control.controller": CORE,
-    "flexlink_control.safety": CORE,
-    "flexlink_control.monitor": CORE,
-    "flexlink_control.reference": CORE,
-    "flexlink_control.config": CORE,
-    "flexlink_control.assembly": CORE,
-    "flexlink_control.beam": CORE,
-    "flexlink_control.excitation": CORE,
-    "flexlink_control.baselines": CORE,
-    "flexlink_control.planning": CORE,
-    # simulation: the plant, closed-loop runners, design by simulation, the one builder, and
-    # identification from recorded data (nfoursid imports matplotlib, which the core may not)
-    "flexlink_control.identify": SIMULATION,
-    "flexlink_control.plant": SIMULATION,
-    "flexlink_control.simulate": SIMULATION,
-    "flexlink_control.tuning": SIMULATION,
-    "flexlink_control.loader": SIMULATION,
-    "flexlink_control.montecarlo": SIMULATION,
-    "flexlink_control.compare": SIMULATION,
-    "flexlink_control.parallel": SIMULATION,
-    # shells (ROS nodes) and tools (command line, bags, figures)
-    "flexlink_control.plotting": SHELL,
-    "flexlink_control.animation": SHELL,
-    "flexlink_control.bagerrors": SHELL,
-    "flexlink_control.bagrecord": SHELL,
-    "flexlink_control.bagreport": SHELL,
-    "flexlink_control.recordings": SHELL,
-    "flexlink_control.cli": SHELL,
-    "flexlink_control.nodes": SHELL,
-    "flexlink_control.nodes.common": SHELL,
-    "flexlink_control.nodes.fo_smc": SHELL,
-    "flexlink_control.nodes.excite": SHELL,
-    "flexlink_control.nodes.baseline": SHELL,
-    "flexlink_sim": SHELL,
-    "flexlink_sim.node": SHELL,
+#: The path says the room: a module's layer is that of the longest of these prefixes naming it.
+#: A module directly in flexlink_control/ (beside the subpackages) has none: the test says so.
+LAYER_RULES = {
+    "flexlink_control.core": CORE,  # model, design, law, guards, parameters: no ROS, no plant
+    "flexlink_control.sim": SIMULATION,  # the plant, closed-loop runners, the one builder
+    "flexlink_control.tools": SIMULATION,  # design by simulation, identification, comparison
+    "flexlink_control.io": SHELL,  # bags, recordings, figures, animations
+    "flexlink_control.cli": SHELL,  # the flexlink command
+    "flexlink_control.nodes": SHELL,  # the ROS nodes
+    "flexlink_sim": SHELL,  # the plant_sim node
 }
+#: the package itself (its __init__: the BLAS thread setting and the version)
+PACKAGE_LAYER = {"flexlink_control": CORE}
+
+
+def layer_of(name: str) -> int | None:
+    if name in PACKAGE_LAYER:
+        return PACKAGE_LAYER[name]
+    best = max(
+        (p for p in LAYER_RULES if name == p or name.startswith(p + ".")), key=len, default=None
+    )
+    return None if best is None else LAYER_RULES[best]
+
+
 #: Third-party packages the core may import (ament_index_python: only to find config/;
 #: control: python-control's system norms).
 CORE_EXTERNAL = {"numpy", "scipy", "yaml", "ament_index_python", "control"}
@@ -85,6 +54,10 @@ def module_files() -> dict[str, Path]:
                 parts = parts[:-1]
             out[".".join(parts)] = f
     return out
+
+
+#: Every module's layer, from the rules above.
+LAYERS = {n: layer_of(n) for n in module_files()}
 
 
 def imports_of(name: str, path: Path, known: set[str]) -> tuple[set[str], set[str]]:
@@ -131,10 +104,9 @@ def graph():
 
 def test_every_module_has_a_layer(graph):
     edges, _ = graph
-    missing = sorted(set(edges) - set(LAYERS))
-    stale = sorted(set(LAYERS) - set(edges))
-    assert not missing, f"place these modules in a layer (LAYERS): {missing}"
-    assert not stale, f"LAYERS names modules that do not exist: {stale}"
+    missing = sorted(n for n in edges if layer_of(n) is None)
+    assert not missing, f"put these modules in a subpackage of LAYER_RULES: {missing}"
+    assert set(LAYERS) == set(edges)
 
 
 def test_no_upward_import(graph):
@@ -205,11 +177,11 @@ def test_core_imports_no_ros_no_plotting(graph):
 def test_the_graph_sees_function_level_imports(tmp_path):
     """The reader itself: a lazy import inside a function is an edge."""
     f = tmp_path / "m.py"
-    f.write_text("def f():\n    from flexlink_control import plant\n    import rclpy\n")
+    f.write_text("def f():\n    from flexlink_control.sim import plant\n    import rclpy\n")
     internal, external = imports_of(
-        "flexlink_control.model", f, {"flexlink_control", "flexlink_control.plant"}
+        "flexlink_control.core.model", f, {"flexlink_control", "flexlink_control.sim.plant"}
     )
-    assert internal == {"flexlink_control.plant"} and external == {"rclpy"}
+    assert internal == {"flexlink_control.sim.plant"} and external == {"rclpy"}
 
 
 def _stdlib() -> set[str]:

@@ -154,8 +154,8 @@ def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
         storage="sqlite3",
         ctrl_over={"reference.target": 0.7},
     )
-    from flexlink_control.bagreport import recorded_parameters
-    from flexlink_control.params import load_params_file
+    from flexlink_control.core.params import load_params_file
+    from flexlink_control.io.bagreport import recorded_parameters
 
     rec = recorded_parameters(bag)
     assert rec["/fo_smc"]["reference.target"] == 0.7 and "/plant_sim" in rec, sorted(rec)
@@ -174,7 +174,7 @@ def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
     d = m["offline_comparison"]
     assert d["max_abs_diff_theta_t"] < 1e-9 and d["max_abs_diff_u"] < 1e-9, d
     assert m["parameters"]["controller"].startswith("recorded from /fo_smc"), m["parameters"]
-    from flexlink_control.bagreport import read_run
+    from flexlink_control.io.bagreport import read_run
 
     assert read_run(bag)["theta_d"][-1] == pytest.approx(0.7)  # the target that ran
     # the same bag animated (ground truth: the cubic link) and as one self-contained HTML report

@@ -1,4 +1,5 @@
-"""The drawn link (flexlink_control.beam): its ends, its slope at the hub, both model sources."""
+"""The drawn link (flexlink_control.core.beam): its ends, its slope at the hub, both model
+sources."""
 
 from __future__ import annotations
 
@@ -7,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from flexlink_control.beam import BeamShape, cubic_points, measured_points
-from flexlink_control.config import PlantConfig
-from flexlink_control.loader import plant_params
-from flexlink_control.model import mode_shape
+from flexlink_control.core.beam import BeamShape, cubic_points, measured_points
+from flexlink_control.core.config import PlantConfig
+from flexlink_control.core.model import mode_shape
+from flexlink_control.sim.loader import plant_params
 
 
 def modal(source):

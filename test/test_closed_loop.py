@@ -12,11 +12,11 @@ import math
 import numpy as np
 import pytest
 
-from flexlink_control.assembly import build_controller, build_design, build_reference
-from flexlink_control.loader import Setup, build_plant
-from flexlink_control.params import load_params_file
-from flexlink_control.resources import config_path
-from flexlink_control.simulate import metrics, run_closed_loop
+from flexlink_control.core.assembly import build_controller, build_design, build_reference
+from flexlink_control.core.params import load_params_file
+from flexlink_control.core.resources import config_path
+from flexlink_control.sim.loader import Setup, build_plant
+from flexlink_control.sim.simulate import metrics, run_closed_loop
 
 #: The paper-only design (observer of F x, no disturbance estimate): this file checks the paper's
 #: method in closed loop; the shipped default's own targets are in test_disturbance.py.
@@ -204,7 +204,7 @@ FORMER_L = [
 
 
 def _truth_scan(d, **plant_over):
-    from flexlink_control.design import gain_reduction_scan
+    from flexlink_control.core.design import gain_reduction_scan
 
     _, p = _cfg()
     p.update(plant_over)
@@ -216,7 +216,7 @@ def _truth_scan(d, **plant_over):
 def test_full_state_smc_stable_for_every_loop_gain():
     # The reference point of the scan: the paper's surface with the true state fed back is not
     # conditionally stable, so any conditional stability comes from the observer.
-    from flexlink_control.design import GAIN_GRID, spectral_radius
+    from flexlink_control.core.design import GAIN_GRID, spectral_radius
 
     c, p = _cfg()
     d = build_design(c)
@@ -278,7 +278,7 @@ def test_disturbance_offset_predicts_simulated_steady_state():
     # The linear steady-state analysis used by `flexlink tune --max-disturbance-offset` against the
     # simulated closed loop with a 0.01 N m constant disturbance torque (no integral action: an
     # offset stays).
-    from flexlink_control.tuning import disturbance_offset
+    from flexlink_control.tools.tuning import disturbance_offset
 
     c, p = _cfg()
     d = build_design(c)

@@ -10,13 +10,13 @@ import signal
 import pytest
 
 from flexlink_control.cli import main
-from flexlink_control.compare import compare
-from flexlink_control.errors import ConfigError
-from flexlink_control.loader import controller_params, plant_params
-from flexlink_control.montecarlo import PassRule, _init, _run_one, draw_plants, run_robustness
-from flexlink_control.parallel import WorkPool, parse_cluster
-from flexlink_control.params import merge_defaults
-from flexlink_control.schema import PLANT_PARAMS
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.params import merge_defaults
+from flexlink_control.core.schema import PLANT_PARAMS
+from flexlink_control.sim.loader import controller_params, plant_params
+from flexlink_control.sim.montecarlo import PassRule, _init, _run_one, draw_plants, run_robustness
+from flexlink_control.sim.parallel import WorkPool, parse_cluster
+from flexlink_control.tools.compare import compare
 
 VOLATILE = ("wall_time_s", "workers", "ran_on")
 
@@ -140,9 +140,9 @@ def test_ctrl_c_cancels_and_leaves_no_worker(tmp_path):
 
 def _tune_problem():
     """The shipped arm's tuning problem (the CLI's: design model, functional, truth modes)."""
-    from flexlink_control.assembly import design_problem
-    from flexlink_control.config import ControllerConfig
-    from flexlink_control.design import disturbance_functional
+    from flexlink_control.core.assembly import design_problem
+    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.core.design import disturbance_functional
 
     cfg = ControllerConfig.coerce(controller_params())
     md, _, _, F = design_problem(cfg)
@@ -155,7 +155,7 @@ def test_tuning_restarts_on_a_cluster_are_the_pool_restarts():
     """flexlink tune --cluster: every restart a job seeded from (seed, index); the local pool and
     a LocalCluster of 2 find the same observer to the last digit, and the best of the restarts
     is no worse than restart 0 alone."""
-    from flexlink_control.tuning import tune_distributed
+    from flexlink_control.tools.tuning import tune_distributed
 
     args, kw = _tune_problem()
     out = {}
@@ -179,7 +179,7 @@ def test_tune_cli_on_a_local_cluster(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "2 restarts on Dask LocalCluster of 2 workers" in err
     assert "restarts finished: 2/2" in err
-    from flexlink_control.assembly import build_design
+    from flexlink_control.core.assembly import build_design
 
     build_design(controller_params(out))  # what it wrote designs
     assert main(["tune", "--cluster", "local:0", "--out", str(out), "--quiet"]) == 2

@@ -1,4 +1,5 @@
-"""The baselines (flexlink_control.baselines) and flexlink compare (flexlink_control.compare)."""
+"""The baselines (flexlink_control.core.baselines) and flexlink compare
+(flexlink_control.tools.compare)."""
 
 from __future__ import annotations
 
@@ -12,8 +13,10 @@ import pytest
 from scipy import signal
 
 from flexlink_control import paper
-from flexlink_control.baselines import LAWS, PD, time_optimal_bound, zv, zvd
-from flexlink_control.compare import (
+from flexlink_control.core.baselines import LAWS, PD, time_optimal_bound, zv, zvd
+from flexlink_control.core.resources import config_path
+from flexlink_control.sim.loader import controller_params, plant_params
+from flexlink_control.tools.compare import (
     SCENARIOS,
     _setup,
     build_law,
@@ -21,8 +24,6 @@ from flexlink_control.compare import (
     load_baselines,
     run_law,
 )
-from flexlink_control.loader import controller_params, plant_params
-from flexlink_control.resources import config_path
 
 C, P = controller_params(), plant_params()
 

@@ -11,8 +11,8 @@ import pytest
 from scipy import signal
 
 from flexlink_control import paper as paper_data
-from flexlink_control.assembly import build_design
-from flexlink_control.design import (
+from flexlink_control.core.assembly import build_design
+from flexlink_control.core.design import (
     FunctionalObserver,
     SlidingSurface,
     closed_loop_matrix,
@@ -24,10 +24,10 @@ from flexlink_control.design import (
     surface_from_poles,
     verify_observer,
 )
-from flexlink_control.errors import ConfigError, DesignError
-from flexlink_control.model import modal_from_table, state_space
-from flexlink_control.params import load_params_file
-from flexlink_control.resources import config_path
+from flexlink_control.core.errors import ConfigError, DesignError
+from flexlink_control.core.model import modal_from_table, state_space
+from flexlink_control.core.params import load_params_file
+from flexlink_control.core.resources import config_path
 
 GAMMA = [6.3461, 1.8134, 4.1048, 0.8301, -0.0635, -0.1765]  # paper Table 2
 K1, K2 = 67.71, 0.001
@@ -306,7 +306,7 @@ def test_continuous_N_gives_the_same_design_at_other_rates():
 
 @pytest.mark.slow  # about a minute of tuning
 def test_tune_from_shipped_start_stays_valid_and_robust():
-    from flexlink_control.tuning import tune_observer
+    from flexlink_control.tools.tuning import tune_observer
 
     p = _shipped()
     d = build_design(p)
@@ -321,7 +321,7 @@ def test_tune_from_shipped_start_stays_valid_and_robust():
 
 
 def test_rest_state_map_least_deflection(paper):
-    from flexlink_control.design import rest_state_map
+    from flexlink_control.core.design import rest_state_map
 
     _, d2, _, _, _ = paper
     M = rest_state_map(d2.C)
@@ -340,7 +340,7 @@ def test_rest_state_map_least_deflection(paper):
 def test_delayed_closed_loop_matrix_closed_form():
     # x+ = x + u with u = -1.5 x: stable at once (|1 - 1.5| = 0.5); one period late the loop is
     # z^2 - z + 1.5 = 0, |z| = sqrt(1.5) > 1.
-    from flexlink_control.design import delayed_closed_loop_matrix
+    from flexlink_control.core.design import delayed_closed_loop_matrix
 
     o = FunctionalObserver(
         N=np.zeros((1, 1)),
@@ -365,7 +365,7 @@ def test_tune_reports_progress_inside_a_restart():
     """tune_observer's heartbeat: called inside a restart (one restart here, cut by the time
     budget), its seconds increasing and its lowest cost never rising, the last one no lower than
     the result's cost (which is the lowest evaluated)."""
-    from flexlink_control.tuning import tune_observer
+    from flexlink_control.tools.tuning import tune_observer
 
     p = _shipped()
     d = build_design(p)

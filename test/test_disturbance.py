@@ -8,12 +8,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexlink_control.assembly import build_design
-from flexlink_control.design import GAIN_GRID, closed_loop_matrix, spectral_radius
-from flexlink_control.loader import Setup, controller_params
-from flexlink_control.resources import config_path
-from flexlink_control.simulate import metrics
-from flexlink_control.tuning import _discrete_plant, _gain_truths, disturbance_offset
+from flexlink_control.core.assembly import build_design
+from flexlink_control.core.design import GAIN_GRID, closed_loop_matrix, spectral_radius
+from flexlink_control.core.resources import config_path
+from flexlink_control.sim.loader import Setup, controller_params
+from flexlink_control.sim.simulate import metrics
+from flexlink_control.tools.tuning import _discrete_plant, _gain_truths, disturbance_offset
 
 CFG = config_path("fo_smc.yaml")
 
@@ -42,7 +42,7 @@ def test_no_steady_offset_per_newton_metre(design):
 
 
 def design_truth(design):
-    from flexlink_control.config import ControllerConfig
+    from flexlink_control.core.config import ControllerConfig
 
     return ControllerConfig.from_params(controller_params(CFG)).model.modal(5)
 

@@ -93,9 +93,9 @@ def test_every_page_runs_as_written(tmp_path):
     )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert "0 failed" in r.stdout
-    from flexlink_control.loader import Setup, plant_params
-    from flexlink_control.params import load_params_file
-    from flexlink_control.simulate import metrics
+    from flexlink_control.core.params import load_params_file
+    from flexlink_control.sim.loader import Setup, plant_params
+    from flexlink_control.sim.simulate import metrics
 
     arm = work / "my_arm"
     p = load_params_file(arm / "fo_smc.yaml", "fo_smc")

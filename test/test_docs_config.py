@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from flexlink_control.params import load_params_file, merge_defaults
-from flexlink_control.schema import (
+from flexlink_control.core.params import load_params_file, merge_defaults
+from flexlink_control.core.schema import (
     FO_SMC_NODE_PARAMS,
     FO_SMC_PARAMS,
     PLANT_NODE_PARAMS,
@@ -58,10 +58,12 @@ def test_shipped_config_equals_schema_defaults(node, schema):
 def test_core_does_not_import_ros():
     code = (
         "import sys\n"
-        "import flexlink_control.model, flexlink_control.design, flexlink_control.controller, "
-        "flexlink_control.safety\n"
-        "import flexlink_control.simulate, flexlink_control.assembly, flexlink_control.tuning, "
-        "flexlink_control.plant\n"
+        "import flexlink_control.core.model, flexlink_control.core.design, "
+        "flexlink_control.core.controller, "
+        "flexlink_control.core.safety\n"
+        "import flexlink_control.sim.simulate, flexlink_control.core.assembly, "
+        "flexlink_control.tools.tuning, "
+        "flexlink_control.sim.plant\n"
         "import flexlink_control.cli\n"
         "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosbags', 'sensor_msgs', "
         "'std_msgs')]\n"

@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexlink_control.assembly import build_design, reference_state_map
-from flexlink_control.loader import Setup, controller_params
-from flexlink_control.reference import Reference
-from flexlink_control.resources import config_path
-from flexlink_control.simulate import metrics
+from flexlink_control.core.assembly import build_design, reference_state_map
+from flexlink_control.core.reference import Reference
+from flexlink_control.core.resources import config_path
+from flexlink_control.sim.loader import Setup, controller_params
+from flexlink_control.sim.simulate import metrics
 
 
 @pytest.mark.parametrize("mode", ["tracking", "regulation", "step", "ramp"])
@@ -94,10 +94,10 @@ def test_measurement_offsets_of_the_modes_beyond_the_design_model():
     with the observer estimating a disturbance, leaving them in costs the physical preset's
     tracking 2.332 s instead of 1.143 s. Zero for rigid and when no mode lies beyond. With them,
     FO-SMC tracks within 0.02 s of the full-state SMC on the same reference (1.130 s)."""
-    from flexlink_control.assembly import measurement_offsets
-    from flexlink_control.compare import run_law
-    from flexlink_control.config import ControllerConfig
-    from flexlink_control.loader import plant_params
+    from flexlink_control.core.assembly import measurement_offsets
+    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.sim.loader import plant_params
+    from flexlink_control.tools.compare import run_law
 
     c = controller_params(config_path("physical/fo_smc.yaml"))
     oc, ot = measurement_offsets(ControllerConfig.coerce(c))

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from flexlink_control.config import ControllerConfig
-from flexlink_control.design import closed_loop_matrix, spectral_radius
-from flexlink_control.loader import Setup, controller_params
-from flexlink_control.model import state_space
-from flexlink_control.plant import Friction, Plant
-from flexlink_control.resources import config_path
+from flexlink_control.core.config import ControllerConfig
+from flexlink_control.core.design import closed_loop_matrix, spectral_radius
+from flexlink_control.core.model import state_space
+from flexlink_control.core.resources import config_path
+from flexlink_control.sim.loader import Setup, controller_params
+from flexlink_control.sim.plant import Friction, Plant
 
 PAPER = config_path("fo_smc_paper.yaml")
 
@@ -94,8 +94,8 @@ def test_the_papers_surface_itself_is_not_friction_robust(setup):
 def test_require_friction_stable_refuses_it():
     p = controller_params(PAPER)
     p["verify.require_friction_stable"] = True
-    from flexlink_control.assembly import build_design
-    from flexlink_control.errors import DesignError
+    from flexlink_control.core.assembly import build_design
+    from flexlink_control.core.errors import DesignError
 
     with pytest.raises(DesignError, match="hub damping .* hunt"):
         build_design(ControllerConfig.from_params(p))

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.stats import ortho_group
 
-from flexlink_control.design.analysis import closed_loop_matrix, h2_norm, noise_gain
-from flexlink_control.loader import Setup
+from flexlink_control.core.design.analysis import closed_loop_matrix, h2_norm, noise_gain
+from flexlink_control.sim.loader import Setup
 
 
 @pytest.mark.parametrize("seed", range(8))
@@ -59,7 +59,7 @@ def test_command_noise_at_per_channel_stds_adds_the_channels():
     """Independent noise of different stds on the two channels: one scaled H2 solve
     (command_noise_std, what the tuner weighs) equals the per-channel norms combined,
     sqrt((g_hub s_hub)^2 + (g_tip s_tip)^2) (NoiseGain.at, what flexlink design prints)."""
-    from flexlink_control.design import command_noise_std
+    from flexlink_control.core.design import command_noise_std
 
     s = Setup.from_files()
     o = s.design.observer

@@ -1,4 +1,5 @@
-"""Identification (flexlink_control.identify) on data from the core plant, its errors, the CSV
+"""Identification (flexlink_control.tools.identify) on data from the core plant, its errors, the
+CSV
 path, the excitation law and per-mode damping.
 
 Targets of issue 12 (simulated data, sensor noise 1e-5 rad, 20 s at 1 kHz, 3 flexible modes of
@@ -17,15 +18,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flexlink_control.config import ControllerConfig
-from flexlink_control.errors import ConfigError
-from flexlink_control.excitation import Excitation, ExcitationConfig, excitation_torque
-from flexlink_control.identify import IdentificationError, Recording, identify
-from flexlink_control.loader import controller_params
-from flexlink_control.model import PhysicalParams, compute_modes, state_space
-from flexlink_control.params import load_params_file
-from flexlink_control.plant import Plant
-from flexlink_control.simulate import record_excitation
+from flexlink_control.core.config import ControllerConfig
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.excitation import Excitation, ExcitationConfig, excitation_torque
+from flexlink_control.core.model import PhysicalParams, compute_modes, state_space
+from flexlink_control.core.params import load_params_file
+from flexlink_control.sim.loader import controller_params
+from flexlink_control.sim.plant import Plant
+from flexlink_control.sim.simulate import record_excitation
+from flexlink_control.tools.identify import IdentificationError, Recording, identify
 
 ARM = PhysicalParams(rho=0.8, length=0.9, EI=2.5, J0=0.01, m_p=0.05, J_p=0.0, zeta=0.02)
 DT = 1e-3
@@ -304,7 +305,7 @@ def _write_bag(
 
 
 def test_bag_pairs_commands_by_count_whatever_the_arrival_order(nominal, tmp_path):
-    from flexlink_control.recordings import load_recording
+    from flexlink_control.io.recordings import load_recording
 
     rec, _, _ = nominal
     short = Recording(rec.t[:3000], rec.u[:3000], rec.theta_c[:3000], rec.theta_t[:3000])
@@ -316,7 +317,7 @@ def test_bag_pairs_commands_by_count_whatever_the_arrival_order(nominal, tmp_pat
 
 
 def test_bag_with_missing_commands_pairs_by_arrival_and_holds(nominal, tmp_path):
-    from flexlink_control.recordings import load_recording
+    from flexlink_control.io.recordings import load_recording
 
     rec, _, _ = nominal
     short = Recording(rec.t[:500], rec.u[:500], rec.theta_c[:500], rec.theta_t[:500])
@@ -327,7 +328,7 @@ def test_bag_with_missing_commands_pairs_by_arrival_and_holds(nominal, tmp_path)
 
 
 def test_bag_with_measured_effort_uses_it(nominal, tmp_path):
-    from flexlink_control.recordings import load_recording
+    from flexlink_control.io.recordings import load_recording
 
     rec, _, _ = nominal
     short = Recording(rec.t[:400], rec.u[:400], rec.theta_c[:400], rec.theta_t[:400])
@@ -375,7 +376,7 @@ def test_identification_figures_and_the_measured_response(nominal, tmp_path):
     """identify --plots: the measured frequency response (Welch, from the recorded torque) is
     the truth's where the coherence is high (within 5 % in magnitude), the fitted model's too;
     both figures are written."""
-    from flexlink_control.plotting import empirical_frf, identification_figures, model_frf
+    from flexlink_control.io.plotting import empirical_frf, identification_figures, model_frf
 
     rec, truth, idn = nominal
     f, H, coh = empirical_frf(rec.u, rec.theta_t, rec.dt, 4096)
@@ -395,8 +396,8 @@ def test_sensor_noise_is_measured_and_carried_into_the_configs(nominal):
     """The fit's residuals measure the sensors' noise: 1e-5 rad white noise on both angles (the
     record above) comes out within 10 %; arm_configs puts it in verify.sensor_noise (what
     flexlink tune weighs) and in plant_sim's noise_std."""
-    from flexlink_control.loader import plant_params
-    from flexlink_control.recordings import arm_configs
+    from flexlink_control.io.recordings import arm_configs
+    from flexlink_control.sim.loader import plant_params
 
     _, _, idn = nominal
     hub, tip = idn.sensor_noise()
@@ -416,7 +417,7 @@ def test_bag_stamps_at_the_epoch_keep_their_nanoseconds(nominal, tmp_path):
     resolved to 2.4e-7 s, which made 1 ms steps 0.999936 / 1.000192 ms and the median step of a
     uniform record 6.4e-5 short (every identified frequency 0.0064 % high, 133 of its standard
     errors on the practice arm). Loaded from integer nanoseconds, the period is exact."""
-    from flexlink_control.recordings import load_recording
+    from flexlink_control.io.recordings import load_recording
 
     rec, _, _ = nominal
     short = Recording(rec.t[:3000], rec.u[:3000], rec.theta_c[:3000], rec.theta_t[:3000])

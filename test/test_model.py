@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from flexlink_control import paper
-from flexlink_control.errors import ModelError
-from flexlink_control.model import (
+from flexlink_control.core.errors import ModelError
+from flexlink_control.core.model import (
     PhysicalParams,
     _basis,
     _bc_matrices,

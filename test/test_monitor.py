@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from flexlink_control.assembly import build_monitor
-from flexlink_control.loader import Setup
-from flexlink_control.monitor import ConsistencyMonitor, MonitorConfig
-from flexlink_control.safety import SafeLoop, SafetyConfig
-from flexlink_control.simulate import run_closed_loop
+from flexlink_control.core.assembly import build_monitor
+from flexlink_control.core.monitor import ConsistencyMonitor, MonitorConfig
+from flexlink_control.core.safety import SafeLoop, SafetyConfig
+from flexlink_control.sim.loader import Setup
+from flexlink_control.sim.simulate import run_closed_loop
 
 
 def _setup(arm: str = "", scenario: str = "regulation", **plant) -> Setup:
@@ -207,8 +207,8 @@ def test_monitor_rejects_a_bad_response_time():
 def test_no_false_trip_over_the_monte_carlo_of_the_shipped_design():
     """1000 plants drawn around the shipped one (frequencies, damping, inertia, noise, delay,
     disturbance, friction): the monitor, replayed on each loop, never trips (issue 26)."""
-    from flexlink_control.loader import controller_params, plant_params
-    from flexlink_control.montecarlo import PassRule, run_robustness
+    from flexlink_control.sim.loader import controller_params, plant_params
+    from flexlink_control.sim.montecarlo import PassRule, run_robustness
 
     cp, pp = controller_params("config/fo_smc.yaml"), plant_params("config/plant_sim.yaml")
     r = run_robustness(cp, pp, 1000, rule=PassRule.for_params(cp, pp))
@@ -281,9 +281,9 @@ def test_no_false_trip_over_the_comparison_scenarios(arm):
     the paper's link from its physics (Table 1 has no mode shapes for another payload,
     docs/comparison.md), a different arm whose torque the monitor's model cannot explain (it
     trips there: docs/safety.md)."""
-    from flexlink_control.compare import SCENARIOS, _setup
-    from flexlink_control.loader import controller_params, plant_params
-    from flexlink_control.simulate import run_closed_loop_fast
+    from flexlink_control.sim.loader import controller_params, plant_params
+    from flexlink_control.sim.simulate import run_closed_loop_fast
+    from flexlink_control.tools.compare import SCENARIOS, _setup
 
     cp = controller_params(f"config/{arm}fo_smc.yaml")
     pp = plant_params(f"config/{arm}plant_sim.yaml")

@@ -7,9 +7,9 @@ import json
 import pytest
 from test_cli import flexlink
 
-from flexlink_control.loader import Setup, controller_params, plant_params
-from flexlink_control.montecarlo import RANGES, PassRule, draw_plants, run_robustness
-from flexlink_control.simulate import metrics
+from flexlink_control.sim.loader import Setup, controller_params, plant_params
+from flexlink_control.sim.montecarlo import RANGES, PassRule, draw_plants, run_robustness
+from flexlink_control.sim.simulate import metrics
 
 
 def test_draws_are_seeded_and_in_range():
@@ -60,7 +60,7 @@ def test_command_writes_json_table_figure(tmp_path):
 def test_a_plant_file_fragment_is_completed_with_defaults(tmp_path):
     """config/practice_arm/plant_sim.yaml holds only the arm (a fragment over the shipped file):
     robustness fills in the rest (a KeyError on model.omega before)."""
-    from flexlink_control.resources import config_path
+    from flexlink_control.core.resources import config_path
 
     r = flexlink(
         "robustness",
@@ -97,8 +97,8 @@ def test_default_pass_rule_follows_the_arm():
     1.5 s longer (at least 4 s). Table 1 (J 0.1687, omega_1 20.53 rad/s: bound 2.07 s) keeps the
     2.5 s / 4 s rule; the payload arm (J 0.538 kg m^2, omega_1 6.31 rad/s: T_rigid 1.300 s,
     T_1 0.996 s) gets 4.59 s / 6.09 s."""
-    from flexlink_control.loader import controller_params, plant_params
-    from flexlink_control.resources import config_path
+    from flexlink_control.core.resources import config_path
+    from flexlink_control.sim.loader import controller_params, plant_params
 
     r = PassRule.for_params(controller_params(None), plant_params(None))
     assert (r.settle_by, r.duration) == (2.5, 4.0)

@@ -233,7 +233,7 @@ def test_install_tree(install):
 def test_every_module_imports_from_the_install(install, tmp_path):
     """Every module of the checkout imports, and from the install tree (not the checkout)."""
     mods = source_modules()
-    assert "flexlink_control.design.observer" in mods and "flexlink_sim.node" in mods
+    assert "flexlink_control.core.design.observer" in mods and "flexlink_sim.node" in mods
     code = (
         "import importlib, sys\n"
         "bad = []\n"

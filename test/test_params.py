@@ -7,9 +7,9 @@ import math
 import pytest
 import yaml
 
-from flexlink_control.errors import ConfigError
-from flexlink_control.params import ParamSpec, coerce, load_params_file, merge_defaults
-from flexlink_control.schema import (
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.params import ParamSpec, coerce, load_params_file, merge_defaults
+from flexlink_control.core.schema import (
     FO_SMC_NODE_PARAMS,
     FO_SMC_PARAMS,
     PLANT_NODE_PARAMS,

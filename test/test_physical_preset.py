@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from flexlink_control.loader import Setup
-from flexlink_control.resources import config_path
-from flexlink_control.simulate import metrics
+from flexlink_control.core.resources import config_path
+from flexlink_control.sim.loader import Setup
+from flexlink_control.sim.simulate import metrics
 
 CTRL, PLANT = config_path("physical/fo_smc.yaml"), config_path("physical/plant_sim.yaml")
 

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from flexlink_control.cli import main
-from flexlink_control.config import ControllerConfig
-from flexlink_control.errors import ConfigError
-from flexlink_control.loader import Setup, controller_params
-from flexlink_control.model import ModalData, state_space
-from flexlink_control.planning import Plan, PlanError, load_plan, plan_move
-from flexlink_control.resources import config_path
-from flexlink_control.simulate import metrics, run_closed_loop, run_closed_loop_fast
+from flexlink_control.core.config import ControllerConfig
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.model import ModalData, state_space
+from flexlink_control.core.planning import Plan, PlanError, load_plan, plan_move
+from flexlink_control.core.resources import config_path
+from flexlink_control.sim.loader import Setup, controller_params
+from flexlink_control.sim.simulate import metrics, run_closed_loop, run_closed_loop_fast
 
 MOVE = (math.pi / 8, math.pi / 4)  # the paper's move (X(0) and theta_d)
 ARMS = [
@@ -112,7 +112,7 @@ def test_robust_plan_ends_within_tolerance_on_the_scaled_truths():
     tol = 1e-4
     nominal = plan_move(md, cfg.dt, *MOVE, 0.5, margin=0.2)
     robust = plan_move(md, cfg.dt, *MOVE, 0.5, margin=0.2, robust_scales=(0.9, 1.1))
-    from flexlink_control.planning import residual_vibration
+    from flexlink_control.core.planning import residual_vibration
 
     off = residual_vibration(nominal, scales=(0.9, 1.1))
     for s in ("x0.9", "x1.1"):
@@ -256,7 +256,7 @@ def test_move_sequence_rests_then_moves_one_after_another(plans):
         scenario="planned",
         controller_overrides={"reference.plan_file": str(plans["fo_smc.yaml"][1])},
     )
-    from flexlink_control.planning import MoveSequence
+    from flexlink_control.core.planning import MoveSequence
 
     seq = MoveSequence(s.design, MOVE[0])
     g = s.design.surface.Gamma[0][0]

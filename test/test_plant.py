@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from flexlink_control.errors import ConfigError
-from flexlink_control.model import modal_from_table
-from flexlink_control.plant import Friction, Plant
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.model import modal_from_table
+from flexlink_control.sim.plant import Friction, Plant
 
 J = 0.1  # kg m^2
 H = 1e-3  # s
@@ -201,8 +201,8 @@ def test_whole_period_paths_agree_with_the_sub_steps(over):
     """Plant._whole_period / _stuck_period take a period in one product where that is exact;
     against the sub-stepped path alone, the closed loop's tip agrees to rounding (a stick/slip
     decision at a boundary may flip on rounding, hence 1e-6 rad, not 1e-12)."""
-    from flexlink_control.loader import Setup
-    from flexlink_control.simulate import run_closed_loop
+    from flexlink_control.sim.loader import Setup
+    from flexlink_control.sim.simulate import run_closed_loop
 
     runs = []
     for fast in (True, False):
@@ -227,8 +227,8 @@ def test_event_path_agrees_with_the_sub_steps(over):
     breakaway) as one product each: every period on it against every period on sub-steps, the
     closed loop's tip agrees to 1e-6 rad and the hub sticks at the same number of samples give or
     take rounding at a boundary."""
-    from flexlink_control.loader import Setup
-    from flexlink_control.simulate import run_closed_loop
+    from flexlink_control.sim.loader import Setup
+    from flexlink_control.sim.simulate import run_closed_loop
 
     runs, stuck = [], []
     for events in (True, False):
@@ -255,8 +255,8 @@ def test_event_path_agrees_with_the_sub_steps(over):
 def test_short_zoh_series_is_the_exact_zoh():
     """Plant._short_zoh (the power series for the fraction of a sub-step at a reversal) against
     scipy's expm-based ZOH, on the 5-mode truth of the shipped plant and of a stiff arm."""
-    from flexlink_control.loader import Setup
-    from flexlink_control.model import zoh
+    from flexlink_control.core.model import zoh
+    from flexlink_control.sim.loader import Setup
 
     for over in ({}, {"model.omega": [700.0, 2600.0, 6000.0, 11000.0, 17000.0]}):
         s = Setup.from_files(plant_overrides=dict(over, **{"friction.coulomb": 0.01}))

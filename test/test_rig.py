@@ -11,25 +11,25 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flexlink_control.actuator import Actuator
-from flexlink_control.assembly import build_design
 from flexlink_control.cli import main as cli_main
-from flexlink_control.config import ControllerConfig, PlantConfig
-from flexlink_control.errors import ConfigError
-from flexlink_control.excitation import Excitation, ExcitationConfig
-from flexlink_control.identify import IdentificationError, identify
-from flexlink_control.loader import Setup, controller_params, plant_params
-from flexlink_control.model import PhysicalParams, compute_modes, state_space
-from flexlink_control.params import load_params_file
-from flexlink_control.planning import load_plan
-from flexlink_control.plant import Plant
-from flexlink_control.resources import config_path
-from flexlink_control.simulate import (
+from flexlink_control.core.actuator import Actuator
+from flexlink_control.core.assembly import build_design
+from flexlink_control.core.config import ControllerConfig, PlantConfig
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.excitation import Excitation, ExcitationConfig
+from flexlink_control.core.model import PhysicalParams, compute_modes, state_space
+from flexlink_control.core.params import load_params_file
+from flexlink_control.core.planning import load_plan
+from flexlink_control.core.resources import config_path
+from flexlink_control.sim.loader import Setup, controller_params, plant_params
+from flexlink_control.sim.plant import Plant
+from flexlink_control.sim.simulate import (
     metrics,
     record_excitation,
     run_closed_loop,
     run_closed_loop_fast,
 )
+from flexlink_control.tools.identify import IdentificationError, identify
 
 RIG = "rotary_flexible_link/"
 #: SRV02 User Manual v1.0, Table 3.1 (high gear).

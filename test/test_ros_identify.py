@@ -21,8 +21,8 @@ pytestmark = pytest.mark.ros
 
 pytest.importorskip("rclpy")
 
-from flexlink_control.model import PhysicalParams, compute_modes  # noqa: E402
-from flexlink_control.params import dump_params_file, load_params_file  # noqa: E402
+from flexlink_control.core.model import PhysicalParams, compute_modes  # noqa: E402
+from flexlink_control.core.params import dump_params_file, load_params_file  # noqa: E402
 
 from rosutil import (  # noqa: E402
     CONFIG,

@@ -22,14 +22,14 @@ from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from flexlink_control.errors import ConfigError  # noqa: E402
-from flexlink_control.nodes.common import LOOP_QOS  # noqa: E402
-from flexlink_control.schema import (  # noqa: E402
+from flexlink_control.core.errors import ConfigError  # noqa: E402
+from flexlink_control.core.schema import (  # noqa: E402
     FO_SMC_NODE_PARAMS,
     FO_SMC_PARAMS,
     PLANT_NODE_PARAMS,
     PLANT_PARAMS,
 )
+from flexlink_control.nodes.common import LOOP_QOS  # noqa: E402
 
 from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
 from test_params import bad_values  # noqa: E402
@@ -53,7 +53,7 @@ def conflicts(drv) -> list[str]:
 
 # ------------------------------------------------------------------ one source of measurements
 def initial_tip(plant_file=CONFIG / "plant_sim.yaml") -> float:
-    from flexlink_control.loader import Setup
+    from flexlink_control.sim.loader import Setup
 
     s = Setup.from_files(CONFIG / "fo_smc.yaml", plant_file)
     return float(s.plant.ss.C[1] @ s.plant.x)
@@ -242,8 +242,8 @@ def test_unknown_parameter_refused_with_the_closest_name(
 ):
     """A typo in a parameters file (here given with -p, the same overrides) is a [FATAL] line
     naming it and the closest known name, exit 1: the offline tools' rule."""
-    from flexlink_control.params import unknown_parameter
-    from flexlink_control.schema import EXCITE_PARAMS
+    from flexlink_control.core.params import unknown_parameter
+    from flexlink_control.core.schema import EXCITE_PARAMS
 
     if suggestion is None:
         known = [s.name for s in EXCITE_PARAMS + FO_SMC_NODE_PARAMS]

@@ -17,8 +17,8 @@ rclpy = pytest.importorskip("rclpy")
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from flexlink_control.cli import main as cli_main  # noqa: E402
-from flexlink_control.loader import Setup  # noqa: E402
-from flexlink_control.params import load_params_file  # noqa: E402
+from flexlink_control.core.params import load_params_file  # noqa: E402
+from flexlink_control.sim.loader import Setup  # noqa: E402
 
 from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
 
@@ -331,8 +331,8 @@ def test_goals_are_planned_and_moved_to_in_turn(tmp_path):
 
     from std_msgs.msg import Float64
 
-    from flexlink_control.planning import MoveSequence, plan_move
-    from flexlink_control.simulate import run_closed_loop
+    from flexlink_control.core.planning import MoveSequence, plan_move
+    from flexlink_control.sim.simulate import run_closed_loop
 
     dom = new_domain_id()
     goals = (math.pi / 4, 0.5)

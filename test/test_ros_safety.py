@@ -108,7 +108,7 @@ class Driver(Probe):
 
 def expected_commands(n, y):
     """The offline law from a fresh start on n identical measurements (regulation to pi/4)."""
-    from flexlink_control.loader import Setup
+    from flexlink_control.sim.loader import Setup
 
     ctrl = Setup.from_files(CONFIG / "fo_smc.yaml").controller
     return [ctrl.step(y[0], y[1], math.pi / 4).u_applied for _ in range(n)]
@@ -421,7 +421,7 @@ def test_reference_from_topic(tmp_path):
             assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 100, 5)
         finally:
             drv.close()
-    from flexlink_control.loader import Setup
+    from flexlink_control.sim.loader import Setup
 
     ctrl = Setup.from_files(CONFIG / "fo_smc.yaml").controller
     expected = [ctrl.step(0.4, 0.4, 0.5).u_applied for _ in range(100)]

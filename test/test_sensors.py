@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexlink_control.loader import Setup
-from flexlink_control.simulate import metrics, run_closed_loop, run_closed_loop_fast
+from flexlink_control.sim.loader import Setup
+from flexlink_control.sim.simulate import metrics, run_closed_loop, run_closed_loop_fast
 
 
 def _setup(**plant):
@@ -60,9 +60,9 @@ def test_deflection_noise_and_resolution_act_on_alpha():
 
 
 def _physical_modes(n=5):
-    from flexlink_control.config import PlantConfig
-    from flexlink_control.loader import plant_params
-    from flexlink_control.resources import config_path
+    from flexlink_control.core.config import PlantConfig
+    from flexlink_control.core.resources import config_path
+    from flexlink_control.sim.loader import plant_params
 
     return PlantConfig.coerce(plant_params(config_path("physical/plant_sim.yaml"))).model.modal(n)
 
@@ -71,7 +71,7 @@ def test_root_strain_row_is_the_curvature_at_the_hub_calibrated_on_mode_1():
     """c_i is proportional to phi_i''(0), the mode's curvature at the root (computed from the
     mode shapes, not from the boundary condition the row uses), and the first mode reads as its
     deflection alpha = theta_t - theta_c."""
-    from flexlink_control.model import mode_shape, root_strain_row
+    from flexlink_control.core.model import mode_shape, root_strain_row
 
     md = _physical_modes()
     c = root_strain_row(md)
@@ -84,8 +84,8 @@ def test_root_strain_row_is_the_curvature_at_the_hub_calibrated_on_mode_1():
 def test_root_strain_plant_measures_the_strain_and_keeps_the_tip_angle():
     from dataclasses import replace
 
-    from flexlink_control.model import root_strain_row, state_space
-    from flexlink_control.plant import Plant
+    from flexlink_control.core.model import root_strain_row, state_space
+    from flexlink_control.sim.plant import Plant
 
     md = _physical_modes()
     x0 = [0.1, 0.003, -0.001, 0.0005]
@@ -108,8 +108,8 @@ def test_rest_state_map_holds_for_either_tip_channel():
     and for a root strain (the tip channel without the rigid angle)."""
     from dataclasses import replace
 
-    from flexlink_control.design import rest_state_map
-    from flexlink_control.model import state_space
+    from flexlink_control.core.design import rest_state_map
+    from flexlink_control.core.model import state_space
 
     md = _physical_modes(3)
     rng = np.random.default_rng(0)
@@ -128,7 +128,7 @@ def test_paper_arm_with_a_root_strain_gauge():
     (measured 1.155 against 1.105 s). Against the 5-mode truth the target is missed: 2.40 s
     against 1.11 s, the unmodelled modes' strain (40 to 1654 times their tip deflection's weight)
     is observation spillover; this records that it still settles, and how the miss arises."""
-    from flexlink_control.resources import config_path
+    from flexlink_control.core.resources import config_path
 
     c, p = (
         config_path("paper_root_strain/fo_smc.yaml"),
@@ -148,7 +148,7 @@ def test_paper_arm_with_a_root_strain_gauge():
 
 @pytest.mark.parametrize("over", [{"noise_std": [1e-4, 2e-4], "seed": 4}, {"delay": 0.5}])
 def test_fused_loop_matches_the_object_loop_with_a_root_strain_gauge(over):
-    from flexlink_control.resources import config_path
+    from flexlink_control.core.resources import config_path
 
     files = (
         config_path("paper_root_strain/fo_smc.yaml"),
@@ -169,7 +169,7 @@ def test_accelerometer_reads_the_tip_acceleration_with_the_command_in_it():
     """tip_signal tip_acceleration: the channel is l theta_t'' just before the sample (against
     the second difference of the true tip angle, whose truncation error is of the order of
     (omega dt)^2 / 12), and a change of the command shows at once by D = l t' B."""
-    from flexlink_control.plant import Friction, Plant
+    from flexlink_control.sim.plant import Friction, Plant
 
     md = _physical_modes()
     p = Plant(md, 1e-3, [0.3, 0.002, 0.001, 0.0005], tip_signal="tip_acceleration")
@@ -196,7 +196,7 @@ def test_accelerometer_model_and_its_disturbance_row():
     damping changes the reading as it changes A."""
     from dataclasses import replace
 
-    from flexlink_control.model import state_space
+    from flexlink_control.core.model import state_space
 
     md = replace(_physical_modes(3), tip_sensor="tip_acceleration")
     ss = state_space(md)

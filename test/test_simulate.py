@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexlink_control.loader import Setup
-from flexlink_control.simulate import run_closed_loop, run_closed_loop_fast
+from flexlink_control.sim.loader import Setup
+from flexlink_control.sim.simulate import run_closed_loop, run_closed_loop_fast
 
 
 def _pair(mode, plant_over=None, ctrl_over=None):

@@ -7,16 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from flexlink_control.assembly import build_surface
-from flexlink_control.config import ControllerConfig
-from flexlink_control.design import (
+from flexlink_control.core.assembly import build_surface
+from flexlink_control.core.config import ControllerConfig
+from flexlink_control.core.design import (
     auto_surface_speed,
     functional_matrix,
     optimal_surface,
     sliding_poles,
 )
-from flexlink_control.loader import controller_params
-from flexlink_control.model import modal_from_table, state_space
+from flexlink_control.core.model import modal_from_table, state_space
+from flexlink_control.sim.loader import controller_params
 
 
 def test_rigid_link_closed_form():
@@ -72,7 +72,7 @@ def test_auto_needs_the_arm():
     p = controller_params()
     p["surface.mode"] = "auto"
     cfg = ControllerConfig.coerce(p)
-    from flexlink_control.errors import DesignError
+    from flexlink_control.core.errors import DesignError
 
     with pytest.raises(DesignError, match="needs the rigid inertia"):
         build_surface(cfg.surface, state_space(cfg.model.modal(5), 2))

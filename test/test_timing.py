@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexlink_control.config import TimingFaults
-from flexlink_control.errors import ConfigError
-from flexlink_control.loader import Setup
-from flexlink_control.plant import CommandChannel
-from flexlink_control.simulate import metrics, run_closed_loop, run_closed_loop_timed
+from flexlink_control.core.config import TimingFaults
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.sim.loader import Setup
+from flexlink_control.sim.plant import CommandChannel
+from flexlink_control.sim.simulate import metrics, run_closed_loop, run_closed_loop_timed
 
 NONE = TimingFaults()
 
@@ -156,10 +156,10 @@ def test_faults_need_a_whole_period_delay():
 def test_robustness_runs_the_node_loop_when_the_plant_has_faults():
     """With faults.* in the plant file every sample runs fo_smc's loop through the channel with
     the file's whole-period delay and its own draws: sample i is Setup.run of its plant."""
-    from flexlink_control.loader import controller_params, plant_params
-    from flexlink_control.montecarlo import PassRule, run_robustness
-    from flexlink_control.resources import config_path
-    from flexlink_control.simulate import settling_time
+    from flexlink_control.core.resources import config_path
+    from flexlink_control.sim.loader import controller_params, plant_params
+    from flexlink_control.sim.montecarlo import PassRule, run_robustness
+    from flexlink_control.sim.simulate import settling_time
 
     c = controller_params(config_path("fo_smc.yaml"))
     p = plant_params(config_path("plant_sim.yaml"))

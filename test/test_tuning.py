@@ -1,15 +1,15 @@
-"""flexlink_control.tuning: the noise term of the cost and flexlink tune's policy for it."""
+"""flexlink_control.tools.tuning: the noise term of the cost and flexlink tune's policy for it."""
 
 from __future__ import annotations
 
 import pytest
 
-from flexlink_control.assembly import design_problem
-from flexlink_control.config import ControllerConfig
-from flexlink_control.design import command_noise_std, disturbance_functional
-from flexlink_control.loader import controller_params
-from flexlink_control.model import state_space
-from flexlink_control.tuning import (
+from flexlink_control.core.assembly import design_problem
+from flexlink_control.core.config import ControllerConfig
+from flexlink_control.core.design import command_noise_std, disturbance_functional
+from flexlink_control.core.model import state_space
+from flexlink_control.sim.loader import controller_params
+from flexlink_control.tools.tuning import (
     SENSOR_NOISE_WEIGHT,
     NoiseWeighting,
     noise_weighting,

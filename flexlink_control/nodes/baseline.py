@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import sys
 
-from flexlink_control.schema import BASELINE_PARAMS, FO_SMC_NODE_PARAMS
-
-from .fo_smc import FoSmcNode
-from .fo_smc import main as _main
+from flexlink_control.core.schema import BASELINE_PARAMS, FO_SMC_NODE_PARAMS
+from flexlink_control.nodes.fo_smc import FoSmcNode
+from flexlink_control.nodes.fo_smc import main as _main
 
 __all__ = ["BaselineNode", "main"]
 
@@ -31,10 +30,10 @@ class BaselineNode(FoSmcNode):
     LOOP_NAME = "baseline control loop"
 
     def _build(self, params: dict):
-        from flexlink_control.assembly import build_design, build_reference
-        from flexlink_control.compare import build_law
-        from flexlink_control.config import ControllerConfig
-        from flexlink_control.loader import controller_params
+        from flexlink_control.core.assembly import build_design, build_reference
+        from flexlink_control.core.config import ControllerConfig
+        from flexlink_control.sim.loader import controller_params
+        from flexlink_control.tools.compare import build_law
 
         law = params["law"]
         cfg = ControllerConfig.from_params(controller_params(params["controller_file"] or None))

@@ -11,9 +11,9 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from flexlink_control.config import RtConfig
-from flexlink_control.errors import ConfigError
-from flexlink_control.params import (
+from flexlink_control.core.config import RtConfig
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.params import (
     ParamSpec,
     params_file_sections,
     section_matches,
@@ -102,7 +102,7 @@ def check_overrides(node, schema: list[ParamSpec], args: list[str] | None = None
 
     rclpy drops overrides that a node never declares, so a typo such as
     ``safety.tip_limts`` would leave the limit at its default. Raises
-    :class:`~flexlink_control.errors.ConfigError` naming the file's sections, or the unknown
+    :class:`~flexlink_control.core.errors.ConfigError` naming the file's sections, or the unknown
     name and the closest known one (the offline tools' wording).
     """
     fqn = node.get_fully_qualified_name()
@@ -143,12 +143,12 @@ def declare_schema(node, schema: list[ParamSpec]) -> dict:
 
     Declared with dynamic typing so that ``duration:=20`` (an integer) for a
     double is accepted; the value is then checked and converted by the
-    schema (:func:`flexlink_control.params.coerce`), which raises a
-    :class:`~flexlink_control.errors.ConfigError` naming the parameter.
+    schema (:func:`flexlink_control.core.params.coerce`), which raises a
+    :class:`~flexlink_control.core.errors.ConfigError` naming the parameter.
     Unknown names and a parameters file for another node are refused first
     (:func:`check_overrides`), and at run time too (:func:`refuse_unknown_parameters`).
     """
-    from flexlink_control.params import coerce
+    from flexlink_control.core.params import coerce
 
     check_overrides(node, schema)
     refuse_unknown_parameters(node, schema)
@@ -224,7 +224,7 @@ def fatal(node_name: str, message: str) -> int:
 
 def make_executor(kind: str, context=None):
     """'events' (rclpy.experimental.EventsExecutor) or 'single' (SingleThreadedExecutor)."""
-    from flexlink_control.errors import FlexlinkError
+    from flexlink_control.core.errors import FlexlinkError
 
     if kind == "events":
         from rclpy.experimental import EventsExecutor

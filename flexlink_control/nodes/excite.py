@@ -1,7 +1,8 @@
 """excite: the excitation node for identification, on fo_smc's topics and with its guards.
 
 A collocated PD holds the hub about a set angle while a logarithmic chirp or a multisine torque
-excites the arm (:mod:`flexlink_control.excitation`); after ``excite.hold_after`` seconds of the
+excites the arm (:mod:`flexlink_control.core.excitation`); after ``excite.hold_after`` seconds of
+the
 PD alone the node commands the safe torque, logs what it did and exits with status 0, so that a
 script can wait for it. Record ``/joint_states`` and ``/effort_controller/commands`` meanwhile
 (``flexlink record``) and identify the arm from the bag (``flexlink identify``,
@@ -18,11 +19,10 @@ from __future__ import annotations
 
 import sys
 
-from flexlink_control.excitation import Excitation, ExcitationConfig
-from flexlink_control.schema import EXCITE_PARAMS, FO_SMC_NODE_PARAMS
-
-from .fo_smc import FoSmcNode
-from .fo_smc import main as _main
+from flexlink_control.core.excitation import Excitation, ExcitationConfig
+from flexlink_control.core.schema import EXCITE_PARAMS, FO_SMC_NODE_PARAMS
+from flexlink_control.nodes.fo_smc import FoSmcNode
+from flexlink_control.nodes.fo_smc import main as _main
 
 __all__ = ["ExciteNode", "main", "SIGNAL_NAMES"]
 
@@ -65,7 +65,7 @@ class ExciteNode(FoSmcNode):
     SIGNALS = SIGNAL_NAMES
 
     def _build(self, params: dict):
-        from flexlink_control.config import JointsConfig
+        from flexlink_control.core.config import JointsConfig
 
         cfg = excitation_config(params)
         ctrl = Excitation(cfg, 1.0 / params["rate_hz"])

@@ -37,20 +37,19 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
-from flexlink_control.assembly import (
+from flexlink_control.core.assembly import (
     build_controller,
     build_design,
     build_monitor,
     build_reference,
 )
-from flexlink_control.config import ControllerConfig, monitor_config, safety_config
-from flexlink_control.errors import FlexlinkError
-from flexlink_control.params import coerce
-from flexlink_control.planning import MoveSequence
-from flexlink_control.safety import SafeLoop, SourceLock, short_id
-from flexlink_control.schema import FO_SMC_PARAMS
-
-from .common import (
+from flexlink_control.core.config import ControllerConfig, monitor_config, safety_config
+from flexlink_control.core.errors import FlexlinkError
+from flexlink_control.core.params import coerce
+from flexlink_control.core.planning import MoveSequence
+from flexlink_control.core.safety import SafeLoop, SourceLock, short_id
+from flexlink_control.core.schema import FO_SMC_PARAMS
+from flexlink_control.nodes.common import (
     LOOP_QOS,
     MEASUREMENT_QOS,
     TELEMETRY_QOS,
@@ -76,7 +75,7 @@ SIGNAL_NAMES = [
     "ddtheta_d",
 ]
 
-from flexlink_control.schema import FO_SMC_NODE_PARAMS as NODE_PARAMS  # noqa: E402
+from flexlink_control.core.schema import FO_SMC_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
 
 class FoSmcNode(LifecycleNode):
@@ -719,7 +718,7 @@ def _planner_init() -> None:
         os.nice(10)
     except OSError:
         pass
-    import flexlink_control.planning  # noqa: F401 - the import cost is paid here, once
+    import flexlink_control.core.planning  # noqa: F401 - the import cost is paid here, once
 
 
 def _start_planner():
@@ -735,7 +734,7 @@ def _start_planner():
 
 
 def _plan(modal, dt, start, target, u_max, margin):
-    from flexlink_control.planning import plan_move
+    from flexlink_control.core.planning import plan_move
 
     return plan_move(modal, dt, start, target, u_max, margin=margin)
 

@@ -1,0 +1,808 @@
+"""The ``flexlink`` command line tool.
+
+Subcommands: ``modal``, ``design``, ``tune``, ``robustness``, ``plan``, ``simulate``, ``record``,
+``report``.  Errors in the input are reported in one line on stderr with
+exit status 2; a design that is invalid or infeasible exits with status 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from flexlink_control.core import jsonio
+from flexlink_control.core.errors import DesignError, FlexlinkError
+
+__all__ = ["main"]
+
+EXIT_INPUT = 2
+EXIT_DESIGN = 3
+
+
+def _print_json(obj) -> None:
+    print(jsonio.dumps(obj))
+
+
+# ----------------------------------------------------------------------------
+def cmd_modal(a: argparse.Namespace) -> int:
+    from flexlink_control.core.model import PhysicalParams, compute_modes
+
+    p = PhysicalParams(
+        rho=a.rho, length=a.length, EI=a.EI, J0=a.J0, m_p=a.mp, J_p=a.Jp, zeta=a.zeta
+    )
+    md = compute_modes(p, a.modes)
+    out = {
+        "beta": md.beta.tolist(),
+        "beta_l": (md.beta * p.length).tolist(),
+        "omega": md.omega.tolist(),
+        "phi_prime_0": md.phi_prime_0.tolist(),
+        "phi_tip": md.phi_tip.tolist(),
+        "J": p.total_inertia,
+    }
+    if a.json:
+        _print_json(out)
+    else:
+        print(f"J = {p.total_inertia:.6g} kg m^2")
+        print(
+            f"{'mode':>4} {'beta l':>10} {'omega [rad/s]':>14} {'phi_i(0)':>12} {'phi_i(l)':>12}"
+        )
+        for i in range(md.nmodes):
+            print(
+                f"{i + 1:>4} {md.beta[i] * p.length:>10.5f} {md.omega[i]:>14.4f} "
+                f"{md.phi_prime_0[i]:>12.5f} {md.phi_tip[i]:>12.5f}"
+            )
+    return 0
+
+
+def cmd_design(a: argparse.Namespace) -> int:
+    from flexlink_control.core.assembly import build_design
+    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.sim.loader import controller_params
+
+    params = controller_params(a.config)
+    d = build_design(params)
+    rep = d.report()
+    rep["minimum_time_move"] = _minimum_time(params, a.plant)
+    if a.json:
+        _print_json(rep)
+    else:
+        r = rep["residuals"]
+        print(
+            f"valid FO-SMC design: observer order {rep['observer_order']}, design model "
+            f"{rep['design_modes']} modes, dt = {d.dt:g} s"
+        )
+        print(
+            f"  Gamma B = {rep['Gamma_B']:.6g}; sliding poles "
+            f"{np.round(d.sliding_poles, 3).tolist()}"
+        )
+        print(f"  condition 1: spectral radius of N = {r['condition_1_N_spectral_radius']:.6f}")
+        print(
+            f"  condition 2: |T A - N T - L C| = {r['condition_2_sylvester_residual']:.2e} "
+            "(relative)"
+        )
+        print(f"  condition 3: |H - T B|         = {r['condition_3_input_residual']:.2e}")
+        print(f"  condition 4: |F - G C - D T|   = {r['condition_4_output_residual']:.2e}")
+        print(
+            f"  condition 5: v = {rep['observer_order']} >= rank(F - G C) = "
+            f"{r['condition_5_rank_F_minus_GC']}"
+        )
+        print(f"  cond([C; T]) = {r['cond_C_T']:.3g}")
+        print(
+            f"  closed loop spectral radius: design model {d.rho_design:.6f}, "
+            f"{d.truth_modes}-mode truth {d.rho_truth:.6f}"
+            if d.rho_truth
+            else f"  closed loop spectral radius: design model {d.rho_design:.6f}"
+        )
+        print(f"  command one period late: closed loop spectral radius {d.rho_delay:.6f}")
+        ccfg = ControllerConfig.coerce(params)
+        unit = ccfg.model.actuator.unit
+        print(
+            f"  measurement noise to command (H2, linear loop): {d.noise.hub:.4g} (hub), "
+            f"{d.noise.tip:.4g} (tip) {unit} per rad; 1 mrad white noise on both: command std "
+            f"{d.noise.torque_std(1e-3):.3g} {unit}"
+        )
+        if ccfg.verify.noisy_sensors:
+            sn = ccfg.verify.sensor_noise
+            at = d.noise.at(*sn)
+            print(
+                f"  at the sensors' noise (verify.sensor_noise {sn[0]:.3g}, {sn[1]:.3g}): command "
+                f"std {at:.3g} {unit}, {100 * at / ccfg.control.u_max:.2g} % of u_max"
+            )
+        mt = rep["minimum_time_move"]
+        print(
+            f"  minimum-time move {mt['start']:.6g} -> {mt['target']:.6g} rad at |u| <= "
+            f"{mt['u_max']:g} {unit}: {mt['flexible_s']:.3f} s for the {mt['modes']}-mode model "
+            f"(flexlink plan), rigid bang-bang bound {mt['rigid_s']:.3f} s"
+        )
+        print(f"  saturation: {d.gain_scan_summary()}")
+        print(f"  hub friction: {d.friction_scan_summary()}")
+        if d.darouach.feasible is False:
+            ev = ", ".join(
+                f"{z.real:.5g}" + (f"{z.imag:+.3g}j" if abs(z.imag) > 1e-12 else "")
+                for z in d.darouach.unstable_eigenvalues
+            )
+            print(
+                f"  no stable order-{int(np.linalg.matrix_rank(d.F))} observer exists for this F "
+                f"(Darouach 2000: the unique N has unstable eigenvalue(s) {ev})"
+            )
+    return 0
+
+
+def _minimum_time(params: dict, plant_file: str | None) -> dict:
+    """The arm's minimum-time rest-to-rest move (the plant file's initial angle to the
+    reference's target, full torque) beside the rigid body's bang-bang time."""
+    from flexlink_control.core.config import ControllerConfig, PlantConfig
+    from flexlink_control.core.planning import plan_move
+    from flexlink_control.sim.loader import plant_params
+
+    cfg = ControllerConfig.coerce(params)
+    start = float(PlantConfig.coerce(plant_params(plant_file)).initial_state[0])
+    md = cfg.model.modal(max(cfg.design_modes, cfg.verify.truth_modes))
+    p = plan_move(md, cfg.dt, start, cfg.reference.target, cfg.control.u_max)
+    return {
+        "start": start,
+        "target": cfg.reference.target,
+        "u_max": cfg.control.u_max,
+        "modes": p.modes,
+        "flexible_s": p.horizon,
+        "rigid_s": p.rigid_bound,
+    }
+
+
+def cmd_existence(a: argparse.Namespace) -> int:
+    from flexlink_control.core.assembly import build_design
+    from flexlink_control.core.design import smallest_feasible_order
+    from flexlink_control.sim.loader import controller_params
+
+    params = controller_params(a.config)
+    d = build_design(params, check_truth=False)
+    om = d.observer_model  # with the disturbance state when the observer estimates one
+    rep = smallest_feasible_order(om.discretize(d.dt)[0], om.C, d.Fo, tries=a.tries)
+    _print_json(rep)
+    return 0
+
+
+def cmd_tune(a: argparse.Namespace) -> int:
+    from flexlink_control.core.assembly import design_problem
+    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.core.design import disturbance_functional
+    from flexlink_control.core.params import dump_params_file, merge_defaults
+    from flexlink_control.core.schema import FO_SMC_PARAMS
+    from flexlink_control.core.validation import check_matrix
+    from flexlink_control.sim.loader import controller_params
+    from flexlink_control.tools.tuning import NLCodec, tune_observer
+
+    if a.restarts < 1:
+        raise FlexlinkError(f"--restarts must be >= 1; got {a.restarts}")
+    if not a.time_budget > 0:
+        raise FlexlinkError(f"--time-budget must be positive; got {a.time_budget}")
+    params = merge_defaults(FO_SMC_PARAMS, controller_params(a.config))
+    cfg = ControllerConfig.from_params(params)
+    n, nt = cfg.design_modes, a.truth_modes or cfg.verify.truth_modes
+    md, dm, S, F = design_problem(cfg, nt)
+    dist = cfg.observer.disturbance
+    if dist:
+        F = disturbance_functional(F)
+
+    def progress(i, f, best):
+        if a.quiet:
+            return
+        print(
+            f"restart {i + 1}/{a.restarts}: cost {f:.6f} (best {best:.6f})",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    budget = f" of {a.time_budget:g} s" if math.isfinite(a.time_budget) else ""
+
+    def heartbeat(i, seconds, best, evals):
+        print(
+            f"  restart {i + 1}/{a.restarts}: {seconds:.0f} s{budget}, lowest cost so far "
+            f"{best:.6f}, {evals} evaluations",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    # a requirement the result is verified on is in the cost by default: without it the search
+    # can end on a design the verification then refuses (seen: an arm whose own start passed)
+    from flexlink_control.tools.tuning import noise_weighting
+
+    noise = noise_weighting(cfg.verify.sensor_noise, cfg.control.u_max, a.noise_weight)
+    if not a.quiet:
+        print(f"noise in the cost: {noise.why}", file=sys.stderr, flush=True)
+    friction_weight = a.friction_weight
+    if friction_weight is None:
+        friction_weight = 50.0 if cfg.verify.require_friction_stable else 0.0
+        if friction_weight and not a.quiet:
+            print(
+                "friction weight 50 in the cost (verify.require_friction_stable is set)",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    start = None
+    if not a.no_warm_start:
+        # The first restart starts from the config's N and L (what the shipped designs were
+        # refined from); a config whose N cannot seed the search (discrete, not diagonal, another
+        # order) starts from random points, said so. --start-from-config insists on it.
+        why = None
+        v0 = cfg.observer.order
+        if cfg.observer.time_domain != "continuous":
+            why = "its observer.N is discrete-time"
+        else:
+            try:
+                N0 = check_matrix("observer.N", list(cfg.observer.N), (v0, v0), exc=FlexlinkError)
+                start = NLCodec(v0, cfg.dt).encode(N0, cfg.observer.L)
+            except (FlexlinkError, DesignError) as exc:
+                why = str(exc)
+        if why is not None:
+            if a.start_from_config:
+                raise FlexlinkError(f"--start-from-config: {why}")
+            print(f"warm start skipped ({why}): random starts", file=sys.stderr, flush=True)
+    problem = (md, n, nt, F, cfg.dt)
+    common = dict(
+        restarts=a.restarts,
+        seed=a.seed,
+        start=start,
+        offset_max=a.max_disturbance_offset,
+        w_noise=noise.weight,
+        noise_std=noise.noise_std,
+        w_friction=friction_weight,
+        disturbance=dist,
+        time_budget=a.time_budget,
+    )
+    if a.cluster is None:
+        res = tune_observer(
+            *problem, progress=progress, heartbeat=None if a.quiet else heartbeat, **common
+        )
+    else:
+        from flexlink_control.sim.parallel import WorkPool
+        from flexlink_control.tools.tuning import tune_distributed
+
+        def finished(done, total):
+            if not a.quiet:
+                print(f"restarts finished: {done}/{total}", file=sys.stderr, flush=True)
+
+        with WorkPool(a.cluster) as pool:
+            if not a.quiet:
+                print(
+                    f"{a.restarts} restarts on {pool.where}, each to convergence (at most "
+                    f"{a.time_budget:g} s)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            res = tune_distributed(pool, *problem, progress=finished, **common)
+    if a.polish:
+        from flexlink_control.tools.tuning import polish_observer
+
+        print(
+            "stage 2: polishing on the simulated scenarios (minutes) ...",
+            file=sys.stderr,
+            flush=True,
+        )
+        res = polish_observer(
+            md,
+            n,
+            nt,
+            S,
+            F,
+            cfg.dt,
+            res.observer,
+            u_max=cfg.control.u_max,
+            disturbance=dist,
+            progress=lambda i, f: print(
+                f"polish round {i + 1}: cost {f:.4f}", file=sys.stderr, flush=True
+            ),
+        )
+    params.update(NLCodec.to_params(res.observer))
+    print(
+        f"spectral radii by frequency scale: {res.rho}; cond([C; T]) = {res.cond_CT:.3g}; "
+        f"{res.evaluations} evaluations in {res.seconds:.1f} s",
+        file=sys.stderr,
+    )
+    from flexlink_control.core.assembly import build_design
+
+    try:  # what flexlink design and fo_smc will check
+        tuned = build_design(params)
+    except DesignError as exc:
+        print(
+            f"flexlink tune: no design met the requirements in {res.seconds:.0f} s: {exc}. "
+            "Relax: a longer --time-budget or more --restarts, a slower surface "
+            "(surface.auto_speed, surface.k1), or the failed verify.* requirement",
+            file=sys.stderr,
+        )
+        return 3
+    print(
+        f"command noise under 1 mrad white noise on both angles: "
+        f"{tuned.noise.torque_std(1e-3):.3g} {cfg.model.actuator.unit} ({noise.why})",
+        file=sys.stderr,
+    )
+    if cfg.verify.noisy_sensors:
+        sn = cfg.verify.sensor_noise
+        at = tuned.noise.at(*sn)
+        print(
+            f"command noise at the sensors' noise ({sn[0]:.3g}, {sn[1]:.3g}): {at:.3g} "
+            f"{cfg.model.actuator.unit}, {100 * at / cfg.control.u_max:.2g} % of u_max",
+            file=sys.stderr,
+        )
+    text = dump_params_file(params, "fo_smc")
+    if a.out:
+        Path(a.out).write_text(text)
+        print(f"wrote {a.out}", file=sys.stderr)
+    else:
+        print(text)
+    return 0
+
+
+def cmd_simulate(a: argparse.Namespace) -> int:
+    from flexlink_control.io.plotting import paper_figures
+    from flexlink_control.sim.loader import Setup
+    from flexlink_control.sim.simulate import metrics
+
+    over = {}
+    if a.scenario == "planned":
+        plan = a.plan
+        if not plan:  # the minimum-time move of this arm, as `flexlink plan` makes it by default
+            from flexlink_control.sim.loader import controller_params, plant_params
+            from flexlink_control.tools.compare import plan_params
+
+            out_dir = Path(a.out)
+            out_dir.mkdir(parents=True, exist_ok=True)
+            made = plan_params(controller_params(a.controller), plant_params(a.plant))[1]
+            plan = str(out_dir / "plan.json")
+            made.save(plan)
+            if not a.quiet:
+                print(
+                    f"  planned the move {made.start:.6g} -> {made.target:.6g} rad: "
+                    f"{made.horizon:.3f} s ({plan})",
+                    file=sys.stderr,
+                )
+        over["reference.plan_file"] = plan
+    setup = Setup.from_files(a.controller, a.plant, scenario=a.scenario, controller_overrides=over)
+    design = setup.design
+    duration = (
+        a.duration if a.duration is not None else (4.0 if a.scenario == "regulation" else 6.0)
+    )
+    if not duration > 0:
+        raise FlexlinkError(f"--duration must be positive; got {duration}")
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def progress(t):
+        if not a.quiet and t > 0 and int(round(t)) % 1 == 0:
+            print(f"  simulated {t:.0f} / {duration:g} s", file=sys.stderr, flush=True)
+
+    tr = setup.run(duration, progress=progress)
+    tr.write_csv(out / "trajectory.csv")
+    m = metrics(tr)
+    m.update(
+        scenario=a.scenario,
+        spectral_radius_truth=design.rho_truth,
+        observer_order=design.observer.order,
+    )
+    jsonio.write(out / "metrics.json", m)
+    if not a.no_figures:
+        paper_figures(
+            tr.as_columns(),
+            out,
+            title=f"{a.scenario} (offline)",
+            u_max=setup.config.control.u_max,
+        )
+    print(jsonio.dumps(m, indent=None))
+    return 0
+
+
+def _scales(text: str | None) -> tuple[float, ...]:
+    if not text:
+        return ()
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise FlexlinkError(f"--robust must be comma-separated numbers; got {text!r}") from None
+
+
+def cmd_plan(a: argparse.Namespace) -> int:
+    from flexlink_control.core.config import ControllerConfig, PlantConfig
+    from flexlink_control.core.planning import plan_move
+    from flexlink_control.sim.loader import controller_params, plant_params
+
+    cfg = ControllerConfig.coerce(controller_params(a.config))
+    modes = a.modes or max(cfg.design_modes, cfg.verify.truth_modes)
+    if modes < cfg.design_modes:
+        raise FlexlinkError(f"--modes must be at least the design model's {cfg.design_modes}")
+    md = cfg.model.modal(modes)
+    start = a.start
+    if start is None:
+        start = float(PlantConfig.coerce(plant_params(a.plant)).initial_state[0])
+    target = cfg.reference.target if a.target is None else a.target
+    for name, v in (("--start", start), ("--target", target)):
+        if not math.isfinite(v):
+            raise FlexlinkError(f"{name} must be a finite angle; got {v!r}")
+    robust = _scales(a.robust)
+    rate = math.inf if a.rate_limit is None else a.rate_limit * cfg.dt  # per period
+
+    def progress(h, ok):
+        if not a.quiet:
+            word = "feasible" if ok else "infeasible"
+            print(f"  {h:.3f} s: {word}", file=sys.stderr, flush=True)
+
+    kw = dict(rate_limit=rate, vibration_tol=a.vibration_tol, max_horizon=a.max_horizon)
+    plan = plan_move(
+        md,
+        cfg.dt,
+        start,
+        target,
+        cfg.control.u_max,
+        margin=a.margin,
+        robust_scales=robust,
+        progress=progress,
+        **kw,
+    )
+    prices = []
+    if a.margin > 0.0 or robust:  # what the margin and the robustness cost
+        full = plan_move(md, cfg.dt, start, target, cfg.control.u_max, **kw)
+        prices.append(f"at full torque, nominal only: {full.horizon:.3f} s")
+        if a.margin > 0.0 and robust:
+            nom = plan_move(md, cfg.dt, start, target, cfg.control.u_max, margin=a.margin, **kw)
+            prices.append(f"with the margin, nominal only: {nom.horizon:.3f} s")
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    plan.save(out)
+    figure = None
+    if not a.no_figures:
+        from flexlink_control.io.plotting import plan_figure
+
+        figure = plan_figure(plan, out.with_suffix(".png"))
+    doc = plan.to_dict()
+    summary = {k: v for k, v in doc.items() if k not in ("u", "x", "model")}
+    summary.update(modes=modes, file=str(out), figure=str(figure) if figure else None)
+    if a.json:
+        _print_json(summary)
+        return 0
+    print(
+        f"minimum-time move {start:.6g} -> {target:.6g} rad of the {modes}-mode model: "
+        f"{plan.horizon:.3f} s at |u| <= {plan.u_limit:.4g} {plan.modal.actuator.unit} (rigid "
+        "bang-bang bound "
+        f"{plan.rigid_bound:.3f} s); {plan.lp_solves} LPs in {plan.solve_seconds:.2f} s"
+    )
+    if robust:
+        vib = ", ".join(
+            f"x{s:g}: {plan.residual[f'tip_vibration_x{s:g}'] * 1e3:.3g} mrad" for s in robust
+        )
+        print(f"  residual tip vibration on the frequency-scaled truths: {vib}")
+    for line in prices:
+        print(f"  {line}")
+    print(f"  wrote {out}" + (f" and {figure}" if figure else ""))
+    return 0
+
+
+def cmd_robustness(a: argparse.Namespace) -> int:
+    from flexlink_control.io.plotting import robustness_figure
+    from flexlink_control.sim.loader import controller_params, plant_params
+    from flexlink_control.sim.montecarlo import PassRule, run_robustness
+
+    if a.samples < 1:
+        raise FlexlinkError(f"--samples must be >= 1; got {a.samples}")
+    if a.workers is not None and a.workers < 1:
+        raise FlexlinkError(f"--workers must be >= 1; got {a.workers}")
+    if a.settle_by is not None and not a.settle_by > 0.0:
+        raise FlexlinkError(f"--settle-by must be positive; got {a.settle_by}")
+    from flexlink_control.core.params import merge_defaults
+    from flexlink_control.core.schema import PLANT_PARAMS
+
+    c = controller_params(a.config)
+    p = merge_defaults(PLANT_PARAMS, plant_params(a.plant))  # a fragment: defaults filled in
+    rule = PassRule.for_params(c, p, settle_by=a.settle_by)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    step = max(1, a.samples // 20)
+    shown = [0]
+
+    def progress(done, total):  # a cluster reports whole chunks: a line per step crossed
+        if not a.quiet and (done // step > shown[0] or done == total):
+            shown[0] = done // step
+            print(f"  {done} / {total} samples", file=sys.stderr, flush=True)
+
+    rep = run_robustness(
+        c,
+        p,
+        a.samples,
+        seed=a.seed,
+        rule=rule,
+        workers=a.workers,
+        progress=progress,
+        cluster=a.cluster,
+    )
+    jsonio.write(out / "robustness.json", rep)
+    lines = [
+        f"{rep['samples']} samples (seed {rep['seed']}, {rep['ran_on']}, "
+        f"{rep['wall_time_s']:.1f} s); pass rule: {rep['pass_rule']}",
+        "",
+        f"pass fraction: {rep['pass_fraction'] * 100:.1f} %; settling time p50 / p90 / p99: "
+        + " / ".join(
+            "never" if v is None else f"{v:.3f} s"
+            for v in rep["settling_time_percentiles_s"].values()
+        ),
+        "",
+        "| worst sample | within 1 mrad from [s] | peak late tip error [mrad] | omega scale "
+        "(mode 1) | zeta | J (table) or J0 (physics) [kg m^2] | noise [rad] | delay [samples] "
+        "| disturbance [N m] "
+        "| Coulomb [N m] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    om0 = p["model.omega"][0]
+    for r in rep["worst"]:
+        q = r["plant"]
+        if "model.EI" in q:  # a physics arm: omega ~ sqrt(EI), J0 for the hub
+            om, J = math.sqrt(q["model.EI"] / p["model.EI"]), q["model.J0"]
+        else:
+            om, J = q["model.omega"][0] / om0, q["model.J"]
+        lines.append(
+            f"| {r['index']} | {r['settling_time']:.3f} | {r['late_peak_tip_error'] * 1e3:.3f} "
+            f"| {om:.3f} | {q['model.zeta']:.3f} | {J:.4f} "
+            f"| {q['noise_std'][0]:.2e} | {q['delay']:.2f} | {q['disturbance']:+.4f} "
+            f"| {q['friction.coulomb']:.4f} |"
+        )
+    (out / "robustness.md").write_text("\n".join(lines) + "\n")
+    if not a.no_figures:
+        robustness_figure(rep, out / "robustness.png")
+    print(
+        jsonio.dumps(
+            {
+                k: rep[k]
+                for k in (
+                    "samples",
+                    "pass_fraction",
+                    "settling_time_percentiles_s",
+                    "wall_time_s",
+                    "workers",
+                )
+            },
+            indent=None,
+        )
+    )
+    return 0
+
+
+# ----------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="flexlink",
+        description="Functional-observer based sliding mode control of a single-link flexible "
+        "manipulator.",
+    )
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    p = sub.add_parser(
+        "modal", help="natural frequencies and mode shapes from physical parameters"
+    )
+    p.add_argument("--rho", type=float, required=True, help="linear mass density [kg/m]")
+    p.add_argument("--length", type=float, required=True, help="link length [m]")
+    p.add_argument("--EI", type=float, required=True, help="flexural rigidity [N m^2]")
+    p.add_argument("--J0", type=float, default=0.0, help="hub inertia [kg m^2]")
+    p.add_argument("--mp", type=float, default=0.0, help="payload mass [kg]")
+    p.add_argument("--Jp", type=float, default=0.0, help="payload inertia [kg m^2]")
+    p.add_argument("--zeta", type=float, default=0.0, help="modal damping ratio")
+    p.add_argument("--modes", type=int, default=5, help="number of modes")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_modal)
+
+    p = sub.add_parser("design", help="build and verify a design from a parameters file")
+    p.add_argument(
+        "config",
+        nargs="?",
+        help="fo_smc parameters file (default: the installed config/fo_smc.yaml)",
+    )
+    p.add_argument(
+        "--plant",
+        help="plant_sim parameters file whose initial angle starts the minimum-time move",
+    )
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_design)
+
+    p = sub.add_parser("existence", help="smallest feasible observer order for a design's F")
+    p.add_argument("config", nargs="?")
+    p.add_argument("--tries", type=int, default=200)
+    p.set_defaults(func=cmd_existence)
+
+    p = sub.add_parser(
+        "robustness",
+        help="Monte Carlo: the design's regulation on plants drawn around the nominal one "
+        "(frequencies, damping, inertia, noise, delay, disturbance, friction), on all cores",
+    )
+    p.add_argument("config", nargs="?", help="fo_smc parameters file (default: the shipped one)")
+    p.add_argument("--plant", help="plant_sim parameters file of the nominal plant")
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="run on a Dask cluster: tcp://HOST:PORT (its scheduler) or local:N (a LocalCluster "
+        "of N workers here); default: the local process pool (docs/cluster.md)",
+    )
+    p.add_argument(
+        "--settle-by",
+        type=float,
+        default=None,
+        help="pass: within 1 mrad from this time [s] (default: the later of 2.5 s and the arm's "
+        "2 T_rigid + 2 T_1; the run lasts 1.5 s longer, at least 4 s)",
+    )
+    p.add_argument("--out", required=True, help="directory for robustness.json, .md, .png")
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_robustness)
+
+    p = sub.add_parser(
+        "tune",
+        help="search the observer's free parameters (N, L) against spillover; writes a parameters "
+        "file",
+    )
+    p.add_argument("config", nargs="?")
+    p.add_argument("--truth-modes", type=int, default=0)
+    p.add_argument("--restarts", type=int, default=20)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--max-disturbance-offset",
+        type=float,
+        default=math.inf,
+        metavar="RAD_PER_NM",
+        help="bound the steady tip offset per N m of constant disturbance torque (trades against "
+        "margin; docs/design.md)",
+    )
+    p.add_argument(
+        "--noise-weight",
+        type=float,
+        default=None,
+        help="weight of the command std under 1 mrad of noise on both channels (H2 norm) in the "
+        "cost (default: the command std at the sensors' own noise, verify.sensor_noise, which "
+        "flexlink identify measures, as a fraction of u_max; none for ideal sensors)",
+    )
+    p.add_argument(
+        "--friction-weight",
+        type=float,
+        default=None,
+        help="weight of the instability with viscous hub damping (the hunting Coulomb friction "
+        "causes) in the cost (default: 50 when the config sets verify.require_friction_stable, "
+        "else 0; docs/design.md)",
+    )
+    p.add_argument(
+        "--start-from-config",
+        action="store_true",
+        help="insist that the first restart starts from the config's N and L (the default when "
+        "they can seed it; how the shipped designs were refined)",
+    )
+    p.add_argument(
+        "--no-warm-start", action="store_true", help="random starts only (reproduces old tunes)"
+    )
+    p.add_argument(
+        "--time-budget",
+        type=float,
+        default=170.0,
+        metavar="SECONDS",
+        help="stop searching after this long and keep the best so far (default 170 s: a tune "
+        "ends within 3 minutes)",
+    )
+    p.add_argument(
+        "--polish",
+        action="store_true",
+        help="second stage: minimise the simulated late tip error (docs/design.md)",
+    )
+    p.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="every restart a job on a Dask cluster: tcp://HOST:PORT (its scheduler) or local:N "
+        "(a LocalCluster of N workers here); each restart runs to convergence, --time-budget "
+        "capping each one; the result depends only on --seed and --restarts (docs/cluster.md). "
+        "Default: the restarts in turn, here, within --time-budget",
+    )
+    p.add_argument("--out", help="write the parameters file here (default: stdout)")
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress lines (restarts, every 15 s inside one)"
+    )
+    p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser(
+        "plan",
+        help="the minimum-time rest-to-rest move of the arm's model (LP per horizon, HiGHS): a "
+        "plan file for reference.mode planned, and a figure",
+    )
+    p.add_argument("config", nargs="?", help="fo_smc parameters file (default: the shipped one)")
+    p.add_argument(
+        "--start",
+        type=float,
+        help="start angle [rad] (default: the plant file's initial angle)",
+    )
+    p.add_argument("--plant", help="plant_sim parameters file for the default start")
+    p.add_argument("--target", type=float, help="target angle [rad] (default: reference.target)")
+    p.add_argument(
+        "--margin",
+        type=float,
+        default=0.2,
+        help="plan within u_max (1 - margin), so that the feedback keeps authority (default 0.2, "
+        "docs/design.md)",
+    )
+    p.add_argument("--rate-limit", type=float, help="largest torque rate [N m/s] (default none)")
+    p.add_argument(
+        "--robust",
+        metavar="SCALES",
+        help="also end with the tip's vibration within --vibration-tol on the models with the "
+        "frequencies scaled so, e.g. 0.9,1.1",
+    )
+    p.add_argument(
+        "--vibration-tol",
+        type=float,
+        default=1e-4,
+        help="residual tip vibration allowed on the --robust models [rad] (default 1e-4)",
+    )
+    p.add_argument(
+        "--modes",
+        type=int,
+        default=0,
+        help="modes of the model planned on (default: verify.truth_modes, else the design's)",
+    )
+    p.add_argument("--max-horizon", type=float, default=20.0, help="longest move searched [s]")
+    p.add_argument("--out", required=True, help="the plan file (JSON)")
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser(
+        "simulate", help="offline closed loop; writes trajectory.csv, metrics.json and figures"
+    )
+    p.add_argument(
+        "--scenario",
+        choices=("regulation", "tracking", "step", "ramp", "planned"),
+        default="regulation",
+    )
+    p.add_argument(
+        "--plan",
+        help="with --scenario planned: the plan file of 'flexlink plan' (default: plan the arm's "
+        "move now, margin 0.2, into OUT/plan.json)",
+    )
+    p.add_argument("--duration", type=float)
+    p.add_argument("--controller", help="fo_smc parameters file")
+    p.add_argument("--plant", help="plant_sim parameters file")
+    p.add_argument("--out", required=True)
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_simulate)
+
+    from flexlink_control.tools import compare
+
+    compare.add_subcommand(sub)
+
+    try:
+        from flexlink_control.io import animation, bagrecord, bagreport, recordings
+
+        bagrecord.add_subcommand(sub)
+        bagreport.add_subcommand(sub)
+        animation.add_subcommand(sub)
+        recordings.add_subcommand(sub)
+    except ImportError:  # pragma: no cover - rosbags missing
+        pass
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    try:
+        return int(a.func(a) or 0)
+    except DesignError as exc:
+        print(f"flexlink {a.cmd}: design refused: {exc}", file=sys.stderr)
+        return EXIT_DESIGN
+    except FlexlinkError as exc:
+        print(f"flexlink {a.cmd}: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

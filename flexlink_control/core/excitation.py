@@ -1,0 +1,181 @@
+"""The excitation law for identification: a collocated PD on the hub plus a test torque.
+
+Per sample k (time ``t = k h`` from the first measurement):
+
+* ``u_pd = kp (theta_set - theta_c) - kd w_c`` with ``w_c`` the hub rate from a first-order
+  filtered difference (cut-off ``derivative_cutoff_hz``);
+* during ``[hold_before, hold_before + duration)`` the test torque is added: a logarithmic chirp
+  (``scipy.signal.chirp``) or a multisine (log-spaced lines with Schroeder phases, Schroeder
+  1970) over ``[f_low, f_high]`` Hz, scaled to the peak ``amplitude``;
+* ``u_applied = clip(u, -u_max, u_max)``; after ``hold_after`` more seconds of the PD alone the
+  sequence is ``finished`` (the node then stops).
+
+The collocated PD (torque and angle at the same place, positive gains) is passive and keeps any
+arm of this kind stable; it need not be known to identify the arm (the torque is recorded).
+
+The class has the control-law interface of :class:`~flexlink_control.core.controller.FOSMC`
+(``initialised``, ``reset``, ``step``, ``u_max``), so the same safety loop and node shell run it.
+Nothing here imports ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from flexlink_control.core.controller import StepResult
+from flexlink_control.core.errors import ConfigError
+
+__all__ = ["ExcitationConfig", "Excitation", "excitation_torque"]
+
+
+@dataclass(frozen=True)
+class ExcitationConfig:
+    """``excite.*`` and ``control.u_max`` (SI units)."""
+
+    kp: float = 1.0
+    kd: float = 0.2
+    derivative_cutoff_hz: float = 50.0
+    set_angle: float = 0.0
+    relative: bool = True  # set_angle about the first measured hub angle
+    waveform: str = "chirp"  # chirp | multisine
+    f_low: float = 0.2
+    f_high: float = 100.0
+    amplitude: float = 0.3
+    duration: float = 20.0
+    hold_before: float = 1.0
+    hold_after: float = 2.0
+    lines: int = 200  # multisine lines
+    seed: int = 0
+    u_max: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd", "derivative_cutoff_hz", "f_low", "f_high", "duration", "u_max"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ConfigError(f"excite.{name} must be positive; got {v!r}")
+        for name in ("hold_before", "hold_after"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ConfigError(f"excite.{name} must be >= 0; got {v!r}")
+        if self.waveform not in ("chirp", "multisine"):
+            raise ConfigError(
+                f"excite.waveform must be 'chirp' or 'multisine'; got {self.waveform!r}"
+            )
+        if not self.f_low < self.f_high:
+            raise ConfigError(
+                f"excite.f_low ({self.f_low:g} Hz) must be below excite.f_high "
+                f"({self.f_high:g} Hz)"
+            )
+        if not (math.isfinite(self.amplitude) and 0.0 < self.amplitude < self.u_max):
+            raise ConfigError(
+                f"excite.amplitude must be in (0, control.u_max = {self.u_max:g}) N m, leaving "
+                f"room for the holding PD; got {self.amplitude!r}"
+            )
+        if self.lines < 1:
+            raise ConfigError(f"excite.lines must be >= 1; got {self.lines!r}")
+
+    def check_rate(self, dt: float) -> None:
+        """The band must lie below the Nyquist frequency of the loop rate."""
+        nyq = 0.5 / dt
+        if self.f_high >= nyq:
+            raise ConfigError(
+                f"excite.f_high ({self.f_high:g} Hz) must be below the Nyquist frequency "
+                f"{nyq:g} Hz of rate_hz"
+            )
+
+    @property
+    def total(self) -> float:
+        """Seconds from the first measurement to the end of the sequence."""
+        return self.hold_before + self.duration + self.hold_after
+
+
+def excitation_torque(cfg: ExcitationConfig, dt: float) -> np.ndarray:
+    """The test torque of every sample of the excitation window (peak ``amplitude``)."""
+    n = int(round(cfg.duration / dt))
+    t = np.arange(n) * dt
+    if cfg.waveform == "chirp":
+        x = signal.chirp(t, cfg.f_low, cfg.duration, cfg.f_high, method="logarithmic", phi=-90)
+    else:
+        f = np.geomspace(cfg.f_low, cfg.f_high, cfg.lines)
+        k = np.arange(1, cfg.lines + 1)
+        ph = -math.pi * k * (k - 1) / cfg.lines  # Schroeder phases: a low crest factor
+        x = np.zeros(n)
+        for fi, pi in zip(f, ph):
+            x += np.cos(2.0 * math.pi * fi * t + pi)
+    peak = float(np.max(np.abs(x))) if n else 1.0
+    return cfg.amplitude * x / (peak if peak > 0.0 else 1.0)
+
+
+class Excitation:
+    """PD hold plus test torque, one step per sample (see the module docstring)."""
+
+    def __init__(self, cfg: ExcitationConfig, dt: float) -> None:
+        cfg.check_rate(dt)
+        self.cfg = cfg
+        self.dt = float(dt)
+        self.u_max = float(cfg.u_max)
+        self._test = excitation_torque(cfg, dt)
+        self._k0 = int(round(cfg.hold_before / dt))
+        self._kend = int(round(cfg.total / dt))
+        a = math.exp(-2.0 * math.pi * cfg.derivative_cutoff_hz * dt)
+        self._a = a
+        self.k = 0
+        self.set_angle: float | None = None
+        self._prev = 0.0
+        self._w = 0.0
+        self.initialised = False
+
+    @property
+    def finished(self) -> bool:
+        return self.k >= self._kend
+
+    @property
+    def phase(self) -> str:
+        if self.k < self._k0:
+            return "hold_before"
+        if self.k < self._k0 + self._test.size:
+            return "excite"
+        return "hold_after" if not self.finished else "finished"
+
+    def reset(self, y=None) -> None:
+        """Restart the rate filter from measurement y; the sequence and set angle continue."""
+        self._w = 0.0
+        if y is None:
+            self.initialised = False
+            return
+        yc = float(y[0])
+        if self.set_angle is None:
+            self.set_angle = self.cfg.set_angle + (yc if self.cfg.relative else 0.0)
+        self._prev = yc
+        self.initialised = True
+
+    def step(
+        self,
+        theta_c: float,
+        theta_t: float,
+        theta_d: float = 0.0,
+        dtheta_d: float = 0.0,
+        ddtheta_d: float = 0.0,
+        *higher: float,
+    ) -> StepResult:
+        """One sample; the reference arguments are ignored (the set angle is the reference)."""
+        if not self.initialised:
+            self.reset((theta_c, theta_t))
+        a = self._a
+        self._w = a * self._w + (1.0 - a) * (theta_c - self._prev) / self.dt
+        self._prev = theta_c
+        e = self.set_angle - theta_c
+        u_pd = self.cfg.kp * e - self.cfg.kd * self._w
+        j = self.k - self._k0
+        u_test = float(self._test[j]) if 0 <= j < self._test.size else 0.0
+        u = u_pd + u_test
+        um = self.u_max
+        ua = um if u > um else (-um if u < -um else u)
+        if self.finished:
+            u = ua = 0.0
+        self.k += 1
+        return StepResult(u=u, u_applied=ua, sigma=u_test, g0=u_pd, g1=self.set_angle)

@@ -1,0 +1,471 @@
+"""Does the arm answer the commands? A consistency monitor and the controlled stop it starts.
+
+The FO-SMC observer estimates two functionals, not the state, and the law trusts them. The
+monitor is a second, independent estimate: a steady-state Kalman filter (python-control's
+``dlqe``) of the design model with a constant input disturbance ``d`` as an extra state,
+
+    z = [x; d],   x_{k+1} = A x_k + B (u_k + d_k),   d_{k+1} = d_k,   y_k = C x_k,
+
+fed with every valid measurement and the torque that was commanded for the period after it.
+``d_hat`` is the part of the commands that the measurements say did not act. On a healthy arm it
+is the disturbance, friction and model error the design already copes with; a source that does
+not answer (a stale simulator, a frozen encoder, a cable off) makes it approach the command
+itself, because the measured motion stays what it was while the torque changes. The monitor trips
+when ``|d_hat|`` exceeds ``disturbance_limit`` for ``hold`` samples in a row (from
+``arm_after`` seconds after a start on).
+
+Beside it, a runaway check on the filtered state: the rigid body's speed beyond what the move needs
+(twice the peak speed of a rest-to-rest bang-bang move over the commanded distance, plus the
+reference's own speed) or the tip error far beyond the move.
+
+The filter's gain is chosen from one number, ``response_time``: the disturbance process noise is
+set (by bisection on a log scale) so that the estimate of a step disturbance reaches 63 % within
+that time; :meth:`ConsistencyMonitor.detection_time` then gives, from the design, how long a
+source that freezes while the law commands ``u`` takes to trip.
+
+:class:`Brake` is the controlled stop: the rigid body's velocity braked within u_max
+(``u = -c theta'``, c half the deadbeat gain J/dt), until it is at rest, then the safe torque.
+When the measurements are what tripped, the velocity comes from the model alone: the filter is
+rewound to before the suspicion began (its recent history is kept) and run open loop on the
+commands actually sent.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.model import StateSpace
+
+__all__ = ["MonitorConfig", "ConsistencyMonitor", "Brake", "MonitorVerdict"]
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """Settings of the consistency and runaway monitor (``monitor.*`` parameters).
+
+    Parameters
+    ----------
+    disturbance_limit : float
+        Trip when the estimated input disturbance exceeds this [N m]; 0 for 0.8 u_max (a
+        source that freezes while the law saturates makes it approach u_max).
+    arm_after : float
+        The trip rules wait this long after a (re)start [s]: the filter starts from the rest
+        state of the first measurement and needs a few response times to learn a deflection.
+    response_time : float
+        Time for the disturbance estimate to reach 63 % of a step [s].
+    noise_std : float
+        Measurement noise the filter assumes [rad].
+    hold : int
+        Samples in a row beyond a limit before the monitor trips.
+    speed_factor : float
+        The hub speed limit as a multiple of the speed the move needs.
+    error_margin : float
+        The tip error limit beyond the move's distance [rad].
+    history : int
+        Samples of filter history kept for the rewind of a measurement fault.
+    modal_noise : float
+        Process noise on the flexible modes' velocities [1/s per sample]: how much of a residual
+        at the modes' frequencies (their frequency and damping errors) the modes' states absorb
+        instead of the disturbance estimate.
+    window : float
+        The open-loop check's window [s]: every window the model restarts from the filter's
+        state and runs on the commands alone.
+    residual_limit : float
+        Trip when the filter's rigid angle leaves that open-loop prediction by more than this
+        [rad] (a source that stops while the arm moves: the filter takes a while to read it as
+        a disturbance, while its rigid angle stops following the commands at once).
+    """
+
+    disturbance_limit: float = 0.0
+    arm_after: float = 0.1
+    response_time: float = 0.03
+    noise_std: float = 1e-4
+    hold: int = 5
+    speed_factor: float = 2.0
+    error_margin: float = 0.3
+    history: int = 500
+    modal_noise: float = 1e-3
+    window: float = 0.05
+    residual_limit: float = 0.025
+
+
+@dataclass(frozen=True)
+class MonitorVerdict:
+    """Why the monitor tripped: ``kind`` is 'no_response' (the measurements do not follow the
+    commands: not to be trusted) or 'runaway' (they are trusted, the arm is running away)."""
+
+    kind: str
+    message: str
+
+
+class ConsistencyMonitor:
+    """The disturbance-augmented Kalman filter and its trip rules (module docstring).
+
+    Parameters
+    ----------
+    model : StateSpace
+        The continuous design model (state ``[theta, p.., theta', p'..]``, outputs hub, tip).
+    dt : float
+        The control period [s].
+    u_max : float
+        The torque limit [N m].
+    config : MonitorConfig
+        The settings.
+    """
+
+    def __init__(self, model: StateSpace, dt: float, u_max: float, config: MonitorConfig) -> None:
+        if not config.response_time > 0.0:
+            raise ConfigError(f"monitor.response_time must be > 0; got {config.response_time}")
+        self.config = config
+        self.dt = float(dt)
+        self.u_max = float(u_max)
+        self.limit = config.disturbance_limit or 0.8 * self.u_max
+        aug = model.with_input_disturbance()
+        self.A, B = aug.discretize(dt)
+        self.B = B[:, 0].copy()
+        self.C = aug.C
+        #: the tip angle from the state when the tip channel measures something else (a root
+        #: strain, an accelerometer), and an accelerometer's feedthrough (taken off its reading)
+        self._tip = None if model.tip is None else aug.tip_row
+        self._ft = model.feedthrough
+        self.nz = self.A.shape[0]
+        self.nq = model.nmodes + 1
+        self.L = self._gain()
+        # one product per sample: z_{k+1} = (A - L C) z + B u + L y
+        self._M = np.hstack([self.A - self.L @ self.C, self.B[:, None], self.L])
+        self._w = np.zeros(self.nz + 3)
+        self.z = self._w[: self.nz]
+        from flexlink_control.core.design import rest_state_map
+
+        self._rest_map = rest_state_map(model.C)  # the controller's start: least deflection
+        n = max(int(config.history), 2)
+        self._hist_z = np.zeros((n, self.nz))
+        self._hist_u = np.zeros(n)
+        self._k = 0
+        self._armed_at = 0
+        self.initialised = False
+        self._over = 0
+        self.peak_ratio = 0.0  # largest |d_hat| / limit (and runaway ratio) since reset
+        self.speed_limit = math.inf
+        self.error_limit = math.inf
+        # the rigid body's velocity gain per N m and period: 1/J dt
+        self.rigid_gain = float(self.B[self.nq]) if self.nq < self.nz else 0.0
+        self._zp = np.zeros(self.nz)  # the open-loop check's prediction
+        self._window = max(1, int(round(config.window / dt)))
+        self.residual = 0.0
+
+    # ------------------------------------------------------------------ design
+    def _gain_for(self, q: float) -> np.ndarray:
+        import control
+
+        nz = self.nz
+        G = np.eye(nz)
+        Q = np.zeros((nz, nz))
+        nq = self.nq
+        Q[: nz - 1, : nz - 1] = np.eye(nz - 1) * 1e-14
+        # Unexplained modal accelerations: the modes' frequency and damping errors show up as
+        # residuals at the modes' frequencies, to be absorbed by the modes' states rather than
+        # read as an input disturbance. Not on the rigid body: its acceleration is the torque's,
+        # and a frozen source must show up in d.
+        for i in range(nq + 1, 2 * nq):
+            Q[i, i] = self.config.modal_noise**2
+        Q[-1, -1] = q
+        R = np.eye(self.C.shape[0]) * self.config.noise_std**2
+        L, _, _ = control.dlqe(self.A, G, self.C, Q, R)
+        return np.asarray(L)
+
+    def step_response(self, L: np.ndarray, n: int) -> np.ndarray:
+        """The estimate d_hat after each of n samples of a unit step disturbance (error
+        dynamics e_{k+1} = (A - L C) e_k from a unit error in d)."""
+        F = self.A - L @ self.C
+        e = np.zeros(self.nz)
+        e[-1] = 1.0
+        out = np.empty(n)
+        for k in range(n):
+            e = F @ e
+            out[k] = 1.0 - e[-1]
+        return out
+
+    def _gain(self) -> np.ndarray:
+        target = self.config.response_time
+        n = int(math.ceil(4 * target / self.dt)) + 10
+
+        def rise(q: float) -> float:
+            r = self.step_response(self._gain_for(q), n)
+            hit = np.nonzero(r >= 1.0 - math.exp(-1.0))[0]
+            return (hit[0] + 1) * self.dt if hit.size else math.inf
+
+        lo, hi = -12.0, 6.0  # log10 of the disturbance's process noise variance
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            if rise(10.0**mid) > target:
+                lo = mid
+            else:
+                hi = mid
+        return self._gain_for(10.0**hi)
+
+    def detection_time(self, u: float | None = None) -> float:
+        """Seconds from a source freezing while the law commands ``u`` (u_max by default) to the
+        trip: the step response of d_hat crossing the limit, plus ``hold`` samples."""
+        u = self.u_max if u is None else abs(u)
+        if u <= self.limit:
+            return math.inf
+        n = int(50 * self.config.response_time / self.dt) + 10
+        r = self.step_response(self.L, n) * u
+        hit = np.nonzero(r > self.limit)[0]
+        return math.inf if not hit.size else (hit[0] + 1 + self.config.hold) * self.dt
+
+    # ------------------------------------------------------------------ run
+    def reset(self, y, distance: float = 0.0, reference_speed: float = 0.0) -> None:
+        """Start from the rest state that explains ``y``; the runaway limits from the move.
+
+        ``distance`` is how far the move goes [rad] and ``reference_speed`` the reference's
+        largest speed [rad/s]: the speed limit is ``speed_factor`` times the peak speed of a
+        bang-bang move over the distance plus the reference's speed; the tip error limit the
+        distance plus ``error_margin``.
+        """
+        self._w[:] = 0.0
+        self.z[: self.nz - 1] = self._rest_map @ np.asarray(y, dtype=float)
+        self._zp[:] = self.z
+        self.residual = 0.0
+        self._k = 0
+        self._armed_at = int(round(self.config.arm_after / self.dt))
+        self._over = 0
+        self.peak_ratio = 0.0
+        self.initialised = True
+        a = abs(self.rigid_gain) / self.dt * self.u_max  # u_max / J [rad/s^2]
+        v_need = math.sqrt(a * abs(distance)) + abs(reference_speed)
+        self.speed_limit = self.config.speed_factor * max(v_need, 0.1)
+        self.error_limit = abs(distance) + self.config.error_margin
+
+    def reset_for_move(self, y, move: tuple[float, float, float]) -> None:
+        """:meth:`reset` with the runaway limits of a reference's envelope ``(lowest angle,
+        highest angle, largest speed)``
+        (:meth:`~flexlink_control.core.reference.Reference.envelope`)
+        seen from the tip angle ``y[1]``."""
+        lo, hi, speed = move
+        yt = float(y[1])
+        if self._tip is not None:  # the rest state's tip angle
+            yt = float(self._tip[: self.nz - 1] @ (self._rest_map @ np.asarray(y, dtype=float)))
+        self.reset(y, distance=max(abs(hi - yt), abs(lo - yt)), reference_speed=speed)
+
+    @property
+    def d_hat(self) -> float:
+        return float(self.z[-1])
+
+    @property
+    def rigid_rate(self) -> float:
+        return float(self.z[self.nq])
+
+    def y_hat(self) -> tuple[float, float]:
+        """The filtered (predicted) hub and tip angles."""
+        y = self.C @ self.z
+        return float(y[0]), float(y[1])
+
+    def update(
+        self, yc: float, yt: float, u: float, theta_d: float | None = None
+    ) -> MonitorVerdict | None:
+        """One sample: :meth:`check` the prediction, then :meth:`feed` the measurement with
+        ``u``; a verdict if it trips."""
+        if not self.initialised:
+            self.reset((yc, yt))
+        verdict = self.check(yt, theta_d)
+        self.feed(yc, yt, u)
+        return verdict
+
+    def feed(self, yc: float, yt: float, u: float) -> None:
+        """Filter the measurement ``(yc, yt)`` with ``u``, the torque commanded for the period
+        after it."""
+        i = self._k % self._hist_u.size
+        self._hist_z[i] = self.z
+        self._hist_u[i] = u
+        zp = self._zp
+        if self._k % self._window == 0:
+            zp[:] = self.z
+        # the rigid angle: a modal coordinate that only the torque drives, so the modes'
+        # frequency errors do not enter the comparison
+        self.residual = abs(float(self.z[0]) - float(zp[0]))
+        zp[:] = self.A @ zp + self.B * u
+        self._k += 1
+        w = self._w
+        if self._ft:  # the reading has D times the torque of the period before it
+            yt -= self._ft * float(w[self.nz])
+        w[self.nz] = u
+        w[self.nz + 1] = yc
+        w[self.nz + 2] = yt
+        self.z[:] = self._M @ w
+
+    def refeed(self, u: float) -> None:
+        """The torque of the last :meth:`feed` was not sent and ``u`` acts instead (a withheld
+        stale answer): the filter, the open-loop prediction and the history take ``u``, exactly
+        (both are linear in the torque)."""
+        if self._k == 0:
+            return
+        du = u - float(self._w[self.nz])
+        self._w[self.nz] = u
+        self._hist_u[(self._k - 1) % self._hist_u.size] = u
+        self._zp += self.B * du
+        self.z += self._M[:, self.nz] * du
+
+    def check(self, yt: float, theta_d: float | None) -> MonitorVerdict | None:
+        """The trip rules on the current (predicted) state; ``theta_d`` the reference angle
+        (None: no tip-error rule)."""
+        d = abs(float(self.z[-1]))
+        v = abs(float(self.z[self.nq]))  # the rigid body's: the light hub rattles with the modes
+        if self._tip is not None:  # the tip channel is not the tip angle: its estimate
+            yt = float(self._tip @ self.z)
+        err = abs(yt - theta_d) if theta_d is not None else 0.0
+        ratios = (
+            d / self.limit,
+            v / self.speed_limit,
+            err / self.error_limit,
+            self.residual / self.config.residual_limit,
+        )
+        r = max(ratios)
+        if self._k < self._armed_at:
+            return None
+        if r > self.peak_ratio:
+            self.peak_ratio = r
+        if r <= 1.0:
+            self._over = 0
+            return None
+        self._over += 1
+        if self._over < self.config.hold:
+            return None
+        if ratios[3] > 1.0:
+            return MonitorVerdict(
+                "no_response",
+                f"the measured motion left the model's prediction from the commands by "
+                f"{self.residual * 1e3:.3g} mrad (limit {self.config.residual_limit * 1e3:.3g})",
+            )
+        if ratios[0] > 1.0:
+            return MonitorVerdict(
+                "no_response",
+                f"the arm does not answer the commands: estimated input disturbance "
+                f"{self.z[-1]:+.3g} N m beyond {self.limit:.3g} N m",
+            )
+        if ratios[1] > 1.0:
+            return MonitorVerdict(
+                "runaway",
+                f"runaway: speed {v:.3g} rad/s beyond {self.speed_limit:.3g} rad/s",
+            )
+        return MonitorVerdict(
+            "runaway", f"runaway: tip error {err:.3g} rad beyond {self.error_limit:.3g} rad"
+        )
+
+    def replay(
+        self, yc: np.ndarray, yt: np.ndarray, u: np.ndarray, theta_d: np.ndarray | None = None
+    ) -> tuple[float, int | None]:
+        """Run the monitor over a recorded or simulated loop (measurements and the torques
+        commanded after them) without acting on it: (largest ratio to a trip limit after
+        ``arm_after``, index of the first trip or None). The loop must start where the monitor
+        was :meth:`reset`."""
+        first = None
+        for k in range(len(u)):
+            v = self.check(float(yt[k]), None if theta_d is None else float(theta_d[k]))
+            if v is not None and first is None:
+                first = k
+            self.feed(float(yc[k]), float(yt[k]), float(u[k]))
+        return self.peak_ratio, first
+
+    def rewind_open_loop(self) -> None:
+        """For a measurement fault: restart from the history before the suspicion began (the
+        last sample whose d_hat was below a tenth of the limit, one response time earlier) with
+        d = 0, and run the model open loop on the commands sent since."""
+        n = self._hist_u.size
+        avail = min(self._k, n)
+        back = int(self.config.response_time / self.dt)
+        start = self._k - avail
+        for j in range(self._k - 1, self._k - avail - 1, -1):
+            if abs(self._hist_z[j % n, -1]) < 0.1 * self.limit:
+                start = max(j - back, self._k - avail)
+                break
+        z = self._hist_z[start % n].copy()
+        z[-1] = 0.0
+        for j in range(start, self._k):
+            z = self.A @ z + self.B * self._hist_u[j % n]
+        self.z[:] = z
+
+    def predict(self, u: float) -> None:
+        """One period open loop under ``u`` (no measurement)."""
+        self.z[:] = self.A @ self.z + self.B * u
+
+
+class Brake:
+    """The controlled stop: rigid-body braking within u_max until at rest, then the safe torque.
+
+    Parameters
+    ----------
+    monitor : ConsistencyMonitor
+        Gives the hub and rigid-body rates (filtered, or open loop after a measurement fault).
+    safe_torque : float
+        Commanded once the arm is at rest [N m].
+    rest_speed : float
+        The rigid body's rate below this counts as rest [rad/s].
+    rest_time : float
+        ... for this long [s].
+    timeout : float
+        Give up braking (the safe torque) after this long [s]: a brake that cannot stop the arm
+        (a reversed motor) must not push it on.
+    """
+
+    def __init__(
+        self,
+        monitor: ConsistencyMonitor,
+        safe_torque: float = 0.0,
+        rest_speed: float = 0.01,
+        rest_time: float = 0.05,
+        timeout: float = 5.0,
+    ) -> None:
+        self.monitor = monitor
+        self.safe_torque = safe_torque
+        self.rest_speed = rest_speed
+        self.rest_samples = max(1, int(round(rest_time / monitor.dt)))
+        self.timeout_samples = int(round(timeout / monitor.dt))
+        # The rigid body's velocity (a modal coordinate: only the torque drives it) halved each
+        # period in the linear zone: u = -gain theta', stable for any gain below 2 J/dt and
+        # without feedback of the flexible modes, which the torque drives but which then ring
+        # down with their own damping.
+        g = abs(monitor.rigid_gain)  # rigid velocity per N m in one period: dt / J
+        self.gain = 0.5 / g if g > 0 else 0.0
+        self.open_loop = False
+        self.active = False
+        self.at_rest = False
+        self._still = 0
+        self._k = 0
+        self._speed0 = 0.0
+
+    def start(self, open_loop: bool) -> None:
+        self.active, self.open_loop, self.at_rest = True, open_loop, False
+        self._still = 0
+        self._k = 0
+        if open_loop:
+            self.monitor.rewind_open_loop()
+        self._speed0 = abs(self.monitor.rigid_rate)
+
+    def command(self, u_max: float) -> float:
+        """The brake's torque for this period (advance the open-loop model with it)."""
+        m = self.monitor
+        self._k += 1
+        if self.at_rest:
+            u = self.safe_torque
+        else:
+            wr = m.rigid_rate
+            if abs(wr) < self.rest_speed:
+                self._still += 1
+            else:
+                self._still = 0
+            diverging = abs(wr) > 2.0 * self._speed0 + 1.0
+            if self._still >= self.rest_samples or self._k > self.timeout_samples or diverging:
+                self.at_rest = True
+                u = self.safe_torque
+            else:
+                u = -self.gain * wr
+                u = u_max if u > u_max else (-u_max if u < -u_max else u)
+        if self.open_loop:
+            m.predict(u)
+        return u

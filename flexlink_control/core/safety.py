@@ -1,0 +1,596 @@
+"""Safety logic around the control law, free of ROS (the fo_smc node is a shell around it).
+
+:class:`SafeLoop` wraps one :class:`~flexlink_control.core.controller.FOSMC` and decides,
+sample by sample, what may be commanded:
+
+* every measurement is checked (finite, stamps strictly increasing, jumps
+  plausible); a rejected sample is counted by reason, never reaches the
+  observer, and the last command is repeated (a lockstep plant proceeds, a
+  hardware driver that expects one command per cycle gets one);
+* a watchdog: no valid measurement for ``watchdog_timeout`` seconds makes the
+  command the safe torque; when measurements return after more than
+  ``reinit_after`` seconds the observer is re-initialised from the first one
+  (the rest state), after a shorter gap it simply continues;
+* position limits on the tip and hub angles (measured, and as the consistency monitor predicts
+  them) latch a controlled stop until :meth:`clear_stop`: with a
+  :class:`~flexlink_control.core.monitor.ConsistencyMonitor`, the hub is braked within u_max until
+  the arm is at rest, then the safe torque is commanded (without one, the safe torque at once);
+* the monitor's own trips latch the same stop: a source that does not answer the commands
+  (braked on the model, open loop, since its measurements are not to be trusted) and a runaway
+  (braked on the measurements); so does :meth:`fault` (a second source while running);
+* a non-finite torque is never returned: the safe torque is, and the
+  observer is re-initialised.
+
+:class:`SourceLock` decides which publisher of the measurement topic is *the*
+sensor, and does not guess: with a named driver node only that node's publisher; with none, only
+a publisher that is the one possible source in the graph (other drivers' joints on a shared
+/joint_states are ignored). A second source while locked is a fault (a controlled stop); a
+silent source's lock moves only to a publisher of the named node, or to the only sender left.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+
+from flexlink_control.core.controller import FOSMC, StepResult
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.monitor import Brake, ConsistencyMonitor
+
+__all__ = ["SafetyConfig", "SafeLoop", "SourceLock", "REJECT_REASONS"]
+
+REJECT_REASONS = (
+    "non_finite",
+    "missing_joint",
+    "stamp_repeated",
+    "stamp_out_of_order",
+    "implausible_jump",
+    "foreign_source",
+)
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    watchdog_timeout: float = 0.01  # s
+    reinit_after: float = 0.1  # s: a longer gap restarts the observer from the rest state
+    safe_torque: float = 0.0  # N m
+    max_jump: float = 0.5  # rad per sample
+    tip_limits: tuple[float, float] = (-math.pi, math.pi)
+    hub_limits: tuple[float, float] = (-1000.0, 1000.0)  # as the schema: effectively none
+
+
+@dataclass
+class Counters:
+    steps: int = 0
+    rejected: dict = field(default_factory=lambda: {r: 0 for r in REJECT_REASONS})
+    watchdog_trips: int = 0
+    non_finite_torque: int = 0
+    limit_stops: int = 0
+    monitor_trips: int = 0
+    faults: int = 0
+    effort_mismatches: int = 0  # the reported torque differed from the command the law assumed
+    max_effort_mismatch: float = 0.0  # N m
+    reinitialisations: int = 0
+    resumed_without_reinit: int = 0
+    withheld: int = 0  # answers to measurements that waited in the queue, not sent (no burst)
+    stalls: int = 0  # episodes of such waiting
+
+
+class SafeLoop:
+    """The control law with its guards; times are seconds on a monotonic clock."""
+
+    def __init__(
+        self,
+        controller: FOSMC,
+        config: SafetyConfig = SafetyConfig(),
+        monitor: ConsistencyMonitor | None = None,
+        move: tuple[float, float, float] | None = None,
+    ) -> None:
+        """``move``: the reference's (lowest angle, highest angle [rad], largest speed [rad/s])
+        (:meth:`~flexlink_control.core.reference.Reference.envelope`) for the monitor's runaway
+        limits; None when the reference is not known in advance (a topic)."""
+        self.controller = controller
+        self.config = config
+        self.monitor = monitor
+        self.move = move
+        self.brake = Brake(monitor, config.safe_torque) if monitor is not None else None
+        #: None: not known yet whether the driver reports its torque; False: it does, and has not
+        #: yet shown that it applies the commands; True: the monitor may judge
+        self._confirmed: bool | None = None
+        self._matched = 0
+        self._pushing = 0
+        self.confirm_timeout = 2.0  # s of commanding a torque
+        self._command_before = 0.0
+        self._withholding = False
+        self.count = Counters()
+        self.last_stamp: int | None = None  # ns
+        self.last_y: tuple[float, float] | None = None
+        self.last_valid_time: float | None = None
+        self.last_valid_time_before: float | None = None
+        self.last_command = 0.0
+        self.watchdog_tripped = False
+        self.stopped: str | None = None  # reason of a latched safe stop
+        self.last_result: StepResult | None = None
+        self.last_reject: str | None = None
+        self.last_reject_time = -math.inf
+        self.conflict: str | None = None  # the last foreign-source conflict, for /diagnostics
+        self.conflict_time = -math.inf
+        self._now = 0.0
+
+    # ------------------------------------------------------------------
+    def reject(self, reason: str) -> float:
+        self.count.rejected[reason] += 1
+        self.last_reject = reason
+        self.last_reject_time = self._now
+        return self.last_command
+
+    def now_conflicted(self, now: float) -> bool:
+        """Whether a foreign-source conflict was seen in the last second."""
+        return now - self.conflict_time < 1.0
+
+    def refuse_foreign(self, now: float, conflict: str) -> None:
+        """Count a measurement of a foreign source; nothing is commanded in answer to it."""
+        self.count.rejected["foreign_source"] += 1
+        self.conflict = conflict
+        self.conflict_time = now
+
+    def on_measurement(
+        self,
+        now: float,
+        stamp_ns: int,
+        yc: float,
+        yt: float,
+        ref: tuple[float, float, float],
+        effort: float | None = None,
+    ) -> tuple[float, bool]:
+        """Returns (torque to command, whether the controller stepped).
+
+        ``effort``: the torque the driver reports for the period that ended at this measurement
+        (None or non-finite: not reported); a law that accepts it corrects its observer with it.
+        """
+        self._now = now
+        if not (math.isfinite(yc) and math.isfinite(yt)):
+            return self.reject("non_finite"), False
+        if self.last_stamp is not None:
+            if stamp_ns == self.last_stamp:
+                self.count.rejected["stamp_repeated"] += 1
+                return self.last_command, False
+            if stamp_ns < self.last_stamp:
+                return self.reject("stamp_out_of_order"), False
+        fresh = self.watchdog_tripped or not self.controller.initialised
+        if not fresh and self.last_y is not None:
+            mj = self.config.max_jump
+            if abs(yc - self.last_y[0]) > mj or abs(yt - self.last_y[1]) > mj:
+                return self.reject("implausible_jump"), False
+        self.last_stamp = stamp_ns
+        self.last_y = (yc, yt)
+        self.last_valid_time_before = self.last_valid_time
+        self.last_valid_time = now
+        if self.watchdog_tripped:
+            self.watchdog_tripped = False
+            if (
+                self.last_valid_time_before is None
+                or now - self.last_valid_time_before > self.config.reinit_after
+            ):
+                self.controller.reset((yc, yt))
+                self._confirmed = None  # perhaps another driver: it must show it again
+                self._reset_monitor(yc, yt)
+                self.count.reinitialisations += 1
+            else:
+                # A short gap (a stalled process, a hiccup): the observer's state is still close;
+                # restarting it from rest would kick a moving arm.
+                self.count.resumed_without_reinit += 1
+        mon = self.monitor
+        if mon is not None and (not mon.initialised or not self.controller.initialised):
+            self._reset_monitor(yc, yt)
+        if effort is not None and not math.isfinite(effort):
+            effort = None
+        if self.stopped is not None:
+            return self._stopping(yc, yt), False
+        judge = mon is not None and self._commands_confirmed(effort, yc, yt)
+        if self.stopped is not None:  # the driver never applied the commands
+            return self.last_command, False
+        if judge and effort is not None:
+            # a driver shown to apply the commands reports the torque of the past period: the
+            # monitor takes it in place of the command it was fed, so that a late, lost or
+            # withheld command is not read as a disturbance (the arm not answering the torque
+            # it got still is)
+            mon.refeed(effort)
+        lo, hi = self.config.tip_limits
+        hlo, hhi = self.config.hub_limits
+        if not (lo <= yt <= hi and hlo <= yc <= hhi):
+            self.count.limit_stops += 1
+            reason = f"position limit: theta_t = {yt:.4g} rad, theta_c = {yc:.4g} rad"
+            return self._stop(reason, open_loop=False, yc=yc, yt=yt), False
+        if mon is not None:
+            ec, et = mon.y_hat()
+            if not (lo <= et <= hi and hlo <= ec <= hhi):
+                self.count.limit_stops += 1
+                reason = (
+                    f"position limit (estimate): theta_t = {et:.4g} rad, theta_c = {ec:.4g} rad"
+                )
+                return self._stop(reason, open_loop=False, yc=yc, yt=yt), False
+            verdict = mon.check(yt, ref[0] if self.move is not None else None) if judge else None
+            if verdict is not None:
+                self.count.monitor_trips += 1
+                return self._stop(
+                    verdict.message, open_loop=verdict.kind == "no_response", yc=yc, yt=yt
+                ), False
+        if effort is not None and self.controller.initialised:
+            mm = abs(effort - getattr(self.controller, "expected_effort", self.last_command))
+            if mm > 1e-9:
+                self.count.effort_mismatches += 1
+                if mm > self.count.max_effort_mismatch:
+                    self.count.max_effort_mismatch = mm
+        if effort is not None and getattr(self.controller, "accepts_effort", False):
+            r = self.controller.step(yc, yt, *ref, effort=effort)
+        else:
+            r = self.controller.step(yc, yt, *ref)
+        self.last_result = r
+        self.count.steps += 1
+        if not math.isfinite(r.u_applied):
+            self.count.non_finite_torque += 1
+            self.controller.reset((yc, yt))
+            self._reset_monitor(yc, yt)
+            self.count.reinitialisations += 1
+            self.last_command = self.config.safe_torque
+            return self.last_command, True
+        self._command_before = self.last_command
+        self.last_command = r.u_applied
+        if mon is not None:
+            mon.feed(yc, yt, r.u_applied)
+        return self.last_command, True
+
+    def withhold(self) -> float:
+        """The last step answered a measurement that waited in the queue behind newer ones: its
+        command is not sent (after a stall only the newest is answered, no burst of stale
+        commands). The law's observer and rate limiter are told that the last command sent
+        acts instead (:meth:`FOSMC.retract`); returns that command."""
+        if not self._withholding:
+            self.count.stalls += 1
+            self._withholding = True
+        self.count.withheld += 1
+        sent = self._command_before
+        if hasattr(self.controller, "retract"):
+            self.controller.retract(sent)
+        if self.monitor is not None:
+            self.monitor.refeed(sent)
+        self.last_command = sent
+        return sent
+
+    def sent(self) -> None:
+        """The last step's command was sent (ends a stall episode)."""
+        self._withholding = False
+
+    def _commands_confirmed(self, effort, yc: float, yt: float) -> bool:
+        """Whether the monitor may judge: the driver applies the commands.
+
+        A driver that reports its torque (``effort``) must first show that it follows the
+        commands (20 samples in a row within 5 % of u_max of one of the last two commands, with
+        a command beyond that tolerance): a restarted driver whose command subscription is still
+        being matched by the middleware applies nothing for a while, and the monitor would read
+        that as an arm that does not answer. At confirmation the monitor restarts from the
+        measurement. A driver that never follows the commands within ``confirm_timeout`` while
+        the law commands a torque is a fault. A driver that reports no torque is trusted from the
+        start (the monitor's ``arm_after`` still applies).
+        """
+        if self._confirmed:
+            return True
+        if effort is None:
+            if self._confirmed is None:
+                self._confirmed = True
+            return bool(self._confirmed)
+        self._confirmed = False
+        u1, u2 = self.last_command, self._command_before
+        tol = 0.05 * self.controller.u_max
+        if abs(u1) > tol:
+            self._pushing += 1
+            if min(u1, u2) - tol <= effort <= max(u1, u2) + tol:
+                self._matched += 1
+            else:
+                self._matched = 0
+        if self._matched >= 20:
+            self._confirmed = True
+            self._reset_monitor(yc, yt)
+            return True
+        if self._pushing * self.monitor.dt > self.confirm_timeout:
+            self.count.faults += 1
+            self._stop(
+                f"the driver does not apply the commands: it reports {effort:+.3g} N m while "
+                f"{u1:+.3g} N m was commanded, for {self.confirm_timeout:g} s of commanding",
+                open_loop=True,
+            )
+        return False
+
+    # ------------------------------------------------------------------ the controlled stop
+    def _reset_monitor(self, yc: float, yt: float) -> None:
+        mon = self.monitor
+        if mon is None:
+            return
+        if not self._confirmed:
+            self._matched = self._pushing = 0
+        if self.move is None:
+            lo, hi = self.config.tip_limits
+            mon.reset((yc, yt), distance=min(hi - lo, 2 * math.pi))
+        else:
+            mon.reset_for_move((yc, yt), self.move)
+
+    def _stop(self, reason: str, *, open_loop: bool, yc=None, yt=None) -> float:
+        """Latch a controlled stop; returns the first command of it."""
+        self.stopped = reason
+        if self.brake is None:
+            self.last_command = self.config.safe_torque
+            return self.last_command
+        self.brake.start(open_loop=open_loop)
+        return self._stopping(yc, yt)
+
+    def _stopping(self, yc, yt) -> float:
+        """The command while a stop is latched: the brake's (fed the measurement unless it
+        brakes open loop), then the safe torque."""
+        b = self.brake
+        if b is None or not b.active:
+            self.last_command = self.config.safe_torque
+            return self.last_command
+        u = b.command(self.controller.u_max)
+        if not b.open_loop and yc is not None:
+            self.monitor.feed(yc, yt, u)
+        self.last_command = u
+        return u
+
+    def fault(self, reason: str) -> float:
+        """A fault outside the measurements' values (a second source while running): the
+        controlled stop on the model alone. Returns the first command of it."""
+        if self.stopped is not None:
+            return self.last_command
+        self.count.faults += 1
+        if self.monitor is None or not self.monitor.initialised:
+            self.stopped = reason
+            self.last_command = self.config.safe_torque
+            return self.last_command
+        return self._stop(reason, open_loop=True)
+
+    @property
+    def braking(self) -> bool:
+        """Whether a controlled stop is still braking (not yet at rest)."""
+        return self.brake is not None and self.brake.active and not self.brake.at_rest
+
+    def check_watchdog(self, now: float) -> bool:
+        """True when the watchdog has (just or already) tripped: the command is the safe torque."""
+        if self.last_valid_time is None:
+            return False  # not armed before the first valid measurement
+        if not self.watchdog_tripped and now - self.last_valid_time > self.config.watchdog_timeout:
+            self.watchdog_tripped = True
+            self.count.watchdog_trips += 1
+            self.last_command = self.config.safe_torque
+        return self.watchdog_tripped
+
+    def rearm(self) -> None:
+        """On (re-)activation: no latched stop, the watchdog disarmed until the next sample."""
+        self.clear_stop()
+        self.watchdog_tripped = False
+        self.last_valid_time = None
+
+    def replace_controller(self, controller: FOSMC) -> None:
+        """Run ``controller`` from now on, its observer started from the last measurement."""
+        controller.reset(self.last_y)
+        self.controller = controller
+
+    def clear_stop(self) -> None:
+        """Clear a latched safe stop; the observer restarts from the next measurement."""
+        self.stopped = None
+        self.controller.reset(None)
+        self.last_y = None
+        if self.brake is not None:
+            self.brake.active = False
+        if self.monitor is not None:
+            self.monitor.initialised = False
+        self._confirmed = None
+
+    def status(self, now: float) -> tuple[int, str]:
+        """(level, message) in diagnostic_msgs terms: 0 OK, 1 WARN, 2 ERROR."""
+        if self.stopped is not None:
+            if self.braking:
+                return 2, f"controlled stop: {self.stopped}; braking"
+            if self.brake is not None and self.brake.active:
+                return 2, (
+                    f"controlled stop: {self.stopped}; at rest, commanding "
+                    f"{self.config.safe_torque} N m"
+                )
+            return 2, f"safe stop: {self.stopped}"
+        if self.now_conflicted(now):
+            return 2, f"measurement conflict: {self.conflict}"
+        if self.watchdog_tripped:
+            return (
+                2,
+                "watchdog: no valid measurement for more than "
+                f"{self.config.watchdog_timeout * 1e3:.0f} ms; commanding "
+                f"{self.config.safe_torque} N m",
+            )
+        if self.last_valid_time is None:
+            return 1, "waiting for measurements"
+        if now - self.last_reject_time < 1.0:
+            return 1, f"rejected a measurement in the last second ({self.last_reject})"
+        return 0, "running"
+
+
+_NODE_NAME = re.compile(r"/?([A-Za-z_][A-Za-z0-9_]*/)*[A-Za-z_][A-Za-z0-9_]*")
+
+
+class SourceLock:
+    """Which publisher of the measurement topic is the arm's sensor (module docstring).
+
+    Parameters
+    ----------
+    silence : float
+        After this long [s] without a message a locked source counts as silent
+        (fo_smc: ``safety.source_timeout``).
+    source_node : str
+        The node whose publisher the lock may go to (``name`` or ``/namespace/name``;
+        fo_smc: ``measurement.source_node``); empty for none named.
+    listen : float
+        With none named, how long [s, wall clock] to listen for other senders before the first
+        lock (fo_smc: ``measurement.listen_time``; default ``silence``).
+
+    Sources are compared by an opaque identity (the publisher GID; ``None`` means "unknown"
+    and is treated as one source). :meth:`set_publishers` gives the graph: every publisher of
+    the topic by identity, with its node's fully qualified name.
+
+    With a named node the lock goes to a publisher of that node only, and moves only to
+    another publisher of it after the locked one fell silent (a restarted driver); other
+    nodes' messages with the joints are ignored (and reported). With none named, the first
+    lock needs the sender to be the only publisher of the topic that may carry the joints
+    (publishers seen sending other joints only do not count): a stale simulator and the real
+    driver side by side are refused until one is gone or named. Once locked, another sender
+    of the joints is a fault, unless the locked one has been silent and the new one is the
+    only sender heard since.
+    """
+
+    ACCEPT, IGNORE, FOREIGN = "accept", "ignore", "foreign"
+    #: before a first lock with no node named: listening for ``silence`` seconds (wall clock)
+    #: for other senders of the joints, which the graph may not show yet
+    LISTEN = "listen"
+    #: refused before a lock: several possible sources, or a sender not yet in the graph
+    AMBIGUOUS, WAIT = "ambiguous", "wait"
+    #: another node's joints while the named node is locked: ignored, reported
+    OTHER_NODE = "other_node"
+
+    def __init__(self, silence: float, source_node: str = "", listen: float | None = None) -> None:
+        self.silence = silence
+        self.listen = silence if listen is None else listen
+        self.source_node = source_node.strip()
+        if self.source_node and not _NODE_NAME.fullmatch(self.source_node):
+            raise ConfigError(
+                f"measurement.source_node {source_node!r} is not a node name (name or "
+                "/namespace/name: letters, digits, underscores)"
+            )
+        self.publishers: dict = {}
+        self._names: dict = {}  # every publisher's node as the graph last named it
+        self.others: set = set()  # publishers seen sending other joints only
+        self.heard: dict = {}  # identity -> last time it sent the joints
+        self.source: bytes | None = None
+        self.locked = False
+        self.last_heard = -math.inf
+        self.moves = 0
+        self.message = ""
+        self._listen_from: float | None = None
+
+    def set_publishers(self, publishers: dict) -> None:
+        """The graph: ``{identity: '/namespace/name'}`` of every publisher of the topic (None for
+        a publisher whose node the middleware has not named yet)."""
+        self.publishers = dict(publishers)
+        self._names.update({g: n for g, n in publishers.items() if n})
+
+    def node_of(self, source) -> str:
+        """The node of a publisher, as the graph names it (or named it while it was there)."""
+        return (
+            self.publishers.get(source) or self._names.get(source) or ("a node not yet identified")
+        )
+
+    def matches(self, fqn: str | None) -> bool:
+        """Whether the node ``fqn`` (``/ns/name``) is the named source node."""
+        if fqn is None:
+            return False
+        want = self.source_node
+        return fqn == want if want.startswith("/") else fqn.rsplit("/", 1)[-1] == want
+
+    def candidates(self) -> list:
+        return [g for g in self.publishers if g not in self.others]
+
+    def classify(
+        self, source: bytes | None, carries_joints: bool, now: float, wall: float | None = None
+    ) -> str:
+        """One message's verdict; :attr:`message` says why for the refusals. ``now`` is the
+        node's clock, ``wall`` a monotonic wall clock (default ``now``; they differ on
+        simulated time, which stands still while a lockstep peer waits for an answer)."""
+        wall = now if wall is None else wall
+        if self.locked and source == self.source:
+            self.last_heard = now
+            return self.ACCEPT
+        if not carries_joints:
+            if source not in self.heard:
+                self.others.add(source)
+            return self.IGNORE
+        self.others.discard(source)
+        self.heard[source] = now
+        if self.source_node:
+            return self._named(source, now)
+        if not self.locked:
+            # The graph is eventually consistent: a publisher's data can flow before the graph
+            # names it. So the first lock also needs a while of listening with no other sender
+            # of the joints heard, whatever the graph says.
+            if self._listen_from is None:
+                self._listen_from = wall
+            if wall - self._listen_from < self.listen:
+                self.message = "listening for other sources before the first lock"
+                return self.LISTEN
+            other = [g for g, t in self.heard.items() if g != source and now - t <= self.silence]
+            if other:
+                names = sorted({self.node_of(g) for g in other} | {self.node_of(source)})
+                self.message = (
+                    f"{len(other) + 1} sources send the joints on /joint_states ("
+                    + ", ".join(names)
+                    + "): refusing to guess; stop the stale one or name the arm's driver with "
+                    "measurement.source_node"
+                )
+                return self.AMBIGUOUS
+            cands = self.candidates()
+            if source not in self.publishers and source is not None:
+                self.message = f"publisher {short_id(source)} is not in the graph yet"
+                return self.WAIT
+            if source is None or cands == [source]:
+                return self._lock(source, now)
+            names = sorted(self.node_of(g) for g in cands)
+            self.message = (
+                f"{len(cands)} publishers of /joint_states may send the joints ("
+                + ", ".join(names)
+                + "): refusing to guess; stop the stale one or name the arm's driver with "
+                "measurement.source_node"
+            )
+            return self.AMBIGUOUS
+        if now - self.last_heard > self.silence:
+            recent = [g for g, t in self.heard.items() if now - t <= self.silence]
+            if recent == [source]:
+                self.moves += 1
+                return self._lock(source, now)
+        self.message = (
+            f"a second source of the joints: {self.node_of(source)} (publisher "
+            f"{short_id(source)}) beside {self.node_of(self.source)} (publisher "
+            f"{short_id(self.source)})"
+        )
+        return self.FOREIGN
+
+    def _named(self, source, now: float) -> str:
+        fqn = self.publishers.get(source)
+        if fqn is None:
+            self.message = f"publisher {short_id(source)} is not in the graph yet"
+            # while the named node's publisher drives the arm, a sender not yet identified is
+            # ignored; before, nothing is driven until it is identified
+            return self.OTHER_NODE if self.locked else self.WAIT
+        if not self.matches(fqn):
+            self.message = (
+                f"{fqn} sends the joints on /joint_states; ignored (the arm's driver is "
+                f"{self.source_node})"
+            )
+            return self.OTHER_NODE
+        if not self.locked or now - self.last_heard > self.silence:
+            if self.locked:
+                self.moves += 1
+            return self._lock(source, now)
+        self.message = f"two publishers of {fqn} send the joints at once"
+        return self.FOREIGN
+
+    def _lock(self, source, now: float) -> str:
+        self.source, self.locked, self.last_heard = source, True, now
+        return self.ACCEPT
+
+    def reset(self) -> None:
+        self.source, self.locked, self.last_heard = None, False, -math.inf
+        self.heard.clear()
+        self._listen_from = None
+
+
+def short_id(source: bytes | None) -> str:
+    """A publisher GID in hex (all of it: two processes' publishers differ in the prefix, two
+    publishers of one process in the suffix)."""
+    return "unknown" if source is None else source.hex()

@@ -1,0 +1,436 @@
+"""Recordings for identification: a rosbag2 directory or a CSV file as a :class:`Recording`.
+
+* **Bag** (MCAP or sqlite3, as ``flexlink record`` or ``ros2 bag record`` writes it):
+  ``/joint_states`` (the first two positions are theta_c, theta_t; header stamps) and
+  ``/effort_controller/commands`` (std_msgs/Float64MultiArray, the hub torque first). The torque
+  over ``[t_k, t_{k+1})`` is found, best first:
+
+  0. **measured**: the hub's ``effort`` in the next ``/joint_states`` message, when the driver
+     reports it (plant_sim does: the torque averaged over the period; a hardware driver reports
+     its measured effort), so latency and late commands are in it;
+  1. **by stamp** from a controller's ``~/signals`` (``/excite/signals``, ``/fo_smc/signals``:
+     stamped with the measurement they answer, ``u_applied`` among their names) when the bag
+     has them: exact;
+  2. **by count** when there are as many commands as measurements: the k-th command;
+  3. **by arrival** otherwise: the commands received between two measurements answer the newest
+     of the (last ``PAIRING_WINDOW``) measurements still unanswered, in order (two commands after
+     two measurements: a late one and an on-time one); older unanswered ones were skipped by the
+     controller and keep the previous torque (counted and reported). A mistake stays one sample.
+
+  Commands carry no stamp, and a recorder's two subscriptions may deliver a command and its
+  measurement in either order, hence the order of preference. In real time a command acts a
+  fraction of a period late: ``identify`` estimates that delay. A measurement re-sent with the
+  same stamp (lockstep's resend) counts once.
+* **CSV**: a header with the columns ``t, u, theta_c, theta_t`` (any order, more allowed), SI
+  units, uniformly sampled, ``u[k]`` the torque applied from ``t[k]`` to ``t[k+1]``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from flexlink_control.io.bagerrors import BagError
+from flexlink_control.tools.identify import IdentificationError, Recording
+
+__all__ = ["load_recording", "read_csv", "read_bag"]
+
+COLUMNS = ("t", "u", "theta_c", "theta_t")
+JOINT_TOPIC = "/joint_states"
+#: By arrival, a command answers the oldest of the last this many unanswered measurements.
+PAIRING_WINDOW = 3
+COMMAND_TOPIC = "/effort_controller/commands"
+
+
+def load_recording(
+    path: str | Path, *, uniform: bool = False, command_topic: str = COMMAND_TOPIC
+) -> tuple[Recording, dict]:
+    """A bag directory (or ``.mcap``/``.db3`` file) or a ``.csv`` file; returns the recording
+    and what the reader noticed (counts of measurements, commands, unanswered ones).
+    ``uniform``: the samples are uniform, only the stamps jitter (:class:`Recording`)."""
+    p = Path(path)
+    if not p.exists():
+        raise IdentificationError(f"no recording at {p}")
+    if p.is_file() and p.suffix.lower() == ".csv":
+        return read_csv(p, uniform=uniform), {"format": "csv"}
+    return read_bag(p, uniform=uniform, command_topic=command_topic)
+
+
+def read_csv(path: str | Path, *, uniform: bool = False) -> Recording:
+    p = Path(path)
+    try:
+        with p.open(newline="") as fh:
+            reader = csv.reader(fh)
+            header = next(reader, None)
+            if header is None:
+                raise IdentificationError(f"{p}: the file is empty")
+            names = [h.strip() for h in header]
+            missing = [c for c in COLUMNS if c not in names]
+            if missing:
+                raise IdentificationError(
+                    f"{p}: missing column(s) {', '.join(missing)} (has {', '.join(names)}; "
+                    f"needs {', '.join(COLUMNS)})"
+                )
+            idx = [names.index(c) for c in COLUMNS]
+            rows = []
+            for line, row in enumerate(reader, start=2):
+                if not row or all(not x.strip() for x in row):
+                    continue
+                try:
+                    rows.append([float(row[i]) for i in idx])
+                except (ValueError, IndexError):
+                    raise IdentificationError(
+                        f"{p}, line {line}: expected numbers in columns {', '.join(COLUMNS)}"
+                    ) from None
+    except OSError as exc:
+        raise IdentificationError(f"cannot read {p}: {exc.strerror}") from None
+    if not rows:
+        raise IdentificationError(f"{p}: no data rows")
+    a = np.asarray(rows)
+    return Recording(a[:, 0], a[:, 1], a[:, 2], a[:, 3], source=str(p), uniform=uniform)
+
+
+def read_bag(
+    path: str | Path, *, uniform: bool = False, command_topic: str = COMMAND_TOPIC
+) -> tuple[Recording, dict]:
+    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.typesys import Stores, get_typestore
+
+    p = Path(path)
+    if p.is_dir() and not (p / "metadata.yaml").exists():
+        raise IdentificationError(
+            f"{p} is neither a CSV file nor a rosbag2 directory (metadata.yaml is missing)"
+        )
+    try:
+        reader = AnyReader([p], default_typestore=get_typestore(Stores.ROS2_KILTED))
+        reader.open()
+    except (AnyReaderError, Exception) as exc:  # noqa: BLE001 - rosbags raises several kinds
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise BagError(f"cannot read bag {p}: {first}") from None
+    try:
+        names = {c.topic for c in reader.connections}
+        missing = [t for t in (JOINT_TOPIC, command_topic) if t not in names]
+        if missing:
+            raise IdentificationError(
+                f"bag {p} lacks topic(s) {', '.join(missing)} (it has "
+                f"{', '.join(sorted(names)) or 'none'})"
+            )
+        sig_topics = {
+            c.topic
+            for c in reader.connections
+            if c.topic.endswith("/signals") and c.msgtype == "sensor_msgs/msg/JointState"
+        }
+        conns = [
+            c
+            for c in reader.connections
+            if c.topic in (JOINT_TOPIC, command_topic) or c.topic in sig_topics
+        ]
+        stamps: list[int] = []
+        yc: list[float] = []
+        yt: list[float] = []
+        arrival: list[float] = []  # the command that answered measurement k, by arrival
+        pending: list[int] = []  # measurements not answered yet (the last few)
+        interval: list[float] = []  # commands received since the last measurement
+        commands: list[float] = []  # every command, in order
+
+        def settle() -> None:
+            """The commands of one interval answer the newest measurements still pending; older
+            pending ones were skipped by the controller."""
+            n = min(len(interval), len(pending))
+            if n:
+                for k, v in zip(pending[-n:], interval[-n:]):
+                    arrival[k] = v
+                del pending[:]
+            interval.clear()
+
+        by_stamp: dict[int, float] = {}  # measurement stamp -> u_applied (a controller's signals)
+        effort: list[float] = []  # the hub's effort reported with measurement k (NaN: none)
+        for conn, _t, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == JOINT_TOPIC:
+                if len(msg.position) < 2:
+                    raise IdentificationError(
+                        f"bag {p}: a {JOINT_TOPIC} message has {len(msg.position)} positions; "
+                        "needs theta_c, theta_t"
+                    )
+                ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                if stamps and ns == stamps[-1]:
+                    continue  # the same measurement sent again
+                settle()
+                stamps.append(ns)
+                yc.append(float(msg.position[0]))
+                yt.append(float(msg.position[1]))
+                arrival.append(np.nan)
+                effort.append(float(msg.effort[0]) if len(msg.effort) >= 1 else np.nan)
+                pending.append(len(stamps) - 1)
+                del pending[:-PAIRING_WINDOW]
+            elif conn.topic == command_topic:
+                if len(msg.data) >= 1:
+                    commands.append(float(msg.data[0]))
+                    interval.append(float(msg.data[0]))
+            elif "u_applied" in msg.name:
+                i = list(msg.name).index("u_applied")
+                if len(msg.position) > i:
+                    ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                    by_stamp[ns] = float(msg.position[i])
+        settle()
+    finally:
+        reader.close()
+    if not stamps:
+        raise IdentificationError(f"bag {p} has no messages on {JOINT_TOPIC}")
+    eff = np.asarray(effort)
+    if eff.size > 1 and np.all(np.isfinite(eff[1:])) and np.any(eff[1:] != 0.0):
+        pairing = "measured (effort in /joint_states)"
+        ua = np.append(eff[1:], np.nan)  # the effort at k + 1 acted over [t_k, t_{k+1})
+    elif by_stamp:
+        pairing = "by stamp (" + ", ".join(sorted(sig_topics)) + ")"
+        ua = np.array([by_stamp.get(ns, np.nan) for ns in stamps])
+    elif len(commands) == len(stamps):
+        pairing = "by count"
+        ua = np.asarray(commands)
+    else:
+        pairing = "by arrival"
+        ua = np.asarray(arrival)
+    answered = np.isfinite(ua)
+    if not np.any(answered):
+        raise IdentificationError(f"bag {p}: no command on {command_topic} answers a measurement")
+    first = int(np.flatnonzero(answered)[0])
+    last = int(np.flatnonzero(answered)[-1])
+    sl = slice(first, last + 1)
+    ua = ua[sl]
+    unanswered = int(np.sum(~np.isfinite(ua)))
+    for k in range(1, ua.size):  # a measurement nobody answered: the torque stays
+        if not np.isfinite(ua[k]):
+            ua[k] = ua[k - 1]
+    info = {
+        "format": "bag",
+        "measurements": len(stamps),
+        "used": int(ua.size),
+        "unanswered": unanswered,
+        "commands": len(commands),
+        "pairing": pairing,
+    }
+    # seconds from the first sample, from integer nanoseconds: epoch seconds (1.8e9) as a float
+    # are resolved to 2.4e-7 s, which made 1 ms steps 0.999936 or 1.000192 ms and biased a
+    # uniform record's period by 6.4e-5 (every frequency 0.0064 % high)
+    ns = np.asarray(stamps, dtype=np.int64)[sl]
+    rec = Recording(
+        (ns - ns[0]) * 1e-9,
+        ua,
+        np.asarray(yc)[sl],
+        np.asarray(yt)[sl],
+        source=f"bag {p}",
+        uniform=uniform,
+    )
+    return rec, info
+
+
+# ----------------------------------------------------------------------------
+# flexlink identify
+# ----------------------------------------------------------------------------
+
+
+def arm_configs(
+    ident, controller: dict, plant: dict, tip_signal: str = "angle"
+) -> tuple[dict, dict]:
+    """fo_smc and plant_sim parameters for the identified arm: the given ones with the
+    identified table model, the sliding surface chosen from the arm (``surface.mode: auto``),
+    the reference state with the modes' quasi-static deflection (``reference.feedforward``), the
+    design and truth models of the identified modes, the sensors' noise measured by the fit
+    (``verify.sensor_noise``; plant_sim's ``noise_std``); the observer's N, L kept (a warm start
+    for ``flexlink tune``)."""
+    import math
+
+    model = ident.params()
+    n = ident.nmodes
+    c = dict(controller)
+    c.update({k: v for k, v in model.items() if k != "model.modes"})
+    c["model.design_modes"] = min(int(c.get("model.design_modes", 2)), n)
+    c["surface.mode"] = "auto"
+    c["reference.feedforward"] = "quasi_static"  # tracking on an arm that is not Table 1's
+    c["verify.truth_modes"] = n
+    noise = list(ident.sensor_noise(tip_signal))
+    c["verify.sensor_noise"] = noise  # flexlink tune weighs the command noise at it
+    p = dict(plant)
+    p.update(model)
+    p["noise_std"] = noise  # the simulated arm has the real one's sensor noise
+    x0 = [0.0] * (2 * n + 2)
+    x0[0] = math.pi / 8
+    p["initial_state"] = x0
+    return c, p
+
+
+def cmd_identify(a) -> int:
+    import math
+    import sys
+
+    from flexlink_control.core import jsonio
+    from flexlink_control.core.params import dump_params_file
+    from flexlink_control.sim.loader import controller_params, plant_params
+    from flexlink_control.tools.identify import identify
+
+    def say(msg: str) -> None:
+        if not a.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    rec, info = load_recording(a.data, uniform=a.uniform, command_topic=a.command_topic)
+    if info.get("unanswered"):
+        say(f"{info['unanswered']} of {info['used']} measurements had no command: torque held")
+    if a.tip_signal == "deflection":  # a strain gauge's alpha: theta_t = theta_c + alpha
+        rec = dataclasses.replace(rec, theta_t=rec.theta_c + rec.theta_t)
+    motor = a.actuator == "dc_motor"
+    if a.inertia is not None and not motor:
+        raise IdentificationError("--inertia splits a motor's gain off: give --actuator dc_motor")
+    ident = identify(
+        rec,
+        a.modes,
+        a.length,
+        extra_modes=a.extra_modes,
+        delay=a.delay,
+        motor=motor,
+        inertia=a.inertia,
+        progress=say,
+    )
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    opts = "".join(
+        f" --{k.replace('_', '-')} {v:g}"
+        if isinstance(v, float)
+        else f" --{k.replace('_', '-')} {v}"
+        for k, v in (
+            ("actuator", a.actuator if motor else None),
+            ("inertia", a.inertia),
+            ("tip_signal", a.tip_signal if a.tip_signal != "angle" else None),
+        )
+        if v is not None
+    )
+    header = (
+        f"# identified by: flexlink identify {a.data} --modes {a.modes} --length {a.length:g}"
+        f"{opts}\n"
+        f"# {ident.samples} samples, VAF {ident.vaf['theta_c']:.4f} % (hub) "
+        f"{ident.vaf['theta_t']:.4f} % (tip); a fragment for any node (/**)\n"
+    )
+    out.write_text(header + dump_params_file(ident.params(), "/**"))
+    say(f"wrote {out}")
+    for i in range(ident.nmodes):
+        se = ident.stderr
+        say(
+            f"  mode {i + 1}: {ident.omega[i] / (2 * math.pi):.4f} Hz "
+            f"(omega {ident.omega[i]:.4f} +- {se['omega'][i]:.2g} rad/s), zeta "
+            f"{ident.zeta[i]:.4f} +- {se['zeta'][i]:.2g}, phi'(0) {ident.phi_prime_0[i]:.4f}, "
+            f"phi(l) {ident.phi_tip[i]:.4f}"
+        )
+    if motor and a.inertia is None:
+        say(f"  J per volt {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2 / (N m/V)")
+    else:
+        say(f"  J {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2")
+    sn = ident.sensor_noise(a.tip_signal)
+    say(
+        f"  sensor noise (the fit's residuals): hub {sn[0]:.3g} rad, tip channel {sn[1]:.3g}"
+        + (" (verify.sensor_noise in the fo_smc.yaml below: tune weighs it)" if a.configs else "")
+    )
+    if motor:
+        mo = ident.extra["motor"]
+        say(
+            f"  motor gain {mo['gain_N_m_per_V']:.6g} +- {mo['gain_stderr']:.2g} N m/V, damping "
+            f"{mo['damping_N_m_s_per_rad']:.6g} +- {mo['damping_stderr']:.2g} N m s/rad"
+        )
+    doc = dict(ident.to_json(), recording=info)
+    if a.plots:
+        from flexlink_control.io.plotting import identification_figures
+
+        for f in identification_figures(rec, ident, a.plots):
+            say(f"wrote {f}")
+    if a.configs:
+        d = Path(a.configs)
+        d.mkdir(parents=True, exist_ok=True)
+        c, p = arm_configs(
+            ident, controller_params(a.controller), plant_params(a.plant), a.tip_signal
+        )
+        (d / "fo_smc.yaml").write_text(header + dump_params_file(c, "fo_smc"))
+        (d / "plant_sim.yaml").write_text(header + dump_params_file(p, "plant_sim"))
+        jsonio.write(d / "model.json", doc)
+        say(
+            f"wrote {d / 'fo_smc.yaml'}, {d / 'plant_sim.yaml'} and {d / 'model.json'}; next: "
+            f"flexlink tune {d / 'fo_smc.yaml'} --out {d / 'fo_smc.yaml'}"
+        )
+    if a.json:
+        print(jsonio.dumps(doc))
+    return 0
+
+
+def add_subcommand(sub) -> None:
+    p = sub.add_parser(
+        "identify",
+        help="the arm's table model (J, omega, zeta, phi'(0), phi(l)) from a bag or CSV "
+        "recording of torque and both angles",
+    )
+    p.add_argument("data", help="rosbag2 directory, or CSV with columns t, u, theta_c, theta_t")
+    p.add_argument("--modes", type=int, required=True, help="flexible modes to identify")
+    p.add_argument("--length", type=float, required=True, help="link length l [m]")
+    p.add_argument("--out", required=True, help="parameters-file fragment to write (model.*)")
+    p.add_argument(
+        "--json", action="store_true", help="print the model, standard errors and fit quality"
+    )
+    p.add_argument(
+        "--configs",
+        help="also write fo_smc.yaml, plant_sim.yaml and model.json for this arm into this "
+        "directory (from --controller / --plant, default the installed ones)",
+    )
+    p.add_argument("--controller", help="fo_smc parameters file to start --configs from")
+    p.add_argument("--plant", help="plant_sim parameters file to start --configs from")
+    p.add_argument(
+        "--extra-modes",
+        type=int,
+        default=2,
+        help="modes above the requested ones fitted too when the data shows them (default 2)",
+    )
+    p.add_argument(
+        "--uniform",
+        action="store_true",
+        help="the arm was sampled on a steady clock and only the stamps jitter (software "
+        "stamps, plant_sim in real time): use the median step",
+    )
+    p.add_argument(
+        "--delay",
+        type=float,
+        default=None,
+        help="samples the recorded torque acts late (default: estimated, 0..2)",
+    )
+    p.add_argument(
+        "--actuator",
+        choices=("torque", "dc_motor"),
+        default="torque",
+        help="what the recorded command is: torque, or a DC motor's voltage (its gain and "
+        "damping are estimated with the modes; default torque)",
+    )
+    p.add_argument(
+        "--inertia",
+        type=float,
+        help="with --actuator dc_motor: the arm's known total inertia J [kg m^2] (servo and "
+        "link), which splits the gain [N m/V] off the per-volt model",
+    )
+    p.add_argument(
+        "--tip-signal",
+        choices=("angle", "deflection"),
+        default="angle",
+        help="what the tip joint carries: angle, or the deflection alpha = theta_t - theta_c "
+        "(a strain gauge; default angle)",
+    )
+    p.add_argument(
+        "--command-topic",
+        default=COMMAND_TOPIC,
+        help=f"the bag's command topic (default {COMMAND_TOPIC}; a voltage interface's, for "
+        "example /voltage_controller/commands)",
+    )
+    p.add_argument(
+        "--plots",
+        metavar="DIR",
+        help="write frf.png (measured against fitted frequency response of hub and tip, with "
+        "the coherence) and residuals.png (residuals and their autocorrelation) into DIR",
+    )
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_identify)

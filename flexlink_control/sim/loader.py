@@ -1,0 +1,150 @@
+"""One builder for a closed loop: parameters files in, design, controller, reference and plant out.
+
+The command line, the nodes' tests, the scripts and the benchmarks all start a run the same way::
+
+    s = Setup.from_files("config/fo_smc.yaml", "config/plant_sim.yaml", scenario="tracking")
+    tr = s.run(6.0)
+
+Either file may be omitted (the installed ``config/`` is used), and either may be a node's full
+parameters file (node-only parameters such as ``safety.*`` are set aside).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Mapping
+
+from flexlink_control.core.assembly import Design, build_controller, build_design, build_reference
+from flexlink_control.core.config import ControllerConfig, PlantConfig
+from flexlink_control.core.controller import FOSMC
+from flexlink_control.core.errors import FlexlinkError
+from flexlink_control.core.params import load_params_file, strip_node_params
+from flexlink_control.core.reference import Reference
+from flexlink_control.core.resources import config_path
+from flexlink_control.core.schema import FO_SMC_NODE_PARAMS, PLANT_NODE_PARAMS
+from flexlink_control.sim.plant import Plant, whole_periods
+from flexlink_control.sim.simulate import (
+    Trajectory,
+    run_closed_loop,
+    run_closed_loop_fast,
+    run_closed_loop_timed,
+)
+
+__all__ = ["Setup", "controller_params", "plant_params", "build_plant"]
+
+
+def controller_params(path: str | Path | None = None) -> dict:
+    """The design parameters of a fo_smc parameters file (the shipped one by default)."""
+    params = load_params_file(path or config_path("fo_smc.yaml"), "fo_smc")
+    return strip_node_params(params, FO_SMC_NODE_PARAMS)
+
+
+def plant_params(path: str | Path | None = None) -> dict:
+    """The plant parameters of a plant_sim parameters file (the shipped one by default)."""
+    params = load_params_file(path or config_path("plant_sim.yaml"), "plant_sim")
+    return strip_node_params(params, PLANT_NODE_PARAMS)
+
+
+def build_plant(cfg: PlantConfig | Mapping) -> Plant:
+    """The simulated plant of a plant config (or plant_sim parameters)."""
+    return Plant.from_config(PlantConfig.coerce(cfg))
+
+
+@dataclass
+class Setup:
+    """A verified design with its controller and reference, and the plant it runs against."""
+
+    config: ControllerConfig
+    plant_config: PlantConfig
+    design: Design
+    controller: FOSMC
+    reference: Reference
+    plant: Plant
+
+    @classmethod
+    def from_params(
+        cls,
+        controller: Mapping | ControllerConfig,
+        plant: Mapping | PlantConfig,
+        *,
+        scenario: str | None = None,
+        check_truth: bool | None = None,
+    ) -> "Setup":
+        """From flat parameters (or configs); ``scenario`` overrides ``reference.mode``."""
+        if scenario is not None:
+            if isinstance(controller, ControllerConfig):
+                raise FlexlinkError("scenario= needs flat parameters, not a ControllerConfig")
+            controller = dict(controller, **{"reference.mode": scenario})
+        cfg = ControllerConfig.coerce(controller)
+        pcfg = PlantConfig.coerce(plant)
+        if abs(pcfg.dt - cfg.dt) > 1e-12:
+            raise FlexlinkError(
+                f"the plant runs at {pcfg.rate_hz:g} Hz but the controller was designed for "
+                f"{cfg.rate_hz:g} Hz"
+            )
+        design = build_design(cfg, check_truth=check_truth)
+        return cls(
+            config=cfg,
+            plant_config=pcfg,
+            design=design,
+            controller=build_controller(design, cfg),
+            reference=build_reference(cfg, design),
+            plant=build_plant(pcfg),
+        )
+
+    @classmethod
+    def from_files(
+        cls,
+        controller_file: str | Path | None = None,
+        plant_file: str | Path | None = None,
+        *,
+        scenario: str | None = None,
+        controller_overrides: Mapping | None = None,
+        plant_overrides: Mapping | None = None,
+        check_truth: bool | None = None,
+    ) -> "Setup":
+        """From parameters files (the shipped ones where None), with optional overrides."""
+        c = controller_params(controller_file)
+        c.update(controller_overrides or {})
+        p = plant_params(plant_file)
+        p.update(plant_overrides or {})
+        return cls.from_params(c, p, scenario=scenario, check_truth=check_truth)
+
+    def run_node_loop(
+        self, duration: float, plant: Plant | None = None, plant_config: PlantConfig | None = None
+    ) -> Trajectory:
+        """fo_smc's loop against a driver (``simulate.run_closed_loop_timed``: the plant's delay
+        in whole periods, its timing faults, the observer fed the reported effort), on this
+        setup's plant or on ``plant`` built from ``plant_config``. An auto
+        ``control.delay_periods`` takes the plant's delay."""
+        if plant is None:
+            plant, plant_config = self.plant, self.plant_config
+        delay = whole_periods(plant_config.delay)
+        if self.config.control.delay_periods < 0:  # auto: the contract of this driver
+            self.controller.set_delay_periods(delay)
+        return run_closed_loop_timed(
+            self.controller, plant, self.reference, duration, plant_config.faults, delay=delay
+        )
+
+    def run(
+        self,
+        duration: float,
+        *,
+        fast: bool = False,
+        progress: Callable[[float], None] | None = None,
+        node_loop: bool = False,
+    ) -> Trajectory:
+        """Simulate ``duration`` seconds from the plant's initial state (the loop is reset).
+
+        With timing faults in the plant config, or with ``node_loop``, the loop is fo_smc's
+        against a driver (:func:`~flexlink_control.sim.simulate.run_closed_loop_timed`: the plant's
+        delay in whole periods, the observer fed the reported effort)."""
+        self.plant.reset()
+        if self.plant_config.faults.active or node_loop:
+            return self.run_node_loop(duration)
+        if fast:
+            return run_closed_loop_fast(self.controller, self.plant, self.reference, duration)
+        return run_closed_loop(
+            self.controller, self.plant, self.reference, duration, progress=progress
+        )

@@ -1,0 +1,481 @@
+"""Offline closed loop: the same controller and plant objects the ROS nodes use.
+
+One sample ``k`` does exactly what the lockstep ROS loop does:
+measure ``y_k``, compute ``u_k`` with the reference at ``t_k``, apply it over
+``[t_k, t_k + h)``.  Results are columns of a :class:`Trajectory`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from flexlink_control.core.controller import FOSMC
+from flexlink_control.core.reference import Reference
+
+__all__ = [
+    "record_excitation",
+    "Trajectory",
+    "run_closed_loop",
+    "run_closed_loop_fast",
+    "run_closed_loop_timed",
+    "metrics",
+    "settling_time",
+    "SETTLE_HOLD",
+    "TRAJECTORY_COLUMNS",
+]
+
+TRAJECTORY_COLUMNS = ("t", "theta", "theta_c", "theta_t", "theta_d", "sigma", "u")
+
+
+@dataclass
+class Trajectory:
+    t: np.ndarray
+    theta: np.ndarray
+    theta_c: np.ndarray  # as measured (noise included)
+    theta_t: np.ndarray
+    theta_d: np.ndarray
+    sigma: np.ndarray
+    u: np.ndarray  # torque applied [N m]
+    u_raw: np.ndarray  # torque before saturation
+    tip_true: np.ndarray  # noise-free tip angle
+    #: what the timing faults did (:func:`run_closed_loop_timed`), else None
+    timing: dict | None = None
+
+    def as_columns(self) -> dict[str, np.ndarray]:
+        return {c: getattr(self, c) for c in TRAJECTORY_COLUMNS}
+
+    def write_csv(self, path) -> None:
+        cols = self.as_columns()
+        data = np.column_stack([cols[c] for c in TRAJECTORY_COLUMNS])
+        np.savetxt(
+            path,
+            data,
+            delimiter=",",
+            header=",".join(TRAJECTORY_COLUMNS),
+            comments="",
+            fmt="%.12g",
+        )
+
+
+def _full(reference) -> Callable[[float], tuple]:
+    """theta_d with its derivatives at t: Reference.full (four derivatives, for a quasi-static
+    feedforward), or a plain callable's (theta_d, theta_d', theta_d'')."""
+    return getattr(reference, "full", reference)
+
+
+def run_closed_loop(
+    controller: FOSMC,
+    plant,
+    reference: Reference,
+    duration: float,
+    *,
+    progress: Callable[[float], None] | None = None,
+) -> Trajectory:
+    """Simulate ``duration`` seconds; returns the trajectory sampled at the control rate."""
+    dt = plant.dt
+    n = int(round(duration / dt)) + 1
+    out = {
+        k: np.empty(n)
+        for k in ("t", "theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
+    }
+    controller.reset()
+    step = controller.step
+    c1 = plant.ss.tip_row  # the tip angle (the tip channel may measure a root strain)
+    full = _full(reference)
+    for k in range(n):
+        t = k * dt
+        yc, yt = plant.measure()
+        ref = full(t)
+        th_d = ref[0]
+        r = step(yc, yt, *ref)
+        out["t"][k] = t
+        out["theta"][k] = plant.x[0]
+        out["theta_c"][k] = yc
+        out["theta_t"][k] = yt
+        out["tip_true"][k] = c1 @ plant.x
+        out["theta_d"][k] = th_d
+        out["sigma"][k] = r.sigma
+        out["u_raw"][k] = r.u
+        out["u"][k] = plant.step(r.u_applied)
+        if progress is not None and k % 1000 == 0:
+            progress(t)
+    return Trajectory(**out)
+
+
+def run_closed_loop_timed(
+    controller: FOSMC,
+    plant,
+    reference: Reference,
+    duration: float,
+    faults,
+    *,
+    delay: int = 1,
+    effort_feedback: bool = True,
+) -> Trajectory:
+    """The loop as it runs in real time, at the sample level, with timing faults.
+
+    The command computed at tick k goes through a
+    :class:`~flexlink_control.sim.plant.CommandChannel` (``delay`` periods, late and lost commands
+    of ``faults``); the driver applies the newest command arrived at each tick and reports it
+    as the effort of the period, which the observer takes (fo_smc's ``measurement.use_effort``)
+    when ``effort_feedback``. A stall (``faults.stall_period``, ``stall_duration``) stops the
+    controller: the measurements wait, and when it runs again it steps its observer through
+    them with their efforts, withholds their answers (:meth:`FOSMC.retract` to the last command
+    sent) and answers only the newest, as fo_smc does. ``u`` is the torque that acted.
+    ``timing`` of the result counts late, lost and withheld commands and stalls.
+    """
+    from flexlink_control.sim.plant import CommandChannel
+
+    dt = plant.dt
+    n = int(round(duration / dt)) + 1
+    out = {k: np.empty(n) for k in ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u")}
+    out.update(u_raw=np.empty(n), tip_true=np.empty(n))
+    ch = CommandChannel(delay, faults)
+    controller.reset()
+    step, retract = controller.step, controller.retract
+    c1 = plant.ss.tip_row  # the tip angle (the tip channel may measure a root strain)
+    full = _full(reference)
+    T = int(round(faults.stall_period / dt))  # stalls in whole periods
+    S = int(round(faults.stall_duration / dt))
+    stalls = withheld = 0
+    backlog: list[tuple] = []
+    sent = 0.0
+    sigma = u_raw = 0.0
+    for k in range(n):
+        t = k * dt
+        out["theta"][k] = plant.x[0]
+        out["tip_true"][k] = c1 @ plant.x
+        yc, yt = plant.measure()
+        ref = full(t)
+        effort = plant.torque if (effort_feedback and k > 0) else None
+        stalled = T > 0 and S > 0 and k >= T and k % T < S
+        if stalled:
+            if not backlog:
+                stalls += 1
+            backlog.append((yc, yt, ref, effort))
+        else:
+            for b_yc, b_yt, b_ref, b_eff in backlog:
+                step(b_yc, b_yt, *b_ref, effort=b_eff)
+                retract(sent)
+                withheld += 1
+            backlog.clear()
+            r = step(yc, yt, *ref, effort=effort)
+            sent = r.u_applied
+            sigma, u_raw = r.sigma, r.u
+            ch.send(k, sent)
+        plant.hold(ch.at_tick(k))  # the channel is the delay
+        out["theta_c"][k] = yc
+        out["theta_t"][k] = yt
+        out["theta_d"][k] = ref[0]
+        out["sigma"][k] = sigma
+        out["u_raw"][k] = u_raw
+        out["u"][k] = plant.torque
+    tr = Trajectory(t=np.arange(n) * dt, **out)
+    tr.timing = {
+        "late_commands": ch.late,
+        "lost_commands": ch.lost,
+        "stalls": stalls,
+        "withheld_commands": withheld,
+    }
+    return tr
+
+
+def run_closed_loop_fast(
+    controller: FOSMC, plant, reference: Reference, duration: float
+) -> Trajectory:
+    """The same closed loop as :func:`run_closed_loop`, with plant and observer fused.
+
+    Plant state x and observer state eta are one vector s = [x; eta], advanced by
+    one product ``s' = [P Q] [s; y_c; y_t; u]`` with P = blkdiag(Ad, N) and
+    Q = [[0, 0, Bd], [L, H]]; the outputs are one product ``R s``.  The scalar
+    law is :meth:`FOSMC.law`, shared with the controller.  For sweeps and
+    benchmarks; it agrees with :func:`run_closed_loop` to rounding (test_simulate.py).
+    A plant that needs sub-steps (Coulomb friction, a delay) runs in
+    :func:`_run_closed_loop_friction`, one with a sinusoidal disturbance in
+    :func:`run_closed_loop`.
+    """
+    if plant.disturbance_amplitude or plant.current_limited or plant.ss.accel:
+        return run_closed_loop(controller, plant, reference, duration)
+    if not plant.exact:
+        return _run_closed_loop_friction(controller, plant, reference, duration)
+    dt = plant.dt
+    n = int(round(duration / dt)) + 1
+    o = controller.observer
+    v = o.order
+    nx = plant.nstates
+    m = nx + v
+    Ad, Bd, C = plant.Ad, plant.Bd[:, 0], plant.ss.C
+    PQ = np.zeros((m, m + 3))
+    PQ[:nx, :nx] = Ad
+    PQ[nx:m, nx:m] = o.N
+    PQ[:nx, m + 2] = Bd
+    PQ[nx:m, m : m + 2] = o.L
+    PQ[nx:m, m + 2] = o.H[:, 0]
+    R = np.zeros((6, m + 3))
+    R[0, :nx] = C[0]
+    R[1, :nx] = C[1]
+    R[2, nx:m] = o.D[0]
+    R[3, nx:m] = o.D[1]
+    R[4, 0] = 1.0
+    R[5, :nx] = plant.ss.tip_row  # the tip angle (C[1] may be a root strain)
+    G = o.G
+    g00, g01, g10, g11 = float(G[0, 0]), float(G[0, 1]), float(G[1, 0]), float(G[1, 1])
+    z = np.zeros(m + 3)
+    z2 = np.zeros(m + 3)
+    head = {id(z): z[:m], id(z2): z2[:m]}  # preallocated views of the state parts
+    z[:nx] = plant.x
+    controller.reset()
+    r = np.empty(6)
+    noisy, noise, quantize, refs, cols = _loop_io(plant, reference, n)
+    defl = plant.deflection
+    um = plant.u_max  # the actuator's limit (Plant.saturate, inlined: one call per step costs 3 %)
+    dist = plant.disturbance
+    law = controller.law
+    offsets = controller._offsets
+    planned = controller.planned
+    off_c, off_t = controller.measurement_offsets
+    th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = cols.values()
+    dot = np.dot
+    for k in range(n):
+        dot(R, z, out=r)
+        yc_t, yt_t, de0, de1, th, tip_t = r.tolist()
+        yc, yt = yc_t, (yt_t - yc_t if defl else yt_t)  # Plant.measure
+        if noisy:
+            yc += noise[k][0]
+            yt += noise[k][1]
+        if quantize is not None:
+            yc = quantize(yc, 0)
+            yt = quantize(yt, 1)
+        if defl:
+            yt += yc
+        ref = refs[k]
+        th_d = ref[0]
+        yc_l[k] = yc
+        yt_l[k] = yt
+        if planned:  # what the controller takes off the measurement (FOSMC.step)
+            yc -= ref[3]
+            yt -= ref[4]
+        elif offsets:
+            yc -= off_c * ref[2]
+            yt -= off_t * ref[2]
+        if k == 0:  # the controller's own start (least-deflection rest state)
+            z[nx:m] = controller.initial_eta((yc, yt))
+            de0, de1 = (o.D @ z[nx:m]).tolist()
+        u, ua, sigma = law(g00 * yc + g01 * yt + de0, g10 * yc + g11 * yt + de1, *ref)
+        up = um if ua > um else (-um if ua < -um else ua)
+        th_l[k] = th
+        tip_l[k] = tip_t
+        thd_l[k] = th_d
+        sg_l[k] = sigma
+        ur_l[k] = u
+        u_l[k] = up
+        # The observer gets the controller's applied torque; the plant adds its own saturation and
+        # disturbance.
+        z[m] = yc
+        z[m + 1] = yt
+        z[m + 2] = ua
+        dot(PQ, z, out=head[id(z2)])
+        if up != ua or dist != 0.0:
+            z2[:nx] += Bd * (up + dist - ua)
+        z, z2 = z2, z
+    plant.load_state(z[:nx], n)
+    return _trajectory(cols, n, dt)
+
+
+#: The columns the fused loops fill, in the order they unpack them.
+_LOOP_COLUMNS = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw", "tip_true")
+
+
+def _loop_io(plant, reference, n: int):
+    """What both fused loops read and fill: (noisy, the noise pairs as measure() would draw
+    them, the quantiser or None, the reference with its derivatives at every sample, the output
+    columns as lists of ``n``)."""
+    noisy = plant.noisy
+    noise = plant.noise_samples(n).tolist() if noisy else None
+    quantize = plant.quantize if plant.quantization.any() else None
+    full = _full(reference)
+    refs = [full(k * plant.dt) for k in range(n)]
+    return noisy, noise, quantize, refs, {k: [0.0] * n for k in _LOOP_COLUMNS}
+
+
+def _trajectory(cols: dict, n: int, dt: float) -> Trajectory:
+    return Trajectory(t=np.arange(n) * dt, **{k: np.asarray(v) for k, v in cols.items()})
+
+
+def _run_closed_loop_friction(
+    controller: FOSMC, plant, reference: Reference, duration: float
+) -> Trajectory:
+    """:func:`run_closed_loop` for a plant with hub friction or an input delay (no sinusoidal
+    disturbance), with the measurement, the observer and the plant's ordinary period inlined:
+    a period whose torque is piecewise constant and whose hub slips one way throughout (or that
+    has no dry friction) is one product here, as in ``Plant._whole_period``; a stuck hub and a
+    period with a friction event go to the plant's own ``_stuck_period`` / ``_event_period``.
+    The plant's delay queue is the plant's. Agrees with :func:`run_closed_loop` to rounding
+    (test_simulate.py)."""
+    dt = plant.dt
+    n = int(round(duration / dt)) + 1
+    C = np.zeros((4, plant.nstates))  # theta_c, the tip channel, theta, theta_t: one product
+    C[:2] = plant.ss.C[:2]
+    C[2, 0] = 1.0
+    C[3] = plant.ss.tip_row
+    M = controller._M
+    H = controller._H
+    controller.reset()
+    w = controller._w  # [y; eta], the controller's own buffer (its state after the run)
+    out = np.empty(w.size)
+    w_eta, out_eta, hu = w[2:], out[2:], np.empty(w.size - 2)
+    multiply, add = np.multiply, np.add
+    noisy, noise, quantize, refs, cols = _loop_io(plant, reference, n)
+    defl = plant.deflection
+    saturate = plant.saturate
+    dist = plant.disturbance
+    fr = plant.friction
+    dry = fr.dry
+    coulomb = fr.coulomb
+    S = plant.substeps
+    jd = plant._delay_sub
+    Ad = plant.Ad
+    cv = plant._cv
+    seg_full = plant._segment(0, S)
+    seg_a = plant._segment(0, jd) if jd else None
+    seg_b = plant._segment(jd, S) if jd else None
+    queue = plant._queue
+    law = controller.law
+    offsets = controller._offsets
+    planned = controller.planned
+    off_c, off_t = controller.measurement_offsets
+    th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = cols.values()
+    dot = np.dot
+    for k in range(n):
+        x = plant.x
+        yc_t, yt_t, th, tip_t = dot(C, x).tolist()
+        yc, yt = yc_t, (yt_t - yc_t if defl else yt_t)  # Plant.measure
+        if noisy:
+            yc += noise[k][0]
+            yt += noise[k][1]
+        if quantize is not None:
+            yc = quantize(yc, 0)
+            yt = quantize(yt, 1)
+        if defl:
+            yt += yc
+        ref = refs[k]
+        th_d = ref[0]
+        yc_l[k] = yc
+        yt_l[k] = yt
+        if planned:  # what the controller takes off the measurement (FOSMC.step)
+            yc -= ref[3]
+            yt -= ref[4]
+        elif offsets:
+            yc -= off_c * ref[2]
+            yt -= off_t * ref[2]
+        if k == 0:
+            controller.reset((yc, yt))  # the least-deflection rest state, in w[2:]
+        w[0] = yc
+        w[1] = yt
+        dot(M, w, out=out)
+        g0, g1 = out[:2].tolist()
+        u, ua, sigma = law(g0, g1, *ref)
+        multiply(H, ua, out=hu)
+        add(out_eta, hu, out=w_eta)
+        th_l[k] = th
+        tip_l[k] = tip_t
+        thd_l[k] = th_d
+        sg_l[k] = sigma
+        ur_l[k] = u
+        # the plant's step: saturate, delay queue, one period
+        up = saturate(ua)
+        u_l[k] = up
+        queue.append(up)
+        u_new = queue.pop(0)
+        u_old = plant._u_active
+        plant._u_active = u_new
+        changed = u_new != u_old
+        if not dry or not plant.stuck:
+            if dry:
+                w0 = float(cv @ x)
+                direction = 1.0 if w0 > 0.0 else (-1.0 if w0 < 0.0 else 0.0)
+                f = -coulomb * direction
+            else:
+                direction, f = 1.0, 0.0
+            if direction:
+                if changed and jd:
+                    xn = dot(Ad, x) + seg_a * (u_old + dist + f) + seg_b * (u_new + dist + f)
+                    tq = (u_old * jd + u_new * (S - jd)) / S
+                else:
+                    xn = dot(Ad, x) + seg_full * (u_new + dist + f)
+                    tq = u_new
+                if not dry or float(cv @ xn) * direction > 0.0:
+                    plant.x = xn
+                    plant.torque = tq
+                    plant.k += 1
+                    continue
+        changes = [(0, u_old), (jd, u_new)] if changed else [(0, u_old)]
+        if not (plant.stuck and plant._stuck_period(changes)):
+            plant._event_period(changes)
+    return _trajectory(cols, n, dt)
+
+
+#: A run counts as settled only if its error stays in the band for at least this long before
+#: the run ends [s] (about one period of the first mode of the paper's arm, 2 pi / 20.5 rad/s):
+#: a crossing into the band in the last samples is not settling. One definition for simulate,
+#: report, robustness, compare and the benchmarks.
+SETTLE_HOLD = 0.3
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, tol: float, hold: float = SETTLE_HOLD) -> float:
+    """First time after which |err| stays below tol to the end of the run, provided that is at
+    least ``hold`` seconds before the end (inf otherwise, and if it never does)."""
+    bad = np.flatnonzero(~(np.abs(err) < tol))
+    if bad.size == 0:
+        ts = float(t[0])
+    elif bad[-1] == t.size - 1:
+        return math.inf
+    else:
+        ts = float(t[bad[-1] + 1])
+    return ts if float(t[-1]) - ts >= hold - 1e-12 else math.inf
+
+
+def metrics(tr: Trajectory, *, use_true_tip: bool = True) -> dict:
+    """The metrics of ``flexlink simulate`` (SI units)."""
+    tip = tr.tip_true if use_true_tip else tr.theta_t
+    err = tip - tr.theta_d
+    finite = bool(np.all(np.isfinite(tip)) and np.all(np.isfinite(tr.u)))
+    final_d = tr.theta_d[-1]
+    # Overshoot beyond the final reference, in the direction of motion.
+    direction = math.copysign(1.0, final_d - tip[0]) if final_d != tip[0] else 1.0
+    over = float(np.max(direction * (tip - final_d))) if tip.size else 0.0
+    return {
+        "settling_time_1mrad": settling_time(tr.t, err, 1e-3),
+        # against the final reference: a planned move's time to its target (regulation: the same)
+        "settling_time_target_1mrad": settling_time(tr.t, tip - final_d, 1e-3),
+        "settling_hold_s": SETTLE_HOLD,
+        "peak_torque": float(np.max(np.abs(tr.u))),
+        "final_tip_error": float(err[-1]),
+        "rms_tip_error": float(np.sqrt(np.mean(err**2))),
+        "max_overshoot_rad": max(0.0, over),
+        "finite": finite,
+        "duration": float(tr.t[-1]),
+        "samples": int(tr.t.size),
+    }
+
+
+def record_excitation(law, plant, *, source: str = "simulated"):
+    """Run an excitation law (:class:`~flexlink_control.core.excitation.Excitation`) on ``plant``
+    from its current state until the law's sequence ends; returns the
+    :class:`~flexlink_control.tools.identify.Recording` (the torque applied, both measured
+    angles)."""
+    from flexlink_control.tools.identify import Recording
+
+    n = int(round(law.cfg.total / plant.dt))
+    t = np.arange(n) * plant.dt
+    u = np.empty(n)
+    y = np.empty((n, 2))
+    for k in range(n):
+        yc, yt = plant.measure()
+        y[k] = yc, yt
+        u[k] = plant.step(law.step(yc, yt).u_applied)
+    return Recording(t, u, y[:, 0], y[:, 1], source=source)

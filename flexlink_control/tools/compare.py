@@ -1,0 +1,646 @@
+"""FO-SMC against the baselines on the same arm: scenarios, fair tuning, the comparison.
+
+Every law (:data:`~flexlink_control.core.baselines.LAWS`) is built from the same controller
+parameters file (model, rate, torque limit, reference) plus its own parameters
+(``config/baselines.yaml``), and runs in the same closed loop as ``flexlink simulate``
+(:func:`~flexlink_control.sim.simulate.run_closed_loop`) on the same plant; the fo_smc row is
+exactly
+``flexlink simulate``'s run.
+
+**Fair tuning** (:func:`tune_baseline`): each baseline's free parameters minimise the same
+objective — the largest time to stay within 1 mrad of the target on the regulation of the 5-mode
+truth at nominal frequencies and at +-10 % (``J_TUNE_SCALES``), torque within u_max (the law
+saturates), a failure to settle counting as the run's length plus the final error — by
+Nelder-Mead (``scipy.optimize.minimize``) from a documented start, within the same wall-time
+budget as ``flexlink tune`` (170 s). The result, the command, the seed and the cost are stored
+in ``config/baselines.yaml`` (``scripts/tune_baselines.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+from typing import Callable, Mapping
+
+import numpy as np
+
+from flexlink_control.core.baselines import (
+    DEFAULT_BASELINES,
+    LAWS,
+    LQG,
+    PD,
+    PLANNED_LAWS,
+    TUNED_PARAMS,
+    FullStateSMC,
+    PlannedPD,
+    time_optimal_bound,
+    zv,
+    zvd,
+)
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.sim.loader import Setup
+from flexlink_control.sim.parallel import WorkPool
+from flexlink_control.sim.simulate import metrics, run_closed_loop
+
+__all__ = [
+    "SCENARIOS",
+    "DEFAULT_BASELINES",
+    "build_law",
+    "run_law",
+    "compare",
+    "tune_baseline",
+    "TUNED_PARAMS",
+]
+
+#: Run lengths [s] of the comparison (longer than ``flexlink simulate``'s defaults, so that a slow
+#: law's settling time is measured; ``flexlink simulate --duration 8`` gives the fo_smc row).
+DURATIONS = {"regulation": 8.0, "tracking": 10.0}
+
+#: The scenarios of ``flexlink compare``: (reference mode, plant overrides as a function of the
+#: flat plant parameters).
+SCENARIOS: dict[str, tuple[str, Callable[[dict], dict]]] = {
+    "regulation": ("regulation", lambda p: {}),
+    "tracking": ("tracking", lambda p: {}),
+    "omega_0.9": ("regulation", lambda p: _omega_scaled(p, 0.9)),
+    "omega_1.1": ("regulation", lambda p: _omega_scaled(p, 1.1)),
+    "zeta_0.02": ("regulation", lambda p: {"model.zeta": 0.02}),
+    "payload": ("regulation", lambda p: _payload(p, 0.05)),
+    "noise_1e-4": ("regulation", lambda p: {"noise_std": [1e-4, 1e-4]}),
+    "noise_1e-3": ("regulation", lambda p: {"noise_std": [1e-3, 1e-3]}),
+    "disturbance_0.01": ("regulation", lambda p: {"disturbance": 0.01}),
+    "delay_1": ("regulation", lambda p: {"delay": 1.0}),
+    "friction": (
+        "regulation",
+        lambda p: {"friction.coulomb": 0.02, "friction.viscous": 0.002},
+    ),
+}
+
+#: Frequency scales of the truth the tuning objective takes the worst of.
+J_TUNE_SCALES = (0.9, 1.0, 1.1)
+
+
+def _omega_scaled(p: dict, s: float) -> dict:
+    if p["model.source"] == "physics":
+        return {"model.EI": p["model.EI"] * s * s}  # omega ~ sqrt(EI)
+    return {"model.omega": [w * s for w in p["model.omega"]]}
+
+
+def _payload(p: dict, m: float) -> dict:
+    """A tip mass the design does not know. Table 1 gives no mode shapes for another payload,
+    so this plant is the paper's link from its physics with the payload (docs/comparison.md)."""
+    return {"model.source": "physics", "model.m_p": m}
+
+
+def _pd_shaper_mode(design, kp: float, kd: float, kt: float) -> tuple[float, float]:
+    """The lowest lightly damped mode of the PD loop on the design model (continuous)."""
+    dm = design.design_model
+    n = dm.nstates
+    nq = n // 2
+    K = np.zeros(n)
+    K += kp * dm.C[0] + kt * dm.C[1]
+    K[nq:] += kd * dm.C[0, :nq]
+    A = dm.A - np.outer(dm.B[:, 0], K)
+    ev = np.linalg.eigvals(A)
+    ev = ev[np.imag(ev) > 1e-6]
+    w = np.abs(ev)
+    z = -np.real(ev) / w
+    cand = np.flatnonzero(z < 0.5)
+    i = cand[np.argmin(w[cand])] if cand.size else int(np.argmin(w))
+    return float(w[i]), float(max(z[i], 0.0))
+
+
+def build_law(
+    name: str,
+    design,
+    cfg,
+    params: Mapping | None = None,
+    *,
+    plant=None,
+    controller=None,
+):
+    """The law ``name`` for the arm of a verified ``design`` (its design model, rate) with the
+    controller config ``cfg`` (torque limit) and the baseline parameters ``params`` (defaults:
+    :data:`DEFAULT_BASELINES`). ``fo_smc`` is ``controller`` (or built); ``smc_full_state``
+    needs the simulated ``plant``."""
+    from flexlink_control.core.assembly import build_controller
+
+    if name not in LAWS:
+        raise ValueError(f"unknown law {name!r}; one of {', '.join(LAWS)}")
+    dt, um = cfg.dt, cfg.control.u_max
+    if name == "fo_smc":
+        return controller if controller is not None else build_controller(design, cfg)
+    if name == "smc_full_state":
+        if plant is None:
+            raise ValueError(
+                "smc_full_state reads the plant's true state: it runs in simulation only"
+            )
+        return FullStateSMC(
+            build_controller(design, cfg), design.F, design.design_model.nmodes, plant
+        )
+    if name in PLANNED_LAWS:
+        return _planned_law(name, design, cfg, params)
+    p = dict(DEFAULT_BASELINES.get(name, {}))
+    p.update(params or {})
+    if name.startswith("pd"):
+        shaper = None
+        if name != "pd":
+            w, z = _pd_shaper_mode(design, p["kp"], p["kd"], p["kt"])
+            make = zv if name == "pd_zv" else zvd
+            shaper = make(w * p.get("shaper_scale", 1.0), z, dt)
+        return PD(p["kp"], p["kd"], dt, u_max=um, kt=p["kt"], shaper=shaper)
+    inv_J = design.design_model.B[design.nq, 0]  # 1/J sits in B's rigid row
+    return LQG.design(
+        design.design_model,
+        dt,
+        q_tip=p["q_tip"],
+        q_rate=p["q_rate"],
+        q_modes=p["q_modes"],
+        r=p.get("r", 1.0),
+        w=p["w"],
+        v=p["v"],
+        J=1.0 / inv_J,
+        u_max=um,
+        integral=bool(p.get("integral", False)),
+        q_int=p.get("q_int", 0.0),
+    )
+
+
+def _planned_law(name: str, design, cfg, params: Mapping | None):
+    """A law that runs the plan of ``reference.plan_file``: FO-SMC with it as the reference
+    (``fo_smc_planned``), its torque open loop (``plan_ol``), or with PD (``plan_pd``)."""
+    from flexlink_control.core.assembly import build_controller
+    from flexlink_control.core.planning import load_plan
+
+    if not cfg.reference.plan_file:
+        raise ConfigError(f"{name} runs a plan: set reference.plan_file ('flexlink plan')")
+    if name == "fo_smc_planned":
+        planned = dataclasses.replace(
+            cfg, reference=dataclasses.replace(cfg.reference, mode="planned")
+        )
+        return build_controller(design, planned)
+    plan = load_plan(cfg.reference.plan_file)
+    if abs(plan.dt - cfg.dt) > 1e-12:
+        raise ConfigError(f"the plan is at {1 / plan.dt:g} Hz, the law at {cfg.rate_hz:g} Hz")
+    p = {"kp": 0.0, "kd": 0.0, "kt": 0.0}
+    if name == "plan_pd":
+        p = dict(DEFAULT_BASELINES["plan_pd"])
+        p.update(params or {})
+    return PlannedPD(
+        plan.u,
+        plan.hub(),
+        plan.hub_rate(),
+        plan.tip(),
+        p["kp"],
+        p["kd"],
+        p["kt"],
+        cfg.dt,
+        u_max=cfg.control.u_max,
+    )
+
+
+def _law(name: str, setup: Setup, params: Mapping | None = None):
+    return build_law(
+        name,
+        setup.design,
+        setup.config,
+        params,
+        plant=setup.plant,
+        controller=setup.controller,
+    )
+
+
+def _setup(
+    controller: Mapping, plant: Mapping, scenario: str, mode: str | None = None
+) -> tuple[Setup, float]:
+    smode, over = SCENARIOS[scenario]
+    p = dict(plant)
+    p.update(over(p))
+    setup = Setup.from_params(dict(controller), p, scenario=mode or smode)
+    return setup, DURATIONS[smode]
+
+
+#: The torque margin of the plans the comparison makes (``flexlink plan``'s default).
+PLAN_MARGIN = 0.2
+
+
+def plan_params(controller: Mapping, plant: Mapping, *, margin: float = PLAN_MARGIN):
+    """(controller parameters with ``reference.plan_file``, the plan): the minimum-time move of
+    the controller's model (its truth modes) from the plant's initial angle to the reference's
+    target, within u_max (1 - margin), written to a temporary file; the controller's own plan
+    file when it names one."""
+    import tempfile
+
+    from flexlink_control.core.config import ControllerConfig, PlantConfig
+    from flexlink_control.core.planning import load_plan, plan_move
+
+    c = dict(controller)
+    if c.get("reference.plan_file"):
+        return c, load_plan(c["reference.plan_file"])
+    cfg = ControllerConfig.coerce(c)
+    pcfg = PlantConfig.coerce(dict(plant))
+    md = cfg.model.modal(max(cfg.design_modes, cfg.verify.truth_modes))
+    start = float(pcfg.initial_state[0])
+    plan = plan_move(md, cfg.dt, start, cfg.reference.target, cfg.control.u_max, margin=margin)
+    path = Path(tempfile.mkdtemp(prefix="flexlink_plan_")) / "plan.json"
+    plan.save(path)
+    c["reference.plan_file"] = str(path)
+    return c, plan
+
+
+def run_law(
+    name: str,
+    controller: Mapping,
+    plant: Mapping,
+    scenario: str,
+    params: Mapping | None = None,
+    *,
+    trajectory: bool = False,
+):
+    """One law on one scenario: metrics of ``flexlink simulate`` plus the torque std. A law that
+    runs a plan (:data:`PLANNED_LAWS`) runs on the regulation scenarios only (None on the
+    others), and its metrics are against the target, as the regulation's are."""
+    mode = SCENARIOS[scenario][0]
+    if name in PLANNED_LAWS and mode != "regulation":
+        return (None, None) if trajectory else None
+    setup, duration = _setup(controller, plant, scenario)
+    if name == "fo_smc_planned":
+        setup = _setup(controller, plant, scenario, mode="planned")[0]
+    law = _law(name, setup, params)
+    setup.plant.reset()
+    tr = run_closed_loop(law, setup.plant, setup.reference, duration)
+    if name == "fo_smc_planned":  # against the target (the regulation's theta_d), not the plan
+        tr.theta_d[:] = setup.reference.target
+    m = metrics(tr)
+    m["torque_std"] = float(np.std(tr.u))
+    return (m, tr) if trajectory else m
+
+
+#: plan files written on this worker, by the plan's digest (a cluster's worker has no access to
+#: the file the study wrote: the plan travels with the job)
+_PLANS: dict[str, str] = {}
+
+
+def _local_plan(c: dict, plan_doc: dict | None) -> dict:
+    if plan_doc is None:
+        return c
+    import hashlib
+    import json
+    import tempfile
+
+    text = json.dumps(plan_doc)
+    key = hashlib.sha1(text.encode()).hexdigest()
+    if key not in _PLANS:
+        path = Path(tempfile.mkdtemp(prefix="flexlink_plan_")) / "plan.json"
+        path.write_text(text)
+        _PLANS[key] = str(path)
+    return dict(c, **{"reference.plan_file": _PLANS[key]})
+
+
+def _job(args):
+    name, c, p, scenario, params, plan_doc = args
+    c = _local_plan(c, plan_doc)
+    m, tr = run_law(name, c, p, scenario, params, trajectory=True)
+    if tr is None:
+        return name, scenario, None, None
+    err = tr.tip_true - tr.theta_d
+    return name, scenario, m, (tr.t[::4], err[::4], tr.u[::4])
+
+
+def compare(
+    controller: Mapping,
+    plant: Mapping,
+    laws=LAWS,
+    scenarios=tuple(SCENARIOS),
+    baselines: Mapping | None = None,
+    *,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    cluster: str | None = None,
+) -> tuple[dict, dict]:
+    """Every law on every scenario on all cores, or on a Dask ``cluster``
+    (:class:`~flexlink_control.sim.parallel.WorkPool`); returns (comparison document, traces)."""
+    for s in scenarios:
+        if s not in SCENARIOS:
+            raise ValueError(f"unknown scenario {s!r}; one of {', '.join(SCENARIOS)}")
+    t0 = time.perf_counter()
+    plan = None
+    if any(name in PLANNED_LAWS for name in laws):
+        controller, plan = plan_params(controller, plant)
+    plan_doc = plan.to_dict() if plan is not None else None
+    jobs = [
+        (name, dict(controller), dict(plant), s, (baselines or {}).get(name), plan_doc)
+        for name in laws
+        for s in scenarios
+    ]
+    out: dict = {name: {} for name in laws}
+    traces: dict = {s: {} for s in scenarios}
+    with WorkPool(cluster, workers=workers) as pool:
+        n, where = pool.workers, pool.where
+        for name, s, m, tr in pool.map(_job, jobs, progress=progress):
+            if m is None:  # a planned law on a scenario that is not a move
+                continue
+            out[name][s] = m
+            traces[s][name] = tr
+    setup, _ = _setup(controller, plant, "regulation")
+    md = setup.design
+    J = 1.0 / md.design_model.B[md.nq, 0]
+    move = abs(setup.reference(0.0)[0] - setup.plant.x[0])
+    doc = {
+        "controllers": out,
+        "time_optimal_bound": time_optimal_bound(J, setup.config.control.u_max, move),
+        "time_optimal_bound_inputs": {
+            "J": J,
+            "u_max": setup.config.control.u_max,
+            "move": move,
+        },
+        "flexible_time_optimal_bound": _flexible_bound(controller, plant, move),
+        "scenarios": list(scenarios),
+        "wall_time_s": time.perf_counter() - t0,
+        "workers": n,
+        "ran_on": where,
+    }
+    return doc, traces
+
+
+def _flexible_bound(controller: Mapping, plant: Mapping, move: float) -> dict:
+    """The minimum-time rest-to-rest move of the controller's model (``flexlink plan`` at full
+    torque) from the plant's initial angle to the target: what no law can beat on that model."""
+    from flexlink_control.core.planning import PlanError
+
+    try:
+        p = plan_params(dict(controller, **{"reference.plan_file": ""}), plant, margin=0.0)[1]
+    except PlanError as exc:
+        return {"seconds": None, "why": str(exc)}
+    return {"seconds": p.horizon, "modes": p.modes, "move": move, "lp_solves": p.lp_solves}
+
+
+# ----------------------------------------------------------------------------
+# Fair tuning
+# ----------------------------------------------------------------------------
+
+
+#: Length of the tuning runs [s]: long enough to measure a slow law's settling time.
+TUNE_HORIZON = 8.0
+
+
+def objective(name: str, controller: Mapping, plant: Mapping, params: Mapping) -> float:
+    """Worst settling time (1 mrad) of the regulation over the truths at ``J_TUNE_SCALES``
+    frequency scales, in runs of ``TUNE_HORIZON`` s; a run unsettled at the end costs the
+    horizon plus its largest error over the last second in mrad (so the search still sees which
+    way is better)."""
+    worst = 0.0
+    for s in J_TUNE_SCALES:
+        p = dict(plant)
+        p.update(_omega_scaled(p, s))
+        setup = Setup.from_params(dict(controller), p, scenario="regulation")
+        try:
+            law = _law(name, setup, params)
+        except (ValueError, np.linalg.LinAlgError):
+            return 1e6
+        setup.plant.reset()
+        tr = run_closed_loop(law, setup.plant, setup.reference, TUNE_HORIZON)
+        m = metrics(tr)
+        if not m["finite"]:
+            return 1e6
+        ts = m["settling_time_1mrad"]
+        if ts is not None and math.isfinite(ts):
+            cost = ts
+        else:
+            late = tr.t >= TUNE_HORIZON - 1.0
+            err = np.abs(tr.tip_true[late] - tr.theta_d[late])
+            cost = TUNE_HORIZON + min(1e3 * float(np.max(err)), 1e3)
+        worst = max(worst, cost)
+    return worst
+
+
+def tune_baseline(
+    name: str,
+    controller: Mapping,
+    plant: Mapping,
+    *,
+    budget: float = 170.0,
+    seed: int = 0,
+    progress: Callable[[int, float], None] | None = None,
+) -> dict:
+    """Nelder-Mead on the log-parameters of ``name`` from :data:`TUNED_PARAMS`, restarted from
+    perturbed points (seeded) while the budget lasts; returns the best parameters and cost."""
+    from scipy import optimize
+
+    if name in PLANNED_LAWS:  # one plan for every evaluation
+        controller = plan_params(controller, plant)[0]
+    start = TUNED_PARAMS[name]
+    keys = list(start)
+    x0 = np.log([start[k] for k in keys])
+    rng = np.random.default_rng(seed)
+    t_end = time.perf_counter() + budget
+    best = {"cost": objective(name, controller, plant, start), "params": dict(start)}
+    evals = [1]
+
+    def f(x):
+        if time.perf_counter() > t_end:
+            raise _Budget()
+        params = dict(DEFAULT_BASELINES[name])
+        params.update({k: float(math.exp(v)) for k, v in zip(keys, x)})
+        c = objective(name, controller, plant, params)
+        evals[0] += 1
+        if c < best["cost"]:
+            best.update(cost=c, params=params)
+            if progress:
+                progress(evals[0], c)
+        return c
+
+    restart = 0
+    while time.perf_counter() < t_end:
+        xs = np.log([best["params"][k] for k in keys])
+        if restart:
+            xs = xs + rng.normal(0.0, 0.5, size=xs.size)
+        try:
+            optimize.minimize(f, xs, method="Nelder-Mead", options={"xatol": 1e-3, "fatol": 1e-3})
+        except _Budget:
+            break
+        restart += 1
+    return {
+        "law": name,
+        "params": {k: best["params"][k] for k in keys},
+        "cost": best["cost"],
+        "evaluations": evals[0],
+        "restarts": restart,
+        "budget_s": budget,
+        "seed": seed,
+        "start": dict(start),
+        "start_cost": objective(name, controller, plant, start),
+        "x0": [float(v) for v in x0],
+    }
+
+
+class _Budget(Exception):
+    pass
+
+
+# ----------------------------------------------------------------------------
+# flexlink compare
+# ----------------------------------------------------------------------------
+
+#: The columns of comparison.md.
+TABLE_KEYS = (
+    "settling_time_1mrad",
+    "peak_torque",
+    "final_tip_error",
+    "rms_tip_error",
+    "torque_std",
+)
+
+
+def load_baselines(path) -> dict:
+    """``{law: {param: value}}`` from a baselines parameters file (``config/baselines.yaml``)."""
+    from flexlink_control.core.params import load_params_file
+
+    flat = load_params_file(path, "baseline")
+    out: dict = {}
+    for k, v in flat.items():
+        if "." in k:
+            law, name = k.split(".", 1)
+            out.setdefault(law, {})[name] = v
+    return out
+
+
+def _fmt(key: str, v) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "never"
+    if key == "settling_time_1mrad":
+        return f"{v:.3f}"
+    if key in ("final_tip_error", "rms_tip_error"):
+        return f"{v * 1e3:.3g}"
+    return f"{v:.3g}"
+
+
+def table(doc: dict) -> str:
+    """comparison.md's table: one block per scenario, one row per law."""
+    lines = [
+        "| scenario | law | settles within 1 mrad [s] | peak torque [N m] | final tip error "
+        "[mrad] | rms tip error [mrad] | torque std [N m] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    laws = list(doc["controllers"])
+    for s in doc["scenarios"]:
+        for law in laws:
+            m = doc["controllers"][law].get(s)
+            if m is None:  # a planned law on a scenario that is not a move
+                continue
+            lines.append(
+                f"| {s} | {law} | " + " | ".join(_fmt(k, m.get(k)) for k in TABLE_KEYS) + " |"
+            )
+    return "\n".join(lines)
+
+
+def figures(traces: dict, out, u_max: float) -> list:
+    """One figure per scenario: the tip error and the torque of every law."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for s, by_law in traces.items():
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        for law, (t, e, u) in by_law.items():
+            a1.plot(t, e * 1e3, label=law, lw=1)
+            a2.plot(t, u, label=law, lw=0.8)
+        a1.axhspan(-1, 1, color="0.85", lw=0)
+        a1.set_ylim(-30, 30)
+        a1.set_ylabel("tip error [mrad]")
+        a2.axhline(u_max, color="k", ls=":", lw=0.8)
+        a2.axhline(-u_max, color="k", ls=":", lw=0.8)
+        a2.set_ylabel("torque [N m]")
+        a2.set_xlabel("time [s]")
+        a1.legend(ncol=3, fontsize=8)
+        a1.set_title(f"{s}: tip error (band +-1 mrad, clipped at +-30) and torque")
+        fig.tight_layout()
+        p = out / f"{s}.png"
+        fig.savefig(p, dpi=90)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+def cmd_compare(a) -> int:
+    import sys
+    from pathlib import Path
+
+    from flexlink_control.core import jsonio
+    from flexlink_control.core.errors import FlexlinkError
+    from flexlink_control.core.resources import config_path
+    from flexlink_control.sim.loader import controller_params, plant_params
+
+    laws = a.controllers or list(LAWS)
+    bad = [x for x in laws if x not in LAWS]
+    if bad:
+        raise FlexlinkError(
+            f"unknown controller(s) {', '.join(bad)}; choose from {', '.join(LAWS)}"
+        )
+    scen = a.scenarios or list(SCENARIOS)
+    bad = [x for x in scen if x not in SCENARIOS]
+    if bad:
+        raise FlexlinkError(
+            f"unknown scenario(s) {', '.join(bad)}; choose from {', '.join(SCENARIOS)}"
+        )
+    base_file = a.baselines or config_path("baselines.yaml")
+    baselines = load_baselines(base_file)
+    c, p = controller_params(a.controller), plant_params(a.plant)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    step = max(1, len(laws) * len(scen) // 10)
+
+    def progress(done, total):
+        if not a.quiet and (done % step == 0 or done == total):
+            print(f"  {done} / {total} runs", file=sys.stderr, flush=True)
+
+    doc, traces = compare(
+        c, p, laws, scen, baselines, workers=a.workers, progress=progress, cluster=a.cluster
+    )
+    doc["baselines_file"] = str(base_file)
+    doc["baselines"] = {k: v for k, v in baselines.items() if k in laws}
+    doc["controller_file"] = str(a.controller or config_path("fo_smc.yaml"))
+    doc["plant_file"] = str(a.plant or config_path("plant_sim.yaml"))
+    doc["durations_s"] = dict(DURATIONS)
+    jsonio.write(out / "comparison.json", doc)
+    fb = doc["flexible_time_optimal_bound"]["seconds"]
+    md = [
+        f"Time-optimal bound (rigid, bang-bang, 2 sqrt(move J / u_max)): "
+        f"{doc['time_optimal_bound']:.3f} s; the flexible link's minimum-time move (flexlink "
+        f"plan, full torque): {fb:.3f} s. Planned laws use the plan of flexlink plan with "
+        f"margin {PLAN_MARGIN:g} and run the regulation scenarios only. "
+        f"{len(laws)} laws x {len(scen)} scenarios in "
+        f"{doc['wall_time_s']:.1f} s on {doc['workers']} workers.",
+        "",
+        table(doc),
+        "",
+    ]
+    (out / "comparison.md").write_text("\n".join(md))
+    if not a.no_figures:
+        figures(traces, out, Setup.from_params(c, p).config.control.u_max)
+    print(f"wrote {out / 'comparison.json'}, {out / 'comparison.md'}", file=sys.stderr)
+    return 0
+
+
+def add_subcommand(sub) -> None:
+    p = sub.add_parser(
+        "compare", help="FO-SMC and the baselines (PD, ZV/ZVD, LQG, full-state SMC) on scenarios"
+    )
+    p.add_argument("--controllers", nargs="+", help=f"laws (default all: {', '.join(LAWS)})")
+    p.add_argument("--scenarios", nargs="+", help=f"default all: {', '.join(SCENARIOS)}")
+    p.add_argument("--controller", help="fo_smc parameters file (the arm's model and design)")
+    p.add_argument("--plant", help="plant_sim parameters file (the truth)")
+    p.add_argument("--baselines", help="baselines parameters file (default config/baselines.yaml)")
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="run on a Dask cluster: tcp://HOST:PORT or local:N (default: the local pool)",
+    )
+    p.add_argument("--out", required=True)
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_compare)
