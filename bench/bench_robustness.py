@@ -20,8 +20,8 @@ import os
 import time
 from pathlib import Path
 
-from flexlink_control import montecarlo as mc
 from flexlink_control.core.resources import config_path
+from flexlink_control.sim import montecarlo as mc
 from flexlink_control.sim.loader import build_plant, controller_params, plant_params
 from flexlink_control.sim.simulate import run_closed_loop, run_closed_loop_fast
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from flexlink_control import paper
+from flexlink_control.core import paper
 from flexlink_control.core.controller import FOSMC
 from flexlink_control.core.design import (
     functional_matrix,

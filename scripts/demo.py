@@ -202,8 +202,8 @@ def main() -> int:
     what = "target" if planned else "theta_d"
     print(
         f"demo: {a.scenario} done. |theta_t - {what}| < 1 mrad from t = {st_txt}; "
-        f"final tip error {m['final_tip_error'] * 1e3:.3f} mrad; peak torque "
-        f"{m['peak_torque']:.3f} N m"
+        f"final tip error {m['final_tip_error_rad'] * 1e3:.3f} mrad; peak torque "
+        f"{m['peak_command']:.3f} N m"
     )
     print(
         f"demo: loop: {st['measurements']} measurements at {st['measurement_rate_hz']:.1f} Hz, "

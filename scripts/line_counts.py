@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "test"))
+sys.path.insert(0, str(ROOT / "test" / "project"))
 
 from test_architecture import LAYER_NAMES, LAYERS, module_files  # noqa: E402
 

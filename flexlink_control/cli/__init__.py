@@ -378,7 +378,7 @@ def cmd_simulate(a: argparse.Namespace) -> int:
 
     tr = setup.run(duration, progress=progress)
     tr.write_csv(out / "trajectory.csv")
-    m = metrics(tr)
+    m = metrics(tr, command_unit=setup.config.model.actuator.unit)
     m.update(
         scenario=a.scenario,
         spectral_radius_truth=design.rho_truth,

@@ -266,7 +266,13 @@ def report(
         u_raw=run["u_raw"],
         tip_true=np.where(np.isfinite(tip), tip, run["theta_t"]),
     )
-    m = metrics(tr)
+    unit = "N m"
+    if controller is not None:  # a motor arm's command is a voltage
+        from flexlink_control.core.config import ControllerConfig
+        from flexlink_control.sim.loader import controller_params
+
+        unit = ControllerConfig.from_params(controller_params(controller)).model.actuator.unit
+    m = metrics(tr, command_unit=unit)
     m["tip_source"] = "ground truth" if "tip_true" in run else "measured theta_t"
     m["timing"] = run["timing"]
     m["parameters"] = {

@@ -174,7 +174,7 @@ def _run_one(job: tuple[int, dict, PassRule]) -> dict:
         "monitor_trip_time": None if trip is None else float(tr.t[trip]),
         "passed": finite and ts <= rule.settle_by,
         "settling_time": ts,
-        "final_tip_error": float(err[-1]) if finite else math.nan,
+        "final_tip_error_rad": float(err[-1]) if finite else math.nan,
         "late_peak_tip_error": float(np.max(np.abs(err[late]))) if finite else math.inf,
         "plant": over,
     }

@@ -439,8 +439,10 @@ def settling_time(t: np.ndarray, err: np.ndarray, tol: float, hold: float = SETT
     return ts if float(t[-1]) - ts >= hold - 1e-12 else math.inf
 
 
-def metrics(tr: Trajectory, *, use_true_tip: bool = True) -> dict:
-    """The metrics of ``flexlink simulate`` (SI units)."""
+def metrics(tr: Trajectory, *, use_true_tip: bool = True, command_unit: str = "N m") -> dict:
+    """The metrics of ``flexlink simulate``, each name with its unit: times in s (the settling
+    times: within 1 mrad from then on, for ``settling_hold_s`` at least), angles in rad, the
+    command in ``command_unit`` (N m, or V for a motor arm)."""
     tip = tr.tip_true if use_true_tip else tr.theta_t
     err = tip - tr.theta_d
     finite = bool(np.all(np.isfinite(tip)) and np.all(np.isfinite(tr.u)))
@@ -453,9 +455,10 @@ def metrics(tr: Trajectory, *, use_true_tip: bool = True) -> dict:
         # against the final reference: a planned move's time to its target (regulation: the same)
         "settling_time_target_1mrad": settling_time(tr.t, tip - final_d, 1e-3),
         "settling_hold_s": SETTLE_HOLD,
-        "peak_torque": float(np.max(np.abs(tr.u))),
-        "final_tip_error": float(err[-1]),
-        "rms_tip_error": float(np.sqrt(np.mean(err**2))),
+        "peak_command": float(np.max(np.abs(tr.u))),
+        "command_unit": command_unit,
+        "final_tip_error_rad": float(err[-1]),
+        "rms_tip_error_rad": float(np.sqrt(np.mean(err**2))),
         "max_overshoot_rad": max(0.0, over),
         "finite": finite,
         "duration": float(tr.t[-1]),

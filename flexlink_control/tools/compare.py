@@ -486,9 +486,9 @@ class _Budget(Exception):
 #: The columns of comparison.md.
 TABLE_KEYS = (
     "settling_time_1mrad",
-    "peak_torque",
-    "final_tip_error",
-    "rms_tip_error",
+    "peak_command",
+    "final_tip_error_rad",
+    "rms_tip_error_rad",
     "torque_std",
 )
 
@@ -511,7 +511,7 @@ def _fmt(key: str, v) -> str:
         return "never"
     if key == "settling_time_1mrad":
         return f"{v:.3f}"
-    if key in ("final_tip_error", "rms_tip_error"):
+    if key in ("final_tip_error_rad", "rms_tip_error_rad"):
         return f"{v * 1e3:.3g}"
     return f"{v:.3g}"
 

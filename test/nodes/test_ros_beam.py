@@ -8,8 +8,6 @@ import math
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.ros
-
 rclpy = pytest.importorskip("rclpy")
 
 from sensor_msgs.msg import JointState  # noqa: E402

@@ -94,7 +94,7 @@ def test_lost_commands_are_held_and_the_observer_follows_the_effort():
     tr = s.run(4.0)  # faults: the node's loop (effort feedback, delay_periods auto -> 1)
     m = metrics(tr)
     assert tr.timing["lost_commands"] > 1500
-    assert m["settling_time_1mrad"] < 1.3 and abs(m["final_tip_error"]) < 1e-4
+    assert m["settling_time_1mrad"] < 1.3 and abs(m["final_tip_error_rad"]) < 1e-4
     # the torque that acted is always one of the commands sent (held), never anything else
     assert np.all(np.abs(tr.u) <= 0.5 + 1e-12)
 

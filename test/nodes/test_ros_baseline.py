@@ -8,8 +8,6 @@ import json
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.ros
-
 pytest.importorskip("rclpy")
 
 from flexlink_control.sim.loader import Setup  # noqa: E402

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from flexlink_control import paper
+from flexlink_control.core import paper
 from flexlink_control.core.baselines import LAWS, PD, time_optimal_bound, zv, zvd
 from flexlink_control.core.resources import config_path
 from flexlink_control.sim.loader import controller_params, plant_params
@@ -92,7 +92,7 @@ def test_fo_smc_row_is_flexlink_simulate(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     sim = json.loads((tmp_path / "metrics.json").read_text())
-    for k in ("settling_time_1mrad", "peak_torque", "final_tip_error", "rms_tip_error"):
+    for k in ("settling_time_1mrad", "peak_command", "final_tip_error_rad", "rms_tip_error_rad"):
         assert m[k] == sim[k], k
 
 
@@ -108,7 +108,7 @@ def test_compare_writes_json_table_and_figures(tmp_path):
     doc = json.loads((tmp_path / "comparison.json").read_text())
     assert set(doc["controllers"]) == {"fo_smc", "pd"}
     assert set(doc["controllers"]["pd"]) == {"regulation", "delay_1"}
-    for k in ("settling_time_1mrad", "peak_torque", "final_tip_error", "rms_tip_error"):
+    for k in ("settling_time_1mrad", "peak_command", "final_tip_error_rad", "rms_tip_error_rad"):
         assert k in doc["controllers"]["fo_smc"]["regulation"]
     assert "max_overshoot_rad" in doc["controllers"]["pd"]["delay_1"]
     assert "torque_std" in doc["controllers"]["pd"]["delay_1"]
@@ -161,6 +161,6 @@ def test_every_law_on_every_scenario_within_the_torque_limit():
     doc, _ = compare(C, P, LAWS, tuple(SCENARIOS), load_baselines(config_path("baselines.yaml")))
     for law, rows in doc["controllers"].items():
         for s, m in rows.items():
-            assert m["peak_torque"] <= 0.5 + 1e-12, (law, s)
+            assert m["peak_command"] <= 0.5 + 1e-12, (law, s)
             assert m["finite"], (law, s)
     assert doc["controllers"]["lqg"]["regulation"]["settling_time_1mrad"] <= 3.69

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from flexlink_control import paper
+from flexlink_control.core import paper
 from flexlink_control.core.errors import ModelError
 from flexlink_control.core.model import (
     PhysicalParams,

@@ -10,7 +10,7 @@ import math
 import time
 
 import pytest
-from test_cli import flexlink
+from cliutil import flexlink
 
 from flexlink_control.core.resources import config_path
 from flexlink_control.sim.loader import Setup, plant_params

@@ -16,7 +16,7 @@ from flexlink_control.core.schema import (
     PLANT_PARAMS,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_parameter_tables_up_to_date():

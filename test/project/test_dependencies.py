@@ -7,7 +7,7 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 OWN = {"flexlink_control", "flexlink_sim"}
 #: Python libraries by their rosdep keys (rosdistro's rosdep/python.yaml).
 ROSDEP_KEYS = {

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from test_cli import flexlink
+from cliutil import flexlink
 
 from flexlink_control.sim.loader import Setup, controller_params, plant_params
 from flexlink_control.sim.montecarlo import RANGES, PassRule, draw_plants, run_robustness

@@ -178,7 +178,7 @@ def test_planned_move_settles_within_target(ctrl, plant, plans):
     _, f = plans[ctrl]
     m = metrics(_planned(ctrl, plant, f).run(3.0))
     assert m["settling_time_target_1mrad"] <= 0.85, m
-    assert abs(m["final_tip_error"]) < 1e-4
+    assert abs(m["final_tip_error_rad"]) < 1e-4
 
 
 def test_fused_loop_matches_the_object_loop_with_a_plan(plans):

@@ -10,8 +10,6 @@ import signal
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.ros  # node processes (make test-fast leaves them out)
-
 rclpy = pytest.importorskip("rclpy")
 
 from sensor_msgs.msg import JointState  # noqa: E402

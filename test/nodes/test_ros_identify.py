@@ -17,8 +17,6 @@ import time
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.ros
-
 pytest.importorskip("rclpy")
 
 from flexlink_control.core.model import PhysicalParams, compute_modes  # noqa: E402

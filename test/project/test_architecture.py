@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("flexlink_control", "flexlink_sim")
 
 CORE, SIMULATION, SHELL = 0, 1, 2

@@ -80,7 +80,7 @@ def test_shipped_observer_cannot_reject_it():
 )
 def test_nominal_performance_kept(mode, limit, duration):
     _, m = run(mode, duration)
-    assert m["settling_time_1mrad"] <= limit and m["peak_torque"] <= 0.5 + 1e-12
+    assert m["settling_time_1mrad"] <= limit and m["peak_command"] <= 0.5 + 1e-12
 
 
 def test_friction_hunting_is_bounded():

@@ -30,7 +30,7 @@ pytestmark = pytest.mark.ros  # node processes (make test-fast leaves them out)
 
 from rosutil import new_domain_id
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("flexlink_control", "flexlink_sim")
 EXECUTABLES = ("fo_smc", "excite", "baseline", "plant_sim", "flexlink")
 #: The line each node logs once it has configured from its installed parameters file.

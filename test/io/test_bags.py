@@ -26,7 +26,7 @@ from rosutil import (  # noqa: E402
     start_recorder,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def flexlink(*args, env=None, timeout=300):
@@ -124,16 +124,16 @@ def test_record_counts_match_publishers_realtime(tmp_path):
     )
     assert m["timing"]["unanswered_measurements"] == n - published["signals"]
     # realtime: late commands vary; metrics.json writes a never-settled run as "inf"
-    assert float(m["settling_time_1mrad"]) < 4.0 and abs(m["final_tip_error"]) < 1e-3, m
+    assert float(m["settling_time_1mrad"]) < 4.0 and abs(m["final_tip_error_rad"]) < 1e-3, m
     assert (
         abs(m["timing"]["period_median_us"] - 1000.0) < 20.0
     )  # 1 kHz stamps (median: a stall of the VM is not a rate)
     assert "max_abs_diff_theta_t" in m["offline_comparison"]
     for k in (
         "settling_time_1mrad",
-        "peak_torque",
-        "final_tip_error",
-        "rms_tip_error",
+        "peak_command",
+        "final_tip_error_rad",
+        "rms_tip_error_rad",
         "max_overshoot_rad",
     ):
         assert k in m

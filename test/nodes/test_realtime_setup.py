@@ -14,7 +14,7 @@ import pytest
 
 from flexlink_control.nodes.common import GRANT_HINT, realtime_setup
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 class Log:

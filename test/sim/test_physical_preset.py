@@ -37,7 +37,7 @@ def test_regulation_within_the_issue_bound():
     bound = 2 * 2 * math.sqrt(math.pi / 8 * md.J / 0.5) + 2 * 2 * math.pi / md.omega[0]
     m = metrics(tr)
     assert bound == pytest.approx(2.068, abs=1e-3)
-    assert m["settling_time_1mrad"] <= bound and m["peak_torque"] <= 0.5 + 1e-12
+    assert m["settling_time_1mrad"] <= bound and m["peak_command"] <= 0.5 + 1e-12
     assert m["settling_time_1mrad"] <= 1.1  # measured 1.088 s
 
 

@@ -4,28 +4,15 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
-def flexlink(*args, check=False):
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    return subprocess.run(
-        [sys.executable, "-m", "flexlink_control.cli", *args],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-        check=check,
-    )
+from cliutil import flexlink  # noqa: E402
 
 
 def test_modal_json_paper():
@@ -133,9 +120,9 @@ def test_simulate_writes_outputs(tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     for k in (
         "settling_time_1mrad",
-        "peak_torque",
-        "final_tip_error",
-        "rms_tip_error",
+        "peak_command",
+        "final_tip_error_rad",
+        "rms_tip_error_rad",
         "max_overshoot_rad",
     ):
         assert k in m

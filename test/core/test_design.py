@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from flexlink_control import paper as paper_data
+from flexlink_control.core import paper as paper_data
 from flexlink_control.core.assembly import build_design
 from flexlink_control.core.design import (
     FunctionalObserver,

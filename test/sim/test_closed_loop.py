@@ -44,8 +44,8 @@ def test_acceptance(mode, limit, duration):
     tr, m = run(mode, duration)
     assert m["finite"]
     assert m["settling_time_1mrad"] <= limit, m
-    assert m["peak_torque"] <= 0.5 + 1e-12
-    assert abs(m["final_tip_error"]) < 1e-4
+    assert m["peak_command"] <= 0.5 + 1e-12
+    assert abs(m["final_tip_error_rad"]) < 1e-4
 
 
 def test_regulation_overshoot_below_ideal_full_state_smc():
@@ -106,7 +106,7 @@ def test_robust_to_frequency_error_and_noise():
         m = metrics(tr)
         assert m["finite"] and m["settling_time_1mrad"] < 4.0, (scale, m)
     tr, m = run("regulation", 4.0, plant_over={"noise_std": [1e-5, 1e-5]})
-    assert m["settling_time_1mrad"] < 1.5 and m["rms_tip_error"] < 0.2
+    assert m["settling_time_1mrad"] < 1.5 and m["rms_tip_error_rad"] < 0.2
 
 
 def test_boundary_layer_and_rate_limit_options():
@@ -296,7 +296,7 @@ def test_shipped_design_settles_with_an_input_delay(delay):
     # The plant applies each command `delay` periods late (the realtime loop's transport delay
     # is about half a period here): still within 1 mrad from 1.2 s (1.118 s without).
     tr, m = run("regulation", 4.0, plant_over={"delay": delay})
-    assert m["settling_time_1mrad"] < 1.2 and abs(m["final_tip_error"]) < 1e-4
+    assert m["settling_time_1mrad"] < 1.2 and abs(m["final_tip_error_rad"]) < 1e-4
 
 
 def test_noise_gain_predicts_the_simulated_torque_noise():
