@@ -172,9 +172,14 @@ def cmd_tune(a: argparse.Namespace) -> int:
     from flexlink_control.core.design import disturbance_functional
     from flexlink_control.core.params import dump_params_file, merge_defaults
     from flexlink_control.core.schema import FO_SMC_PARAMS
-    from flexlink_control.core.validation import check_matrix
     from flexlink_control.sim.loader import controller_params
-    from flexlink_control.tools.tuning import NLCodec, tune_observer
+    from flexlink_control.tools.tuning import (
+        NLCodec,
+        SearchOptions,
+        TuneObjective,
+        tune_observer,
+        warm_start,
+    )
 
     if a.restarts < 1:
         raise FlexlinkError(f"--restarts must be >= 1; got {a.restarts}")
@@ -207,54 +212,35 @@ def cmd_tune(a: argparse.Namespace) -> int:
             flush=True,
         )
 
-    # a requirement the result is verified on is in the cost by default: without it the search
-    # can end on a design the verification then refuses (seen: an arm whose own start passed)
-    from flexlink_control.tools.tuning import noise_weighting
-
-    noise = noise_weighting(cfg.verify.sensor_noise, cfg.control.u_max, a.noise_weight)
+    objective = TuneObjective.for_design(
+        cfg.verify,
+        cfg.control.u_max,
+        noise_weight=a.noise_weight,
+        friction_weight=a.friction_weight,
+        offset_max=a.max_disturbance_offset,
+    )
     if not a.quiet:
-        print(f"noise in the cost: {noise.why}", file=sys.stderr, flush=True)
-    friction_weight = a.friction_weight
-    if friction_weight is None:
-        friction_weight = 50.0 if cfg.verify.require_friction_stable else 0.0
-        if friction_weight and not a.quiet:
+        print(f"noise in the cost: {objective.noise.why}", file=sys.stderr, flush=True)
+        if a.friction_weight is None and objective.w_friction:
             print(
-                "friction weight 50 in the cost (verify.require_friction_stable is set)",
+                f"friction weight {objective.w_friction:g} in the cost "
+                "(verify.require_friction_stable is set)",
                 file=sys.stderr,
                 flush=True,
             )
-
     start = None
     if not a.no_warm_start:
-        # The first restart starts from the config's N and L (what the shipped designs were
-        # refined from); a config whose N cannot seed the search (discrete, not diagonal, another
-        # order) starts from random points, said so. --start-from-config insists on it.
-        why = None
-        v0 = cfg.observer.order
-        if cfg.observer.time_domain != "continuous":
-            why = "its observer.N is discrete-time"
-        else:
-            try:
-                N0 = check_matrix("observer.N", list(cfg.observer.N), (v0, v0), exc=FlexlinkError)
-                start = NLCodec(v0, cfg.dt).encode(N0, cfg.observer.L)
-            except (FlexlinkError, DesignError) as exc:
-                why = str(exc)
+        # the first restart from the config's N and L; --start-from-config insists on it
+        start, why = warm_start(cfg.observer, cfg.dt)
         if why is not None:
             if a.start_from_config:
                 raise FlexlinkError(f"--start-from-config: {why}")
             print(f"warm start skipped ({why}): random starts", file=sys.stderr, flush=True)
     problem = (md, n, nt, F, cfg.dt)
-    common = dict(
-        restarts=a.restarts,
-        seed=a.seed,
-        start=start,
-        offset_max=a.max_disturbance_offset,
-        w_noise=noise.weight,
-        noise_std=noise.noise_std,
-        w_friction=friction_weight,
-        disturbance=dist,
-        time_budget=a.time_budget,
+    search = SearchOptions(
+        restarts=a.restarts, seed=a.seed, start=start, time_budget=a.time_budget
     )
+    common = dict(objective=objective, search=search, disturbance=dist)
     if a.cluster is None:
         res = tune_observer(
             *problem, progress=progress, heartbeat=None if a.quiet else heartbeat, **common
@@ -318,7 +304,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
         return 3
     print(
         f"command noise under 1 mrad white noise on both angles: "
-        f"{tuned.noise.torque_std(1e-3):.3g} {cfg.model.actuator.unit} ({noise.why})",
+        f"{tuned.noise.torque_std(1e-3):.3g} {cfg.model.actuator.unit} ({objective.noise.why})",
         file=sys.stderr,
     )
     if cfg.verify.noisy_sensors:

@@ -138,9 +138,8 @@ class FOSMC:
         self._off_c, self._off_t = self.measurement_offsets
         self._offsets = bool(self._off_c or self._off_t)
         #: a planned reference (:class:`~flexlink_control.core.planning.PlannedReference`): its
-        #: tuple
-        #: is (theta_d, Gamma x_d, Gamma x_d', dy_c, dy_t), the products and the measurement's
-        #: offsets along the plan given, not made from theta_d's derivatives
+        #: tuple is (theta_d, Gamma x_d, Gamma x_d', dy_c, dy_t), the products and the
+        #: measurement's offsets along the plan given, not made from theta_d's derivatives
         self.planned = bool(planned)
         self._inv_gb = 1.0 / GB
         self._k1 = surface.k1

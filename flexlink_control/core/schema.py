@@ -1187,22 +1187,45 @@ def _baseline_params() -> list[ParamSpec]:
     ]
     for law, params in DEFAULT_BASELINES.items():
         for k, v in params.items():
+            what, unit = _BASELINE_DOC[k]
+            desc = f"{law}: {what}"
             if isinstance(v, bool):
-                out.append(ParamSpec(f"{law}.{k}", v, f"{law}: {k}", "", True))
+                out.append(ParamSpec(f"{law}.{k}", v, desc, unit, True))
             elif k == "kt":
-                out.append(ParamSpec(f"{law}.{k}", float(v), f"{law}: {k}", "", True, **MATRIX))
+                out.append(ParamSpec(f"{law}.{k}", float(v), desc, unit, True, **MATRIX))
             else:
                 out.append(
                     ParamSpec(
                         f"{law}.{k}",
                         float(v),
-                        f"{law}: {k}",
-                        "",
+                        desc,
+                        unit,
                         True,
                         **bounds(0.0, 1e12, lo_open=k != "q_int"),
                     )
                 )
     return out
+
+
+#: What each baseline parameter is (core/baselines.py), and its unit.
+_BASELINE_DOC = {
+    "kp": (
+        "hub angle gain of u = kp (theta_d - theta_c) + kd (theta_d' - theta_c') + "
+        "kt (theta_d - theta_t)",
+        "N m/rad",
+    ),
+    "kd": ("hub rate gain (the filtered hub rate)", "N m s/rad"),
+    "kt": ("tip angle gain (may be negative)", "N m/rad"),
+    "shaper_scale": ("the shaper's design frequency over the model's first mode", ""),
+    "q_tip": ("LQR weight on the tip angle", "1/rad^2"),
+    "q_rate": ("LQR weight on the tip rate", "s^2/rad^2"),
+    "q_modes": ("LQR weight on every modal coordinate and rate", ""),
+    "w": ("Kalman filter: process noise on every state", ""),
+    "v": ("Kalman filter: measurement noise on both angles", "rad^2"),
+    "r": ("LQR weight on the torque", "1/(N m)^2"),
+    "integral": ("integral action on the tip error (an integrator state in the LQR)", ""),
+    "q_int": ("LQR weight on the integral of the tip error", ""),
+}
 
 
 #: The baseline node: the law, where its arm comes from, and every law's parameters (the

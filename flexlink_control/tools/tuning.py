@@ -32,6 +32,11 @@ both unless told), from the H2 norm of the nominal loop (``design.command_noise_
 ``rho_c`` is the nominal loop with viscous hub damping c (``design.hub_damping_scan``, every
 other point of its grid; weight ``w_friction``, 0 by default): a loop unstable for some c hunts
 under Coulomb friction.
+
+The bounds and weights are one :class:`TuneObjective` (``TuneObjective.for_design`` makes it
+from a design's ``verify.*`` requirements: the policy ``flexlink tune`` follows), how the search
+runs one :class:`SearchOptions`; :func:`warm_start` is the first restart's start from a
+config's N and L.
 """
 
 from __future__ import annotations
@@ -58,7 +63,7 @@ from flexlink_control.core.design import (
     spectral_radius,
     verify_observer,
 )
-from flexlink_control.core.errors import DesignError
+from flexlink_control.core.errors import DesignError, FlexlinkError
 from flexlink_control.core.model import ModalData, state_space
 from flexlink_control.core.reference import Reference
 from flexlink_control.sim.plant import PAPER_X0, Plant
@@ -114,6 +119,87 @@ def noise_weighting(
         f"the command noise at the sensors' noise (verify.sensor_noise {sn[0]:.3g}, {sn[1]:.3g}) "
         f"as a fraction of u_max, weight {SENSOR_NOISE_WEIGHT:g}",
     )
+
+
+@dataclass(frozen=True)
+class TuneObjective:
+    """What the search minimises (the module's cost): the bounds and weights of its terms.
+    :meth:`for_design` makes it from a design's verification requirements, so that what the
+    result is verified on is in the cost."""
+
+    scales: tuple[float, ...] = (0.9, 0.95, 1.0, 1.05, 1.1)
+    rho_max: float = 0.997
+    w_robust: float = 20.0
+    w_cond: float = 1e-4
+    gains: tuple[float, ...] = TUNE_GAINS
+    zetas: tuple[float, ...] = (0.02,)
+    rho_max_gain: float = 0.9998
+    w_gain: float = 50.0
+    cond_max: float = 6e3
+    w_cond_max: float = 1.0
+    offset_max: float = math.inf
+    w_offset: float = 1.0
+    rho_max_delay: float = 0.9995
+    w_delay: float = 50.0
+    noise: NoiseWeighting = NoiseWeighting()
+    w_friction: float = 0.0
+
+    @classmethod
+    def for_design(
+        cls,
+        verify,
+        u_max: float,
+        *,
+        noise_weight: float | None = None,
+        friction_weight: float | None = None,
+        offset_max: float = math.inf,
+    ) -> "TuneObjective":
+        """The objective for a design's ``verify.*`` requirements (a
+        :class:`~flexlink_control.core.config.VerifyConfig`): the viscous-damping term weighted
+        :data:`FRICTION_WEIGHT` when ``require_friction_stable`` is set (without it the search
+        ended, on an arm whose own start passed, on a design the verification then refused),
+        the noise term from the sensors' noise (:func:`noise_weighting`). Explicit weights win."""
+        if friction_weight is None:
+            friction_weight = FRICTION_WEIGHT if verify.require_friction_stable else 0.0
+        return cls(
+            noise=noise_weighting(verify.sensor_noise, u_max, noise_weight),
+            w_friction=float(friction_weight),
+            offset_max=float(offset_max),
+        )
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """How the search runs: restarts of Nelder-Mead, the first from ``start`` when given, the
+    rest from points drawn with ``seed``; stop after ``time_budget`` seconds (each restart's cap
+    in :func:`tune_distributed`)."""
+
+    restarts: int = 20
+    seed: int = 0
+    start: np.ndarray | None = None
+    time_budget: float = math.inf
+    maxiter: int = 5000
+    heartbeat_every: float = 15.0
+
+
+#: the weight of the viscous-damping term when the design must be friction-stable
+FRICTION_WEIGHT = 50.0
+
+
+def warm_start(observer, dt: float) -> tuple[np.ndarray | None, str | None]:
+    """The first restart's start from a config's N and L (an ``ObserverConfig``), what the
+    shipped designs were refined from: ``(z, None)``, or ``(None, why)`` when its N cannot seed
+    the search (discrete, not diagonal, another order)."""
+    from flexlink_control.core.validation import check_matrix
+
+    if observer.time_domain != "continuous":
+        return None, "its observer.N is discrete-time"
+    v0 = observer.order
+    try:
+        N0 = check_matrix("observer.N", list(observer.N), (v0, v0), exc=FlexlinkError)
+        return NLCodec(v0, dt).encode(N0, observer.L), None
+    except (FlexlinkError, DesignError) as exc:
+        return None, str(exc)
 
 
 @dataclass(frozen=True)
@@ -179,34 +265,13 @@ def tune_observer(
     truth_modes: int,
     F: np.ndarray,
     dt: float,
+    objective: TuneObjective = TuneObjective(),
+    search: SearchOptions = SearchOptions(),
     *,
     order: int | None = None,
-    scales: Sequence[float] = (0.9, 0.95, 1.0, 1.05, 1.1),
-    rho_max: float = 0.997,
-    w_robust: float = 20.0,
-    w_cond: float = 1e-4,
-    gains: Sequence[float] = TUNE_GAINS,
-    zetas: Sequence[float] = (0.02,),
-    rho_max_gain: float = 0.9998,
-    w_gain: float = 50.0,
-    cond_max: float = 6e3,
-    w_cond_max: float = 1.0,
-    offset_max: float = math.inf,
-    w_offset: float = 1.0,
-    rho_max_delay: float = 0.9995,
-    w_delay: float = 50.0,
-    w_noise: float = 0.0,
-    noise_std: tuple[float, float] = (1e-3, 1e-3),
-    w_friction: float = 0.0,
-    restarts: int = 20,
-    seed: int = 0,
-    start: np.ndarray | None = None,
-    progress: Callable[[int, float, float], None] | None = None,
     disturbance: bool = False,
-    time_budget: float = math.inf,
+    progress: Callable[[int, float, float], None] | None = None,
     heartbeat: Callable[[int, float, float, int], None] | None = None,
-    heartbeat_every: float = 15.0,
-    maxiter: int = 5000,
 ) -> TuneResult:
     """Search N (diagonal, Schur) and L for the most robust fast closed loop.
 
@@ -219,13 +284,37 @@ def tune_observer(
     order : int
         Observer order; defaults to nstates - 2, the order for which any
         (N, L) yields an exact observer.
-    start : ndarray, optional
-        A known parameter vector to start the first restart from.
+    objective : TuneObjective
+        The cost's bounds and weights.
+    search : SearchOptions
+        Restarts, seed, start, time budget.
+    disturbance : bool
+        The observer estimates a constant input disturbance (F is the augmented functional).
+    progress : callable, optional
+        Called after each restart with (index, its cost, the best cost so far).
     heartbeat : callable, optional
-        Called inside a restart at most every ``heartbeat_every`` seconds with (restart index,
-        seconds so far, lowest cost so far over all restarts, evaluations so far): progress for a
-        search whose restarts take minutes.
+        Called inside a restart at most every ``search.heartbeat_every`` seconds with (restart
+        index, seconds so far, lowest cost so far over all restarts, evaluations so far):
+        progress for a search whose restarts take minutes.
     """
+    ob, se = objective, search
+    scales, gains, zetas = ob.scales, ob.gains, ob.zetas
+    rho_max, w_robust, w_cond = ob.rho_max, ob.w_robust, ob.w_cond
+    rho_max_gain, w_gain, cond_max, w_cond_max = (
+        ob.rho_max_gain,
+        ob.w_gain,
+        ob.cond_max,
+        ob.w_cond_max,
+    )
+    offset_max, w_offset, rho_max_delay, w_delay = (
+        ob.offset_max,
+        ob.w_offset,
+        ob.rho_max_delay,
+        ob.w_delay,
+    )
+    w_noise, noise_std, w_friction = ob.noise.weight, ob.noise.noise_std, ob.w_friction
+    restarts, seed, start, time_budget = se.restarts, se.seed, se.start, se.time_budget
+    maxiter, heartbeat_every = se.maxiter, se.heartbeat_every
     dm = state_space(modal, design_modes)
     if disturbance:  # F is then the augmented functional [F1 -1; Gamma 0]
         dm = dm.with_input_disturbance()
@@ -352,16 +441,16 @@ def tune_observer(
 
 def _one_restart(job: tuple) -> TuneResult:
     """One restart of :func:`tune_observer` (a job of :func:`tune_distributed`)."""
-    (args, kwargs), seed, start = job
-    return tune_observer(*args, **kwargs, restarts=1, seed=seed, start=start)
+    (args, objective, search, kwargs), seed, start = job
+    one = replace(search, restarts=1, seed=seed, start=start)
+    return tune_observer(*args, objective, one, **kwargs)
 
 
 def tune_distributed(
     pool,
     *args,
-    restarts: int = 20,
-    seed: int = 0,
-    start: np.ndarray | None = None,
+    objective: TuneObjective = TuneObjective(),
+    search: SearchOptions = SearchOptions(),
     progress: Callable[[int, int], None] | None = None,
     **kwargs,
 ) -> TuneResult:
@@ -375,7 +464,11 @@ def tune_distributed(
     cap). ``progress(done, restarts)`` after each finished restart. ``evaluations`` sums the
     restarts'; ``seconds`` is the wall time."""
     t0 = time.perf_counter()
-    jobs = [((args, kwargs), [int(seed), i], start if i == 0 else None) for i in range(restarts)]
+    seed, start = search.seed, search.start
+    jobs = [
+        ((args, objective, search, kwargs), [int(seed), i], start if i == 0 else None)
+        for i in range(search.restarts)
+    ]
     results = pool.map(_one_restart, jobs, chunksize=1, progress=progress)
     best = min(range(len(results)), key=lambda i: (results[i].cost, i))
     return replace(

@@ -306,7 +306,7 @@ def test_continuous_N_gives_the_same_design_at_other_rates():
 
 @pytest.mark.slow  # about a minute of tuning
 def test_tune_from_shipped_start_stays_valid_and_robust():
-    from flexlink_control.tools.tuning import tune_observer
+    from flexlink_control.tools.tuning import SearchOptions, TuneObjective, tune_observer
 
     p = _shipped()
     d = build_design(p)
@@ -314,7 +314,7 @@ def test_tune_from_shipped_start_stays_valid_and_robust():
     z0 = np.concatenate(
         [np.log(-np.diag(np.array(p["observer.N"]).reshape(4, 4))), np.array(p["observer.L"])]
     )
-    res = tune_observer(md, 2, 5, d.F, 1e-3, restarts=1, start=z0)
+    res = tune_observer(md, 2, 5, d.F, 1e-3, TuneObjective(), SearchOptions(restarts=1, start=z0))
     v = verify_observer(res.observer, d.Ad, d.Bd, d.design_model.C, d.F)
     assert v.failures() == []
     assert all(r < 1.0 for r in res.rho.values()), res.rho  # stable at every frequency scale
@@ -365,7 +365,7 @@ def test_tune_reports_progress_inside_a_restart():
     """tune_observer's heartbeat: called inside a restart (one restart here, cut by the time
     budget), its seconds increasing and its lowest cost never rising, the last one no lower than
     the result's cost (which is the lowest evaluated)."""
-    from flexlink_control.tools.tuning import tune_observer
+    from flexlink_control.tools.tuning import SearchOptions, tune_observer
 
     p = _shipped()
     d = build_design(p)
@@ -377,10 +377,8 @@ def test_tune_reports_progress_inside_a_restart():
         5,
         d.F,
         1e-3,
-        restarts=1,
-        time_budget=2.0,
+        search=SearchOptions(restarts=1, time_budget=2.0, heartbeat_every=0.3),
         heartbeat=lambda i, s, f, n: beats.append((i, s, f, n)),
-        heartbeat_every=0.3,
     )
     assert len(beats) >= 3, beats
     assert all(b[0] == 0 for b in beats)

@@ -138,6 +138,9 @@ def test_ctrl_c_cancels_and_leaves_no_worker(tmp_path):
             p.kill()
 
 
+from flexlink_control.tools.tuning import SearchOptions  # noqa: E402
+
+
 def _tune_problem():
     """The shipped arm's tuning problem (the CLI's: design model, functional, truth modes)."""
     from flexlink_control.core.assembly import design_problem
@@ -148,26 +151,29 @@ def _tune_problem():
     md, _, _, F = design_problem(cfg)
     nt = cfg.verify.truth_modes
     args = (md, cfg.design_modes, nt, disturbance_functional(F), cfg.dt)
-    return args, dict(disturbance=True, maxiter=150)
+    return args, SearchOptions(maxiter=150)
 
 
 def test_tuning_restarts_on_a_cluster_are_the_pool_restarts():
     """flexlink tune --cluster: every restart a job seeded from (seed, index); the local pool and
     a LocalCluster of 2 find the same observer to the last digit, and the best of the restarts
     is no worse than restart 0 alone."""
+    from dataclasses import replace
+
     from flexlink_control.tools.tuning import tune_distributed
 
-    args, kw = _tune_problem()
+    args, search = _tune_problem()
+    three, one_restart = replace(search, restarts=3, seed=5), replace(search, restarts=1, seed=5)
     out = {}
     for where in (None, "local:2"):
         with WorkPool(where, workers=2) as pool:
-            out[where] = tune_distributed(pool, *args, restarts=3, seed=5, **kw)
+            out[where] = tune_distributed(pool, *args, search=three, disturbance=True)
     a, b = out[None], out["local:2"]
     assert a.cost == b.cost
     assert a.observer.N.tobytes() == b.observer.N.tobytes()
     assert a.observer.L.tobytes() == b.observer.L.tobytes()
     with WorkPool(None, workers=1) as pool:
-        one = tune_distributed(pool, *args, restarts=1, seed=5, **kw)
+        one = tune_distributed(pool, *args, search=one_restart, disturbance=True)
     assert a.cost <= one.cost
     assert a.evaluations > one.evaluations
 

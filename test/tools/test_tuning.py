@@ -10,10 +10,14 @@ from flexlink_control.core.design import command_noise_std, disturbance_function
 from flexlink_control.core.model import state_space
 from flexlink_control.sim.loader import controller_params
 from flexlink_control.tools.tuning import (
+    FRICTION_WEIGHT,
     SENSOR_NOISE_WEIGHT,
     NoiseWeighting,
+    SearchOptions,
+    TuneObjective,
     noise_weighting,
     tune_observer,
+    warm_start,
 )
 
 
@@ -42,11 +46,8 @@ def _search(w_noise, noise_std):
         CFG.verify.truth_modes,
         disturbance_functional(F) if dist else F,
         CFG.dt,
-        restarts=1,
-        seed=3,
-        maxiter=400,
-        w_noise=w_noise,
-        noise_std=noise_std,
+        TuneObjective(noise=NoiseWeighting(w_noise, noise_std)),
+        SearchOptions(restarts=1, seed=3, maxiter=400),
         disturbance=dist,
     )
 
@@ -63,3 +64,40 @@ def test_the_noise_term_buys_a_quieter_command():
     q0 = command_noise_std(plain.observer, *tm, sn)
     q1 = command_noise_std(weighted.observer, *tm, sn)
     assert q1 <= 0.8 * q0, (q0, q1)
+
+
+def test_the_objective_follows_the_designs_requirements():
+    """What the result is verified on is in the cost: the friction term when the design must be
+    friction-stable, the noise term from the sensors' noise; explicit weights win."""
+    from dataclasses import replace
+
+    v = CFG.verify
+    plain = TuneObjective.for_design(replace(v, require_friction_stable=False), 0.5)
+    assert plain.w_friction == 0.0 and plain.noise == NoiseWeighting()
+    strict = TuneObjective.for_design(
+        replace(v, require_friction_stable=True, sensor_noise=(1e-5, 1e-5)), 0.5
+    )
+    assert strict.w_friction == FRICTION_WEIGHT and strict.noise.noise_std == (1e-5, 1e-5)
+    given = TuneObjective.for_design(
+        replace(v, require_friction_stable=True), 0.5, friction_weight=0.0, noise_weight=0.3
+    )
+    assert given.w_friction == 0.0 and given.noise.weight == 0.3
+
+
+def test_warm_start_from_the_configs_observer():
+    """The shipped N (diagonal, continuous) seeds the search; the codec gives it back."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from flexlink_control.tools.tuning import NLCodec
+
+    z, why = warm_start(CFG.observer, CFG.dt)
+    assert why is None
+    v = CFG.observer.order
+    Nd, L = NLCodec(v, CFG.dt).decode(z)  # the discrete N of the continuous one
+    Nc = np.diag(np.reshape(CFG.observer.N, (v, v)))
+    np.testing.assert_allclose(np.diag(Nd), np.exp(Nc * CFG.dt), rtol=1e-12)
+    np.testing.assert_allclose(L.ravel(), np.ravel(CFG.observer.L), rtol=1e-12)
+    z, why = warm_start(replace(CFG.observer, time_domain="discrete"), CFG.dt)
+    assert z is None and "discrete" in why
