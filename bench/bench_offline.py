@@ -35,7 +35,7 @@ def baseline_solve_ivp(duration):
         r = ctrl.step(y[0], y[1], *ref(k * dt))
         u = max(-0.5, min(0.5, r.u_applied))
         tip[k] = y[1]
-        sol = solve_ivp(lambda t, z: A @ z + B * u, (0.0, dt), x, rtol=1e-9, atol=1e-12)
+        sol = solve_ivp(lambda t, z, u=u: A @ z + B * u, (0.0, dt), x, rtol=1e-9, atol=1e-12)
         x = sol.y[:, -1]
     return tip
 

@@ -32,7 +32,7 @@ def main(n_calls=5000):
     plant_rows = []
     for n in (2, 3, 5, 8, 10, 15, 20):
         p = Plant(md.truncated(n), 1e-3, [math.pi / 8])
-        t = timed(lambda: (p.measure(), p.step(0.1)), n_calls)
+        t = timed(lambda p=p: (p.measure(), p.step(0.1)), n_calls)
         plant_rows.append({"modes": n, "states": 2 * n + 2, **stats_us(t)})
     ctrl_rows = []
     rng = np.random.default_rng(0)
@@ -47,7 +47,7 @@ def main(n_calls=5000):
         N = np.diag(np.exp(-np.linspace(20.0, 80.0, v) * 1e-3))
         o = observer_from_free(Ad, Bd, dm.C, F, N, rng.standard_normal((v, 2)), 1e-3)
         c = FOSMC(o, S, S.GB(dm.B), nd + 1, x0_map=o.T @ rest_state_map(dm.C))
-        t = timed(lambda: c.step(0.4, 0.41, math.pi / 4), n_calls)
+        t = timed(lambda c=c: c.step(0.4, 0.41, math.pi / 4), n_calls)
         ctrl_rows.append({"design_modes": nd, "observer_order": v, **stats_us(t)})
     save("scaling", {"plant_step": plant_rows, "controller_step": ctrl_rows})
     import matplotlib
@@ -60,7 +60,7 @@ def main(n_calls=5000):
         (plant_rows, "modes", "simulated modes", "us per plant step (measure + step)"),
         (ctrl_rows, "observer_order", "observer order v", "us per FO-SMC step"),
     )
-    for a, (rows, key, xlabel, ylabel) in zip(ax, panels):
+    for a, (rows, key, xlabel, ylabel) in zip(ax, panels, strict=True):
         x = [r[key] for r in rows]
         a.plot(x, [r["median_us"] for r in rows], "o-", label="median")
         a.plot(x, [r["p99_us"] for r in rows], "s--", label="p99")

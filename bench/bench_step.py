@@ -47,7 +47,7 @@ class NaiveFOSMC:
 def main(n=20000):
     d, ctrl, plant, ref = shipped()
     ys = []
-    for k in range(n):
+    for _ in range(n):
         y = plant.measure()
         ys.append(y)
         plant.step(ctrl.step(*y, math.pi / 4).u_applied)

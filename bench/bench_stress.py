@@ -283,7 +283,7 @@ def main() -> int:
         for cond in a.conditions:
             for sched in a.scheduling:
                 runs = []
-                for i in range(a.runs):
+                for _ in range(a.runs):
                     runs.append(one_run(sc, cond, sched, ref, 1 + (os.getpid() + done) % 101))
                     done += 1
                     r = runs[-1]

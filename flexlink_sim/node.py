@@ -197,7 +197,7 @@ class PlantSimNode(Node):
     def publish_beam(self, stamp, tr) -> None:
         """The link, its tip and the reference tip at the state just measured."""
         x, y = self.beam.xy(tr.theta, tr.p)
-        for pt, xi, yi in zip(self._strip.points, x.tolist(), y.tolist()):
+        for pt, xi, yi in zip(self._strip.points, x.tolist(), y.tolist(), strict=True):
             pt.x, pt.y = xi, yi
         self._tip.pose.position.x, self._tip.pose.position.y = float(x[-1]), float(y[-1])
         markers = [self._strip, self._tip]

@@ -43,7 +43,7 @@ def main() -> int:
         subprocess.run(cmd, check=True, cwd=ROOT)
         table = (out / "comparison.md").read_text().strip()
         pat = re.compile(rf"(<!-- compare:{name} -->\n)(?:.*?\n)?(<!-- /compare:{name} -->)", re.S)
-        text = pat.sub(lambda m: m.group(1) + table + "\n" + m.group(2), text)
+        text = pat.sub(lambda m, table=table: m.group(1) + table + "\n" + m.group(2), text)
     doc.write_text(text)
     print(f"wrote {doc}")
     return 0

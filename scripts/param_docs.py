@@ -63,7 +63,7 @@ TABLES = {
 def render(text: str) -> str:
     for node, schema in TABLES.items():
         pat = re.compile(rf"(<!-- params:{node} -->\n)(?:.*?\n)?(<!-- /params:{node} -->)", re.S)
-        text = pat.sub(lambda m: m.group(1) + table(schema) + "\n" + m.group(2), text)
+        text = pat.sub(lambda m, s=schema: m.group(1) + table(s) + "\n" + m.group(2), text)
     return text
 
 

@@ -78,7 +78,7 @@ class Driver(Probe):
         # have matched our response reader yet, and a response sent then is lost (rmw_fastrtps#390;
         # seen once here under load). Let discovery settle, and re-send once if no answer comes.
         self.spin_until(lambda: False, 0.5)
-        for attempt in range(2):
+        for _ in range(2):
             fut = cli.call_async(req)
             if self.spin_until(fut.done, timeout / 2):
                 return fut.result()

@@ -67,7 +67,7 @@ def main() -> int:
     n = int(a.duration * a.rate)
     dt = 1.0 / a.rate
     t_next = time.perf_counter()
-    for k in range(n + 1):
+    for _ in range(n + 1):
         yc, yt = plant.measure()
         js.header.stamp = node.get_clock().now().to_msg()
         js.position = [0.0, yt, yc]

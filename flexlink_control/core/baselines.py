@@ -143,7 +143,7 @@ class _Shaped:
         n = self._buf.shape[0]
         self._buf[self._k % n] = r
         out = np.zeros(3)
-        for a, d in zip(self.shaper.amplitudes, self.shaper.delays):
+        for a, d in zip(self.shaper.amplitudes, self.shaper.delays, strict=True):
             out += a * self._buf[(self._k - d) % n]
         self._k += 1
         return float(out[0]), float(out[1]), float(out[2])

@@ -161,7 +161,7 @@ class SurfaceConfig:
         return cls(
             mode=p["surface.mode"],
             gamma=_tuple(p["surface.gamma"]),
-            poles=tuple(complex(a, b) for a, b in zip(pr, pi)),
+            poles=tuple(complex(a, b) for a, b in zip(pr, pi, strict=True)),
             k1=p["surface.k1"],
             k2=p["surface.k2"],
             auto_speed=p["surface.auto_speed"],

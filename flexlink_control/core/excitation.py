@@ -104,7 +104,7 @@ def excitation_torque(cfg: ExcitationConfig, dt: float) -> np.ndarray:
         k = np.arange(1, cfg.lines + 1)
         ph = -math.pi * k * (k - 1) / cfg.lines  # Schroeder phases: a low crest factor
         x = np.zeros(n)
-        for fi, pi in zip(f, ph):
+        for fi, pi in zip(f, ph, strict=True):
             x += np.cos(2.0 * math.pi * fi * t + pi)
     peak = float(np.max(np.abs(x))) if n else 1.0
     return cfg.amplitude * x / (peak if peak > 0.0 else 1.0)

@@ -447,8 +447,12 @@ def compute_modes(params: PhysicalParams, n: int) -> ModalData:
     # Normalise with the mass inner product.
     coeffs = _normalise(coeffs, betas, params)
     L = params.length
-    dphi0 = np.array([_basis(b, np.zeros(1), L, 1)[0] @ c for b, c in zip(betas, coeffs)])
-    phil = np.array([_basis(b, np.full(1, L), L, 0)[0] @ c for b, c in zip(betas, coeffs)])
+    dphi0 = np.array(
+        [_basis(b, np.zeros(1), L, 1)[0] @ c for b, c in zip(betas, coeffs, strict=True)]
+    )
+    phil = np.array(
+        [_basis(b, np.full(1, L), L, 0)[0] @ c for b, c in zip(betas, coeffs, strict=True)]
+    )
     omega = betas**2 * math.sqrt(params.EI / params.rho)
     return ModalData(
         omega=omega,
@@ -497,7 +501,7 @@ def _gram(coeffs: np.ndarray, betas: np.ndarray, p: PhysicalParams) -> np.ndarra
     d0 = np.empty(n)
     pl = np.empty(n)
     dl = np.empty(n)
-    for i, (b, c) in enumerate(zip(betas, coeffs)):
+    for i, (b, c) in enumerate(zip(betas, coeffs, strict=True)):
         phi[i] = _basis(b, x, L, 0) @ c
         d0[i] = _basis(b, np.zeros(1), L, 1)[0] @ c
         pl[i] = _basis(b, np.full(1, L), L, 0)[0] @ c
@@ -513,7 +517,9 @@ def _gram(coeffs: np.ndarray, betas: np.ndarray, p: PhysicalParams) -> np.ndarra
 def _normalise(coeffs: np.ndarray, betas: np.ndarray, p: PhysicalParams) -> np.ndarray:
     g = np.diag(_gram(coeffs, betas, p))
     coeffs = coeffs / np.sqrt(g)[:, None]
-    d0 = np.array([_basis(b, np.zeros(1), p.length, 1)[0] @ c for b, c in zip(betas, coeffs)])
+    d0 = np.array(
+        [_basis(b, np.zeros(1), p.length, 1)[0] @ c for b, c in zip(betas, coeffs, strict=True)]
+    )
     return coeffs * np.where(d0 < 0.0, -1.0, 1.0)[:, None]
 
 

@@ -74,7 +74,7 @@ class _NodeParameters:
                 self._pending[fqn] = (self._clients[fqn][1].call_async(req), names)
             else:
                 self.values[fqn] = {
-                    n: parameter_value_to_python(v) for n, v in zip(names, res.values)
+                    n: parameter_value_to_python(v) for n, v in zip(names, res.values, strict=True)
                 }
 
     def close(self) -> None:

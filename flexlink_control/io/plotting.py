@@ -44,6 +44,7 @@ def paper_figures(
         axes,
         ("theta_c", "theta_t", "theta"),
         (r"clamped angle $\theta_c$", r"tip angle $\theta_t$", r"centre-of-mass angle $\theta$"),
+        strict=True,
     ):
         if key in cols and cols[key] is not None and len(cols[key]):
             ax.plot(t, cols[key], lw=1.2, label=label)

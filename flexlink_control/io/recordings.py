@@ -141,7 +141,7 @@ def read_bag(
             pending ones were skipped by the controller."""
             n = min(len(interval), len(pending))
             if n:
-                for k, v in zip(pending[-n:], interval[-n:]):
+                for k, v in zip(pending[-n:], interval[-n:], strict=True):
                     arrival[k] = v
                 del pending[:]
             interval.clear()

@@ -90,7 +90,9 @@ class WorkPool:
         try:
             from distributed import Client, LocalCluster
         except ImportError:  # pragma: no cover - pinned in requirements.txt
-            raise FlexlinkError("--cluster needs dask's distributed: pip install distributed")
+            raise FlexlinkError(
+                "--cluster needs dask's distributed: pip install distributed"
+            ) from None
         if self.kind == "local":
             import dask
 
@@ -118,7 +120,9 @@ class WorkPool:
             try:
                 self._client = Client(str(self.arg), timeout=10)
             except OSError as exc:
-                raise FlexlinkError(f"cannot reach the Dask scheduler at {self.arg}: {exc}")
+                raise FlexlinkError(
+                    f"cannot reach the Dask scheduler at {self.arg}: {exc}"
+                ) from None
         return self
 
     def __exit__(self, *exc) -> None:

@@ -411,7 +411,7 @@ class Plant:
         xn = self.Ad @ self.x
         total = 0.0
         ends = [c[0] for c in changes[1:]] + [S]
-        for (j0, u), j1 in zip(changes, ends):
+        for (j0, u), j1 in zip(changes, ends, strict=True):
             if j1 > j0:
                 xn += self._segment(j0, j1) * (u + self.disturbance + f)
                 total += u * (j1 - j0)
@@ -429,7 +429,7 @@ class Plant:
             return np.full(S, changes[0][1])
         u_sub = np.empty(S)
         ends = [c[0] for c in changes[1:]] + [S]
-        for (j0, u), j1 in zip(changes, ends):
+        for (j0, u), j1 in zip(changes, ends, strict=True):
             if j1 > j0:
                 u_sub[j0:j1] = u
         return u_sub

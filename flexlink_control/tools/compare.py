@@ -442,7 +442,7 @@ def tune_baseline(
         if time.perf_counter() > t_end:
             raise _Budget()
         params = dict(DEFAULT_BASELINES[name])
-        params.update({k: float(math.exp(v)) for k, v in zip(keys, x)})
+        params.update({k: float(math.exp(v)) for k, v in zip(keys, x, strict=True)})
         c = objective(name, controller, plant, params)
         evals[0] += 1
         if c < best["cost"]:

@@ -363,7 +363,9 @@ def tune_observer(
         except (DesignError, np.linalg.LinAlgError, ValueError):
             return 10.0
         ver = verify_observer(o, Ad, Bd, dm.C, F)
-        rs = dict(zip(truths, spectral_radii(o, list(truths.values()))[:, 0].tolist()))
+        rs = dict(
+            zip(truths, spectral_radii(o, list(truths.values()))[:, 0].tolist(), strict=True)
+        )
         pen = sum(max(0.0, r - rho_max) for s, r in rs.items() if s != nominal)
         lc = math.log10(max(ver.cond_CT, 1.0))
         return (
@@ -631,7 +633,12 @@ def polish_observer(
             progress(i, f)
     o = build(z)
     rho = {1.0: spectral_radius(closed_loop_matrix(o, Adn, Bdn, Cn))}
-    rho.update({float(s): spectral_radius(closed_loop_matrix(o, *t)) for s, t in zip(scales, off)})
+    rho.update(
+        {
+            float(s): spectral_radius(closed_loop_matrix(o, *t))
+            for s, t in zip(scales, off, strict=True)
+        }
+    )
     return TuneResult(
         observer=o,
         cost=f,

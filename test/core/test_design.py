@@ -384,5 +384,5 @@ def test_tune_reports_progress_inside_a_restart():
     assert all(b[0] == 0 for b in beats)
     secs, costs, evals = ([b[k] for b in beats] for k in (1, 2, 3))
     assert secs == sorted(secs) and evals == sorted(evals) and evals[-1] < res.evaluations
-    assert all(a >= b for a, b in zip(costs, costs[1:]))
+    assert all(a >= b for a, b in zip(costs, costs[1:], strict=False))
     assert costs[-1] >= res.cost - 1e-12

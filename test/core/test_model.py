@@ -115,7 +115,7 @@ def test_boundary_conditions_hold(p):
         c = md.coeffs[i]
         w2 = b**4 * p.EI / p.rho
 
-        def d(order, x):
+        def d(order, x, b=b, c=c):
             return float(_basis(b, np.array([x]), L, order)[0] @ c)
 
         scale = b**3 * max(1.0, abs(d(0, L)))

@@ -47,14 +47,13 @@ class _Reversed:
         return r
 
 
-def run_safe(
-    s: Setup, duration: float, *, measure=None, law=None, safety=SafetyConfig(), lost=None
-):
+def run_safe(s: Setup, duration: float, *, measure=None, law=None, safety=None, lost=None):
     """The node's loop offline. ``measure(k, yc, yt)`` may replace the measurement (a faulty
     source); with ``lost(k)`` given, the driver reports its torque (effort) and the commands of
     the samples where ``lost(k)`` is true never reach it. Returns (loop, commands, rigid angle,
     rigid velocity, trip index)."""
     mon = build_monitor(s.config, MonitorConfig())
+    safety = SafetyConfig() if safety is None else safety
     loop = SafeLoop(law or s.controller, safety, mon, move=s.reference.envelope())
     s.plant.reset()
     s.controller.reset()

@@ -14,11 +14,9 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from paramcases import bad_values  # noqa: E402
 from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
-from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
@@ -31,7 +29,9 @@ from flexlink_control.core.schema import (  # noqa: E402
 )
 from flexlink_control.nodes.common import LOOP_QOS  # noqa: E402
 
+from paramcases import bad_values  # noqa: E402
 from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
+from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands  # noqa: E402
 
 PAPER_PHI_TIP = [0.3214, -1.6407, 2.4586, -2.3010, 2.1568]  # paper Table 1, the plant's truth
 

@@ -386,7 +386,7 @@ def test_goals_are_planned_and_moved_to_in_turn(tmp_path):
     cfg = s.config
     md = cfg.model.modal(5)
     start = hold
-    for t0, g in zip(starts, goals):
+    for t0, g in zip(starts, goals, strict=True):
         seq.add(t0, plan_move(md, cfg.dt, start, g, cfg.control.u_max, margin=0.2))
         start = g
     assert starts[1] >= starts[0] + seq.moves[0][1].plan.horizon - 1e-9  # one after the other

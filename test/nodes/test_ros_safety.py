@@ -16,11 +16,11 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from lifecycle_msgs.msg import Transition  # noqa: E402
 from lifecycle_msgs.srv import ChangeState, GetState  # noqa: E402
-from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands  # noqa: E402,F401
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from rosutil import CONFIG, ROOT, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
+from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands  # noqa: E402,F401
 
 
 def _ctrl(**over):

@@ -10,11 +10,12 @@ import math
 import time
 
 import pytest
-from cliutil import flexlink
 
 from flexlink_control.core.resources import config_path
 from flexlink_control.sim.loader import Setup, plant_params
 from flexlink_control.sim.simulate import metrics
+
+from cliutil import flexlink
 
 #: The arms, as changes to config/physical/ (the paper's link: rho 0.5, l 1, EI 1, J0 0.002):
 #: issue 11's payload arm (J 0.538 kg m^2, first mode 1.0 Hz) and a short, stiff, light bare

@@ -58,7 +58,7 @@ def test_regulation_overshoot_below_ideal_full_state_smc():
     S, F, GB = d.surface, d.F, d.GB
     idx = [0, 1, 2, 6, 7, 8]  # theta, p1, p2 and their rates in the 5-mode state
     peak = -np.inf
-    for k in range(4000):
+    for _ in range(4000):
         x = plant.x[idx]
         xd = np.zeros(6)
         xd[0] = math.pi / 4

@@ -5,11 +5,12 @@ from __future__ import annotations
 import json
 
 import pytest
-from cliutil import flexlink
 
 from flexlink_control.sim.loader import Setup, controller_params, plant_params
 from flexlink_control.sim.montecarlo import RANGES, PassRule, draw_plants, run_robustness
 from flexlink_control.sim.simulate import metrics
+
+from cliutil import flexlink
 
 
 def test_draws_are_seeded_and_in_range():
@@ -17,7 +18,7 @@ def test_draws_are_seeded_and_in_range():
     a, b = draw_plants(base, 50, 3), draw_plants(base, 50, 3)
     assert a == b and a != draw_plants(base, 50, 4)
     for q in a:
-        for w, w0 in zip(q["model.omega"], base["model.omega"]):
+        for w, w0 in zip(q["model.omega"], base["model.omega"], strict=True):
             assert 0.9 * w0 <= w <= 1.1 * w0
         assert RANGES["zeta"][0] <= q["model.zeta"] <= RANGES["zeta"][1]
         assert 0.0 <= q["delay"] <= 1.0 and 0.0 <= q["friction.coulomb"] <= 0.005

@@ -238,7 +238,7 @@ def test_event_path_agrees_with_the_sub_steps(over):
         n = 0
         step = s.plant.step
 
-        def counting(u, step=step):
+        def counting(u, step=step, s=s):
             nonlocal n
             r = step(u)
             n += s.plant.stuck

@@ -38,7 +38,7 @@ def _residual(shaper, omega, zeta, dt=1e-4, T=6.0):
     """Residual vibration amplitude of a second-order mode after a shaped unit step."""
     n = int(T / dt)
     u = np.zeros(n)
-    for a, d in zip(shaper.amplitudes, shaper.delays):
+    for a, d in zip(shaper.amplitudes, shaper.delays, strict=True):
         u[d:] += a
     A = np.array([[0.0, 1.0], [-(omega**2), -2 * zeta * omega]])
     B, Cm, D = np.array([[0.0], [omega**2]]), np.array([[1.0, 0.0]]), np.zeros((1, 1))

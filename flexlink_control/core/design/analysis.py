@@ -137,14 +137,14 @@ def gain_reduction_scan(
     gs = [float(g) for g in sorted(gains)]
     rho = spectral_radii(obs, [(Ad_t, Bd_t, C_t)], gs)[0].tolist()
     low = None
-    for g, r in zip(reversed(gs), reversed(rho)):
+    for g, r in zip(reversed(gs), reversed(rho), strict=True):
         if r >= 1.0:
             break
         low = g
     return GainScan(
         gains=tuple(gs),
         rho=tuple(rho),
-        unstable_gains=tuple(g for g, r in zip(gs, rho) if r >= 1.0),
+        unstable_gains=tuple(g for g, r in zip(gs, rho, strict=True) if r >= 1.0),
         stable_down_to=low,
     )
 
@@ -198,7 +198,9 @@ def hub_damping_scan(obs: FunctionalObserver, truths: Sequence[tuple]) -> Dampin
     cs = tuple(t[0] for t in truths)
     rho = tuple(spectral_radii(obs, [t[1:] for t in truths])[:, 0].tolist())
     return DampingScan(
-        damping=cs, rho=rho, unstable_damping=tuple(c for c, r in zip(cs, rho) if r >= 1.0)
+        damping=cs,
+        rho=rho,
+        unstable_damping=tuple(c for c, r in zip(cs, rho, strict=True) if r >= 1.0),
     )
 
 
