@@ -214,8 +214,7 @@ def read_bag(
         "pairing": pairing,
     }
     # seconds from the first sample, from integer nanoseconds: epoch seconds (1.8e9) as a float
-    # are resolved to 2.4e-7 s, which made 1 ms steps 0.999936 or 1.000192 ms and biased a
-    # uniform record's period by 6.4e-5 (every frequency 0.0064 % high)
+    # resolve only 2.4e-7 s, a bias of 6.4e-5 on a 1 ms period taken from them
     ns = np.asarray(stamps, dtype=np.int64)[sl]
     rec = Recording(
         (ns - ns[0]) * 1e-9,

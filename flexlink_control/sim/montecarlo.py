@@ -50,33 +50,56 @@ class PassRule:
     tol: float = 1e-3  # rad, on the true tip angle
     settle_by: float = 2.5  # s: within tol from then on
     duration: float = 4.0  # s of regulation per sample
+    target: float = math.pi / 4  # rad: the regulation's target (the controller's)
 
     @classmethod
-    def for_arm(cls, J: float, omega_1: float, u_max: float, settle_by: float | None = None):
-        """The default rule for an arm: within 1 mrad from the later of 2.5 s and the arm's
-        bound 2 T_rigid + 2 T_1 (T_rigid = 2 sqrt(pi/8 J / u_max), T_1 = 2 pi / omega_1), in a
-        run 1.5 s longer than that. The paper's arm and every arm as fast gets the 2.5 s / 4 s
-        rule; a slow arm (a heavy payload: bound 4.6 s) is not failed for being slow."""
+    def for_arm(
+        cls,
+        J: float,
+        omega_1: float,
+        u_max: float,
+        settle_by: float | None = None,
+        *,
+        move: float = math.pi / 8,
+        target: float = math.pi / 4,
+    ):
+        """The default rule for an arm and a move (``move`` rad to ``target``): within 1 mrad
+        from the later of 2.5 s and the arm's bound 2 T_rigid + 2 T_1 (T_rigid = 2 sqrt(move J /
+        u_max), T_1 = 2 pi / omega_1), in a run 1.5 s longer than that. The paper's arm and move,
+        and every arm and move as fast, get the 2.5 s / 4 s rule; a slow arm (a heavy payload:
+        bound 4.6 s) or a long move is not failed for being slow."""
         if settle_by is None:
-            bound = 4.0 * math.sqrt(math.pi / 8.0 * J / u_max) + 4.0 * math.pi / omega_1
+            bound = 4.0 * math.sqrt(abs(move) * J / u_max) + 4.0 * math.pi / omega_1
             settle_by = max(2.5, round(bound, 2))
-        return cls(settle_by=settle_by, duration=max(4.0, settle_by + 1.5))
+        return cls(settle_by=settle_by, duration=max(4.0, settle_by + 1.5), target=float(target))
 
     @classmethod
     def for_params(cls, controller: Mapping, plant: Mapping, settle_by: float | None = None):
-        """:meth:`for_arm` of the nominal plant's parameters (a fragment is filled in) and the
-        controller's torque limit: what ``flexlink robustness`` applies by default."""
+        """:meth:`for_arm` of the nominal plant's parameters (a fragment is filled in), the
+        controller's torque limit and the move the two files make (the plant's initial angle to
+        ``reference.target``): what ``flexlink robustness`` applies by default."""
         from flexlink_control.core.config import ControllerConfig
 
         p = merge_defaults(PLANT_PARAMS, strip_node_params(dict(plant), PLANT_NODE_PARAMS))
-        md = PlantConfig.coerce(p).model.modal(1)
-        u_max = ControllerConfig.coerce(controller).control.u_max
-        return cls.for_arm(md.J_command, float(md.omega[0]), u_max, settle_by=settle_by)
+        pc = PlantConfig.coerce(p)
+        md = pc.model.modal(1)
+        cc = ControllerConfig.coerce(controller)
+        target = float(cc.reference.target)
+        start = float(pc.initial_state[0]) if len(pc.initial_state) else 0.0
+        return cls.for_arm(
+            md.J_command,
+            float(md.omega[0]),
+            cc.control.u_max,
+            settle_by=settle_by,
+            move=target - start,
+            target=target,
+        )
 
     def text(self) -> str:
         return (
-            f"|theta_t - pi/4| < {self.tol * 1e3:g} mrad from t = {self.settle_by:g} s to the end "
-            f"of a {self.duration:g} s regulation run, torque finite"
+            f"|theta_t - {self.target:.6g}| < {self.tol * 1e3:g} mrad from t = "
+            f"{self.settle_by:g} s to the end of a {self.duration:g} s regulation run to "
+            f"{self.target:.6g} rad, torque finite"
         )
 
 
@@ -217,7 +240,12 @@ def run_robustness(
         "workers": workers,
         "ran_on": where,
         "pass_rule": rule.text(),
-        "rule": {"tol": rule.tol, "settle_by": rule.settle_by, "duration": rule.duration},
+        "rule": {
+            "tol": rule.tol,
+            "settle_by": rule.settle_by,
+            "duration": rule.duration,
+            "target": rule.target,
+        },
         "pass_fraction": len(passed) / samples if samples else math.nan,
         "monitor_trips": sum(r["monitor_trip_time"] is not None for r in results),
         "monitor_peak": max((r["monitor_peak"] for r in results), default=0.0),

@@ -84,10 +84,8 @@ TUNE_GAINS = tuple(float(g) for g in np.logspace(math.log10(0.02), math.log10(0.
 
 
 #: ``flexlink tune``'s default weight of the command noise at the sensors' own noise
-#: (``verify.sensor_noise``) as a fraction of u_max. Measured (docs/design.md, "Noise-aware
-#: tuning"): an unseen arm with 1e-5 rad of noise 2.91 -> 0.054 N m per mrad, the stiff arm with
-#: the same noise unchanged (0.464 s; a fixed weight 0.3 had cost it 0.2 s), the Quanser rig 0.101
-#: V per mrad (what a hand-set 0.3 gave). At 1e-5 rad and 0.5 N m it equals --noise-weight 0.05.
+#: (``verify.sensor_noise``) as a fraction of u_max, chosen on the arms of docs/design.md,
+#: "Noise-aware tuning" (at 1e-5 rad and 0.5 N m it equals ``--noise-weight 0.05``).
 SENSOR_NOISE_WEIGHT = 2.5
 
 

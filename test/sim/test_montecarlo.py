@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -107,3 +108,17 @@ def test_default_pass_rule_follows_the_arm():
     r = PassRule.for_params(c, plant_params(config_path("payload_arm/plant_sim.yaml")))
     assert r.settle_by == pytest.approx(4.59, abs=0.005) and r.duration == r.settle_by + 1.5
     assert PassRule.for_params(c, {}, settle_by=3.0).settle_by == 3.0
+
+
+def test_pass_rule_of_another_move():
+    """A move other than the shipped one (pi/8 -> 2.0 rad: 4.4 times as far) gets the bound of
+    that move, 2 T_rigid + 2 T_1 with T_rigid = 2 sqrt(move J / u_max) (Table 1: 2.93 + 0.61 =
+    3.54 s), and the rule says the target it checks."""
+    from flexlink_control.sim.loader import controller_params, plant_params
+
+    c = {**controller_params(None), "reference.target": 2.0}
+    r = PassRule.for_params(c, plant_params(None))
+    J, w1 = 0.16866666666666666, 20.53
+    bound = 4 * math.sqrt((2.0 - math.pi / 8) * J / 0.5) + 4 * math.pi / w1
+    assert r.settle_by == pytest.approx(round(bound, 2)) and r.target == 2.0
+    assert "|theta_t - 2|" in r.text() and "to 2 rad" in r.text()

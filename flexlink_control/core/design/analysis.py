@@ -231,7 +231,7 @@ def h2_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> float
 
     ``control.norm(p=2)`` is not used: it returns ``inf`` for a stable loop whenever an
     eigenvalue of P comes out at -1e-17 instead of 0 (one noise channel does not reach every
-    state), which it reads as a pole on the unit circle; seen on a tuned design whose hub
+    state), which it reads as a pole on the unit circle; for example a tuned design whose hub
     channel it called infinite while this gives 2317 N m/rad.
     """
     import control  # python-control: the Lyapunov solve
