@@ -206,7 +206,9 @@ def recorded_parameter_files(bag: str | Path, out: str | Path) -> dict[str, tupl
             continue
         node = next((n for n in nodes if n.rsplit("/", 1)[-1] == kind), sorted(nodes)[0])
         names = {spec.name for spec in schema[kind]}
-        params = {k: v for k, v in rec[node].items() if k in names}
+        # a parameter the node has not set (an empty array: ROS gives it no type) is left to
+        # its default
+        params = {k: v for k, v in rec[node].items() if k in names and v is not None}
         f = Path(out) / f"{kind}.recorded.yaml"
         f.parent.mkdir(parents=True, exist_ok=True)
         f.write_text(

@@ -324,3 +324,31 @@ def test_record_topic_timeout_is_a_one_line_error(tmp_path):
     )  # fmt: skip
     assert r.returncode == 2, r.stderr
     assert "/never/there did not appear within 1 s" in r.stderr.strip().splitlines()[-1]
+
+
+def test_recorded_parameters_not_set_are_left_to_their_defaults(tmp_path):
+    """A node given an empty list in its parameters file (a tuned design's observer.G: []) holds
+    that parameter untyped, and its parameter service reports it not set (None): the recorded
+    file leaves it out, so the report loads it (it refused: 'observer.G must be of type
+    double_array; got None')."""
+    import yaml
+
+    from flexlink_control.core.params import load_params_file
+    from flexlink_control.io.bagrecord import PARAMETERS_KEY
+    from flexlink_control.io.bagreport import recorded_parameter_files
+    from flexlink_control.sim.loader import controller_params
+
+    shipped = load_params_file(CONFIG / "fo_smc.yaml", "fo_smc")
+    rec = {"/fo_smc": {**shipped, "observer.G": None, "use_sim_time": False}}
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    meta = {"rosbag2_bagfile_information": {"custom_data": {PARAMETERS_KEY: json.dumps(rec)}}}
+    (bag / "metadata.yaml").write_text(yaml.safe_dump(meta))
+    files = recorded_parameter_files(bag, tmp_path / "out")
+    f, node = files["fo_smc"]
+    assert node == "/fo_smc" and "plant_sim" not in files
+    p = controller_params(f)
+    assert p["observer.N"] == shipped["observer.N"] and "observer.G" not in p
+    from flexlink_control.core.assembly import build_design
+
+    assert build_design(p).verification.failures() == []  # what the report's overlay builds
