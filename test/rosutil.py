@@ -24,6 +24,39 @@ _ids = itertools.count()
 _held = None  # the lock file of the domain this process uses now
 
 
+def realtime_capable(period: float = 1e-3, seconds: float = 0.5) -> None:
+    """Skip a test whose assertions need a 1 kHz loop in real time when this machine cannot
+    hold one now: a sleeper at the nodes' scheduling (SCHED_FIFO 50 where allowed) wakes for
+    ``seconds`` at every ``period``; p99 of its lateness beyond a period skips the test, naming
+    the number. (A VM whose host is busy wakes a bare sleeper 2.6 ms late at p99: there every
+    real-time loop misses, whatever the package does; a healthy machine wakes in ~0.1 ms.)"""
+    import pytest
+
+    try:
+        old = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+    except (PermissionError, OSError, AttributeError):
+        old = None
+    late = []
+    try:
+        t = time.perf_counter()
+        for _ in range(int(seconds / period)):
+            t += period
+            while (r := t - time.perf_counter()) > 0:
+                time.sleep(r)
+            late.append(time.perf_counter() - t)
+    finally:
+        if old is not None:
+            os.sched_setscheduler(0, old[0], old[1])
+    late.sort()
+    p99 = late[int(0.99 * (len(late) - 1))]
+    if p99 > period:
+        pytest.skip(
+            f"this machine cannot hold a {1 / period:g} Hz loop now: a sleeper wakes "
+            f"{p99 * 1e3:.2f} ms late at p99 (more than a period)"
+        )
+
+
 def new_domain_id() -> int:
     """A ROS domain (1..100) no other process on this machine uses now: each one is claimed with
     an exclusive lock on /tmp/flexlink-ros-domain-ID.lock, held until this process asks for the

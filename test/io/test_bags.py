@@ -15,13 +15,14 @@ pytestmark = pytest.mark.ros  # node processes (make test-fast leaves them out)
 
 pytest.importorskip("rclpy")
 
-from rosutil import (  # noqa: E402
+from rosutil import (
     CONFIG,
     FLEXLINK,
     Proc,
     new_domain_id,
     node_cmd,
     processes,
+    realtime_capable,
     ros_env,
     start_recorder,
 )
@@ -92,6 +93,7 @@ def _closed_loop_with_recorder(
 
 
 def test_record_counts_match_publishers_realtime(tmp_path):
+    realtime_capable()
     bag, st, log, ctrl_log = _closed_loop_with_recorder(tmp_path, timing="realtime", duration=5.0)
     counts = json.loads(log.strip().splitlines()[-1])
     n = st["measurements"]

@@ -30,7 +30,16 @@ from flexlink_control.core.schema import (  # noqa: E402
 from flexlink_control.nodes.common import LOOP_QOS  # noqa: E402
 
 from paramcases import bad_values  # noqa: E402
-from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
+from rosutil import (  # noqa: E402
+    CONFIG,
+    Probe,
+    Proc,
+    new_domain_id,
+    node_cmd,
+    processes,
+    realtime_capable,
+    ros_env,
+)
 from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands  # noqa: E402
 
 PAPER_PHI_TIP = [0.3214, -1.6407, 2.4586, -2.3010, 2.1568]  # paper Table 1, the plant's truth
@@ -353,6 +362,7 @@ def test_other_joints_on_joint_states_ignored(tmp_path):
 
 def test_restarted_driver_moves_the_lock(tmp_path):
     """The simulator dies, a new one (a new publisher) starts: the lock moves, control resumes."""
+    realtime_capable()
     dom = new_domain_id()
     env = ros_env(dom)
     with processes(

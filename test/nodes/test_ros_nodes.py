@@ -18,7 +18,16 @@ from flexlink_control.cli import main as cli_main  # noqa: E402
 from flexlink_control.core.params import load_params_file  # noqa: E402
 from flexlink_control.sim.loader import Setup  # noqa: E402
 
-from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
+from rosutil import (  # noqa: E402
+    CONFIG,
+    Probe,
+    Proc,
+    new_domain_id,
+    node_cmd,
+    processes,
+    realtime_capable,
+    ros_env,
+)
 
 PLANT = "flexlink_sim.node"
 CTRL = "flexlink_control.nodes.fo_smc"
@@ -120,6 +129,7 @@ def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
 
 
 def test_realtime_1khz_reaches_target(tmp_path):
+    realtime_capable()
     dom = new_domain_id()
     stats = tmp_path / "stats.json"
     with processes(

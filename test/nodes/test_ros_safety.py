@@ -19,7 +19,17 @@ from lifecycle_msgs.srv import ChangeState, GetState  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from rosutil import CONFIG, ROOT, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
+from rosutil import (  # noqa: E402
+    CONFIG,
+    ROOT,
+    Probe,
+    Proc,
+    new_domain_id,
+    node_cmd,
+    processes,
+    realtime_capable,
+    ros_env,
+)
 from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands  # noqa: E402,F401
 
 
@@ -256,6 +266,7 @@ def test_plant_rejects_nonfinite_and_clamps(tmp_path):
 
 def test_plant_killed_and_restarted(tmp_path):
     """The simulator dies mid-run and comes back: zero torque meanwhile, then control resumes."""
+    realtime_capable()
     dom = new_domain_id()
     env = ros_env(dom)
     with processes(("ctrl", _ctrl()), domain_id=dom, tmp=tmp_path) as procs:
@@ -328,6 +339,7 @@ def test_reference_from_topic(tmp_path):
 def test_stall_answers_only_the_newest(tmp_path):
     """fo_smc stopped (SIGSTOP) while 30 measurements arrive: when it runs again it steps its
     observer through all of them and answers only the newest, no burst of stale commands."""
+    realtime_capable()
     dom = new_domain_id()
     over = {"safety.watchdog_periods": 500, "measurement.answer_newest_only": "true"}
     with processes(("ctrl", _ctrl(**over)), domain_id=dom, tmp=tmp_path) as procs:

@@ -13,10 +13,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
 
 import soak  # noqa: E402
 
-from rosutil import new_domain_id  # noqa: E402
+from rosutil import new_domain_id, realtime_capable  # noqa: E402
 
 
 def test_short_soak_nothing_lost_no_growth():
+    realtime_capable()
     r = soak.soak(20.0, domain=new_domain_id(), quiet=True)
     assert r["measurements"] == 20001
     # Realtime with KEEP_LAST(100) queues: a process stalled for more than 100 ms loses the oldest
@@ -39,6 +40,7 @@ def test_short_soak_nothing_lost_no_growth():
 
 
 def test_plant_crash_and_restart():
+    realtime_capable()
     r = soak.soak(20.0, fault=True, domain=new_domain_id(), quiet=True)
     assert r["phases"] == ["plant1 killed"]
     assert r["watchdog_trips"] >= 1 and r["resumed"] >= 1
