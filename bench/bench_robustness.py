@@ -45,8 +45,7 @@ TARGET_S = 60.0
 
 def _substeps_only(plant):
     """The plant as it was before issue 11's work: every period on its 20 sub-steps."""
-    plant._whole_period = lambda changes: False
-    plant._event_period = plant._substep_period
+    plant.paths = "substeps"
     return plant
 
 

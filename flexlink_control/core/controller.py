@@ -57,6 +57,7 @@ class FOSMC:
     observer : FunctionalObserver
         A verified discrete observer.
     surface : SlidingSurface
+        The sliding surface sigma = Gamma (x - x_d).
     GB : float
         Gamma B of the continuous design model.
     nq : int
@@ -72,6 +73,19 @@ class FOSMC:
         Maps the first measurement to the initial observer state
         (``T x_rest(y)``: the state at rest with the least deflection that
         explains y, :func:`~flexlink_control.core.design.rest_state_map`).
+    delay_periods : int
+        The driver's timing contract: periods from a command's computation to its action.
+    reference_gains : tuple of 4 float, optional
+        Gamma x_d per theta_d and its first three derivatives (default: the paper's x_d,
+        Gamma's position and rate entries).
+    measurement_offsets : (float, float)
+        What the modes beyond the design model add to theta_c, theta_t per unit theta_d''
+        (taken off the measurement).
+    planned : bool
+        The reference is a plan: its tuple carries Gamma x_d, Gamma x_d' and the measurement's
+        offsets (:class:`~flexlink_control.core.planning.PlannedReference`).
+    feedthrough : float
+        A tip accelerometer's feedthrough D (y_t = C x + D u); 0 for none.
     """
 
     def __init__(
@@ -158,16 +172,68 @@ class FOSMC:
 
     # ------------------------------------------------------------------
     @property
+    def product(self) -> np.ndarray:
+        """M of the per-sample product ``[g_hat; N eta + L y] = M @ [y; eta]``."""
+        return self._M
+
+    @property
+    def input_column(self) -> np.ndarray:
+        """H: the observer's update per unit torque applied."""
+        return self._H
+
+    @property
+    def buffer(self) -> np.ndarray:
+        """The working vector ``[y; eta]`` (its eta part is the observer's state)."""
+        return self._w
+
+    @property
+    def corrects_measurement(self) -> bool:
+        """Whether :meth:`corrected` changes a measurement (a planned reference, or the
+        quasi-static offsets of modes beyond the design model).
+        """
+        return self.planned or self._offsets
+
+    def corrected(self, theta_c: float, theta_t: float, ref) -> tuple[float, float]:
+        """The measurement the observer takes: what the reference ``ref`` (theta_d with its
+        derivatives, or a planned reference's tuple) says the modes beyond the design model add,
+        taken off.
+
+        Parameters
+        ----------
+        theta_c, theta_t : float
+            The measured hub and tip angles [rad].
+        ref : tuple of float
+            The reference tuple of the sample (as :meth:`law` takes it).
+        """
+        if self.planned:  # the plan's modes beyond the design model, along the plan
+            return theta_c - ref[3], theta_t - ref[4]
+        if self._offsets:
+            return theta_c - self._off_c * ref[2], theta_t - self._off_t * ref[2]
+        return theta_c, theta_t
+
+    @property
     def eta(self) -> np.ndarray:
         """Observer state (a view of the internal buffer)."""
         return self._w[self._p :]
 
     def initial_eta(self, y: tuple[float, float] | np.ndarray) -> np.ndarray:
-        """The observer's start for measurement y: T times the least-deflection rest state."""
+        """The observer's start for measurement y: T times the least-deflection rest state.
+
+        Parameters
+        ----------
+        y : (float, float)
+            The first measurement (theta_c, theta_t) [rad].
+        """
         return self._x0_map @ np.asarray(y, dtype=float)
 
     def reset(self, y: tuple[float, float] | np.ndarray | None = None) -> None:
-        """Re-initialise the observer, from measurement y when given (else zero)."""
+        """Re-initialise the observer, from measurement y when given (else zero).
+
+        Parameters
+        ----------
+        y : (float, float), optional
+            The first measurement (theta_c, theta_t) [rad]; None: zero.
+        """
         p = self._p
         self._w[:] = 0.0
         if y is not None:
@@ -191,6 +257,17 @@ class FOSMC:
         ``reference_gains`` that use them).
 
         Updates the rate limiter's memory; does not touch the observer.
+
+        Parameters
+        ----------
+        g0, g1 : float
+            The functional estimates (g0 = the equivalent control's estimate, g1 = Gamma x).
+        theta_d, dtheta_d, ddtheta_d : float
+            The reference and its first two derivatives (with a planned reference: theta_d, Gamma
+            x_d and Gamma x_d').
+        d3theta_d, d4theta_d : float
+            The third and fourth derivatives (with a planned reference: the measurement's offsets,
+            not used here).
         """
         if self.planned:  # the reference tuple carries Gamma x_d and Gamma x_d' themselves
             gxd, gdxd = dtheta_d, ddtheta_d
@@ -229,11 +306,18 @@ class FOSMC:
     @property
     def expected_effort(self) -> float:
         """The torque the timing contract says acts over the period the next measurement ends:
-        the command fed ``delay_periods`` before the last one."""
+        the command fed ``delay_periods`` before the last one.
+        """
         return self._fed_hist[0]
 
     def set_delay_periods(self, d: int) -> None:
-        """The driver's timing contract (see ``control.delay_periods``); forgets the history."""
+        """The driver's timing contract (see ``control.delay_periods``); forgets the history.
+
+        Parameters
+        ----------
+        d : int
+            Periods from a command's computation to its action (>= 0).
+        """
         if isinstance(d, bool) or not isinstance(d, int) or d < 0:
             raise ConfigError(f"control.delay_periods must be an integer >= 0; got {d!r}")
         self.delay_periods = d
@@ -243,7 +327,13 @@ class FOSMC:
         """The last step's command was not sent (fo_smc's no-burst rule: the answer to a
         measurement that waited in a queue is withheld); ``acted`` is the torque that acts
         instead (the last one sent). The observer's last update and the rate limiter's memory
-        are corrected to it, exactly as :meth:`step` corrects with a reported effort."""
+        are corrected to it, exactly as :meth:`step` corrects with a reported effort.
+
+        Parameters
+        ----------
+        acted : float
+            The torque that acts instead [N m].
+        """
         np.multiply(self._H, acted - self._fed, out=self._hu)
         np.add(self._w_eta, self._hu, out=self._w_eta)
         self._fed = float(acted)
@@ -269,6 +359,16 @@ class FOSMC:
         from it (a command that came late, was lost or clamped) corrects the observer by the
         difference, exactly as the update is linear in the torque: ``eta_k += H (effort -
         expected)``. With ``delay_periods`` 0 the expected torque is the last one fed.
+
+        Parameters
+        ----------
+        theta_c, theta_t : float
+            The measured hub and tip angles [rad].
+        theta_d, dtheta_d, ddtheta_d, d3theta_d, d4theta_d : float
+            The reference and its derivatives (a planned reference's tuple: theta_d, Gamma x_d,
+            Gamma x_d', dy_c, dy_t).
+        effort : float, optional
+            The torque the driver reports as acting over the period that ended at this measurement.
         """
         if effort is not None and self.initialised:
             np.multiply(self._H, effort - self._fed_hist[0], out=self._hu)
@@ -276,12 +376,10 @@ class FOSMC:
         if self.feedthrough:  # an accelerometer: D times the command acting before t_k
             acted = effort if effort is not None else self._fed_hist[0]
             theta_t -= self.feedthrough * (acted if self.initialised else 0.0)
-        if self.planned:  # the plan's modes beyond the design model, along the plan
-            theta_c -= d3theta_d
-            theta_t -= d4theta_d
-        elif self._offsets:
-            theta_c -= self._off_c * ddtheta_d
-            theta_t -= self._off_t * ddtheta_d
+        if self.planned or self._offsets:
+            theta_c, theta_t = self.corrected(
+                theta_c, theta_t, (theta_d, dtheta_d, ddtheta_d, d3theta_d, d4theta_d)
+            )
         if not self.initialised:
             self.reset((theta_c, theta_t))
         w = self._w

@@ -33,6 +33,8 @@ TRAJECTORY_COLUMNS = ("t", "theta", "theta_c", "theta_t", "theta_d", "sigma", "u
 
 @dataclass
 class Trajectory:
+    """A closed-loop run, one value per sample in each column."""
+
     t: np.ndarray
     theta: np.ndarray
     theta_c: np.ndarray  # as measured (noise included)
@@ -46,9 +48,17 @@ class Trajectory:
     timing: dict | None = None
 
     def as_columns(self) -> dict[str, np.ndarray]:
+        """The columns of a CSV file by name."""
         return {c: getattr(self, c) for c in TRAJECTORY_COLUMNS}
 
     def write_csv(self, path) -> None:
+        """Write the columns as CSV with a header line.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file written.
+        """
         cols = self.as_columns()
         data = np.column_stack([cols[c] for c in TRAJECTORY_COLUMNS])
         np.savetxt(
@@ -63,7 +73,8 @@ class Trajectory:
 
 def _full(reference) -> Callable[[float], tuple]:
     """theta_d with its derivatives at t: Reference.full (four derivatives, for a quasi-static
-    feedforward), or a plain callable's (theta_d, theta_d', theta_d'')."""
+    feedforward), or a plain callable's (theta_d, theta_d', theta_d'').
+    """
     return getattr(reference, "full", reference)
 
 
@@ -75,7 +86,21 @@ def run_closed_loop(
     *,
     progress: Callable[[float], None] | None = None,
 ) -> Trajectory:
-    """Simulate ``duration`` seconds; returns the trajectory sampled at the control rate."""
+    """Simulate ``duration`` seconds; returns the trajectory sampled at the control rate.
+
+    Parameters
+    ----------
+    controller : FOSMC
+        The law (or a baseline with the same reset / step); reset first.
+    plant : Plant
+        The plant, from its present state.
+    reference : Reference
+        theta_d with its derivatives at t (or a callable of t giving them).
+    duration : float
+        Simulated seconds.
+    progress : callable, optional
+        Called with the simulated time every 1000 samples.
+    """
     dt = plant.dt
     n = int(round(duration / dt)) + 1
     out = {
@@ -127,6 +152,23 @@ def run_closed_loop_timed(
     them with their efforts, withholds their answers (:meth:`FOSMC.retract` to the last command
     sent) and answers only the newest, as fo_smc does. ``u`` is the torque that acted.
     ``timing`` of the result counts late, lost and withheld commands and stalls.
+
+    Parameters
+    ----------
+    controller : FOSMC
+        The law; reset first.
+    plant : Plant
+        The plant, from its present state (its own delay bypassed: the channel delays).
+    reference : Reference
+        theta_d with its derivatives at t.
+    duration : float
+        Simulated seconds.
+    faults : TimingFaults
+        Late, lost and stalled commands.
+    delay : int
+        Whole periods from computation to action of an on-time command.
+    effort_feedback : bool
+        The observer takes the torque the driver reports as acting.
     """
     from flexlink_control.sim.plant import CommandChannel
 
@@ -197,6 +239,17 @@ def run_closed_loop_fast(
     A plant that needs sub-steps (Coulomb friction, a delay) runs in
     :func:`_run_closed_loop_friction`, one with a sinusoidal disturbance in
     :func:`run_closed_loop`.
+
+    Parameters
+    ----------
+    controller : FOSMC
+        The law; reset first.
+    plant : Plant
+        The plant, from its present state (left at the run's end state).
+    reference : Reference
+        theta_d with its derivatives at t.
+    duration : float
+        Simulated seconds.
     """
     if plant.disturbance_amplitude or plant.current_limited or plant.ss.accel:
         return run_closed_loop(controller, plant, reference, duration)
@@ -230,38 +283,23 @@ def run_closed_loop_fast(
     z[:nx] = plant.x
     controller.reset()
     r = np.empty(6)
-    noisy, noise, quantize, refs, cols = _loop_io(plant, reference, n)
-    defl = plant.deflection
+    read, noise, refs, cols = _loop_io(plant, reference, n)
+    corrects, corrected = controller.corrects_measurement, controller.corrected
     um = plant.u_max  # the actuator's limit (Plant.saturate, inlined: one call per step costs 3 %)
     dist = plant.disturbance
     law = controller.law
-    offsets = controller._offsets
-    planned = controller.planned
-    off_c, off_t = controller.measurement_offsets
     th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = cols.values()
     dot = np.dot
     for k in range(n):
         dot(R, z, out=r)
         yc_t, yt_t, de0, de1, th, tip_t = r.tolist()
-        yc, yt = yc_t, (yt_t - yc_t if defl else yt_t)  # Plant.measure
-        if noisy:
-            yc += noise[k][0]
-            yt += noise[k][1]
-        if quantize is not None:
-            yc = quantize(yc, 0)
-            yt = quantize(yt, 1)
-        if defl:
-            yt += yc
+        yc, yt = read(yc_t, yt_t, *noise[k]) if read else (yc_t, yt_t)  # Plant.measure
         ref = refs[k]
         th_d = ref[0]
         yc_l[k] = yc
         yt_l[k] = yt
-        if planned:  # what the controller takes off the measurement (FOSMC.step)
-            yc -= ref[3]
-            yt -= ref[4]
-        elif offsets:
-            yc -= off_c * ref[2]
-            yt -= off_t * ref[2]
+        if corrects:  # what the controller takes off the measurement (FOSMC.step)
+            yc, yt = corrected(yc, yt, ref)
         if k == 0:  # the controller's own start (least-deflection rest state)
             z[nx:m] = controller.initial_eta((yc, yt))
             de0, de1 = (o.D @ z[nx:m]).tolist()
@@ -291,15 +329,17 @@ _LOOP_COLUMNS = ("theta", "theta_c", "theta_t", "theta_d", "sigma", "u", "u_raw"
 
 
 def _loop_io(plant, reference, n: int):
-    """What both fused loops read and fill: (noisy, the noise pairs as measure() would draw
-    them, the quantiser or None, the reference with its derivatives at every sample, the output
-    columns as lists of ``n``)."""
-    noisy = plant.noisy
-    noise = plant.noise_samples(n).tolist() if noisy else None
-    quantize = plant.quantize if plant.quantization.any() else None
+    """What both fused loops read and fill: the sensor's kernel (None for an ideal sensor
+    without noise: the channels as they are), the noise pairs as measure() would draw them,
+    the reference with its derivatives at every sample, the output columns as lists of ``n``.
+    """
+    sensor = plant.sensor
+    noisy = sensor.noisy
+    read = None if (sensor.ideal and not noisy) else sensor.read
+    noise = plant.noise_samples(n).tolist() if noisy else [(0.0, 0.0)] * n
     full = _full(reference)
     refs = [full(k * plant.dt) for k in range(n)]
-    return noisy, noise, quantize, refs, {k: [0.0] * n for k in _LOOP_COLUMNS}
+    return read, noise, refs, {k: [0.0] * n for k in _LOOP_COLUMNS}
 
 
 def _trajectory(cols: dict, n: int, dt: float) -> Trajectory:
@@ -310,68 +350,39 @@ def _run_closed_loop_friction(
     controller: FOSMC, plant, reference: Reference, duration: float
 ) -> Trajectory:
     """:func:`run_closed_loop` for a plant with hub friction or an input delay (no sinusoidal
-    disturbance), with the measurement, the observer and the plant's ordinary period inlined:
-    a period whose torque is piecewise constant and whose hub slips one way throughout (or that
-    has no dry friction) is one product here, as in ``Plant._whole_period``; a stuck hub and a
-    period with a friction event go to the plant's own ``_stuck_period`` / ``_event_period``.
-    The plant's delay queue is the plant's. Agrees with :func:`run_closed_loop` to rounding
-    (test_simulate.py)."""
+    disturbance), with the measurement and the observer inlined; the plant's period is its own
+    kernel (:meth:`Plant.period`, after its command queue). Agrees with :func:`run_closed_loop`
+    to rounding (test_simulate.py).
+    """
     dt = plant.dt
     n = int(round(duration / dt)) + 1
     C = np.zeros((4, plant.nstates))  # theta_c, the tip channel, theta, theta_t: one product
     C[:2] = plant.ss.C[:2]
     C[2, 0] = 1.0
     C[3] = plant.ss.tip_row
-    M = controller._M
-    H = controller._H
+    M = controller.product
+    H = controller.input_column
     controller.reset()
-    w = controller._w  # [y; eta], the controller's own buffer (its state after the run)
+    w = controller.buffer  # [y; eta], the controller's own (its state after the run)
     out = np.empty(w.size)
     w_eta, out_eta, hu = w[2:], out[2:], np.empty(w.size - 2)
     multiply, add = np.multiply, np.add
-    noisy, noise, quantize, refs, cols = _loop_io(plant, reference, n)
-    defl = plant.deflection
+    read, noise, refs, cols = _loop_io(plant, reference, n)
+    corrects, corrected = controller.corrects_measurement, controller.corrected
     saturate = plant.saturate
-    dist = plant.disturbance
-    fr = plant.friction
-    dry = fr.dry
-    coulomb = fr.coulomb
-    S = plant.substeps
-    jd = plant._delay_sub
-    Ad = plant.Ad
-    cv = plant._cv
-    seg_full = plant._segment(0, S)
-    seg_a = plant._segment(0, jd) if jd else None
-    seg_b = plant._segment(jd, S) if jd else None
-    queue = plant._queue
+    push = plant.commands.push
+    period = plant.period
     law = controller.law
-    offsets = controller._offsets
-    planned = controller.planned
-    off_c, off_t = controller.measurement_offsets
     th_l, yc_l, yt_l, thd_l, sg_l, u_l, ur_l, tip_l = cols.values()
     dot = np.dot
     for k in range(n):
-        x = plant.x
-        yc_t, yt_t, th, tip_t = dot(C, x).tolist()
-        yc, yt = yc_t, (yt_t - yc_t if defl else yt_t)  # Plant.measure
-        if noisy:
-            yc += noise[k][0]
-            yt += noise[k][1]
-        if quantize is not None:
-            yc = quantize(yc, 0)
-            yt = quantize(yt, 1)
-        if defl:
-            yt += yc
+        yc_t, yt_t, th, tip_t = dot(C, plant.x).tolist()
+        yc, yt = read(yc_t, yt_t, *noise[k]) if read else (yc_t, yt_t)  # Plant.measure
         ref = refs[k]
-        th_d = ref[0]
         yc_l[k] = yc
         yt_l[k] = yt
-        if planned:  # what the controller takes off the measurement (FOSMC.step)
-            yc -= ref[3]
-            yt -= ref[4]
-        elif offsets:
-            yc -= off_c * ref[2]
-            yt -= off_t * ref[2]
+        if corrects:  # what the controller takes off the measurement (FOSMC.step)
+            yc, yt = corrected(yc, yt, ref)
         if k == 0:
             controller.reset((yc, yt))  # the least-deflection rest state, in w[2:]
         w[0] = yc
@@ -383,39 +394,12 @@ def _run_closed_loop_friction(
         add(out_eta, hu, out=w_eta)
         th_l[k] = th
         tip_l[k] = tip_t
-        thd_l[k] = th_d
+        thd_l[k] = ref[0]
         sg_l[k] = sigma
         ur_l[k] = u
-        # the plant's step: saturate, delay queue, one period
-        up = saturate(ua)
+        up = saturate(ua)  # the plant's step: saturate, the command queue, one period
         u_l[k] = up
-        queue.append(up)
-        u_new = queue.pop(0)
-        u_old = plant._u_active
-        plant._u_active = u_new
-        changed = u_new != u_old
-        if not dry or not plant.stuck:
-            if dry:
-                w0 = float(cv @ x)
-                direction = 1.0 if w0 > 0.0 else (-1.0 if w0 < 0.0 else 0.0)
-                f = -coulomb * direction
-            else:
-                direction, f = 1.0, 0.0
-            if direction:
-                if changed and jd:
-                    xn = dot(Ad, x) + seg_a * (u_old + dist + f) + seg_b * (u_new + dist + f)
-                    tq = (u_old * jd + u_new * (S - jd)) / S
-                else:
-                    xn = dot(Ad, x) + seg_full * (u_new + dist + f)
-                    tq = u_new
-                if not dry or float(cv @ xn) * direction > 0.0:
-                    plant.x = xn
-                    plant.torque = tq
-                    plant.k += 1
-                    continue
-        changes = [(0, u_old), (jd, u_new)] if changed else [(0, u_old)]
-        if not (plant.stuck and plant._stuck_period(changes)):
-            plant._event_period(changes)
+        period(push(up))
     return _trajectory(cols, n, dt)
 
 
@@ -428,7 +412,19 @@ SETTLE_HOLD = 0.3
 
 def settling_time(t: np.ndarray, err: np.ndarray, tol: float, hold: float = SETTLE_HOLD) -> float:
     """First time after which |err| stays below tol to the end of the run, provided that is at
-    least ``hold`` seconds before the end (inf otherwise, and if it never does)."""
+    least ``hold`` seconds before the end (inf otherwise, and if it never does).
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times [s].
+    err : ndarray
+        The error at each sample.
+    tol : float
+        The band's half width.
+    hold : float
+        Least time in the band before the run ends [s].
+    """
     bad = np.flatnonzero(~(np.abs(err) < tol))
     if bad.size == 0:
         ts = float(t[0])
@@ -442,7 +438,17 @@ def settling_time(t: np.ndarray, err: np.ndarray, tol: float, hold: float = SETT
 def metrics(tr: Trajectory, *, use_true_tip: bool = True, command_unit: str = "N m") -> dict:
     """The metrics of ``flexlink simulate``, each name with its unit: times in s (the settling
     times: within 1 mrad from then on, for ``settling_hold_s`` at least), angles in rad, the
-    command in ``command_unit`` (N m, or V for a motor arm)."""
+    command in ``command_unit`` (N m, or V for a motor arm).
+
+    Parameters
+    ----------
+    tr : Trajectory
+        The run.
+    use_true_tip : bool
+        Judge the noise-free tip angle (else the measured one).
+    command_unit : str
+        The command's unit, for the record.
+    """
     tip = tr.tip_true if use_true_tip else tr.theta_t
     err = tip - tr.theta_d
     finite = bool(np.all(np.isfinite(tip)) and np.all(np.isfinite(tr.u)))
@@ -470,7 +476,17 @@ def record_excitation(law, plant, *, source: str = "simulated"):
     """Run an excitation law (:class:`~flexlink_control.core.excitation.Excitation`) on ``plant``
     from its current state until the law's sequence ends; returns the
     :class:`~flexlink_control.tools.identify.Recording` (the torque applied, both measured
-    angles)."""
+    angles).
+
+    Parameters
+    ----------
+    law : Excitation
+        The excitation law, at the start of its sequence.
+    plant : Plant
+        The plant, from its present state.
+    source : str
+        What the recording says it came from.
+    """
     from flexlink_control.tools.identify import Recording
 
     n = int(round(law.cfg.total / plant.dt))

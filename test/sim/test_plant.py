@@ -182,9 +182,7 @@ def test_friction_on_the_flexible_link_still_settles_the_hub():
 def _substepped_only(plant, events=False):
     """The same plant with the whole-period paths switched off: every period on sub-steps, or
     (``events``) on the event path (runs of sub-steps at once between friction events)."""
-    plant._whole_period = lambda changes: False
-    if not events:
-        plant._event_period = plant._substep_period
+    plant.paths = "events" if events else "substeps"
     return plant
 
 
@@ -198,7 +196,7 @@ def _substepped_only(plant, events=False):
     ],
 )
 def test_whole_period_paths_agree_with_the_sub_steps(over):
-    """Plant._whole_period / _stuck_period take a period in one product where that is exact;
+    """Plant.period takes a period in one product where that is exact;
     against the sub-stepped path alone, the closed loop's tip agrees to rounding (a stick/slip
     decision at a boundary may flip on rounding, hence 1e-6 rad, not 1e-12)."""
     from flexlink_control.sim.loader import Setup
@@ -223,7 +221,7 @@ def test_whole_period_paths_agree_with_the_sub_steps(over):
     ],
 )
 def test_event_path_agrees_with_the_sub_steps(over):
-    """Plant._event_period takes the sub-steps between friction events (a reversal, a
+    """HubFriction.event_period takes the sub-steps between friction events (a reversal, a
     breakaway) as one product each: every period on it against every period on sub-steps, the
     closed loop's tip agrees to 1e-6 rad and the hub sticks at the same number of samples give or
     take rounding at a boundary."""
@@ -253,8 +251,9 @@ def test_event_path_agrees_with_the_sub_steps(over):
 
 
 def test_short_zoh_series_is_the_exact_zoh():
-    """Plant._short_zoh (the power series for the fraction of a sub-step at a reversal) against
-    scipy's expm-based ZOH, on the 5-mode truth of the shipped plant and of a stiff arm."""
+    """LinearPropagation.short_zoh (the power series for the fraction of a sub-step at a
+    reversal) against scipy's expm-based ZOH, on the 5-mode truth of the shipped plant and of
+    a stiff arm."""
     from flexlink_control.core.model import zoh
     from flexlink_control.sim.loader import Setup
 
@@ -266,8 +265,8 @@ def test_short_zoh_series_is_the_exact_zoh():
         for _ in range(20):
             x = rng.standard_normal(p.nstates)
             h = float(rng.uniform(0.0, hs))
-            Ah, Bh = zoh(p._A, p.ss.B, h)
+            Ah, Bh = zoh(p.linear.A, p.ss.B, h)
             ref = Ah @ x + Bh[:, 0] * 0.3
-            got = p._short_zoh(x, 0.3, h)
+            got = p.linear.short_zoh(x, 0.3, h)
             assert got is not None
             np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
