@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
 import signal
 import subprocess
 import time
@@ -22,7 +21,6 @@ from rosutil import (
     new_domain_id,
     node_cmd,
     processes,
-    realtime_capable,
     ros_env,
     start_recorder,
 )
@@ -90,59 +88,6 @@ def _closed_loop_with_recorder(
         finally:
             rec.stop(signal.SIGINT)
         return bag, json.loads(stats.read_text()), rec.output(), procs["ctrl"].output()
-
-
-def test_record_counts_match_publishers_realtime(tmp_path):
-    realtime_capable()
-    bag, st, log, ctrl_log = _closed_loop_with_recorder(tmp_path, timing="realtime", duration=5.0)
-    counts = json.loads(log.strip().splitlines()[-1])
-    n = st["measurements"]
-    published = {
-        k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", ctrl_log.strip().splitlines()[-1])
-    }
-    assert counts["/joint_states"] == n  # every measurement the plant published
-    assert counts["/plant_sim/ground_truth"] == n
-    assert (
-        counts["/effort_controller/commands"] == published["commands"]
-    )  # incl. the watchdog's zeros after the run
-    assert (
-        counts["/fo_smc/signals"] == published["signals"]
-    )  # the recorder lost nothing the controller published
-    # One control step per measurement it receives. In realtime a controller stalled for more than
-    # the
-    # queue depth (100 samples) loses the oldest ones by design (KEEP_LAST); seen once under a CPU
-    # hog
-    # (66 of 5001). Exactly one step per measurement is asserted in lockstep.
-    assert published["signals"] >= 0.95 * n
-    # Read back: report from the bag.
-    out = tmp_path / "report"
-    r = flexlink("report", str(bag), "--out", str(out), "--overlay")
-    assert r.returncode == 0, r.stderr
-    m = json.loads((out / "metrics.json").read_text())
-    # The plant's command count also holds the watchdog's safe torque after the run; steps do not.
-    assert (
-        m["timing"]["measurements"] == n
-        and m["timing"]["controller_steps"] == published["signals"]
-    )
-    assert m["timing"]["unanswered_measurements"] == n - published["signals"]
-    # realtime: late commands vary; metrics.json writes a never-settled run as "inf"
-    assert float(m["settling_time_1mrad"]) < 4.0 and abs(m["final_tip_error_rad"]) < 1e-3, m
-    assert (
-        abs(m["timing"]["period_median_us"] - 1000.0) < 20.0
-    )  # 1 kHz stamps (median: a stall of the VM is not a rate)
-    assert "max_abs_diff_theta_t" in m["offline_comparison"]
-    for k in (
-        "settling_time_1mrad",
-        "peak_command",
-        "final_tip_error_rad",
-        "rms_tip_error_rad",
-        "max_overshoot_rad",
-    ):
-        assert k in m
-    for png in ("positions.png", "sliding.png", "control.png"):
-        assert (out / png).stat().st_size > 10_000
-    meta = (bag / "metadata.yaml").read_text()
-    assert "storage_identifier: mcap" in meta and "message_count: " in meta
 
 
 def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):

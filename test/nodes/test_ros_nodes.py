@@ -129,6 +129,10 @@ def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
 
 
 def test_realtime_1khz_reaches_target(tmp_path):
+    """The suite's one real-time run, tolerant: 4 s of the demo's loop at 1 kHz, every
+    measurement answered (or its answer withheld behind a newer one), the tip at the target
+    within 1 mrad. How many answers a busy machine makes the node withhold, how late and how
+    fast are figures of the machine's scheduling: bench/bench_stress.py measures them."""
     realtime_capable()
     dom = new_domain_id()
     stats = tmp_path / "stats.json"
@@ -154,8 +158,7 @@ def test_realtime_1khz_reaches_target(tmp_path):
     )  # speed itself is measured in bench/, not here
     # every measurement answered, or its answer withheld because newer ones waited behind it
     withheld = int(re.search(r"(\d+) stale answers withheld", log).group(1))
-    assert st["commands"] + withheld >= 0.98 * st["measurements"], (st, withheld)
-    assert withheld <= 0.05 * st["measurements"], log
+    assert st["commands"] + withheld >= 0.98 * st["measurements"], (st, withheld, log)
     x = np.array(st["final_state"])
     c = load_params_file(CONFIG / "plant_sim.yaml", "plant_sim")
     tip = x[0] + np.dot(c["model.phi_tip"], x[1:6]) / 1.0

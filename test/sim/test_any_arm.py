@@ -7,7 +7,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -73,29 +77,65 @@ def test_shipped_arm_design_verifies_and_settles_within_the_bound(arm):
         assert m["settling_time_1mrad"] == pytest.approx(SHIPPED[arm], abs=0.01)
 
 
-@pytest.mark.slow  # one default tune per arm: about 3 minutes each
-@pytest.mark.parametrize("name", list(ARMS))
-def test_default_tune_of_another_arm(tmp_path, name):
-    """Measured: payload arm 2.364 s against the bound 4.59 s; stiff arm 0.464 s against
-    0.676 s (both tuned in 2 min 52 s here)."""
-    arm = ARMS[name]
+def _arm_files(d, arm):
     ctrl = _arm_file(
         config_path("physical/fo_smc.yaml"),
-        tmp_path / "arm.yaml",
+        d / "arm.yaml",
         arm,
         drop=[
             "      require_friction_stable: true  # and with every viscous hub damping (no "
             "friction hunting)\n"
         ],
     )
-    plant = _arm_file(config_path("physical/plant_sim.yaml"), tmp_path / "arm_plant.yaml", arm)
+    plant = _arm_file(config_path("physical/plant_sim.yaml"), d / "arm_plant.yaml", arm)
+    return ctrl, plant
+
+
+@pytest.fixture(scope="module")
+def default_tunes(tmp_path_factory):
+    """Every arm's default tune, all at once (each tune is one process on one core: side by
+    side on two cores they take the time of one)."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = (
+        str(Path(__file__).resolve().parents[2]) + os.pathsep + env.get("PYTHONPATH", "")
+    )
+    runs = {}
+    for name, arm in ARMS.items():
+        d = tmp_path_factory.mktemp(name)
+        ctrl, plant = _arm_files(d, arm)
+        out = d / "tuned.yaml"
+        cmd = [sys.executable, "-m", "flexlink_control.cli", "tune", str(ctrl), "--out", str(out)]
+        log = (d / "tune.log").open("w")
+        p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
+        runs[name] = (p, log, time.monotonic(), ctrl, plant, out, d / "tune.log")
+    done = {}
+    for name, (p, log, t0, ctrl, plant, out, log_path) in runs.items():
+        rc = p.wait(timeout=600)
+        log.close()
+        done[name] = {
+            "rc": rc,
+            "wall": time.monotonic() - t0,
+            "ctrl": ctrl,
+            "plant": plant,
+            "out": out,
+            "log": log_path.read_text(),
+        }
+    return done
+
+
+@pytest.mark.slow  # one default tune per arm, side by side: about 3 minutes
+@pytest.mark.parametrize("name", list(ARMS))
+def test_default_tune_of_another_arm(default_tunes, name):
+    """Measured: payload arm 2.364 s against the bound 4.59 s; stiff arm 0.464 s against
+    0.676 s (both tuned in 2 min 52 s here)."""
+    arm = ARMS[name]
+    run = default_tunes[name]
+    ctrl, plant, out = run["ctrl"], run["plant"], run["out"]
     assert f"J0: {arm['J0']}" in ctrl.read_text() and f"J0: {arm['J0']}" in plant.read_text()
-    out = tmp_path / "tuned.yaml"
-    t0 = time.monotonic()
-    r = flexlink("tune", str(ctrl), "--out", str(out))
-    wall = time.monotonic() - t0
-    assert r.returncode == 0, r.stderr
-    assert wall < 180 + 30  # the 170 s budget plus loading and the final verification
+    assert run["rc"] == 0, run["log"]
+    # the 170 s budget plus loading and the final verification (the tunes run side by side;
+    # they end when the later one does)
+    assert run["wall"] < 180 + 30
     d = flexlink("design", str(out), "--json")
     assert d.returncode == 0, d.stderr
     assert json.loads(d.stdout)["spectral_radius_truth"] < 1.0
