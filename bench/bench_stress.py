@@ -215,6 +215,24 @@ def summarise(runs: list[dict], t_off: float) -> dict:
     }
 
 
+def _print_tables(names: list[str]) -> int:
+    """The table of saved results (bench/results/NAME.json, in order); a condition run again
+    keeps both rows."""
+    merged = {"conditions": {}, "offline_settling_s": {}, "root": True}
+    for name in names:
+        f = ROOT / "bench" / "results" / f"{name}.json"
+        if not f.is_file():
+            print(f"bench_stress: no results at {f}", file=sys.stderr)
+            return 2
+        r = json.loads(f.read_text())
+        for k, v in r["conditions"].items():
+            merged["conditions"][k if k not in merged["conditions"] else f"{k}/{name}"] = v
+        merged["offline_settling_s"].update(r["offline_settling_s"])
+        merged["root"] = merged["root"] and r["root"]
+    print(table(merged))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5, help="runs per condition (default 5)")
@@ -237,19 +255,7 @@ def main() -> int:
     )
     a = ap.parse_args()
     if a.table:
-        merged = {"conditions": {}, "offline_settling_s": {}, "root": True}
-        for name in a.table:
-            f = ROOT / "bench" / "results" / f"{name}.json"
-            if not f.is_file():
-                print(f"bench_stress: no results at {f}", file=sys.stderr)
-                return 2
-            r = json.loads(f.read_text())
-            for k, v in r["conditions"].items():  # a condition run again keeps both rows
-                merged["conditions"][k if k not in merged["conditions"] else f"{k}/{name}"] = v
-            merged["offline_settling_s"].update(r["offline_settling_s"])
-            merged["root"] = merged["root"] and r["root"]
-        print(table(merged))
-        return 0
+        return _print_tables(a.table)
     if a.runs < 1:
         print("bench_stress: --runs must be at least 1", file=sys.stderr)
         return 2

@@ -20,205 +20,208 @@ def verdict(ok):
     return "met" if ok else "**not met**"
 
 
-def main():
-    out = [
-        "# Performance",
+def _section_step(out: list[str]) -> None:
+    s = load("step")
+    if not s:
+        return
+    p, b = s["package_step"], s["naive_numpy_step"]
+    out += [
+        "## 1. Control step (`bench/bench_step.py`)",
         "",
-        "Measured by `make bench` (`python bench/run_all.py`; add `--soak` for the 10-minute "
-        "soak).",
-        "Every figure stands next to its baseline from the same run. This is a shared 2-core "
-        "machine: absolute",
-        "times vary by up to 2x between runs (seen here), ratios much less.",
+        "| implementation | median | p99 |",
+        "|---|---|---|",
+        f"| flexlink_control `FOSMC.step` | {p['median_us']:.2f} us | {p['p99_us']:.2f} us |",
+        "| straightforward numpy implementation of the same law (baseline) | "
+        f"{b['median_us']:.2f} us | {b['p99_us']:.2f} us |",
+        "",
+        f"{s['speedup_median']:.1f}x faster than the baseline. Target at most 5 us median: "
+        f"{verdict(p['median_us'] <= 5.0)}. "
+        "How: one 6x6 product [g_hat; N eta + L y] = M [y; eta] into a preallocated buffer, "
+        "scalar law in Python floats, no array allocation per sample.",
         "",
     ]
-    m = None
-    for name in ("step", "offline", "ros_loop", "lockstep", "scaling", "soak", "soak_fault"):
-        d = load(name)
-        if d and m is None:
-            m = d["machine"]
-    if m:
-        out += [
-            f"Machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy {m['numpy']}, "
-            f"scipy {m['scipy']}; commit {m['git']}; {m['date']}.",
-            "",
-        ]
-    s = load("step")
-    if s:
-        p, b = s["package_step"], s["naive_numpy_step"]
-        out += [
-            "## 1. Control step (`bench/bench_step.py`)",
-            "",
-            "| implementation | median | p99 |",
-            "|---|---|---|",
-            f"| flexlink_control `FOSMC.step` | {p['median_us']:.2f} us | {p['p99_us']:.2f} us |",
-            "| straightforward numpy implementation of the same law (baseline) | "
-            f"{b['median_us']:.2f} us | {b['p99_us']:.2f} us |",
-            "",
-            f"{s['speedup_median']:.1f}x faster than the baseline. Target at most 5 us median: "
-            f"{verdict(p['median_us'] <= 5.0)}. "
-            "How: one 6x6 product [g_hat; N eta + L y] = M [y; eta] into a preallocated buffer, "
-            "scalar law in Python floats, no array allocation per sample.",
-            "",
-        ]
+
+
+def _section_offline(out: list[str]) -> None:
     o = load("offline")
-    if o:
-        out += [
-            "## 2. Offline closed loop, 10 s at 1 kHz, 5-mode plant (`bench/bench_offline.py`)",
-            "",
-            "| implementation | wall time | x real time |",
-            "|---|---|---|",
-            "| fused loop `run_closed_loop_fast` (plant and observer one product) | "
-            f"{o['fast_wall_s']:.3f} s | {o['fast_x_realtime']:.0f}x |",
-            "| object loop `run_closed_loop` (what the nodes run; `flexlink simulate`) | "
-            f"{o['object_loop_wall_s']:.3f} s | {o['object_loop_x_realtime']:.0f}x |",
-            "| baseline: `scipy.integrate.solve_ivp` (RK45, rtol 1e-9) per sample, same "
-            f"controller | {o['solve_ivp_wall_s']:.2f} s | {o['solve_ivp_x_realtime']:.1f}x |",
-            "",
-            f"The fused loop is {o['fast_vs_solve_ivp']:.0f}x faster than the baseline; the tips "
-            f"agree to {o['max_tip_diff_fast_vs_solve_ivp']:.1e} rad "
-            f"(fused vs object loop: {o['max_tip_diff_fast_vs_object']:.1e} rad). Target at least "
-            f"200x real time: {verdict(o['fast_x_realtime'] >= 200)} (fused loop, best of 5).",
-            "",
-        ]
+    if not o:
+        return
+    out += [
+        "## 2. Offline closed loop, 10 s at 1 kHz, 5-mode plant (`bench/bench_offline.py`)",
+        "",
+        "| implementation | wall time | x real time |",
+        "|---|---|---|",
+        "| fused loop `run_closed_loop_fast` (plant and observer one product) | "
+        f"{o['fast_wall_s']:.3f} s | {o['fast_x_realtime']:.0f}x |",
+        "| object loop `run_closed_loop` (what the nodes run; `flexlink simulate`) | "
+        f"{o['object_loop_wall_s']:.3f} s | {o['object_loop_x_realtime']:.0f}x |",
+        "| baseline: `scipy.integrate.solve_ivp` (RK45, rtol 1e-9) per sample, same "
+        f"controller | {o['solve_ivp_wall_s']:.2f} s | {o['solve_ivp_x_realtime']:.1f}x |",
+        "",
+        f"The fused loop is {o['fast_vs_solve_ivp']:.0f}x faster than the baseline; the tips "
+        f"agree to {o['max_tip_diff_fast_vs_solve_ivp']:.1e} rad "
+        f"(fused vs object loop: {o['max_tip_diff_fast_vs_object']:.1e} rad). Target at least "
+        f"200x real time: {verdict(o['fast_x_realtime'] >= 200)} (fused loop, best of 5).",
+        "",
+    ]
+
+
+def _section_ros_loop(out: list[str]) -> None:
     rl = load("ros_loop")
-    if rl:
-        out += [
-            f"## 3. The ROS loop at 1 kHz, {rl['duration_s']:.0f} s per configuration, realtime, "
-            "separate processes (`bench/bench_ros_loop.py`)",
-            "",
-            "Latency: from the plant's measurement publish to its receipt of the answering "
-            "command (one clock, in plant_sim). "
-            "Late: the answer had not arrived when the next 1 ms tick came.",
-            "",
-            "| configuration | rate | late commands | latency p50 | p99 | max | p99 / floor | "
-            "period jitter (std) |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for r in rl["runs"]:
-            out.append(
-                f"| {r['name']} | {r['measurement_rate_hz']:.1f} Hz | {r['late_commands']} "
-                f"({100 * r['late_fraction']:.2f} %) | {r['latency_p50_us']:.0f} us | "
-                f"{r['latency_p99_us']:.0f} us | {r['latency_max_us']:.0f} us | "
-                f"{r['p99_vs_floor']:.2f} | {r['period_jitter_std_us']:.0f} us |"
-            )
-        d = next(r for r in rl["runs"] if "default" in r["name"])
-        out += [
-            "",
-            f"Targets: fewer than 0.1 % late commands: {verdict(d['late_fraction'] < 0.001)} "
-            f"({100 * d['late_fraction']:.2f} %); "
-            f"p99 latency at most 1.1x the echo floor: {verdict(d['p99_vs_floor'] <= 1.1)} "
-            f"({d['p99_vs_floor']:.2f}x).",
-            "",
-            "Why the late-command target is missed: the floor itself (a bare rclpy echo node) "
-            "misses it. An rclpy round trip through Fast DDS "
-            "on this machine has a median of about 0.5 ms and a tail beyond 1 ms in about 1 % of "
-            "the samples, whatever the controller does; "
-            "fo_smc adds its step (about 3 us) and its message handling on top. Tried and "
-            "measured (10 s runs while developing): "
-            "the EventsExecutor (faster, the default until the source lock needed the publisher "
-            "GID, which rclpy 9.1.2's EventsExecutor cannot deliver), SCHED_FIFO 50 with one CPU "
-            "per process "
-            "(p50 down to about 0.3 ms, late fraction unchanged at 0.5-0.9 %), "
-            "`RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS` and "
-            "`FASTDDS_BUILTIN_TRANSPORTS=SHM` (no clear change), freezing the garbage collector "
-            "(kept: no cost), not publishing ~/signals "
-            "(small gain, not worth losing the telemetry), and a hand-written wait-set loop in "
-            "place of the executor (bench/echo_waitset.py, "
-            "floor only, 10 s against the EventsExecutor floor in the same run: p50 404 vs 424 "
-            "us, p99 813 vs 818 us, late 0.74 vs 0.79 %: "
-            "no gain worth leaving the supported executor API). Default: SingleThreadedExecutor "
-            "(for the source lock; docs/safety.md), reliable keep-last QoS, preallocated "
-            "messages, "
-            "command published before telemetry. On a PREEMPT_RT kernel with `rt.priority` set, "
-            "or with a C++ hardware interface, the tail is "
-            "expected to shrink; not measured here.",
-            "",
-        ]
+    if not rl:
+        return
+    out += [
+        f"## 3. The ROS loop at 1 kHz, {rl['duration_s']:.0f} s per configuration, realtime, "
+        "separate processes (`bench/bench_ros_loop.py`)",
+        "",
+        "Latency: from the plant's measurement publish to its receipt of the answering "
+        "command (one clock, in plant_sim). "
+        "Late: the answer had not arrived when the next 1 ms tick came.",
+        "",
+        "| configuration | rate | late commands | latency p50 | p99 | max | p99 / floor | "
+        "period jitter (std) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rl["runs"]:
+        out.append(
+            f"| {r['name']} | {r['measurement_rate_hz']:.1f} Hz | {r['late_commands']} "
+            f"({100 * r['late_fraction']:.2f} %) | {r['latency_p50_us']:.0f} us | "
+            f"{r['latency_p99_us']:.0f} us | {r['latency_max_us']:.0f} us | "
+            f"{r['p99_vs_floor']:.2f} | {r['period_jitter_std_us']:.0f} us |"
+        )
+    d = next(r for r in rl["runs"] if "default" in r["name"])
+    out += [
+        "",
+        f"Targets: fewer than 0.1 % late commands: {verdict(d['late_fraction'] < 0.001)} "
+        f"({100 * d['late_fraction']:.2f} %); "
+        f"p99 latency at most 1.1x the echo floor: {verdict(d['p99_vs_floor'] <= 1.1)} "
+        f"({d['p99_vs_floor']:.2f}x).",
+        "",
+        "Why the late-command target is missed: the floor itself (a bare rclpy echo node) "
+        "misses it. An rclpy round trip through Fast DDS "
+        "on this machine has a median of about 0.5 ms and a tail beyond 1 ms in about 1 % of "
+        "the samples, whatever the controller does; "
+        "fo_smc adds its step (about 3 us) and its message handling on top. Tried and "
+        "measured (10 s runs while developing): "
+        "the EventsExecutor (faster, the default until the source lock needed the publisher "
+        "GID, which rclpy 9.1.2's EventsExecutor cannot deliver), SCHED_FIFO 50 with one CPU "
+        "per process "
+        "(p50 down to about 0.3 ms, late fraction unchanged at 0.5-0.9 %), "
+        "`RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS` and "
+        "`FASTDDS_BUILTIN_TRANSPORTS=SHM` (no clear change), freezing the garbage collector "
+        "(kept: no cost), not publishing ~/signals "
+        "(small gain, not worth losing the telemetry), and a hand-written wait-set loop in "
+        "place of the executor (bench/echo_waitset.py, "
+        "floor only, 10 s against the EventsExecutor floor in the same run: p50 404 vs 424 "
+        "us, p99 813 vs 818 us, late 0.74 vs 0.79 %: "
+        "no gain worth leaving the supported executor API). Default: SingleThreadedExecutor "
+        "(for the source lock; docs/safety.md), reliable keep-last QoS, preallocated "
+        "messages, "
+        "command published before telemetry. On a PREEMPT_RT kernel with `rt.priority` set, "
+        "or with a C++ hardware interface, the tail is "
+        "expected to shrink; not measured here.",
+        "",
+    ]
+
+
+def _section_lockstep(out: list[str]) -> None:
     ls = load("lockstep")
-    if ls:
-        out += [
-            "## 4. Lockstep throughput (`bench/bench_lockstep.py`)",
-            "",
-            "| executor (both nodes) | simulated / wall | round trip p50 |",
-            "|---|---|---|",
-        ]
-        for r in ls["runs"]:
-            out.append(
-                f"| {r['executor']} | {r['x_realtime']:.2f}x | {r['latency_p50_us']:.0f} us |"
-            )
-        ev = next(r for r in ls["runs"] if r["executor"] == "events")
-        sg = next(r for r in ls["runs"] if r["executor"] == "single")
-        out += [
-            "",
-            f"Target at least 2x: {verdict(ev['x_realtime'] >= 2.0)} with the EventsExecutor "
-            f"({ev['x_realtime']:.2f}x); with fo_smc's default SingleThreadedExecutor (the one "
-            "that delivers the publisher GID for the source lock, docs/safety.md) "
-            f"{verdict(sg['x_realtime'] >= 2.0)} ({sg['x_realtime']:.2f}x). "
-            "Each simulated millisecond is one full round trip through the middleware, so the "
-            "ceiling is 1 / (round trip).",
-            "",
-        ]
+    if not ls:
+        return
+    out += [
+        "## 4. Lockstep throughput (`bench/bench_lockstep.py`)",
+        "",
+        "| executor (both nodes) | simulated / wall | round trip p50 |",
+        "|---|---|---|",
+    ]
+    for r in ls["runs"]:
+        out.append(f"| {r['executor']} | {r['x_realtime']:.2f}x | {r['latency_p50_us']:.0f} us |")
+    ev = next(r for r in ls["runs"] if r["executor"] == "events")
+    sg = next(r for r in ls["runs"] if r["executor"] == "single")
+    out += [
+        "",
+        f"Target at least 2x: {verdict(ev['x_realtime'] >= 2.0)} with the EventsExecutor "
+        f"({ev['x_realtime']:.2f}x); with fo_smc's default SingleThreadedExecutor (the one "
+        "that delivers the publisher GID for the source lock, docs/safety.md) "
+        f"{verdict(sg['x_realtime'] >= 2.0)} ({sg['x_realtime']:.2f}x). "
+        "Each simulated millisecond is one full round trip through the middleware, so the "
+        "ceiling is 1 / (round trip).",
+        "",
+    ]
+
+
+def _section_scaling(out: list[str]) -> None:
     sc = load("scaling")
-    if sc:
-        out += [
-            "## 5. Scaling (`bench/bench_scaling.py`)",
-            "",
-            "![](figures/scaling.png)",
-            "",
-            "| simulated modes | states | plant step median | p99 |",
-            "|---|---|---|---|",
-        ]
-        for r in sc["plant_step"]:
-            out.append(
-                f"| {r['modes']} | {r['states']} | {r['median_us']:.2f} us | {r['p99_us']:.2f} us "
-                "|"
-            )
-        out += [
-            "",
-            "| design modes | observer order | FO-SMC step median | p99 |",
-            "|---|---|---|---|",
-        ]
-        for r in sc["controller_step"]:
-            out.append(
-                f"| {r['design_modes']} | {r['observer_order']} | {r['median_us']:.2f} us | "
-                f"{r['p99_us']:.2f} us |"
-            )
-        out += [
-            "",
-            "Both are dominated by the fixed cost of a numpy call, not by the matrix size, up to "
-            "20 modes and order 10.",
-            "",
-        ]
+    if not sc:
+        return
+    out += [
+        "## 5. Scaling (`bench/bench_scaling.py`)",
+        "",
+        "![](figures/scaling.png)",
+        "",
+        "| simulated modes | states | plant step median | p99 |",
+        "|---|---|---|---|",
+    ]
+    for r in sc["plant_step"]:
+        out.append(
+            f"| {r['modes']} | {r['states']} | {r['median_us']:.2f} us | {r['p99_us']:.2f} us |"
+        )
+    out += [
+        "",
+        "| design modes | observer order | FO-SMC step median | p99 |",
+        "|---|---|---|---|",
+    ]
+    for r in sc["controller_step"]:
+        out.append(
+            f"| {r['design_modes']} | {r['observer_order']} | {r['median_us']:.2f} us | "
+            f"{r['p99_us']:.2f} us |"
+        )
+    out += [
+        "",
+        "Both are dominated by the fixed cost of a numpy call, not by the matrix size, up to "
+        "20 modes and order 10.",
+        "",
+    ]
+
+
+def _section_record(out: list[str]) -> None:
     rc = load("record")
-    if rc:
-        out += [
-            f"## Recording (`bench/bench_record.py`, {rc['duration_s']:.0f} s realtime at 1 kHz, "
-            "`flexlink record`, MCAP)",
-            "",
-            "| topic | published | in the bag | lost |",
-            "|---|---|---|---|",
-        ]
-        for t, n in rc["published"].items():
-            out.append(f"| {t} | {n} | {rc['recorded'].get(t, 0)} | {rc['lost'][t]} |")
-        out += ["", f"Bag size {rc['bag_bytes'] / 1e6:.1f} MB.", ""]
+    if not rc:
+        return
+    out += [
+        f"## Recording (`bench/bench_record.py`, {rc['duration_s']:.0f} s realtime at 1 kHz, "
+        "`flexlink record`, MCAP)",
+        "",
+        "| topic | published | in the bag | lost |",
+        "|---|---|---|---|",
+    ]
+    for t, n in rc["published"].items():
+        out.append(f"| {t} | {n} | {rc['recorded'].get(t, 0)} | {rc['lost'][t]} |")
+    out += ["", f"Bag size {rc['bag_bytes'] / 1e6:.1f} MB.", ""]
+
+
+def _section_beam(out: list[str]) -> None:
     bm = load("beam")
-    if bm:
-        off, on = bm["late_fraction_off"], bm["late_fraction_on"]
-        out += [
-            f"## Markers on ~/beam (`bench/bench_beam.py`, {bm['duration_s']:.0f} s realtime "
-            "runs, plant_sim against fo_smc, markers off and on alternately)",
-            "",
-            "| ~/beam | late commands per run [%] | mean [%] |",
-            "|---|---|---|",
-            f"| off | {', '.join(f'{100 * v:.2f}' for v in off)} | "
-            f"{100 * sum(off) / len(off):.2f} |",
-            f"| on (30 Hz, reference read from /fo_smc/signals) | "
-            f"{', '.join(f'{100 * v:.2f}' for v in on)} | {100 * sum(on) / len(on):.2f} |",
-            "",
-            "Within the run-to-run spread of the runs without markers: "
-            f"{verdict(bm['within_spread_of_off'])}.",
-            "",
-        ]
+    if not bm:
+        return
+    off, on = bm["late_fraction_off"], bm["late_fraction_on"]
+    out += [
+        f"## Markers on ~/beam (`bench/bench_beam.py`, {bm['duration_s']:.0f} s realtime "
+        "runs, plant_sim against fo_smc, markers off and on alternately)",
+        "",
+        "| ~/beam | late commands per run [%] | mean [%] |",
+        "|---|---|---|",
+        f"| off | {', '.join(f'{100 * v:.2f}' for v in off)} | {100 * sum(off) / len(off):.2f} |",
+        f"| on (30 Hz, reference read from /fo_smc/signals) | "
+        f"{', '.join(f'{100 * v:.2f}' for v in on)} | {100 * sum(on) / len(on):.2f} |",
+        "",
+        "Within the run-to-run spread of the runs without markers: "
+        f"{verdict(bm['within_spread_of_off'])}.",
+        "",
+    ]
+
+
+def _section_robustness(out: list[str]) -> None:
     for name, title in (
         ("soak", "Soak"),
         ("soak_fault", "Fault: plant_sim killed half-way and restarted"),
@@ -275,48 +278,93 @@ def main():
                 "intended setting.",
                 "",
             ]
+
+
+def _section_plan(out: list[str]) -> None:
     pl = load("plan")
-    if pl:
-        out += [
-            "## Planning (`bench/bench_plan.py`, `flexlink plan`: the paper's move, margin 0.2)",
-            "",
-            "| arm | model | wall time | LPs | move | x a 1 s offline closed loop (baseline) |",
-            "|---|---|---|---|---|---|",
-        ]
-        ok = True
-        for arm, d in pl["arms"].items():
-            for name, c in d["cases"].items():
-                out.append(
-                    f"| {arm} | {name} | {c['wall_s']:.2f} s | {c['lp_solves']} | "
-                    f"{c['horizon_s']:.3f} s | {c['vs_closed_loop_1s']:.0f}x |"
-                )
-                if not c["robust_scales"]:
-                    ok &= c["wall_s"] <= (2.0 if c["modes"] == 2 else 10.0)
-        out += [
-            "",
-            f"Targets (issue 23) 2-mode within 2 s, 5-mode within 10 s: {verdict(ok)}.",
-            "",
-        ]
+    if not pl:
+        return
+    out += [
+        "## Planning (`bench/bench_plan.py`, `flexlink plan`: the paper's move, margin 0.2)",
+        "",
+        "| arm | model | wall time | LPs | move | x a 1 s offline closed loop (baseline) |",
+        "|---|---|---|---|---|---|",
+    ]
+    ok = True
+    for arm, d in pl["arms"].items():
+        for name, c in d["cases"].items():
+            out.append(
+                f"| {arm} | {name} | {c['wall_s']:.2f} s | {c['lp_solves']} | "
+                f"{c['horizon_s']:.3f} s | {c['vs_closed_loop_1s']:.0f}x |"
+            )
+            if not c["robust_scales"]:
+                ok &= c["wall_s"] <= (2.0 if c["modes"] == 2 else 10.0)
+    out += [
+        "",
+        f"Targets (issue 23) 2-mode within 2 s, 5-mode within 10 s: {verdict(ok)}.",
+        "",
+    ]
+
+
+def _section_cluster(out: list[str]) -> None:
     cl = load("cluster")
-    if cl:
+    if not cl:
+        return
+    out += [
+        "## A Dask LocalCluster against the local pool (`bench/bench_cluster.py`)",
+        "",
+        f"`flexlink robustness`'s study, {cl['samples']} samples, {cl['workers']} workers: "
+        f"local process pool {cl['pool_s'][0]:.1f} s and {cl['pool_s'][1]:.1f} s (before and "
+        f"after), `--cluster local:{cl['workers']}` {cl['cluster_s']:.1f} s (its start-up "
+        f"included): {cl['cluster_over_pool']:.3f} x the pool's mean. Target (issue 25) "
+        f"at most 1.15 x: {verdict(cl['cluster_over_pool'] <= 1.15)}. Identical results: "
+        f"{'yes' if cl['identical_results'] else '**no**'}."
+        + (
+            " Samples per second by LocalCluster workers: "
+            + ", ".join(f"{k}: {v:.1f}" for k, v in cl["samples_per_s"].items())
+            + " (this machine has 2 cores: more workers than cores cannot add)."
+            if "samples_per_s" in cl
+            else ""
+        ),
+        "",
+    ]
+
+
+def main():
+    out = [
+        "# Performance",
+        "",
+        "Measured by `make bench` (`python bench/run_all.py`; add `--soak` for the 10-minute "
+        "soak).",
+        "Every figure stands next to its baseline from the same run. This is a shared 2-core "
+        "machine: absolute",
+        "times vary by up to 2x between runs (seen here), ratios much less.",
+        "",
+    ]
+    m = None
+    for name in ("step", "offline", "ros_loop", "lockstep", "scaling", "soak", "soak_fault"):
+        d = load(name)
+        if d and m is None:
+            m = d["machine"]
+    if m:
         out += [
-            "## A Dask LocalCluster against the local pool (`bench/bench_cluster.py`)",
-            "",
-            f"`flexlink robustness`'s study, {cl['samples']} samples, {cl['workers']} workers: "
-            f"local process pool {cl['pool_s'][0]:.1f} s and {cl['pool_s'][1]:.1f} s (before and "
-            f"after), `--cluster local:{cl['workers']}` {cl['cluster_s']:.1f} s (its start-up "
-            f"included): {cl['cluster_over_pool']:.3f} x the pool's mean. Target (issue 25) "
-            f"at most 1.15 x: {verdict(cl['cluster_over_pool'] <= 1.15)}. Identical results: "
-            f"{'yes' if cl['identical_results'] else '**no**'}."
-            + (
-                " Samples per second by LocalCluster workers: "
-                + ", ".join(f"{k}: {v:.1f}" for k, v in cl["samples_per_s"].items())
-                + " (this machine has 2 cores: more workers than cores cannot add)."
-                if "samples_per_s" in cl
-                else ""
-            ),
+            f"Machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy {m['numpy']}, "
+            f"scipy {m['scipy']}; commit {m['git']}; {m['date']}.",
             "",
         ]
+    for section in (
+        _section_step,
+        _section_offline,
+        _section_ros_loop,
+        _section_lockstep,
+        _section_scaling,
+        _section_record,
+        _section_beam,
+        _section_robustness,
+        _section_plan,
+        _section_cluster,
+    ):
+        section(out)
     path = ROOT / "docs" / "performance.md"
     # sections written by hand (the stress runs' tables and their reading) are kept
     made = {ln for ln in out if ln.startswith("## ")}

@@ -68,6 +68,8 @@ from flexlink_control.core.schema import PLANT_NODE_PARAMS as NODE_PARAMS  # noq
 
 
 class PlantSimNode(Node):
+    """plant_sim: the simulated arm behind /joint_states and the effort command topic."""
+
     def __init__(self, **kwargs) -> None:
         # undeclared names reach the schema check (refused there, with a suggestion)
         super().__init__("plant_sim", allow_undeclared_parameters=True, **kwargs)
@@ -135,7 +137,8 @@ class PlantSimNode(Node):
     def _fault_channel(self):
         """faults.* in lockstep: the command channel of the offline loop (late and lost commands
         through a CommandChannel with the plant's delay in whole periods), so a lockstep run with
-        faults reproduces ``Setup.run`` with the same parameters."""
+        faults reproduces ``Setup.run`` with the same parameters.
+        """
         f = TimingFaults.from_params(self.params)
         if not f.active:
             return None
@@ -241,7 +244,8 @@ class PlantSimNode(Node):
         start plus k h), which is the time the simulated physics has reached; the instant of
         the publish call would add its jitter (about 0.1 ms) to every stamp, and a controller
         that follows a moving reference by the stamps would see that jitter as a reference
-        error."""
+        error.
+        """
         t_ns = self.k * self.dt_ns
         if self.timing == "lockstep":
             return t_ns // 1_000_000_000, t_ns % 1_000_000_000
@@ -354,6 +358,7 @@ class PlantSimNode(Node):
             executor.spin_once(timeout_sec=0.05)
 
     def run_realtime(self, executor) -> None:
+        """Publish at the period on the wall clock until the run's end or shutdown."""
         dt = self.dt
         self.wait_for_peers(executor, required=False)
         self.publish_measurement()
@@ -379,6 +384,7 @@ class PlantSimNode(Node):
                 # move while this process was stalled
 
     def run_lockstep(self, executor) -> None:
+        """Advance a period per command answering the last measurement until the end."""
         self.wait_for_peers(executor, required=True)
         timeout = self.params["lockstep_timeout"]
         self.publish_measurement()
@@ -407,6 +413,7 @@ class PlantSimNode(Node):
         return {"publish_time": self._pub_times[:n], "latency": self._lat[:n]}
 
     def stats(self) -> dict:
+        """The run's counts and timing, for stats_file."""
         n = min(self.k + 1, self._pub_times.size)
         pt = self._pub_times[:n]
         pt = pt[np.isfinite(pt)]
@@ -454,6 +461,8 @@ class PlantSimNode(Node):
 
 
 def main(args=None) -> int:
+    """Run plant_sim until the run's end or shutdown; returns the exit code."""
+
     def run() -> int:
         try:
             node = PlantSimNode()

@@ -48,6 +48,60 @@ def stop(p: subprocess.Popen, name: str, timeout: float = 10.0) -> int:
     return p.returncode
 
 
+def _plan(a, out: Path, cfg: Path, env: dict) -> list[str] | None:
+    """fo_smc's arguments for the planned scenario (the shipped arm's minimum-time move, made
+    by ``flexlink plan``); [] for the others, None if the plan failed."""
+    if a.scenario != "planned":
+        return []
+    plan = out / "plan.json"
+    r = subprocess.run(
+        exe("flexlink") + ["plan", str(cfg / "fo_smc.yaml"), "--out", str(plan), "--quiet"],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    if r.returncode != 0:
+        print(r.stderr, file=sys.stderr)
+        return None
+    print("demo: " + r.stdout.splitlines()[0], flush=True)
+    return ["-p", f"reference.plan_file:={plan}"]
+
+
+def _summary(a, out: Path) -> None:
+    """What the run did: settling, the loop's timing, the difference from offline, the files."""
+    m = json.loads((out / "metrics.json").read_text())
+    st = json.loads((out / "plant_stats.json").read_text())
+    tm = m["timing"]
+    planned = a.scenario == "planned"  # a move: its time to the target, not to the plan
+    st_s = m["settling_time_target_1mrad" if planned else "settling_time_1mrad"]
+    st_txt = f"{st_s:.3f} s on" if isinstance(st_s, (int, float)) else "never (within the run)"
+    what = "target" if planned else "theta_d"
+    print(
+        f"demo: {a.scenario} done. |theta_t - {what}| < 1 mrad from t = {st_txt}; "
+        f"final tip error {m['final_tip_error_rad'] * 1e3:.3f} mrad; peak torque "
+        f"{m['peak_command']:.3f} N m"
+    )
+    print(
+        f"demo: loop: {st['measurements']} measurements at {st['measurement_rate_hz']:.1f} Hz, "
+        f"{st['late_commands']} late commands, "
+        f"latency p50 {st['latency_p50_us']:.0f} us p99 {st['latency_p99_us']:.0f} us; bag: "
+        f"{tm['measurements']} measurements, {tm['controller_steps']} controller steps"
+    )
+    d = m.get("offline_comparison", {})
+    if d:
+        print(
+            "demo: largest difference from the offline simulation "
+            f"(command delay {'1 period' if a.timing == 'realtime' else '0'}): tip "
+            f"{d.get('max_abs_diff_theta_t', float('nan')) * 1e3:.3f} mrad, torque "
+            f"{d.get('max_abs_diff_u', float('nan')):.3f} N m"
+        )
+    print(
+        f"demo: figures {out}/positions.png, sliding.png, control.png; animation {out}/beam.gif; "
+        f"report {out}/report.html; "
+        f"bag {out}/bag"
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -79,20 +133,9 @@ def main() -> int:
         f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; logs in {out}/",
         flush=True,
     )
-    plan_args: list[str] = []
-    if a.scenario == "planned":  # the minimum-time move of the shipped arm (flexlink plan)
-        plan = out / "plan.json"
-        r = subprocess.run(
-            exe("flexlink") + ["plan", str(cfg / "fo_smc.yaml"), "--out", str(plan), "--quiet"],
-            env=env,
-            capture_output=True,
-            text=True,
-        )
-        if r.returncode != 0:
-            print(r.stderr, file=sys.stderr)
-            return 1
-        print("demo: " + r.stdout.splitlines()[0], flush=True)
-        plan_args = ["-p", f"reference.plan_file:={plan}"]
+    plan_args = _plan(a, out, cfg, env)
+    if plan_args is None:
+        return 1
     try:
         # Controller and recorder first; the plant starts when both are connected,
         # so that the bag holds the run from its first sample.
@@ -193,37 +236,7 @@ def main() -> int:
         if r.returncode != 0:
             print(r.stderr, file=sys.stderr)
             return 1
-    m = json.loads((out / "metrics.json").read_text())
-    st = json.loads((out / "plant_stats.json").read_text())
-    tm = m["timing"]
-    planned = a.scenario == "planned"  # a move: its time to the target, not to the plan
-    st_s = m["settling_time_target_1mrad" if planned else "settling_time_1mrad"]
-    st_txt = f"{st_s:.3f} s on" if isinstance(st_s, (int, float)) else "never (within the run)"
-    what = "target" if planned else "theta_d"
-    print(
-        f"demo: {a.scenario} done. |theta_t - {what}| < 1 mrad from t = {st_txt}; "
-        f"final tip error {m['final_tip_error_rad'] * 1e3:.3f} mrad; peak torque "
-        f"{m['peak_command']:.3f} N m"
-    )
-    print(
-        f"demo: loop: {st['measurements']} measurements at {st['measurement_rate_hz']:.1f} Hz, "
-        f"{st['late_commands']} late commands, "
-        f"latency p50 {st['latency_p50_us']:.0f} us p99 {st['latency_p99_us']:.0f} us; bag: "
-        f"{tm['measurements']} measurements, {tm['controller_steps']} controller steps"
-    )
-    d = m.get("offline_comparison", {})
-    if d:
-        print(
-            "demo: largest difference from the offline simulation "
-            f"(command delay {'1 period' if a.timing == 'realtime' else '0'}): tip "
-            f"{d.get('max_abs_diff_theta_t', float('nan')) * 1e3:.3f} mrad, torque "
-            f"{d.get('max_abs_diff_u', float('nan')):.3f} N m"
-        )
-    print(
-        f"demo: figures {out}/positions.png, sliding.png, control.png; animation {out}/beam.gif; "
-        f"report {out}/report.html; "
-        f"bag {out}/bag"
-    )
+    _summary(a, out)
     return 0
 
 

@@ -203,40 +203,49 @@ def _tail(path: Path, n: int = 12) -> str:
         return ""
 
 
+def _stop(b: Block, n: int, cmd: str, p: subprocess.Popen, log: Path, rep: Report) -> bool:
+    """Stop a background command with Ctrl-C as a user would; False (a failure recorded) if it
+    had died with an error, does not end within 20 s or ends with an error."""
+    if p.poll() is not None:
+        if p.returncode == 0:
+            return True
+        why = f"exited {p.returncode} before it was stopped"
+        rep.failures.append(Failure(b.page, n, cmd, why, _tail(log)))
+        return False
+    os.killpg(p.pid, signal.SIGINT)
+    try:
+        rc = p.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+        why = "did not end within 20 s of Ctrl-C"
+        rep.failures.append(Failure(b.page, n, cmd, why, _tail(log)))
+        return False
+    if rc not in (0, -signal.SIGINT, 130):
+        rep.failures.append(Failure(b.page, n, cmd, f"exit {rc} on Ctrl-C", _tail(log)))
+        return False
+    return True
+
+
+def _start(run: str, work: Path, env: dict, log: Path) -> subprocess.Popen:
+    """A background command (a node, a recorder) in its own session, its output in ``log``."""
+    with log.open("w") as fh:
+        return subprocess.Popen(
+            ["bash", "-c", run],
+            cwd=work,
+            env=env,
+            stdout=fh,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+
+
 def run_block(b: Block, work: Path, env: dict, logs: Path, budget: float, rep: Report) -> bool:
     started: list[tuple[int, str, subprocess.Popen, Path]] = []
 
     def stop_all() -> bool:
-        ok = True
-        for n, cmd, p, log in reversed(started):
-            if p.poll() is not None:
-                if p.returncode != 0:
-                    rep.failures.append(
-                        Failure(
-                            b.page,
-                            n,
-                            cmd,
-                            f"exited {p.returncode} before it was stopped",
-                            _tail(log),
-                        )
-                    )
-                    ok = False
-                continue
-            os.killpg(p.pid, signal.SIGINT)
-            try:
-                rc = p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait()
-                rep.failures.append(
-                    Failure(b.page, n, cmd, "did not end within 20 s of Ctrl-C", _tail(log))
-                )
-                ok = False
-                continue
-            if rc not in (0, -signal.SIGINT, 130):
-                rep.failures.append(Failure(b.page, n, cmd, f"exit {rc} on Ctrl-C", _tail(log)))
-                ok = False
-        return ok
+        results = [_stop(b, n, cmd, p, log, rep) for n, cmd, p, log in reversed(started)]
+        return all(results)
 
     for n, cmd in b.commands:
         if shlex.split(cmd)[:2] == ["make", "test"]:
@@ -246,15 +255,7 @@ def run_block(b: Block, work: Path, env: dict, logs: Path, budget: float, rep: R
         log = logs / f"{Path(b.page).stem}_{n}.log"
         t0 = time.monotonic()
         if is_daemon(cmd):
-            with log.open("w") as fh:
-                p = subprocess.Popen(
-                    ["bash", "-c", run],
-                    cwd=work,
-                    env=env,
-                    stdout=fh,
-                    stderr=subprocess.STDOUT,
-                    start_new_session=True,
-                )
+            p = _start(run, work, env, log)
             started.append((n, cmd, p, log))
             time.sleep(3.0)  # a user starts the next shell when this one is up
             if p.poll() is not None and p.returncode != 0:

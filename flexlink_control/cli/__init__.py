@@ -23,6 +23,11 @@ EXIT_INPUT = 2
 EXIT_DESIGN = 3
 
 
+def say(msg: str) -> None:
+    """A line of progress or a result on stderr (stdout carries the JSON or the file)."""
+    print(msg, file=sys.stderr, flush=True)
+
+
 def _print_json(obj) -> None:
     print(jsonio.dumps(obj))
 
@@ -106,12 +111,8 @@ def cmd_design(a: argparse.Namespace) -> int:
             f"{d.noise.torque_std(1e-3):.3g} {unit}"
         )
         if ccfg.verify.noisy_sensors:
-            sn = ccfg.verify.sensor_noise
-            at = d.noise.at(*sn)
-            print(
-                f"  at the sensors' noise (verify.sensor_noise {sn[0]:.3g}, {sn[1]:.3g}): command "
-                f"std {at:.3g} {unit}, {100 * at / ccfg.control.u_max:.2g} % of u_max"
-            )
+            sn, um = ccfg.verify.sensor_noise, ccfg.control.u_max
+            print("  " + d.noise.describe_at(sn, um, unit))
         mt = rep["minimum_time_move"]
         print(
             f"  minimum-time move {mt['start']:.6g} -> {mt['target']:.6g} rad at |u| <= "
@@ -134,7 +135,8 @@ def cmd_design(a: argparse.Namespace) -> int:
 
 def _minimum_time(params: dict, plant_file: str | None) -> dict:
     """The arm's minimum-time rest-to-rest move (the plant file's initial angle to the
-    reference's target, full torque) beside the rigid body's bang-bang time."""
+    reference's target, full torque) beside the rigid body's bang-bang time.
+    """
     from flexlink_control.core.config import ControllerConfig, PlantConfig
     from flexlink_control.core.planning import plan_move
     from flexlink_control.sim.loader import plant_params
@@ -166,20 +168,124 @@ def cmd_existence(a: argparse.Namespace) -> int:
     return 0
 
 
+def _tune_search(a: argparse.Namespace, problem: tuple, common: dict):
+    """The observer search of ``flexlink tune``: here, or on a Dask cluster (``--cluster``),
+    with its progress on stderr.
+    """
+    from flexlink_control.tools.tuning import tune_observer
+
+    budget = f" of {a.time_budget:g} s" if math.isfinite(a.time_budget) else ""
+
+    def progress(i, f, best):
+        if not a.quiet:
+            say(f"restart {i + 1}/{a.restarts}: cost {f:.6f} (best {best:.6f})")
+
+    def heartbeat(i, seconds, best, evals):
+        say(
+            f"  restart {i + 1}/{a.restarts}: {seconds:.0f} s{budget}, lowest cost so far "
+            f"{best:.6f}, {evals} evaluations"
+        )
+
+    if a.cluster is None:
+        hb = None if a.quiet else heartbeat
+        return tune_observer(*problem, progress=progress, heartbeat=hb, **common)
+    from flexlink_control.sim.parallel import WorkPool
+    from flexlink_control.tools.tuning import tune_distributed
+
+    def finished(done, total):
+        if not a.quiet:
+            say(f"restarts finished: {done}/{total}")
+
+    with WorkPool(a.cluster) as pool:
+        if not a.quiet:
+            say(
+                f"{a.restarts} restarts on {pool.where}, each to convergence (at most "
+                f"{a.time_budget:g} s)"
+            )
+        return tune_distributed(pool, *problem, progress=finished, **common)
+
+
+def _tune_objective(a: argparse.Namespace, cfg):
+    """The cost of ``flexlink tune``: the design's requirements with the command line's
+    weights, said on stderr.
+    """
+    from flexlink_control.tools.tuning import TuneObjective
+
+    objective = TuneObjective.for_design(
+        cfg.verify,
+        cfg.control.u_max,
+        noise_weight=a.noise_weight,
+        friction_weight=a.friction_weight,
+        offset_max=a.max_disturbance_offset,
+    )
+    if not a.quiet:
+        say(f"noise in the cost: {objective.noise.why}")
+        if a.friction_weight is None and objective.w_friction:
+            say(
+                f"friction weight {objective.w_friction:g} in the cost "
+                "(verify.require_friction_stable is set)"
+            )
+    return objective
+
+
+def _tune_start(a: argparse.Namespace, cfg):
+    """The first restart's start: the config's N and L (``--start-from-config`` insists on
+    it), or None for random starts.
+    """
+    from flexlink_control.tools.tuning import warm_start
+
+    if a.no_warm_start:
+        return None
+    start, why = warm_start(cfg.observer, cfg.dt)
+    if why is not None:
+        if a.start_from_config:
+            raise FlexlinkError(f"--start-from-config: {why}")
+        say(f"warm start skipped ({why}): random starts")
+    return start
+
+
+def _tune_finish(a: argparse.Namespace, cfg, params: dict, res, objective) -> int:
+    """Check the tuned design as ``flexlink design`` and fo_smc will, say its noise, write it."""
+    from flexlink_control.core.assembly import build_design
+    from flexlink_control.core.params import dump_params_file
+
+    say(
+        f"spectral radii by frequency scale: {res.rho}; cond([C; T]) = {res.cond_CT:.3g}; "
+        f"{res.evaluations} evaluations in {res.seconds:.1f} s"
+    )
+    try:
+        tuned = build_design(params)
+    except DesignError as exc:
+        say(
+            f"flexlink tune: no design met the requirements in {res.seconds:.0f} s: {exc}. "
+            "Relax: a longer --time-budget or more --restarts, a slower surface "
+            "(surface.auto_speed, surface.k1), or the failed verify.* requirement"
+        )
+        return 3
+    unit = cfg.model.actuator.unit
+    say(
+        f"command noise under 1 mrad white noise on both angles: "
+        f"{tuned.noise.torque_std(1e-3):.3g} {unit} ({objective.noise.why})"
+    )
+    if cfg.verify.noisy_sensors:
+        say(tuned.noise.describe_at(cfg.verify.sensor_noise, cfg.control.u_max, unit))
+    text = dump_params_file(params, "fo_smc")
+    if a.out:
+        Path(a.out).write_text(text)
+        say(f"wrote {a.out}")
+    else:
+        print(text)
+    return 0
+
+
 def cmd_tune(a: argparse.Namespace) -> int:
     from flexlink_control.core.assembly import design_problem
     from flexlink_control.core.config import ControllerConfig
     from flexlink_control.core.design import disturbance_functional
-    from flexlink_control.core.params import dump_params_file, merge_defaults
+    from flexlink_control.core.params import merge_defaults
     from flexlink_control.core.schema import FO_SMC_PARAMS
     from flexlink_control.sim.loader import controller_params
-    from flexlink_control.tools.tuning import (
-        NLCodec,
-        SearchOptions,
-        TuneObjective,
-        tune_observer,
-        warm_start,
-    )
+    from flexlink_control.tools.tuning import NLCodec, SearchOptions
 
     if a.restarts < 1:
         raise FlexlinkError(f"--restarts must be >= 1; got {a.restarts}")
@@ -192,84 +298,16 @@ def cmd_tune(a: argparse.Namespace) -> int:
     dist = cfg.observer.disturbance
     if dist:
         F = disturbance_functional(F)
-
-    def progress(i, f, best):
-        if a.quiet:
-            return
-        print(
-            f"restart {i + 1}/{a.restarts}: cost {f:.6f} (best {best:.6f})",
-            file=sys.stderr,
-            flush=True,
-        )
-
-    budget = f" of {a.time_budget:g} s" if math.isfinite(a.time_budget) else ""
-
-    def heartbeat(i, seconds, best, evals):
-        print(
-            f"  restart {i + 1}/{a.restarts}: {seconds:.0f} s{budget}, lowest cost so far "
-            f"{best:.6f}, {evals} evaluations",
-            file=sys.stderr,
-            flush=True,
-        )
-
-    objective = TuneObjective.for_design(
-        cfg.verify,
-        cfg.control.u_max,
-        noise_weight=a.noise_weight,
-        friction_weight=a.friction_weight,
-        offset_max=a.max_disturbance_offset,
-    )
-    if not a.quiet:
-        print(f"noise in the cost: {objective.noise.why}", file=sys.stderr, flush=True)
-        if a.friction_weight is None and objective.w_friction:
-            print(
-                f"friction weight {objective.w_friction:g} in the cost "
-                "(verify.require_friction_stable is set)",
-                file=sys.stderr,
-                flush=True,
-            )
-    start = None
-    if not a.no_warm_start:
-        # the first restart from the config's N and L; --start-from-config insists on it
-        start, why = warm_start(cfg.observer, cfg.dt)
-        if why is not None:
-            if a.start_from_config:
-                raise FlexlinkError(f"--start-from-config: {why}")
-            print(f"warm start skipped ({why}): random starts", file=sys.stderr, flush=True)
-    problem = (md, n, nt, F, cfg.dt)
+    objective = _tune_objective(a, cfg)
     search = SearchOptions(
-        restarts=a.restarts, seed=a.seed, start=start, time_budget=a.time_budget
+        restarts=a.restarts, seed=a.seed, start=_tune_start(a, cfg), time_budget=a.time_budget
     )
     common = dict(objective=objective, search=search, disturbance=dist)
-    if a.cluster is None:
-        res = tune_observer(
-            *problem, progress=progress, heartbeat=None if a.quiet else heartbeat, **common
-        )
-    else:
-        from flexlink_control.sim.parallel import WorkPool
-        from flexlink_control.tools.tuning import tune_distributed
-
-        def finished(done, total):
-            if not a.quiet:
-                print(f"restarts finished: {done}/{total}", file=sys.stderr, flush=True)
-
-        with WorkPool(a.cluster) as pool:
-            if not a.quiet:
-                print(
-                    f"{a.restarts} restarts on {pool.where}, each to convergence (at most "
-                    f"{a.time_budget:g} s)",
-                    file=sys.stderr,
-                    flush=True,
-                )
-            res = tune_distributed(pool, *problem, progress=finished, **common)
+    res = _tune_search(a, (md, n, nt, F, cfg.dt), common)
     if a.polish:
         from flexlink_control.tools.tuning import polish_observer
 
-        print(
-            "stage 2: polishing on the simulated scenarios (minutes) ...",
-            file=sys.stderr,
-            flush=True,
-        )
+        say("stage 2: polishing on the simulated scenarios (minutes) ...")
         res = polish_observer(
             md,
             n,
@@ -280,48 +318,10 @@ def cmd_tune(a: argparse.Namespace) -> int:
             res.observer,
             u_max=cfg.control.u_max,
             disturbance=dist,
-            progress=lambda i, f: print(
-                f"polish round {i + 1}: cost {f:.4f}", file=sys.stderr, flush=True
-            ),
+            progress=lambda i, f: say(f"polish round {i + 1}: cost {f:.4f}"),
         )
     params.update(NLCodec.to_params(res.observer))
-    print(
-        f"spectral radii by frequency scale: {res.rho}; cond([C; T]) = {res.cond_CT:.3g}; "
-        f"{res.evaluations} evaluations in {res.seconds:.1f} s",
-        file=sys.stderr,
-    )
-    from flexlink_control.core.assembly import build_design
-
-    try:  # what flexlink design and fo_smc will check
-        tuned = build_design(params)
-    except DesignError as exc:
-        print(
-            f"flexlink tune: no design met the requirements in {res.seconds:.0f} s: {exc}. "
-            "Relax: a longer --time-budget or more --restarts, a slower surface "
-            "(surface.auto_speed, surface.k1), or the failed verify.* requirement",
-            file=sys.stderr,
-        )
-        return 3
-    print(
-        f"command noise under 1 mrad white noise on both angles: "
-        f"{tuned.noise.torque_std(1e-3):.3g} {cfg.model.actuator.unit} ({objective.noise.why})",
-        file=sys.stderr,
-    )
-    if cfg.verify.noisy_sensors:
-        sn = cfg.verify.sensor_noise
-        at = tuned.noise.at(*sn)
-        print(
-            f"command noise at the sensors' noise ({sn[0]:.3g}, {sn[1]:.3g}): {at:.3g} "
-            f"{cfg.model.actuator.unit}, {100 * at / cfg.control.u_max:.2g} % of u_max",
-            file=sys.stderr,
-        )
-    text = dump_params_file(params, "fo_smc")
-    if a.out:
-        Path(a.out).write_text(text)
-        print(f"wrote {a.out}", file=sys.stderr)
-    else:
-        print(text)
-    return 0
+    return _tune_finish(a, cfg, params, res, objective)
 
 
 def cmd_simulate(a: argparse.Namespace) -> int:
@@ -391,16 +391,13 @@ def _scales(text: str | None) -> tuple[float, ...]:
         raise FlexlinkError(f"--robust must be comma-separated numbers; got {text!r}") from None
 
 
-def cmd_plan(a: argparse.Namespace) -> int:
-    from flexlink_control.core.config import ControllerConfig, PlantConfig
-    from flexlink_control.core.planning import plan_move
-    from flexlink_control.sim.loader import controller_params, plant_params
+def _plan_move_args(a: argparse.Namespace, cfg) -> tuple[float, float]:
+    """The move of ``flexlink plan``: from the plant's initial angle (or --start) to the
+    reference's target (or --target).
+    """
+    from flexlink_control.core.config import PlantConfig
+    from flexlink_control.sim.loader import plant_params
 
-    cfg = ControllerConfig.coerce(controller_params(a.config))
-    modes = a.modes or max(cfg.design_modes, cfg.verify.truth_modes)
-    if modes < cfg.design_modes:
-        raise FlexlinkError(f"--modes must be at least the design model's {cfg.design_modes}")
-    md = cfg.model.modal(modes)
     start = a.start
     if start is None:
         start = float(PlantConfig.coerce(plant_params(a.plant)).initial_state[0])
@@ -408,6 +405,20 @@ def cmd_plan(a: argparse.Namespace) -> int:
     for name, v in (("--start", start), ("--target", target)):
         if not math.isfinite(v):
             raise FlexlinkError(f"{name} must be a finite angle; got {v!r}")
+    return start, target
+
+
+def cmd_plan(a: argparse.Namespace) -> int:
+    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.core.planning import plan_move
+    from flexlink_control.sim.loader import controller_params
+
+    cfg = ControllerConfig.coerce(controller_params(a.config))
+    modes = a.modes or max(cfg.design_modes, cfg.verify.truth_modes)
+    if modes < cfg.design_modes:
+        raise FlexlinkError(f"--modes must be at least the design model's {cfg.design_modes}")
+    md = cfg.model.modal(modes)
+    start, target = _plan_move_args(a, cfg)
     robust = _scales(a.robust)
     rate = math.inf if a.rate_limit is None else a.rate_limit * cfg.dt  # per period
 
@@ -776,6 +787,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the flexlink command line with ``argv`` (default: sys.argv); returns the exit code.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program's name; None for sys.argv's.
+    """
     ap = build_parser()
     a = ap.parse_args(argv)
     try:

@@ -79,6 +79,7 @@ class Actuator:
     viscous: float = 0.0
 
     def __post_init__(self) -> None:
+        """Check the actuator's parameters (ConfigError)."""
         if self.kind not in ACTUATOR_TYPES:
             raise ConfigError(
                 f"actuator.type must be one of {', '.join(ACTUATOR_TYPES)}; got {self.kind!r}"
@@ -108,7 +109,13 @@ class Actuator:
 
     @classmethod
     def from_params(cls, p) -> "Actuator":
-        """From flat ``actuator.*`` parameters (every one present)."""
+        """From flat ``actuator.*`` parameters (every one present).
+
+        Parameters
+        ----------
+        p : mapping
+            Flat parameters holding every actuator.* name.
+        """
         return cls(**{f: p[name] for name, f in PARAM_FIELDS.items()})
 
     def params(self) -> dict:
@@ -145,13 +152,22 @@ class Actuator:
 
     @property
     def damping(self) -> float:
-        """d = b K_g k_m + B_eq: the back-EMF's and the actuator's own viscous hub damping
-        [N m s/rad] (B_eq alone for a torque)."""
+        """The damping d = b K_g k_m + B_eq: the back-EMF's and the actuator's own viscous hub
+        damping [N m s/rad] (B_eq alone for a torque).
+        """
         return self.gain * self.back_emf + self.viscous
 
     def command_bounds(self, u_max: float, hub_rate: float) -> tuple[float, float]:
         """The commands the actuator passes at the hub rate ``hub_rate``: |u| <= u_max and,
-        with a current limit, |V - K_g k_m theta_c'| <= i_max R_m."""
+        with a current limit, |V - K_g k_m theta_c'| <= i_max R_m.
+
+        Parameters
+        ----------
+        u_max : float
+            The command limit (V for a motor, N m for a torque).
+        hub_rate : float
+            The hub's angular velocity theta_c' [rad/s].
+        """
         lo, hi = -u_max, u_max
         if self.motor and self.current_limit > 0.0:
             emf, room = self.back_emf * hub_rate, self.current_limit * self.resistance
@@ -161,7 +177,15 @@ class Actuator:
         return lo, hi
 
     def current(self, u: float, hub_rate: float) -> float:
-        """The armature current [A] at voltage ``u`` and hub rate ``hub_rate`` (a motor)."""
+        """The armature current [A] at voltage ``u`` and hub rate ``hub_rate`` (a motor).
+
+        Parameters
+        ----------
+        u : float
+            The voltage [V].
+        hub_rate : float
+            The hub's angular velocity theta_c' [rad/s].
+        """
         if not self.motor:
             raise ConfigError("a torque actuator has no armature current")
         return (u - self.back_emf * hub_rate) / self.resistance

@@ -94,23 +94,28 @@ class Design:
 
     @property
     def estimates_disturbance(self) -> bool:
+        """Whether the observer estimates a constant input disturbance."""
         return self.observer_model.nstates > self.design_model.nstates
 
     @property
     def GB(self) -> float:
+        """Gamma B of the design model (the law divides by it)."""
         return self.surface.GB(self.design_model.B)
 
     @property
     def nq(self) -> int:
+        """Generalised coordinates of the design model (modes + 1)."""
         return self.design_model.nmodes + 1
 
     @property
     def conditionally_stable(self) -> bool:
         """Stable at full gain but unstable for some smaller loop gain (saturation can then lock
-        it into oscillation)."""
+        it into oscillation).
+        """
         return bool(self.gain_scan.unstable_gains)
 
     def gain_scan_summary(self) -> str:
+        """One line: the loop gains (saturation) for which the loop is unstable, if any."""
         g = self.gain_scan
         if not g.unstable_gains:
             return (
@@ -125,6 +130,7 @@ class Design:
         )
 
     def friction_scan_summary(self) -> str:
+        """One line: the viscous hub dampings for which the loop is unstable, if any."""
         f = self.friction_scan
         lo, hi = min(f.damping), max(f.damping)
         if f.stable:
@@ -223,7 +229,8 @@ def build_surface(
     cfg: SurfaceConfig, dm: StateSpace, *, J: float | None = None, u_max: float | None = None
 ) -> SlidingSurface:
     """The sliding surface of ``cfg`` for the design model ``dm`` (``auto`` needs the arm's rigid
-    inertia J and the torque limit)."""
+    inertia J and the torque limit).
+    """
     if cfg.mode == "auto":
         if J is None or u_max is None:
             raise DesignError("surface.mode auto needs the rigid inertia J and control.u_max")
@@ -283,7 +290,8 @@ def build_observer(
 def design_problem(cfg: ControllerConfig, truth_modes: int | None = None):
     """(modal data with max(design, truth) modes, the design model, its sliding surface, the
     functional F): what :func:`build_design` and ``flexlink tune`` start from. ``truth_modes``
-    None: ``verify.truth_modes``."""
+    None: ``verify.truth_modes``.
+    """
     n = cfg.design_modes
     nt = cfg.verify.truth_modes if truth_modes is None else truth_modes
     md_all = cfg.model.modal(max(n, nt))
@@ -392,7 +400,8 @@ def reference_state_map(dm: StateSpace, feedforward: str = "rigid") -> np.ndarra
     design model's A and B), and shifts the rigid angle so that the reference state's tip angle
     is theta_d: at constant acceleration x_d is then exactly a trajectory of the model (with the
     torque J theta_d''), otherwise the residual is of the order of theta_d^(3) and theta_d^(4)
-    over omega_i^2. Regulation is unchanged (the derivatives vanish)."""
+    over omega_i^2. Regulation is unchanged (the derivatives vanish).
+    """
     if feedforward not in ("rigid", "quasi_static"):
         raise ConfigError(
             f"reference.feedforward must be rigid or quasi_static; got {feedforward!r}"
@@ -415,7 +424,8 @@ def reference_state_map(dm: StateSpace, feedforward: str = "rigid") -> np.ndarra
 
 def reference_gains(design: Design, feedforward: str = "rigid") -> tuple[float, ...]:
     """(r0, r1, r2, r3) with Gamma x_d = sum_k r_k theta_d^(k), the k-th derivative of theta_d,
-    for the reference state of :func:`reference_state_map`."""
+    for the reference state of :func:`reference_state_map`.
+    """
     Mx = reference_state_map(design.design_model, feedforward)
     return tuple(float(v) for v in design.surface.Gamma[0] @ Mx)
 
@@ -426,7 +436,8 @@ def measurement_offsets(cfg: ControllerConfig) -> tuple[float, float]:
     ``reference.feedforward: quasi_static``; (0, 0) otherwise. The measurement carries them while
     the reference accelerates; a design model without them would read them as a state error
     (with ``observer.disturbance``, as a disturbance: on the physical preset the paper's tracking
-    took 2.332 s with them uncorrected, 1.143 s corrected)."""
+    took 2.332 s with them uncorrected, 1.143 s corrected).
+    """
     n, nt = cfg.design_modes, cfg.verify.truth_modes
     if cfg.reference.feedforward != "quasi_static" or nt <= n:
         return 0.0, 0.0
@@ -439,7 +450,8 @@ def measurement_offsets(cfg: ControllerConfig) -> tuple[float, float]:
 
 def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Mapping) -> FOSMC:
     """The discrete FO-SMC law of ``design`` with the control settings of ``cfg`` (and its
-    ``reference.feedforward`` when ``cfg`` is a whole controller config)."""
+    ``reference.feedforward`` when ``cfg`` is a whole controller config).
+    """
     feedforward, offsets, planned = "rigid", (0.0, 0.0), False
     if not isinstance(cfg, ControlConfig):
         full = ControllerConfig.coerce(cfg)
@@ -467,7 +479,8 @@ def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Map
 
 def build_reference(cfg: ControllerConfig | Mapping, design: Design | None = None):
     """The reference generator (``topic`` mode: regulation until a reference arrives; ``planned``:
-    the plan of ``reference.plan_file`` bound to ``design``, built from ``cfg`` when None)."""
+    the plan of ``reference.plan_file`` bound to ``design``, built from ``cfg`` when None).
+    """
     cfg = ControllerConfig.coerce(cfg)
     r = cfg.reference
     if r.mode == "planned":
@@ -491,7 +504,8 @@ def build_reference(cfg: ControllerConfig | Mapping, design: Design | None = Non
 def build_monitor(cfg: ControllerConfig | Mapping, monitor: MonitorConfig) -> ConsistencyMonitor:
     """The consistency monitor of a controller config: its Kalman filter runs on the richest
     model the config knows (the truth model's modes, ``verify.truth_modes``, when that is more
-    than the design model's), so that modes the law ignores are not read as a disturbance."""
+    than the design model's), so that modes the law ignores are not read as a disturbance.
+    """
     cfg = ControllerConfig.coerce(cfg)
     n = max(cfg.design_modes, cfg.verify.truth_modes)
     model = state_space(cfg.model.modal(n), n)

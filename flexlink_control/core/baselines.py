@@ -90,11 +90,13 @@ class Shaper:
     delays: tuple[int, ...]
 
     def __post_init__(self) -> None:
+        """Check the shaper's impulses (ConfigError)."""
         if abs(sum(self.amplitudes) - 1.0) > 1e-12 or min(self.delays) < 0:
             raise ConfigError(f"a shaper's amplitudes must sum to 1 with delays >= 0: {self}")
 
     @property
     def length(self) -> int:
+        """The shaper's duration in periods."""
         return max(self.delays)
 
 
@@ -185,6 +187,7 @@ class PD:
         self._w = 0.0
 
     def reset(self, y=None) -> None:
+        """Forget the past; from the measurement ``y`` (theta_c, theta_t) when given."""
         self._w = 0.0
         self.initialised = y is not None
         if y is not None:
@@ -192,6 +195,7 @@ class PD:
             self._shape.reset(float(y[0]))
 
     def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0, *higher) -> StepResult:
+        """One period: the command for the measured angles and the reference."""
         if not self.initialised:
             self.reset((theta_c, theta_t))
         a = self._a
@@ -231,6 +235,7 @@ class LQG:
         self.initialised = False
 
     def reset(self, y=None) -> None:
+        """Forget the past; the state at rest at the measurement ``y`` when given."""
         self.x[:] = 0.0
         self.z = 0.0
         self.initialised = y is not None
@@ -238,6 +243,7 @@ class LQG:
             self.x[0] = float(y[0])
 
     def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0, *higher) -> StepResult:
+        """One period: the command for the measured angles and the reference."""
         if not self.initialised:
             self.reset((theta_c, theta_t))
         y = np.array([theta_c, theta_t])
@@ -274,7 +280,8 @@ class LQG:
     ) -> "LQG":
         """LQR weights: q_tip on the tip angle, q_rate on the tip rate, q_modes on every modal
         coordinate and rate, r on the torque; Kalman: process noise w on every state,
-        measurement noise v [rad^2] on both angles (python-control ``dlqr`` and ``dlqe``)."""
+        measurement noise v [rad^2] on both angles (python-control ``dlqr`` and ``dlqe``).
+        """
         import control
 
         Ad, Bd = model.discretize(dt)
@@ -319,10 +326,12 @@ class FullStateSMC:
         self.initialised = False
 
     def reset(self, y=None) -> None:
+        """Restart the law, from the measurement ``y`` when given."""
         self.law.reset(y)
         self.initialised = y is not None
 
     def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0, *higher) -> StepResult:
+        """One period: the command for the measured angles and the reference."""
         self.initialised = True
         g0, g1 = (self.F @ self.plant.x[self._idx]).tolist()
         u, ua, sigma = self.law.law(g0, g1, theta_d, dtheta_d, ddtheta_d, *higher)
@@ -330,7 +339,7 @@ class FullStateSMC:
 
 
 class PlannedPD:
-    """A planned move's torque plus PD on the deviation from the plan:
+    """A planned move's torque plus PD on the deviation from the plan.
 
     u = u_plan(k) + kp (hub_plan - theta_c) + kd (hub_plan' - w_c) + kt (tip_plan - theta_t)
 
@@ -358,6 +367,7 @@ class PlannedPD:
         self._w = 0.0
 
     def reset(self, y=None) -> None:
+        """Restart the plan from its start; from the measurement ``y`` when given."""
         self._k = 0
         self._w = 0.0
         self.initialised = y is not None
@@ -365,6 +375,7 @@ class PlannedPD:
             self._prev = float(y[0])
 
     def step(self, theta_c, theta_t, theta_d=0.0, dtheta_d=0.0, ddtheta_d=0.0, *higher):
+        """One period: the command for the measured angles and the reference."""
         if not self.initialised:
             self.reset((theta_c, theta_t))
         a = self._a

@@ -40,7 +40,15 @@ def _cubic(a: np.ndarray, wl: np.ndarray, s: np.ndarray, length: float) -> np.nd
 
 class BeamShape:
     """Deflection per modal coordinate at ``points`` arc lengths 0..l (the hub and the tip
-    included)."""
+    included).
+
+    Parameters
+    ----------
+    modal : ModalData
+        The modes (their shapes exact for a physics model, cubic otherwise).
+    points : int
+        Points along the link (>= 2).
+    """
 
     def __init__(self, modal: ModalData, points: int = 41) -> None:
         if points < 2:
@@ -65,7 +73,15 @@ class BeamShape:
         self.source = "model mode shapes" if self.exact else "cubic approximation"
 
     def xy(self, theta: float, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """x, y [m] of the points for rigid angle theta and modal coordinates p."""
+        """x, y [m] of the points for rigid angle theta and modal coordinates p.
+
+        Parameters
+        ----------
+        theta : float
+            The rigid angle [rad].
+        p : ndarray
+            The modal coordinates.
+        """
         w = self.W @ np.asarray(p, dtype=float)
         c, sn = math.cos(theta), math.sin(theta)
         return self.s * c - w * sn, self.s * sn + w * c
@@ -74,7 +90,21 @@ class BeamShape:
 def cubic_points(
     theta: float, theta_c: float, tip_deflection: float, length: float, points: int = 41
 ) -> tuple[np.ndarray, np.ndarray]:
-    """x, y of the cubic link from a state's ground truth (module docstring)."""
+    """x, y of the cubic link from a state's ground truth (module docstring).
+
+    Parameters
+    ----------
+    theta : float
+        The rigid angle [rad].
+    theta_c : float
+        The hub angle [rad] (the link's slope at the hub).
+    tip_deflection : float
+        The tip's deflection w(l) [m].
+    length : float
+        The link's length [m].
+    points : int
+        Points along the link.
+    """
     s = np.linspace(0.0, length, points)
     w = _cubic(np.array([theta_c - theta]), np.array([tip_deflection]), s, length)[:, 0]
     c, sn = math.cos(theta), math.sin(theta)
@@ -84,5 +114,15 @@ def cubic_points(
 def measured_points(
     theta_c: float, theta_t: float, length: float, points: int = 41
 ) -> tuple[np.ndarray, np.ndarray]:
-    """x, y of a cantilever in the frame of theta_c whose tip is seen at theta_t."""
+    """x, y of a cantilever in the frame of theta_c whose tip is seen at theta_t.
+
+    Parameters
+    ----------
+    theta_c, theta_t : float
+        The measured hub and tip angles [rad].
+    length : float
+        The link's length [m].
+    points : int
+        Points along the link.
+    """
     return cubic_points(theta_c, theta_c, length * (theta_t - theta_c), length, points)

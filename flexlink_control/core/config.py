@@ -80,6 +80,7 @@ class ModelConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ModelConfig":
+        """The model section of a validated parameter dict."""
         return cls(
             source=p["model.source"],
             omega=_tuple(p["model.omega"]),
@@ -101,6 +102,7 @@ class ModelConfig:
 
     @property
     def physical(self) -> PhysicalParams:
+        """The physical parameters (model.source: physical)."""
         return PhysicalParams(
             rho=self.rho,
             length=self.length,
@@ -152,6 +154,7 @@ class SurfaceConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "SurfaceConfig":
+        """The surface section of a validated parameter dict."""
         pr, pi = p["surface.poles_real"], p["surface.poles_imag"]
         if len(pr) != len(pi):
             raise ConfigError(
@@ -185,6 +188,7 @@ class ObserverConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ObserverConfig":
+        """The observer section of a validated parameter dict."""
         return cls(
             time_domain=p["observer.time_domain"],
             order=p["observer.order"],
@@ -215,6 +219,7 @@ class ControlConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ControlConfig":
+        """The control section of a validated parameter dict."""
         rl = p["control.rate_limit"]
         return cls(
             u_max=p["control.u_max"],
@@ -239,6 +244,7 @@ class ReferenceConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ReferenceConfig":
+        """The reference section of a validated parameter dict."""
         return cls(
             mode=p["reference.mode"],
             target=p["reference.target"],
@@ -264,11 +270,14 @@ class VerifyConfig:
 
     @property
     def noisy_sensors(self) -> bool:
+        """Whether verify.sensor_noise declares noise on either channel."""
         return any(s > 0.0 for s in self.sensor_noise)
 
 
 @dataclass(frozen=True)
 class JointsConfig:
+    """Joint names and what the tip joint carries (joints.*)."""
+
     hub: str
     tip: str
     command: tuple[str, ...]
@@ -300,6 +309,7 @@ class ControllerConfig:
 
     @property
     def dt(self) -> float:
+        """The control period [s]."""
         return 1.0 / self.rate_hz
 
     @classmethod
@@ -352,6 +362,7 @@ class TimingFaults:
 
     @property
     def active(self) -> bool:
+        """Whether any timing fault is simulated."""
         return bool(
             self.late_probability
             or self.lost_probability
@@ -360,6 +371,7 @@ class TimingFaults:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "TimingFaults":
+        """The faults section of a validated parameter dict."""
         return cls(
             late_probability=p["faults.late_probability"],
             late_periods=p["faults.late_periods"],
@@ -395,10 +407,14 @@ class PlantConfig:
 
     @property
     def dt(self) -> float:
+        """The simulation period [s]."""
         return 1.0 / self.rate_hz
 
     @classmethod
     def from_params(cls, params: Mapping, *, strict: bool = True) -> "PlantConfig":
+        """plant_sim's configuration from its parameters (validated; ``strict``: unknown names
+        refused).
+        """
         p = _validated(PLANT_PARAMS, PLANT_NODE_PARAMS, params, strict)
         return cls(
             model=ModelConfig.from_params(p),
@@ -423,6 +439,7 @@ class PlantConfig:
 
     @classmethod
     def coerce(cls, cfg: "PlantConfig | Mapping") -> "PlantConfig":
+        """A PlantConfig as it is, or made from a parameter dict."""
         return cfg if isinstance(cfg, cls) else cls.from_params(cfg)
 
 
@@ -437,6 +454,7 @@ class RtConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "RtConfig":
+        """The rt section (scheduling, memory locking) of a validated parameter dict."""
         return cls(
             p["rt.gc"],
             p["rt.priority"],
@@ -467,7 +485,8 @@ def safety_config(p: Mapping, dt: float) -> SafetyConfig:
 def monitor_config(p: Mapping) -> MonitorConfig | None:
     """``monitor.*`` of a controller node as a
     :class:`~flexlink_control.core.monitor.MonitorConfig`
-    (None when ``monitor.enabled`` is false)."""
+    (None when ``monitor.enabled`` is false).
+    """
     if not p["monitor.enabled"]:
         return None
     return MonitorConfig(

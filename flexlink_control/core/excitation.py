@@ -53,6 +53,7 @@ class ExcitationConfig:
     u_max: float = 0.5
 
     def __post_init__(self) -> None:
+        """Check the excitation's parameters (ConfigError)."""
         for name in ("kp", "kd", "derivative_cutoff_hz", "f_low", "f_high", "duration", "u_max"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
@@ -131,10 +132,12 @@ class Excitation:
 
     @property
     def finished(self) -> bool:
+        """Whether the sequence has ended."""
         return self.k >= self._kend
 
     @property
     def phase(self) -> str:
+        """The part of the sequence now: hold_before, test, hold_after or done."""
         if self.k < self._k0:
             return "hold_before"
         if self.k < self._k0 + self._test.size:

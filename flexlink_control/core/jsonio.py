@@ -14,7 +14,13 @@ __all__ = ["to_jsonable", "dumps", "write"]
 
 def to_jsonable(o: Any) -> Any:
     """Plain JSON types: arrays become lists, NaN becomes null, +-inf the strings "inf"/"-inf",
-    complex numbers [re, im]."""
+    complex numbers [re, im].
+
+    Parameters
+    ----------
+    o : object
+        Any value (nested dicts, lists, numpy arrays and scalars).
+    """
     if isinstance(o, dict):
         return {str(k): to_jsonable(v) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
@@ -34,8 +40,26 @@ def to_jsonable(o: Any) -> Any:
 
 
 def dumps(o: Any, *, indent: int | None = 2) -> str:
+    """JSON text of ``o`` (numpy values and non-finite numbers as this module writes them).
+
+    Parameters
+    ----------
+    o : object
+        Any value :func:`to_jsonable` takes.
+    indent : int, optional
+        Indentation; None for one line.
+    """
     return json.dumps(to_jsonable(o), indent=indent)
 
 
 def write(path: str | Path, o: Any) -> None:
+    """Write ``o`` as JSON to ``path``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file written.
+    o : object
+        Any value :func:`to_jsonable` takes.
+    """
     Path(path).write_text(dumps(o) + "\n")

@@ -87,6 +87,7 @@ class PhysicalParams:
     zeta: float = 0.0
 
     def __post_init__(self) -> None:
+        """Check the modal data (ModelError)."""
         check_positive("rho", self.rho)
         check_positive("length", self.length)
         check_positive("EI", self.EI)
@@ -147,13 +148,15 @@ class ModalData:
 
     @property
     def nmodes(self) -> int:
+        """Number of flexible modes."""
         return int(self.omega.size)
 
     @property
     def J_command(self) -> float:
         """J / b: the rigid inertia per command unit (J for a torque actuator), so that the
         rigid time-optimal move of ``theta`` at the limit ``u_max`` takes 2 sqrt(theta
-        J_command / u_max) (a DC motor's back-EMF only lengthens it)."""
+        J_command / u_max) (a DC motor's back-EMF only lengthens it).
+        """
         return self.J / self.actuator.gain
 
     def truncated(self, n: int) -> "ModalData":
@@ -217,7 +220,8 @@ class StateSpace:
     @property
     def feedthrough(self) -> float:
         """D of the tip channel, y_t = C[1] x + D u: l t' B for an accelerometer (t' the tip
-        angle's row moved onto the velocities), else 0."""
+        angle's row moved onto the velocities), else 0.
+        """
         return float(self.accel * (self.tip_rate_row() @ self.B[:, 0])) if self.accel else 0.0
 
     def tip_rate_row(self) -> np.ndarray:
@@ -242,15 +246,18 @@ class StateSpace:
 
     @property
     def nstates(self) -> int:
+        """Number of states (2 nmodes + 2)."""
         return int(self.A.shape[0])
 
     @property
     def nmodes(self) -> int:
+        """Number of flexible modes."""
         return (self.nstates - 2) // 2  # (an augmented model's extra state is not a mode)
 
     def with_input_disturbance(self) -> "StateSpace":
         """The model augmented with a constant disturbance d on the input (d' = 0):
-        state [x; d], ``x' = A x + B (u + d)``, the same outputs."""
+        state [x; d], ``x' = A x + B (u + d)``, the same outputs.
+        """
         nx = self.nstates
         A = np.zeros((nx + 1, nx + 1))
         A[:nx, :nx] = self.A
@@ -264,12 +271,14 @@ class StateSpace:
 
     def hub_velocity_row(self) -> np.ndarray:
         """The row c with theta_c' = c x (the hub angle's rate: its output row shifted onto the
-        velocities)."""
+        velocities).
+        """
         return self._rate_row(self.C[0])
 
     def with_hub_damping(self, c: float) -> "StateSpace":
         """The model with viscous hub friction ``-c theta_c'`` added to the torque [N m s/rad]
-        (a torque: B / gain is the input of a unit torque)."""
+        (a torque: B / gain is the input of a unit torque).
+        """
         if c == 0.0:
             return self
         A = self.A - (c / self.gain) * np.outer(self.B[:, 0], self.hub_velocity_row())
@@ -281,13 +290,15 @@ class StateSpace:
 
     def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(Ad, Bd): exact zero-order hold at period ``dt`` (as python-control's
-        ``StateSpace.sample(dt, 'zoh')``)."""
+        ``StateSpace.sample(dt, 'zoh')``).
+        """
         return zoh(self.A, self.B, dt)
 
 
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order hold of x' = A x + B u over ``dt``: the matrix exponential of
-    [[A, B], [0, 0]] dt."""
+    [[A, B], [0, 0]] dt.
+    """
     check_positive("dt", dt)
     nx, nu = B.shape
     M = np.zeros((nx + nu, nx + nu))
@@ -484,7 +495,8 @@ def mass_gram(modal: ModalData, params: PhysicalParams) -> np.ndarray:
 @functools.lru_cache(maxsize=4)
 def _gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Legendre nodes and weights on [-1, 1] (cached: a Monte Carlo solves modes per
-    drawn plant, and the nodes cost half of it)."""
+    drawn plant, and the nodes cost half of it).
+    """
     xg, wg = np.polynomial.legendre.leggauss(n)
     xg.setflags(write=False)
     wg.setflags(write=False)
@@ -556,7 +568,8 @@ def modal_from_table(
 def state_space(modal: ModalData, n: int | None = None) -> StateSpace:
     """The paper's state-space model (eq. 8-10) with the first n modes, driven through the
     modal data's actuator: a DC motor scales B by its gain and adds its back-EMF damping; an
-    actuator's own viscous damping (``actuator.viscous``) is added for either kind."""
+    actuator's own viscous damping (``actuator.viscous``) is added for either kind.
+    """
     m = modal if n is None else modal.truncated(n)
     k = m.nmodes
     nq = k + 1
@@ -594,7 +607,8 @@ def state_space(modal: ModalData, n: int | None = None) -> StateSpace:
 
 def tip_sensor(tip_signal: str) -> str:
     """The model's tip output for a node's ``tip_signal``: itself when the model measures it
-    (:data:`TIP_SENSORS`), else the tip angle (a deflection is read as theta_c + alpha)."""
+    (:data:`TIP_SENSORS`), else the tip angle (a deflection is read as theta_c + alpha).
+    """
     return tip_signal if tip_signal in TIP_SENSORS else "angle"
 
 
@@ -606,7 +620,8 @@ def root_strain_row(m: "ModalData") -> np.ndarray:
     omega_i^2 phi_i'(0) for any modal source. The gain calibrates the gauge to an angle, as
     Quanser calibrates its strain gauge: the first mode reads as its deflection alpha = theta_t -
     theta_c (c_1 = phi_1(l) / l - phi_1'(0)); a higher mode, with more curvature at the root per
-    unit deflection, reads larger than its alpha."""
+    unit deflection, reads larger than its alpha.
+    """
     w2d = m.omega**2 * m.phi_prime_0
     alpha_1 = m.phi_tip[0] / m.length - m.phi_prime_0[0]
     return w2d * (alpha_1 / w2d[0])

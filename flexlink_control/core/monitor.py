@@ -96,7 +96,8 @@ class MonitorConfig:
 @dataclass(frozen=True)
 class MonitorVerdict:
     """Why the monitor tripped: ``kind`` is 'no_response' (the measurements do not follow the
-    commands: not to be trusted) or 'runaway' (they are trusted, the arm is running away)."""
+    commands: not to be trusted) or 'runaway' (they are trusted, the arm is running away).
+    """
 
     kind: str
     message: str
@@ -180,7 +181,8 @@ class ConsistencyMonitor:
 
     def step_response(self, L: np.ndarray, n: int) -> np.ndarray:
         """The estimate d_hat after each of n samples of a unit step disturbance (error
-        dynamics e_{k+1} = (A - L C) e_k from a unit error in d)."""
+        dynamics e_{k+1} = (A - L C) e_k from a unit error in d).
+        """
         F = self.A - L @ self.C
         e = np.zeros(self.nz)
         e[-1] = 1.0
@@ -210,7 +212,8 @@ class ConsistencyMonitor:
 
     def detection_time(self, u: float | None = None) -> float:
         """Seconds from a source freezing while the law commands ``u`` (u_max by default) to the
-        trip: the step response of d_hat crossing the limit, plus ``hold`` samples."""
+        trip: the step response of d_hat crossing the limit, plus ``hold`` samples.
+        """
         u = self.u_max if u is None else abs(u)
         if u <= self.limit:
             return math.inf
@@ -246,7 +249,8 @@ class ConsistencyMonitor:
         """:meth:`reset` with the runaway limits of a reference's envelope ``(lowest angle,
         highest angle, largest speed)``
         (:meth:`~flexlink_control.core.reference.Reference.envelope`)
-        seen from the tip angle ``y[1]``."""
+        seen from the tip angle ``y[1]``.
+        """
         lo, hi, speed = move
         yt = float(y[1])
         if self._tip is not None:  # the rest state's tip angle
@@ -255,10 +259,12 @@ class ConsistencyMonitor:
 
     @property
     def d_hat(self) -> float:
+        """The estimated constant input disturbance [N m]."""
         return float(self.z[-1])
 
     @property
     def rigid_rate(self) -> float:
+        """The estimated rigid-body rate theta' [rad/s]."""
         return float(self.z[self.nq])
 
     def y_hat(self) -> tuple[float, float]:
@@ -270,7 +276,8 @@ class ConsistencyMonitor:
         self, yc: float, yt: float, u: float, theta_d: float | None = None
     ) -> MonitorVerdict | None:
         """One sample: :meth:`check` the prediction, then :meth:`feed` the measurement with
-        ``u``; a verdict if it trips."""
+        ``u``; a verdict if it trips.
+        """
         if not self.initialised:
             self.reset((yc, yt))
         verdict = self.check(yt, theta_d)
@@ -279,7 +286,8 @@ class ConsistencyMonitor:
 
     def feed(self, yc: float, yt: float, u: float) -> None:
         """Filter the measurement ``(yc, yt)`` with ``u``, the torque commanded for the period
-        after it."""
+        after it.
+        """
         i = self._k % self._hist_u.size
         self._hist_z[i] = self.z
         self._hist_u[i] = u
@@ -302,7 +310,8 @@ class ConsistencyMonitor:
     def refeed(self, u: float) -> None:
         """The torque of the last :meth:`feed` was not sent and ``u`` acts instead (a withheld
         stale answer): the filter, the open-loop prediction and the history take ``u``, exactly
-        (both are linear in the torque)."""
+        (both are linear in the torque).
+        """
         if self._k == 0:
             return
         du = u - float(self._w[self.nz])
@@ -313,7 +322,8 @@ class ConsistencyMonitor:
 
     def check(self, yt: float, theta_d: float | None) -> MonitorVerdict | None:
         """The trip rules on the current (predicted) state; ``theta_d`` the reference angle
-        (None: no tip-error rule)."""
+        (None: no tip-error rule).
+        """
         d = abs(float(self.z[-1]))
         v = abs(float(self.z[self.nq]))  # the rigid body's: the light hub rattles with the modes
         if self._tip is not None:  # the tip channel is not the tip angle: its estimate
@@ -363,7 +373,8 @@ class ConsistencyMonitor:
         """Run the monitor over a recorded or simulated loop (measurements and the torques
         commanded after them) without acting on it: (largest ratio to a trip limit after
         ``arm_after``, index of the first trip or None). The loop must start where the monitor
-        was :meth:`reset`."""
+        was :meth:`reset`.
+        """
         first = None
         for k in range(len(u)):
             v = self.check(float(yt[k]), None if theta_d is None else float(theta_d[k]))
@@ -375,7 +386,8 @@ class ConsistencyMonitor:
     def rewind_open_loop(self) -> None:
         """For a measurement fault: restart from the history before the suspicion began (the
         last sample whose d_hat was below a tenth of the limit, one response time earlier) with
-        d = 0, and run the model open loop on the commands sent since."""
+        d = 0, and run the model open loop on the commands sent since.
+        """
         n = self._hist_u.size
         avail = min(self._k, n)
         back = int(self.config.response_time / self.dt)
@@ -440,6 +452,7 @@ class Brake:
         self._speed0 = 0.0
 
     def start(self, open_loop: bool) -> None:
+        """Start braking (``open_loop``: the monitor's estimate runs without the measurements)."""
         self.active, self.open_loop, self.at_rest = True, open_loop, False
         self._still = 0
         self._k = 0

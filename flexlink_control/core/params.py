@@ -65,6 +65,7 @@ class ParamSpec:
 
     @property
     def kind(self) -> str:
+        """The parameter's type: bool, int, double, string, double_array or string_array."""
         d = self.default
         if isinstance(d, bool):
             return "bool"
@@ -115,6 +116,7 @@ def bounds(lo=None, hi=None, *, lo_open=False, hi_open=False) -> dict:
 
 
 def flatten(tree: dict, prefix: str = "") -> dict:
+    """A nested dict as dotted keys (``{"a": {"b": 1}}`` to ``{"a.b": 1}``)."""
     out: dict = {}
     for k, v in tree.items():
         name = f"{prefix}{k}"
@@ -164,7 +166,8 @@ def load_params_file(path: str | Path, node_name: str) -> dict:
 
 def dump_params_file(params: dict, node_name: str) -> str:
     """Flat ``{dotted.name: value}`` parameters as a ROS 2 parameters file for ``node_name``
-    (``/**`` for every node), the inverse of :func:`load_params_file`."""
+    (``/**`` for every node), the inverse of :func:`load_params_file`.
+    """
     tree: dict = {}
     for name, value in params.items():
         node = tree
@@ -189,7 +192,7 @@ def unknown_parameter(name: str, known) -> ConfigError:
 
 
 def _section_pattern(key: str) -> re.Pattern:
-    """rcl's node-name wildcards: ``*`` one name token, ``**`` any number of tokens."""
+    """The node-name wildcards of rcl: ``*`` one name token, ``**`` any number of tokens."""
     key = key if key.startswith("/") else "/" + key
     out = ""
     for tok in key.strip("/").split("/"):
@@ -202,7 +205,8 @@ def _section_pattern(key: str) -> re.Pattern:
 
 def section_matches(key: str, fully_qualified_name: str) -> bool:
     """Whether the section ``key`` of a parameters file applies to the node
-    ``fully_qualified_name`` (``/ns/name``), as rcl matches it (``/**``, ``/*/name``, ``name``)."""
+    ``fully_qualified_name`` (``/ns/name``), as rcl matches it (``/**``, ``/*/name``, ``name``).
+    """
     return bool(_section_pattern(str(key)).match(fully_qualified_name))
 
 
@@ -271,46 +275,64 @@ def _check_allowed(spec: ParamSpec, value: Any) -> None:
             raise _refuse(spec, value, f"above the upper bound {spec.hi:g}")
 
 
-def _coerce_type(spec: ParamSpec, value: Any) -> Any:
-    kind = spec.kind
-    bad = ConfigError(f"parameter {spec.name} must be of type {kind}; got {value!r}")
-    if kind == "bool":
-        if not isinstance(value, bool):
-            raise bad
-        return value
-    if kind == "int":
-        if isinstance(value, float) and value.is_integer():
-            return int(value)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise bad
-        return value
-    if kind == "double":
-        if spec.per_item and isinstance(value, (list, tuple)):
-            if not value or any(
-                isinstance(x, bool) or not isinstance(x, (int, float)) for x in value
-            ):
-                raise ConfigError(
-                    f"parameter {spec.name} must be a double or a non-empty list of doubles; "
-                    f"got {value!r}"
-                )
-            return [float(x) for x in value]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise bad
-        return float(value)
-    if kind == "string":
-        if not isinstance(value, str):
-            raise bad
-        return value
-    if kind == "string_array":
-        if not isinstance(value, (list, tuple)) or not all(isinstance(x, str) for x in value):
-            raise bad
+def _number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _as_bool(spec: ParamSpec, value: Any) -> Any:
+    return value if isinstance(value, bool) else _NOT_OF_TYPE
+
+
+def _as_int(spec: ParamSpec, value: Any) -> Any:
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    if isinstance(value, bool) or not isinstance(value, int):
+        return _NOT_OF_TYPE
+    return value
+
+
+def _as_double(spec: ParamSpec, value: Any) -> Any:
+    if spec.per_item and isinstance(value, (list, tuple)):
+        if not value or not all(_number(x) for x in value):
+            raise ConfigError(
+                f"parameter {spec.name} must be a double or a non-empty list of doubles; "
+                f"got {value!r}"
+            )
+        return [float(x) for x in value]
+    return float(value) if _number(value) else _NOT_OF_TYPE
+
+
+def _as_string(spec: ParamSpec, value: Any) -> Any:
+    return value if isinstance(value, str) else _NOT_OF_TYPE
+
+
+def _as_string_array(spec: ParamSpec, value: Any) -> Any:
+    if isinstance(value, (list, tuple)) and all(isinstance(x, str) for x in value):
         return list(value)
-    # double array
-    if not isinstance(value, (list, tuple)) or any(
-        isinstance(x, bool) or not isinstance(x, (int, float)) for x in value
-    ):
-        raise bad
-    return [float(x) for x in value]
+    return _NOT_OF_TYPE
+
+
+def _as_double_array(spec: ParamSpec, value: Any) -> Any:
+    if isinstance(value, (list, tuple)) and all(_number(x) for x in value):
+        return [float(x) for x in value]
+    return _NOT_OF_TYPE
+
+
+_NOT_OF_TYPE = object()
+_COERCE = {
+    "bool": _as_bool,
+    "int": _as_int,
+    "double": _as_double,
+    "string": _as_string,
+    "string_array": _as_string_array,
+}
+
+
+def _coerce_type(spec: ParamSpec, value: Any) -> Any:
+    out = _COERCE.get(spec.kind, _as_double_array)(spec, value)
+    if out is _NOT_OF_TYPE:
+        raise ConfigError(f"parameter {spec.name} must be of type {spec.kind}; got {value!r}")
+    return out
 
 
 def strip_node_params(params: dict, node_schema: list[ParamSpec]) -> dict:

@@ -87,6 +87,7 @@ class Plan:
 
     @property
     def modes(self) -> int:
+        """Modes of the model the plan was made for."""
         return self.modal.nmodes
 
     def tip(self) -> np.ndarray:
@@ -105,6 +106,7 @@ class Plan:
 
     # ------------------------------------------------------------------ file
     def to_dict(self) -> dict:
+        """The plan as JSON-ready data (what ``flexlink plan`` writes)."""
         m = self.modal
         return {
             "format": PLAN_FORMAT,
@@ -137,10 +139,12 @@ class Plan:
         }
 
     def save(self, path: str | Path) -> None:
+        """Write the plan as JSON to ``path``."""
         Path(path).write_text(json.dumps(self.to_dict()) + "\n")
 
     @classmethod
     def from_dict(cls, d: dict, where: str = "plan") -> "Plan":
+        """A plan read back from :meth:`to_dict`'s data (``where`` names it in errors)."""
         if not isinstance(d, dict) or d.get("format") != PLAN_FORMAT:
             raise ConfigError(f"{where}: not a plan file (format {PLAN_FORMAT} expected)")
         try:
@@ -266,7 +270,8 @@ class _Problem:
 
     def solve(self, n: int, smooth: bool = False):
         """The torques of a feasible n-period move (None if infeasible); ``smooth``: the one with
-        the least total variation."""
+        the least total variation.
+        """
         A_eq, b_eq, A_ub, b_ub = self.constraints(n)
         lim = self.u_limit
         if not smooth:
@@ -301,6 +306,40 @@ class _Problem:
         return res.x[:n] if res.status == 0 else None
 
 
+def _check_plan_args(dt, u_max, margin, rate_limit, robust_scales, vibration_tol) -> None:
+    if not dt > 0.0:
+        raise ConfigError(f"the period must be positive; got {dt!r}")
+    if not u_max > 0.0 or not math.isfinite(u_max):
+        raise ConfigError(f"u_max must be positive and finite to plan a move; got {u_max!r}")
+    if not 0.0 <= margin < 1.0:
+        raise ConfigError(f"the torque margin must be in [0, 1); got {margin!r}")
+    if not rate_limit > 0.0:
+        raise ConfigError(f"the rate limit must be positive; got {rate_limit!r}")
+    if robust_scales and not vibration_tol > 0.0:
+        raise ConfigError(f"the vibration tolerance must be positive; got {vibration_tol!r}")
+    if any(not s > 0.0 for s in robust_scales):
+        raise ConfigError(f"frequency scales must be positive; got {robust_scales!r}")
+
+
+def _shortest_feasible(feasible, lo: int, nmax: int, guess: int) -> int | None:
+    """The fewest periods n in (lo, nmax] with ``feasible(n)`` (monotone in n), from ``lo``
+    known infeasible and a first ``guess``: doubling until feasible, then bisection. None if
+    even ``nmax`` is infeasible.
+    """
+    hi = min(max(guess, lo + 1), nmax)
+    while not feasible(hi):
+        if hi == nmax:
+            return None
+        lo, hi = hi, min(2 * hi, nmax)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if feasible(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
 def plan_move(
     modal: ModalData,
     dt: float,
@@ -320,19 +359,9 @@ def plan_move(
     model at period ``dt``, with |u| <= u_max (1 - margin) and, if finite, |u_k+1 - u_k| <=
     ``rate_limit`` [N m per period]; with ``robust_scales`` the tip's residual vibration is
     within ``vibration_tol`` [rad] on the models with the frequencies scaled so. ``progress``
-    (horizon [s], feasible) is called after every LP."""
-    if not dt > 0.0:
-        raise ConfigError(f"the period must be positive; got {dt!r}")
-    if not u_max > 0.0 or not math.isfinite(u_max):
-        raise ConfigError(f"u_max must be positive and finite to plan a move; got {u_max!r}")
-    if not 0.0 <= margin < 1.0:
-        raise ConfigError(f"the torque margin must be in [0, 1); got {margin!r}")
-    if not rate_limit > 0.0:
-        raise ConfigError(f"the rate limit must be positive; got {rate_limit!r}")
-    if robust_scales and not vibration_tol > 0.0:
-        raise ConfigError(f"the vibration tolerance must be positive; got {vibration_tol!r}")
-    if any(not s > 0.0 for s in robust_scales):
-        raise ConfigError(f"frequency scales must be positive; got {robust_scales!r}")
+    (horizon [s], feasible) is called after every LP.
+    """
+    _check_plan_args(dt, u_max, margin, rate_limit, robust_scales, vibration_tol)
     t0 = time.perf_counter()
     lim = u_max * (1.0 - margin)
     move = abs(target - start)
@@ -350,24 +379,15 @@ def plan_move(
         return ok
 
     if move == 0.0:
-        lo, hi = 0, 1
+        n = 1
     else:
         lo = max(int(math.floor(rigid / dt)) - 1, 0)  # infeasible (rigid bound)
-        hi = min(max(int(math.ceil(1.25 * rigid / dt)), lo + 1), nmax)
-        while not feasible(hi):
-            if hi == nmax:
-                raise PlanError(
-                    f"no move from {start:g} to {target:g} rad within {max_horizon:g} s at "
-                    f"|u| <= {lim:g} N m"
-                )
-            lo, hi = hi, min(2 * hi, nmax)
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if feasible(mid):
-                hi = mid
-            else:
-                lo = mid
-    n = hi
+        n = _shortest_feasible(feasible, lo, nmax, int(math.ceil(1.25 * rigid / dt)))
+        if n is None:
+            raise PlanError(
+                f"no move from {start:g} to {target:g} rad within {max_horizon:g} s at "
+                f"|u| <= {lim:g} N m"
+            )
     u = pb.solve(n, smooth=smooth) if smooth else pb.solve(n)
     solves += 1
     if u is None:  # the smoothing LP failed where the feasibility one did not: take that one
@@ -404,7 +424,8 @@ def plan_move(
 
 def residual_vibration(plan: Plan, scales=None) -> dict:
     """After the planned torques end: the nominal end state's error and the tip's residual
-    vibration amplitude [rad] on the nominal model and on each robust truth."""
+    vibration amplitude [rad] on the nominal model and on each robust truth.
+    """
     out = {}
     ss = state_space(plan.modal)
     nq = ss.A.shape[0] // 2
@@ -485,6 +506,7 @@ class PlannedReference:
 
     @property
     def target(self) -> float:
+        """The move's target angle [rad]."""
         return self.plan.target
 
     def _k(self, t: float) -> int:
@@ -492,6 +514,7 @@ class PlannedReference:
         return 0 if k < 0 else (self._last if k > self._last else k)
 
     def full(self, t: float) -> tuple[float, float, float, float, float]:
+        """The law's reference tuple at t: (theta_d, Gamma x_d, Gamma x_d', dy_c, dy_t)."""
         k = self._k(t)
         return (
             float(self._theta[k]),
@@ -569,6 +592,7 @@ class MoveSequence:
         return None
 
     def full(self, t: float) -> tuple[float, float, float, float, float]:
+        """The law's reference tuple at t from the move under way (at rest: the hold angle)."""
         cur = self._current(t)
         if cur is None:
             return self.hold, self._g_pos * self.hold, 0.0, 0.0, 0.0
@@ -576,6 +600,7 @@ class MoveSequence:
         return r.full(t - t0)
 
     def __call__(self, t: float) -> tuple[float, float, float]:
+        """The planned tip angle, rate and acceleration at t of the move under way."""
         cur = self._current(t)
         if cur is None:
             return self.hold, 0.0, 0.0
@@ -583,6 +608,7 @@ class MoveSequence:
         return r(t - t0)
 
     def envelope(self, horizon: float = 20.0, dt: float = 0.001) -> tuple[float, float, float]:
+        """(lowest angle, highest angle, highest speed) over the sequence's moves."""
         lo = hi = self.hold
         v = 0.0
         for _, r in self.moves:

@@ -20,6 +20,8 @@ REFERENCE_MODES = ("regulation", "tracking", "step", "ramp")
 
 @dataclass(frozen=True)
 class Reference:
+    """A step or a smooth move of theta_d with its derivatives, as the law reads it."""
+
     mode: str = "regulation"
     target: float = math.pi / 4
     initial: float = 0.0
@@ -27,6 +29,7 @@ class Reference:
     rate: float = 0.5
 
     def __post_init__(self) -> None:
+        """Check the reference's parameters (ConfigError)."""
         if self.mode not in REFERENCE_MODES:
             raise ConfigError(
                 f"reference.mode must be one of {', '.join(REFERENCE_MODES)}; got {self.mode!r}"
@@ -39,6 +42,7 @@ class Reference:
             raise ConfigError(f"reference.rate must be positive for a ramp; got {self.rate!r}")
 
     def __call__(self, t: float) -> tuple[float, float, float]:
+        """(theta_d, theta_d', theta_d'') at t."""
         m = self.mode
         if m == "regulation":
             return self.target, 0.0, 0.0
@@ -62,7 +66,13 @@ class Reference:
         ``reference.feedforward`` needs the third and fourth). The tracking reference
         1 + exp(-t/2) (sin t - 1): its k-th derivative is exp(-t/2) g_k(t) with g_0 = sin t - 1
         and g_{k+1} = g_k' - g_k / 2. Step and ramp: their derivatives between the corners
-        (zero beyond the rate)."""
+        (zero beyond the rate).
+
+        Parameters
+        ----------
+        t : float
+            Time from the start [s].
+        """
         if self.mode != "tracking":
             th, d1, d2 = self(t)
             return th, d1, d2, 0.0, 0.0
@@ -78,7 +88,15 @@ class Reference:
 
     def envelope(self, horizon: float = 20.0, dt: float = 0.001) -> tuple[float, float, float]:
         """(lowest, highest, fastest |theta_d'|) of the reference over ``horizon`` seconds: the
-        move it asks for (the consistency monitor's runaway limits)."""
+        move it asks for (the consistency monitor's runaway limits).
+
+        Parameters
+        ----------
+        horizon : float
+            Seconds scanned.
+        dt : float
+            The scan's step [s].
+        """
         n = int(round(horizon / dt)) + 1
         lo = hi = self(0.0)[0]
         vmax = 0.0

@@ -35,4 +35,11 @@ def config_dir() -> Path:
 
 
 def config_path(name: str) -> Path:
+    """A shipped config file by name (from the install's share folder or the checkout).
+
+    Parameters
+    ----------
+    name : str
+        The file's path under config/ (for example "practice_arm/fo_smc.yaml").
+    """
     return config_dir() / name

@@ -52,6 +52,8 @@ REJECT_REASONS = (
 
 @dataclass(frozen=True)
 class SafetyConfig:
+    """The guards' limits and timeouts (safety.* parameters)."""
+
     watchdog_timeout: float = 0.01  # s
     reinit_after: float = 0.1  # s: a longer gap restarts the observer from the rest state
     safe_torque: float = 0.0  # N m
@@ -89,7 +91,8 @@ class SafeLoop:
     ) -> None:
         """``move``: the reference's (lowest angle, highest angle [rad], largest speed [rad/s])
         (:meth:`~flexlink_control.core.reference.Reference.envelope`) for the monitor's runaway
-        limits; None when the reference is not known in advance (a topic)."""
+        limits; None when the reference is not known in advance (a topic).
+        """
         self.controller = controller
         self.config = config
         self.monitor = monitor
@@ -120,6 +123,7 @@ class SafeLoop:
 
     # ------------------------------------------------------------------
     def reject(self, reason: str) -> float:
+        """Count a refused measurement by ``reason``; returns the command to repeat."""
         self.count.rejected[reason] += 1
         self.last_reject = reason
         self.last_reject_time = self._now
@@ -150,37 +154,15 @@ class SafeLoop:
         (None or non-finite: not reported); a law that accepts it corrects its observer with it.
         """
         self._now = now
-        if not (math.isfinite(yc) and math.isfinite(yt)):
-            return self.reject("non_finite"), False
-        if self.last_stamp is not None:
-            if stamp_ns == self.last_stamp:
-                self.count.rejected["stamp_repeated"] += 1
-                return self.last_command, False
-            if stamp_ns < self.last_stamp:
-                return self.reject("stamp_out_of_order"), False
-        fresh = self.watchdog_tripped or not self.controller.initialised
-        if not fresh and self.last_y is not None:
-            mj = self.config.max_jump
-            if abs(yc - self.last_y[0]) > mj or abs(yt - self.last_y[1]) > mj:
-                return self.reject("implausible_jump"), False
+        refused = self._gate(stamp_ns, yc, yt)
+        if refused is not None:
+            return refused, False
         self.last_stamp = stamp_ns
         self.last_y = (yc, yt)
         self.last_valid_time_before = self.last_valid_time
         self.last_valid_time = now
         if self.watchdog_tripped:
-            self.watchdog_tripped = False
-            if (
-                self.last_valid_time_before is None
-                or now - self.last_valid_time_before > self.config.reinit_after
-            ):
-                self.controller.reset((yc, yt))
-                self._confirmed = None  # perhaps another driver: it must show it again
-                self._reset_monitor(yc, yt)
-                self.count.reinitialisations += 1
-            else:
-                # A short gap (a stalled process, a hiccup): the observer's state is still close;
-                # restarting it from rest would kick a moving arm.
-                self.count.resumed_without_reinit += 1
+            self._back_after_watchdog(now, yc, yt)
         mon = self.monitor
         if mon is not None and (not mon.initialised or not self.controller.initialised):
             self._reset_monitor(yc, yt)
@@ -197,56 +179,106 @@ class SafeLoop:
             # withheld command is not read as a disturbance (the arm not answering the torque
             # it got still is)
             mon.refeed(effort)
+        stop = self._limits_or_monitor(yc, yt, ref, judge)
+        if stop is not None:
+            return stop, False
+        return self._step(yc, yt, ref, effort), True
+
+    def _gate(self, stamp_ns: int, yc: float, yt: float) -> float | None:
+        """The command to repeat for a measurement refused (non-finite, a repeated or older
+        stamp, an implausible jump), counted; None for one to act on.
+        """
+        if not (math.isfinite(yc) and math.isfinite(yt)):
+            return self.reject("non_finite")
+        if self.last_stamp is not None:
+            if stamp_ns == self.last_stamp:
+                self.count.rejected["stamp_repeated"] += 1
+                return self.last_command
+            if stamp_ns < self.last_stamp:
+                return self.reject("stamp_out_of_order")
+        fresh = self.watchdog_tripped or not self.controller.initialised
+        if not fresh and self.last_y is not None:
+            mj = self.config.max_jump
+            if abs(yc - self.last_y[0]) > mj or abs(yt - self.last_y[1]) > mj:
+                return self.reject("implausible_jump")
+        return None
+
+    def _back_after_watchdog(self, now: float, yc: float, yt: float) -> None:
+        """Measurements are back after the watchdog tripped: after a long gap the law starts
+        again from this measurement (perhaps another driver, which must show again that it
+        applies the commands); after a short one (a stalled process, a hiccup) the observer's
+        state is still close, and restarting it from rest would kick a moving arm.
+        """
+        self.watchdog_tripped = False
+        before = self.last_valid_time_before
+        if before is None or now - before > self.config.reinit_after:
+            self.controller.reset((yc, yt))
+            self._confirmed = None
+            self._reset_monitor(yc, yt)
+            self.count.reinitialisations += 1
+        else:
+            self.count.resumed_without_reinit += 1
+
+    def _limits_or_monitor(self, yc: float, yt: float, ref, judge: bool) -> float | None:
+        """The safe stop's command when a position limit (measured, or estimated by the
+        monitor) or the monitor's verdict trips; None otherwise.
+        """
         lo, hi = self.config.tip_limits
         hlo, hhi = self.config.hub_limits
         if not (lo <= yt <= hi and hlo <= yc <= hhi):
             self.count.limit_stops += 1
             reason = f"position limit: theta_t = {yt:.4g} rad, theta_c = {yc:.4g} rad"
-            return self._stop(reason, open_loop=False, yc=yc, yt=yt), False
-        if mon is not None:
-            ec, et = mon.y_hat()
-            if not (lo <= et <= hi and hlo <= ec <= hhi):
-                self.count.limit_stops += 1
-                reason = (
-                    f"position limit (estimate): theta_t = {et:.4g} rad, theta_c = {ec:.4g} rad"
-                )
-                return self._stop(reason, open_loop=False, yc=yc, yt=yt), False
-            verdict = mon.check(yt, ref[0] if self.move is not None else None) if judge else None
-            if verdict is not None:
-                self.count.monitor_trips += 1
-                return self._stop(
-                    verdict.message, open_loop=verdict.kind == "no_response", yc=yc, yt=yt
-                ), False
-        if effort is not None and self.controller.initialised:
-            mm = abs(effort - getattr(self.controller, "expected_effort", self.last_command))
+            return self._stop(reason, open_loop=False, yc=yc, yt=yt)
+        mon = self.monitor
+        if mon is None:
+            return None
+        ec, et = mon.y_hat()
+        if not (lo <= et <= hi and hlo <= ec <= hhi):
+            self.count.limit_stops += 1
+            reason = f"position limit (estimate): theta_t = {et:.4g} rad, theta_c = {ec:.4g} rad"
+            return self._stop(reason, open_loop=False, yc=yc, yt=yt)
+        verdict = mon.check(yt, ref[0] if self.move is not None else None) if judge else None
+        if verdict is None:
+            return None
+        self.count.monitor_trips += 1
+        return self._stop(verdict.message, open_loop=verdict.kind == "no_response", yc=yc, yt=yt)
+
+    def _step(self, yc: float, yt: float, ref, effort: float | None) -> float:
+        """The law's step (with the reported effort where the law takes it); a non-finite
+        torque restarts the law and commands the safe torque.
+        """
+        ctrl = self.controller
+        if effort is not None and ctrl.initialised:
+            mm = abs(effort - getattr(ctrl, "expected_effort", self.last_command))
             if mm > 1e-9:
                 self.count.effort_mismatches += 1
                 if mm > self.count.max_effort_mismatch:
                     self.count.max_effort_mismatch = mm
-        if effort is not None and getattr(self.controller, "accepts_effort", False):
-            r = self.controller.step(yc, yt, *ref, effort=effort)
+        if effort is not None and getattr(ctrl, "accepts_effort", False):
+            r = ctrl.step(yc, yt, *ref, effort=effort)
         else:
-            r = self.controller.step(yc, yt, *ref)
+            r = ctrl.step(yc, yt, *ref)
         self.last_result = r
         self.count.steps += 1
         if not math.isfinite(r.u_applied):
             self.count.non_finite_torque += 1
-            self.controller.reset((yc, yt))
+            ctrl.reset((yc, yt))
             self._reset_monitor(yc, yt)
             self.count.reinitialisations += 1
             self.last_command = self.config.safe_torque
-            return self.last_command, True
+            return self.last_command
         self._command_before = self.last_command
         self.last_command = r.u_applied
-        if mon is not None:
-            mon.feed(yc, yt, r.u_applied)
-        return self.last_command, True
+        if self.monitor is not None:
+            self.monitor.feed(yc, yt, r.u_applied)
+        return self.last_command
 
     def withhold(self) -> float:
         """The last step answered a measurement that waited in the queue behind newer ones: its
         command is not sent (after a stall only the newest is answered, no burst of stale
         commands). The law's observer and rate limiter are told that the last command sent
-        acts instead (:meth:`FOSMC.retract`); returns that command."""
+        acts instead (:meth:`FOSMC.retract`); returns that command.
+        """
         if not self._withholding:
             self.count.stalls += 1
             self._withholding = True
@@ -327,7 +359,8 @@ class SafeLoop:
 
     def _stopping(self, yc, yt) -> float:
         """The command while a stop is latched: the brake's (fed the measurement unless it
-        brakes open loop), then the safe torque."""
+        brakes open loop), then the safe torque.
+        """
         b = self.brake
         if b is None or not b.active:
             self.last_command = self.config.safe_torque
@@ -340,7 +373,8 @@ class SafeLoop:
 
     def fault(self, reason: str) -> float:
         """A fault outside the measurements' values (a second source while running): the
-        controlled stop on the model alone. Returns the first command of it."""
+        controlled stop on the model alone. Returns the first command of it.
+        """
         if self.stopped is not None:
             return self.last_command
         self.count.faults += 1
@@ -477,7 +511,8 @@ class SourceLock:
 
     def set_publishers(self, publishers: dict) -> None:
         """The graph: ``{identity: '/namespace/name'}`` of every publisher of the topic (None for
-        a publisher whose node the middleware has not named yet)."""
+        a publisher whose node the middleware has not named yet).
+        """
         self.publishers = dict(publishers)
         self._names.update({g: n for g, n in publishers.items() if n})
 
@@ -495,14 +530,51 @@ class SourceLock:
         return fqn == want if want.startswith("/") else fqn.rsplit("/", 1)[-1] == want
 
     def candidates(self) -> list:
+        """The graph's publishers of /joint_states not known to send something else."""
         return [g for g in self.publishers if g not in self.others]
+
+    def _first_lock(self, source: bytes | None, now: float, wall: float) -> str:
+        """The verdict on a message before any lock: the graph is eventually consistent (a
+        publisher's data can flow before the graph names it), so the first lock also needs a
+        while of listening with no other sender of the joints heard, whatever the graph says.
+        """
+        if self._listen_from is None:
+            self._listen_from = wall
+        if wall - self._listen_from < self.listen:
+            self.message = "listening for other sources before the first lock"
+            return self.LISTEN
+        other = [g for g, t in self.heard.items() if g != source and now - t <= self.silence]
+        if other:
+            names = sorted({self.node_of(g) for g in other} | {self.node_of(source)})
+            self.message = (
+                f"{len(other) + 1} sources send the joints on /joint_states ("
+                + ", ".join(names)
+                + "): refusing to guess; stop the stale one or name the arm's driver with "
+                "measurement.source_node"
+            )
+            return self.AMBIGUOUS
+        cands = self.candidates()
+        if source not in self.publishers and source is not None:
+            self.message = f"publisher {short_id(source)} is not in the graph yet"
+            return self.WAIT
+        if source is None or cands == [source]:
+            return self._lock(source, now)
+        names = sorted(self.node_of(g) for g in cands)
+        self.message = (
+            f"{len(cands)} publishers of /joint_states may send the joints ("
+            + ", ".join(names)
+            + "): refusing to guess; stop the stale one or name the arm's driver with "
+            "measurement.source_node"
+        )
+        return self.AMBIGUOUS
 
     def classify(
         self, source: bytes | None, carries_joints: bool, now: float, wall: float | None = None
     ) -> str:
         """One message's verdict; :attr:`message` says why for the refusals. ``now`` is the
         node's clock, ``wall`` a monotonic wall clock (default ``now``; they differ on
-        simulated time, which stands still while a lockstep peer waits for an answer)."""
+        simulated time, which stands still while a lockstep peer waits for an answer).
+        """
         wall = now if wall is None else wall
         if self.locked and source == self.source:
             self.last_heard = now
@@ -516,38 +588,7 @@ class SourceLock:
         if self.source_node:
             return self._named(source, now)
         if not self.locked:
-            # The graph is eventually consistent: a publisher's data can flow before the graph
-            # names it. So the first lock also needs a while of listening with no other sender
-            # of the joints heard, whatever the graph says.
-            if self._listen_from is None:
-                self._listen_from = wall
-            if wall - self._listen_from < self.listen:
-                self.message = "listening for other sources before the first lock"
-                return self.LISTEN
-            other = [g for g, t in self.heard.items() if g != source and now - t <= self.silence]
-            if other:
-                names = sorted({self.node_of(g) for g in other} | {self.node_of(source)})
-                self.message = (
-                    f"{len(other) + 1} sources send the joints on /joint_states ("
-                    + ", ".join(names)
-                    + "): refusing to guess; stop the stale one or name the arm's driver with "
-                    "measurement.source_node"
-                )
-                return self.AMBIGUOUS
-            cands = self.candidates()
-            if source not in self.publishers and source is not None:
-                self.message = f"publisher {short_id(source)} is not in the graph yet"
-                return self.WAIT
-            if source is None or cands == [source]:
-                return self._lock(source, now)
-            names = sorted(self.node_of(g) for g in cands)
-            self.message = (
-                f"{len(cands)} publishers of /joint_states may send the joints ("
-                + ", ".join(names)
-                + "): refusing to guess; stop the stale one or name the arm's driver with "
-                "measurement.source_node"
-            )
-            return self.AMBIGUOUS
+            return self._first_lock(source, now, wall)
         if now - self.last_heard > self.silence:
             recent = [g for g, t in self.heard.items() if now - t <= self.silence]
             if recent == [source]:
@@ -585,6 +626,7 @@ class SourceLock:
         return self.ACCEPT
 
     def reset(self) -> None:
+        """Forget the lock and every source heard."""
         self.source, self.locked, self.last_heard = None, False, -math.inf
         self.heard.clear()
         self._listen_from = None
@@ -592,5 +634,6 @@ class SourceLock:
 
 def short_id(source: bytes | None) -> str:
     """A publisher GID in hex (all of it: two processes' publishers differ in the prefix, two
-    publishers of one process in the suffix)."""
+    publishers of one process in the suffix).
+    """
     return "unknown" if source is None else source.hex()

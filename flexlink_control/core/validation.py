@@ -29,6 +29,17 @@ def _as_float(name: str, value: Any, exc: type[Exception]) -> float:
 
 
 def check_positive(name: str, value: Any, exc: type[Exception] = ModelError) -> float:
+    """``value`` as a float, if finite and > 0; else ``exc`` naming ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The value's name in the error.
+    value : object
+        The value.
+    exc : type
+        The exception raised.
+    """
     v = _as_float(name, value, exc)
     if not (v > 0.0) or math.isinf(v):
         raise exc(f"{name} must be positive and finite; got {value!r}")
@@ -38,6 +49,19 @@ def check_positive(name: str, value: Any, exc: type[Exception] = ModelError) -> 
 def check_nonnegative(
     name: str, value: Any, exc: type[Exception] = ModelError, *, allow_inf: bool = False
 ) -> float:
+    """``value`` as a float, if >= 0 and finite (or inf, ``allow_inf``); else ``exc``.
+
+    Parameters
+    ----------
+    name : str
+        The value's name in the error.
+    value : object
+        The value.
+    exc : type
+        The exception raised.
+    allow_inf : bool
+        Accept +inf.
+    """
     v = _as_float(name, value, exc)
     if v < 0.0 or (math.isinf(v) and not allow_inf):
         raise exc(f"{name} must be non-negative and finite; got {value!r}")
@@ -47,6 +71,19 @@ def check_nonnegative(
 def check_finite_array(
     name: str, value: Any, *, ndim: int | None = None, exc: type[Exception] = ModelError
 ) -> np.ndarray:
+    """``value`` as a float array, if every entry is finite (and ``ndim`` as given).
+
+    Parameters
+    ----------
+    name : str
+        The value's name in the error.
+    value : object
+        The array (anything numpy reads).
+    ndim : int, optional
+        The dimensions required.
+    exc : type
+        The exception raised.
+    """
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -61,7 +98,19 @@ def check_finite_array(
 def check_matrix(
     name: str, value: Any, shape: tuple[int, int], exc: type[Exception] = ModelError
 ) -> np.ndarray:
-    """A finite 2-D array of the given shape (a 1-D array of the right size is read row-major)."""
+    """A finite 2-D array of the given shape (a 1-D array of the right size is read row-major).
+
+    Parameters
+    ----------
+    name : str
+        The value's name in the error.
+    value : object
+        The matrix (anything numpy reads).
+    shape : (int, int)
+        The shape required.
+    exc : type
+        The exception raised.
+    """
     a = check_finite_array(name, value, exc=exc)
     if a.ndim == 1 and a.size == shape[0] * shape[1]:
         a = a.reshape(shape)

@@ -1,2 +1,3 @@
 """Files in and out: bags (``flexlink record``, ``flexlink report``), recordings for
-identification, figures and animations."""
+identification, figures and animations.
+"""

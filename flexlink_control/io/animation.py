@@ -23,7 +23,17 @@ __all__ = ["animate", "frame_times", "add_subcommand"]
 
 
 def frame_times(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
-    """The run's times shown, one per frame: every ``speed / fps`` seconds of the run."""
+    """The run's times shown, one per frame: every ``speed / fps`` seconds of the run.
+
+    Parameters
+    ----------
+    t : ndarray
+        The run's sample times [s].
+    fps : float
+        Frames per second of the animation.
+    speed : float
+        Seconds of the run per second of the animation.
+    """
     n = int(math.floor((t[-1] - t[0]) * fps / speed + 1e-9)) + 1
     return t[0] + np.arange(n) * speed / fps
 
@@ -38,7 +48,25 @@ def animate(
     exaggerate: float = 1.0,
     dpi: int = 80,
 ) -> dict:
-    """Write the animation; returns {frames, duration, shape source, path}."""
+    """Write the animation; returns {frames, duration, shape source, path}.
+
+    Parameters
+    ----------
+    bag : str or Path
+        The recorded run (a rosbag2 directory).
+    out : str or Path
+        The GIF written.
+    fps : float
+        Frames per second.
+    speed : float
+        Seconds of the run per second of the animation.
+    length : float
+        The link's length drawn [m].
+    exaggerate : float
+        Factor on the deflection drawn.
+    dpi : int
+        The figure's resolution.
+    """
     from matplotlib import animation
 
     from flexlink_control.io.bagreport import read_run
@@ -147,6 +175,13 @@ def cmd_animate(a: argparse.Namespace) -> int:
 
 
 def add_subcommand(sub) -> None:
+    """Add ``flexlink animate`` to the subparsers ``sub``.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        The flexlink command's subparsers.
+    """
     p = sub.add_parser("animate", help="the link's motion from a bag, as a GIF (or MP4)")
     p.add_argument("bag")
     p.add_argument("--out", required=True, help="FILE.gif (Pillow) or FILE.mp4 (needs ffmpeg)")

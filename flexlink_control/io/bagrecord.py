@@ -36,7 +36,8 @@ class _NodeParameters:
     """The parameters of every node in the graph (the recorder's own aside), read once per node
     from its parameter services (rcl_interfaces ListParameters, then GetParameters, both
     asynchronous so that recording never waits), for the bag's metadata: what a report needs
-    to show the arm and the design that ran."""
+    to show the arm and the design that ran.
+    """
 
     def __init__(self, node) -> None:
         self.node = node
@@ -92,6 +93,155 @@ def _ros_type(name: str):
     return getattr(mod, typ)
 
 
+class _Recorder:
+    """One recording: the node, the writer, a subscription per topic (raw CDR straight to the
+    writer), the topics still to appear, and the stop rules.
+    """
+
+    def __init__(self, out: Path, topics: dict[str, str], plugin, quiet: bool) -> None:
+        import rclpy
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rosbags.typesys import Stores, get_typestore
+
+        from flexlink_control.nodes.common import make_executor
+
+        self.out, self.topics, self.plugin, self.quiet = out, topics, plugin, quiet
+        self.typestore = get_typestore(Stores.ROS2_KILTED)
+        rclpy.init()
+        self.node = rclpy.create_node("flexlink_recorder")
+        self.ex = make_executor("events")
+        self.ex.add_node(self.node)
+        self.counts = {t: 0 for t in topics}
+        self.writer = None
+        self.params = _NodeParameters(self.node)
+        self.unknown = [t for t, ty in topics.items() if not ty]
+        self.qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=1000,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+        self.first: float | None = None  # monotonic time of the first message, and the last
+        self.last = 0.0
+
+    def say(self, text: str) -> None:
+        if not self.quiet:
+            print(text, file=sys.stderr, flush=True)
+
+    def appeared(self) -> list[str]:
+        """The listed topics without a type that the graph has now, their types recorded."""
+        known = dict(self.node.get_topic_names_and_types())
+        found = [t for t in self.unknown if known.get(t)]
+        for t in found:
+            self.topics[t] = known[t][0]
+            self.unknown.remove(t)
+        return found
+
+    def discover(self, seconds: float) -> None:
+        """Resolve topics given without a type, for ``seconds`` at most: the rest is picked up
+        as it appears (:meth:`run`).
+        """
+        t_end = time.monotonic() + seconds
+        while self.unknown and time.monotonic() < t_end:
+            self.ex.spin_once(timeout_sec=0.1)
+            self.appeared()
+            if any(self.topics.values()) and len(self.unknown) < len(self.topics):
+                break  # something to record already
+
+    def open(self) -> None:
+        from rosbags.rosbag2 import Writer
+
+        self.writer = Writer(self.out, version=9, storage_plugin=self.plugin)
+        self.writer.open()
+        for topic, typ in self.topics.items():
+            if typ:
+                self.subscribe(topic, typ)
+
+    def subscribe(self, topic: str, typ: str) -> None:
+        conn = self.writer.add_connection(topic, typ, typestore=self.typestore)
+        write, counts = self.writer.write, self.counts
+
+        def cb(data, conn=conn, topic=topic):
+            write(conn, time.time_ns(), data)
+            counts[topic] += 1
+            self.last = time.monotonic()
+            if self.first is None:
+                self.first = self.last
+
+        self.node.create_subscription(_ros_type(typ), topic, cb, self.qos, raw=True)
+
+    def wait_for(self, publishers: list[str]) -> None:
+        """Return once every topic of ``publishers`` has a publisher (30 s at most), then half a
+        second more for the match to settle.
+        """
+        import rclpy
+
+        node = self.node
+        t_end = time.monotonic() + 30.0
+        while rclpy.ok() and any(node.count_publishers(t) < 1 for t in publishers):
+            self.ex.spin_once(timeout_sec=0.05)
+            if time.monotonic() > t_end:
+                missing = [t for t in publishers if node.count_publishers(t) < 1]
+                raise BagError("no publisher appeared on " + ", ".join(missing))
+        t_end = time.monotonic() + 0.5
+        while rclpy.ok() and time.monotonic() < t_end:
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def run(self, duration: float, until_idle: float, topic_timeout: float) -> None:
+        """Record until a stop rule holds (or the context shuts down)."""
+        import rclpy
+
+        t0 = time.monotonic()
+        t_graph = t_params = t0
+        while rclpy.ok():
+            self.ex.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
+            if now - t_params >= 0.5:  # the nodes that appeared since: their parameters
+                t_params = now
+                self.params.poll()
+            if self.unknown and now - t_graph >= 0.1:
+                t_graph = now
+                self._pick_up(now - t0, topic_timeout)
+            if duration > 0 and now - t0 >= duration:
+                return
+            if until_idle > 0 and self.first is not None and now - self.last >= until_idle:
+                return
+
+    def _pick_up(self, elapsed: float, topic_timeout: float) -> None:
+        """Subscribe to the listed topics that appeared; fail past ``topic_timeout``."""
+        for t in self.appeared():
+            self.subscribe(t, self.topics[t])
+            self.say(
+                f"recording {t} ({self.topics[t]}) from now on: it appeared {elapsed:.1f} s after"
+                " the start"
+            )
+        if self.unknown and topic_timeout > 0 and elapsed > topic_timeout:
+            raise BagError(
+                f"topic(s) {', '.join(self.unknown)} did not appear within {topic_timeout:g} s"
+                " (--topic-timeout)"
+            )
+
+    def close(self) -> None:
+        """Close the bag properly (with the nodes' parameters) and the node."""
+        import rclpy
+
+        if self.writer is not None:
+            try:
+                self.params.poll()  # answers that arrived last
+            except Exception:  # noqa: BLE001 - the context may be shutting down
+                pass
+            if self.params.values:
+                self.writer.set_custom_data(PARAMETERS_KEY, json.dumps(self.params.values))
+            self.params.close()
+            self.writer.close()
+        try:
+            self.node.destroy_node()
+        except Exception:  # noqa: BLE001 - context already gone
+            pass
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
 def record(
     out: str | Path,
     topics: dict[str, str] | None = None,
@@ -105,22 +255,37 @@ def record(
     quiet: bool = False,
     topic_timeout: float = 0.0,
 ) -> dict[str, int]:
-    """Record ``topics`` ({name: type, or '' to discover}) into a new bag at ``out``.
+    """Record ``topics`` into a new bag at ``out``; returns the message count per topic.
 
     A topic given without a type is recorded from the moment it appears in the graph (its type
     read there), as ``ros2 bag record`` does: a recorder started before the node that publishes
-    it loses nothing that node sends. ``topic_timeout`` > 0: fail (BagError) when a listed topic
-    has not appeared by then. Stops on SIGINT/SIGTERM, after ``duration`` seconds (0: never),
-    or when no message arrived for ``until_idle`` seconds after the first one (0: never).
-    The bag is closed properly in every case.  Returns the message count per topic.
-    """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
+    it loses nothing that node sends. The bag is closed properly in every case.
 
-    from flexlink_control.nodes.common import make_executor
+    Parameters
+    ----------
+    out : str or Path
+        The new bag directory (must not exist).
+    topics : dict of str to str, optional
+        ``{name: type}``, a type ``''`` to discover; default :data:`DEFAULT_TOPICS`.
+    storage : str
+        ``mcap`` or ``sqlite3``.
+    duration : float
+        Stop after this many seconds (0: never).
+    until_idle : float
+        Stop when no message arrived for this many seconds after the first one (0: never).
+    discover : float
+        Seconds to resolve topics without a type before the recording starts.
+    ready_file : str, optional
+        A file written once the recording is ready.
+    wait_publishers : list of str, optional
+        Topics that must have a publisher before the recording is ready.
+    quiet : bool
+        Print nothing.
+    topic_timeout : float
+        > 0: fail (BagError) when a listed topic has not appeared by then.
+    """
+    from rclpy.executors import ExternalShutdownException
+    from rosbags.rosbag2 import StoragePlugin
 
     out = Path(out)
     if out.exists():
@@ -128,137 +293,30 @@ def record(
     plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}.get(storage)
     if plugin is None:
         raise BagError(f"--storage must be mcap or sqlite3; got {storage!r}")
-    topics = dict(DEFAULT_TOPICS if topics is None else topics)
-    typestore = get_typestore(Stores.ROS2_KILTED)
-    rclpy.init()
-    node = rclpy.create_node("flexlink_recorder")
-    ex = make_executor("events")
-    ex.add_node(node)
-    counts = {t: 0 for t in topics}
-    writer = None
-    params = _NodeParameters(node)
+    rec = _Recorder(out, dict(DEFAULT_TOPICS if topics is None else topics), plugin, quiet)
     try:
-        # Topics given without a type: resolved from the graph, now (after ``discover`` s of
-        # discovery at most) or in the loop below when they appear.
-        unknown = [t for t, ty in topics.items() if not ty]
-        t_end = time.monotonic() + discover
-        while unknown and time.monotonic() < t_end:
-            ex.spin_once(timeout_sec=0.1)
-            known = dict(node.get_topic_names_and_types())
-            for t in list(unknown):
-                if known.get(t):
-                    topics[t] = known[t][0]
-                    unknown.remove(t)
-            if any(topics[t] for t in topics) and len(unknown) < len(topics):
-                break  # something to record already: the rest is picked up as it appears
-        writer = Writer(out, version=9, storage_plugin=plugin)
-        writer.open()
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=1000,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.VOLATILE,
-        )
-        last = [0.0]
-        first = [None]
-        write = writer.write
-
-        def subscribe(topic: str, typ: str) -> None:
-            conn = writer.add_connection(topic, typ, typestore=typestore)
-
-            def cb(data, conn=conn, topic=topic):
-                now = time.time_ns()
-                write(conn, now, data)
-                counts[topic] += 1
-                last[0] = time.monotonic()
-                if first[0] is None:
-                    first[0] = last[0]
-
-            node.create_subscription(_ros_type(typ), topic, cb, qos, raw=True)
-
-        for topic, typ in topics.items():
-            if typ:
-                subscribe(topic, typ)
-        if wait_publishers:
-            # Do not report ready before the given publishers are matched.
-            t_end = time.monotonic() + 30.0
-            while rclpy.ok() and any(node.count_publishers(t) < 1 for t in wait_publishers):
-                ex.spin_once(timeout_sec=0.05)
-                if time.monotonic() > t_end:
-                    raise BagError(
-                        "no publisher appeared on "
-                        + ", ".join(t for t in wait_publishers if node.count_publishers(t) < 1)
-                    )
-            t_end = time.monotonic() + 0.5
-            while rclpy.ok() and time.monotonic() < t_end:
-                ex.spin_once(timeout_sec=0.05)
+        rec.discover(discover)
+        rec.open()
+        if wait_publishers:  # not ready before the given publishers are matched
+            rec.wait_for(wait_publishers)
         if ready_file:
             Path(ready_file).write_text("ready\n")
-        if not quiet:
-            now_rec = [t for t in topics if t not in unknown]
-            print(
-                f"recording {', '.join(now_rec) or 'nothing yet'} into {out} ({storage}); "
-                + (f"waiting for {', '.join(unknown)}; " if unknown else "")
-                + "Ctrl-C to stop",
-                file=sys.stderr,
-                flush=True,
-            )
-        t0 = time.monotonic()
-        t_graph = t_params = t0
-        while rclpy.ok():
-            ex.spin_once(timeout_sec=0.05)
-            now = time.monotonic()
-            if now - t_params >= 0.5:  # the nodes that appeared since: their parameters
-                t_params = now
-                params.poll()
-            if unknown and now - t_graph >= 0.1:  # a listed topic that appeared: record it
-                t_graph = now
-                known = dict(node.get_topic_names_and_types())
-                for t in list(unknown):
-                    if known.get(t):
-                        topics[t] = known[t][0]
-                        unknown.remove(t)
-                        subscribe(t, topics[t])
-                        if not quiet:
-                            print(
-                                f"recording {t} ({topics[t]}) from now on: it appeared "
-                                f"{now - t0:.1f} s after the start",
-                                file=sys.stderr,
-                                flush=True,
-                            )
-                if unknown and topic_timeout > 0 and now - t0 > topic_timeout:
-                    raise BagError(
-                        f"topic(s) {', '.join(unknown)} did not appear within {topic_timeout:g} s"
-                        " (--topic-timeout)"
-                    )
-            if duration > 0 and now - t0 >= duration:
-                break
-            if until_idle > 0 and first[0] is not None and now - last[0] >= until_idle:
-                break
+        now_rec = [t for t in rec.topics if t not in rec.unknown]
+        rec.say(
+            f"recording {', '.join(now_rec) or 'nothing yet'} into {out} ({storage}); "
+            + (f"waiting for {', '.join(rec.unknown)}; " if rec.unknown else "")
+            + "Ctrl-C to stop"
+        )
+        rec.run(duration, until_idle, topic_timeout)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if writer is not None:
-            if params is not None:
-                try:
-                    params.poll()  # answers that arrived last
-                except Exception:  # noqa: BLE001 - the context may be shutting down
-                    pass
-                if params.values:
-                    writer.set_custom_data(PARAMETERS_KEY, json.dumps(params.values))
-                params.close()
-            writer.close()
-        try:
-            node.destroy_node()
-        except Exception:  # noqa: BLE001 - context already gone
-            pass
-        if rclpy.ok():
-            rclpy.shutdown()
+        rec.close()
     if not quiet:
-        print("recorded " + ", ".join(f"{t}: {n}" for t, n in counts.items()), file=sys.stderr)
-        if unknown:
-            print(f"never appeared: {', '.join(unknown)}", file=sys.stderr)
-    return counts
+        print("recorded " + ", ".join(f"{t}: {n}" for t, n in rec.counts.items()), file=sys.stderr)
+        if rec.unknown:
+            print(f"never appeared: {', '.join(rec.unknown)}", file=sys.stderr)
+    return rec.counts
 
 
 def _parse_topics(items: list[str] | None) -> dict | None:
@@ -289,6 +347,13 @@ def cmd_record(a: argparse.Namespace) -> int:
 
 
 def add_subcommand(sub) -> None:
+    """Add ``flexlink record`` to the subparsers ``sub``.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        The flexlink command's subparsers.
+    """
     p = sub.add_parser(
         "record", help="record the loop's topics into a rosbag2 directory (MCAP by default)"
     )

@@ -155,7 +155,8 @@ def _assemble(data: dict, bag: Path) -> dict:
 
 def recorded_parameters(bag: str | Path) -> dict[str, dict]:
     """The parameters ``flexlink record`` read from the running nodes, ``{node: {name:
-    value}}`` (from the bag's metadata.yaml ``custom_data``); {} for a bag without them."""
+    value}}`` (from the bag's metadata.yaml ``custom_data``); {} for a bag without them.
+    """
     import yaml
 
     from flexlink_control.io.bagrecord import PARAMETERS_KEY
@@ -185,7 +186,8 @@ def recorded_parameter_files(bag: str | Path, out: str | Path) -> dict[str, tupl
     """The recorded fo_smc and plant_sim parameters as parameters files in ``out``
     (``fo_smc.recorded.yaml``, ``plant_sim.recorded.yaml``): ``{kind: (file, node)}``, for the
     kinds found. A node of a kind is recognised by its parameters (a renamed fo_smc too); with
-    several, the one named like the kind. Only the package's own parameters are kept."""
+    several, the one named like the kind. Only the package's own parameters are kept.
+    """
     from flexlink_control.core.params import dump_params_file
     from flexlink_control.core.schema import (
         FO_SMC_NODE_PARAMS,
@@ -357,7 +359,8 @@ def write_html(
     """One self-contained report.html: the figures embedded (base64), the metrics and loop
     timing, the parameters of the design and plant (those ``flexlink record`` read from the
     running nodes, ``sources`` saying so, or the given files, else the shipped ones), the
-    package version and commit."""
+    package version and commit.
+    """
     import base64
     from html import escape
 
@@ -470,6 +473,7 @@ def cmd_report(a: argparse.Namespace) -> int:
 
 
 def add_subcommand(sub) -> None:
+    """Add ``flexlink report`` to the subparsers ``sub``."""
     p = sub.add_parser("report", help="the paper's figures and metrics.json from a bag")
     p.add_argument("bag")
     p.add_argument("--out", required=True)

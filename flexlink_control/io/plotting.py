@@ -117,7 +117,8 @@ def _one(plt, t, y, label, overlay, key, overlay_label, ylabel, title, path, hli
 
 def robustness_figure(report: Mapping, path: str | Path) -> Path:
     """The settling-time distribution and the worst late tip errors of a Monte Carlo report
-    (``montecarlo.run_robustness``)."""
+    (``montecarlo.run_robustness``).
+    """
     plt = _plt()
     res = report["results"]
     ts = np.array([r["settling_time"] for r in res])
@@ -144,7 +145,8 @@ def robustness_figure(report: Mapping, path: str | Path) -> Path:
 
 def plan_figure(plan, path: str | Path) -> Path:
     """A planned move (:class:`~flexlink_control.core.planning.Plan`): its torque, and the hub and
-    tip angles of the model along it."""
+    tip angles of the model along it.
+    """
     plt = _plt()
     t = np.arange(plan.x.shape[0]) * plan.dt
     fig, (a, b) = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
@@ -172,7 +174,8 @@ def plan_figure(plan, path: str | Path) -> Path:
 
 def empirical_frf(u: np.ndarray, y: np.ndarray, dt: float, nperseg: int):
     """(f [Hz], H = P_yu / P_uu, coherence) by Welch's averaged periodograms (scipy.signal,
-    Hann windows, half overlap): the measured frequency response from command to angle."""
+    Hann windows, half overlap): the measured frequency response from command to angle.
+    """
     from scipy import signal
 
     fs = 1.0 / dt
@@ -184,7 +187,8 @@ def empirical_frf(u: np.ndarray, y: np.ndarray, dt: float, nperseg: int):
 
 def model_frf(ss, f: np.ndarray, dt: float, delay: float = 0.0) -> np.ndarray:
     """The frequency response (2 x len(f)) of the continuous model ``ss`` from its input to
-    [theta_c, theta_t], with the zero-order hold's and ``delay`` samples' phase."""
+    [theta_c, theta_t], with the zero-order hold's and ``delay`` samples' phase.
+    """
     w = 2.0 * np.pi * f
     n = ss.A.shape[0]
     out = np.empty((2, f.size), dtype=complex)
@@ -197,7 +201,8 @@ def model_frf(ss, f: np.ndarray, dt: float, delay: float = 0.0) -> np.ndarray:
 def identification_figures(rec, ident, out_dir: str | Path) -> list[Path]:
     """frf.png (measured against fitted frequency response of hub and tip, from the recorded
     command, with the coherence) and residuals.png (the fit's residuals and their
-    autocorrelation, with the 95 % band of white noise); returns the paths."""
+    autocorrelation, with the 95 % band of white noise); returns the paths.
+    """
     from flexlink_control.core.model import state_space
 
     plt = _plt()

@@ -50,7 +50,17 @@ def load_recording(
 ) -> tuple[Recording, dict]:
     """A bag directory (or ``.mcap``/``.db3`` file) or a ``.csv`` file; returns the recording
     and what the reader noticed (counts of measurements, commands, unanswered ones).
-    ``uniform``: the samples are uniform, only the stamps jitter (:class:`Recording`)."""
+    ``uniform``: the samples are uniform, only the stamps jitter (:class:`Recording`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The recording.
+    uniform : bool
+        The samples are uniform, only the stamps jitter.
+    command_topic : str
+        The topic of the torque commands (a bag).
+    """
     p = Path(path)
     if not p.exists():
         raise IdentificationError(f"no recording at {p}")
@@ -60,6 +70,15 @@ def load_recording(
 
 
 def read_csv(path: str | Path, *, uniform: bool = False) -> Recording:
+    """A recording from a CSV file of t, u, theta_c, theta_t (a header line allowed).
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+    uniform : bool
+        The samples are uniform, only the stamps jitter.
+    """
     p = Path(path)
     try:
         with p.open(newline="") as fh:
@@ -93,13 +112,86 @@ def read_csv(path: str | Path, *, uniform: bool = False) -> Recording:
     return Recording(a[:, 0], a[:, 1], a[:, 2], a[:, 3], source=str(p), uniform=uniform)
 
 
-def read_bag(
-    path: str | Path, *, uniform: bool = False, command_topic: str = COMMAND_TOPIC
-) -> tuple[Recording, dict]:
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+class _BagStreams:
+    """The measurements, commands and controller signals of a bag, in the bag's order, with
+    each measurement's answer by arrival: the commands received between two measurements answer
+    the newest measurements still pending (older pending ones were skipped by the controller).
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.stamps: list[int] = []
+        self.yc: list[float] = []
+        self.yt: list[float] = []
+        self.arrival: list[float] = []  # the command that answered measurement k, by arrival
+        self.pending: list[int] = []  # measurements not answered yet (the last few)
+        self.interval: list[float] = []  # commands received since the last measurement
+        self.commands: list[float] = []  # every command, in order
+        self.by_stamp: dict[int, float] = {}  # measurement stamp -> u_applied (signals)
+        self.effort: list[float] = []  # the hub's effort reported with measurement k (NaN: none)
+
+    def settle(self) -> None:
+        n = min(len(self.interval), len(self.pending))
+        if n:
+            for k, v in zip(self.pending[-n:], self.interval[-n:], strict=True):
+                self.arrival[k] = v
+            del self.pending[:]
+        self.interval.clear()
+
+    def measurement(self, msg) -> None:
+        if len(msg.position) < 2:
+            raise IdentificationError(
+                f"bag {self.path}: a {JOINT_TOPIC} message has {len(msg.position)} positions; "
+                "needs theta_c, theta_t"
+            )
+        ns = _stamp_ns(msg)
+        if self.stamps and ns == self.stamps[-1]:
+            return  # the same measurement sent again
+        self.settle()
+        self.stamps.append(ns)
+        self.yc.append(float(msg.position[0]))
+        self.yt.append(float(msg.position[1]))
+        self.arrival.append(np.nan)
+        self.effort.append(float(msg.effort[0]) if len(msg.effort) >= 1 else np.nan)
+        self.pending.append(len(self.stamps) - 1)
+        del self.pending[:-PAIRING_WINDOW]
+
+    def command(self, msg) -> None:
+        if len(msg.data) >= 1:
+            self.commands.append(float(msg.data[0]))
+            self.interval.append(float(msg.data[0]))
+
+    def signals(self, msg) -> None:
+        if "u_applied" in msg.name:
+            i = list(msg.name).index("u_applied")
+            if len(msg.position) > i:
+                self.by_stamp[_stamp_ns(msg)] = float(msg.position[i])
+
+    def torques(self, sig_topics: set[str]) -> tuple[np.ndarray, str]:
+        """The torque that acted after each measurement, and how it was paired: the effort the
+        driver reported, a controller's signals by stamp, the commands by count, or by
+        arrival.
+        """
+        eff = np.asarray(self.effort)
+        if eff.size > 1 and np.all(np.isfinite(eff[1:])) and np.any(eff[1:] != 0.0):
+            # the effort at k + 1 acted over [t_k, t_{k+1})
+            return np.append(eff[1:], np.nan), "measured (effort in /joint_states)"
+        if self.by_stamp:
+            ua = np.array([self.by_stamp.get(ns, np.nan) for ns in self.stamps])
+            return ua, "by stamp (" + ", ".join(sorted(sig_topics)) + ")"
+        if len(self.commands) == len(self.stamps):
+            return np.asarray(self.commands), "by count"
+        return np.asarray(self.arrival), "by arrival"
+
+
+def _open_bag(p: Path):
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
 
-    p = Path(path)
     if p.is_dir() and not (p / "metadata.yaml").exists():
         raise IdentificationError(
             f"{p} is neither a CSV file nor a rosbag2 directory (metadata.yaml is missing)"
@@ -110,96 +202,76 @@ def read_bag(
     except (AnyReaderError, Exception) as exc:  # noqa: BLE001 - rosbags raises several kinds
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise BagError(f"cannot read bag {p}: {first}") from None
+    return reader
+
+
+def _read_streams(reader, p: Path, command_topic: str) -> tuple[_BagStreams, set[str]]:
+    names = {c.topic for c in reader.connections}
+    missing = [t for t in (JOINT_TOPIC, command_topic) if t not in names]
+    if missing:
+        raise IdentificationError(
+            f"bag {p} lacks topic(s) {', '.join(missing)} (it has "
+            f"{', '.join(sorted(names)) or 'none'})"
+        )
+    sig_topics = {
+        c.topic
+        for c in reader.connections
+        if c.topic.endswith("/signals") and c.msgtype == "sensor_msgs/msg/JointState"
+    }
+    conns = [
+        c
+        for c in reader.connections
+        if c.topic in (JOINT_TOPIC, command_topic) or c.topic in sig_topics
+    ]
+    st = _BagStreams(p)
+    for conn, _t, raw in reader.messages(connections=conns):
+        msg = reader.deserialize(raw, conn.msgtype)
+        if conn.topic == JOINT_TOPIC:
+            st.measurement(msg)
+        elif conn.topic == command_topic:
+            st.command(msg)
+        else:
+            st.signals(msg)
+    st.settle()
+    return st, sig_topics
+
+
+def read_bag(
+    path: str | Path, *, uniform: bool = False, command_topic: str = COMMAND_TOPIC
+) -> tuple[Recording, dict]:
+    """A recording from a rosbag2 directory, and how it was read.
+
+    Parameters
+    ----------
+    path : str or Path
+        The bag directory.
+    uniform : bool
+        Treat the samples as uniformly spaced (the period from the stamps' least-squares line).
+    command_topic : str
+        The topic of the torque commands.
+
+    Returns
+    -------
+    recording : Recording
+        From the first to the last measurement a command answered (a measurement nobody
+        answered keeps the torque before it).
+    info : dict
+        Counts (measurements, used, unanswered, commands) and the pairing of torques to
+        measurements.
+    """
+    p = Path(path)
+    reader = _open_bag(p)
     try:
-        names = {c.topic for c in reader.connections}
-        missing = [t for t in (JOINT_TOPIC, command_topic) if t not in names]
-        if missing:
-            raise IdentificationError(
-                f"bag {p} lacks topic(s) {', '.join(missing)} (it has "
-                f"{', '.join(sorted(names)) or 'none'})"
-            )
-        sig_topics = {
-            c.topic
-            for c in reader.connections
-            if c.topic.endswith("/signals") and c.msgtype == "sensor_msgs/msg/JointState"
-        }
-        conns = [
-            c
-            for c in reader.connections
-            if c.topic in (JOINT_TOPIC, command_topic) or c.topic in sig_topics
-        ]
-        stamps: list[int] = []
-        yc: list[float] = []
-        yt: list[float] = []
-        arrival: list[float] = []  # the command that answered measurement k, by arrival
-        pending: list[int] = []  # measurements not answered yet (the last few)
-        interval: list[float] = []  # commands received since the last measurement
-        commands: list[float] = []  # every command, in order
-
-        def settle() -> None:
-            """The commands of one interval answer the newest measurements still pending; older
-            pending ones were skipped by the controller."""
-            n = min(len(interval), len(pending))
-            if n:
-                for k, v in zip(pending[-n:], interval[-n:], strict=True):
-                    arrival[k] = v
-                del pending[:]
-            interval.clear()
-
-        by_stamp: dict[int, float] = {}  # measurement stamp -> u_applied (a controller's signals)
-        effort: list[float] = []  # the hub's effort reported with measurement k (NaN: none)
-        for conn, _t, raw in reader.messages(connections=conns):
-            msg = reader.deserialize(raw, conn.msgtype)
-            if conn.topic == JOINT_TOPIC:
-                if len(msg.position) < 2:
-                    raise IdentificationError(
-                        f"bag {p}: a {JOINT_TOPIC} message has {len(msg.position)} positions; "
-                        "needs theta_c, theta_t"
-                    )
-                ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-                if stamps and ns == stamps[-1]:
-                    continue  # the same measurement sent again
-                settle()
-                stamps.append(ns)
-                yc.append(float(msg.position[0]))
-                yt.append(float(msg.position[1]))
-                arrival.append(np.nan)
-                effort.append(float(msg.effort[0]) if len(msg.effort) >= 1 else np.nan)
-                pending.append(len(stamps) - 1)
-                del pending[:-PAIRING_WINDOW]
-            elif conn.topic == command_topic:
-                if len(msg.data) >= 1:
-                    commands.append(float(msg.data[0]))
-                    interval.append(float(msg.data[0]))
-            elif "u_applied" in msg.name:
-                i = list(msg.name).index("u_applied")
-                if len(msg.position) > i:
-                    ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-                    by_stamp[ns] = float(msg.position[i])
-        settle()
+        st, sig_topics = _read_streams(reader, p, command_topic)
     finally:
         reader.close()
-    if not stamps:
+    if not st.stamps:
         raise IdentificationError(f"bag {p} has no messages on {JOINT_TOPIC}")
-    eff = np.asarray(effort)
-    if eff.size > 1 and np.all(np.isfinite(eff[1:])) and np.any(eff[1:] != 0.0):
-        pairing = "measured (effort in /joint_states)"
-        ua = np.append(eff[1:], np.nan)  # the effort at k + 1 acted over [t_k, t_{k+1})
-    elif by_stamp:
-        pairing = "by stamp (" + ", ".join(sorted(sig_topics)) + ")"
-        ua = np.array([by_stamp.get(ns, np.nan) for ns in stamps])
-    elif len(commands) == len(stamps):
-        pairing = "by count"
-        ua = np.asarray(commands)
-    else:
-        pairing = "by arrival"
-        ua = np.asarray(arrival)
-    answered = np.isfinite(ua)
-    if not np.any(answered):
+    ua, pairing = st.torques(sig_topics)
+    answered = np.flatnonzero(np.isfinite(ua))
+    if not answered.size:
         raise IdentificationError(f"bag {p}: no command on {command_topic} answers a measurement")
-    first = int(np.flatnonzero(answered)[0])
-    last = int(np.flatnonzero(answered)[-1])
-    sl = slice(first, last + 1)
+    sl = slice(int(answered[0]), int(answered[-1]) + 1)
     ua = ua[sl]
     unanswered = int(np.sum(~np.isfinite(ua)))
     for k in range(1, ua.size):  # a measurement nobody answered: the torque stays
@@ -207,20 +279,20 @@ def read_bag(
             ua[k] = ua[k - 1]
     info = {
         "format": "bag",
-        "measurements": len(stamps),
+        "measurements": len(st.stamps),
         "used": int(ua.size),
         "unanswered": unanswered,
-        "commands": len(commands),
+        "commands": len(st.commands),
         "pairing": pairing,
     }
     # seconds from the first sample, from integer nanoseconds: epoch seconds (1.8e9) as a float
     # resolve only 2.4e-7 s, a bias of 6.4e-5 on a 1 ms period taken from them
-    ns = np.asarray(stamps, dtype=np.int64)[sl]
+    ns = np.asarray(st.stamps, dtype=np.int64)[sl]
     rec = Recording(
         (ns - ns[0]) * 1e-9,
         ua,
-        np.asarray(yc)[sl],
-        np.asarray(yt)[sl],
+        np.asarray(st.yc)[sl],
+        np.asarray(st.yt)[sl],
         source=f"bag {p}",
         uniform=uniform,
     )
@@ -240,7 +312,8 @@ def arm_configs(
     the reference state with the modes' quasi-static deflection (``reference.feedforward``), the
     design and truth models of the identified modes, the sensors' noise measured by the fit
     (``verify.sensor_noise``; plant_sim's ``noise_std``); the observer's N, L kept (a warm start
-    for ``flexlink tune``)."""
+    for ``flexlink tune``).
+    """
     import math
 
     model = ident.params()
@@ -262,8 +335,36 @@ def arm_configs(
     return c, p
 
 
-def cmd_identify(a) -> int:
+def _say_identified(ident, a, motor: bool, say) -> None:
+    """The identified model with its standard errors, one line per mode."""
     import math
+
+    for i in range(ident.nmodes):
+        se = ident.stderr
+        say(
+            f"  mode {i + 1}: {ident.omega[i] / (2 * math.pi):.4f} Hz "
+            f"(omega {ident.omega[i]:.4f} +- {se['omega'][i]:.2g} rad/s), zeta "
+            f"{ident.zeta[i]:.4f} +- {se['zeta'][i]:.2g}, phi'(0) {ident.phi_prime_0[i]:.4f}, "
+            f"phi(l) {ident.phi_tip[i]:.4f}"
+        )
+    if motor and a.inertia is None:
+        say(f"  J per volt {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2 / (N m/V)")
+    else:
+        say(f"  J {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2")
+    sn = ident.sensor_noise(a.tip_signal)
+    say(
+        f"  sensor noise (the fit's residuals): hub {sn[0]:.3g} rad, tip channel {sn[1]:.3g}"
+        + (" (verify.sensor_noise in the fo_smc.yaml below: tune weighs it)" if a.configs else "")
+    )
+    if motor:
+        mo = ident.extra["motor"]
+        say(
+            f"  motor gain {mo['gain_N_m_per_V']:.6g} +- {mo['gain_stderr']:.2g} N m/V, damping "
+            f"{mo['damping_N_m_s_per_rad']:.6g} +- {mo['damping_stderr']:.2g} N m s/rad"
+        )
+
+
+def cmd_identify(a) -> int:
     import sys
 
     from flexlink_control.core import jsonio
@@ -314,29 +415,7 @@ def cmd_identify(a) -> int:
     )
     out.write_text(header + dump_params_file(ident.params(), "/**"))
     say(f"wrote {out}")
-    for i in range(ident.nmodes):
-        se = ident.stderr
-        say(
-            f"  mode {i + 1}: {ident.omega[i] / (2 * math.pi):.4f} Hz "
-            f"(omega {ident.omega[i]:.4f} +- {se['omega'][i]:.2g} rad/s), zeta "
-            f"{ident.zeta[i]:.4f} +- {se['zeta'][i]:.2g}, phi'(0) {ident.phi_prime_0[i]:.4f}, "
-            f"phi(l) {ident.phi_tip[i]:.4f}"
-        )
-    if motor and a.inertia is None:
-        say(f"  J per volt {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2 / (N m/V)")
-    else:
-        say(f"  J {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2")
-    sn = ident.sensor_noise(a.tip_signal)
-    say(
-        f"  sensor noise (the fit's residuals): hub {sn[0]:.3g} rad, tip channel {sn[1]:.3g}"
-        + (" (verify.sensor_noise in the fo_smc.yaml below: tune weighs it)" if a.configs else "")
-    )
-    if motor:
-        mo = ident.extra["motor"]
-        say(
-            f"  motor gain {mo['gain_N_m_per_V']:.6g} +- {mo['gain_stderr']:.2g} N m/V, damping "
-            f"{mo['damping_N_m_s_per_rad']:.6g} +- {mo['damping_stderr']:.2g} N m s/rad"
-        )
+    _say_identified(ident, a, motor, say)
     doc = dict(ident.to_json(), recording=info)
     if a.plots:
         from flexlink_control.io.plotting import identification_figures

@@ -25,6 +25,8 @@ __all__ = ["BaselineNode", "main"]
 
 
 class BaselineNode(FoSmcNode):
+    """fo_smc's node with a baseline law (baseline.law) in place of FO-SMC."""
+
     NODE_NAME = "baseline"
     SCHEMA = BASELINE_PARAMS + FO_SMC_NODE_PARAMS
     LOOP_NAME = "baseline control loop"
@@ -58,6 +60,13 @@ class BaselineNode(FoSmcNode):
 
 
 def main(args=None) -> int:
+    """Run the baseline node (``ros2 run flexlink_control baseline``).
+
+    Parameters
+    ----------
+    args : list of str, optional
+        The ROS arguments; None for the process's.
+    """
     return _main(args, node_class=BaselineNode)
 
 

@@ -123,7 +123,8 @@ def check_overrides(node, schema: list[ParamSpec], args: list[str] | None = None
 def refuse_unknown_parameters(node, schema: list[ParamSpec]) -> None:
     """At run time, a set-parameters request for a name outside the schema fails with the
     same message as at start-up (the node is made with ``allow_undeclared_parameters`` so that
-    the request reaches this check instead of rclpy's bare "undeclared parameter")."""
+    the request reaches this check instead of rclpy's bare "undeclared parameter").
+    """
     from rcl_interfaces.msg import SetParametersResult
 
     known = {s.name for s in schema}
@@ -290,7 +291,8 @@ def _for_every_thread(fn) -> int:
     started with the node) would otherwise stay at normal priority, and a busy program beside
     the loop delays the commands they send by a scheduler slice (measured: 20 ms outages of
     the commands with the main thread at SCHED_FIFO and a busy loop beside it). Threads started
-    later inherit from the thread that starts them."""
+    later inherit from the thread that starts them.
+    """
     import os
 
     try:

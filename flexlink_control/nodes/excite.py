@@ -59,6 +59,8 @@ def excitation_config(p: dict) -> ExcitationConfig:
 
 
 class ExciteNode(FoSmcNode):
+    """fo_smc's node with an excitation law: a test signal for identification."""
+
     NODE_NAME = "excite"
     SCHEMA = EXCITE_PARAMS + FO_SMC_NODE_PARAMS
     LOOP_NAME = "excitation loop"
@@ -78,6 +80,13 @@ class ExciteNode(FoSmcNode):
         return None, ctrl, None, joints.command_index, len(joints.command)
 
     def on_configure(self, state):
+        """Build the excitation law from the parameters.
+
+        Parameters
+        ----------
+        state : State
+            The lifecycle state being left.
+        """
         ret = super().on_configure(state)
         self.design = None
         return ret
@@ -103,6 +112,13 @@ class ExciteNode(FoSmcNode):
 
 
 def main(args=None) -> int:
+    """Run the excite node (``ros2 run flexlink_control excite``).
+
+    Parameters
+    ----------
+    args : list of str, optional
+        The ROS arguments; None for the process's.
+    """
     return _main(args, node_class=ExciteNode)
 
 

@@ -80,7 +80,8 @@ from flexlink_control.core.schema import FO_SMC_NODE_PARAMS as NODE_PARAMS  # no
 
 class FoSmcNode(LifecycleNode):
     """The node shell around one control law in a :class:`SafeLoop`; subclasses (``excite``)
-    change the law (:meth:`_build`), the schema and the names below."""
+    change the law (:meth:`_build`), the schema and the names below.
+    """
 
     NODE_NAME = "fo_smc"
     SCHEMA = FO_SMC_PARAMS + NODE_PARAMS
@@ -157,6 +158,7 @@ class FoSmcNode(LifecycleNode):
 
     # ------------------------------------------------------------------ lifecycle
     def on_configure(self, state) -> TransitionCallbackReturn:
+        """Lifecycle: validate the parameters, build the design and the guarded law."""
         p = self.params
         try:
             self.design, ctrl, self.reference, self._cmd_index, ncmd = self._build(p)
@@ -240,7 +242,8 @@ class FoSmcNode(LifecycleNode):
     def _poll_graph(self) -> None:
         """The publishers of /joint_states with their nodes' names, for the source lock; and
         any other node commanding the joints (:meth:`_check_commanders`, every tenth poll: a
-        graph query costs the loop's thread a few hundred microseconds)."""
+        graph query costs the loop's thread a few hundred microseconds).
+        """
         self._polls += 1
         if self._polls % 10 == 1:
             self._check_commanders()
@@ -257,7 +260,8 @@ class FoSmcNode(LifecycleNode):
     def _check_commanders(self) -> None:
         """Another node publishing on the command topic while this one drives: two controllers
         on one arm, each fighting the other's commands. A controlled stop, said on /diagnostics
-        with the other node's name (when in doubt, do not drive)."""
+        with the other node's name (when in doubt, do not drive).
+        """
         if not self.active or self.loop is None or self.cmd_pub is None:
             return
         if self.loop.stopped is not None:
@@ -301,6 +305,7 @@ class FoSmcNode(LifecycleNode):
             self.get_logger().warning(d.gain_scan_summary())
 
     def on_activate(self, state) -> TransitionCallbackReturn:
+        """Lifecycle: start commanding."""
         if self.loop is not None:
             self.loop.rearm()
             self.source_lock.reset()
@@ -314,12 +319,14 @@ class FoSmcNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
+        """Lifecycle: command the safe torque and stop commanding."""
         self._command(self.loop.config.safe_torque if self.loop else 0.0)
         self.active = False
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state) -> TransitionCallbackReturn:
+        """Lifecycle: drop the design and the law."""
         for s in self._subs:
             self.destroy_subscription(s)
         for t in self._timers:
@@ -331,6 +338,7 @@ class FoSmcNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state) -> TransitionCallbackReturn:
+        """Lifecycle: the safe torque, then the end."""
         if self.active:
             self._command(self.loop.config.safe_torque if self.loop else 0.0)
             self.active = False
@@ -391,7 +399,8 @@ class FoSmcNode(LifecycleNode):
 
         No burst after a stall: on the wall clock the measurements already waiting behind this
         one are taken at once (:meth:`_take_waiting`); all of them step the observer, and only
-        the newest is answered (the others' answers are withheld, ``SafeLoop.withhold``)."""
+        the newest is answered (the others' answers are withheld, ``SafeLoop.withhold``).
+        """
         if not self.active:
             return
         waiting = self._take_waiting()
@@ -412,7 +421,8 @@ class FoSmcNode(LifecycleNode):
     def _take_waiting(self) -> list:
         """The measurements that wait in the subscription's queue now (wall clock only: in
         lockstep there is never more than one). rclpy has no public call for this; its executors
-        take with ``Subscription.handle.take_message``, and so does this."""
+        take with ``Subscription.handle.take_message``, and so does this.
+        """
         if self._sim_time or not self._subs or not self.params["measurement.answer_newest_only"]:
             return []
         sub = self._subs[0]
@@ -537,40 +547,22 @@ class FoSmcNode(LifecycleNode):
 
     def _on_measurement(self, msg: JointState, answer: bool = True) -> None:
         """One measurement through the guarded law; ``answer`` False: newer ones wait behind it,
-        so the observer steps but the command is withheld."""
+        so the observer steps but the command is withheld.
+        """
         loop = self.loop
-        names = msg.name
-        if names != self._names_cache:
-            try:
-                self._idx = (names.index(self.hub), names.index(self.tip))
-                self._names_cache = list(names)
-            except ValueError:
-                self._command(loop.reject("missing_joint"))
-                return
-        pos = msg.position
-        i, j = self._idx
-        if len(pos) <= max(i, j):
+        got = self._positions(msg)
+        if got is None:
             self._command(loop.reject("missing_joint"))
             return
-        yc, yt = pos[i], pos[j]
-        if self._deflection:  # the tip joint carries alpha = theta_t - theta_c
-            yt = yc + yt
+        yc, yt, i = got
         st = msg.header.stamp
         ns = st.sec * 1_000_000_000 + st.nanosec
         if self._t0_ns is None:
             self._t0_ns = ns
-        if self._goal_mode:
-            if self.reference is None:
-                if not math.isfinite(yt):
-                    self._command(loop.reject("non_finite"))
-                    return
-                self.reference = MoveSequence(self.design, yt)
-            if self._ready:
-                self._start_moves((ns - self._t0_ns) * 1e-9)
-        if self.reference is None:
-            ref = self._ref
-        else:
-            ref = self.reference.full((ns - self._t0_ns) * 1e-9)
+        ref = self._reference_at(ns, yt)
+        if ref is None:
+            self._command(loop.reject("non_finite"))
+            return
         effort = None
         if self._use_effort:
             eff = msg.effort
@@ -584,27 +576,69 @@ class FoSmcNode(LifecycleNode):
             if stepped:
                 loop.sent()
             self._command(u)
-        if stepped and self._pub_signals:
-            r = loop.last_result
-            s = self._sig
-            s.header.stamp = st
-            if self._planned_ref:
-                # the law's tuple carries Gamma x_d: publish the planned tip angle and rate
-                ref = self.reference((ns - self._t0_ns) * 1e-9)
-            s.position = [r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2]]
-            publish(self.sig_pub, s, self.context)
-            self.published["signals"] += 1
         if stepped:
+            if self._pub_signals:
+                self._publish_signals(st, ns, u, ref)
             self._after_step()
         if was_tripped and not loop.watchdog_tripped:
-            how = (
-                "observer re-initialised"
-                if loop.count.reinitialisations > self._reinits_seen
-                else "short gap, observer continues"
-            )
-            self._reinits_seen = loop.count.reinitialisations
-            self.get_logger().info(f"measurements are back: {how}, commanding again")
-            self._publish_diagnostics()
+            self._say_back()
+
+    def _positions(self, msg: JointState) -> tuple[float, float, int] | None:
+        """(theta_c, theta_t, the hub joint's index) of a measurement; None if a joint is
+        missing. A deflection sensor's tip joint carries alpha = theta_t - theta_c.
+        """
+        names = msg.name
+        if names != self._names_cache:
+            try:
+                self._idx = (names.index(self.hub), names.index(self.tip))
+                self._names_cache = list(names)
+            except ValueError:
+                return None
+        pos = msg.position
+        i, j = self._idx
+        if len(pos) <= max(i, j):
+            return None
+        yc, yt = pos[i], pos[j]
+        if self._deflection:
+            yt = yc + yt
+        return yc, yt, i
+
+    def _reference_at(self, ns: int, yt: float):
+        """The reference tuple at stamp ``ns``; with goals, the move sequence starts from the
+        first tip angle (None if that one is not finite).
+        """
+        if self._goal_mode:
+            if self.reference is None:
+                if not math.isfinite(yt):
+                    return None
+                self.reference = MoveSequence(self.design, yt)
+            if self._ready:
+                self._start_moves((ns - self._t0_ns) * 1e-9)
+        if self.reference is None:
+            return self._ref
+        return self.reference.full((ns - self._t0_ns) * 1e-9)
+
+    def _publish_signals(self, stamp, ns: int, u: float, ref) -> None:
+        r = self.loop.last_result
+        s = self._sig
+        s.header.stamp = stamp
+        if self._planned_ref:
+            # the law's tuple carries Gamma x_d: publish the planned tip angle and rate
+            ref = self.reference((ns - self._t0_ns) * 1e-9)
+        s.position = [r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2]]
+        publish(self.sig_pub, s, self.context)
+        self.published["signals"] += 1
+
+    def _say_back(self) -> None:
+        loop = self.loop
+        how = (
+            "observer re-initialised"
+            if loop.count.reinitialisations > self._reinits_seen
+            else "short gap, observer continues"
+        )
+        self._reinits_seen = loop.count.reinitialisations
+        self.get_logger().info(f"measurements are back: {how}, commanding again")
+        self._publish_diagnostics()
 
     def _after_step(self) -> None:
         """Called after every step of the law (the excite node ends its sequence here)."""
@@ -740,6 +774,7 @@ def _plan(modal, dt, start, target, u_max, margin):
 
 
 def main(args=None, node_class=None) -> int:
+    """Run fo_smc (or ``node_class``) until shutdown; returns the exit code."""
     cls = node_class or FoSmcNode
     name = cls.NODE_NAME
 

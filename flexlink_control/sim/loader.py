@@ -35,19 +35,37 @@ __all__ = ["Setup", "controller_params", "plant_params", "build_plant"]
 
 
 def controller_params(path: str | Path | None = None) -> dict:
-    """The design parameters of a fo_smc parameters file (the shipped one by default)."""
+    """The design parameters of a fo_smc parameters file (the shipped one by default).
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The file; None for the shipped config/fo_smc.yaml.
+    """
     params = load_params_file(path or config_path("fo_smc.yaml"), "fo_smc")
     return strip_node_params(params, FO_SMC_NODE_PARAMS)
 
 
 def plant_params(path: str | Path | None = None) -> dict:
-    """The plant parameters of a plant_sim parameters file (the shipped one by default)."""
+    """The plant parameters of a plant_sim parameters file (the shipped one by default).
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The file; None for the shipped config/plant_sim.yaml.
+    """
     params = load_params_file(path or config_path("plant_sim.yaml"), "plant_sim")
     return strip_node_params(params, PLANT_NODE_PARAMS)
 
 
 def build_plant(cfg: PlantConfig | Mapping) -> Plant:
-    """The simulated plant of a plant config (or plant_sim parameters)."""
+    """The simulated plant of a plant config (or plant_sim parameters).
+
+    Parameters
+    ----------
+    cfg : PlantConfig or mapping
+        The plant's configuration, or plant_sim's parameters.
+    """
     return Plant.from_config(PlantConfig.coerce(cfg))
 
 
@@ -71,7 +89,19 @@ class Setup:
         scenario: str | None = None,
         check_truth: bool | None = None,
     ) -> "Setup":
-        """From flat parameters (or configs); ``scenario`` overrides ``reference.mode``."""
+        """From flat parameters (or configs); ``scenario`` overrides ``reference.mode``.
+
+        Parameters
+        ----------
+        controller : mapping or ControllerConfig
+            fo_smc's design parameters.
+        plant : mapping or PlantConfig
+            plant_sim's parameters.
+        scenario : str, optional
+            A reference.mode in place of the parameters' (flat parameters only).
+        check_truth : bool, optional
+            Verify the design on the truth model too (default: as the parameters say).
+        """
         if scenario is not None:
             if isinstance(controller, ControllerConfig):
                 raise FlexlinkError("scenario= needs flat parameters, not a ControllerConfig")
@@ -104,7 +134,19 @@ class Setup:
         plant_overrides: Mapping | None = None,
         check_truth: bool | None = None,
     ) -> "Setup":
-        """From parameters files (the shipped ones where None), with optional overrides."""
+        """From parameters files (the shipped ones where None), with optional overrides.
+
+        Parameters
+        ----------
+        controller_file, plant_file : str or Path, optional
+            The parameters files; None for the shipped ones.
+        scenario : str, optional
+            A reference.mode in place of the file's.
+        controller_overrides, plant_overrides : mapping, optional
+            Parameters over the files'.
+        check_truth : bool, optional
+            Verify the design on the truth model too (default: as the parameters say).
+        """
         c = controller_params(controller_file)
         c.update(controller_overrides or {})
         p = plant_params(plant_file)
@@ -117,7 +159,17 @@ class Setup:
         """fo_smc's loop against a driver (``simulate.run_closed_loop_timed``: the plant's delay
         in whole periods, its timing faults, the observer fed the reported effort), on this
         setup's plant or on ``plant`` built from ``plant_config``. An auto
-        ``control.delay_periods`` takes the plant's delay."""
+        ``control.delay_periods`` takes the plant's delay.
+
+        Parameters
+        ----------
+        duration : float
+            Simulated seconds.
+        plant : Plant, optional
+            A plant in place of this setup's (give its plant_config too).
+        plant_config : PlantConfig, optional
+            The configuration plant was built from.
+        """
         if plant is None:
             plant, plant_config = self.plant, self.plant_config
         delay = whole_periods(plant_config.delay)
@@ -139,7 +191,19 @@ class Setup:
 
         With timing faults in the plant config, or with ``node_loop``, the loop is fo_smc's
         against a driver (:func:`~flexlink_control.sim.simulate.run_closed_loop_timed`: the plant's
-        delay in whole periods, the observer fed the reported effort)."""
+        delay in whole periods, the observer fed the reported effort).
+
+        Parameters
+        ----------
+        duration : float
+            Simulated seconds.
+        fast : bool
+            The fused loop (same result to rounding, several times faster).
+        progress : callable, optional
+            Called with the simulated time every 1000 samples (the object loop).
+        node_loop : bool
+            fo_smc's loop against a driver (:meth:`run_node_loop`).
+        """
         self.plant.reset()
         if self.plant_config.faults.active or node_loop:
             return self.run_node_loop(duration)

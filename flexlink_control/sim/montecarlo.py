@@ -47,6 +47,8 @@ RANGES: dict[str, tuple[float, float]] = {
 
 @dataclass(frozen=True)
 class PassRule:
+    """What counts as a pass in a Monte Carlo sample: settled within a tolerance by a time."""
+
     tol: float = 1e-3  # rad, on the true tip angle
     settle_by: float = 2.5  # s: within tol from then on
     duration: float = 4.0  # s of regulation per sample
@@ -67,7 +69,23 @@ class PassRule:
         from the later of 2.5 s and the arm's bound 2 T_rigid + 2 T_1 (T_rigid = 2 sqrt(move J /
         u_max), T_1 = 2 pi / omega_1), in a run 1.5 s longer than that. The paper's arm and move,
         and every arm and move as fast, get the 2.5 s / 4 s rule; a slow arm (a heavy payload:
-        bound 4.6 s) or a long move is not failed for being slow."""
+        bound 4.6 s) or a long move is not failed for being slow.
+
+        Parameters
+        ----------
+        J : float
+            The arm's inertia about the hub (per volt for a motor) [kg m^2].
+        omega_1 : float
+            The first mode's frequency [rad/s].
+        u_max : float
+            The command limit.
+        settle_by : float, optional
+            The time to settle by [s]; None for the rule above.
+        move : float
+            The move's size [rad].
+        target : float
+            The move's target [rad].
+        """
         if settle_by is None:
             bound = 4.0 * math.sqrt(abs(move) * J / u_max) + 4.0 * math.pi / omega_1
             settle_by = max(2.5, round(bound, 2))
@@ -77,7 +95,17 @@ class PassRule:
     def for_params(cls, controller: Mapping, plant: Mapping, settle_by: float | None = None):
         """:meth:`for_arm` of the nominal plant's parameters (a fragment is filled in), the
         controller's torque limit and the move the two files make (the plant's initial angle to
-        ``reference.target``): what ``flexlink robustness`` applies by default."""
+        ``reference.target``): what ``flexlink robustness`` applies by default.
+
+        Parameters
+        ----------
+        controller : mapping
+            fo_smc's parameters.
+        plant : mapping
+            plant_sim's parameters (a fragment is filled in with the defaults).
+        settle_by : float, optional
+            The time to settle by [s]; None for the arm's rule.
+        """
         from flexlink_control.core.config import ControllerConfig
 
         p = merge_defaults(PLANT_PARAMS, strip_node_params(dict(plant), PLANT_NODE_PARAMS))
@@ -96,6 +124,7 @@ class PassRule:
         )
 
     def text(self) -> str:
+        """The rule in words."""
         return (
             f"|theta_t - {self.target:.6g}| < {self.tol * 1e3:g} mrad from t = "
             f"{self.settle_by:g} s to the end of a {self.duration:g} s regulation run to "
@@ -106,7 +135,19 @@ class PassRule:
 def draw_plants(
     base: Mapping, n: int, seed: int, ranges: Mapping[str, tuple[float, float]] = RANGES
 ) -> list[dict]:
-    """``n`` plant-parameter overrides of the flat plant parameters ``base`` (seeded)."""
+    """``n`` plant-parameter overrides of the flat plant parameters ``base`` (seeded).
+
+    Parameters
+    ----------
+    base : mapping
+        plant_sim's flat parameters (the nominal plant).
+    n : int
+        Number of plants.
+    seed : int
+        Seed of the draws.
+    ranges : mapping of str to (float, float)
+        The relative range of each drawn quantity.
+    """
     rng = np.random.default_rng(seed)
     # a plant file may be a fragment (config/practice_arm/plant_sim.yaml): defaults filled in
     base = merge_defaults(PLANT_PARAMS, strip_node_params(dict(base), PLANT_NODE_PARAMS))
@@ -217,7 +258,29 @@ def run_robustness(
 ) -> dict:
     """Run ``samples`` closed loops on all cores (``workers``), or on a Dask ``cluster``
     (:class:`~flexlink_control.sim.parallel.WorkPool`); the report of robustness.json. Every sample
-    is drawn here from ``seed`` and its index, so where it runs does not change the results."""
+    is drawn here from ``seed`` and its index, so where it runs does not change the results.
+
+    Parameters
+    ----------
+    controller_params : dict
+        fo_smc's parameters.
+    plant_params : dict
+        plant_sim's parameters (the nominal plant).
+    samples : int
+        Number of drawn plants.
+    seed : int
+        Seed of the draws.
+    rule : PassRule
+        What counts as a pass.
+    workers : int, optional
+        The local pool's processes (default: the cores).
+    ranges : mapping of str to (float, float)
+        The relative range of each drawn quantity.
+    progress : callable, optional
+        Called with (done, total).
+    cluster : str, optional
+        A Dask cluster (:func:`~flexlink_control.sim.parallel.parse_cluster`) in place of the pool.
+    """
     t0 = time.perf_counter()
     plants = draw_plants(plant_params, samples, seed, ranges)
     jobs = [(i, p, rule) for i, p in enumerate(plants)]

@@ -39,7 +39,13 @@ _DONE: set = set()
 
 
 def parse_cluster(text: str | None) -> tuple[str, object]:
-    """``("pool", None)``, ``("local", N)`` or ``("address", "tcp://...")`` from ``--cluster``."""
+    """``("pool", None)``, ``("local", N)`` or ``("address", "tcp://...")`` from ``--cluster``.
+
+    Parameters
+    ----------
+    text : str, optional
+        The --cluster option.
+    """
     if text is None or text == "":
         return "pool", None
     if text.startswith("local:"):
@@ -63,7 +69,20 @@ def _run_chunk(fn: Callable, init: Callable | None, initargs: tuple, key: str, c
 
 
 class WorkPool:
-    """The local process pool, or a Dask cluster (:func:`parse_cluster`), behind one ``map``."""
+    """The local process pool, or a Dask cluster (:func:`parse_cluster`), behind one ``map``.
+
+    Parameters
+    ----------
+    cluster : str, optional
+        Where to run: None for the local pool, local:N or a scheduler's address
+        (:func:`parse_cluster`).
+    workers : int, optional
+        The local pool's processes (default: the cores).
+    initializer : callable, optional
+        Run once in every worker before its first job.
+    initargs : tuple
+        The initializer's arguments.
+    """
 
     def __init__(
         self,
@@ -82,6 +101,7 @@ class WorkPool:
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> "WorkPool":
+        """Start the pool (or connect to the cluster)."""
         if self.kind == "pool":
             self._ex = ProcessPoolExecutor(
                 max_workers=self.workers, initializer=self.initializer, initargs=self.initargs
@@ -126,6 +146,7 @@ class WorkPool:
         return self
 
     def __exit__(self, *exc) -> None:
+        """Stop the pool's workers (a cluster's are left running)."""
         if self._ex is not None:
             self._ex.shutdown(wait=True, cancel_futures=True)
         if self._client is not None:
@@ -161,7 +182,19 @@ class WorkPool:
         progress: Callable[[int, int], None] | None = None,
     ) -> list:
         """``[fn(j) for j in jobs]``, in parallel, in the jobs' order; ``progress(done, total)``
-        after every finished job (pool) or chunk (cluster)."""
+        after every finished job (pool) or chunk (cluster).
+
+        Parameters
+        ----------
+        fn : callable
+            The job's function (picklable).
+        jobs : iterable
+            Its arguments, one per job.
+        chunksize : int
+            Jobs sent together to a worker.
+        progress : callable, optional
+            Called with (done, total).
+        """
         jobs = list(jobs)
         n = len(jobs)
         chunksize = max(int(chunksize), 1)

@@ -1,2 +1,3 @@
 """Offline tools on simulation: the observer's tuning, identification from a recording, the
-comparison with tuned baselines."""
+comparison with tuned baselines.
+"""

@@ -89,7 +89,8 @@ def _omega_scaled(p: dict, s: float) -> dict:
 
 def _payload(p: dict, m: float) -> dict:
     """A tip mass the design does not know. Table 1 gives no mode shapes for another payload,
-    so this plant is the paper's link from its physics with the payload (docs/comparison.md)."""
+    so this plant is the paper's link from its physics with the payload (docs/comparison.md).
+    """
     return {"model.source": "physics", "model.m_p": m}
 
 
@@ -123,7 +124,8 @@ def build_law(
     """The law ``name`` for the arm of a verified ``design`` (its design model, rate) with the
     controller config ``cfg`` (torque limit) and the baseline parameters ``params`` (defaults:
     :data:`DEFAULT_BASELINES`). ``fo_smc`` is ``controller`` (or built); ``smc_full_state``
-    needs the simulated ``plant``."""
+    needs the simulated ``plant``.
+    """
     from flexlink_control.core.assembly import build_controller
 
     if name not in LAWS:
@@ -169,7 +171,8 @@ def build_law(
 
 def _planned_law(name: str, design, cfg, params: Mapping | None):
     """A law that runs the plan of ``reference.plan_file``: FO-SMC with it as the reference
-    (``fo_smc_planned``), its torque open loop (``plan_ol``), or with PD (``plan_pd``)."""
+    (``fo_smc_planned``), its torque open loop (``plan_ol``), or with PD (``plan_pd``).
+    """
     from flexlink_control.core.assembly import build_controller
     from flexlink_control.core.planning import load_plan
 
@@ -229,7 +232,8 @@ def plan_params(controller: Mapping, plant: Mapping, *, margin: float = PLAN_MAR
     """(controller parameters with ``reference.plan_file``, the plan): the minimum-time move of
     the controller's model (its truth modes) from the plant's initial angle to the reference's
     target, within u_max (1 - margin), written to a temporary file; the controller's own plan
-    file when it names one."""
+    file when it names one.
+    """
     import tempfile
 
     from flexlink_control.core.config import ControllerConfig, PlantConfig
@@ -260,7 +264,8 @@ def run_law(
 ):
     """One law on one scenario: metrics of ``flexlink simulate`` plus the torque std. A law that
     runs a plan (:data:`PLANNED_LAWS`) runs on the regulation scenarios only (None on the
-    others), and its metrics are against the target, as the regulation's are."""
+    others), and its metrics are against the target, as the regulation's are.
+    """
     mode = SCENARIOS[scenario][0]
     if name in PLANNED_LAWS and mode != "regulation":
         return (None, None) if trajectory else None
@@ -320,7 +325,8 @@ def compare(
     cluster: str | None = None,
 ) -> tuple[dict, dict]:
     """Every law on every scenario on all cores, or on a Dask ``cluster``
-    (:class:`~flexlink_control.sim.parallel.WorkPool`); returns (comparison document, traces)."""
+    (:class:`~flexlink_control.sim.parallel.WorkPool`); returns (comparison document, traces).
+    """
     for s in scenarios:
         if s not in SCENARIOS:
             raise ValueError(f"unknown scenario {s!r}; one of {', '.join(SCENARIOS)}")
@@ -366,7 +372,8 @@ def compare(
 
 def _flexible_bound(controller: Mapping, plant: Mapping, move: float) -> dict:
     """The minimum-time rest-to-rest move of the controller's model (``flexlink plan`` at full
-    torque) from the plant's initial angle to the target: what no law can beat on that model."""
+    torque) from the plant's initial angle to the target: what no law can beat on that model.
+    """
     from flexlink_control.core.planning import PlanError
 
     try:
@@ -389,7 +396,8 @@ def objective(name: str, controller: Mapping, plant: Mapping, params: Mapping) -
     """Worst settling time (1 mrad) of the regulation over the truths at ``J_TUNE_SCALES``
     frequency scales, in runs of ``TUNE_HORIZON`` s; a run unsettled at the end costs the
     horizon plus its largest error over the last second in mrad (so the search still sees which
-    way is better)."""
+    way is better).
+    """
     worst = 0.0
     for s in J_TUNE_SCALES:
         p = dict(plant)
@@ -425,7 +433,8 @@ def tune_baseline(
     progress: Callable[[int, float], None] | None = None,
 ) -> dict:
     """Nelder-Mead on the log-parameters of ``name`` from :data:`TUNED_PARAMS`, restarted from
-    perturbed points (seeded) while the budget lasts; returns the best parameters and cost."""
+    perturbed points (seeded) while the budget lasts; returns the best parameters and cost.
+    """
     from scipy import optimize
 
     if name in PLANNED_LAWS:  # one plan for every evaluation

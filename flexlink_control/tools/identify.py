@@ -91,6 +91,7 @@ class Recording:
     dt_stderr: float = 0.0
 
     def __post_init__(self) -> None:
+        """Check the recording (IdentificationError)."""
         arrays = {}
         for name in ("t", "u", "theta_c", "theta_t"):
             a = np.asarray(getattr(self, name), dtype=float).ravel()
@@ -141,14 +142,17 @@ class Recording:
 
     @property
     def dt(self) -> float:
+        """The sample period [s]."""
         return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
 
     @property
     def duration(self) -> float:
+        """The recording's length [s]."""
         return float(self.t[-1] - self.t[0])
 
     @property
     def samples(self) -> int:
+        """Number of samples."""
         return int(self.t.size)
 
 
@@ -180,13 +184,20 @@ class Identification:
 
     @property
     def nmodes(self) -> int:
+        """Number of identified modes."""
         return int(self.omega.size)
 
     def sensor_noise(self, tip_signal: str = "angle") -> tuple[float, float]:
         """The sensors' noise std as the fit's residuals measure it (hub, tip channel): white
         noise and quantisation, plus whatever the model misses, so an upper bound. With a
         deflection sensor the tip angle was theta_c + alpha, so alpha's residual is the
-        difference of the two."""
+        difference of the two.
+
+        Parameters
+        ----------
+        tip_signal : str
+            What the tip channel measured: angle, or deflection.
+        """
         hub, tip = self.rms_residual["theta_c"], self.rms_residual["theta_t"]
         if tip_signal == "deflection":
             r = self.residuals
@@ -254,7 +265,8 @@ _TIME_BASE_POWER = {"J": 2.0, "omega": 1.0, "phi_prime_0": 1.0, "phi_tip": 1.0}
 
 def _with_time_base(stderr: dict, values: dict, rel: float) -> dict:
     """The fit's standard errors with the period's relative standard error ``rel`` added in
-    quadrature (independent of the fit's noise); zeta does not depend on the time base."""
+    quadrature (independent of the fit's noise); zeta does not depend on the time base.
+    """
     if not rel > 0.0:
         return stderr
     out = dict(stderr)
@@ -266,9 +278,10 @@ def _with_time_base(stderr: dict, values: dict, rel: float) -> dict:
 
 
 def _motor_damping_seed(rec: Recording, f_low: float) -> float:
-    """kappa from the rigid-body equation J_volt theta'' = u - kappa theta' by least squares on
-    the record smoothed below its lowest mode (the same Savitzky-Golay filter on all three
-    signals keeps the linear relation), clipped to >= 1e-6."""
+    """The damping per unit gain kappa from the rigid-body equation J_volt theta'' = u - kappa
+    theta' by least squares on the record smoothed below its lowest mode (the same Savitzky-Golay
+    filter on all three signals keeps the linear relation), clipped to >= 1e-6.
+    """
     n = rec.samples
     win = int(round(0.5 / (f_low * rec.dt))) | 1
     win = max(7, min(win, (n // 4) | 1))
@@ -285,14 +298,24 @@ def _motor_damping_seed(rec: Recording, f_low: float) -> float:
 
 
 def excited_band(u: np.ndarray, dt: float, y: np.ndarray | None = None) -> tuple[float, float]:
-    """The band [Hz] in which the torque carries energy and, given the tip angle ``y``, explains
-    it: the Welch spectrum of the torque above ``BAND_FLOOR`` times its peak, and the coherence
+    """The band [Hz] in which the torque carries energy and explains the tip angle ``y``.
+
+    The Welch spectrum of the torque above ``BAND_FLOOR`` times its peak, and the coherence
     of torque and tip angle (``scipy.signal.coherence``) above ``MIN_COHERENCE``. The second test
     drops the flat torque noise that the PD on the noisy hub angle adds at high frequency: the arm
     does not respond there above the sensor noise. (Not the hub angle: the PD makes the torque
     a function of the hub sensor's own noise, coherent with it at every frequency.)
 
     Returns (0, 0) for a constant torque.
+
+    Parameters
+    ----------
+    u : ndarray
+        The torque's samples.
+    dt : float
+        The period [s].
+    y : ndarray, optional
+        The tip angle's samples (for the coherence test).
     """
     u = np.asarray(u, dtype=float)
     v = u - np.mean(u)
@@ -377,7 +400,8 @@ class _Problem:
     def _set_delay(self, tau: float) -> None:
         """The torque as it acts ``tau`` samples late (linear interpolation between samples:
         the ZOH torque delayed by a fraction f of a period is (1 - f) u_k + f u_{k-1} to first
-        order), and the regressors that depend on it alone."""
+        order), and the regressors that depend on it alone.
+        """
         tau = max(float(tau), 0.0)
         if tau == self._tau:
             return
@@ -394,7 +418,8 @@ class _Problem:
 
     def _drive(self, u: np.ndarray) -> None:
         """The input the modes see (the torque, or a motor's u - kappa theta_c') and the
-        regressors that depend on it alone."""
+        regressors that depend on it alone.
+        """
         self.ue = u
         self.rigid = signal.lfilter(*self._rigid_filter, u)
         self.u1 = np.concatenate(([0.0], u[:-1]))
@@ -463,7 +488,8 @@ class _Problem:
 
 def _subspace_modes(rec: Recording, order: int, band: tuple[float, float]):
     """Frequencies [rad/s] and damping ratios of the oscillatory poles of an N4SID model of the
-    decimated data, lowest first (nfoursid)."""
+    decimated data, lowest first (nfoursid).
+    """
     import pandas as pd
     from nfoursid.nfoursid import NFourSID
 
@@ -503,6 +529,106 @@ def _subspace_modes(rec: Recording, order: int, band: tuple[float, float]):
     return w[keep][o], z[keep][o], q
 
 
+def _subspace_start(rec: Recording, modes: int, m_try: int, band, say):
+    """The modes N4SID finds in the excited band (the output-error fit's start), checked:
+    as many as asked for, a record long enough for the lowest and excited below it; with the
+    lowest frequency [Hz] and the decimation.
+    """
+    where = rec._where()
+    w0, z0, q = _subspace_modes(rec, 2 + 2 * m_try, band)
+    say(
+        f"subspace (N4SID, decimated by {q}): modes at "
+        + (", ".join(f"{v / (2 * math.pi):.4g}" for v in w0) or "none")
+        + " Hz"
+    )
+    if w0.size < modes:
+        raise IdentificationError(
+            f"{where}found {w0.size} of {modes} modes in the excited band "
+            f"{band[0]:.3g}..{band[1]:.4g} Hz: excite higher frequencies, record longer or ask "
+            "for fewer modes"
+        )
+    f_low = w0[0] / (2.0 * math.pi)
+    if rec.duration < MIN_PERIODS / f_low:
+        raise IdentificationError(
+            f"{where}too short for the lowest mode: {rec.duration:.3g} s holds "
+            f"{rec.duration * f_low:.1f} periods of {f_low:.3g} Hz; record at least "
+            f"{MIN_PERIODS / f_low:.3g} s"
+        )
+    if band[0] > f_low:
+        raise IdentificationError(
+            f"{where}no excitation below {band[0]:.3g} Hz, above the lowest mode at "
+            f"{f_low:.3g} Hz: extend the excitation band down"
+        )
+    return w0, z0, f_low, q
+
+
+def _output_error_fit(rec, w0, z0, f_low, delay, max_delay, motor, inertia, say):
+    """The output-error fit by variable projection from the subspace modes, refitted without
+    the modes whose hub residue comes out <= 0 or undetermined (not modes of this arm: a
+    collocated residue phi'(0)^2 is positive). Returns (problem, its solution, linear
+    coefficients, residuals, the projection, the covariances, the modes kept, their count, the
+    hub residues).
+    """
+    k0 = 0.0
+    if motor:
+        if inertia is not None and not (math.isfinite(inertia) and inertia > 0.0):
+            raise IdentificationError(f"inertia must be positive; got {inertia!r}")
+        k0 = _motor_damping_seed(rec, f_low)
+        say(f"motor: damping per unit gain {k0:.4g} s/rad from the rigid-body equation (seed)")
+        z0 = np.clip(z0 * 0.3, 1e-4, 0.4)  # the poles N4SID saw carry the back-EMF's damping
+    while True:
+        m = w0.size
+        prob = _Problem(rec, m, delay, motor=motor)
+        est = [0.1] if delay is None else []
+        kap = [k0] if motor else []
+        say(
+            f"output-error fit of {m} modes (variable projection, "
+            f"{2 * m + len(est) + len(kap)} nonlinear parameters)"
+        )
+        th0, lo, hi = _fit_start(w0, z0, est, kap, max_delay, k0)
+        res = optimize.least_squares(
+            prob.residual, np.clip(th0, lo, hi), bounds=(lo, hi), method="trf", xtol=1e-10
+        )
+        c, r, P = prob.solve(res.x)
+        a = c[1 : 1 + m]
+        # Covariance of every parameter from the Jacobian of the full problem.
+        cov_th, cov_c, cov_thc = _covariance(prob, res.x, c, r, P)
+        se_a = np.sqrt(np.maximum(np.diag(cov_c)[1 : 1 + m], 0.0))
+        # A mode of the arm shows on the hub with a positive, determined residue phi'(0)^2; a
+        # pole that noise or a neighbour made up has none (<= 0, or a standard error over
+        # MAX_RESIDUE_SE of itself) and is dropped.
+        keep = np.flatnonzero((a > 0.0) & (se_a < MAX_RESIDUE_SE * np.abs(a)))
+        if keep.size == m or keep.size == 0:
+            break
+        say(
+            f"dropped {m - keep.size} fitted mode(s) whose hub residue is <= 0 or undetermined "
+            "(not the arm's)"
+        )
+        w0 = np.exp(res.x[:m])[keep]
+        z0 = np.exp(res.x[m : 2 * m])[keep]
+    return prob, res, c, r, P, cov_th, cov_c, keep, m, a
+
+
+def _fit_start(w0, z0, est: list, kap: list, max_delay: float, k0: float):
+    """Start and bounds of the nonlinear parameters: log omega (within 1.5x of the start),
+    log zeta (1e-4..0.9), the delay (0..max_delay) and the motor's damping, when fitted.
+    """
+    m = w0.size
+    th0 = np.concatenate([np.log(w0), np.log(z0), est, kap])
+    lo = np.concatenate(
+        [np.log(w0 / 1.5), np.full(m, math.log(1e-4)), [0.0] * len(est), [0.0] * len(kap)]
+    )
+    hi = np.concatenate(
+        [
+            np.log(w0 * 1.5),
+            np.full(m, math.log(0.9)),
+            [max_delay] * len(est),
+            [100.0 * k0 + 1.0] * len(kap),
+        ]
+    )
+    return th0, lo, hi
+
+
 def identify(
     rec: Recording,
     modes: int,
@@ -530,6 +656,8 @@ def identify(
         How many samples late the recorded torque acts on the arm (a command computed from
         measurement k that arrives a fraction of a period later, a driver's latency); None
         estimates it in [0, ``max_delay``] with the modes (0 in lockstep; about 0.5 in real time).
+    max_delay : float
+        The largest delay [samples] estimated.
     motor : bool
         The command is a DC motor's voltage: the arm is driven by b (u - kappa theta_c'), and
         the back-EMF's (and the servo's) damping per unit gain, kappa, is estimated with the
@@ -561,82 +689,12 @@ def identify(
         f"{rec.samples} samples at {1.0 / rec.dt:.6g} Hz ({rec.duration:.3g} s), torque excites "
         f"{band[0]:.3g}..{band[1]:.4g} Hz"
     )
-    w0, z0, q = _subspace_modes(rec, 2 + 2 * m_try, band)
-    say(
-        f"subspace (N4SID, decimated by {q}): modes at "
-        + (", ".join(f"{v / (2 * math.pi):.4g}" for v in w0) or "none")
-        + " Hz"
-    )
-    if w0.size < modes:
-        raise IdentificationError(
-            f"{where}found {w0.size} of {modes} modes in the excited band "
-            f"{band[0]:.3g}..{band[1]:.4g} Hz: excite higher frequencies, record longer or ask "
-            "for fewer modes"
-        )
-    f_low = w0[0] / (2.0 * math.pi)
-    if rec.duration < MIN_PERIODS / f_low:
-        raise IdentificationError(
-            f"{where}too short for the lowest mode: {rec.duration:.3g} s holds "
-            f"{rec.duration * f_low:.1f} periods of {f_low:.3g} Hz; record at least "
-            f"{MIN_PERIODS / f_low:.3g} s"
-        )
-    if band[0] > f_low:
-        raise IdentificationError(
-            f"{where}no excitation below {band[0]:.3g} Hz, above the lowest mode at "
-            f"{f_low:.3g} Hz: extend the excitation band down"
-        )
+    w0, z0, f_low, q = _subspace_start(rec, modes, m_try, band, say)
     w0 = w0[:m_try]
     z0 = np.clip(z0[:m_try], 1e-4, 0.4)
-    # Output error by variable projection; modes whose hub residue comes out <= 0 are not modes
-    # of this arm (a collocated residue phi'(0)^2 is positive) and are dropped.
-    k0 = 0.0
-    if motor:
-        if inertia is not None and not (math.isfinite(inertia) and inertia > 0.0):
-            raise IdentificationError(f"inertia must be positive; got {inertia!r}")
-        k0 = _motor_damping_seed(rec, f_low)
-        say(f"motor: damping per unit gain {k0:.4g} s/rad from the rigid-body equation (seed)")
-        z0 = np.clip(z0 * 0.3, 1e-4, 0.4)  # the poles N4SID saw carry the back-EMF's damping
-    while True:
-        m = w0.size
-        prob = _Problem(rec, m, delay, motor=motor)
-        est = [0.1] if delay is None else []
-        kap = [k0] if motor else []
-        say(
-            f"output-error fit of {m} modes (variable projection, "
-            f"{2 * m + len(est) + len(kap)} nonlinear parameters)"
-        )
-        th0 = np.concatenate([np.log(w0), np.log(z0), est, kap])
-        lo = np.concatenate(
-            [np.log(w0 / 1.5), np.full(m, math.log(1e-4)), [0.0] * len(est), [0.0] * len(kap)]
-        )
-        hi = np.concatenate(
-            [
-                np.log(w0 * 1.5),
-                np.full(m, math.log(0.9)),
-                [max_delay] * len(est),
-                [100.0 * k0 + 1.0] * len(kap),
-            ]
-        )
-        res = optimize.least_squares(
-            prob.residual, np.clip(th0, lo, hi), bounds=(lo, hi), method="trf", xtol=1e-10
-        )
-        c, r, P = prob.solve(res.x)
-        a = c[1 : 1 + m]
-        # Covariance of every parameter from the Jacobian of the full problem.
-        cov_th, cov_c, cov_thc = _covariance(prob, res.x, c, r, P)
-        se_a = np.sqrt(np.maximum(np.diag(cov_c)[1 : 1 + m], 0.0))
-        # A mode of the arm shows on the hub with a positive, determined residue phi'(0)^2; a
-        # pole that noise or a neighbour made up has none (<= 0, or a standard error over
-        # MAX_RESIDUE_SE of itself) and is dropped.
-        keep = np.flatnonzero((a > 0.0) & (se_a < MAX_RESIDUE_SE * np.abs(a)))
-        if keep.size == m or keep.size == 0:
-            break
-        say(
-            f"dropped {m - keep.size} fitted mode(s) whose hub residue is <= 0 or undetermined "
-            "(not the arm's)"
-        )
-        w0 = np.exp(res.x[:m])[keep]
-        z0 = np.exp(res.x[m : 2 * m])[keep]
+    prob, res, c, r, P, cov_th, cov_c, keep, m, a = _output_error_fit(
+        rec, w0, z0, f_low, delay, max_delay, motor, inertia, say
+    )
     found = int(keep.size)
     if found < modes:
         raise IdentificationError(

@@ -92,7 +92,8 @@ SENSOR_NOISE_WEIGHT = 2.5
 @dataclass(frozen=True)
 class NoiseWeighting:
     """The cost's noise term: ``weight`` times the command's std under white noise of
-    ``noise_std`` (hub, tip channel) on the measurements."""
+    ``noise_std`` (hub, tip channel) on the measurements.
+    """
 
     weight: float = 0.0
     noise_std: tuple[float, float] = (1e-3, 1e-3)
@@ -105,7 +106,8 @@ def noise_weighting(
     """The noise term of the tuning cost: an explicit ``weight`` on the command std under
     1 mrad on both channels (``--noise-weight``); by default, the command std at the sensors' own
     noise as a fraction of ``u_max``, weighted :data:`SENSOR_NOISE_WEIGHT` (none for ideal
-    sensors: an arm without noise keeps the speed a noise term would cost it)."""
+    sensors: an arm without noise keeps the speed a noise term would cost it).
+    """
     if weight is not None:
         return NoiseWeighting(float(weight), (1e-3, 1e-3), f"--noise-weight {weight:g}")
     sn = (float(sensor_noise[0]), float(sensor_noise[1]))
@@ -123,7 +125,8 @@ def noise_weighting(
 class TuneObjective:
     """What the search minimises (the module's cost): the bounds and weights of its terms.
     :meth:`for_design` makes it from a design's verification requirements, so that what the
-    result is verified on is in the cost."""
+    result is verified on is in the cost.
+    """
 
     scales: tuple[float, ...] = (0.9, 0.95, 1.0, 1.05, 1.1)
     rho_max: float = 0.997
@@ -156,7 +159,8 @@ class TuneObjective:
         :class:`~flexlink_control.core.config.VerifyConfig`): the viscous-damping term weighted
         :data:`FRICTION_WEIGHT` when ``require_friction_stable`` is set (without it the search
         ended, on an arm whose own start passed, on a design the verification then refused),
-        the noise term from the sensors' noise (:func:`noise_weighting`). Explicit weights win."""
+        the noise term from the sensors' noise (:func:`noise_weighting`). Explicit weights win.
+        """
         if friction_weight is None:
             friction_weight = FRICTION_WEIGHT if verify.require_friction_stable else 0.0
         return cls(
@@ -170,7 +174,8 @@ class TuneObjective:
 class SearchOptions:
     """How the search runs: restarts of Nelder-Mead, the first from ``start`` when given, the
     rest from points drawn with ``seed``; stop after ``time_budget`` seconds (each restart's cap
-    in :func:`tune_distributed`)."""
+    in :func:`tune_distributed`).
+    """
 
     restarts: int = 20
     seed: int = 0
@@ -187,7 +192,8 @@ FRICTION_WEIGHT = 50.0
 def warm_start(observer, dt: float) -> tuple[np.ndarray | None, str | None]:
     """The first restart's start from a config's N and L (an ``ObserverConfig``), what the
     shipped designs were refined from: ``(z, None)``, or ``(None, why)`` when its N cannot seed
-    the search (discrete, not diagonal, another order)."""
+    the search (discrete, not diagonal, another order).
+    """
     from flexlink_control.core.validation import check_matrix
 
     if observer.time_domain != "continuous":
@@ -235,7 +241,8 @@ class NLCodec:
     @staticmethod
     def to_params(o: FunctionalObserver) -> dict:
         """The observer.* parameters of a discrete observer: continuous N = log(N_d) / dt, L,
-        G, D, H, T left to be computed."""
+        G, D, H, T left to be computed.
+        """
         N = np.real(linalg.logm(o.N)) / o.dt
         out = {
             "observer.order": o.order,
@@ -249,6 +256,10 @@ class NLCodec:
 
 @dataclass
 class TuneResult:
+    """The tuned observer: its cost, spectral radii by frequency scale, cond([C; T]), the
+    evaluations and seconds the search took.
+    """
+
     observer: FunctionalObserver
     cost: float
     rho: dict
@@ -257,7 +268,7 @@ class TuneResult:
     seconds: float
 
 
-def tune_observer(
+def tune_observer(  # noqa: C901 - the cost closure's terms inline, for its ~50 000 calls
     modal: ModalData,
     design_modes: int,
     truth_modes: int,
@@ -462,7 +473,8 @@ def tune_distributed(
     study's; the lowest cost wins (the lowest index on a tie). So the result depends only on
     ``seed`` and ``restarts``, not on where or how fast the jobs run (unless a restart hits its
     cap). ``progress(done, restarts)`` after each finished restart. ``evaluations`` sums the
-    restarts'; ``seconds`` is the wall time."""
+    restarts'; ``seconds`` is the wall time.
+    """
     t0 = time.perf_counter()
     seed, start = search.seed, search.start
     jobs = [
@@ -512,7 +524,8 @@ def _gain_truths(truth: ModalData, dt: float, zetas: Sequence[float]) -> list:
 def _noise_std(o: FunctionalObserver, A, B, C, noise_std, rho: float) -> float:
     """Command std under white noise of ``noise_std`` (hub, tip) on the measurements (H2 of the
     nominal loop), capped at 10: an unstable loop has an infinite norm, which a simplex cannot
-    compare."""
+    compare.
+    """
     if not rho < 1.0:
         return 10.0
     v = command_noise_std(o, A, B, C, noise_std)

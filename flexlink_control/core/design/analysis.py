@@ -1,5 +1,6 @@
 """The closed loop of a design with a (truth) plant: its matrix, spectral radius, the
-saturation gain scan, and the paper's composite matrix (eq. 24)."""
+saturation gain scan, and the paper's composite matrix (eq. 24).
+"""
 
 from __future__ import annotations
 
@@ -62,7 +63,8 @@ def delayed_closed_loop_matrix(
     """The closed loop of :func:`closed_loop_matrix` with the command reaching the plant one
     period late (``x_{k+1} = Ad x_k + Bd u_{k-1}``) while the observer is fed the command it
     computed (``u_k``): state ``[x; eta; u_{k-1}]``. A realtime loop answers within a period,
-    so this bounds what its transport delay does."""
+    so this bounds what its transport delay does.
+    """
     nx, v = Ad_t.shape[0], obs.order
     Ky = gain * (obs.G[:1] @ C_t)
     Ke = gain * obs.D[:1]
@@ -77,6 +79,7 @@ def delayed_closed_loop_matrix(
 
 
 def spectral_radius(M: np.ndarray) -> float:
+    """The largest eigenvalue magnitude of ``M``."""
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 
@@ -172,10 +175,12 @@ class DampingScan:
 
     @property
     def stable(self) -> bool:
+        """Whether every scanned damping gives a stable loop."""
         return not self.unstable_damping
 
     @property
     def worst(self) -> float:
+        """The largest spectral radius over the scan."""
         return max(self.rho)
 
 
@@ -184,7 +189,8 @@ def hub_damping_truths(
 ) -> list[tuple[float, np.ndarray, np.ndarray, np.ndarray]]:
     """``(c, Ad, Bd, C)`` of the continuous model ``truth`` (a StateSpace) with hub damping
     c = ``scale`` * g for each g of ``grid``, zero-order hold at ``dt``: the plants of
-    :func:`hub_damping_scan`, computed once."""
+    :func:`hub_damping_scan`, computed once.
+    """
     out = []
     for g in sorted(grid):
         c = float(scale * g)
@@ -208,7 +214,8 @@ def hub_damping_scan(obs: FunctionalObserver, truths: Sequence[tuple]) -> Dampin
 class NoiseGain:
     """Torque standard deviation [N m] per rad of white measurement noise (per sample), from the
     H2 norm of the discrete linear loop: on theta_c alone, on theta_t alone, on both (equal,
-    independent)."""
+    independent).
+    """
 
     hub: float
     tip: float
@@ -220,8 +227,21 @@ class NoiseGain:
 
     def at(self, hub_std: float, tip_std: float) -> float:
         """The torque's std for independent white noise of these stds on the two channels (the
-        squared H2 norm adds over independent inputs)."""
+        squared H2 norm adds over independent inputs).
+        """
         return math.hypot(self.hub * hub_std, self.tip * tip_std)
+
+    def describe_at(self, sensor_noise: tuple[float, float], u_max: float, unit: str) -> str:
+        """One line: the command's std at the sensors' noise (``verify.sensor_noise``), in
+        ``unit`` and as a fraction of ``u_max`` (what ``flexlink design`` and ``flexlink tune``
+        print).
+        """
+        hub, tip = sensor_noise
+        at = self.at(hub, tip)
+        return (
+            f"command std at the sensors' noise (verify.sensor_noise {hub:.3g}, {tip:.3g}): "
+            f"{at:.3g} {unit}, {100 * at / u_max:.2g} % of u_max"
+        )
 
 
 def h2_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> float:
@@ -259,7 +279,6 @@ def noise_gain(
     saturation makes a real loop quieter than this once the torque reaches the limit. Without
     ``per_channel`` only ``both`` is computed (hub and tip are NaN): a third of the work.
     """
-
     M = closed_loop_matrix(obs, Ad_t, Bd_t, C_t)
     G0, D0 = obs.G[:1], obs.D[:1]
     Bn = np.vstack([Bd_t @ G0, obs.L + obs.H @ G0])
@@ -282,7 +301,8 @@ def command_noise_std(
 ) -> float:
     """The command's std under independent white noise of std ``sensor_noise`` (hub, tip
     channel) on the measurements: one H2 solve of :func:`noise_gain`'s loop with the noise
-    inputs scaled (``inf`` when the loop is unstable)."""
+    inputs scaled (``inf`` when the loop is unstable).
+    """
     M = closed_loop_matrix(obs, Ad_t, Bd_t, C_t)
     G0, D0 = obs.G[:1], obs.D[:1]
     S = np.diag(np.asarray(sensor_noise, dtype=float))

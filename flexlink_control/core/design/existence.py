@@ -44,6 +44,17 @@ def darouach_order_q(
     closed unstable region (Re s >= 0, or |s| >= 1 in discrete time).  When
     [C A; C; F] is square and invertible, (ii) can only fail at the
     eigenvalues of the unique N, which are returned.
+
+    Parameters
+    ----------
+    A : ndarray
+        The state matrix (continuous, or discrete with discrete).
+    C : ndarray
+        The output matrix.
+    F : ndarray
+        The functional to estimate.
+    discrete : bool
+        A discrete-time A (the unstable region is then |s| >= 1).
     """
     R = np.vstack([C @ A, C, F])
     rR = np.linalg.matrix_rank(R)
@@ -72,6 +83,19 @@ def smallest_feasible_order(
       proof, and is reported as such;
     * v = nstates - outputs: feasible whenever [C; T] is invertible, checked
       with a random stable N.
+
+    Parameters
+    ----------
+    Ad : ndarray
+        The discrete state matrix.
+    C : ndarray
+        The output matrix.
+    F : ndarray
+        The functional to estimate.
+    tries : int
+        Random designs tried per order above rank F.
+    seed : int
+        Seed of the random search.
     """
     nx, p = Ad.shape[0], C.shape[0]
     q = int(np.linalg.matrix_rank(F))

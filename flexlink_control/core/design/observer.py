@@ -1,5 +1,6 @@
 """The functional observer of theorem 1: its matrices, their completion from the free
-parameters (N, L), the residuals of the five conditions, and the observer's start."""
+parameters (N, L), the residuals of the five conditions, and the observer's start.
+"""
 
 from __future__ import annotations
 
@@ -42,6 +43,7 @@ class FunctionalObserver:
 
     @property
     def order(self) -> int:
+        """The observer's order v."""
         return int(self.N.shape[0])
 
 
@@ -59,6 +61,13 @@ class Verification:
     discrete: bool
 
     def failures(self, tol: float = RESIDUAL_TOL) -> list[str]:
+        """The theorem's conditions that fail at tolerance ``tol``, one message each.
+
+        Parameters
+        ----------
+        tol : float
+            The largest relative residual accepted.
+        """
         out = []
         if self.discrete and not self.n_stability < 1.0:
             out.append(
@@ -85,6 +94,7 @@ class Verification:
         return out
 
     def as_dict(self) -> dict:
+        """The residuals and figures by name, for JSON."""
         d = {
             "order": self.order,
             "condition_1_N_"
@@ -107,7 +117,19 @@ def _rel(res: np.ndarray, *terms: np.ndarray) -> float:
 def verify_observer(
     obs: FunctionalObserver, A: np.ndarray, B: np.ndarray, C: np.ndarray, F: np.ndarray
 ) -> Verification:
-    """Residuals of the five conditions; A, B continuous or ZOH matrices to match ``obs.dt``."""
+    """Residuals of the five conditions; A, B continuous or ZOH matrices to match ``obs.dt``.
+
+    Parameters
+    ----------
+    obs : FunctionalObserver
+        The observer.
+    A, B : ndarray
+        The plant's state and input matrices (continuous, or ZOH ones for a discrete observer).
+    C : ndarray
+        The output matrix.
+    F : ndarray
+        The functional the observer estimates.
+    """
     N, L, H, G, D, T = obs.N, obs.L, obs.H, obs.G, obs.D, obs.T
     ev = np.linalg.eigvals(N)
     stab = float(np.max(np.abs(ev))) if obs.dt is not None else float(np.max(ev.real))
@@ -139,6 +161,21 @@ def observer_from_free(
     dt: float,
 ) -> FunctionalObserver:
     """Complete a discrete observer from its free parameters N (v x v) and L (v x p).
+
+    Parameters
+    ----------
+    Ad, Bd : ndarray
+        The plant's ZOH state and input matrices.
+    C : ndarray
+        The output matrix.
+    F : ndarray
+        The functional to estimate.
+    N : ndarray
+        The observer's dynamics (v x v, Schur stable).
+    L : ndarray
+        The observer's output gain (v x p).
+    dt : float
+        The period [s].
 
     Raises
     ------
@@ -181,6 +218,11 @@ def rest_state_map(C: np.ndarray) -> np.ndarray:
     p = a (y_t - r y_c) / |a|^2. A link at rest and undeformed (y_c = y_t for a tip angle, a
     zero strain) is estimated exactly, which is what matters when the observer restarts after a
     watchdog trip. Shape (nstates, 2).
+
+    Parameters
+    ----------
+    C : ndarray
+        The output matrix (2 x (2 n + 2)).
     """
     nx = C.shape[1]
     nq = nx // 2

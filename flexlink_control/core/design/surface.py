@@ -37,6 +37,7 @@ class SlidingSurface:
 
     @staticmethod
     def make(Gamma: Sequence[float], k1: float, k2: float, B: np.ndarray) -> "SlidingSurface":
+        """A surface from Gamma (a sequence), k1, k2, checked against the input matrix B."""
         nx = B.shape[0]
         G = check_matrix("surface.gamma", Gamma, (1, nx), exc=DesignError)
         k1 = check_positive("surface.k1", k1, exc=DesignError)
@@ -50,6 +51,7 @@ class SlidingSurface:
         return SlidingSurface(Gamma=G, k1=k1, k2=k2)
 
     def GB(self, B: np.ndarray) -> float:
+        """Gamma B for the input matrix ``B`` (nonzero for a valid surface)."""
         return float((self.Gamma @ B).item())
 
 
@@ -104,17 +106,19 @@ def surface_from_poles(
 
 
 def auto_surface_speed(J: float, u_max: float, move: float, speed: float) -> float:
-    """lambda = speed / T_rigid, T_rigid = 2 sqrt(move J / u_max): the rigid time-optimal time of
-    ``move`` rad at torque ``u_max`` sets the surface's time scale."""
+    """The rate lambda = speed / T_rigid, T_rigid = 2 sqrt(move J / u_max): the rigid time-optimal
+    time of ``move`` rad at torque ``u_max`` sets the surface's time scale.
+    """
     return speed / (2.0 * math.sqrt(move * J / u_max))
 
 
 def optimal_surface(
     A: np.ndarray, B: np.ndarray, C: np.ndarray, lam: float, k1: float, k2: float
 ) -> SlidingSurface:
-    """The sliding surface that minimises a quadratic cost of the sliding motion (Utkin and Young,
-    1978): in regular form z = [z1; z2] (``z2`` along B) the sliding motion is z1' = A11 z1 + A12
-    z2 with z2 = -K z1 on sigma = 0, an LQR problem for K with z2 as its input
+    """The sliding surface that minimises a quadratic cost of the sliding motion.
+
+    Utkin and Young, 1978: in regular form z = [z1; z2] (``z2`` along B) the sliding motion is z1'
+    = A11 z1 + A12 z2 with z2 = -K z1 on sigma = 0, an LQR problem for K with z2 as its input
     (python-control's ``lqr`` with the cross term). The cost, all in rad^2 of the tip:
 
         integral of  theta_t^2 + theta_t'^2 / lam^2 + sum_i (q_i^2 + q_i'^2 / omega_i^2)
