@@ -9,8 +9,7 @@ import os as _os
 
 # Every matrix here is at most a few dozen rows: BLAS threads only add
 # wake-up latency and, on a loaded 2-core machine, spin against the control
-# loop (measured: a 20-mode model took 4x longer with a busy second core).
-# Set before numpy is first imported; an explicit user setting wins.
+# loop. Set before numpy is first imported; an explicit user setting wins.
 for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_v, "1")
 

@@ -68,7 +68,13 @@ from flexlink_control.core.schema import PLANT_NODE_PARAMS as NODE_PARAMS  # noq
 
 
 class PlantSimNode(Node):
-    """plant_sim: the simulated arm behind /joint_states and the effort command topic."""
+    """plant_sim: the simulated arm behind /joint_states and the effort command topic.
+
+    Parameters
+    ----------
+    kwargs : dict
+        Passed to rclpy's Node (a context, parameter overrides).
+    """
 
     def __init__(self, **kwargs) -> None:
         # undeclared names reach the schema check (refused there, with a suggestion)
@@ -198,7 +204,15 @@ class PlantSimNode(Node):
         self._theta_d = float(msg.position[self._theta_d_index])
 
     def publish_beam(self, stamp, tr) -> None:
-        """The link, its tip and the reference tip at the state just measured."""
+        """The link, its tip and the reference tip at the state just measured.
+
+        Parameters
+        ----------
+        stamp : Time
+            The measurement's stamp.
+        tr : GroundTruth
+            The plant's true configuration.
+        """
         x, y = self.beam.xy(tr.theta, tr.p)
         for pt, xi, yi in zip(self._strip.points, x.tolist(), y.tolist(), strict=True):
             pt.x, pt.y = xi, yi
@@ -335,7 +349,15 @@ class PlantSimNode(Node):
 
     # ------------------------------------------------------------------
     def wait_for_peers(self, executor, required: bool) -> None:
-        """Wait for the controller (and recorders) to connect, then let discovery settle."""
+        """Wait for the controller (and recorders) to connect, then let discovery settle.
+
+        Parameters
+        ----------
+        executor : Executor
+            The executor spun while waiting.
+        required : bool
+            Fail (lockstep) rather than start without a controller.
+        """
         wait = self.params["wait_for_controller"]
         if wait <= 0.0:
             return
@@ -358,7 +380,13 @@ class PlantSimNode(Node):
             executor.spin_once(timeout_sec=0.05)
 
     def run_realtime(self, executor) -> None:
-        """Publish at the period on the wall clock until the run's end or shutdown."""
+        """Publish at the period on the wall clock until the run's end or shutdown.
+
+        Parameters
+        ----------
+        executor : Executor
+            The executor spun between periods.
+        """
         dt = self.dt
         self.wait_for_peers(executor, required=False)
         self.publish_measurement()
@@ -384,7 +412,13 @@ class PlantSimNode(Node):
                 # move while this process was stalled
 
     def run_lockstep(self, executor) -> None:
-        """Advance a period per command answering the last measurement until the end."""
+        """Advance a period per command answering the last measurement until the end.
+
+        Parameters
+        ----------
+        executor : Executor
+            The executor spun while waiting for the commands.
+        """
         self.wait_for_peers(executor, required=True)
         timeout = self.params["lockstep_timeout"]
         self.publish_measurement()
@@ -461,7 +495,13 @@ class PlantSimNode(Node):
 
 
 def main(args=None) -> int:
-    """Run plant_sim until the run's end or shutdown; returns the exit code."""
+    """Run plant_sim until the run's end or shutdown; returns the exit code.
+
+    Parameters
+    ----------
+    args : list of str, optional
+        The ROS arguments; None for the process's.
+    """
 
     def run() -> int:
         try:

@@ -230,6 +230,17 @@ def build_surface(
 ) -> SlidingSurface:
     """The sliding surface of ``cfg`` for the design model ``dm`` (``auto`` needs the arm's rigid
     inertia J and the torque limit).
+
+    Parameters
+    ----------
+    cfg : SurfaceConfig
+        The surface section.
+    dm : StateSpace
+        The design model.
+    J : float, optional
+        The arm's rigid inertia (surface.mode auto).
+    u_max : float, optional
+        The command limit (surface.mode auto).
     """
     if cfg.mode == "auto":
         if J is None or u_max is None:
@@ -249,6 +260,19 @@ def build_observer(
     A continuous-time N (Hurwitz, 1/s) becomes N_d = exp(N dt) with the same L; T, G, D, H are
     then solved for the discrete conditions, so the discrete observer is exact. Not verified
     here: :func:`build_design` verifies the result once.
+
+    Parameters
+    ----------
+    cfg : ObserverConfig
+        The observer section.
+    dm : StateSpace
+        The design model (its output matrix).
+    Ad, Bd : ndarray
+        The design model's ZOH matrices (augmented with the disturbance state where estimated).
+    F : ndarray
+        The functional the observer estimates.
+    dt : float
+        The period [s].
     """
     v = cfg.order
     N = _matrix("observer.N", cfg.N, (v, v))
@@ -302,6 +326,13 @@ def design_problem(cfg: ControllerConfig, truth_modes: int | None = None):
 
 def build_design(cfg: ControllerConfig | Mapping, *, check_truth: bool | None = None) -> Design:
     """Assemble and verify the design described by a controller config (or fo_smc parameters).
+
+    Parameters
+    ----------
+    cfg : ControllerConfig or mapping
+        The controller config, or fo_smc's parameters.
+    check_truth : bool, optional
+        Verify on the truth model too (default: the config's verify.check_truth).
 
     Raises
     ------
@@ -451,6 +482,13 @@ def measurement_offsets(cfg: ControllerConfig) -> tuple[float, float]:
 def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Mapping) -> FOSMC:
     """The discrete FO-SMC law of ``design`` with the control settings of ``cfg`` (and its
     ``reference.feedforward`` when ``cfg`` is a whole controller config).
+
+    Parameters
+    ----------
+    design : Design
+        A verified design.
+    cfg : ControllerConfig, ControlConfig or mapping
+        The control settings (the whole config for the reference's feedforward).
     """
     feedforward, offsets, planned = "rigid", (0.0, 0.0), False
     if not isinstance(cfg, ControlConfig):
@@ -480,6 +518,13 @@ def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Map
 def build_reference(cfg: ControllerConfig | Mapping, design: Design | None = None):
     """The reference generator (``topic`` mode: regulation until a reference arrives; ``planned``:
     the plan of ``reference.plan_file`` bound to ``design``, built from ``cfg`` when None).
+
+    Parameters
+    ----------
+    cfg : ControllerConfig or mapping
+        The controller config, or fo_smc's parameters.
+    design : Design, optional
+        The design a plan is bound to (built from cfg when None).
     """
     cfg = ControllerConfig.coerce(cfg)
     r = cfg.reference
@@ -505,6 +550,13 @@ def build_monitor(cfg: ControllerConfig | Mapping, monitor: MonitorConfig) -> Co
     """The consistency monitor of a controller config: its Kalman filter runs on the richest
     model the config knows (the truth model's modes, ``verify.truth_modes``, when that is more
     than the design model's), so that modes the law ignores are not read as a disturbance.
+
+    Parameters
+    ----------
+    cfg : ControllerConfig or mapping
+        The controller config, or fo_smc's parameters.
+    monitor : MonitorConfig
+        The monitor's thresholds.
     """
     cfg = ControllerConfig.coerce(cfg)
     n = max(cfg.design_modes, cfg.verify.truth_modes)

@@ -78,7 +78,17 @@ DEFAULT_BASELINES["lqg"].update({"r": 1.0, "integral": False, "q_int": 0.0})
 
 
 def time_optimal_bound(J: float, u_max: float, move: float) -> float:
-    """2 sqrt(move J / u_max): the rigid body's bang-bang time for a rest-to-rest move [s]."""
+    """2 sqrt(move J / u_max): the rigid body's bang-bang time for a rest-to-rest move [s].
+
+    Parameters
+    ----------
+    J : float
+        The rigid inertia [kg m^2].
+    u_max : float
+        The torque limit [N m].
+    move : float
+        The move [rad].
+    """
     return 2.0 * math.sqrt(abs(move) * J / u_max)
 
 
@@ -116,12 +126,32 @@ def _shaper(omega: float, zeta: float, dt: float, order: int) -> Shaper:
 
 
 def zv(omega: float, zeta: float, dt: float) -> Shaper:
-    """The zero-vibration shaper of a mode (omega [rad/s], zeta), delays rounded to samples."""
+    """The zero-vibration shaper of a mode (omega [rad/s], zeta), delays rounded to samples.
+
+    Parameters
+    ----------
+    omega : float
+        The mode's frequency [rad/s].
+    zeta : float
+        Its damping ratio.
+    dt : float
+        The period [s].
+    """
     return _shaper(omega, zeta, dt, 1)
 
 
 def zvd(omega: float, zeta: float, dt: float) -> Shaper:
-    """The zero-vibration-and-derivative shaper (robust to about +-15 % frequency error)."""
+    """The zero-vibration-and-derivative shaper (robust to about +-15 % frequency error).
+
+    Parameters
+    ----------
+    omega : float
+        The mode's frequency [rad/s].
+    zeta : float
+        Its damping ratio.
+    dt : float
+        The period [s].
+    """
     return _shaper(omega, zeta, dt, 2)
 
 
@@ -160,6 +190,23 @@ class PD:
 
     ``w_c`` is the hub rate from a first-order filtered difference (cut-off ``cutoff_hz``); with a
     ``shaper`` the reference is shaped first (the initial hub angle before the start).
+
+    Parameters
+    ----------
+    kp : float
+        Gain on the hub error [N m/rad].
+    kd : float
+        Gain on the hub rate error [N m s/rad].
+    dt : float
+        The period [s].
+    u_max : float
+        The torque limit [N m].
+    kt : float
+        Gain on the tip error [N m/rad].
+    shaper : Shaper, optional
+        An input shaper on the reference.
+    cutoff_hz : float
+        The hub rate filter's cut-off [Hz].
     """
 
     def __init__(
@@ -187,7 +234,13 @@ class PD:
         self._w = 0.0
 
     def reset(self, y=None) -> None:
-        """Forget the past; from the measurement ``y`` (theta_c, theta_t) when given."""
+        """Forget the past; from the measurement ``y`` (theta_c, theta_t) when given.
+
+        Parameters
+        ----------
+        y : (float, float), optional
+            The first measurement (theta_c, theta_t) [rad].
+        """
         self._w = 0.0
         self.initialised = y is not None
         if y is not None:
@@ -195,7 +248,17 @@ class PD:
             self._shape.reset(float(y[0]))
 
     def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0, *higher) -> StepResult:
-        """One period: the command for the measured angles and the reference."""
+        """One period: the command for the measured angles and the reference.
+
+        Parameters
+        ----------
+        theta_c, theta_t : float
+            The measured hub and tip angles [rad].
+        theta_d, dtheta_d, ddtheta_d : float
+            The reference and its first two derivatives.
+        higher : float
+            Further derivatives of the reference (not used).
+        """
         if not self.initialised:
             self.reset((theta_c, theta_t))
         a = self._a
@@ -220,6 +283,12 @@ class LQG:
         Kalman measurement-update gain ``P C' (C P C' + R)^-1``.
     J : float
         Rigid inertia for the feed-forward ``J theta_d''``.
+    dt : float
+        The period [s].
+    u_max : float
+        The torque limit [N m].
+    integral : bool
+        With an integral state on the tip error.
     """
 
     def __init__(self, Ad, Bd, C, K, M, dt, *, J=0.0, u_max=0.5, integral=False) -> None:
@@ -235,7 +304,13 @@ class LQG:
         self.initialised = False
 
     def reset(self, y=None) -> None:
-        """Forget the past; the state at rest at the measurement ``y`` when given."""
+        """Forget the past; the state at rest at the measurement ``y`` when given.
+
+        Parameters
+        ----------
+        y : (float, float), optional
+            The first measurement (theta_c, theta_t) [rad].
+        """
         self.x[:] = 0.0
         self.z = 0.0
         self.initialised = y is not None
@@ -243,7 +318,17 @@ class LQG:
             self.x[0] = float(y[0])
 
     def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0, *higher) -> StepResult:
-        """One period: the command for the measured angles and the reference."""
+        """One period: the command for the measured angles and the reference.
+
+        Parameters
+        ----------
+        theta_c, theta_t : float
+            The measured hub and tip angles [rad].
+        theta_d, dtheta_d, ddtheta_d : float
+            The reference and its first two derivatives.
+        higher : float
+            Further derivatives of the reference (not used).
+        """
         if not self.initialised:
             self.reset((theta_c, theta_t))
         y = np.array([theta_c, theta_t])
@@ -281,6 +366,29 @@ class LQG:
         """LQR weights: q_tip on the tip angle, q_rate on the tip rate, q_modes on every modal
         coordinate and rate, r on the torque; Kalman: process noise w on every state,
         measurement noise v [rad^2] on both angles (python-control ``dlqr`` and ``dlqe``).
+
+        Parameters
+        ----------
+        model : StateSpace
+            The design model.
+        dt : float
+            The period [s].
+        q_tip, q_rate, q_modes : float
+            LQR weights on the tip angle, the tip rate and every modal coordinate and rate.
+        r : float
+            LQR weight on the torque.
+        w : float
+            Kalman process noise on every state.
+        v : float
+            Kalman measurement noise [rad^2] on both angles.
+        J : float
+            The rigid inertia for the feed-forward [kg m^2].
+        u_max : float
+            The torque limit [N m].
+        integral : bool
+            With an integral state on the tip error.
+        q_int : float
+            LQR weight on the integral state.
         """
         import control
 
@@ -312,6 +420,17 @@ class FullStateSMC:
     plant's state, as the design model orders them): the bound an observer can at best reach.
 
     Not implementable on an arm: it reads ``plant.x``.
+
+    Parameters
+    ----------
+    fosmc : FOSMC
+        The paper's law (its scalar part is used).
+    F : ndarray
+        The functional matrix of the design model.
+    design_modes : int
+        Modes of the design model.
+    plant : Plant
+        The simulated plant whose state is read.
     """
 
     def __init__(self, fosmc: FOSMC, F: np.ndarray, design_modes: int, plant) -> None:
@@ -326,12 +445,28 @@ class FullStateSMC:
         self.initialised = False
 
     def reset(self, y=None) -> None:
-        """Restart the law, from the measurement ``y`` when given."""
+        """Restart the law, from the measurement ``y`` when given.
+
+        Parameters
+        ----------
+        y : (float, float), optional
+            The first measurement (theta_c, theta_t) [rad].
+        """
         self.law.reset(y)
         self.initialised = y is not None
 
     def step(self, theta_c, theta_t, theta_d, dtheta_d=0.0, ddtheta_d=0.0, *higher) -> StepResult:
-        """One period: the command for the measured angles and the reference."""
+        """One period: the command for the measured angles and the reference.
+
+        Parameters
+        ----------
+        theta_c, theta_t : float
+            The measured hub and tip angles [rad].
+        theta_d, dtheta_d, ddtheta_d : float
+            The reference and its first two derivatives.
+        higher : float
+            Further derivatives of the reference (not used).
+        """
         self.initialised = True
         g0, g1 = (self.F @ self.plant.x[self._idx]).tolist()
         u, ua, sigma = self.law.law(g0, g1, theta_d, dtheta_d, ddtheta_d, *higher)
@@ -347,6 +482,21 @@ class PlannedPD:
     target with zero torque). All gains zero is the plan open loop. ``hub``, ``hub_rate`` and
     ``tip`` are the plan's angles at every sample (one more than ``u``), ``w_c`` the hub rate as
     :class:`PD` filters it. The reference passed to :meth:`step` is not used.
+
+    Parameters
+    ----------
+    u : ndarray
+        The plan's torque per period [N m].
+    hub, hub_rate, tip : ndarray
+        The plan's hub angle, hub rate and tip angle at every sample.
+    kp, kd, kt : float
+        Gains on the hub, hub rate and tip deviations from the plan.
+    dt : float
+        The period [s].
+    u_max : float
+        The torque limit [N m].
+    cutoff_hz : float
+        The hub rate filter's cut-off [Hz].
     """
 
     def __init__(self, u, hub, hub_rate, tip, kp, kd, kt, dt, *, u_max=0.5, cutoff_hz=100.0):
@@ -367,7 +517,13 @@ class PlannedPD:
         self._w = 0.0
 
     def reset(self, y=None) -> None:
-        """Restart the plan from its start; from the measurement ``y`` when given."""
+        """Restart the plan from its start; from the measurement ``y`` when given.
+
+        Parameters
+        ----------
+        y : (float, float), optional
+            The first measurement (theta_c, theta_t) [rad].
+        """
         self._k = 0
         self._w = 0.0
         self.initialised = y is not None
@@ -375,7 +531,17 @@ class PlannedPD:
             self._prev = float(y[0])
 
     def step(self, theta_c, theta_t, theta_d=0.0, dtheta_d=0.0, ddtheta_d=0.0, *higher):
-        """One period: the command for the measured angles and the reference."""
+        """One period: the command for the measured angles and the reference.
+
+        Parameters
+        ----------
+        theta_c, theta_t : float
+            The measured hub and tip angles [rad].
+        theta_d, dtheta_d, ddtheta_d : float
+            The reference and its first two derivatives.
+        higher : float
+            Further derivatives of the reference (not used).
+        """
         if not self.initialised:
             self.reset((theta_c, theta_t))
         a = self._a

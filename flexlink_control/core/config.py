@@ -80,7 +80,13 @@ class ModelConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ModelConfig":
-        """The model section of a validated parameter dict."""
+        """The model section of a validated parameter dict.
+
+        Parameters
+        ----------
+        p : mapping
+            Validated flat parameters (every name of the section present).
+        """
         return cls(
             source=p["model.source"],
             omega=_tuple(p["model.omega"]),
@@ -114,7 +120,13 @@ class ModelConfig:
         )
 
     def modal(self, nmodes: int) -> ModalData:
-        """Modal data with at least ``nmodes`` modes."""
+        """Modal data with at least ``nmodes`` modes.
+
+        Parameters
+        ----------
+        nmodes : int
+            Modes wanted (>= 1).
+        """
         if isinstance(nmodes, bool) or not isinstance(nmodes, int) or nmodes < 1:
             raise ConfigError(f"number of modes must be an integer >= 1; got {nmodes!r}")
         phys = self.physical
@@ -154,7 +166,13 @@ class SurfaceConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "SurfaceConfig":
-        """The surface section of a validated parameter dict."""
+        """The surface section of a validated parameter dict.
+
+        Parameters
+        ----------
+        p : mapping
+            Validated flat parameters (every name of the section present).
+        """
         pr, pi = p["surface.poles_real"], p["surface.poles_imag"]
         if len(pr) != len(pi):
             raise ConfigError(
@@ -188,7 +206,13 @@ class ObserverConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ObserverConfig":
-        """The observer section of a validated parameter dict."""
+        """The observer section of a validated parameter dict.
+
+        Parameters
+        ----------
+        p : mapping
+            Validated flat parameters (every name of the section present).
+        """
         return cls(
             time_domain=p["observer.time_domain"],
             order=p["observer.order"],
@@ -219,7 +243,13 @@ class ControlConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ControlConfig":
-        """The control section of a validated parameter dict."""
+        """The control section of a validated parameter dict.
+
+        Parameters
+        ----------
+        p : mapping
+            Validated flat parameters (every name of the section present).
+        """
         rl = p["control.rate_limit"]
         return cls(
             u_max=p["control.u_max"],
@@ -244,7 +274,13 @@ class ReferenceConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ReferenceConfig":
-        """The reference section of a validated parameter dict."""
+        """The reference section of a validated parameter dict.
+
+        Parameters
+        ----------
+        p : mapping
+            Validated flat parameters (every name of the section present).
+        """
         return cls(
             mode=p["reference.mode"],
             target=p["reference.target"],
@@ -318,6 +354,13 @@ class ControllerConfig:
 
         With ``strict`` an unknown name is an error; node-only names (safety, executor, ...)
         are accepted and left out.
+
+        Parameters
+        ----------
+        params : mapping
+            Flat parameters (a fragment is filled in with the schema's defaults).
+        strict : bool
+            Refuse names the schema does not know.
         """
         p = _validated(FO_SMC_PARAMS, FO_SMC_NODE_PARAMS, params, strict)
         return cls(
@@ -345,7 +388,13 @@ class ControllerConfig:
 
     @classmethod
     def coerce(cls, cfg: "ControllerConfig | Mapping") -> "ControllerConfig":
-        """A config as it is, or flat parameters validated into one."""
+        """A config as it is, or flat parameters validated into one.
+
+        Parameters
+        ----------
+        cfg : ControllerConfig or mapping
+            A config, or fo_smc's parameters.
+        """
         return cfg if isinstance(cfg, cls) else cls.from_params(cfg)
 
 
@@ -371,7 +420,13 @@ class TimingFaults:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "TimingFaults":
-        """The faults section of a validated parameter dict."""
+        """The faults section of a validated parameter dict.
+
+        Parameters
+        ----------
+        p : mapping
+            Validated flat parameters (every name of the section present).
+        """
         return cls(
             late_probability=p["faults.late_probability"],
             late_periods=p["faults.late_periods"],
@@ -414,6 +469,13 @@ class PlantConfig:
     def from_params(cls, params: Mapping, *, strict: bool = True) -> "PlantConfig":
         """plant_sim's configuration from its parameters (validated; ``strict``: unknown names
         refused).
+
+        Parameters
+        ----------
+        params : mapping
+            Flat parameters (a fragment is filled in with the schema's defaults).
+        strict : bool
+            Refuse names the schema does not know.
         """
         p = _validated(PLANT_PARAMS, PLANT_NODE_PARAMS, params, strict)
         return cls(
@@ -439,7 +501,13 @@ class PlantConfig:
 
     @classmethod
     def coerce(cls, cfg: "PlantConfig | Mapping") -> "PlantConfig":
-        """A PlantConfig as it is, or made from a parameter dict."""
+        """A PlantConfig as it is, or made from a parameter dict.
+
+        Parameters
+        ----------
+        cfg : PlantConfig or mapping
+            A config, or plant_sim's parameters.
+        """
         return cfg if isinstance(cfg, cls) else cls.from_params(cfg)
 
 
@@ -454,7 +522,13 @@ class RtConfig:
 
     @classmethod
     def from_params(cls, p: Mapping) -> "RtConfig":
-        """The rt section (scheduling, memory locking) of a validated parameter dict."""
+        """The rt section (scheduling, memory locking) of a validated parameter dict.
+
+        Parameters
+        ----------
+        p : mapping
+            Validated flat parameters (every name of the section present).
+        """
         return cls(
             p["rt.gc"],
             p["rt.priority"],
@@ -464,7 +538,15 @@ class RtConfig:
 
 
 def safety_config(p: Mapping, dt: float) -> SafetyConfig:
-    """``safety.*`` of fo_smc (watchdog in periods of ``dt``) as a :class:`SafetyConfig`."""
+    """``safety.*`` of fo_smc (watchdog in periods of ``dt``) as a :class:`SafetyConfig`.
+
+    Parameters
+    ----------
+    p : mapping
+        fo_smc's validated parameters.
+    dt : float
+        The control period [s].
+    """
     lo, hi = p["safety.tip_limits"]
     hlo, hhi = p["safety.hub_limits"]
     if not (lo < hi and hlo < hhi):

@@ -80,7 +80,13 @@ class ExcitationConfig:
             raise ConfigError(f"excite.lines must be >= 1; got {self.lines!r}")
 
     def check_rate(self, dt: float) -> None:
-        """The band must lie below the Nyquist frequency of the loop rate."""
+        """The band must lie below the Nyquist frequency of the loop rate.
+
+        Parameters
+        ----------
+        dt : float
+            The loop's period [s].
+        """
         nyq = 0.5 / dt
         if self.f_high >= nyq:
             raise ConfigError(
@@ -95,7 +101,15 @@ class ExcitationConfig:
 
 
 def excitation_torque(cfg: ExcitationConfig, dt: float) -> np.ndarray:
-    """The test torque of every sample of the excitation window (peak ``amplitude``)."""
+    """The test torque of every sample of the excitation window (peak ``amplitude``).
+
+    Parameters
+    ----------
+    cfg : ExcitationConfig
+        The sequence.
+    dt : float
+        The period [s].
+    """
     n = int(round(cfg.duration / dt))
     t = np.arange(n) * dt
     if cfg.waveform == "chirp":
@@ -112,7 +126,15 @@ def excitation_torque(cfg: ExcitationConfig, dt: float) -> np.ndarray:
 
 
 class Excitation:
-    """PD hold plus test torque, one step per sample (see the module docstring)."""
+    """PD hold plus test torque, one step per sample (see the module docstring).
+
+    Parameters
+    ----------
+    cfg : ExcitationConfig
+        The sequence.
+    dt : float
+        The period [s].
+    """
 
     def __init__(self, cfg: ExcitationConfig, dt: float) -> None:
         cfg.check_rate(dt)
@@ -145,7 +167,13 @@ class Excitation:
         return "hold_after" if not self.finished else "finished"
 
     def reset(self, y=None) -> None:
-        """Restart the rate filter from measurement y; the sequence and set angle continue."""
+        """Restart the rate filter from measurement y; the sequence and set angle continue.
+
+        Parameters
+        ----------
+        y : (float, float), optional
+            The first measurement (not used: the sequence starts from its beginning).
+        """
         self._w = 0.0
         if y is None:
             self.initialised = False
@@ -165,7 +193,17 @@ class Excitation:
         ddtheta_d: float = 0.0,
         *higher: float,
     ) -> StepResult:
-        """One sample; the reference arguments are ignored (the set angle is the reference)."""
+        """One sample; the reference arguments are ignored (the set angle is the reference).
+
+        Parameters
+        ----------
+        theta_c, theta_t : float
+            The measured hub and tip angles [rad].
+        theta_d, dtheta_d, ddtheta_d : float
+            The reference and its first two derivatives.
+        higher : float
+            Further derivatives of the reference (not used).
+        """
         if not self.initialised:
             self.reset((theta_c, theta_t))
         a = self._a

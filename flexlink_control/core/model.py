@@ -160,7 +160,13 @@ class ModalData:
         return self.J / self.actuator.gain
 
     def truncated(self, n: int) -> "ModalData":
-        """The first ``n`` modes."""
+        """The first ``n`` modes.
+
+        Parameters
+        ----------
+        n : int
+            Modes kept (1..nmodes).
+        """
         if not 1 <= n <= self.nmodes:
             raise ModelError(
                 f"number of modes must be between 1 and {self.nmodes} for this modal source; got "
@@ -181,7 +187,13 @@ class ModalData:
         )
 
     def with_frequency_scale(self, scale: float) -> "ModalData":
-        """A copy with every omega multiplied by ``scale`` (robustness studies)."""
+        """A copy with every omega multiplied by ``scale`` (robustness studies).
+
+        Parameters
+        ----------
+        scale : float
+            The factor (> 0).
+        """
         check_positive("frequency scale", scale)
         return ModalData(
             omega=self.omega * scale,
@@ -278,6 +290,11 @@ class StateSpace:
     def with_hub_damping(self, c: float) -> "StateSpace":
         """The model with viscous hub friction ``-c theta_c'`` added to the torque [N m s/rad]
         (a torque: B / gain is the input of a unit torque).
+
+        Parameters
+        ----------
+        c : float
+            The damping [N m s/rad].
         """
         if c == 0.0:
             return self
@@ -291,6 +308,11 @@ class StateSpace:
     def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(Ad, Bd): exact zero-order hold at period ``dt`` (as python-control's
         ``StateSpace.sample(dt, 'zoh')``).
+
+        Parameters
+        ----------
+        dt : float
+            The period [s].
         """
         return zoh(self.A, self.B, dt)
 
@@ -355,6 +377,13 @@ def characteristic_determinant(beta: float, params: PhysicalParams) -> float:
     Its positive roots are the paper's beta_i (it differs from the printed
     characteristic equation by a positive factor only, so roots and sign
     changes coincide).
+
+    Parameters
+    ----------
+    beta : float
+        The wave number [1/m].
+    params : PhysicalParams
+        The beam and its hub and payload.
     """
     return float(np.linalg.det(_bc_matrix(float(beta), params)))
 
@@ -544,7 +573,23 @@ def modal_from_table(
     length: float,
     zeta: float,
 ) -> ModalData:
-    """Modal data given as a table (for instance the paper's Table 1)."""
+    """Modal data given as a table (for instance the paper's Table 1).
+
+    Parameters
+    ----------
+    omega : sequence of float
+        The modes' frequencies [rad/s].
+    phi_prime_0 : sequence of float
+        The mode shapes' slopes at the hub.
+    phi_tip : sequence of float
+        The mode shapes' values at the tip [m].
+    J : float
+        The arm's inertia about the hub [kg m^2].
+    length : float
+        The link's length [m].
+    zeta : float
+        The modes' damping ratio (one for all).
+    """
     om = check_finite_array("omega", omega, ndim=1)
     d0 = check_finite_array("phi_prime_0", phi_prime_0, ndim=1)
     pl = check_finite_array("phi_tip", phi_tip, ndim=1)
@@ -569,6 +614,13 @@ def state_space(modal: ModalData, n: int | None = None) -> StateSpace:
     """The paper's state-space model (eq. 8-10) with the first n modes, driven through the
     modal data's actuator: a DC motor scales B by its gain and adds its back-EMF damping; an
     actuator's own viscous damping (``actuator.viscous``) is added for either kind.
+
+    Parameters
+    ----------
+    modal : ModalData
+        The modes.
+    n : int, optional
+        Modes in the model (default: all).
     """
     m = modal if n is None else modal.truncated(n)
     k = m.nmodes
@@ -608,6 +660,11 @@ def state_space(modal: ModalData, n: int | None = None) -> StateSpace:
 def tip_sensor(tip_signal: str) -> str:
     """The model's tip output for a node's ``tip_signal``: itself when the model measures it
     (:data:`TIP_SENSORS`), else the tip angle (a deflection is read as theta_c + alpha).
+
+    Parameters
+    ----------
+    tip_signal : str
+        A node's joints.tip_signal.
     """
     return tip_signal if tip_signal in TIP_SENSORS else "angle"
 
@@ -621,6 +678,11 @@ def root_strain_row(m: "ModalData") -> np.ndarray:
     Quanser calibrates its strain gauge: the first mode reads as its deflection alpha = theta_t -
     theta_c (c_1 = phi_1(l) / l - phi_1'(0)); a higher mode, with more curvature at the root per
     unit deflection, reads larger than its alpha.
+
+    Parameters
+    ----------
+    m : ModalData
+        The modes.
     """
     w2d = m.omega**2 * m.phi_prime_0
     alpha_1 = m.phi_tip[0] / m.length - m.phi_prime_0[0]

@@ -182,6 +182,13 @@ class ConsistencyMonitor:
     def step_response(self, L: np.ndarray, n: int) -> np.ndarray:
         """The estimate d_hat after each of n samples of a unit step disturbance (error
         dynamics e_{k+1} = (A - L C) e_k from a unit error in d).
+
+        Parameters
+        ----------
+        L : ndarray
+            The filter's gain.
+        n : int
+            Samples.
         """
         F = self.A - L @ self.C
         e = np.zeros(self.nz)
@@ -213,6 +220,11 @@ class ConsistencyMonitor:
     def detection_time(self, u: float | None = None) -> float:
         """Seconds from a source freezing while the law commands ``u`` (u_max by default) to the
         trip: the step response of d_hat crossing the limit, plus ``hold`` samples.
+
+        Parameters
+        ----------
+        u : float, optional
+            The torque commanded while the source is frozen [N m] (default u_max).
         """
         u = self.u_max if u is None else abs(u)
         if u <= self.limit:
@@ -230,6 +242,15 @@ class ConsistencyMonitor:
         largest speed [rad/s]: the speed limit is ``speed_factor`` times the peak speed of a
         bang-bang move over the distance plus the reference's speed; the tip error limit the
         distance plus ``error_margin``.
+
+        Parameters
+        ----------
+        y : (float, float)
+            The measurement (theta_c, theta_t) [rad].
+        distance : float
+            How far the move goes [rad].
+        reference_speed : float
+            The reference's largest speed [rad/s].
         """
         self._w[:] = 0.0
         self.z[: self.nz - 1] = self._rest_map @ np.asarray(y, dtype=float)
@@ -250,6 +271,13 @@ class ConsistencyMonitor:
         highest angle, largest speed)``
         (:meth:`~flexlink_control.core.reference.Reference.envelope`)
         seen from the tip angle ``y[1]``.
+
+        Parameters
+        ----------
+        y : (float, float)
+            The measurement (theta_c, theta_t) [rad].
+        move : (float, float, float)
+            The reference's envelope: lowest angle, highest angle [rad], largest speed [rad/s].
         """
         lo, hi, speed = move
         yt = float(y[1])
@@ -277,6 +305,15 @@ class ConsistencyMonitor:
     ) -> MonitorVerdict | None:
         """One sample: :meth:`check` the prediction, then :meth:`feed` the measurement with
         ``u``; a verdict if it trips.
+
+        Parameters
+        ----------
+        yc, yt : float
+            The measured hub and tip angles [rad].
+        u : float
+            The torque commanded for the period after the measurement [N m].
+        theta_d : float, optional
+            The reference angle (None: no tip-error rule).
         """
         if not self.initialised:
             self.reset((yc, yt))
@@ -287,6 +324,13 @@ class ConsistencyMonitor:
     def feed(self, yc: float, yt: float, u: float) -> None:
         """Filter the measurement ``(yc, yt)`` with ``u``, the torque commanded for the period
         after it.
+
+        Parameters
+        ----------
+        yc, yt : float
+            The measured hub and tip angles [rad].
+        u : float
+            The torque commanded for the period after the measurement [N m].
         """
         i = self._k % self._hist_u.size
         self._hist_z[i] = self.z
@@ -311,6 +355,11 @@ class ConsistencyMonitor:
         """The torque of the last :meth:`feed` was not sent and ``u`` acts instead (a withheld
         stale answer): the filter, the open-loop prediction and the history take ``u``, exactly
         (both are linear in the torque).
+
+        Parameters
+        ----------
+        u : float
+            The torque that acts instead [N m].
         """
         if self._k == 0:
             return
@@ -323,6 +372,13 @@ class ConsistencyMonitor:
     def check(self, yt: float, theta_d: float | None) -> MonitorVerdict | None:
         """The trip rules on the current (predicted) state; ``theta_d`` the reference angle
         (None: no tip-error rule).
+
+        Parameters
+        ----------
+        yt : float
+            The measured tip angle [rad].
+        theta_d : float, optional
+            The reference angle (None: no tip-error rule).
         """
         d = abs(float(self.z[-1]))
         v = abs(float(self.z[self.nq]))  # the rigid body's: the light hub rattles with the modes
@@ -374,6 +430,15 @@ class ConsistencyMonitor:
         commanded after them) without acting on it: (largest ratio to a trip limit after
         ``arm_after``, index of the first trip or None). The loop must start where the monitor
         was :meth:`reset`.
+
+        Parameters
+        ----------
+        yc, yt : ndarray
+            The measured hub and tip angles of every sample [rad].
+        u : ndarray
+            The torque commanded after each [N m].
+        theta_d : ndarray, optional
+            The reference angle of every sample (None: no tip-error rule).
         """
         first = None
         for k in range(len(u)):
@@ -403,7 +468,13 @@ class ConsistencyMonitor:
         self.z[:] = z
 
     def predict(self, u: float) -> None:
-        """One period open loop under ``u`` (no measurement)."""
+        """One period open loop under ``u`` (no measurement).
+
+        Parameters
+        ----------
+        u : float
+            The torque over the period [N m].
+        """
         self.z[:] = self.A @ self.z + self.B * u
 
 
@@ -452,7 +523,13 @@ class Brake:
         self._speed0 = 0.0
 
     def start(self, open_loop: bool) -> None:
-        """Start braking (``open_loop``: the monitor's estimate runs without the measurements)."""
+        """Start braking (``open_loop``: the monitor's estimate runs without the measurements).
+
+        Parameters
+        ----------
+        open_loop : bool
+            The measurements are not trusted: the monitor's model runs open loop.
+        """
         self.active, self.open_loop, self.at_rest = True, open_loop, False
         self._still = 0
         self._k = 0
@@ -461,7 +538,13 @@ class Brake:
         self._speed0 = abs(self.monitor.rigid_rate)
 
     def command(self, u_max: float) -> float:
-        """The brake's torque for this period (advance the open-loop model with it)."""
+        """The brake's torque for this period (advance the open-loop model with it).
+
+        Parameters
+        ----------
+        u_max : float
+            The braking torque's limit [N m].
+        """
         m = self.monitor
         self._k += 1
         if self.at_rest:

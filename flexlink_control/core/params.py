@@ -111,12 +111,28 @@ class ParamSpec:
 
 
 def bounds(lo=None, hi=None, *, lo_open=False, hi_open=False) -> dict:
-    """Keyword arguments of :class:`ParamSpec` for the range [lo, hi] (``*_open``: strict)."""
+    """Keyword arguments of :class:`ParamSpec` for the range [lo, hi] (``*_open``: strict).
+
+    Parameters
+    ----------
+    lo, hi : float, optional
+        The range's ends (None: unbounded).
+    lo_open, hi_open : bool
+        Whether the end itself is excluded.
+    """
     return {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open}
 
 
 def flatten(tree: dict, prefix: str = "") -> dict:
-    """A nested dict as dotted keys (``{"a": {"b": 1}}`` to ``{"a.b": 1}``)."""
+    """A nested dict as dotted keys (``{"a": {"b": 1}}`` to ``{"a.b": 1}``).
+
+    Parameters
+    ----------
+    tree : dict
+        Nested parameters.
+    prefix : str
+        Prefixed to every name.
+    """
     out: dict = {}
     for k, v in tree.items():
         name = f"{prefix}{k}"
@@ -132,6 +148,13 @@ def load_params_file(path: str | Path, node_name: str) -> dict:
 
     Sections ``/**``, ``node_name`` and ``/node_name`` are merged in that
     order (later wins), as rcl does for a node without namespace.
+
+    Parameters
+    ----------
+    path : str or Path
+        The parameters file.
+    node_name : str
+        The node's name.
     """
     p = Path(path)
     try:
@@ -167,6 +190,13 @@ def load_params_file(path: str | Path, node_name: str) -> dict:
 def dump_params_file(params: dict, node_name: str) -> str:
     """Flat ``{dotted.name: value}`` parameters as a ROS 2 parameters file for ``node_name``
     (``/**`` for every node), the inverse of :func:`load_params_file`.
+
+    Parameters
+    ----------
+    params : dict
+        Flat parameters.
+    node_name : str
+        The node's section (/** for every node).
     """
     tree: dict = {}
     for name, value in params.items():
@@ -185,6 +215,13 @@ def unknown_parameter(name: str, known) -> ConfigError:
 
     The one wording of this refusal: the offline tools (:func:`merge_defaults`) and the nodes
     (start-up and set-parameters at run time) all use it.
+
+    Parameters
+    ----------
+    name : str
+        The unknown name.
+    known : iterable of str
+        The names the schema knows.
     """
     close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
     hint = f" (did you mean {close[0]}?)" if close else ""
@@ -206,12 +243,25 @@ def _section_pattern(key: str) -> re.Pattern:
 def section_matches(key: str, fully_qualified_name: str) -> bool:
     """Whether the section ``key`` of a parameters file applies to the node
     ``fully_qualified_name`` (``/ns/name``), as rcl matches it (``/**``, ``/*/name``, ``name``).
+
+    Parameters
+    ----------
+    key : str
+        The section's key.
+    fully_qualified_name : str
+        The node's /ns/name.
     """
     return bool(_section_pattern(str(key)).match(fully_qualified_name))
 
 
 def params_file_sections(path: str | Path) -> list[str]:
-    """The node sections of a ROS 2 parameters file (its top-level keys)."""
+    """The node sections of a ROS 2 parameters file (its top-level keys).
+
+    Parameters
+    ----------
+    path : str or Path
+        The parameters file.
+    """
     p = Path(path)
     try:
         doc = yaml.safe_load(p.read_text())
@@ -221,7 +271,17 @@ def params_file_sections(path: str | Path) -> list[str]:
 
 
 def merge_defaults(schema: list[ParamSpec], given: dict, *, strict: bool = True) -> dict:
-    """Schema defaults overridden by ``given``; unknown names and wrong types are errors."""
+    """Schema defaults overridden by ``given``; unknown names and wrong types are errors.
+
+    Parameters
+    ----------
+    schema : list of ParamSpec
+        The node's schema.
+    given : dict
+        Flat parameters given.
+    strict : bool
+        Refuse names the schema does not know.
+    """
     specs = {s.name: s for s in schema}
     out = {s.name: s.default for s in schema}
     for name, value in given.items():
@@ -234,7 +294,15 @@ def merge_defaults(schema: list[ParamSpec], given: dict, *, strict: bool = True)
 
 
 def coerce(spec: ParamSpec, value: Any) -> Any:
-    """``value`` checked against and converted to the type of ``spec``."""
+    """``value`` checked against and converted to the type of ``spec``.
+
+    Parameters
+    ----------
+    spec : ParamSpec
+        The parameter's spec.
+    value : object
+        The value given.
+    """
     return _coerce(spec, value)
 
 
@@ -340,6 +408,13 @@ def strip_node_params(params: dict, node_schema: list[ParamSpec]) -> dict:
 
     One parameters file serves the node and the offline tools: these keys
     configure the node (executor, safety, real time), not the design or the plant.
+
+    Parameters
+    ----------
+    params : dict
+        Flat parameters of a node's file.
+    node_schema : list of ParamSpec
+        The node-only parameters.
     """
     names = {s.name for s in node_schema} | {"use_sim_time"}
     return {k: v for k, v in params.items() if k not in names}

@@ -139,12 +139,26 @@ class Plan:
         }
 
     def save(self, path: str | Path) -> None:
-        """Write the plan as JSON to ``path``."""
+        """Write the plan as JSON to ``path``.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file written.
+        """
         Path(path).write_text(json.dumps(self.to_dict()) + "\n")
 
     @classmethod
     def from_dict(cls, d: dict, where: str = "plan") -> "Plan":
-        """A plan read back from :meth:`to_dict`'s data (``where`` names it in errors)."""
+        """A plan read back from :meth:`to_dict`'s data (``where`` names it in errors).
+
+        Parameters
+        ----------
+        d : dict
+            The data of :meth:`to_dict`.
+        where : str
+            What the data is, in errors (a file's name).
+        """
         if not isinstance(d, dict) or d.get("format") != PLAN_FORMAT:
             raise ConfigError(f"{where}: not a plan file (format {PLAN_FORMAT} expected)")
         try:
@@ -191,7 +205,13 @@ class Plan:
 
 
 def load_plan(path: str | Path) -> Plan:
-    """A plan file written by :meth:`Plan.save` (``flexlink plan``)."""
+    """A plan file written by :meth:`Plan.save` (``flexlink plan``).
+
+    Parameters
+    ----------
+    path : str or Path
+        A file of ``flexlink plan``.
+    """
     p = Path(path)
     try:
         d = json.loads(p.read_text())
@@ -360,6 +380,31 @@ def plan_move(
     ``rate_limit`` [N m per period]; with ``robust_scales`` the tip's residual vibration is
     within ``vibration_tol`` [rad] on the models with the frequencies scaled so. ``progress``
     (horizon [s], feasible) is called after every LP.
+
+    Parameters
+    ----------
+    modal : ModalData
+        The model the plan is made on.
+    dt : float
+        The period [s].
+    start, target : float
+        The move's angles [rad].
+    u_max : float
+        The torque limit [N m].
+    margin : float
+        The fraction of u_max kept for the feedback (0 <= margin < 1).
+    rate_limit : float
+        The largest torque change per period [N m]; inf for none.
+    robust_scales : tuple of float
+        Frequency scales of the truths the move must also end at rest on (within vibration_tol).
+    vibration_tol : float
+        The residual tip vibration allowed on those truths [rad].
+    max_horizon : float
+        The longest move searched [s].
+    smooth : bool
+        At the minimum time, the least total variation of the torque.
+    progress : callable, optional
+        Called with (horizon [s], feasible) after every LP.
     """
     _check_plan_args(dt, u_max, margin, rate_limit, robust_scales, vibration_tol)
     t0 = time.perf_counter()
@@ -459,6 +504,13 @@ class PlannedReference:
     tip angle, the two products, and the offsets off the hub and tip measurement; a controller
     built for a planned reference (``FOSMC(planned=True)``) reads them so. Time runs from the
     first measurement; after the move the reference rests on the target.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan (with at least the design model's modes).
+    design : Design
+        The design the plan is bound to (same model, same period).
     """
 
     mode = "planned"
@@ -514,7 +566,13 @@ class PlannedReference:
         return 0 if k < 0 else (self._last if k > self._last else k)
 
     def full(self, t: float) -> tuple[float, float, float, float, float]:
-        """The law's reference tuple at t: (theta_d, Gamma x_d, Gamma x_d', dy_c, dy_t)."""
+        """The law's reference tuple at t: (theta_d, Gamma x_d, Gamma x_d', dy_c, dy_t).
+
+        Parameters
+        ----------
+        t : float
+            Time from the start of the move [s].
+        """
         k = self._k(t)
         return (
             float(self._theta[k]),
@@ -530,7 +588,15 @@ class PlannedReference:
         return float(self._theta[k]), float(self._dtheta[k]), 0.0
 
     def envelope(self, horizon: float = 20.0, dt: float = 0.001) -> tuple[float, float, float]:
-        """(lowest, highest, fastest |rate|) of the planned tip (the monitor's runaway limits)."""
+        """(lowest, highest, fastest |rate|) of the planned tip (the monitor's runaway limits).
+
+        Parameters
+        ----------
+        horizon : float
+            Not used (the plan's own length is scanned).
+        dt : float
+            Not used.
+        """
         th = self._theta
         return float(th.min()), float(th.max()), float(np.abs(self._dtheta).max())
 
@@ -544,6 +610,13 @@ class MoveSequence:
     last target (Gamma x_d = Gamma_theta theta, Gamma x_d' = 0, no offsets). A move must start
     where the one before it ends, at rest, and no earlier than its end. :meth:`full` gives the
     tuple of :class:`PlannedReference`.
+
+    Parameters
+    ----------
+    design : Design
+        The design every move is bound to.
+    hold : float
+        The angle held before the first move [rad].
     """
 
     mode = "planned"
@@ -570,7 +643,15 @@ class MoveSequence:
         return t0 + r.plan.horizon
 
     def add(self, t_start: float, plan: Plan) -> PlannedReference:
-        """Start ``plan`` at ``t_start`` [s] (bound to the design); returns the bound move."""
+        """Start ``plan`` at ``t_start`` [s] (bound to the design); returns the bound move.
+
+        Parameters
+        ----------
+        t_start : float
+            When the move starts [s].
+        plan : Plan
+            The move, starting where the sequence rests.
+        """
         if abs(plan.start - self.target) > 1e-9:
             raise ConfigError(
                 f"the move starts at {plan.start:.6g} rad but the reference rests at "
@@ -592,7 +673,13 @@ class MoveSequence:
         return None
 
     def full(self, t: float) -> tuple[float, float, float, float, float]:
-        """The law's reference tuple at t from the move under way (at rest: the hold angle)."""
+        """The law's reference tuple at t from the move under way (at rest: the hold angle).
+
+        Parameters
+        ----------
+        t : float
+            Time from the first measurement [s].
+        """
         cur = self._current(t)
         if cur is None:
             return self.hold, self._g_pos * self.hold, 0.0, 0.0, 0.0
@@ -608,7 +695,15 @@ class MoveSequence:
         return r(t - t0)
 
     def envelope(self, horizon: float = 20.0, dt: float = 0.001) -> tuple[float, float, float]:
-        """(lowest angle, highest angle, highest speed) over the sequence's moves."""
+        """(lowest angle, highest angle, highest speed) over the sequence's moves.
+
+        Parameters
+        ----------
+        horizon : float
+            Not used (each move's plan is scanned whole).
+        dt : float
+            Not used.
+        """
         lo = hi = self.hold
         v = 0.0
         for _, r in self.moves:

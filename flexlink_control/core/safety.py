@@ -80,7 +80,21 @@ class Counters:
 
 
 class SafeLoop:
-    """The control law with its guards; times are seconds on a monotonic clock."""
+    """The control law with its guards; times are seconds on a monotonic clock.
+
+    Parameters
+    ----------
+    controller : FOSMC
+        The law (or a baseline with the same ``reset`` / ``step``).
+    config : SafetyConfig
+        The guards' limits and timeouts.
+    monitor : ConsistencyMonitor, optional
+        The consistency monitor (a runaway, a frozen or a foreign source); None for none.
+    move : (float, float, float), optional
+        The reference's (lowest angle, highest angle [rad], largest speed [rad/s])
+        (:meth:`~flexlink_control.core.reference.Reference.envelope`) for the monitor's runaway
+        limits; None when the reference is not known in advance (a topic).
+    """
 
     def __init__(
         self,
@@ -89,10 +103,6 @@ class SafeLoop:
         monitor: ConsistencyMonitor | None = None,
         move: tuple[float, float, float] | None = None,
     ) -> None:
-        """``move``: the reference's (lowest angle, highest angle [rad], largest speed [rad/s])
-        (:meth:`~flexlink_control.core.reference.Reference.envelope`) for the monitor's runaway
-        limits; None when the reference is not known in advance (a topic).
-        """
         self.controller = controller
         self.config = config
         self.monitor = monitor
@@ -123,18 +133,38 @@ class SafeLoop:
 
     # ------------------------------------------------------------------
     def reject(self, reason: str) -> float:
-        """Count a refused measurement by ``reason``; returns the command to repeat."""
+        """Count a refused measurement by ``reason``; returns the command to repeat.
+
+        Parameters
+        ----------
+        reason : str
+            The counter's name (non_finite, stamp_out_of_order, ...).
+        """
         self.count.rejected[reason] += 1
         self.last_reject = reason
         self.last_reject_time = self._now
         return self.last_command
 
     def now_conflicted(self, now: float) -> bool:
-        """Whether a foreign-source conflict was seen in the last second."""
+        """Whether a foreign-source conflict was seen in the last second.
+
+        Parameters
+        ----------
+        now : float
+            The monotonic time [s].
+        """
         return now - self.conflict_time < 1.0
 
     def refuse_foreign(self, now: float, conflict: str) -> None:
-        """Count a measurement of a foreign source; nothing is commanded in answer to it."""
+        """Count a measurement of a foreign source; nothing is commanded in answer to it.
+
+        Parameters
+        ----------
+        now : float
+            The monotonic time [s].
+        conflict : str
+            What the conflict is, for /diagnostics.
+        """
         self.count.rejected["foreign_source"] += 1
         self.conflict = conflict
         self.conflict_time = now
@@ -152,6 +182,19 @@ class SafeLoop:
 
         ``effort``: the torque the driver reports for the period that ended at this measurement
         (None or non-finite: not reported); a law that accepts it corrects its observer with it.
+
+        Parameters
+        ----------
+        now : float
+            The monotonic time [s].
+        stamp_ns : int
+            The measurement's stamp [ns].
+        yc, yt : float
+            The measured hub and tip angles [rad].
+        ref : tuple of float
+            The reference tuple at the measurement (as the law takes it).
+        effort : float, optional
+            The torque the driver reports for the period that ended at this measurement.
         """
         self._now = now
         refused = self._gate(stamp_ns, yc, yt)
@@ -374,6 +417,11 @@ class SafeLoop:
     def fault(self, reason: str) -> float:
         """A fault outside the measurements' values (a second source while running): the
         controlled stop on the model alone. Returns the first command of it.
+
+        Parameters
+        ----------
+        reason : str
+            What the fault is (latched, shown on /diagnostics).
         """
         if self.stopped is not None:
             return self.last_command
@@ -390,7 +438,13 @@ class SafeLoop:
         return self.brake is not None and self.brake.active and not self.brake.at_rest
 
     def check_watchdog(self, now: float) -> bool:
-        """True when the watchdog has (just or already) tripped: the command is the safe torque."""
+        """True when the watchdog has (just or already) tripped: the command is the safe torque.
+
+        Parameters
+        ----------
+        now : float
+            The monotonic time [s].
+        """
         if self.last_valid_time is None:
             return False  # not armed before the first valid measurement
         if not self.watchdog_tripped and now - self.last_valid_time > self.config.watchdog_timeout:
@@ -406,7 +460,13 @@ class SafeLoop:
         self.last_valid_time = None
 
     def replace_controller(self, controller: FOSMC) -> None:
-        """Run ``controller`` from now on, its observer started from the last measurement."""
+        """Run ``controller`` from now on, its observer started from the last measurement.
+
+        Parameters
+        ----------
+        controller : FOSMC
+            The new law.
+        """
         controller.reset(self.last_y)
         self.controller = controller
 
@@ -422,7 +482,13 @@ class SafeLoop:
         self._confirmed = None
 
     def status(self, now: float) -> tuple[int, str]:
-        """(level, message) in diagnostic_msgs terms: 0 OK, 1 WARN, 2 ERROR."""
+        """(level, message) in diagnostic_msgs terms: 0 OK, 1 WARN, 2 ERROR.
+
+        Parameters
+        ----------
+        now : float
+            The monotonic time [s].
+        """
         if self.stopped is not None:
             if self.braking:
                 return 2, f"controlled stop: {self.stopped}; braking"
@@ -454,18 +520,6 @@ _NODE_NAME = re.compile(r"/?([A-Za-z_][A-Za-z0-9_]*/)*[A-Za-z_][A-Za-z0-9_]*")
 class SourceLock:
     """Which publisher of the measurement topic is the arm's sensor (module docstring).
 
-    Parameters
-    ----------
-    silence : float
-        After this long [s] without a message a locked source counts as silent
-        (fo_smc: ``safety.source_timeout``).
-    source_node : str
-        The node whose publisher the lock may go to (``name`` or ``/namespace/name``;
-        fo_smc: ``measurement.source_node``); empty for none named.
-    listen : float
-        With none named, how long [s, wall clock] to listen for other senders before the first
-        lock (fo_smc: ``measurement.listen_time``; default ``silence``).
-
     Sources are compared by an opaque identity (the publisher GID; ``None`` means "unknown"
     and is treated as one source). :meth:`set_publishers` gives the graph: every publisher of
     the topic by identity, with its node's fully qualified name.
@@ -478,6 +532,18 @@ class SourceLock:
     driver side by side are refused until one is gone or named. Once locked, another sender
     of the joints is a fault, unless the locked one has been silent and the new one is the
     only sender heard since.
+
+    Parameters
+    ----------
+    silence : float
+        After this long [s] without a message a locked source counts as silent
+        (fo_smc: ``safety.source_timeout``).
+    source_node : str
+        The node whose publisher the lock may go to (``name`` or ``/namespace/name``;
+        fo_smc: ``measurement.source_node``); empty for none named.
+    listen : float
+        With none named, how long [s, wall clock] to listen for other senders before the first
+        lock (fo_smc: ``measurement.listen_time``; default ``silence``).
     """
 
     ACCEPT, IGNORE, FOREIGN = "accept", "ignore", "foreign"
@@ -512,18 +578,35 @@ class SourceLock:
     def set_publishers(self, publishers: dict) -> None:
         """The graph: ``{identity: '/namespace/name'}`` of every publisher of the topic (None for
         a publisher whose node the middleware has not named yet).
+
+        Parameters
+        ----------
+        publishers : dict
+            Identity to node name of every publisher of the topic.
         """
         self.publishers = dict(publishers)
         self._names.update({g: n for g, n in publishers.items() if n})
 
     def node_of(self, source) -> str:
-        """The node of a publisher, as the graph names it (or named it while it was there)."""
+        """The node of a publisher, as the graph names it (or named it while it was there).
+
+        Parameters
+        ----------
+        source : bytes or None
+            A publisher's identity.
+        """
         return (
             self.publishers.get(source) or self._names.get(source) or ("a node not yet identified")
         )
 
     def matches(self, fqn: str | None) -> bool:
-        """Whether the node ``fqn`` (``/ns/name``) is the named source node."""
+        """Whether the node ``fqn`` (``/ns/name``) is the named source node.
+
+        Parameters
+        ----------
+        fqn : str or None
+            A node's fully qualified name.
+        """
         if fqn is None:
             return False
         want = self.source_node
@@ -574,6 +657,17 @@ class SourceLock:
         """One message's verdict; :attr:`message` says why for the refusals. ``now`` is the
         node's clock, ``wall`` a monotonic wall clock (default ``now``; they differ on
         simulated time, which stands still while a lockstep peer waits for an answer).
+
+        Parameters
+        ----------
+        source : bytes or None
+            The message's publisher identity (None: unknown).
+        carries_joints : bool
+            Whether the message carries the arm's joints.
+        now : float
+            The node's clock [s].
+        wall : float, optional
+            A monotonic wall clock [s] (default now).
         """
         wall = now if wall is None else wall
         if self.locked and source == self.source:

@@ -24,7 +24,13 @@ def _stamp(msg) -> float:
 
 
 def read_run(bag: str | Path) -> dict:
-    """The loop's signals from a bag, as arrays (one row per measurement)."""
+    """The loop's signals from a bag, as arrays (one row per measurement).
+
+    Parameters
+    ----------
+    bag : str or Path
+        The bag directory.
+    """
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
 
@@ -239,6 +245,28 @@ def report(
     too). ``overlay_delay``: the command delay of the offline run in periods (None: the plant
     file's ``delay``); a realtime run of plant_sim with ``command_timing: next_tick`` has 1.
     ``plan``: the plan file of a ``planned`` scenario.
+
+    Parameters
+    ----------
+    bag : str or Path
+        The bag directory.
+    out : str or Path
+        The folder written.
+    overlay : bool
+        Beside the offline simulation of the same design and plant.
+    controller, plant : str, optional
+        The parameters files of the offline run (default: those the bag recorded, else the shipped
+        ones).
+    scenario : str, optional
+        The reference's scenario of the offline run (default: the controller file's).
+    html : bool
+        Also one self-contained report.html.
+    animation : str or Path, optional
+        A GIF to embed in the HTML report.
+    overlay_delay : float, optional
+        The offline run's command delay [periods] (None: the plant file's).
+    plan : str or Path, optional
+        The plan file of a planned move's offline run.
     """
     from flexlink_control.io.plotting import paper_figures
     from flexlink_control.sim.simulate import Trajectory, metrics
@@ -360,6 +388,21 @@ def write_html(
     timing, the parameters of the design and plant (those ``flexlink record`` read from the
     running nodes, ``sources`` saying so, or the given files, else the shipped ones), the
     package version and commit.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file written.
+    metrics : dict
+        The run's metrics.
+    figures : list of Path
+        The figures embedded.
+    bag : Path
+        The bag the report is of.
+    controller, plant : str, optional
+        The parameters files shown.
+    sources : dict, optional
+        Where the shown parameters came from.
     """
     import base64
     from html import escape
@@ -473,7 +516,13 @@ def cmd_report(a: argparse.Namespace) -> int:
 
 
 def add_subcommand(sub) -> None:
-    """Add ``flexlink report`` to the subparsers ``sub``."""
+    """Add ``flexlink report`` to the subparsers ``sub``.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        The flexlink command's subparsers.
+    """
     p = sub.add_parser("report", help="the paper's figures and metrics.json from a bag")
     p.add_argument("bag")
     p.add_argument("--out", required=True)

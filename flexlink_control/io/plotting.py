@@ -32,6 +32,21 @@ def paper_figures(
 
     ``cols`` has t, theta, theta_c, theta_t, theta_d, sigma, u (missing
     theta is skipped, as in a hardware run without ground truth).
+
+    Parameters
+    ----------
+    cols : mapping of str to ndarray
+        The run's columns.
+    out_dir : str or Path
+        The folder written.
+    title : str
+        The figures' title.
+    overlay : mapping of str to ndarray, optional
+        Another run's columns drawn dashed (an offline simulation).
+    overlay_label : str
+        Its legend.
+    u_max : float, optional
+        The torque limit drawn.
     """
     plt = _plt()
     out = Path(out_dir)
@@ -118,6 +133,13 @@ def _one(plt, t, y, label, overlay, key, overlay_label, ylabel, title, path, hli
 def robustness_figure(report: Mapping, path: str | Path) -> Path:
     """The settling-time distribution and the worst late tip errors of a Monte Carlo report
     (``montecarlo.run_robustness``).
+
+    Parameters
+    ----------
+    report : mapping
+        The Monte Carlo report.
+    path : str or Path
+        The PNG written.
     """
     plt = _plt()
     res = report["results"]
@@ -146,6 +168,13 @@ def robustness_figure(report: Mapping, path: str | Path) -> Path:
 def plan_figure(plan, path: str | Path) -> Path:
     """A planned move (:class:`~flexlink_control.core.planning.Plan`): its torque, and the hub and
     tip angles of the model along it.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan.
+    path : str or Path
+        The PNG written.
     """
     plt = _plt()
     t = np.arange(plan.x.shape[0]) * plan.dt
@@ -202,6 +231,15 @@ def identification_figures(rec, ident, out_dir: str | Path) -> list[Path]:
     """frf.png (measured against fitted frequency response of hub and tip, from the recorded
     command, with the coherence) and residuals.png (the fit's residuals and their
     autocorrelation, with the 95 % band of white noise); returns the paths.
+
+    Parameters
+    ----------
+    rec : Recording
+        The recording identified.
+    ident : Identification
+        The model identified.
+    out_dir : str or Path
+        The folder written.
     """
     from flexlink_control.core.model import state_space
 

@@ -49,8 +49,7 @@ LOOP_QOS = QoSProfile(
 #: QoS of fo_smc's measurement subscription: as LOOP_QOS with a history of 1000 samples. The
 #: observer needs every sample in order: a controller stalled for a moment (a loaded machine, a
 #: second publisher on /joint_states doubling the traffic) catches up on its backlog instead of
-#: dropping the oldest samples, which would put the observer out of step with the plant (seen
-#: here: 4 % of the samples dropped and the arm 12 mrad off after 5 s).
+#: dropping the oldest samples, which would put the observer out of step with the plant.
 MEASUREMENT_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,
@@ -104,6 +103,15 @@ def check_overrides(node, schema: list[ParamSpec], args: list[str] | None = None
     ``safety.tip_limts`` would leave the limit at its default. Raises
     :class:`~flexlink_control.core.errors.ConfigError` naming the file's sections, or the unknown
     name and the closest known one (the offline tools' wording).
+
+    Parameters
+    ----------
+    node : Node
+        The node.
+    schema : list of ParamSpec
+        The node's parameters.
+    args : list of str, optional
+        The process's command line (default sys.argv).
     """
     fqn = node.get_fully_qualified_name()
     for f in ros_params_files(args if args is not None else (_CLI_ARGS or sys.argv)):
@@ -124,6 +132,13 @@ def refuse_unknown_parameters(node, schema: list[ParamSpec]) -> None:
     """At run time, a set-parameters request for a name outside the schema fails with the
     same message as at start-up (the node is made with ``allow_undeclared_parameters`` so that
     the request reaches this check instead of rclpy's bare "undeclared parameter").
+
+    Parameters
+    ----------
+    node : Node
+        The node.
+    schema : list of ParamSpec
+        The node's parameters.
     """
     from rcl_interfaces.msg import SetParametersResult
 
@@ -148,6 +163,13 @@ def declare_schema(node, schema: list[ParamSpec]) -> dict:
     :class:`~flexlink_control.core.errors.ConfigError` naming the parameter.
     Unknown names and a parameters file for another node are refused first
     (:func:`check_overrides`), and at run time too (:func:`refuse_unknown_parameters`).
+
+    Parameters
+    ----------
+    node : Node
+        The node.
+    schema : list of ParamSpec
+        The node's parameters.
     """
     from flexlink_control.core.params import coerce
 
@@ -170,14 +192,32 @@ def declare_schema(node, schema: list[ParamSpec]) -> dict:
 
 
 def spin_node(node, executor, period: float = 0.05) -> None:
-    """``spin_once`` loop: exits on SIGINT/SIGTERM (``EventsExecutor.spin()`` does not)."""
+    """``spin_once`` loop: exits on SIGINT/SIGTERM (``EventsExecutor.spin()`` does not).
+
+    Parameters
+    ----------
+    node : Node
+        The node.
+    executor : Executor
+        The executor it spins on.
+    period : float
+        The longest wait of one spin [s].
+    """
     executor.add_node(node)
     while rclpy.ok(context=node.context) and not getattr(node, "done", False):
         executor.spin_once(timeout_sec=period)
 
 
 def run_main(make_and_run: Callable[[], int], args=None) -> int:
-    """rclpy.init, run, and shut down cleanly on Ctrl-C, SIGTERM and fatal errors."""
+    """rclpy.init, run, and shut down cleanly on Ctrl-C, SIGTERM and fatal errors.
+
+    Parameters
+    ----------
+    make_and_run : callable
+        Makes the node and runs it; returns the exit code.
+    args : list of str, optional
+        The ROS arguments; None for the process's.
+    """
     global _CLI_ARGS
     _CLI_ARGS = list(args) if args is not None else list(sys.argv)
     rclpy.init(args=args)
@@ -224,7 +264,15 @@ def fatal(node_name: str, message: str) -> int:
 
 
 def make_executor(kind: str, context=None):
-    """'events' (rclpy.experimental.EventsExecutor) or 'single' (SingleThreadedExecutor)."""
+    """'events' (rclpy.experimental.EventsExecutor) or 'single' (SingleThreadedExecutor).
+
+    Parameters
+    ----------
+    kind : str
+        events or single.
+    context : Context, optional
+        The rclpy context (default: the global one).
+    """
     from flexlink_control.core.errors import FlexlinkError
 
     if kind == "events":
@@ -289,9 +337,8 @@ def _for_every_thread(fn) -> int:
     """``fn(tid)`` for every thread of this process; returns how many. Linux scheduling
     attributes are per thread: the middleware's threads (Fast DDS's sender and receivers,
     started with the node) would otherwise stay at normal priority, and a busy program beside
-    the loop delays the commands they send by a scheduler slice (measured: 20 ms outages of
-    the commands with the main thread at SCHED_FIFO and a busy loop beside it). Threads started
-    later inherit from the thread that starts them.
+    the loop delays the commands they send by a scheduler slice. Threads started later inherit
+    from the thread that starts them.
     """
     import os
 

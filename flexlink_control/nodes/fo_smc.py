@@ -81,6 +81,11 @@ from flexlink_control.core.schema import FO_SMC_NODE_PARAMS as NODE_PARAMS  # no
 class FoSmcNode(LifecycleNode):
     """The node shell around one control law in a :class:`SafeLoop`; subclasses (``excite``)
     change the law (:meth:`_build`), the schema and the names below.
+
+    Parameters
+    ----------
+    kwargs : dict
+        Passed to rclpy's LifecycleNode (a context, parameter overrides).
     """
 
     NODE_NAME = "fo_smc"
@@ -158,7 +163,13 @@ class FoSmcNode(LifecycleNode):
 
     # ------------------------------------------------------------------ lifecycle
     def on_configure(self, state) -> TransitionCallbackReturn:
-        """Lifecycle: validate the parameters, build the design and the guarded law."""
+        """Lifecycle: validate the parameters, build the design and the guarded law.
+
+        Parameters
+        ----------
+        state : State
+            The lifecycle state being left.
+        """
         p = self.params
         try:
             self.design, ctrl, self.reference, self._cmd_index, ncmd = self._build(p)
@@ -305,7 +316,13 @@ class FoSmcNode(LifecycleNode):
             self.get_logger().warning(d.gain_scan_summary())
 
     def on_activate(self, state) -> TransitionCallbackReturn:
-        """Lifecycle: start commanding."""
+        """Lifecycle: start commanding.
+
+        Parameters
+        ----------
+        state : State
+            The lifecycle state being left.
+        """
         if self.loop is not None:
             self.loop.rearm()
             self.source_lock.reset()
@@ -319,14 +336,26 @@ class FoSmcNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
-        """Lifecycle: command the safe torque and stop commanding."""
+        """Lifecycle: command the safe torque and stop commanding.
+
+        Parameters
+        ----------
+        state : State
+            The lifecycle state being left.
+        """
         self._command(self.loop.config.safe_torque if self.loop else 0.0)
         self.active = False
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state) -> TransitionCallbackReturn:
-        """Lifecycle: drop the design and the law."""
+        """Lifecycle: drop the design and the law.
+
+        Parameters
+        ----------
+        state : State
+            The lifecycle state being left.
+        """
         for s in self._subs:
             self.destroy_subscription(s)
         for t in self._timers:
@@ -338,7 +367,13 @@ class FoSmcNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state) -> TransitionCallbackReturn:
-        """Lifecycle: the safe torque, then the end."""
+        """Lifecycle: the safe torque, then the end.
+
+        Parameters
+        ----------
+        state : State
+            The lifecycle state being left.
+        """
         if self.active:
             self._command(self.loop.config.safe_torque if self.loop else 0.0)
             self.active = False
@@ -774,7 +809,15 @@ def _plan(modal, dt, start, target, u_max, margin):
 
 
 def main(args=None, node_class=None) -> int:
-    """Run fo_smc (or ``node_class``) until shutdown; returns the exit code."""
+    """Run fo_smc (or ``node_class``) until shutdown; returns the exit code.
+
+    Parameters
+    ----------
+    args : list of str, optional
+        The ROS arguments; None for the process's.
+    node_class : type, optional
+        A subclass of FoSmcNode to run (the baseline and excite nodes).
+    """
     cls = node_class or FoSmcNode
     name = cls.NODE_NAME
 

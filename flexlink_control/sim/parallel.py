@@ -118,8 +118,7 @@ class WorkPool:
 
             # the workers' statistical profiler samples every thread's stack every 10 ms, and
             # their event loops wake every 20-500 ms for monitors: with pure-Python tasks each
-            # wake takes the interpreter lock from the task (measured here: 200 samples in 12.4 s
-            # with the defaults, 11.6 s so, 10.7 s on the process pool)
+            # wake takes the interpreter lock from the task (bench/bench_cluster.py measures it)
             dask.config.set(
                 {
                     "distributed.worker.profile.enabled": False,

@@ -125,6 +125,21 @@ def build_law(
     controller config ``cfg`` (torque limit) and the baseline parameters ``params`` (defaults:
     :data:`DEFAULT_BASELINES`). ``fo_smc`` is ``controller`` (or built); ``smc_full_state``
     needs the simulated ``plant``.
+
+    Parameters
+    ----------
+    name : str
+        The law (:data:`LAWS`).
+    design : Design
+        The verified design.
+    cfg : ControllerConfig
+        The controller config.
+    params : mapping, optional
+        The baselines' parameters.
+    plant : Plant, optional
+        The simulated plant (smc_full_state reads its state).
+    controller : FOSMC, optional
+        The FO-SMC law, when already built.
     """
     from flexlink_control.core.assembly import build_controller
 
@@ -265,6 +280,21 @@ def run_law(
     """One law on one scenario: metrics of ``flexlink simulate`` plus the torque std. A law that
     runs a plan (:data:`PLANNED_LAWS`) runs on the regulation scenarios only (None on the
     others), and its metrics are against the target, as the regulation's are.
+
+    Parameters
+    ----------
+    name : str
+        The law.
+    controller : mapping
+        fo_smc's parameters.
+    plant : mapping
+        plant_sim's parameters.
+    scenario : str
+        The scenario (:data:`SCENARIOS`).
+    params : mapping, optional
+        The baselines' parameters.
+    trajectory : bool
+        Also return the run's trajectory.
     """
     mode = SCENARIOS[scenario][0]
     if name in PLANNED_LAWS and mode != "regulation":
@@ -326,6 +356,25 @@ def compare(
 ) -> tuple[dict, dict]:
     """Every law on every scenario on all cores, or on a Dask ``cluster``
     (:class:`~flexlink_control.sim.parallel.WorkPool`); returns (comparison document, traces).
+
+    Parameters
+    ----------
+    controller : mapping
+        fo_smc's parameters.
+    plant : mapping
+        plant_sim's parameters.
+    laws : sequence of str
+        The laws compared.
+    scenarios : sequence of str
+        The scenarios.
+    baselines : mapping, optional
+        The baselines' parameters (default: the tuned ones).
+    workers : int, optional
+        The local pool's processes (default: the cores).
+    progress : callable, optional
+        Called with (done, total).
+    cluster : str, optional
+        A Dask cluster in place of the pool.
     """
     for s in scenarios:
         if s not in SCENARIOS:
@@ -434,6 +483,21 @@ def tune_baseline(
 ) -> dict:
     """Nelder-Mead on the log-parameters of ``name`` from :data:`TUNED_PARAMS`, restarted from
     perturbed points (seeded) while the budget lasts; returns the best parameters and cost.
+
+    Parameters
+    ----------
+    name : str
+        The baseline (:data:`TUNED_PARAMS`).
+    controller : mapping
+        fo_smc's parameters.
+    plant : mapping
+        plant_sim's parameters.
+    budget : float
+        Seconds of search.
+    seed : int
+        Seed of the restarts' perturbations.
+    progress : callable, optional
+        Called with (restart, best cost).
     """
     from scipy import optimize
 

@@ -220,13 +220,27 @@ class NLCodec:
     outputs: int = 2
 
     def decode(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(N_d, L): the discrete diagonal N and the gain L of ``z``."""
+        """(N_d, L): the discrete diagonal N and the gain L of ``z``.
+
+        Parameters
+        ----------
+        z : ndarray
+            The search vector.
+        """
         v = self.order
         z = np.asarray(z, dtype=float)
         return np.diag(np.exp(-np.exp(z[:v]) * self.dt)), z[v:].reshape(v, self.outputs)
 
     def encode(self, N_continuous: np.ndarray, L: np.ndarray) -> np.ndarray:
-        """``z`` of a diagonal, Hurwitz continuous-time N and L."""
+        """``z`` of a diagonal, Hurwitz continuous-time N and L.
+
+        Parameters
+        ----------
+        N_continuous : ndarray
+            A diagonal Hurwitz N (continuous time).
+        L : ndarray
+            The gain L.
+        """
         N = np.asarray(N_continuous, dtype=float)
         if N.shape != (self.order, self.order) or np.count_nonzero(N - np.diag(np.diag(N))):
             raise DesignError(f"the tuner's N must be diagonal {self.order} x {self.order}")
@@ -235,13 +249,24 @@ class NLCodec:
         return np.concatenate([np.log(-np.diag(N)), np.asarray(L, dtype=float).ravel()])
 
     def encode_observer(self, o: FunctionalObserver) -> np.ndarray:
-        """``z`` of a discrete observer with a diagonal N (for instance a tuning result)."""
+        """``z`` of a discrete observer with a diagonal N (for instance a tuning result).
+
+        Parameters
+        ----------
+        o : FunctionalObserver
+            A discrete observer with a diagonal N.
+        """
         return self.encode(np.diag(np.log(np.diag(o.N)) / self.dt), o.L)
 
     @staticmethod
     def to_params(o: FunctionalObserver) -> dict:
         """The observer.* parameters of a discrete observer: continuous N = log(N_d) / dt, L,
         G, D, H, T left to be computed.
+
+        Parameters
+        ----------
+        o : FunctionalObserver
+            A discrete observer.
         """
         N = np.real(linalg.logm(o.N)) / o.dt
         out = {
@@ -288,8 +313,12 @@ def tune_observer(  # noqa: C901 - the cost closure's terms inline, for its ~50 
     ----------
     modal : ModalData
         Must hold at least ``truth_modes`` modes.
+    design_modes, truth_modes : int
+        Modes of the design model and of the truth the loop is checked on.
     F : ndarray (2, 2 design_modes + 2)
         Functional matrix of the sliding surface.
+    dt : float
+        The period [s].
     order : int
         Observer order; defaults to nstates - 2, the order for which any
         (N, L) yields an exact observer.
@@ -493,7 +522,15 @@ def tune_distributed(
 def disturbance_offset(
     o: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray
 ) -> float:
-    """Steady tip offset [rad] per N m of constant input disturbance (no integral action)."""
+    """Steady tip offset [rad] per N m of constant input disturbance (no integral action).
+
+    Parameters
+    ----------
+    o : FunctionalObserver
+        The observer of the law.
+    Ad_t, Bd_t, C_t : ndarray
+        The (truth) plant's ZOH matrices and output matrix.
+    """
     M = closed_loop_matrix(o, Ad_t, Bd_t, C_t)
     nx = Ad_t.shape[0]
     rhs = np.zeros(M.shape[0])
@@ -575,6 +612,45 @@ def polish_observer(
     penalties keeping every off-nominal spectral radius below
     ``rho_max_robust``, the nominal one below ``rho_max_nominal`` and
     cond([C; T]) below ``cond_max``.  Starts from ``start`` (a stage-one result).
+
+    Parameters
+    ----------
+    modal : ModalData
+        The modes (at least truth_modes of them).
+    design_modes, truth_modes : int
+        Modes of the design and truth models.
+    surface : SlidingSurface
+        The sliding surface.
+    F : ndarray
+        The functional matrix.
+    dt : float
+        The period [s].
+    start : FunctionalObserver
+        The stage-one observer.
+    u_max : float
+        The torque limit [N m].
+    x0 : sequence of float, optional
+        The scenarios' initial state (default: the paper's X(0)).
+    disturbance : bool
+        The observer estimates a constant input disturbance.
+    scales : sequence of float
+        Frequency scales of the off-nominal truths.
+    rho_max_robust, rho_max_nominal : float
+        The largest spectral radii off and at nominal.
+    cond_max : float
+        The largest cond([C; T]).
+    gains : sequence of float
+        Loop gains (saturation) checked.
+    zetas : sequence of float
+        Damping ratios of the gain checks' truths.
+    rho_max_gain : float
+        The largest spectral radius over those gains.
+    rounds : int
+        Rounds of Nelder-Mead.
+    maxiter : int
+        Iterations per round.
+    progress : callable, optional
+        Called with (round, cost).
     """
     dm = state_space(modal, design_modes)
     GB = surface.GB(dm.B)

@@ -20,31 +20,6 @@ numpydoc = pytest.importorskip("numpydoc.docscrape")
 
 PACKAGES = ("flexlink_control", "flexlink_sim")
 
-#: Modules whose public parameters are not all documented yet. The list only shrinks: a module
-#: here that passes fails the last test below, so that it is taken off.
-PENDING = frozenset(
-    {
-        "flexlink_control.core.assembly",
-        "flexlink_control.core.baselines",
-        "flexlink_control.core.config",
-        "flexlink_control.core.design.analysis",
-        "flexlink_control.core.design.surface",
-        "flexlink_control.core.excitation",
-        "flexlink_control.core.model",
-        "flexlink_control.core.monitor",
-        "flexlink_control.core.params",
-        "flexlink_control.core.planning",
-        "flexlink_control.core.safety",
-        "flexlink_control.io.bagreport",
-        "flexlink_control.io.plotting",
-        "flexlink_control.nodes.common",
-        "flexlink_control.nodes.fo_smc",
-        "flexlink_control.tools.compare",
-        "flexlink_control.tools.tuning",
-        "flexlink_sim.node",
-    }
-)
-
 
 def _modules():
     for name in PACKAGES:
@@ -115,22 +90,12 @@ def _mismatches() -> list[tuple[str, str]]:
     return bad
 
 
-@pytest.fixture(scope="module")
-def mismatches():
-    return _mismatches()
-
-
-def test_every_public_parameter_is_documented(mismatches):
-    bad = [msg for module, msg in mismatches if module not in PENDING]
+def test_every_public_parameter_is_documented():
+    bad = [msg for _, msg in _mismatches()]
     assert not bad, f"{len(bad)} public callables:\n" + "\n".join(bad)
 
 
-def test_pending_modules_are_still_pending(mismatches):
-    done = PENDING - {module for module, _ in mismatches}
-    assert not done, f"documented now, take them off PENDING: {', '.join(sorted(done))}"
-
-
-def test_the_check_sees_a_missing_parameter(monkeypatch):
+def test_the_check_sees_a_missing_parameter():
     """The check itself: a function whose docstring lacks one parameter is reported."""
 
     def f(a, b):

@@ -52,6 +52,15 @@ def closed_loop_matrix(
     Linear part only (no switching term, no saturation): ``u = gain [1 0] g_hat``,
     the same torque applied to the plant and fed to the observer. ``gain < 1`` is
     what a saturated actuator does to the loop (see ``gain_reduction_scan``).
+
+    Parameters
+    ----------
+    obs : FunctionalObserver
+        The discrete observer of the law.
+    Ad_t, Bd_t, C_t : ndarray
+        The (truth) plant's ZOH matrices and output matrix.
+    gain : float
+        A factor on the command (saturation's describing function).
     """
     M0, M1 = _loop_parts(obs, Ad_t, Bd_t, C_t)
     return M0 + gain * M1
@@ -64,6 +73,15 @@ def delayed_closed_loop_matrix(
     period late (``x_{k+1} = Ad x_k + Bd u_{k-1}``) while the observer is fed the command it
     computed (``u_k``): state ``[x; eta; u_{k-1}]``. A realtime loop answers within a period,
     so this bounds what its transport delay does.
+
+    Parameters
+    ----------
+    obs : FunctionalObserver
+        The discrete observer of the law.
+    Ad_t, Bd_t, C_t : ndarray
+        The (truth) plant's ZOH matrices and output matrix.
+    gain : float
+        A factor on the command.
     """
     nx, v = Ad_t.shape[0], obs.order
     Ky = gain * (obs.G[:1] @ C_t)
@@ -79,7 +97,13 @@ def delayed_closed_loop_matrix(
 
 
 def spectral_radius(M: np.ndarray) -> float:
-    """The largest eigenvalue magnitude of ``M``."""
+    """The largest eigenvalue magnitude of ``M``.
+
+    Parameters
+    ----------
+    M : ndarray
+        A square matrix.
+    """
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 
@@ -91,6 +115,15 @@ def spectral_radii(
 
     The loop is affine in the gain, M(g) = M0 + g M1, so all matrices are built by broadcasting and
     their eigenvalues come from one stacked ``numpy.linalg.eigvals`` call: the tuner's inner loop.
+
+    Parameters
+    ----------
+    obs : FunctionalObserver
+        The discrete observer of the law.
+    truths : sequence of (Ad, Bd, C)
+        The plants.
+    gains : sequence of float
+        Factors on the command.
     """
     g = np.asarray(gains, dtype=float)
     mats = []
@@ -136,6 +169,15 @@ def gain_reduction_scan(
     into a saturated oscillation although its linearisation is stable. The
     full-state SMC with the paper's surface is stable for every gain in (0, 1];
     an observer-based loop need not be.
+
+    Parameters
+    ----------
+    obs : FunctionalObserver
+        The discrete observer of the law.
+    Ad_t, Bd_t, C_t : ndarray
+        The (truth) plant's ZOH matrices and output matrix.
+    gains : sequence of float
+        The factors scanned.
     """
     gs = [float(g) for g in sorted(gains)]
     rho = spectral_radii(obs, [(Ad_t, Bd_t, C_t)], gs)[0].tolist()
@@ -190,6 +232,17 @@ def hub_damping_truths(
     """``(c, Ad, Bd, C)`` of the continuous model ``truth`` (a StateSpace) with hub damping
     c = ``scale`` * g for each g of ``grid``, zero-order hold at ``dt``: the plants of
     :func:`hub_damping_scan`, computed once.
+
+    Parameters
+    ----------
+    truth : StateSpace
+        The continuous truth model.
+    dt : float
+        The period [s].
+    scale : float
+        The damping per unit of the grid [N m s/rad].
+    grid : sequence of float
+        The relative dampings.
     """
     out = []
     for g in sorted(grid):
@@ -200,7 +253,15 @@ def hub_damping_truths(
 
 
 def hub_damping_scan(obs: FunctionalObserver, truths: Sequence[tuple]) -> DampingScan:
-    """The loop of :func:`closed_loop_matrix` on each plant of :func:`hub_damping_truths`."""
+    """The loop of :func:`closed_loop_matrix` on each plant of :func:`hub_damping_truths`.
+
+    Parameters
+    ----------
+    obs : FunctionalObserver
+        The discrete observer of the law.
+    truths : sequence of (c, Ad, Bd, C)
+        The plants of :func:`hub_damping_truths`.
+    """
     cs = tuple(t[0] for t in truths)
     rho = tuple(spectral_radii(obs, [t[1:] for t in truths])[:, 0].tolist())
     return DampingScan(
@@ -222,12 +283,23 @@ class NoiseGain:
     both: float
 
     def torque_std(self, noise_std: float) -> float:
-        """The torque's std for white noise of ``noise_std`` rad on both angles (linear loop)."""
+        """The torque's std for white noise of ``noise_std`` rad on both angles (linear loop).
+
+        Parameters
+        ----------
+        noise_std : float
+            The noise's std on both angles [rad].
+        """
         return self.both * noise_std
 
     def at(self, hub_std: float, tip_std: float) -> float:
         """The torque's std for independent white noise of these stds on the two channels (the
         squared H2 norm adds over independent inputs).
+
+        Parameters
+        ----------
+        hub_std, tip_std : float
+            The noise's std on each channel.
         """
         return math.hypot(self.hub * hub_std, self.tip * tip_std)
 
@@ -235,6 +307,15 @@ class NoiseGain:
         """One line: the command's std at the sensors' noise (``verify.sensor_noise``), in
         ``unit`` and as a fraction of ``u_max`` (what ``flexlink design`` and ``flexlink tune``
         print).
+
+        Parameters
+        ----------
+        sensor_noise : (float, float)
+            The noise's std on the hub and tip channels.
+        u_max : float
+            The command limit.
+        unit : str
+            The command's unit.
         """
         hub, tip = sensor_noise
         at = self.at(hub, tip)
@@ -278,6 +359,17 @@ def noise_gain(
     The std of u for white noise of std s on a channel is s times that channel's norm; the
     saturation makes a real loop quieter than this once the torque reaches the limit. Without
     ``per_channel`` only ``both`` is computed (hub and tip are NaN): a third of the work.
+
+    Parameters
+    ----------
+    obs : FunctionalObserver
+        The discrete observer of the law.
+    Ad_t, Bd_t, C_t : ndarray
+        The (truth) plant's ZOH matrices and output matrix.
+    dt : float
+        The period [s].
+    per_channel : bool
+        Also each channel's norm (hub, tip), not only both's.
     """
     M = closed_loop_matrix(obs, Ad_t, Bd_t, C_t)
     G0, D0 = obs.G[:1], obs.D[:1]
@@ -313,7 +405,17 @@ def command_noise_std(
 def composite_matrix(
     A: np.ndarray, B: np.ndarray, F: np.ndarray, obs: FunctionalObserver
 ) -> np.ndarray:
-    """The paper's composite A_C = [[A + B[1 0]F, -B[1 0]D], [0, N]] (eq. 24)."""
+    """The paper's composite A_C = [[A + B[1 0]F, -B[1 0]D], [0, N]] (eq. 24).
+
+    Parameters
+    ----------
+    A, B : ndarray
+        The design model's state and input matrices.
+    F : ndarray
+        The functional matrix.
+    obs : FunctionalObserver
+        The observer.
+    """
     nx, v = A.shape[0], obs.order
     top = np.hstack([A + B @ F[:1], -B @ obs.D[:1]])
     bot = np.hstack([np.zeros((v, nx)), obs.N])

@@ -37,7 +37,17 @@ class SlidingSurface:
 
     @staticmethod
     def make(Gamma: Sequence[float], k1: float, k2: float, B: np.ndarray) -> "SlidingSurface":
-        """A surface from Gamma (a sequence), k1, k2, checked against the input matrix B."""
+        """A surface from Gamma (a sequence), k1, k2, checked against the input matrix B.
+
+        Parameters
+        ----------
+        Gamma : sequence of float
+            The surface's row.
+        k1, k2 : float
+            The reaching law's gains (k1 > 0, k2 >= 0).
+        B : ndarray
+            The input matrix (Gamma B must not vanish).
+        """
         nx = B.shape[0]
         G = check_matrix("surface.gamma", Gamma, (1, nx), exc=DesignError)
         k1 = check_positive("surface.k1", k1, exc=DesignError)
@@ -51,12 +61,26 @@ class SlidingSurface:
         return SlidingSurface(Gamma=G, k1=k1, k2=k2)
 
     def GB(self, B: np.ndarray) -> float:
-        """Gamma B for the input matrix ``B`` (nonzero for a valid surface)."""
+        """Gamma B for the input matrix ``B`` (nonzero for a valid surface).
+
+        Parameters
+        ----------
+        B : ndarray
+            The input matrix.
+        """
         return float((self.Gamma @ B).item())
 
 
 def functional_matrix(A: np.ndarray, B: np.ndarray, surface: SlidingSurface) -> np.ndarray:
-    """F = [-(Gamma B)^-1 (Gamma A + k1 Gamma); Gamma], shape (2, nstates)."""
+    """F = [-(Gamma B)^-1 (Gamma A + k1 Gamma); Gamma], shape (2, nstates).
+
+    Parameters
+    ----------
+    A, B : ndarray
+        The design model's state and input matrices.
+    surface : SlidingSurface
+        The surface.
+    """
     G = surface.Gamma
     F1 = -(G @ A + surface.k1 * G) / surface.GB(B)
     return np.vstack([F1, G])
@@ -67,6 +91,11 @@ def disturbance_functional(F: np.ndarray) -> np.ndarray:
 
     With ``x' = A x + B (u + d)`` the equivalent control is ``F1 x - d``: an observer of this
     functional hands the law the disturbance to cancel (a matched disturbance is rejected).
+
+    Parameters
+    ----------
+    F : ndarray
+        The functional matrix of the model without the disturbance.
     """
     return np.hstack([F, np.array([[-1.0], [0.0]])])
 
@@ -82,6 +111,15 @@ def surface_from_poles(
     so ``K`` places the ``nstates - 1`` poles, and ``Gamma = [K 1] Tr`` scaled
     to ``Gamma B = 1``.  Closed-loop eigenvalues of ``A + B F1`` are the poles
     and ``-k1``.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        The design model's state and input matrices.
+    poles : sequence of complex
+        The sliding motion's poles (nstates - 1 of them).
+    k1, k2 : float
+        The reaching law's gains.
     """
     nx = A.shape[0]
     p = np.asarray(poles, dtype=complex)
@@ -108,6 +146,17 @@ def surface_from_poles(
 def auto_surface_speed(J: float, u_max: float, move: float, speed: float) -> float:
     """The rate lambda = speed / T_rigid, T_rigid = 2 sqrt(move J / u_max): the rigid time-optimal
     time of ``move`` rad at torque ``u_max`` sets the surface's time scale.
+
+    Parameters
+    ----------
+    J : float
+        The arm's rigid inertia [kg m^2].
+    u_max : float
+        The command limit.
+    move : float
+        The move [rad].
+    speed : float
+        The factor on 1 / T_rigid.
     """
     return speed / (2.0 * math.sqrt(move * J / u_max))
 
@@ -126,6 +175,17 @@ def optimal_surface(
     with q_i = phi_i(l) p_i / l the tip angle of mode i: the tip converges at about ``lam`` and
     every mode's tip motion and energy is penalised alike, whatever the arm's units. Gamma =
     [K 1] Tr, scaled to Gamma B = 1.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        The design model's state and input matrices.
+    C : ndarray
+        The output matrix (its tip row weighs the cost).
+    lam : float
+        The cost's rate weight 1 / lam^2 [1/s].
+    k1, k2 : float
+        The reaching law's gains.
     """
     import control  # python-control's LQR (continuous Riccati equation), not written here
 
@@ -160,7 +220,15 @@ def optimal_surface(
 
 
 def sliding_poles(A: np.ndarray, B: np.ndarray, surface: SlidingSurface) -> np.ndarray:
-    """Eigenvalues of the ideal closed loop A + B F1 without -k1 (sorted by real part)."""
+    """Eigenvalues of the ideal closed loop A + B F1 without -k1 (sorted by real part).
+
+    Parameters
+    ----------
+    A, B : ndarray
+        The design model's state and input matrices.
+    surface : SlidingSurface
+        The surface.
+    """
     F = functional_matrix(A, B, surface)
     ev = np.linalg.eigvals(A + B @ F[:1])
     i = int(np.argmin(np.abs(ev + surface.k1)))
