@@ -379,6 +379,13 @@ class PlantSimNode(Node):
         while rclpy.ok(context=self.context) and time.monotonic() < t_end:
             executor.spin_once(timeout_sec=0.05)
 
+    def _say_running(self) -> None:
+        end = "until stopped" if self.max_steps is None else f"for {self.max_steps * self.dt:g} s"
+        self.get_logger().info(
+            f"running {self.timing} at {1.0 / self.dt:g} Hz {end}: "
+            f"{self.js_pub.get_subscription_count()} subscriber(s) on /joint_states"
+        )
+
     def run_realtime(self, executor) -> None:
         """Publish at the period on the wall clock until the run's end or shutdown.
 
@@ -389,6 +396,7 @@ class PlantSimNode(Node):
         """
         dt = self.dt
         self.wait_for_peers(executor, required=False)
+        self._say_running()
         self.publish_measurement()
         t_next = time.perf_counter() + dt
         while rclpy.ok(context=self.context):
@@ -420,6 +428,7 @@ class PlantSimNode(Node):
             The executor spun while waiting for the commands.
         """
         self.wait_for_peers(executor, required=True)
+        self._say_running()
         timeout = self.params["lockstep_timeout"]
         self.publish_measurement()
         while rclpy.ok(context=self.context):

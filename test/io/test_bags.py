@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import time
@@ -77,6 +78,12 @@ def _closed_loop_with_recorder(
                 tmp_path / "plant.log",
             )
             if stop_recorder_after is not None:
+                # from the run's start: plant_sim waits for its peers first, and on a loaded
+                # machine its start-up alone can take seconds
+                t_end = time.monotonic() + 60
+                while "running realtime" not in plant.output():
+                    assert time.monotonic() < t_end and plant.p.poll() is None, plant.output()
+                    time.sleep(0.05)
                 time.sleep(stop_recorder_after)
                 assert rec.stop(signal.SIGTERM) == 0, rec.output()
             assert plant.wait(duration * 20 + 60) == 0, plant.output()
@@ -139,6 +146,15 @@ def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
     _check_html(tmp_path / "rep2" / "report.html", figures=4)
     html = (tmp_path / "rep2" / "report.html").read_text()
     assert "recorded from /fo_smc" in html and "recorded from /plant_sim" in html
+    assert (tmp_path / "rep2" / "fo_smc.recorded.yaml").is_file()
+    # both files given: the recorded parameters are not needed, and not written
+    files = ["--controller", str(CONFIG / "fo_smc.yaml")]
+    files += ["--plant", str(CONFIG / "plant_sim.yaml")]
+    r = flexlink("report", str(bag), "--out", str(tmp_path / "rep3"), *files)
+    assert r.returncode == 0, r.stderr
+    assert not list((tmp_path / "rep3").glob("*.recorded.yaml"))
+    m = json.loads((tmp_path / "rep3" / "metrics.json").read_text())
+    assert m["parameters"]["controller"] == str(CONFIG / "fo_smc.yaml")
 
 
 def _check_html(path, figures):
@@ -177,7 +193,7 @@ def test_sigterm_leaves_valid_bag(tmp_path):
     from rosbags.highlevel import AnyReader
 
     bag, st, _, _ = _closed_loop_with_recorder(
-        tmp_path, timing="realtime", duration=8.0, stop_recorder_after=5.0
+        tmp_path, timing="realtime", duration=8.0, stop_recorder_after=3.0
     )
     with AnyReader([bag]) as reader:
         n = sum(1 for _ in reader.messages())
@@ -271,6 +287,21 @@ def test_record_topic_timeout_is_a_one_line_error(tmp_path):
     )  # fmt: skip
     assert r.returncode == 2, r.stderr
     assert "/never/there did not appear within 1 s" in r.stderr.strip().splitlines()[-1]
+
+
+def test_record_nice_lowers_the_recorders_priority_and_refuses_nonsense(tmp_path):
+    """--nice N: the recorder runs N steps nicer (its threads inherit it); out of 1..19 it is a
+    one-line error."""
+    r = flexlink("record", "--out", str(tmp_path / "bad"), "--nice", "25")
+    assert r.returncode == 2, r.stderr
+    assert "--nice must be in 1..19" in r.stderr.strip().splitlines()[-1]
+    env = ros_env(new_domain_id())
+    rec = start_recorder(tmp_path / "bag", env, tmp_path / "record.log", "--nice", "7")
+    try:  # the recorder is the interpreter itself (python -m flexlink_control.cli record)
+        own = os.getpriority(os.PRIO_PROCESS, 0)
+        assert os.getpriority(os.PRIO_PROCESS, rec.p.pid) == min(own + 7, 19)
+    finally:
+        rec.stop(signal.SIGINT)
 
 
 def test_recorded_parameters_not_set_are_left_to_their_defaults(tmp_path):
