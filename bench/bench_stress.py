@@ -51,6 +51,8 @@ BUSY = "while True: pass"
 #: An arm's own parameters files over the shipped ones (``--arm DIR``: DIR/fo_smc.yaml and
 #: DIR/plant_sim.yaml, as docs/your-arm.md runs them); None: the shipped arm.
 ARM: Path | None = None
+#: ``flexlink record --nice`` of the runs (0: the recorder at the nodes' own priority)
+RECORDER_NICE = 0
 
 
 def _with_arm(cmd: list[str], name: str) -> list[str]:
@@ -114,7 +116,8 @@ def one_run(scenario: str, condition: str, scheduling: str, reference, domain: i
         procs["rec"] = subprocess.Popen(
             [sys.executable, "-m", "flexlink_control.cli", "record", "--out", str(tmp / "bag")]
             + ["--until-idle", "2.0", "--ready-file", str(ready), "--wait-publishers"]
-            + ["/fo_smc/signals", "/effort_controller/commands"],
+            + ["/fo_smc/signals", "/effort_controller/commands"]
+            + (["--nice", str(RECORDER_NICE)] if RECORDER_NICE else []),
             env=env,
             stdout=logs["rec"],
             stderr=subprocess.STDOUT,
@@ -180,6 +183,7 @@ def one_run(scenario: str, condition: str, scheduling: str, reference, domain: i
     err = _error(scenario, t, tip, reference)
     ctrl_log = (tmp / "ctrl.log").read_text()
     wh = re.search(r"(\d+) stale answers withheld in (\d+) stalls", ctrl_log)
+    rec = re.search(r"/joint_states: (\d+)", (tmp / "rec.log").read_text())
     return {
         "settling_time": settling_time(t, err, 1e-3),
         "final_error": float(err[-1]),
@@ -194,6 +198,7 @@ def one_run(scenario: str, condition: str, scheduling: str, reference, domain: i
         "sigstops": stops[0],
         "watchdog_trips": ctrl_log.count("watchdog: no valid measurement"),
         "error_lines": ctrl_log.count("[ERROR]"),
+        "recorded_measurements": int(rec.group(1)) if rec else None,
     }
 
 
@@ -212,6 +217,9 @@ def summarise(runs: list[dict], t_off: float) -> dict:
         "withheld_max": max((r["withheld"] or 0) for r in runs),
         "burst_ticks_max": max(r["burst_ticks"] for r in runs),
         "peak_torque_max": max(r["peak_torque"] for r in runs),
+        "unrecorded_max": max(
+            r["measurements"] - (r.get("recorded_measurements") or 0) for r in runs
+        ),
     }
 
 
@@ -243,6 +251,9 @@ def main() -> int:
     ap.add_argument("--scenarios", nargs="+", choices=tuple(DURATION), default=list(DURATION))
     ap.add_argument("--name", default="stress", help="results file bench/results/NAME.json")
     ap.add_argument(
+        "--recorder-nice", type=int, default=0, help="flexlink record --nice of every run"
+    )
+    ap.add_argument(
         "--arm",
         metavar="DIR",
         help="an arm's fo_smc.yaml and plant_sim.yaml over the shipped ones (config/practice_arm)",
@@ -259,7 +270,8 @@ def main() -> int:
     if a.runs < 1:
         print("bench_stress: --runs must be at least 1", file=sys.stderr)
         return 2
-    global ARM
+    global ARM, RECORDER_NICE
+    RECORDER_NICE = a.recorder_nice
     if a.arm:
         ARM = Path(a.arm).resolve()
         if not all((ARM / f).is_file() for f in ("fo_smc.yaml", "plant_sim.yaml")):

@@ -254,6 +254,7 @@ def record(
     wait_publishers: list[str] | None = None,
     quiet: bool = False,
     topic_timeout: float = 0.0,
+    nice: int = 0,
 ) -> dict[str, int]:
     """Record ``topics`` into a new bag at ``out``; returns the message count per topic.
 
@@ -283,6 +284,9 @@ def record(
         Print nothing.
     topic_timeout : float
         > 0: fail (BagError) when a listed topic has not appeared by then.
+    nice : int
+        Lower the recorder's scheduling priority by this much (``os.nice``; every thread the
+        recorder starts inherits it) so that it yields the CPU to the loop it records.
     """
     from rclpy.executors import ExternalShutdownException
     from rosbags.rosbag2 import StoragePlugin
@@ -293,6 +297,12 @@ def record(
     plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}.get(storage)
     if plugin is None:
         raise BagError(f"--storage must be mcap or sqlite3; got {storage!r}")
+    if nice:
+        if not 0 < nice <= 19:
+            raise BagError(f"--nice must be in 1..19 (0: unchanged); got {nice}")
+        import os
+
+        os.nice(nice)
     rec = _Recorder(out, dict(DEFAULT_TOPICS if topics is None else topics), plugin, quiet)
     try:
         rec.discover(discover)
@@ -340,6 +350,7 @@ def cmd_record(a: argparse.Namespace) -> int:
         wait_publishers=a.wait_publishers,
         quiet=a.quiet,
         topic_timeout=a.topic_timeout,
+        nice=a.nice,
     )
     if a.json:
         print(json.dumps(counts))
@@ -387,6 +398,14 @@ def add_subcommand(sub) -> None:
         metavar="SECONDS",
         help="fail (exit 2) when a listed topic has not appeared by then (default 0: wait as "
         "long as the recording runs; a topic is recorded from the moment it appears)",
+    )
+    p.add_argument(
+        "--nice",
+        type=int,
+        default=0,
+        metavar="N",
+        help="lower the recorder's priority by N (1..19; default 0: unchanged) so that it "
+        "yields the CPU to the loop it records",
     )
     p.add_argument("--json", action="store_true", help="print the counts per topic as JSON")
     p.add_argument("--quiet", action="store_true")

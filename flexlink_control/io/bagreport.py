@@ -278,7 +278,8 @@ def report(
     out.mkdir(parents=True, exist_ok=True)
     # the parameters that ran, as the recorder read them, unless files are given
     sources = {}
-    rec = recorded_parameter_files(bag, out)
+    given = controller is not None and plant is not None
+    rec = {} if given else recorded_parameter_files(bag, out)
     if controller is None and "fo_smc" in rec:
         controller = str(rec["fo_smc"][0])
         sources["controller"] = f"recorded from {rec['fo_smc'][1]} ({controller})"

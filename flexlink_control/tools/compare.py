@@ -412,6 +412,7 @@ def compare(
         },
         "flexible_time_optimal_bound": _flexible_bound(controller, plant, move),
         "scenarios": list(scenarios),
+        "command_unit": setup.config.model.actuator.unit,
         "wall_time_s": time.perf_counter() - t0,
         "workers": n,
         "ran_on": where,
@@ -590,10 +591,14 @@ def _fmt(key: str, v) -> str:
 
 
 def table(doc: dict) -> str:
-    """comparison.md's table: one block per scenario, one row per law."""
+    """comparison.md's table: one block per scenario, one row per law (the command in its unit:
+    N m, or V for a motor arm).
+    """
+    unit = doc.get("command_unit", "N m")
+    what = "torque" if unit == "N m" else "command"
     lines = [
-        "| scenario | law | settles within 1 mrad [s] | peak torque [N m] | final tip error "
-        "[mrad] | rms tip error [mrad] | torque std [N m] |",
+        f"| scenario | law | settles within 1 mrad [s] | peak {what} [{unit}] | final tip error "
+        f"[mrad] | rms tip error [mrad] | {what} std [{unit}] |",
         "|---|---|---|---|---|---|---|",
     ]
     laws = list(doc["controllers"])

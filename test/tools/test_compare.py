@@ -115,8 +115,22 @@ def test_compare_writes_json_table_and_figures(tmp_path):
     assert doc["time_optimal_bound"] == pytest.approx(0.728, abs=5e-4)
     # the flexible link's minimum-time move (flexlink plan at full torque; issue 23's LP)
     assert doc["flexible_time_optimal_bound"]["seconds"] == pytest.approx(0.748, abs=1e-9)
-    assert "| regulation | fo_smc |" in (tmp_path / "comparison.md").read_text()
+    md = (tmp_path / "comparison.md").read_text()
+    assert "| regulation | fo_smc |" in md and "peak torque [N m]" in md
     assert (tmp_path / "regulation.png").stat().st_size > 10_000
+
+
+def test_the_table_names_a_motor_arms_command_in_volts():
+    """A motor arm's command is a voltage: the table's columns say V, not N m."""
+    from flexlink_control.tools.compare import table
+
+    doc = {
+        "controllers": {"pd": {"regulation": {"settling_time_1mrad": 1.0}}},
+        "scenarios": ["regulation"],
+        "command_unit": "V",
+    }
+    head = table(doc).splitlines()[0]
+    assert "peak command [V]" in head and "command std [V]" in head and "N m" not in head
 
 
 def test_planned_laws_run_the_moves_only(tmp_path):
