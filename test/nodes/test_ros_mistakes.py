@@ -580,7 +580,10 @@ def test_every_bad_parameter_refused_at_run_time(tmp_path):
 
 # ------------------------------------------------------------------ a dead controller
 def test_plant_command_timeout_applies_zero_torque(tmp_path):
-    """The controller sends 0.3 N m for about 0.5 s and dies: after command_timeout it coasts."""
+    """The controller sends 0.3 N m for about 0.5 s and dies: after command_timeout it coasts.
+    (This test's own publisher is the controller, at 1 kHz on the wall clock: a stall of the test
+    process beyond the 50 ms timeout makes one more episode, which is the plant right too.)"""
+    realtime_capable()
     dom = new_domain_id()
     stats = tmp_path / "plant.json"
     over = {
@@ -610,8 +613,8 @@ def test_plant_command_timeout_applies_zero_torque(tmp_path):
         finally:
             pr.close()
     st = json.loads(stats.read_text())
-    assert st["command_timeouts"] == 1 and st["timed_out_ticks"] > 1000, st
-    assert out.count("no command for more than 0.05 s") == 1
+    assert st["command_timeouts"] >= 1 and st["timed_out_ticks"] > 1000, st
+    assert out.count("no command for more than 0.05 s") == st["command_timeouts"]
     J = 0.002 + 0.5 / 3.0  # J0 + rho l^3 / 3 of the plant (Table-1 arm)
     rate = st["final_state"][6]  # theta' of the rigid mode: 0.3 N m for 0.5-0.6 s, then coasting
     assert 0.3 * 0.4 / J < rate < 0.3 * 0.8 / J, (

@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from rosutil import ROOT, new_domain_id, ros_env
+from rosutil import ROOT, new_domain_id, realtime_capable, ros_env
 
 sys.path.insert(0, str(ROOT / "scripts"))
 import docs_check  # noqa: E402
@@ -80,7 +80,12 @@ def test_every_page_runs_as_written(tmp_path):
     noise in its design file, a design whose command noise is at most 0.06 N m per mrad of sensor
     noise (issue 27; the noise-blind default gave 2.91 on an unseen arm) that settles offline on
     the practice arm's truth within 2 T_rigid + 2 T_1, and a report of the run that lists the
-    parameters that ran."""
+    parameters that ran.
+
+    The page records its arm in real time (plant_sim and the excite node at 1 kHz): on a
+    machine that cannot hold 1 kHz now the recording loses samples and the identification
+    fails as it would for a user there, so the check is skipped, naming the lateness."""
+    realtime_capable()
     work = tmp_path / "work"
     env = ros_env(new_domain_id())
     r = subprocess.run(
