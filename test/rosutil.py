@@ -7,6 +7,7 @@ children are always stopped (SIGINT, then SIGKILL after a timeout).
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import signal
 import subprocess
@@ -122,9 +123,28 @@ class Proc:
         return self.log.read_text()
 
 
+_RT_CHECKED = [-math.inf]  # when realtime_capable() last passed (monotonic s)
+
+
+def _realtime_plant(module: str, param_files, overrides: dict | None) -> bool:
+    """Whether this command starts plant_sim on the wall clock (its files' timing, or -p)."""
+    if module != "flexlink_sim.node":
+        return False
+    timing = (overrides or {}).get("timing")
+    if timing is not None:
+        return timing != "lockstep"
+    return not any("timing: lockstep" in Path(f).read_text() for f in param_files)
+
+
 def node_cmd(
     module: str, *param_files, overrides: dict | None = None, remaps: dict | None = None
 ) -> list[str]:
+    """The command line of a node. A plant_sim on the wall clock first checks (at most every
+    30 s) that this machine can hold 1 kHz now, and skips the test otherwise
+    (:func:`realtime_capable`): every such test depends on the machine's real time."""
+    if _realtime_plant(module, param_files, overrides) and time.monotonic() - _RT_CHECKED[0] > 30:
+        realtime_capable()
+        _RT_CHECKED[0] = time.monotonic()
     cmd = [sys.executable, "-m", module, "--ros-args"]
     for f in param_files:
         cmd += ["--params-file", str(f)]
