@@ -101,18 +101,6 @@ class HubFriction:
         self._stuck_powers: tuple[np.ndarray, np.ndarray] | None = None
         self._slip_powers: tuple[np.ndarray, ...] | None = None
 
-    def slip_force(self, x: np.ndarray) -> tuple[float, float]:
-        """(direction, Coulomb torque) of a hub slipping at state ``x``; direction 0 at rest.
-
-        Parameters
-        ----------
-        x : ndarray
-            The state.
-        """
-        w0 = float(self.cv @ x)
-        direction = 1.0 if w0 > 0.0 else (-1.0 if w0 < 0.0 else 0.0)
-        return direction, -self.friction.coulomb * direction
-
     def slip_period(
         self, x: np.ndarray, changes: list[tuple[int, float]], extra: float
     ) -> tuple[np.ndarray, float] | None:

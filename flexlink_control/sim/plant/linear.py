@@ -101,7 +101,10 @@ class LinearPropagation:
         """
         if not self.amplitude:
             return np.zeros(self.nstates)
-        Ms, Mc = self._sin_sub if sub else self._sin_period
+        return self._sinusoid_at(self._sin_sub if sub else self._sin_period, t)
+
+    def _sinusoid_at(self, M: tuple[np.ndarray, np.ndarray], t: float) -> np.ndarray:
+        Ms, Mc = M
         w = self.omega
         return self.amplitude * (Ms * math.sin(w * t) + Mc * math.cos(w * t))
 
@@ -186,9 +189,7 @@ class LinearPropagation:
         Ah, Bh = zoh(self.A, self.B, h)
         xn = Ah @ x + Bh[:, 0] * u
         if self.amplitude:
-            Ms, Mc = _sinusoid_zoh(self.A, self.b, h, self.omega)
-            w = self.omega
-            xn += self.amplitude * (Ms * math.sin(w * t) + Mc * math.cos(w * t))
+            xn += self._sinusoid_at(_sinusoid_zoh(self.A, self.b, h, self.omega), t)
         return xn
 
     def short_zoh(self, x: np.ndarray, u: float, h: float) -> np.ndarray | None:
