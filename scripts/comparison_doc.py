@@ -6,8 +6,9 @@ docs/comparison/NAME/.
     python scripts/comparison_doc.py
 
 The same as, for each arm:
-    flexlink compare --out docs/comparison/paper
+    flexlink compare --planned-controller config/fo_smc_planned.yaml --out docs/comparison/paper
     flexlink compare --controller config/physical/fo_smc.yaml \
+        --planned-controller config/physical/fo_smc_planned.yaml \
         --plant config/physical/plant_sim.yaml --baselines config/physical/baselines.yaml \
         --out docs/comparison/physical
 """
@@ -21,10 +22,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 ARMS = {
-    "paper": [],
+    "paper": ["--planned-controller", "config/fo_smc_planned.yaml"],
     "physical": [
         "--controller",
         "config/physical/fo_smc.yaml",
+        "--planned-controller",
+        "config/physical/fo_smc_planned.yaml",
         "--plant",
         "config/physical/plant_sim.yaml",
         "--baselines",

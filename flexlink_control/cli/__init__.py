@@ -217,9 +217,12 @@ def _tune_objective(a: argparse.Namespace, cfg):
         noise_weight=a.noise_weight,
         friction_weight=a.friction_weight,
         offset_max=a.max_disturbance_offset,
+        rho_max=a.rho_max,
     )
     if not a.quiet:
         say(f"noise in the cost: {objective.noise.why}")
+        if a.rho_max is not None:
+            say(f"every scaled truth's spectral radius held below {a.rho_max:g} in the cost")
         if a.friction_weight is None and objective.w_friction:
             say(
                 f"friction weight {objective.w_friction:g} in the cost "
@@ -291,6 +294,8 @@ def cmd_tune(a: argparse.Namespace) -> int:
         raise FlexlinkError(f"--restarts must be >= 1; got {a.restarts}")
     if not a.time_budget > 0:
         raise FlexlinkError(f"--time-budget must be positive; got {a.time_budget}")
+    if a.rho_max is not None and not 0.0 < a.rho_max < 1.0:
+        raise FlexlinkError(f"--rho-max must be in (0, 1); got {a.rho_max}")
     params = merge_defaults(FO_SMC_PARAMS, controller_params(a.config))
     cfg = ControllerConfig.from_params(params)
     n, nt = cfg.design_modes, a.truth_modes or cfg.verify.truth_modes
@@ -666,6 +671,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="weight of the instability with viscous hub damping (the hunting Coulomb friction "
         "causes) in the cost (default: 50 when the config sets verify.require_friction_stable, "
         "else 0; docs/design.md)",
+    )
+    p.add_argument(
+        "--rho-max",
+        type=float,
+        default=None,
+        metavar="RHO",
+        help="hold the loop's spectral radius on the truths with frequencies x 0.9..1.1 below "
+        "this in the cost (default 0.997; lower makes the slowest decay on a mismatched arm "
+        "faster: the planned designs use 0.993, docs/design.md)",
     )
     p.add_argument(
         "--start-from-config",

@@ -52,6 +52,7 @@ __all__ = [
     "compare",
     "tune_baseline",
     "TUNED_PARAMS",
+    "same_arm",
 ]
 
 #: Run lengths [s] of the comparison (longer than ``flexlink simulate``'s defaults, so that a slow
@@ -353,6 +354,7 @@ def compare(
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     cluster: str | None = None,
+    planned_controller: Mapping | None = None,
 ) -> tuple[dict, dict]:
     """Every law on every scenario on all cores, or on a Dask ``cluster``
     (:class:`~flexlink_control.sim.parallel.WorkPool`); returns (comparison document, traces).
@@ -375,6 +377,9 @@ def compare(
         Called with (done, total).
     cluster : str, optional
         A Dask cluster in place of the pool.
+    planned_controller : mapping, optional
+        fo_smc's parameters for ``fo_smc_planned`` (a design tuned for the planned reference,
+        ``config/fo_smc_planned.yaml``): the same arm as ``controller`` (default: it).
     """
     for s in scenarios:
         if s not in SCENARIOS:
@@ -384,8 +389,19 @@ def compare(
     if any(name in PLANNED_LAWS for name in laws):
         controller, plan = plan_params(controller, plant)
     plan_doc = plan.to_dict() if plan is not None else None
+    planned = dict(controller)
+    if planned_controller is not None:
+        same_arm(controller, planned_controller)
+        planned = dict(planned_controller, **{"reference.plan_file": ""})
     jobs = [
-        (name, dict(controller), dict(plant), s, (baselines or {}).get(name), plan_doc)
+        (
+            name,
+            planned if name == "fo_smc_planned" else dict(controller),
+            dict(plant),
+            s,
+            (baselines or {}).get(name),
+            plan_doc,
+        )
         for name in laws
         for s in scenarios
     ]
@@ -418,6 +434,36 @@ def compare(
         "ran_on": where,
     }
     return doc, traces
+
+
+#: What two fo_smc parameter sets must share to be designs for one arm (a plan made for one
+#: is then the other's too).
+ARM_KEYS = ("rate_hz", "control.u_max", "verify.truth_modes")
+
+
+def same_arm(controller: Mapping, other: Mapping) -> None:
+    """Raise :class:`ConfigError` naming the first difference when ``other`` is not a design for
+    the arm of ``controller`` (its ``model.*``, rate, torque limit, modes).
+
+    Parameters
+    ----------
+    controller, other : mapping
+        fo_smc's parameters (flat).
+    """
+    from flexlink_control.core.params import merge_defaults
+    from flexlink_control.core.schema import FO_SMC_PARAMS
+
+    a, b = (
+        merge_defaults(FO_SMC_PARAMS, dict(controller)),
+        merge_defaults(FO_SMC_PARAMS, dict(other)),
+    )
+    keys = sorted({k for k in (*a, *b) if k.startswith("model.")} | set(ARM_KEYS))
+    for k in keys:
+        if a.get(k) != b.get(k):
+            raise ConfigError(
+                f"the planned design is for another arm: {k} is {b.get(k)!r}, "
+                f"the controller's {a.get(k)!r}"
+            )
 
 
 def _flexible_bound(controller: Mapping, plant: Mapping, move: float) -> dict:
@@ -675,12 +721,24 @@ def cmd_compare(a) -> int:
         if not a.quiet and (done % step == 0 or done == total):
             print(f"  {done} / {total} runs", file=sys.stderr, flush=True)
 
+    pc = controller_params(a.planned_controller) if a.planned_controller else None
     doc, traces = compare(
-        c, p, laws, scen, baselines, workers=a.workers, progress=progress, cluster=a.cluster
+        c,
+        p,
+        laws,
+        scen,
+        baselines,
+        workers=a.workers,
+        progress=progress,
+        cluster=a.cluster,
+        planned_controller=pc,
     )
     doc["baselines_file"] = str(base_file)
     doc["baselines"] = {k: v for k, v in baselines.items() if k in laws}
     doc["controller_file"] = str(a.controller or config_path("fo_smc.yaml"))
+    doc["planned_controller_file"] = str(
+        a.planned_controller or a.controller or config_path("fo_smc.yaml")
+    )
     doc["plant_file"] = str(a.plant or config_path("plant_sim.yaml"))
     doc["durations_s"] = dict(DURATIONS)
     jsonio.write(out / "comparison.json", doc)
@@ -711,6 +769,11 @@ def add_subcommand(sub) -> None:
     p.add_argument("--scenarios", nargs="+", help=f"default all: {', '.join(SCENARIOS)}")
     p.add_argument("--controller", help="fo_smc parameters file (the arm's model and design)")
     p.add_argument("--plant", help="plant_sim parameters file (the truth)")
+    p.add_argument(
+        "--planned-controller",
+        help="fo_smc parameters file of the fo_smc_planned row: a design for the same arm tuned "
+        "for the planned reference (config/fo_smc_planned.yaml; default: --controller)",
+    )
     p.add_argument("--baselines", help="baselines parameters file (default config/baselines.yaml)")
     p.add_argument("--workers", type=int, default=None)
     p.add_argument(

@@ -154,12 +154,30 @@ class TuneObjective:
         noise_weight: float | None = None,
         friction_weight: float | None = None,
         offset_max: float = math.inf,
+        rho_max: float | None = None,
     ) -> "TuneObjective":
         """The objective for a design's ``verify.*`` requirements (a
         :class:`~flexlink_control.core.config.VerifyConfig`): the viscous-damping term weighted
         :data:`FRICTION_WEIGHT` when ``require_friction_stable`` is set (without it the search
         ended, on an arm whose own start passed, on a design the verification then refused),
         the noise term from the sensors' noise (:func:`noise_weighting`). Explicit weights win.
+
+        Parameters
+        ----------
+        verify : VerifyConfig
+            The design's verification requirements.
+        u_max : float
+            The command limit.
+        noise_weight : float, optional
+            Weight of the command noise (default: from the sensors' noise).
+        friction_weight : float, optional
+            Weight of the viscous-damping term.
+        offset_max : float
+            Bound on the steady tip offset per unit disturbance [rad per command unit].
+        rho_max : float, optional
+            The spectral radius every scaled truth is held below (default 0.997): lower holds
+            the loop's slowest decay on a truth with other frequencies nearer the nominal one
+            (the planned designs, docs/design.md).
         """
         if friction_weight is None:
             friction_weight = FRICTION_WEIGHT if verify.require_friction_stable else 0.0
@@ -167,6 +185,7 @@ class TuneObjective:
             noise=noise_weighting(verify.sensor_noise, u_max, noise_weight),
             w_friction=float(friction_weight),
             offset_max=float(offset_max),
+            **({} if rho_max is None else {"rho_max": float(rho_max)}),
         )
 
 

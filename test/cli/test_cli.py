@@ -205,7 +205,11 @@ def test_tune_puts_a_required_friction_check_into_its_cost(tmp_path):
 
 @pytest.mark.parametrize(
     "args, msg",
-    [(["--restarts", "0"], "--restarts must be >= 1"), (["--time-budget", "0"], "--time-budget")],
+    [
+        (["--restarts", "0"], "--restarts must be >= 1"),
+        (["--time-budget", "0"], "--time-budget"),
+        (["--rho-max", "1.0"], "--rho-max must be in (0, 1)"),
+    ],
 )
 def test_tune_bad_arguments(args, msg):
     r = flexlink("tune", *args)

@@ -157,6 +157,63 @@ def test_planned_laws_run_the_moves_only(tmp_path):
     assert "| tracking | plan_ol |" not in (tmp_path / "comparison.md").read_text()
 
 
+#: The designs tuned for the planned reference (issue 23, item 4) and the shipped designs of
+#: the same arms: (planned file, shipped controller file, plant file).
+PLANNED_DESIGNS = {
+    "paper": ("fo_smc_planned.yaml", "fo_smc.yaml", "plant_sim.yaml"),
+    "physical": (
+        "physical/fo_smc_planned.yaml",
+        "physical/fo_smc.yaml",
+        "physical/plant_sim.yaml",
+    ),
+}
+
+
+@pytest.mark.parametrize("arm", sorted(PLANNED_DESIGNS))
+def test_the_planned_designs_settle_mismatched_arms_faster(arm):
+    """The designs re-tuned for the planned reference (config/*fo_smc_planned.yaml: the loop's
+    spectral radius on the frequency-scaled truths held below 0.993) pass every check of
+    flexlink design, are designs of the shipped arm, keep the paper's move within 0.85 s and
+    settle the arm with every frequency 10 % off at least 0.1 s sooner than the shipped design
+    tracking the same plan (docs/design.md: 1.857 -> 1.338 s and 1.608 -> 1.016 s on the
+    physical link)."""
+    from flexlink_control.core.assembly import build_design
+    from flexlink_control.tools.compare import plan_params, same_arm
+
+    fp, fc, fpl = (config_path(f) for f in PLANNED_DESIGNS[arm])
+    planned, shipped, plant = controller_params(fp), controller_params(fc), plant_params(fpl)
+    assert planned["reference.mode"] == "planned"
+    build_design(planned)  # raises DesignError naming a failed check
+    same_arm(shipped, planned)
+    shipped, plan = plan_params(shipped, plant)
+    planned = dict(planned, **{"reference.plan_file": shipped["reference.plan_file"]})
+    assert run_law("fo_smc_planned", planned, plant, "regulation")["settling_time_1mrad"] <= 0.85
+    for scenario in ("omega_0.9", "omega_1.1"):
+        new = run_law("fo_smc_planned", planned, plant, scenario)["settling_time_1mrad"]
+        old = run_law("fo_smc_planned", shipped, plant, scenario)["settling_time_1mrad"]
+        assert new <= old - 0.1, (scenario, new, old)
+
+
+def test_a_planned_design_for_another_arm_is_refused(tmp_path):
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "flexlink_control.cli",
+            "compare",
+            "--controllers",
+            "fo_smc_planned",
+        ]
+        + ["--planned-controller", str(config_path("physical/fo_smc_planned.yaml"))]
+        + ["--scenarios", "regulation", "--out", str(tmp_path), "--quiet", "--no-figures"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 2, r.stderr
+    assert "the planned design is for another arm: model." in r.stderr
+
+
 def test_compare_refuses_unknown_names(tmp_path):
     r = subprocess.run(
         [sys.executable, "-m", "flexlink_control.cli", "compare", "--controllers", "mpc"]

@@ -82,6 +82,8 @@ def test_the_objective_follows_the_designs_requirements():
         replace(v, require_friction_stable=True), 0.5, friction_weight=0.0, noise_weight=0.3
     )
     assert given.w_friction == 0.0 and given.noise.weight == 0.3
+    assert plain.rho_max == 0.997  # the default robustness bound; --rho-max sets it
+    assert TuneObjective.for_design(v, 0.5, rho_max=0.993).rho_max == 0.993
 
 
 def test_warm_start_from_the_configs_observer():
