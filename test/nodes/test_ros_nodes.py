@@ -40,8 +40,9 @@ CTRL = "flexlink_control.nodes.fo_smc"
         # the quasi-static feedforward (reference.feedforward) through the node: the reference's
         # third and fourth derivatives reach the law as offline
         ("physical/fo_smc.yaml", "physical/plant_sim.yaml", "tracking"),
-        # a planned move (flexlink plan): the plan file's reference and feedforward
-        ("physical/fo_smc.yaml", "physical/plant_sim.yaml", "planned"),
+        # a planned move (flexlink plan): the plan file's reference and feedforward, with the
+        # design re-tuned for it (config/physical/fo_smc_planned.yaml)
+        ("physical/fo_smc_planned.yaml", "physical/plant_sim.yaml", "planned"),
     ],
 )
 def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
