@@ -138,13 +138,12 @@ def _minimum_time(params: dict, plant_file: str | None) -> dict:
     reference's target, full torque) beside the rigid body's bang-bang time.
     """
     from flexlink_control.core.config import ControllerConfig, PlantConfig
-    from flexlink_control.core.planning import plan_move
+    from flexlink_control.core.planning import plan_for
     from flexlink_control.sim.loader import plant_params
 
     cfg = ControllerConfig.coerce(params)
     start = float(PlantConfig.coerce(plant_params(plant_file)).initial_state[0])
-    md = cfg.model.modal(max(cfg.design_modes, cfg.verify.truth_modes))
-    p = plan_move(md, cfg.dt, start, cfg.reference.target, cfg.control.u_max)
+    p = plan_for(cfg, start, cfg.reference.target, margin=0.0)
     return {
         "start": start,
         "target": cfg.reference.target,
@@ -425,7 +424,9 @@ def cmd_plan(a: argparse.Namespace) -> int:
     md = cfg.model.modal(modes)
     start, target = _plan_move_args(a, cfg)
     robust = _scales(a.robust)
-    rate = math.inf if a.rate_limit is None else a.rate_limit * cfg.dt  # per period
+    # per period; by default the controller's own limit, so that the law can apply the plan
+    rate = cfg.control.rate_limit if a.rate_limit is None else a.rate_limit * cfg.dt
+    margin = cfg.reference.plan_margin if a.margin is None else a.margin
 
     def progress(h, ok):
         if not a.quiet:
@@ -439,17 +440,17 @@ def cmd_plan(a: argparse.Namespace) -> int:
         start,
         target,
         cfg.control.u_max,
-        margin=a.margin,
+        margin=margin,
         robust_scales=robust,
         progress=progress,
         **kw,
     )
     prices = []
-    if a.margin > 0.0 or robust:  # what the margin and the robustness cost
+    if margin > 0.0 or robust:  # what the margin and the robustness cost
         full = plan_move(md, cfg.dt, start, target, cfg.control.u_max, **kw)
         prices.append(f"at full torque, nominal only: {full.horizon:.3f} s")
-        if a.margin > 0.0 and robust:
-            nom = plan_move(md, cfg.dt, start, target, cfg.control.u_max, margin=a.margin, **kw)
+        if margin > 0.0 and robust:
+            nom = plan_move(md, cfg.dt, start, target, cfg.control.u_max, margin=margin, **kw)
             prices.append(f"with the margin, nominal only: {nom.horizon:.3f} s")
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -733,11 +734,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--margin",
         type=float,
-        default=0.2,
-        help="plan within u_max (1 - margin), so that the feedback keeps authority (default 0.2, "
-        "docs/design.md)",
+        default=None,
+        help="plan within u_max (1 - margin), so that the feedback keeps authority (default: the "
+        "config's reference.plan_margin, 0.2 in the shipped ones; docs/design.md)",
     )
-    p.add_argument("--rate-limit", type=float, help="largest torque rate [N m/s] (default none)")
+    p.add_argument(
+        "--rate-limit",
+        type=float,
+        help="largest torque rate [N m/s] (default: the config's control.rate_limit, which is per "
+        "period, times rate_hz; none if it has none)",
+    )
     p.add_argument(
         "--robust",
         metavar="SCALES",

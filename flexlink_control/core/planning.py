@@ -48,6 +48,7 @@ __all__ = [
     "PlannedReference",
     "MoveSequence",
     "plan_move",
+    "plan_for",
     "load_plan",
     "PLAN_FORMAT",
 ]
@@ -358,6 +359,30 @@ def _shortest_feasible(feasible, lo: int, nmax: int, guess: int) -> int | None:
         else:
             lo = mid
     return hi
+
+
+def plan_for(cfg, start: float, target: float, *, margin: float | None = None, **kw) -> "Plan":
+    """The move of a controller config's arm (:class:`~flexlink_control.core.config.
+    ControllerConfig`): its model with max(design, truth) modes at its period, within its
+    ``control.u_max`` (1 - margin) and its ``control.rate_limit``, so that the feedforward is a
+    torque the law can apply. ``margin`` None: ``reference.plan_margin``.
+
+    Parameters
+    ----------
+    cfg : ControllerConfig
+        The controller config.
+    start, target : float
+        The move [rad].
+    margin : float, optional
+        The torque margin (default: the config's ``reference.plan_margin``).
+    **kw
+        More of :func:`plan_move`'s keywords (``robust_scales``, ``progress`` ...); a
+        ``rate_limit`` given here wins over the config's.
+    """
+    kw.setdefault("rate_limit", cfg.control.rate_limit)
+    m = cfg.reference.plan_margin if margin is None else margin
+    md = cfg.model.modal(max(cfg.design_modes, cfg.verify.truth_modes))
+    return plan_move(md, cfg.dt, start, target, cfg.control.u_max, margin=m, **kw)
 
 
 def plan_move(

@@ -225,8 +225,8 @@ class FoSmcNode(LifecycleNode):
             self.get_logger().info(
                 "planned moves on goals: holding the first measured tip angle; a goal on "
                 f"{self.resolve_topic_name('~/goal')} (std_msgs/Float64 [rad]) is planned "
-                f"(minimum time within u_max (1 - {self._arm.reference.plan_margin:g})) and "
-                "started when ready"
+                f"(minimum time within u_max (1 - {self._arm.reference.plan_margin:g})"
+                f"{_rate_words(self._arm.control.rate_limit)}) and started when ready"
             )
         wd = cfg.watchdog_timeout
         self._watchdog_period = max(min(wd / 2.0, 0.005), 0.001)
@@ -524,11 +524,7 @@ class FoSmcNode(LifecycleNode):
             log.warning(f"goal {g:.6g} rad refused: no measurement yet (the start is unknown)")
             return
         start = self.reference.target if self._plan_from is None else self._plan_from
-        cfg = self._arm
-        md = cfg.model.modal(max(cfg.design_modes, cfg.verify.truth_modes))
-        fut = self._planner.submit(
-            _plan, md, cfg.dt, start, g, cfg.control.u_max, cfg.reference.plan_margin
-        )
+        fut = self._planner.submit(_plan, self._arm, start, g)
         self._plan_from = g
         item = (start, g, time.monotonic(), fut)
         self._ready.append(item)
@@ -790,6 +786,10 @@ def _planner_init() -> None:
     import flexlink_control.core.planning  # noqa: F401 - the import cost is paid here, once
 
 
+def _rate_words(rate_limit: float) -> str:
+    return "" if math.isinf(rate_limit) else f" and {rate_limit:g} per period"
+
+
 def _start_planner():
     """One planner process (spawned: no copy of the ROS context), warmed up at once."""
     import multiprocessing
@@ -802,10 +802,10 @@ def _start_planner():
     return ex
 
 
-def _plan(modal, dt, start, target, u_max, margin):
-    from flexlink_control.core.planning import plan_move
+def _plan(cfg, start, target):
+    from flexlink_control.core.planning import plan_for
 
-    return plan_move(modal, dt, start, target, u_max, margin=margin)
+    return plan_for(cfg, start, target)
 
 
 def main(args=None, node_class=None) -> int:

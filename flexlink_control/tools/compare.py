@@ -240,29 +240,33 @@ def _setup(
     return setup, DURATIONS[smode]
 
 
-#: The torque margin of the plans the comparison makes (``flexlink plan``'s default).
-PLAN_MARGIN = 0.2
-
-
-def plan_params(controller: Mapping, plant: Mapping, *, margin: float = PLAN_MARGIN):
+def plan_params(controller: Mapping, plant: Mapping, *, margin: float | None = None):
     """(controller parameters with ``reference.plan_file``, the plan): the minimum-time move of
     the controller's model (its truth modes) from the plant's initial angle to the reference's
-    target, within u_max (1 - margin), written to a temporary file; the controller's own plan
-    file when it names one.
+    target, within u_max (1 - margin) and the controller's rate limit
+    (:func:`~flexlink_control.core.planning.plan_for`; margin None: ``reference.plan_margin``),
+    written to a temporary file; the controller's own plan file when it names one.
+
+    Parameters
+    ----------
+    controller : mapping
+        fo_smc's parameters.
+    plant : mapping
+        plant_sim's parameters (the start).
+    margin : float, optional
+        The torque margin.
     """
     import tempfile
 
     from flexlink_control.core.config import ControllerConfig, PlantConfig
-    from flexlink_control.core.planning import load_plan, plan_move
+    from flexlink_control.core.planning import load_plan, plan_for
 
     c = dict(controller)
     if c.get("reference.plan_file"):
         return c, load_plan(c["reference.plan_file"])
     cfg = ControllerConfig.coerce(c)
-    pcfg = PlantConfig.coerce(dict(plant))
-    md = cfg.model.modal(max(cfg.design_modes, cfg.verify.truth_modes))
-    start = float(pcfg.initial_state[0])
-    plan = plan_move(md, cfg.dt, start, cfg.reference.target, cfg.control.u_max, margin=margin)
+    start = float(PlantConfig.coerce(dict(plant)).initial_state[0])
+    plan = plan_for(cfg, start, cfg.reference.target, margin=margin)
     path = Path(tempfile.mkdtemp(prefix="flexlink_plan_")) / "plan.json"
     plan.save(path)
     c["reference.plan_file"] = str(path)
@@ -427,6 +431,7 @@ def compare(
             "move": move,
         },
         "flexible_time_optimal_bound": _flexible_bound(controller, plant, move),
+        "plan_margin": plan.margin if plan is not None else None,
         "scenarios": list(scenarios),
         "command_unit": setup.config.model.actuator.unit,
         "wall_time_s": time.perf_counter() - t0,
@@ -746,9 +751,14 @@ def cmd_compare(a) -> int:
     md = [
         f"Time-optimal bound (rigid, bang-bang, 2 sqrt(move J / u_max)): "
         f"{doc['time_optimal_bound']:.3f} s; the flexible link's minimum-time move (flexlink "
-        f"plan, full torque): {fb:.3f} s. Planned laws use the plan of flexlink plan with "
-        f"margin {PLAN_MARGIN:g} and run the regulation scenarios only. "
-        f"{len(laws)} laws x {len(scen)} scenarios in "
+        f"plan, full torque): {fb:.3f} s. "
+        + (
+            f"Planned laws use the plan of flexlink plan with margin {doc['plan_margin']:g} and "
+            "run the regulation scenarios only. "
+            if doc["plan_margin"] is not None
+            else ""
+        )
+        + f"{len(laws)} laws x {len(scen)} scenarios in "
         f"{doc['wall_time_s']:.1f} s on {doc['workers']} workers.",
         "",
         table(doc),

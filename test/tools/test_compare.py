@@ -194,6 +194,31 @@ def test_the_planned_designs_settle_mismatched_arms_faster(arm):
         assert new <= old - 0.1, (scenario, new, old)
 
 
+def test_plans_keep_the_controllers_rate_limit(tmp_path):
+    """A plan made for a controller with control.rate_limit (flexlink plan, simulate, compare and
+    fo_smc's goals all plan with planning.plan_for) keeps that limit, so the law applies the
+    planned torque: the physical link's planned design with 0.05 N m per period settles the
+    paper's move within 0.85 s (0.814 s here); the same move planned without the limit, whose
+    torque jumps 0.8 N m at its switch, takes over 0.2 s longer (1.242 s here)."""
+    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.core.planning import plan_move
+    from flexlink_control.tools.compare import plan_params
+
+    c = controller_params(config_path("physical/fo_smc_planned.yaml"))
+    c["control.rate_limit"] = 0.05
+    p = plant_params(config_path("physical/plant_sim.yaml"))
+    limited, plan = plan_params(c, p)
+    assert plan.rate_limit == 0.05 and np.max(np.abs(np.diff(plan.u))) <= 0.05 + 1e-9
+    t_limited = run_law("fo_smc_planned", limited, p, "regulation")["settling_time_1mrad"]
+    assert t_limited <= 0.85
+    cfg = ControllerConfig.coerce(c)
+    free = plan_move(cfg.model.modal(5), cfg.dt, plan.start, plan.target, 0.5, margin=0.2)
+    free.save(tmp_path / "free.json")
+    c["reference.plan_file"] = str(tmp_path / "free.json")
+    t_free = run_law("fo_smc_planned", c, p, "regulation")["settling_time_1mrad"]
+    assert t_free > t_limited + 0.2, (t_free, t_limited)
+
+
 def test_a_planned_design_for_another_arm_is_refused(tmp_path):
     r = subprocess.run(
         [
