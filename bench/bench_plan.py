@@ -3,10 +3,11 @@
 
     python bench/bench_plan.py [--repeats 3]
 
-For the 2-mode design model, the 5-mode truth, and the 5-mode truth robust to frequencies
-x 0.9 and x 1.1 (margin 0.2, the paper's move pi/8 -> pi/4, 1 kHz): the wall time of
-``planning.plan_move`` (median of the repeats), against a baseline run in the same script: one
-offline closed loop of the same move (``Setup.run(1.0)``, the object loop the nodes run).
+For the 2-mode design model, the 5-mode truth, the 5-mode truth robust to frequencies x 0.9 and
+x 1.1, and (physical arm: a physics model) robust to tip masses 0.025 and 0.05 kg (margin 0.2,
+the paper's move pi/8 -> pi/4, 1 kHz): the wall time of ``planning.plan_move`` (median of the
+repeats), against a baseline run in the same script: one offline closed loop of the same move
+(``Setup.run(1.0)``, the object loop the nodes run).
 Targets (issue 23): 2-mode within 2 s, 5-mode within 10 s on this machine.
 Results: bench/results/plan.json.
 """
@@ -31,9 +32,10 @@ from common import ROOT, save  # noqa: E402
 
 ARMS = {"table1": "config/fo_smc.yaml", "physical": "config/physical/fo_smc.yaml"}
 CASES = {
-    "2-mode design model": (2, ()),
-    "5-mode truth": (5, ()),
-    "5-mode, robust x0.9 x1.1": (5, (0.9, 1.1)),
+    "2-mode design model": (2, (), ()),
+    "5-mode truth": (5, (), ()),
+    "5-mode, robust x0.9 x1.1": (5, (0.9, 1.1), ()),
+    "5-mode, robust to payloads 0.025 0.05 kg": (5, (), (0.025, 0.05)),
 }
 
 
@@ -46,7 +48,8 @@ def main() -> int:
         return 2
     out = {"repeats": a.repeats, "arms": {}}
     for arm, f in ARMS.items():
-        cfg = ControllerConfig.coerce(controller_params(ROOT / f))
+        params = controller_params(ROOT / f)
+        cfg = ControllerConfig.coerce(params)
         s = Setup.from_files(ROOT / f, ROOT / f.replace("fo_smc", "plant_sim"))
         base = []
         for _ in range(a.repeats):
@@ -54,8 +57,16 @@ def main() -> int:
             s.run(1.0)
             base.append(time.perf_counter() - t0)
         rows = {}
-        for name, (modes, scales) in CASES.items():
+        for name, (modes, scales, masses) in CASES.items():
+            if masses and params.get("model.source") != "physics":
+                continue  # a table model has no modes for another payload
             md = cfg.model.modal(modes)
+            truths = {
+                f"m_p={m:g}kg": ControllerConfig.coerce(
+                    dict(params, **{"model.m_p": m})
+                ).model.modal(modes)
+                for m in masses
+            }
             walls, p = [], None
             for _ in range(a.repeats):
                 t0 = time.perf_counter()
@@ -67,12 +78,14 @@ def main() -> int:
                     cfg.control.u_max,
                     margin=0.2,
                     robust_scales=scales,
+                    robust_truths=truths,
                 )
                 walls.append(time.perf_counter() - t0)
             w = float(np.median(walls))
             rows[name] = {
                 "modes": modes,
                 "robust_scales": list(scales),
+                "robust_payloads_kg": list(masses),
                 "wall_s": w,
                 "horizon_s": p.horizon,
                 "lp_solves": p.lp_solves,

@@ -395,6 +395,50 @@ def _scales(text: str | None) -> tuple[float, ...]:
         raise FlexlinkError(f"--robust must be comma-separated numbers; got {text!r}") from None
 
 
+def _payload_truths(a: argparse.Namespace, params: dict, modes: int) -> dict:
+    """``--robust-payload``'s truths by label: the arm's physics model with each tip mass."""
+    from flexlink_control.core.config import ControllerConfig
+
+    if not a.robust_payload:
+        return {}
+    try:
+        masses = [float(v) for v in a.robust_payload.split(",")]
+    except ValueError:
+        raise FlexlinkError(
+            f"--robust-payload must be comma-separated masses [kg]; got {a.robust_payload!r}"
+        ) from None
+    if any(not (math.isfinite(m) and m >= 0.0) for m in masses):
+        raise FlexlinkError(f"--robust-payload masses must be >= 0 kg; got {a.robust_payload!r}")
+    if params.get("model.source", "table") != "physics":
+        raise FlexlinkError(
+            "--robust-payload needs model.source physics (the modes of the arm with a tip mass); "
+            "a table model has no mode shapes for another payload"
+        )
+    return {
+        f"m_p={m:g}kg": ControllerConfig.coerce(dict(params, **{"model.m_p": m})).model.modal(
+            modes
+        )
+        for m in masses
+    }
+
+
+def _say_residuals(plan, robust: tuple, payloads: dict) -> None:
+    """The plan's residual tip vibration on its robust truths, a line each kind."""
+    if robust:
+        vib = ", ".join(
+            f"x{s:g}: {plan.residual[f'tip_vibration_x{s:g}'] * 1e3:.3g} mrad" for s in robust
+        )
+        print(f"  residual tip vibration on the frequency-scaled truths: {vib}")
+    if payloads:
+        vib = ", ".join(
+            f"{k}: {plan.residual[f'tip_vibration_{k}'] * 1e3:.3g} mrad" for k in payloads
+        )
+        print(
+            f"  residual tip vibration with the payloads: {vib} (the rigid end moves with the "
+            "inertia: the feedback's part)"
+        )
+
+
 def _plan_move_args(a: argparse.Namespace, cfg) -> tuple[float, float]:
     """The move of ``flexlink plan``: from the plant's initial angle (or --start) to the
     reference's target (or --target).
@@ -417,13 +461,15 @@ def cmd_plan(a: argparse.Namespace) -> int:
     from flexlink_control.core.planning import plan_move
     from flexlink_control.sim.loader import controller_params
 
-    cfg = ControllerConfig.coerce(controller_params(a.config))
+    params = controller_params(a.config)
+    cfg = ControllerConfig.coerce(params)
     modes = a.modes or max(cfg.design_modes, cfg.verify.truth_modes)
     if modes < cfg.design_modes:
         raise FlexlinkError(f"--modes must be at least the design model's {cfg.design_modes}")
     md = cfg.model.modal(modes)
     start, target = _plan_move_args(a, cfg)
     robust = _scales(a.robust)
+    payloads = _payload_truths(a, params, modes)
     # per period; by default the controller's own limit, so that the law can apply the plan
     rate = cfg.control.rate_limit if a.rate_limit is None else a.rate_limit * cfg.dt
     margin = cfg.reference.plan_margin if a.margin is None else a.margin
@@ -442,14 +488,15 @@ def cmd_plan(a: argparse.Namespace) -> int:
         cfg.control.u_max,
         margin=margin,
         robust_scales=robust,
+        robust_truths=payloads,
         progress=progress,
         **kw,
     )
     prices = []
-    if margin > 0.0 or robust:  # what the margin and the robustness cost
+    if margin > 0.0 or robust or payloads:  # what the margin and the robustness cost
         full = plan_move(md, cfg.dt, start, target, cfg.control.u_max, **kw)
         prices.append(f"at full torque, nominal only: {full.horizon:.3f} s")
-        if margin > 0.0 and robust:
+        if margin > 0.0 and (robust or payloads):
             nom = plan_move(md, cfg.dt, start, target, cfg.control.u_max, margin=margin, **kw)
             prices.append(f"with the margin, nominal only: {nom.horizon:.3f} s")
     out = Path(a.out)
@@ -472,11 +519,7 @@ def cmd_plan(a: argparse.Namespace) -> int:
         "bang-bang bound "
         f"{plan.rigid_bound:.3f} s); {plan.lp_solves} LPs in {plan.solve_seconds:.2f} s"
     )
-    if robust:
-        vib = ", ".join(
-            f"x{s:g}: {plan.residual[f'tip_vibration_x{s:g}'] * 1e3:.3g} mrad" for s in robust
-        )
-        print(f"  residual tip vibration on the frequency-scaled truths: {vib}")
+    _say_residuals(plan, robust, payloads)
     for line in prices:
         print(f"  {line}")
     print(f"  wrote {out}" + (f" and {figure}" if figure else ""))
@@ -751,10 +794,17 @@ def build_parser() -> argparse.ArgumentParser:
         "frequencies scaled so, e.g. 0.9,1.1",
     )
     p.add_argument(
+        "--robust-payload",
+        metavar="MASSES",
+        help="also end with the tip's vibration within --vibration-tol on the arm with each of "
+        "these tip masses [kg], e.g. 0,0.05 (model.source physics)",
+    )
+    p.add_argument(
         "--vibration-tol",
         type=float,
         default=1e-4,
-        help="residual tip vibration allowed on the --robust models [rad] (default 1e-4)",
+        help="residual tip vibration allowed on the --robust and --robust-payload models [rad] "
+        "(default 1e-4)",
     )
     p.add_argument(
         "--modes",

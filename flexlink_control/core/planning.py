@@ -16,14 +16,18 @@ the move is then solved once more for the least total variation of the torque, s
 feedforward the controller takes has no needless switching.
 
 A *robust* plan also ends with its vibration within a tolerance on other truths (frequencies
-scaled, as :meth:`~flexlink_control.core.model.ModalData.with_frequency_scale` does); the rigid end
-is the nominal one (a different inertia ends elsewhere, which the feedback corrects).
+scaled, as :meth:`~flexlink_control.core.model.ModalData.with_frequency_scale` does, or other
+models by label: a payload range); the rigid end is the nominal one (a different inertia ends
+elsewhere, which the feedback corrects).
 
-Solver: scipy's HiGHS (``scipy.optimize.linprog(method="highs")``). A horizon of 0.8 s at 1 kHz
-is 800 variables and 12 equalities: each LP solves in milliseconds, the bisection in well under
-a second. An LP rather than a shooting method or a switching-time parametrisation because the
-problem *is* linear and convex per horizon: no initial guess, no local optima, an infeasibility
-certificate for every horizon below the minimum.
+Solver: scipy's HiGHS, its interior-point method with crossover
+(``scipy.optimize.linprog(method="highs-ipm")``): the same plans as HiGHS's default choice (the
+dual simplex here) to 1e-11 N m, 2-3 times faster on nominal and frequency-robust plans and 27
+times on a plan robust to two payloads, where the simplex took 21 s. A horizon of 0.8 s at 1 kHz is
+800 variables and 12 equalities: the bisection takes well under a second. An LP rather than a
+shooting method or a switching-time parametrisation because the problem *is* linear and convex per
+horizon: no initial guess, no local optima, an infeasibility certificate for every horizon below
+the minimum.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ import dataclasses
 import json
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -75,6 +80,8 @@ class Plan:
     margin: float
     rate_limit: float  # [N m per period], inf for none
     robust_scales: tuple[float, ...] = ()
+    #: labels of the other truths the move ends at rest on (``flexlink plan --robust-payload``)
+    robust_truths: tuple[str, ...] = ()
     vibration_tol: float = 0.0  # [rad] of tip vibration on the robust truths
     rigid_bound: float = 0.0  # the rigid bang-bang time at u_limit [s]
     solve_seconds: float = 0.0
@@ -121,6 +128,7 @@ class Plan:
             "u_limit": self.u_limit,
             "rate_limit": None if math.isinf(self.rate_limit) else self.rate_limit,
             "robust_scales": list(self.robust_scales),
+            "robust_truths": list(self.robust_truths),
             "vibration_tol": self.vibration_tol,
             "solve_seconds": self.solve_seconds,
             "lp_solves": self.lp_solves,
@@ -189,6 +197,7 @@ class Plan:
                 margin=float(d["margin"]),
                 rate_limit=math.inf if rl is None else float(rl),
                 robust_scales=tuple(float(s) for s in d.get("robust_scales", ())),
+                robust_truths=tuple(str(s) for s in d.get("robust_truths", ())),
                 vibration_tol=float(d.get("vibration_tol", 0.0)),
                 rigid_bound=float(d.get("rigid_bound_s", 0.0)),
                 solve_seconds=float(d.get("solve_seconds", 0.0)),
@@ -243,7 +252,7 @@ def _responses(Ad: np.ndarray, Bd: np.ndarray, n: int) -> np.ndarray:
 class _Problem:
     """The LP pieces for one set of models, reusable across horizons."""
 
-    def __init__(self, modal, dt, start, target, u_limit, rate_limit, scales, vib_tol, nmax):
+    def __init__(self, modal, dt, start, target, u_limit, rate_limit, truths, vib_tol, nmax):
         self.dt, self.u_limit, self.rate_limit = dt, u_limit, rate_limit
         ss = state_space(modal)
         self.ns = ns = ss.A.shape[0]
@@ -251,11 +260,15 @@ class _Problem:
         self.Ad, Bd = ss.discretize(dt)
         self.P = _responses(self.Ad, Bd, nmax)
         self.x0, self.xf = _rest(ns, start), _rest(ns, target)
-        # the robust truths: the modal coordinates only (the rigid end is the nominal one)
+        # the robust truths: the modal coordinates only (the rigid end is the nominal one; a
+        # payload's other inertia ends elsewhere, which only feedback can correct)
         self.robust = []
-        for s in scales:
-            ms = modal.with_frequency_scale(s)
+        for ms in truths:
             sr = state_space(ms)
+            if sr.A.shape != ss.A.shape:
+                raise ConfigError(
+                    f"a robust truth has {ms.nmodes} modes, the planned model {modal.nmodes}"
+                )
             Ar, Br = sr.discretize(dt)
             c = np.abs(sr.tip_row[1:nq])  # tip per unit modal coordinate
             k = nq - 1
@@ -303,7 +316,7 @@ class _Problem:
                 A_eq=A_eq,
                 b_eq=b_eq,
                 bounds=[(-lim, lim)] * n,
-                method="highs",
+                method="highs-ipm",
             )
             return res.x if res.status == 0 else None
         # variables [u (n), t (n + 1)] with t_k >= |u_k - u_{k-1}| (u_-1 = u_n = 0)
@@ -322,12 +335,12 @@ class _Problem:
             A_eq=np.hstack([A_eq, np.zeros((A_eq.shape[0], m))]),
             b_eq=b_eq,
             bounds=[(-lim, lim)] * n + [(0, None)] * m,
-            method="highs",
+            method="highs-ipm",
         )
         return res.x[:n] if res.status == 0 else None
 
 
-def _check_plan_args(dt, u_max, margin, rate_limit, robust_scales, vibration_tol) -> None:
+def _check_plan_args(dt, u_max, margin, rate_limit, robust_scales, vibration_tol, robust) -> None:
     if not dt > 0.0:
         raise ConfigError(f"the period must be positive; got {dt!r}")
     if not u_max > 0.0 or not math.isfinite(u_max):
@@ -336,7 +349,7 @@ def _check_plan_args(dt, u_max, margin, rate_limit, robust_scales, vibration_tol
         raise ConfigError(f"the torque margin must be in [0, 1); got {margin!r}")
     if not rate_limit > 0.0:
         raise ConfigError(f"the rate limit must be positive; got {rate_limit!r}")
-    if robust_scales and not vibration_tol > 0.0:
+    if robust and not vibration_tol > 0.0:
         raise ConfigError(f"the vibration tolerance must be positive; got {vibration_tol!r}")
     if any(not s > 0.0 for s in robust_scales):
         raise ConfigError(f"frequency scales must be positive; got {robust_scales!r}")
@@ -395,6 +408,7 @@ def plan_move(
     margin: float = 0.0,
     rate_limit: float = math.inf,
     robust_scales: tuple[float, ...] = (),
+    robust_truths: Mapping[str, ModalData] | None = None,
     vibration_tol: float = 1e-4,
     max_horizon: float = 20.0,
     smooth: bool = True,
@@ -422,6 +436,9 @@ def plan_move(
         The largest torque change per period [N m]; inf for none.
     robust_scales : tuple of float
         Frequency scales of the truths the move must also end at rest on (within vibration_tol).
+    robust_truths : mapping of str to ModalData, optional
+        More truths the move must end at rest on (their modes; as many modes as ``modal``), by
+        label: a payload range (``flexlink plan --robust-payload``).
     vibration_tol : float
         The residual tip vibration allowed on those truths [rad].
     max_horizon : float
@@ -431,13 +448,16 @@ def plan_move(
     progress : callable, optional
         Called with (horizon [s], feasible) after every LP.
     """
-    _check_plan_args(dt, u_max, margin, rate_limit, robust_scales, vibration_tol)
+    extra = dict(robust_truths or {})
+    robust = bool(robust_scales) or bool(extra)
+    _check_plan_args(dt, u_max, margin, rate_limit, robust_scales, vibration_tol, robust)
     t0 = time.perf_counter()
     lim = u_max * (1.0 - margin)
     move = abs(target - start)
     rigid = 2.0 * math.sqrt(move * modal.J_command / lim)
     nmax = max(int(math.ceil(max_horizon / dt)), 1)
-    pb = _Problem(modal, dt, start, target, lim, rate_limit, robust_scales, vibration_tol, nmax)
+    truths = [modal.with_frequency_scale(s) for s in robust_scales] + list(extra.values())
+    pb = _Problem(modal, dt, start, target, lim, rate_limit, truths, vibration_tol, nmax)
     solves = 0
 
     def feasible(n: int) -> bool:
@@ -483,26 +503,41 @@ def plan_move(
         margin=float(margin),
         rate_limit=float(rate_limit),
         robust_scales=tuple(float(s) for s in robust_scales),
-        vibration_tol=float(vibration_tol) if robust_scales else 0.0,
+        robust_truths=tuple(extra),
+        vibration_tol=float(vibration_tol) if robust else 0.0,
         rigid_bound=rigid,
         lp_solves=solves,
     )
-    plan.residual = residual_vibration(plan)
+    plan.residual = residual_vibration(plan, truths=extra)
     plan.solve_seconds = time.perf_counter() - t0
     return plan
 
 
-def residual_vibration(plan: Plan, scales=None) -> dict:
+def residual_vibration(plan: Plan, scales=None, truths: Mapping | None = None) -> dict:
     """After the planned torques end: the nominal end state's error and the tip's residual
-    vibration amplitude [rad] on the nominal model and on each robust truth.
+    vibration amplitude [rad] on the nominal model, on each frequency-scaled truth
+    (``tip_vibration_x<scale>``) and on each labelled truth (``tip_vibration_<label>``).
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan.
+    scales : sequence of float, optional
+        Frequency scales (default: the plan's robust ones).
+    truths : mapping of str to ModalData, optional
+        Labelled truths (a payload range).
     """
     out = {}
     ss = state_space(plan.modal)
     nq = ss.A.shape[0] // 2
     xf = _rest(ss.A.shape[0], plan.target)
     out["end_state_error"] = float(np.abs(plan.x[-1] - xf).max())
-    for s in (1.0, *(plan.robust_scales if scales is None else scales)):
-        ms = plan.modal.with_frequency_scale(s)
+    models = {
+        f"x{s:g}": plan.modal.with_frequency_scale(s)
+        for s in (1.0, *(plan.robust_scales if scales is None else scales))
+    }
+    models.update(truths or {})
+    for name, ms in models.items():
         sr = state_space(ms)
         Ad, Bd = sr.discretize(plan.dt)
         x = plan.x[0].copy()
@@ -510,7 +545,7 @@ def residual_vibration(plan: Plan, scales=None) -> dict:
             x = Ad @ x + Bd[:, 0] * uk
         c = sr.tip_row[1:nq]
         amp = np.hypot(x[1:nq], x[nq + 1 :] / ms.omega)
-        out[f"tip_vibration_x{s:g}"] = float(np.abs(c) @ amp)
+        out[f"tip_vibration_{name}"] = float(np.abs(c) @ amp)
     return out
 
 

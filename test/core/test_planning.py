@@ -122,6 +122,42 @@ def test_robust_plan_ends_within_tolerance_on_the_scaled_truths():
     assert robust.horizon > nominal.horizon
 
 
+def test_payload_robust_plan_ends_within_tolerance_with_the_payloads(tmp_path, capsys):
+    """flexlink plan --robust-payload: the physical link's modes with each tip mass are truths
+    the move ends at rest on (the tip's vibration within the tolerance; the nominal plan leaves
+    ten times more); the file keeps their labels; a table model, a negative mass and a word are
+    refused with exit 2."""
+    from flexlink_control.core.planning import residual_vibration
+
+    params = controller_params(config_path("physical/fo_smc.yaml"))
+    cfg, md = _truth("physical/fo_smc.yaml")
+    heavy = ControllerConfig.coerce(dict(params, **{"model.m_p": 0.05})).model.modal(5)
+    assert heavy.J_command > 1.25 * md.J_command  # m_p l^2 = 0.05 on J = 0.169 kg m^2
+    nominal = plan_move(md, cfg.dt, *MOVE, 0.5, margin=0.2)
+    assert residual_vibration(nominal, truths={"m": heavy})["tip_vibration_m"] > 1e-3
+    out = tmp_path / "p.json"
+    args = ["plan", str(config_path("physical/fo_smc.yaml")), "--out", str(out), "--no-figures"]
+    assert main([*args, "--robust-payload", "0.025,0.05", "--quiet"]) == 0
+    assert "residual tip vibration with the payloads: m_p=0.025kg" in capsys.readouterr().out
+    p = load_plan(out)
+    assert p.robust_truths == ("m_p=0.025kg", "m_p=0.05kg") and p.vibration_tol == 1e-4
+    for k in p.robust_truths:
+        assert p.residual[f"tip_vibration_{k}"] <= 1e-4 * (1 + 1e-6)
+    assert p.residual["end_state_error"] < 1e-9 and p.horizon > nominal.horizon
+    # the vibration recomputed from the file's torques on the heavy truth
+    again = residual_vibration(p, truths={"m": heavy})["tip_vibration_m"]
+    assert again == pytest.approx(p.residual["tip_vibration_m_p=0.05kg"], rel=1e-9)
+    for bad, msg in (
+        (["--robust-payload", "-1"], "masses must be >= 0 kg"),
+        (["--robust-payload", "heavy"], "comma-separated masses"),
+    ):
+        assert main([*args, *bad]) == 2
+        assert msg in capsys.readouterr().err
+    table = ["plan", "--out", str(out), "--robust-payload", "0.05"]
+    assert main(table) == 2
+    assert "needs model.source physics" in capsys.readouterr().err
+
+
 def test_plan_file_round_trip_and_bad_files(tmp_path, plans):
     p, f = plans["fo_smc.yaml"]
     q = load_plan(f)
