@@ -226,7 +226,7 @@ class FoSmcNode(LifecycleNode):
                 "planned moves on goals: holding the first measured tip angle; a goal on "
                 f"{self.resolve_topic_name('~/goal')} (std_msgs/Float64 [rad]) is planned "
                 f"(minimum time within u_max (1 - {self._arm.reference.plan_margin:g})"
-                f"{_rate_words(self._arm.control.rate_limit)}) and started when ready"
+                f"{_rate_words(self._arm)}) and started when ready"
             )
         wd = cfg.watchdog_timeout
         self._watchdog_period = max(min(wd / 2.0, 0.005), 0.001)
@@ -786,8 +786,10 @@ def _planner_init() -> None:
     import flexlink_control.core.planning  # noqa: F401 - the import cost is paid here, once
 
 
-def _rate_words(rate_limit: float) -> str:
-    return "" if math.isinf(rate_limit) else f" and {rate_limit:g} per period"
+def _rate_words(cfg) -> str:
+    """How the planned moves' rate is bounded, for the log ('' without a rate limit)."""
+    r = cfg.control.rate_limit
+    return "" if math.isinf(r) else f" and {r:g} {cfg.model.actuator.unit} per period"
 
 
 def _start_planner():
