@@ -219,6 +219,22 @@ def test_plans_keep_the_controllers_rate_limit(tmp_path):
     assert t_free > t_limited + 0.2, (t_free, t_limited)
 
 
+def test_with_a_rate_limit_small_steps_hunt_and_planned_moves_settle():
+    """Table 1 with control.rate_limit 0.05 N m per period, the link straight at rest 0.02 rad
+    below pi/4: the regulation hunts (not settled in 8 s; with no rate limit 0.338 s), the
+    planned move, planned within the same limit, settles (0.270 s here; docs/design.md)."""
+    from flexlink_control.tools.compare import plan_params
+
+    c = dict(C, **{"control.rate_limit": 0.05})
+    p = dict(P, initial_state=[math.pi / 4 - 0.02] + [0.0] * (len(P["initial_state"]) - 1))
+    assert run_law("fo_smc", c, p, "regulation")["settling_time_1mrad"] == math.inf
+    free = dict(C, **{"control.rate_limit": 0.0})
+    assert run_law("fo_smc", free, p, "regulation")["settling_time_1mrad"] < 0.5
+    planned, plan = plan_params(c, p)
+    assert np.max(np.abs(np.diff(plan.u))) <= 0.05 + 1e-9
+    assert run_law("fo_smc_planned", planned, p, "regulation")["settling_time_1mrad"] < 0.4
+
+
 def test_a_planned_design_for_another_arm_is_refused(tmp_path):
     r = subprocess.run(
         [
