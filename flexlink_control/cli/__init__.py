@@ -116,7 +116,9 @@ def cmd_design(a: argparse.Namespace) -> int:
         mt = rep["minimum_time_move"]
         print(
             f"  minimum-time move {mt['start']:.6g} -> {mt['target']:.6g} rad at |u| <= "
-            f"{mt['u_max']:g} {unit}: {mt['flexible_s']:.3f} s for the {mt['modes']}-mode model "
+            f"{mt['u_max']:g} {unit}"
+            + ("" if mt["rate_limit"] is None else f", {mt['rate_limit']:g} {unit} per period")
+            + f": {mt['flexible_s']:.3f} s for the {mt['modes']}-mode model "
             f"(flexlink plan), rigid bang-bang bound {mt['rigid_s']:.3f} s"
         )
         print(f"  saturation: {d.gain_scan_summary()}")
@@ -148,6 +150,7 @@ def _minimum_time(params: dict, plant_file: str | None) -> dict:
         "start": start,
         "target": cfg.reference.target,
         "u_max": cfg.control.u_max,
+        "rate_limit": None if math.isinf(p.rate_limit) else p.rate_limit,
         "modes": p.modes,
         "flexible_s": p.horizon,
         "rigid_s": p.rigid_bound,
