@@ -123,6 +123,8 @@ class FoSmcNode(LifecycleNode):
         self._arm: ControllerConfig | None = None  # the arm's config (_build sets it)
         self._graph_gids: set = set()
         self._polled_for: set = set()
+        self._waited_for: set = set()  # publishers waited for in the graph (said once each)
+        self._last_wait_poll = 0.0
         self._other_time = -1e9
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._goal_mode = False
@@ -483,10 +485,13 @@ class FoSmcNode(LifecycleNode):
         verdict = lock.classify(src, self._carries_joints(msg), self._now(), time.monotonic())
         if verdict in (lock.IGNORE, lock.LISTEN):
             return  # (a lockstep plant resends an unanswered measurement after 0.5 s)
+        if verdict == lock.WAIT:  # before the first lock: the graph lags the data
+            self._wait_for_graph(src, lock.message)
+            return  # unanswered, as while listening: nothing driven, no lockstep tick spent
         if verdict == lock.OTHER_NODE:
             self._other_node(lock.message)
             return
-        if verdict in (lock.AMBIGUOUS, lock.WAIT):
+        if verdict == lock.AMBIGUOUS:
             self._foreign(lock.message)
             self._command(self.loop.config.safe_torque)  # nothing is driven on a guess
             return
@@ -567,6 +572,18 @@ class FoSmcNode(LifecycleNode):
             )
             return
         self._on_measurement(msg)
+
+    def _wait_for_graph(self, src, why: str) -> None:
+        """A measurement from a publisher the graph does not name yet, before any lock: said once
+        per publisher, the graph polled again at most every 50 ms.
+        """
+        if src not in self._waited_for:
+            self._waited_for.add(src)
+            self.get_logger().info(f"measurements: {why}; waiting for it before the first lock")
+        now = time.monotonic()
+        if now - self._last_wait_poll > 0.05:
+            self._last_wait_poll = now
+            self._poll_graph()
 
     def _foreign(self, conflict: str) -> None:
         now = self._now()
