@@ -25,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from flexlink_control.core.config import ControllerConfig  # noqa: E402
-from flexlink_control.core.planning import plan_move  # noqa: E402
+from flexlink_control.core.planning import payload_truths, plan_move  # noqa: E402
 from flexlink_control.sim.loader import Setup, controller_params  # noqa: E402
 
 from common import ROOT, save  # noqa: E402
@@ -61,12 +61,7 @@ def main() -> int:
             if masses and params.get("model.source") != "physics":
                 continue  # a table model has no modes for another payload
             md = cfg.model.modal(modes)
-            truths = {
-                f"m_p={m:g}kg": ControllerConfig.coerce(
-                    dict(params, **{"model.m_p": m})
-                ).model.modal(modes)
-                for m in masses
-            }
+            truths = payload_truths(params, masses, modes) if masses else {}
             walls, p = [], None
             for _ in range(a.repeats):
                 t0 = time.perf_counter()

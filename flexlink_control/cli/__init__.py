@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from flexlink_control.core import jsonio
-from flexlink_control.core.errors import DesignError, FlexlinkError
+from flexlink_control.core.errors import ConfigError, DesignError, FlexlinkError
 
 __all__ = ["main"]
 
@@ -399,8 +399,8 @@ def _scales(text: str | None) -> tuple[float, ...]:
 
 
 def _payload_truths(a: argparse.Namespace, params: dict, modes: int) -> dict:
-    """``--robust-payload``'s truths by label: the arm's physics model with each tip mass."""
-    from flexlink_control.core.config import ControllerConfig
+    """``--robust-payload``'s truths by label (:func:`planning.payload_truths`)."""
+    from flexlink_control.core.planning import payload_truths
 
     if not a.robust_payload:
         return {}
@@ -410,19 +410,10 @@ def _payload_truths(a: argparse.Namespace, params: dict, modes: int) -> dict:
         raise FlexlinkError(
             f"--robust-payload must be comma-separated masses [kg]; got {a.robust_payload!r}"
         ) from None
-    if any(not (math.isfinite(m) and m >= 0.0) for m in masses):
-        raise FlexlinkError(f"--robust-payload masses must be >= 0 kg; got {a.robust_payload!r}")
-    if params.get("model.source", "table") != "physics":
-        raise FlexlinkError(
-            "--robust-payload needs model.source physics (the modes of the arm with a tip mass); "
-            "a table model has no mode shapes for another payload"
-        )
-    return {
-        f"m_p={m:g}kg": ControllerConfig.coerce(dict(params, **{"model.m_p": m})).model.modal(
-            modes
-        )
-        for m in masses
-    }
+    try:
+        return payload_truths(params, masses, modes)
+    except ConfigError as exc:
+        raise FlexlinkError(f"--robust-payload: {exc}") from None
 
 
 def _say_residuals(plan, robust: tuple, payloads: dict) -> None:
@@ -461,7 +452,7 @@ def _plan_move_args(a: argparse.Namespace, cfg) -> tuple[float, float]:
 
 def cmd_plan(a: argparse.Namespace) -> int:
     from flexlink_control.core.config import ControllerConfig
-    from flexlink_control.core.planning import plan_move
+    from flexlink_control.core.planning import plan_for
     from flexlink_control.sim.loader import controller_params
 
     params = controller_params(a.config)
@@ -469,38 +460,36 @@ def cmd_plan(a: argparse.Namespace) -> int:
     modes = a.modes or max(cfg.design_modes, cfg.verify.truth_modes)
     if modes < cfg.design_modes:
         raise FlexlinkError(f"--modes must be at least the design model's {cfg.design_modes}")
-    md = cfg.model.modal(modes)
     start, target = _plan_move_args(a, cfg)
     robust = _scales(a.robust)
     payloads = _payload_truths(a, params, modes)
-    # per period; by default the controller's own limit, so that the law can apply the plan
-    rate = cfg.control.rate_limit if a.rate_limit is None else a.rate_limit * cfg.dt
-    margin = cfg.reference.plan_margin if a.margin is None else a.margin
 
     def progress(h, ok):
         if not a.quiet:
             word = "feasible" if ok else "infeasible"
             print(f"  {h:.3f} s: {word}", file=sys.stderr, flush=True)
 
-    kw = dict(rate_limit=rate, vibration_tol=a.vibration_tol, max_horizon=a.max_horizon)
-    plan = plan_move(
-        md,
-        cfg.dt,
+    # margin and rate limit: the config's (plan_for) unless given; --rate-limit is per second
+    kw = dict(modes=modes, vibration_tol=a.vibration_tol, max_horizon=a.max_horizon)
+    if a.rate_limit is not None:
+        kw["rate_limit"] = a.rate_limit * cfg.dt
+    plan = plan_for(
+        cfg,
         start,
         target,
-        cfg.control.u_max,
-        margin=margin,
+        margin=a.margin,
         robust_scales=robust,
         robust_truths=payloads,
         progress=progress,
         **kw,
     )
+    margin = plan.margin
     prices = []
     if margin > 0.0 or robust or payloads:  # what the margin and the robustness cost
-        full = plan_move(md, cfg.dt, start, target, cfg.control.u_max, **kw)
+        full = plan_for(cfg, start, target, margin=0.0, **kw)
         prices.append(f"at full torque, nominal only: {full.horizon:.3f} s")
         if margin > 0.0 and (robust or payloads):
-            nom = plan_move(md, cfg.dt, start, target, cfg.control.u_max, margin=margin, **kw)
+            nom = plan_for(cfg, start, target, margin=margin, **kw)
             prices.append(f"with the margin, nominal only: {nom.horizon:.3f} s")
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -54,6 +54,7 @@ __all__ = [
     "MoveSequence",
     "plan_move",
     "plan_for",
+    "payload_truths",
     "load_plan",
     "PLAN_FORMAT",
 ]
@@ -374,7 +375,15 @@ def _shortest_feasible(feasible, lo: int, nmax: int, guess: int) -> int | None:
     return hi
 
 
-def plan_for(cfg, start: float, target: float, *, margin: float | None = None, **kw) -> "Plan":
+def plan_for(
+    cfg,
+    start: float,
+    target: float,
+    *,
+    margin: float | None = None,
+    modes: int | None = None,
+    **kw,
+) -> "Plan":
     """The move of a controller config's arm (:class:`~flexlink_control.core.config.
     ControllerConfig`): its model with max(design, truth) modes at its period, within its
     ``control.u_max`` (1 - margin) and its ``control.rate_limit``, so that the feedforward is a
@@ -388,14 +397,52 @@ def plan_for(cfg, start: float, target: float, *, margin: float | None = None, *
         The move [rad].
     margin : float, optional
         The torque margin (default: the config's ``reference.plan_margin``).
+    modes : int, optional
+        Modes of the model planned on (default: max(design, truth) modes).
     **kw
         More of :func:`plan_move`'s keywords (``robust_scales``, ``progress`` ...); a
         ``rate_limit`` given here wins over the config's.
     """
     kw.setdefault("rate_limit", cfg.control.rate_limit)
     m = cfg.reference.plan_margin if margin is None else margin
-    md = cfg.model.modal(max(cfg.design_modes, cfg.verify.truth_modes))
+    md = cfg.model.modal(modes or max(cfg.design_modes, cfg.verify.truth_modes))
     return plan_move(md, cfg.dt, start, target, cfg.control.u_max, margin=m, **kw)
+
+
+def payload_truths(params: Mapping, masses, modes: int) -> dict[str, ModalData]:
+    """The truths of a payload range by label (``m_p=0.05kg``): the arm of fo_smc's flat
+    ``params`` with each tip mass ``model.m_p`` [kg], ``modes`` modes, for
+    :func:`plan_move`'s ``robust_truths``.
+
+    Parameters
+    ----------
+    params : mapping
+        fo_smc's parameters (flat; ``model.source`` must be ``physics``).
+    masses : sequence of float
+        The tip masses [kg], each >= 0.
+    modes : int
+        Modes of each truth.
+
+    Raises
+    ------
+    ConfigError
+        For a table model (it has no mode shapes for another payload) or a bad mass.
+    """
+    from flexlink_control.core.config import ControllerConfig
+
+    if any(not (math.isfinite(m) and m >= 0.0) for m in masses):
+        raise ConfigError(f"payload masses must be >= 0 kg; got {list(masses)!r}")
+    if params.get("model.source", "table") != "physics":
+        raise ConfigError(
+            "a payload range needs model.source physics (the modes of the arm with a tip mass); "
+            "a table model has no mode shapes for another payload"
+        )
+    return {
+        f"m_p={m:g}kg": ControllerConfig.coerce(dict(params, **{"model.m_p": m})).model.modal(
+            modes
+        )
+        for m in masses
+    }
 
 
 def plan_move(

@@ -575,7 +575,8 @@ class FoSmcNode(LifecycleNode):
 
     def _wait_for_graph(self, src, why: str) -> None:
         """A measurement from a publisher the graph does not name yet, before any lock: said once
-        per publisher, the graph polled again at most every 50 ms.
+        per publisher, the graph polled again at most every 50 ms of wall time (the 0.1 s poll
+        timer runs on the node's clock, which stands still in lockstep while this is unanswered).
         """
         if src not in self._waited_for:
             self._waited_for.add(src)
