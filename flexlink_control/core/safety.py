@@ -432,6 +432,24 @@ class SafeLoop:
             return self.last_command
         return self._stop(reason, open_loop=True)
 
+    def stop_request(self, reason: str) -> float:
+        """A stop asked from outside (a signal to end the process): the controlled stop on the
+        measurements, as at a position limit (braking to rest within u_max, then the safe
+        torque); not counted as a fault. Returns the first command of it.
+
+        Parameters
+        ----------
+        reason : str
+            Why (latched, shown on /diagnostics).
+        """
+        if self.stopped is not None:
+            return self.last_command
+        if self.monitor is None or not self.monitor.initialised:
+            self.stopped = reason
+            self.last_command = self.config.safe_torque
+            return self.last_command
+        return self._stop(reason, open_loop=False)
+
     @property
     def braking(self) -> bool:
         """Whether a controlled stop is still braking (not yet at rest)."""

@@ -781,7 +781,32 @@ FO_SMC_NODE_PARAMS = [
         True,
         choices=("events", "single"),
     ),
-    ParamSpec("publish_signals", True, "Publish ~/signals for recording and plotting", "", True),
+    ParamSpec(
+        "publish_signals",
+        True,
+        "Publish ~/signals for recording and plotting (only while a subscriber is matched)",
+        "",
+        True,
+    ),
+    ParamSpec(
+        "safety.hold_window",
+        0.25,
+        "Wall clock: the window over which the loop's hold is judged (answers later than one "
+        "period beyond the transport's, or withheld after a stall); 0 disables the check",
+        "s",
+        True,
+        **bounds(0.0, 60.0),
+    ),
+    ParamSpec(
+        "safety.hold_limit",
+        0.5,
+        "Brake to rest and stop when more than this share of the window's answers was late or "
+        "withheld (the design is verified with the command one period late, no more); a "
+        "WARNING beyond 10 %",
+        "",
+        True,
+        **bounds(0.0, 1.0),
+    ),
     ParamSpec(
         "safety.watchdog_periods",
         10,

@@ -208,7 +208,7 @@ def spin_node(node, executor, period: float = 0.05) -> None:
         executor.spin_once(timeout_sec=period)
 
 
-def run_main(make_and_run: Callable[[], int], args=None) -> int:
+def run_main(make_and_run: Callable[[], int], args=None, *, signals: bool = True) -> int:
     """rclpy.init, run, and shut down cleanly on Ctrl-C, SIGTERM and fatal errors.
 
     Parameters
@@ -217,10 +217,18 @@ def run_main(make_and_run: Callable[[], int], args=None) -> int:
         Makes the node and runs it; returns the exit code.
     args : list of str, optional
         The ROS arguments; None for the process's.
+    signals : bool
+        rclpy's own SIGINT/SIGTERM handlers (they shut the context down at once); False: the
+        node installs its own (fo_smc brakes to rest first, with the middleware still up).
     """
     global _CLI_ARGS
     _CLI_ARGS = list(args) if args is not None else list(sys.argv)
-    rclpy.init(args=args)
+    if signals:
+        rclpy.init(args=args)
+    else:
+        from rclpy.signals import SignalHandlerOptions
+
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     code = 0
     try:
         code = make_and_run() or 0
@@ -286,7 +294,7 @@ def make_executor(kind: str, context=None):
     raise FlexlinkError(f"executor must be 'events' or 'single'; got {kind!r}")
 
 
-def apply_realtime(node, wall_clock: bool | None = None) -> None:
+def apply_realtime(node, wall_clock: bool | None = None, *, thread_only: bool = False) -> None:
     """The ``rt.*`` parameters of a node applied to its process, with one INFO line (and one
     WARNING line naming how to grant what the process may not do).
 
@@ -294,14 +302,18 @@ def apply_realtime(node, wall_clock: bool | None = None) -> None:
     follows /clock (``use_sim_time``, a lockstep simulation) runs as fast as its peer answers,
     and two such processes at SCHED_FIFO would take both cores from everything else, the
     middleware's own discovery threads included.
+
+    SCHED_FIFO and the CPUs are the calling thread's only (the middleware's threads, started
+    with the node, stay at normal priority); ``thread_only``: neither here, the node's loop
+    thread sets them for itself (:func:`flexlink_control.nodes.waitloop.thread_realtime`).
     """
     rt = RtConfig.from_params(node.params)
     if wall_clock is None:
         wall_clock = not node.get_parameter("use_sim_time").value
     done = realtime_setup(
         node.get_logger(),
-        priority=rt.priority if wall_clock else 0,
-        cpus=list(rt.cpus) or None,
+        priority=rt.priority if (wall_clock and not thread_only) else 0,
+        cpus=(list(rt.cpus) or None) if not thread_only else None,
         gc_mode=rt.gc,
         lock_memory=rt.lock_memory and wall_clock,
     )
@@ -331,27 +343,6 @@ def _mlockall() -> None:
 
         err = ctypes.get_errno()
         raise OSError(err, os.strerror(err))
-
-
-def _for_every_thread(fn) -> int:
-    """``fn(tid)`` for every thread of this process; returns how many. Linux scheduling
-    attributes are per thread: the middleware's threads (Fast DDS's sender and receivers,
-    started with the node) would otherwise stay at normal priority, and a busy program beside
-    the loop delays the commands they send by a scheduler slice. Threads started later inherit
-    from the thread that starts them.
-    """
-    import os
-
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        tids = [0]
-    for tid in tids:
-        try:
-            fn(tid)
-        except ProcessLookupError:  # the thread ended meanwhile
-            pass
-    return len(tids)
 
 
 def realtime_setup(
@@ -388,10 +379,11 @@ def realtime_setup(
         raise ValueError(f"gc must be 'freeze' or 'default'; got {gc_mode!r}")
     if priority > 0:
         try:
-            n = _for_every_thread(
-                lambda tid: os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-            )
-            done.append(f"SCHED_FIFO {priority} ({n} threads)")
+            # this thread only: the middleware's threads at SCHED_FIFO starved every other
+            # process on a 2-core machine (a 1 kHz relay beside the loop kept 13 % of its
+            # messages); ros2_control raises only its control thread
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            done.append(f"SCHED_FIFO {priority} (the loop thread only)")
         except (PermissionError, OSError) as exc:
             refused.append(f"SCHED_FIFO priority {priority} ({exc.strerror or exc})")
     if lock_memory:
@@ -409,8 +401,8 @@ def realtime_setup(
         )
     if cpus:
         try:
-            _for_every_thread(lambda tid: os.sched_setaffinity(tid, set(cpus)))
-            done.append(f"CPUs {sorted(cpus)}")
+            os.sched_setaffinity(0, {int(c) for c in cpus})
+            done.append(f"loop thread on CPUs {sorted(cpus)}")
         except OSError as exc:
             logger.warning(f"cannot pin to CPUs {cpus}: {exc}")
     return done

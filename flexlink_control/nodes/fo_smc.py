@@ -28,11 +28,11 @@ from __future__ import annotations
 import collections
 import math
 import sys
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.exceptions import InvalidHandle
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -43,13 +43,20 @@ from flexlink_control.core.assembly import (
     build_monitor,
     build_reference,
 )
-from flexlink_control.core.config import ControllerConfig, monitor_config, safety_config
+from flexlink_control.core.config import (
+    ControllerConfig,
+    RtConfig,
+    monitor_config,
+    safety_config,
+)
 from flexlink_control.core.errors import FlexlinkError
+from flexlink_control.core.holding import HoldGuard
 from flexlink_control.core.params import coerce
 from flexlink_control.core.planning import MoveSequence
 from flexlink_control.core.safety import SafeLoop, SourceLock, short_id
 from flexlink_control.core.schema import FO_SMC_PARAMS
 from flexlink_control.nodes.common import (
+    GRANT_HINT,
     LOOP_QOS,
     MEASUREMENT_QOS,
     TELEMETRY_QOS,
@@ -61,6 +68,7 @@ from flexlink_control.nodes.common import (
     run_main,
     spin_node,
 )
+from flexlink_control.nodes.waitloop import LoopThread, Taker, thread_realtime
 
 __all__ = ["FoSmcNode", "main", "SIGNAL_NAMES", "NODE_PARAMS"]
 
@@ -117,8 +125,17 @@ class FoSmcNode(LifecycleNode):
         self.sig_pub = None
         self.published = {"commands": 0, "signals": 0}
         self._reinits_seen = 0
-        self._js_publisher_count = 0
-        self._by_gid = True
+        self._by_gid = True  # the loop's own wait set takes the message info (publisher GID)
+        self._taker: Taker | None = None
+        self._thread: LoopThread | None = None
+        self._lock = threading.RLock()  # the loop thread and the executor's callbacks
+        self._sig_listeners = False
+        self._sig_check = 0
+        self.stop_requested: str | None = None  # a signal asked for the controlled stop
+        self._finished = False  # the last command (the safe torque) is out
+        self.loop_error: BaseException | None = None
+        self._stop_deadline = math.inf
+        self._last_pub_count = -1
         self.source_lock: SourceLock | None = None  # made at configure
         self._arm: ControllerConfig | None = None  # the arm's config (_build sets it)
         self._graph_gids: set = set()
@@ -127,6 +144,9 @@ class FoSmcNode(LifecycleNode):
         self._last_wait_poll = 0.0
         self._other_time = -1e9
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        #: the loop's clock [s]: monotonic on the wall clock (one read per batch, in the loop
+        #: thread), the ROS clock when following /clock
+        self._now = self._ros_now if self._sim_time else time.monotonic
         self._goal_mode = False
         self._deflection = False  # joints.tip_signal deflection (set at configure)
         self._planned_ref = False  # reference.mode planned: the signals carry the planned tip
@@ -160,7 +180,7 @@ class FoSmcNode(LifecycleNode):
             ref = build_reference(cfg, design)
         return design, ctrl, ref, cfg.joints.command_index, len(cfg.joints.command)
 
-    def _now(self) -> float:
+    def _ros_now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------ lifecycle
@@ -194,17 +214,20 @@ class FoSmcNode(LifecycleNode):
             source_node=p["measurement.source_node"],
             listen=p["measurement.listen_time"],
         )
-        self._by_gid = p["executor"] == "single"
-        if not self._by_gid:
-            self.get_logger().warning(
-                "executor 'events' gives no publisher identity (rclpy 9.1.2's EventsExecutor "
-                "fails on message-info callbacks): the source lock falls back to counting "
-                "publishers, and measurements are refused while /joint_states has more than one; "
-                "use executor 'single' (the default) to lock onto one publisher by its GID"
-            )
         self._cmd_data = [0.0] * ncmd
         self.hub, self.tip = p["joints.hub"], p["joints.tip"]
         self._pub_signals = p["publish_signals"]
+        self._answer_newest = p["measurement.answer_newest_only"]
+        self._sig_listeners, self._sig_check = False, 0
+        self._hold = None
+        if not self._sim_time and p["safety.hold_window"] > 0:
+            self._hold = HoldGuard(
+                max(1, int(round(p["safety.hold_window"] / ctrl.dt))),
+                ctrl.dt,
+                limit=p["safety.hold_limit"],
+                warn=min(0.1, p["safety.hold_limit"]),
+            )
+        self._hold_warned = -math.inf
         self._use_effort = p["measurement.use_effort"]
         try:
             self.cmd_pub = self.create_publisher(Float64MultiArray, p["command_topic"], LOOP_QOS)
@@ -214,8 +237,9 @@ class FoSmcNode(LifecycleNode):
                 f"({type(exc).__name__})"
             ) from None
         self.sig_pub = self.create_publisher(JointState, "~/signals", TELEMETRY_QOS)
-        cb = self._on_measurement_info if self._by_gid else self._on_measurement_counted
-        self._subs = [self.create_subscription(JointState, "/joint_states", cb, MEASUREMENT_QOS)]
+        # the measurements are taken by the loop's own wait set, in its own thread (waitloop)
+        self._taker = Taker(self, JointState, "/joint_states", MEASUREMENT_QOS)
+        self._subs = []
         if p.get("reference.mode") == "topic":
             self._subs.append(
                 self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10)
@@ -234,11 +258,18 @@ class FoSmcNode(LifecycleNode):
         self._watchdog_period = max(min(wd / 2.0, 0.005), 0.001)
         self._last_watchdog_call = None
         self._trip_log: tuple[float, str] | None = None  # a watchdog trip not yet logged
-        self._timers = [
-            self.create_timer(self._watchdog_period, self._on_watchdog_timer),
-            self.create_timer(0.1, self._poll_graph),
-        ]
+        self._timers = [self.create_timer(0.1, self._poll_graph_if_changed)]
         self._poll_graph()
+        self._thread = LoopThread(
+            self._taker,
+            self._on_batch,
+            self._on_idle,
+            self._watchdog_period,
+            setup=self._thread_setup,
+            on_error=self._on_loop_error,
+            name=f"{self.NODE_NAME} loop",
+        )
+        self._thread.start()
         self._log_configured(ctrl, wd)
         if monitor is not None:
             det = monitor.detection_time()
@@ -251,6 +282,47 @@ class FoSmcNode(LifecycleNode):
                 "it; a stop brakes to rest within u_max"
             )
         return TransitionCallbackReturn.SUCCESS
+
+    def _poll_graph_if_changed(self) -> None:
+        """The 0.1 s graph timer: a graph query only when the number of /joint_states
+        publishers matched changed, and every second (a query costs the process about a
+        millisecond of CPU, and it holds the interpreter meanwhile).
+        """
+        n = self._taker.get_publisher_count() if self._taker is not None else 0
+        self._polls += 1
+        if n != self._last_pub_count or self._polls % 10 == 1:
+            self._last_pub_count = n
+            self._polls -= 1  # _poll_graph counts it
+            self._poll_graph()
+
+    def _thread_setup(self) -> None:
+        """In the loop thread, first: SCHED_FIFO and CPUs for this thread only."""
+        if self._sim_time:
+            return
+        rt = RtConfig.from_params(self.params)
+        try:
+            done = thread_realtime(rt.priority, list(rt.cpus) or None)
+        except OSError as exc:
+            self.get_logger().warning(
+                f"real time: no SCHED_FIFO priority {rt.priority} (or CPUs {list(rt.cpus)}) for "
+                f"the loop thread ({exc.strerror or exc}); running with normal scheduling; "
+                f"{GRANT_HINT}"
+            )
+            return
+        if done:
+            self.get_logger().info("real-time setup: " + ", ".join(done))
+
+    def _on_loop_error(self, exc: BaseException) -> None:
+        """The loop thread ended on an error while the context is valid: said, and the node
+        stops (the executor's loop sees ``done``).
+        """
+        import rclpy
+
+        if not rclpy.ok(context=self.context):
+            return
+        self.get_logger().error(f"the control loop ended: {type(exc).__name__}: {exc}")
+        self.loop_error = exc
+        self.done = True
 
     def _poll_graph(self) -> None:
         """The publishers of /joint_states with their nodes' names, for the source lock; and
@@ -295,7 +367,8 @@ class FoSmcNode(LifecycleNode):
             "controllers on one arm)"
         )
         self.get_logger().error(reason)
-        self._command(self.loop.fault(reason))
+        with self._lock:
+            self._command(self.loop.fault(reason))
         self._publish_diagnostics()
 
     def _log_configured(self, ctrl, wd: float) -> None:
@@ -329,6 +402,8 @@ class FoSmcNode(LifecycleNode):
             self.loop.rearm()
             self.source_lock.reset()
             self._t0_ns = None
+            if self._hold is not None:
+                self._hold.reset()
             if self._goal_mode:  # a new time base: hold where the arm is, forget the goals
                 self.reference = None
                 self._ready.clear()
@@ -345,8 +420,9 @@ class FoSmcNode(LifecycleNode):
         state : State
             The lifecycle state being left.
         """
-        self._command(self.loop.config.safe_torque if self.loop else 0.0)
-        self.active = False
+        with self._lock:
+            self._command(self.loop.config.safe_torque if self.loop else 0.0)
+            self.active = False
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
@@ -358,6 +434,7 @@ class FoSmcNode(LifecycleNode):
         state : State
             The lifecycle state being left.
         """
+        self._stop_thread()
         for s in self._subs:
             self.destroy_subscription(s)
         for t in self._timers:
@@ -404,8 +481,9 @@ class FoSmcNode(LifecycleNode):
             return SetParametersResult(successful=False, reason=f"rejected: {exc}")
         self.params = new
         if self.loop is not None:
-            self.loop.replace_controller(ctrl)  # continues from the last measurement
-            self.design, self.reference = design, ref
+            with self._lock:
+                self.loop.replace_controller(ctrl)  # continues from the last measurement
+                self.design, self.reference = design, ref
             self.get_logger().info(
                 f"parameters changed ({', '.join(sorted(changed))}): design re-verified, observer "
                 "re-initialised"
@@ -431,49 +509,32 @@ class FoSmcNode(LifecycleNode):
         names = msg.name
         return names == self._names_cache or self.hub in names or self.tip in names
 
-    def _on_measurement_info(self, msg: JointState, info) -> None:
-        """Executor 'single': lock onto one publisher by the GID in the message info.
+    def _on_batch(self, batch: list, mono: float) -> None:
+        """The loop thread: every measurement taken in one wait, oldest first.
 
-        No burst after a stall: on the wall clock the measurements already waiting behind this
-        one are taken at once (:meth:`_take_waiting`); all of them step the observer, and only
-        the newest is answered (the others' answers are withheld, ``SafeLoop.withhold``).
+        No burst after a stall: on the wall clock the measurements that waited are all taken
+        at once; all of them step the observer, and only the newest is answered (the others'
+        answers are withheld, ``SafeLoop.withhold``).
         """
         if not self.active:
             return
-        waiting = self._take_waiting()
-        if not waiting:
-            self._on_measurement_source(msg, info, answer=True)
-            return
-        queue = [(msg, info), *waiting]
-        # the answer goes to the newest from the locked source (another node's joint states,
-        # a gripper's, may be the newest message)
-        last = len(queue) - 1
-        lock = self.source_lock
-        if lock.locked:
-            mine = [n for n, (_, i) in enumerate(queue) if _gid(i) == lock.source]
-            last = mine[-1] if mine else last
-        for n, (m, i) in enumerate(queue):
-            self._on_measurement_source(m, i, answer=n == last)
-
-    def _take_waiting(self) -> list:
-        """The measurements that wait in the subscription's queue now (wall clock only: in
-        lockstep there is never more than one). rclpy has no public call for this; its executors
-        take with ``Subscription.handle.take_message``, and so does this.
-        """
-        if self._sim_time or not self._subs or not self.params["measurement.answer_newest_only"]:
-            return []
-        sub = self._subs[0]
-        out = []
-        try:
-            with sub.handle:
-                while len(out) < 1000:
-                    got = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if got is None:
-                        break
-                    out.append(got)
-        except (AttributeError, InvalidHandle):  # another rclpy: the executor takes them singly
-            pass
-        return out
+        with self._lock:
+            self._check_listeners()
+            if len(batch) == 1 or self._sim_time or not self._answer_newest:
+                for m, i in batch:
+                    self._on_measurement_source(m, i, answer=True)
+            else:
+                # the answer goes to the newest from the locked source (another node's joint
+                # states, a gripper's, may be the newest message)
+                last = len(batch) - 1
+                lock = self.source_lock
+                if lock.locked:
+                    mine = [n for n, (_, i) in enumerate(batch) if _gid(i) == lock.source]
+                    last = mine[-1] if mine else last
+                for n, (m, i) in enumerate(batch):
+                    self._on_measurement_source(m, i, answer=n == last)
+            if self.stop_requested is not None:
+                self._continue_stop(mono)
 
     def _on_measurement_source(self, msg: JointState, info, *, answer: bool) -> None:
         src = _gid(info)
@@ -561,18 +622,6 @@ class FoSmcNode(LifecycleNode):
         if first:
             self.get_logger().warning(f"measurements: {message}")
 
-    def _on_measurement_counted(self, msg: JointState) -> None:
-        """Executor 'events' (no publisher identity): refuse while there are several publishers."""
-        if not self.active:
-            return
-        if self._js_publisher_count > 1 and self._carries_joints(msg):
-            self._foreign(
-                f"{self._js_publisher_count} publishers on /joint_states and executor 'events' "
-                "cannot tell them apart; measurements refused"
-            )
-            return
-        self._on_measurement(msg)
-
     def _wait_for_graph(self, src, why: str) -> None:
         """A measurement from a publisher the graph does not name yet, before any lock: said once
         per publisher, the graph polled again at most every 50 ms of wall time (the 0.1 s poll
@@ -626,8 +675,10 @@ class FoSmcNode(LifecycleNode):
                 loop.sent()
             self._command(u)
         if stepped:
-            if self._pub_signals:
+            if self._sig_listeners:
                 self._publish_signals(st, ns, u, ref)
+            if self._hold is not None and loop.stopped is None:
+                self._record_hold(ns, answer)
             self._after_step()
         if was_tripped and not loop.watchdog_tripped:
             self._say_back()
@@ -667,6 +718,52 @@ class FoSmcNode(LifecycleNode):
             return self._ref
         return self.reference.full((ns - self._t0_ns) * 1e-9)
 
+    def _check_listeners(self) -> None:
+        """Telemetry only while someone subscribes (asked every 100 batches)."""
+        self._sig_check -= 1
+        if self._sig_check <= 0:
+            self._sig_check = 100
+            self._sig_listeners = bool(
+                self._pub_signals
+                and self.sig_pub is not None
+                and self.sig_pub.get_subscription_count() > 0
+            )
+
+    def _record_hold(self, ns: int, answer: bool) -> None:
+        hold = self._hold
+        hold.record(time.time_ns() - ns if answer else None, not answer)
+        if hold.bad and hold.seen % 100 == 0:
+            self._judge_hold()
+
+    def _judge_hold(self) -> None:
+        """The loop's hold over its window: a WARNING (once per 5 s) beyond the warning share,
+        the controlled stop beyond the limit.
+        """
+        hold = self._hold
+        verdict = hold.verdict()
+        if verdict is None:
+            return
+        share = (
+            f"{hold.bad} of the last {hold.window} answers late (beyond one period) or withheld"
+        )
+        if verdict == "stop":
+            reason = (
+                f"the loop is not held: {share}, more than the {hold.limit:.0%} allowed "
+                "(the design is verified with the command one period late); "
+                "run 'flexlink doctor' for the rate this machine holds"
+            )
+            self.get_logger().error(reason + "; braking to rest")
+            self._command(self.loop.fault(reason))
+            self._publish_diagnostics()
+            return
+        mono = time.monotonic()
+        if mono - self._hold_warned > 5.0:
+            self._hold_warned = mono
+            self.get_logger().warning(
+                f"the loop is barely held: {share}; 'flexlink doctor' measures what this "
+                "machine holds"
+            )
+
     def _publish_signals(self, stamp, ns: int, u: float, ref) -> None:
         r = self.loop.last_result
         s = self._sig
@@ -692,30 +789,123 @@ class FoSmcNode(LifecycleNode):
     def _after_step(self) -> None:
         """Called after every step of the law (the excite node ends its sequence here)."""
 
-    def _on_watchdog_timer(self) -> None:
+    def _on_idle(self, mono: float) -> None:
+        """The loop thread, between measurements (at least every watchdog period): the
+        watchdog, the controlled stop of a signal, the loop's hold.
+        """
         if not self.active or self.loop is None:
             return
-        mono = time.monotonic()
+        with self._lock:
+            self._watchdog(mono)
+            if self.stop_requested is not None:
+                self._continue_stop(mono)
+
+    def _watchdog(self, mono: float) -> None:
         last, self._last_watchdog_call = self._last_watchdog_call, mono
         if last is not None and mono - last > 3.0 * self._watchdog_period:
             # this process itself was stalled (preempted, stopped): the measurements it missed
             # wait in its queue; judge the source once they have been taken
             return
-        if not self._by_gid:
-            self._js_publisher_count = self.count_publishers("/joint_states")
+        now = self._now()
         before = self.loop.watchdog_tripped
-        if self.loop.check_watchdog(self._now()):
+        if self.loop.check_watchdog(now):
             self._command(self.loop.config.safe_torque)
             if not before:
                 # the log line waits up to 0.2 s for the graph: a source that ended normally
                 # (plant_sim at the end of its run, a driver shut down) leaves the graph at
                 # once, and that is not an error; one still there but silent is
-                self._trip_log = (mono, self.loop.status(self._now())[1])
+                self._trip_log = (mono, self.loop.status(now)[1])
                 self._publish_diagnostics()
             self._judge_trip(mono)
         elif self._trip_log is not None:  # back before the judgement: it was a gap
             self.get_logger().warning(self._trip_log[1] + " (a gap: measurements are back)")
             self._trip_log = None
+
+    # ------------------------------------------------------------------ the stop on a signal
+    def request_stop(self, why: str) -> None:
+        """SIGINT or SIGTERM (the main thread): brake the arm to rest within u_max, command the
+        safe torque, make sure the driver has it, then end (``done``). A second signal, or a
+        loop that is not running, ends at once with the safe torque.
+
+        Parameters
+        ----------
+        why : str
+            The signal's name, for the log.
+        """
+        log = self.get_logger()
+        with self._lock:
+            if self.stop_requested is not None:
+                log.warning(f"{why} again: stopping at once with the safe torque")
+                self._finish_stop()
+                return
+            self.stop_requested = why
+            loop = self.loop
+            running = (
+                self.active
+                and loop is not None
+                and loop.last_valid_time is not None
+                and not loop.watchdog_tripped
+                and self._thread is not None
+                and self._thread.alive
+            )
+            if not running:
+                self._finish_stop()
+                return
+            self._stop_deadline = time.monotonic() + STOP_TIMEOUT
+            u = loop.stop_request(f"{why}: braking to rest before the process ends")
+            self._command(u)
+            log.info(
+                f"{why}: braking the arm to rest within u_max (at most {STOP_TIMEOUT:g} s; "
+                f"{why} again stops at once), then {loop.config.safe_torque} N m"
+            )
+
+    def _continue_stop(self, mono: float) -> None:
+        """The loop thread: end the stop once at rest, past its deadline, or without
+        measurements.
+        """
+        loop = self.loop
+        if self.done:
+            return
+        if loop.braking and not loop.watchdog_tripped and mono < self._stop_deadline:
+            return
+        self._finish_stop()
+
+    def _finish_stop(self) -> None:
+        """The safe torque as the last command, acknowledged by the driver (a driver holds the
+        last command it got), then the end.
+        """
+        if self._finished:
+            return
+        self._finished = True
+        safe = self.loop.config.safe_torque if self.loop else 0.0
+        acked = None
+        if self.cmd_pub is not None and self.active:
+            self._command(safe)
+            try:
+                from rclpy.duration import Duration
+
+                acked = self.cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
+            except Exception:  # noqa: BLE001 - the context may be gone
+                acked = False
+            self.active = False
+        if acked is not None:
+            rest = ""
+            b = self.loop.brake if self.loop else None
+            if b is not None and b.active:
+                rest = "at rest, " if b.at_rest else "not at rest (braking timed out), "
+            self.get_logger().info(
+                f"{self.stop_requested}: {rest}last command {safe} N m "
+                + ("acknowledged by the driver" if acked else "NOT acknowledged within 0.5 s")
+            )
+        self.done = True
+
+    def _stop_thread(self) -> None:
+        if self._thread is not None:
+            self._thread.stop()
+            self._thread = None
+        if self._taker is not None:
+            self._taker.destroy()
+            self._taker = None
 
     def _judge_trip(self, mono: float) -> None:
         if self._trip_log is None:
@@ -783,6 +973,10 @@ class FoSmcNode(LifecycleNode):
         publish(self.diag_pub, arr, self.context)
 
 
+#: The longest controlled stop on a signal [s] before the safe torque regardless.
+STOP_TIMEOUT = 3.0
+
+
 def _gid(info) -> bytes | None:
     """The publisher GID of a message info (None where the middleware gives none)."""
     gid = info.get("publisher_gid")
@@ -847,10 +1041,14 @@ def main(args=None, node_class=None) -> int:
             ex = make_executor(node.params["executor"])
         except (FlexlinkError, ValueError) as exc:
             return fatal(name, f"refusing to start: {exc}")
+        import signal
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda s, _f: node.request_stop(signal.Signals(s).name))
         try:
             # before the subscriptions exist: locking the memory takes half a second here, and
             # a plant publishing meanwhile would find a backlog at the first step
-            apply_realtime(node)
+            apply_realtime(node, thread_only=True)  # SCHED_FIFO: the loop thread sets its own
             if node.params["autostart"]:
                 if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                     return fatal(name, f"refusing to start: {node.config_error}")
@@ -858,10 +1056,13 @@ def main(args=None, node_class=None) -> int:
             spin_node(node, ex)
         finally:
             try:  # the last command (the safe torque) first, so that the counts below include it
-                if node.active:
-                    node._command(node.loop.config.safe_torque if node.loop else 0.0)
+                with node._lock:
+                    if node.stop_requested is None:
+                        node.stop_requested = "stopping"
+                    node._finish_stop()
             except Exception:  # noqa: BLE001 - the context may be gone after a signal
                 pass
+            node._stop_thread()
             c = node.loop.count if node.loop else None
             msg = (
                 f"stopping after {c.steps} control steps, {sum(c.rejected.values())} measurements "
@@ -885,7 +1086,7 @@ def main(args=None, node_class=None) -> int:
                 pass
         return 0
 
-    return run_main(run, args)
+    return run_main(run, args, signals=False)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,106 @@
+"""Whether a real-time loop is being held: the share of its answers that came too late.
+
+The designs are verified with the command one period late (``rho_delay``): an answer that misses
+the driver's next tick, or one withheld after a stall (the driver then holds an older command
+for several periods), drives the arm in a way no check covered. :class:`HoldGuard` counts both
+over a sliding window of samples; the node warns beyond ``warn`` and makes a controlled stop
+beyond ``limit`` (docs/safety.md, "A loop that is not held").
+"""
+
+from __future__ import annotations
+
+__all__ = ["HoldGuard"]
+
+
+class HoldGuard:
+    """The late and withheld answers of the last ``window`` measurements that stepped the law.
+
+    An answer is late when its measurement's age at the answer exceeds one period beyond the
+    smallest age seen over the last two blocks of ``window`` samples (the transport's own
+    latency and any fixed offset between the driver's stamps and this clock are not lateness).
+
+    Parameters
+    ----------
+    window : int
+        Samples in the sliding window.
+    dt : float
+        The control period [s].
+    limit : float
+        Stop when more than this share of the window was late or withheld (0..1).
+    warn : float
+        Warn when more than this share was.
+    """
+
+    def __init__(self, window: int, dt: float, limit: float = 0.5, warn: float = 0.1) -> None:
+        if window < 1:
+            raise ValueError(f"window must be at least 1 sample; got {window}")
+        self.window = int(window)
+        self.dt_ns = int(round(dt * 1e9))
+        self.limit = float(limit)
+        self.warn = float(warn)
+        self._ring = bytearray(self.window)
+        self._i = 0
+        self.seen = 0
+        self.bad = 0  # late or withheld within the window
+        self.late_total = 0
+        self.withheld_total = 0
+        self._min_prev = None
+        self._min_cur = None
+        self._block = 0
+
+    def reset(self) -> None:
+        """Forget the window (a new run, a re-activation)."""
+        self.__init__(self.window, self.dt_ns * 1e-9, self.limit, self.warn)
+
+    def record(self, age_ns: int | None, withheld: bool) -> None:
+        """One stepped measurement: its age when answered [ns] (None: unknown), or withheld.
+
+        Parameters
+        ----------
+        age_ns : int or None
+            This clock minus the measurement's stamp at the answer [ns].
+        withheld : bool
+            The answer was withheld (newer measurements waited behind it).
+        """
+        late = False
+        if age_ns is not None:
+            cur = self._min_cur
+            if cur is None or age_ns < cur:
+                self._min_cur = cur = age_ns
+            base = cur if self._min_prev is None or cur < self._min_prev else self._min_prev
+            late = age_ns - base > self.dt_ns
+            self._block += 1
+            if self._block >= self.window:
+                self._min_prev, self._min_cur, self._block = self._min_cur, None, 0
+        bad = 1 if (late or withheld) else 0
+        if late and not withheld:
+            self.late_total += 1
+        if withheld:
+            self.withheld_total += 1
+        ring, i = self._ring, self._i
+        self.bad += bad - ring[i]
+        ring[i] = bad
+        self._i = i + 1 if i + 1 < self.window else 0
+        self.seen += 1
+
+    @property
+    def full(self) -> bool:
+        """Whether the window holds ``window`` samples yet."""
+        return self.seen >= self.window
+
+    @property
+    def fraction(self) -> float:
+        """The late or withheld share of the window (0 before any sample)."""
+        n = min(self.seen, self.window)
+        return self.bad / n if n else 0.0
+
+    def verdict(self) -> str | None:
+        """'stop' when the full window is beyond ``limit``, 'warn' beyond ``warn``, else None."""
+        if not self.full:
+            return None
+        f = self.fraction
+        if f > self.limit:
+            return "stop"
+        if f > self.warn:
+            return "warn"
+        return None

@@ -1,0 +1,228 @@
+"""The loop's own wait set: one subscription taken off the executor, for the per-sample path.
+
+rclpy's executors rebuild their wait set from every entity of the node (timers, services,
+parameter and lifecycle services, guard conditions) and wrap each message in a task and a
+handler: on a slow machine that machinery cost fo_smc about half of its time per sample
+(docs/performance.md, "The loop's cost per sample"). :class:`Taker` keeps one rclpy wait set
+(made once) holding the loop's subscription and a guard condition that wakes it, and takes every
+waiting message with ``take_message`` (the executors' own call); the executor still serves the
+node's services, timers and other subscriptions, in another thread or between the loop's waits.
+
+``take_message`` returns the message info with ``publisher_gid`` (the source lock's identity)
+whatever executor serves the rest of the node.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from typing import Any, Callable
+
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+__all__ = ["Taker", "LoopThread", "thread_realtime"]
+
+
+class Taker:
+    """One subscription of ``node`` served by its own wait set instead of the executor.
+
+    Parameters
+    ----------
+    node : Node
+        The node; the subscription is created on it (it appears in the ROS graph as the node's)
+        and then removed from the node's list, so that no executor takes its messages.
+    msg_type : type
+        The message type.
+    topic : str
+        The topic.
+    qos : QoSProfile
+        The subscription's QoS.
+    limit : int
+        Take at most this many messages per wait (a bound on the batch).
+    """
+
+    def __init__(self, node, msg_type, topic: str, qos, *, limit: int = 1000) -> None:
+        self.node = node
+        self.msg_type = msg_type
+        self.sub = node.create_subscription(msg_type, topic, _never_called, qos)
+        # off the executor: taken here. Its QoS event handlers go too (as destroy_subscription
+        # does): Fast DDS wakes them with every message, and the executor would spin on each
+        node._subscriptions.remove(self.sub)
+        waitables = node._Node__waitables
+        for eh in self.sub.event_handlers:
+            if eh in waitables:
+                waitables.remove(eh)
+        node._wake_executor()
+        self.limit = limit
+        self._guard = GuardCondition(None, None, node.context)
+        with node.context.handle:
+            self._ws = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, node.context.handle)
+        self.closed = False
+
+    @property
+    def topic_name(self) -> str:
+        """The subscription's topic."""
+        return self.sub.topic_name
+
+    def get_publisher_count(self) -> int:
+        """Publishers matched with the subscription (cheap: no graph query)."""
+        return self.sub.get_publisher_count()
+
+    def wake(self) -> None:
+        """Make a :meth:`wait` in progress return at once (from another thread)."""
+        self._guard.trigger()
+
+    def wait(self, timeout_ns: int) -> list[tuple[Any, dict]]:
+        """Wait up to ``timeout_ns`` for messages; returns every (message, info) waiting then,
+        oldest first ([] on a timeout or a wake-up). Raises rclpy's errors when the context is
+        shut down.
+        """
+        ws, h = self._ws, self.sub.handle
+        ws.clear_entities()
+        with h, self._guard.handle:
+            ws.add_subscription(h)
+            ws.add_guard_condition(self._guard.handle)
+            ws.wait(timeout_ns)
+            if not ws.is_ready("subscription", 0):
+                return []
+            take, mt, out = h.take_message, self.msg_type, []
+            while len(out) < self.limit:
+                got = take(mt, False)
+                if got is None:
+                    break
+                out.append(got)
+            return out
+
+    def take_now(self) -> list[tuple[Any, dict]]:
+        """Every message waiting now, without waiting."""
+        return self.wait(0)
+
+    def destroy(self) -> None:
+        """Destroy the subscription and the guard condition."""
+        if self.closed:
+            return
+        self.closed = True
+        for obj in (self.sub, self._guard):
+            try:
+                obj.destroy()
+            except Exception:  # noqa: BLE001 - the context may be gone after a signal
+                pass
+
+
+def _never_called(msg) -> None:  # pragma: no cover - the subscription is off the executor
+    raise AssertionError("the loop's subscription is taken by its own wait set")
+
+
+def thread_realtime(priority: int = 0, cpus: list[int] | None = None) -> list[str]:
+    """SCHED_FIFO ``priority`` (> 0) and the CPU affinity ``cpus`` for the calling thread only;
+    returns what was applied, raises OSError for what the process may not do.
+
+    Linux scheduling attributes are per thread: the middleware's threads and the executor's stay
+    at normal priority (as ros2_control raises only its control thread), so a process beside the
+    loop is not starved.
+    """
+    done = []
+    if priority > 0:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        done.append(f"SCHED_FIFO {priority} (the loop thread only)")
+    if cpus:
+        os.sched_setaffinity(0, {int(c) for c in cpus})
+        done.append(f"loop thread on CPUs {sorted(cpus)}")
+    return done
+
+
+class LoopThread:
+    """The per-sample loop in a thread of its own: ``on_batch(batch, now)`` for every batch the
+    :class:`Taker` returns, ``on_idle(now)`` after a wait that returned nothing and at least
+    every ``idle_period`` while messages arrive (the watchdog's check: the messages may all be
+    invalid). ``now`` is ``time.monotonic()``, read once per wait.
+
+    Parameters
+    ----------
+    taker : Taker
+        The loop's subscription.
+    on_batch : callable
+        Called with the list of (message, info) taken and the monotonic time [s].
+    on_idle : callable
+        Called with the monotonic time [s] when a wait timed out or was woken, and at least
+        every ``idle_period``.
+    idle_period : float
+        The longest wait [s].
+    setup : callable, optional
+        Called first in the thread (its real-time setup); returns lines to log.
+    on_error : callable, optional
+        Called with an exception that ends the loop while the context is still valid.
+    """
+
+    def __init__(
+        self,
+        taker: Taker,
+        on_batch: Callable[[list, float], None],
+        on_idle: Callable[[float], None],
+        idle_period: float,
+        *,
+        setup: Callable[[], None] | None = None,
+        on_error: Callable[[BaseException], None] | None = None,
+        name: str = "control loop",
+    ) -> None:
+        self.taker = taker
+        self.on_batch = on_batch
+        self.on_idle = on_idle
+        self.timeout_ns = max(int(idle_period * 1e9), 100_000)
+        self.setup = setup
+        self.on_error = on_error
+        self._stop = False
+        self.error: BaseException | None = None
+        self.native_id: int | None = None
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    def start(self) -> None:
+        """Start the thread."""
+        self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        """End the loop (from another thread) and wait for it."""
+        self._stop = True
+        try:
+            self.taker.wake()
+        except Exception:  # noqa: BLE001 - the context may be gone after a signal
+            pass
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
+    @property
+    def alive(self) -> bool:
+        """Whether the thread runs."""
+        return self._thread.is_alive()
+
+    def _run(self) -> None:
+        self.native_id = threading.get_native_id()
+        wait, on_batch, on_idle, tmo = (
+            self.taker.wait,
+            self.on_batch,
+            self.on_idle,
+            self.timeout_ns,
+        )
+        period = tmo * 1e-9
+        clock = time.monotonic
+        last_idle = clock()
+        try:
+            if self.setup is not None:
+                self.setup()
+            while not self._stop:
+                batch = wait(tmo)
+                if self._stop:
+                    break
+                now = clock()  # the one clock read of the batch
+                if batch:
+                    on_batch(batch, now)
+                    if now - last_idle < period:
+                        continue
+                last_idle = now
+                on_idle(now)
+        except BaseException as exc:  # noqa: BLE001 - reported to the node, not lost
+            self.error = exc
+            if self.on_error is not None and not self._stop:
+                self.on_error(exc)
