@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 import signal
@@ -67,19 +68,41 @@ def _plan(a, out: Path, cfg: Path, env: dict) -> list[str] | None:
     return ["-p", f"reference.plan_file:={plan}"]
 
 
-def _summary(a, out: Path) -> None:
-    """What the run did: settling, the loop's timing, the difference from offline, the files."""
+def _num(v) -> float | None:
+    """A finite number from metrics.json, else None (NaN is written as null)."""
+    return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+
+def _summary(a, out: Path) -> int:
+    """What the run did: settling, the loop's timing, the difference from offline, the files.
+    A run that cannot be judged (samples missing, metrics not finite) is said in one line with
+    the counts; returns the exit code."""
     m = json.loads((out / "metrics.json").read_text())
     st = json.loads((out / "plant_stats.json").read_text())
     tm = m["timing"]
     planned = a.scenario == "planned"  # a move: its time to the target, not to the plan
-    st_s = m["settling_time_target_1mrad" if planned else "settling_time_1mrad"]
-    st_txt = f"{st_s:.3f} s on" if isinstance(st_s, (int, float)) else "never (within the run)"
+    st_s = _num(m.get("settling_time_target_1mrad" if planned else "settling_time_1mrad"))
+    err = _num(m.get("final_tip_error_rad"))
+    peak = _num(m.get("peak_command"))
+    loop = (
+        f"{st['measurements']} measurements published, {st['commands']} commands received "
+        f"({st['late_commands']} late); the bag holds {tm.get('measurements')} measurements and "
+        f"{tm.get('controller_steps')} controller steps"
+    )
+    if err is None or peak is None:
+        print(
+            f"demo: {a.scenario}: the run cannot be judged (final tip error "
+            f"{m.get('final_tip_error_rad')}, peak torque {m.get('peak_command')}): {loop}; "
+            f"see {out}/fo_smc.log and record.log; 'flexlink doctor' measures what this "
+            "machine holds",
+            file=sys.stderr,
+        )
+        return 1
+    st_txt = f"{st_s:.3f} s on" if st_s is not None else "never (within the run)"
     what = "target" if planned else "theta_d"
     print(
         f"demo: {a.scenario} done. |theta_t - {what}| < 1 mrad from t = {st_txt}; "
-        f"final tip error {m['final_tip_error_rad'] * 1e3:.3f} mrad; peak torque "
-        f"{m['peak_command']:.3f} N m"
+        f"final tip error {err * 1e3:.3f} mrad; peak torque {peak:.3f} N m"
     )
     print(
         f"demo: loop: {st['measurements']} measurements at {st['measurement_rate_hz']:.1f} Hz, "
@@ -89,17 +112,22 @@ def _summary(a, out: Path) -> None:
     )
     d = m.get("offline_comparison", {})
     if d:
-        print(
-            "demo: largest difference from the offline simulation "
-            f"(command delay {'1 period' if a.timing == 'realtime' else '0'}): tip "
-            f"{d.get('max_abs_diff_theta_t', float('nan')) * 1e3:.3f} mrad, torque "
-            f"{d.get('max_abs_diff_u', float('nan')):.3f} N m"
-        )
+        dt_, du_ = _num(d.get("max_abs_diff_theta_t")), _num(d.get("max_abs_diff_u"))
+        if dt_ is not None and du_ is not None:
+            print(
+                "demo: largest difference from the offline simulation "
+                f"(command delay {'1 period' if a.timing == 'realtime' else '0'}): tip "
+                f"{dt_ * 1e3:.3f} mrad, torque {du_:.3f} N m"
+            )
     print(
         f"demo: figures {out}/positions.png, sliding.png, control.png; animation {out}/beam.gif; "
         f"report {out}/report.html; "
         f"bag {out}/bag"
     )
+    if st_s is None:
+        print(f"demo: {a.scenario}: did not settle within the run: {loop}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def main() -> int:
@@ -236,8 +264,18 @@ def main() -> int:
         if r.returncode != 0:
             print(r.stderr, file=sys.stderr)
             return 1
-    _summary(a, out)
-    return 0
+    return _judge(a, out)
+
+
+def _judge(a, out: Path) -> int:
+    try:
+        return _summary(a, out)
+    except (OSError, KeyError, ValueError, TypeError) as exc:
+        print(
+            f"demo: {a.scenario}: the run's results are incomplete ({exc!r}); see {out}/",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

@@ -298,3 +298,32 @@ def test_no_false_trip_over_the_comparison_scenarios(arm):
         peaks[name] = round(peak, 3)
         assert trip is None, (name, peaks)
     assert len(peaks) == len(names) >= 10
+
+
+@pytest.mark.parametrize("t_stop", [0.2, 0.35, 0.6])
+def test_stop_request_mid_move_brakes_to_rest(t_stop):
+    """A stop asked mid-move (fo_smc's SIGINT / SIGTERM) brakes the arm to rest within u_max,
+    within 0.5 rad of where it was (issue 37's target), then commands the safe torque; it is not
+    counted as a fault."""
+    s = _setup()
+    mon = build_monitor(s.config, MonitorConfig())
+    loop = SafeLoop(s.controller, SafetyConfig(), mon, move=s.reference.envelope())
+    s.plant.reset()
+    s.controller.reset()
+    nq = len(s.plant.x) // 2
+    k_stop = int(round(t_stop / s.plant.dt))
+    th, vel, us = [], [], []
+    for k in range(3000):
+        if k == k_stop:
+            loop.stop_request("SIGINT: braking to rest before the process ends")
+        yc, yt = s.plant.measure()
+        u, _ = loop.on_measurement(k * 1e-3, k * 1_000_000, yc, yt, s.reference.full(k * 1e-3))
+        us.append(s.plant.step(u))
+        th.append(s.plant.x[0])
+        vel.append(s.plant.x[nq])
+    th, vel, us = np.array(th), np.array(vel), np.array(us)
+    assert abs(vel[k_stop]) > 0.3  # it was moving
+    assert np.max(np.abs(th[k_stop:] - th[k_stop])) < 0.5
+    assert abs(vel[-1]) < 0.02 and np.all(np.abs(vel[-500:]) < 0.02)
+    assert us[-1] == loop.config.safe_torque and np.all(np.abs(us) <= s.controller.u_max)
+    assert not loop.braking and loop.count.faults == 0 and "SIGINT" in loop.stopped

@@ -1,4 +1,4 @@
-"""rt.*: SCHED_FIFO on every thread where the process may, one warning naming the grant where
+"""rt.*: SCHED_FIFO on the loop thread only where the process may, one warning naming the grant where
 it may not (most users are not root)."""
 
 from __future__ import annotations
@@ -33,17 +33,21 @@ def _policies() -> dict[int, int]:
 
 
 @pytest.mark.skipif(os.geteuid() != 0, reason="needs the privilege (root here)")
-def test_fifo_reaches_every_thread_of_the_process():
-    """A thread started before (as the middleware's are) gets SCHED_FIFO too."""
+def test_fifo_for_the_calling_thread_only():
+    """A thread started before (as the middleware's are) stays at normal priority: SCHED_FIFO on
+    every thread of both nodes starved every other process on a 2-core machine."""
     stop = threading.Event()
     th = threading.Thread(target=stop.wait)
     th.start()
+    me = threading.get_native_id()
     try:
         log = Log()
         done = realtime_setup(log, priority=10, gc_mode="default")
         pol = _policies()
-        assert len(pol) >= 2 and all(p == os.SCHED_FIFO for p in pol.values()), pol
-        assert any("SCHED_FIFO 10" in d for d in done) and not log.lines
+        assert len(pol) >= 2, pol
+        assert pol[me] == os.SCHED_FIFO, pol
+        assert all(p == os.SCHED_OTHER for t, p in pol.items() if t != me), pol
+        assert any("SCHED_FIFO 10 (the loop thread only)" in d for d in done) and not log.lines
     finally:
         for tid in _policies():
             try:

@@ -7,6 +7,7 @@ import json
 import math
 import os
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -370,3 +371,56 @@ def test_stall_answers_only_the_newest(tmp_path):
             assert v["steps"] == "80"  # every measurement stepped the observer
         finally:
             drv.close()
+
+
+@pytest.mark.parametrize("priority", [50, 0])
+def test_ctrl_c_mid_move_brakes_to_rest(tmp_path, priority):
+    """SIGINT of fo_smc 0.35 s into the paper's move (the arm at speed), with and without the
+    real-time privilege (``rt.priority: 0``, as most users run): the arm comes to rest within
+    0.5 rad of where it was, the last command plant_sim holds (a driver holds the last command
+    it got) is the safe one, and fo_smc prints no traceback (issue 37's target)."""
+    dom = new_domain_id()
+    traj = tmp_path / "traj.npz"
+    stats = tmp_path / "stats.json"
+    ctrl_over = {"rt.priority": priority}
+    plant_over = {
+        "duration": 4.0,
+        "trajectory_file": traj,
+        "stats_file": stats,
+        "wait_for_controller": 30.0,
+        "rt.priority": priority,
+    }
+    with processes(
+        ("ctrl", node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=ctrl_over)),
+        domain_id=dom,
+        tmp=tmp_path,
+    ) as procs:
+        time.sleep(2.0)
+        plant = Proc(
+            node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides=plant_over),
+            ros_env(dom),
+            tmp_path / "plant.log",
+        )
+        try:
+            t_end = time.monotonic() + 60
+            while "running realtime" not in plant.output() and time.monotonic() < t_end:
+                time.sleep(0.01)
+            time.sleep(0.35)
+            procs["ctrl"].p.send_signal(signal.SIGINT)
+            assert procs["ctrl"].wait(15) == 0, procs["ctrl"].output()
+            assert plant.wait(60) == 0, plant.output()
+        finally:
+            plant.stop()
+        out = procs["ctrl"].output()
+    assert "Traceback" not in out and "Exception" not in out, out
+    assert "SIGINT: braking the arm to rest" in out, out
+    assert "acknowledged by the driver" in out, out
+    tj = np.load(traj)
+    th, torque = tj["theta"], tj["torque"]
+    assert np.max(np.abs(torque[:300])) > 0.4  # the move was under way (u_max 0.5 N m)
+    vel = np.diff(th[-200:]) / 1e-3
+    assert np.all(np.abs(vel) < 0.05), vel[-10:]  # at rest at the end
+    assert np.all(torque[-500:] == 0.0), torque[-500:]  # the safe torque, held
+    # the signal came about 0.35 s in (the plant's start line, then the sleep): the arm ends
+    # within 0.5 rad of where it was then, whichever sample of 0.3..0.6 s that was
+    assert all(abs(th[-1] - th[k]) < 0.5 for k in range(300, 600)), (th[300], th[-1])

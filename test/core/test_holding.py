@@ -1,0 +1,61 @@
+"""The loop's hold (core, no ROS): late and withheld answers over a sliding window."""
+
+from __future__ import annotations
+
+import pytest
+
+from flexlink_control.core.holding import HoldGuard
+
+MS = 1_000_000  # ns
+
+
+def test_on_time_answers_are_held():
+    g = HoldGuard(100, 1e-3, limit=0.5, warn=0.1)
+    for _ in range(300):
+        g.record(400_000, withheld=False)  # 0.4 ms after the stamp: within the period
+    assert g.full and g.bad == 0 and g.verdict() is None
+
+
+def test_a_fixed_stamp_offset_is_not_lateness():
+    """A driver whose stamps run 50 ms behind this clock: the offset is the baseline."""
+    g = HoldGuard(100, 1e-3)
+    for k in range(300):
+        g.record(50 * MS + (k % 3) * 100_000, withheld=False)
+    assert g.bad == 0 and g.verdict() is None
+
+
+def test_late_answers_warn_then_stop():
+    g = HoldGuard(100, 1e-3, limit=0.5, warn=0.1)
+    for _ in range(100):
+        g.record(300_000, withheld=False)
+    for _ in range(20):  # 20 of the last 100 answered 2.3 ms after their stamp
+        g.record(2_300_000 + 300_000, withheld=False)
+    assert g.bad == 20 and g.verdict() == "warn"
+    for _ in range(40):
+        g.record(None, withheld=True)  # withheld after a stall
+    assert g.bad == 60 and g.verdict() == "stop"
+    assert g.withheld_total == 40 and g.late_total == 20
+
+
+def test_the_window_slides():
+    g = HoldGuard(50, 1e-3, limit=0.5)
+    for _ in range(50):
+        g.record(None, withheld=True)
+    assert g.verdict() == "stop"
+    for _ in range(50):
+        g.record(200_000, withheld=False)
+    assert g.bad == 0 and g.verdict() is None
+
+
+def test_no_verdict_before_the_window_is_full():
+    g = HoldGuard(100, 1e-3)
+    for _ in range(99):
+        g.record(None, withheld=True)
+    assert g.verdict() is None
+    g.record(None, withheld=True)
+    assert g.verdict() == "stop"
+
+
+def test_bad_window_refused():
+    with pytest.raises(ValueError, match="at least 1 sample"):
+        HoldGuard(0, 1e-3)
