@@ -1,5 +1,5 @@
-"""rt.*: SCHED_FIFO on the loop thread only where the process may, one warning naming the grant where
-it may not (most users are not root)."""
+"""rt.*: SCHED_FIFO on the loop thread only where the process may, one warning naming the
+grant where it may not (most users are not root)."""
 
 from __future__ import annotations
 
