@@ -59,6 +59,7 @@ from flexlink_control.nodes.common import (
     publish,
     run_main,
 )
+from flexlink_control.nodes.waitloop import Taker
 from flexlink_control.sim.loader import build_plant
 from flexlink_control.sim.plant import CommandChannel, whole_periods
 
@@ -96,9 +97,8 @@ class PlantSimNode(Node):
         )
         topic = self.params["command_topic"]
         try:
-            self.cmd_sub = self.create_subscription(
-                Float64MultiArray, topic, self._on_command, LOOP_QOS
-            )
+            # the commands are taken by the loop's own wait set (waitloop), not the executor
+            self.cmd_sub = Taker(self, Float64MultiArray, topic, LOOP_QOS)
         except Exception as exc:  # noqa: BLE001 - rclpy's name exceptions have no common base
             raise FlexlinkError(
                 f"parameter command_topic = {topic!r} is not a valid topic name "
@@ -138,6 +138,9 @@ class PlantSimNode(Node):
         self._keep_traj = bool(self.params["trajectory_file"])
         self._traj = np.full((cap if self._keep_traj else 0, 3), np.nan)  # theta, tip, torque
         self.done = False
+        self.before_loop = None  # called in the loop's thread as the run starts (main)
+        self._listeners = {"gt": True, "beam": True}
+        self._listen_check = 0
         self._setup_beam()
 
     def _fault_channel(self):
@@ -186,15 +189,22 @@ class PlantSimNode(Node):
         self._ref = marker("reference_tip", Marker.SPHERE, (0.17, 0.63, 0.17, 0.6), 0.05)
         self._theta_d: float | None = None
         self._theta_d_index: int | None = None
+        self._ref_sub = None
         topic = self.params["beam_reference_topic"]
         if topic:
             try:
-                self.create_subscription(JointState, topic, self._on_reference_signal, 1)
+                # taken when a beam is drawn (30 Hz), not at every sample
+                self._ref_sub = Taker(self, JointState, topic, 1)
             except Exception as exc:  # noqa: BLE001 - rclpy's name exceptions have no common base
                 raise FlexlinkError(
                     f"parameter beam_reference_topic = {topic!r} is not a valid topic name "
                     f"({type(exc).__name__})"
                 ) from None
+
+    def _take_reference(self) -> None:
+        got = self._ref_sub.take_now() if self._ref_sub is not None else []
+        if got:
+            self._on_reference_signal(got[-1][0])
 
     def _on_reference_signal(self, msg: JointState) -> None:
         if self._theta_d_index is None:
@@ -223,6 +233,7 @@ class PlantSimNode(Node):
             self._ref.pose.position.x = L * math.cos(self._theta_d)
             self._ref.pose.position.y = L * math.sin(self._theta_d)
             markers.append(self._ref)
+        self._take_reference()
         for m in markers:
             m.header.stamp = stamp
         publish(self.beam_pub, MarkerArray(markers=markers), self.context)
@@ -282,19 +293,26 @@ class PlantSimNode(Node):
         if self.k < self._pub_times.size:
             self._pub_times[self.k] = self._pub_wall
         publish(self.js_pub, js, self.context)
+        self._listen_check -= 1
+        if self._listen_check <= 0:  # telemetry only while someone subscribes (asked at 10 Hz)
+            self._listen_check = 100
+            self._listeners["gt"] = self.gt_pub.get_subscription_count() > 0
+            if self.beam_every:
+                self._listeners["beam"] = self.beam_pub.get_subscription_count() > 0
         tr = self.plant.truth()
         if self._keep_traj and self.k < self._traj.shape[0]:
             self._traj[self.k, 0] = tr.theta
             self._traj[self.k, 1] = tr.theta_t
-        gt = self._gt
-        gt.header.stamp = js.header.stamp
-        gt.position = [tr.theta, tr.tip_deflection, tr.theta_c, tr.theta_t] + tr.p.tolist()
-        publish(self.gt_pub, gt, self.context)
+        if self._listeners["gt"]:
+            gt = self._gt
+            gt.header.stamp = js.header.stamp
+            gt.position = [tr.theta, tr.tip_deflection, tr.theta_c, tr.theta_t] + tr.p.tolist()
+            publish(self.gt_pub, gt, self.context)
         if self.clock_pub is not None:
             self._clock_msg.clock.sec = sec
             self._clock_msg.clock.nanosec = nsec
             publish(self.clock_pub, self._clock_msg, self.context)
-        if self.beam_every and self.k % self.beam_every == 0:
+        if self.beam_every and self.k % self.beam_every == 0 and self._listeners["beam"]:
             self.publish_beam(js.header.stamp, tr)
 
     def _torque(self) -> float:
@@ -379,6 +397,39 @@ class PlantSimNode(Node):
         while rclpy.ok(context=self.context) and time.monotonic() < t_end:
             executor.spin_once(timeout_sec=0.05)
 
+    def _start_loop(self, executor) -> None:
+        """The run starts: the executor (parameter services, the graph) moves to a thread of
+        its own at normal priority, and ``before_loop`` (the real-time setup of this, the loop's
+        thread) runs; the loop itself waits on the commands' own wait set.
+        """
+        import threading
+
+        def spin() -> None:
+            import os
+
+            try:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            except (AttributeError, OSError):
+                pass
+            try:
+                while rclpy.ok(context=self.context) and not self._loop_over:
+                    executor.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 - the context shut down by a signal
+                pass
+
+        self._loop_over = False
+        self._spinner = threading.Thread(target=spin, name="plant_sim executor", daemon=True)
+        self._spinner.start()
+        if self.before_loop is not None:
+            self.before_loop()
+
+    def stop_loop(self) -> None:
+        """End the executor's thread (the run is over)."""
+        self._loop_over = True
+        sp = getattr(self, "_spinner", None)
+        if sp is not None:
+            sp.join(1.0)
+
     def _say_running(self) -> None:
         end = "until stopped" if self.max_steps is None else f"for {self.max_steps * self.dt:g} s"
         self.get_logger().info(
@@ -396,16 +447,20 @@ class PlantSimNode(Node):
         """
         dt = self.dt
         self.wait_for_peers(executor, required=False)
+        self._start_loop(executor)
         self._say_running()
         self.publish_measurement()
         t_next = time.perf_counter() + dt
-        while rclpy.ok(context=self.context):
+        wait, on_command, ok = self.cmd_sub.wait, self._on_command, self.context.ok
+        while ok():
             rem = t_next - time.perf_counter()
             if rem > 0.0:
-                executor.spin_once(timeout_sec=rem)
+                for m, _ in wait(int(rem * 1e9)):
+                    on_command(m)
                 continue
             if not self.answered:
-                executor.spin_once(timeout_sec=0.0)  # a command already queued is on time
+                for m, _ in wait(0):  # a command already queued is on time
+                    on_command(m)
                 if not self.answered:
                     self.late += 1
             self.advance()
@@ -428,13 +483,15 @@ class PlantSimNode(Node):
             The executor spun while waiting for the commands.
         """
         self.wait_for_peers(executor, required=True)
+        self._start_loop(executor)
         self._say_running()
         timeout = self.params["lockstep_timeout"]
         self.publish_measurement()
         while rclpy.ok(context=self.context):
             t_wait = t_sent = time.monotonic()
             while not self.answered and rclpy.ok(context=self.context):
-                executor.spin_once(timeout_sec=0.05)
+                for m, _ in self.cmd_sub.wait(50_000_000):
+                    self._on_command(m)
                 if not self.answered and time.monotonic() - t_sent > 0.5:
                     # same stamp: a controller that stepped on it answers without stepping; one
                     # that did not answer yet (it listens for other sources first) takes it now
@@ -520,7 +577,8 @@ def main(args=None) -> int:
             return fatal("plant_sim", f"refusing to start: {exc}")
         ex.add_node(node)
         code = 0
-        apply_realtime(node, wall_clock=node.timing == "realtime")
+        # as the run starts (peers connected): SCHED_FIFO for this, the loop's thread only
+        node.before_loop = lambda: apply_realtime(node, wall_clock=node.timing == "realtime")
         try:
             if node.timing == "realtime":
                 node.run_realtime(ex)
@@ -529,6 +587,7 @@ def main(args=None) -> int:
         except FlexlinkError as exc:
             code = fatal("plant_sim", str(exc))
         finally:
+            node.stop_loop()
             st = node.stats()
             line = (
                 f"{st['measurements']} measurements, {st['commands']} commands, "

@@ -113,4 +113,7 @@ SCRIPTED = {
     # every command is compared with the offline law: none withheld when this Python driver's
     # messages bunch up (test_stall_answers_only_the_newest tests the rule)
     "measurement.answer_newest_only": "false",
+    # its stamps advance 1 ms a message whatever the wall clock does (this Python driver runs
+    # slower than 1 kHz at times): the hold check compares the stamps with the wall clock
+    "safety.hold_window": 0.0,
 }

@@ -1,8 +1,9 @@
 """The ``flexlink`` command line tool.
 
 Subcommands: ``modal``, ``design``, ``tune``, ``robustness``, ``plan``, ``simulate``, ``record``,
-``report``.  Errors in the input are reported in one line on stderr with
-exit status 2; a design that is invalid or infeasible exits with status 3.
+``report``, ``doctor`` (will the real-time loop hold on this machine?).  Errors in the input
+are reported in one line on stderr with exit status 2; a design that is invalid or infeasible
+exits with status 3.
 """
 
 from __future__ import annotations
@@ -832,9 +833,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_simulate)
 
+    from flexlink_control.cli import doctor
     from flexlink_control.tools import compare
 
     compare.add_subcommand(sub)
+    doctor.add_subcommand(sub)
 
     try:
         from flexlink_control.io import animation, bagrecord, bagreport, recordings

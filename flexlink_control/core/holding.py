@@ -52,6 +52,19 @@ class HoldGuard:
         """Forget the window (a new run, a re-activation)."""
         self.__init__(self.window, self.dt_ns * 1e-9, self.limit, self.warn)
 
+    def late(self, age_ns: int) -> bool:
+        """Whether an answer of this age [ns] would be late (nothing recorded).
+
+        Parameters
+        ----------
+        age_ns : int
+            This clock minus the measurement's stamp [ns].
+        """
+        base = self._min_cur
+        if self._min_prev is not None and (base is None or self._min_prev < base):
+            base = self._min_prev
+        return base is not None and age_ns - base > self.dt_ns
+
     def record(self, age_ns: int | None, withheld: bool) -> None:
         """One stepped measurement: its age when answered [ns] (None: unknown), or withheld.
 

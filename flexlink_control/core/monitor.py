@@ -156,6 +156,9 @@ class ConsistencyMonitor:
         # the rigid body's velocity gain per N m and period: 1/J dt
         self.rigid_gain = float(self.B[self.nq]) if self.nq < self.nz else 0.0
         self._zp = np.zeros(self.nz)  # the open-loop check's prediction
+        # scratch for the per-sample updates (nothing allocated per sample)
+        self._t1, self._t2 = np.zeros(self.nz), np.zeros(self.nz)
+        self._Mu = np.ascontiguousarray(self._M[:, self.nz])  # the filter's torque column
         self._window = max(1, int(round(config.window / dt)))
         self.residual = 0.0
 
@@ -341,7 +344,10 @@ class ConsistencyMonitor:
         # the rigid angle: a modal coordinate that only the torque drives, so the modes'
         # frequency errors do not enter the comparison
         self.residual = abs(float(self.z[0]) - float(zp[0]))
-        zp[:] = self.A @ zp + self.B * u
+        t1, t2 = self._t1, self._t2
+        np.dot(self.A, zp, out=t1)
+        np.multiply(self.B, u, out=t2)
+        np.add(t1, t2, out=zp)
         self._k += 1
         w = self._w
         if self._ft:  # the reading has D times the torque of the period before it
@@ -349,7 +355,7 @@ class ConsistencyMonitor:
         w[self.nz] = u
         w[self.nz + 1] = yc
         w[self.nz + 2] = yt
-        self.z[:] = self._M @ w
+        self.z[:] = self._M @ w  # z is a view of w: no out= (the operands would overlap)
 
     def refeed(self, u: float) -> None:
         """The torque of the last :meth:`feed` was not sent and ``u`` acts instead (a withheld
@@ -364,10 +370,15 @@ class ConsistencyMonitor:
         if self._k == 0:
             return
         du = u - float(self._w[self.nz])
+        if du == 0.0:
+            return
         self._w[self.nz] = u
         self._hist_u[(self._k - 1) % self._hist_u.size] = u
-        self._zp += self.B * du
-        self.z += self._M[:, self.nz] * du
+        t1 = self._t1
+        np.multiply(self.B, du, out=t1)
+        np.add(self._zp, t1, out=self._zp)
+        np.multiply(self._Mu, du, out=t1)
+        np.add(self.z, t1, out=self.z)
 
     def check(self, yt: float, theta_d: float | None) -> MonitorVerdict | None:
         """The trip rules on the current (predicted) state; ``theta_d`` the reference angle

@@ -160,6 +160,9 @@ class FoSmcNode(LifecycleNode):
             self._planner = _start_planner()
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
+        self._status = None  # (monotonic time, steps, withheld, saturated) of the last status line
+        self._saturated = 0  # steps at u_max
+        self.create_timer(5.0, self._status_line)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     # ------------------------------------------------------------------ helpers
@@ -179,6 +182,17 @@ class FoSmcNode(LifecycleNode):
         if cfg.reference.mode != "topic" and not self._goal_mode:
             ref = build_reference(cfg, design)
         return design, ctrl, ref, cfg.joints.command_index, len(cfg.joints.command)
+
+    def _msg_now(self, msg) -> float:
+        """The loop's time at a measurement: its stamp when following /clock (the ROS clock
+        is updated by the executor's thread and may lag the measurements taken by the loop's
+        thread: a lagging clock read as the time of a measurement later tripped the watchdog
+        when it caught up), the monotonic clock otherwise.
+        """
+        if self._sim_time:
+            st = msg.header.stamp
+            return st.sec + st.nanosec * 1e-9
+        return self._now()
 
     def _ros_now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -218,6 +232,7 @@ class FoSmcNode(LifecycleNode):
         self.hub, self.tip = p["joints.hub"], p["joints.tip"]
         self._pub_signals = p["publish_signals"]
         self._answer_newest = p["measurement.answer_newest_only"]
+        self._u_sat = 0.999 * ctrl.u_max
         self._sig_listeners, self._sig_check = False, 0
         self._hold = None
         if not self._sim_time and p["safety.hold_window"] > 0:
@@ -409,6 +424,12 @@ class FoSmcNode(LifecycleNode):
                 self._ready.clear()
                 self._plan_from = None
         self.active = True
+        if self.loop is not None:
+            src = self.params["measurement.source_node"]
+            self.get_logger().info(
+                f"waiting for measurements on {self._taker.topic_name} from "
+                + (f"{src} (measurement.source_node)" if src else "its one publisher")
+            )
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
@@ -520,6 +541,8 @@ class FoSmcNode(LifecycleNode):
             return
         with self._lock:
             self._check_listeners()
+            if self._answer_newest and not self._sim_time:
+                batch = self._gather(batch)
             if len(batch) == 1 or self._sim_time or not self._answer_newest:
                 for m, i in batch:
                     self._on_measurement_source(m, i, answer=True)
@@ -543,7 +566,9 @@ class FoSmcNode(LifecycleNode):
             self._poll_graph()  # a publisher the last poll did not see
         lock = self.source_lock
         before = lock.source if lock.locked else None
-        verdict = lock.classify(src, self._carries_joints(msg), self._now(), time.monotonic())
+        verdict = lock.classify(
+            src, self._carries_joints(msg), self._msg_now(msg), time.monotonic()
+        )
         if verdict in (lock.IGNORE, lock.LISTEN):
             return  # (a lockstep plant resends an unanswered measurement after 0.5 s)
         if verdict == lock.WAIT:  # before the first lock: the graph lags the data
@@ -622,6 +647,26 @@ class FoSmcNode(LifecycleNode):
         if first:
             self.get_logger().warning(f"measurements: {message}")
 
+    def _gather(self, batch: list) -> list:
+        """After a stall the backlog reaches the loop's queue over a while (the middleware's
+        threads were stalled too): while the newest message taken is late (more than a period
+        beyond the transport's latency) or several were waiting, take what arrived meanwhile,
+        so that only the newest is answered.
+        """
+        hold = self._hold
+        if hold is None:
+            return batch
+        for _ in range(50):
+            st = batch[-1][0].header.stamp
+            age = time.time_ns() - (st.sec * 1_000_000_000 + st.nanosec)
+            if len(batch) == 1 and not hold.late(age):
+                return batch
+            more = self._taker.take_now()
+            if not more:
+                return batch
+            batch = batch + more
+        return batch
+
     def _wait_for_graph(self, src, why: str) -> None:
         """A measurement from a publisher the graph does not name yet, before any lock: said once
         per publisher, the graph polled again at most every 50 ms of wall time (the 0.1 s poll
@@ -667,7 +712,8 @@ class FoSmcNode(LifecycleNode):
             if len(eff) > i:
                 effort = eff[i]
         was_tripped = loop.watchdog_tripped
-        u, stepped = loop.on_measurement(self._now(), ns, yc, yt, ref, effort)
+        now = ns * 1e-9 if self._sim_time else self._now()
+        u, stepped = loop.on_measurement(now, ns, yc, yt, ref, effort)
         if stepped and not answer:
             u = loop.withhold()  # newer measurements wait behind this one: answer only those
         else:
@@ -675,11 +721,7 @@ class FoSmcNode(LifecycleNode):
                 loop.sent()
             self._command(u)
         if stepped:
-            if self._sig_listeners:
-                self._publish_signals(st, ns, u, ref)
-            if self._hold is not None and loop.stopped is None:
-                self._record_hold(ns, answer)
-            self._after_step()
+            self._stepped(st, ns, u, ref, answer)
         if was_tripped and not loop.watchdog_tripped:
             self._say_back()
 
@@ -728,6 +770,16 @@ class FoSmcNode(LifecycleNode):
                 and self.sig_pub is not None
                 and self.sig_pub.get_subscription_count() > 0
             )
+
+    def _stepped(self, st, ns: int, u: float, ref, answer: bool) -> None:
+        """After a step of the law: saturation count, telemetry, the loop's hold."""
+        if abs(u) >= self._u_sat:
+            self._saturated += 1
+        if self._sig_listeners:
+            self._publish_signals(st, ns, u, ref)
+        if self._hold is not None and self.loop.stopped is None:
+            self._record_hold(ns, answer)
+        self._after_step()
 
     def _record_hold(self, ns: int, answer: bool) -> None:
         hold = self._hold
@@ -783,6 +835,8 @@ class FoSmcNode(LifecycleNode):
             else "short gap, observer continues"
         )
         self._reinits_seen = loop.count.reinitialisations
+        if self._hold is not None:
+            self._hold.reset()  # a driver's stamps may not have advanced with the gap
         self.get_logger().info(f"measurements are back: {how}, commanding again")
         self._publish_diagnostics()
 
@@ -884,7 +938,7 @@ class FoSmcNode(LifecycleNode):
             try:
                 from rclpy.duration import Duration
 
-                acked = self.cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
+                acked = self.cmd_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
             except Exception:  # noqa: BLE001 - the context may be gone
                 acked = False
             self.active = False
@@ -895,7 +949,7 @@ class FoSmcNode(LifecycleNode):
                 rest = "at rest, " if b.at_rest else "not at rest (braking timed out), "
             self.get_logger().info(
                 f"{self.stop_requested}: {rest}last command {safe} N m "
-                + ("acknowledged by the driver" if acked else "NOT acknowledged within 0.5 s")
+                + ("acknowledged by the driver" if acked else f"NOT acknowledged within {ACK_TIMEOUT:g} s")
             )
         self.done = True
 
@@ -924,6 +978,31 @@ class FoSmcNode(LifecycleNode):
         if mono - t0 >= 0.2:
             self.get_logger().error(message)
             self._trip_log = None
+
+    def _status_line(self) -> None:
+        """Every 5 s while running: what the loop did since the last line (INFO)."""
+        if not self.active or self.loop is None or self.loop.last_valid_time is None:
+            self._status = None
+            return
+        c, mono = self.loop.count, time.monotonic()
+        now = (mono, c.steps, c.withheld, self._saturated)
+        last, self._status = self._status, now
+        if last is None:
+            return
+        span = mono - last[0]
+        steps = c.steps - last[1]
+        if span <= 0 or steps <= 0:
+            return
+        rate = 1.0 / self.loop.controller.dt
+        hold = self._hold
+        late = f", {100 * hold.fraction:.1f} % late or withheld" if hold is not None else ""
+        state = self.loop.status(self._now())[1]
+        sat = self._saturated - last[3]
+        self.get_logger().info(
+            f"status: {steps / span:.0f} steps/s of {rate:g} Hz{late} "
+            f"({c.withheld - last[2]} withheld); at u_max {100 * sat / steps:.0f} % of the "
+            f"steps; {state}"
+        )
 
     def _publish_diagnostics(self) -> None:
         arr = DiagnosticArray()
@@ -975,6 +1054,8 @@ class FoSmcNode(LifecycleNode):
 
 #: The longest controlled stop on a signal [s] before the safe torque regardless.
 STOP_TIMEOUT = 3.0
+#: How long the last command waits for the driver's acknowledgement (reliable QoS) [s].
+ACK_TIMEOUT = 3.0
 
 
 def _gid(info) -> bytes | None:

@@ -395,8 +395,10 @@ def test_restarted_driver_moves_the_lock(tmp_path):
     assert abs(final_tip(stats) - math.pi / 4) < 1e-3, out
 
 
-def test_events_executor_refuses_while_two_sources(tmp_path):
-    """Executor 'events' has no publisher identity: with two publishers it refuses, and says so."""
+def test_events_executor_locks_by_publisher_too(tmp_path):
+    """Executor 'events' serves only the node's services and timers: the measurements are taken
+    by the loop's own wait set, with the publisher GID, so the source lock works as with
+    'single' (a second publisher that sends measurements is a conflict, said so)."""
     dom = new_domain_id()
     over = {"executor": "events", "safety.watchdog_periods": 50, **SCRIPTED}
     with processes(
@@ -409,21 +411,25 @@ def test_events_executor_refuses_while_two_sources(tmp_path):
             drv.wait_connected()
             drv.stream(100)
             assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 100, 5)
-            n = len(drv.msgs["cmd"])
             second = drv.node.create_publisher(JointState, "/joint_states", LOOP_QOS)
             assert drv.spin_until(lambda: drv.node.count_publishers("/joint_states") >= 2, 10)
-            drv.spin_until(lambda: False, 0.3)  # the controller's graph poll sees it too
-            drv.stream(50)
+            drv.stream(300)  # matched on the controller's side meanwhile; the lock holds
+            m = JointState()
+            m.name = list(drv.names)
+            for _ in range(20):  # both publish: the second is another source
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(
+                    drv.k * 1_000_000, 1_000_000_000
+                )
+                m.position = [0.4, 0.4]
+                drv.send((0.4, 0.4))
+                second.publish(m)
+                drv.spin_until(lambda: False, 0.001)
             assert drv.spin_until(lambda: bool(conflicts(drv)), 3), procs["ctrl"].output()
-            answered = [
-                m for m in drv.msgs["cmd"][n:] if m.data[0] != 0.0
-            ]  # not the watchdog's zeros
-            assert len(answered) < 50, len(answered)  # refused, not all answered
             drv.node.destroy_publisher(second)
         finally:
             drv.close()
-    assert "cannot tell them apart" in conflicts(drv)[0]
-    assert "executor 'events' gives no publisher identity" in procs["ctrl"].output()
+    assert "cannot tell them apart" not in procs["ctrl"].output()
+    assert "no publisher identity" not in procs["ctrl"].output()
 
 
 # ------------------------------------------------------------------ every bad parameter

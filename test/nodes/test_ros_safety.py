@@ -342,7 +342,11 @@ def test_stall_answers_only_the_newest(tmp_path):
     observer through all of them and answers only the newest, no burst of stale commands."""
     realtime_capable()
     dom = new_domain_id()
-    over = {"safety.watchdog_periods": 500, "measurement.answer_newest_only": "true"}
+    over = {
+        "safety.watchdog_periods": 500,
+        "measurement.answer_newest_only": "true",
+        "safety.hold_window": 0.25,  # its baseline tells the backlog (80 samples: no verdict)
+    }
     with processes(("ctrl", _ctrl(**over)), domain_id=dom, tmp=tmp_path) as procs:
         drv = Driver(dom)
         try:
