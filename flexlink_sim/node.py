@@ -49,6 +49,7 @@ from flexlink_control.core.beam import BeamShape
 from flexlink_control.core.config import TimingFaults
 from flexlink_control.core.errors import FlexlinkError
 from flexlink_control.core.schema import PLANT_PARAMS
+from flexlink_control.core.telemetry import unpack
 from flexlink_control.nodes.common import (
     LOOP_QOS,
     TELEMETRY_QOS,
@@ -194,7 +195,7 @@ class PlantSimNode(Node):
         if topic:
             try:
                 # taken when a beam is drawn (30 Hz), not at every sample
-                self._ref_sub = Taker(self, JointState, topic, 1)
+                self._ref_sub = Taker(self, Float64MultiArray, topic, 1)
             except Exception as exc:  # noqa: BLE001 - rclpy's name exceptions have no common base
                 raise FlexlinkError(
                     f"parameter beam_reference_topic = {topic!r} is not a valid topic name "
@@ -206,7 +207,15 @@ class PlantSimNode(Node):
         if got:
             self._on_reference_signal(got[-1][0])
 
-    def _on_reference_signal(self, msg: JointState) -> None:
+    def _on_reference_signal(self, batch) -> None:
+        """theta_d of the newest sample of a controller's signals batch (core.telemetry)."""
+        try:
+            rows = unpack(batch)
+        except ValueError:
+            return
+        if not rows:
+            return
+        msg = rows[-1]
         if self._theta_d_index is None:
             if "theta_d" not in msg.name:
                 return

@@ -789,6 +789,16 @@ FO_SMC_NODE_PARAMS = [
         True,
     ),
     ParamSpec(
+        "signals_batch",
+        10,
+        "Samples per ~/signals message (std_msgs/Float64MultiArray, a samples x columns matrix "
+        "of stamp and signals; docs/ros-interface.md): 10 at 1 kHz is 100 messages a second, "
+        "every sample kept",
+        "samples",
+        True,
+        **bounds(1, 1000),
+    ),
+    ParamSpec(
         "safety.hold_window",
         0.25,
         "Wall clock: the window over which the loop's hold is judged (answers later than one "
@@ -1083,8 +1093,8 @@ PLANT_NODE_PARAMS = [
     ParamSpec(
         "beam_reference_topic",
         "/fo_smc/signals",
-        "Where ~/beam reads the reference angle (a JointState with a theta_d entry, as fo_smc's "
-        "signals; '' for no reference marker)",
+        "Where ~/beam reads the reference angle (a controller's ~/signals batch with a theta_d "
+        "column, std_msgs/Float64MultiArray; '' for no reference marker)",
         "",
         True,
     ),

@@ -23,7 +23,7 @@ __all__ = ["DEFAULT_TOPICS", "record", "add_subcommand"]
 DEFAULT_TOPICS = {
     "/joint_states": "sensor_msgs/msg/JointState",
     "/effort_controller/commands": "std_msgs/msg/Float64MultiArray",
-    "/fo_smc/signals": "sensor_msgs/msg/JointState",
+    "/fo_smc/signals": "std_msgs/msg/Float64MultiArray",
     "/plant_sim/ground_truth": "sensor_msgs/msg/JointState",
 }
 

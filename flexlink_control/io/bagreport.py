@@ -14,6 +14,7 @@ import numpy as np
 
 from flexlink_control.core import jsonio
 from flexlink_control.core.errors import FlexlinkError
+from flexlink_control.core.telemetry import unpack
 from flexlink_control.io.bagerrors import BagError
 
 __all__ = ["read_run", "report", "write_html", "add_subcommand"]
@@ -69,7 +70,10 @@ def read_run(bag: str | Path) -> dict:
         try:
             for conn, t_ns, raw in reader.messages(connections=conns):
                 msg = reader.deserialize(raw, conn.msgtype)
-                data[key[conn.topic]].append((t_ns, msg))
+                if key[conn.topic] == "sig":  # a batch of samples (core.telemetry)
+                    data["sig"].extend((t_ns, row) for row in unpack(msg))
+                else:
+                    data[key[conn.topic]].append((t_ns, msg))
         except Exception as exc:  # noqa: BLE001
             raise BagError(f"cannot read bag {bag}: {exc}") from None
     finally:

@@ -166,10 +166,13 @@ class _BagStreams:
             self.interval.append(float(msg.data[0]))
 
     def signals(self, msg) -> None:
-        if "u_applied" in msg.name:
-            i = list(msg.name).index("u_applied")
-            if len(msg.position) > i:
-                self.by_stamp[_stamp_ns(msg)] = float(msg.position[i])
+        from flexlink_control.core.telemetry import unpack
+
+        for row in unpack(msg):  # a batch of samples, or one JointState
+            if "u_applied" in row.name:
+                i = list(row.name).index("u_applied")
+                if len(row.position) > i:
+                    self.by_stamp[_stamp_ns(row)] = float(row.position[i])
 
     def torques(self, sig_topics: set[str]) -> tuple[np.ndarray, str]:
         """The torque that acted after each measurement, and how it was paired: the effort the
@@ -216,7 +219,8 @@ def _read_streams(reader, p: Path, command_topic: str) -> tuple[_BagStreams, set
     sig_topics = {
         c.topic
         for c in reader.connections
-        if c.topic.endswith("/signals") and c.msgtype == "sensor_msgs/msg/JointState"
+        if c.topic.endswith("/signals")
+        and c.msgtype in ("sensor_msgs/msg/JointState", "std_msgs/msg/Float64MultiArray")
     }
     conns = [
         c

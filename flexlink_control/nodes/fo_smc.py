@@ -1,19 +1,19 @@
 """fo_smc: the FO-SMC controller, a managed (lifecycle) node.
 
-Subscribes ``/joint_states`` (sensor_msgs/JointState), runs one observer and
-SMC update per valid measurement and publishes the command (a torque, or volts with
-actuator.type dc_motor) on ``command_topic`` (default ``/effort_controller/commands``;
-std_msgs/Float64MultiArray, the ros2_control forward command controller convention).  Publishes
-``~/signals`` (sensor_msgs/JointState stamped with the measurement time;
-names sigma, g_hat_0, g_hat_1, u, u_applied, theta_d, dtheta_d, ddtheta_d in
-``position``) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz and
-on every change).  With ``reference.mode: topic`` it takes the reference from
-``~/reference`` (std_msgs/Float64MultiArray [theta_d, dtheta_d, ddtheta_d]).  With
-``reference.mode: planned`` it tracks the plan of ``reference.plan_file`` from its first
-measurement; without a plan file it holds the first measured tip angle and plans a minimum-time
-move to every goal on ``~/goal`` (std_msgs/Float64, the target tip angle [rad]) in a planner
-process of its own (normal priority; the loop never waits for it), each move starting when its
-plan is ready and the move before it has ended.
+Subscribes ``/joint_states`` (sensor_msgs/JointState), runs one observer and SMC update per
+valid measurement and publishes the command (a torque, or volts with actuator.type dc_motor) on
+``command_topic`` (default ``/effort_controller/commands``; std_msgs/Float64MultiArray, the
+ros2_control forward command controller convention). Publishes ``~/signals``
+(std_msgs/Float64MultiArray, ``signals_batch`` samples a message while a subscriber is matched:
+rows of the measurement's stamp and sigma, g_hat_0, g_hat_1, u, u_applied, theta_d, dtheta_d,
+ddtheta_d; layout in :mod:`flexlink_control.core.telemetry`) and ``/diagnostics``
+(diagnostic_msgs/DiagnosticArray, 1 Hz and on every change). With ``reference.mode: topic`` it
+takes the reference from ``~/reference`` (std_msgs/Float64MultiArray [theta_d, dtheta_d,
+ddtheta_d]). With ``reference.mode: planned`` it tracks the plan of ``reference.plan_file``
+from its first measurement; without a plan file it holds the first measured tip angle and plans
+a minimum-time move to every goal on ``~/goal`` (std_msgs/Float64, the target tip angle [rad])
+in a planner process of its own (normal priority; the loop never waits for it), each move
+starting when its plan is ready and the move before it has ended.
 
 Lifecycle: configure builds and verifies the design (an invalid one fails
 the transition with its reason); activate starts commanding; deactivate
@@ -35,7 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from flexlink_control.core.assembly import (
     build_controller,
@@ -55,6 +55,7 @@ from flexlink_control.core.params import coerce
 from flexlink_control.core.planning import MoveSequence
 from flexlink_control.core.safety import SafeLoop, SourceLock, short_id
 from flexlink_control.core.schema import FO_SMC_PARAMS
+from flexlink_control.core.telemetry import SignalBatcher
 from flexlink_control.nodes.common import (
     GRANT_HINT,
     LOOP_QOS,
@@ -114,8 +115,9 @@ class FoSmcNode(LifecycleNode):
         self._subs = []
         self._timers = []
         self._cmd = Float64MultiArray()
-        self._sig = JointState()
-        self._sig.name = list(self.SIGNALS)
+        self._batch = SignalBatcher(
+            self.SIGNALS, self.params["signals_batch"], Float64MultiArray, MultiArrayDimension
+        )
         self._names_cache = None
         self._idx = (0, 1)
         self._t0_ns = None
@@ -160,6 +162,7 @@ class FoSmcNode(LifecycleNode):
             self._planner = _start_planner()
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
+        self._last_batch = -math.inf  # monotonic time of the last batch of measurements
         self._status = None  # (monotonic time, steps, withheld, saturated) of the last status line
         self._saturated = 0  # steps at u_max
         self.create_timer(5.0, self._status_line)
@@ -251,7 +254,7 @@ class FoSmcNode(LifecycleNode):
                 f"parameter command_topic = {p['command_topic']!r} is not a valid topic name "
                 f"({type(exc).__name__})"
             ) from None
-        self.sig_pub = self.create_publisher(JointState, "~/signals", TELEMETRY_QOS)
+        self.sig_pub = self.create_publisher(Float64MultiArray, "~/signals", TELEMETRY_QOS)
         # the measurements are taken by the loop's own wait set, in its own thread (waitloop)
         self._taker = Taker(self, JointState, "/joint_states", MEASUREMENT_QOS)
         self._subs = []
@@ -443,6 +446,7 @@ class FoSmcNode(LifecycleNode):
         """
         with self._lock:
             self._command(self.loop.config.safe_torque if self.loop else 0.0)
+            self._flush_signals()
             self.active = False
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
@@ -539,6 +543,7 @@ class FoSmcNode(LifecycleNode):
         """
         if not self.active:
             return
+        self._last_batch = mono
         with self._lock:
             self._check_listeners()
             if self._answer_newest and not self._sim_time:
@@ -818,14 +823,21 @@ class FoSmcNode(LifecycleNode):
 
     def _publish_signals(self, stamp, ns: int, u: float, ref) -> None:
         r = self.loop.last_result
-        s = self._sig
-        s.header.stamp = stamp
         if self._planned_ref:
             # the law's tuple carries Gamma x_d: publish the planned tip angle and rate
             ref = self.reference((ns - self._t0_ns) * 1e-9)
-        s.position = [r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2]]
-        publish(self.sig_pub, s, self.context)
-        self.published["signals"] += 1
+        if self._batch.add(
+            stamp.sec, stamp.nanosec, (r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2])
+        ):
+            self._flush_signals()
+
+    def _flush_signals(self) -> None:
+        """Publish the signals collected so far (a full batch, or the rest at a stop)."""
+        m = self._batch.message()
+        if m is not None and self.sig_pub is not None:
+            n = m.layout.dim[0].size
+            if publish(self.sig_pub, m, self.context):
+                self.published["signals"] += n
 
     def _say_back(self) -> None:
         loop = self.loop
@@ -851,6 +863,8 @@ class FoSmcNode(LifecycleNode):
             return
         with self._lock:
             self._watchdog(mono)
+            if self._batch.n and mono - self._last_batch > 0.02:
+                self._flush_signals()  # the measurements paused (a run's end): the rest out
             if self.stop_requested is not None:
                 self._continue_stop(mono)
 
@@ -932,6 +946,10 @@ class FoSmcNode(LifecycleNode):
             return
         self._finished = True
         safe = self.loop.config.safe_torque if self.loop else 0.0
+        try:
+            self._flush_signals()  # every sample kept
+        except Exception:  # noqa: BLE001 - the context may be gone
+            pass
         acked = None
         if self.cmd_pub is not None and self.active:
             self._command(safe)
@@ -949,7 +967,11 @@ class FoSmcNode(LifecycleNode):
                 rest = "at rest, " if b.at_rest else "not at rest (braking timed out), "
             self.get_logger().info(
                 f"{self.stop_requested}: {rest}last command {safe} N m "
-                + ("acknowledged by the driver" if acked else f"NOT acknowledged within {ACK_TIMEOUT:g} s")
+                + (
+                    "acknowledged by the driver"
+                    if acked
+                    else f"NOT acknowledged within {ACK_TIMEOUT:g} s"
+                )
             )
         self.done = True
 

@@ -9,6 +9,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros  # node processes (make test-fast leaves them out)
@@ -116,9 +117,13 @@ def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
     shipped = load_params_file(CONFIG / "fo_smc.yaml", "fo_smc")
     assert rec["/fo_smc"]["observer.N"] == pytest.approx(shipped["observer.N"])
     counts = json.loads(log.strip().splitlines()[-1])
-    assert (
-        counts["/joint_states"] == counts["/fo_smc/signals"] == st["measurements"] == 2001
-    )  # one step per measurement
+    assert counts["/joint_states"] == st["measurements"] == 2001
+    # one step per measurement, in batches of signals_batch (10) samples, every one kept
+    assert counts["/fo_smc/signals"] == 201
+    from flexlink_control.io.bagreport import read_run
+
+    run = read_run(bag)
+    assert run["t"].size == 2001 and np.all(np.diff(run["t"]) > 0)
     assert "storage_identifier: sqlite3" in (bag / "metadata.yaml").read_text()
     r = flexlink(
         "report", str(bag), "--out", str(tmp_path / "rep"), "--overlay", "--scenario", "regulation"

@@ -13,9 +13,11 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from flexlink_control.cli import main as cli_main  # noqa: E402
 from flexlink_control.core.params import load_params_file  # noqa: E402
+from flexlink_control.core.telemetry import unpack  # noqa: E402
 from flexlink_control.sim.loader import Setup  # noqa: E402
 
 from rosutil import (  # noqa: E402
@@ -57,7 +59,7 @@ def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
         dom,
         {
             "gt": (JointState, "/plant_sim/ground_truth"),
-            "sig": (JointState, "/fo_smc/signals"),
+            "sig": (Float64MultiArray, "/fo_smc/signals"),  # batches (core.telemetry)
             "js": (JointState, "/joint_states"),
         },
     )
@@ -97,9 +99,11 @@ def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
                 tmp_path / "plant.log",
             )
             n = int(duration * 1000) + 1
-            ok = probe.spin_until(
-                lambda: len(probe.msgs["sig"]) >= n and len(probe.msgs["gt"]) >= n, 120
-            )
+
+            def rows():
+                return sum(m.layout.dim[0].size for m in probe.msgs["sig"])
+
+            ok = probe.spin_until(lambda: rows() >= n and len(probe.msgs["gt"]) >= n, 120)
             assert procs["plant"].wait(60) == 0, procs["plant"].output()
             assert ok, (
                 len(probe.msgs["sig"]),
@@ -116,7 +120,7 @@ def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
         CONFIG / ctrl_file, CONFIG / plant_file, scenario=scenario, controller_overrides=over
     ).run(duration)
     gt = probe.msgs["gt"][:n]
-    sig = probe.msgs["sig"][:n]
+    sig = [r for m in probe.msgs["sig"] for r in unpack(m)][:n]
     ks = [round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) / 1e6) for m in gt]
     assert ks == list(range(n))
     tip_ros = np.array([m.position[3] for m in gt])
