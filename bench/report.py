@@ -66,6 +66,58 @@ def _section_offline(out: list[str]) -> None:
     ]
 
 
+def _section_loop_cpu(out: list[str]) -> None:
+    d = load("loop_cpu")
+    if not d:
+        return
+    m, sm = d["machine"], d["summary"]
+    c = sm["cpu"]
+    names = []
+    for r in d["runs"]:
+        if r["name"] not in names:
+            names.append(r["name"])
+
+    def cell(name, key):
+        v = [100 * r[key] for r in d["runs"] if r["name"] == name and r.get("ok") and key in r]
+        return " / ".join(f"{x:.1f} %" for x in v) if v else "-"
+
+    def late(name):
+        v = [
+            100 * r["plant_stats"]["late_fraction"]
+            for r in d["runs"]
+            if r["name"] == name and r.get("plant_stats")
+        ]
+        return " / ".join(f"{x:.2f} %" for x in v) if v else "-"
+
+    prefix = f", every process under `{d['prefix']}`" if d.get("prefix") else ""
+    out += [
+        "## The loop's cost per sample at 1 kHz (`bench/bench_loop_cpu.py`)",
+        "",
+        f"Machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}; commit {m['git']}; "
+        f"{m['date']}{prefix}. CPU: utime + stime of each process (all its threads) over "
+        f"{d['window_s']:g} s of the run, one column per repeat, all in one run.",
+        "",
+        "| answering node vs plant | answering node's CPU | plant's CPU | late commands |",
+        "|---|---|---|---|",
+    ]
+    for n in names:
+        out.append(f"| {n} | {cell(n, 'answer_cpu')} | {cell(n, 'plant_cpu')} | {late(n)} |")
+    t = d["targets"]
+    out += [
+        "",
+        f"fo_smc: {100 * c['fo_smc']:.1f} % of a core, **{sm['fo_smc_vs_echo_events']:.2f}x** "
+        f"the bare EventsExecutor echo ({100 * c['echo_events']:.1f} %) and "
+        f"{sm['fo_smc_vs_echo_waitset']:.2f}x the bare wait-set echo "
+        f"({100 * c['echo_waitset']:.1f} %); target at most {t['fo_smc_vs_echo']:g}x: "
+        f"{verdict(sm['fo_smc_vs_echo_events'] <= t['fo_smc_vs_echo'])}. plant_sim: "
+        f"{100 * c['plant_sim']:.1f} %, **{sm['plant_sim_vs_bare_plant']:.2f}x** the bare 1 kHz "
+        f"publisher ({100 * c['bare_plant']:.1f} %); target at most "
+        f"{t['plant_sim_vs_bare_plant']:g}x: "
+        f"{verdict(sm['plant_sim_vs_bare_plant'] <= t['plant_sim_vs_bare_plant'])}.",
+        "",
+    ]
+
+
 def _section_ros_loop(out: list[str]) -> None:
     rl = load("ros_loop")
     if not rl:
@@ -355,6 +407,7 @@ def main():
     for section in (
         _section_step,
         _section_offline,
+        _section_loop_cpu,
         _section_ros_loop,
         _section_lockstep,
         _section_scaling,

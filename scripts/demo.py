@@ -89,6 +89,10 @@ def _summary(a, out: Path) -> int:
         f"({st['late_commands']} late); the bag holds {tm.get('measurements')} measurements and "
         f"{tm.get('controller_steps')} controller steps"
     )
+    rec_log = out / "record.log"
+    for ln in rec_log.read_text().splitlines() if rec_log.exists() else []:
+        if ln.startswith("flexlink record:") and "lost" in ln:
+            print(f"demo: {ln}", file=sys.stderr)  # the recorder's losses, named
     if err is None or peak is None:
         print(
             f"demo: {a.scenario}: the run cannot be judged (final tip error "

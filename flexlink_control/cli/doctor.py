@@ -14,6 +14,11 @@ __all__ = ["add_subcommand", "cmd_doctor"]
 def cmd_doctor(a: argparse.Namespace) -> int:
     """Run the machine check; exit 0 when the configured rate holds, 1 when only a lower one
     does or none, 2 on bad input.
+
+    Parameters
+    ----------
+    a : argparse.Namespace
+        The parsed arguments (cfg, plant, rate, seconds, json).
     """
     from flexlink_control.core.params import load_params_file
     from flexlink_control.core.resources import config_path

@@ -1,10 +1,12 @@
 """``flexlink record``: the loop's topics into a rosbag2 directory.
 
-Recording takes the serialized CDR of every message straight from rclpy
-(``raw=True`` subscriptions) and hands it to the rosbags writer: no message is
-deserialized or serialized again.  The bag is a standard rosbag2 directory
-(metadata.yaml plus MCAP or sqlite3 storage), readable by ``ros2 bag info``,
-``ros2 bag play``, Foxglove and PlotJuggler.
+Recording takes the serialized CDR of every message straight from rclpy (``raw=True``
+subscriptions in one wait set of the recorder's own, ``nodes.waitloop.TakerSet``) and hands it
+to the rosbags writer: no message is deserialized or serialized again. Each message's info
+carries its publisher's sequence number: a gap in it is a lost message, counted per topic and
+said at the end (``flexlink record`` exits 1 when it lost any, unless ``--allow-loss``). The
+bag is a standard rosbag2 directory (metadata.yaml plus MCAP or sqlite3 storage), readable by
+``ros2 bag info``, ``ros2 bag play``, Foxglove and PlotJuggler.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from pathlib import Path
 
 from flexlink_control.io.bagerrors import BagError
 
-__all__ = ["DEFAULT_TOPICS", "record", "add_subcommand"]
+__all__ = ["DEFAULT_TOPICS", "Counts", "record", "add_subcommand"]
 
 #: The loop's topics and their types.
 DEFAULT_TOPICS = {
@@ -112,6 +114,11 @@ class _Recorder:
         self.ex = make_executor("events")
         self.ex.add_node(self.node)
         self.counts = {t: 0 for t in topics}
+        self.lost = {t: 0 for t in topics}
+        self.gaps: dict[str, list] = {t: [] for t in topics}  # (s after the start, n lost)
+        self._seq: dict = {}  # (topic, publisher gid) -> the last sequence number stored
+        self._conns: list = []  # (connection, topic) per subscription of the TakerSet
+        self.takers = None
         self.writer = None
         self.params = _NodeParameters(self.node)
         self.unknown = [t for t, ty in topics.items() if not ty]
@@ -151,24 +158,63 @@ class _Recorder:
     def open(self) -> None:
         from rosbags.rosbag2 import Writer
 
+        from flexlink_control.nodes.waitloop import TakerSet
+
         self.writer = Writer(self.out, version=9, storage_plugin=self.plugin)
         self.writer.open()
+        self.takers = TakerSet(self.node)
+        self.t_open = time.monotonic()
         for topic, typ in self.topics.items():
             if typ:
                 self.subscribe(topic, typ)
 
     def subscribe(self, topic: str, typ: str) -> None:
         conn = self.writer.add_connection(topic, typ, typestore=self.typestore)
-        write, counts = self.writer.write, self.counts
+        self.takers.add(_ros_type(typ), topic, self.qos, raw=True)
+        self._conns.append((conn, topic))
 
-        def cb(data, conn=conn, topic=topic):
-            write(conn, time.time_ns(), data)
+    def take(self, timeout: float) -> int:
+        """Wait up to ``timeout`` s; store every message waiting then; returns how many."""
+        got = self.takers.wait(int(timeout * 1e9))
+        if not got:
+            return 0
+        write, counts, conns, seqs = self.writer.write, self.counts, self._conns, self._seq
+        now_ns = time.time_ns()
+        for i, data, info in got:
+            conn, topic = conns[i]
+            write(conn, now_ns, data)
             counts[topic] += 1
-            self.last = time.monotonic()
-            if self.first is None:
-                self.first = self.last
+            seq = info.get("publication_sequence_number")
+            gid = info.get("publisher_gid")
+            if seq is not None and gid is not None:
+                key = (topic, bytes(gid["data"]))
+                last = seqs.get(key)
+                if last is not None and seq > last + 1:
+                    n = seq - last - 1
+                    self.lost[topic] += n
+                    self.gaps[topic].append((time.monotonic() - self.t_open, n))
+                if last is None or seq > last:
+                    seqs[key] = seq
+        self.last = time.monotonic()
+        if self.first is None:
+            self.first = self.last
+        return len(got)
 
-        self.node.create_subscription(_ros_type(typ), topic, cb, self.qos, raw=True)
+    def losses(self) -> list[str]:
+        """One line per topic that lost messages: how many, in how many gaps, where."""
+        out = []
+        for t, n in self.lost.items():
+            if not n:
+                continue
+            g = self.gaps[t]
+            where = ", ".join(f"{k} at {s:.2f} s" for s, k in g[:5])
+            where += " ..." if len(g) > 5 else ""
+            total = self.counts[t] + n
+            out.append(
+                f"{t}: lost {n} of {total} messages ({100 * n / total:.2f} %) in {len(g)} gap(s): "
+                f"{where} after the recording started"
+            )
+        return out
 
     def wait_for(self, publishers: list[str]) -> None:
         """Return once every topic of ``publishers`` has a publisher (30 s at most), then half a
@@ -192,10 +238,13 @@ class _Recorder:
         import rclpy
 
         t0 = time.monotonic()
-        t_graph = t_params = t0
+        t_graph = t_params = t_spin = t0
         while rclpy.ok():
-            self.ex.spin_once(timeout_sec=0.05)
+            self.take(0.02)
             now = time.monotonic()
+            if now - t_spin >= 0.1:  # the parameter clients and the graph, between takes
+                t_spin = now
+                self.ex.spin_once(timeout_sec=0.0)
             if now - t_params >= 0.5:  # the nodes that appeared since: their parameters
                 t_params = now
                 self.params.poll()
@@ -227,6 +276,11 @@ class _Recorder:
 
         if self.writer is not None:
             try:
+                while self.takers is not None and self.take(0.0):
+                    pass  # what arrived last
+            except Exception:  # noqa: BLE001 - the context may be shutting down
+                pass
+            try:
                 self.params.poll()  # answers that arrived last
             except Exception:  # noqa: BLE001 - the context may be shutting down
                 pass
@@ -242,6 +296,23 @@ class _Recorder:
             rclpy.shutdown()
 
 
+class Counts(dict):
+    """The messages stored per topic; ``lost``: the messages lost per topic (gaps in their
+    publishers' sequence numbers).
+
+    Parameters
+    ----------
+    counts : dict of str to int
+        The messages stored per topic.
+    lost : dict of str to int
+        The messages lost per topic.
+    """
+
+    def __init__(self, counts: dict, lost: dict) -> None:
+        super().__init__(counts)
+        self.lost = dict(lost)
+
+
 def record(
     out: str | Path,
     topics: dict[str, str] | None = None,
@@ -255,8 +326,9 @@ def record(
     quiet: bool = False,
     topic_timeout: float = 0.0,
     nice: int = 0,
-) -> dict[str, int]:
-    """Record ``topics`` into a new bag at ``out``; returns the message count per topic.
+) -> Counts:
+    """Record ``topics`` into a new bag at ``out``; returns the message count per topic (and,
+    as ``.lost``, the messages lost per topic).
 
     A topic given without a type is recorded from the moment it appears in the graph (its type
     read there), as ``ros2 bag record`` does: a recorder started before the node that publishes
@@ -326,7 +398,9 @@ def record(
         print("recorded " + ", ".join(f"{t}: {n}" for t, n in rec.counts.items()), file=sys.stderr)
         if rec.unknown:
             print(f"never appeared: {', '.join(rec.unknown)}", file=sys.stderr)
-    return rec.counts
+    for line in rec.losses():  # said even with --quiet: a bag with gaps must not pass unnoticed
+        print(f"flexlink record: {line}", file=sys.stderr)
+    return Counts(rec.counts, lost=rec.lost)
 
 
 def _parse_topics(items: list[str] | None) -> dict | None:
@@ -354,6 +428,14 @@ def cmd_record(a: argparse.Namespace) -> int:
     )
     if a.json:
         print(json.dumps(counts))
+    lost = sum(counts.lost.values())
+    if lost and not a.allow_loss:
+        print(
+            f"flexlink record: the bag has gaps ({lost} messages lost, above); --allow-loss "
+            "accepts them (flexlink report then judges only what the bag has)",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
@@ -408,5 +490,10 @@ def add_subcommand(sub) -> None:
         "yields the CPU to the loop it records",
     )
     p.add_argument("--json", action="store_true", help="print the counts per topic as JSON")
+    p.add_argument(
+        "--allow-loss",
+        action="store_true",
+        help="exit 0 even when messages were lost (they are still counted and said)",
+    )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_record)

@@ -151,7 +151,10 @@ def _assemble(data: dict, bag: Path) -> dict:
         else None,
         "period_median_us": float(np.median(per) * 1e6) if per.size else None,
         "period_jitter_std_us": float(np.std(per) * 1e6) if per.size else None,
-        "unanswered_measurements": int(t_js.size - sig_t.size),
+        # by stamp, never negative: measurements the controller did not step on, and steps
+        # whose measurement the bag lacks (lost by the recorder)
+        "unanswered_measurements": len(set(pos) - {round(s * 1e9) for s in sig_t}),
+        "steps_without_measurement_in_bag": int(np.count_nonzero(~ok)),
         "command_latency_at_recorder_p50_us": float(np.percentile(lat, 50) * 1e6)
         if lat.size
         else None,
@@ -292,16 +295,18 @@ def report(
         sources["plant"] = f"recorded from {rec['plant_sim'][1]} ({plant})"
     t = run["t"]
     tip = run.get("tip_true", run["theta_t"])
+    tip = np.where(np.isfinite(tip), tip, run["theta_t"])
+    have = np.isfinite(tip)  # judge only the samples the bag has (a recorder may lose some)
     tr = Trajectory(
-        t=t,
-        theta=run.get("theta", np.full_like(t, np.nan)),
-        theta_c=run["theta_c"],
-        theta_t=run["theta_t"],
-        theta_d=run["theta_d"],
-        sigma=run["sigma"],
-        u=run["u"],
-        u_raw=run["u_raw"],
-        tip_true=np.where(np.isfinite(tip), tip, run["theta_t"]),
+        t=t[have],
+        theta=run.get("theta", np.full_like(t, np.nan))[have],
+        theta_c=run["theta_c"][have],
+        theta_t=run["theta_t"][have],
+        theta_d=run["theta_d"][have],
+        sigma=run["sigma"][have],
+        u=run["u"][have],
+        u_raw=run["u_raw"][have],
+        tip_true=tip[have],
     )
     unit = "N m"
     if controller is not None:  # a motor arm's command is a voltage
@@ -309,8 +314,16 @@ def report(
         from flexlink_control.sim.loader import controller_params
 
         unit = ControllerConfig.from_params(controller_params(controller)).model.actuator.unit
+    if tr.t.size < 2:
+        raise BagError(
+            f"bag {bag}: no controller step has its measurement in the bag "
+            f"({t.size} steps recorded): the recorder lost them; nothing to judge"
+        )
     m = metrics(tr, command_unit=unit)
     m["tip_source"] = "ground truth" if "tip_true" in run else "measured theta_t"
+    m["samples_judged"] = int(tr.t.size)
+    m["samples_missing"] = int(t.size - tr.t.size)
+    m["missing_fraction"] = float((t.size - tr.t.size) / t.size) if t.size else 0.0
     m["timing"] = run["timing"]
     m["parameters"] = {
         "controller": sources.get("controller", controller or "the installed default"),

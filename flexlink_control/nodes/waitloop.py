@@ -22,7 +22,7 @@ from typing import Any, Callable
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-__all__ = ["Taker", "LoopThread", "thread_realtime"]
+__all__ = ["Taker", "TakerSet", "LoopThread", "thread_realtime"]
 
 
 class Taker:
@@ -47,14 +47,7 @@ class Taker:
         self.node = node
         self.msg_type = msg_type
         self.sub = node.create_subscription(msg_type, topic, _never_called, qos)
-        # off the executor: taken here. Its QoS event handlers go too (as destroy_subscription
-        # does): Fast DDS wakes them with every message, and the executor would spin on each
-        node._subscriptions.remove(self.sub)
-        waitables = node._Node__waitables
-        for eh in self.sub.event_handlers:
-            if eh in waitables:
-                waitables.remove(eh)
-        node._wake_executor()
+        _off_executor(node, self.sub)  # taken here
         self.limit = limit
         self._guard = GuardCondition(None, None, node.context)
         with node.context.handle:
@@ -78,6 +71,11 @@ class Taker:
         """Wait up to ``timeout_ns`` for messages; returns every (message, info) waiting then,
         oldest first ([] on a timeout or a wake-up). Raises rclpy's errors when the context is
         shut down.
+
+        Parameters
+        ----------
+        timeout_ns : int
+            The longest wait [ns] (0: take what is there).
         """
         ws, h = self._ws, self.sub.handle
         ws.clear_entities()
@@ -111,6 +109,108 @@ class Taker:
                 pass
 
 
+def _off_executor(node, sub) -> None:
+    """Take ``sub`` off the node's executor: the executor neither waits on it nor takes from it.
+    Its QoS event handlers go too (as destroy_subscription does): Fast DDS wakes them with every
+    message, and the executor would spin on each.
+    """
+    node._subscriptions.remove(sub)
+    waitables = node._Node__waitables
+    for eh in sub.event_handlers:
+        if eh in waitables:
+            waitables.remove(eh)
+    node._wake_executor()
+
+
+class TakerSet:
+    """Several subscriptions of ``node`` in one wait set of their own, taken raw (serialized CDR)
+    with their message info (``publication_sequence_number``, ``publisher_gid``): the recorder's
+    loop (``flexlink record``), which stores what it takes without deserialising it.
+
+    Parameters
+    ----------
+    node : Node
+        The node the subscriptions are made on.
+    limit : int
+        Take at most this many messages per subscription and wait.
+    """
+
+    def __init__(self, node, *, limit: int = 1000) -> None:
+        self.node = node
+        self.limit = limit
+        self.subs: list = []
+        self._guard = GuardCondition(None, None, node.context)
+        self._ws = None
+
+    def add(self, msg_type, topic: str, qos, *, raw: bool = True) -> int:
+        """Subscribe ``topic``; returns its index in what :meth:`wait` returns.
+
+        Parameters
+        ----------
+        msg_type : type
+            The message type.
+        topic : str
+            The topic.
+        qos : QoSProfile
+            The subscription's QoS.
+        raw : bool
+            Take the serialized CDR (True) or the deserialized message.
+        """
+        sub = self.node.create_subscription(msg_type, topic, _never_called, qos, raw=raw)
+        _off_executor(self.node, sub)
+        self.subs.append(sub)
+        self._ws = None  # made again with the new size
+        return len(self.subs) - 1
+
+    def wake(self) -> None:
+        """Make a :meth:`wait` in progress return at once."""
+        self._guard.trigger()
+
+    def wait(self, timeout_ns: int) -> list[tuple[int, Any, dict]]:
+        """Wait up to ``timeout_ns``; returns every (index, message, info) waiting then.
+
+        Parameters
+        ----------
+        timeout_ns : int
+            The longest wait [ns] (0: take what is there).
+        """
+        if not self.subs:
+            return []
+        ctx = self.node.context
+        if self._ws is None:
+            with ctx.handle:
+                self._ws = _rclpy.WaitSet(len(self.subs), 1, 0, 0, 0, 0, ctx.handle)
+        ws = self._ws
+        ws.clear_entities()
+        out = []
+        with self._guard.handle:
+            for sub in self.subs:
+                with sub.handle:
+                    ws.add_subscription(sub.handle)
+            ws.add_guard_condition(self._guard.handle)
+            ws.wait(timeout_ns)
+        for i, sub in enumerate(self.subs):
+            if not ws.is_ready("subscription", i):
+                continue
+            with sub.handle:
+                take, mt, raw = sub.handle.take_message, sub.msg_type, sub.raw
+                for _ in range(self.limit):
+                    got = take(mt, raw)
+                    if got is None:
+                        break
+                    out.append((i, got[0], got[1]))
+        return out
+
+    def destroy(self) -> None:
+        """Destroy the subscriptions and the guard condition."""
+        for obj in (*self.subs, self._guard):
+            try:
+                obj.destroy()
+            except Exception:  # noqa: BLE001 - the context may be gone after a signal
+                pass
+        self.subs = []
+
+
 def _never_called(msg) -> None:  # pragma: no cover - the subscription is off the executor
     raise AssertionError("the loop's subscription is taken by its own wait set")
 
@@ -122,6 +222,13 @@ def thread_realtime(priority: int = 0, cpus: list[int] | None = None) -> list[st
     Linux scheduling attributes are per thread: the middleware's threads and the executor's stay
     at normal priority (as ros2_control raises only its control thread), so a process beside the
     loop is not starved.
+
+    Parameters
+    ----------
+    priority : int
+        SCHED_FIFO priority (0: unchanged).
+    cpus : list of int, optional
+        The CPUs to pin this thread to.
     """
     done = []
     if priority > 0:
@@ -154,6 +261,8 @@ class LoopThread:
         Called first in the thread (its real-time setup); returns lines to log.
     on_error : callable, optional
         Called with an exception that ends the loop while the context is still valid.
+    name : str
+        The thread's name.
     """
 
     def __init__(
@@ -183,7 +292,13 @@ class LoopThread:
         self._thread.start()
 
     def stop(self, timeout: float = 2.0) -> None:
-        """End the loop (from another thread) and wait for it."""
+        """End the loop (from another thread) and wait for it.
+
+        Parameters
+        ----------
+        timeout : float
+            The longest wait for the thread [s].
+        """
         self._stop = True
         try:
             self.taker.wake()

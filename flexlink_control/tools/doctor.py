@@ -210,6 +210,19 @@ def diagnose(
 ) -> dict:
     """The machine check: privileges, then the configured rate, then lower ones until one
     holds. Returns what was measured (for ``--json``); ``say`` prints the progress.
+
+    Parameters
+    ----------
+    controller_file, plant_file : Path
+        fo_smc's and plant_sim's parameters files.
+    rate_hz : float
+        The configured rate [Hz].
+    seconds : float
+        The length of each trial [s].
+    rates : tuple of float
+        The lower rates tried in turn [Hz].
+    say : callable
+        Prints a line of progress.
     """
     priv = privileges()
     say(
