@@ -39,13 +39,14 @@ class BaselineNode(FoSmcNode):
 
         law = params["law"]
         cfg = ControllerConfig.from_params(controller_params(params["controller_file"] or None))
-        self._arm = cfg  # the consistency monitor's arm
-        self._deflection = cfg.joints.tip_signal == "deflection"
-        self._planned_ref = cfg.reference.mode == "planned"
         design = build_design(cfg)
         own = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith(law + ".")}
         ctrl = build_law(law, design, cfg, own)
         ref = None if cfg.reference.mode == "topic" else build_reference(cfg, design)
+        # only now, with everything built: a change that fails above leaves the node as it was
+        self._arm = cfg  # the consistency monitor's arm
+        self._deflection = cfg.joints.tip_signal == "deflection"
+        self._planned_ref = cfg.reference.mode == "planned"
         self._law_summary = f"{law} " + ", ".join(f"{k} {v:g}" for k, v in own.items())
         # the shell reads the joint names from the node's parameters: the arm's file has them
         params.update({"joints.hub": cfg.joints.hub, "joints.tip": cfg.joints.tip})

@@ -171,19 +171,21 @@ class FoSmcNode(LifecycleNode):
     # ------------------------------------------------------------------ helpers
     def _build(self, params: dict):
         cfg = ControllerConfig.from_params(params)  # node-only parameters are set aside there
-        self._arm = cfg
         design = build_design(cfg)
         ctrl = build_controller(design, cfg)
         if cfg.control.delay_periods < 0:
             # auto: a lockstep plant applies the answer within its period; a driver on the wall
             # clock from its next tick (control.delay_periods)
             ctrl.set_delay_periods(0 if self._sim_time else 1)
-        self._goal_mode = cfg.reference.mode == "planned" and not cfg.reference.plan_file
+        goal_mode = cfg.reference.mode == "planned" and not cfg.reference.plan_file
+        ref = None
+        if cfg.reference.mode != "topic" and not goal_mode:
+            ref = build_reference(cfg, design)
+        # only now, with everything built: a change that fails above leaves the node as it was
+        self._arm = cfg
+        self._goal_mode = goal_mode
         self._deflection = cfg.joints.tip_signal == "deflection"
         self._planned_ref = cfg.reference.mode == "planned"
-        ref = None
-        if cfg.reference.mode != "topic" and not self._goal_mode:
-            ref = build_reference(cfg, design)
         return design, ctrl, ref, cfg.joints.command_index, len(cfg.joints.command)
 
     def _msg_now(self, msg) -> float:
@@ -221,6 +223,16 @@ class FoSmcNode(LifecycleNode):
             self.config_error = str(exc)
             self.get_logger().error(f"configure failed: {exc}")
             return TransitionCallbackReturn.FAILURE
+        try:
+            return self._configure_loop(p, ctrl, cfg, ncmd)
+        except (FlexlinkError, ValueError) as exc:  # the reason is said, never "None"
+            self.config_error = str(exc)
+            self.get_logger().error(f"configure failed: {exc}")
+            self._stop_thread()
+            return TransitionCallbackReturn.FAILURE
+
+    def _configure_loop(self, p: dict, ctrl, cfg, ncmd: int) -> TransitionCallbackReturn:
+        """The rest of configure, with the law built: the guarded loop, its topics, its thread."""
         self.config_error = None
         mcfg = monitor_config(p)
         monitor = build_monitor(self._arm, mcfg) if (mcfg and self._arm is not None) else None

@@ -626,3 +626,52 @@ def test_plant_command_timeout_applies_zero_torque(tmp_path):
     assert 0.3 * 0.4 / J < rate < 0.3 * 0.8 / J, (
         rate
     )  # held for the whole 2 s it would be 3.6 rad/s
+
+
+def _node_in_process(**over):
+    from rclpy.parameter import Parameter
+
+    from flexlink_control.nodes.fo_smc import FoSmcNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=new_domain_id())
+    node = FoSmcNode(
+        context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in over.items()]
+    )
+    return ctx, node
+
+
+def test_a_refused_configure_says_why_never_none():
+    """A command topic that is no topic name: configure fails with the parameter named (the
+    check ran outside the error handling, and autostart logged 'refusing to start: None')."""
+    ctx, node = _node_in_process(command_topic="not a topic!", autostart=False)
+    try:
+        from rclpy.lifecycle import TransitionCallbackReturn
+
+        assert node.trigger_configure() != TransitionCallbackReturn.SUCCESS
+        assert node.config_error and "command_topic" in node.config_error, node.config_error
+        assert "None" not in node.config_error
+    finally:
+        node._stop_thread()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+def test_a_rejected_parameter_change_leaves_nothing_behind():
+    """A run-time change that fails verification leaves the arm the node plans with as it was
+    (``_arm`` was set before the design was built, so a later goal was planned with the
+    rejected configuration)."""
+    from rclpy.parameter import Parameter
+
+    ctx, node = _node_in_process(autostart=False)
+    try:
+        node.trigger_configure()
+        arm = node._arm
+        N = np.diag([3.0, -20.0, -30.0, -40.0, -50.0]).ravel().tolist()
+        r = node.set_parameters([Parameter("observer.N", value=N)])[0]
+        assert not r.successful and "condition 1" in r.reason, r.reason
+        assert node._arm is arm and node.params["observer.N"] != N
+    finally:
+        node._stop_thread()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
