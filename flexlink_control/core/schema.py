@@ -774,9 +774,10 @@ FO_SMC_NODE_PARAMS = [
     ParamSpec(
         "executor",
         "single",
-        "'single' (SingleThreadedExecutor: locks onto one /joint_states publisher by its GID) or "
-        "'events' (rclpy.experimental.EventsExecutor: lower latency, no publisher identity; "
-        "refuses measurements while /joint_states has more than one publisher)",
+        "The executor of the node's services, timers and goal/reference topics: 'single' "
+        "(SingleThreadedExecutor) or 'events' (rclpy.experimental.EventsExecutor); the "
+        "measurements are taken by the loop's own wait set in its own thread either way (with "
+        "their publisher GID for the source lock)",
         "",
         True,
         choices=("events", "single"),
