@@ -15,6 +15,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from common import fo_smc_cmd, plant_cmd, ros_env, save
 
 PY = sys.executable
@@ -69,6 +71,12 @@ def main():
     rec.send_signal(signal.SIGINT)
     out, _ = rec.communicate(timeout=60)
     counts = json.loads(out.strip().splitlines()[-1])
+    # the telemetry comes in batches of samples: count the samples the bag holds
+    from flexlink_control.io.bagreport import read_run
+
+    run = read_run(tmp / "bag")
+    counts["/fo_smc/signals"] = int(run["t"].size)
+    counts["/plant_sim/ground_truth"] = int(np.count_nonzero(np.isfinite(run["theta"])))
     st = json.loads((tmp / "stats.json").read_text())
     log = (tmp / "ctrl.log").read_text()
     pub = dict((k, int(v)) for k, v in re.findall(r"(\w+)=(\d+)", log.strip().splitlines()[-1]))

@@ -5,9 +5,10 @@ Publishes ``/joint_states`` (sensor_msgs/JointState; names ``joints.hub``,
 period that ended at this measurement, 0] N m, as a driver reports its measured effort) at
 ``rate_hz``, takes the hub command from ``command_topic`` (default
 ``/effort_controller/commands``; std_msgs/Float64MultiArray, one element: a torque, or volts
-with actuator.type dc_motor) and publishes its ground truth on ``~/ground_truth``
-(sensor_msgs/JointState: names theta, tip_deflection, theta_c, theta_t, p_1..p_n; position in
-rad or m).
+with actuator.type dc_motor) and publishes its ground truth on ``~/ground_truth`` while a
+subscriber is matched (std_msgs/Float64MultiArray, ``telemetry_batch`` samples a message in the
+layout of :mod:`flexlink_control.core.telemetry`: the stamp, then theta, tip_deflection,
+theta_c, theta_t, p_1..p_n in rad or m).
 
 ``~/beam`` (visualization_msgs/MarkerArray, every ``beam_rate_hz``, in ``frame_id``, stamped
 like the measurement it shows): the deflected link as a LINE_STRIP of ``beam_points`` points
@@ -42,14 +43,14 @@ from geometry_msgs.msg import Point
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
 from flexlink_control.core.beam import BeamShape
 from flexlink_control.core.config import TimingFaults
 from flexlink_control.core.errors import FlexlinkError
 from flexlink_control.core.schema import PLANT_PARAMS
-from flexlink_control.core.telemetry import unpack
+from flexlink_control.core.telemetry import SignalBatcher, unpack
 from flexlink_control.nodes.common import (
     LOOP_QOS,
     TELEMETRY_QOS,
@@ -92,7 +93,7 @@ class PlantSimNode(Node):
         self.duration = self.params["duration"]
         self.max_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
         self.js_pub = self.create_publisher(JointState, "/joint_states", LOOP_QOS)
-        self.gt_pub = self.create_publisher(JointState, "~/ground_truth", TELEMETRY_QOS)
+        self.gt_pub = self.create_publisher(Float64MultiArray, "~/ground_truth", TELEMETRY_QOS)
         self.clock_pub = (
             self.create_publisher(Clock, "/clock", 10) if self.timing == "lockstep" else None
         )
@@ -107,11 +108,13 @@ class PlantSimNode(Node):
             ) from None
         self._js = JointState()
         self._js.name = [self.params["joints.hub"], self.params["joints.tip"]]
-        self._gt = JointState()
         n = self.plant.modal.nmodes
-        self._gt.name = ["theta", "tip_deflection", "theta_c", "theta_t"] + [
-            f"p_{i + 1}" for i in range(n)
-        ]
+        self._gt = SignalBatcher(
+            ["theta", "tip_deflection", "theta_c", "theta_t"] + [f"p_{i + 1}" for i in range(n)],
+            self.params["telemetry_batch"],
+            Float64MultiArray,
+            MultiArrayDimension,
+        )
         self._clock_msg = Clock()
         self.u_cmd = 0.0
         self.k = 0  # index of the last measurement published
@@ -308,21 +311,34 @@ class PlantSimNode(Node):
             self._listeners["gt"] = self.gt_pub.get_subscription_count() > 0
             if self.beam_every:
                 self._listeners["beam"] = self.beam_pub.get_subscription_count() > 0
+        beam = self.beam_every and self.k % self.beam_every == 0 and self._listeners["beam"]
+        if not (self._keep_traj or self._listeners["gt"] or beam):
+            if self.clock_pub is not None:
+                self._publish_clock(sec, nsec)
+            return  # nobody needs the truth this tick
         tr = self.plant.truth()
         if self._keep_traj and self.k < self._traj.shape[0]:
             self._traj[self.k, 0] = tr.theta
             self._traj[self.k, 1] = tr.theta_t
         if self._listeners["gt"]:
-            gt = self._gt
-            gt.header.stamp = js.header.stamp
-            gt.position = [tr.theta, tr.tip_deflection, tr.theta_c, tr.theta_t] + tr.p.tolist()
-            publish(self.gt_pub, gt, self.context)
+            row = [tr.theta, tr.tip_deflection, tr.theta_c, tr.theta_t] + tr.p.tolist()
+            if self._gt.add(sec, nsec, row):
+                self.flush_ground_truth()
         if self.clock_pub is not None:
-            self._clock_msg.clock.sec = sec
-            self._clock_msg.clock.nanosec = nsec
-            publish(self.clock_pub, self._clock_msg, self.context)
-        if self.beam_every and self.k % self.beam_every == 0 and self._listeners["beam"]:
+            self._publish_clock(sec, nsec)
+        if beam:
             self.publish_beam(js.header.stamp, tr)
+
+    def flush_ground_truth(self) -> None:
+        """Publish the ground truth collected so far (a full batch, or the rest at the end)."""
+        m = self._gt.message()
+        if m is not None:
+            publish(self.gt_pub, m, self.context)
+
+    def _publish_clock(self, sec: int, nsec: int) -> None:
+        self._clock_msg.clock.sec = sec
+        self._clock_msg.clock.nanosec = nsec
+        publish(self.clock_pub, self._clock_msg, self.context)
 
     def _torque(self) -> float:
         """The held command, or zero once it is older than ``command_timeout`` (a safe driver)."""
@@ -597,6 +613,10 @@ def main(args=None) -> int:
             code = fatal("plant_sim", str(exc))
         finally:
             node.stop_loop()
+            try:
+                node.flush_ground_truth()  # every sample kept
+            except Exception:  # noqa: BLE001 - the context may be gone after a signal
+                pass
             st = node.stats()
             line = (
                 f"{st['measurements']} measurements, {st['commands']} commands, "

@@ -204,9 +204,16 @@ class Probe:
         self.msgs = {k: [] for k in subs}
         qos = QoSProfile(depth=qos_depth, reliability=ReliabilityPolicy.RELIABLE)
         for key, (msg_type, topic) in subs.items():
-            self.node.create_subscription(
-                msg_type, topic, lambda m, k=key: self.msgs[k].append(m), qos
-            )
+            self.node.create_subscription(msg_type, topic, lambda m, k=key: self._got(k, m), qos)
+
+    def _got(self, key, m) -> None:
+        """A message; a batch of samples (~/signals, ~/ground_truth) as its per-sample rows."""
+        from flexlink_control.core.telemetry import is_batch, unpack
+
+        if is_batch(m):
+            self.msgs[key].extend(unpack(m))
+        else:
+            self.msgs[key].append(m)
 
     def spin_until(self, cond, timeout: float) -> bool:
         t_end = time.monotonic() + timeout

@@ -1067,6 +1067,16 @@ PLANT_NODE_PARAMS = [
         **bounds(0, 1000),
     ),
     ParamSpec(
+        "telemetry_batch",
+        10,
+        "Samples per ~/ground_truth message (std_msgs/Float64MultiArray in the layout of "
+        "fo_smc's ~/signals; docs/ros-interface.md), published only while a subscriber is "
+        "matched; every sample kept",
+        "samples",
+        True,
+        **bounds(1, 1000),
+    ),
+    ParamSpec(
         "beam_rate_hz",
         30.0,
         "Rate of ~/beam (visualization_msgs/MarkerArray: the deflected link, its tip and the "

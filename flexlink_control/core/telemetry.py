@@ -22,7 +22,7 @@ from __future__ import annotations
 import array
 from types import SimpleNamespace
 
-__all__ = ["SignalBatcher", "unpack", "STAMP_COLUMNS"]
+__all__ = ["SignalBatcher", "unpack", "is_batch", "STAMP_COLUMNS"]
 
 #: The first two columns of a row: the measurement's stamp.
 STAMP_COLUMNS = ("stamp_sec", "stamp_nanosec")
@@ -84,6 +84,21 @@ class SignalBatcher:
         self._rows = array.array("d")
         self.n = 0
         return m
+
+
+def is_batch(msg) -> bool:
+    """Whether ``msg`` is a batch in this layout (a Float64MultiArray whose second dimension's
+    label starts with the stamp's columns).
+
+    Parameters
+    ----------
+    msg : message
+        Any deserialised message.
+    """
+    layout = getattr(msg, "layout", None)
+    if layout is None or len(layout.dim) != 2:
+        return False
+    return str(layout.dim[1].label).startswith(",".join(STAMP_COLUMNS))
 
 
 def unpack(msg) -> list:

@@ -26,7 +26,7 @@ DEFAULT_TOPICS = {
     "/joint_states": "sensor_msgs/msg/JointState",
     "/effort_controller/commands": "std_msgs/msg/Float64MultiArray",
     "/fo_smc/signals": "std_msgs/msg/Float64MultiArray",
-    "/plant_sim/ground_truth": "sensor_msgs/msg/JointState",
+    "/plant_sim/ground_truth": "std_msgs/msg/Float64MultiArray",
 }
 
 

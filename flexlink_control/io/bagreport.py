@@ -70,8 +70,8 @@ def read_run(bag: str | Path) -> dict:
         try:
             for conn, t_ns, raw in reader.messages(connections=conns):
                 msg = reader.deserialize(raw, conn.msgtype)
-                if key[conn.topic] == "sig":  # a batch of samples (core.telemetry)
-                    data["sig"].extend((t_ns, row) for row in unpack(msg))
+                if key[conn.topic] in ("sig", "gt"):  # batches of samples (core.telemetry)
+                    data[key[conn.topic]].extend((t_ns, row) for row in unpack(msg))
                 else:
                     data[key[conn.topic]].append((t_ns, msg))
         except Exception as exc:  # noqa: BLE001

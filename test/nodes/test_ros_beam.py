@@ -11,6 +11,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, processes, ros_env  # noqa: E402
@@ -31,7 +32,7 @@ def test_beam_markers_match_the_ground_truth(tmp_path, source):
         dom,
         {
             "beam": (MarkerArray, "/plant_sim/beam"),
-            "gt": (JointState, "/plant_sim/ground_truth"),
+            "gt": (Float64MultiArray, "/plant_sim/ground_truth"),
             "js": (JointState, "/joint_states"),  # so that min_subscribers 2 waits for the probe
         },
     )

@@ -17,7 +17,6 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from flexlink_control.cli import main as cli_main  # noqa: E402
 from flexlink_control.core.params import load_params_file  # noqa: E402
-from flexlink_control.core.telemetry import unpack  # noqa: E402
 from flexlink_control.sim.loader import Setup  # noqa: E402
 
 from rosutil import (  # noqa: E402
@@ -58,7 +57,7 @@ def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
     probe = Probe(
         dom,
         {
-            "gt": (JointState, "/plant_sim/ground_truth"),
+            "gt": (Float64MultiArray, "/plant_sim/ground_truth"),
             "sig": (Float64MultiArray, "/fo_smc/signals"),  # batches (core.telemetry)
             "js": (JointState, "/joint_states"),
         },
@@ -100,10 +99,9 @@ def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
             )
             n = int(duration * 1000) + 1
 
-            def rows():
-                return sum(m.layout.dim[0].size for m in probe.msgs["sig"])
-
-            ok = probe.spin_until(lambda: rows() >= n and len(probe.msgs["gt"]) >= n, 120)
+            ok = probe.spin_until(
+                lambda: len(probe.msgs["sig"]) >= n and len(probe.msgs["gt"]) >= n, 120
+            )
             assert procs["plant"].wait(60) == 0, procs["plant"].output()
             assert ok, (
                 len(probe.msgs["sig"]),
@@ -120,7 +118,7 @@ def test_lockstep_reproduces_offline(tmp_path, ctrl_file, plant_file, scenario):
         CONFIG / ctrl_file, CONFIG / plant_file, scenario=scenario, controller_overrides=over
     ).run(duration)
     gt = probe.msgs["gt"][:n]
-    sig = [r for m in probe.msgs["sig"] for r in unpack(m)][:n]
+    sig = probe.msgs["sig"][:n]  # the probe unpacks the batches into rows
     ks = [round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) / 1e6) for m in gt]
     assert ks == list(range(n))
     tip_ros = np.array([m.position[3] for m in gt])
@@ -356,7 +354,10 @@ def test_goals_are_planned_and_moved_to_in_turn(tmp_path):
     # matched late missed the first 1.2 s of ground truth in CI)
     probe = Probe(
         dom,
-        {"gt": (JointState, "/plant_sim/ground_truth"), "js": (JointState, "/joint_states")},
+        {
+            "gt": (Float64MultiArray, "/plant_sim/ground_truth"),
+            "js": (JointState, "/joint_states"),
+        },
     )
     goal_pub = probe.node.create_publisher(Float64, "/fo_smc/goal", 10)
     stats = tmp_path / "stats.json"
@@ -430,7 +431,10 @@ def test_a_deflection_sensor_through_the_nodes(tmp_path):
     n = int(duration * 1000) + 1
     msgs = _lockstep_run(
         tmp_path,
-        {"gt": (JointState, "/plant_sim/ground_truth"), "js": (JointState, "/joint_states")},
+        {
+            "gt": (Float64MultiArray, "/plant_sim/ground_truth"),
+            "js": (JointState, "/joint_states"),
+        },
         duration,
         CONFIG / "fo_smc.yaml",
         {"use_sim_time": "true", "joints.tip_signal": "deflection"},
@@ -468,7 +472,7 @@ def test_the_rotary_flexible_link_rig_through_the_nodes(tmp_path):
     msgs = _lockstep_run(
         tmp_path,
         {
-            "gt": (JointState, "/plant_sim/ground_truth"),
+            "gt": (Float64MultiArray, "/plant_sim/ground_truth"),
             "js": (JointState, "/joint_states"),
             "cmd": (Float64MultiArray, "/voltage_controller/commands"),
         },
