@@ -118,6 +118,45 @@ def _section_loop_cpu(out: list[str]) -> None:
     ]
 
 
+def _section_demo_runs(out: list[str]) -> None:
+    rows = [(n, load(n)) for n in ("demo_runs", "demo_runs_busy")]
+    rows = [(n, d) for n, d in rows if d]
+    if not rows:
+        return
+    m = rows[0][1]["machine"]
+    out += [
+        "## The README's demo, run after run (`bench/demo_runs.py`)",
+        "",
+        f"Machine: {m['cpu']}, {m['cores']} cores; commit {m['git']}; {m['date']}. Each run is "
+        "`scripts/demo.py` as `make demo` starts it (plant_sim realtime at 1 kHz, fo_smc and "
+        "the recorder, separate processes, as root: SCHED_FIFO for the loop threads). Target: "
+        "every run settles within the offline loop's time + 0.05 s, no traceback, the bag "
+        "complete.",
+        "",
+        "| setup | runs | settled within target | settling min / median / max | late commands "
+        "median / max | withheld answers max | runs with recorder losses | tracebacks |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    import statistics
+
+    for _, d in rows:
+        rs = d["runs"]
+        st = [r["settling_s"] for r in rs if r.get("settling_s") is not None]
+        lf = [100 * r["late_fraction"] for r in rs if r.get("late_fraction") is not None]
+        wh = [r["withheld"] for r in rs if r.get("withheld") is not None]
+        setup = "one busy program beside it" if d.get("busy") else "quiet"
+        if d.get("prefix"):
+            setup += f", `{d['prefix']}`"
+        sts = f"{min(st):.3f} / {statistics.median(st):.3f} / {max(st):.3f} s" if st else "-"
+        lfs = f"{statistics.median(lf):.2f} / {max(lf):.2f} %" if lf else "-"
+        out.append(
+            f"| {setup} | {len(rs)} | {d['within_target']} (offline "
+            f"{d['offline_settling_s']:.3f} s) | {sts} | {lfs} | {max(wh) if wh else '-'} | "
+            f"{d['runs_with_losses']} | {d['tracebacks']} |"
+        )
+    out.append("")
+
+
 def _section_ros_loop(out: list[str]) -> None:
     rl = load("ros_loop")
     if not rl:
@@ -408,6 +447,7 @@ def main():
         _section_step,
         _section_offline,
         _section_loop_cpu,
+        _section_demo_runs,
         _section_ros_loop,
         _section_lockstep,
         _section_scaling,
