@@ -968,7 +968,13 @@ class FoSmcNode(LifecycleNode):
             try:
                 from rclpy.duration import Duration
 
-                acked = self.cmd_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+                # a driver that stopped sending measurements may be gone: wait less for it
+                gone = self.loop is None or self.loop.watchdog_tripped
+                wait = 0.5 if gone else ACK_TIMEOUT
+                if self.cmd_pub.get_subscription_count() == 0:
+                    acked = False  # nobody to hold it
+                else:
+                    acked = self.cmd_pub.wait_for_all_acked(Duration(seconds=wait))
             except Exception:  # noqa: BLE001 - the context may be gone
                 acked = False
             self.active = False
@@ -982,7 +988,7 @@ class FoSmcNode(LifecycleNode):
                 + (
                     "acknowledged by the driver"
                     if acked
-                    else f"NOT acknowledged within {ACK_TIMEOUT:g} s"
+                    else "NOT acknowledged (no driver matched, or it is gone)"
                 )
             )
         self.done = True
