@@ -969,7 +969,11 @@ class FoSmcNode(LifecycleNode):
                 from rclpy.duration import Duration
 
                 # a driver that stopped sending measurements may be gone: wait less for it
-                gone = self.loop is None or self.loop.watchdog_tripped
+                gone = (
+                    self.loop is None
+                    or self.loop.watchdog_tripped
+                    or time.monotonic() - self._last_batch > 0.2  # (sim time: no watchdog)
+                )
                 wait = 0.5 if gone else ACK_TIMEOUT
                 if self.cmd_pub.get_subscription_count() == 0:
                     acked = False  # nobody to hold it
