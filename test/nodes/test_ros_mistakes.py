@@ -532,7 +532,11 @@ def test_every_bad_parameter_refused_at_run_time(tmp_path):
         (
             "ctrl",
             node_cmd(
-                CTRL, CONFIG / "fo_smc.yaml", overrides={"safety.watchdog_periods": 50, **SCRIPTED}
+                CTRL,
+                CONFIG / "fo_smc.yaml",
+                # 200 ms: no false trip from a stall of this test's own Python driver while it
+                # streams (a 50 ms watchdog tripped once at sample 98 in a fresh-clone run here)
+                overrides={"safety.watchdog_periods": 200, **SCRIPTED},
             ),
         ),
         domain_id=dom,
