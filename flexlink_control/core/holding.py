@@ -47,10 +47,20 @@ class HoldGuard:
         self._min_prev = None
         self._min_cur = None
         self._block = 0
+        self._backlog = False  # after a gap, before the first answer
+        self.backlog_total = 0  # withheld after gaps, not counted
 
-    def reset(self) -> None:
-        """Forget the window (a new run, a re-activation)."""
+    def reset(self, after_gap: bool = False) -> None:
+        """Forget the window (a new run, a re-activation).
+
+        Parameters
+        ----------
+        after_gap : bool
+            Measurements are back after a gap (the watchdog saw it): the backlog a driver sends
+            when it resumes is withheld but not counted, up to the first answer.
+        """
         self.__init__(self.window, self.dt_ns * 1e-9, self.limit, self.warn)
+        self._backlog = after_gap
 
     def late(self, age_ns: int) -> bool:
         """Whether an answer of this age [ns] would be late (nothing recorded).
@@ -75,6 +85,11 @@ class HoldGuard:
         withheld : bool
             The answer was withheld (newer measurements waited behind it).
         """
+        if self._backlog:
+            if withheld:
+                self.backlog_total += 1
+                return
+            self._backlog = False
         late = False
         if age_ns is not None:
             cur = self._min_cur

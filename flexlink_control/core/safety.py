@@ -592,6 +592,9 @@ class SourceLock:
         self.moves = 0
         self.message = ""
         self._listen_from: float | None = None
+        #: publishers the subscription is matched with (the middleware's count, which runs
+        #: ahead of the graph's names); None: not known
+        self.matched: int | None = None
 
     def set_publishers(self, publishers: dict) -> None:
         """The graph: ``{identity: '/namespace/name'}`` of every publisher of the topic (None for
@@ -657,6 +660,14 @@ class SourceLock:
         cands = self.candidates()
         if source not in self.publishers and source is not None:
             self.message = f"publisher {short_id(source)} is not in the graph yet"
+            return self.WAIT
+        if self.matched is not None and self.matched > len(self.publishers):
+            # another driver is matched but neither heard nor in the graph yet (it may be the
+            # arm's, the one heard a stale simulator's)
+            self.message = (
+                f"{self.matched} publishers of /joint_states matched, the graph shows "
+                f"{len(self.publishers)} yet"
+            )
             return self.WAIT
         if source is None or cands == [source]:
             return self._lock(source, now)

@@ -73,6 +73,10 @@ from flexlink_control.nodes.waitloop import LoopThread, Taker, thread_realtime
 
 __all__ = ["FoSmcNode", "main", "SIGNAL_NAMES", "NODE_PARAMS"]
 
+#: A newest measurement this many periods later than the loop's baseline is a stall's backlog
+#: still arriving: the loop waits up to a period for the next of it before it answers.
+STALL_PERIODS = 3
+
 SIGNAL_NAMES = [
     "sigma",
     "g_hat_0",
@@ -583,9 +587,11 @@ class FoSmcNode(LifecycleNode):
             self._poll_graph()  # a publisher the last poll did not see
         lock = self.source_lock
         before = lock.source if lock.locked else None
-        verdict = lock.classify(
-            src, self._carries_joints(msg), self._msg_now(msg), time.monotonic()
-        )
+        if not lock.locked:
+            lock.matched = self._taker.get_publisher_count()
+        # the node's clock, not the message's stamp: two sources' stamps need not share a base
+        # (a stale simulator's run ahead of the arm's and would take over a "silent" lock)
+        verdict = lock.classify(src, self._carries_joints(msg), self._now(), time.monotonic())
         if verdict in (lock.IGNORE, lock.LISTEN):
             return  # (a lockstep plant resends an unanswered measurement after 0.5 s)
         if verdict == lock.WAIT:  # before the first lock: the graph lags the data
@@ -595,6 +601,8 @@ class FoSmcNode(LifecycleNode):
             self._other_node(lock.message)
             return
         if verdict == lock.AMBIGUOUS:
+            if "not yet identified" in lock.message:
+                self._poll_graph_soon()  # the refusal names both nodes as soon as it can
             self._foreign(lock.message)
             self._command(self.loop.config.safe_torque)  # nothing is driven on a guess
             return
@@ -679,6 +687,10 @@ class FoSmcNode(LifecycleNode):
             if len(batch) == 1 and not hold.late(age):
                 return batch
             more = self._taker.take_now()
+            if not more and hold.late(age - STALL_PERIODS * hold.dt_ns):
+                # a stall's backlog: the middleware hands it over one message at a time;
+                # the next one of it comes within a period, or the newest has been taken
+                more = self._taker.wait(hold.dt_ns)
             if not more:
                 return batch
             batch = batch + more
@@ -692,6 +704,10 @@ class FoSmcNode(LifecycleNode):
         if src not in self._waited_for:
             self._waited_for.add(src)
             self.get_logger().info(f"measurements: {why}; waiting for it before the first lock")
+        self._poll_graph_soon()
+
+    def _poll_graph_soon(self) -> None:
+        """A graph poll at most every 50 ms of wall time, from the loop's thread."""
         now = time.monotonic()
         if now - self._last_wait_poll > 0.05:
             self._last_wait_poll = now
@@ -860,7 +876,8 @@ class FoSmcNode(LifecycleNode):
         )
         self._reinits_seen = loop.count.reinitialisations
         if self._hold is not None:
-            self._hold.reset()  # a driver's stamps may not have advanced with the gap
+            # a driver's stamps may not have advanced with the gap, and its backlog is its own
+            self._hold.reset(after_gap=True)
         self.get_logger().info(f"measurements are back: {how}, commanding again")
         self._publish_diagnostics()
 

@@ -25,8 +25,10 @@ worker again); Dask re-runs the chunks of a worker that is lost; Ctrl-C cancels 
 from __future__ import annotations
 
 import hashlib
+import multiprocessing
 import os
 import pickle
+import threading
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Iterable, Sequence
 
@@ -36,6 +38,16 @@ __all__ = ["WorkPool", "parse_cluster"]
 
 #: initializer keys this worker process has run (the Dask path's once-per-process rule)
 _DONE: set = set()
+
+
+def _safe_context():
+    """The pool's start method: fork (fast) from a single-threaded process; forkserver from one
+    with threads (a process with ROS nodes: the middleware's threads hold locks and state a forked
+    child inherits half-made; a worker forked beside them crashed in its garbage collector).
+    """
+    if threading.active_count() > 1:
+        return multiprocessing.get_context("forkserver")
+    return None
 
 
 def parse_cluster(text: str | None) -> tuple[str, object]:
@@ -104,7 +116,10 @@ class WorkPool:
         """Start the pool (or connect to the cluster)."""
         if self.kind == "pool":
             self._ex = ProcessPoolExecutor(
-                max_workers=self.workers, initializer=self.initializer, initargs=self.initargs
+                max_workers=self.workers,
+                mp_context=_safe_context(),
+                initializer=self.initializer,
+                initargs=self.initargs,
             )
             return self
         try:

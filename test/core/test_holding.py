@@ -59,3 +59,26 @@ def test_no_verdict_before_the_window_is_full():
 def test_bad_window_refused():
     with pytest.raises(ValueError, match="at least 1 sample"):
         HoldGuard(0, 1e-3)
+
+
+def test_a_drivers_backlog_after_a_gap_is_not_counted():
+    """The watchdog saw a gap; the driver then sends the measurements it held back in a burst
+    (a stalled driver that catches up): their withheld answers are not the loop's, up to the
+    first answer; after it, withheld answers count again."""
+    g = HoldGuard(100, 1e-3, limit=0.5)
+    for _ in range(100):
+        g.record(300_000, withheld=False)
+    g.reset(after_gap=True)
+    for _ in range(140):
+        g.record(None, withheld=True)
+    assert g.bad == 0 and g.seen == 0 and g.backlog_total == 140
+    g.record(300_000, withheld=False)
+    for _ in range(60):
+        g.record(None, withheld=True)
+    for _ in range(39):
+        g.record(300_000, withheld=False)
+    assert g.full and g.bad == 60 and g.verdict() == "stop"
+    # a reset that is not after a gap counts every withheld answer
+    g.reset()
+    g.record(None, withheld=True)
+    assert g.bad == 1

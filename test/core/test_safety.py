@@ -166,6 +166,15 @@ def test_source_lock_unnamed_needs_one_possible_source():
     lock.set_publishers({b"arm": "/plant_sim"})
     assert lock.classify(b"arm", True, 1.0) == lock.LISTEN
     assert lock.classify(b"arm", True, 1.02) == lock.ACCEPT and lock.source == b"arm"
+    # a second publisher matched but not in the graph yet (nor heard): no lock until it is
+    late = SourceLock(silence=0.01)
+    late.set_publishers({b"sim": "/stale_sim"})
+    late.matched = 2
+    assert late.classify(b"sim", True, 0.0) == late.LISTEN
+    assert late.classify(b"sim", True, 0.02) == late.WAIT and not late.locked
+    assert "2 publishers of /joint_states matched, the graph shows 1" in late.message
+    late.set_publishers({b"sim": "/stale_sim", b"arm": "/plant_sim"})
+    assert late.classify(b"sim", True, 0.021) == late.AMBIGUOUS and not late.locked
     # the listening runs on the wall clock: simulated time may stand still meanwhile
     sim = SourceLock(silence=0.5)
     sim.set_publishers({b"arm": "/plant_sim"})

@@ -3,6 +3,7 @@ joints, a restarted driver, every bad parameter at start-up and at run time, a d
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import signal
@@ -105,7 +106,17 @@ def _stale_beside_real(tmp_path, ctrl_over: dict, *, stale_first: bool, duration
         if stale_first:
             stale = drv.node.create_publisher(JointState, "/joint_states", LOOP_QOS)
             stream_until(lambda: False, 2.0)
-        with processes(("ctrl", ctrl), ("plant", plant), domain_id=dom, tmp=tmp_path) as procs:
+        with contextlib.ExitStack() as stack:
+            procs = stack.enter_context(processes(("plant", plant), domain_id=dom, tmp=tmp_path))
+            if stale_first:
+                # the arm's driver is up before fo_smc starts listening (else fo_smc hears one
+                # source only, the stale one, and locks to it: what source_node is for)
+                stream_until(lambda: drv.node.count_publishers("/joint_states") >= 2, 60)
+                assert drv.node.count_publishers("/joint_states") >= 2, procs["plant"].output()
+            procs = {
+                **procs,
+                **stack.enter_context(processes(("ctrl", ctrl), domain_id=dom, tmp=tmp_path)),
+            }
             if not stale_first:
                 stream_until(lambda: len(drv.msgs["cmd"]) > 300, 60)
                 assert len(drv.msgs["cmd"]) > 300, procs["ctrl"].output()
@@ -131,10 +142,16 @@ def test_stale_source_already_publishing_is_refused(tmp_path):
     """Issue 26's scenario: a stale simulator publishes [0, 0] before fo_smc activates. fo_smc
     does not guess: it commands the safe torque, says why on /diagnostics naming both nodes,
     and the real arm does not move beyond 0.05 rad from its start."""
+    # listening 3 s: discovery between fo_smc and plant_sim took 1.5 s on this 2-core machine
+    # with both cores busy, and a source fo_smc has not discovered cannot be heard (a stale
+    # simulator alone for the whole listening is locked to: what source_node is for)
     tip, out, drv = _stale_beside_real(
-        tmp_path, {"measurement.source_node": "''"}, stale_first=True, duration=3.0
+        tmp_path,
+        {"measurement.source_node": "''", "measurement.listen_time": 3.0},
+        stale_first=True,
+        duration=3.0,
     )
-    assert abs(tip - initial_tip()) < 0.05, (tip, initial_tip())
+    assert abs(tip - initial_tip()) < 0.05, (tip, initial_tip(), out)
     errors = _errors(drv)
     # both publishers by node name (the middleware may name a new participant's node late)
     assert any(
