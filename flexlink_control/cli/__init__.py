@@ -53,9 +53,8 @@ def cmd_modal(a: argparse.Namespace) -> int:
         _print_json(out)
     else:
         print(f"J = {p.total_inertia:.6g} kg m^2")
-        print(
-            f"{'mode':>4} {'beta l':>10} {'omega [rad/s]':>14} {'phi_i(0)':>12} {'phi_i(l)':>12}"
-        )
+        slope = "phi_i'(0)"  # the mode shape's slope at the hub
+        print(f"{'mode':>4} {'beta l':>10} {'omega [rad/s]':>14} {slope:>12} {'phi_i(l)':>12}")
         for i in range(md.nmodes):
             print(
                 f"{i + 1:>4} {md.beta[i] * p.length:>10.5f} {md.omega[i]:>14.4f} "
@@ -250,13 +249,18 @@ def _tune_start(a: argparse.Namespace, cfg):
     return start
 
 
+#: tune warns when the command's std at the declared sensor noise exceeds this share of u_max
+NOISE_WARN_SHARE = 0.10
+
+
 def _tune_finish(a: argparse.Namespace, cfg, params: dict, res, objective) -> int:
     """Check the tuned design as ``flexlink design`` and fo_smc will, say its noise, write it."""
     from flexlink_control.core.assembly import build_design
     from flexlink_control.core.params import dump_params_file
 
+    radii = ", ".join(f"x{k:g}: {v:.6f}" for k, v in dict(res.rho).items())
     say(
-        f"spectral radii by frequency scale: {res.rho}; cond([C; T]) = {res.cond_CT:.3g}; "
+        f"spectral radii by frequency scale: {radii}; cond([C; T]) = {res.cond_CT:.3g}; "
         f"{res.evaluations} evaluations in {res.seconds:.1f} s"
     )
     try:
@@ -275,6 +279,15 @@ def _tune_finish(a: argparse.Namespace, cfg, params: dict, res, objective) -> in
     )
     if cfg.verify.noisy_sensors:
         say(tuned.noise.describe_at(cfg.verify.sensor_noise, cfg.control.u_max, unit))
+        share = tuned.noise.at(*cfg.verify.sensor_noise) / cfg.control.u_max
+        if share > NOISE_WARN_SHARE:
+            say(
+                f"WARNING: at the declared sensor noise the command's std is {100 * share:.0f} % "
+                f"of u_max (more than {100 * NOISE_WARN_SHARE:.0f} %): the torque will chatter "
+                "and saturate; check verify.sensor_noise (flexlink identify's estimate includes "
+                "misfit), filter the sensors, or tune with a larger noise weight (docs/design.md, "
+                "'Noise-aware tuning')"
+            )
     text = dump_params_file(params, "fo_smc")
     if a.out:
         Path(a.out).write_text(text)
@@ -587,23 +600,39 @@ def cmd_robustness(a: argparse.Namespace) -> int:
             f"| {q['friction.coulomb']:.4f} |"
         )
     (out / "robustness.md").write_text("\n".join(lines) + "\n")
+    wrote = ["robustness.json", "robustness.md"]
     if not a.no_figures:
         robustness_figure(rep, out / "robustness.png")
-    print(
-        jsonio.dumps(
-            {
-                k: rep[k]
-                for k in (
-                    "samples",
-                    "pass_fraction",
-                    "settling_time_percentiles_s",
-                    "wall_time_s",
-                    "workers",
-                )
-            },
-            indent=None,
+        wrote.append("robustness.png")
+    summary = {
+        k: rep[k]
+        for k in (
+            "samples",
+            "pass_fraction",
+            "settling_time_percentiles_s",
+            "wall_time_s",
+            "workers",
         )
+    }
+    if a.json:
+        print(jsonio.dumps(summary, indent=None))
+        return 0
+    pct = rep["settling_time_percentiles_s"]
+    worst = rep["worst"][0] if rep["worst"] else None
+    print(
+        f"{rep['samples']} samples (seed {rep['seed']}, {rep['wall_time_s']:.1f} s): "
+        f"{rep['pass_fraction'] * 100:.1f} % pass ({rep['pass_rule']}); settling "
+        + ", ".join(f"p{k} {'never' if v is None else f'{v:.3f} s'}" for k, v in pct.items())
     )
+    if worst is not None and not worst.get("passed", False):
+        st = worst["settling_time"]
+        print(
+            f"worst: sample {worst['index']}, peak late tip error "
+            f"{worst['late_peak_tip_error'] * 1e3:.3g} mrad, within 1 mrad "
+            + ("never" if st is None or not math.isfinite(st) else f"from {st:.3f} s")
+            + " (its plant in robustness.json; the ten worst in robustness.md)"
+        )
+    print(f"wrote {', '.join(str(out / w) for w in wrote)}")
     return 0
 
 
@@ -623,8 +652,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--length", type=float, required=True, help="link length [m]")
     p.add_argument("--EI", type=float, required=True, help="flexural rigidity [N m^2]")
     p.add_argument("--J0", type=float, default=0.0, help="hub inertia [kg m^2]")
-    p.add_argument("--mp", type=float, default=0.0, help="payload mass [kg]")
-    p.add_argument("--Jp", type=float, default=0.0, help="payload inertia [kg m^2]")
+    p.add_argument(
+        "--m_p", "--mp", dest="mp", type=float, default=0.0, help="payload mass [kg] (model.m_p)"
+    )
+    p.add_argument(
+        "--J_p",
+        "--Jp",
+        dest="Jp",
+        type=float,
+        default=0.0,
+        help="payload inertia [kg m^2] (model.J_p)",
+    )
     p.add_argument("--zeta", type=float, default=0.0, help="modal damping ratio")
     p.add_argument("--modes", type=int, default=5, help="number of modes")
     p.add_argument("--json", action="store_true")
@@ -672,6 +710,9 @@ def build_parser() -> argparse.ArgumentParser:
         "2 T_rigid + 2 T_1; the run lasts 1.5 s longer, at least 4 s)",
     )
     p.add_argument("--out", required=True, help="directory for robustness.json, .md, .png")
+    p.add_argument(
+        "--json", action="store_true", help="print the summary as JSON instead of a sentence"
+    )
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_robustness)

@@ -25,7 +25,7 @@ from flexlink_control.core.model import (
     tip_sensor,
 )
 from flexlink_control.core.monitor import MonitorConfig
-from flexlink_control.core.params import merge_defaults, strip_node_params
+from flexlink_control.core.params import merge_defaults, strip_node_params, unknown_parameter
 from flexlink_control.core.safety import SafetyConfig
 from flexlink_control.core.schema import (
     FO_SMC_NODE_PARAMS,
@@ -55,8 +55,16 @@ def _tuple(v) -> tuple:
 
 
 def _validated(schema, node_schema, params: Mapping, strict: bool) -> dict:
-    """``params`` without the node-only names, checked against ``schema``, defaults filled in."""
-    return merge_defaults(schema, strip_node_params(dict(params), node_schema), strict=strict)
+    """``params`` without the node-only names, checked against ``schema``, defaults filled in;
+    an unknown name is matched against both schemas for the "did you mean".
+    """
+    given = strip_node_params(dict(params), node_schema)
+    if strict:
+        known = {s.name for s in schema} | {s.name for s in node_schema}
+        for name in given:
+            if name not in known:
+                raise unknown_parameter(name, known)
+    return merge_defaults(schema, given, strict=strict)
 
 
 @dataclass(frozen=True)

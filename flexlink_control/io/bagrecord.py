@@ -32,6 +32,9 @@ DEFAULT_TOPICS = {
 
 #: where the recorded nodes' parameters go in the bag's metadata.yaml (``custom_data``)
 PARAMETERS_KEY = "flexlink/parameters"
+#: where the recorder's count of lost messages goes (``{"lost": {topic: n}, "stored": {topic:
+#: n}}``): the tools that read the bag name the cause of a gap with it
+LOSSES_KEY = "flexlink/losses"
 
 
 class _NodeParameters:
@@ -286,6 +289,9 @@ class _Recorder:
                 pass
             if self.params.values:
                 self.writer.set_custom_data(PARAMETERS_KEY, json.dumps(self.params.values))
+            self.writer.set_custom_data(
+                LOSSES_KEY, json.dumps({"lost": self.lost, "stored": dict(self.counts)})
+            )
             self.params.close()
             self.writer.close()
         try:

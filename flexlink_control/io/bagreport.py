@@ -170,14 +170,27 @@ def recorded_parameters(bag: str | Path) -> dict[str, dict]:
     """The parameters ``flexlink record`` read from the running nodes, ``{node: {name:
     value}}`` (from the bag's metadata.yaml ``custom_data``); {} for a bag without them.
     """
-    import yaml
-
     from flexlink_control.io.bagrecord import PARAMETERS_KEY
+
+    return _custom_json(bag, PARAMETERS_KEY)
+
+
+def recorded_losses(bag: str | Path) -> dict[str, dict]:
+    """What ``flexlink record`` counted: ``{"lost": {topic: n}, "stored": {topic: n}}``; {} for
+    a bag another recorder wrote.
+    """
+    from flexlink_control.io.bagrecord import LOSSES_KEY
+
+    return _custom_json(bag, LOSSES_KEY)
+
+
+def _custom_json(bag: str | Path, key: str) -> dict:
+    import yaml
 
     try:
         info = yaml.safe_load((Path(bag) / "metadata.yaml").read_text())
-        raw = (info["rosbag2_bagfile_information"].get("custom_data") or {}).get(PARAMETERS_KEY)
-    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        raw = (info["rosbag2_bagfile_information"].get("custom_data") or {}).get(key)
+    except (OSError, KeyError, TypeError, AttributeError, yaml.YAMLError):
         return {}
     if not raw:
         return {}

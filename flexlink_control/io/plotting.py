@@ -227,6 +227,22 @@ def model_frf(ss, f: np.ndarray, dt: float, delay: float = 0.0) -> np.ndarray:
     return out * hold
 
 
+def measured_phase(H: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The model's unwrapped phase [deg] and the measured one on the same branch: the model's
+    plus the measured response's wrapped deviation from it (two curves unwrapped apart can sit
+    360 degrees apart; noisy measured points break an unwrap of their own).
+
+    Parameters
+    ----------
+    H : numpy.ndarray
+        The measured frequency response.
+    M : numpy.ndarray
+        The model's, at the same frequencies.
+    """
+    ph_m = np.degrees(np.unwrap(np.angle(M)))
+    return ph_m, ph_m + np.degrees(np.angle(H / M))
+
+
 def identification_figures(rec, ident, out_dir: str | Path) -> list[Path]:
     """frf.png (measured against fitted frequency response of hub and tip, from the recorded
     command, with the coherence) and residuals.png (the fit's residuals and their
@@ -262,8 +278,9 @@ def identification_figures(rec, ident, out_dir: str | Path) -> list[Path]:
         ax[0, j].set_ylabel(f"|{name} / command| [rad/{unit}]")
         ax[0, j].set_title(f"{name} angle, {ident.nmodes} modes")
         ax[0, j].legend(fontsize=8)
-        ax[1, j].semilogx(f, np.degrees(np.unwrap(np.angle(H))), ".", ms=2.5, color="0.45")
-        ax[1, j].semilogx(f, np.degrees(np.unwrap(np.angle(M))), lw=1.3, color="tab:blue")
+        ph_m, ph_h = measured_phase(H, M)
+        ax[1, j].semilogx(f, ph_h, ".", ms=2.5, color="0.45")
+        ax[1, j].semilogx(f, ph_m, lw=1.3, color="tab:blue")
         ax[1, j].set_ylabel("phase [deg]")
         ax[2, j].semilogx(f, coh, lw=1.0, color="tab:green")
         ax[2, j].set_ylim(0.0, 1.05)

@@ -43,10 +43,16 @@ JOINT_TOPIC = "/joint_states"
 #: By arrival, a command answers the oldest of the last this many unanswered measurements.
 PAIRING_WINDOW = 3
 COMMAND_TOPIC = "/effort_controller/commands"
+#: the physics model's parameters (``model.source: physics``), unused by a table model
+PHYSICS_ONLY = frozenset({"model.rho", "model.EI", "model.J0", "model.m_p", "model.J_p"})
 
 
 def load_recording(
-    path: str | Path, *, uniform: bool = False, command_topic: str = COMMAND_TOPIC
+    path: str | Path,
+    *,
+    uniform: bool = False,
+    command_topic: str = COMMAND_TOPIC,
+    span: tuple[float, float] | None = None,
 ) -> tuple[Recording, dict]:
     """A bag directory (or ``.mcap``/``.db3`` file) or a ``.csv`` file; returns the recording
     and what the reader noticed (counts of measurements, commands, unanswered ones).
@@ -60,16 +66,35 @@ def load_recording(
         The samples are uniform, only the stamps jitter.
     command_topic : str
         The topic of the torque commands (a bag).
+    span : tuple of float, optional
+        Only the samples from ``span[0]`` to ``span[1]`` seconds after the first one.
     """
     p = Path(path)
     if not p.exists():
         raise IdentificationError(f"no recording at {p}")
     if p.is_file() and p.suffix.lower() == ".csv":
-        return read_csv(p, uniform=uniform), {"format": "csv"}
-    return read_bag(p, uniform=uniform, command_topic=command_topic)
+        return read_csv(p, uniform=uniform, span=span), {"format": "csv"}
+    return read_bag(p, uniform=uniform, command_topic=command_topic, span=span)
 
 
-def read_csv(path: str | Path, *, uniform: bool = False) -> Recording:
+def _in_span(t: np.ndarray, span: tuple[float, float] | None, where: str) -> np.ndarray:
+    """The indices of the samples within ``span`` (seconds after the first sample)."""
+    if span is None:
+        return np.arange(t.size)
+    a, b = span
+    rel = t - t[0]
+    k = np.flatnonzero((rel >= a - 1e-9) & (rel <= b + 1e-9))
+    if k.size < 3:
+        raise IdentificationError(
+            f"{where}: --span {a:g}:{b:g} holds {k.size} samples (the recording spans "
+            f"0..{rel[-1]:.3f} s)"
+        )
+    return k
+
+
+def read_csv(
+    path: str | Path, *, uniform: bool = False, span: tuple[float, float] | None = None
+) -> Recording:
     """A recording from a CSV file of t, u, theta_c, theta_t (a header line allowed).
 
     Parameters
@@ -78,6 +103,8 @@ def read_csv(path: str | Path, *, uniform: bool = False) -> Recording:
         The CSV file.
     uniform : bool
         The samples are uniform, only the stamps jitter.
+    span : tuple of float, optional
+        Only the samples from ``span[0]`` to ``span[1]`` seconds after the first one.
     """
     p = Path(path)
     try:
@@ -109,6 +136,7 @@ def read_csv(path: str | Path, *, uniform: bool = False) -> Recording:
     if not rows:
         raise IdentificationError(f"{p}: no data rows")
     a = np.asarray(rows)
+    a = a[_in_span(a[:, 0], span, str(p))]
     return Recording(a[:, 0], a[:, 1], a[:, 2], a[:, 3], source=str(p), uniform=uniform)
 
 
@@ -210,11 +238,9 @@ def _open_bag(p: Path):
 
 def _read_streams(reader, p: Path, command_topic: str) -> tuple[_BagStreams, set[str]]:
     names = {c.topic for c in reader.connections}
-    missing = [t for t in (JOINT_TOPIC, command_topic) if t not in names]
-    if missing:
+    if JOINT_TOPIC not in names:
         raise IdentificationError(
-            f"bag {p} lacks topic(s) {', '.join(missing)} (it has "
-            f"{', '.join(sorted(names)) or 'none'})"
+            f"bag {p} lacks topic {JOINT_TOPIC} (it has {', '.join(sorted(names)) or 'none'})"
         )
     sig_topics = {
         c.topic
@@ -240,8 +266,32 @@ def _read_streams(reader, p: Path, command_topic: str) -> tuple[_BagStreams, set
     return st, sig_topics
 
 
+def _losses_said(p: Path) -> str:
+    """What the recorder counted, for a refusal of gaps."""
+    from flexlink_control.io.bagreport import recorded_losses
+
+    doc = recorded_losses(p)
+    lost = (doc.get("lost") or {}).get(JOINT_TOPIC)
+    stored = (doc.get("stored") or {}).get(JOINT_TOPIC)
+    if lost is None:
+        return " (by the recorder, the transport or the driver)"
+    if lost:
+        return (
+            f" (the recorder lost {lost} of {lost + (stored or 0)} {JOINT_TOPIC} messages, "
+            "as it said when it stopped: the machine could not keep up)"
+        )
+    return (
+        " (not by the recorder, which lost none: the driver did not publish them, or the "
+        "transport dropped them before the recorder's queue)"
+    )
+
+
 def read_bag(
-    path: str | Path, *, uniform: bool = False, command_topic: str = COMMAND_TOPIC
+    path: str | Path,
+    *,
+    uniform: bool = False,
+    command_topic: str = COMMAND_TOPIC,
+    span: tuple[float, float] | None = None,
 ) -> tuple[Recording, dict]:
     """A recording from a rosbag2 directory, and how it was read.
 
@@ -252,7 +302,10 @@ def read_bag(
     uniform : bool
         Treat the samples as uniformly spaced (the period from the stamps' least-squares line).
     command_topic : str
-        The topic of the torque commands.
+        The topic of the torque commands (not needed when ``/joint_states`` carries the hub's
+        effort).
+    span : tuple of float, optional
+        Only the samples from ``span[0]`` to ``span[1]`` seconds after the first answered one.
 
     Returns
     -------
@@ -274,6 +327,11 @@ def read_bag(
     ua, pairing = st.torques(sig_topics)
     answered = np.flatnonzero(np.isfinite(ua))
     if not answered.size:
+        if not st.commands and not pairing.startswith("measured"):
+            raise IdentificationError(
+                f"bag {p}: no torque: {JOINT_TOPIC} carries no hub effort and the bag has no "
+                f"command on {command_topic} (--command-topic names another)"
+            )
         raise IdentificationError(f"bag {p}: no command on {command_topic} answers a measurement")
     sl = slice(int(answered[0]), int(answered[-1]) + 1)
     ua = ua[sl]
@@ -292,13 +350,19 @@ def read_bag(
     # seconds from the first sample, from integer nanoseconds: epoch seconds (1.8e9) as a float
     # resolve only 2.4e-7 s, a bias of 6.4e-5 on a 1 ms period taken from them
     ns = np.asarray(st.stamps, dtype=np.int64)[sl]
+    t = (ns - ns[0]) * 1e-9
+    k = _in_span(t, span, f"bag {p}")
+    if span is not None:
+        info["span"] = [float(span[0]), float(span[1])]
+        info["used"] = int(k.size)
     rec = Recording(
-        (ns - ns[0]) * 1e-9,
-        ua,
-        np.asarray(st.yc)[sl],
-        np.asarray(st.yt)[sl],
+        t[k],
+        ua[k],
+        np.asarray(st.yc)[sl][k],
+        np.asarray(st.yt)[sl][k],
         source=f"bag {p}",
         uniform=uniform,
+        losses=_losses_said(p),
     )
     return rec, info
 
@@ -322,7 +386,9 @@ def arm_configs(
 
     model = ident.params()
     n = ident.nmodes
-    c = dict(controller)
+    # the table model uses none of the physics' numbers (the shipped files' rho, EI, J0, m_p,
+    # J_p): a generated file holds only what its model uses
+    c = {k: v for k, v in controller.items() if k not in PHYSICS_ONLY}
     c.update({k: v for k, v in model.items() if k != "model.modes"})
     c["model.design_modes"] = min(int(c.get("model.design_modes", 2)), n)
     c["surface.mode"] = "auto"
@@ -330,7 +396,7 @@ def arm_configs(
     c["verify.truth_modes"] = n
     noise = list(ident.sensor_noise(tip_signal))
     c["verify.sensor_noise"] = noise  # flexlink tune weighs the command noise at it
-    p = dict(plant)
+    p = {k: v for k, v in plant.items() if k not in PHYSICS_ONLY}
     p.update(model)
     p["noise_std"] = noise  # the simulated arm has the real one's sensor noise
     x0 = [0.0] * (2 * n + 2)
@@ -380,7 +446,9 @@ def cmd_identify(a) -> int:
         if not a.quiet:
             print(msg, file=sys.stderr, flush=True)
 
-    rec, info = load_recording(a.data, uniform=a.uniform, command_topic=a.command_topic)
+    rec, info = load_recording(
+        a.data, uniform=a.uniform, command_topic=a.command_topic, span=a.span
+    )
     if info.get("unanswered"):
         say(f"{info['unanswered']} of {info['used']} measurements had no command: torque held")
     if a.tip_signal == "deflection":  # a strain gauge's alpha: theta_t = theta_c + alpha
@@ -444,6 +512,18 @@ def cmd_identify(a) -> int:
     return 0
 
 
+def _span(text: str) -> tuple[float, float]:
+    import argparse
+
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not A:B (seconds, A < B)") from None
+    if not (0.0 <= a < b):
+        raise argparse.ArgumentTypeError(f"{text!r}: needs 0 <= A < B")
+    return a, b
+
+
 def add_subcommand(sub) -> None:
     p = sub.add_parser(
         "identify",
@@ -475,6 +555,13 @@ def add_subcommand(sub) -> None:
         action="store_true",
         help="the arm was sampled on a steady clock and only the stamps jitter (software "
         "stamps, plant_sim in real time): use the median step",
+    )
+    p.add_argument(
+        "--span",
+        type=_span,
+        metavar="A:B",
+        help="identify only the samples from A to B seconds after the first (a stretch without "
+        "gaps)",
     )
     p.add_argument(
         "--delay",

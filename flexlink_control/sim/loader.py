@@ -19,10 +19,15 @@ from flexlink_control.core.assembly import Design, build_controller, build_desig
 from flexlink_control.core.config import ControllerConfig, PlantConfig
 from flexlink_control.core.controller import FOSMC
 from flexlink_control.core.errors import FlexlinkError
-from flexlink_control.core.params import load_params_file, strip_node_params
+from flexlink_control.core.params import load_params_file, strip_node_params, unknown_parameter
 from flexlink_control.core.reference import Reference
 from flexlink_control.core.resources import config_path
-from flexlink_control.core.schema import FO_SMC_NODE_PARAMS, PLANT_NODE_PARAMS
+from flexlink_control.core.schema import (
+    FO_SMC_NODE_PARAMS,
+    FO_SMC_PARAMS,
+    PLANT_NODE_PARAMS,
+    PLANT_PARAMS,
+)
 from flexlink_control.sim.plant import Plant, whole_periods
 from flexlink_control.sim.simulate import (
     Trajectory,
@@ -43,7 +48,7 @@ def controller_params(path: str | Path | None = None) -> dict:
         The file; None for the shipped config/fo_smc.yaml.
     """
     params = load_params_file(path or config_path("fo_smc.yaml"), "fo_smc")
-    return strip_node_params(params, FO_SMC_NODE_PARAMS)
+    return _known(strip_node_params(params, FO_SMC_NODE_PARAMS), FO_SMC_PARAMS, FO_SMC_NODE_PARAMS)
 
 
 def plant_params(path: str | Path | None = None) -> dict:
@@ -55,7 +60,18 @@ def plant_params(path: str | Path | None = None) -> dict:
         The file; None for the shipped config/plant_sim.yaml.
     """
     params = load_params_file(path or config_path("plant_sim.yaml"), "plant_sim")
-    return strip_node_params(params, PLANT_NODE_PARAMS)
+    return _known(strip_node_params(params, PLANT_NODE_PARAMS), PLANT_PARAMS, PLANT_NODE_PARAMS)
+
+
+def _known(params: dict, schema, node_schema) -> dict:
+    """``params``, every name known to the schema (an unknown one is refused with the closest
+    name of the file's node, its node-only names included: "did you mean safety.tip_limits?").
+    """
+    names = {s.name for s in schema}
+    for name in params:
+        if name not in names:
+            raise unknown_parameter(name, names | {s.name for s in node_schema})
+    return params
 
 
 def build_plant(cfg: PlantConfig | Mapping) -> Plant:

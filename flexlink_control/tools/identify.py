@@ -49,6 +49,9 @@ from flexlink_control.core.model import ModalData, modal_from_table
 __all__ = [
     "IdentificationError",
     "Recording",
+    "Gaps",
+    "find_gaps",
+    "describe_gaps",
     "Identification",
     "identify",
     "excited_band",
@@ -66,8 +69,88 @@ BAND_FLOOR = 1e-3
 MIN_COHERENCE = 0.5
 
 
+#: A step between two stamps beyond this many median periods is a gap (lost samples): well
+#: beyond a software stamp's jitter, below the two periods of one lost sample.
+GAP_STEPS = 1.5
+#: ... and the stamps on either side of it stay shifted (medians over this many samples).
+GAP_WINDOW = 8
+
+
 class IdentificationError(FlexlinkError):
     """A recording that cannot give the model (too short, not excited, saturated, malformed)."""
+
+
+@dataclass(frozen=True)
+class Gaps:
+    """The gaps of a recording's stamps: steps beyond :data:`GAP_STEPS` median periods."""
+
+    #: index k of each gap (between sample k and k + 1)
+    at: np.ndarray
+    #: samples missing in each gap (the step over the median period, less one)
+    missing: np.ndarray
+    #: the median period [s]
+    period: float
+    #: the longest stretch without a gap: (first, last) sample index
+    longest: tuple[int, int]
+
+    @property
+    def count(self) -> int:
+        """How many gaps."""
+        return int(self.at.size)
+
+
+def find_gaps(t: np.ndarray) -> Gaps:
+    """The gaps of increasing stamps ``t`` [s] (:class:`Gaps`).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        The stamps [s], increasing.
+    """
+    t = np.asarray(t, dtype=float)
+    d = np.diff(t)
+    med = float(np.median(d)) if d.size else 0.0
+    cand = np.flatnonzero(d > GAP_STEPS * med) if med > 0 else np.zeros(0, dtype=int)
+    # a long step is a gap when the stamps stay shifted after it: software stamps that jitter
+    # (one late sample) make a long step and a short one, lost samples a lasting shift by a
+    # period each (the medians of the offsets from k T over GAP_WINDOW samples either side)
+    off = t - med * np.arange(t.size)
+    at, missing = [], []
+    for k in cand:
+        before = np.median(off[max(0, k + 1 - GAP_WINDOW) : k + 1])
+        after = np.median(off[k + 1 : k + 1 + GAP_WINDOW])
+        n = int(np.rint((after - before) / med))
+        if n >= 1:
+            at.append(int(k))
+            missing.append(n)
+    at, missing = np.asarray(at, dtype=int), np.asarray(missing, dtype=int)
+    edges = np.concatenate([[-1], at, [t.size - 1]])
+    runs = np.diff(edges)
+    i = int(np.argmax(runs))
+    return Gaps(at, missing, med, (int(edges[i] + 1), int(edges[i + 1])))
+
+
+def describe_gaps(t: np.ndarray, gaps: Gaps) -> str:
+    """One line on a recording's gaps: how many, the samples missing, the largest and where,
+    the longest stretch without one.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        The stamps [s] from the first sample.
+    gaps : Gaps
+        Its gaps (:func:`find_gaps`).
+    """
+    k = int(np.argmax(gaps.missing))
+    a, b = gaps.longest
+    first = ", ".join(f"{t[i]:.3f} s" for i in gaps.at[:3]) + (", ..." if gaps.count > 3 else "")
+    return (
+        f"{gaps.count} gap(s) in the stamps, {int(gaps.missing.sum())} samples missing "
+        f"({100 * gaps.missing.sum() / (t.size + gaps.missing.sum()):.2g} %; the largest "
+        f"{(gaps.missing[k] + 1) * gaps.period * 1e3:.4g} ms at t = {t[gaps.at[k]]:.3f} s; at "
+        f"{first}); the longest stretch without one: t = {t[a]:.3f}..{t[b]:.3f} s "
+        f"({b - a + 1} samples)"
+    )
 
 
 @dataclass(frozen=True)
@@ -89,6 +172,9 @@ class Recording:
     #: standard error of the period (s) that replaced the stamps (uniform), 0 when the stamps
     #: are taken as they are; identify adds it to the model's standard errors
     dt_stderr: float = 0.0
+    #: what the recorder said of its losses (", the recorder lost 12 of ..."), for the refusal
+    #: of a recording with gaps
+    losses: str = ""
 
     def __post_init__(self) -> None:
         """Check the recording (IdentificationError)."""
@@ -114,6 +200,15 @@ class Recording:
                 f"(t = {t[k]:.6f} then {t[k + 1]:.6f} s)"
             )
         med = float(np.median(d))
+        gaps = find_gaps(t)
+        if gaps.count:
+            a, b = gaps.longest
+            raise IdentificationError(
+                f"{self._where()}{describe_gaps(t - t[0], gaps)}: samples were lost"
+                f"{self.losses}; a fit across a gap is wrong (uniform or not): record again, "
+                f"or identify the stretch without one (--span {t[a] - t[0]:.3f}:"
+                f"{t[b] - t[0]:.3f})"
+            )
         if self.uniform:
             # the period as the slope of the stamps against the sample index (unbiased for
             # stamps that jitter about the samples; the median step is not, for skewed jitter)

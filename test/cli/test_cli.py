@@ -40,6 +40,19 @@ def test_modal_json_paper():
     assert [round(w, 2) for w in d["omega"]] == [20.53, 55.88, 101.36, 177.66]  # paper Table 1
 
 
+def test_modal_takes_the_files_names_and_labels_the_slope():
+    """--m_p / --J_p as the parameters files spell them (--mp / --Jp still work), the same
+    modes; the table's column is phi_i'(0), the slope at the hub (issue 37)."""
+    base = ["modal", "--rho", "0.2", "--length", "1", "--EI", "1.5", "--J0", "0.01"]
+    a = flexlink(*base, "--m_p", "0.05", "--J_p", "1e-4", "--json")
+    b = flexlink(*base, "--mp", "0.05", "--Jp", "1e-4", "--json")
+    c = flexlink(*base, "--json")
+    assert a.returncode == b.returncode == 0, a.stderr
+    assert json.loads(a.stdout) == json.loads(b.stdout) != json.loads(c.stdout)
+    t = flexlink(*base, "--m_p", "0.05")
+    assert "phi_i'(0)" in t.stdout.splitlines()[1] and "phi_i(0)" not in t.stdout
+
+
 @pytest.mark.parametrize(
     "args, msg",
     [
@@ -203,6 +216,32 @@ def test_tune_puts_a_required_friction_check_into_its_cost(tmp_path):
     assert "friction weight" not in r.stderr, r.stderr
 
 
+def test_tune_warns_when_the_declared_noise_makes_the_command_chatter(tmp_path):
+    """Issue 37: tune wrote a design whose command noise was 55 % of u_max without a word.
+    With 0.01 rad declared on both angles the command's std is far beyond 10 % of u_max: a
+    WARNING naming what to check; the radii are rounded (no dict at full precision)."""
+    src = (ROOT / "config" / "fo_smc.yaml").read_text()
+    f = tmp_path / "c.yaml"
+    f.write_text(
+        src.replace(
+            "require_delay_stable: true",
+            "require_delay_stable: true\n      sensor_noise: [0.01, 0.01]",
+            1,
+        )
+    )
+    r = flexlink("tune", str(f), "--time-budget", "2", "--out", str(tmp_path / "o.yaml"))
+    assert r.returncode == 0, r.stderr
+    warn = [ln for ln in r.stderr.splitlines() if ln.startswith("WARNING: at the declared")]
+    assert len(warn) == 1 and "check verify.sensor_noise" in warn[0], r.stderr
+    share = float(warn[0].split("std is ")[1].split(" %")[0])
+    assert share > 10
+    radii = next(ln for ln in r.stderr.splitlines() if ln.startswith("spectral radii"))
+    assert "{" not in radii and "x1: 0.9" in radii, radii
+    # the shipped file declares no noise: no warning
+    r = flexlink("tune", "--time-budget", "2", "--out", str(tmp_path / "p.yaml"))
+    assert r.returncode == 0 and "WARNING: at the declared" not in r.stderr, r.stderr
+
+
 @pytest.mark.parametrize(
     "args, msg",
     [
@@ -214,3 +253,21 @@ def test_tune_puts_a_required_friction_check_into_its_cost(tmp_path):
 def test_tune_bad_arguments(args, msg):
     r = flexlink("tune", *args)
     assert r.returncode == 2 and msg in r.stderr
+
+
+@pytest.mark.parametrize("tool", ["design", "tune", "simulate", "robustness"])
+def test_a_misspelt_node_parameter_gets_its_did_you_mean_in_every_tool(tool, tmp_path):
+    """Issue 37: `flexlink design` said "unknown parameter 'safety.tip_limts'" without the
+    node's "did you mean": a node-only name is a name of the file's node too."""
+    f = tmp_path / "c.yaml"
+    f.write_text("fo_smc:\n  ros__parameters:\n    safety:\n      tip_limts: [-1.0, 2.0]\n")
+    extra = {"simulate": ["--out", str(tmp_path / "s")], "robustness": ["--out", str(tmp_path)]}
+    args = (
+        [tool, str(f), *extra.get(tool, [])]
+        if tool != "simulate"
+        else [tool, "--controller", str(f), *extra[tool]]
+    )
+    r = flexlink(*args)
+    assert r.returncode == 2, r.stderr
+    assert "unknown parameter 'safety.tip_limts' (did you mean safety.tip_limits?)" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr

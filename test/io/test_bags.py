@@ -118,6 +118,10 @@ def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
     assert rec["/fo_smc"]["observer.N"] == pytest.approx(shipped["observer.N"])
     counts = json.loads(log.strip().splitlines()[-1])
     assert counts["/joint_states"] == st["measurements"] == 2001
+    from flexlink_control.io.bagreport import recorded_losses
+
+    losses = recorded_losses(bag)  # for the tools that read the bag (identify names a gap)
+    assert losses["lost"]["/joint_states"] == 0 and losses["stored"]["/joint_states"] == 2001
     # one step per measurement, in batches of signals_batch (10) samples, every one kept
     assert counts["/fo_smc/signals"] == 201
     from flexlink_control.io.bagreport import read_run

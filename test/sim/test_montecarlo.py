@@ -57,6 +57,14 @@ def test_command_writes_json_table_figure(tmp_path):
     assert rep["samples"] == 4 and "wall_time_s" in rep
     assert (tmp_path / "robustness.png").stat().st_size > 1000
     assert "pass fraction" in (tmp_path / "robustness.md").read_text()
+    # the sentence its page shows on stdout (issue 37), the JSON by option
+    said = r.stdout.strip().splitlines()
+    assert said[0].startswith("4 samples (seed 0") and "% pass" in said[0], r.stdout
+    assert "settling p50 " in said[0] and said[-1].startswith("wrote "), r.stdout
+    j = flexlink(
+        "robustness", "--samples", "2", "--out", str(tmp_path), "--quiet", "--no-figures", "--json"
+    )
+    assert json.loads(j.stdout)["samples"] == 2
 
 
 def test_a_plant_file_fragment_is_completed_with_defaults(tmp_path):

@@ -339,12 +339,86 @@ def test_bag_with_measured_effort_uses_it(nominal, tmp_path):
     np.testing.assert_array_equal(got.u, short.u[:399])
 
 
-def test_bag_without_commands_is_refused(nominal, tmp_path):
+def test_bag_without_commands_or_effort_is_refused(nominal, tmp_path):
     rec, _, _ = nominal
     short = Recording(rec.t[:100], rec.u[:100], rec.theta_c[:100], rec.theta_t[:100])
     _write_bag(tmp_path / "b", short, commands=False)
     r = _cli(str(tmp_path / "b"), "--modes", "3", "--length", "1", "--out", "x.yaml")
-    assert r.returncode == 2 and "lacks topic(s) /effort_controller/commands" in r.stderr
+    assert r.returncode == 2 and "carries no hub effort" in r.stderr, r.stderr
+    assert "/effort_controller/commands" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bag_of_joint_states_with_effort_alone_is_identified(nominal, tmp_path):
+    """The driver's effort in /joint_states, the torque source docs/your-arm.md calls the best:
+    no command topic needed (issue 37)."""
+    from flexlink_control.io.recordings import load_recording
+
+    rec, _, _ = nominal
+    short = Recording(rec.t[:400], rec.u[:400], rec.theta_c[:400], rec.theta_t[:400])
+    _write_bag(tmp_path / "b", short, commands=False, effort=True)
+    got, info = load_recording(tmp_path / "b")
+    assert info["pairing"].startswith("measured") and info["commands"] == 0
+    np.testing.assert_array_equal(got.u, short.u[:399])
+
+
+def _with_gaps(rec: Recording, drop):
+    """The recording's columns without the samples ``drop`` (not a Recording: it refuses)."""
+    from types import SimpleNamespace
+
+    keep = np.setdiff1d(np.arange(rec.samples), np.asarray(drop))
+    return SimpleNamespace(
+        t=rec.t[keep],
+        u=rec.u[keep],
+        theta_c=rec.theta_c[keep],
+        theta_t=rec.theta_t[keep],
+        samples=keep.size,
+    )
+
+
+def test_a_recording_with_gaps_is_refused_with_or_without_uniform(nominal, tmp_path):
+    """Lost samples (issue 37: a recorder that kept 17237 of 24520): never fitted across,
+    --uniform or not; the refusal names the gaps and the longest stretch without one, which
+    --span then identifies."""
+    rec, _, _ = nominal
+    short = Recording(rec.t[:6000], rec.u[:6000], rec.theta_c[:6000], rec.theta_t[:6000])
+    lost = [*range(1000, 1003), 4500]
+    keep = np.setdiff1d(np.arange(6000), lost)
+    for uniform in (False, True):
+        with pytest.raises(IdentificationError) as e:
+            Recording(
+                short.t[keep],
+                short.u[keep],
+                short.theta_c[keep],
+                short.theta_t[keep],
+                uniform=uniform,
+            )
+        msg = str(e.value)
+        assert "2 gap(s) in the stamps, 4 samples missing" in msg, msg
+        assert "the largest 4 ms at t = 0.999 s" in msg, msg
+        assert "--span 1.003:4.499" in msg, msg
+    # through a bag and the CLI: one line, exit 2, the recorder's count named when it has one
+    _write_bag(tmp_path / "b", _with_gaps(short, lost))
+    meta = tmp_path / "b" / "metadata.yaml"
+    import yaml
+
+    doc = yaml.safe_load(meta.read_text())
+    doc["rosbag2_bagfile_information"]["custom_data"] = {
+        "flexlink/losses": '{"lost": {"/joint_states": 4}, "stored": {"/joint_states": 5996}}'
+    }
+    meta.write_text(yaml.safe_dump(doc))
+    for extra in ((), ("--uniform",)):
+        r = _cli(str(tmp_path / "b"), "--modes", "2", "--length", "1", "--out", "x.yaml", *extra)
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+        assert "the recorder lost 4 of 6000 /joint_states messages" in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    from flexlink_control.io.recordings import load_recording
+
+    got, info = load_recording(tmp_path / "b", span=(1.003, 4.499))
+    assert got.samples == 3497 and info["span"] == [1.003, 4.499]
+    np.testing.assert_allclose(got.t[0], 1.003, atol=1e-9)  # the times as in the bag
+    np.testing.assert_array_equal(got.theta_t, short.theta_t[1003:4500])
+    with pytest.raises(IdentificationError, match="holds 0 samples"):
+        load_recording(tmp_path / "b", span=(9.0, 10.0))
 
 
 def test_a_late_torque_is_estimated_and_does_not_bias_the_model():
@@ -392,6 +466,23 @@ def test_identification_figures_and_the_measured_response(nominal, tmp_path):
     assert idn.residuals["theta_c"].shape == (rec.samples,)
 
 
+def test_the_measured_phase_is_drawn_on_the_models_branch():
+    """frf.png's hub phase was 360 degrees off (issue 37): the measured phase is the model's
+    plus its wrapped deviation, so the two curves sit on one branch whatever unwrap does."""
+    from flexlink_control.io.plotting import measured_phase
+
+    f = np.linspace(0.1, 10.0, 200)
+    # the model starts at -177 deg, the first measured point 5 deg below: -182, wrapped +178
+    M = np.exp(-1j * (np.pi - 0.05 + 0.5 * (f - 0.1)))
+    noise = np.exp(1j * np.deg2rad(np.where(np.arange(200) % 2, 5.0, -5.0)))
+    H = M * noise
+    ph_m, ph_h = measured_phase(H, M)
+    np.testing.assert_allclose(ph_h - ph_m, np.where(np.arange(200) % 2, 5.0, -5.0), atol=1e-9)
+    # what a separate unwrap of the noisy measurement does: a 360-degree offset
+    sep = np.degrees(np.unwrap(np.angle(H)))
+    assert np.max(np.abs(sep - ph_h)) > 300
+
+
 def test_sensor_noise_is_measured_and_carried_into_the_configs(nominal):
     """The fit's residuals measure the sensors' noise: 1e-5 rad white noise on both angles (the
     record above) comes out within 10 %; arm_configs puts it in verify.sensor_noise (what
@@ -405,6 +496,10 @@ def test_sensor_noise_is_measured_and_carried_into_the_configs(nominal):
     c, p = arm_configs(idn, controller_params(), plant_params())
     assert c["verify.sensor_noise"] == [hub, tip] and p["noise_std"] == [hub, tip]
     assert ControllerConfig.from_params(c).verify.sensor_noise == (hub, tip)
+    # only what the table model uses (issue 37: rho 0.5, EI 1.0 beside source: table)
+    for q in (c, p):
+        assert q["model.source"] == "table"
+        assert not {"model.rho", "model.EI", "model.J0", "model.m_p", "model.J_p"} & set(q)
     # a deflection sensor: the tip angle was theta_c + alpha, alpha's own noise what is left
     d = idn.sensor_noise("deflection")
     r = idn.residuals
@@ -457,3 +552,18 @@ def test_standard_errors_are_right_at_their_stated_rate():
     z = np.abs(np.concatenate(zs))
     assert z.size == 78
     assert np.mean(z < 1.96) >= 0.85 and np.mean(z < 3.0) >= 0.95, np.sort(z)[-10:]
+
+
+def test_jittered_stamps_are_not_gaps_and_lost_samples_among_them_are():
+    """Software stamps 0..1 ms late (exponential, mean 0.1 ms: steps up to 1.9 periods) are no
+    gap; three samples lost among them are one gap of 3."""
+    from flexlink_control.tools.identify import find_gaps
+
+    rng = np.random.default_rng(3)
+    t = np.arange(20000) * DT + rng.exponential(1e-4, 20000)
+    assert np.max(np.diff(t)) > GAP_STEPS_SEEN * DT and find_gaps(t).count == 0
+    g = find_gaps(np.delete(t, [7000, 7001, 7002]))
+    assert g.count == 1 and g.missing.tolist() == [3] and g.at.tolist() == [6999]
+
+
+GAP_STEPS_SEEN = 1.5  # steps this long occur in the jittered record above
