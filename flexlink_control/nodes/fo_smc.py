@@ -51,6 +51,7 @@ from flexlink_control.core.config import (
 )
 from flexlink_control.core.errors import FlexlinkError
 from flexlink_control.core.holding import HoldGuard
+from flexlink_control.core.loopwatch import LoopWatch
 from flexlink_control.core.params import coerce
 from flexlink_control.core.planning import MoveSequence
 from flexlink_control.core.safety import SafeLoop, SourceLock, short_id
@@ -262,6 +263,7 @@ class FoSmcNode(LifecycleNode):
                 warn=min(0.1, p["safety.hold_limit"]),
             )
         self._hold_warned = -math.inf
+        self._watch = LoopWatch(ctrl.dt, ctrl.u_max)
         self._use_effort = p["measurement.use_effort"]
         try:
             self.cmd_pub = self.create_publisher(Float64MultiArray, p["command_topic"], LOOP_QOS)
@@ -436,6 +438,7 @@ class FoSmcNode(LifecycleNode):
             self.loop.rearm()
             self.source_lock.reset()
             self._t0_ns = None
+            self._watch.reset()
             if self._hold is not None:
                 self._hold.reset()
             if self._goal_mode:  # a new time base: hold where the arm is, forget the goals
@@ -659,6 +662,7 @@ class FoSmcNode(LifecycleNode):
                 log.error(f"goal {g:.6g} rad dropped: {exc}")
                 self._plan_from = None if not self._ready else self._plan_from
                 continue
+            self._watch.reset()  # a new reference to settle on
             log.info(
                 f"move {start:.6g} -> {g:.6g} rad started at t = {t:.3f} s: "
                 f"{plan.horizon:.3f} s (planned in {time.monotonic() - asked:.2f} s)"
@@ -755,6 +759,11 @@ class FoSmcNode(LifecycleNode):
             self._command(u)
         if stepped:
             self._stepped(st, ns, u, ref, answer)
+            if loop.stopped is None:
+                said = self._watch.step(yt - ref[0], u)
+                if said is not None:
+                    self.get_logger().warning(said)
+                    self._publish_diagnostics()
         if was_tripped and not loop.watchdog_tripped:
             self._say_back()
 
@@ -1106,6 +1115,10 @@ class FoSmcNode(LifecycleNode):
                     KeyValue(key="monitor_peak_ratio", value=f"{m.peak_ratio:.3g}"),
                 ]
             values += [KeyValue(key=f"rejected_{k}", value=str(v)) for k, v in c.rejected.items()]
+            watch = self._watch.active
+            values += [KeyValue(key=f"watch_{k}", value=v) for k, v in watch.items()]
+            if watch and level == 0:  # no fault: what goes on is the status's message
+                level, message = 1, next(iter(watch.values()))
         st.level = bytes([level])
         st.message = message
         st.values = values
