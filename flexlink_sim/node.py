@@ -69,6 +69,10 @@ __all__ = ["PlantSimNode", "main"]
 
 from flexlink_control.core.schema import PLANT_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
+#: A run without an end keeps its timing statistics over the last this many ticks (10 min at
+#: 1 kHz, 9.6 MB).
+TIMING_TICKS = 600_000
+
 
 class PlantSimNode(Node):
     """plant_sim: the simulated arm behind /joint_states and the effort command topic.
@@ -133,7 +137,9 @@ class PlantSimNode(Node):
         self.timeouts = 0  # episodes: the command went stale and zero torque was applied
         self.timed_out_ticks = 0
         self._timed_out = False
-        cap = self.max_steps + 2 if self.max_steps else 600_000
+        # timing statistics over the whole run, or over the last TIMING_TICKS of a run without
+        # an end (said in the stats: "timing_ticks")
+        cap = self.max_steps + 2 if self.max_steps else TIMING_TICKS
         self._lat = np.full(cap, np.nan)
         self._pub_wall = 0.0
         self._t0_ns: int | None = None  # realtime: the ROS time of tick 0
@@ -273,8 +279,7 @@ class PlantSimNode(Node):
             self.get_logger().info("commands are back: applying them again")
         if not self.answered:
             self.answered = True
-            if self.k < self._lat.size:
-                self._lat[self.k] = now - self._pub_wall
+            self._lat[self.k % self._lat.size] = now - self._pub_wall
 
     def _stamp(self):
         """Lockstep: k h. Realtime: the tick's scheduled instant on the ROS clock (the run's
@@ -302,8 +307,9 @@ class PlantSimNode(Node):
         js.effort = [self.plant.torque, 0.0]
         self.answered = False
         self._pub_wall = time.perf_counter()
-        if self.k < self._pub_times.size:
-            self._pub_times[self.k] = self._pub_wall
+        i = self.k % self._pub_times.size
+        self._pub_times[i] = self._pub_wall
+        self._lat[i] = np.nan  # until its command comes (a ring's slot held an older tick's)
         publish(self.js_pub, js, self.context)
         self._listen_check -= 1
         if self._listen_check <= 0:  # telemetry only while someone subscribes (asked at 10 Hz)
@@ -317,7 +323,9 @@ class PlantSimNode(Node):
                 self._publish_clock(sec, nsec)
             return  # nobody needs the truth this tick
         tr = self.plant.truth()
-        if self._keep_traj and self.k < self._traj.shape[0]:
+        if self._keep_traj:
+            if self.k >= self._traj.shape[0]:  # a run without an end: the trajectory grows
+                self._traj = np.vstack([self._traj, np.full_like(self._traj, np.nan)])
             self._traj[self.k, 0] = tr.theta
             self._traj[self.k, 1] = tr.theta_t
         if self._listeners["gt"]:
@@ -520,7 +528,8 @@ class PlantSimNode(Node):
                 if not self.answered and time.monotonic() - t_sent > 0.5:
                     # same stamp: a controller that stepped on it answers without stepping; one
                     # that did not answer yet (it listens for other sources first) takes it now
-                    self.js_pub.publish(self._js)
+                    if not publish(self.js_pub, self._js, self.context):
+                        return  # a signal is shutting the node down
                     t_sent = time.monotonic()
                 if time.monotonic() - t_wait > timeout:
                     raise FlexlinkError(
@@ -534,16 +543,25 @@ class PlantSimNode(Node):
 
     def latency_arrays(self) -> dict:
         """Per-sample publish times and command latencies [s] of the samples so far."""
-        n = min(self.k + 1, self._pub_times.size)
-        return {"publish_time": self._pub_times[:n], "latency": self._lat[:n]}
+        return {
+            "publish_time": self._ordered(self._pub_times),
+            "latency": self._ordered(self._lat),
+        }
+
+    def _ordered(self, ring: np.ndarray) -> np.ndarray:
+        """The samples of a timing ring so far, oldest first."""
+        n = self.k + 1
+        if n <= ring.size:
+            return ring[:n]
+        return np.roll(ring, -(n % ring.size))
 
     def stats(self) -> dict:
         """The run's counts and timing, for stats_file."""
-        n = min(self.k + 1, self._pub_times.size)
-        pt = self._pub_times[:n]
+        pt = self._ordered(self._pub_times)
+        timing_ticks = int(pt.size)
         pt = pt[np.isfinite(pt)]
         per = np.diff(pt)
-        lat = self._lat[:n]
+        lat = self._ordered(self._lat)
         lat = lat[np.isfinite(lat)]
 
         def pct(a, q):
@@ -552,6 +570,7 @@ class PlantSimNode(Node):
         return {
             "timing": self.timing,
             "measurements": int(self.k + 1),
+            "timing_ticks": timing_ticks,  # the rate, period and latency are over these (the last)
             "commands": int(self.commands),
             "late_commands": int(self.late),
             "late_fraction": float(self.late / max(self.k, 1)),
@@ -624,6 +643,8 @@ def main(args=None) -> int:
                 f"rate {st['measurement_rate_hz'] or 0:.1f} Hz, latency p50 "
                 f"{st['latency_p50_us'] or 0:.0f} us p99 {st['latency_p99_us'] or 0:.0f} us"
             )
+            if st["timing_ticks"] < st["measurements"]:
+                line += f" (rate and latency over the last {st['timing_ticks']} ticks)"
             if rclpy.ok(context=node.context):
                 node.get_logger().info(line)
             else:  # stopped by a signal: /rosout is gone with the context

@@ -271,7 +271,7 @@ def _tune_finish(a: argparse.Namespace, cfg, params: dict, res, objective) -> in
             "Relax: a longer --time-budget or more --restarts, a slower surface "
             "(surface.auto_speed, surface.k1), or the failed verify.* requirement"
         )
-        return 3
+        return EXIT_DESIGN
     unit = cfg.model.actuator.unit
     say(
         f"command noise under 1 mrad white noise on both angles: "
@@ -355,11 +355,11 @@ def cmd_simulate(a: argparse.Namespace) -> int:
         plan = a.plan
         if not plan:  # the minimum-time move of this arm, as `flexlink plan` makes it by default
             from flexlink_control.sim.loader import controller_params, plant_params
-            from flexlink_control.tools.compare import plan_params
+            from flexlink_control.tools.compare import plan_of
 
             out_dir = Path(a.out)
             out_dir.mkdir(parents=True, exist_ok=True)
-            made = plan_params(controller_params(a.controller), plant_params(a.plant))[1]
+            made = plan_of(controller_params(a.controller), plant_params(a.plant))
             plan = str(out_dir / "plan.json")
             made.save(plan)
             if not a.quiet:
@@ -380,7 +380,7 @@ def cmd_simulate(a: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
 
     def progress(t):
-        if not a.quiet and t > 0 and int(round(t)) % 1 == 0:
+        if not a.quiet and t > 0:  # called once per simulated second
             print(f"  simulated {t:.0f} / {duration:g} s", file=sys.stderr, flush=True)
 
     tr = setup.run(duration, progress=progress)
@@ -880,15 +880,12 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_subcommand(sub)
     doctor.add_subcommand(sub)
 
-    try:
-        from flexlink_control.io import animation, bagrecord, bagreport, recordings
+    from flexlink_control.io import animation, bagrecord, bagreport, recordings
 
-        bagrecord.add_subcommand(sub)
-        bagreport.add_subcommand(sub)
-        animation.add_subcommand(sub)
-        recordings.add_subcommand(sub)
-    except ImportError:  # pragma: no cover - rosbags missing
-        pass
+    bagrecord.add_subcommand(sub)
+    bagreport.add_subcommand(sub)
+    animation.add_subcommand(sub)
+    recordings.add_subcommand(sub)
     return ap
 
 

@@ -303,27 +303,6 @@ class ConsistencyMonitor:
         y = self.C @ self.z
         return float(y[0]), float(y[1])
 
-    def update(
-        self, yc: float, yt: float, u: float, theta_d: float | None = None
-    ) -> MonitorVerdict | None:
-        """One sample: :meth:`check` the prediction, then :meth:`feed` the measurement with
-        ``u``; a verdict if it trips.
-
-        Parameters
-        ----------
-        yc, yt : float
-            The measured hub and tip angles [rad].
-        u : float
-            The torque commanded for the period after the measurement [N m].
-        theta_d : float, optional
-            The reference angle (None: no tip-error rule).
-        """
-        if not self.initialised:
-            self.reset((yc, yt))
-        verdict = self.check(yt, theta_d)
-        self.feed(yc, yt, u)
-        return verdict
-
     def feed(self, yc: float, yt: float, u: float) -> None:
         """Filter the measurement ``(yc, yt)`` with ``u``, the torque commanded for the period
         after it.

@@ -79,18 +79,6 @@ class ExciteNode(FoSmcNode):
         self.design = None
         return None, ctrl, None, joints.command_index, len(joints.command)
 
-    def on_configure(self, state):
-        """Build the excitation law from the parameters.
-
-        Parameters
-        ----------
-        state : State
-            The lifecycle state being left.
-        """
-        ret = super().on_configure(state)
-        self.design = None
-        return ret
-
     def _log_configured(self, ctrl, wd: float) -> None:
         c = ctrl.cfg
         self.get_logger().info(

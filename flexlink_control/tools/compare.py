@@ -240,12 +240,11 @@ def _setup(
     return setup, DURATIONS[smode]
 
 
-def plan_params(controller: Mapping, plant: Mapping, *, margin: float | None = None):
-    """(controller parameters with ``reference.plan_file``, the plan): the minimum-time move of
-    the controller's model (its truth modes) from the plant's initial angle to the reference's
-    target, within u_max (1 - margin) and the controller's rate limit
-    (:func:`~flexlink_control.core.planning.plan_for`; margin None: ``reference.plan_margin``),
-    written to a temporary file; the controller's own plan file when it names one.
+def plan_of(controller: Mapping, plant: Mapping, *, margin: float | None = None):
+    """The plan of the controller's planned reference: its own plan file when it names one,
+    else the minimum-time move of its model (its truth modes) from the plant's initial angle to
+    the reference's target, within u_max (1 - margin) and the controller's rate limit
+    (:func:`~flexlink_control.core.planning.plan_for`; margin None: ``reference.plan_margin``).
 
     Parameters
     ----------
@@ -256,21 +255,35 @@ def plan_params(controller: Mapping, plant: Mapping, *, margin: float | None = N
     margin : float, optional
         The torque margin.
     """
-    import tempfile
-
     from flexlink_control.core.config import ControllerConfig, PlantConfig
     from flexlink_control.core.planning import load_plan, plan_for
 
+    if controller.get("reference.plan_file"):
+        return load_plan(controller["reference.plan_file"])
+    cfg = ControllerConfig.coerce(dict(controller))
+    start = float(PlantConfig.coerce(dict(plant)).initial_state[0])
+    return plan_for(cfg, start, cfg.reference.target, margin=margin)
+
+
+def plan_params(controller: Mapping, plant: Mapping, *, margin: float | None = None):
+    """(controller parameters with ``reference.plan_file``, the plan) for the controller's
+    planned reference (:func:`plan_of`): a plan made here goes to this process's plan folder
+    (one file per distinct plan, removed when the process exits).
+
+    Parameters
+    ----------
+    controller : mapping
+        fo_smc's parameters.
+    plant : mapping
+        plant_sim's parameters (the start).
+    margin : float, optional
+        The torque margin.
+    """
     c = dict(controller)
     if c.get("reference.plan_file"):
-        return c, load_plan(c["reference.plan_file"])
-    cfg = ControllerConfig.coerce(c)
-    start = float(PlantConfig.coerce(dict(plant)).initial_state[0])
-    plan = plan_for(cfg, start, cfg.reference.target, margin=margin)
-    path = Path(tempfile.mkdtemp(prefix="flexlink_plan_")) / "plan.json"
-    plan.save(path)
-    c["reference.plan_file"] = str(path)
-    return c, plan
+        return c, plan_of(c, plant)
+    plan = plan_of(c, plant, margin=margin)
+    return _local_plan(c, plan.to_dict()), plan
 
 
 def run_law(
@@ -322,17 +335,35 @@ def run_law(
 _PLANS: dict[str, str] = {}
 
 
+def _plan_dir() -> Path:
+    """The folder of plan files of this process, made once, removed when the process exits."""
+    if "" not in _PLANS:
+        import atexit
+        import shutil
+        import tempfile
+        from multiprocessing import util
+
+        d = tempfile.mkdtemp(prefix="flexlink_plans_")
+        atexit.register(shutil.rmtree, d, ignore_errors=True)
+        # a pool's worker leaves by os._exit, after multiprocessing's finalizers (not atexit's)
+        util.Finalize(
+            None, shutil.rmtree, args=(d,), kwargs={"ignore_errors": True}, exitpriority=0
+        )
+        _PLANS[""] = d
+    return Path(_PLANS[""])
+
+
 def _local_plan(c: dict, plan_doc: dict | None) -> dict:
+    """``c`` with ``reference.plan_file`` naming ``plan_doc`` in this process's plan folder."""
     if plan_doc is None:
         return c
     import hashlib
     import json
-    import tempfile
 
     text = json.dumps(plan_doc)
     key = hashlib.sha1(text.encode()).hexdigest()
     if key not in _PLANS:
-        path = Path(tempfile.mkdtemp(prefix="flexlink_plan_")) / "plan.json"
+        path = _plan_dir() / f"plan_{key[:16]}.json"
         path.write_text(text)
         _PLANS[key] = str(path)
     return dict(c, **{"reference.plan_file": _PLANS[key]})
@@ -478,7 +509,7 @@ def _flexible_bound(controller: Mapping, plant: Mapping, move: float) -> dict:
     from flexlink_control.core.planning import PlanError
 
     try:
-        p = plan_params(dict(controller, **{"reference.plan_file": ""}), plant, margin=0.0)[1]
+        p = plan_of(dict(controller, **{"reference.plan_file": ""}), plant, margin=0.0)
     except PlanError as exc:
         return {"seconds": None, "why": str(exc)}
     return {"seconds": p.horizon, "modes": p.modes, "move": move, "lp_solves": p.lp_solves}

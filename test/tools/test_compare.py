@@ -135,7 +135,13 @@ def test_the_table_names_a_motor_arms_command_in_volts():
 
 def test_planned_laws_run_the_moves_only(tmp_path):
     """The laws that run a plan (flexlink plan, margin 0.2) are compared on the regulation
-    scenarios and left out of the tracking ones; FO-SMC with the plan settles by 0.85 s."""
+    scenarios and left out of the tracking ones; FO-SMC with the plan settles by 0.85 s. The
+    plan files of the run (its own and its workers') are gone when it ends (issue 36: a
+    temporary plan folder was left behind on every run)."""
+    import os
+
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
     r = subprocess.run(
         [sys.executable, "-m", "flexlink_control.cli", "compare", "--controllers"]
         + ["fo_smc", "fo_smc_planned", "plan_ol", "--scenarios", "regulation", "tracking"]
@@ -143,8 +149,10 @@ def test_planned_laws_run_the_moves_only(tmp_path):
         capture_output=True,
         text=True,
         timeout=300,
+        env=dict(os.environ, TMPDIR=str(tmp)),
     )
     assert r.returncode == 0, r.stderr
+    assert [p.name for p in tmp.iterdir()] == []
     doc = json.loads((tmp_path / "comparison.json").read_text())
     assert set(doc["controllers"]["fo_smc"]) == {"regulation", "tracking"}
     assert set(doc["controllers"]["plan_ol"]) == {"regulation"}
