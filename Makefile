@@ -1,7 +1,7 @@
 # flexlink_control: the two commands of the README, and a few more.
 #   make demo   set up .venv and run the paper's regulation scenario on the embedded simulator
 #   make test   set up .venv, lint (ruff) and run the whole test suite
-#   make test-fast   lint and the tests without ROS processes or long runs (under a minute)
+#   make test-fast   lint and the tests without ROS processes or long runs (minutes)
 SHELL := /bin/bash
 PY ?= python3
 VENV := .venv

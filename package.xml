@@ -11,9 +11,10 @@
   <maintainer email="dev@flexlink.invalid">flexlink_control developers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- Every package the installed modules import (test/test_dependencies.py checks it).
+  <!-- Every package the installed modules import (test/project/test_dependencies.py checks it).
        rosbags (flexlink record / report) and python-control (control, the design's system norms)
-       have no rosdep keys: pip install rosbags==0.11.9 control==0.10.2 (README). -->
+       nfoursid (identification), dask and distributed (cluster studies) have no rosdep keys:
+       pip install -c constraints.txt rosbags control nfoursid dask distributed (README). -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -23,8 +23,7 @@ import numpy as np
 from flexlink_control.core.excitation import Excitation, ExcitationConfig
 from flexlink_control.core.model import PhysicalParams, compute_modes
 from flexlink_control.sim.plant import Plant
-from flexlink_control.sim.simulate import record_excitation
-from flexlink_control.tools.identify import IdentificationError, identify
+from flexlink_control.tools.identify import IdentificationError, identify, record_excitation
 
 from common import save
 

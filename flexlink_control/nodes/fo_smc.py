@@ -517,6 +517,16 @@ class FoSmcNode(LifecycleNode):
                 return SetParametersResult(successful=False, reason=f"rejected: {exc}")
         if not changed:
             return SetParametersResult(successful=True)
+        fixed = sorted(k for k in changed if k.startswith("reference."))
+        if fixed and self.loop is not None:
+            # the reference's subscriptions, plan and the monitor's envelope are made at
+            # configure: a change now would be accepted and not followed
+            return SetParametersResult(
+                successful=False,
+                reason=f"rejected: {', '.join(fixed)} cannot change while configured: send a "
+                "goal on ~/goal (a planned move), publish on ~/reference (reference.mode: "
+                "topic), or set it and configure again (deactivate, cleanup, configure)",
+            )
         new = dict(self.params)
         new.update(changed)
         try:

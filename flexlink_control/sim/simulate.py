@@ -17,7 +17,6 @@ from flexlink_control.core.controller import FOSMC
 from flexlink_control.core.reference import Reference
 
 __all__ = [
-    "record_excitation",
     "Trajectory",
     "run_closed_loop",
     "run_closed_loop_fast",
@@ -470,31 +469,3 @@ def metrics(tr: Trajectory, *, use_true_tip: bool = True, command_unit: str = "N
         "duration": float(tr.t[-1]),
         "samples": int(tr.t.size),
     }
-
-
-def record_excitation(law, plant, *, source: str = "simulated"):
-    """Run an excitation law (:class:`~flexlink_control.core.excitation.Excitation`) on ``plant``
-    from its current state until the law's sequence ends; returns the
-    :class:`~flexlink_control.tools.identify.Recording` (the torque applied, both measured
-    angles).
-
-    Parameters
-    ----------
-    law : Excitation
-        The excitation law, at the start of its sequence.
-    plant : Plant
-        The plant, from its present state.
-    source : str
-        What the recording says it came from.
-    """
-    from flexlink_control.tools.identify import Recording
-
-    n = int(round(law.cfg.total / plant.dt))
-    t = np.arange(n) * plant.dt
-    u = np.empty(n)
-    y = np.empty((n, 2))
-    for k in range(n):
-        yc, yt = plant.measure()
-        y[k] = yc, yt
-        u[k] = plant.step(law.step(yc, yt).u_applied)
-    return Recording(t, u, y[:, 0], y[:, 1], source=source)

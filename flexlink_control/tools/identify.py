@@ -52,6 +52,7 @@ __all__ = [
     "Gaps",
     "find_gaps",
     "describe_gaps",
+    "record_excitation",
     "Identification",
     "identify",
     "excited_band",
@@ -941,3 +942,29 @@ def _covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarray, P:
     sigma2 = float(r @ r) / dof
     cov = np.linalg.pinv(Js.T @ Js) * sigma2 / np.outer(s, s)
     return cov[:nth, :nth], cov[nth:, nth:], cov[:nth, nth:]
+
+
+def record_excitation(law, plant, *, source: str = "simulated"):
+    """Run an excitation law (:class:`~flexlink_control.core.excitation.Excitation`) on ``plant``
+    from its current state until the law's sequence ends; returns the
+    :class:`Recording` (the torque applied, both measured angles): a simulated recording to
+    identify.
+
+    Parameters
+    ----------
+    law : Excitation
+        The excitation law, at the start of its sequence.
+    plant : Plant
+        The plant, from its present state.
+    source : str
+        What the recording says it came from.
+    """
+    n = int(round(law.cfg.total / plant.dt))
+    t = np.arange(n) * plant.dt
+    u = np.empty(n)
+    y = np.empty((n, 2))
+    for k in range(n):
+        yc, yt = plant.measure()
+        y[k] = yc, yt
+        u[k] = plant.step(law.step(yc, yt).u_applied)
+    return Recording(t, u, y[:, 0], y[:, 1], source=source)

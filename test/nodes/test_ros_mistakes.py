@@ -696,3 +696,34 @@ def test_a_rejected_parameter_change_leaves_nothing_behind():
         node._stop_thread()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+def test_reference_parameters_are_refused_while_configured_and_taken_at_configure():
+    """Issue 36: reference.* were writable at run time and not followed (reference.mode: topic
+    accepted, its subscription made only at configure; a larger target met the monitor's
+    envelope of the old move). While configured they are refused, saying what to do instead;
+    unconfigured, a change is what the next configure uses."""
+    from rclpy.parameter import Parameter
+
+    ctx, node = _node_in_process(autostart=False)
+    try:
+        node.trigger_configure()
+        for prm in (
+            Parameter("reference.target", value=1.0),
+            Parameter("reference.mode", value="topic"),
+        ):
+            r = node.set_parameters([prm])[0]
+            assert not r.successful, prm.name
+            assert (
+                f"{prm.name} cannot change while configured" in r.reason and "~/goal" in r.reason
+            )
+        assert node.params["reference.target"] != 1.0
+        node.trigger_cleanup()
+        r = node.set_parameters([Parameter("reference.target", value=1.0)])[0]
+        assert r.successful, r.reason
+        node.trigger_configure()
+        assert node.params["reference.target"] == 1.0
+    finally:
+        node._stop_thread()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)

@@ -131,6 +131,19 @@ def test_core_package_never_imports_the_sim_package(graph):
     assert not bad, bad
 
 
+def test_the_simulation_never_imports_the_tools(graph):
+    """sim runs closed loops; tools (identification, tuning, comparison) use it, never the
+    other way (issue 36: sim/simulate.py imported tools.identify for one function)."""
+    edges, _ = graph
+    bad = [
+        (a, b)
+        for a, t in edges.items()
+        for b in t
+        if a.startswith("flexlink_control.sim") and b.startswith("flexlink_control.tools")
+    ]
+    assert not bad, bad
+
+
 def test_no_import_cycle(graph):
     edges, _ = graph
     # Tarjan's strongly connected components.

@@ -25,11 +25,10 @@ from flexlink_control.sim.loader import Setup, controller_params, plant_params
 from flexlink_control.sim.plant import Plant
 from flexlink_control.sim.simulate import (
     metrics,
-    record_excitation,
     run_closed_loop,
     run_closed_loop_fast,
 )
-from flexlink_control.tools.identify import IdentificationError, identify
+from flexlink_control.tools.identify import IdentificationError, identify, record_excitation
 
 RIG = "rotary_flexible_link/"
 #: SRV02 User Manual v1.0, Table 3.1 (high gear).

@@ -25,8 +25,12 @@ from flexlink_control.core.model import PhysicalParams, compute_modes, state_spa
 from flexlink_control.core.params import load_params_file
 from flexlink_control.sim.loader import controller_params
 from flexlink_control.sim.plant import Plant
-from flexlink_control.sim.simulate import record_excitation
-from flexlink_control.tools.identify import IdentificationError, Recording, identify
+from flexlink_control.tools.identify import (
+    IdentificationError,
+    Recording,
+    identify,
+    record_excitation,
+)
 
 ARM = PhysicalParams(rho=0.8, length=0.9, EI=2.5, J0=0.01, m_p=0.05, J_p=0.0, zeta=0.02)
 DT = 1e-3
