@@ -19,6 +19,43 @@ def _plt():
     return plt
 
 
+#: the band of the settling rule, drawn on the tip-error panel [rad]
+SETTLE_BAND = 1e-3
+
+
+def tip_error_panel(ax, t, cols, overlay=None, overlay_label: str = "") -> None:
+    """theta_t - theta_d in mrad with the 1 mrad band, zoomed to where the band can be seen
+    (the positions span the whole move: a mrad is a hair's width there).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Where to draw.
+    t : numpy.ndarray
+        Time [s].
+    cols : mapping
+        The run's columns (theta_t, theta_d).
+    overlay : mapping, optional
+        Another run's columns, dashed.
+    overlay_label : str
+        Its legend.
+    """
+    band = SETTLE_BAND * 1e3
+    ax.axhspan(-band, band, color="tab:green", alpha=0.15, lw=0, label="within 1 mrad")
+    err = (np.asarray(cols["theta_t"]) - np.asarray(cols["theta_d"])) * 1e3
+    ax.plot(t, err, lw=1.0, label=r"$\theta_t - \theta_d$")
+    if overlay is not None and "theta_t" in overlay and "theta_d" in overlay:
+        e2 = (np.asarray(overlay["theta_t"]) - np.asarray(overlay["theta_d"])) * 1e3
+        ax.plot(overlay["t"], e2, "--", lw=0.9, label=overlay_label)
+    fin = err[np.isfinite(err)]
+    tail = np.abs(fin[fin.size // 2 :]) if fin.size else np.zeros(1)
+    lim = max(5.0 * band, 1.5 * float(np.max(tail)) if tail.size else 0.0)
+    ax.set_ylim(-lim, lim)
+    ax.set_ylabel("tip error [mrad]")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+
+
 def paper_figures(
     cols: Mapping[str, np.ndarray],
     out_dir: str | Path,
@@ -54,9 +91,11 @@ def paper_figures(
     t = cols["t"]
     paths = []
 
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True)
+    fig, axes = plt.subplots(
+        4, 1, figsize=(7.5, 9.5), sharex=True, gridspec_kw={"height_ratios": [1, 1, 1, 1.2]}
+    )
     for ax, key, label in zip(
-        axes,
+        axes[:3],
         ("theta_c", "theta_t", "theta"),
         (r"clamped angle $\theta_c$", r"tip angle $\theta_t$", r"centre-of-mass angle $\theta$"),
         strict=True,
@@ -69,6 +108,7 @@ def paper_figures(
         ax.set_ylabel("rad")
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right", fontsize=8)
+    tip_error_panel(axes[3], t, cols, overlay, overlay_label)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"Position angles{': ' + title if title else ''}")
     fig.tight_layout()

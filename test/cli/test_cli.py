@@ -144,6 +144,30 @@ def test_simulate_writes_outputs(tmp_path):
         assert (out / png).stat().st_size > 10_000
 
 
+def test_the_positions_figure_has_the_tip_error_zoomed_to_the_1_mrad_band():
+    """Issue 37: positions.png spanned 0..0.8 rad, so the 1 mrad band could not be seen: a
+    panel of theta_t - theta_d in mrad with the band, zoomed to the run's tail."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from flexlink_control.io.plotting import tip_error_panel
+
+    t = np.linspace(0.0, 4.0, 4001)
+    settled = {"theta_t": np.pi / 4 - 0.4 * np.exp(-5 * t), "theta_d": np.full(t.size, np.pi / 4)}
+    hunting = dict(settled, theta_t=np.pi / 4 + 6e-3 * np.sin(5 * t))
+    fig, (a, b) = plt.subplots(2, 1)
+    tip_error_panel(a, t, settled)
+    tip_error_panel(b, t, hunting)
+    assert a.get_ylim() == (-5.0, 5.0)  # settled: +-5 mrad around the band
+    assert b.get_ylim()[1] == pytest.approx(9.0, rel=1e-3)  # 1.5 x the tail's 6 mrad
+    band = [p for p in a.patches if p.get_label() == "within 1 mrad"]
+    assert len(band) == 1
+    plt.close(fig)
+
+
 def test_one_file_for_node_and_cli(tmp_path):
     # node-only parameters (safety, executor, use_sim_time) in the same file do not bother the CLI
     text = (
