@@ -423,7 +423,8 @@ def _say_identified(ident, a, motor: bool, say) -> None:
         say(f"  J {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2")
     sn = ident.sensor_noise(a.tip_signal)
     say(
-        f"  sensor noise (the fit's residuals): hub {sn[0]:.3g} rad, tip channel {sn[1]:.3g}"
+        "  sensor noise (the white part of the fit's residuals, an encoder's step / sqrt 12 at "
+        f"least): hub {sn[0]:.3g} rad, tip channel {sn[1]:.3g}"
         + (" (verify.sensor_noise in the fo_smc.yaml below: tune weighs it)" if a.configs else "")
     )
     if motor:

@@ -100,6 +100,46 @@ class Gaps:
         return int(self.at.size)
 
 
+def white_noise_std(r: np.ndarray) -> float:
+    """The std of the white part of a residual: its second difference's std / sqrt(6) (white
+    noise of std s gives 6 s^2; a smooth misfit of amplitude a at f Hz only (2 pi f dt)^2 a).
+
+    Parameters
+    ----------
+    r : numpy.ndarray
+        The residual, one sample per period.
+    """
+    r = np.asarray(r, dtype=float)
+    if r.size < 3:
+        return float(np.std(r))
+    d2 = r[2:] - 2.0 * r[1:-1] + r[:-2]
+    return float(np.std(d2) / math.sqrt(6.0))
+
+
+def quantum(y: np.ndarray) -> float:
+    """The step of a quantised signal (an encoder's resolution) [its unit], 0 when it is not
+    quantised: the smallest nonzero change between samples, when every change is a whole
+    multiple of it (within 1 %) and it is not tiny against the signal's range.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        The signal.
+    """
+    d = np.abs(np.diff(np.asarray(y, dtype=float)))
+    nz = d[d > 0.0]
+    if nz.size < 10:
+        return 0.0
+    q = float(np.min(nz))
+    span = float(np.ptp(y))
+    if not (q > 1e-9 * max(span, 1e-300) and span / q < 1e7):
+        return 0.0
+    k = nz / q
+    if np.max(np.abs(k - np.rint(k))) > 0.01:
+        return 0.0
+    return q
+
+
 def find_gaps(t: np.ndarray) -> Gaps:
     """The gaps of increasing stamps ``t`` [s] (:class:`Gaps`).
 
@@ -284,20 +324,25 @@ class Identification:
         return int(self.omega.size)
 
     def sensor_noise(self, tip_signal: str = "angle") -> tuple[float, float]:
-        """The sensors' noise std as the fit's residuals measure it (hub, tip channel): white
-        noise and quantisation, plus whatever the model misses, so an upper bound. With a
+        """The sensors' noise std (hub, tip channel), apart from what the model misses: the
+        white part of the fit's residuals (:func:`white_noise_std`, their second difference:
+        friction, drift and a slow misfit hardly reach it), and for a quantised channel at
+        least its step / sqrt(12) (the encoder's quantisation counted as noise). With a
         deflection sensor the tip angle was theta_c + alpha, so alpha's residual is the
-        difference of the two.
+        difference of the two. Without residuals, their rms (an upper bound).
 
         Parameters
         ----------
         tip_signal : str
             What the tip channel measured: angle, or deflection.
         """
-        hub, tip = self.rms_residual["theta_c"], self.rms_residual["theta_t"]
-        if tip_signal == "deflection":
-            r = self.residuals
-            tip = float(np.std(r["theta_t"] - r["theta_c"])) if r else math.nan
+        r = self.residuals
+        if not r:
+            return float(self.rms_residual["theta_c"]), float(self.rms_residual["theta_t"])
+        q = self.extra.get("quantum_rad", {})
+        hub = max(white_noise_std(r["theta_c"]), q.get("theta_c", 0.0) / math.sqrt(12.0))
+        res_t = r["theta_t"] - r["theta_c"] if tip_signal == "deflection" else r["theta_t"]
+        tip = max(white_noise_std(res_t), q.get("theta_t", 0.0) / math.sqrt(12.0))
         return float(hub), float(tip)
 
     def modal(self) -> ModalData:
@@ -882,6 +927,8 @@ def identify(
             # the period's standard error (uniform records: from the stamps' scatter about
             # their line), in the standard errors above
             "period_stderr_s": float(rec.dt_stderr),
+            # the channels' quantisation step (an encoder's), 0: not quantised
+            "quantum_rad": {"theta_c": quantum(rec.theta_c), "theta_t": quantum(rec.theta_t)},
         },
     )
     if motor:

@@ -507,7 +507,9 @@ def test_sensor_noise_is_measured_and_carried_into_the_configs(nominal):
     # a deflection sensor: the tip angle was theta_c + alpha, alpha's own noise what is left
     d = idn.sensor_noise("deflection")
     r = idn.residuals
-    assert d[0] == hub and d[1] == pytest.approx(float(np.std(r["theta_t"] - r["theta_c"])))
+    from flexlink_control.tools.identify import white_noise_std
+
+    assert d[0] == hub and d[1] == pytest.approx(white_noise_std(r["theta_t"] - r["theta_c"]))
     assert d[1] == pytest.approx(math.sqrt(2) * 1e-5, rel=0.15)  # both angles' noise in alpha
 
 
@@ -571,3 +573,41 @@ def test_jittered_stamps_are_not_gaps_and_lost_samples_among_them_are():
 
 
 GAP_STEPS_SEEN = 1.5  # steps this long occur in the jittered record above
+
+
+def test_sensor_noise_apart_from_misfit_on_an_arm_with_friction_and_an_encoder():
+    """Issue 37: on an arm with hub friction and a 0.77 mrad encoder the residuals' rms gave
+    verify.sensor_noise about 40 x the truth (friction left in them), and the noise-aware tune
+    used it. The white part of the residuals, and at least the encoder's step / sqrt(12) for a
+    quantised channel: within 2 x of the truth (the encoder's step / sqrt(12) and the white
+    noise together); the step itself is recognised."""
+    from flexlink_control.sim.plant import Friction
+    from flexlink_control.tools.identify import quantum, white_noise_std
+
+    q = 0.77e-3
+    truth = compute_modes(ARM, 5)
+    plant = Plant(
+        truth,
+        DT,
+        x0=np.zeros(12),
+        noise_std=(1e-5, 1e-5),
+        quantization=(q, q),
+        friction=Friction(coulomb=0.02, stiction=0.03),
+        seed=4,
+    )
+    cfg = ExcitationConfig(duration=20.0, hold_before=0.0, hold_after=0.0)
+    rec = record_excitation(Excitation(cfg, DT), plant)
+    assert quantum(rec.theta_c) == pytest.approx(q, rel=1e-6)
+    idn = identify(rec, 2, ARM.length)
+    sigma = math.hypot(q / math.sqrt(12.0), 1e-5)
+    hub, tip = idn.sensor_noise()
+    assert sigma / 2 <= hub <= 2 * sigma and sigma / 2 <= tip <= 2 * sigma, (hub, tip, sigma)
+    # the misfit the rms counted as noise: far above it here
+    assert idn.rms_residual["theta_c"] > 2 * hub or idn.rms_residual["theta_t"] > 2 * tip
+    # white noise alone: the second difference gives its std; a slow misfit barely adds
+    rng = np.random.default_rng(0)
+    t = np.arange(20000) * DT
+    e = rng.normal(0.0, 1e-4, t.size)
+    assert white_noise_std(e) == pytest.approx(1e-4, rel=0.03)
+    assert white_noise_std(e + 0.01 * np.sin(2 * np.pi * t)) == pytest.approx(1e-4, rel=0.03)
+    assert quantum(e) == 0.0
