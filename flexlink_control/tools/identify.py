@@ -711,6 +711,7 @@ def _output_error_fit(rec, w0, z0, f_low, delay, max_delay, motor, inertia, say)
     hub residues).
     """
     k0 = 0.0
+    dropped: list = []  # (f [Hz], hub residue, its standard error) of the modes dropped
     if motor:
         if inertia is not None and not (math.isfinite(inertia) and inertia > 0.0):
             raise IdentificationError(f"inertia must be positive; got {inertia!r}")
@@ -741,13 +742,46 @@ def _output_error_fit(rec, w0, z0, f_low, delay, max_delay, motor, inertia, say)
         keep = np.flatnonzero((a > 0.0) & (se_a < MAX_RESIDUE_SE * np.abs(a)))
         if keep.size == m or keep.size == 0:
             break
+        gone = np.setdiff1d(np.arange(m), keep)
+        wf = np.exp(res.x[:m])
+        dropped.extend((float(wf[i] / (2 * math.pi)), float(a[i]), float(se_a[i])) for i in gone)
         say(
             f"dropped {m - keep.size} fitted mode(s) whose hub residue is <= 0 or undetermined "
-            "(not the arm's)"
+            "(not the arm's, or not excited enough to tell): "
+            + ", ".join(_dropped_text(*d) for d in dropped[-gone.size :])
         )
         w0 = np.exp(res.x[:m])[keep]
         z0 = np.exp(res.x[m : 2 * m])[keep]
-    return prob, res, c, r, P, cov_th, cov_c, keep, m, a
+    return prob, res, c, r, P, cov_th, cov_c, keep, m, a, dropped
+
+
+def _too_few_modes(where: str, found: int, modes: int, band, dropped: list):
+    """The refusal of a fit with fewer modes than asked for, naming the ones it dropped."""
+    unsure = [d for d in dropped if abs(d[1]) <= 2.0 * d[2]]
+    named = ": excite higher frequencies, record longer or ask for fewer modes"
+    if unsure:  # a mode the data hints at but cannot pin down
+        named = (
+            "; the fit also had "
+            + ", ".join(_dropped_text(*d) for d in unsure)
+            + ", dropped: its residue on the hub is not determined by this recording "
+            "(excite that band harder: excite.amplitude, excite.f_high, a longer "
+            "excite.duration)"
+        )
+    elif dropped:
+        named = (
+            "; the fit dropped "
+            + ", ".join(_dropped_text(*d) for d in dropped)
+            + " (a negative hub residue: no mode of this arm)"
+            + named
+        )
+    return IdentificationError(
+        f"{where}found {found} of {modes} modes in the excited band "
+        f"{band[0]:.3g}..{band[1]:.4g} Hz{named}"
+    )
+
+
+def _dropped_text(f_hz: float, a: float, se: float) -> str:
+    return f"{f_hz:.4g} Hz (hub residue {a:.3g} +- {se:.2g})"
 
 
 def _fit_start(w0, z0, est: list, kap: list, max_delay: float, k0: float):
@@ -833,16 +867,12 @@ def identify(
     w0, z0, f_low, q = _subspace_start(rec, modes, m_try, band, say)
     w0 = w0[:m_try]
     z0 = np.clip(z0[:m_try], 1e-4, 0.4)
-    prob, res, c, r, P, cov_th, cov_c, keep, m, a = _output_error_fit(
+    prob, res, c, r, P, cov_th, cov_c, keep, m, a, dropped = _output_error_fit(
         rec, w0, z0, f_low, delay, max_delay, motor, inertia, say
     )
     found = int(keep.size)
     if found < modes:
-        raise IdentificationError(
-            f"{where}found {found} of {modes} modes in the excited band "
-            f"{band[0]:.3g}..{band[1]:.4g} Hz: excite higher frequencies, record longer or ask "
-            "for fewer modes"
-        )
+        raise _too_few_modes(where, found, modes, band, dropped)
     w = np.exp(res.x[:m])
     z = np.exp(res.x[m : 2 * m])
     tau = prob.tau(res.x)

@@ -611,3 +611,20 @@ def test_sensor_noise_apart_from_misfit_on_an_arm_with_friction_and_an_encoder()
     assert white_noise_std(e) == pytest.approx(1e-4, rel=0.03)
     assert white_noise_std(e + 0.01 * np.sin(2 * np.pi * t)) == pytest.approx(1e-4, rel=0.03)
     assert quantum(e) == 0.0
+
+
+def test_a_mode_the_fit_dropped_is_named_in_the_refusal():
+    """Issue 37: --modes 3 was refused with "excite higher frequencies" although the data
+    showed the third mode. A mode the fit dropped is named with its frequency and hub residue,
+    and why: undetermined (excite harder) or negative (no mode of this arm)."""
+    truth = compute_modes(ARM, 5)
+    plant = Plant(truth, DT, x0=np.zeros(12), noise_std=(3e-4, 3e-4), seed=1)
+    cfg = ExcitationConfig(
+        duration=20.0, hold_before=0.0, hold_after=0.0, amplitude=0.05, f_high=20.0
+    )
+    rec = record_excitation(Excitation(cfg, DT), plant)
+    with pytest.raises(IdentificationError) as e:
+        identify(rec, 3, ARM.length)
+    msg = str(e.value)
+    assert "found 2 of 3 modes" in msg and "the fit also had " in msg, msg
+    assert "Hz (hub residue " in msg and "excite that band harder" in msg, msg
