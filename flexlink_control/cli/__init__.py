@@ -144,7 +144,7 @@ def _minimum_time(params: dict, plant_file: str | None) -> dict:
     from flexlink_control.sim.loader import plant_params
 
     cfg = ControllerConfig.coerce(params)
-    start = float(PlantConfig.coerce(plant_params(plant_file)).initial_state[0])
+    start = PlantConfig.coerce(plant_params(plant_file)).start_angle
     p = plan_for(cfg, start, cfg.reference.target, margin=0.0)
     return {
         "start": start,
@@ -456,7 +456,7 @@ def _plan_move_args(a: argparse.Namespace, cfg) -> tuple[float, float]:
 
     start = a.start
     if start is None:
-        start = float(PlantConfig.coerce(plant_params(a.plant)).initial_state[0])
+        start = PlantConfig.coerce(plant_params(a.plant)).start_angle
     target = cfg.reference.target if a.target is None else a.target
     for name, v in (("--start", start), ("--target", target)):
         if not math.isfinite(v):

@@ -469,6 +469,11 @@ class PlantConfig:
     tip_signal: str = "angle"
 
     @property
+    def start_angle(self) -> float:
+        """The hub's (rigid) angle the plant starts at [rad] (0 without an initial state)."""
+        return float(self.initial_state[0]) if len(self.initial_state) else 0.0
+
+    @property
     def dt(self) -> float:
         """The simulation period [s]."""
         return 1.0 / self.rate_hz

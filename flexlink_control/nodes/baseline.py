@@ -34,8 +34,8 @@ class BaselineNode(FoSmcNode):
     def _build(self, params: dict):
         from flexlink_control.core.assembly import build_design, build_reference
         from flexlink_control.core.config import ControllerConfig
+        from flexlink_control.core.laws import build_law
         from flexlink_control.sim.loader import controller_params
-        from flexlink_control.tools.compare import build_law
 
         law = params["law"]
         cfg = ControllerConfig.from_params(controller_params(params["controller_file"] or None))

@@ -113,7 +113,7 @@ class PassRule:
         md = pc.model.modal(1)
         cc = ControllerConfig.coerce(controller)
         target = float(cc.reference.target)
-        start = float(pc.initial_state[0]) if len(pc.initial_state) else 0.0
+        start = pc.start_angle
         return cls.for_arm(
             md.J_command,
             float(md.omega[0]),
