@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from flexlink_control.core.controller import FOSMC, StepResult
 from flexlink_control.core.errors import ConfigError
@@ -77,6 +77,23 @@ class Counters:
     resumed_without_reinit: int = 0
     withheld: int = 0  # answers to measurements that waited in the queue, not sent (no burst)
     stalls: int = 0  # episodes of such waiting
+
+    #: the /diagnostics key of a field whose name alone would not say what it counts
+    KEYS = {"withheld": "withheld_stale_answers"}
+
+    def items(self) -> list[tuple[str, str]]:
+        """Every count as a (key, text) pair for /diagnostics, in field order; the rejections
+        one per reason (``rejected_<reason>``), after the rest.
+        """
+        out, rejected = [], []
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, dict):
+                rejected += [(f"{f.name}_{k}", str(n)) for k, n in v.items()]
+            else:
+                text = f"{v:.4g}" if isinstance(v, float) else str(v)
+                out.append((self.KEYS.get(f.name, f.name), text))
+        return out + rejected
 
 
 class SafeLoop:

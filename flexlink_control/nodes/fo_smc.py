@@ -1102,21 +1102,8 @@ class FoSmcNode(LifecycleNode):
             if not self.active:
                 level, message = 1, "inactive: commanding the safe torque"
             c = self.loop.count
-            values = [
-                KeyValue(key="steps", value=str(c.steps)),
-                KeyValue(key="watchdog_trips", value=str(c.watchdog_trips)),
-                KeyValue(key="limit_stops", value=str(c.limit_stops)),
-                KeyValue(key="non_finite_torque", value=str(c.non_finite_torque)),
-                KeyValue(key="reinitialisations", value=str(c.reinitialisations)),
-                KeyValue(key="resumed_without_reinit", value=str(c.resumed_without_reinit)),
-                KeyValue(key="last_command", value=f"{self.loop.last_command:.6g}"),
-                KeyValue(key="monitor_trips", value=str(c.monitor_trips)),
-                KeyValue(key="faults", value=str(c.faults)),
-                KeyValue(key="effort_mismatches", value=str(c.effort_mismatches)),
-                KeyValue(key="max_effort_mismatch", value=f"{c.max_effort_mismatch:.4g}"),
-                KeyValue(key="stalls", value=str(c.stalls)),
-                KeyValue(key="withheld_stale_answers", value=str(c.withheld)),
-            ]
+            values = [KeyValue(key=k, value=v) for k, v in c.items()]
+            values.append(KeyValue(key="last_command", value=f"{self.loop.last_command:.6g}"))
             m = self.loop.monitor
             if m is not None:
                 values += [
@@ -1124,7 +1111,6 @@ class FoSmcNode(LifecycleNode):
                     KeyValue(key="monitor_residual", value=f"{m.residual:.4g}"),
                     KeyValue(key="monitor_peak_ratio", value=f"{m.peak_ratio:.3g}"),
                 ]
-            values += [KeyValue(key=f"rejected_{k}", value=str(v)) for k, v in c.rejected.items()]
             watch = self._watch.active
             values += [KeyValue(key=f"watch_{k}", value=v) for k, v in watch.items()]
             if watch and level == 0:  # no fault: what goes on is the status's message

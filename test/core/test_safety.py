@@ -213,3 +213,23 @@ def test_foreign_source_counted_and_reported_as_error(loop):
     level, msg = loop.status(1.5)
     assert level == 2 and "measurement conflict: publisher ab" in msg
     assert loop.status(2.1)[0] != 2  # a second after the last conflict
+
+
+def test_the_diagnostics_are_every_counter():
+    """/diagnostics lists the counters from their fields (issue 36: 13 hand-written lines that a
+    new counter could miss): every field once, the rejections per reason, the queue's withheld
+    answers under the key the docs name."""
+    from dataclasses import fields
+
+    from flexlink_control.core.safety import REJECT_REASONS, Counters
+
+    c = Counters(steps=7, withheld=3, max_effort_mismatch=0.012345)
+    c.rejected["missing_joint"] = 2
+    items = dict(c.items())
+    names = {f.name for f in fields(Counters)} - {"rejected", "withheld"}
+    assert names <= set(items) and items["steps"] == "7"
+    assert items["withheld_stale_answers"] == "3" and "withheld" not in items
+    assert items["max_effort_mismatch"] == "0.01235"
+    assert {f"rejected_{r}" for r in REJECT_REASONS} <= set(items)
+    assert items["rejected_missing_joint"] == "2"
+    assert len(items) == len(c.items())  # no key twice
