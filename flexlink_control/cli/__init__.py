@@ -535,7 +535,7 @@ def cmd_plan(a: argparse.Namespace) -> int:
 def cmd_robustness(a: argparse.Namespace) -> int:
     from flexlink_control.io.plotting import robustness_figure
     from flexlink_control.sim.loader import controller_params, plant_params
-    from flexlink_control.sim.montecarlo import PassRule, run_robustness
+    from flexlink_control.sim.montecarlo import RANGES, REAL_ARM_RANGES, PassRule, run_robustness
 
     if a.samples < 1:
         raise FlexlinkError(f"--samples must be >= 1; got {a.samples}")
@@ -548,7 +548,15 @@ def cmd_robustness(a: argparse.Namespace) -> int:
 
     c = controller_params(a.config)
     p = merge_defaults(PLANT_PARAMS, plant_params(a.plant))  # a fragment: defaults filled in
-    rule = PassRule.for_params(c, p, settle_by=a.settle_by)
+    ranges = RANGES
+    if a.real_arms:  # issue 35's study: friction, stiction, starts; settled by 8 s
+        ranges = REAL_ARM_RANGES
+        settle = 8.0 if a.settle_by is None else a.settle_by
+        rule = PassRule(
+            settle_by=settle, duration=settle + 1.5, target=float(c["reference.target"])
+        )
+    else:
+        rule = PassRule.for_params(c, p, settle_by=a.settle_by)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     step = max(1, a.samples // 20)
@@ -568,6 +576,7 @@ def cmd_robustness(a: argparse.Namespace) -> int:
         workers=a.workers,
         progress=progress,
         cluster=a.cluster,
+        ranges=ranges,
     )
     jsonio.write(out / "robustness.json", rep)
     lines = [
@@ -710,6 +719,12 @@ def build_parser() -> argparse.ArgumentParser:
         "2 T_rigid + 2 T_1; the run lasts 1.5 s longer, at least 4 s)",
     )
     p.add_argument("--out", required=True, help="directory for robustness.json, .md, .png")
+    p.add_argument(
+        "--real-arms",
+        action="store_true",
+        help="draw real arms' hub friction (Coulomb 0..0.03 N m, stiction) and starts at rest "
+        "0.005..0.6 rad from the target on either side; pass: within 1 mrad by 8 s",
+    )
     p.add_argument(
         "--json", action="store_true", help="print the summary as JSON instead of a sentence"
     )

@@ -27,7 +27,7 @@ from flexlink_control.sim.parallel import WorkPool
 from flexlink_control.sim.plant import whole_periods
 from flexlink_control.sim.simulate import run_closed_loop_fast, settling_time
 
-__all__ = ["RANGES", "PassRule", "draw_plants", "run_robustness"]
+__all__ = ["RANGES", "REAL_ARM_RANGES", "PassRule", "draw_plants", "run_robustness"]
 
 #: What is drawn, uniformly (log-uniform for zeta), per sample: the factor on each natural
 #: frequency (drawn per mode for a table model; for a physics model all together, through EI),
@@ -42,6 +42,17 @@ RANGES: dict[str, tuple[float, float]] = {
     "delay": (0.0, 1.0),
     "disturbance": (-0.05, 0.05),
     "coulomb": (0.0, 0.005),
+}
+
+#: ``flexlink robustness --real-arms`` (issue 35's study): RANGES with the hub friction of real
+#: arms (Coulomb 0..0.03 N m, stiction up to 0.01 N m above it) and a start at rest 0.005..0.6
+#: rad from the target on either side (in place of the plant file's), judged by 8 s
+#: (:data:`REAL_ARMS_RULE`).
+REAL_ARM_RANGES: dict[str, tuple[float, float]] = {
+    **RANGES,
+    "coulomb": (0.0, 0.03),
+    "stiction": (0.0, 0.01),
+    "start": (0.005, 0.6),
 }
 
 
@@ -133,7 +144,11 @@ class PassRule:
 
 
 def draw_plants(
-    base: Mapping, n: int, seed: int, ranges: Mapping[str, tuple[float, float]] = RANGES
+    base: Mapping,
+    n: int,
+    seed: int,
+    ranges: Mapping[str, tuple[float, float]] = RANGES,
+    target: float | None = None,
 ) -> list[dict]:
     """``n`` plant-parameter overrides of the flat plant parameters ``base`` (seeded).
 
@@ -147,6 +162,9 @@ def draw_plants(
         Seed of the draws.
     ranges : mapping of str to (float, float)
         The relative range of each drawn quantity.
+    target : float, optional
+        The regulation's target [rad]: with a ``start`` range, each plant starts at rest that
+        far from it, on a random side.
     """
     rng = np.random.default_rng(seed)
     # a plant file may be a fragment (config/practice_arm/plant_sim.yaml): defaults filled in
@@ -197,6 +215,13 @@ def draw_plants(
         if faults:
             out[-1]["delay"] = float(base["delay"])
             out[-1]["faults.seed"] = int(seed * 100003 + i)
+        # drawn only when asked for (the default study's draws stay as they were)
+        if "stiction" in ranges:
+            out[-1]["friction.stiction"] = out[-1]["friction.coulomb"] + u("stiction")
+        if "start" in ranges and target is not None:
+            x0 = [0.0] * len(pc.initial_state)
+            x0[0] = float(target + rng.choice((-1.0, 1.0)) * u("start"))
+            out[-1]["initial_state"] = x0
     return out
 
 
@@ -282,7 +307,7 @@ def run_robustness(
         A Dask cluster (:func:`~flexlink_control.sim.parallel.parse_cluster`) in place of the pool.
     """
     t0 = time.perf_counter()
-    plants = draw_plants(plant_params, samples, seed, ranges)
+    plants = draw_plants(plant_params, samples, seed, ranges, target=rule.target)
     jobs = [(i, p, rule) for i, p in enumerate(plants)]
     with WorkPool(
         cluster, workers=workers, initializer=_init, initargs=(controller_params, plant_params)

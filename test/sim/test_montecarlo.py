@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from flexlink_control.sim.loader import Setup, controller_params, plant_params
@@ -24,6 +25,28 @@ def test_draws_are_seeded_and_in_range():
         assert RANGES["zeta"][0] <= q["model.zeta"] <= RANGES["zeta"][1]
         assert 0.0 <= q["delay"] <= 1.0 and 0.0 <= q["friction.coulomb"] <= 0.005
         assert abs(q["disturbance"]) <= 0.05 and q["noise_std"][0] <= 1e-4
+
+
+def test_real_arm_draws_add_stiction_and_starts_and_keep_the_default_draws():
+    """--real-arms (issue 35's study): Coulomb 0..0.03 N m with stiction at or above it, a rest
+    start 0.005..0.6 rad from the target on both sides; the default study's draws unchanged."""
+    from flexlink_control.sim.montecarlo import REAL_ARM_RANGES
+
+    base = plant_params()
+    default = draw_plants(base, 200, 3)
+    real = draw_plants(base, 200, 3, REAL_ARM_RANGES, target=math.pi / 4)
+    assert default == draw_plants(base, 200, 3, target=math.pi / 4)  # no start range: none
+    assert all("initial_state" not in q and "friction.stiction" not in q for q in default)
+    offs = []
+    for q in real:
+        assert 0.0 <= q["friction.coulomb"] <= 0.03
+        assert q["friction.coulomb"] <= q["friction.stiction"] <= q["friction.coulomb"] + 0.01
+        x0 = q["initial_state"]
+        assert len(x0) == len(base["initial_state"]) and not any(x0[1:])
+        offs.append(x0[0] - math.pi / 4)
+    offs = np.array(offs)
+    assert np.all((np.abs(offs) >= 0.005) & (np.abs(offs) <= 0.6))
+    assert (offs > 0).sum() > 60 and (offs < 0).sum() > 60  # both sides
 
 
 def test_nominal_samples_reproduce_the_offline_run():
