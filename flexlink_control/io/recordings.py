@@ -45,6 +45,9 @@ PAIRING_WINDOW = 3
 COMMAND_TOPIC = "/effort_controller/commands"
 #: the physics model's parameters (``model.source: physics``), unused by a table model
 PHYSICS_ONLY = frozenset({"model.rho", "model.EI", "model.J0", "model.m_p", "model.J_p"})
+#: hub friction the fit found goes into the generated plant_sim file beyond this many standard
+#: errors
+FRICTION_SIGNIFICANT = 3.0
 
 
 def load_recording(
@@ -399,6 +402,13 @@ def arm_configs(
     p = {k: v for k, v in plant.items() if k not in PHYSICS_ONLY}
     p.update(model)
     p["noise_std"] = noise  # the simulated arm has the real one's sensor noise
+    # ... and its hub friction, where the fit found some (beyond 3 standard errors)
+    fr = ident.extra.get("hub_friction")
+    if fr:
+        for key, name in (("coulomb_N_m", "coulomb"), ("viscous_N_m_s_per_rad", "viscous")):
+            v, se = fr[key], fr[key.split("_N_m")[0] + "_stderr"]
+            if v > FRICTION_SIGNIFICANT * se and v > 0.0:
+                p[f"friction.{name}"] = float(f"{v:.4g}")
     x0 = [0.0] * (2 * n + 2)
     x0[0] = math.pi / 8
     p["initial_state"] = x0
@@ -465,6 +475,7 @@ def cmd_identify(a) -> int:
         delay=a.delay,
         motor=motor,
         inertia=a.inertia,
+        friction=not a.no_friction,
         progress=say,
     )
     out = Path(a.out)
@@ -479,7 +490,7 @@ def cmd_identify(a) -> int:
             ("tip_signal", a.tip_signal if a.tip_signal != "angle" else None),
         )
         if v is not None
-    )
+    ) + (" --no-friction" if a.no_friction else "")
     header = (
         f"# identified by: flexlink identify {a.data} --modes {a.modes} --length {a.length:g}"
         f"{opts}\n"
@@ -582,6 +593,12 @@ def add_subcommand(sub) -> None:
         type=float,
         help="with --actuator dc_motor: the arm's known total inertia J [kg m^2] (servo and "
         "link), which splits the gain [N m/V] off the per-volt model",
+    )
+    p.add_argument(
+        "--no-friction",
+        action="store_true",
+        help="do not fit the hub's Coulomb and viscous friction with the modes (by default "
+        "they are: without them a hub that sticks shows as modal damping)",
     )
     p.add_argument(
         "--tip-signal",

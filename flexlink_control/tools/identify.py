@@ -70,6 +70,12 @@ BAND_FLOOR = 1e-3
 MIN_COHERENCE = 0.5
 
 
+#: The hub rate that hub friction is a function of: a derivative over this long [s] ...
+FRICTION_WINDOW_S = 0.011
+#: ... and the friction's sign smoothed over this share of the rate's rms (tanh(w / w_s)).
+FRICTION_SMOOTH = 0.02
+
+
 #: A step between two stamps beyond this many median periods is a gap (lost samples): well
 #: beyond a software stamp's jitter, below the two periods of one lost sample.
 GAP_STEPS = 1.5
@@ -513,7 +519,12 @@ class _Problem:
     """The separable least-squares problem: columns Phi(omega, zeta), linear parameters c."""
 
     def __init__(
-        self, rec: Recording, m: int, delay: float | None = None, motor: bool = False
+        self,
+        rec: Recording,
+        m: int,
+        delay: float | None = None,
+        motor: bool = False,
+        friction: bool = False,
     ) -> None:
         self.dt = rec.dt
         self.u0 = rec.u
@@ -526,6 +537,19 @@ class _Problem:
         w[:-1] = np.diff(hub) / rec.dt
         w[-1] = w[-2] if w.size > 1 else 0.0
         self.w_hub = w
+        #: hub friction: the arm is driven by u - F_c tanh(w / w_s) - c_v w as well, with w the
+        #: hub rate smoothed (a quadratic Savitzky-Golay derivative over FRICTION_WINDOW_S, an
+        #: encoder's steps averaged out) and w_s a small share of its rms (FRICTION_SMOOTH)
+        self.friction = friction
+        self._ik = 2 * m + (1 if delay is None else 0)  # where kappa sits in theta
+        self._if = self._ik + (1 if motor else 0)  # where F_c (then c_v) sits
+        if friction:
+            n = max(5, int(round(FRICTION_WINDOW_S / rec.dt)) | 1)
+            # (the records identify takes span many periods: far longer than the window)
+            ws = signal.savgol_filter(hub, n, 2, deriv=1, delta=rec.dt, mode="nearest")
+            self.w_smooth = ws
+            scale = max(FRICTION_SMOOTH * float(np.sqrt(np.mean(ws * ws))), 1e-9)
+            self.sgn = np.tanh(ws / scale)
         self.y = np.concatenate([rec.theta_c, rec.theta_t])
         self.N = rec.samples
         self.m = m
@@ -570,7 +594,15 @@ class _Problem:
 
     def kappa(self, theta: np.ndarray) -> float:
         """A motor's damping per unit gain [command s/rad] (0 for a torque)."""
-        return float(theta[-1]) if self.motor else 0.0
+        return float(theta[self._ik]) if self.motor else 0.0
+
+    def hub_friction(self, theta: np.ndarray) -> tuple[float, float]:
+        """The hub's Coulomb [command] and viscous [command s/rad] friction (0, 0 unless fitted;
+        viscous 0 with a motor, whose damping kappa already is).
+        """
+        if not self.friction:
+            return 0.0, 0.0
+        return float(theta[self._if]), (0.0 if self.motor else float(theta[self._if + 1]))
 
     def modal_columns(self, w: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         g = np.empty((self.m, self.N))
@@ -588,8 +620,12 @@ class _Problem:
     def matrix(self, theta: np.ndarray) -> np.ndarray:
         m, N = self.m, self.N
         self._set_delay(self.tau(theta))
-        if self.motor:
-            self._drive(self.u - self.kappa(theta) * self.w_hub)
+        if self.motor or self.friction:
+            fc, cv = self.hub_friction(theta)
+            drive = self.u - self.kappa(theta) * self.w_hub
+            if self.friction:
+                drive = drive - fc * self.sgn - cv * self.w_smooth
+            self._drive(drive)
         w = np.exp(theta[:m])
         z = np.exp(theta[m : 2 * m])
         g, free = self.modal_columns(w, z)
@@ -703,7 +739,7 @@ def _subspace_start(rec: Recording, modes: int, m_try: int, band, say):
     return w0, z0, f_low, q
 
 
-def _output_error_fit(rec, w0, z0, f_low, delay, max_delay, motor, inertia, say):
+def _output_error_fit(rec, w0, z0, f_low, delay, max_delay, motor, inertia, say, friction=False):
     """The output-error fit by variable projection from the subspace modes, refitted without
     the modes whose hub residue comes out <= 0 or undetermined (not modes of this arm: a
     collocated residue phi'(0)^2 is positive). Returns (problem, its solution, linear
@@ -720,14 +756,21 @@ def _output_error_fit(rec, w0, z0, f_low, delay, max_delay, motor, inertia, say)
         z0 = np.clip(z0 * 0.3, 1e-4, 0.4)  # the poles N4SID saw carry the back-EMF's damping
     while True:
         m = w0.size
-        prob = _Problem(rec, m, delay, motor=motor)
+        prob = _Problem(rec, m, delay, motor=motor, friction=friction)
         est = [0.1] if delay is None else []
         kap = [k0] if motor else []
+        fr, fr_hi = _friction_start(prob, rec) if friction else ([], [])
         say(
             f"output-error fit of {m} modes (variable projection, "
-            f"{2 * m + len(est) + len(kap)} nonlinear parameters)"
+            f"{2 * m + len(est) + len(kap) + len(fr)} nonlinear parameters"
+            + (", hub friction among them)" if friction else ")")
         )
         th0, lo, hi = _fit_start(w0, z0, est, kap, max_delay, k0)
+        th0, lo, hi = (
+            np.concatenate([th0, fr]),
+            np.concatenate([lo, np.zeros(len(fr))]),
+            np.concatenate([hi, fr_hi]),
+        )
         res = optimize.least_squares(
             prob.residual, np.clip(th0, lo, hi), bounds=(lo, hi), method="trf", xtol=1e-10
         )
@@ -784,6 +827,17 @@ def _dropped_text(f_hz: float, a: float, se: float) -> str:
     return f"{f_hz:.4g} Hz (hub residue {a:.3g} +- {se:.2g})"
 
 
+def _friction_start(prob: _Problem, rec: Recording) -> tuple[list, list]:
+    """Start and upper bounds of the hub friction: Coulomb within the largest torque, viscous
+    within ten times what the largest torque holds at the rate's rms (a motor: Coulomb only).
+    """
+    umax = max(float(np.max(np.abs(rec.u))), 1e-12)
+    if prob.motor:
+        return [0.01 * umax], [umax]
+    wr = max(float(np.sqrt(np.mean(prob.w_smooth**2))), 1e-9)
+    return [0.01 * umax, 0.0], [umax, 10.0 * umax / wr]
+
+
 def _fit_start(w0, z0, est: list, kap: list, max_delay: float, k0: float):
     """Start and bounds of the nonlinear parameters: log omega (within 1.5x of the start),
     log zeta (1e-4..0.9), the delay (0..max_delay) and the motor's damping, when fitted.
@@ -814,6 +868,7 @@ def identify(
     max_delay: float = 2.0,
     motor: bool = False,
     inertia: float | None = None,
+    friction: bool = True,
     progress=None,
 ) -> Identification:
     """The table model with ``modes`` flexible modes that explains ``rec``.
@@ -843,6 +898,12 @@ def identify(
         and the link's), which splits the per-volt model into the motor's gain b = J / J_volt
         [N m/V] and damping d = b kappa [N m s/rad]. None: the model stays per volt (J_volt as
         model.J, gain 1, damping kappa), the same input-output behaviour.
+    friction : bool
+        Fit the hub's Coulomb and viscous friction with the modes (two nonlinear parameters;
+        the arm driven by u - F_c sgn(theta_c') - c_v theta_c', the hub rate smoothed from the
+        measured angle): without it a hub that sticks and slips shows as modal damping (on an
+        arm with 0.02 N m of Coulomb friction the first mode's zeta came out 1.9x the truth).
+        The result in ``extra["hub_friction"]``, with standard errors.
     progress : callable(str) or None
         Told what each step does.
 
@@ -868,7 +929,7 @@ def identify(
     w0 = w0[:m_try]
     z0 = np.clip(z0[:m_try], 1e-4, 0.4)
     prob, res, c, r, P, cov_th, cov_c, keep, m, a, dropped = _output_error_fit(
-        rec, w0, z0, f_low, delay, max_delay, motor, inertia, say
+        rec, w0, z0, f_low, delay, max_delay, motor, inertia, say, friction
     )
     found = int(keep.size)
     if found < modes:
@@ -981,6 +1042,21 @@ def identify(
                     "inertia_given": inertia is not None,
                 }
             }
+        )
+    if friction:
+        fc, cv = prob.hub_friction(res.x)
+        i = prob._if
+        se_fc = float(math.sqrt(max(cov_th[i, i], 0.0)))
+        se_cv = 0.0 if motor else float(math.sqrt(max(cov_th[i + 1, i + 1], 0.0)))
+        out.extra["hub_friction"] = {
+            "coulomb_N_m": gain * fc,
+            "coulomb_stderr": gain * se_fc,
+            "viscous_N_m_s_per_rad": gain * cv,
+            "viscous_stderr": gain * se_cv,
+        }
+        say(
+            f"hub friction: Coulomb {gain * fc:.4g} +- {gain * se_fc:.2g} N m"
+            + ("" if motor else f", viscous {gain * cv:.4g} +- {gain * se_cv:.2g} N m s/rad")
         )
     if motor:
         say(

@@ -282,9 +282,15 @@ def test_identification_from_volts_recovers_gain_and_damping(rig_recording):
             for s in (ss_id, ss_tr)
         ]
         np.testing.assert_allclose(h[0], h[1], rtol=0.03)
-    # a torque model of the same data does not hold: the back-EMF is not a mode
+    # a torque model of the same data does not hold: the back-EMF is not a mode ...
     with pytest.raises(IdentificationError, match="modes"):
-        identify(rec, 2, truth.length)
+        identify(rec, 2, truth.length, friction=False)
+    # ... unless the hub's viscous friction is fitted (the default): a motor driven by volts is
+    # a torque source b u with the damping b kappa, so the per-volt model is the same arm
+    tq = identify(rec, 2, truth.length)
+    assert tq.J == pytest.approx(truth.J / a.gain, rel=0.02)
+    visc = tq.extra["hub_friction"]["viscous_N_m_s_per_rad"]
+    assert visc == pytest.approx(a.damping / a.gain, rel=0.1)
 
 
 def test_identify_cli_with_volts_and_a_deflection_channel(rig_recording, tmp_path, capsys):

@@ -604,6 +604,14 @@ def test_sensor_noise_apart_from_misfit_on_an_arm_with_friction_and_an_encoder()
     assert sigma / 2 <= hub <= 2 * sigma and sigma / 2 <= tip <= 2 * sigma, (hub, tip, sigma)
     # the misfit the rms counted as noise: far above it here
     assert idn.rms_residual["theta_c"] > 2 * hub or idn.rms_residual["theta_t"] > 2 * tip
+    # Issue 37's damping target (within 20 %): the hub friction fitted with the modes. Without
+    # it the first mode's zeta came out 1.94 x the truth (the stick-slip read as damping).
+    np.testing.assert_allclose(idn.zeta, [ARM.zeta, ARM.zeta], rtol=0.2)
+    fr = idn.extra["hub_friction"]
+    assert fr["coulomb_N_m"] == pytest.approx(0.02, rel=0.1), fr
+    assert fr["viscous_N_m_s_per_rad"] < 1e-3, fr
+    blind = identify(rec, 2, ARM.length, friction=False)
+    assert blind.zeta[0] > 1.5 * ARM.zeta, blind.zeta
     # white noise alone: the second difference gives its std; a slow misfit barely adds
     rng = np.random.default_rng(0)
     t = np.arange(20000) * DT
