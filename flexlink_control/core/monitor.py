@@ -160,6 +160,7 @@ class ConsistencyMonitor:
         self._t1, self._t2 = np.zeros(self.nz), np.zeros(self.nz)
         self._Mu = np.ascontiguousarray(self._M[:, self.nz])  # the filter's torque column
         self._window = max(1, int(round(config.window / dt)))
+        self._after_gap = max(1, int(round(config.arm_after / dt)))
         self.residual = 0.0
 
     # ------------------------------------------------------------------ design
@@ -335,6 +336,37 @@ class ConsistencyMonitor:
         w[self.nz + 1] = yc
         w[self.nz + 2] = yt
         self.z[:] = self._M @ w  # z is a view of w: no out= (the operands would overlap)
+
+    def coast(self, torques) -> None:
+        """Measurements were lost (a gap the watchdog tripped on): run the filter and the
+        open-loop check through the missing periods on the model alone, with ``torques`` the
+        torque of each of them, so that the first measurement after the gap meets a prediction
+        of where the arm went rather than one of where it was (which read as a disturbance the
+        arm does not answer: a false trip mid-move).
+
+        Parameters
+        ----------
+        torques : sequence of float
+            The torque acting over each missing period, in order [N m].
+        """
+        if not self.initialised:
+            return
+        A, B, zp = self.A, self.B, self._zp
+        for u in torques:
+            i = self._k % self._hist_u.size
+            self._hist_z[i] = self.z
+            self._hist_u[i] = u
+            if self._k % self._window == 0:
+                zp[:] = self.z
+            zp[:] = A @ zp + B * u
+            self.z[:] = A @ self.z + B * u
+            self._k += 1
+        if len(torques):
+            self._w[self.nz] = torques[-1]
+            # the reduced model's open-loop prediction over the gap is not the arm's (modes it
+            # lacks, their errors): the filter converges again before the rules judge
+            self._armed_at = max(self._armed_at, self._k + self._after_gap)
+            self._over = 0
 
     def refeed(self, u: float) -> None:
         """The torque of the last :meth:`feed` was not sent and ``u`` acts instead (a withheld

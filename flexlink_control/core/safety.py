@@ -132,6 +132,7 @@ class SafeLoop:
         self._pushing = 0
         self.confirm_timeout = 2.0  # s of commanding a torque
         self._command_before = 0.0
+        self._trip_command = 0.0  # the command before the watchdog's safe torque
         self._withholding = False
         self.count = Counters()
         self.last_stamp: int | None = None  # ns
@@ -217,12 +218,12 @@ class SafeLoop:
         refused = self._gate(stamp_ns, yc, yt)
         if refused is not None:
             return refused, False
-        self.last_stamp = stamp_ns
+        stamp_before, self.last_stamp = self.last_stamp, stamp_ns
         self.last_y = (yc, yt)
         self.last_valid_time_before = self.last_valid_time
         self.last_valid_time = now
         if self.watchdog_tripped:
-            self._back_after_watchdog(now, yc, yt)
+            self._back_after_watchdog(now, yc, yt, stamp_before, stamp_ns)
         mon = self.monitor
         if mon is not None and (not mon.initialised or not self.controller.initialised):
             self._reset_monitor(yc, yt)
@@ -263,11 +264,15 @@ class SafeLoop:
                 return self.reject("implausible_jump")
         return None
 
-    def _back_after_watchdog(self, now: float, yc: float, yt: float) -> None:
+    def _back_after_watchdog(
+        self, now: float, yc: float, yt: float, stamp_before: int | None, stamp_ns: int
+    ) -> None:
         """Measurements are back after the watchdog tripped: after a long gap the law starts
         again from this measurement (perhaps another driver, which must show again that it
         applies the commands); after a short one (a stalled process, a hiccup) the observer's
-        state is still close, and restarting it from rest would kick a moving arm.
+        state is still close, and restarting it from rest would kick a moving arm. The monitor
+        then coasts through the lost periods (:meth:`ConsistencyMonitor.coast`: the last
+        command until the watchdog tripped, the safe torque after it), as the stamps count them.
         """
         self.watchdog_tripped = False
         before = self.last_valid_time_before
@@ -276,8 +281,17 @@ class SafeLoop:
             self._confirmed = None
             self._reset_monitor(yc, yt)
             self.count.reinitialisations += 1
-        else:
-            self.count.resumed_without_reinit += 1
+            return
+        self.count.resumed_without_reinit += 1
+        mon = self.monitor
+        if mon is None or not mon.initialised or stamp_before is None:
+            return
+        lost = int(round((stamp_ns - stamp_before) * 1e-9 / mon.dt)) - 1
+        if lost <= 0:
+            return
+        lost = min(lost, int(math.ceil(self.config.reinit_after / mon.dt)) + 1)
+        held = min(lost, max(int(round(self.config.watchdog_timeout / mon.dt)), 0))
+        mon.coast([self._trip_command] * held + [self.config.safe_torque] * (lost - held))
 
     def _limits_or_monitor(self, yc: float, yt: float, ref, judge: bool) -> float | None:
         """The safe stop's command when a position limit (measured, or estimated by the
@@ -485,6 +499,7 @@ class SafeLoop:
         if not self.watchdog_tripped and now - self.last_valid_time > self.config.watchdog_timeout:
             self.watchdog_tripped = True
             self.count.watchdog_trips += 1
+            self._trip_command = self.last_command  # what the driver held until now
             self.last_command = self.config.safe_torque
         return self.watchdog_tripped
 

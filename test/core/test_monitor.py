@@ -327,3 +327,45 @@ def test_stop_request_mid_move_brakes_to_rest(t_stop):
     assert abs(vel[-1]) < 0.02 and np.all(np.abs(vel[-500:]) < 0.02)
     assert us[-1] == loop.config.safe_torque and np.all(np.abs(us) <= s.controller.u_max)
     assert not loop.braking and loop.count.faults == 0 and "SIGINT" in loop.stopped
+
+
+@pytest.mark.parametrize(
+    "at, periods",
+    [(0.2, 60), (0.7, 30), (0.7, 150), (4.0, 150)],  # mid-move and at rest; 150 > reinit_after
+)
+def test_the_loop_settles_again_after_a_gap_with_the_watchdog(at, periods):
+    """Issue 37: in a loaded real-time run the loop broke into a +-73 mrad oscillation at full
+    torque after two watchdog trips. Offline, the node's loop (SafeLoop, monitor, the watchdog's
+    safe torque after safety.watchdog_periods, resumed or restarted as safety.reinit_after says)
+    with the measurements lost for ``periods`` from ``at`` s, mid-move or at rest: the watchdog
+    trips, no stop, and the tip is back within 1 mrad, without saturating, by 3 s after the gap.
+    The law itself always recovered; the monitor did not: resumed after a short gap it compared
+    the first measurement with where the arm had been and stopped the arm ("does not answer the
+    commands", 23 of 45 gaps of 11..95 ms mid-move) until it coasted through the lost periods
+    (ConsistencyMonitor.coast, docs/safety.md)."""
+    s = _setup()
+    dt = s.plant.dt
+    mon = build_monitor(s.config, MonitorConfig())
+    cfg = SafetyConfig(watchdog_timeout=10 * dt)
+    loop = SafeLoop(s.controller, cfg, mon, move=s.reference.envelope())
+    s.plant.reset()
+    s.controller.reset()
+    k0, k1 = int(round(at / dt)), int(round(at / dt)) + periods
+    n = k1 + int(3.0 / dt)
+    tip, us = np.empty(n), np.empty(n)
+    u = 0.0
+    for k in range(n):
+        yc, yt = s.plant.measure()
+        if not k0 <= k < k1:
+            u, _ = loop.on_measurement(
+                k * dt, k * 1_000_000, yc, yt, s.reference.full(k * dt), s.plant.torque
+            )
+        elif loop.check_watchdog(k * dt):
+            u = loop.last_command
+        tip[k] = s.plant.ss.tip_row @ s.plant.x
+        us[k] = s.plant.step(u)
+    assert loop.count.watchdog_trips == 1 and loop.stopped is None, loop.stopped
+    late = slice(n - 1000, n)
+    target = s.reference.full(n * dt)[0]
+    assert np.max(np.abs(tip[late] - target)) < 1e-3
+    assert np.max(np.abs(us[late])) < 0.5 * s.config.control.u_max
