@@ -79,6 +79,18 @@ def cmd_design(a: argparse.Namespace) -> int:
         )
         print(f"  saturation: {d.gain_scan_summary()}")
         print(f"  hub friction: {d.friction_scan_summary()}")
+        ctl = ccfg.control
+        if ctl.dither_amplitude > 0.0:
+            print(
+                f"  dither: {ctl.dither_amplitude:g} {unit} at {ctl.dither_frequency:g} Hz in the "
+                "command: a hub whose breakaway torque is below it does not stick"
+                + ("" if d.friction_scan.stable else " (but the scan above predicts hunting)")
+            )
+        elif d.friction_scan.stable:
+            print(
+                "  a hub that sticks (Coulomb friction, stiction) can still hunt near rest: "
+                "control.dither_amplitude about 2x its breakaway torque stops it (docs/design.md)"
+            )
         if d.darouach.feasible is False:
             ev = ", ".join(
                 f"{z.real:.5g}" + (f"{z.imag:+.3g}j" if abs(z.imag) > 1e-12 else "")

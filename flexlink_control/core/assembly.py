@@ -22,7 +22,7 @@ from flexlink_control.core.config import (
     ObserverConfig,
     SurfaceConfig,
 )
-from flexlink_control.core.controller import FOSMC
+from flexlink_control.core.controller import FOSMC, dither_table
 from flexlink_control.core.design import (
     DampingScan,
     DarouachTest,
@@ -136,7 +136,7 @@ class Design:
         if f.stable:
             return (
                 f"stable for every viscous hub damping {lo:.3g}..{hi:.3g} N m s/rad "
-                "(no Coulomb-friction limit cycle predicted)"
+                "(no limit cycle predicted while the hub slides)"
             )
         bad = f.unstable_damping
         return (
@@ -506,6 +506,7 @@ def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Map
         u_max=cfg.u_max,
         boundary_layer=cfg.boundary_layer,
         rate_limit=cfg.rate_limit,
+        dither=dither_table(cfg.dither_amplitude, cfg.dither_frequency, full.rate_hz),
         delay_periods=max(cfg.delay_periods, 0),  # auto (-1): 0 until a node resolves it
         x0_map=design.x0_map(),
         reference_gains=reference_gains(design, feedforward),

@@ -248,6 +248,8 @@ class ControlConfig:
     boundary_layer: float
     rate_limit: float
     delay_periods: int = -1  # -1: auto (the node's clock decides; 0 offline)
+    dither_amplitude: float = 0.0
+    dither_frequency: float = 100.0
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ControlConfig":
@@ -264,6 +266,8 @@ class ControlConfig:
             boundary_layer=p["control.boundary_layer"],
             rate_limit=rl if rl > 0.0 else float("inf"),
             delay_periods=p["control.delay_periods"],
+            dither_amplitude=p["control.dither_amplitude"],
+            dither_frequency=p["control.dither_frequency"],
         )
 
 

@@ -33,7 +33,32 @@ import numpy as np
 from flexlink_control.core.design import FunctionalObserver, SlidingSurface
 from flexlink_control.core.errors import ConfigError
 
-__all__ = ["FOSMC", "StepResult"]
+__all__ = ["FOSMC", "StepResult", "dither_table"]
+
+
+def dither_table(amplitude: float, frequency: float, rate_hz: float) -> np.ndarray | None:
+    """One period of a sinusoidal dither, sampled at ``rate_hz``: ``amplitude sin(2 pi k / n)``
+    for k = 0 .. n - 1, n = rate_hz / frequency rounded (at least 2 samples); None for none.
+
+    Added to the command, a dither of an amplitude above the hub's breakaway torque keeps the
+    hub slipping: Coulomb friction F sgn(w) then acts on the slow motion like viscous damping
+    of about 2 F / (pi W) at a dither rate amplitude W (its describing function for a small
+    rate under a large sinusoid), which the friction check (``design.hub_damping_scan``) shows
+    the loop stable for, where stick-slip made it hunt.
+
+    Parameters
+    ----------
+    amplitude : float
+        The dither's amplitude [N m] (0: none).
+    frequency : float
+        Its frequency [Hz].
+    rate_hz : float
+        The control rate [Hz].
+    """
+    if not amplitude > 0.0:
+        return None
+    n = max(2, int(round(rate_hz / frequency)))
+    return amplitude * np.sin(2.0 * math.pi * np.arange(n) / n)
 
 
 @dataclass
@@ -69,6 +94,9 @@ class FOSMC:
         0 for sgn, else the width phi of sat(sigma/phi).
     rate_limit : float
         Largest torque change per sample [N m/sample], ``inf`` for none.
+    dither : ndarray, optional
+        One period of a dither added to the command after the rate limit, within u_max
+        (:func:`dither_table`); the observer is fed the command with it.
     x0_map : ndarray, shape (v, 2)
         Maps the first measurement to the initial observer state
         (``T x_rest(y)``: the state at rest with the least deflection that
@@ -98,6 +126,7 @@ class FOSMC:
         u_max: float = 0.5,
         boundary_layer: float = 0.0,
         rate_limit: float = math.inf,
+        dither: np.ndarray | None = None,
         delay_periods: int = 0,
         x0_map: np.ndarray | None = None,
         reference_gains: tuple[float, float, float, float] | None = None,
@@ -164,6 +193,11 @@ class FOSMC:
         self._rate_limited = math.isfinite(self.rate_limit)
         self._x0_map = np.zeros((v, p)) if x0_map is None else np.asarray(x0_map, dtype=float)
         self._u_prev = 0.0
+        #: one period of the dither added to the command (:func:`dither_table`), or None
+        self.dither = (
+            None if dither is None or not np.any(dither) else tuple(float(v) for v in dither)
+        )
+        self._dither_k = 0
         #: the torques fed, newest last (the last one is what the observer was last fed): the
         #: one fed delay_periods before the last is what the driver's timing contract says
         #: acted over the period a reported effort describes
@@ -239,6 +273,7 @@ class FOSMC:
         if y is not None:
             self._w[p:] = self.initial_eta(y)
         self._u_prev = 0.0
+        self._dither_k = 0
         self.set_delay_periods(self.delay_periods)  # the history forgotten
         self.initialised = y is not None
 
@@ -292,6 +327,12 @@ class FOSMC:
         um = self.u_max
         ua = um if ua > um else (-um if ua < -um else ua)
         self._u_prev = ua
+        dither = self.dither
+        if dither is not None:  # after the rate limiter (which sees the law's torque)
+            k = self._dither_k
+            ua += dither[k]
+            self._dither_k = k + 1 if k + 1 < len(dither) else 0
+            ua = um if ua > um else (-um if ua < -um else ua)
         return u, ua, sigma
 
     @property

@@ -421,6 +421,26 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         **bounds(0.0, 1e4),
     ),
     ParamSpec(
+        "control.dither_amplitude",
+        0.0,
+        "Amplitude of a sinusoidal dither added to the command (the observer is told it): a hub "
+        "with Coulomb friction and stiction below it never sticks, so its friction acts like "
+        "viscous damping and the loop does not hunt (docs/design.md, 'Friction: dither'); 0 "
+        "for none. About 2x the hub's stiction (flexlink identify estimates the Coulomb part)",
+        "N m | V",
+        False,
+        **bounds(0.0, 1e4),
+    ),
+    ParamSpec(
+        "control.dither_frequency",
+        100.0,
+        "Frequency of the dither, well above the modes the design controls and below the "
+        "Nyquist frequency (one period in whole samples: rate_hz / dither_frequency rounded)",
+        "Hz",
+        False,
+        **bounds(0.0, 1e5, lo_open=True),
+    ),
+    ParamSpec(
         "control.delay_periods",
         -1,
         "Periods from a measurement to the action of its command under the driver's timing "

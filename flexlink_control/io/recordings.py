@@ -48,6 +48,9 @@ PHYSICS_ONLY = frozenset({"model.rho", "model.EI", "model.J0", "model.m_p", "mod
 #: hub friction the fit found goes into the generated plant_sim file beyond this many standard
 #: errors
 FRICTION_SIGNIFICANT = 3.0
+#: ... and fo_smc's file a dither of this many times the Coulomb friction found (above a
+#: breakaway torque up to 1.5x the Coulomb level, which the fit does not see)
+DITHER_PER_COULOMB = 2.5
 
 
 def load_recording(
@@ -382,8 +385,9 @@ def arm_configs(
     identified table model, the sliding surface chosen from the arm (``surface.mode: auto``),
     the reference state with the modes' quasi-static deflection (``reference.feedforward``), the
     design and truth models of the identified modes, the sensors' noise measured by the fit
-    (``verify.sensor_noise``; plant_sim's ``noise_std``); the observer's N, L kept (a warm start
-    for ``flexlink tune``).
+    (``verify.sensor_noise``; plant_sim's ``noise_std``), the hub friction it found (plant_sim's
+    ``friction.*``, and a dither in fo_smc's command, ``control.dither_amplitude``); the
+    observer's N, L kept (a warm start for ``flexlink tune``).
     """
     import math
 
@@ -409,6 +413,8 @@ def arm_configs(
             v, se = fr[key], fr[key.split("_N_m")[0] + "_stderr"]
             if v > FRICTION_SIGNIFICANT * se and v > 0.0:
                 p[f"friction.{name}"] = float(f"{v:.4g}")
+    if "friction.coulomb" in p:  # a hub that sticks: the dither that keeps it slipping
+        c["control.dither_amplitude"] = float(f"{DITHER_PER_COULOMB * p['friction.coulomb']:.3g}")
     x0 = [0.0] * (2 * n + 2)
     x0[0] = math.pi / 8
     p["initial_state"] = x0

@@ -383,6 +383,7 @@ def test_tune_reports_progress_inside_a_restart():
     assert len(beats) >= 3, beats
     assert all(b[0] == 0 for b in beats)
     secs, costs, evals = ([b[k] for b in beats] for k in (1, 2, 3))
-    assert secs == sorted(secs) and evals == sorted(evals) and evals[-1] < res.evaluations
+    # (the last heartbeat may fall on the last evaluation, when the budget ends right after it)
+    assert secs == sorted(secs) and evals == sorted(evals) and evals[-1] <= res.evaluations
     assert all(a >= b for a, b in zip(costs, costs[1:], strict=False))
     assert costs[-1] >= res.cost - 1e-12

@@ -99,3 +99,65 @@ def test_require_friction_stable_refuses_it():
 
     with pytest.raises(DesignError, match="hub damping .* hunt"):
         build_design(ControllerConfig.from_params(p))
+
+
+def test_dither_table():
+    from flexlink_control.core.controller import dither_table
+
+    assert dither_table(0.0, 100.0, 1000.0) is None
+    d = dither_table(0.05, 100.0, 1000.0)
+    assert d.size == 10 and d[0] == 0.0 and max(d) == pytest.approx(0.05 * np.sin(0.4 * np.pi))
+    assert abs(d.sum()) < 1e-15  # no mean: the dither adds no torque on average
+    assert dither_table(0.05, 130.0, 1000.0).size == 8  # a period in whole samples
+    assert dither_table(0.05, 900.0, 1000.0).size == 2  # at least two
+
+
+def test_the_observer_is_told_the_dither():
+    """The dither is part of the command the observer is fed: on a frictionless arm the loop
+    with it ends where the loop without it does (the 100 Hz ripple on the tip far below 1 mrad),
+    and the command carries the dither's period."""
+    base = Setup.from_files(PHYS, PHYS_PLANT).run(4.0, fast=True)
+    dith = Setup.from_files(
+        PHYS, PHYS_PLANT, controller_overrides={"control.dither_amplitude": 0.05}
+    ).run(4.0, fast=True)
+    late = base.t >= 3.0
+    assert np.max(np.abs(dith.tip_true[late] - base.tip_true[late])) < 1e-5
+    du = dith.u[late] - base.u[late]
+    # the dither's rms and the law's answer to the hub's 100 Hz motion (about 10 % more)
+    assert 0.95 < np.std(du) / (0.05 / np.sqrt(2)) < 1.2
+    np.testing.assert_allclose(du[10:], du[:-10], atol=1e-4)  # 100 Hz: 10 samples
+
+
+PHYS = config_path("physical/fo_smc.yaml")
+PHYS_PLANT = config_path("physical/plant_sim.yaml")
+#: issue 35's friction: Coulomb 0.02 N m, breakaway 0.03 N m on the hub
+FRICTION = {"friction.coulomb": 0.02, "friction.stiction": 0.03}
+
+
+def _from_rest_below(offset: float, dither: float) -> float:
+    """The peak tip error [rad] over 8..9.5 s of the physical preset's regulation from rest
+    ``offset`` rad below pi/4 with issue 35's friction, with a dither of ``dither`` N m."""
+    init = [0.0] * 12
+    init[0] = np.pi / 4 - offset
+    s = Setup.from_files(
+        PHYS,
+        PHYS_PLANT,
+        scenario="regulation",
+        plant_overrides=dict(FRICTION, initial_state=init),
+        controller_overrides={"control.dither_amplitude": dither},
+    )
+    tr = s.run(9.5, fast=True)
+    late = tr.t >= 8.0
+    return float(np.max(np.abs(tr.tip_true[late] - np.pi / 4)))
+
+
+@pytest.mark.parametrize("offset", [0.005, 0.02, 0.05])
+def test_a_dither_stops_the_friction_hunting_of_a_friction_stable_design(offset):
+    """Issue 35: on the physical link with 0.02 N m Coulomb friction (0.03 breakaway) the
+    shipped physical design hunts from rest near the target (+-2.8..4.8 mrad, not settled in
+    8 s; docs/design.md). Its friction scan is stable for every viscous hub damping, so a dither
+    above the breakaway (control.dither_amplitude 0.05 N m at 100 Hz), which makes the friction
+    act on the slow motion like viscous damping, stops the hunting: within 1 mrad by 8 s."""
+    assert Setup.from_files(PHYS, PHYS_PLANT).design.friction_scan.stable
+    assert _from_rest_below(offset, 0.0) > 2e-3  # the hunting
+    assert _from_rest_below(offset, 0.05) < 1e-3

@@ -44,6 +44,13 @@ def _pair(mode, plant_over=None, ctrl_over=None):
             {},
         ),
         ("regulation", {"friction.coulomb": 0.003, "delay": 2.3}, {"control.rate_limit": 0.2}),
+        # a dither in the command (FOSMC.law), on both fused loops
+        ("regulation", {}, {"control.dither_amplitude": 0.05, "control.rate_limit": 0.2}),
+        (
+            "regulation",
+            {"friction.coulomb": 0.02, "friction.stiction": 0.03},
+            {"control.dither_amplitude": 0.05, "control.dither_frequency": 130.0},
+        ),
     ],
 )
 def test_fast_loop_matches(mode, plant_over, ctrl_over):

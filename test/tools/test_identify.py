@@ -500,6 +500,10 @@ def test_sensor_noise_is_measured_and_carried_into_the_configs(nominal):
     c, p = arm_configs(idn, controller_params(), plant_params())
     assert c["verify.sensor_noise"] == [hub, tip] and p["noise_std"] == [hub, tip]
     assert ControllerConfig.from_params(c).verify.sensor_noise == (hub, tip)
+    # no hub friction on this arm: none found beyond its standard error, none written
+    fr = idn.extra["hub_friction"]
+    assert fr["coulomb_N_m"] < 3 * fr["coulomb_stderr"] + 1e-6, fr
+    assert p.get("friction.coulomb", 0.0) == 0.0 and c.get("control.dither_amplitude", 0.0) == 0.0
     # only what the table model uses (issue 37: rho 0.5, EI 1.0 beside source: table)
     for q in (c, p):
         assert q["model.source"] == "table"
@@ -610,6 +614,13 @@ def test_sensor_noise_apart_from_misfit_on_an_arm_with_friction_and_an_encoder()
     fr = idn.extra["hub_friction"]
     assert fr["coulomb_N_m"] == pytest.approx(0.02, rel=0.1), fr
     assert fr["viscous_N_m_s_per_rad"] < 1e-3, fr
+    # carried into the arm's files: plant_sim sticks as the arm does, fo_smc dithers
+    from flexlink_control.io.recordings import arm_configs
+    from flexlink_control.sim.loader import plant_params
+
+    c, p = arm_configs(idn, controller_params(), plant_params())
+    assert p["friction.coulomb"] == pytest.approx(0.02, rel=0.1)
+    assert c["control.dither_amplitude"] == pytest.approx(2.5 * p["friction.coulomb"], rel=0.01)
     blind = identify(rec, 2, ARM.length, friction=False)
     assert blind.zeta[0] > 1.5 * ARM.zeta, blind.zeta
     # white noise alone: the second difference gives its std; a slow misfit barely adds
