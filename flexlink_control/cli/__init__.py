@@ -1,9 +1,10 @@
 """The ``flexlink`` command line tool: this module dispatches, each subcommand lives in its own
 module and registers itself (``add_subcommand``).
 
-Subcommands: ``modal``, ``design``, ``existence``, ``tune``, ``plan``, ``simulate``,
-``robustness`` (cli/), ``compare`` (tools/compare.py), ``doctor`` (will the real-time loop hold
-on this machine?), ``record``, ``report``, ``animate``, ``identify`` (io/). Errors in the input
+Subcommands, one module each in cli/: ``modal``, ``design``, ``existence``, ``tune``, ``plan``,
+``simulate``, ``robustness``, ``compare``, ``doctor`` (will the real-time loop hold on this
+machine?), ``record``, ``report``, ``animate``, ``identify``; their work lives in core/, sim/,
+tools/ and io/. Errors in the input
 are reported in one line on stderr with exit status 2; a design that is invalid or infeasible
 exits with status 3.
 """
@@ -22,17 +23,20 @@ __all__ = ["main", "build_parser"]
 def build_parser() -> argparse.ArgumentParser:
     """The ``flexlink`` parser with every subcommand registered."""
     from flexlink_control.cli import (
+        animate,
+        compare,
         design,
         doctor,
         existence,
+        identify,
         modal,
         plan,
+        record,
+        report,
         robustness,
         simulate,
         tune,
     )
-    from flexlink_control.io import animation, bagrecord, bagreport, recordings
-    from flexlink_control.tools import compare
 
     ap = argparse.ArgumentParser(
         prog="flexlink",
@@ -42,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="cmd", required=True)
     for m in (modal, design, existence, robustness, tune, plan, simulate, compare, doctor):
         m.add_subcommand(sub)
-    for m in (bagrecord, bagreport, animation, recordings):
+    for m in (record, report, animate, identify):
         m.add_subcommand(sub)
     return ap
 

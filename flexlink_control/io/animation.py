@@ -1,4 +1,4 @@
-"""``flexlink animate``: the link's motion from a recording, as a GIF (Pillow) or an MP4 (ffmpeg).
+"""The link's motion from a recording, as a GIF (Pillow) or an MP4 (ffmpeg): ``flexlink animate``.
 
 The link is drawn with :mod:`flexlink_control.core.beam`: from the plant's ground truth when the
 bag has
@@ -9,7 +9,6 @@ bar and the reference tip.
 
 from __future__ import annotations
 
-import argparse
 import math
 import shutil
 from pathlib import Path
@@ -19,7 +18,7 @@ import numpy as np
 from flexlink_control.core.beam import cubic_points, measured_points
 from flexlink_control.io.bagerrors import BagError
 
-__all__ = ["animate", "frame_times", "add_subcommand"]
+__all__ = ["animate", "frame_times"]
 
 
 def frame_times(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
@@ -162,33 +161,3 @@ def animate(
         "shape": "ground truth (cubic)" if truth else "measured angles (cantilever)",
         "bytes": out.stat().st_size,
     }
-
-
-def cmd_animate(a: argparse.Namespace) -> int:
-    from flexlink_control.core import jsonio
-
-    info = animate(
-        a.bag, a.out, fps=a.fps, speed=a.speed, length=a.length, exaggerate=a.exaggerate
-    )
-    print(jsonio.dumps(info, indent=None))
-    return 0
-
-
-def add_subcommand(sub) -> None:
-    """Add ``flexlink animate`` to the subparsers ``sub``.
-
-    Parameters
-    ----------
-    sub : argparse subparsers
-        The flexlink command's subparsers.
-    """
-    p = sub.add_parser("animate", help="the link's motion from a bag, as a GIF (or MP4)")
-    p.add_argument("bag")
-    p.add_argument("--out", required=True, help="FILE.gif (Pillow) or FILE.mp4 (needs ffmpeg)")
-    p.add_argument("--fps", type=float, default=30.0)
-    p.add_argument("--speed", type=float, default=1.0, help="seconds of the run per second shown")
-    p.add_argument("--length", type=float, default=1.0, help="link length [m] (drawing scale)")
-    p.add_argument(
-        "--exaggerate", type=float, default=1.0, help="scale the drawn deflection by this"
-    )
-    p.set_defaults(func=cmd_animate)

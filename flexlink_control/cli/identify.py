@@ -1,0 +1,228 @@
+"""``flexlink identify``: the table model of an arm from a recording (a bag or a CSV), and the
+arm's parameters files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from flexlink_control.io.recordings import COMMAND_TOPIC, arm_configs, load_recording
+from flexlink_control.tools.identify import IdentificationError
+
+__all__ = ["add_subcommand"]
+
+
+def _say_identified(ident, a, motor: bool, say) -> None:
+    """The identified model with its standard errors, one line per mode."""
+    import math
+
+    for i in range(ident.nmodes):
+        se = ident.stderr
+        say(
+            f"  mode {i + 1}: {ident.omega[i] / (2 * math.pi):.4f} Hz "
+            f"(omega {ident.omega[i]:.4f} +- {se['omega'][i]:.2g} rad/s), zeta "
+            f"{ident.zeta[i]:.4f} +- {se['zeta'][i]:.2g}, phi'(0) {ident.phi_prime_0[i]:.4f}, "
+            f"phi(l) {ident.phi_tip[i]:.4f}"
+        )
+    if motor and a.inertia is None:
+        say(f"  J per volt {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2 / (N m/V)")
+    else:
+        say(f"  J {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2")
+    sn = ident.sensor_noise(a.tip_signal)
+    say(
+        "  sensor noise (the white part of the fit's residuals, an encoder's step / sqrt 12 at "
+        f"least): hub {sn[0]:.3g} rad, tip channel {sn[1]:.3g}"
+        + (" (verify.sensor_noise in the fo_smc.yaml below: tune weighs it)" if a.configs else "")
+    )
+    if motor:
+        mo = ident.extra["motor"]
+        say(
+            f"  motor gain {mo['gain_N_m_per_V']:.6g} +- {mo['gain_stderr']:.2g} N m/V, damping "
+            f"{mo['damping_N_m_s_per_rad']:.6g} +- {mo['damping_stderr']:.2g} N m s/rad"
+        )
+
+
+def cmd_identify(a) -> int:
+    import sys
+
+    from flexlink_control.core import jsonio
+    from flexlink_control.core.params import dump_params_file
+    from flexlink_control.sim.loader import controller_params, plant_params
+    from flexlink_control.tools.identify import identify
+
+    def say(msg: str) -> None:
+        if not a.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    rec, info = load_recording(
+        a.data, uniform=a.uniform, command_topic=a.command_topic, span=a.span
+    )
+    if info.get("unanswered"):
+        say(f"{info['unanswered']} of {info['used']} measurements had no command: torque held")
+    if a.tip_signal == "deflection":  # a strain gauge's alpha: theta_t = theta_c + alpha
+        rec = dataclasses.replace(rec, theta_t=rec.theta_c + rec.theta_t)
+    motor = a.actuator == "dc_motor"
+    if a.inertia is not None and not motor:
+        raise IdentificationError("--inertia splits a motor's gain off: give --actuator dc_motor")
+    ident = identify(
+        rec,
+        a.modes,
+        a.length,
+        extra_modes=a.extra_modes,
+        delay=a.delay,
+        motor=motor,
+        inertia=a.inertia,
+        friction=not a.no_friction,
+        progress=say,
+    )
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    opts = "".join(
+        f" --{k.replace('_', '-')} {v:g}"
+        if isinstance(v, float)
+        else f" --{k.replace('_', '-')} {v}"
+        for k, v in (
+            ("actuator", a.actuator if motor else None),
+            ("inertia", a.inertia),
+            ("tip_signal", a.tip_signal if a.tip_signal != "angle" else None),
+        )
+        if v is not None
+    ) + (" --no-friction" if a.no_friction else "")
+    header = (
+        f"# identified by: flexlink identify {a.data} --modes {a.modes} --length {a.length:g}"
+        f"{opts}\n"
+        f"# {ident.samples} samples, VAF {ident.vaf['theta_c']:.4f} % (hub) "
+        f"{ident.vaf['theta_t']:.4f} % (tip); a fragment for any node (/**)\n"
+    )
+    out.write_text(header + dump_params_file(ident.params(), "/**"))
+    say(f"wrote {out}")
+    _say_identified(ident, a, motor, say)
+    doc = dict(ident.to_json(), recording=info)
+    if a.plots:
+        from flexlink_control.io.plotting import identification_figures
+
+        for f in identification_figures(rec, ident, a.plots):
+            say(f"wrote {f}")
+    if a.configs:
+        d = Path(a.configs)
+        d.mkdir(parents=True, exist_ok=True)
+        c, p = arm_configs(
+            ident, controller_params(a.controller), plant_params(a.plant), a.tip_signal
+        )
+        (d / "fo_smc.yaml").write_text(header + dump_params_file(c, "fo_smc"))
+        (d / "plant_sim.yaml").write_text(header + dump_params_file(p, "plant_sim"))
+        jsonio.write(d / "model.json", doc)
+        say(
+            f"wrote {d / 'fo_smc.yaml'}, {d / 'plant_sim.yaml'} and {d / 'model.json'}; next: "
+            f"flexlink tune {d / 'fo_smc.yaml'} --out {d / 'fo_smc.yaml'}"
+        )
+    if a.json:
+        print(jsonio.dumps(doc))
+    return 0
+
+
+def _span(text: str) -> tuple[float, float]:
+    import argparse
+
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not A:B (seconds, A < B)") from None
+    if not (0.0 <= a < b):
+        raise argparse.ArgumentTypeError(f"{text!r}: needs 0 <= A < B")
+    return a, b
+
+
+def add_subcommand(sub) -> None:
+    """Register the subcommand on the ``flexlink`` parser's subparsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subparsers of ``flexlink``.
+    """
+    p = sub.add_parser(
+        "identify",
+        help="the arm's table model (J, omega, zeta, phi'(0), phi(l)) from a bag or CSV "
+        "recording of torque and both angles",
+    )
+    p.add_argument("data", help="rosbag2 directory, or CSV with columns t, u, theta_c, theta_t")
+    p.add_argument("--modes", type=int, required=True, help="flexible modes to identify")
+    p.add_argument("--length", type=float, required=True, help="link length l [m]")
+    p.add_argument("--out", required=True, help="parameters-file fragment to write (model.*)")
+    p.add_argument(
+        "--json", action="store_true", help="print the model, standard errors and fit quality"
+    )
+    p.add_argument(
+        "--configs",
+        help="also write fo_smc.yaml, plant_sim.yaml and model.json for this arm into this "
+        "directory (from --controller / --plant, default the installed ones)",
+    )
+    p.add_argument("--controller", help="fo_smc parameters file to start --configs from")
+    p.add_argument("--plant", help="plant_sim parameters file to start --configs from")
+    p.add_argument(
+        "--extra-modes",
+        type=int,
+        default=2,
+        help="modes above the requested ones fitted too when the data shows them (default 2)",
+    )
+    p.add_argument(
+        "--uniform",
+        action="store_true",
+        help="the arm was sampled on a steady clock and only the stamps jitter (software "
+        "stamps, plant_sim in real time): use the median step",
+    )
+    p.add_argument(
+        "--span",
+        type=_span,
+        metavar="A:B",
+        help="identify only the samples from A to B seconds after the first (a stretch without "
+        "gaps)",
+    )
+    p.add_argument(
+        "--delay",
+        type=float,
+        default=None,
+        help="samples the recorded torque acts late (default: estimated, 0..2)",
+    )
+    p.add_argument(
+        "--actuator",
+        choices=("torque", "dc_motor"),
+        default="torque",
+        help="what the recorded command is: torque, or a DC motor's voltage (its gain and "
+        "damping are estimated with the modes; default torque)",
+    )
+    p.add_argument(
+        "--inertia",
+        type=float,
+        help="with --actuator dc_motor: the arm's known total inertia J [kg m^2] (servo and "
+        "link), which splits the gain [N m/V] off the per-volt model",
+    )
+    p.add_argument(
+        "--no-friction",
+        action="store_true",
+        help="do not fit the hub's Coulomb and viscous friction with the modes (by default "
+        "they are: without them a hub that sticks shows as modal damping)",
+    )
+    p.add_argument(
+        "--tip-signal",
+        choices=("angle", "deflection"),
+        default="angle",
+        help="what the tip joint carries: angle, or the deflection alpha = theta_t - theta_c "
+        "(a strain gauge; default angle)",
+    )
+    p.add_argument(
+        "--command-topic",
+        default=COMMAND_TOPIC,
+        help=f"the bag's command topic (default {COMMAND_TOPIC}; a voltage interface's, for "
+        "example /voltage_controller/commands)",
+    )
+    p.add_argument(
+        "--plots",
+        metavar="DIR",
+        help="write frf.png (measured against fitted frequency response of hub and tip, with "
+        "the coherence) and residuals.png (residuals and their autocorrelation) into DIR",
+    )
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_identify)
