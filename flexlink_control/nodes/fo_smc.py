@@ -54,8 +54,9 @@ from flexlink_control.core.holding import HoldGuard
 from flexlink_control.core.loopwatch import LoopWatch
 from flexlink_control.core.params import coerce
 from flexlink_control.core.planning import MoveSequence
-from flexlink_control.core.safety import SafeLoop, SourceLock, short_id
+from flexlink_control.core.safety import SafeLoop
 from flexlink_control.core.schema import FO_SMC_PARAMS
+from flexlink_control.core.sourcelock import SourceLock, short_id
 from flexlink_control.core.telemetry import SignalBatcher
 from flexlink_control.nodes.common import (
     GRANT_HINT,

@@ -114,7 +114,7 @@ def test_source_lock_unnamed_needs_one_possible_source():
     """No guessing: the first lock only when the sender is the one publisher that may carry the
     joints; a gripper seen sending other joints does not count; a second sender while locked is
     a fault, a silent source's lock moves only to the only sender left."""
-    from flexlink_control.core.safety import SourceLock
+    from flexlink_control.core.sourcelock import SourceLock
 
     lock = SourceLock(silence=0.01)
     lock.set_publishers({b"grip": "/gripper", b"arm": "/plant_sim", b"sim": "/stale_sim"})
@@ -186,7 +186,7 @@ def test_source_lock_named_node_only():
     """measurement.source_node: the lock goes to that node's publisher only, never elsewhere;
     another node's joints are ignored; a restarted driver (a new publisher of the same node)
     takes the lock after the old one fell silent."""
-    from flexlink_control.core.safety import SourceLock
+    from flexlink_control.core.sourcelock import SourceLock
 
     lock = SourceLock(silence=0.01, source_node="plant_sim")
     lock.set_publishers({b"sim": "/stale_sim", b"arm": "/plant_sim"})
