@@ -28,8 +28,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from typing import Protocol
 
-from flexlink_control.core.controller import FOSMC, StepResult
+from flexlink_control.core.controller import StepResult
 from flexlink_control.core.monitor import Brake, ConsistencyMonitor
 
 __all__ = ["SafetyConfig", "SafeLoop", "REJECT_REASONS"]
@@ -90,12 +91,46 @@ class Counters:
         return out + rejected
 
 
+class ControlLaw(Protocol):
+    """What :class:`SafeLoop` runs: :class:`~flexlink_control.core.controller.FOSMC`, or a
+    baseline law with the same ``reset`` and ``step``. The effort hooks are optional (a law
+    without them is stepped without the reported torque and is not retracted):
+    ``accepts_effort`` (``step(..., effort=...)`` corrects its observer), ``expected_effort``
+    (the torque it expects the driver to report) and ``retract(acted)`` (a withheld answer).
+    """
+
+    initialised: bool
+    u_max: float
+
+    def reset(self, y=None) -> None:
+        """Start again.
+
+        Parameters
+        ----------
+        y : (float, float), optional
+            The measurement to start from (None: at the next step).
+        """
+
+    def step(self, theta_c: float, theta_t: float, *ref: float, **effort) -> StepResult:
+        """One control step.
+
+        Parameters
+        ----------
+        theta_c, theta_t : float
+            The measured hub and tip angles [rad].
+        *ref : float
+            The reference tuple.
+        **effort : float
+            ``effort=``: the torque the driver reports (with ``accepts_effort``).
+        """
+
+
 class SafeLoop:
     """The control law with its guards; times are seconds on a monotonic clock.
 
     Parameters
     ----------
-    controller : FOSMC
+    controller : ControlLaw
         The law (or a baseline with the same ``reset`` / ``step``).
     config : SafetyConfig
         The guards' limits and timeouts.
@@ -109,12 +144,12 @@ class SafeLoop:
 
     def __init__(
         self,
-        controller: FOSMC,
+        controller: ControlLaw,
         config: SafetyConfig = SafetyConfig(),
         monitor: ConsistencyMonitor | None = None,
         move: tuple[float, float, float] | None = None,
     ) -> None:
-        self.controller = controller
+        self._bind(controller)
         self.config = config
         self.monitor = monitor
         self.move = move
@@ -317,12 +352,13 @@ class SafeLoop:
         """
         ctrl = self.controller
         if effort is not None and ctrl.initialised:
-            mm = abs(effort - getattr(ctrl, "expected_effort", self.last_command))
+            expected = ctrl.expected_effort if self._has_expected else self.last_command
+            mm = abs(effort - expected)
             if mm > 1e-9:
                 self.count.effort_mismatches += 1
                 if mm > self.count.max_effort_mismatch:
                     self.count.max_effort_mismatch = mm
-        if effort is not None and getattr(ctrl, "accepts_effort", False):
+        if effort is not None and self._accepts_effort:
             r = ctrl.step(yc, yt, *ref, effort=effort)
         else:
             r = ctrl.step(yc, yt, *ref)
@@ -352,8 +388,8 @@ class SafeLoop:
             self._withholding = True
         self.count.withheld += 1
         sent = self._command_before
-        if hasattr(self.controller, "retract"):
-            self.controller.retract(sent)
+        if self._retract is not None:
+            self._retract(sent)
         if self.monitor is not None:
             self.monitor.refeed(sent)
         self.last_command = sent
@@ -503,16 +539,23 @@ class SafeLoop:
         self.watchdog_tripped = False
         self.last_valid_time = None
 
-    def replace_controller(self, controller: FOSMC) -> None:
+    def replace_controller(self, controller: ControlLaw) -> None:
         """Run ``controller`` from now on, its observer started from the last measurement.
 
         Parameters
         ----------
-        controller : FOSMC
+        controller : ControlLaw
             The new law.
         """
         controller.reset(self.last_y)
+        self._bind(controller)
+
+    def _bind(self, controller: ControlLaw) -> None:
+        """Run ``controller``, its optional effort hooks (:class:`ControlLaw`) looked up once."""
         self.controller = controller
+        self._accepts_effort = bool(getattr(controller, "accepts_effort", False))
+        self._has_expected = hasattr(controller, "expected_effort")
+        self._retract = getattr(controller, "retract", None)
 
     def clear_stop(self) -> None:
         """Clear a latched safe stop; the observer restarts from the next measurement."""
