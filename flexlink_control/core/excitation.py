@@ -21,7 +21,7 @@ Nothing here imports ROS.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy import signal
@@ -51,6 +51,19 @@ class ExcitationConfig:
     lines: int = 200  # multisine lines
     seed: int = 0
     u_max: float = 0.5
+
+    @classmethod
+    def from_params(cls, p) -> "ExcitationConfig":
+        """``excite.*`` (every field but the seed) and ``control.u_max`` of validated flat
+        parameters (excite's node schema).
+
+        Parameters
+        ----------
+        p : mapping
+            Validated flat parameters.
+        """
+        names = [f.name for f in fields(cls) if f.name not in ("seed", "u_max")]
+        return cls(**{n: p[f"excite.{n}"] for n in names}, u_max=p["control.u_max"])
 
     def __post_init__(self) -> None:
         """Check the excitation's parameters (ConfigError)."""

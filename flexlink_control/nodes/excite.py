@@ -38,26 +38,6 @@ SIGNAL_NAMES = [
 ]
 
 
-def excitation_config(p: dict) -> ExcitationConfig:
-    """``excite.*`` and ``control.u_max`` of the node's parameters, validated."""
-    return ExcitationConfig(
-        kp=p["excite.kp"],
-        kd=p["excite.kd"],
-        derivative_cutoff_hz=p["excite.derivative_cutoff_hz"],
-        set_angle=p["excite.set_angle"],
-        relative=p["excite.relative"],
-        waveform=p["excite.waveform"],
-        f_low=p["excite.f_low"],
-        f_high=p["excite.f_high"],
-        amplitude=p["excite.amplitude"],
-        duration=p["excite.duration"],
-        hold_before=p["excite.hold_before"],
-        hold_after=p["excite.hold_after"],
-        lines=p["excite.lines"],
-        u_max=p["control.u_max"],
-    )
-
-
 class ExciteNode(FoSmcNode):
     """fo_smc's node with an excitation law: a test signal for identification."""
 
@@ -69,7 +49,7 @@ class ExciteNode(FoSmcNode):
     def _build(self, params: dict):
         from flexlink_control.core.config import JointsConfig
 
-        cfg = excitation_config(params)
+        cfg = ExcitationConfig.from_params(params)
         ctrl = Excitation(cfg, 1.0 / params["rate_hz"])
         joints = JointsConfig(
             hub=params["joints.hub"],
