@@ -536,3 +536,46 @@ def _lockstep_plant(dom, tmp_path, duration, stats, file=None, **over) -> Proc:
 def _sample(m) -> int:
     """The sample index of a message stamped at k ms (lockstep from t = 0)."""
     return round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) / 1e6)
+
+
+def test_a_dither_through_the_nodes_on_an_arm_with_friction(tmp_path):
+    """Issue 35's dither as fo_smc runs it (control.dither_amplitude from the parameters, fed to
+    the observer with the command) against plant_sim with hub friction, in lockstep: the offline
+    loop to 1e-9, and the command carries the dither (it differs from the loop without it by
+    about the dither's amplitude)."""
+    from std_msgs.msg import Float64MultiArray
+
+    phys = CONFIG / "physical"
+    friction = {"friction.coulomb": 0.02, "friction.stiction": 0.03}
+    duration = 1.0
+    n = int(duration * 1000) + 1
+    msgs = _lockstep_run(
+        tmp_path,
+        {
+            "gt": (Float64MultiArray, "/plant_sim/ground_truth"),
+            "js": (JointState, "/joint_states"),
+        },
+        duration,
+        phys / "fo_smc.yaml",
+        {"use_sim_time": "true", "control.dither_amplitude": 0.05},
+        file=phys / "plant_sim.yaml",
+        **friction,
+    )
+    gt = {_sample(m): m for m in msgs["gt"]}
+    ks = [k for k in range(n) if k in gt]
+    assert len(ks) > 0.9 * n
+    s = Setup.from_files(
+        phys / "fo_smc.yaml",
+        phys / "plant_sim.yaml",
+        plant_overrides=friction,
+        controller_overrides={"control.dither_amplitude": 0.05},
+    )
+    tr = s.run(duration)
+    tip_true = np.array([gt[k].position[3] for k in ks])
+    np.testing.assert_allclose(tip_true, tr.tip_true[ks], rtol=0, atol=1e-9)
+    plain = Setup.from_files(
+        phys / "fo_smc.yaml", phys / "plant_sim.yaml", plant_overrides=friction
+    ).run(duration)
+    assert np.max(np.abs(tr.u - plain.u)) > 0.03
+    # ... and the tip of the two loops differs far beyond the agreement above
+    assert np.max(np.abs(tr.tip_true[ks] - plain.tip_true[ks])) > 1e-7
