@@ -86,6 +86,12 @@ def cmd_design(a: argparse.Namespace) -> int:
                 "command: a hub whose breakaway torque is below it does not stick"
                 + ("" if d.friction_scan.stable else " (but the scan above predicts hunting)")
             )
+            if ctl.friction_compensation > 0.0:
+                print(
+                    f"  friction compensation: {ctl.friction_compensation:g} {unit} of Coulomb "
+                    "friction on the hub rate measured over a dither period (an arm with much "
+                    "less friction than this hunts: flexlink identify measures it)"
+                )
         elif d.friction_scan.stable:
             print(
                 "  a hub that sticks (Coulomb friction, stiction) can still hunt near rest: "

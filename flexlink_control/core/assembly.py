@@ -507,6 +507,7 @@ def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Map
         boundary_layer=cfg.boundary_layer,
         rate_limit=cfg.rate_limit,
         dither=dither_table(cfg.dither_amplitude, cfg.dither_frequency, full.rate_hz),
+        friction=friction_compensation(design, full),
         delay_periods=max(cfg.delay_periods, 0),  # auto (-1): 0 until a node resolves it
         x0_map=design.x0_map(),
         reference_gains=reference_gains(design, feedforward),
@@ -514,6 +515,40 @@ def build_controller(design: Design, cfg: ControllerConfig | ControlConfig | Map
         planned=planned,
         feedthrough=design.design_model.feedthrough,
     )
+
+
+def friction_compensation(design: Design, cfg: ControllerConfig) -> tuple | None:
+    """``control.friction_compensation``'s terms (F, n, W) for :class:`FOSMC`: the window n is
+    the dither's period in samples, W the hub's rate amplitude under the dither on the design
+    verify.truth_modes' model, A |s G_hub(j omega_d)|; None without compensation.
+
+    Parameters
+    ----------
+    design : Design
+        A verified design.
+    cfg : ControllerConfig
+        Its configuration.
+
+    Raises
+    ------
+    ConfigError
+        Compensation without a dither (it hunts: docs/design.md).
+    """
+    c = cfg.control
+    if not c.friction_compensation > 0.0:
+        return None
+    table = dither_table(c.dither_amplitude, c.dither_frequency, cfg.rate_hz)
+    if table is None:
+        raise ConfigError(
+            "control.friction_compensation needs a dither (control.dither_amplitude > 0): "
+            "without one the compensated loop hunts (docs/design.md, 'Friction: dither')"
+        )
+    n = table.size
+    nt = max(cfg.design_modes, cfg.verify.truth_modes)  # the truth's modes: the hub's own
+    m = state_space(cfg.model.modal(nt), nt)  # fast motion is more than the design model's
+    w = 2.0 * math.pi * cfg.rate_hz / n  # the dither's frequency as sampled
+    g = m.hub_velocity_row() @ np.linalg.solve(1j * w * np.eye(m.A.shape[0]) - m.A, m.B[:, 0])
+    return c.friction_compensation, n, float(c.dither_amplitude * abs(g))
 
 
 def build_reference(cfg: ControllerConfig | Mapping, design: Design | None = None):

@@ -250,6 +250,7 @@ class ControlConfig:
     delay_periods: int = -1  # -1: auto (the node's clock decides; 0 offline)
     dither_amplitude: float = 0.0
     dither_frequency: float = 100.0
+    friction_compensation: float = 0.0
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ControlConfig":
@@ -268,6 +269,7 @@ class ControlConfig:
             delay_periods=p["control.delay_periods"],
             dither_amplitude=p["control.dither_amplitude"],
             dither_frequency=p["control.dither_frequency"],
+            friction_compensation=p["control.friction_compensation"],
         )
 
 

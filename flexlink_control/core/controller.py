@@ -35,6 +35,8 @@ from flexlink_control.core.errors import ConfigError
 
 __all__ = ["FOSMC", "StepResult", "dither_table"]
 
+_TWO_OVER_PI = 2.0 / math.pi
+
 
 def dither_table(amplitude: float, frequency: float, rate_hz: float) -> np.ndarray | None:
     """One period of a sinusoidal dither, sampled at ``rate_hz``: ``amplitude sin(2 pi k / n)``
@@ -97,6 +99,12 @@ class FOSMC:
     dither : ndarray, optional
         One period of a dither added to the command after the rate limit, within u_max
         (:func:`dither_table`); the observer is fed the command with it.
+    friction : (float, int, float), optional
+        Hub friction compensation under the dither, (F, n, W): F (2 / pi) asin(v / W) added to
+        the command (v clipped to +-W), v the hub's rate measured over the last n samples (one
+        dither period: the dither's own motion averages out), W the hub's rate amplitude under
+        the dither (Coulomb friction under a dither acts on the slow motion as this); the
+        observer is fed the command without it (what the arm nets).
     x0_map : ndarray, shape (v, 2)
         Maps the first measurement to the initial observer state
         (``T x_rest(y)``: the state at rest with the least deflection that
@@ -127,6 +135,7 @@ class FOSMC:
         boundary_layer: float = 0.0,
         rate_limit: float = math.inf,
         dither: np.ndarray | None = None,
+        friction: tuple[float, int, float] | None = None,
         delay_periods: int = 0,
         x0_map: np.ndarray | None = None,
         reference_gains: tuple[float, float, float, float] | None = None,
@@ -198,6 +207,15 @@ class FOSMC:
             None if dither is None or not np.any(dither) else tuple(float(v) for v in dither)
         )
         self._dither_k = 0
+        self.friction = None
+        if friction is not None and friction[0] > 0.0:
+            fc, n, wd = friction
+            if not (int(n) >= 1 and wd > 0.0):
+                raise ConfigError(f"friction compensation needs a window and a rate: {n}, {wd}")
+            self.friction = (float(fc), int(n), float(wd))
+        self._ring = [0.0] * (self.friction[1] if self.friction else 1)
+        self._ring_i = 0
+        self._ring_n = 0
         #: the torques fed, newest last (the last one is what the observer was last fed): the
         #: one fed delay_periods before the last is what the driver's timing contract says
         #: acted over the period a reported effort describes
@@ -274,6 +292,7 @@ class FOSMC:
             self._w[p:] = self.initial_eta(y)
         self._u_prev = 0.0
         self._dither_k = 0
+        self._ring_i = self._ring_n = 0
         self.set_delay_periods(self.delay_periods)  # the history forgotten
         self.initialised = y is not None
 
@@ -334,6 +353,26 @@ class FOSMC:
             self._dither_k = k + 1 if k + 1 < len(dither) else 0
             ua = um if ua > um else (-um if ua < -um else ua)
         return u, ua, sigma
+
+    def _compensated(self, ua: float, yc: float) -> tuple[float, float]:
+        """The command with the friction compensation, and what the observer is fed (the
+        command without it); ``yc`` the measured hub angle.
+        """
+        fc, n, wd = self.friction
+        ring, i = self._ring, self._ring_i
+        old = ring[i]
+        ring[i] = yc
+        self._ring_i = i + 1 if i + 1 < n else 0
+        if self._ring_n < n:  # not a window yet
+            self._ring_n += 1
+            return ua, ua
+        x = (yc - old) / (n * self.dt * wd)
+        x = 1.0 if x > 1.0 else (-1.0 if x < -1.0 else x)
+        comp = fc * _TWO_OVER_PI * math.asin(x)
+        um = self.u_max
+        uc = ua + comp
+        uc = um if uc > um else (-um if uc < -um else uc)
+        return uc, uc - comp
 
     @property
     def _fed(self) -> float:
@@ -411,6 +450,7 @@ class FOSMC:
         effort : float, optional
             The torque the driver reports as acting over the period that ended at this measurement.
         """
+        yc_measured = theta_c
         if effort is not None and self.initialised:
             np.multiply(self._H, effort - self._fed_hist[0], out=self._hu)
             np.add(self._w_eta, self._hu, out=self._w_eta)
@@ -430,8 +470,11 @@ class FOSMC:
         np.dot(self._M, w, out=out)
         g0, g1 = out[:2].tolist()
         u, ua, sigma = self.law(g0, g1, theta_d, dtheta_d, ddtheta_d, d3theta_d, d4theta_d)
+        fed = ua
+        if self.friction is not None:
+            ua, fed = self._compensated(ua, yc_measured)
         # eta_{k+1} = N eta + L y + H u_applied
-        np.multiply(self._H, ua, out=self._hu)
+        np.multiply(self._H, fed, out=self._hu)
         np.add(self._out_eta, self._hu, out=self._w_eta)
         hist = self._fed_hist  # (reset() above may have made a new one)
         hist.pop(0)

@@ -441,6 +441,18 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         **bounds(0.0, 1e5, lo_open=True),
     ),
     ParamSpec(
+        "control.friction_compensation",
+        0.0,
+        "The hub's Coulomb friction compensated under the dither (needs control."
+        "dither_amplitude): F (2 / pi) asin(v / W) added to the command, v the hub rate measured "
+        "over one dither period, W the hub's rate amplitude under the dither (from the design "
+        "model); the observer is fed the command without it, so that the disturbance estimate "
+        "does not learn the friction during a move. 0 for none; flexlink identify estimates F",
+        "N m | V",
+        False,
+        **bounds(0.0, 1e4),
+    ),
+    ParamSpec(
         "control.delay_periods",
         -1,
         "Periods from a measurement to the action of its command under the driver's timing "

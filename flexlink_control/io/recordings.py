@@ -385,7 +385,8 @@ def arm_configs(
     the reference state with the modes' quasi-static deflection (``reference.feedforward``), the
     design and truth models of the identified modes, the sensors' noise measured by the fit
     (``verify.sensor_noise``; plant_sim's ``noise_std``), the hub friction it found (plant_sim's
-    ``friction.*``, and a dither in fo_smc's command, ``control.dither_amplitude``); the
+    ``friction.*``, and a dither in fo_smc's command with the friction compensated,
+    ``control.dither_amplitude``, ``control.friction_compensation``); the
     observer's N, L kept (a warm start for ``flexlink tune``).
     """
     import math
@@ -414,6 +415,7 @@ def arm_configs(
                 p[f"friction.{name}"] = float(f"{v:.4g}")
     if "friction.coulomb" in p:  # a hub that sticks: the dither that keeps it slipping
         c["control.dither_amplitude"] = float(f"{DITHER_PER_COULOMB * p['friction.coulomb']:.3g}")
+        c["control.friction_compensation"] = p["friction.coulomb"]  # ... and compensates it
     x0 = [0.0] * (2 * n + 2)
     x0[0] = math.pi / 8
     p["initial_state"] = x0

@@ -250,7 +250,12 @@ def run_closed_loop_fast(
     duration : float
         Simulated seconds.
     """
-    if plant.disturbance_amplitude or plant.current_limited or plant.ss.accel:
+    if (
+        plant.disturbance_amplitude
+        or plant.current_limited
+        or plant.ss.accel
+        or getattr(controller, "friction", None) is not None  # its measured hub rate
+    ):
         return run_closed_loop(controller, plant, reference, duration)
     if not plant.exact:
         return _run_closed_loop_friction(controller, plant, reference, duration)

@@ -539,14 +539,17 @@ def _sample(m) -> int:
 
 
 def test_a_dither_through_the_nodes_on_an_arm_with_friction(tmp_path):
-    """Issue 35's dither as fo_smc runs it (control.dither_amplitude from the parameters, fed to
-    the observer with the command) against plant_sim with hub friction, in lockstep: the offline
+    """Issue 35's dither and friction compensation as fo_smc runs them (control.dither_amplitude
+    and control.friction_compensation from the parameters) against plant_sim with hub friction,
+    in lockstep: the offline
     loop to 1e-9, and the command carries the dither (it differs from the loop without it by
     about the dither's amplitude)."""
     from std_msgs.msg import Float64MultiArray
 
     phys = CONFIG / "physical"
     friction = {"friction.coulomb": 0.02, "friction.stiction": 0.03}
+    # with the compensation of the identified friction (its ring of hub angles in the node too)
+    dither = {"control.dither_amplitude": 0.05, "control.friction_compensation": 0.02}
     duration = 1.0
     n = int(duration * 1000) + 1
     msgs = _lockstep_run(
@@ -557,7 +560,7 @@ def test_a_dither_through_the_nodes_on_an_arm_with_friction(tmp_path):
         },
         duration,
         phys / "fo_smc.yaml",
-        {"use_sim_time": "true", "control.dither_amplitude": 0.05},
+        {"use_sim_time": "true", **dither},
         file=phys / "plant_sim.yaml",
         **friction,
     )
@@ -568,7 +571,7 @@ def test_a_dither_through_the_nodes_on_an_arm_with_friction(tmp_path):
         phys / "fo_smc.yaml",
         phys / "plant_sim.yaml",
         plant_overrides=friction,
-        controller_overrides={"control.dither_amplitude": 0.05},
+        controller_overrides=dither,
     )
     tr = s.run(duration)
     tip_true = np.array([gt[k].position[3] for k in ks])

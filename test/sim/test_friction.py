@@ -161,3 +161,68 @@ def test_a_dither_stops_the_friction_hunting_of_a_friction_stable_design(offset)
     assert Setup.from_files(PHYS, PHYS_PLANT).design.friction_scan.stable
     assert _from_rest_below(offset, 0.0) > 2e-3  # the hunting
     assert _from_rest_below(offset, 0.05) < 1e-3
+
+
+def _settle_time_from_rest_below(offset: float, controller: dict, plant: dict) -> float:
+    """Within 1 mrad from [s] (inf: not by the end) of the physical preset's 6 s regulation
+    from rest ``offset`` rad below pi/4."""
+    from flexlink_control.sim.simulate import settling_time
+
+    init = [0.0] * 12
+    init[0] = np.pi / 4 - offset
+    s = Setup.from_files(
+        PHYS,
+        PHYS_PLANT,
+        scenario="regulation",
+        plant_overrides=dict(plant, initial_state=init),
+        controller_overrides=controller,
+    )
+    tr = s.run(6.0, fast=True)
+    return settling_time(tr.t, np.abs(tr.tip_true - np.pi / 4), 1e-3)
+
+
+@pytest.mark.parametrize("offset", [0.05, 0.39])
+def test_friction_compensation_under_the_dither_keeps_the_frictionless_speed(offset):
+    """Issue 35's speed target: with 0.02 N m of Coulomb friction (0.03 breakaway) a move
+    settles within 1.5x the frictionless time. The dither alone stops the hunting but the
+    disturbance estimate learns the sliding friction during the move and carries it past the
+    target (2.58 / 2.94 s from 0.05 / 0.39 rad against 0.85 / 1.14 s frictionless). The
+    compensation (the identified Coulomb friction, F (2/pi) asin(v / W) on the hub rate measured
+    over a dither period, the observer fed the command without it) brings them back."""
+    dith = {"control.dither_amplitude": 0.05}
+    free = _settle_time_from_rest_below(offset, {}, {})
+    alone = _settle_time_from_rest_below(offset, dith, FRICTION)
+    comp = _settle_time_from_rest_below(
+        offset, dict(dith, **{"control.friction_compensation": 0.02}), FRICTION
+    )
+    assert alone > 1.5 * free, (alone, free)
+    assert comp <= 1.5 * free, (comp, free)
+
+
+def test_friction_compensation_needs_a_dither_and_uses_the_truths_hub_rate():
+    from flexlink_control.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="needs a dither"):
+        Setup.from_files(
+            PHYS, PHYS_PLANT, controller_overrides={"control.friction_compensation": 0.02}
+        )
+    s = Setup.from_files(
+        PHYS,
+        PHYS_PLANT,
+        controller_overrides={
+            "control.dither_amplitude": 0.05,
+            "control.friction_compensation": 0.02,
+        },
+    )
+    fc, n, w = s.controller.friction
+    assert (fc, n) == (0.02, 10)
+    # the hub's rate amplitude under 0.05 N m at 100 Hz on the 5-mode truth (the design's two
+    # modes say 0.023): what the plant's hub does under the dither, frictionless, at rest
+    tr = Setup.from_files(
+        PHYS,
+        PHYS_PLANT,
+        controller_overrides={"control.dither_amplitude": 0.05},
+    ).run(4.0)
+    rate = np.diff(tr.theta_c[-1000:]) / 1e-3
+    assert w == pytest.approx(0.0397, rel=0.01)
+    assert 0.5 * w < 0.5 * (rate.max() - rate.min()) < 2.0 * w

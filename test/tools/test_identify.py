@@ -621,6 +621,7 @@ def test_sensor_noise_apart_from_misfit_on_an_arm_with_friction_and_an_encoder()
     c, p = arm_configs(idn, controller_params(), plant_params())
     assert p["friction.coulomb"] == pytest.approx(0.02, rel=0.1)
     assert c["control.dither_amplitude"] == pytest.approx(2.5 * p["friction.coulomb"], rel=0.01)
+    assert c["control.friction_compensation"] == p["friction.coulomb"]
     blind = identify(rec, 2, ARM.length, friction=False)
     assert blind.zeta[0] > 1.5 * ARM.zeta, blind.zeta
     # white noise alone: the second difference gives its std; a slow misfit barely adds
