@@ -12,7 +12,10 @@ CLI is not on PyPI; on a ROS 2 installation the pages' lines run as they stand).
   as a user starts them in their own shells, each given a moment to come up;
 * every other line runs in the foreground while they run (``excite`` exits by itself);
 * when the foreground lines are done (or after ``<!-- docs-check: for N s -->``'s N seconds) the
-  background ones get Ctrl-C (SIGINT) in reverse order, as a user stops them.
+  background ones get Ctrl-C (SIGINT) in reverse order, as a user stops them;
+* a foreground line that has not ended after ``--command-timeout`` seconds (or a block's
+  ``<!-- docs-check: within N s -->``) is stopped and fails the check (a node that should end by
+  itself and does not).
 
 A line that exits non-zero, a background process that dies before it is stopped, or one that
 does not end on Ctrl-C fails the check, naming the page, the block's line and the log's tail.
@@ -63,6 +66,7 @@ class Block:
     commands: list[tuple[int, str]]  # (line, command with continuations joined)
     skip: str | None = None
     run_for: float | None = None
+    within: float | None = None  # each foreground line ends within this [s]
 
 
 @dataclass
@@ -102,6 +106,8 @@ def blocks(page: Path, name: str) -> list[Block]:
                     b.skip = directive.partition(":")[2].strip() or "marked skip"
                 elif m2 := re.fullmatch(r"for\s+([0-9.]+)\s*s", directive):
                     b.run_for = float(m2.group(1))
+                elif m2 := re.fullmatch(r"within\s+([0-9.]+)\s*s", directive):
+                    b.within = float(m2.group(1))
                 else:
                     raise SystemExit(f"{name}:{start}: unknown docs-check directive {directive!r}")
             out.append(b)
@@ -227,11 +233,12 @@ def _stop(b: Block, n: int, cmd: str, p: subprocess.Popen, log: Path, rep: Repor
     return True
 
 
-def _start(run: str, work: Path, env: dict, log: Path) -> subprocess.Popen:
-    """A background command (a node, a recorder) in its own session, its output in ``log``."""
+def _start(run: str, work: Path, env: dict, log: Path, foreground: bool = False):
+    """A command in its own session (stopped with its children), its output in ``log``: a
+    background one (a node, a recorder), or a foreground line (bash -eo pipefail)."""
     with log.open("w") as fh:
         return subprocess.Popen(
-            ["bash", "-c", run],
+            ["bash", "-eo", "pipefail", "-c", run] if foreground else ["bash", "-c", run],
             cwd=work,
             env=env,
             stdout=fh,
@@ -240,7 +247,19 @@ def _start(run: str, work: Path, env: dict, log: Path) -> subprocess.Popen:
         )
 
 
-def run_block(b: Block, work: Path, env: dict, logs: Path, budget: float, rep: Report) -> bool:
+#: How long a foreground line may run unless its block says ``within N s`` [s].
+COMMAND_TIMEOUT = 900.0
+
+
+def run_block(
+    b: Block,
+    work: Path,
+    env: dict,
+    logs: Path,
+    budget: float,
+    rep: Report,
+    timeout: float = COMMAND_TIMEOUT,
+) -> bool:
     started: list[tuple[int, str, subprocess.Popen, Path]] = []
 
     def stop_all() -> bool:
@@ -265,26 +284,39 @@ def run_block(b: Block, work: Path, env: dict, logs: Path, budget: float, rep: R
             print(f"  {b.page}:{n}: started: {cmd}", flush=True)
             continue
         print(f"  {b.page}:{n}: {run}", flush=True)
-        with log.open("w") as fh:
-            r = subprocess.run(
-                ["bash", "-eo", "pipefail", "-c", run],
-                cwd=work,
-                env=env,
-                stdout=fh,
-                stderr=subprocess.STDOUT,
-            )
-        rep.ran.append((b.page, n, cmd, time.monotonic() - t0))
-        if r.returncode != 0:
-            rep.failures.append(Failure(b.page, n, cmd, f"exit {r.returncode}", _tail(log)))
+        limit = b.within or timeout
+        p = _start(run, work, env, log, foreground=True)
+        try:
+            rc = p.wait(timeout=limit)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGINT)
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+            rc = None
+        took = time.monotonic() - t0
+        rep.ran.append((b.page, n, cmd, took))
+        if rc != 0:
+            why = f"exit {rc}" if rc is not None else f"did not end within {limit:g} s"
+            rep.failures.append(Failure(b.page, n, cmd, why, _tail(log)))
             stop_all()
             return False
+        print(f"    ({took:.0f} s)", flush=True)
     if b.run_for:
         print(f"  {b.page}:{b.line}: running for {b.run_for:g} s", flush=True)
         time.sleep(b.run_for)
     return stop_all()
 
 
-def check(pages: list[str], work: Path, budget: float, logs: Path | None = None) -> Report:
+def check(
+    pages: list[str],
+    work: Path,
+    budget: float,
+    logs: Path | None = None,
+    timeout: float = COMMAND_TIMEOUT,
+) -> Report:
     rep = Report()
     logs = logs or (work / ".docs-check-logs")
     logs.mkdir(parents=True, exist_ok=True)
@@ -296,7 +328,7 @@ def check(pages: list[str], work: Path, budget: float, logs: Path | None = None)
                 print(f"{name}:{b.line}: skipped ({b.skip})", flush=True)
                 continue
             print(f"{name}:{b.line}:", flush=True)
-            if not run_block(b, work, env, logs, budget, rep):
+            if not run_block(b, work, env, logs, budget, rep, timeout):
                 return rep  # later blocks build on this one
     return rep
 
@@ -306,6 +338,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("pages", nargs="*", default=PAGES, help="pages in order (default: all)")
     ap.add_argument("--work", help="run here (default: a new temporary directory, kept)")
     ap.add_argument("--tune-budget", type=float, default=40.0, metavar="S")
+    ap.add_argument(
+        "--command-timeout",
+        type=float,
+        default=COMMAND_TIMEOUT,
+        metavar="S",
+        help=f"a foreground line not ended after S s fails (default {COMMAND_TIMEOUT:g})",
+    )
     ap.add_argument("--list", action="store_true", help="print the blocks and what runs")
     a = ap.parse_args(argv)
     for name in a.pages:
@@ -328,7 +367,7 @@ def main(argv: list[str] | None = None) -> int:
     workdir(work)
     print(f"docs check in {work}", flush=True)
     t0 = time.monotonic()
-    rep = check(a.pages, work, a.tune_budget)
+    rep = check(a.pages, work, a.tune_budget, timeout=a.command_timeout)
     took = time.monotonic() - t0
     for f in rep.failures:
         print(f"FAILED {f.page}:{f.line}: {f.command}\n  {f.why}\n{f.log}", file=sys.stderr)

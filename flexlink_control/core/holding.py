@@ -49,8 +49,9 @@ class HoldGuard:
         self._block = 0
         self._backlog = False  # after a gap, before the first answer
         self.backlog_total = 0  # withheld after gaps, not counted
+        self._grace_until = None  # samples recorded before it are not judged (a new lock)
 
-    def reset(self, after_gap: bool = False) -> None:
+    def reset(self, after_gap: bool = False, grace_until: float | None = None) -> None:
         """Forget the window (a new run, a re-activation).
 
         Parameters
@@ -58,9 +59,14 @@ class HoldGuard:
         after_gap : bool
             Measurements are back after a gap (the watchdog saw it): the backlog a driver sends
             when it resumes is withheld but not counted, up to the first answer.
+        grace_until : float, optional
+            Samples recorded before this time (``record``'s ``mono``) are not judged: at a new
+            lock what queued while the lock waited reaches the loop over several takes, answered
+            late or withheld, before the loop has commanded anything.
         """
         self.__init__(self.window, self.dt_ns * 1e-9, self.limit, self.warn)
         self._backlog = after_gap
+        self._grace_until = grace_until
 
     def late(self, age_ns: int) -> bool:
         """Whether an answer of this age [ns] would be late (nothing recorded).
@@ -75,7 +81,7 @@ class HoldGuard:
             base = self._min_prev
         return base is not None and age_ns - base > self.dt_ns
 
-    def record(self, age_ns: int | None, withheld: bool) -> None:
+    def record(self, age_ns: int | None, withheld: bool, mono: float | None = None) -> None:
         """One stepped measurement: its age when answered [ns] (None: unknown), or withheld.
 
         Parameters
@@ -84,7 +90,14 @@ class HoldGuard:
             This clock minus the measurement's stamp at the answer [ns].
         withheld : bool
             The answer was withheld (newer measurements waited behind it).
+        mono : float, optional
+            The monotonic time of the record [s] (for ``reset``'s ``grace_until``).
         """
+        if self._grace_until is not None:
+            if mono is not None and mono < self._grace_until:
+                self.backlog_total += withheld
+                return
+            self._grace_until = None
         if self._backlog:
             if withheld:
                 self.backlog_total += 1

@@ -330,7 +330,7 @@ class SafeLoop:
         hlo, hhi = self.config.hub_limits
         if not (lo <= yt <= hi and hlo <= yc <= hhi):
             self.count.limit_stops += 1
-            reason = f"position limit: theta_t = {yt:.4g} rad, theta_c = {yc:.4g} rad"
+            reason = f"position limit: {_beyond(yc, yt, self.config)}"
             return self._stop(reason, open_loop=False, yc=yc, yt=yt)
         mon = self.monitor
         if mon is None:
@@ -338,7 +338,7 @@ class SafeLoop:
         ec, et = mon.y_hat()
         if not (lo <= et <= hi and hlo <= ec <= hhi):
             self.count.limit_stops += 1
-            reason = f"position limit (estimate): theta_t = {et:.4g} rad, theta_c = {ec:.4g} rad"
+            reason = f"position limit (estimate): {_beyond(ec, et, self.config)}"
             return self._stop(reason, open_loop=False, yc=yc, yt=yt)
         verdict = mon.check(yt, ref[0] if self.move is not None else None) if judge else None
         if verdict is None:
@@ -599,3 +599,15 @@ class SafeLoop:
         if now - self.last_reject_time < 1.0:
             return 1, f"rejected a measurement in the last second ({self.last_reject})"
         return 0, "running"
+
+
+def _beyond(yc: float, yt: float, config) -> str:
+    """The angles and the limit they are beyond, for a stop's reason."""
+    lo, hi = config.tip_limits
+    out = [f"theta_t = {yt:.4g} rad, theta_c = {yc:.4g} rad"]
+    if not lo <= yt <= hi:
+        out.append(f"the tip beyond safety.tip_limits [{lo:.4g}, {hi:.4g}]")
+    hlo, hhi = config.hub_limits
+    if not hlo <= yc <= hhi:
+        out.append(f"the hub beyond safety.hub_limits [{hlo:.4g}, {hhi:.4g}]")
+    return ", ".join(out)

@@ -2,11 +2,12 @@
 
 A collocated PD holds the hub about a set angle while a logarithmic chirp or a multisine torque
 excites the arm (:mod:`flexlink_control.core.excitation`); after ``excite.hold_after`` seconds of
-the
-PD alone the node commands the safe torque, logs what it did and exits with status 0, so that a
-script can wait for it. Record ``/joint_states`` and ``/effort_controller/commands`` meanwhile
-(``flexlink record``) and identify the arm from the bag (``flexlink identify``,
-docs/your-arm.md).
+the PD alone the node commands the safe torque, logs what it did and exits with status 0, so that
+a script can wait for it. A run its guards stop (a position limit, a loop this machine does not
+hold, a second source) is over: the node brakes the arm to rest, commands the safe torque, says
+why and exits with status 1 (the recording is incomplete: record again). Record
+``/joint_states`` and ``/effort_controller/commands`` meanwhile (``flexlink record``) and
+identify the arm from the bag (``flexlink identify``, docs/your-arm.md).
 
 Topics, lifecycle (``autostart``), watchdog, bad-sample rejection, position limits, the
 source lock on ``/joint_states`` and ``/diagnostics`` are fo_smc's (:class:`FoSmcNode`).
@@ -21,7 +22,7 @@ import sys
 
 from flexlink_control.core.excitation import Excitation, ExcitationConfig
 from flexlink_control.core.schema import EXCITE_PARAMS, FO_SMC_NODE_PARAMS
-from flexlink_control.nodes.fo_smc import FoSmcNode
+from flexlink_control.nodes.fo_smc import STOP_TIMEOUT, FoSmcNode
 from flexlink_control.nodes.fo_smc import main as _main
 
 __all__ = ["ExciteNode", "main", "SIGNAL_NAMES"]
@@ -67,6 +68,32 @@ class ExciteNode(FoSmcNode):
             f"{c.hold_before:g} s of holding, then {c.hold_after:g} s of holding and stop "
             f"({c.total:g} s); u_max {ctrl.u_max} N m; watchdog {wd * 1e3:g} ms"
         )
+
+    def _on_batch(self, batch: list, mono: float) -> None:
+        super()._on_batch(batch, mono)
+        self._abort_if_stopped(mono)
+
+    def _on_idle(self, mono: float) -> None:
+        super()._on_idle(mono)
+        self._abort_if_stopped(mono)
+
+    def _abort_if_stopped(self, mono: float) -> None:
+        """A stop latched by the guards ends the run: the excitation cannot go on, so the
+        node ends once the arm is braked to rest (fo_smc instead holds the safe torque and waits
+        for a re-activation).
+        """
+        loop = self.loop
+        if loop is None or loop.stopped is None or self.stop_requested is not None or self.done:
+            return
+        with self._lock:
+            law = loop.controller
+            self.exit_code = 1
+            self._stop_deadline = mono + STOP_TIMEOUT
+            self.stop_requested = "excitation aborted"
+            self.get_logger().error(
+                f"excitation aborted after {law.k * law.dt:.3f} s of {law.cfg.total:g} s: "
+                f"{loop.stopped}; the recording is incomplete: record again"
+            )
 
     def _after_step(self) -> None:
         law = self.loop.controller

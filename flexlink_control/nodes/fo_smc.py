@@ -114,6 +114,7 @@ class FoSmcNode(LifecycleNode):
         self._specs = {s.name: s for s in self.SCHEMA}
         self.params = declare_schema(self, self.SCHEMA)
         self.done = False  # the law finished its job: the node stops (excite)
+        self.exit_code = 0  # the process's, once done (excite: 1 when its run was aborted)
         self.loop: SafeLoop | None = None
         self.design = None
         self.active = False
@@ -256,6 +257,7 @@ class FoSmcNode(LifecycleNode):
         self._u_sat = 0.999 * ctrl.u_max
         self._sig_listeners, self._sig_check = False, 0
         self._hold = None
+        self._hold_window_s = p["safety.hold_window"]
         if not self._sim_time and p["safety.hold_window"] > 0:
             self._hold = HoldGuard(
                 max(1, int(round(p["safety.hold_window"] / ctrl.dt))),
@@ -629,15 +631,26 @@ class FoSmcNode(LifecycleNode):
                 self._publish_diagnostics()
             return
         if before != lock.source:
-            who = f"{lock.node_of(lock.source)} (publisher {short_id(lock.source)})"
-            if before is None:
-                self.get_logger().info(f"measurements: locked to {who}")
-            else:
-                self.get_logger().warning(
-                    f"measurements: publisher {short_id(before)} silent for more than "
-                    f"{lock.silence * 1e3:g} ms, lock moved to {who}"
-                )
+            self._locked(before)
         self._on_measurement(msg, answer=answer)
+
+    def _locked(self, before: bytes | None) -> None:
+        """A new lock (the first, or moved from the silent ``before``): said, and the loop's
+        hold given a window's time before it is judged.
+        """
+        lock = self.source_lock
+        if self._hold is not None:
+            # what queued while the lock waited (the graph lags the data) reaches the loop over
+            # several takes before it has commanded anything (tens of samples a millisecond)
+            self._hold.reset(grace_until=time.monotonic() + self._hold_window_s)
+        who = f"{lock.node_of(lock.source)} (publisher {short_id(lock.source)})"
+        if before is None:
+            self.get_logger().info(f"measurements: locked to {who}")
+        else:
+            self.get_logger().warning(
+                f"measurements: publisher {short_id(before)} silent for more than "
+                f"{lock.silence * 1e3:g} ms, lock moved to {who}"
+            )
 
     # ------------------------------------------------------------------ planned moves
     def _on_goal(self, msg: Float64) -> None:
@@ -836,7 +849,7 @@ class FoSmcNode(LifecycleNode):
 
     def _record_hold(self, ns: int, answer: bool) -> None:
         hold = self._hold
-        hold.record(time.time_ns() - ns if answer else None, not answer)
+        hold.record(time.time_ns() - ns if answer else None, not answer, time.monotonic())
         if hold.bad and hold.seen % 100 == 0:
             self._judge_hold()
 
@@ -1236,7 +1249,7 @@ def main(args=None, node_class=None) -> int:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - the context may be gone after a signal
                 pass
-        return 0
+        return node.exit_code
 
     return run_main(run, args, signals=False)
 

@@ -82,3 +82,18 @@ def test_a_drivers_backlog_after_a_gap_is_not_counted():
     g.reset()
     g.record(None, withheld=True)
     assert g.bad == 1
+
+
+def test_a_new_locks_backlog_is_not_judged_during_the_grace():
+    """At a new lock what queued while the lock waited reaches the loop over several takes:
+    samples recorded before ``grace_until``, late or withheld, are not judged; later ones are."""
+    g = HoldGuard(100, 1e-3, limit=0.5)
+    g.reset(grace_until=10.0)
+    for k in range(300):
+        # three takes of a backlog, each newest answered with a smaller age, within 6 ms
+        answered = k % 100 == 99
+        g.record(90_000_000 - k * 300_000 if answered else None, not answered, 9.99 + k * 2e-5)
+    assert g.seen == 0 and g.bad == 0 and g.backlog_total == 297
+    for k in range(100):
+        g.record(None, withheld=True, mono=10.0 + k * 1e-3)
+    assert g.full and g.verdict() == "stop"

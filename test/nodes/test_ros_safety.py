@@ -428,3 +428,85 @@ def test_ctrl_c_mid_move_brakes_to_rest(tmp_path, priority):
     # the signal came about 0.35 s in (the plant's start line, then the sleep): the arm ends
     # within 0.5 rad of where it was then, whichever sample of 0.3..0.6 s that was
     assert all(abs(th[-1] - th[k]) < 0.5 for k in range(300, 600)), (th[300], th[-1])
+
+
+def _send_now(drv, pos):
+    """A measurement stamped with the wall clock (the hold check compares the two)."""
+    m = JointState()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
+    m.name = list(drv.names)
+    m.position = [float(x) for x in pos]
+    drv.pub.publish(m)
+
+
+def test_a_backlog_before_the_first_lock_is_not_read_as_a_loop_not_held(tmp_path):
+    """fo_smc stopped (SIGSTOP) before its first measurement while 300 arrive, then 150 more in
+    real time: the backlog is stepped and withheld at the first lock, as after a gap, but not
+    counted against the loop's hold (it stopped the excite node of a page's run 8 ms after its
+    lock, "249 of the last 250 answers late", and the run never ended)."""
+    realtime_capable()
+    dom = new_domain_id()
+    over = {
+        "safety.watchdog_periods": 500,
+        "measurement.answer_newest_only": "true",
+        "safety.hold_window": 0.1,  # 100 samples: the backlog alone fills the window
+    }
+    with processes(("ctrl", _ctrl(**over)), domain_id=dom, tmp=tmp_path) as procs:
+        drv = Driver(dom)
+        try:
+            drv.wait_connected()
+            pid = procs["ctrl"].p.pid
+            os.kill(pid, signal.SIGSTOP)
+            try:
+                for _ in range(300):
+                    _send_now(drv, (0.4, 0.4))
+                    time.sleep(1e-3)
+            finally:
+                os.kill(pid, signal.SIGCONT)
+            t_next = time.perf_counter()
+            for _ in range(150):
+                _send_now(drv, (0.4, 0.4))
+                t_next += 1e-3
+                while time.perf_counter() < t_next:
+                    drv.ex.spin_once(timeout_sec=max(0.0, t_next - time.perf_counter()))
+            ok = drv.spin_until(
+                lambda: (
+                    drv.last_diag() is not None and int(drv.diag_values().get("steps", 0)) >= 450
+                ),
+                5,
+            )
+            assert ok, procs["ctrl"].output()[-3000:]
+            assert int(drv.diag_values()["withheld_stale_answers"]) >= 1
+            said = [m.status[0].message for m in drv.msgs["diag"]]
+            assert not any("not held" in m or "controlled stop" in m for m in said), said
+            assert len(drv.msgs["cmd"]) >= 140  # the live measurements answered
+        finally:
+            drv.close()
+        out = procs["ctrl"].output()
+    assert "the loop is not held" not in out, out
+
+
+def test_excite_stopped_by_its_guards_brakes_ends_and_says_why(tmp_path):
+    """The excite node whose run its guards stop (here the tip beyond safety.tip_limits) cannot
+    finish its excitation: it brakes, commands the safe torque and exits 1 naming the reason,
+    instead of holding the arm until someone stops it (a page's run waited 32 minutes)."""
+    dom = new_domain_id()
+    over = {
+        **{k: v for k, v in SCRIPTED.items() if k != "monitor.enabled"},
+        "safety.tip_limits": "[-0.5, 0.5]",
+    }
+    cmd = node_cmd("flexlink_control.nodes.excite", CONFIG / "excite.yaml", overrides=over)
+    with processes(("excite", cmd), domain_id=dom, tmp=tmp_path) as procs:
+        drv = Driver(dom)
+        try:
+            drv.wait_connected()
+            drv.stream(100, pos=(0.3, 0.3))
+            drv.stream(400, pos=(0.6, 0.6))  # beyond the limit, at rest
+            code = procs["excite"].wait(20)
+        finally:
+            drv.close()
+        out = procs["excite"].output()
+    assert code == 1, out
+    assert "excitation aborted after" in out and "beyond safety.tip_limits [-0.5, 0.5]" in out, out
+    assert drv.msgs["cmd"][-1].data[0] == 0.0  # the safe torque last
+    assert "Traceback" not in out, out

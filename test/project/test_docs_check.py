@@ -71,6 +71,24 @@ def test_a_broken_command_fails_the_check_naming_page_and_line(tmp_path):
     assert "missing.yaml" in f.log and not (work / "never").exists()
 
 
+def test_a_line_that_does_not_end_fails_the_check_within_its_bound(tmp_path):
+    """A foreground line of a block marked ``within N s`` that is still running after N s is
+    stopped and fails the check, naming the bound (a node that should end by itself and hangs
+    held a page's run for 32 minutes)."""
+    work = tmp_path / "work"
+    (work / "docs").mkdir(parents=True)
+    (work / ".docs-check-bin").mkdir()
+    (work / "docs" / "p.md").write_text(
+        "<!-- docs-check: within 1 s -->\n```bash\nsleep 30\n```\n\n```bash\ntouch never\n```\n"
+    )
+    b = docs_check.blocks(work / "docs" / "p.md", "docs/p.md")
+    assert b[0].within == 1.0 and b[1].within is None
+    rep = docs_check.check(["docs/p.md"], work, budget=5, timeout=600)
+    (f,) = rep.failures
+    assert (f.line, f.why) == (3, "did not end within 1 s")
+    assert rep.ran[0][3] < 15 and not (work / "never").exists()
+
+
 @pytest.mark.ros
 @pytest.mark.slow  # every page: the demo, the whole path of docs/your-arm.md with a tune, ...
 def test_every_page_runs_as_written(tmp_path):
