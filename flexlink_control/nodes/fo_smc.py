@@ -25,7 +25,6 @@ autostart, a design that fails verification ends the process with one
 
 from __future__ import annotations
 
-import collections
 import math
 import sys
 import threading
@@ -71,6 +70,7 @@ from flexlink_control.nodes.common import (
     run_main,
     spin_node,
 )
+from flexlink_control.nodes.goals import GoalPlanner, rate_words
 from flexlink_control.nodes.waitloop import LoopThread, Taker, thread_realtime
 
 __all__ = ["FoSmcNode", "main", "SIGNAL_NAMES", "NODE_PARAMS"]
@@ -159,14 +159,12 @@ class FoSmcNode(LifecycleNode):
         self._goal_mode = False
         self._deflection = False  # joints.tip_signal deflection (set at configure)
         self._planned_ref = False  # reference.mode planned: the signals carry the planned tip
-        self._planner = None
-        self._ready: collections.deque = collections.deque()  # (start, goal, t_asked, future)
-        self._plan_from: float | None = None
+        self._goals = GoalPlanner(self.get_logger())
         p = self.params
         if p.get("reference.mode") == "planned" and not p.get("reference.plan_file"):
             # the planner process starts now, before the real-time setup: it must not inherit
             # SCHED_FIFO, and its imports (scipy's HiGHS) take a second
-            self._planner = _start_planner()
+            self._goals.start_process()
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
         self._last_batch = -math.inf  # monotonic time of the last batch of measurements
@@ -284,14 +282,13 @@ class FoSmcNode(LifecycleNode):
                 self.create_subscription(Float64MultiArray, "~/reference", self._on_reference, 10)
             )
         if self._goal_mode:
-            if self._planner is None:
-                self._planner = _start_planner()
+            self._goals.start_process()
             self._subs.append(self.create_subscription(Float64, "~/goal", self._on_goal, 10))
             self.get_logger().info(
                 "planned moves on goals: holding the first measured tip angle; a goal on "
                 f"{self.resolve_topic_name('~/goal')} (std_msgs/Float64 [rad]) is planned "
                 f"(minimum time within u_max (1 - {self._arm.reference.plan_margin:g})"
-                f"{_rate_words(self._arm)}) and started when ready"
+                f"{rate_words(self._arm)}) and started when ready"
             )
         wd = cfg.watchdog_timeout
         self._watchdog_period = max(min(wd / 2.0, 0.005), 0.001)
@@ -446,8 +443,7 @@ class FoSmcNode(LifecycleNode):
                 self._hold.reset()
             if self._goal_mode:  # a new time base: hold where the arm is, forget the goals
                 self.reference = None
-                self._ready.clear()
-                self._plan_from = None
+                self._goals.clear()
         self.active = True
         if self.loop is not None:
             src = self.params["measurement.source_node"]
@@ -666,31 +662,8 @@ class FoSmcNode(LifecycleNode):
         if self.reference is None:
             log.warning(f"goal {g:.6g} rad refused: no measurement yet (the start is unknown)")
             return
-        start = self.reference.target if self._plan_from is None else self._plan_from
-        fut = self._planner.submit(_plan, self._arm, start, g)
-        self._plan_from = g
-        item = (start, g, time.monotonic(), fut)
-        self._ready.append(item)
+        start = self._goals.submit(self._arm, self.reference.target, g)
         log.info(f"goal {g:.6g} rad: planning the move from {start:.6g} rad")
-
-    def _start_moves(self, t: float) -> None:
-        """Start the next planned move if its plan is ready and the move before it has ended."""
-        seq = self.reference
-        log = self.get_logger()
-        while self._ready and self._ready[0][3].done() and t >= seq.end_time - 1e-9:
-            start, g, asked, fut = self._ready.popleft()
-            try:
-                plan = fut.result()
-                seq.add(t, plan)
-            except Exception as exc:  # noqa: BLE001 - a failed plan: the goal is dropped
-                log.error(f"goal {g:.6g} rad dropped: {exc}")
-                self._plan_from = None if not self._ready else self._plan_from
-                continue
-            self._watch.reset()  # a new reference to settle on
-            log.info(
-                f"move {start:.6g} -> {g:.6g} rad started at t = {t:.3f} s: "
-                f"{plan.horizon:.3f} s (planned in {time.monotonic() - asked:.2f} s)"
-            )
 
     def _other_node(self, message: str) -> None:
         now = self._now()
@@ -820,8 +793,10 @@ class FoSmcNode(LifecycleNode):
                 if not math.isfinite(yt):
                     return None
                 self.reference = MoveSequence(self.design, yt)
-            if self._ready:
-                self._start_moves((ns - self._t0_ns) * 1e-9)
+            if self._goals.waiting and self._goals.start_ready(
+                self.reference, (ns - self._t0_ns) * 1e-9
+            ):
+                self._watch.reset()  # a new reference to settle on
         if self.reference is None:
             return self._ref
         return self.reference.full((ns - self._t0_ns) * 1e-9)
@@ -1148,45 +1123,6 @@ def _gid(info) -> bytes | None:
     return bytes(gid["data"]) if gid else None
 
 
-def _planner_init() -> None:
-    """The planner process runs at normal priority, niced: it must never compete with the loop."""
-    import os
-
-    try:
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-    except (AttributeError, OSError):
-        pass
-    try:
-        os.nice(10)
-    except OSError:
-        pass
-    import flexlink_control.core.planning  # noqa: F401 - the import cost is paid here, once
-
-
-def _rate_words(cfg) -> str:
-    """How the planned moves' rate is bounded, for the log ('' without a rate limit)."""
-    r = cfg.control.rate_limit
-    return "" if math.isinf(r) else f" and {r:g} {cfg.model.actuator.unit} per period"
-
-
-def _start_planner():
-    """One planner process (spawned: no copy of the ROS context), warmed up at once."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    ex = ProcessPoolExecutor(
-        max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_planner_init
-    )
-    ex.submit(math.sqrt, 1.0)  # start it now
-    return ex
-
-
-def _plan(cfg, start, target):
-    from flexlink_control.core.planning import plan_for
-
-    return plan_for(cfg, start, target)
-
-
 def main(args=None, node_class=None) -> int:
     """Run fo_smc (or ``node_class``) until shutdown; returns the exit code.
 
@@ -1243,8 +1179,7 @@ def main(args=None, node_class=None) -> int:
                 file=sys.stderr,
                 flush=True,
             )
-            if node._planner is not None:
-                node._planner.shutdown(wait=False, cancel_futures=True)
+            node._goals.shutdown()
             try:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - the context may be gone after a signal
