@@ -54,23 +54,36 @@ __all__ = [
 DURATIONS = {"regulation": 8.0, "tracking": 10.0}
 
 #: The scenarios of ``flexlink compare``: (reference mode, plant overrides as a function of the
-#: flat plant parameters).
-SCENARIOS: dict[str, tuple[str, Callable[[dict], dict]]] = {
-    "regulation": ("regulation", lambda p: {}),
-    "tracking": ("tracking", lambda p: {}),
-    "omega_0.9": ("regulation", lambda p: _omega_scaled(p, 0.9)),
-    "omega_1.1": ("regulation", lambda p: _omega_scaled(p, 1.1)),
-    "zeta_0.02": ("regulation", lambda p: {"model.zeta": 0.02}),
-    "payload": ("regulation", lambda p: _payload(p, 0.05)),
-    "noise_1e-4": ("regulation", lambda p: {"noise_std": [1e-4, 1e-4]}),
-    "noise_1e-3": ("regulation", lambda p: {"noise_std": [1e-3, 1e-3]}),
-    "disturbance_0.01": ("regulation", lambda p: {"disturbance": 0.01}),
-    "delay_1": ("regulation", lambda p: {"delay": 1.0}),
+#: flat plant and controller parameters).
+SCENARIOS: dict[str, tuple[str, Callable[[dict, dict], dict]]] = {
+    "regulation": ("regulation", lambda p, c: {}),
+    "tracking": ("tracking", lambda p, c: {}),
+    "omega_0.9": ("regulation", lambda p, c: _omega_scaled(p, 0.9)),
+    "omega_1.1": ("regulation", lambda p, c: _omega_scaled(p, 1.1)),
+    "zeta_0.02": ("regulation", lambda p, c: {"model.zeta": 0.02}),
+    "payload": ("regulation", lambda p, c: _payload(p, 0.05)),
+    "noise_1e-4": ("regulation", lambda p, c: {"noise_std": [1e-4, 1e-4]}),
+    "noise_1e-3": ("regulation", lambda p, c: {"noise_std": [1e-3, 1e-3]}),
+    "disturbance_0.01": ("regulation", lambda p, c: {"disturbance": 0.01}),
+    "delay_1": ("regulation", lambda p, c: {"delay": 1.0}),
     "friction": (
         "regulation",
-        lambda p: {"friction.coulomb": 0.02, "friction.viscous": 0.002},
+        lambda p, c: {"friction.coulomb": 0.02, "friction.viscous": 0.002},
+    ),
+    # issue 35: from rest near the target, where a loop with the hub nearly braked hunts
+    "friction_rest": (
+        "regulation",
+        lambda p, c: {
+            "friction.coulomb": 0.02,
+            "friction.stiction": 0.03,
+            "initial_state": [c.get("reference.target", math.pi / 4) - FRICTION_REST_BELOW],
+        },
     ),
 }
+
+#: The friction_rest scenario's start: at rest this far below the target [rad] (the planned move
+#: and the regulation of the physical link hunted from there, docs/design.md).
+FRICTION_REST_BELOW = 0.02
 
 #: Frequency scales of the truth the tuning objective takes the worst of.
 J_TUNE_SCALES = (0.9, 1.0, 1.1)
@@ -105,7 +118,7 @@ def _setup(
 ) -> tuple[Setup, float]:
     smode, over = SCENARIOS[scenario]
     p = dict(plant)
-    p.update(over(p))
+    p.update(over(p, controller))
     setup = Setup.from_params(dict(controller), p, scenario=mode or smode)
     return setup, DURATIONS[smode]
 

@@ -284,3 +284,33 @@ def test_every_law_on_every_scenario_within_the_torque_limit():
             assert m["peak_command"] <= 0.5 + 1e-12, (law, s)
             assert m["finite"], (law, s)
     assert doc["controllers"]["lqg"]["regulation"]["settling_time_1mrad"] <= 3.69
+
+
+def test_friction_from_rest_is_a_scenario_for_every_law_and_the_dither_answers_it():
+    """Issue 35's item 3: ``friction_rest`` starts every law at rest 0.02 rad below the target
+    with Coulomb 0.02 N m and 0.03 breakaway. On the physical link the shipped FO-SMC hunts there
+    (never within 1 mrad in 8 s) and the tuned LQG settles (0.538 s, docs/comparison.md); with
+    the dither and the identified friction compensated under it, FO-SMC settles in 0.759 s."""
+    pc = controller_params(config_path("physical/fo_smc.yaml"))
+    pp = plant_params(config_path("physical/plant_sim.yaml"))
+    setup, _ = _setup(pc, pp, "friction_rest")
+    assert setup.plant_config.initial_state == (pc["reference.target"] - 0.02,)
+    pcfg = setup.plant_config
+    assert (pcfg.friction_coulomb, pcfg.friction_stiction) == (0.02, 0.03)
+    bl = load_baselines(config_path("physical/baselines.yaml"))
+    doc, _ = compare(pc, pp, ("fo_smc", "lqg"), ("friction_rest",), bl, workers=1)
+    rows = {k: r["friction_rest"]["settling_time_1mrad"] for k, r in doc["controllers"].items()}
+    assert rows["fo_smc"] is None or not math.isfinite(rows["fo_smc"]), rows
+    assert rows["lqg"] == pytest.approx(0.538, abs=0.002)
+    answer = dict(
+        pc,
+        **{
+            "control.dither_amplitude": 0.05,
+            "control.dither_frequency": 100.0,
+            "control.friction_compensation": 0.02,
+        },
+    )
+    doc, _ = compare(answer, pp, ("fo_smc",), ("friction_rest",), bl, workers=1)
+    assert doc["controllers"]["fo_smc"]["friction_rest"]["settling_time_1mrad"] == pytest.approx(
+        0.759, abs=0.002
+    )
