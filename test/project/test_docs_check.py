@@ -108,7 +108,7 @@ def test_every_page_runs_as_written(tmp_path):
     env = ros_env(new_domain_id())
     r = subprocess.run(
         [sys.executable, str(ROOT / "scripts" / "docs_check.py"), "--work", str(work)]
-        + ["--tune-budget", "170"],
+        + ["--tune-budget", "60"],  # the tuned design settled as with 170 s (1.571 s both)
         capture_output=True,
         text=True,
         env=env,
