@@ -157,6 +157,46 @@ def _section_demo_runs(out: list[str]) -> None:
     out.append("")
 
 
+def _section_demo_friction(out: list[str]) -> None:
+    d = load("demo_runs_friction")
+    if not d:
+        return
+    m = d["machine"]
+    rs = d["runs"]
+    out += [
+        "## Hub friction in real time (`bench/demo_runs.py --friction`, issue 35)",
+        "",
+        f"Machine: {m['cpu']}, {m['cores']} cores; commit {m['git']}; {m['date']}. The demo's "
+        "setup (plant_sim realtime at 1 kHz, fo_smc, the recorder) on the physical link "
+        "(config/physical) with "
+        + ", ".join(f"`{k}: {v:g}`" for k, v in d["plant"].items())
+        + " on the hub, fo_smc with "
+        + ", ".join(f"`{k}: {v:g}`" for k, v in d["controller"].items())
+        + ", from rest below the target pi/4, the starts in turn. Target (issue 35): every run "
+        "within 1 mrad by 1.5x the same start's frictionless offline time.",
+        "",
+        "| run | start below [rad] | settled [s] | offline, with friction [s] | frictionless "
+        "offline [s] | within target | late commands | withheld answers |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for i, r in enumerate(rs, 1):
+        st = r.get("settling_s")
+        lf = r.get("late_fraction")
+        out.append(
+            f"| {i} | {r['start_below_rad']:g} | {st:.3f} |"
+            if st is not None
+            else f"| {i} | {r['start_below_rad']:g} | never |"
+        )
+        out[-1] += (
+            f" {r['offline_s']:.3f} | {r['frictionless_offline_s']:.3f} | "
+            f"{'yes' if r['within_target'] else '**no**'} | "
+            f"{100 * lf:.2f} % | {r.get('withheld')} |"
+            if lf is not None
+            else f" {r['offline_s']:.3f} | {r['frictionless_offline_s']:.3f} | **no** | - | - |"
+        )
+    out += ["", f"**{d['within_target']} of {len(rs)}** within the target.", ""]
+
+
 def _section_ros_loop(out: list[str]) -> None:
     rl = load("ros_loop")
     if not rl:
@@ -448,6 +488,7 @@ def main():
         _section_offline,
         _section_loop_cpu,
         _section_demo_runs,
+        _section_demo_friction,
         _section_ros_loop,
         _section_lockstep,
         _section_scaling,

@@ -5,6 +5,15 @@ Starts ``flexlink record``, ``plant_sim`` (realtime, 1 kHz) and ``fo_smc`` as
 three processes on a private ROS domain, runs the paper's scenario, stops
 them cleanly, and writes the report (figures, metrics.json, side by side with
 the offline simulation).  Usage: ``python scripts/demo.py --scenario regulation --out out/demo``.
+
+Another arm: ``--controller FILE`` in place of config/fo_smc.yaml, ``--plant FILE`` over
+config/plant_sim.yaml, and single parameters with ``--set-controller K=V`` / ``--set-plant K=V``
+(for example the physical link with hub friction, its dither and compensation, from rest:
+``--controller config/physical/fo_smc.yaml --plant config/physical/plant_sim.yaml
+--set-plant friction.coulomb=0.02 --set-plant 'initial_state=[0.765]'
+--set-controller control.dither_amplitude=0.05 ...``). The parameters that ran are written to
+``OUT/fo_smc_params.yaml`` and ``OUT/plant_sim_params.yaml``; the report's offline overlay uses
+them.
 """
 
 from __future__ import annotations
@@ -56,7 +65,7 @@ def _plan(a, out: Path, cfg: Path, env: dict) -> list[str] | None:
         return []
     plan = out / "plan.json"
     r = subprocess.run(
-        exe("flexlink") + ["plan", str(cfg / "fo_smc.yaml"), "--out", str(plan), "--quiet"],
+        exe("flexlink") + ["plan", str(out / "fo_smc_params.yaml"), "--out", str(plan), "--quiet"],
         env=env,
         capture_output=True,
         text=True,
@@ -66,6 +75,40 @@ def _plan(a, out: Path, cfg: Path, env: dict) -> list[str] | None:
         return None
     print("demo: " + r.stdout.splitlines()[0], flush=True)
     return ["-p", f"reference.plan_file:={plan}"]
+
+
+def _setting(text: str) -> tuple[str, object]:
+    """``K=V`` of --set-controller / --set-plant: the name and the YAML value."""
+    import yaml
+
+    k, sep, v = text.partition("=")
+    if not sep or not k.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        return k.strip(), yaml.safe_load(v)
+    except yaml.YAMLError:
+        raise argparse.ArgumentTypeError(f"{text!r}: the value is not YAML") from None
+
+
+def _merged(node: str, files: list[Path], sets: list, dest: Path) -> Path:
+    """One parameters file of ``node``: ``files`` in order (later wins), then ``sets``."""
+    import yaml
+
+    from flexlink_control.core.params import load_params_file
+
+    flat: dict = {}
+    for f in files:
+        flat.update(load_params_file(f, node))
+    flat.update(dict(sets))
+    tree: dict = {}
+    for k, v in flat.items():
+        *path, leaf = k.split(".")
+        d = tree
+        for part in path:
+            d = d.setdefault(part, {})
+        d[leaf] = v
+    dest.write_text(yaml.safe_dump({node: {"ros__parameters": tree}}, sort_keys=False))
+    return dest
 
 
 def _num(v) -> float | None:
@@ -134,7 +177,7 @@ def _summary(a, out: Path) -> int:
     return 0
 
 
-def main() -> int:
+def _args():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
         "--scenario", choices=("regulation", "tracking", "planned"), default="regulation"
@@ -146,17 +189,55 @@ def main() -> int:
     )
     ap.add_argument("--out", default="out/demo")
     ap.add_argument("--timing", choices=("realtime", "lockstep"), default="realtime")
+    ap.add_argument("--controller", help="fo_smc's parameters (default config/fo_smc.yaml)")
+    ap.add_argument("--plant", help="plant_sim's parameters over config/plant_sim.yaml")
+    ap.add_argument("--set-controller", type=_setting, action="append", default=[], metavar="K=V")
+    ap.add_argument("--set-plant", type=_setting, action="append", default=[], metavar="K=V")
     a = ap.parse_args()
+    for f in (a.controller, a.plant):
+        if f and not Path(f).is_file():
+            ap.error(f"no parameters file {f}")
+    return a
+
+
+def _params_files(a, out: Path, cfg: Path) -> tuple[Path, Path] | None:
+    """The parameters that run, one file per node in ``out`` (None: refused, said)."""
+    from flexlink_control.core.errors import ConfigError
+
+    try:
+        ctrl_file = _merged(
+            "fo_smc",
+            [Path(a.controller) if a.controller else cfg / "fo_smc.yaml"],
+            a.set_controller,
+            out / "fo_smc_params.yaml",
+        )
+        plant_file = _merged(
+            "plant_sim",
+            [cfg / "plant_sim.yaml"] + ([Path(a.plant)] if a.plant else []),
+            a.set_plant,
+            out / "plant_sim_params.yaml",
+        )
+    except ConfigError as exc:
+        print(f"demo: {exc}", file=sys.stderr)
+        return None
+    return ctrl_file, plant_file
+
+
+def main() -> int:
+    a = _args()
     duration = a.duration or (6.0 if a.scenario == "tracking" else 4.0)
     out = Path(a.out)
-    if out.exists():
-        shutil.rmtree(out)
+    shutil.rmtree(out, ignore_errors=True)  # a fresh directory: no file of an earlier run left
     out.mkdir(parents=True)
     env = dict(os.environ)
     env.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     cfg = ROOT / "config"
+    files = _params_files(a, out, cfg)
+    if files is None:
+        return 2
+    ctrl_file, plant_file = files
     logs = {n: open(out / f"{n}.log", "w") for n in ("record", "plant_sim", "fo_smc")}
     procs: dict[str, subprocess.Popen] = {}
     ready = Path(tempfile.mkdtemp()) / "ready"
@@ -176,7 +257,7 @@ def main() -> int:
             + [
                 "--ros-args",
                 "--params-file",
-                str(cfg / "fo_smc.yaml"),
+                str(ctrl_file),
                 "-p",
                 f"reference.mode:={a.scenario}",
                 "-p",
@@ -222,7 +303,7 @@ def main() -> int:
             + [
                 "--ros-args",
                 "--params-file",
-                str(cfg / "plant_sim.yaml"),
+                str(plant_file),
                 "-p",
                 f"timing:={a.timing}",
                 "-p",
@@ -260,6 +341,7 @@ def main() -> int:
         # plant_sim in realtime applies each command from the next tick (command_timing:
         # next_tick): the offline run it is compared with has that one-period delay
         ["report", str(out / "bag"), "--out", str(out), "--overlay", "--scenario", a.scenario]
+        + ["--controller", str(ctrl_file), "--plant", str(plant_file)]
         + ["--overlay-delay", "1" if a.timing == "realtime" else "0"]
         + (["--plan", str(out / "plan.json")] if a.scenario == "planned" else [])
         + ["--html", "--embed", str(out / "beam.gif")],
