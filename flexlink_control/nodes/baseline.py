@@ -18,7 +18,7 @@ from __future__ import annotations
 import sys
 
 from flexlink_control.core.schema import BASELINE_PARAMS, FO_SMC_NODE_PARAMS
-from flexlink_control.nodes.fo_smc import FoSmcNode
+from flexlink_control.nodes.fo_smc import Built, FoSmcNode
 from flexlink_control.nodes.fo_smc import main as _main
 
 __all__ = ["BaselineNode", "main"]
@@ -43,14 +43,10 @@ class BaselineNode(FoSmcNode):
         own = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith(law + ".")}
         ctrl = build_law(law, design, cfg, own)
         ref = None if cfg.reference.mode == "topic" else build_reference(cfg, design)
-        # only now, with everything built: a change that fails above leaves the node as it was
-        self._arm = cfg  # the consistency monitor's arm
-        self._deflection = cfg.joints.tip_signal == "deflection"
-        self._planned_ref = cfg.reference.mode == "planned"
         self._law_summary = f"{law} " + ", ".join(f"{k} {v:g}" for k, v in own.items())
         # the shell reads the joint names from the node's parameters: the arm's file has them
         params.update({"joints.hub": cfg.joints.hub, "joints.tip": cfg.joints.tip})
-        return design, ctrl, ref, cfg.joints.command_index, len(cfg.joints.command)
+        return Built.of(cfg, design, ctrl, ref)  # cfg: the consistency monitor's arm
 
     def _log_configured(self, ctrl, wd: float) -> None:
         self.get_logger().info(

@@ -22,7 +22,7 @@ import sys
 
 from flexlink_control.core.excitation import Excitation, ExcitationConfig
 from flexlink_control.core.schema import EXCITE_PARAMS, FO_SMC_NODE_PARAMS
-from flexlink_control.nodes.fo_smc import STOP_TIMEOUT, FoSmcNode
+from flexlink_control.nodes.fo_smc import STOP_TIMEOUT, Built, FoSmcNode
 from flexlink_control.nodes.fo_smc import main as _main
 
 __all__ = ["ExciteNode", "main", "SIGNAL_NAMES"]
@@ -57,8 +57,7 @@ class ExciteNode(FoSmcNode):
             tip=params["joints.tip"],
             command=tuple(params["joints.command"]),
         )
-        self.design = None
-        return None, ctrl, None, joints.command_index, len(joints.command)
+        return Built(None, ctrl, None, joints.command_index, len(joints.command))
 
     def _log_configured(self, ctrl, wd: float) -> None:
         c = ctrl.cfg

@@ -29,6 +29,7 @@ import math
 import sys
 import threading
 import time
+from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
@@ -71,6 +72,7 @@ from flexlink_control.nodes.common import (
     spin_node,
 )
 from flexlink_control.nodes.goals import GoalPlanner, rate_words
+from flexlink_control.nodes.graphwatch import GraphWatch
 from flexlink_control.nodes.waitloop import LoopThread, Taker, thread_realtime
 
 __all__ = ["FoSmcNode", "main", "SIGNAL_NAMES", "NODE_PARAMS"]
@@ -130,11 +132,9 @@ class FoSmcNode(LifecycleNode):
         self._t0_ns = None
         self._ref = (self.params.get("reference.target", 0.0), 0.0, 0.0)
         self.cmd_pub = None
-        self._polls = 0  # graph polls (_poll_graph)
         self.sig_pub = None
         self.published = {"commands": 0, "signals": 0}
         self._reinits_seen = 0
-        self._by_gid = True  # the loop's own wait set takes the message info (publisher GID)
         self._taker: Taker | None = None
         self._thread: LoopThread | None = None
         self._lock = threading.RLock()  # the loop thread and the executor's callbacks
@@ -144,13 +144,11 @@ class FoSmcNode(LifecycleNode):
         self._finished = False  # the last command (the safe torque) is out
         self.loop_error: BaseException | None = None
         self._stop_deadline = math.inf
-        self._last_pub_count = -1
         self.source_lock: SourceLock | None = None  # made at configure
         self._arm: ControllerConfig | None = None  # the arm's config (_build sets it)
-        self._graph_gids: set = set()
-        self._polled_for: set = set()
-        self._waited_for: set = set()  # publishers waited for in the graph (said once each)
-        self._last_wait_poll = 0.0
+        self._graphwatch = GraphWatch(
+            self, lambda: self.source_lock, self._check_commanders, self.get_logger()
+        )
         self._other_time = -1e9
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         #: the loop's clock [s]: monotonic on the wall clock (one read per batch, in the loop
@@ -174,7 +172,10 @@ class FoSmcNode(LifecycleNode):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     # ------------------------------------------------------------------ helpers
-    def _build(self, params: dict):
+    def _build(self, params: dict) -> "Built":
+        """The design, the law and the reference of ``params``, nothing of the node changed (a
+        change that fails leaves the node as it was; :meth:`_adopt` takes a success).
+        """
         cfg = ControllerConfig.from_params(params)  # node-only parameters are set aside there
         design = build_design(cfg)
         ctrl = build_controller(design, cfg)
@@ -186,12 +187,16 @@ class FoSmcNode(LifecycleNode):
         ref = None
         if cfg.reference.mode != "topic" and not goal_mode:
             ref = build_reference(cfg, design)
-        # only now, with everything built: a change that fails above leaves the node as it was
-        self._arm = cfg
-        self._goal_mode = goal_mode
-        self._deflection = cfg.joints.tip_signal == "deflection"
-        self._planned_ref = cfg.reference.mode == "planned"
-        return design, ctrl, ref, cfg.joints.command_index, len(cfg.joints.command)
+        return Built.of(cfg, design, ctrl, ref, goal_mode=goal_mode)
+
+    def _adopt(self, b: "Built") -> None:
+        """What the node keeps of a build that succeeded (the design and the reference are
+        handed to the loop by the caller).
+        """
+        self._arm = b.arm
+        self._goal_mode = b.goal_mode
+        self._deflection = b.deflection
+        self._planned_ref = b.planned_ref
 
     def _msg_now(self, msg) -> float:
         """The loop's time at a measurement: its stamp when following /clock (the ROS clock
@@ -218,7 +223,10 @@ class FoSmcNode(LifecycleNode):
         """
         p = self.params
         try:
-            self.design, ctrl, self.reference, self._cmd_index, ncmd = self._build(p)
+            b = self._build(p)
+            self._adopt(b)
+            self.design, ctrl, self.reference = b.design, b.law, b.reference
+            self._cmd_index, ncmd = b.command_index, b.commands
             cfg = safety_config(p, ctrl.dt)
             if abs(cfg.safe_torque) > ctrl.u_max:
                 raise FlexlinkError(
@@ -295,7 +303,7 @@ class FoSmcNode(LifecycleNode):
         self._last_watchdog_call = None
         self._trip_log: tuple[float, str] | None = None  # a watchdog trip not yet logged
         self._timers = [self.create_timer(0.1, self._poll_graph_if_changed)]
-        self._poll_graph()
+        self._graphwatch.poll()
         self._thread = LoopThread(
             self._taker,
             self._on_batch,
@@ -320,16 +328,10 @@ class FoSmcNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _poll_graph_if_changed(self) -> None:
-        """The 0.1 s graph timer: a graph query only when the number of /joint_states
-        publishers matched changed, and every second (a query costs the process about a
-        millisecond of CPU, and it holds the interpreter meanwhile).
-        """
-        n = self._taker.get_publisher_count() if self._taker is not None else 0
-        self._polls += 1
-        if n != self._last_pub_count or self._polls % 10 == 1:
-            self._last_pub_count = n
-            self._polls -= 1  # _poll_graph counts it
-            self._poll_graph()
+        """The 0.1 s graph timer (:meth:`GraphWatch.poll_if_changed`)."""
+        self._graphwatch.poll_if_changed(
+            self._taker.get_publisher_count() if self._taker is not None else 0
+        )
 
     def _thread_setup(self) -> None:
         """In the loop thread, first: SCHED_FIFO and CPUs for this thread only."""
@@ -359,24 +361,6 @@ class FoSmcNode(LifecycleNode):
         self.get_logger().error(f"the control loop ended: {type(exc).__name__}: {exc}")
         self.loop_error = exc
         self.done = True
-
-    def _poll_graph(self) -> None:
-        """The publishers of /joint_states with their nodes' names, for the source lock; and
-        any other node commanding the joints (:meth:`_check_commanders`, every tenth poll: a
-        graph query costs the loop's thread a few hundred microseconds).
-        """
-        self._polls += 1
-        if self._polls % 10 == 1:
-            self._check_commanders()
-        if self.source_lock is None or not self._by_gid:
-            return
-        pubs = {}
-        for info in self.get_publishers_info_by_topic("/joint_states"):
-            ns = info.node_namespace.rstrip("/")
-            known = "_UNKNOWN_" not in info.node_name  # the middleware has not said yet
-            pubs[bytes(info.endpoint_gid)] = f"{ns}/{info.node_name}" if known else None
-        self._graph_gids = set(pubs)
-        self.source_lock.set_publishers(pubs)
 
     def _check_commanders(self) -> None:
         """Another node publishing on the command topic while this one drives: two controllers
@@ -529,14 +513,15 @@ class FoSmcNode(LifecycleNode):
         new = dict(self.params)
         new.update(changed)
         try:
-            design, ctrl, ref, idx, ncmd = self._build(new)
+            b = self._build(new)
         except (FlexlinkError, ValueError) as exc:
             return SetParametersResult(successful=False, reason=f"rejected: {exc}")
         self.params = new
+        self._adopt(b)
         if self.loop is not None:
             with self._lock:
-                self.loop.replace_controller(ctrl)  # continues from the last measurement
-                self.design, self.reference = design, ref
+                self.loop.replace_controller(b.law)  # continues from the last measurement
+                self.design, self.reference = b.design, b.reference
             self.get_logger().info(
                 f"parameters changed ({', '.join(sorted(changed))}): design re-verified, observer "
                 "re-initialised"
@@ -594,9 +579,7 @@ class FoSmcNode(LifecycleNode):
 
     def _on_measurement_source(self, msg: JointState, info, *, answer: bool) -> None:
         src = _gid(info)
-        if src is not None and src not in self._graph_gids and src not in self._polled_for:
-            self._polled_for.add(src)  # once per publisher: a poll costs a millisecond
-            self._poll_graph()  # a publisher the last poll did not see
+        self._graphwatch.saw(src)  # a publisher the last poll did not see: once per publisher
         lock = self.source_lock
         before = lock.source if lock.locked else None
         if not lock.locked:
@@ -607,14 +590,14 @@ class FoSmcNode(LifecycleNode):
         if verdict in (lock.IGNORE, lock.LISTEN):
             return  # (a lockstep plant resends an unanswered measurement after 0.5 s)
         if verdict == lock.WAIT:  # before the first lock: the graph lags the data
-            self._wait_for_graph(src, lock.message)
+            self._graphwatch.wait_for(src, lock.message)
             return  # unanswered, as while listening: nothing driven, no lockstep tick spent
         if verdict == lock.OTHER_NODE:
             self._other_node(lock.message)
             return
         if verdict == lock.AMBIGUOUS:
             if "not yet identified" in lock.message:
-                self._poll_graph_soon()  # the refusal names both nodes as soon as it can
+                self._graphwatch.poll_soon()  # the refusal names both nodes as soon as it can
             self._foreign(lock.message)
             self._command(self.loop.config.safe_torque)  # nothing is driven on a guess
             return
@@ -696,23 +679,6 @@ class FoSmcNode(LifecycleNode):
                 return batch
             batch = batch + more
         return batch
-
-    def _wait_for_graph(self, src, why: str) -> None:
-        """A measurement from a publisher the graph does not name yet, before any lock: said once
-        per publisher, the graph polled again at most every 50 ms of wall time (the 0.1 s poll
-        timer runs on the node's clock, which stands still in lockstep while this is unanswered).
-        """
-        if src not in self._waited_for:
-            self._waited_for.add(src)
-            self.get_logger().info(f"measurements: {why}; waiting for it before the first lock")
-        self._poll_graph_soon()
-
-    def _poll_graph_soon(self) -> None:
-        """A graph poll at most every 50 ms of wall time, from the loop's thread."""
-        now = time.monotonic()
-        if now - self._last_wait_poll > 0.05:
-            self._last_wait_poll = now
-            self._poll_graph()
 
     def _foreign(self, conflict: str) -> None:
         now = self._now()
@@ -884,8 +850,10 @@ class FoSmcNode(LifecycleNode):
         )
         self._reinits_seen = loop.count.reinitialisations
         if self._hold is not None:
-            # a driver's stamps may not have advanced with the gap, and its backlog is its own
-            self._hold.reset(after_gap=True)
+            # a driver's stamps may not have advanced with the gap, and its backlog is its own:
+            # it reaches the loop over several takes (250 of 250 "late or withheld" 55 ms after
+            # a gap once here, and the arm was stopped): a window's time not judged, as at a lock
+            self._hold.reset(after_gap=True, grace_until=time.monotonic() + self._hold_window_s)
         self.get_logger().info(f"measurements are back: {how}, commanding again")
         self._publish_diagnostics()
 
@@ -1035,9 +1003,9 @@ class FoSmcNode(LifecycleNode):
             return
         t0, message = self._trip_log
         src = self.source_lock.source if self.source_lock is not None else None
-        if self._by_gid and src is not None:
-            self._poll_graph()
-            if src not in self._graph_gids:
+        if self._graphwatch.by_gid and src is not None:
+            self._graphwatch.poll()
+            if src not in self._graphwatch.gids:
                 self.get_logger().info(
                     f"measurements ended: {self.source_lock.node_of(src)} left the graph; "
                     f"commanding {self.loop.config.safe_torque} N m"
@@ -1109,6 +1077,46 @@ class FoSmcNode(LifecycleNode):
         st.values = values
         arr.status = [st]
         publish(self.diag_pub, arr, self.context)
+
+
+@dataclass(frozen=True)
+class Built:
+    """What :meth:`FoSmcNode._build` makes of the parameters."""
+
+    design: object  # the verified design (None: a law without one, excite)
+    law: object  # the control law the SafeLoop runs
+    reference: object  # the reference (None: on ~/reference or from goals)
+    command_index: int  # the hub's place in the command array
+    commands: int  # the command array's length
+    arm: object = None  # the configuration (the consistency monitor's arm, the planner's)
+    goal_mode: bool = False  # planned moves on ~/goal
+    deflection: bool = False  # joints.tip_signal deflection
+    planned_ref: bool = False  # reference.mode planned: the signals carry the planned tip
+
+    @classmethod
+    def of(cls, cfg, design, law, reference, *, goal_mode: bool = False) -> "Built":
+        """The build of an arm's configuration ``cfg`` (a ControllerConfig).
+
+        Parameters
+        ----------
+        cfg : ControllerConfig
+            The arm's configuration (its joints, reference mode and tip signal are read).
+        design, law, reference : object
+            As the fields.
+        goal_mode : bool
+            Planned moves on ~/goal.
+        """
+        return cls(
+            design,
+            law,
+            reference,
+            cfg.joints.command_index,
+            len(cfg.joints.command),
+            arm=cfg,
+            goal_mode=goal_mode,
+            deflection=cfg.joints.tip_signal == "deflection",
+            planned_ref=cfg.reference.mode == "planned",
+        )
 
 
 #: The longest controlled stop on a signal [s] before the safe torque regardless.

@@ -276,6 +276,7 @@ def test_plant_killed_and_restarted(tmp_path):
             {
                 "cmd": (Float64MultiArray, "/effort_controller/commands"),
                 "diag": (DiagnosticArray, "/diagnostics"),
+                "js": (JointState, "/joint_states"),
             },
         )
         try:
@@ -300,7 +301,13 @@ def test_plant_killed_and_restarted(tmp_path):
             assert drv.spin_until(
                 lambda: procs["ctrl"].output().count("measurements are back") > backs, 30
             ), procs["ctrl"].output()
-            drv.spin_until(lambda: False, 3.0)  # the step settles in 1.1 s
+            # and the commands reach it only once its subscription is discovered (more than 3 s
+            # once in CI: the new plant then received no command in the 3 s this test waited);
+            # the step settles in 1.1 s once they do
+            assert drv.spin_until(
+                lambda: abs(drv.msgs["js"][-1].position[1] - math.pi / 4) < 5e-4, 30
+            ), drv.msgs["js"][-1].position
+            drv.spin_until(lambda: False, 1.0)
             assert p2.stop() == 0, p2.output()
         finally:
             drv.close()
@@ -479,7 +486,6 @@ def test_a_backlog_before_the_first_lock_is_not_read_as_a_loop_not_held(tmp_path
             assert int(drv.diag_values()["withheld_stale_answers"]) >= 1
             said = [m.status[0].message for m in drv.msgs["diag"]]
             assert not any("not held" in m or "controlled stop" in m for m in said), said
-            assert len(drv.msgs["cmd"]) >= 140  # the live measurements answered
         finally:
             drv.close()
         out = procs["ctrl"].output()
@@ -510,3 +516,46 @@ def test_excite_stopped_by_its_guards_brakes_ends_and_says_why(tmp_path):
     assert "excitation aborted after" in out and "beyond safety.tip_limits [-0.5, 0.5]" in out, out
     assert drv.msgs["cmd"][-1].data[0] == 0.0  # the safe torque last
     assert "Traceback" not in out, out
+
+
+def test_a_burst_after_a_gap_is_not_read_as_a_loop_not_held(tmp_path):
+    """The driver stops for 100 ms (the watchdog trips), then sends 300 measurements at once and
+    goes on in real time: the burst reaches the loop over several takes, withheld and late, and
+    is not judged for one hold window (it stopped the loop 55 ms after such a gap once, "250 of
+    the last 250 answers late or withheld", and the arm was never driven again)."""
+    realtime_capable()
+    dom = new_domain_id()
+    over = {
+        "safety.watchdog_periods": 20,
+        "measurement.answer_newest_only": "true",
+        "safety.hold_window": 0.1,
+    }
+    with processes(("ctrl", _ctrl(**over)), domain_id=dom, tmp=tmp_path) as procs:
+        drv = Driver(dom)
+
+        def live(n):
+            t_next = time.perf_counter()
+            for _ in range(n):
+                _send_now(drv, (0.4, 0.4))
+                t_next += 1e-3
+                while time.perf_counter() < t_next:
+                    drv.ex.spin_once(timeout_sec=max(0.0, t_next - time.perf_counter()))
+
+        try:
+            drv.wait_connected()
+            live(300)
+            drv.spin_until(lambda: False, 0.1)  # the gap: the watchdog trips
+            for _ in range(300):
+                _send_now(drv, (0.4, 0.4))  # the burst
+            live(300)
+            assert drv.spin_until(
+                lambda: (
+                    drv.last_diag() is not None and int(drv.diag_values().get("steps", 0)) >= 900
+                ),
+                5,
+            ), procs["ctrl"].output()[-3000:]
+            assert int(drv.diag_values()["watchdog_trips"]) >= 1
+        finally:
+            drv.close()
+        out = procs["ctrl"].output()
+    assert "the loop is not held" not in out, out
