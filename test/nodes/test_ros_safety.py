@@ -290,6 +290,8 @@ def test_plant_killed_and_restarted(tmp_path):
             # (a loaded machine can stall the first simulator past the watchdog before the kill
             # lands: its last messages then bring one "back" of their own; wait for a new one)
             backs = procs["ctrl"].output().count("measurements are back")
+            drv.spin_until(lambda: False, 0.2)  # the first plant's last measurements taken
+            n0, state = len(drv.msgs["js"]), {}
             stats = tmp_path / "plant2.json"
             p2 = Proc(
                 node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"stats_file": stats}),
@@ -304,9 +306,9 @@ def test_plant_killed_and_restarted(tmp_path):
             # and the commands reach it only once its subscription is discovered (more than 3 s
             # once in CI: the new plant then received no command in the 3 s this test waited);
             # the step settles in 1.1 s once they do
-            assert drv.spin_until(
-                lambda: abs(drv.msgs["js"][-1].position[1] - math.pi / 4) < 5e-4, 30
-            ), drv.msgs["js"][-1].position
+            assert drv.spin_until(lambda: _settled_from(drv.msgs["js"], n0, state), 30), drv.msgs[
+                "js"
+            ][-1].position
             drv.spin_until(lambda: False, 1.0)
             assert p2.stop() == 0, p2.output()
         finally:
@@ -315,6 +317,18 @@ def test_plant_killed_and_restarted(tmp_path):
     x = np.array(st["final_state"])
     tip = x[0] + np.dot([0.3214, -1.6407, 2.4586, -2.3010, 2.1568], x[1:6])
     assert abs(tip - math.pi / 4) < 1e-3, tip
+
+
+def _settled_from(js: list, n0: int, state: dict) -> bool:
+    """Whether the measurements after ``n0`` show the new plant's start (pi/8, far from the
+    target) and, after it, the tip within 0.5 mrad of pi/4 (``state`` keeps the scan's place)."""
+    i = state.get("i", n0)
+    while "start" not in state and i < len(js):
+        if abs(js[i].position[1] - math.pi / 4) > 0.1:
+            state["start"] = i
+        i += 1
+    state["i"] = i
+    return "start" in state and abs(js[-1].position[1] - math.pi / 4) < 5e-4
 
 
 def test_reference_from_topic(tmp_path):
