@@ -41,7 +41,8 @@ FRICTION_STARTS = (0.005, 0.02, 0.05, 0.1, 0.2, 0.39, 0.6)
 
 
 def _rest(offset: float) -> list[float]:
-    return [math.pi / 4 - offset] + [0.0] * 11
+    """At rest, the link straight (plant_sim pads initial_state with zeros)."""
+    return [math.pi / 4 - offset]
 
 
 def friction_args(offset: float) -> list[str]:

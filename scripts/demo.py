@@ -92,22 +92,13 @@ def _setting(text: str) -> tuple[str, object]:
 
 def _merged(node: str, files: list[Path], sets: list, dest: Path) -> Path:
     """One parameters file of ``node``: ``files`` in order (later wins), then ``sets``."""
-    import yaml
-
-    from flexlink_control.core.params import load_params_file
+    from flexlink_control.core.params import dump_params_file, load_params_file
 
     flat: dict = {}
     for f in files:
         flat.update(load_params_file(f, node))
     flat.update(dict(sets))
-    tree: dict = {}
-    for k, v in flat.items():
-        *path, leaf = k.split(".")
-        d = tree
-        for part in path:
-            d = d.setdefault(part, {})
-        d[leaf] = v
-    dest.write_text(yaml.safe_dump({node: {"ros__parameters": tree}}, sort_keys=False))
+    dest.write_text(dump_params_file(flat, node))
     return dest
 
 

@@ -218,12 +218,8 @@ def _stop(b: Block, n: int, cmd: str, p: subprocess.Popen, log: Path, rep: Repor
         why = f"exited {p.returncode} before it was stopped"
         rep.failures.append(Failure(b.page, n, cmd, why, _tail(log)))
         return False
-    os.killpg(p.pid, signal.SIGINT)
-    try:
-        rc = p.wait(timeout=20)
-    except subprocess.TimeoutExpired:
-        os.killpg(p.pid, signal.SIGKILL)
-        p.wait()
+    rc = _ctrl_c(p)
+    if rc is None:
         why = "did not end within 20 s of Ctrl-C"
         rep.failures.append(Failure(b.page, n, cmd, why, _tail(log)))
         return False
@@ -231,6 +227,18 @@ def _stop(b: Block, n: int, cmd: str, p: subprocess.Popen, log: Path, rep: Repor
         rep.failures.append(Failure(b.page, n, cmd, f"exit {rc} on Ctrl-C", _tail(log)))
         return False
     return True
+
+
+def _ctrl_c(p: subprocess.Popen) -> int | None:
+    """Ctrl-C (SIGINT) to a command's session; its exit status, or None when it had not ended
+    20 s later (then killed)."""
+    os.killpg(p.pid, signal.SIGINT)
+    try:
+        return p.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+        return None
 
 
 def _start(run: str, work: Path, env: dict, log: Path, foreground: bool = False):
@@ -289,12 +297,7 @@ def run_block(
         try:
             rc = p.wait(timeout=limit)
         except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGINT)
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait()
+            _ctrl_c(p)
             rc = None
         took = time.monotonic() - t0
         rep.ran.append((b.page, n, cmd, took))

@@ -51,7 +51,7 @@ class HoldGuard:
         self.backlog_total = 0  # withheld after gaps, not counted
         self._grace_until = None  # samples recorded before it are not judged (a new lock)
 
-    def reset(self, after_gap: bool = False, grace_until: float | None = None) -> None:
+    def reset(self, after_gap: bool = False, grace_from: float | None = None) -> None:
         """Forget the window (a new run, a re-activation).
 
         Parameters
@@ -59,14 +59,16 @@ class HoldGuard:
         after_gap : bool
             Measurements are back after a gap (the watchdog saw it): the backlog a driver sends
             when it resumes is withheld but not counted, up to the first answer.
-        grace_until : float, optional
-            Samples recorded before this time (``record``'s ``mono``) are not judged: at a new
-            lock what queued while the lock waited reaches the loop over several takes, answered
-            late or withheld, before the loop has commanded anything.
+        grace_from : float, optional
+            Samples recorded within one window's time of this one (``record``'s ``mono`` [s])
+            are not judged: at a new lock or after a gap what queued meanwhile reaches the loop
+            over several takes, answered late or withheld, before the loop has commanded
+            anything.
         """
         self.__init__(self.window, self.dt_ns * 1e-9, self.limit, self.warn)
         self._backlog = after_gap
-        self._grace_until = grace_until
+        if grace_from is not None:
+            self._grace_until = grace_from + self.window * self.dt_ns * 1e-9
 
     def late(self, age_ns: int) -> bool:
         """Whether an answer of this age [ns] would be late (nothing recorded).
@@ -91,7 +93,7 @@ class HoldGuard:
         withheld : bool
             The answer was withheld (newer measurements waited behind it).
         mono : float, optional
-            The monotonic time of the record [s] (for ``reset``'s ``grace_until``).
+            The monotonic time of the record [s] (for ``reset``'s ``grace_from``).
         """
         if self._grace_until is not None:
             if mono is not None and mono < self._grace_until:

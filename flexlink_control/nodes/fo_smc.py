@@ -263,7 +263,6 @@ class FoSmcNode(LifecycleNode):
         self._u_sat = 0.999 * ctrl.u_max
         self._sig_listeners, self._sig_check = False, 0
         self._hold = None
-        self._hold_window_s = p["safety.hold_window"]
         if not self._sim_time and p["safety.hold_window"] > 0:
             self._hold = HoldGuard(
                 max(1, int(round(p["safety.hold_window"] / ctrl.dt))),
@@ -621,7 +620,7 @@ class FoSmcNode(LifecycleNode):
         if self._hold is not None:
             # what queued while the lock waited (the graph lags the data) reaches the loop over
             # several takes before it has commanded anything (tens of samples a millisecond)
-            self._hold.reset(grace_until=time.monotonic() + self._hold_window_s)
+            self._hold.reset(grace_from=self._last_batch)
         who = f"{lock.node_of(lock.source)} (publisher {short_id(lock.source)})"
         if before is None:
             self.get_logger().info(f"measurements: locked to {who}")
@@ -790,7 +789,8 @@ class FoSmcNode(LifecycleNode):
 
     def _record_hold(self, ns: int, answer: bool) -> None:
         hold = self._hold
-        hold.record(time.time_ns() - ns if answer else None, not answer, time.monotonic())
+        # the batch's monotonic time: no clock read of its own per sample
+        hold.record(time.time_ns() - ns if answer else None, not answer, self._last_batch)
         if hold.bad and hold.seen % 100 == 0:
             self._judge_hold()
 
@@ -853,7 +853,7 @@ class FoSmcNode(LifecycleNode):
             # a driver's stamps may not have advanced with the gap, and its backlog is its own:
             # it reaches the loop over several takes (250 of 250 "late or withheld" 55 ms after
             # a gap once here, and the arm was stopped): a window's time not judged, as at a lock
-            self._hold.reset(after_gap=True, grace_until=time.monotonic() + self._hold_window_s)
+            self._hold.reset(after_gap=True, grace_from=self._last_batch)
         self.get_logger().info(f"measurements are back: {how}, commanding again")
         self._publish_diagnostics()
 

@@ -86,9 +86,10 @@ def test_a_drivers_backlog_after_a_gap_is_not_counted():
 
 def test_a_new_locks_backlog_is_not_judged_during_the_grace():
     """At a new lock what queued while the lock waited reaches the loop over several takes:
-    samples recorded before ``grace_until``, late or withheld, are not judged; later ones are."""
+    samples recorded within a window's time of ``grace_from``, late or withheld, are not
+    judged; later ones are."""
     g = HoldGuard(100, 1e-3, limit=0.5)
-    g.reset(grace_until=10.0)
+    g.reset(grace_from=9.9)  # 100 samples of 1 ms: not judged before 10.0 s
     for k in range(300):
         # three takes of a backlog, each newest answered with a smaller age, within 6 ms
         answered = k % 100 == 99

@@ -298,19 +298,22 @@ def test_plant_killed_and_restarted(tmp_path):
                 env,
                 tmp_path / "plant2.log",
             )
-            # the new publisher's data may come before the graph names its node (2.6 s once in
-            # CI), and until then nothing is driven: the move's time starts when control resumes
-            assert drv.spin_until(
-                lambda: procs["ctrl"].output().count("measurements are back") > backs, 30
-            ), procs["ctrl"].output()
-            # and the commands reach it only once its subscription is discovered (more than 3 s
-            # once in CI: the new plant then received no command in the 3 s this test waited);
-            # the step settles in 1.1 s once they do
-            assert drv.spin_until(lambda: _settled_from(drv.msgs["js"], n0, state), 30), drv.msgs[
-                "js"
-            ][-1].position
-            drv.spin_until(lambda: False, 1.0)
-            assert p2.stop() == 0, p2.output()
+            try:
+                # the new publisher's data may come before the graph names its node (2.6 s once
+                # in CI), and until then nothing is driven: the move's time starts when control
+                # resumes
+                assert drv.spin_until(
+                    lambda: procs["ctrl"].output().count("measurements are back") > backs, 30
+                ), procs["ctrl"].output()
+                # and the commands reach it only once its subscription is discovered (more than
+                # 3 s once in CI: the new plant then received no command in the 3 s this test
+                # waited); the step settles in 1.1 s once they do
+                settled = drv.spin_until(lambda: _settled_from(drv.msgs["js"], n0, state), 30)
+                assert settled, drv.msgs["js"][-1].position
+                drv.spin_until(lambda: False, 1.0)
+            finally:
+                code = p2.stop()  # never left running on a failure (it would answer later tests)
+            assert code == 0, p2.output()
         finally:
             drv.close()
     st = json.loads(stats.read_text())
