@@ -95,6 +95,18 @@ class HoldGuard:
         mono : float, optional
             The monotonic time of the record [s] (for ``reset``'s ``grace_from``).
         """
+        late = False
+        if age_ns is not None:
+            # the latency is learnt in a grace too (what is not judged still tells the
+            # transport's latency: without it a backlog right after the grace is not seen as one)
+            cur = self._min_cur
+            if cur is None or age_ns < cur:
+                self._min_cur = cur = age_ns
+            base = cur if self._min_prev is None or cur < self._min_prev else self._min_prev
+            late = age_ns - base > self.dt_ns
+            self._block += 1
+            if self._block >= self.window:
+                self._min_prev, self._min_cur, self._block = self._min_cur, None, 0
         if self._grace_until is not None:
             if mono is not None and mono < self._grace_until:
                 self.backlog_total += withheld
@@ -105,16 +117,6 @@ class HoldGuard:
                 self.backlog_total += 1
                 return
             self._backlog = False
-        late = False
-        if age_ns is not None:
-            cur = self._min_cur
-            if cur is None or age_ns < cur:
-                self._min_cur = cur = age_ns
-            base = cur if self._min_prev is None or cur < self._min_prev else self._min_prev
-            late = age_ns - base > self.dt_ns
-            self._block += 1
-            if self._block >= self.window:
-                self._min_prev, self._min_cur, self._block = self._min_cur, None, 0
         bad = 1 if (late or withheld) else 0
         if late and not withheld:
             self.late_total += 1

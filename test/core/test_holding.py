@@ -98,3 +98,17 @@ def test_a_new_locks_backlog_is_not_judged_during_the_grace():
     for k in range(100):
         g.record(None, withheld=True, mono=10.0 + k * 1e-3)
     assert g.full and g.verdict() == "stop"
+
+
+def test_the_latency_is_learnt_during_the_grace():
+    """A grace does not judge, but its answers still tell the transport's latency: a backlog
+    right after it (a stall) is seen as late, so the loop answers only its newest. Without this
+    fo_smc answered all 30 of a stall's backlog once in CI, its stall falling just after the
+    grace of its first lock (test_stall_answers_only_the_newest)."""
+    g = HoldGuard(250, 1e-3)
+    g.reset(grace_from=0.0)  # 0.25 s not judged
+    for k in range(200):  # 200 answers within the grace, 0.3 ms old each
+        g.record(300_000, withheld=False, mono=k * 1e-3)
+    assert g.seen == 0  # none judged
+    assert not g.late(300_000 + 900_000)
+    assert g.late(300_000 + 30_000_000)  # a message 30 ms older than the latency: late

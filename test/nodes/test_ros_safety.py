@@ -291,10 +291,23 @@ def test_plant_killed_and_restarted(tmp_path):
             # lands: its last messages then bring one "back" of their own; wait for a new one)
             backs = procs["ctrl"].output().count("measurements are back")
             drv.spin_until(lambda: False, 0.2)  # the first plant's last measurements taken
-            n0, state = len(drv.msgs["js"]), {}
+            n0 = len(drv.msgs["js"])
             stats = tmp_path / "plant2.json"
+            # the new plant starts once fo_smc's command publisher and both subscribers (fo_smc,
+            # this probe) are matched, and runs 6 s: the step settles in 1.1 s once commands
+            # reach it. (Judged by the probe alone, a late match of its own subscription missed
+            # the start once in CI: the tip settled, its start never seen.)
             p2 = Proc(
-                node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"stats_file": stats}),
+                node_cmd(
+                    PLANT,
+                    CONFIG / "plant_sim.yaml",
+                    overrides={
+                        "stats_file": stats,
+                        "duration": 6.0,
+                        "wait_for_controller": 60.0,
+                        "min_subscribers": 2,
+                    },
+                ),
                 env,
                 tmp_path / "plant2.log",
             )
@@ -303,35 +316,20 @@ def test_plant_killed_and_restarted(tmp_path):
                 # in CI), and until then nothing is driven: the move's time starts when control
                 # resumes
                 assert drv.spin_until(
-                    lambda: procs["ctrl"].output().count("measurements are back") > backs, 30
+                    lambda: procs["ctrl"].output().count("measurements are back") > backs, 60
                 ), procs["ctrl"].output()
-                # and the commands reach it only once its subscription is discovered (more than
-                # 3 s once in CI: the new plant then received no command in the 3 s this test
-                # waited); the step settles in 1.1 s once they do
-                settled = drv.spin_until(lambda: _settled_from(drv.msgs["js"], n0, state), 30)
-                assert settled, drv.msgs["js"][-1].position
-                drv.spin_until(lambda: False, 1.0)
+                assert drv.spin_until(lambda: p2.p.poll() is not None, 60), "plant 2 still runs"
             finally:
                 code = p2.stop()  # never left running on a failure (it would answer later tests)
             assert code == 0, p2.output()
         finally:
             drv.close()
+    # the new plant's start (pi/8) was measured, and it ended at the target
+    assert min(m.position[1] for m in drv.msgs["js"][n0:]) < math.pi / 4 - 0.1
     st = json.loads(stats.read_text())
     x = np.array(st["final_state"])
     tip = x[0] + np.dot([0.3214, -1.6407, 2.4586, -2.3010, 2.1568], x[1:6])
     assert abs(tip - math.pi / 4) < 1e-3, tip
-
-
-def _settled_from(js: list, n0: int, state: dict) -> bool:
-    """Whether the measurements after ``n0`` show the new plant's start (pi/8, far from the
-    target) and, after it, the tip within 0.5 mrad of pi/4 (``state`` keeps the scan's place)."""
-    i = state.get("i", n0)
-    while "start" not in state and i < len(js):
-        if abs(js[i].position[1] - math.pi / 4) > 0.1:
-            state["start"] = i
-        i += 1
-    state["i"] = i
-    return "start" in state and abs(js[-1].position[1] - math.pi / 4) < 5e-4
 
 
 def test_reference_from_topic(tmp_path):
@@ -361,9 +359,13 @@ def test_reference_from_topic(tmp_path):
     )
 
 
-def test_stall_answers_only_the_newest(tmp_path):
+@pytest.mark.parametrize("pause", [0.2, 0.0])
+def test_stall_answers_only_the_newest(tmp_path, pause):
     """fo_smc stopped (SIGSTOP) while 30 measurements arrive: when it runs again it steps its
-    observer through all of them and answers only the newest, no burst of stale commands."""
+    observer through all of them and answers only the newest, no burst of stale commands. Also
+    with the stall right after the first lock, within its grace (``pause`` 0: all 31 were
+    answered before the grace learnt the latency; once in CI with the 0.2 s pause, its stall
+    falling at the grace's end)."""
     realtime_capable()
     dom = new_domain_id()
     over = {
@@ -377,7 +379,7 @@ def test_stall_answers_only_the_newest(tmp_path):
             drv.wait_connected()
             drv.stream(50)
             assert drv.spin_until(lambda: len(drv.msgs["cmd"]) >= 50, 5)
-            drv.spin_until(lambda: False, 0.2)
+            drv.spin_until(lambda: False, pause)
             before = len(drv.msgs["cmd"])
             pid = procs["ctrl"].p.pid
             os.kill(pid, signal.SIGSTOP)
