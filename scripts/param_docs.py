@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Render the parameter tables of docs/parameters.md from the schemas in
-flexlink_control/core/schema.py.
+flexlink_control/core/schema/.
 
 ``python scripts/param_docs.py --write`` updates docs/parameters.md between the
 ``<!-- params:NODE -->`` markers; without ``--write`` it prints the tables.

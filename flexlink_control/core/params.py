@@ -13,7 +13,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +50,7 @@ class ParamSpec:
     name: str
     default: Any
     description: str
+    _: KW_ONLY  # everything below by name (a bare True said nothing at the call)
     unit: str = ""
     read_only: bool = False
     lo: float | None = None
