@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
+from flexlink_control.io.comparison import figures, table
 from flexlink_control.sim.loader import Setup
 from flexlink_control.tools.compare import (
     DURATIONS,
     LAWS,
     SCENARIOS,
     compare,
-    figures,
     load_baselines,
-    table,
 )
 
 __all__ = ["add_subcommand"]

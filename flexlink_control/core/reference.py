@@ -16,6 +16,8 @@ from flexlink_control.core.errors import ConfigError
 __all__ = ["Reference", "REFERENCE_MODES"]
 
 REFERENCE_MODES = ("regulation", "tracking", "step", "ramp")
+#: Seconds of a reference that its envelope scans (every shipped move is over well before).
+ENVELOPE_HORIZON = 20.0
 
 
 @dataclass(frozen=True)
@@ -86,18 +88,13 @@ class Reference:
             e * (1.5 * c - 0.4375 * s - 0.0625),
         )
 
-    def envelope(self, horizon: float = 20.0, dt: float = 0.001) -> tuple[float, float, float]:
-        """(lowest, highest, fastest |theta_d'|) of the reference over ``horizon`` seconds: the
-        move it asks for (the consistency monitor's runaway limits).
-
-        Parameters
-        ----------
-        horizon : float
-            Seconds scanned.
-        dt : float
-            The scan's step [s].
+    def envelope(self) -> tuple[float, float, float]:
+        """(lowest, highest, fastest |theta_d'|) of the reference over its first
+        :data:`ENVELOPE_HORIZON` seconds: the move it asks for (the consistency monitor's
+        runaway limits).
         """
-        n = int(round(horizon / dt)) + 1
+        dt = 0.001
+        n = int(round(ENVELOPE_HORIZON / dt)) + 1
         lo = hi = self(0.0)[0]
         vmax = 0.0
         for k in range(0, n, 10):

@@ -282,7 +282,8 @@ def test_no_false_trip_over_the_comparison_scenarios(arm):
     trips there: docs/safety.md)."""
     from flexlink_control.sim.loader import controller_params, plant_params
     from flexlink_control.sim.simulate import run_closed_loop_fast
-    from flexlink_control.tools.compare import SCENARIOS, _setup
+    from flexlink_control.tools.compare import SCENARIOS
+    from flexlink_control.tools.compare.run import _setup
 
     cp = controller_params(f"config/{arm}fo_smc.yaml")
     pp = plant_params(f"config/{arm}plant_sim.yaml")

@@ -12,7 +12,8 @@ pytest.importorskip("rclpy")
 
 from flexlink_control.sim.loader import Setup  # noqa: E402
 from flexlink_control.sim.simulate import run_closed_loop  # noqa: E402
-from flexlink_control.tools.compare import _law, load_baselines  # noqa: E402
+from flexlink_control.tools.compare import load_baselines  # noqa: E402
+from flexlink_control.tools.compare.run import _law  # noqa: E402
 
 from rosutil import CONFIG, new_domain_id, node_cmd, processes  # noqa: E402
 

@@ -18,12 +18,12 @@ from flexlink_control.core.resources import config_path
 from flexlink_control.sim.loader import controller_params, plant_params
 from flexlink_control.tools.compare import (
     SCENARIOS,
-    _setup,
     build_law,
     compare,
     load_baselines,
     run_law,
 )
+from flexlink_control.tools.compare.run import _setup
 
 C, P = controller_params(), plant_params()
 
@@ -122,7 +122,7 @@ def test_compare_writes_json_table_and_figures(tmp_path):
 
 def test_the_table_names_a_motor_arms_command_in_volts():
     """A motor arm's command is a voltage: the table's columns say V, not N m."""
-    from flexlink_control.tools.compare import table
+    from flexlink_control.io.comparison import table
 
     doc = {
         "controllers": {"pd": {"regulation": {"settling_time_1mrad": 1.0}}},

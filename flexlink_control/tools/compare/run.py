@@ -1,24 +1,9 @@
-"""FO-SMC against the baselines on the same arm: scenarios, fair tuning, the comparison.
-
-Every law (:data:`~flexlink_control.core.baselines.LAWS`) is built from the same controller
-parameters file (model, rate, torque limit, reference) plus its own parameters
-(``config/baselines.yaml``), and runs in the same closed loop as ``flexlink simulate``
-(:func:`~flexlink_control.sim.simulate.run_closed_loop`) on the same plant; the fo_smc row is
-exactly
-``flexlink simulate``'s run.
-
-**Fair tuning** (:func:`tune_baseline`): each baseline's free parameters minimise the same
-objective — the largest time to stay within 1 mrad of the target on the regulation of the 5-mode
-truth at nominal frequencies and at +-10 % (``J_TUNE_SCALES``), torque within u_max (the law
-saturates), a failure to settle counting as the run's length plus the final error — by
-Nelder-Mead (``scipy.optimize.minimize``) from a documented start, within the same wall-time
-budget as ``flexlink tune`` (170 s). The result, the command, the seed and the cost are stored
-in ``config/baselines.yaml`` (``scripts/tune_baselines.py``).
+"""One law on one scenario, and the comparison of every law: the same closed loop as ``flexlink
+simulate``, the planned laws on the same plan, the arms checked to be the same.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 from typing import Callable, Mapping
@@ -26,10 +11,8 @@ from typing import Callable, Mapping
 import numpy as np
 
 from flexlink_control.core.baselines import (
-    DEFAULT_BASELINES,
     LAWS,
     PLANNED_LAWS,
-    TUNED_PARAMS,
     time_optimal_bound,
 )
 from flexlink_control.core.errors import ConfigError
@@ -37,69 +20,7 @@ from flexlink_control.core.laws import build_law
 from flexlink_control.sim.loader import Setup
 from flexlink_control.sim.parallel import WorkPool
 from flexlink_control.sim.simulate import metrics, run_closed_loop
-
-__all__ = [
-    "SCENARIOS",
-    "DEFAULT_BASELINES",
-    "build_law",
-    "run_law",
-    "compare",
-    "tune_baseline",
-    "TUNED_PARAMS",
-    "same_arm",
-]
-
-#: Run lengths [s] of the comparison (longer than ``flexlink simulate``'s defaults, so that a slow
-#: law's settling time is measured; ``flexlink simulate --duration 8`` gives the fo_smc row).
-DURATIONS = {"regulation": 8.0, "tracking": 10.0}
-
-#: The scenarios of ``flexlink compare``: (reference mode, plant overrides as a function of the
-#: flat plant and controller parameters).
-SCENARIOS: dict[str, tuple[str, Callable[[dict, dict], dict]]] = {
-    "regulation": ("regulation", lambda p, c: {}),
-    "tracking": ("tracking", lambda p, c: {}),
-    "omega_0.9": ("regulation", lambda p, c: _omega_scaled(p, 0.9)),
-    "omega_1.1": ("regulation", lambda p, c: _omega_scaled(p, 1.1)),
-    "zeta_0.02": ("regulation", lambda p, c: {"model.zeta": 0.02}),
-    "payload": ("regulation", lambda p, c: _payload(p, 0.05)),
-    "noise_1e-4": ("regulation", lambda p, c: {"noise_std": [1e-4, 1e-4]}),
-    "noise_1e-3": ("regulation", lambda p, c: {"noise_std": [1e-3, 1e-3]}),
-    "disturbance_0.01": ("regulation", lambda p, c: {"disturbance": 0.01}),
-    "delay_1": ("regulation", lambda p, c: {"delay": 1.0}),
-    "friction": (
-        "regulation",
-        lambda p, c: {"friction.coulomb": 0.02, "friction.viscous": 0.002},
-    ),
-    # issue 35: from rest near the target, where a loop with the hub nearly braked hunts
-    "friction_rest": (
-        "regulation",
-        lambda p, c: {
-            "friction.coulomb": 0.02,
-            "friction.stiction": 0.03,
-            "initial_state": [c.get("reference.target", math.pi / 4) - FRICTION_REST_BELOW],
-        },
-    ),
-}
-
-#: The friction_rest scenario's start: at rest this far below the target [rad] (the planned move
-#: and the regulation of the physical link hunted from there, docs/design.md).
-FRICTION_REST_BELOW = 0.02
-
-#: Frequency scales of the truth the tuning objective takes the worst of.
-J_TUNE_SCALES = (0.9, 1.0, 1.1)
-
-
-def _omega_scaled(p: dict, s: float) -> dict:
-    if p["model.source"] == "physics":
-        return {"model.EI": p["model.EI"] * s * s}  # omega ~ sqrt(EI)
-    return {"model.omega": [w * s for w in p["model.omega"]]}
-
-
-def _payload(p: dict, m: float) -> dict:
-    """A tip mass the design does not know. Table 1 gives no mode shapes for another payload,
-    so this plant is the paper's link from its physics with the payload (docs/comparison.md).
-    """
-    return {"model.source": "physics", "model.m_p": m}
+from flexlink_control.tools.compare.scenarios import DURATIONS, SCENARIOS
 
 
 def _law(name: str, setup: Setup, params: Mapping | None = None):
@@ -403,135 +324,6 @@ def _flexible_bound(controller: Mapping, plant: Mapping, move: float) -> dict:
 # ----------------------------------------------------------------------------
 
 
-#: Length of the tuning runs [s]: long enough to measure a slow law's settling time.
-TUNE_HORIZON = 8.0
-
-
-def objective(name: str, controller: Mapping, plant: Mapping, params: Mapping) -> float:
-    """Worst settling time (1 mrad) of the regulation over the truths at ``J_TUNE_SCALES``
-    frequency scales, in runs of ``TUNE_HORIZON`` s; a run unsettled at the end costs the
-    horizon plus its largest error over the last second in mrad (so the search still sees which
-    way is better).
-    """
-    worst = 0.0
-    for s in J_TUNE_SCALES:
-        p = dict(plant)
-        p.update(_omega_scaled(p, s))
-        setup = Setup.from_params(dict(controller), p, scenario="regulation")
-        try:
-            law = _law(name, setup, params)
-        except (ValueError, np.linalg.LinAlgError):
-            return 1e6
-        setup.plant.reset()
-        tr = run_closed_loop(law, setup.plant, setup.reference, TUNE_HORIZON)
-        m = metrics(tr)
-        if not m["finite"]:
-            return 1e6
-        ts = m["settling_time_1mrad"]
-        if ts is not None and math.isfinite(ts):
-            cost = ts
-        else:
-            late = tr.t >= TUNE_HORIZON - 1.0
-            err = np.abs(tr.tip_true[late] - tr.theta_d[late])
-            cost = TUNE_HORIZON + min(1e3 * float(np.max(err)), 1e3)
-        worst = max(worst, cost)
-    return worst
-
-
-def tune_baseline(
-    name: str,
-    controller: Mapping,
-    plant: Mapping,
-    *,
-    budget: float = 170.0,
-    seed: int = 0,
-    progress: Callable[[int, float], None] | None = None,
-) -> dict:
-    """Nelder-Mead on the log-parameters of ``name`` from :data:`TUNED_PARAMS`, restarted from
-    perturbed points (seeded) while the budget lasts; returns the best parameters and cost.
-
-    Parameters
-    ----------
-    name : str
-        The baseline (:data:`TUNED_PARAMS`).
-    controller : mapping
-        fo_smc's parameters.
-    plant : mapping
-        plant_sim's parameters.
-    budget : float
-        Seconds of search.
-    seed : int
-        Seed of the restarts' perturbations.
-    progress : callable, optional
-        Called with (restart, best cost).
-    """
-    from scipy import optimize
-
-    if name in PLANNED_LAWS:  # one plan for every evaluation
-        controller = plan_params(controller, plant)[0]
-    start = TUNED_PARAMS[name]
-    keys = list(start)
-    x0 = np.log([start[k] for k in keys])
-    rng = np.random.default_rng(seed)
-    t_end = time.perf_counter() + budget
-    best = {"cost": objective(name, controller, plant, start), "params": dict(start)}
-    evals = [1]
-
-    def f(x):
-        if time.perf_counter() > t_end:
-            raise _Budget()
-        params = dict(DEFAULT_BASELINES[name])
-        params.update({k: float(math.exp(v)) for k, v in zip(keys, x, strict=True)})
-        c = objective(name, controller, plant, params)
-        evals[0] += 1
-        if c < best["cost"]:
-            best.update(cost=c, params=params)
-            if progress:
-                progress(evals[0], c)
-        return c
-
-    restart = 0
-    while time.perf_counter() < t_end:
-        xs = np.log([best["params"][k] for k in keys])
-        if restart:
-            xs = xs + rng.normal(0.0, 0.5, size=xs.size)
-        try:
-            optimize.minimize(f, xs, method="Nelder-Mead", options={"xatol": 1e-3, "fatol": 1e-3})
-        except _Budget:
-            break
-        restart += 1
-    return {
-        "law": name,
-        "params": {k: best["params"][k] for k in keys},
-        "cost": best["cost"],
-        "evaluations": evals[0],
-        "restarts": restart,
-        "budget_s": budget,
-        "seed": seed,
-        "start": dict(start),
-        "start_cost": objective(name, controller, plant, start),
-        "x0": [float(v) for v in x0],
-    }
-
-
-class _Budget(Exception):
-    pass
-
-
-# ----------------------------------------------------------------------------
-# flexlink compare
-# ----------------------------------------------------------------------------
-
-#: The columns of comparison.md.
-TABLE_KEYS = (
-    "settling_time_1mrad",
-    "peak_command",
-    "final_tip_error_rad",
-    "rms_tip_error_rad",
-    "torque_std",
-)
-
-
 def load_baselines(path) -> dict:
     """``{law: {param: value}}`` from a baselines parameters file (``config/baselines.yaml``)."""
     from flexlink_control.core.params import load_params_file
@@ -543,66 +335,3 @@ def load_baselines(path) -> dict:
             law, name = k.split(".", 1)
             out.setdefault(law, {})[name] = v
     return out
-
-
-def _fmt(key: str, v) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "never"
-    if key == "settling_time_1mrad":
-        return f"{v:.3f}"
-    if key in ("final_tip_error_rad", "rms_tip_error_rad"):
-        return f"{v * 1e3:.3g}"
-    return f"{v:.3g}"
-
-
-def table(doc: dict) -> str:
-    """comparison.md's table: one block per scenario, one row per law (the command in its unit:
-    N m, or V for a motor arm).
-    """
-    unit = doc.get("command_unit", "N m")
-    what = "torque" if unit == "N m" else "command"
-    lines = [
-        f"| scenario | law | settles within 1 mrad [s] | peak {what} [{unit}] | final tip error "
-        f"[mrad] | rms tip error [mrad] | {what} std [{unit}] |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    laws = list(doc["controllers"])
-    for s in doc["scenarios"]:
-        for law in laws:
-            m = doc["controllers"][law].get(s)
-            if m is None:  # a planned law on a scenario that is not a move
-                continue
-            lines.append(
-                f"| {s} | {law} | " + " | ".join(_fmt(k, m.get(k)) for k in TABLE_KEYS) + " |"
-            )
-    return "\n".join(lines)
-
-
-def figures(traces: dict, out, u_max: float) -> list:
-    """One figure per scenario: the tip error and the torque of every law."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    paths = []
-    for s, by_law in traces.items():
-        fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        for law, (t, e, u) in by_law.items():
-            a1.plot(t, e * 1e3, label=law, lw=1)
-            a2.plot(t, u, label=law, lw=0.8)
-        a1.axhspan(-1, 1, color="0.85", lw=0)
-        a1.set_ylim(-30, 30)
-        a1.set_ylabel("tip error [mrad]")
-        a2.axhline(u_max, color="k", ls=":", lw=0.8)
-        a2.axhline(-u_max, color="k", ls=":", lw=0.8)
-        a2.set_ylabel("torque [N m]")
-        a2.set_xlabel("time [s]")
-        a1.legend(ncol=3, fontsize=8)
-        a1.set_title(f"{s}: tip error (band +-1 mrad, clipped at +-30) and torque")
-        fig.tight_layout()
-        p = out / f"{s}.png"
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        paths.append(p)
-    return paths
