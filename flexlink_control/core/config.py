@@ -25,7 +25,12 @@ from flexlink_control.core.model import (
     tip_sensor,
 )
 from flexlink_control.core.monitor import MonitorConfig
-from flexlink_control.core.params import merge_defaults, strip_node_params, unknown_parameter
+from flexlink_control.core.params import (
+    merge_defaults,
+    section,
+    strip_node_params,
+    unknown_parameter,
+)
 from flexlink_control.core.safety import SafetyConfig
 from flexlink_control.core.schema import (
     FO_SMC_NODE_PARAMS,
@@ -95,19 +100,10 @@ class ModelConfig:
         p : mapping
             Validated flat parameters (every name of the section present).
         """
-        return cls(
-            source=p["model.source"],
-            omega=_tuple(p["model.omega"]),
-            phi_prime_0=_tuple(p["model.phi_prime_0"]),
-            phi_tip=_tuple(p["model.phi_tip"]),
-            J=p["model.J"],
-            rho=p["model.rho"],
-            length=p["model.length"],
-            EI=p["model.EI"],
-            J0=p["model.J0"],
-            m_p=p["model.m_p"],
-            J_p=p["model.J_p"],
-            zeta=_tuple(p["model.zeta"]) if isinstance(p["model.zeta"], list) else p["model.zeta"],
+        return section(
+            cls,
+            p,
+            "model.",
             actuator=Actuator.from_params(p),
             # the tip channel (fo_smc: joints.tip_signal, plant_sim: tip_signal): a root strain
             # changes the model's output; angle and deflection do not (theta_c + alpha)
@@ -187,14 +183,8 @@ class SurfaceConfig:
                 f"surface.poles_real ({len(pr)} values) and surface.poles_imag ({len(pi)} "
                 "values) must have the same length"
             )
-        return cls(
-            mode=p["surface.mode"],
-            gamma=_tuple(p["surface.gamma"]),
-            poles=tuple(complex(a, b) for a, b in zip(pr, pi, strict=True)),
-            k1=p["surface.k1"],
-            k2=p["surface.k2"],
-            auto_speed=p["surface.auto_speed"],
-            auto_move=p["surface.auto_move"],
+        return section(
+            cls, p, "surface.", poles=tuple(complex(a, b) for a, b in zip(pr, pi, strict=True))
         )
 
 
@@ -221,12 +211,7 @@ class ObserverConfig:
         p : mapping
             Validated flat parameters (every name of the section present).
         """
-        return cls(
-            time_domain=p["observer.time_domain"],
-            order=p["observer.order"],
-            disturbance=p["observer.disturbance"],
-            **{k: _tuple(p[f"observer.{k}"]) for k in "NLGDHT"},
-        )
+        return section(cls, p, "observer.")
 
     @property
     def explicit(self) -> bool:
@@ -262,15 +247,7 @@ class ControlConfig:
             Validated flat parameters (every name of the section present).
         """
         rl = p["control.rate_limit"]
-        return cls(
-            u_max=p["control.u_max"],
-            boundary_layer=p["control.boundary_layer"],
-            rate_limit=rl if rl > 0.0 else float("inf"),
-            delay_periods=p["control.delay_periods"],
-            dither_amplitude=p["control.dither_amplitude"],
-            dither_frequency=p["control.dither_frequency"],
-            friction_compensation=p["control.friction_compensation"],
-        )
+        return section(cls, p, "control.", rate_limit=rl if rl > 0.0 else float("inf"))
 
 
 @dataclass(frozen=True)
@@ -295,16 +272,7 @@ class ReferenceConfig:
         p : mapping
             Validated flat parameters (every name of the section present).
         """
-        return cls(
-            mode=p["reference.mode"],
-            target=p["reference.target"],
-            initial=p["reference.initial"],
-            step_time=p["reference.step_time"],
-            rate=p["reference.rate"],
-            feedforward=p.get("reference.feedforward", "rigid"),
-            plan_file=p.get("reference.plan_file", ""),
-            plan_margin=p.get("reference.plan_margin", 0.2),
-        )
+        return section(cls, p, "reference.")
 
 
 @dataclass(frozen=True)
@@ -441,14 +409,7 @@ class TimingFaults:
         p : mapping
             Validated flat parameters (every name of the section present).
         """
-        return cls(
-            late_probability=p["faults.late_probability"],
-            late_periods=p["faults.late_periods"],
-            lost_probability=p["faults.lost_probability"],
-            stall_period=p["faults.stall_period"],
-            stall_duration=p["faults.stall_duration"],
-            seed=p["faults.seed"],
-        )
+        return section(cls, p, "faults.")
 
 
 @dataclass(frozen=True)
@@ -497,25 +458,16 @@ class PlantConfig:
             Refuse names the schema does not know.
         """
         p = _validated(PLANT_PARAMS, PLANT_NODE_PARAMS, params, strict)
-        return cls(
+        return section(
+            cls,
+            p,
+            "",
             model=ModelConfig.from_params(p),
             modes=p["model.modes"],
-            rate_hz=p["rate_hz"],
-            initial_state=_tuple(p["initial_state"]),
-            u_max=p["u_max"],
-            noise_std=(p["noise_std"][0], p["noise_std"][1]),
-            quantization=(p["quantization"][0], p["quantization"][1]),
-            disturbance=p["disturbance"],
-            disturbance_amplitude=p["disturbance_amplitude"],
-            disturbance_frequency=p["disturbance_frequency"],
             friction_coulomb=p["friction.coulomb"],
             friction_viscous=p["friction.viscous"],
             friction_stiction=p["friction.stiction"],
-            delay=p["delay"],
-            substeps=p["substeps"],
-            seed=p["seed"],
             faults=TimingFaults.from_params(p),
-            tip_signal=p.get("tip_signal", "angle"),
         )
 
     @classmethod
@@ -548,12 +500,7 @@ class RtConfig:
         p : mapping
             Validated flat parameters (every name of the section present).
         """
-        return cls(
-            p["rt.gc"],
-            p["rt.priority"],
-            tuple(int(c) for c in p["rt.cpus"] if c >= 0),
-            p.get("rt.lock_memory", False),
-        )
+        return section(cls, p, "rt.", cpus=tuple(int(c) for c in p["rt.cpus"] if c >= 0))
 
 
 def safety_config(p: Mapping, dt: float) -> SafetyConfig:
@@ -590,13 +537,4 @@ def monitor_config(p: Mapping) -> MonitorConfig | None:
     """
     if not p["monitor.enabled"]:
         return None
-    return MonitorConfig(
-        disturbance_limit=p["monitor.disturbance_limit"],
-        response_time=p["monitor.response_time"],
-        residual_limit=p["monitor.residual_limit"],
-        window=p["monitor.window"],
-        arm_after=p["monitor.arm_after"],
-        noise_std=p["monitor.noise_std"],
-        speed_factor=p["monitor.speed_factor"],
-        error_margin=p["monitor.error_margin"],
-    )
+    return section(MonitorConfig, p, "monitor.")

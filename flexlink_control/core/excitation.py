@@ -21,13 +21,14 @@ Nothing here imports ROS.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal
 
 from flexlink_control.core.controller import StepResult
 from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.params import section
 
 __all__ = ["ExcitationConfig", "Excitation", "excitation_torque"]
 
@@ -62,8 +63,7 @@ class ExcitationConfig:
         p : mapping
             Validated flat parameters.
         """
-        names = [f.name for f in fields(cls) if f.name not in ("seed", "u_max")]
-        return cls(**{n: p[f"excite.{n}"] for n in names}, u_max=p["control.u_max"])
+        return section(cls, p, "excite.", u_max=p["control.u_max"])
 
     def __post_init__(self) -> None:
         """Check the excitation's parameters (ConfigError)."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from dataclasses import KW_ONLY, dataclass
+from dataclasses import KW_ONLY, MISSING, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +30,7 @@ __all__ = [
     "load_params_file",
     "merge_defaults",
     "params_file_sections",
+    "section",
     "section_matches",
     "strip_node_params",
     "unknown_parameter",
@@ -109,6 +110,36 @@ class ParamSpec:
         ):
             parts.append("finite")
         return "; ".join(parts)
+
+
+def section(cls, p, prefix: str, /, **given):
+    """The dataclass ``cls`` from a section of validated flat parameters: each field ``f`` is
+    ``p[prefix + f]`` (a list as a tuple), except the fields ``given`` by the caller (computed
+    or renamed). A field with a default may be absent from ``p``; one without is a KeyError
+    naming the parameter (a field renamed away from its parameter does not pass silently).
+
+    Parameters
+    ----------
+    cls : type
+        A dataclass whose field names are the section's parameter names.
+    p : mapping
+        Validated flat parameters.
+    prefix : str
+        The section's prefix, with its dot (``"control."``; ``""`` for top-level names).
+    **given
+        Field values that are not read from ``p``.
+    """
+    kw = dict(given)
+    for f in fields(cls):
+        if f.name in kw or not f.init:
+            continue
+        name = prefix + f.name
+        if name in p:
+            v = p[name]
+            kw[f.name] = tuple(v) if isinstance(v, list) else v
+        elif f.default is MISSING and f.default_factory is MISSING:
+            raise KeyError(f"{cls.__name__}.{f.name}: no parameter {name}")
+    return cls(**kw)
 
 
 def bounds(lo=None, hi=None, *, lo_open=False, hi_open=False) -> dict:

@@ -88,3 +88,60 @@ def test_parameters_file_refused_on_load(tmp_path, name, value):
     assert name in given, yaml.safe_load(text)
     with pytest.raises(ConfigError, match=rf"parameter {name} = .* is refused"):
         merge_defaults(FO_SMC_PARAMS + FO_SMC_NODE_PARAMS, given)
+
+
+def test_section_reads_a_dataclass_from_its_fields():
+    """``section``: each field from ``prefix + name`` (a list as a tuple), the given ones as
+    given, a defaulted field may be absent, a field without default and parameter is refused."""
+    from dataclasses import dataclass
+
+    from flexlink_control.core.params import section
+
+    @dataclass(frozen=True)
+    class S:
+        a: float
+        b: tuple
+        c: str = "x"
+
+    got = section(S, {"s.a": 1.5, "s.b": [1, 2], "t.c": "y"}, "s.")
+    assert got == S(1.5, (1, 2), "x")
+    assert section(S, {"s.b": []}, "s.", a=2.0) == S(2.0, (), "x")
+    with pytest.raises(KeyError, match="S.a: no parameter s.a"):
+        section(S, {"s.b": []}, "s.")
+
+
+def test_every_config_field_is_a_schema_parameter():
+    """The configs read by ``section``: every field not computed by its ``from_params`` names a
+    parameter of its node's schema (a renamed field or parameter would otherwise take the
+    field's default silently). MonitorConfig's hold, history and modal_noise are the monitor's
+    fixed settings, not parameters."""
+    from dataclasses import fields
+
+    from flexlink_control.core import config as C
+    from flexlink_control.core.monitor import MonitorConfig
+    from flexlink_control.core.schema import FO_SMC_PARAMS, PLANT_NODE_PARAMS, PLANT_PARAMS
+
+    ctrl = {s.name for s in FO_SMC_PARAMS + FO_SMC_NODE_PARAMS}
+    plant = {s.name for s in PLANT_PARAMS + PLANT_NODE_PARAMS}
+    cases = [
+        (C.ModelConfig, "model.", ctrl, {"actuator", "tip_sensor"}),
+        (C.SurfaceConfig, "surface.", ctrl, {"poles"}),
+        (C.ObserverConfig, "observer.", ctrl, set()),
+        (C.ControlConfig, "control.", ctrl, {"rate_limit"}),
+        (C.ReferenceConfig, "reference.", ctrl, set()),
+        (C.RtConfig, "rt.", ctrl, {"cpus"}),
+        (MonitorConfig, "monitor.", ctrl, {"hold", "history", "modal_noise"}),
+        (C.TimingFaults, "faults.", plant, set()),
+        (
+            C.PlantConfig,
+            "",
+            plant,
+            {"model", "modes", "faults"}
+            | {f"friction_{k}" for k in ("coulomb", "viscous", "stiction")},
+        ),
+    ]
+    for cls, prefix, names, given in cases:
+        missing = [
+            f.name for f in fields(cls) if f.name not in given and prefix + f.name not in names
+        ]
+        assert not missing, (cls.__name__, missing)
