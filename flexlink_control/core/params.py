@@ -112,15 +112,15 @@ class ParamSpec:
         return "; ".join(parts)
 
 
-def section(cls, p, prefix: str, /, **given):
-    """The dataclass ``cls`` from a section of validated flat parameters: each field ``f`` is
+def section(kind, p, prefix: str, /, **given):
+    """The dataclass ``kind`` from a section of validated flat parameters: each field ``f`` is
     ``p[prefix + f]`` (a list as a tuple), except the fields ``given`` by the caller (computed
     or renamed). A field with a default may be absent from ``p``; one without is a KeyError
     naming the parameter (a field renamed away from its parameter does not pass silently).
 
     Parameters
     ----------
-    cls : type
+    kind : type
         A dataclass whose field names are the section's parameter names.
     p : mapping
         Validated flat parameters.
@@ -130,7 +130,7 @@ def section(cls, p, prefix: str, /, **given):
         Field values that are not read from ``p``.
     """
     kw = dict(given)
-    for f in fields(cls):
+    for f in fields(kind):
         if f.name in kw or not f.init:
             continue
         name = prefix + f.name
@@ -138,8 +138,8 @@ def section(cls, p, prefix: str, /, **given):
             v = p[name]
             kw[f.name] = tuple(v) if isinstance(v, list) else v
         elif f.default is MISSING and f.default_factory is MISSING:
-            raise KeyError(f"{cls.__name__}.{f.name}: no parameter {name}")
-    return cls(**kw)
+            raise KeyError(f"{kind.__name__}.{f.name}: no parameter {name}")
+    return kind(**kw)
 
 
 def bounds(lo=None, hi=None, *, lo_open=False, hi_open=False) -> dict:

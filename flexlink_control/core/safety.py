@@ -28,10 +28,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import Protocol
 
 from flexlink_control.core.controller import StepResult
 from flexlink_control.core.monitor import Brake, ConsistencyMonitor
+from flexlink_control.core.protocols import ControlLaw
 
 __all__ = ["SafetyConfig", "SafeLoop", "REJECT_REASONS"]
 
@@ -89,40 +89,6 @@ class Counters:
                 text = f"{v:.4g}" if isinstance(v, float) else str(v)
                 out.append((self.KEYS.get(f.name, f.name), text))
         return out + rejected
-
-
-class ControlLaw(Protocol):
-    """What :class:`SafeLoop` runs: :class:`~flexlink_control.core.controller.FOSMC`, or a
-    baseline law with the same ``reset`` and ``step``. The effort hooks are optional (a law
-    without them is stepped without the reported torque and is not retracted):
-    ``accepts_effort`` (``step(..., effort=...)`` corrects its observer), ``expected_effort``
-    (the torque it expects the driver to report) and ``retract(acted)`` (a withheld answer).
-    """
-
-    initialised: bool
-    u_max: float
-
-    def reset(self, y=None) -> None:
-        """Start again.
-
-        Parameters
-        ----------
-        y : (float, float), optional
-            The measurement to start from (None: at the next step).
-        """
-
-    def step(self, theta_c: float, theta_t: float, *ref: float, **effort) -> StepResult:
-        """One control step.
-
-        Parameters
-        ----------
-        theta_c, theta_t : float
-            The measured hub and tip angles [rad].
-        *ref : float
-            The reference tuple.
-        **effort : float
-            ``effort=``: the torque the driver reports (with ``accepts_effort``).
-        """
 
 
 class SafeLoop:

@@ -20,7 +20,7 @@ from flexlink_control.core.config import ControllerConfig, PlantConfig
 from flexlink_control.core.controller import FOSMC
 from flexlink_control.core.errors import FlexlinkError
 from flexlink_control.core.params import load_params_file, strip_node_params, unknown_parameter
-from flexlink_control.core.reference import Reference
+from flexlink_control.core.protocols import ReferenceSignal
 from flexlink_control.core.resources import config_path
 from flexlink_control.core.schema import (
     FO_SMC_NODE_PARAMS,
@@ -93,7 +93,7 @@ class Setup:
     plant_config: PlantConfig
     design: Design
     controller: FOSMC
-    reference: Reference
+    reference: ReferenceSignal
     plant: Plant
 
     @classmethod

@@ -17,13 +17,12 @@ from flexlink_control.core import paper
 from flexlink_control.core.errors import ModelError
 from flexlink_control.core.model import (
     PhysicalParams,
-    _basis,
-    _bc_matrices,
     compute_modes,
     mass_gram,
     modal_from_table,
     state_space,
 )
+from flexlink_control.core.model.physics import _basis, _bc_matrices
 
 PAPER = PhysicalParams(**paper.PHYSICAL)
 

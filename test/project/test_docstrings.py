@@ -40,7 +40,11 @@ def _public_callables():
             if inspect.isfunction(obj):
                 yield mod.__name__, where, obj, obj.__doc__
             elif inspect.isclass(obj):
-                if not dataclasses.is_dataclass(obj) and "__init__" in obj.__dict__:
+                if (
+                    not dataclasses.is_dataclass(obj)
+                    and not getattr(obj, "_is_protocol", False)  # a structural type: never built
+                    and "__init__" in obj.__dict__
+                ):
                     yield mod.__name__, where, obj.__init__, obj.__doc__
                 for k, v in obj.__dict__.items():
                     if k.startswith("_"):
