@@ -10,12 +10,8 @@ subscriber is matched (std_msgs/Float64MultiArray, ``telemetry_batch`` samples a
 layout of :mod:`flexlink_control.core.telemetry`: the stamp, then theta, tip_deflection,
 theta_c, theta_t, p_1..p_n in rad or m).
 
-``~/beam`` (visualization_msgs/MarkerArray, every ``beam_rate_hz``, in ``frame_id``, stamped
-like the measurement it shows): the deflected link as a LINE_STRIP of ``beam_points`` points
-(``flexlink_control.core.beam``: the model's mode shapes, or for the table source a cubic that
-ends at
-the model's tip deflection), a sphere at the tip, and a sphere at the reference tip (the last
-``theta_d`` on ``beam_reference_topic``). Built after the measurement is out, off its path.
+``~/beam`` (:mod:`flexlink_sim.beam_markers`, every ``beam_rate_hz``, stamped like the
+measurement it shows): the deflected link, its tip and the reference tip.
 
 Timing modes:
 
@@ -39,18 +35,15 @@ import time
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import Point
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from visualization_msgs.msg import Marker, MarkerArray
 
-from flexlink_control.core.beam import BeamShape
 from flexlink_control.core.config import TimingFaults
 from flexlink_control.core.errors import FlexlinkError
 from flexlink_control.core.schema import PLANT_PARAMS
-from flexlink_control.core.telemetry import SignalBatcher, unpack
+from flexlink_control.core.telemetry import SignalBatcher
 from flexlink_control.nodes.common import (
     LOOP_QOS,
     TELEMETRY_QOS,
@@ -64,6 +57,7 @@ from flexlink_control.nodes.common import (
 from flexlink_control.nodes.waitloop import Taker
 from flexlink_control.sim.loader import build_plant
 from flexlink_control.sim.plant import CommandChannel, whole_periods
+from flexlink_sim.beam_markers import BeamMarkers
 
 __all__ = ["PlantSimNode", "main"]
 
@@ -177,85 +171,17 @@ class PlantSimNode(Node):
     def _setup_beam(self) -> None:
         rate = self.params["beam_rate_hz"]
         self.beam_every = max(1, int(round(1.0 / (rate * self.dt)))) if rate > 0 else 0
-        self.beams_published = 0
-        if not self.beam_every:
-            return
-        self.beam = BeamShape(self.plant.modal, self.params["beam_points"])
-        self.beam_pub = self.create_publisher(MarkerArray, "~/beam", 10)
-        frame = self.params["frame_id"]
-
-        def marker(ns, kind, rgba, size):
-            m = Marker()
-            m.header.frame_id = frame
-            m.ns, m.id, m.type, m.action = ns, 0, kind, Marker.ADD
-            m.pose.orientation.w = 1.0
-            m.scale.x = m.scale.y = m.scale.z = size
-            m.color.r, m.color.g, m.color.b, m.color.a = rgba
-            return m
-
-        self._strip = marker("link", Marker.LINE_STRIP, (0.12, 0.47, 0.71, 1.0), 0.01)
-        self._strip.points = [Point() for _ in self.beam.s]
-        self._tip = marker("tip", Marker.SPHERE, (1.0, 0.5, 0.05, 1.0), 0.04)
-        self._ref = marker("reference_tip", Marker.SPHERE, (0.17, 0.63, 0.17, 0.6), 0.05)
-        self._theta_d: float | None = None
-        self._theta_d_index: int | None = None
-        self._ref_sub = None
-        topic = self.params["beam_reference_topic"]
-        if topic:
-            try:
-                # taken when a beam is drawn (30 Hz), not at every sample
-                self._ref_sub = Taker(self, Float64MultiArray, topic, 1)
-            except Exception as exc:  # noqa: BLE001 - rclpy's name exceptions have no common base
-                raise FlexlinkError(
-                    f"parameter beam_reference_topic = {topic!r} is not a valid topic name "
-                    f"({type(exc).__name__})"
-                ) from None
-
-    def _take_reference(self) -> None:
-        got = self._ref_sub.take_now() if self._ref_sub is not None else []
-        if got:
-            self._on_reference_signal(got[-1][0])
-
-    def _on_reference_signal(self, batch) -> None:
-        """theta_d of the newest sample of a controller's signals batch (core.telemetry)."""
-        try:
-            rows = unpack(batch)
-        except ValueError:
-            return
-        if not rows:
-            return
-        msg = rows[-1]
-        if self._theta_d_index is None:
-            if "theta_d" not in msg.name:
-                return
-            self._theta_d_index = list(msg.name).index("theta_d")
-        self._theta_d = float(msg.position[self._theta_d_index])
-
-    def publish_beam(self, stamp, tr) -> None:
-        """The link, its tip and the reference tip at the state just measured.
-
-        Parameters
-        ----------
-        stamp : Time
-            The measurement's stamp.
-        tr : GroundTruth
-            The plant's true configuration.
-        """
-        x, y = self.beam.xy(tr.theta, tr.p)
-        for pt, xi, yi in zip(self._strip.points, x.tolist(), y.tolist(), strict=True):
-            pt.x, pt.y = xi, yi
-        self._tip.pose.position.x, self._tip.pose.position.y = float(x[-1]), float(y[-1])
-        markers = [self._strip, self._tip]
-        if self._theta_d is not None:
-            L = self.beam.length
-            self._ref.pose.position.x = L * math.cos(self._theta_d)
-            self._ref.pose.position.y = L * math.sin(self._theta_d)
-            markers.append(self._ref)
-        self._take_reference()
-        for m in markers:
-            m.header.stamp = stamp
-        publish(self.beam_pub, MarkerArray(markers=markers), self.context)
-        self.beams_published += 1
+        self.beam = (
+            BeamMarkers(
+                self,
+                self.plant.modal,
+                points=self.params["beam_points"],
+                frame=self.params["frame_id"],
+                reference_topic=self.params["beam_reference_topic"],
+            )
+            if self.beam_every
+            else None
+        )
 
     # ------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray) -> None:
@@ -316,7 +242,7 @@ class PlantSimNode(Node):
             self._listen_check = 100
             self._listeners["gt"] = self.gt_pub.get_subscription_count() > 0
             if self.beam_every:
-                self._listeners["beam"] = self.beam_pub.get_subscription_count() > 0
+                self._listeners["beam"] = self.beam.pub.get_subscription_count() > 0
         beam = self.beam_every and self.k % self.beam_every == 0 and self._listeners["beam"]
         if not (self._keep_traj or self._listeners["gt"] or beam):
             if self.clock_pub is not None:
@@ -335,7 +261,7 @@ class PlantSimNode(Node):
         if self.clock_pub is not None:
             self._publish_clock(sec, nsec)
         if beam:
-            self.publish_beam(js.header.stamp, tr)
+            self.beam.publish(js.header.stamp, tr)
 
     def flush_ground_truth(self) -> None:
         """Publish the ground truth collected so far (a full batch, or the rest at the end)."""
@@ -599,7 +525,7 @@ class PlantSimNode(Node):
             }
             if lat.size
             else None,
-            "beams_published": int(self.beams_published),
+            "beams_published": self.beam.published if self.beam is not None else 0,
             "final_state": self.plant.x.tolist(),
         }
 

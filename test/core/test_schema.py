@@ -41,6 +41,6 @@ def test_every_parameter_is_described():
     ):
         for p in sch:
             d = p.description.strip()
-            # more than the name: "pd: kp" said nothing (the baselines' were so until now)
+            # more than the name: "pd: kp" says nothing
             leaf = p.name.rsplit(".", 1)[-1]
             assert d and d.rsplit(":", 1)[-1].strip() != leaf and "  " not in d, (p.name, d)

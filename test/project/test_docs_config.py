@@ -80,3 +80,23 @@ def test_architecture_lists_every_module():
     doc = (ROOT / "docs" / "architecture.md").read_text()
     for path in line_counts.module_files().values():
         assert f"`{path.relative_to(ROOT)}`" in doc, "run: python scripts/line_counts.py --write"
+    # the line counts too
+    assert line_counts.render(doc) == doc, "run: python scripts/line_counts.py --write"
+
+
+def test_at_most_three_long_modules_each_with_its_reason():
+    """At most three modules of the packages over 600 lines, each named with its reason in
+    docs/architecture.md's "Modules over 600 lines" (issue 36's target)."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import line_counts
+
+    doc = (ROOT / "docs" / "architecture.md").read_text()
+    listed = doc.split("<!-- long modules -->")[1].split("<!-- /long modules -->")[0]
+    long = [
+        str(p.relative_to(ROOT))
+        for p in line_counts.module_files().values()
+        if len(p.read_text().splitlines()) > 600
+    ]
+    assert len(long) <= 3, long
+    for rel in long:
+        assert f"- `{rel}`: " in listed, f"{rel}: over 600 lines, and no reason given"

@@ -116,7 +116,7 @@ def test_boundary_layer_and_rate_limit_options():
     assert m["finite"] and m["settling_time_1mrad"] < 1.5
     assert np.max(np.abs(np.diff(tr.u))) <= 0.1 + 1e-12
     # A rate limit of 0.03 N m per sample is too slow for the shipped design (docs/design.md):
-    # the loop no longer settles; this documents the limit rather than hiding it.
+    # the loop does not settle; this documents the limit rather than hiding it.
     _, m = run("regulation", 4.0, ctrl_over={"control.rate_limit": 0.03})
     assert m["settling_time_1mrad"] == math.inf
 
