@@ -180,6 +180,35 @@ def friction_runs(a, prefix: list[str]) -> None:
     """The friction scenario, the starts in turn: settled within 1.5x the frictionless time."""
     offline = {d: offline_friction(d) for d in FRICTION_STARTS}
     rows = []
+    busy = None
+    if a.busy:
+        busy = subprocess.Popen(prefix + [sys.executable, "-c", "while True: pass"])
+    try:
+        _friction_loop(a, prefix, offline, rows)
+    finally:
+        if busy is not None:
+            busy.kill()
+    ok = sum(r["within_target"] for r in rows)
+    print(f"{ok} of {len(rows)} settled within 1.5x the frictionless offline time")
+    save(
+        friction_result_name(a.prefix, a.busy),
+        {
+            "prefix": a.prefix,
+            "busy": a.busy,
+            "plant": FRICTION_PLANT,
+            "controller": FRICTION_CONTROL,
+            "runs": rows,
+            "within_target": ok,
+        },
+    )
+
+
+def friction_result_name(prefix: str, busy: bool) -> str:
+    """demo_runs_friction[_busy][_onecore]: the results file of a setting."""
+    return "demo_runs_friction" + ("_busy" if busy else "") + ("_onecore" if prefix else "")
+
+
+def _friction_loop(a, prefix: list[str], offline: dict, rows: list) -> None:
     for i in range(a.runs):
         d = FRICTION_STARTS[i % len(FRICTION_STARTS)]
         fr, free = offline[d]
@@ -197,18 +226,6 @@ def friction_runs(a, prefix: list[str]) -> None:
             f"{100 * (row.get('late_fraction') or 0):.1f} %, withheld {row.get('withheld')}",
             flush=True,
         )
-    ok = sum(r["within_target"] for r in rows)
-    print(f"{ok} of {len(rows)} settled within 1.5x the frictionless offline time")
-    save(
-        "demo_runs_friction",
-        {
-            "prefix": a.prefix,
-            "plant": FRICTION_PLANT,
-            "controller": FRICTION_CONTROL,
-            "runs": rows,
-            "within_target": ok,
-        },
-    )
 
 
 if __name__ == "__main__":

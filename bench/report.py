@@ -157,14 +157,30 @@ def _section_demo_runs(out: list[str]) -> None:
     out.append("")
 
 
+#: The friction runs' settings: (results file, options, what they add).
+FRICTION_SETTINGS = (
+    ("demo_runs_friction", "--friction", ""),
+    ("demo_runs_friction_busy", "--friction --busy", ", a CPU-bound program beside every run"),
+    (
+        "demo_runs_friction_onecore",
+        '--friction --prefix "taskset -c 0"',
+        ", with every process on one core",
+    ),
+)
+
+
 def _section_demo_friction(out: list[str]) -> None:
-    d = load("demo_runs_friction")
-    if not d:
-        return
+    for name, options, setting in FRICTION_SETTINGS:
+        d = load(name)
+        if d:
+            _friction_table(out, d, options, setting)
+
+
+def _friction_table(out: list[str], d: dict, options: str, setting: str) -> None:
     m = d["machine"]
     rs = d["runs"]
     out += [
-        "## Hub friction in real time (`bench/demo_runs.py --friction`, issue 35)",
+        f"## Hub friction in real time (`bench/demo_runs.py {options}`, issue 35)",
         "",
         f"Machine: {m['cpu']}, {m['cores']} cores; commit {m['git']}; {m['date']}. The demo's "
         "setup (plant_sim realtime at 1 kHz, fo_smc, the recorder) on the physical link "
@@ -172,7 +188,8 @@ def _section_demo_friction(out: list[str]) -> None:
         + ", ".join(f"`{k}: {v:g}`" for k, v in d["plant"].items())
         + " on the hub, fo_smc with "
         + ", ".join(f"`{k}: {v:g}`" for k, v in d["controller"].items())
-        + ", from rest below the target pi/4, the starts in turn. Target (issue 35): every run "
+        + f", from rest below the target pi/4, the starts in turn{setting}. Target (issue 35): "
+        "every run "
         "within 1 mrad by 1.5x the same start's frictionless offline time.",
         "",
         "| run | start below [rad] | settled [s] | offline, with friction [s] | frictionless "
