@@ -388,23 +388,37 @@ def test_restarted_driver_moves_the_lock(tmp_path):
         drv = Probe(dom, {"cmd": (Float64MultiArray, "/effort_controller/commands")})
         try:
             p1 = Proc(node_cmd(PLANT, CONFIG / "plant_sim.yaml"), env, tmp_path / "plant1.log")
-            assert drv.spin_until(lambda: len(drv.msgs["cmd"]) > 1000, 60)
-            p1.stop(signal.SIGKILL)
-            stats = tmp_path / "plant2.json"
-            p2 = Proc(
-                node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides={"stats_file": stats}),
-                env,
-                tmp_path / "plant2.log",
-            )
-            # The new publisher's data can arrive before the ROS graph names its node (0.9 s
-            # here under load, 2.6 s once in CI): until then the controller refuses to drive.
-            # What is tested is that the lock moves and control resumes, so the clock for the
-            # move starts when the lock has moved.
-            assert drv.spin_until(lambda: "lock moved to" in procs["ctrl"].output(), 30), procs[
-                "ctrl"
-            ].output()
-            drv.spin_until(lambda: False, 3.0)  # the step settles in 1.1 s
-            assert p2.stop() == 0, p2.output()
+            p2 = None
+            try:
+                assert drv.spin_until(lambda: len(drv.msgs["cmd"]) > 1000, 60)
+                p1.stop(signal.SIGKILL)
+                stats = tmp_path / "plant2.json"
+                # the new plant starts once fo_smc's subscription and command publisher are
+                # matched, and runs 6 s (the step settles in 1.1 s once commands reach it; a
+                # fixed wait after the lock moved did not see the commands' late match)
+                p2 = Proc(
+                    node_cmd(
+                        PLANT,
+                        CONFIG / "plant_sim.yaml",
+                        overrides={
+                            "stats_file": stats,
+                            "duration": 6.0,
+                            "wait_for_controller": 60.0,
+                        },
+                    ),
+                    env,
+                    tmp_path / "plant2.log",
+                )
+                # The new publisher's data can arrive before the ROS graph names its node (0.9 s
+                # here under load, 2.6 s once in CI): until then the controller refuses to drive.
+                assert drv.spin_until(lambda: "lock moved to" in procs["ctrl"].output(), 60), (
+                    procs["ctrl"].output()
+                )
+                assert drv.spin_until(lambda: p2.p.poll() is not None, 60), "plant 2 still runs"
+            finally:
+                p1.stop(signal.SIGKILL)
+                code = p2.stop() if p2 is not None else None  # never left running on a failure
+            assert code == 0, p2.output()
             out = procs["ctrl"].output()
         finally:
             drv.close()
