@@ -211,7 +211,21 @@ def _friction_table(out: list[str], d: dict, options: str, setting: str) -> None
             if lf is not None
             else f" {r['offline_s']:.3f} | {r['frictionless_offline_s']:.3f} | **no** | - | - |"
         )
-    out += ["", f"**{d['within_target']} of {len(rs)}** within the target.", ""]
+    out += ["", f"**{d['within_target']} of {len(rs)}** within the target."]
+    held = [i for i, r in enumerate(rs, 1) if r.get("hold_stop")]
+    if held:
+        failed = [i for i in held if rs[i - 1]["rc"] != 0]
+        out.append(
+            'fo_smc said "the loop is not held" (more than half of its last 250 answers late or '
+            f"withheld) and made its controlled stop in runs {', '.join(map(str, held))}"
+            + (
+                f"; runs {', '.join(map(str, failed))} had not settled by then (exit status 1), "
+                "the others had."
+                if failed
+                else ", each after it had settled."
+            )
+        )
+    out.append("")
 
 
 def _section_ros_loop(out: list[str]) -> None:
