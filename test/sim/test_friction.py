@@ -163,16 +163,17 @@ def test_a_dither_stops_the_friction_hunting_of_a_friction_stable_design(offset)
     assert _from_rest_below(offset, 0.05) < 1e-3
 
 
-def _settle_time_from_rest_below(offset: float, controller: dict, plant: dict) -> float:
-    """Within 1 mrad from [s] (inf: not by the end) of the physical preset's 6 s regulation
-    from rest ``offset`` rad below pi/4."""
+def _settle_time_from_rest_below(
+    offset: float, controller: dict, plant: dict, files=(PHYS, PHYS_PLANT)
+) -> float:
+    """Within 1 mrad from [s] (inf: not by the end) of a preset's 6 s regulation (the physical
+    preset's unless ``files`` names another) from rest ``offset`` rad below pi/4."""
     from flexlink_control.sim.simulate import settling_time
 
     init = [0.0] * 12
     init[0] = np.pi / 4 - offset
     s = Setup.from_files(
-        PHYS,
-        PHYS_PLANT,
+        *files,
         scenario="regulation",
         plant_overrides=dict(plant, initial_state=init),
         controller_overrides=controller,
@@ -194,6 +195,23 @@ def test_friction_compensation_under_the_dither_keeps_the_frictionless_speed(off
     alone = _settle_time_from_rest_below(offset, dith, FRICTION)
     comp = _settle_time_from_rest_below(
         offset, dict(dith, **{"control.friction_compensation": 0.02}), FRICTION
+    )
+    assert alone > 1.5 * free, (alone, free)
+    assert comp <= 1.5 * free, (comp, free)
+
+
+@pytest.mark.parametrize("offset", [0.005, 0.2])
+def test_the_table1_arm_settles_with_friction_under_the_dither_and_its_compensation(offset):
+    """Table 1's shipped design hunts with hub friction (its friction scan is unstable, the
+    dither alone does not stop it: -0.98 mrad at the end from 0.02 rad below); with the dither
+    and the arm's Coulomb friction compensated it settles within 1.5x the frictionless time
+    (measured 1.00-1.03x from 0.005..0.6 rad on either side and X(0), docs/design.md)."""
+    files = (config_path("fo_smc.yaml"), config_path("plant_sim.yaml"))
+    dith = {"control.dither_amplitude": 0.05}
+    free = _settle_time_from_rest_below(offset, {}, {}, files)
+    alone = _settle_time_from_rest_below(offset, dith, FRICTION, files)
+    comp = _settle_time_from_rest_below(
+        offset, dict(dith, **{"control.friction_compensation": 0.02}), FRICTION, files
     )
     assert alone > 1.5 * free, (alone, free)
     assert comp <= 1.5 * free, (comp, free)
