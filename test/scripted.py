@@ -13,10 +13,22 @@ from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from rosutil import CONFIG, Probe
+from rosutil import CONFIG, Probe, Proc, node_cmd
 
 CTRL = "flexlink_control.nodes.fo_smc"
 PLANT = "flexlink_sim.node"
+
+
+def restarted_plant(env, log, stats, *, subscribers: int = 1) -> Proc:
+    """A new plant_sim (a restarted driver) that starts once fo_smc's command publisher and
+    ``subscribers`` subscribers of /joint_states are matched, runs 6 s and writes its statistics
+    to ``stats``: judged by its own final state, not by a fixed wait (a command subscription
+    matched late took more than 3 s once in CI). The step settles in 1.1 s once commands reach it.
+    """
+    over = {"stats_file": stats, "duration": 6.0, "wait_for_controller": 60.0}
+    if subscribers != 1:
+        over["min_subscribers"] = subscribers
+    return Proc(node_cmd(PLANT, CONFIG / "plant_sim.yaml", overrides=over), env, log)
 
 
 class Driver(Probe):

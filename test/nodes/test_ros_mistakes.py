@@ -41,7 +41,7 @@ from rosutil import (  # noqa: E402
     realtime_capable,
     ros_env,
 )
-from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands  # noqa: E402
+from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands, restarted_plant  # noqa: E402
 
 PAPER_PHI_TIP = [0.3214, -1.6407, 2.4586, -2.3010, 2.1568]  # paper Table 1, the plant's truth
 
@@ -393,22 +393,7 @@ def test_restarted_driver_moves_the_lock(tmp_path):
                 assert drv.spin_until(lambda: len(drv.msgs["cmd"]) > 1000, 60)
                 p1.stop(signal.SIGKILL)
                 stats = tmp_path / "plant2.json"
-                # the new plant starts once fo_smc's subscription and command publisher are
-                # matched, and runs 6 s (the step settles in 1.1 s once commands reach it; a
-                # fixed wait after the lock moved did not see the commands' late match)
-                p2 = Proc(
-                    node_cmd(
-                        PLANT,
-                        CONFIG / "plant_sim.yaml",
-                        overrides={
-                            "stats_file": stats,
-                            "duration": 6.0,
-                            "wait_for_controller": 60.0,
-                        },
-                    ),
-                    env,
-                    tmp_path / "plant2.log",
-                )
+                p2 = restarted_plant(env, tmp_path / "plant2.log", stats)
                 # The new publisher's data can arrive before the ROS graph names its node (0.9 s
                 # here under load, 2.6 s once in CI): until then the controller refuses to drive.
                 assert drv.spin_until(lambda: "lock moved to" in procs["ctrl"].output(), 60), (

@@ -31,7 +31,7 @@ from rosutil import (  # noqa: E402
     realtime_capable,
     ros_env,
 )
-from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands  # noqa: E402,F401
+from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands, restarted_plant  # noqa: E402,F401
 
 
 def _ctrl(**over):
@@ -293,24 +293,10 @@ def test_plant_killed_and_restarted(tmp_path):
             drv.spin_until(lambda: False, 0.2)  # the first plant's last measurements taken
             n0 = len(drv.msgs["js"])
             stats = tmp_path / "plant2.json"
-            # the new plant starts once fo_smc's command publisher and both subscribers (fo_smc,
-            # this probe) are matched, and runs 6 s: the step settles in 1.1 s once commands
-            # reach it. (Judged by the probe alone, a late match of its own subscription missed
-            # the start once in CI: the tip settled, its start never seen.)
-            p2 = Proc(
-                node_cmd(
-                    PLANT,
-                    CONFIG / "plant_sim.yaml",
-                    overrides={
-                        "stats_file": stats,
-                        "duration": 6.0,
-                        "wait_for_controller": 60.0,
-                        "min_subscribers": 2,
-                    },
-                ),
-                env,
-                tmp_path / "plant2.log",
-            )
+            # both subscribers matched (fo_smc, this probe): judged by the probe alone, a late
+            # match of its own subscription missed the start once in CI (the tip settled, its
+            # start never seen)
+            p2 = restarted_plant(env, tmp_path / "plant2.log", stats, subscribers=2)
             try:
                 # the new publisher's data may come before the graph names its node (2.6 s once
                 # in CI), and until then nothing is driven: the move's time starts when control
