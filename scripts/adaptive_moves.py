@@ -9,8 +9,9 @@ planned for it), on the paper's arm (Table 1) and the physical link.
 Each row is an offline closed loop of 4 s with the arm's frequencies scaled (the physical link:
 its EI), the plan made for the nominal arm from the plant's start (the paper's X(0)); settling:
 the tip within 1 mrad of the target and staying. Extra rows: a 0.01 N m disturbance, 1 mrad
-sensor noise, and the 0.05 kg payload the design does not know (the physical link). Prints a
-markdown table (docs/design.md) and writes the numbers as JSON.
+sensor noise, the command one period late, the modes' damping 0.02 (the design's 0.05), and the
+0.05 kg payload the design does not know (the physical link). Prints a markdown table
+(docs/design.md) and writes the numbers as JSON.
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ SCALES = (0.85, 0.88, 0.9, 0.93, 0.97, 1.0, 1.03, 1.07, 1.1, 1.12, 1.15)
 EXTRAS = {
     "disturbance 0.01 N m": {"disturbance": 0.01},
     "noise 1 mrad": {"noise_std": [1e-3, 1e-3]},
+    "delay 1 period": {"delay": 1.0},
+    "damping 0.02": {"model.zeta": 0.02},
 }
 DURATION = 4.0
 
@@ -85,6 +88,9 @@ def _run(job):
         out["at_edge"] = ctl.estimate.at_edge
         out["remainder_s"] = round(ctl.branch.horizon, 3)
         out["fallback"] = ctl.fallback
+        out["observer_exponent"] = ctl.observer_exponent
+        out["replanned_for"] = ctl.arm
+        out["payload_kg"] = ctl.payload
     return out
 
 
@@ -130,7 +136,7 @@ def table(rows) -> str:
     for r in rows:
         key.setdefault((r["arm"], r["extra"], r["scale"]), {})[r["law"]] = r
     lines = [
-        "| arm | frequencies | also | fo_smc_planned [s] | re-planned [s] | scale estimated |",
+        "| arm | truth | also | fo_smc_planned [s] | re-planned [s] | re-planned for |",
         "|---|---|---|---|---|---|",
     ]
 
@@ -142,7 +148,9 @@ def table(rows) -> str:
         sc = "payload 0.05 kg" if scale == "payload" else f"x {scale:g}"
         lines.append(
             f"| {arm} | {sc} | {extra or '-'} | {fmt(sh.get('settling_s'))} | "
-            f"{fmt(ad.get('settling_s'))} | {ad.get('estimate', '')} |"
+            f"{fmt(ad.get('settling_s'))} | {ad.get('replanned_for', '')}"
+            + (" (its design failed a check: the plan as made)" if ad.get("fallback") else "")
+            + " |"
         )
     return "\n".join(lines)
 

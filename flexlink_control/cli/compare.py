@@ -109,8 +109,9 @@ def add_subcommand(sub) -> None:
     p.add_argument("--plant", help="plant_sim parameters file (the truth)")
     p.add_argument(
         "--planned-controller",
-        help="fo_smc parameters file of the fo_smc_planned row: a design for the same arm tuned "
-        "for the planned reference (config/fo_smc_planned.yaml; default: --controller)",
+        help="fo_smc parameters file of the fo_smc_planned and fo_smc_replanned rows: a design "
+        "for the same arm tuned for the planned reference (config/fo_smc_planned.yaml; default: "
+        "--controller)",
     )
     p.add_argument("--baselines", help="baselines parameters file (default config/baselines.yaml)")
     p.add_argument("--workers", type=int, default=None)

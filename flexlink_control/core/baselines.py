@@ -44,6 +44,7 @@ __all__ = [
     "PlannedPD",
     "time_optimal_bound",
     "LAWS",
+    "PLANNED_FO_SMC",
     "PLANNED_LAWS",
     "TUNED_PARAMS",
     "DEFAULT_BASELINES",
@@ -58,11 +59,16 @@ LAWS = (
     "lqg",
     "smc_full_state",
     "fo_smc_planned",
+    "fo_smc_replanned",
     "plan_ol",
     "plan_pd",
 )
 #: The laws that run a plan (reference.plan_file): regulation moves only.
-PLANNED_LAWS = ("fo_smc_planned", "plan_ol", "plan_pd")
+PLANNED_LAWS = ("fo_smc_planned", "fo_smc_replanned", "plan_ol", "plan_pd")
+#: The planned laws that are FO-SMC of the planned design (``--planned-controller``):
+#: ``fo_smc_replanned`` re-plans the move's rest for the arm's frequency scale
+#: (:class:`~flexlink_control.core.adaptive.AdaptiveMove`, offline only).
+PLANNED_FO_SMC = ("fo_smc_planned", "fo_smc_replanned")
 
 #: What each baseline tunes (log-parameters searched), with its start.
 TUNED_PARAMS: dict[str, dict[str, float]] = {

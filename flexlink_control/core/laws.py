@@ -117,7 +117,8 @@ def build_law(
 
 def _planned_law(name: str, design, cfg, params: Mapping | None):
     """A law that runs the plan of ``reference.plan_file``: FO-SMC with it as the reference
-    (``fo_smc_planned``), its torque open loop (``plan_ol``), or with PD (``plan_pd``).
+    (``fo_smc_planned``), its rest re-planned for the arm's frequency scale
+    (``fo_smc_replanned``), its torque open loop (``plan_ol``), or with PD (``plan_pd``).
     """
     from flexlink_control.core.assembly import build_controller
     from flexlink_control.core.planning import load_plan
@@ -130,6 +131,10 @@ def _planned_law(name: str, design, cfg, params: Mapping | None):
         )
         return build_controller(design, planned)
     plan = load_plan(cfg.reference.plan_file)
+    if name == "fo_smc_replanned":
+        from flexlink_control.core.adaptive import AdaptiveMove
+
+        return AdaptiveMove(cfg, plan)
     if abs(plan.dt - cfg.dt) > 1e-12:
         raise ConfigError(f"the plan is at {1 / plan.dt:g} Hz, the law at {cfg.rate_hz:g} Hz")
     p = {"kp": 0.0, "kd": 0.0, "kt": 0.0}

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from flexlink_control.core import adaptive
 from flexlink_control.core.adaptive import AdaptiveMove, scaled_config
 from flexlink_control.core.errors import ConfigError
 from flexlink_control.core.model import state_space
@@ -81,6 +82,7 @@ def test_the_scale_is_estimated_from_a_start_off_rest_and_a_load(physical):
 def test_the_branch_keeps_the_prefix_and_ends_at_rest_on_its_arm(physical):
     _, _, plan = physical
     b = branch_plan(plan, 0.9, 200)
+    assert np.array_equal(branch_plan(plan, plan.modal.with_frequency_scale(0.9), 200).u, b.u)
     assert np.array_equal(b.u[:200], plan.u[:200])
     assert np.all(np.abs(b.u) <= plan.u_limit + 1e-12)
     rest = np.zeros(b.x.shape[1])
@@ -120,10 +122,15 @@ def test_the_nominal_arm_keeps_its_time(physical):
     assert abs(ts - shipped) < 0.01, (ts, shipped)
 
 
-def test_a_scaled_design_that_fails_its_checks_keeps_the_plan_as_made():
-    """Table 1 at x 0.85: the shipped gains on the scaled model do not pass the truth check,
-    so the move goes on as planned with the design as given (and says why)."""
+def test_the_observer_moves_with_the_frequencies_where_as_given_it_fails(monkeypatch):
+    """Table 1 at x 0.85: the shipped N on the scaled model fails the truth check (spillover);
+    N times the scale passes every check the config requires, and the move is re-planned."""
     c, p, plan = _arm("table1")
+    ts, law = _move(c, p, plan, 0.85)
+    assert law.fallback is None and law.observer_exponent == 1.0
+    assert ts <= 1.0, ts
+    # with N as given only, the move goes on as planned with the design as given, and says why
+    monkeypatch.setattr(adaptive, "OBSERVER_EXPONENTS", (0.0,))
     ts, law = _move(c, p, plan, 0.85)
     assert law.fallback and "unstable" in law.fallback
     shipped, _ = _move(c, p, plan, 0.85, law="shipped")
@@ -139,5 +146,45 @@ def test_scaled_config_scales_the_frequencies(physical):
     w0 = cfg.model.modal(3).omega
     w1 = s.model.modal(3).omega
     assert np.allclose(w1, 1.1 * w0, rtol=1e-9)
+    assert s.observer.N == cfg.observer.N
+    n15 = scaled_config(cfg, 1.1, 1.5).observer.N
+    assert np.allclose(n15, np.asarray(cfg.observer.N) * 1.1**1.5)
     with pytest.raises(ConfigError):
         scaled_config(cfg, 0.0)
+
+
+def test_an_unknown_payload_is_fitted_as_a_tip_mass(physical):
+    """The physical link with the 0.05 kg tip mass the design does not know (the compare
+    scenario ``payload``): a tip mass fits better than any frequency scale, within 5 g, and the
+    move settles before the best baseline that measures what a real loop measures (the
+    ZVD-shaped PD, 3.202 s in docs/comparison.md; FO-SMC on the plan as made 3.555 s)."""
+    from flexlink_control.tools.compare.scenarios import _payload
+
+    c, p, plan = physical
+    p2 = dict(p)
+    p2.update(_payload(p2, 0.05))
+    setup = Setup.from_params(dict(c), p2, scenario="planned")
+    law = AdaptiveMove(setup.config, plan)
+    setup.plant.reset()
+    tr = run_closed_loop(law, setup.plant, setup.reference, 4.0)
+    assert law.payload is not None and abs(law.payload - 0.05) < 0.005, law.arm
+    assert law.fit_costs["payload"] < law.fit_costs["scale"]
+    assert settling_time(tr.t, tr.tip_true - plan.target, 1e-3) < 3.202
+
+
+def test_the_damping_is_fitted_too():
+    """Table 1 with the modes' damping 0.02 (the design's 0.05): the scale alone comes out 1 %
+    off and its re-planned move is slower than the plan as made; with the damping fitted the
+    scale is within 0.5 % and the move no slower than as planned."""
+    c, p, plan = _arm("table1")
+    p2 = dict(p, **{"model.zeta": 0.02})
+    setup = Setup.from_params(dict(c), p2, scenario="planned")
+    law = AdaptiveMove(setup.config, plan)
+    setup.plant.reset()
+    tr = run_closed_loop(law, setup.plant, setup.reference, 3.0)
+    assert law.zeta is not None and law.zeta < 0.05
+    assert abs(law.scale - 1.0) < 0.005
+    ts = settling_time(tr.t, tr.tip_true - plan.target, 1e-3)
+    setup.plant.reset()
+    shipped = run_closed_loop(setup.controller, setup.plant, setup.reference, 3.0)
+    assert ts <= settling_time(shipped.t, shipped.tip_true - plan.target, 1e-3) + 0.005

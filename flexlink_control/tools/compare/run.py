@@ -12,6 +12,7 @@ import numpy as np
 
 from flexlink_control.core.baselines import (
     LAWS,
+    PLANNED_FO_SMC,
     PLANNED_LAWS,
     time_optimal_bound,
 )
@@ -122,12 +123,12 @@ def run_law(
     if name in PLANNED_LAWS and mode != "regulation":
         return (None, None) if trajectory else None
     setup, duration = _setup(controller, plant, scenario)
-    if name == "fo_smc_planned":
+    if name in PLANNED_FO_SMC:
         setup = _setup(controller, plant, scenario, mode="planned")[0]
     law = _law(name, setup, params)
     setup.plant.reset()
     tr = run_closed_loop(law, setup.plant, setup.reference, duration)
-    if name == "fo_smc_planned":  # against the target (the regulation's theta_d), not the plan
+    if name in PLANNED_FO_SMC:  # against the target (the regulation's theta_d), not the plan
         tr.theta_d[:] = setup.reference.target
     m = metrics(tr)
     m["torque_std"] = float(np.std(tr.u))
@@ -217,8 +218,9 @@ def compare(
     cluster : str, optional
         A Dask cluster in place of the pool.
     planned_controller : mapping, optional
-        fo_smc's parameters for ``fo_smc_planned`` (a design tuned for the planned reference,
-        ``config/fo_smc_planned.yaml``): the same arm as ``controller`` (default: it).
+        fo_smc's parameters for ``fo_smc_planned`` and ``fo_smc_replanned`` (a design tuned for
+        the planned reference, ``config/fo_smc_planned.yaml``): the same arm as ``controller``
+        (default: it).
     """
     for s in scenarios:
         if s not in SCENARIOS:
@@ -235,7 +237,7 @@ def compare(
     jobs = [
         (
             name,
-            planned if name == "fo_smc_planned" else dict(controller),
+            planned if name in PLANNED_FO_SMC else dict(controller),
             dict(plant),
             s,
             (baselines or {}).get(name),
