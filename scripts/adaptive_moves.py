@@ -49,37 +49,46 @@ def _params(arm):
     return load_params_file(ROOT / c, "fo_smc"), load_params_file(ROOT / p, "plant_sim")
 
 
+def _overrides(p: dict, scale, extra: str) -> dict:
+    """The plant's overrides of a named row: the scale (or the payload) and the extra."""
+    from flexlink_control.tools.compare.scenarios import _omega_scaled, _payload
+
+    over = _payload(p, 0.05) if scale == "payload" else _omega_scaled(p, scale)
+    over.update(EXTRAS.get(extra, {}))
+    return over
+
+
 def _run(job):
+    arm, law, scale, extra = job
+    _, p = _params(arm)
+    out = _run_arm(arm, law, _overrides(p, scale, extra))
+    out.update(scale=scale, extra=extra)
+    return out
+
+
+def _run_arm(arm: str, law: str, over: dict) -> dict:
+    """One move of ``law`` (shipped: fo_smc_planned; adaptive) on the arm's plant with ``over``,
+    the plan made for the design model from that plant's start.
+    """
     from flexlink_control.core.adaptive import AdaptiveMove
     from flexlink_control.sim.loader import Setup
     from flexlink_control.sim.simulate import run_closed_loop, settling_time
     from flexlink_control.tools.compare.run import plan_params
-    from flexlink_control.tools.compare.scenarios import _omega_scaled, _payload
 
-    arm, law, scale, extra = job
     c, p = _params(arm)
-    c, plan = plan_params(c, p)
-    p2 = dict(p)
-    if scale == "payload":
-        p2.update(_payload(p2, 0.05))
-    else:
-        p2.update(_omega_scaled(p2, scale))
-    p2.update(EXTRAS.get(extra, {}))
+    p2 = dict(p, **over)
+    c, plan = plan_params(c, p2)
     setup = Setup.from_params(dict(c), p2, scenario="planned")
     t0 = time.perf_counter()
-    if law == "adaptive":
-        ctl = AdaptiveMove(setup.config, plan)
-    else:
-        ctl = setup.controller
+    ctl = AdaptiveMove(setup.config, plan) if law == "adaptive" else setup.controller
     setup.plant.reset()
     tr = run_closed_loop(ctl, setup.plant, setup.reference, DURATION)
     ts = settling_time(tr.t, tr.tip_true - plan.target, 1e-3)
     out = {
         "arm": arm,
         "law": law,
-        "scale": scale,
-        "extra": extra,
         "settling_s": None if not np.isfinite(ts) else round(float(ts), 3),
+        "plan_s": round(plan.horizon, 3),
         "peak_torque": round(float(np.max(np.abs(tr.u))), 4),
         "wall_s": round(time.perf_counter() - t0, 2),
     }
@@ -94,12 +103,64 @@ def _run(job):
     return out
 
 
+def _draw(n: int, seed: int) -> list[tuple[str, dict, dict]]:
+    """``n`` arms of the physical link (the one with a payload model): frequencies x 0.88..1.12,
+    damping 0.02..0.08, a tip mass 0..0.05 kg in half of them, 1e-4 rad sensor noise, from rest
+    0.2..0.8 rad below the target; (label, what was drawn, plant overrides)."""
+    import math
+
+    from flexlink_control.tools.compare.scenarios import _omega_scaled, _payload
+
+    _, p = _params("physical")
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        drawn = {
+            "scale": round(float(rng.uniform(0.88, 1.12)), 4),
+            "zeta": round(float(rng.uniform(0.02, 0.08)), 4),
+            "payload_kg": round(float(rng.uniform(0.0, 0.05)), 4) if rng.random() < 0.5 else 0.0,
+            "below_rad": round(float(rng.uniform(0.2, 0.8)), 4),
+        }
+        over = _omega_scaled(p, drawn["scale"])
+        if drawn["payload_kg"]:
+            over.update(_payload(dict(p, **over), drawn["payload_kg"]))
+        over.update(
+            {
+                "model.zeta": drawn["zeta"],
+                "noise_std": [1e-4, 1e-4],
+                "initial_state": [math.pi / 4 - drawn["below_rad"]],
+            }
+        )
+        out.append((f"mc{i}", drawn, over))
+    return out
+
+
+def _run_mc(job):
+    label, drawn, law, over = job
+    out = _run_arm("physical", law, over)
+    out.update(sample=label, drawn=drawn)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scales", default=",".join(str(s) for s in SCALES))
     ap.add_argument("--out", default=str(ROOT / "docs/adaptive_moves.json"))
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument(
+        "--monte-carlo",
+        type=int,
+        default=0,
+        metavar="N",
+        help="instead: N drawn arms of the physical link (frequency, damping, payload, start)",
+    )
+    ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
+    if a.monte_carlo < 0:
+        print(f"adaptive_moves: --monte-carlo takes a count >= 0; got {a.monte_carlo}")
+        return 2
+    if a.monte_carlo:
+        return _monte_carlo(a)
     try:
         scales = [float(v) for v in a.scales.split(",")]
     except ValueError:
@@ -127,6 +188,58 @@ def main(argv=None) -> int:
     doc = {"rows": rows, "duration_s": DURATION, "wall_s": round(time.perf_counter() - t0, 1)}
     Path(a.out).write_text(json.dumps(doc, indent=1) + "\n")
     print(table(rows))
+    return 0
+
+
+def _monte_carlo(a) -> int:
+    jobs = [
+        (label, drawn, law, over)
+        for label, drawn, over in _draw(a.monte_carlo, a.seed)
+        for law in ("shipped", "adaptive")
+    ]
+    rows = []
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(a.workers) as ex:
+        for i, r in enumerate(ex.map(_run_mc, jobs), 1):
+            rows.append(r)
+            print(f"\r{i}/{len(jobs)} runs", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    out = (
+        a.out
+        if a.out != str(ROOT / "docs/adaptive_moves.json")
+        else str(ROOT / "docs/adaptive_moves_mc.json")
+    )
+    summary = {}
+    for law in ("shipped", "adaptive"):
+        ts = [r["settling_s"] for r in rows if r["law"] == law]
+        done = np.array([t for t in ts if t is not None])
+        excess = np.array(
+            [
+                r["settling_s"] - r["plan_s"]
+                for r in rows
+                if r["law"] == law and r["settling_s"] is not None
+            ]
+        )
+        summary[law] = {
+            "samples": len(ts),
+            "settled_in_4s": int(done.size),
+            "p50_s": round(float(np.percentile(done, 50)), 3) if done.size else None,
+            "p90_s": round(float(np.percentile(done, 90)), 3) if done.size else None,
+            "max_s": round(float(done.max()), 3) if done.size else None,
+            "tail_after_plan_p90_s": round(float(np.percentile(excess, 90)), 3)
+            if excess.size
+            else None,
+        }
+    doc = {
+        "summary": summary,
+        "seed": a.seed,
+        "rows": rows,
+        "duration_s": DURATION,
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
+    Path(out).write_text(json.dumps(doc, indent=1) + "\n")
+    for law, d in summary.items():
+        print(law, json.dumps(d))
     return 0
 
 

@@ -131,11 +131,8 @@ class AdaptiveMove:
         grid=SCALE_GRID,
     ) -> None:
         n = int(round(identify / plan.dt))
-        if not 0 < n < plan.u.size:
-            raise ConfigError(
-                f"the identification must be within the plan's {plan.horizon:g} s; "
-                f"got {identify!r} s"
-            )
+        if not n > 0:
+            raise ConfigError(f"the identification must last a period or more; got {identify!r} s")
         if abs(plan.dt - cfg.dt) > 1e-12:
             raise ConfigError(f"the plan is at {1 / plan.dt:g} Hz, the law at {cfg.rate_hz:g} Hz")
         self.cfg, self.plan, self.n_identify, self.grid = cfg, plan, n, tuple(grid)
@@ -266,8 +263,15 @@ class AdaptiveMove:
             branch = branch_plan(self.plan, modal, self.n_identify)
             cfg, design = self._design(arm, float(modal.omega[0] / self.plan.modal.omega[0]))
         except (DesignError, PlanError) as exc:  # the plan as made, with the design as given
-            self.fallback = str(exc)
-            branch, cfg, design = self.plan, self.cfg, build_design(self.cfg)
+            self._follow(self.plan, self.cfg, build_design(self.cfg), str(exc))
+            return
+        self._follow(branch, cfg, design)
+
+    def _follow(self, branch: Plan, cfg: ControllerConfig, design, why: str | None = None):
+        """FO-SMC of ``design`` tracking ``branch`` from now, its observer run through the
+        samples so far; ``why`` the move is tracked as planned (:attr:`fallback`), if it is.
+        """
+        self.fallback = why
         planned = dataclasses.replace(
             cfg, reference=dataclasses.replace(cfg.reference, mode="planned")
         )
@@ -306,6 +310,14 @@ class AdaptiveMove:
             self._u.append(acted)
         self._yc.append(float(theta_c))
         self._yt.append(float(theta_t))
+        if self._law is None and k == 0 and self.n_identify >= self.plan.u.size:
+            self._follow(
+                self.plan,
+                self.cfg,
+                build_design(self.cfg),
+                f"the move ({self.plan.horizon:g} s) is not longer than the identification "
+                f"({self.n_identify * self.dt:g} s): tracked as planned",
+            )
         if self._law is None and k == self.n_identify:
             self._switch()
         if self._law is None:

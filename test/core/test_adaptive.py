@@ -188,3 +188,23 @@ def test_the_damping_is_fitted_too():
     setup.plant.reset()
     shipped = run_closed_loop(setup.controller, setup.plant, setup.reference, 3.0)
     assert ts <= settling_time(shipped.t, shipped.tip_true - plan.target, 1e-3) + 0.005
+
+
+def test_a_move_shorter_than_the_identification_is_tracked_as_planned(physical):
+    """A 1 mrad move is planned in less than the 0.2 s the fit needs: the law tracks the plan
+    as made from its first step and says so."""
+    import math
+
+    c, p, _ = physical
+    p2 = dict(p, **{"initial_state": [math.pi / 4 - 0.001]})
+    c2, plan = plan_params(dict(c, **{"reference.plan_file": ""}), p2)
+    assert plan.horizon < 0.2
+    setup = Setup.from_params(dict(c2), p2, scenario="planned")
+    law = AdaptiveMove(setup.config, plan)
+    setup.plant.reset()
+    tr = run_closed_loop(law, setup.plant, setup.reference, 1.0)
+    assert law.fallback and "tracked as planned" in law.fallback
+    assert law.scale is None
+    assert settling_time(tr.t, tr.tip_true - plan.target, 1e-3) < 0.5
+    with pytest.raises(ConfigError):
+        AdaptiveMove(setup.config, plan, identify=0.0)

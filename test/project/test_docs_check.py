@@ -89,6 +89,10 @@ def test_a_line_that_does_not_end_fails_the_check_within_its_bound(tmp_path):
     assert rep.ran[0][3] < 15 and not (work / "never").exists()
 
 
+#: what a real-time node says when this machine does not hold its loop (the nodes' refusal)
+NOT_HELD = "the loop is not held"
+
+
 @pytest.mark.ros
 @pytest.mark.slow  # every page: the demo, the whole path of docs/your-arm.md with a tune, ...
 def test_every_page_runs_as_written(tmp_path):
@@ -102,7 +106,9 @@ def test_every_page_runs_as_written(tmp_path):
 
     The page records its arm in real time (plant_sim and the excite node at 1 kHz): on a
     machine that cannot hold 1 kHz now the recording loses samples and the identification
-    fails as it would for a user there, so the check is skipped, naming the lateness."""
+    fails as it would for a user there, so the check is skipped, naming the lateness: before the
+    run when a sleeper wakes late, or after it when a node refused because its loop was not held
+    (the message round trip, which the sleeper does not measure)."""
     realtime_capable()
     work = tmp_path / "work"
     env = ros_env(new_domain_id())
@@ -114,6 +120,14 @@ def test_every_page_runs_as_written(tmp_path):
         env=env,
         timeout=1500,
     )
+    out = r.stdout + r.stderr
+    if r.returncode != 0 and NOT_HELD in out:
+        # the sleeper above woke in time, but a node's loop was not held during the run (the
+        # machine's message round trip beyond a period): a node refused as it does for a user
+        # there; the check is skipped, naming the page's line and the refusal
+        failed = next((ln for ln in out.splitlines() if ln.strip().startswith("FAILED")), "")
+        refusal = next(ln for ln in out.splitlines() if NOT_HELD in ln)
+        pytest.skip(f"{failed.strip()}: {refusal.strip()[:300]}")
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert "0 failed" in r.stdout
     from flexlink_control.core.params import load_params_file
