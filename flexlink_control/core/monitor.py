@@ -6,7 +6,8 @@ monitor is a second, independent estimate: a steady-state Kalman filter (python-
 
     z = [x; d],   x_{k+1} = A x_k + B (u_k + d_k),   d_{k+1} = d_k,   y_k = C x_k,
 
-fed with every valid measurement and the torque that was commanded for the period after it.
+fed with every valid measurement and the torque that acts over the period after it (the command
+computed from it; with a driver that applies commands a period late, the one before).
 ``d_hat`` is the part of the commands that the measurements say did not act. On a healthy arm it
 is the disturbance, friction and model error the design already copes with; a source that does
 not answer (a stale simulator, a frozen encoder, a cable off) makes it approach the command
@@ -23,11 +24,10 @@ set (by bisection on a log scale) so that the estimate of a step disturbance rea
 that time; :meth:`ConsistencyMonitor.detection_time` then gives, from the design, how long a
 source that freezes while the law commands ``u`` takes to trip.
 
-:class:`Brake` is the controlled stop: the rigid body's velocity braked within u_max
-(``u = -c theta'``, c half the deadbeat gain J/dt), until it is at rest, then the safe torque.
-When the measurements are what tripped, the velocity comes from the model alone: the filter is
-rewound to before the suspicion began (its recent history is kept) and run open loop on the
-commands actually sent.
+:class:`~flexlink_control.core.brake.Brake` is the controlled stop it starts. When the
+measurements are what tripped, the brake runs on the model alone: the filter is rewound to before
+the suspicion began (its recent history is kept), or, for a frozen source, started from the
+open-loop prediction of the last reading that changed, and run open loop on the commands sent.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ import numpy as np
 from flexlink_control.core.errors import ConfigError
 from flexlink_control.core.model import StateSpace
 
-__all__ = ["MonitorConfig", "ConsistencyMonitor", "Brake", "MonitorVerdict"]
+__all__ = ["MonitorConfig", "ConsistencyMonitor", "MonitorVerdict"]
 
 
 @dataclass(frozen=True)
@@ -78,6 +78,15 @@ class MonitorConfig:
         Trip when the filter's rigid angle leaves that open-loop prediction by more than this
         [rad] (a source that stops while the arm moves: the filter takes a while to read it as
         a disturbance, while its rigid angle stops following the commands at once).
+    freeze_motion : float
+        A frozen source: a channel whose readings repeat exactly while the model, run open loop
+        on the commands from the last reading that changed, predicts it moved more than this
+        [rad] within ``freeze_window``, or more than ``freeze_drift`` over any time.
+    freeze_window : float
+        The time within which ``freeze_motion`` is judged [s].
+    freeze_drift : float
+        The predicted motion that makes readings repeated for any time a frozen source [rad]
+        (the law pushing slowly against a source frozen near rest).
     """
 
     disturbance_limit: float = 0.0
@@ -91,6 +100,9 @@ class MonitorConfig:
     modal_noise: float = 1e-3
     window: float = 0.05
     residual_limit: float = 0.025
+    freeze_motion: float = 0.003
+    freeze_window: float = 0.05
+    freeze_drift: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -162,6 +174,22 @@ class ConsistencyMonitor:
         self._window = max(1, int(round(config.window / dt)))
         self._after_gap = max(1, int(round(config.arm_after / dt)))
         self.residual = 0.0
+        # the frozen-source watch (freeze_check): the last reading, which channels have repeated
+        # it since the snapshot, the snapshot run open loop on the commands, and the slow rule's
+        # rigid displacement from the commands' change since then (scalars)
+        self._ylast: tuple[float, float] | None = None
+        self._rep = (False, False)
+        self._rep_n = 0
+        self._zf = np.zeros(self.nz)
+        self._fast_n = max(1, int(round(config.freeze_window / dt)))
+        self._slow = [0.0, 0.0, 0.0]  # rigid angle, rate, the command at the snapshot
+        self._b_theta, self._b_rate = float(self.B[0]), self.rigid_gain
+        self.freeze_motion = 0.0  # the largest predicted motion of a repeated reading [rad]
+        self._y0 = (0.0, 0.0)  # the prediction at the snapshot
+        #: periods from a command's computation to its action (the law's control.delay_periods,
+        #: 0 or 1): with 1, the torque over the period after a measurement is the command before
+        self.delay = 0
+        self._pending = 0.0
 
     # ------------------------------------------------------------------ design
     def _gain_for(self, q: float) -> np.ndarray:
@@ -260,6 +288,8 @@ class ConsistencyMonitor:
         self.z[: self.nz - 1] = self._rest_map @ np.asarray(y, dtype=float)
         self._zp[:] = self.z
         self.residual = 0.0
+        self._ylast, self._rep_n = None, 0
+        self._pending = 0.0
         self._k = 0
         self._armed_at = int(round(self.config.arm_after / self.dt))
         self._over = 0
@@ -315,6 +345,10 @@ class ConsistencyMonitor:
         u : float
             The torque commanded for the period after the measurement [N m].
         """
+        if self.delay:
+            u, self._pending = self._pending, u
+        if self._rep_n:
+            self._freeze_advance(u)
         i = self._k % self._hist_u.size
         self._hist_z[i] = self.z
         self._hist_u[i] = u
@@ -337,6 +371,89 @@ class ConsistencyMonitor:
         w[self.nz + 2] = yt
         self.z[:] = self._M @ w  # z is a view of w: no out= (the operands would overlap)
 
+    def freeze_check(self, yc: float, yt: float, judge: bool = True) -> MonitorVerdict | None:
+        """A frozen source, judged before the measurement is fed: a channel that repeats its
+        last reading exactly (a live sensor's noise or motion changes it) while the model, run
+        open loop on the commands from the last reading that changed, predicts that the arm
+        moved more than ``freeze_motion`` within ``freeze_window`` (a source frozen at speed:
+        tripped within a few samples), or that the commands' change since then moved it more
+        than ``freeze_drift`` (the law pushing slowly against a source frozen near rest; a
+        steady command at rest predicts no motion, however long the readings repeat).
+
+        Parameters
+        ----------
+        yc, yt : float
+            The measured hub and tip angles [rad].
+        judge : bool
+            False: the reading is only followed, not judged (the driver has not yet shown that
+            it applies the commands, whose motion the rule predicts); nor before ``arm_after``
+            (a source frozen from the start is judged then, from its first repeated reading).
+        """
+        last, self._ylast = self._ylast, (yc, yt)
+        if last is None or not self.initialised:
+            self._rep_n = 0
+            return None
+        rc, rt = yc == last[0], yt == last[1]
+        if self._ft:  # an accelerometer's reading is not an angle: the hub alone
+            rt = False
+        if self._rep_n:
+            rc, rt = rc and self._rep[0], rt and self._rep[1]
+        if not (rc or rt):
+            self._rep_n = 0
+            return None
+        if self._rep_n == 0:  # the filter's prediction for this sample from the last change
+            self._zf[:] = self.z
+            self._y0 = (float(self.C[0] @ self.z), float(self.C[1] @ self.z))
+            self._slow[0], self._slow[1] = 0.0, float(self.z[self.nq])
+            self._slow[2] = float(self._w[self.nz])
+            self.freeze_motion = 0.0
+        self._rep = (rc, rt)
+        self._rep_n += 1
+        zf, C = self._zf, self.C
+        moved = 0.0
+        # the predicted motion since the last change (not the model's offset from the reading:
+        # the light hub's prediction carries the modes' errors)
+        if rc:
+            moved = abs(float(C[0] @ zf) - self._y0[0])
+        if rt:
+            moved = max(moved, abs(float(C[1] @ zf) - self._y0[1]))
+        if moved > self.freeze_motion:
+            self.freeze_motion = moved
+        # within the window from the last change, or from the arming for a source that repeats
+        # from before it (judged from its first repeated reading)
+        since = self._k - max(self._k - self._rep_n, self._armed_at)
+        fast = since <= self._fast_n and moved > self.config.freeze_motion
+        slow = abs(self._slow[0]) > self.config.freeze_drift
+        if self._rep_n < 3 or not (fast or slow) or not judge or self._k < self._armed_at:
+            return None
+        which = " and ".join(n for n, r in (("hub", rc), ("tip", rt)) if r)
+        return MonitorVerdict(
+            "frozen",
+            f"the measurements are frozen: the {which} reading repeated for {self._rep_n} "
+            f"samples while the model predicts {1e3 * max(moved, abs(self._slow[0])):.3g} mrad "
+            "of motion from the commands",
+        )
+
+    def _freeze_advance(self, u: float) -> None:
+        """The frozen-source watch's predictions one period on under the command ``u``."""
+        zf = self._zf
+        zf[:] = self.A @ zf + self.B * u
+        s = self._slow
+        du = u - s[2]
+        s[0] += s[1] * self.dt + self._b_theta * du
+        s[1] += self._b_rate * du
+
+    def start_from_freeze(self) -> None:
+        """The model's state becomes the frozen-source watch's open-loop prediction (the state
+        for this sample from the last reading that changed), without the disturbance: the brake
+        then runs on it.
+        """
+        self.z[:] = self._zf
+        # d_hat of a fast move is mostly the model's error, not a torque that goes on acting:
+        # braked with it, the model's rest would be the arm's drift (as rewind_open_loop)
+        self.z[-1] = 0.0
+        self._rep_n = 0
+
     def coast(self, torques) -> None:
         """Measurements were lost (a gap the watchdog tripped on): run the filter and the
         open-loop check through the missing periods on the model alone, with ``torques`` the
@@ -351,6 +468,7 @@ class ConsistencyMonitor:
         """
         if not self.initialised:
             return
+        self._rep_n = 0  # the gap's readings are not the frozen-source watch's
         A, B, zp = self.A, self.B, self._zp
         for u in torques:
             i = self._k % self._hist_u.size
@@ -386,6 +504,10 @@ class ConsistencyMonitor:
         self._w[self.nz] = u
         self._hist_u[(self._k - 1) % self._hist_u.size] = u
         t1 = self._t1
+        if self._rep_n:  # the frozen-source watch's predictions took the command too
+            self._zf += self.B * du
+            self._slow[0] += self._b_theta * du
+            self._slow[1] += self._b_rate * du
         np.multiply(self.B, du, out=t1)
         np.add(self._zp, t1, out=self._zp)
         np.multiply(self._Mu, du, out=t1)
@@ -495,95 +617,23 @@ class ConsistencyMonitor:
         Parameters
         ----------
         u : float
-            The torque over the period [N m].
+            The torque commanded for the period [N m] (with ``delay``, the one before acts).
         """
+        if self.delay:
+            u, self._pending = self._pending, u
         self.z[:] = self.A @ self.z + self.B * u
 
-
-class Brake:
-    """The controlled stop: rigid-body braking within u_max until at rest, then the safe torque.
-
-    Parameters
-    ----------
-    monitor : ConsistencyMonitor
-        Gives the hub and rigid-body rates (filtered, or open loop after a measurement fault).
-    safe_torque : float
-        Commanded once the arm is at rest [N m].
-    rest_speed : float
-        The rigid body's rate below this counts as rest [rad/s].
-    rest_time : float
-        ... for this long [s].
-    timeout : float
-        Give up braking (the safe torque) after this long [s]: a brake that cannot stop the arm
-        (a reversed motor) must not push it on.
-    """
-
-    def __init__(
-        self,
-        monitor: ConsistencyMonitor,
-        safe_torque: float = 0.0,
-        rest_speed: float = 0.01,
-        rest_time: float = 0.05,
-        timeout: float = 5.0,
-    ) -> None:
-        self.monitor = monitor
-        self.safe_torque = safe_torque
-        self.rest_speed = rest_speed
-        self.rest_samples = max(1, int(round(rest_time / monitor.dt)))
-        self.timeout_samples = int(round(timeout / monitor.dt))
-        # The rigid body's velocity (a modal coordinate: only the torque drives it) halved each
-        # period in the linear zone: u = -gain theta', stable for any gain below 2 J/dt and
-        # without feedback of the flexible modes, which the torque drives but which then ring
-        # down with their own damping.
-        g = abs(monitor.rigid_gain)  # rigid velocity per N m in one period: dt / J
-        self.gain = 0.5 / g if g > 0 else 0.0
-        self.open_loop = False
-        self.active = False
-        self.at_rest = False
-        self._still = 0
-        self._k = 0
-        self._speed0 = 0.0
-
-    def start(self, open_loop: bool) -> None:
-        """Start braking (``open_loop``: the monitor's estimate runs without the measurements).
+    def retract(self, u: float) -> None:
+        """The command of the last :meth:`feed` was not sent and ``u`` is sent instead (a
+        withheld stale answer): with ``delay`` it has not acted yet, and ``u`` will;
+        without, :meth:`refeed`.
 
         Parameters
         ----------
-        open_loop : bool
-            The measurements are not trusted: the monitor's model runs open loop.
+        u : float
+            The command sent instead [N m].
         """
-        self.active, self.open_loop, self.at_rest = True, open_loop, False
-        self._still = 0
-        self._k = 0
-        if open_loop:
-            self.monitor.rewind_open_loop()
-        self._speed0 = abs(self.monitor.rigid_rate)
-
-    def command(self, u_max: float) -> float:
-        """The brake's torque for this period (advance the open-loop model with it).
-
-        Parameters
-        ----------
-        u_max : float
-            The braking torque's limit [N m].
-        """
-        m = self.monitor
-        self._k += 1
-        if self.at_rest:
-            u = self.safe_torque
+        if self.delay:
+            self._pending = u
         else:
-            wr = m.rigid_rate
-            if abs(wr) < self.rest_speed:
-                self._still += 1
-            else:
-                self._still = 0
-            diverging = abs(wr) > 2.0 * self._speed0 + 1.0
-            if self._still >= self.rest_samples or self._k > self.timeout_samples or diverging:
-                self.at_rest = True
-                u = self.safe_torque
-            else:
-                u = -self.gain * wr
-                u = u_max if u > u_max else (-u_max if u < -u_max else u)
-        if self.open_loop:
-            m.predict(u)
-        return u
+            self.refeed(u)

@@ -3,23 +3,20 @@
 :class:`SafeLoop` wraps one :class:`~flexlink_control.core.controller.FOSMC` and decides,
 sample by sample, what may be commanded:
 
-* every measurement is checked (finite, stamps strictly increasing, jumps
-  plausible); a rejected sample is counted by reason, never reaches the
-  observer, and the last command is repeated (a lockstep plant proceeds, a
-  hardware driver that expects one command per cycle gets one);
-* a watchdog: no valid measurement for ``watchdog_timeout`` seconds makes the
-  command the safe torque; when measurements return after more than
-  ``reinit_after`` seconds the observer is re-initialised from the first one
-  (the rest state), after a shorter gap it simply continues;
+* every measurement is checked (finite, stamps strictly increasing, jumps plausible); a rejected
+  sample is counted by reason, never reaches the observer, and the last command is repeated (a
+  lockstep plant proceeds, a driver that expects one command per cycle gets one);
+* a watchdog: no valid measurement for ``watchdog_timeout`` seconds makes the command the safe
+  torque; when measurements return after more than ``reinit_after`` seconds the observer is
+  re-initialised from the first one (the rest state), after a shorter gap it simply continues;
 * position limits on the tip and hub angles (measured, and as the consistency monitor predicts
   them) latch a controlled stop until :meth:`clear_stop`: with a
   :class:`~flexlink_control.core.monitor.ConsistencyMonitor`, the hub is braked within u_max until
   the arm is at rest, then the safe torque is commanded (without one, the safe torque at once);
-* the monitor's own trips latch the same stop: a source that does not answer the commands
-  (braked on the model, open loop, since its measurements are not to be trusted) and a runaway
-  (braked on the measurements); so does :meth:`fault` (a second source while running);
-* a non-finite torque is never returned: the safe torque is, and the
-  observer is re-initialised.
+* the monitor's own trips latch the same stop: a source that does not answer the commands or
+  is frozen (braked on the model, open loop: its measurements are not to be trusted) and a
+  runaway (braked on the measurements); so does :meth:`fault` (a second source while running);
+* a non-finite torque is never returned: the safe torque is, and the observer re-initialised.
 
 Which publisher is the sensor is :mod:`flexlink_control.core.sourcelock`'s question.
 """
@@ -29,8 +26,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+from flexlink_control.core.brake import Brake
 from flexlink_control.core.controller import StepResult
-from flexlink_control.core.monitor import Brake, ConsistencyMonitor
+from flexlink_control.core.monitor import ConsistencyMonitor
 from flexlink_control.core.protocols import ControlLaw
 
 __all__ = ["SafetyConfig", "SafeLoop", "REJECT_REASONS"]
@@ -137,6 +135,7 @@ class SafeLoop:
         self.last_command = 0.0
         self.watchdog_tripped = False
         self.stopped: str | None = None  # reason of a latched safe stop
+        self.stop_note: str | None = None  # what happened since (the measurements froze)
         self.last_result: StepResult | None = None
         self.last_reject: str | None = None
         self.last_reject_time = -math.inf
@@ -225,7 +224,8 @@ class SafeLoop:
         if effort is not None and not math.isfinite(effort):
             effort = None
         if self.stopped is not None:
-            return self._stopping(yc, yt), False
+            frozen = None if mon is None else mon.freeze_check(yc, yt, bool(self._confirmed))
+            return self._stopping(yc, yt, frozen), False
         judge = mon is not None and self._commands_confirmed(effort, yc, yt)
         if self.stopped is not None:  # the driver never applied the commands
             return self.last_command, False
@@ -235,6 +235,11 @@ class SafeLoop:
             # withheld command is not read as a disturbance (the arm not answering the torque
             # it got still is)
             mon.refeed(effort)
+        if mon is not None:
+            frozen = mon.freeze_check(yc, yt, judge)
+            if frozen is not None:  # braked on the model, from the last reading that changed
+                self.count.monitor_trips += 1
+                return self._stop(frozen.message, open_loop=True, frozen=True), False
         stop = self._limits_or_monitor(yc, yt, ref, judge)
         if stop is not None:
             return stop, False
@@ -357,7 +362,7 @@ class SafeLoop:
         if self._retract is not None:
             self._retract(sent)
         if self.monitor is not None:
-            self.monitor.refeed(sent)
+            self.monitor.retract(sent)
         self.last_command = sent
         return sent
 
@@ -418,25 +423,37 @@ class SafeLoop:
         else:
             mon.reset_for_move((yc, yt), self.move)
 
-    def _stop(self, reason: str, *, open_loop: bool, yc=None, yt=None) -> float:
-        """Latch a controlled stop; returns the first command of it."""
+    def _stop(self, reason: str, *, open_loop: bool, yc=None, yt=None, frozen=False) -> float:
+        """Latch a controlled stop; returns its first command (``frozen``: braked from the
+        frozen-source watch's open-loop prediction).
+        """
         self.stopped = reason
+        self.stop_note = None
         if self.brake is None:
             self.last_command = self.config.safe_torque
             return self.last_command
-        self.brake.start(open_loop=open_loop)
+        if frozen:
+            self.monitor.start_from_freeze()
+        self.brake.start(open_loop=open_loop, rewind=not frozen)
         return self._stopping(yc, yt)
 
-    def _stopping(self, yc, yt) -> float:
-        """The command while a stop is latched: the brake's (fed the measurement unless it
-        brakes open loop), then the safe torque.
+    def _stopping(self, yc, yt, frozen=None) -> float:
+        """The command while a stop is latched: the brake's (fed the measurement unless open
+        loop), then the safe torque. ``frozen``: the frozen-source watch's verdict on this
+        measurement (braking on the measurements, the rest is braked on the model).
         """
         b = self.brake
         if b is None or not b.active:
             self.last_command = self.config.safe_torque
             return self.last_command
+        if frozen is not None and not b.open_loop and not b.at_rest:
+            b.go_open_loop()
+            self.stop_note = f"{frozen.message}: braking on the model"
+        closed = not b.open_loop and yc is not None
+        if closed:
+            b.measured(yc, yt)
         u = b.command(self.controller.u_max)
-        if not b.open_loop and yc is not None:
+        if closed:
             self.monitor.feed(yc, yt, u)
         self.last_command = u
         return u
@@ -543,11 +560,15 @@ class SafeLoop:
             The monotonic time [s].
         """
         if self.stopped is not None:
+            b = self.brake
+            note = f"; {self.stop_note}" if self.stop_note else ""
             if self.braking:
-                return 2, f"controlled stop: {self.stopped}; braking"
-            if self.brake is not None and self.brake.active:
+                how = " on the model (open loop)" if b.open_loop else ""
+                return 2, f"controlled stop: {self.stopped}{note}; braking{how}"
+            if b is not None and b.active:
+                rest = "braking given up, not at rest" if b.gave_up else "at rest"
                 return 2, (
-                    f"controlled stop: {self.stopped}; at rest, commanding "
+                    f"controlled stop: {self.stopped}{note}; {rest}, commanding "
                     f"{self.config.safe_torque} N m"
                 )
             return 2, f"safe stop: {self.stopped}"

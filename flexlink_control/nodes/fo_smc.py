@@ -122,7 +122,7 @@ class FoSmcNode(LifecycleNode):
         self.active = False
         self.config_error: str | None = None
         self._subs = []
-        self._timers = []
+        self._loop_timers = []
         self._cmd = Float64MultiArray()
         self._batch = SignalBatcher(
             self.SIGNALS, self.params["signals_batch"], Float64MultiArray, MultiArrayDimension
@@ -165,6 +165,7 @@ class FoSmcNode(LifecycleNode):
             self._goals.start_process()
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.params["diagnostics_period"], self._publish_diagnostics)
+        self._stop_said = None  # the stop's (reason, note, braking over) last said
         self._last_batch = -math.inf  # monotonic time of the last batch of measurements
         self._status = None  # (monotonic time, steps, withheld, saturated) of the last status line
         self._saturated = 0  # steps at u_max
@@ -250,6 +251,8 @@ class FoSmcNode(LifecycleNode):
         mcfg = monitor_config(p)
         monitor = build_monitor(self._arm, mcfg) if (mcfg and self._arm is not None) else None
         move = self.reference.envelope() if self.reference is not None else None
+        if monitor is not None:  # the torque acting after a measurement: as the law assumes
+            monitor.delay = min(int(getattr(ctrl, "delay_periods", 0)), 1)
         self.loop = SafeLoop(ctrl, cfg, monitor, move)
         self.source_lock = SourceLock(
             silence=p["safety.source_timeout"],
@@ -301,7 +304,7 @@ class FoSmcNode(LifecycleNode):
         self._watchdog_period = max(min(wd / 2.0, 0.005), 0.001)
         self._last_watchdog_call = None
         self._trip_log: tuple[float, str] | None = None  # a watchdog trip not yet logged
-        self._timers = [self.create_timer(0.1, self._poll_graph_if_changed)]
+        self._loop_timers = [self.create_timer(0.1, self._poll_graph_if_changed)]
         self._graphwatch.poll()
         self._thread = LoopThread(
             self._taker,
@@ -463,12 +466,18 @@ class FoSmcNode(LifecycleNode):
         self._stop_thread()
         for s in self._subs:
             self.destroy_subscription(s)
-        for t in self._timers:
+        for t in self._loop_timers:
             self.destroy_timer(t)
         for pub in (self.cmd_pub, self.sig_pub):
             if pub is not None:
                 self.destroy_publisher(pub)
-        self._subs, self._timers, self.cmd_pub, self.sig_pub, self.loop = [], [], None, None, None
+        self._subs, self._loop_timers, self.cmd_pub, self.sig_pub, self.loop = (
+            [],
+            [],
+            None,
+            None,
+            None,
+        )
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state) -> TransitionCallbackReturn:
@@ -575,6 +584,40 @@ class FoSmcNode(LifecycleNode):
                     self._on_measurement_source(m, i, answer=n == last)
             if self.stop_requested is not None:
                 self._continue_stop(mono)
+            loop = self.loop
+            if loop.stopped is not None or self._stop_said is not None:
+                self._say_stop()
+
+    def _say_stop(self) -> None:
+        """A stop, or a change of it (the measurements froze while braking, the braking over),
+        said at once: one line and /diagnostics, in the loop thread, within the batch that
+        decided it.
+        """
+        loop = self.loop
+        b = loop.brake
+        key = (loop.stopped, loop.stop_note, bool(b is not None and b.active and b.at_rest))
+        said, self._stop_said = self._stop_said, key
+        if key == said or loop.stopped is None:
+            if loop.stopped is None:
+                self._stop_said = None
+            return
+        log = self.get_logger()
+        message = loop.status(self._now())[1]
+        if said is None or said[0] != key[0]:
+            if loop.stopped != self.stop_requested and not self._said_elsewhere(loop.stopped):
+                log.error(message)
+        elif key[1] != said[1]:
+            log.error(message)
+        elif key[2]:
+            how = log.warning if b.gave_up else log.info
+            how(message)
+        self._publish_diagnostics()
+
+    def _said_elsewhere(self, reason: str) -> bool:
+        """Whether the stop's reason was already logged where it was decided (the hold, a
+        command conflict, a second source).
+        """
+        return reason.startswith(("the loop is not held", "command conflict", "measurement conf"))
 
     def _on_measurement_source(self, msg: JointState, info, *, answer: bool) -> None:
         src = _gid(info)
@@ -872,6 +915,8 @@ class FoSmcNode(LifecycleNode):
                 self._flush_signals()  # the measurements paused (a run's end): the rest out
             if self.stop_requested is not None:
                 self._continue_stop(mono)
+            if self.loop.stopped is not None or self._stop_said is not None:
+                self._say_stop()
 
     def _watchdog(self, mono: float) -> None:
         last, self._last_watchdog_call = self._last_watchdog_call, mono
@@ -979,7 +1024,11 @@ class FoSmcNode(LifecycleNode):
             rest = ""
             b = self.loop.brake if self.loop else None
             if b is not None and b.active:
-                rest = "at rest, " if b.at_rest else "not at rest (braking timed out), "
+                rest = (
+                    "at rest, "
+                    if b.at_rest and not b.gave_up
+                    else "not at rest (braking timed out), "
+                )
             self.get_logger().info(
                 f"{self.stop_requested}: {rest}last command {safe} N m "
                 + (
@@ -1119,8 +1168,9 @@ class Built:
         )
 
 
-#: The longest controlled stop on a signal [s] before the safe torque regardless.
-STOP_TIMEOUT = 3.0
+#: The longest controlled stop on a signal [s] before the safe torque regardless: the brake's
+#: own limit (a payload arm's ringing takes about 3 s to brake) and a second.
+STOP_TIMEOUT = 6.0
 #: How long the last command waits for the driver's acknowledgement (reliable QoS) [s].
 ACK_TIMEOUT = 3.0
 

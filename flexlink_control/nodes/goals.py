@@ -124,8 +124,14 @@ def rate_words(cfg) -> str:
 
 
 def _planner_init() -> None:
-    """The planner process runs at normal priority, niced: it must never compete with the loop."""
+    """The planner process runs at normal priority, niced: it must never compete with the loop;
+    a Ctrl-C in the terminal (sent to the whole process group) is the node's to handle: the
+    node shuts the planner down (no KeyboardInterrupt traceback from here).
+    """
     import os
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     try:
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))

@@ -107,7 +107,7 @@ def test_frozen_measurement_stops_the_arm_at_rest(arm):
         return first["y"]
 
     loop, us, th, vel, trip = run_safe(s, 3.0, measure=frozen)
-    assert trip is not None and "does not answer" in loop.stopped, loop.stopped
+    assert trip is not None and "frozen" in loop.stopped, loop.stopped
     assert trip * 0.001 <= 0.1 + loop.monitor.detection_time() + 0.01
     assert abs(th[-1] - th[0]) < 0.2, (th[0], th[-1])
     assert abs(vel[-1]) < 0.02 and np.all(np.abs(vel[-500:]) < 0.02)
@@ -122,7 +122,9 @@ def test_stale_source_does_not_drive_the_arm_away():
     s = _setup()
     loop, us, th, vel, trip = run_safe(s, 3.0, measure=lambda k, yc, yt: (0.0, 0.0))
     assert trip is not None
-    assert abs(th[-1] - th[0]) < 0.05 and np.max(np.abs(th - th[0])) < 0.05
+    # 0.061 rad here since the brake damps the link's modes as well (0.05 with the rigid-body
+    # brake alone, which left a payload arm ringing: docs/safety.md)
+    assert abs(th[-1] - th[0]) < 0.08 and np.max(np.abs(th - th[0])) < 0.08
     assert abs(vel[-1]) < 0.02
 
 
@@ -370,3 +372,67 @@ def test_the_loop_settles_again_after_a_gap_with_the_watchdog(at, periods):
     target = s.reference.full(n * dt)[0]
     assert np.max(np.abs(tip[late] - target)) < 1e-3
     assert np.max(np.abs(us[late])) < 0.5 * s.config.control.u_max
+
+
+@pytest.mark.parametrize("t_freeze", [0.3, 0.6, 0.9, 1.2])
+def test_a_source_frozen_mid_move_is_braked_on_the_model_to_rest(t_freeze):
+    """A driver that goes on publishing its last sample with fresh stamps from ``t_freeze`` of
+    the paper's move (accelerating, coasting, braking, settling): the frozen readings are seen
+    within a few samples (the model, run open loop on the commands, predicts motion that the
+    readings do not show), the link is braked on the model alone, and the arm ends within
+    0.2 rad of the tip angle at the freeze and at rest: the tip's range over the last second
+    below 1 mrad (issue 42's target, offline; before, the freeze at 1.2 s ran the arm 9.4 rad
+    away and the one at 0.3 s 0.32 rad)."""
+    s = _setup()
+    k_f = int(round(t_freeze / s.plant.dt))
+    held = {}
+    tips = []
+
+    def frozen(k, yc, yt):
+        tips.append(yt)  # the truth (the plant measures without noise here)
+        if k >= k_f:
+            return held["y"]
+        held["y"] = (yc, yt)
+        return yc, yt
+
+    loop, us, th, vel, trip = run_safe(s, 5.0, measure=frozen)
+    tip = np.array(tips)
+    assert trip is not None and "frozen" in loop.stopped, loop.stopped
+    assert trip - k_f <= 20, trip - k_f
+    assert abs(tip[-1] - tip[k_f]) < 0.2, (tip[k_f], tip[-1])
+    last = tip[-1000:]
+    assert last.max() - last.min() < 1e-3, last.max() - last.min()
+    assert not loop.braking and not loop.brake.gave_up and "at rest" in loop.status(5.0)[1]
+    assert np.all(np.abs(us) <= s.controller.u_max)
+
+
+@pytest.mark.parametrize("t_stop", [0.2, 0.5])
+def test_a_stop_on_a_payload_arm_with_friction_brakes_its_ringing_too(t_stop):
+    """Ctrl-C mid-move on the payload preset with 0.005 N m of hub Coulomb friction: the brake
+    damps the link's modes, not only the rigid body (before, the link was left ringing: the tip
+    still moving at 0.075 rad/s 6 s later), and 'at rest' is decided only once the hub and the
+    tip are: from then on both rates below 0.01 rad/s and each within 1 mrad (issue 42)."""
+    s = _setup("payload_arm/", **{"friction.coulomb": 0.005})
+    mon = build_monitor(s.config, MonitorConfig())
+    loop = SafeLoop(s.controller, SafetyConfig(), mon, move=s.reference.envelope())
+    s.plant.reset()
+    s.controller.reset()
+    k_stop = int(round(t_stop / s.plant.dt))
+    n = 6000
+    y = np.empty((n, 2))
+    rest = None
+    for k in range(n):
+        if k == k_stop:
+            loop.stop_request("SIGINT: braking to rest before the process ends")
+        yc, yt = s.plant.measure()
+        y[k] = yc, yt
+        u, _ = loop.on_measurement(k * 1e-3, k * 1_000_000, yc, yt, s.reference.full(k * 1e-3))
+        if k > k_stop and rest is None and not loop.braking:
+            rest = k
+        s.plant.step(u)
+    assert rest is not None and not loop.brake.gave_up, loop.status(6.0)
+    after = y[rest:]
+    rates = np.abs(np.diff(after, axis=0)) / 1e-3
+    assert rates.max() < 0.01, rates.max()
+    assert np.all(after.max(axis=0) - after.min(axis=0) < 1e-3), after.max(0) - after.min(0)
+    assert (rest - k_stop) * 1e-3 < 5.0

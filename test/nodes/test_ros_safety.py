@@ -7,6 +7,7 @@ import json
 import math
 import os
 import signal
+import sys
 import time
 
 import numpy as np
@@ -564,3 +565,87 @@ def test_a_burst_after_a_gap_is_not_read_as_a_loop_not_held(tmp_path):
             drv.close()
         out = procs["ctrl"].output()
     assert "the loop is not held" not in out, out
+
+
+RELAY = ROOT / "test" / "relay_driver.py"
+
+
+def _relayed_run(tmp_path, relay_args, *, duration=5.0):
+    """plant_sim (remapped to /plant/joint_states) -> relay_driver -> fo_smc (shipped files,
+    measurement.source_node relay_driver), on the wall clock; a probe records /diagnostics
+    with its arrival times. Returns (trajectory, fo_smc's log, relay stats, diagnostics)."""
+    dom = new_domain_id()
+    env = ros_env(dom)
+    traj = tmp_path / "traj.npz"
+    rstats = tmp_path / "relay.json"
+    probe = Probe(dom, {})
+    diags = []
+    probe.node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda m: diags.append((time.monotonic(), m.status[0].level, m.status[0].message)),
+        100,
+    )
+    over = {"measurement.source_node": "relay_driver"}
+    ctrl = Proc(node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over), env, tmp_path / "c.log")
+    relay = Proc(
+        [sys.executable, str(RELAY), "--stats", str(rstats), *relay_args], env, tmp_path / "r.log"
+    )
+    plant = Proc(
+        node_cmd(
+            PLANT,
+            CONFIG / "plant_sim.yaml",
+            overrides={"duration": duration, "trajectory_file": traj, "wait_for_controller": 60.0},
+            remaps={"/joint_states": "/plant/joint_states"},
+        ),
+        env,
+        tmp_path / "p.log",
+    )
+    try:
+        t_end = time.monotonic() + 120
+        while plant.p.poll() is None and time.monotonic() < t_end:
+            probe.spin_until(lambda: False, 0.02)
+        assert plant.wait(5) == 0, plant.output()
+    finally:
+        for p in (ctrl, relay, plant):
+            p.stop()
+        probe.close()
+    return np.load(traj), ctrl.output(), json.loads(rstats.read_text()), diags
+
+
+def test_a_driver_frozen_mid_move_is_braked_to_rest_said_at_once_and_diagnostics_run(tmp_path):
+    """Issue 42: a driver node between plant_sim and fo_smc that, 0.6 s into the paper's move,
+    repeats its last sample with fresh stamps (a frozen encoder behind a driver that keeps
+    publishing). fo_smc sees the freeze, brakes the link on the model and says so at once (one
+    ERROR line, time-stamped within 0.1 s of the freeze); the arm ends within 0.2 rad of where the
+    tip was and at rest (before: still moving, once 23 rad away, and said 7 s late). While the
+    loop runs, /diagnostics comes once per diagnostics_period (1 s), not only on changes."""
+    tj, out, rs, diags = _relayed_run(tmp_path, ["--freeze", "0.6"], duration=6.0)
+    tip = tj["tip_true"]
+    # the freeze's sample in the plant's trajectory: the relay's first sample is the plant's
+    # first (it waits for the relay's subscription), so 0.6 s is sample 600
+    k_f = 600
+    assert "the measurements are frozen" in out, out
+    line = next(x for x in out.splitlines() if "the measurements are frozen" in x)
+    assert line.startswith("[ERROR]"), line
+    stamp = float(line.split("[")[2].split("]")[0])
+    assert 0.0 <= stamp - rs["freeze_wall_ns"] * 1e-9 < 0.1, (stamp, rs)
+    assert abs(tip[-1] - tip[k_f]) < 0.2, (tip[k_f], tip[-1])
+    last = tip[-1000:]
+    assert last.max() - last.min() < 3e-3, last.max() - last.min()
+    assert "Traceback" not in out
+    # the periodic messages: every diagnostics_period while running (the stop's own in between)
+    t = np.array([d[0] for d in diags])
+    assert len(t) >= 5, diags
+    gaps = np.diff(t)
+    assert np.max(gaps) < 1.1, gaps
+
+
+def test_a_healthy_relaying_driver_is_not_stopped(tmp_path):
+    """A Python driver node forwarding every sample (with a little latency and jitter): the
+    paper's move settles through it, with no stop (issue 42: the monitor once stopped such a
+    driver at 0.42 s)."""
+    tj, out, rs, diags = _relayed_run(tmp_path, ["--latency", "0.0002", "--jitter", "0.0002"])
+    assert "controlled stop" not in out and "safe stop" not in out, out
+    tip = tj["tip_true"]
+    assert abs(tip[-1] - math.pi / 4) < 1e-3, tip[-1]

@@ -1,0 +1,230 @@
+"""The controlled stop: the link braked to rest within u_max, its flexible modes too, on the
+consistency monitor's model (:mod:`flexlink_control.core.monitor`): on its filtered state, or on
+the model alone (open loop) after a measurement fault.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from flexlink_control.core.monitor import ConsistencyMonitor
+
+__all__ = ["Brake"]
+
+
+class Brake:
+    """The controlled stop: the link braked to rest within u_max, its flexible modes too, then
+    the safe torque.
+
+    The brake is a discrete LQR (python-control's ``dlqr``) on the monitor's model without the
+    rigid angle and the disturbance: the state ``[p_1..p_n, theta', p_1'..p_n']``, weighted by
+    its energy (``J theta'^2 + sum p_i'^2 + omega_i^2 p_i^2``), the torque weighted so that the
+    rigid body's rate alone would decay with ``time_constant``. It runs on the monitor's filtered
+    state (the measurements) or, after a measurement fault, on the model alone (open loop).
+
+    Rest is judged from the model and, on the measurements, from them too: the hub's and the
+    tip's estimated rates below ``rest_speed`` and the estimated ringing of both below half
+    ``rest_range``, and (braking on the measurements) the measured hub and tip each within
+    ``rest_range`` over the last window, for ``rest_time`` or one period of the slowest mode,
+    whichever is longer.
+
+    Parameters
+    ----------
+    monitor : ConsistencyMonitor
+        Gives the model's state (filtered, or open loop after a measurement fault).
+    safe_torque : float
+        Commanded once the arm is at rest [N m].
+    rest_speed : float
+        The hub's and the tip's rates below this count as rest [rad/s].
+    rest_time : float
+        ... for this long at least [s].
+    timeout : float
+        Give up braking (the safe torque) after this long [s]: a brake that cannot stop the arm
+        (a reversed motor) must not push it on.
+    rest_range : float, optional
+        The measured range that counts as rest [rad]; default five times the noise the
+        monitor's filter assumes, at least 0.5 mrad (a sensor's step and noise).
+    time_constant : float
+        The rigid body's rate decay under the brake in the linear zone [s] (the torque's weight).
+    modal_weight : float
+        The modes' energy weight while the rigid body is braked (small: the rigid body first,
+        the least travel).
+    damp_weight : float
+        The modes' energy weight once the rigid rate is below ``damp_below`` (the ringing damped).
+    damp_below : float
+        The rigid rate that starts the damping phase [rad/s].
+    """
+
+    def __init__(
+        self,
+        monitor: ConsistencyMonitor,
+        safe_torque: float = 0.0,
+        rest_speed: float = 0.01,
+        rest_time: float = 0.05,
+        timeout: float = 5.0,
+        rest_range: float | None = None,
+        time_constant: float = 0.01,
+        modal_weight: float = 0.01,
+        damp_weight: float = 1.0,
+        damp_below: float = 0.05,
+    ) -> None:
+        self.monitor = monitor
+        self.safe_torque = safe_torque
+        self.rest_speed = rest_speed
+        self.rest_range = (
+            max(5.0 * monitor.config.noise_std, 5e-4) if rest_range is None else rest_range
+        )
+        m = monitor
+        nq = m.nq
+        self._idx = slice(1, 2 * nq)  # [p, theta', p']: the rigid angle and d left out
+        A = m.A[self._idx, self._idx]
+        B = m.B[self._idx]
+        g = abs(m.rigid_gain)  # rigid velocity per N m in one period: dt / J
+        J = m.dt / g if g > 0 else 1.0
+        omega2 = -np.array([m.A[nq + i, i] for i in range(1, nq)]) / m.dt  # ~ omega_i^2
+        w = np.concatenate(
+            [modal_weight * np.maximum(omega2, 0.0), [J], modal_weight * np.ones(nq - 1)]
+        )
+        self.gain = self._lqr(A, B, np.diag(w), time_constant**2 / J, m.dt) if g > 0 else None
+        # the damping phase: the energy weighted by damp_weight, the rigid rate's weight
+        # chosen (1..100 x J) for the fastest slowest pole of the braked model
+        self.damp_gain = None
+        if g > 0:
+            best = math.inf
+            for rw in (1.0, 3.0, 10.0, 30.0, 100.0):
+                w2 = np.concatenate(
+                    [
+                        damp_weight * np.maximum(omega2, 0.0),
+                        [rw * J],
+                        damp_weight * np.ones(nq - 1),
+                    ]
+                )
+                K = self._lqr(A, B, np.diag(w2), time_constant**2 / J, m.dt)
+                slowest = float(np.abs(np.linalg.eigvals(A - np.outer(B, K))).max())
+                if slowest < best:
+                    best, self.damp_gain = slowest, K
+        self.damp_below = damp_below
+        self._damping = False
+        # the rates' and the ringing's rows on [p, theta', p'], from the output rows
+        C = m.C[:, : 2 * nq]
+        self._rate_rows = np.zeros((2, 2 * nq - 1))
+        self._rate_rows[:, nq - 1 :] = C[:, :nq]  # theta' and p' take the angles' coefficients
+        self._ring = np.abs(C[:, 1:nq])  # each mode's share of the hub and the tip angle
+        om = np.sqrt(np.maximum(omega2, 1e-12))
+        self._omega = om
+        slowest = math.pi / om.min() if om.size else 0.0  # half its period: its range
+        self.rest_samples = max(1, int(round(max(rest_time, slowest) / m.dt)))
+        self.timeout_samples = int(round(timeout / m.dt))
+        self._yh = np.zeros((self.rest_samples, 2))
+        self.open_loop = False
+        self.active = False
+        self.at_rest = False  # the braking is over (at rest, or given up: gave_up)
+        self.gave_up = False
+        self._still = 0
+        self._k = 0
+        self._n_meas = 0
+        self._speed0 = 0.0
+
+    @staticmethod
+    def _lqr(A, B, Q, r, dt) -> np.ndarray:
+        import control
+
+        K, _, _ = control.dlqr(A, B[:, None], Q * dt, np.array([[r * dt]]))
+        return np.asarray(K)[0]
+
+    def start(self, open_loop: bool, *, rewind: bool = True) -> None:
+        """Start braking (``open_loop``: the monitor's model runs without the measurements).
+
+        Parameters
+        ----------
+        open_loop : bool
+            The measurements are not trusted: the monitor's model runs open loop.
+        rewind : bool
+            Open loop: restart the model from before the suspicion began
+            (:meth:`ConsistencyMonitor.rewind_open_loop`); False: from its state as it is
+            (a frozen source's open-loop prediction, :meth:`ConsistencyMonitor.start_from_freeze`).
+        """
+        self.active, self.open_loop, self.at_rest = True, open_loop, False
+        self.gave_up = False
+        self._damping = False
+        self._still = 0
+        self._k = 0
+        self._n_meas = 0
+        if open_loop and rewind:
+            self.monitor.rewind_open_loop()
+        self._speed0 = abs(self.monitor.rigid_rate)
+
+    def go_open_loop(self) -> None:
+        """The measurements froze while braking on them: the rest of the brake on the model
+        alone, from the frozen-source watch's prediction.
+        """
+        self.monitor.start_from_freeze()
+        self.open_loop = True
+        self._still = 0
+        self._n_meas = 0
+
+    def measured(self, yc: float, yt: float) -> None:
+        """A measurement while braking on the measurements (the rest judgement's window).
+
+        Parameters
+        ----------
+        yc, yt : float
+            The measured hub and tip angles [rad].
+        """
+        self._yh[self._n_meas % self.rest_samples] = (yc, yt)
+        self._n_meas += 1
+
+    def _model_at_rest(self) -> bool:
+        x = self.monitor.z[self._idx]
+        rates = self._rate_rows @ x
+        if abs(rates[0]) >= self.rest_speed or abs(rates[1]) >= self.rest_speed:
+            return False
+        nq = self.monitor.nq
+        amp = np.hypot(x[: nq - 1], x[nq:] / self._omega)  # each mode's ringing amplitude
+        ring = self._ring @ amp
+        return bool(ring.max() < 0.5 * self.rest_range)
+
+    def _measured_at_rest(self) -> bool:
+        if self._n_meas < self.rest_samples:
+            return False
+        span = self._yh.max(axis=0) - self._yh.min(axis=0)
+        return bool(span.max() <= self.rest_range)
+
+    def command(self, u_max: float) -> float:
+        """The brake's torque for this period (advance the open-loop model with it).
+
+        Parameters
+        ----------
+        u_max : float
+            The braking torque's limit [N m].
+        """
+        m = self.monitor
+        self._k += 1
+        if self.at_rest:
+            u = self.safe_torque
+        else:
+            if self._model_at_rest():
+                self._still += 1
+            else:
+                self._still = 0
+            rest = self._still >= self.rest_samples and (
+                self.open_loop or self._measured_at_rest()
+            )
+            diverging = abs(m.rigid_rate) > 2.0 * self._speed0 + 1.0
+            if rest or self._k > self.timeout_samples or diverging or self.gain is None:
+                self.at_rest = True  # the braking is over: rest, or given up (gave_up)
+                self.gave_up = not rest
+                u = self.safe_torque
+            else:
+                if not self._damping and abs(m.rigid_rate) < self.damp_below:
+                    self._damping = True
+                K = self.damp_gain if self._damping else self.gain
+                u = -float(K @ m.z[self._idx])
+                u = u_max if u > u_max else (-u_max if u < -u_max else u)
+        if self.open_loop:
+            m.predict(u)
+        return u

@@ -1,0 +1,110 @@
+#!/usr/bin/env python3
+"""A relaying driver: the process that always sits between a real arm and fo_smc.
+
+It forwards plant_sim's joint states (plant_sim remapped to ``--source``) to ``/joint_states``
+as a small Python driver node would, with one fault of its own:
+
+* ``--freeze T``: from T seconds after its first sample on, it repeats the last sample it had
+  with the fresh stamps of the samples it still gets (a frozen encoder behind a driver that keeps
+  publishing);
+* ``--latency L --jitter J``: every sample is held L plus a uniform 0..J seconds before it is
+  forwarded (in order);
+* ``--drop P``: each sample is dropped with probability P.
+
+The commands go to plant_sim directly (the driver's command side is a relay too, and adds
+nothing the tests here look at). Writes ``--stats`` (JSON: forwarded, dropped, the monotonic
+and wall-clock time of the freeze) at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import sys
+import time
+from collections import deque
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import rclpy  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from flexlink_control.nodes.common import LOOP_QOS, MEASUREMENT_QOS, make_executor  # noqa: E402
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--source", default="/plant/joint_states")
+    ap.add_argument("--freeze", type=float, default=-1.0)
+    ap.add_argument("--latency", type=float, default=0.0)
+    ap.add_argument("--jitter", type=float, default=0.0)
+    ap.add_argument("--drop", type=float, default=0.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--duration", type=float, default=60.0)
+    ap.add_argument("--stats", default="")
+    a = ap.parse_args()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("relay_driver")
+    pub = node.create_publisher(JointState, "/joint_states", LOOP_QOS)
+    rng = random.Random(a.seed)
+    st = {"forwarded": 0, "dropped": 0, "freeze_mono": None, "freeze_wall_ns": None}
+    first = [None]
+    frozen = [None]  # the (names, positions, velocities, efforts) repeated after the freeze
+    queue: deque = deque()  # (due monotonic time, message)
+
+    def on_state(msg: JointState) -> None:
+        now = time.monotonic()
+        if first[0] is None:
+            first[0] = now
+        if a.freeze >= 0 and frozen[0] is None and now - first[0] >= a.freeze:
+            st["freeze_mono"], st["freeze_wall_ns"] = now, time.time_ns()
+            frozen[0] = last[0]
+        if frozen[0] is not None:
+            names, pos, vel, eff = frozen[0]
+            msg.name, msg.position, msg.velocity, msg.effort = names, pos, vel, eff
+        else:
+            last[0] = (list(msg.name), list(msg.position), list(msg.velocity), list(msg.effort))
+        if a.drop > 0 and rng.random() < a.drop:
+            st["dropped"] += 1
+            return
+        if a.latency <= 0 and a.jitter <= 0:
+            pub.publish(msg)
+            st["forwarded"] += 1
+            return
+        due = now + a.latency + rng.uniform(0.0, a.jitter)
+        due = max(due, queue[-1][0]) if queue else due  # in order
+        queue.append((due, msg))
+
+    last = [None]
+    node.create_subscription(JointState, a.source, on_state, MEASUREMENT_QOS)
+    ex = make_executor("single")
+    ex.add_node(node)
+    import signal
+
+    done = [False]
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: done.__setitem__(0, True))
+    t_end = time.monotonic() + a.duration
+    try:
+        while not done[0] and time.monotonic() < t_end:
+            wait = 0.01
+            if queue:
+                wait = max(0.0, min(wait, queue[0][0] - time.monotonic()))
+            ex.spin_once(timeout_sec=wait)
+            now = time.monotonic()
+            while queue and queue[0][0] <= now:
+                pub.publish(queue.popleft()[1])
+                st["forwarded"] += 1
+    finally:
+        if a.stats:
+            Path(a.stats).write_text(json.dumps(st))
+        node.destroy_node()
+        rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
