@@ -84,3 +84,8 @@ fo_smc:
       command: [servo]
     measurement:
       source_node: plant_sim
+    monitor:
+      # the encoder's step is 1.53 mrad: a repeated count is only a frozen source beyond many
+      # steps of predicted motion (the default 3 mrad stopped a healthy run while settling)
+      freeze_motion: 0.01
+      freeze_drift: 0.05
