@@ -52,6 +52,7 @@ def main() -> int:
     rng = random.Random(a.seed)
     st = {"forwarded": 0, "dropped": 0, "freeze_mono": None, "freeze_wall_ns": None}
     first = [None]
+    last = [None]  # the last sample before the freeze
     frozen = [None]  # the (names, positions, velocities, efforts) repeated after the freeze
     queue: deque = deque()  # (due monotonic time, message)
 
@@ -78,7 +79,6 @@ def main() -> int:
         due = max(due, queue[-1][0]) if queue else due  # in order
         queue.append((due, msg))
 
-    last = [None]
     node.create_subscription(JointState, a.source, on_state, MEASUREMENT_QOS)
     ex = make_executor("single")
     ex.add_node(node)

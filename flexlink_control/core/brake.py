@@ -72,6 +72,8 @@ class Brake:
         damp_weight: float = 1.0,
         damp_below: float = 0.05,
     ) -> None:
+        import control
+
         self.monitor = monitor
         self.safe_torque = safe_torque
         self.rest_speed = rest_speed
@@ -86,27 +88,24 @@ class Brake:
         g = abs(m.rigid_gain)  # rigid velocity per N m in one period: dt / J
         J = m.dt / g if g > 0 else 1.0
         omega2 = -np.array([m.A[nq + i, i] for i in range(1, nq)]) / m.dt  # ~ omega_i^2
-        w = np.concatenate(
-            [modal_weight * np.maximum(omega2, 0.0), [J], modal_weight * np.ones(nq - 1)]
-        )
-        self.gain = self._lqr(A, B, np.diag(w), time_constant**2 / J, m.dt) if g > 0 else None
-        # the damping phase: the energy weighted by damp_weight, the rigid rate's weight
-        # chosen (1..100 x J) for the fastest slowest pole of the braked model
-        self.damp_gain = None
+        r = time_constant**2 / J
+
+        def lqr(modes: float, rigid: float) -> np.ndarray:
+            """The gain for the energy weights: the modes' times ``modes``, J theta'^2 times
+            ``rigid``.
+            """
+            pos, vel = modes * np.maximum(omega2, 0.0), modes * np.ones(nq - 1)
+            Q = np.diag(np.concatenate([pos, [rigid * J], vel])) * m.dt
+            K, _, _ = control.dlqr(A, B[:, None], Q, np.array([[r * m.dt]]))
+            return np.asarray(K)[0]
+
+        self.gain = self.damp_gain = None
         if g > 0:
-            best = math.inf
-            for rw in (1.0, 3.0, 10.0, 30.0, 100.0):
-                w2 = np.concatenate(
-                    [
-                        damp_weight * np.maximum(omega2, 0.0),
-                        [rw * J],
-                        damp_weight * np.ones(nq - 1),
-                    ]
-                )
-                K = self._lqr(A, B, np.diag(w2), time_constant**2 / J, m.dt)
-                slowest = float(np.abs(np.linalg.eigvals(A - np.outer(B, K))).max())
-                if slowest < best:
-                    best, self.damp_gain = slowest, K
+            self.gain = lqr(modal_weight, 1.0)
+            # the damping phase: the rigid rate's weight (1..100) for the fastest slowest pole
+            gains = [lqr(damp_weight, rw) for rw in (1.0, 3.0, 10.0, 30.0, 100.0)]
+            slowest = [np.abs(np.linalg.eigvals(A - np.outer(B, K))).max() for K in gains]
+            self.damp_gain = gains[int(np.argmin(slowest))]
         self.damp_below = damp_below
         self._damping = False
         # the rates' and the ringing's rows on [p, theta', p'], from the output rows
@@ -129,24 +128,17 @@ class Brake:
         self._n_meas = 0
         self._speed0 = 0.0
 
-    @staticmethod
-    def _lqr(A, B, Q, r, dt) -> np.ndarray:
-        import control
-
-        K, _, _ = control.dlqr(A, B[:, None], Q * dt, np.array([[r * dt]]))
-        return np.asarray(K)[0]
-
-    def start(self, open_loop: bool, *, rewind: bool = True) -> None:
+    def start(self, open_loop: bool, *, frozen: bool = False) -> None:
         """Start braking (``open_loop``: the monitor's model runs without the measurements).
 
         Parameters
         ----------
         open_loop : bool
             The measurements are not trusted: the monitor's model runs open loop.
-        rewind : bool
-            Open loop: restart the model from before the suspicion began
-            (:meth:`ConsistencyMonitor.rewind_open_loop`); False: from its state as it is
-            (a frozen source's open-loop prediction, :meth:`ConsistencyMonitor.start_from_freeze`).
+        frozen : bool
+            Open loop from the frozen-source watch's prediction
+            (:meth:`ConsistencyMonitor.start_from_freeze`); otherwise open loop restarts the
+            model from before the suspicion began (:meth:`ConsistencyMonitor.rewind_open_loop`).
         """
         self.active, self.open_loop, self.at_rest = True, open_loop, False
         self.gave_up = False
@@ -154,9 +146,16 @@ class Brake:
         self._still = 0
         self._k = 0
         self._n_meas = 0
-        if open_loop and rewind:
+        if frozen:
+            self.monitor.start_from_freeze()
+        elif open_loop:
             self.monitor.rewind_open_loop()
         self._speed0 = abs(self.monitor.rigid_rate)
+
+    @property
+    def on_measurements(self) -> bool:
+        """Whether the brake is braking on the measurements (active, closed loop, not over)."""
+        return self.active and not self.open_loop and not self.at_rest
 
     def go_open_loop(self) -> None:
         """The measurements froze while braking on them: the rest of the brake on the model

@@ -108,7 +108,8 @@ class MonitorConfig:
 @dataclass(frozen=True)
 class MonitorVerdict:
     """Why the monitor tripped: ``kind`` is 'no_response' (the measurements do not follow the
-    commands: not to be trusted) or 'runaway' (they are trusted, the arm is running away).
+    commands: not to be trusted), 'frozen' (they repeat while the commands move the arm: not to
+    be trusted either) or 'runaway' (they are trusted, the arm is running away).
     """
 
     kind: str
@@ -184,7 +185,6 @@ class ConsistencyMonitor:
         self._fast_n = max(1, int(round(config.freeze_window / dt)))
         self._slow = [0.0, 0.0, 0.0]  # rigid angle, rate, the command at the snapshot
         self._b_theta, self._b_rate = float(self.B[0]), self.rigid_gain
-        self.freeze_motion = 0.0  # the largest predicted motion of a repeated reading [rad]
         self._y0 = (0.0, 0.0)  # the prediction at the snapshot
         #: periods from a command's computation to its action (the law's control.delay_periods,
         #: 0 or 1): with 1, the torque over the period after a measurement is the command before
@@ -406,7 +406,6 @@ class ConsistencyMonitor:
             self._y0 = (float(self.C[0] @ self.z), float(self.C[1] @ self.z))
             self._slow[0], self._slow[1] = 0.0, float(self.z[self.nq])
             self._slow[2] = float(self._w[self.nz])
-            self.freeze_motion = 0.0
         self._rep = (rc, rt)
         self._rep_n += 1
         zf, C = self._zf, self.C
@@ -417,8 +416,6 @@ class ConsistencyMonitor:
             moved = abs(float(C[0] @ zf) - self._y0[0])
         if rt:
             moved = max(moved, abs(float(C[1] @ zf) - self._y0[1]))
-        if moved > self.freeze_motion:
-            self.freeze_motion = moved
         # within the window from the last change, or from the arming for a source that repeats
         # from before it (judged from its first repeated reading)
         since = self._k - max(self._k - self._rep_n, self._armed_at)

@@ -113,9 +113,9 @@ class SafeLoop:
         monitor: ConsistencyMonitor | None = None,
         move: tuple[float, float, float] | None = None,
     ) -> None:
-        self._bind(controller)
         self.config = config
         self.monitor = monitor
+        self._bind(controller)
         self.move = move
         self.brake = Brake(monitor, config.safe_torque) if monitor is not None else None
         #: None: not known yet whether the driver reports its torque; False: it does, and has not
@@ -224,7 +224,8 @@ class SafeLoop:
         if effort is not None and not math.isfinite(effort):
             effort = None
         if self.stopped is not None:
-            frozen = None if mon is None else mon.freeze_check(yc, yt, bool(self._confirmed))
+            live = self.brake is not None and self.brake.on_measurements  # still live?
+            frozen = mon.freeze_check(yc, yt, bool(self._confirmed)) if live else None
             return self._stopping(yc, yt, frozen), False
         judge = mon is not None and self._commands_confirmed(effort, yc, yt)
         if self.stopped is not None:  # the driver never applied the commands
@@ -235,11 +236,6 @@ class SafeLoop:
             # withheld command is not read as a disturbance (the arm not answering the torque
             # it got still is)
             mon.refeed(effort)
-        if mon is not None:
-            frozen = mon.freeze_check(yc, yt, judge)
-            if frozen is not None:  # braked on the model, from the last reading that changed
-                self.count.monitor_trips += 1
-                return self._stop(frozen.message, open_loop=True, frozen=True), False
         stop = self._limits_or_monitor(yc, yt, ref, judge)
         if stop is not None:
             return stop, False
@@ -311,11 +307,15 @@ class SafeLoop:
             self.count.limit_stops += 1
             reason = f"position limit (estimate): {_beyond(ec, et, self.config)}"
             return self._stop(reason, open_loop=False, yc=yc, yt=yt)
-        verdict = mon.check(yt, ref[0] if self.move is not None else None) if judge else None
+        verdict = mon.freeze_check(yc, yt, judge)  # frozen: braked from the last change
+        if verdict is None and judge:
+            verdict = mon.check(yt, ref[0] if self.move is not None else None)
         if verdict is None:
             return None
         self.count.monitor_trips += 1
-        return self._stop(verdict.message, open_loop=verdict.kind == "no_response", yc=yc, yt=yt)
+        kind = verdict.kind  # a source not to be trusted is braked on the model alone
+        open_loop, frozen = kind != "runaway", kind == "frozen"
+        return self._stop(verdict.message, open_loop=open_loop, yc=yc, yt=yt, frozen=frozen)
 
     def _step(self, yc: float, yt: float, ref, effort: float | None) -> float:
         """The law's step (with the reported effort where the law takes it); a non-finite
@@ -432,9 +432,7 @@ class SafeLoop:
         if self.brake is None:
             self.last_command = self.config.safe_torque
             return self.last_command
-        if frozen:
-            self.monitor.start_from_freeze()
-        self.brake.start(open_loop=open_loop, rewind=not frozen)
+        self.brake.start(open_loop=open_loop, frozen=frozen)
         return self._stopping(yc, yt)
 
     def _stopping(self, yc, yt, frozen=None) -> float:
@@ -446,7 +444,7 @@ class SafeLoop:
         if b is None or not b.active:
             self.last_command = self.config.safe_torque
             return self.last_command
-        if frozen is not None and not b.open_loop and not b.at_rest:
+        if frozen is not None:
             b.go_open_loop()
             self.stop_note = f"{frozen.message}: braking on the model"
         closed = not b.open_loop and yc is not None
@@ -539,6 +537,8 @@ class SafeLoop:
         self._accepts_effort = bool(getattr(controller, "accepts_effort", False))
         self._has_expected = hasattr(controller, "expected_effort")
         self._retract = getattr(controller, "retract", None)
+        if self.monitor is not None:  # the torque acting after a measurement, as the law has it
+            self.monitor.delay = min(int(getattr(controller, "delay_periods", 0)), 1)
 
     def clear_stop(self) -> None:
         """Clear a latched safe stop; the observer restarts from the next measurement."""
