@@ -251,8 +251,6 @@ class FoSmcNode(LifecycleNode):
         mcfg = monitor_config(p)
         monitor = build_monitor(self._arm, mcfg) if (mcfg and self._arm is not None) else None
         move = self.reference.envelope() if self.reference is not None else None
-        if monitor is not None:  # the torque acting after a measurement: as the law assumes
-            monitor.delay = min(int(getattr(ctrl, "delay_periods", 0)), 1)
         self.loop = SafeLoop(ctrl, cfg, monitor, move)
         self.source_lock = SourceLock(
             silence=p["safety.source_timeout"],
@@ -391,6 +389,7 @@ class FoSmcNode(LifecycleNode):
         self.get_logger().error(reason)
         with self._lock:
             self._command(self.loop.fault(reason))
+            self._stop_logged()
         self._publish_diagnostics()
 
     def _log_configured(self, ctrl, wd: float) -> None:
@@ -471,13 +470,8 @@ class FoSmcNode(LifecycleNode):
         for pub in (self.cmd_pub, self.sig_pub):
             if pub is not None:
                 self.destroy_publisher(pub)
-        self._subs, self._loop_timers, self.cmd_pub, self.sig_pub, self.loop = (
-            [],
-            [],
-            None,
-            None,
-            None,
-        )
+        self._subs, self._loop_timers = [], []
+        self.cmd_pub, self.sig_pub, self.loop = None, None, None
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state) -> TransitionCallbackReturn:
@@ -582,11 +576,11 @@ class FoSmcNode(LifecycleNode):
                     last = mine[-1] if mine else last
                 for n, (m, i) in enumerate(batch):
                     self._on_measurement_source(m, i, answer=n == last)
-            if self.stop_requested is not None:
-                self._continue_stop(mono)
-            loop = self.loop
+            loop = self.loop  # the stop said before a signal's stop ends the process
             if loop.stopped is not None or self._stop_said is not None:
                 self._say_stop()
+            if self.stop_requested is not None:
+                self._continue_stop(mono)
 
     def _say_stop(self) -> None:
         """A stop, or a change of it (the measurements froze while braking, the braking over),
@@ -603,21 +597,20 @@ class FoSmcNode(LifecycleNode):
             return
         log = self.get_logger()
         message = loop.status(self._now())[1]
-        if said is None or said[0] != key[0]:
-            if loop.stopped != self.stop_requested and not self._said_elsewhere(loop.stopped):
-                log.error(message)
-        elif key[1] != said[1]:
+        if said is None or said[:2] != key[:2]:
             log.error(message)
         elif key[2]:
             how = log.warning if b.gave_up else log.info
             how(message)
         self._publish_diagnostics()
 
-    def _said_elsewhere(self, reason: str) -> bool:
-        """Whether the stop's reason was already logged where it was decided (the hold, a
-        command conflict, a second source).
+    def _stop_logged(self) -> None:
+        """The stop just decided was said where it was decided (the hold, a command conflict, a
+        second source, a signal): :meth:`_say_stop` says only what changes after it.
         """
-        return reason.startswith(("the loop is not held", "command conflict", "measurement conf"))
+        loop = self.loop
+        b = loop.brake
+        self._stop_said = (loop.stopped, loop.stop_note, bool(b and b.active and b.at_rest))
 
     def _on_measurement_source(self, msg: JointState, info, *, answer: bool) -> None:
         src = _gid(info)
@@ -648,6 +641,7 @@ class FoSmcNode(LifecycleNode):
             self._foreign(lock.message)
             u = self.loop.fault(f"measurement conflict: {lock.message}")
             if first:
+                self._stop_logged()  # (_foreign said it)
                 self._command(u)
                 self._publish_diagnostics()
             return
@@ -856,6 +850,7 @@ class FoSmcNode(LifecycleNode):
             )
             self.get_logger().error(reason + "; braking to rest")
             self._command(self.loop.fault(reason))
+            self._stop_logged()
             self._publish_diagnostics()
             return
         mono = time.monotonic()
@@ -913,10 +908,10 @@ class FoSmcNode(LifecycleNode):
             self._watchdog(mono)
             if self._batch.n and mono - self._last_batch > 0.02:
                 self._flush_signals()  # the measurements paused (a run's end): the rest out
-            if self.stop_requested is not None:
-                self._continue_stop(mono)
             if self.loop.stopped is not None or self._stop_said is not None:
                 self._say_stop()
+            if self.stop_requested is not None:
+                self._continue_stop(mono)
 
     def _watchdog(self, mono: float) -> None:
         last, self._last_watchdog_call = self._last_watchdog_call, mono
@@ -971,6 +966,7 @@ class FoSmcNode(LifecycleNode):
                 return
             self._stop_deadline = time.monotonic() + STOP_TIMEOUT
             u = loop.stop_request(f"{why}: braking to rest before the process ends")
+            self._stop_logged()  # (the INFO line below)
             self._command(u)
             log.info(
                 f"{why}: braking the arm to rest within u_max (at most {STOP_TIMEOUT:g} s; "
