@@ -153,6 +153,14 @@ class Brake:
         self._speed0 = abs(self.monitor.rigid_rate)
 
     @property
+    def state(self) -> str:
+        """What the brake does, in words (/diagnostics, the stop's log lines)."""
+        if not self.at_rest:
+            return "braking on the model (open loop)" if self.open_loop else "braking"
+        rest = "braking given up, not at rest" if self.gave_up else "at rest"
+        return f"{rest}, commanding {self.safe_torque} N m"
+
+    @property
     def on_measurements(self) -> bool:
         """Whether the brake is braking on the measurements (active, closed loop, not over)."""
         return self.active and not self.open_loop and not self.at_rest

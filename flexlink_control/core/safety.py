@@ -268,11 +268,13 @@ class SafeLoop:
         applies the commands); after a short one (a stalled process, a hiccup) the observer's
         state is still close, and restarting it from rest would kick a moving arm. The monitor
         then coasts through the lost periods (:meth:`ConsistencyMonitor.coast`: the last
-        command until the watchdog tripped, the safe torque after it), as the stamps count them.
+        command until the watchdog tripped, the safe torque after it), as the stamps count them;
+        so does the model of a controlled stop, whatever the gap (a restart would lose it).
         """
         self.watchdog_tripped = False
         before = self.last_valid_time_before
-        if before is None or now - before > self.config.reinit_after:
+        braking = self.brake is not None and self.brake.active  # its model goes on: coasted
+        if not braking and (before is None or now - before > self.config.reinit_after):
             self.controller.reset((yc, yt))
             self._confirmed = None
             self._reset_monitor(yc, yt)
@@ -285,7 +287,10 @@ class SafeLoop:
         lost = int(round((stamp_ns - stamp_before) * 1e-9 / mon.dt)) - 1
         if lost <= 0:
             return
-        lost = min(lost, int(math.ceil(self.config.reinit_after / mon.dt)) + 1)
+        most = (
+            self.brake.timeout_samples if braking else math.ceil(self.config.reinit_after / mon.dt)
+        )
+        lost = min(lost, int(most) + 1)
         held = min(lost, max(int(round(self.config.watchdog_timeout / mon.dt)), 0))
         mon.coast([self._trip_command] * held + [self.config.safe_torque] * (lost - held))
 
@@ -561,17 +566,10 @@ class SafeLoop:
         """
         if self.stopped is not None:
             b = self.brake
+            if b is None or not b.active:
+                return 2, f"safe stop: {self.stopped}"
             note = f"; {self.stop_note}" if self.stop_note else ""
-            if self.braking:
-                how = " on the model (open loop)" if b.open_loop else ""
-                return 2, f"controlled stop: {self.stopped}{note}; braking{how}"
-            if b is not None and b.active:
-                rest = "braking given up, not at rest" if b.gave_up else "at rest"
-                return 2, (
-                    f"controlled stop: {self.stopped}{note}; {rest}, commanding "
-                    f"{self.config.safe_torque} N m"
-                )
-            return 2, f"safe stop: {self.stopped}"
+            return 2, f"controlled stop: {self.stopped}{note}; {b.state}"
         if self.now_conflicted(now):
             return 2, f"measurement conflict: {self.conflict}"
         if self.watchdog_tripped:

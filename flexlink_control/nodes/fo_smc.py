@@ -927,7 +927,11 @@ class FoSmcNode(LifecycleNode):
                 # the log line waits up to 0.2 s for the graph: a source that ended normally
                 # (plant_sim at the end of its run, a driver shut down) leaves the graph at
                 # once, and that is not an error; one still there but silent is
-                self._trip_log = (mono, self.loop.status(now)[1])
+                said = self.loop.status(now)[1]
+                if self.loop.stopped is not None:  # the status is the stop's: say the gap
+                    wd = self.loop.config.watchdog_timeout * 1e3
+                    said = f"watchdog: no valid measurement for more than {wd:.0f} ms ({said})"
+                self._trip_log = (mono, said)
                 self._publish_diagnostics()
             self._judge_trip(mono)
         elif self._trip_log is not None:  # back before the judgement: it was a gap

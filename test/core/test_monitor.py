@@ -436,3 +436,43 @@ def test_a_stop_on_a_payload_arm_with_friction_brakes_its_ringing_too(t_stop):
     assert rates.max() < 0.01, rates.max()
     assert np.all(after.max(axis=0) - after.min(axis=0) < 1e-3), after.max(0) - after.min(0)
     assert (rest - k_stop) * 1e-3 < 5.0
+
+
+def test_a_gap_while_braking_on_the_model_does_not_restart_it():
+    """The source freezes 0.6 s into the paper's move; 0.3 s into the brake on the model its
+    driver stalls for 0.15 s (more than safety.reinit_after: the watchdog trips and commands the
+    safe torque), then goes on repeating the frozen sample. The brake goes on from its model,
+    coasted through the gap: the arm ends at rest. (Seen in CI through a relaying driver: the
+    return restarted the monitor from the frozen reading, the brake said 'at rest' at once and
+    the tip drifted 16.8 mrad over the last second.)"""
+    s = _setup()
+    dt = s.plant.dt
+    mon = build_monitor(s.config, MonitorConfig())
+    cfg = SafetyConfig(watchdog_timeout=10 * dt)
+    loop = SafeLoop(s.controller, cfg, mon, move=s.reference.envelope())
+    s.plant.reset()
+    s.controller.reset()
+    k_f, k_gap = 600, 900
+    n_gap = 150
+    held, tips = None, []
+    u = 0.0
+    for k in range(5000):
+        yc, yt = s.plant.measure()
+        tips.append(yt)
+        if k >= k_f:
+            yc, yt = held
+        else:
+            held = (yc, yt)
+        if k_gap <= k < k_gap + n_gap:  # nothing arrives: the watchdog's safe torque
+            if loop.check_watchdog(k * dt):
+                u = cfg.safe_torque
+        else:
+            u, _ = loop.on_measurement(k * dt, k * 1_000_000, yc, yt, s.reference.full(k * dt))
+        s.plant.step(u)
+    tip = np.array(tips)
+    assert "frozen" in loop.stopped and loop.count.watchdog_trips == 1
+    assert loop.count.reinitialisations == 0  # the stop's model is not restarted
+    assert abs(tip[-1] - tip[k_f]) < 0.2, (tip[k_f], tip[-1])
+    last = tip[-1000:]
+    assert last.max() - last.min() < 1e-3, last.max() - last.min()
+    assert not loop.braking and not loop.brake.gave_up
