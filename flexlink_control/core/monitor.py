@@ -371,6 +371,13 @@ class ConsistencyMonitor:
         w[self.nz + 2] = yt
         self.z[:] = self._M @ w  # z is a view of w: no out= (the operands would overlap)
 
+    def repeats(self, yc: float, yt: float) -> bool:
+        """Whether the hub and the tip reading both repeat the last one exactly (a frozen
+        message: its reported effort is the frozen one too, not the torque of the past period).
+        """
+        last = self._ylast
+        return last is not None and yc == last[0] and yt == last[1]
+
     def freeze_check(self, yc: float, yt: float, judge: bool = True) -> MonitorVerdict | None:
         """A frozen source, judged before the measurement is fed: a channel that repeats its
         last reading exactly (a live sensor's noise or motion changes it) while the model, run

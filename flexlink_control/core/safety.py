@@ -230,11 +230,11 @@ class SafeLoop:
         judge = mon is not None and self._commands_confirmed(effort, yc, yt)
         if self.stopped is not None:  # the driver never applied the commands
             return self.last_command, False
-        if judge and effort is not None:
+        if judge and effort is not None and not mon.repeats(yc, yt):
             # a driver shown to apply the commands reports the torque of the past period: the
             # monitor takes it in place of the command it was fed, so that a late, lost or
             # withheld command is not read as a disturbance (the arm not answering the torque
-            # it got still is)
+            # it got still is); not from a message that repeats the last reading (a frozen one)
             mon.refeed(effort)
         stop = self._limits_or_monitor(yc, yt, ref, judge)
         if stop is not None:

@@ -50,7 +50,8 @@ class _Reversed:
 def run_safe(s: Setup, duration: float, *, measure=None, law=None, safety=None, lost=None):
     """The node's loop offline. ``measure(k, yc, yt)`` may replace the measurement (a faulty
     source); with ``lost(k)`` given, the driver reports its torque (effort) and the commands of
-    the samples where ``lost(k)`` is true never reach it. Returns (loop, commands, rigid angle,
+    the samples where ``lost(k)`` is true never reach it, and ``measure(k, yc, yt, effort)``
+    may replace the effort too (a third value). Returns (loop, commands, rigid angle,
     rigid velocity, trip index)."""
     mon = build_monitor(s.config, MonitorConfig())
     safety = SafetyConfig() if safety is None else safety
@@ -64,9 +65,10 @@ def run_safe(s: Setup, duration: float, *, measure=None, law=None, safety=None, 
     held = 0.0
     for k in range(n):
         yc, yt = s.plant.measure()
-        if measure is not None:
-            yc, yt = measure(k, yc, yt)
         effort = None if lost is None else (s.plant.torque if k else 0.0)
+        if measure is not None:
+            y = measure(k, yc, yt) if lost is None else measure(k, yc, yt, effort)
+            yc, yt, effort = y if len(y) == 3 else (*y, effort)
         u, _ = loop.on_measurement(
             k * s.plant.dt, k * 1_000_000, yc, yt, s.reference.full(k * 0.001), effort
         )
@@ -374,31 +376,41 @@ def test_the_loop_settles_again_after_a_gap_with_the_watchdog(at, periods):
     assert np.max(np.abs(us[late])) < 0.5 * s.config.control.u_max
 
 
+@pytest.mark.parametrize("driver", ["positions", "with effort, next tick"])
 @pytest.mark.parametrize("t_freeze", [0.3, 0.6, 0.9, 1.2])
-def test_a_source_frozen_mid_move_is_braked_on_the_model_to_rest(t_freeze):
+def test_a_source_frozen_mid_move_is_braked_on_the_model_to_rest(t_freeze, driver):
     """A driver that goes on publishing its last sample with fresh stamps from ``t_freeze`` of
     the paper's move (accelerating, coasting, braking, settling): the frozen readings are seen
     within a few samples (the model, run open loop on the commands, predicts motion that the
     readings do not show), the link is braked on the model alone, and the arm ends within
     0.2 rad of the tip angle at the freeze and at rest: the tip's range over the last second
     below 1 mrad (issue 42's target, offline; before, the freeze at 1.2 s ran the arm 9.4 rad
-    away and the one at 0.3 s 0.32 rad)."""
-    s = _setup()
+    away and the one at 0.3 s 0.32 rad).
+
+    ``with effort, next tick``: the driver as plant_sim behind test/relay_driver.py is, each
+    command acting from the next tick (delay 1) and the effort reported, frozen with the readings
+    (its message repeated). Before, the monitor took the frozen effort in place of the commands
+    of the freeze's first samples, and the brake on the model left the arm drifting 2.4-3 mrad/s
+    through the relaying driver in real time (the freeze at 0.9 s)."""
+    delay = 1 if driver != "positions" else 0
+    s = _setup(delay=delay)
+    s.controller.set_delay_periods(delay)
     k_f = int(round(t_freeze / s.plant.dt))
     held = {}
     tips = []
 
-    def frozen(k, yc, yt):
+    def frozen(k, yc, yt, *effort):
         tips.append(yt)  # the truth (the plant measures without noise here)
         if k >= k_f:
             return held["y"]
-        held["y"] = (yc, yt)
-        return yc, yt
+        held["y"] = (yc, yt, *effort)
+        return held["y"]
 
-    loop, us, th, vel, trip = run_safe(s, 5.0, measure=frozen)
+    lost = (lambda k: False) if driver != "positions" else None
+    loop, us, th, vel, trip = run_safe(s, 5.0, measure=frozen, lost=lost)
     tip = np.array(tips)
     assert trip is not None and "frozen" in loop.stopped, loop.stopped
-    assert trip - k_f <= 20, trip - k_f
+    assert trip - k_f <= 25, trip - k_f  # the move near its end: 3 mrad takes longer
     assert abs(tip[-1] - tip[k_f]) < 0.2, (tip[k_f], tip[-1])
     last = tip[-1000:]
     assert last.max() - last.min() < 1e-3, last.max() - last.min()
