@@ -57,6 +57,11 @@ class Brake:
         The modes' energy weight once the rigid rate is below ``damp_below`` (the ringing damped).
     damp_below : float
         The rigid rate that starts the damping phase [rad/s].
+    slew_time : float
+        Open loop, the torque moves at most ``u_max`` per this long [s]: a command that acts a
+        period late (a late or lost answer, which the model cannot see without live
+        measurements) then costs the arm a small impulse, not a whole step's (a late switch
+        from +u_max to -u_max left the arm drifting 5.9 mrad/s). 0: no limit.
     """
 
     def __init__(
@@ -71,6 +76,7 @@ class Brake:
         modal_weight: float = 0.01,
         damp_weight: float = 1.0,
         damp_below: float = 0.05,
+        slew_time: float = 0.01,
     ) -> None:
         import control
 
@@ -107,6 +113,8 @@ class Brake:
             slowest = [np.abs(np.linalg.eigvals(A - np.outer(B, K))).max() for K in gains]
             self.damp_gain = gains[int(np.argmin(slowest))]
         self.damp_below = damp_below
+        self.slew = m.u_max * m.dt / slew_time if slew_time > 0 else math.inf  # N m a period
+        self._u = 0.0  # the last command (the slew's start)
         self._damping = False
         # the rates' and the ringing's rows on [p, theta', p'], from the output rows
         C = m.C[:, : 2 * nq]
@@ -128,7 +136,7 @@ class Brake:
         self._n_meas = 0
         self._speed0 = 0.0
 
-    def start(self, open_loop: bool, *, frozen: bool = False) -> None:
+    def start(self, open_loop: bool, *, frozen: bool = False, last: float = 0.0) -> None:
         """Start braking (``open_loop``: the monitor's model runs without the measurements).
 
         Parameters
@@ -139,6 +147,8 @@ class Brake:
             Open loop from the frozen-source watch's prediction
             (:meth:`ConsistencyMonitor.start_from_freeze`); otherwise open loop restarts the
             model from before the suspicion began (:meth:`ConsistencyMonitor.rewind_open_loop`).
+        last : float
+            The last command sent before the stop (open loop, the brake's torque slews from it).
         """
         self.active, self.open_loop, self.at_rest = True, open_loop, False
         self.gave_up = False
@@ -146,6 +156,7 @@ class Brake:
         self._still = 0
         self._k = 0
         self._n_meas = 0
+        self._u = last
         if frozen:
             self.monitor.start_from_freeze()
         elif open_loop:
@@ -232,6 +243,10 @@ class Brake:
                 K = self.damp_gain if self._damping else self.gain
                 u = -float(K @ m.z[self._idx])
                 u = u_max if u > u_max else (-u_max if u < -u_max else u)
+                if self.open_loop and not self._damping:  # slewed (the model takes it)
+                    lo, hi = self._u - self.slew, self._u + self.slew
+                    u = hi if u > hi else (lo if u < lo else u)
         if self.open_loop:
             m.predict(u)
+        self._u = u
         return u

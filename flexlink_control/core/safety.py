@@ -125,7 +125,7 @@ class SafeLoop:
         self._pushing = 0
         self.confirm_timeout = 2.0  # s of commanding a torque
         self._command_before = 0.0
-        self._trip_command = 0.0  # the command before the watchdog's safe torque
+        self._trip_command = self._trip_after = 0.0  # the command before the safe torque, when
         self._withholding = False
         self.count = Counters()
         self.last_stamp: int | None = None  # ns
@@ -291,7 +291,7 @@ class SafeLoop:
             self.brake.timeout_samples if braking else math.ceil(self.config.reinit_after / mon.dt)
         )
         lost = min(lost, int(most) + 1)
-        held = min(lost, max(int(round(self.config.watchdog_timeout / mon.dt)), 0))
+        held = min(lost, max(int(round(self._trip_after / mon.dt)) - 1, 0))  # beyond its own
         mon.coast([self._trip_command] * held + [self.config.safe_torque] * (lost - held))
 
     def _limits_or_monitor(self, yc: float, yt: float, ref, judge: bool) -> float | None:
@@ -437,7 +437,7 @@ class SafeLoop:
         if self.brake is None:
             self.last_command = self.config.safe_torque
             return self.last_command
-        self.brake.start(open_loop=open_loop, frozen=frozen)
+        self.brake.start(open_loop=open_loop, frozen=frozen, last=self.last_command)
         return self._stopping(yc, yt)
 
     def _stopping(self, yc, yt, frozen=None) -> float:
@@ -516,6 +516,7 @@ class SafeLoop:
             self.watchdog_tripped = True
             self.count.watchdog_trips += 1
             self._trip_command = self.last_command  # what the driver held until now
+            self._trip_after = now - self.last_valid_time
             self.last_command = self.config.safe_torque
         return self.watchdog_tripped
 

@@ -488,3 +488,35 @@ def test_a_gap_while_braking_on_the_model_does_not_restart_it():
     last = tip[-1000:]
     assert last.max() - last.min() < 1e-3, last.max() - last.min()
     assert not loop.braking and not loop.brake.gave_up
+
+
+@pytest.mark.parametrize("t_freeze", [0.3, 0.9])
+def test_a_late_command_of_the_brake_on_the_model_leaves_the_arm_at_rest(t_freeze):
+    """Through a loaded relaying driver a command acts a period late now and then, which the
+    brake on the model cannot see (the frozen message's effort is frozen too). The brake's first
+    command reaches the arm a period late (the arm keeps the last one of the law for a period):
+    the arm still ends at rest, because the open-loop brake slews its torque (u_max per 10 ms)
+    instead of switching from +u_max to -u_max in one period; without the slew that one late
+    command left the arm drifting 5.9 mrad/s (seen in real time, freeze at 0.3 s)."""
+
+    def run(lost_at):
+        s = _setup(delay=1)
+        s.controller.set_delay_periods(1)
+        k_f, held, tips = int(round(t_freeze / s.plant.dt)), {}, []
+
+        def frozen(k, yc, yt, effort):
+            tips.append(yt)
+            if k >= k_f:
+                return held["y"]
+            held["y"] = (yc, yt, effort)
+            return held["y"]
+
+        loop, us, th, vel, trip = run_safe(s, 4.0, measure=frozen, lost=lambda k: k in lost_at)
+        return loop, trip, np.array(tips), k_f
+
+    _, trip, *_ = run(())
+    loop, trip2, tip, k_f = run((trip,))
+    assert trip2 == trip and "frozen" in loop.stopped
+    last = tip[-1000:]
+    assert last.max() - last.min() < 1e-3, last.max() - last.min()
+    assert abs(tip[-1] - tip[k_f]) < 0.2
