@@ -18,7 +18,7 @@ def cmd_doctor(a: argparse.Namespace) -> int:
     Parameters
     ----------
     a : argparse.Namespace
-        The parsed arguments (cfg, plant, rate, seconds, json).
+        The parsed arguments (cfg, plant, rate, seconds, repeats, recorder, json).
     """
     from flexlink_control.core.params import load_params_file
     from flexlink_control.core.resources import config_path
@@ -36,7 +36,9 @@ def cmd_doctor(a: argparse.Namespace) -> int:
         rate = float(load_params_file(ctrl, "fo_smc").get("rate_hz", 1000.0))
     if not rate > 0:
         raise ConfigError(f"--rate must be positive; got {rate:g}")
-    out = diagnose(ctrl, plant, rate, a.seconds)
+    if not 1 <= a.repeats <= 20:
+        raise ConfigError(f"--repeats must be in [1, 20]; got {a.repeats}")
+    out = diagnose(ctrl, plant, rate, a.seconds, repeats=a.repeats, recorder=a.recorder)
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=2) + "\n")
     return 0 if out["holds_at_hz"] == rate else 1
@@ -58,5 +60,14 @@ def add_subcommand(sub) -> None:
     p.add_argument("--plant", help="plant_sim's parameters file (default: the shipped one)")
     p.add_argument("--rate", type=float, help="the rate to check [Hz] (default: the file's)")
     p.add_argument("--seconds", type=float, default=3.0, help="length of each trial [s]")
+    p.add_argument(
+        "--repeats", type=int, default=3, help="trials per rate, judged together (default 3)"
+    )
+    p.add_argument(
+        "--recorder",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="flexlink record beside the nodes, as the demo runs (default: on)",
+    )
     p.add_argument("--json", help="write what was measured to this file")
     p.set_defaults(func=cmd_doctor)

@@ -1,11 +1,13 @@
 """``flexlink doctor``: whether the real-time loop holds on this machine, and at which rate.
 
-Runs the real nodes for a few seconds, as the README's demo does (plant_sim on the wall clock
-and fo_smc with the given parameters file, each a process, on a private ROS domain), measures
-each process's CPU per sample and the plant's late commands and fo_smc's withheld answers, and
-checks the scheduling privileges and the cores. When the configured rate does not hold, it
-tries lower rates (the designs are verified at any ``rate_hz``) and names the highest that
-does, with what to change.
+Runs the real nodes for a few seconds, as the README's demo does (plant_sim on the wall clock,
+fo_smc with the given parameters file and ``flexlink record`` beside them, each a process, on a
+private ROS domain), measures each process's CPU per sample and the plant's late commands and
+fo_smc's withheld answers, and checks the scheduling privileges and the cores. Each rate is
+tried ``repeats`` times and judged on all of its trials together (one 3 s trial's verdict
+changed with a single burst of late answers). When the configured rate does not hold, it tries
+lower rates (the designs are verified at any ``rate_hz``) and names the highest that does, with
+what to change.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ class RateTrial:
     fo_smc_cpu: float = float("nan")
     plant_cpu: float = float("nan")
     late_fraction: float = float("nan")
+    recorder_cpu: float = float("nan")
     withheld: int = 0
     steps: int = 0
     stopped: str = ""
@@ -93,6 +96,25 @@ def _node(module: str, files: list[Path], over: dict) -> list[str]:
     return cmd
 
 
+def _start_recorder(tmp: Path, env: dict, log) -> tuple[subprocess.Popen, str]:
+    """``flexlink record`` as the demo starts it; returned once it records (or the error)."""
+    ready = tmp / "ready"
+    rec = subprocess.Popen(
+        [sys.executable, "-m", "flexlink_control.cli", "record", "--out", str(tmp / "bag")]
+        + ["--until-idle", "2.0", "--ready-file", str(ready), "--wait-publishers"]
+        + ["/fo_smc/signals", "/effort_controller/commands"],
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    t_end = time.monotonic() + 60
+    while not ready.exists():
+        if rec.poll() is not None or time.monotonic() > t_end:
+            return rec, "the recorder did not start: " + (tmp / "record.log").read_text()[-300:]
+        time.sleep(0.05)
+    return rec, ""
+
+
 def trial(
     controller_file: Path,
     plant_file: Path,
@@ -100,9 +122,10 @@ def trial(
     seconds: float = 3.0,
     *,
     priority: int | None = None,
+    recorder: bool = True,
 ) -> RateTrial:
-    """plant_sim and fo_smc at ``rate_hz`` for ``seconds`` of the paper's move; the CPU over
-    the run after its first 0.5 s.
+    """plant_sim and fo_smc at ``rate_hz`` for ``seconds`` of the paper's move, with the
+    recorder beside them as the demo runs it; the CPU over the run after its first 0.5 s.
 
     Parameters
     ----------
@@ -114,6 +137,8 @@ def trial(
         The run's length [s].
     priority : int, optional
         ``rt.priority`` of both nodes (None: the files').
+    recorder : bool
+        ``flexlink record`` beside the nodes (the demo's topics), as a user records a run.
     """
     tr = RateTrial(rate_hz=rate_hz, seconds=seconds)
     tmp = Path(tempfile.mkdtemp(prefix="flexlink-doctor-"))
@@ -135,9 +160,15 @@ def trial(
         stdout=ctrl_log,
         stderr=subprocess.STDOUT,
     )
-    plant = None
+    plant = rec = None
+    rec_log = open(tmp / "record.log", "w")
     try:
-        time.sleep(1.0)
+        if recorder:
+            rec, tr.error = _start_recorder(tmp, env, rec_log)
+            if tr.error:
+                return tr
+        else:
+            time.sleep(1.0)
         plant = subprocess.Popen(
             _node(
                 "flexlink_sim.node",
@@ -148,6 +179,7 @@ def trial(
                     "duration": seconds,
                     "stats_file": stats,
                     "wait_for_controller": 30.0,
+                    "min_subscribers": 2 if recorder else 1,
                     **rt,
                 },
             ),
@@ -163,16 +195,19 @@ def trial(
             time.sleep(0.02)
         time.sleep(0.5)
         t0, c0, p0 = time.monotonic(), _cpu(ctrl.pid), _cpu(plant.pid)
+        r0 = _cpu(rec.pid) if rec is not None else 0.0
         time.sleep(max(0.5, seconds - 1.0))
         wall = time.monotonic() - t0
         tr.fo_smc_cpu = (_cpu(ctrl.pid) - c0) / wall
         tr.plant_cpu = (_cpu(plant.pid) - p0) / wall
+        if rec is not None:
+            tr.recorder_cpu = (_cpu(rec.pid) - r0) / wall
         plant.wait(timeout=seconds * 5 + 30)
     finally:
-        for p in (plant, ctrl):
+        for p in (plant, ctrl, rec):
             if p is not None and p.poll() is None:
                 p.send_signal(2)
-        for p in (plant, ctrl):
+        for p in (plant, ctrl, rec):
             if p is not None:
                 try:
                     p.wait(15)
@@ -180,6 +215,16 @@ def trial(
                     p.kill()
         ctrl_log.close()
         plant_log.close()
+        rec_log.close()
+    _read_results(tr, tmp, stats)
+    return tr
+
+
+def _read_results(tr: RateTrial, tmp: Path, stats: Path) -> None:
+    """The trial's late share, steps, withheld answers and stop from the nodes' files; its
+    verdict.
+    """
+    rate_hz, seconds = tr.rate_hz, tr.seconds
     if stats.exists():
         st = json.loads(stats.read_text())
         tr.late_fraction = float(st.get("late_fraction") or 0.0)
@@ -196,7 +241,6 @@ def trial(
     tr.holds = (
         not tr.stopped and bad <= LATE_LIMIT and tr.fo_smc_cpu + tr.plant_cpu <= CPU_LIMIT * cores
     )
-    return tr
 
 
 def diagnose(
@@ -206,6 +250,8 @@ def diagnose(
     seconds: float = 3.0,
     *,
     rates: tuple[float, ...] = (500.0, 250.0, 200.0, 100.0),
+    repeats: int = 3,
+    recorder: bool = True,
     say=print,
 ) -> dict:
     """The machine check: privileges, then the configured rate, then lower ones until one
@@ -221,6 +267,12 @@ def diagnose(
         The length of each trial [s].
     rates : tuple of float
         The lower rates tried in turn [Hz].
+    repeats : int
+        Trials per rate: the rate holds when no trial was stopped, the late or withheld share
+        of all of them together is within ``LATE_LIMIT`` and the median trial's CPU within
+        ``CPU_LIMIT``.
+    recorder : bool
+        ``flexlink record`` beside the nodes in every trial.
     say : callable
         Prints a line of progress.
     """
@@ -230,24 +282,34 @@ def diagnose(
         + ("allowed" if priv["fifo"] else f"NOT allowed ({priv['fifo_error']})")
         + f"; RLIMIT_RTPRIO {priv['rtprio_limit']}, RLIMIT_MEMLOCK {priv['memlock_limit']}"
     )
-    trials = []
+    trials, verdicts = [], []
+    beside = " with the recorder" if recorder else ""
     for r in (rate_hz, *[x for x in rates if x < rate_hz]):
-        say(f"trying {r:g} Hz: plant_sim and fo_smc for {seconds:g} s ...")
-        t = trial(controller_file, plant_file, r, seconds)
-        trials.append(t)
-        if t.error:
-            say(f"  {t.error}")
+        here = []
+        for i in range(repeats):
+            say(
+                f"trying {r:g} Hz ({i + 1}/{repeats}): plant_sim and fo_smc{beside} for "
+                f"{seconds:g} s ..."
+            )
+            t = trial(controller_file, plant_file, r, seconds, recorder=recorder)
+            here.append(t)
+            if t.error:
+                say(f"  {t.error}")
+                break
+            say(
+                f"  fo_smc {100 * t.fo_smc_cpu:.0f} % of a core ({t.us_per_sample:.0f} us per "
+                f"sample), plant_sim {100 * t.plant_cpu:.0f} %"
+                + (f", recorder {100 * t.recorder_cpu:.0f} %" if recorder else "")
+                + f"; late {100 * t.late_fraction:.1f} %, withheld {t.withheld}"
+                + (f"; stopped: {t.stopped}" if t.stopped else "")
+            )
+        trials += here
+        v = _judge_rate(r, here, seconds)
+        verdicts.append(v)
+        say(f"  {r:g} Hz: " + v["summary"])
+        if v["holds"] or any(t.error for t in here):
             break
-        say(
-            f"  fo_smc {100 * t.fo_smc_cpu:.0f} % of a core ({t.us_per_sample:.0f} us per "
-            f"sample), plant_sim {100 * t.plant_cpu:.0f} %; late {100 * t.late_fraction:.1f} %"
-            f", withheld {t.withheld}"
-            + (f"; stopped: {t.stopped}" if t.stopped else "")
-            + (" -> holds" if t.holds else " -> does not hold")
-        )
-        if t.holds:
-            break
-    ok = next((t for t in trials if t.holds), None)
+    ok = next((v for v in verdicts if v["holds"]), None)
     advice = []
     if not priv["fifo"]:
         advice.append(
@@ -262,19 +324,64 @@ def diagnose(
             f"no rate down to {trials[-1].rate_hz:g} Hz holds here: the loop is not driven "
             "safely on this machine as it is"
         )
-    elif ok.rate_hz == rate_hz:
+    elif ok["rate_hz"] == rate_hz:
         verdict = f"{rate_hz:g} Hz holds on this machine"
     else:
         verdict = (
-            f"{rate_hz:g} Hz does not hold here; {ok.rate_hz:g} Hz does: set rate_hz: "
-            f"{ok.rate_hz:.1f} in the controller's and the driver's files (the design is "
+            f"{rate_hz:g} Hz does not hold here; {ok['rate_hz']:g} Hz does: set rate_hz: "
+            f"{ok['rate_hz']:.1f} in the controller's and the driver's files (the design is "
             "verified at any rate_hz: 'flexlink design' checks it)"
         )
     say("doctor: " + verdict + ("; " + "; ".join(advice) if advice else ""))
     return {
         "privileges": priv,
         "trials": [asdict(t) | {"us_per_sample": t.us_per_sample} for t in trials],
-        "holds_at_hz": ok.rate_hz if ok else None,
+        "rates": verdicts,
+        "holds_at_hz": ok["rate_hz"] if ok else None,
         "verdict": verdict,
         "advice": advice,
+    }
+
+
+def _judge_rate(rate_hz: float, trials: list[RateTrial], seconds: float) -> dict:
+    """A rate's verdict from all of its trials: held when none was stopped or failed, the late
+    or withheld answers of all of them together within ``LATE_LIMIT`` and the median trial's
+    CPU within ``CPU_LIMIT`` of the cores (one trial's burst does not decide alone).
+    """
+    import statistics
+
+    n = max(1, int(round(rate_hz * seconds)))
+    bad = [max(t.late_fraction, t.withheld / n) for t in trials if not t.error]
+    cpu = [t.fo_smc_cpu + t.plant_cpu for t in trials if not t.error]
+    cores = len(os.sched_getaffinity(0))
+    stopped = [t.stopped for t in trials if t.stopped]
+    failed = [t.error for t in trials if t.error]
+    pooled = sum(bad) / len(bad) if bad else float("nan")
+    mid_cpu = statistics.median(cpu) if cpu else float("nan")
+    holds = not failed and not stopped and pooled <= LATE_LIMIT and mid_cpu <= CPU_LIMIT * cores
+    why = []
+    if failed:
+        why.append(failed[0])
+    if stopped:
+        why.append(f"stopped in {len(stopped)} of {len(trials)} trials ({stopped[0]})")
+    if bad and pooled > LATE_LIMIT:
+        why.append(f"{100 * pooled:.1f} % late or withheld (limit {100 * LATE_LIMIT:g} %)")
+    if cpu and mid_cpu > CPU_LIMIT * cores:
+        why.append(
+            f"the nodes use {100 * mid_cpu:.0f} % of a core (limit {CPU_LIMIT * cores:g} cores)"
+        )
+    spread = f"{100 * min(bad):.1f}..{100 * max(bad):.1f} %" if bad else "n/a"
+    summary = (
+        f"{'holds' if holds else 'does not hold'} over {len(trials)} trials "
+        f"({100 * pooled:.2f} % late or withheld, per trial {spread})"
+        + ("" if holds else ": " + "; ".join(why))
+    )
+    return {
+        "rate_hz": rate_hz,
+        "trials": len(trials),
+        "late_or_withheld": pooled,
+        "per_trial": bad,
+        "cpu_median": mid_cpu,
+        "holds": holds,
+        "summary": summary,
     }
