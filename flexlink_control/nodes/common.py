@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import dataclass
 from typing import Callable
 
 import rclpy
@@ -21,6 +22,7 @@ from flexlink_control.core.params import (
 )
 
 __all__ = [
+    "Built",
     "declare_schema",
     "check_overrides",
     "refuse_unknown_parameters",
@@ -406,3 +408,43 @@ def realtime_setup(
         except OSError as exc:
             logger.warning(f"cannot pin to CPUs {cpus}: {exc}")
     return done
+
+
+@dataclass(frozen=True)
+class Built:
+    """What :meth:`FoSmcNode._build` makes of the parameters."""
+
+    design: object  # the verified design (None: a law without one, excite)
+    law: object  # the control law the SafeLoop runs
+    reference: object  # the reference (None: on ~/reference or from goals)
+    command_index: int  # the hub's place in the command array
+    commands: int  # the command array's length
+    arm: object = None  # the configuration (the consistency monitor's arm, the planner's)
+    goal_mode: bool = False  # planned moves on ~/goal
+    deflection: bool = False  # joints.tip_signal deflection
+    planned_ref: bool = False  # reference.mode planned: the signals carry the planned tip
+
+    @classmethod
+    def of(cls, cfg, design, law, reference, *, goal_mode: bool = False) -> "Built":
+        """The build of an arm's configuration ``cfg`` (a ControllerConfig).
+
+        Parameters
+        ----------
+        cfg : ControllerConfig
+            The arm's configuration (its joints, reference mode and tip signal are read).
+        design, law, reference : object
+            As the fields.
+        goal_mode : bool
+            Planned moves on ~/goal.
+        """
+        return cls(
+            design,
+            law,
+            reference,
+            cfg.joints.command_index,
+            len(cfg.joints.command),
+            arm=cfg,
+            goal_mode=goal_mode,
+            deflection=cfg.joints.tip_signal == "deflection",
+            planned_ref=cfg.reference.mode == "planned",
+        )

@@ -21,6 +21,13 @@ commands zero torque.  ``autostart`` (default true) configures and activates
 at start-up, so a plain ``ros2 run flexlink_control fo_smc`` just works; with
 autostart, a design that fails verification ends the process with one
 ``[FATAL]`` line and exit status 1.
+
+This module wires the node (its lifecycle, its topics, the law it builds); its parts are rooms
+of their own, mixins of :class:`FoSmcNode` that the excite and baseline nodes share: the loop
+thread's measurement path (:mod:`~flexlink_control.nodes.measurements`), the stop on a signal
+(:mod:`~flexlink_control.nodes.signalstop`), the stop's lines, the status line and
+``/diagnostics`` (:mod:`~flexlink_control.nodes.status`), parameters set while running
+(:mod:`~flexlink_control.nodes.parameters`).
 """
 
 from __future__ import annotations
@@ -29,10 +36,8 @@ import math
 import sys
 import threading
 import time
-from dataclasses import dataclass
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import SetParametersResult
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
@@ -52,17 +57,16 @@ from flexlink_control.core.config import (
 from flexlink_control.core.errors import FlexlinkError
 from flexlink_control.core.holding import HoldGuard
 from flexlink_control.core.loopwatch import LoopWatch
-from flexlink_control.core.params import coerce
-from flexlink_control.core.planning import MoveSequence
 from flexlink_control.core.safety import SafeLoop
 from flexlink_control.core.schema import FO_SMC_PARAMS
-from flexlink_control.core.sourcelock import SourceLock, short_id
+from flexlink_control.core.sourcelock import SourceLock
 from flexlink_control.core.telemetry import SignalBatcher
 from flexlink_control.nodes.common import (
     GRANT_HINT,
     LOOP_QOS,
     MEASUREMENT_QOS,
     TELEMETRY_QOS,
+    Built,
     apply_realtime,
     declare_schema,
     fatal,
@@ -73,13 +77,13 @@ from flexlink_control.nodes.common import (
 )
 from flexlink_control.nodes.goals import GoalPlanner, rate_words
 from flexlink_control.nodes.graphwatch import GraphWatch
+from flexlink_control.nodes.measurements import MeasurementPath
+from flexlink_control.nodes.parameters import ParameterChanges
+from flexlink_control.nodes.signalstop import ACK_TIMEOUT, STOP_TIMEOUT, SignalStop  # noqa: F401 (re-exported)
+from flexlink_control.nodes.status import StatusReport
 from flexlink_control.nodes.waitloop import LoopThread, Taker, thread_realtime
 
 __all__ = ["FoSmcNode", "main", "SIGNAL_NAMES", "NODE_PARAMS"]
-
-#: A newest measurement this many periods later than the loop's baseline is a stall's backlog
-#: still arriving: the loop waits up to a period for the next of it before it answers.
-STALL_PERIODS = 3
 
 SIGNAL_NAMES = [
     "sigma",
@@ -95,7 +99,7 @@ SIGNAL_NAMES = [
 from flexlink_control.core.schema import FO_SMC_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
 
-class FoSmcNode(LifecycleNode):
+class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, LifecycleNode):
     """The node shell around one control law in a :class:`SafeLoop`; subclasses (``excite``)
     change the law (:meth:`_build`), the schema and the names below.
 
@@ -488,48 +492,6 @@ class FoSmcNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     # ------------------------------------------------------------------ parameters
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        changed = {}
-        for prm in params:
-            if prm.name not in self.params:
-                continue
-            v = prm.value
-            if v is not None and not isinstance(v, (str, bool, int, float)):
-                v = list(v)
-            try:
-                changed[prm.name] = coerce(self._specs[prm.name], v)
-            except FlexlinkError as exc:
-                return SetParametersResult(successful=False, reason=f"rejected: {exc}")
-        if not changed:
-            return SetParametersResult(successful=True)
-        fixed = sorted(k for k in changed if k.startswith("reference."))
-        if fixed and self.loop is not None:
-            # the reference's subscriptions, plan and the monitor's envelope are made at
-            # configure: a change now would be accepted and not followed
-            return SetParametersResult(
-                successful=False,
-                reason=f"rejected: {', '.join(fixed)} cannot change while configured: send a "
-                "goal on ~/goal (a planned move), publish on ~/reference (reference.mode: "
-                "topic), or set it and configure again (deactivate, cleanup, configure)",
-            )
-        new = dict(self.params)
-        new.update(changed)
-        try:
-            b = self._build(new)
-        except (FlexlinkError, ValueError) as exc:
-            return SetParametersResult(successful=False, reason=f"rejected: {exc}")
-        self.params = new
-        self._adopt(b)
-        if self.loop is not None:
-            with self._lock:
-                self.loop.replace_controller(b.law)  # continues from the last measurement
-                self.design, self.reference = b.design, b.reference
-            self.get_logger().info(
-                f"parameters changed ({', '.join(sorted(changed))}): design re-verified, observer "
-                "re-initialised"
-            )
-        return SetParametersResult(successful=True)
-
     # ------------------------------------------------------------------ loop
     def _command(self, u: float) -> None:
         if self.cmd_pub is None:
@@ -544,128 +506,6 @@ class FoSmcNode(LifecycleNode):
         v = list(msg.data) + [0.0, 0.0, 0.0]
         if all(math.isfinite(x) for x in v[:3]):
             self._ref = (v[0], v[1], v[2])
-
-    def _carries_joints(self, msg: JointState) -> bool:
-        names = msg.name
-        return names == self._names_cache or self.hub in names or self.tip in names
-
-    def _on_batch(self, batch: list, mono: float) -> None:
-        """The loop thread: every measurement taken in one wait, oldest first.
-
-        No burst after a stall: on the wall clock the measurements that waited are all taken
-        at once; all of them step the observer, and only the newest is answered (the others'
-        answers are withheld, ``SafeLoop.withhold``).
-        """
-        if not self.active:
-            return
-        self._last_batch = mono
-        with self._lock:
-            self._check_listeners()
-            if self._answer_newest and not self._sim_time:
-                batch = self._gather(batch)
-            if len(batch) == 1 or self._sim_time or not self._answer_newest:
-                for m, i in batch:
-                    self._on_measurement_source(m, i, answer=True)
-            else:
-                # the answer goes to the newest from the locked source (another node's joint
-                # states, a gripper's, may be the newest message)
-                last = len(batch) - 1
-                lock = self.source_lock
-                if lock.locked:
-                    mine = [n for n, (_, i) in enumerate(batch) if _gid(i) == lock.source]
-                    last = mine[-1] if mine else last
-                for n, (m, i) in enumerate(batch):
-                    self._on_measurement_source(m, i, answer=n == last)
-            loop = self.loop  # the stop said before a signal's stop ends the process
-            if loop.stopped is not None or self._stop_said is not None:
-                self._say_stop()
-            if self.stop_requested is not None:
-                self._continue_stop(mono)
-
-    def _say_stop(self) -> None:
-        """A stop, or a change of it (the measurements froze while braking, the braking over),
-        said at once: one line and /diagnostics, in the loop thread, within the batch that
-        decided it.
-        """
-        loop = self.loop
-        b = loop.brake
-        key = (loop.stopped, loop.stop_note, bool(b is not None and b.active and b.at_rest))
-        said, self._stop_said = self._stop_said, key
-        if key == said or loop.stopped is None:
-            if loop.stopped is None:
-                self._stop_said = None
-            return
-        log = self.get_logger()
-        message = loop.status(self._now())[1]
-        if said is None or said[:2] != key[:2]:
-            log.error(message)
-        elif key[2]:
-            how = log.warning if b.gave_up else log.info
-            how(message)
-        self._publish_diagnostics()
-
-    def _stop_logged(self) -> None:
-        """The stop just decided was said where it was decided (the hold, a command conflict, a
-        second source, a signal): :meth:`_say_stop` says only what changes after it.
-        """
-        loop = self.loop
-        b = loop.brake
-        self._stop_said = (loop.stopped, loop.stop_note, bool(b and b.active and b.at_rest))
-
-    def _on_measurement_source(self, msg: JointState, info, *, answer: bool) -> None:
-        src = _gid(info)
-        self._graphwatch.saw(src)  # a publisher the last poll did not see: once per publisher
-        lock = self.source_lock
-        before = lock.source if lock.locked else None
-        if not lock.locked:
-            lock.matched = self._taker.get_publisher_count()
-        # the node's clock, not the message's stamp: two sources' stamps need not share a base
-        # (a stale simulator's run ahead of the arm's and would take over a "silent" lock)
-        verdict = lock.classify(src, self._carries_joints(msg), self._now(), time.monotonic())
-        if verdict in (lock.IGNORE, lock.LISTEN):
-            return  # (a lockstep plant resends an unanswered measurement after 0.5 s)
-        if verdict == lock.WAIT:  # before the first lock: the graph lags the data
-            self._graphwatch.wait_for(src, lock.message)
-            return  # unanswered, as while listening: nothing driven, no lockstep tick spent
-        if verdict == lock.OTHER_NODE:
-            self._other_node(lock.message)
-            return
-        if verdict == lock.AMBIGUOUS:
-            if "not yet identified" in lock.message:
-                self._graphwatch.poll_soon()  # the refusal names both nodes as soon as it can
-            self._foreign(lock.message)
-            self._command(self.loop.config.safe_torque)  # nothing is driven on a guess
-            return
-        if verdict == lock.FOREIGN:
-            first = self.loop.stopped is None
-            self._foreign(lock.message)
-            u = self.loop.fault(f"measurement conflict: {lock.message}")
-            if first:
-                self._stop_logged()  # (_foreign said it)
-                self._command(u)
-                self._publish_diagnostics()
-            return
-        if before != lock.source:
-            self._locked(before)
-        self._on_measurement(msg, answer=answer)
-
-    def _locked(self, before: bytes | None) -> None:
-        """A new lock (the first, or moved from the silent ``before``): said, and the loop's
-        hold given a window's time before it is judged.
-        """
-        lock = self.source_lock
-        if self._hold is not None:
-            # what queued while the lock waited (the graph lags the data) reaches the loop over
-            # several takes before it has commanded anything (tens of samples a millisecond)
-            self._hold.reset(grace_from=self._last_batch)
-        who = f"{lock.node_of(lock.source)} (publisher {short_id(lock.source)})"
-        if before is None:
-            self.get_logger().info(f"measurements: locked to {who}")
-        else:
-            self.get_logger().warning(
-                f"measurements: publisher {short_id(before)} silent for more than "
-                f"{lock.silence * 1e3:g} ms, lock moved to {who}"
-            )
 
     # ------------------------------------------------------------------ planned moves
     def _on_goal(self, msg: Float64) -> None:
@@ -683,502 +523,6 @@ class FoSmcNode(LifecycleNode):
             return
         start = self._goals.submit(self._arm, self.reference.target, g)
         log.info(f"goal {g:.6g} rad: planning the move from {start:.6g} rad")
-
-    def _other_node(self, message: str) -> None:
-        now = self._now()
-        first = now - self._other_time > 1.0
-        self._other_time = now
-        self.loop.count.rejected["foreign_source"] += 1
-        if first:
-            self.get_logger().warning(f"measurements: {message}")
-
-    def _gather(self, batch: list) -> list:
-        """After a stall the backlog reaches the loop's queue over a while (the middleware's
-        threads were stalled too): while the newest message taken is late (more than a period
-        beyond the transport's latency) or several were waiting, take what arrived meanwhile,
-        so that only the newest is answered.
-        """
-        hold = self._hold
-        if hold is None:
-            return batch
-        for _ in range(50):
-            st = batch[-1][0].header.stamp
-            age = time.time_ns() - (st.sec * 1_000_000_000 + st.nanosec)
-            if len(batch) == 1 and not hold.late(age):
-                return batch
-            more = self._taker.take_now()
-            if not more and hold.late(age - STALL_PERIODS * hold.dt_ns):
-                # a stall's backlog: the middleware hands it over one message at a time;
-                # the next one of it comes within a period, or the newest has been taken
-                more = self._taker.wait(hold.dt_ns)
-            if not more:
-                return batch
-            batch = batch + more
-        return batch
-
-    def _foreign(self, conflict: str) -> None:
-        now = self._now()
-        first = not self.loop.now_conflicted(now)
-        self.loop.refuse_foreign(now, conflict)
-        if first:
-            self.get_logger().error(f"measurement conflict: {conflict}")
-            self._publish_diagnostics()
-
-    def _on_measurement(self, msg: JointState, answer: bool = True) -> None:
-        """One measurement through the guarded law; ``answer`` False: newer ones wait behind it,
-        so the observer steps but the command is withheld.
-        """
-        loop = self.loop
-        got = self._positions(msg)
-        if got is None:
-            self._command(loop.reject("missing_joint"))
-            return
-        yc, yt, i = got
-        st = msg.header.stamp
-        ns = st.sec * 1_000_000_000 + st.nanosec
-        if self._t0_ns is None:
-            self._t0_ns = ns
-        ref = self._reference_at(ns, yt)
-        if ref is None:
-            self._command(loop.reject("non_finite"))
-            return
-        effort = None
-        if self._use_effort:
-            eff = msg.effort
-            if len(eff) > i:
-                effort = eff[i]
-        was_tripped = loop.watchdog_tripped
-        now = ns * 1e-9 if self._sim_time else self._now()
-        u, stepped = loop.on_measurement(now, ns, yc, yt, ref, effort)
-        if stepped and not answer:
-            u = loop.withhold()  # newer measurements wait behind this one: answer only those
-        else:
-            if stepped:
-                loop.sent()
-            self._command(u)
-        if stepped:
-            self._stepped(st, ns, u, ref, answer)
-            if loop.stopped is None:
-                said = self._watch.step(yt - ref[0], u)
-                if said is not None:
-                    self.get_logger().warning(said)
-                    self._publish_diagnostics()
-        if was_tripped and not loop.watchdog_tripped:
-            self._say_back()
-
-    def _positions(self, msg: JointState) -> tuple[float, float, int] | None:
-        """(theta_c, theta_t, the hub joint's index) of a measurement; None if a joint is
-        missing. A deflection sensor's tip joint carries alpha = theta_t - theta_c.
-        """
-        names = msg.name
-        if names != self._names_cache:
-            try:
-                self._idx = (names.index(self.hub), names.index(self.tip))
-                self._names_cache = list(names)
-            except ValueError:
-                return None
-        pos = msg.position
-        i, j = self._idx
-        if len(pos) <= max(i, j):
-            return None
-        yc, yt = pos[i], pos[j]
-        if self._deflection:
-            yt = yc + yt
-        return yc, yt, i
-
-    def _reference_at(self, ns: int, yt: float):
-        """The reference tuple at stamp ``ns``; with goals, the move sequence starts from the
-        first tip angle (None if that one is not finite).
-        """
-        if self._goal_mode:
-            if self.reference is None:
-                if not math.isfinite(yt):
-                    return None
-                self.reference = MoveSequence(self.design, yt)
-            if self._goals.waiting and self._goals.start_ready(
-                self.reference, (ns - self._t0_ns) * 1e-9
-            ):
-                self._watch.reset()  # a new reference to settle on
-        if self.reference is None:
-            return self._ref
-        return self.reference.full((ns - self._t0_ns) * 1e-9)
-
-    def _check_listeners(self) -> None:
-        """Telemetry only while someone subscribes (asked every 100 batches)."""
-        self._sig_check -= 1
-        if self._sig_check <= 0:
-            self._sig_check = 100
-            self._sig_listeners = bool(
-                self._pub_signals
-                and self.sig_pub is not None
-                and self.sig_pub.get_subscription_count() > 0
-            )
-
-    def _stepped(self, st, ns: int, u: float, ref, answer: bool) -> None:
-        """After a step of the law: saturation count, telemetry, the loop's hold."""
-        if abs(u) >= self._u_sat:
-            self._saturated += 1
-        if self._sig_listeners:
-            self._publish_signals(st, ns, u, ref)
-        if self._hold is not None and self.loop.stopped is None:
-            self._record_hold(ns, answer)
-        self._after_step()
-
-    def _record_hold(self, ns: int, answer: bool) -> None:
-        hold = self._hold
-        # the batch's monotonic time: no clock read of its own per sample
-        hold.record(time.time_ns() - ns if answer else None, not answer, self._last_batch)
-        if hold.bad and hold.seen % 100 == 0:
-            self._judge_hold()
-
-    def _judge_hold(self) -> None:
-        """The loop's hold over its window: a WARNING (once per 5 s) beyond the warning share,
-        the controlled stop beyond the limit.
-        """
-        hold = self._hold
-        verdict = hold.verdict()
-        if verdict is None:
-            return
-        share = (
-            f"{hold.bad} of the last {hold.window} answers late (beyond one period) or withheld"
-        )
-        if verdict == "stop":
-            reason = (
-                f"the loop is not held: {share}, more than the {hold.limit:.0%} allowed "
-                "(the design is verified with the command one period late); "
-                "run 'flexlink doctor' for the rate this machine holds"
-            )
-            self.get_logger().error(reason + "; braking to rest")
-            self._command(self.loop.fault(reason))
-            self._stop_logged()
-            self._publish_diagnostics()
-            return
-        mono = time.monotonic()
-        if mono - self._hold_warned > 5.0:
-            self._hold_warned = mono
-            self.get_logger().warning(
-                f"the loop is barely held: {share}; 'flexlink doctor' measures what this "
-                "machine holds"
-            )
-
-    def _publish_signals(self, stamp, ns: int, u: float, ref) -> None:
-        r = self.loop.last_result
-        if self._planned_ref:
-            # the law's tuple carries Gamma x_d: publish the planned tip angle and rate
-            ref = self.reference((ns - self._t0_ns) * 1e-9)
-        if self._batch.add(
-            stamp.sec, stamp.nanosec, (r.sigma, r.g0, r.g1, r.u, u, ref[0], ref[1], ref[2])
-        ):
-            self._flush_signals()
-
-    def _flush_signals(self) -> None:
-        """Publish the signals collected so far (a full batch, or the rest at a stop)."""
-        m = self._batch.message()
-        if m is not None and self.sig_pub is not None:
-            n = m.layout.dim[0].size
-            if publish(self.sig_pub, m, self.context):
-                self.published["signals"] += n
-
-    def _say_back(self) -> None:
-        loop = self.loop
-        how = (
-            "observer re-initialised"
-            if loop.count.reinitialisations > self._reinits_seen
-            else "short gap, observer continues"
-        )
-        self._reinits_seen = loop.count.reinitialisations
-        if self._hold is not None:
-            # a driver's stamps may not have advanced with the gap, and its backlog is its own:
-            # it reaches the loop over several takes (250 of 250 "late or withheld" 55 ms after
-            # a gap once here, and the arm was stopped): a window's time not judged, as at a lock
-            self._hold.reset(after_gap=True, grace_from=self._last_batch)
-        self.get_logger().info(f"measurements are back: {how}, commanding again")
-        self._publish_diagnostics()
-
-    def _after_step(self) -> None:
-        """Called after every step of the law (the excite node ends its sequence here)."""
-
-    def _on_idle(self, mono: float) -> None:
-        """The loop thread, between measurements (at least every watchdog period): the
-        watchdog, the controlled stop of a signal, the loop's hold.
-        """
-        if not self.active or self.loop is None:
-            return
-        with self._lock:
-            self._watchdog(mono)
-            if self._batch.n and mono - self._last_batch > 0.02:
-                self._flush_signals()  # the measurements paused (a run's end): the rest out
-            if self.loop.stopped is not None or self._stop_said is not None:
-                self._say_stop()
-            if self.stop_requested is not None:
-                self._continue_stop(mono)
-
-    def _watchdog(self, mono: float) -> None:
-        last, self._last_watchdog_call = self._last_watchdog_call, mono
-        if last is not None and mono - last > 3.0 * self._watchdog_period:
-            # this process itself was stalled (preempted, stopped): the measurements it missed
-            # wait in its queue; judge the source once they have been taken
-            return
-        now = self._now()
-        before = self.loop.watchdog_tripped
-        if self.loop.check_watchdog(now):
-            self._command(self.loop.config.safe_torque)
-            if not before:
-                # the log line waits up to 0.2 s for the graph: a source that ended normally
-                # (plant_sim at the end of its run, a driver shut down) leaves the graph at
-                # once, and that is not an error; one still there but silent is
-                said = self.loop.status(now)[1]
-                if self.loop.stopped is not None:  # the status is the stop's: say the gap
-                    wd = self.loop.config.watchdog_timeout * 1e3
-                    said = f"watchdog: no valid measurement for more than {wd:.0f} ms ({said})"
-                self._trip_log = (mono, said)
-                self._publish_diagnostics()
-            self._judge_trip(mono)
-        elif self._trip_log is not None:  # back before the judgement: it was a gap
-            self.get_logger().warning(self._trip_log[1] + " (a gap: measurements are back)")
-            self._trip_log = None
-
-    # ------------------------------------------------------------------ the stop on a signal
-    def request_stop(self, why: str) -> None:
-        """SIGINT or SIGTERM (the main thread): brake the arm to rest within u_max, command the
-        safe torque, make sure the driver has it, then end (``done``). A second signal, or a
-        loop that is not running, ends at once with the safe torque.
-
-        Parameters
-        ----------
-        why : str
-            The signal's name, for the log.
-        """
-        log = self.get_logger()
-        with self._lock:
-            if self.stop_requested is not None:
-                log.warning(f"{why} again: stopping at once with the safe torque")
-                self._finish_stop()
-                return
-            self.stop_requested = why
-            loop = self.loop
-            running = (
-                self.active
-                and loop is not None
-                and loop.last_valid_time is not None
-                and not loop.watchdog_tripped
-                and self._thread is not None
-                and self._thread.alive
-            )
-            if not running:
-                self._finish_stop()
-                return
-            self._stop_deadline = time.monotonic() + STOP_TIMEOUT
-            u = loop.stop_request(f"{why}: braking to rest before the process ends")
-            self._stop_logged()  # (the INFO line below)
-            self._command(u)
-            log.info(
-                f"{why}: braking the arm to rest within u_max (at most {STOP_TIMEOUT:g} s; "
-                f"{why} again stops at once), then {loop.config.safe_torque} N m"
-            )
-
-    def _continue_stop(self, mono: float) -> None:
-        """The loop thread: end the stop once at rest, past its deadline, or without
-        measurements.
-        """
-        loop = self.loop
-        if self.done:
-            return
-        if loop.braking and not loop.watchdog_tripped and mono < self._stop_deadline:
-            return
-        self._finish_stop()
-
-    def _finish_stop(self) -> None:
-        """The safe torque as the last command, acknowledged by the driver (a driver holds the
-        last command it got), then the end.
-        """
-        if self._finished:
-            return
-        self._finished = True
-        safe = self.loop.config.safe_torque if self.loop else 0.0
-        try:
-            self._flush_signals()  # every sample kept
-        except Exception:  # noqa: BLE001 - the context may be gone
-            pass
-        acked = None
-        if self.cmd_pub is not None and self.active:
-            self._command(safe)
-            try:
-                from rclpy.duration import Duration
-
-                # a driver that stopped sending measurements may be gone: wait less for it
-                gone = (
-                    self.loop is None
-                    or self.loop.watchdog_tripped
-                    or time.monotonic() - self._last_batch > 0.2  # (sim time: no watchdog)
-                )
-                wait = 0.5 if gone else ACK_TIMEOUT
-                if self.cmd_pub.get_subscription_count() == 0:
-                    acked = False  # nobody to hold it
-                else:
-                    acked = self.cmd_pub.wait_for_all_acked(Duration(seconds=wait))
-            except Exception:  # noqa: BLE001 - the context may be gone
-                acked = False
-            self.active = False
-        if acked is not None:
-            rest = ""
-            b = self.loop.brake if self.loop else None
-            if b is not None and b.active:
-                rest = (
-                    "at rest, "
-                    if b.at_rest and not b.gave_up
-                    else "not at rest (braking timed out), "
-                )
-            self.get_logger().info(
-                f"{self.stop_requested}: {rest}last command {safe} N m "
-                + (
-                    "acknowledged by the driver"
-                    if acked
-                    else "NOT acknowledged (no driver matched, or it is gone)"
-                )
-            )
-        self.done = True
-
-    def _stop_thread(self) -> None:
-        if self._thread is not None:
-            self._thread.stop()
-            self._thread = None
-        if self._taker is not None:
-            self._taker.destroy()
-            self._taker = None
-
-    def _judge_trip(self, mono: float) -> None:
-        if self._trip_log is None:
-            return
-        t0, message = self._trip_log
-        src = self.source_lock.source if self.source_lock is not None else None
-        if self._graphwatch.by_gid and src is not None:
-            self._graphwatch.poll()
-            if src not in self._graphwatch.gids:
-                self.get_logger().info(
-                    f"measurements ended: {self.source_lock.node_of(src)} left the graph; "
-                    f"commanding {self.loop.config.safe_torque} N m"
-                )
-                self._trip_log = None
-                return
-        if mono - t0 >= 0.2:
-            self.get_logger().error(message)
-            self._trip_log = None
-
-    def _status_line(self) -> None:
-        """Every 5 s while running: what the loop did since the last line (INFO)."""
-        if not self.active or self.loop is None or self.loop.last_valid_time is None:
-            self._status = None
-            return
-        c, mono = self.loop.count, time.monotonic()
-        now = (mono, c.steps, c.withheld, self._saturated)
-        last, self._status = self._status, now
-        if last is None:
-            return
-        span = mono - last[0]
-        steps = c.steps - last[1]
-        if span <= 0 or steps <= 0:
-            return
-        rate = 1.0 / self.loop.controller.dt
-        hold = self._hold
-        late = f", {100 * hold.fraction:.1f} % late or withheld" if hold is not None else ""
-        state = self.loop.status(self._now())[1]
-        sat = self._saturated - last[3]
-        self.get_logger().info(
-            f"status: {steps / span:.0f} steps/s of {rate:g} Hz{late} "
-            f"({c.withheld - last[2]} withheld); at u_max {100 * sat / steps:.0f} % of the "
-            f"steps; {state}"
-        )
-
-    def _publish_diagnostics(self) -> None:
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        st = DiagnosticStatus()
-        st.name = f"{self.get_name()}: {self.LOOP_NAME}"
-        st.hardware_id = "flexlink"
-        if self.loop is None:
-            level, message = (
-                (2, f"not configured: {self.config_error}")
-                if self.config_error
-                else (1, "not configured")
-            )
-            values = []
-        else:
-            level, message = self.loop.status(self._now())
-            if not self.active:
-                level, message = 1, "inactive: commanding the safe torque"
-            c = self.loop.count
-            values = [KeyValue(key=k, value=v) for k, v in c.items()]
-            values.append(KeyValue(key="last_command", value=f"{self.loop.last_command:.6g}"))
-            m = self.loop.monitor
-            if m is not None:
-                values += [
-                    KeyValue(key="monitor_disturbance", value=f"{m.d_hat:.4g}"),
-                    KeyValue(key="monitor_residual", value=f"{m.residual:.4g}"),
-                    KeyValue(key="monitor_peak_ratio", value=f"{m.peak_ratio:.3g}"),
-                ]
-            watch = self._watch.active
-            values += [KeyValue(key=f"watch_{k}", value=v) for k, v in watch.items()]
-            if watch and level == 0:  # no fault: what goes on is the status's message
-                level, message = 1, next(iter(watch.values()))
-        st.level = bytes([level])
-        st.message = message
-        st.values = values
-        arr.status = [st]
-        publish(self.diag_pub, arr, self.context)
-
-
-@dataclass(frozen=True)
-class Built:
-    """What :meth:`FoSmcNode._build` makes of the parameters."""
-
-    design: object  # the verified design (None: a law without one, excite)
-    law: object  # the control law the SafeLoop runs
-    reference: object  # the reference (None: on ~/reference or from goals)
-    command_index: int  # the hub's place in the command array
-    commands: int  # the command array's length
-    arm: object = None  # the configuration (the consistency monitor's arm, the planner's)
-    goal_mode: bool = False  # planned moves on ~/goal
-    deflection: bool = False  # joints.tip_signal deflection
-    planned_ref: bool = False  # reference.mode planned: the signals carry the planned tip
-
-    @classmethod
-    def of(cls, cfg, design, law, reference, *, goal_mode: bool = False) -> "Built":
-        """The build of an arm's configuration ``cfg`` (a ControllerConfig).
-
-        Parameters
-        ----------
-        cfg : ControllerConfig
-            The arm's configuration (its joints, reference mode and tip signal are read).
-        design, law, reference : object
-            As the fields.
-        goal_mode : bool
-            Planned moves on ~/goal.
-        """
-        return cls(
-            design,
-            law,
-            reference,
-            cfg.joints.command_index,
-            len(cfg.joints.command),
-            arm=cfg,
-            goal_mode=goal_mode,
-            deflection=cfg.joints.tip_signal == "deflection",
-            planned_ref=cfg.reference.mode == "planned",
-        )
-
-
-#: The longest controlled stop on a signal [s] before the safe torque regardless: the brake's
-#: own limit (a payload arm's ringing takes about 3 s to brake) and a second.
-STOP_TIMEOUT = 6.0
-#: How long the last command waits for the driver's acknowledgement (reliable QoS) [s].
-ACK_TIMEOUT = 3.0
-
-
-def _gid(info) -> bytes | None:
-    """The publisher GID of a message info (None where the middleware gives none)."""
-    gid = info.get("publisher_gid")
-    return bytes(gid["data"]) if gid else None
 
 
 def main(args=None, node_class=None) -> int:
