@@ -3,8 +3,8 @@ module and registers itself (``add_subcommand``).
 
 Subcommands, one module each in cli/: ``modal``, ``design``, ``existence``, ``tune``, ``plan``,
 ``simulate``, ``robustness``, ``compare``, ``doctor`` (will the real-time loop hold on this
-machine?), ``record``, ``report``, ``animate``, ``identify``; their work lives in core/, sim/,
-tools/ and io/. Errors in the input
+machine?), ``record``, ``report``, ``animate``, ``identify``, ``goal`` (send goals to a running
+fo_smc); their work lives in core/, sim/, tools/ and io/. Errors in the input
 are reported in one line on stderr with exit status 2; a design that is invalid or infeasible
 exits with status 3.
 """
@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
         design,
         doctor,
         existence,
+        goal,
         identify,
         modal,
         plan,
@@ -46,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="cmd", required=True)
     for m in (modal, design, existence, robustness, tune, plan, simulate, compare, doctor):
         m.add_subcommand(sub)
-    for m in (record, report, animate, identify):
+    for m in (record, report, animate, identify, goal):
         m.add_subcommand(sub)
     return ap
 

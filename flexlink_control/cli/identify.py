@@ -108,7 +108,11 @@ def cmd_identify(a) -> int:
         d = Path(a.configs)
         d.mkdir(parents=True, exist_ok=True)
         c, p = arm_configs(
-            ident, controller_params(a.controller), plant_params(a.plant), a.tip_signal
+            ident,
+            controller_params(a.controller),
+            plant_params(a.plant),
+            a.tip_signal,
+            start=(float(rec.theta_c[0]), float(rec.theta_t[0])),
         )
         (d / "fo_smc.yaml").write_text(header + dump_params_file(c, "fo_smc"))
         (d / "plant_sim.yaml").write_text(header + dump_params_file(p, "plant_sim"))

@@ -374,6 +374,11 @@ class ConsistencyMonitor:
     def repeats(self, yc: float, yt: float) -> bool:
         """Whether the hub and the tip reading both repeat the last one exactly (a frozen
         message: its reported effort is the frozen one too, not the torque of the past period).
+
+        Parameters
+        ----------
+        yc, yt : float
+            The measured hub and tip angles [rad].
         """
         last = self._ylast
         return last is not None and yc == last[0] and yt == last[1]

@@ -288,7 +288,8 @@ def report(
         The plan file of a planned move's offline run.
     """
     from flexlink_control.io.plotting import paper_figures
-    from flexlink_control.sim.simulate import Trajectory, metrics
+    from flexlink_control.sim.moves import split_moves
+    from flexlink_control.sim.simulate import SETTLE_HOLD, Trajectory, metrics
 
     if animation is not None and not Path(animation).is_file():
         raise BagError(f"--embed: no file at {animation}")
@@ -333,6 +334,12 @@ def report(
         )
     m = metrics(tr, command_unit=unit)
     m["tip_source"] = "ground truth" if "tip_true" in run else "measured theta_t"
+    if "tip_true" in run:  # a real driver has only the measured tip: judged by it too
+        mm = metrics(tr, use_true_tip=False, command_unit=unit)
+        m["measured_tip"] = {k: mm[k] for k in MEASURED_KEYS}
+    # each move of the reference judged apart (a run of goals), by the measured tip
+    m["moves_tip_source"] = "measured theta_t"
+    m["moves"] = split_moves(tr.t, tr.theta_t, tr.theta_d, 1e-3, SETTLE_HOLD)
     m["samples_judged"] = int(tr.t.size)
     m["samples_missing"] = int(t.size - tr.t.size)
     m["missing_fraction"] = float((t.size - tr.t.size) / t.size) if t.size else 0.0
@@ -367,6 +374,15 @@ def report(
             sources=sources,
         )
     return m
+
+
+#: the metrics of the measured tip reported beside the ground truth's
+MEASURED_KEYS = (
+    "settling_time_1mrad",
+    "settling_time_target_1mrad",
+    "final_tip_error_rad",
+    "max_overshoot_rad",
+)
 
 
 def _version() -> dict:
@@ -448,8 +464,22 @@ def write_html(
             f'<figure><img alt="{escape(f.stem)}" src="data:{mime};base64,{data}">'
             f"<figcaption>{escape(f.name)}</figcaption></figure>"
         )
-    m = {k: v for k, v in metrics.items() if not isinstance(v, dict)}
+    m = {k: v for k, v in metrics.items() if not isinstance(v, (dict, list))}
     timing = metrics.get("timing", {})
+    measured = metrics.get("measured_tip", {})
+    cols = ("start_rad", "goal_rad", "started_at", "settling_time_s", "planned_s")
+    cols += ("overshoot_rad", "final_error_rad")
+    moves = "".join(
+        "<tr>" + "".join(f"<td>{escape(_fmt(mv.get(c)))}</td>" for c in cols) + "</tr>"
+        for mv in metrics.get("moves", [])
+    )
+    moves = (
+        "<h2>Moves (judged by the measured tip)</h2><table><tr>"
+        + "".join(f"<th>{c}</th>" for c in cols)
+        + f"</tr>{moves}</table>"
+        if moves
+        else ""
+    )
     comp = metrics.get("offline_comparison", {})
     ver = _version()
     params = []
@@ -483,7 +513,9 @@ def write_html(
         f"<style>{css}</style></head><body>"
         f"<h1>flexlink_control run report</h1><p>bag: <code>{escape(str(bag))}</code></p>"
         f"<h2>Metrics</h2>{_table(m.items())}"
-        f"<h2>Loop timing</h2>{_table(timing.items())}"
+        + (f"<h2>By the measured tip</h2>{_table(measured.items())}" if measured else "")
+        + moves
+        + f"<h2>Loop timing</h2>{_table(timing.items())}"
         + (f"<h2>Against the offline simulation</h2>{_table(comp.items())}" if comp else "")
         + f"<h2>Figures</h2>{''.join(imgs)}"
         f"<h2>Parameters</h2>{''.join(params)}"

@@ -378,16 +378,20 @@ def read_bag(
 
 
 def arm_configs(
-    ident, controller: dict, plant: dict, tip_signal: str = "angle"
+    ident, controller: dict, plant: dict, tip_signal: str = "angle", start=None
 ) -> tuple[dict, dict]:
     """fo_smc and plant_sim parameters for the identified arm: the given ones with the
     identified table model, the sliding surface chosen from the arm (``surface.mode: auto``),
     the reference state with the modes' quasi-static deflection (``reference.feedforward``), the
     design and truth models of the identified modes, the sensors' noise measured by the fit
-    (``verify.sensor_noise``; plant_sim's ``noise_std``), the hub friction it found (plant_sim's
-    ``friction.*``, and a dither in fo_smc's command with the friction compensated,
-    ``control.dither_amplitude``, ``control.friction_compensation``); the
-    observer's N, L kept (a warm start for ``flexlink tune``).
+    (``verify.sensor_noise``; plant_sim's ``noise_std``) and their encoders' step (plant_sim's
+    ``quantization``), the hub friction it found (plant_sim's ``friction.*``, and a dither in
+    fo_smc's command with the friction compensated, ``control.dither_amplitude``,
+    ``control.friction_compensation``); the observer's N, L kept (a warm start for
+    ``flexlink tune``). fo_smc holds the position it finds when it starts and moves on goals
+    (``reference.mode: planned`` without a plan file: ``flexlink goal``), as a controller that
+    has just started on a real arm should; plant_sim's arm starts at rest where the recording
+    started (``start``: its first hub and tip readings; else at pi/8).
     """
     import math
 
@@ -401,11 +405,15 @@ def arm_configs(
     c["surface.mode"] = "auto"
     c["reference.feedforward"] = "quasi_static"  # tracking on an arm that is not Table 1's
     c["verify.truth_modes"] = n
+    c["reference.mode"] = "planned"  # hold where it starts, a planned move per goal
+    c.pop("reference.plan_file", None)
     noise = list(ident.sensor_noise(tip_signal))
     c["verify.sensor_noise"] = noise  # flexlink tune weighs the command noise at it
     p = {k: v for k, v in plant.items() if k not in PHYSICS_ONLY}
     p.update(model)
     p["noise_std"] = noise  # the simulated arm has the real one's sensor noise
+    q = ident.extra.get("quantum_rad", {})
+    p["quantization"] = [float(q.get("theta_c", 0.0)), float(q.get("theta_t", 0.0))]
     # ... and its hub friction, where the fit found some (beyond 3 standard errors)
     fr = ident.extra.get("hub_friction")
     if fr:
@@ -417,6 +425,6 @@ def arm_configs(
         c["control.dither_amplitude"] = float(f"{DITHER_PER_COULOMB * p['friction.coulomb']:.3g}")
         c["control.friction_compensation"] = p["friction.coulomb"]  # ... and compensates it
     x0 = [0.0] * (2 * n + 2)
-    x0[0] = math.pi / 8
+    x0[0] = float(start[0]) if start is not None else math.pi / 8  # at rest, the link straight
     p["initial_state"] = x0
     return c, p

@@ -137,6 +137,12 @@ def test_lockstep_bag_matches_offline_and_sqlite3(tmp_path):
     d = m["offline_comparison"]
     assert d["max_abs_diff_theta_t"] < 1e-9 and d["max_abs_diff_u"] < 1e-9, d
     assert m["parameters"]["controller"].startswith("recorded from /fo_smc"), m["parameters"]
+    # judged by the measured tip too (plant_sim's is noise-free here: the same), and per move
+    assert m["tip_source"] == "ground truth" and m["moves_tip_source"] == "measured theta_t"
+    assert m["measured_tip"]["settling_time_1mrad"] == m["settling_time_1mrad"]
+    (mv,) = m["moves"]  # a regulation: one move, to the target, from the start
+    assert mv["goal_rad"] == pytest.approx(0.7) and mv["started_at"] == pytest.approx(0.0)
+    assert mv["settling_time_s"] == pytest.approx(m["settling_time_target_1mrad"], abs=1e-9)
     from flexlink_control.io.bagreport import read_run
 
     assert read_run(bag)["theta_d"][-1] == pytest.approx(0.7)  # the target that ran

@@ -648,3 +648,29 @@ def test_a_mode_the_fit_dropped_is_named_in_the_refusal():
     msg = str(e.value)
     assert "found 2 of 3 modes" in msg and "the fit also had " in msg, msg
     assert "Hz (hub residue " in msg and "excite that band harder" in msg, msg
+
+
+def test_white_residuals_keep_the_white_noise_errors(nominal):
+    """White sensor noise: the residuals are white (lag-1 autocorrelation near 0), the robust
+    standard errors are the usual ones (within 2x, no warning)."""
+    _, _, idn = nominal
+    w = idn.extra["residual_whiteness"]
+    assert abs(w["lag1"]["theta_c"]) < 0.2 and abs(w["lag1"]["theta_t"]) < 0.2, w
+    assert w["inflation"] < 2.0, w
+
+
+def test_a_drift_the_model_lacks_is_said_and_widens_the_error_bars():
+    """A slow drift on both readings that no model of the arm explains (5 mrad at 0.13 Hz, a
+    sensor's offset wandering): the residuals keep it (lag-1 autocorrelation near 1), identify
+    says so in a WARNING line, and the standard errors are the correlation-robust ones, several
+    times the white-noise ones (issue 43: a fit with a +-20 mrad drift in its residuals was
+    accepted without a word, its error bars those of white residuals)."""
+    rec, truth = _record(duration=12.0)
+    drift = 5e-3 * np.sin(2 * np.pi * 0.13 * rec.t + 0.4)
+    rec = Recording(rec.t, rec.u, rec.theta_c + drift, rec.theta_t + drift)
+    said = []
+    idn = identify(rec, 3, ARM.length, progress=said.append)
+    w = idn.extra["residual_whiteness"]
+    assert w["lag1"]["theta_c"] > 0.9 and w["lag1"]["theta_t"] > 0.9, w
+    assert w["inflation"] > 2.0 and w["lags"] > 10, w
+    assert any(s.startswith("WARNING: the residuals are not white") for s in said), said

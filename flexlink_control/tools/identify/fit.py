@@ -216,6 +216,8 @@ class _Fit:
     hub_residues: np.ndarray
     #: (f [Hz], hub residue, its standard error) of the modes dropped
     dropped: list
+    #: the residuals' whiteness and what it does to the standard errors (robust_covariance)
+    whiteness: dict
 
 
 def _output_error_fit(rec, w0, z0, f_low, delay, max_delay, motor, inertia, say, friction=False):
@@ -272,7 +274,10 @@ def _output_error_fit(rec, w0, z0, f_low, delay, max_delay, motor, inertia, say,
         )
         w0 = np.exp(res.x[:m])[keep]
         z0 = np.exp(res.x[m : 2 * m])[keep]
-    return _Fit(prob, res.x, c, r, cov_th, cov_c, keep, m, a, dropped)
+    # the standard errors reported: robust to residuals that are not white (a model that misses
+    # part of the arm leaves a slow drift in them, and white-noise errors are then far too small)
+    cov_th, cov_c, white = robust_covariance(prob, res.x, c, r, P)
+    return _Fit(prob, res.x, c, r, cov_th, cov_c, keep, m, a, dropped, white)
 
 
 def _too_few_modes(where: str, found: int, modes: int, band, dropped: list):
@@ -335,8 +340,8 @@ def _fit_start(w0, z0, est: list, kap: list, max_delay: float, k0: float):
     return th0, lo, hi
 
 
-def _covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarray, P: np.ndarray):
-    """sigma^2 (J^T J)^-1 of the full problem (nonlinear and linear parameters)."""
+def _jacobian(prob: _Problem, th: np.ndarray, c: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """The residuals' Jacobian of the full problem (nonlinear then linear parameters)."""
     nth = th.size
     cols = [np.empty(0)] * nth
     for j in range(nth):
@@ -348,7 +353,13 @@ def _covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarray, P:
         else:
             dP = (prob.matrix(th + e) - prob.matrix(th - e)) / (2.0 * h)
         cols[j] = -(dP @ c)
-    Jac = np.hstack([np.column_stack(cols), -P])
+    return np.hstack([np.column_stack(cols), -P])
+
+
+def _covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarray, P: np.ndarray):
+    """sigma^2 (J^T J)^-1 of the full problem (nonlinear and linear parameters)."""
+    nth = th.size
+    Jac = _jacobian(prob, th, c, P)
     s = np.linalg.norm(Jac, axis=0)
     s[s == 0.0] = 1.0
     Js = Jac / s
@@ -356,3 +367,67 @@ def _covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarray, P:
     sigma2 = float(r @ r) / dof
     cov = np.linalg.pinv(Js.T @ Js) * sigma2 / np.outer(s, s)
     return cov[:nth, :nth], cov[nth:, nth:], cov[:nth, nth:]
+
+
+#: the most lags of the correlation-robust covariance (Bartlett window)
+HAC_MAX_LAGS = 2000
+
+
+def lag1_autocorrelation(r: np.ndarray) -> float:
+    """The residual's autocorrelation at lag 1 (0 for white noise, near 1 for a slow misfit)."""
+    r = np.asarray(r, dtype=float) - np.mean(r)
+    d = float(r @ r)
+    return float(r[1:] @ r[:-1] / d) if d > 0.0 else 0.0
+
+
+def robust_covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarray, P):
+    """The covariance of every parameter robust to residuals that are not white and whose two
+    channels differ in level: the Newey-West sandwich (J^T J)^-1 S (J^T J)^-1, S the Bartlett
+    window's sum of the scores' autocovariances (a score per sample: both channels' rows of
+    J times their residuals), its bandwidth Andrews' AR(1) rule from the residuals' lag-1
+    autocorrelation (at most ``HAC_MAX_LAGS``). For white residuals of equal levels it is the
+    usual sigma^2 (J^T J)^-1; for a fit that leaves a slow drift in the residuals (friction the
+    model lacks, an offset) the usual one is too small by the drift's correlation time.
+
+    Returns
+    -------
+    tuple
+        (cov of the nonlinear parameters, cov of the linear ones, {``lag1`` per channel,
+        ``lags`` the bandwidth, ``inflation`` the largest ratio of a robust standard error to
+        the usual one}).
+    """
+    nth = th.size
+    N = r.size // 2
+    Jac = _jacobian(prob, th, c, P)
+    s = np.linalg.norm(Jac, axis=0)
+    s[s == 0.0] = 1.0
+    Js = Jac / s
+    dof = max(r.size - Jac.shape[1], 1)
+    bread = np.linalg.pinv(Js.T @ Js)
+    classic = bread * (float(r @ r) / dof)
+    G = Js[:N] * r[:N, None] + Js[N:] * r[N:, None]  # each sample's score
+    rho = max(abs(lag1_autocorrelation(r[:N])), abs(lag1_autocorrelation(r[N:])))
+    rho = min(rho, 0.9999)
+    alpha = 4.0 * rho**2 / (1.0 - rho**2) ** 2
+    lags = int(min(HAC_MAX_LAGS, N // 4, math.ceil(1.1447 * (alpha * N) ** (1.0 / 3.0))))
+    S = G.T @ G
+    if lags > 0:  # the autocovariances at every lag at once (FFT), Bartlett-weighted
+        n = 1 << int(math.ceil(math.log2(2 * N)))
+        F = np.fft.rfft(G, n=n, axis=0)
+        w = 1.0 - np.arange(1, lags + 1) / (lags + 1.0)
+        for i in range(G.shape[1]):
+            gam = np.fft.irfft(np.conj(F[:, i : i + 1]) * F, n=n, axis=0)[1 : lags + 1]
+            row = w @ gam  # sum_k w_k sum_t G[t, i] G[t + k, j]
+            S[i] += row
+            S[:, i] += row
+    cov = bread @ S @ bread * (r.size / dof)
+    se_c, se_r = np.sqrt(np.maximum(np.diag(classic), 0.0)), np.sqrt(np.maximum(np.diag(cov), 0.0))
+    ok = se_c > 0.0
+    inflation = float(np.max(se_r[ok] / se_c[ok])) if ok.any() else 1.0
+    cov = cov / np.outer(s, s)
+    info = {
+        "lag1": {"theta_c": lag1_autocorrelation(r[:N]), "theta_t": lag1_autocorrelation(r[N:])},
+        "lags": lags,
+        "inflation": inflation,
+    }
+    return cov[:nth, :nth], cov[nth:, nth:], info

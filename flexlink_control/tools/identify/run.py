@@ -17,6 +17,10 @@ from flexlink_control.tools.identify.recording import IdentificationError, Recor
 from flexlink_control.tools.identify.result import Identification, _with_time_base
 from flexlink_control.tools.identify.subspace import _subspace_start
 
+#: robust standard errors beyond this many times the white-noise ones: the residuals are
+#: said not to be white (a warning; the robust ones are reported either way)
+WHITE_INFLATION = 2.0
+
 
 def identify(
     rec: Recording,
@@ -225,6 +229,8 @@ def identify(
             + f", damping {gain * kappa:.4g} N m s/rad ({kappa:.4g} +- {se_kappa:.2g} V s/rad "
             "per unit gain)"
         )
+    out.extra["residual_whiteness"] = fit.whiteness
+    _say_whiteness(fit.whiteness, say)
     say(
         f"done in {out.seconds:.2f} s: command acts {tau:.3f} samples late"
         + (" (estimated)" if delay is None else " (given)")
@@ -232,3 +238,17 @@ def identify(
         f"{vaf['theta_t']:.4f} % (tip)"
     )
     return out
+
+
+def _say_whiteness(white: dict, say) -> None:
+    """A warning when the residuals are far from white (robust_covariance's inflation)."""
+    if white["inflation"] <= WHITE_INFLATION:
+        return
+    say(
+        "WARNING: the residuals are not white (lag-1 autocorrelation hub "
+        f"{white['lag1']['theta_c']:.3f}, tip {white['lag1']['theta_t']:.3f}): the model "
+        "misses part of what the arm did (friction it lacks, a drift, a mode, a sensor's step); "
+        f"the standard errors are the correlation-robust ones ({white['lags']} lags), up to "
+        f"{white['inflation']:.1f}x the white-noise ones. Check the model against a move before "
+        "trusting it (residuals.png with --plots)"
+    )
