@@ -520,3 +520,41 @@ def test_a_late_command_of_the_brake_on_the_model_leaves_the_arm_at_rest(t_freez
     last = tip[-1000:]
     assert last.max() - last.min() < 1e-3, last.max() - last.min()
     assert abs(tip[-1] - tip[k_f]) < 0.2
+
+
+@pytest.mark.parametrize("n_gap", [12, 40, 90])
+def test_a_short_gap_while_braking_on_the_model_is_held_through(n_gap):
+    """Braking on the model after a freeze at 0.6 s, the relaying driver stalls for ``n_gap``
+    periods (more than the watchdog's 10 ms, less than the brake's gap_limit, 0.1 s) and holds
+    the brake's last torque meanwhile. The brake needs no measurement: the watchdog does not
+    trip (no safe torque from an instant the model could place only to a period), and when
+    measurements return the model runs through the periods their stamps skipped with the torque
+    the driver held. The arm ends at rest (range below 1 mrad over the last second); before,
+    such a gap in real time left 1.3-3.1 mrad over the last second (bench_relay_stops.py)."""
+    s = _setup()
+    dt = s.plant.dt
+    mon = build_monitor(s.config, MonitorConfig())
+    cfg = SafetyConfig(watchdog_timeout=10 * dt)
+    loop = SafeLoop(s.controller, cfg, mon, move=s.reference.envelope())
+    s.plant.reset()
+    s.controller.reset()
+    k_f, k_gap = 600, 640
+    held, tips, u = None, [], 0.0
+    for k in range(5000):
+        yc, yt = s.plant.measure()
+        tips.append(yt)
+        if k >= k_f:
+            yc, yt = held
+        else:
+            held = (yc, yt)
+        if k_gap <= k < k_gap + n_gap:  # nothing arrives; the driver holds u
+            assert not loop.check_watchdog(k * dt)
+        else:
+            u, _ = loop.on_measurement(k * dt, k * 1_000_000, yc, yt, s.reference.full(k * dt))
+        s.plant.step(u)
+    tip = np.array(tips)
+    assert "frozen" in loop.stopped and loop.count.watchdog_trips == 0
+    last = tip[-1000:]
+    assert last.max() - last.min() < 1e-3, last.max() - last.min()
+    assert abs(tip[-1] - tip[k_f]) < 0.2
+    assert not loop.braking and not loop.brake.gave_up
