@@ -38,7 +38,7 @@ def cmd_robustness(a: argparse.Namespace) -> int:
     c = controller_params(a.config)
     p = merge_defaults(PLANT_PARAMS, plant_params(a.plant))  # a fragment: defaults filled in
     ranges = RANGES
-    if a.real_arms:  # issue 35's study: friction, stiction, starts; settled by 8 s
+    if a.real_arms:  # the real-arms study: friction, stiction, starts; settled by 8 s
         ranges = REAL_ARM_RANGES
         settle = 8.0 if a.settle_by is None else a.settle_by
         rule = PassRule(

@@ -44,7 +44,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "coulomb": (0.0, 0.005),
 }
 
-#: ``flexlink robustness --real-arms`` (issue 35's study): RANGES with the hub friction of real
+#: ``flexlink robustness --real-arms`` (the real-arms study): RANGES with the hub friction of real
 #: arms (Coulomb 0..0.03 N m, stiction up to 0.01 N m above it) and a start at rest 0.005..0.6
 #: rad from the target on either side (in place of the plant file's), judged by 8 s
 #: (:data:`REAL_ARMS_RULE`).

@@ -201,3 +201,17 @@ def _stdlib() -> set[str]:
     import sys
 
     return set(sys.stdlib_module_names) | {"__future__"}
+
+
+def test_no_words_of_history_in_the_code():
+    """The code says what it does, not which issue asked for it: no "issue N" in the packages'
+    sources (the history is in the commits and the issues)."""
+    import re
+
+    hits = [
+        f"{name}:{n}"
+        for name, f in module_files().items()
+        for n, line in enumerate(f.read_text().splitlines(), 1)
+        if re.search(r"\bissue\s*#?\d+", line, re.IGNORECASE)
+    ]
+    assert not hits, hits

@@ -26,7 +26,7 @@ SCENARIOS: dict[str, tuple[str, Callable[[dict, dict], dict]]] = {
         "regulation",
         lambda p, c: {"friction.coulomb": 0.02, "friction.viscous": 0.002},
     ),
-    # issue 35: from rest near the target, where a loop with the hub nearly braked hunts
+    # from rest near the target, where a loop with the hub nearly braked hunts
     "friction_rest": (
         "regulation",
         lambda p, c: {
