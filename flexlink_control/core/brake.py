@@ -62,9 +62,6 @@ class Brake:
         period late (a late or lost answer, which the model cannot see without live
         measurements) then costs the arm a small impulse, not a whole step's (a late switch
         from +u_max to -u_max left the arm drifting 5.9 mrad/s). 0: no limit.
-    gap_limit : float
-        Braking on the model, a gap in the measurements shorter than this [s] does not trip the
-        watchdog (:attr:`holds_gaps`); a longer one does (the safe torque).
     """
 
     def __init__(
@@ -80,7 +77,6 @@ class Brake:
         damp_weight: float = 1.0,
         damp_below: float = 0.05,
         slew_time: float = 0.01,
-        gap_limit: float = 0.1,
     ) -> None:
         import control
 
@@ -130,7 +126,6 @@ class Brake:
         slowest = math.pi / om.min() if om.size else 0.0  # half its period: its range
         self.rest_samples = max(1, int(round(max(rest_time, slowest) / m.dt)))
         self.timeout_samples = int(round(timeout / m.dt))
-        self.gap_limit = gap_limit
         self._yh = np.zeros((self.rest_samples, 2))
         self.open_loop = False
         self.active = False
@@ -175,30 +170,6 @@ class Brake:
             return "braking on the model (open loop)" if self.open_loop else "braking"
         rest = "braking given up, not at rest" if self.gave_up else "at rest"
         return f"{rest}, commanding {self.safe_torque} N m"
-
-    @property
-    def holds_gaps(self) -> bool:
-        """Braking on the model (open loop): a gap in the measurements, up to ``gap_limit``, is
-        not the watchdog's (the brake needs no measurement; the driver holds its last torque,
-        counted in when they return, :meth:`held`), rather than the safe torque from an instant
-        the model can place only to a period (a miss of the 1 mrad rest through a relay).
-        """
-        return self.active and self.open_loop and not self.at_rest
-
-    def held(self, dstamp_ns: int, u: float) -> None:
-        """The stamps advanced by ``dstamp_ns`` since the last measurement: the periods between
-        them the driver held ``u``, the last command (the model runs through them).
-
-        Parameters
-        ----------
-        dstamp_ns : int
-            The stamp's advance [ns].
-        u : float
-            The torque the driver held [N m].
-        """
-        n = int(round(dstamp_ns * 1e-9 / self.monitor.dt)) - 1
-        if n > 0:
-            self.monitor.coast([u] * min(n, self.timeout_samples))
 
     @property
     def on_measurements(self) -> bool:

@@ -33,8 +33,14 @@ from flexlink_control.core.protocols import ControlLaw
 
 __all__ = ["SafetyConfig", "SafeLoop", "REJECT_REASONS"]
 
-REJECT_REASONS = ("non_finite", "missing_joint", "stamp_repeated", "stamp_out_of_order")
-REJECT_REASONS += ("implausible_jump", "foreign_source")
+REJECT_REASONS = (
+    "non_finite",
+    "missing_joint",
+    "stamp_repeated",
+    "stamp_out_of_order",
+    "implausible_jump",
+    "foreign_source",
+)
 
 
 @dataclass(frozen=True)
@@ -212,8 +218,6 @@ class SafeLoop:
         self.last_valid_time = now
         if self.watchdog_tripped:
             self._back_after_watchdog(now, yc, yt, stamp_before, stamp_ns)
-        elif self.brake is not None and self.brake.holds_gaps and stamp_before is not None:
-            self.brake.held(stamp_ns - stamp_before, self.last_command)
         mon = self.monitor
         if mon is not None and (not mon.initialised or not self.controller.initialised):
             self._reset_monitor(yc, yt)
@@ -451,7 +455,6 @@ class SafeLoop:
         closed = not b.open_loop and yc is not None
         if closed:
             b.measured(yc, yt)
-        self._command_before = self.last_command  # what withhold() retracts to
         u = b.command(self.controller.u_max)
         if closed:
             self.monitor.feed(yc, yt, u)
@@ -509,13 +512,11 @@ class SafeLoop:
         """
         if self.last_valid_time is None:
             return False  # not armed before the first valid measurement
-        late, b = now - self.last_valid_time, self.brake
-        if b is not None and b.holds_gaps and late < b.gap_limit:
-            return False  # braking on the model: the driver holds its torque (Brake.held)
-        if not self.watchdog_tripped and late > self.config.watchdog_timeout:
-            self.watchdog_tripped, self._trip_after = True, late
+        if not self.watchdog_tripped and now - self.last_valid_time > self.config.watchdog_timeout:
+            self.watchdog_tripped = True
             self.count.watchdog_trips += 1
             self._trip_command = self.last_command  # what the driver held until now
+            self._trip_after = now - self.last_valid_time
             self.last_command = self.config.safe_torque
         return self.watchdog_tripped
 

@@ -190,9 +190,8 @@ class MeasurementPath:
                 effort = eff[i]
         was_tripped = loop.watchdog_tripped
         now = ns * 1e-9 if self._sim_time else self._now()
-        braking = loop.brake is not None and loop.brake.holds_gaps  # on the model: as a step
         u, stepped = loop.on_measurement(now, ns, yc, yt, ref, effort)
-        if (stepped or braking) and not answer:
+        if stepped and not answer:
             u = loop.withhold()  # newer measurements wait behind this one: answer only those
         else:
             if stepped:
