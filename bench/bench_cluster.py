@@ -21,8 +21,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from flexlink_control.core.parameters.schema import PLANT_PARAMS  # noqa: E402
 from flexlink_control.core.params import merge_defaults  # noqa: E402
-from flexlink_control.core.schema import PLANT_PARAMS  # noqa: E402
 from flexlink_control.sim.loader import controller_params, plant_params  # noqa: E402
 from flexlink_control.sim.montecarlo import PassRule, run_robustness  # noqa: E402
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flexlink_control.core.excitation import Excitation, ExcitationConfig
+from flexlink_control.core.laws.excitation import Excitation, ExcitationConfig
 from flexlink_control.core.model import PhysicalParams, compute_modes
 from flexlink_control.sim.plant import Plant
 from flexlink_control.tools.identify import IdentificationError, identify, record_excitation

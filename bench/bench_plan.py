@@ -24,8 +24,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from flexlink_control.core.config import ControllerConfig  # noqa: E402
-from flexlink_control.core.planning import payload_truths, plan_move  # noqa: E402
+from flexlink_control.core.parameters.config import (
+    ControllerConfig,  # noqa: E402
+    payload_truths,  # noqa: E402
+)
+from flexlink_control.core.planning import plan_move  # noqa: E402
 from flexlink_control.sim.loader import Setup, controller_params  # noqa: E402
 
 from common import ROOT, save  # noqa: E402

@@ -12,15 +12,14 @@ import math
 
 import numpy as np
 
-from flexlink_control.core import paper
-from flexlink_control.core.controller import FOSMC
 from flexlink_control.core.design import (
     functional_matrix,
     observer_from_free,
     rest_state_map,
     surface_from_poles,
 )
-from flexlink_control.core.model import PhysicalParams, compute_modes, state_space
+from flexlink_control.core.laws.controller import FOSMC
+from flexlink_control.core.model import PhysicalParams, compute_modes, paper, state_space
 from flexlink_control.sim.plant import Plant
 
 from common import ROOT, save, stats_us, timed

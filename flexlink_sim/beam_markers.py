@@ -1,7 +1,7 @@
 """plant_sim's ``~/beam``: the deflected link, its tip and the reference tip as markers.
 
 A visualization_msgs/MarkerArray in ``frame_id``: the link as a LINE_STRIP of ``beam_points``
-points (:mod:`flexlink_control.core.beam`: the model's mode shapes, or for the table source a
+points (:mod:`flexlink_control.core.model.beam`: the model's mode shapes, or for the table source a
 cubic that ends at the model's tip deflection), a sphere at the tip, and a sphere at the
 reference tip (the last ``theta_d`` on ``beam_reference_topic``). Built after the measurement is
 out, off its path.
@@ -15,8 +15,8 @@ from geometry_msgs.msg import Point
 from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
-from flexlink_control.core.beam import BeamShape
 from flexlink_control.core.errors import FlexlinkError
+from flexlink_control.core.model.beam import BeamShape
 from flexlink_control.core.telemetry import unpack
 from flexlink_control.nodes.common import publish
 from flexlink_control.nodes.waitloop import Taker

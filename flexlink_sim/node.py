@@ -40,9 +40,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from flexlink_control.core.config import TimingFaults
 from flexlink_control.core.errors import FlexlinkError
-from flexlink_control.core.schema import PLANT_PARAMS
+from flexlink_control.core.parameters.config import TimingFaults
+from flexlink_control.core.parameters.schema import PLANT_PARAMS
 from flexlink_control.core.telemetry import SignalBatcher
 from flexlink_control.nodes.common import (
     LOOP_QOS,
@@ -61,7 +61,7 @@ from flexlink_sim.beam_markers import BeamMarkers
 
 __all__ = ["PlantSimNode", "main"]
 
-from flexlink_control.core.schema import PLANT_NODE_PARAMS as NODE_PARAMS  # noqa: E402
+from flexlink_control.core.parameters.schema import PLANT_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
 #: A run without an end keeps its timing statistics over the last this many ticks (10 min at
 #: 1 kHz, 9.6 MB).

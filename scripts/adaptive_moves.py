@@ -70,7 +70,7 @@ def _run_arm(arm: str, law: str, over: dict) -> dict:
     """One move of ``law`` (shipped: fo_smc_planned; adaptive) on the arm's plant with ``over``,
     the plan made for the design model from that plant's start.
     """
-    from flexlink_control.core.adaptive import AdaptiveMove
+    from flexlink_control.core.assembly.adaptive import AdaptiveMove
     from flexlink_control.sim.loader import Setup
     from flexlink_control.sim.simulate import run_closed_loop, settling_time
     from flexlink_control.tools.compare.run import plan_params

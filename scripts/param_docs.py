@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Render the parameter tables of docs/parameters.md from the schemas in
-flexlink_control/core/schema/.
+flexlink_control/core/parameters/schema/.
 
 ``python scripts/param_docs.py --write`` updates docs/parameters.md between the
 ``<!-- params:NODE -->`` markers; without ``--write`` it prints the tables.
@@ -16,7 +16,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flexlink_control.core.schema import (  # noqa: E402
+from flexlink_control.core.parameters.schema import (  # noqa: E402
     BASELINE_PARAMS,
     EXCITE_PARAMS,
     FO_SMC_NODE_PARAMS,

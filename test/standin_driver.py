@@ -22,8 +22,10 @@ import rclpy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from flexlink_control.core import paper
-from flexlink_control.core.model import modal_from_table  # noqa: E402
+from flexlink_control.core.model import (
+    modal_from_table,  # noqa: E402
+    paper,
+)
 from flexlink_control.nodes.common import LOOP_QOS, make_executor  # noqa: E402
 from flexlink_control.sim.plant import Plant  # noqa: E402
 

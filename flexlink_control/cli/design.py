@@ -21,7 +21,7 @@ def cmd_design(a: argparse.Namespace) -> int:
         The parsed arguments.
     """
     from flexlink_control.core.assembly import build_design
-    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.core.parameters.config import ControllerConfig
     from flexlink_control.sim.loader import controller_params
 
     params = controller_params(a.config)
@@ -113,7 +113,7 @@ def _minimum_time(params: dict, plant_file: str | None) -> dict:
     """The arm's minimum-time rest-to-rest move (the plant file's initial angle to the
     reference's target, full torque) beside the rigid body's bang-bang time.
     """
-    from flexlink_control.core.config import ControllerConfig, PlantConfig
+    from flexlink_control.core.parameters.config import ControllerConfig, PlantConfig
     from flexlink_control.core.planning import plan_for
     from flexlink_control.sim.loader import plant_params
 

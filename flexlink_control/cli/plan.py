@@ -23,8 +23,10 @@ def _scales(text: str | None) -> tuple[float, ...]:
 
 
 def _payload_truths(a: argparse.Namespace, params: dict, modes: int) -> dict:
-    """``--robust-payload``'s truths by label (:func:`planning.payload_truths`)."""
-    from flexlink_control.core.planning import payload_truths
+    """``--robust-payload``'s truths by label
+    (:func:`~flexlink_control.core.parameters.config.payload_truths`).
+    """
+    from flexlink_control.core.parameters.config import payload_truths
 
     if not a.robust_payload:
         return {}
@@ -61,7 +63,7 @@ def _plan_move_args(a: argparse.Namespace, cfg) -> tuple[float, float]:
     """The move of ``flexlink plan``: from the plant's initial angle (or --start) to the
     reference's target (or --target).
     """
-    from flexlink_control.core.config import PlantConfig
+    from flexlink_control.core.parameters.config import PlantConfig
     from flexlink_control.sim.loader import plant_params
 
     start = a.start
@@ -82,7 +84,7 @@ def cmd_plan(a: argparse.Namespace) -> int:
     a : argparse.Namespace
         The parsed arguments.
     """
-    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.core.parameters.config import ControllerConfig
     from flexlink_control.core.planning import plan_for
     from flexlink_control.sim.loader import controller_params
 

@@ -32,8 +32,8 @@ def cmd_robustness(a: argparse.Namespace) -> int:
         raise FlexlinkError(f"--workers must be >= 1; got {a.workers}")
     if a.settle_by is not None and not a.settle_by > 0.0:
         raise FlexlinkError(f"--settle-by must be positive; got {a.settle_by}")
+    from flexlink_control.core.parameters.schema import PLANT_PARAMS
     from flexlink_control.core.params import merge_defaults
-    from flexlink_control.core.schema import PLANT_PARAMS
 
     c = controller_params(a.config)
     p = merge_defaults(PLANT_PARAMS, plant_params(a.plant))  # a fragment: defaults filled in

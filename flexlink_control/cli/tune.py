@@ -148,10 +148,10 @@ def cmd_tune(a: argparse.Namespace) -> int:
         The parsed arguments.
     """
     from flexlink_control.core.assembly import design_problem
-    from flexlink_control.core.config import ControllerConfig
     from flexlink_control.core.design import disturbance_functional
+    from flexlink_control.core.parameters.config import ControllerConfig
+    from flexlink_control.core.parameters.schema import FO_SMC_PARAMS
     from flexlink_control.core.params import merge_defaults
-    from flexlink_control.core.schema import FO_SMC_PARAMS
     from flexlink_control.sim.loader import controller_params
     from flexlink_control.tools.tuning import NLCodec, SearchOptions
 

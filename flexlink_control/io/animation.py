@@ -1,6 +1,7 @@
 """The link's motion from a recording, as a GIF (Pillow) or an MP4 (ffmpeg): ``flexlink animate``.
 
-The link is drawn with :mod:`flexlink_control.core.beam`: from the plant's ground truth when the
+The link is drawn with :mod:`flexlink_control.core.model.beam`: from the plant's ground truth when
+the
 bag has
 it (the cubic through the hub slope theta_c - theta and the tip deflection), else from the
 measured theta_c and theta_t (a cantilever in the frame of theta_c). With the time, the torque as a
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flexlink_control.core.beam import cubic_points, measured_points
+from flexlink_control.core.model.beam import cubic_points, measured_points
 from flexlink_control.io.bagerrors import BagError
 
 __all__ = ["animate", "frame_times"]

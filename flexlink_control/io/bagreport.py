@@ -213,13 +213,13 @@ def recorded_parameter_files(bag: str | Path, out: str | Path) -> dict[str, tupl
     kinds found. A node of a kind is recognised by its parameters (a renamed fo_smc too); with
     several, the one named like the kind. Only the package's own parameters are kept.
     """
-    from flexlink_control.core.params import dump_params_file
-    from flexlink_control.core.schema import (
+    from flexlink_control.core.parameters.schema import (
         FO_SMC_NODE_PARAMS,
         FO_SMC_PARAMS,
         PLANT_NODE_PARAMS,
         PLANT_PARAMS,
     )
+    from flexlink_control.core.params import dump_params_file
 
     schema = {
         "fo_smc": FO_SMC_PARAMS + FO_SMC_NODE_PARAMS,
@@ -323,7 +323,7 @@ def report(
     )
     unit = "N m"
     if controller is not None:  # a motor arm's command is a voltage
-        from flexlink_control.core.config import ControllerConfig
+        from flexlink_control.core.parameters.config import ControllerConfig
         from flexlink_control.sim.loader import controller_params
 
         unit = ControllerConfig.from_params(controller_params(controller)).model.actuator.unit

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import sys
 
-from flexlink_control.core.schema import BASELINE_PARAMS, FO_SMC_NODE_PARAMS
+from flexlink_control.core.parameters.schema import BASELINE_PARAMS, FO_SMC_NODE_PARAMS
 from flexlink_control.nodes.fo_smc import Built, FoSmcNode
 from flexlink_control.nodes.fo_smc import main as _main
 
@@ -33,8 +33,8 @@ class BaselineNode(FoSmcNode):
 
     def _build(self, params: dict):
         from flexlink_control.core.assembly import build_design, build_reference
-        from flexlink_control.core.config import ControllerConfig
-        from flexlink_control.core.laws import build_law
+        from flexlink_control.core.assembly.registry import build_law
+        from flexlink_control.core.parameters.config import ControllerConfig
         from flexlink_control.sim.loader import controller_params
 
         law = params["law"]

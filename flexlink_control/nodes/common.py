@@ -12,8 +12,8 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from flexlink_control.core.config import RtConfig
 from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.parameters.config import RtConfig
 from flexlink_control.core.params import (
     ParamSpec,
     params_file_sections,

@@ -1,7 +1,8 @@
 """excite: the excitation node for identification, on fo_smc's topics and with its guards.
 
 A collocated PD holds the hub about a set angle while a logarithmic chirp or a multisine torque
-excites the arm (:mod:`flexlink_control.core.excitation`); after ``excite.hold_after`` seconds of
+excites the arm (:mod:`flexlink_control.core.laws.excitation`); after ``excite.hold_after``
+seconds of
 the PD alone the node commands the safe torque, logs what it did and exits with status 0, so that
 a script can wait for it. A run its guards stop (a position limit, a loop this machine does not
 hold, a second source) is over: the node brakes the arm to rest, commands the safe torque, says
@@ -20,8 +21,8 @@ from __future__ import annotations
 
 import sys
 
-from flexlink_control.core.excitation import Excitation, ExcitationConfig
-from flexlink_control.core.schema import EXCITE_PARAMS, FO_SMC_NODE_PARAMS
+from flexlink_control.core.laws.excitation import Excitation, ExcitationConfig
+from flexlink_control.core.parameters.schema import EXCITE_PARAMS, FO_SMC_NODE_PARAMS
 from flexlink_control.nodes.fo_smc import STOP_TIMEOUT, Built, FoSmcNode
 from flexlink_control.nodes.fo_smc import main as _main
 
@@ -48,7 +49,7 @@ class ExciteNode(FoSmcNode):
     SIGNALS = SIGNAL_NAMES
 
     def _build(self, params: dict):
-        from flexlink_control.core.config import JointsConfig
+        from flexlink_control.core.parameters.config import JointsConfig
 
         cfg = ExcitationConfig.from_params(params)
         ctrl = Excitation(cfg, 1.0 / params["rate_hz"])

@@ -48,18 +48,18 @@ from flexlink_control.core.assembly import (
     build_monitor,
     build_reference,
 )
-from flexlink_control.core.config import (
+from flexlink_control.core.errors import FlexlinkError
+from flexlink_control.core.guards.holding import HoldGuard
+from flexlink_control.core.guards.loopwatch import LoopWatch
+from flexlink_control.core.guards.safety import SafeLoop
+from flexlink_control.core.guards.sourcelock import SourceLock
+from flexlink_control.core.parameters.config import (
     ControllerConfig,
     RtConfig,
     monitor_config,
     safety_config,
 )
-from flexlink_control.core.errors import FlexlinkError
-from flexlink_control.core.holding import HoldGuard
-from flexlink_control.core.loopwatch import LoopWatch
-from flexlink_control.core.safety import SafeLoop
-from flexlink_control.core.schema import FO_SMC_PARAMS
-from flexlink_control.core.sourcelock import SourceLock
+from flexlink_control.core.parameters.schema import FO_SMC_PARAMS
 from flexlink_control.core.telemetry import SignalBatcher
 from flexlink_control.nodes.common import (
     GRANT_HINT,
@@ -96,7 +96,7 @@ SIGNAL_NAMES = [
     "ddtheta_d",
 ]
 
-from flexlink_control.core.schema import FO_SMC_NODE_PARAMS as NODE_PARAMS  # noqa: E402
+from flexlink_control.core.parameters.schema import FO_SMC_NODE_PARAMS as NODE_PARAMS  # noqa: E402
 
 
 class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, LifecycleNode):

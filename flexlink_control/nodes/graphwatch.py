@@ -24,7 +24,8 @@ class GraphWatch:
     node : rclpy.node.Node
         The node whose graph is asked.
     lock : callable
-        Returns the node's :class:`~flexlink_control.core.sourcelock.SourceLock` (None before
+        Returns the node's :class:`~flexlink_control.core.guards.sourcelock.SourceLock` (None
+        before
         it is configured).
     every_tenth : callable
         Called on every tenth poll (the node's check for another commander).

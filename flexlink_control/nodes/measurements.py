@@ -13,8 +13,8 @@ import time
 
 from sensor_msgs.msg import JointState
 
+from flexlink_control.core.guards.sourcelock import short_id
 from flexlink_control.core.planning import MoveSequence
-from flexlink_control.core.sourcelock import short_id
 from flexlink_control.nodes.common import publish
 
 __all__ = ["MeasurementPath"]

@@ -16,18 +16,18 @@ from pathlib import Path
 from typing import Callable, Mapping
 
 from flexlink_control.core.assembly import Design, build_controller, build_design, build_reference
-from flexlink_control.core.config import ControllerConfig, PlantConfig
-from flexlink_control.core.controller import FOSMC
 from flexlink_control.core.errors import FlexlinkError
-from flexlink_control.core.params import load_params_file, strip_node_params, unknown_parameter
-from flexlink_control.core.protocols import ReferenceSignal
-from flexlink_control.core.resources import config_path
-from flexlink_control.core.schema import (
+from flexlink_control.core.laws.controller import FOSMC
+from flexlink_control.core.laws.protocols import ReferenceSignal
+from flexlink_control.core.parameters.config import ControllerConfig, PlantConfig
+from flexlink_control.core.parameters.schema import (
     FO_SMC_NODE_PARAMS,
     FO_SMC_PARAMS,
     PLANT_NODE_PARAMS,
     PLANT_PARAMS,
 )
+from flexlink_control.core.params import load_params_file, strip_node_params, unknown_parameter
+from flexlink_control.core.resources import config_path
 from flexlink_control.sim.plant import Plant, whole_periods
 from flexlink_control.sim.simulate import (
     Trajectory,

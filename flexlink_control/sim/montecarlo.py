@@ -18,10 +18,10 @@ from typing import Callable, Mapping
 import numpy as np
 
 from flexlink_control.core.assembly import build_monitor
-from flexlink_control.core.config import PlantConfig
-from flexlink_control.core.monitor import MonitorConfig
+from flexlink_control.core.guards.monitor import MonitorConfig
+from flexlink_control.core.parameters.config import PlantConfig
+from flexlink_control.core.parameters.schema import PLANT_NODE_PARAMS, PLANT_PARAMS
 from flexlink_control.core.params import merge_defaults, strip_node_params
-from flexlink_control.core.schema import PLANT_NODE_PARAMS, PLANT_PARAMS
 from flexlink_control.sim.loader import Setup, build_plant
 from flexlink_control.sim.parallel import WorkPool
 from flexlink_control.sim.plant import whole_periods
@@ -117,7 +117,7 @@ class PassRule:
         settle_by : float, optional
             The time to settle by [s]; None for the arm's rule.
         """
-        from flexlink_control.core.config import ControllerConfig
+        from flexlink_control.core.parameters.config import ControllerConfig
 
         p = merge_defaults(PLANT_PARAMS, strip_node_params(dict(plant), PLANT_NODE_PARAMS))
         pc = PlantConfig.coerce(p)

@@ -13,8 +13,8 @@ from typing import Callable
 
 import numpy as np
 
-from flexlink_control.core.controller import FOSMC
-from flexlink_control.core.reference import Reference
+from flexlink_control.core.laws.controller import FOSMC
+from flexlink_control.core.planning.reference import Reference
 
 __all__ = [
     "Trajectory",

@@ -49,7 +49,6 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy import linalg, optimize
 
-from flexlink_control.core.controller import FOSMC
 from flexlink_control.core.design import (
     DAMPING_GRID,
     FunctionalObserver,
@@ -64,8 +63,9 @@ from flexlink_control.core.design import (
     verify_observer,
 )
 from flexlink_control.core.errors import DesignError, FlexlinkError
+from flexlink_control.core.laws.controller import FOSMC
 from flexlink_control.core.model import ModalData, state_space
-from flexlink_control.core.reference import Reference
+from flexlink_control.core.planning.reference import Reference
 from flexlink_control.sim.plant import PAPER_X0, Plant
 from flexlink_control.sim.simulate import run_closed_loop
 
@@ -157,7 +157,8 @@ class TuneObjective:
         rho_max: float | None = None,
     ) -> "TuneObjective":
         """The objective for a design's ``verify.*`` requirements (a
-        :class:`~flexlink_control.core.config.VerifyConfig`): the viscous-damping term weighted
+        :class:`~flexlink_control.core.parameters.config.VerifyConfig`): the viscous-damping term
+        weighted
         :data:`FRICTION_WEIGHT` when ``require_friction_stable`` is set (without it the search
         ended, on an arm whose own start passed, on a design the verification then refused),
         the noise term from the sensors' noise (:func:`noise_weighting`). Explicit weights win.

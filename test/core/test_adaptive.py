@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexlink_control.core import adaptive
-from flexlink_control.core.adaptive import AdaptiveMove, scaled_config
+from flexlink_control.core.assembly import adaptive
+from flexlink_control.core.assembly.adaptive import AdaptiveMove, scaled_config
 from flexlink_control.core.errors import ConfigError
 from flexlink_control.core.model import state_space
 from flexlink_control.core.params import load_params_file
@@ -139,7 +139,7 @@ def test_the_observer_moves_with_the_frequencies_where_as_given_it_fails(monkeyp
 
 def test_scaled_config_scales_the_frequencies(physical):
     c, _, _ = physical
-    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.core.parameters.config import ControllerConfig
 
     cfg = ControllerConfig.coerce(dict(c))
     s = scaled_config(cfg, 1.1)

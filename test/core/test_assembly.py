@@ -15,8 +15,8 @@ from flexlink_control.core.assembly import (
     measurement_offsets,
     reference_gains,
 )
-from flexlink_control.core.config import ControllerConfig
 from flexlink_control.core.errors import ConfigError, DesignError
+from flexlink_control.core.parameters.config import ControllerConfig
 from flexlink_control.sim.loader import controller_params
 
 P = controller_params()

@@ -1,4 +1,4 @@
-"""flexlink_control.core.config: flat validated parameters to frozen configurations."""
+"""flexlink_control.core.parameters.config: flat validated parameters to frozen configurations."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import dataclasses
 
 import pytest
 
-from flexlink_control.core.config import ControllerConfig, JointsConfig, PlantConfig
 from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.parameters.config import ControllerConfig, JointsConfig, PlantConfig
 from flexlink_control.sim.loader import controller_params, plant_params
 
 

@@ -1,4 +1,4 @@
-"""flexlink_control.core.controller (FOSMC): the law and its observer update against a direct
+"""flexlink_control.core.laws.controller (FOSMC): the law and its observer update against a direct
 evaluation of the paper's equations, and the bookkeeping the nodes rely on."""
 
 from __future__ import annotations

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from flexlink_control.core import paper as paper_data
 from flexlink_control.core.assembly import build_design
 from flexlink_control.core.design import (
     FunctionalObserver,
@@ -26,6 +25,7 @@ from flexlink_control.core.design import (
 )
 from flexlink_control.core.errors import ConfigError, DesignError
 from flexlink_control.core.model import modal_from_table, state_space
+from flexlink_control.core.model import paper as paper_data
 from flexlink_control.core.params import load_params_file
 from flexlink_control.core.resources import config_path
 

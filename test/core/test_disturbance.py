@@ -42,7 +42,7 @@ def test_no_steady_offset_per_newton_metre(design):
 
 
 def design_truth(design):
-    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.core.parameters.config import ControllerConfig
 
     return ControllerConfig.from_params(controller_params(CFG)).model.modal(5)
 

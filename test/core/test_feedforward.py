@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from flexlink_control.core.assembly import build_design, reference_state_map
-from flexlink_control.core.reference import Reference
+from flexlink_control.core.planning.reference import Reference
 from flexlink_control.core.resources import config_path
 from flexlink_control.sim.loader import Setup, controller_params
 from flexlink_control.sim.simulate import metrics
@@ -95,7 +95,7 @@ def test_measurement_offsets_of_the_modes_beyond_the_design_model():
     tracking 2.332 s instead of 1.143 s. Zero for rigid and when no mode lies beyond. With them,
     FO-SMC tracks within 0.02 s of the full-state SMC on the same reference (1.130 s)."""
     from flexlink_control.core.assembly import measurement_offsets
-    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.core.parameters.config import ControllerConfig
     from flexlink_control.sim.loader import plant_params
     from flexlink_control.tools.compare import run_law
 

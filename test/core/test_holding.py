@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from flexlink_control.core.holding import HoldGuard
+from flexlink_control.core.guards.holding import HoldGuard
 
 MS = 1_000_000  # ns
 

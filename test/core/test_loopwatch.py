@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from flexlink_control.core.loopwatch import LoopWatch
+from flexlink_control.core.guards.loopwatch import LoopWatch
 
 DT = 1e-3
 

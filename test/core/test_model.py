@@ -13,13 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from flexlink_control.core import paper
 from flexlink_control.core.errors import ModelError
 from flexlink_control.core.model import (
     PhysicalParams,
     compute_modes,
     mass_gram,
     modal_from_table,
+    paper,
     state_space,
 )
 from flexlink_control.core.model.physics import _basis, _bc_matrices

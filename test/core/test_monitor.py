@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from flexlink_control.core.assembly import build_monitor
-from flexlink_control.core.monitor import ConsistencyMonitor, MonitorConfig
-from flexlink_control.core.safety import SafeLoop, SafetyConfig
+from flexlink_control.core.guards.monitor import ConsistencyMonitor, MonitorConfig
+from flexlink_control.core.guards.safety import SafeLoop, SafetyConfig
 from flexlink_control.sim.loader import Setup
 from flexlink_control.sim.simulate import run_closed_loop
 

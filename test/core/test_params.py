@@ -6,13 +6,13 @@ import pytest
 import yaml
 
 from flexlink_control.core.errors import ConfigError
-from flexlink_control.core.params import coerce, load_params_file, merge_defaults
-from flexlink_control.core.schema import (
+from flexlink_control.core.parameters.schema import (
     FO_SMC_NODE_PARAMS,
     FO_SMC_PARAMS,
     PLANT_NODE_PARAMS,
     PLANT_PARAMS,
 )
+from flexlink_control.core.params import coerce, load_params_file, merge_defaults
 
 ALL = FO_SMC_PARAMS + FO_SMC_NODE_PARAMS + PLANT_PARAMS + PLANT_NODE_PARAMS
 
@@ -117,9 +117,13 @@ def test_every_config_field_is_a_schema_parameter():
     fixed settings, not parameters."""
     from dataclasses import fields
 
-    from flexlink_control.core import config as C
-    from flexlink_control.core.monitor import MonitorConfig
-    from flexlink_control.core.schema import FO_SMC_PARAMS, PLANT_NODE_PARAMS, PLANT_PARAMS
+    from flexlink_control.core.guards.monitor import MonitorConfig
+    from flexlink_control.core.parameters import config as C
+    from flexlink_control.core.parameters.schema import (
+        FO_SMC_PARAMS,
+        PLANT_NODE_PARAMS,
+        PLANT_PARAMS,
+    )
 
     ctrl = {s.name for s in FO_SMC_PARAMS + FO_SMC_NODE_PARAMS}
     plant = {s.name for s in PLANT_PARAMS + PLANT_NODE_PARAMS}

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from flexlink_control.cli import main
-from flexlink_control.core.config import ControllerConfig
 from flexlink_control.core.errors import ConfigError
 from flexlink_control.core.model import ModalData, state_space
+from flexlink_control.core.parameters.config import ControllerConfig
 from flexlink_control.core.planning import Plan, PlanError, load_plan, plan_move
 from flexlink_control.core.resources import config_path
 from flexlink_control.sim.loader import Setup, controller_params

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from flexlink_control.core.assembly import build_controller, build_design
+from flexlink_control.core.guards.safety import SafeLoop, SafetyConfig
 from flexlink_control.core.params import load_params_file
 from flexlink_control.core.resources import config_path
-from flexlink_control.core.safety import SafeLoop, SafetyConfig
 
 REF = (math.pi / 4, 0.0, 0.0)
 MS = 1_000_000
@@ -114,7 +114,7 @@ def test_source_lock_unnamed_needs_one_possible_source():
     """No guessing: the first lock only when the sender is the one publisher that may carry the
     joints; a gripper seen sending other joints does not count; a second sender while locked is
     a fault, a silent source's lock moves only to the only sender left."""
-    from flexlink_control.core.sourcelock import SourceLock
+    from flexlink_control.core.guards.sourcelock import SourceLock
 
     lock = SourceLock(silence=0.01)
     lock.set_publishers({b"grip": "/gripper", b"arm": "/plant_sim", b"sim": "/stale_sim"})
@@ -186,7 +186,7 @@ def test_source_lock_named_node_only():
     """measurement.source_node: the lock goes to that node's publisher only, never elsewhere;
     another node's joints are ignored; a restarted driver (a new publisher of the same node)
     takes the lock after the old one fell silent."""
-    from flexlink_control.core.sourcelock import SourceLock
+    from flexlink_control.core.guards.sourcelock import SourceLock
 
     lock = SourceLock(silence=0.01, source_node="plant_sim")
     lock.set_publishers({b"sim": "/stale_sim", b"arm": "/plant_sim"})
@@ -221,7 +221,7 @@ def test_the_diagnostics_are_every_counter():
     answers under the key the docs name."""
     from dataclasses import fields
 
-    from flexlink_control.core.safety import REJECT_REASONS, Counters
+    from flexlink_control.core.guards.safety import REJECT_REASONS, Counters
 
     c = Counters(steps=7, withheld=3, max_effort_mismatch=0.012345)
     c.rejected["missing_joint"] = 2

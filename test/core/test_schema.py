@@ -1,8 +1,8 @@
-"""flexlink_control.core.schema: the parameter schemas of the nodes and the design."""
+"""flexlink_control.core.parameters.schema: the parameter schemas of the nodes and the design."""
 
 from __future__ import annotations
 
-from flexlink_control.core import schema as S
+from flexlink_control.core.parameters import schema as S
 
 
 def _names(specs):

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from flexlink_control.core.assembly import build_surface
-from flexlink_control.core.config import ControllerConfig
 from flexlink_control.core.design import (
     auto_surface_speed,
     functional_matrix,
@@ -16,6 +15,7 @@ from flexlink_control.core.design import (
     sliding_poles,
 )
 from flexlink_control.core.model import modal_from_table, state_space
+from flexlink_control.core.parameters.config import ControllerConfig
 from flexlink_control.sim.loader import controller_params
 
 

@@ -1,4 +1,4 @@
-"""The drawn link (flexlink_control.core.beam): its ends, its slope at the hub, both model
+"""The drawn link (flexlink_control.core.model.beam): its ends, its slope at the hub, both model
 sources."""
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from flexlink_control.core.beam import BeamShape, cubic_points, measured_points
-from flexlink_control.core.config import PlantConfig
 from flexlink_control.core.model import mode_shape
+from flexlink_control.core.model.beam import BeamShape, cubic_points, measured_points
+from flexlink_control.core.parameters.config import PlantConfig
 from flexlink_control.sim.loader import plant_params
 
 

@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from flexlink_control.core.errors import ConfigError  # noqa: E402
-from flexlink_control.core.schema import (  # noqa: E402
+from flexlink_control.core.parameters.schema import (  # noqa: E402
     FO_SMC_NODE_PARAMS,
     FO_SMC_PARAMS,
     PLANT_NODE_PARAMS,
@@ -266,8 +266,8 @@ def test_unknown_parameter_refused_with_the_closest_name(
 ):
     """A typo in a parameters file (here given with -p, the same overrides) is a [FATAL] line
     naming it and the closest known name, exit 1: the offline tools' rule."""
+    from flexlink_control.core.parameters.schema import EXCITE_PARAMS
     from flexlink_control.core.params import unknown_parameter
-    from flexlink_control.core.schema import EXCITE_PARAMS
 
     if suggestion is None:
         known = [s.name for s in EXCITE_PARAMS + FO_SMC_NODE_PARAMS]

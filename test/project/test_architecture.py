@@ -215,3 +215,39 @@ def test_no_words_of_history_in_the_code():
         if re.search(r"\bissue\s*#?\d+", line, re.IGNORECASE)
     ]
     assert not hits, hits
+
+
+def _folder(name: str, path: Path) -> str:
+    """The folder a module is in (a package's __init__: the package's own folder)."""
+    parts = name.split(".")
+    return ".".join(parts if path.name == "__init__.py" else parts[:-1])
+
+
+def test_no_two_folders_import_each_other(graph):
+    """Layers at the level of folders: of any two folders of the packages, at most one imports
+    the other (today's core/ packages stack one above another; before, core/ and core/model/ and
+    core/planning/ imported each other through the helpers in core/ itself)."""
+    files = module_files()
+    edges, _ = graph
+    deps: dict[str, set[str]] = {}
+    for a, targets in edges.items():
+        fa = _folder(a, files[a])
+        for b in targets:
+            fb = _folder(b, files[b])
+            if fa != fb:
+                deps.setdefault(fa, set()).add(fb)
+    both = sorted(
+        {tuple(sorted((a, b))) for a, t in deps.items() for b in t if a in deps.get(b, ())}
+    )
+    assert not both, f"folders that import each other: {both}"
+
+
+def test_the_core_is_a_handful_of_packages():
+    """core/: at most 6 modules beside its packages (the base helpers), each package with a
+    docstring that says what it holds."""
+    core = ROOT / "flexlink_control" / "core"
+    top = sorted(p.name for p in core.glob("*.py") if p.name != "__init__.py")
+    assert len(top) <= 6, top
+    for pkg in sorted(p for p in core.iterdir() if (p / "__init__.py").is_file()):
+        doc = ast.get_docstring(ast.parse((pkg / "__init__.py").read_text()))
+        assert doc and len(doc) > 80, pkg

@@ -8,13 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from flexlink_control.core.params import load_params_file, merge_defaults
-from flexlink_control.core.schema import (
+from flexlink_control.core.parameters.schema import (
     FO_SMC_NODE_PARAMS,
     FO_SMC_PARAMS,
     PLANT_NODE_PARAMS,
     PLANT_PARAMS,
 )
+from flexlink_control.core.params import load_params_file, merge_defaults
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -59,8 +59,8 @@ def test_core_does_not_import_ros():
     code = (
         "import sys\n"
         "import flexlink_control.core.model, flexlink_control.core.design, "
-        "flexlink_control.core.controller, "
-        "flexlink_control.core.safety\n"
+        "flexlink_control.core.laws.controller, "
+        "flexlink_control.core.guards.safety\n"
         "import flexlink_control.sim.simulate, flexlink_control.core.assembly, "
         "flexlink_control.tools.tuning, "
         "flexlink_control.sim.plant\n"

@@ -11,8 +11,8 @@ import pytest
 
 from flexlink_control.cli import main
 from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.parameters.schema import PLANT_PARAMS
 from flexlink_control.core.params import merge_defaults
-from flexlink_control.core.schema import PLANT_PARAMS
 from flexlink_control.sim.loader import controller_params, plant_params
 from flexlink_control.sim.montecarlo import PassRule, _init, _run_one, draw_plants, run_robustness
 from flexlink_control.sim.parallel import WorkPool, parse_cluster
@@ -144,8 +144,8 @@ from flexlink_control.tools.tuning import SearchOptions  # noqa: E402
 def _tune_problem():
     """The shipped arm's tuning problem (the CLI's: design model, functional, truth modes)."""
     from flexlink_control.core.assembly import design_problem
-    from flexlink_control.core.config import ControllerConfig
     from flexlink_control.core.design import disturbance_functional
+    from flexlink_control.core.parameters.config import ControllerConfig
 
     cfg = ControllerConfig.coerce(controller_params())
     md, _, _, F = design_problem(cfg)

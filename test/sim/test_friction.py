@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from flexlink_control.core.config import ControllerConfig
 from flexlink_control.core.design import closed_loop_matrix, spectral_radius
 from flexlink_control.core.model import state_space
+from flexlink_control.core.parameters.config import ControllerConfig
 from flexlink_control.core.resources import config_path
 from flexlink_control.sim.loader import Setup, controller_params
 from flexlink_control.sim.plant import Friction, Plant
@@ -102,7 +102,7 @@ def test_require_friction_stable_refuses_it():
 
 
 def test_dither_table():
-    from flexlink_control.core.controller import dither_table
+    from flexlink_control.core.laws.controller import dither_table
 
     assert dither_table(0.0, 100.0, 1000.0) is None
     d = dither_table(0.05, 100.0, 1000.0)

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 from flexlink_control.cli import main as cli_main
-from flexlink_control.core.actuator import Actuator
 from flexlink_control.core.assembly import build_design
-from flexlink_control.core.config import ControllerConfig, PlantConfig
 from flexlink_control.core.errors import ConfigError
-from flexlink_control.core.excitation import Excitation, ExcitationConfig
+from flexlink_control.core.laws.excitation import Excitation, ExcitationConfig
 from flexlink_control.core.model import PhysicalParams, compute_modes, state_space
+from flexlink_control.core.model.actuator import Actuator
+from flexlink_control.core.parameters.config import ControllerConfig, PlantConfig
 from flexlink_control.core.params import load_params_file
 from flexlink_control.core.planning import load_plan
 from flexlink_control.core.resources import config_path

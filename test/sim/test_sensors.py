@@ -60,7 +60,7 @@ def test_deflection_noise_and_resolution_act_on_alpha():
 
 
 def _physical_modes(n=5):
-    from flexlink_control.core.config import PlantConfig
+    from flexlink_control.core.parameters.config import PlantConfig
     from flexlink_control.core.resources import config_path
     from flexlink_control.sim.loader import plant_params
 

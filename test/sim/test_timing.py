@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexlink_control.core.config import TimingFaults
 from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.parameters.config import TimingFaults
 from flexlink_control.sim.loader import Setup
 from flexlink_control.sim.plant import CommandChannel
 from flexlink_control.sim.simulate import metrics, run_closed_loop, run_closed_loop_timed

@@ -1,4 +1,4 @@
-"""The baselines (flexlink_control.core.baselines) and flexlink compare
+"""The baselines (flexlink_control.core.laws.baselines) and flexlink compare
 (flexlink_control.tools.compare)."""
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from flexlink_control.core import paper
-from flexlink_control.core.baselines import LAWS, PD, time_optimal_bound, zv, zvd
+from flexlink_control.core.laws.baselines import LAWS, PD, time_optimal_bound, zv, zvd
+from flexlink_control.core.model import paper
 from flexlink_control.core.resources import config_path
 from flexlink_control.sim.loader import controller_params, plant_params
 from flexlink_control.tools.compare import (
@@ -208,7 +208,7 @@ def test_plans_keep_the_controllers_rate_limit(tmp_path):
     planned torque: the physical link's planned design with 0.05 N m per period settles the
     paper's move within 0.85 s (0.814 s here); the same move planned without the limit, whose
     torque jumps 0.8 N m at its switch, takes over 0.2 s longer (1.242 s here)."""
-    from flexlink_control.core.config import ControllerConfig
+    from flexlink_control.core.parameters.config import ControllerConfig
     from flexlink_control.core.planning import plan_move
     from flexlink_control.tools.compare import plan_params
 

@@ -18,10 +18,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flexlink_control.core.config import ControllerConfig
 from flexlink_control.core.errors import ConfigError
-from flexlink_control.core.excitation import Excitation, ExcitationConfig, excitation_torque
+from flexlink_control.core.laws.excitation import Excitation, ExcitationConfig, excitation_torque
 from flexlink_control.core.model import PhysicalParams, compute_modes, state_space
+from flexlink_control.core.parameters.config import ControllerConfig
 from flexlink_control.core.params import load_params_file
 from flexlink_control.sim.loader import controller_params
 from flexlink_control.sim.plant import Plant

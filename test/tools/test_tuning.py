@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from flexlink_control.core.assembly import design_problem
-from flexlink_control.core.config import ControllerConfig
 from flexlink_control.core.design import command_noise_std, disturbance_functional
 from flexlink_control.core.model import state_space
+from flexlink_control.core.parameters.config import ControllerConfig
 from flexlink_control.sim.loader import controller_params
 from flexlink_control.tools.tuning import (
     FRICTION_WEIGHT,

@@ -18,7 +18,10 @@ beyond are computed without the catastrophic cancellation of
 row-normalised boundary-condition determinant on a fine grid and refined with
 Brent's method; the count is checked against the number requested.
 
-Nothing in this module imports ROS.
+Beside the modes (``modal``, ``physics``, ``statespace``): what the command drives
+(``actuator``), the deflected link as points for markers and animations (``beam``) and the
+paper's numbers (``paper``). The bottom of the core's packages: it imports only the base helpers
+(``core/errors.py``, ``core/validation.py``). Nothing in it imports ROS.
 """
 
 from flexlink_control.core.model.modal import (

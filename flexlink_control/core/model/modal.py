@@ -9,8 +9,8 @@ from typing import Sequence
 
 import numpy as np
 
-from flexlink_control.core.actuator import TORQUE, Actuator
 from flexlink_control.core.errors import ModelError
+from flexlink_control.core.model.actuator import TORQUE, Actuator
 from flexlink_control.core.validation import check_finite_array, check_nonnegative, check_positive
 
 #: What the model's second output can measure (``ModalData.tip_sensor``; a deflection sensor's
@@ -87,7 +87,8 @@ class ModalData:
     source : str
         ``"physics"`` or ``"table"``.
     actuator : Actuator
-        What the command drives (:mod:`flexlink_control.core.actuator`): the hub torque, or a DC
+        What the command drives (:mod:`flexlink_control.core.model.actuator`): the hub torque, or
+        a DC
         motor's voltage (its gain and back-EMF damping enter :func:`state_space`).
     tip_sensor : {"angle", "root_strain", "tip_acceleration"}
         What the model's second output measures: the tip angle, a strain gauge at the root

@@ -31,7 +31,6 @@ the minimum.
 """
 
 from flexlink_control.core.planning.lp import (
-    payload_truths,
     plan_for,
     plan_move,
     residual_vibration,
@@ -46,7 +45,6 @@ __all__ = [
     "MoveSequence",
     "plan_move",
     "plan_for",
-    "payload_truths",
     "load_plan",
     "PLAN_FORMAT",
     "residual_vibration",

@@ -167,7 +167,7 @@ def plan_for(
     modes: int | None = None,
     **kw,
 ) -> "Plan":
-    """The move of a controller config's arm (:class:`~flexlink_control.core.config.
+    """The move of a controller config's arm (:class:`~flexlink_control.core.parameters.config.
     ControllerConfig`): its model with max(design, truth) modes at its period, within its
     ``control.u_max`` (1 - margin) and its ``control.rate_limit``, so that the feedforward is a
     torque the law can apply. ``margin`` None: ``reference.plan_margin``.
@@ -190,42 +190,6 @@ def plan_for(
     m = cfg.reference.plan_margin if margin is None else margin
     md = cfg.model.modal(modes or max(cfg.design_modes, cfg.verify.truth_modes))
     return plan_move(md, cfg.dt, start, target, cfg.control.u_max, margin=m, **kw)
-
-
-def payload_truths(params: Mapping, masses, modes: int) -> dict[str, ModalData]:
-    """The truths of a payload range by label (``m_p=0.05kg``): the arm of fo_smc's flat
-    ``params`` with each tip mass ``model.m_p`` [kg], ``modes`` modes, for
-    :func:`plan_move`'s ``robust_truths``.
-
-    Parameters
-    ----------
-    params : mapping
-        fo_smc's parameters (flat; ``model.source`` must be ``physics``).
-    masses : sequence of float
-        The tip masses [kg], each >= 0.
-    modes : int
-        Modes of each truth.
-
-    Raises
-    ------
-    ConfigError
-        For a table model (it has no mode shapes for another payload) or a bad mass.
-    """
-    from flexlink_control.core.config import ControllerConfig
-
-    if any(not (math.isfinite(m) and m >= 0.0) for m in masses):
-        raise ConfigError(f"payload masses must be >= 0 kg; got {list(masses)!r}")
-    if params.get("model.source", "table") != "physics":
-        raise ConfigError(
-            "a payload range needs model.source physics (the modes of the arm with a tip mass); "
-            "a table model has no mode shapes for another payload"
-        )
-    return {
-        f"m_p={m:g}kg": ControllerConfig.coerce(dict(params, **{"model.m_p": m})).model.modal(
-            modes
-        )
-        for m in masses
-    }
 
 
 def plan_move(

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from flexlink_control.core.actuator import Actuator
 from flexlink_control.core.errors import ConfigError, FlexlinkError
 from flexlink_control.core.model import ModalData, state_space
+from flexlink_control.core.model.actuator import Actuator
 
 PLAN_FORMAT = "flexlink-plan/1"
 

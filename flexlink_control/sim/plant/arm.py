@@ -26,9 +26,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from flexlink_control.core import paper
 from flexlink_control.core.errors import ConfigError
-from flexlink_control.core.model import ModalData, state_space, tip_sensor
+from flexlink_control.core.model import ModalData, paper, state_space, tip_sensor
 from flexlink_control.sim.plant.commands import CommandQueue
 from flexlink_control.sim.plant.friction import Friction, HubFriction, sub_torques
 from flexlink_control.sim.plant.linear import LinearPropagation
@@ -247,7 +246,7 @@ class Plant:
 
     @classmethod
     def from_config(cls, cfg) -> "Plant":
-        """The plant of a :class:`~flexlink_control.core.config.PlantConfig`.
+        """The plant of a :class:`~flexlink_control.core.parameters.config.PlantConfig`.
 
         Parameters
         ----------

@@ -1,6 +1,6 @@
 """FO-SMC against the baselines on the same arm: scenarios, fair tuning, the comparison.
 
-Every law (:data:`~flexlink_control.core.baselines.LAWS`) is built from the same controller
+Every law (:data:`~flexlink_control.core.laws.baselines.LAWS`) is built from the same controller
 parameters file (model, rate, torque limit, reference) plus its own parameters
 (``config/baselines.yaml``), and runs in the same closed loop as ``flexlink simulate``
 (:func:`~flexlink_control.sim.simulate.run_closed_loop`) on the same plant; the fo_smc row is
@@ -16,8 +16,8 @@ budget as ``flexlink tune`` (170 s). The result, the command, the seed and the c
 in ``config/baselines.yaml`` (``scripts/tune_baselines.py``).
 """
 
-from flexlink_control.core.baselines import DEFAULT_BASELINES, LAWS, TUNED_PARAMS
-from flexlink_control.core.laws import build_law
+from flexlink_control.core.assembly.registry import build_law
+from flexlink_control.core.laws.baselines import DEFAULT_BASELINES, LAWS, TUNED_PARAMS
 from flexlink_control.tools.compare.run import (
     compare,
     load_baselines,

@@ -10,14 +10,14 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from flexlink_control.core.baselines import (
+from flexlink_control.core.assembly.registry import build_law
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.laws.baselines import (
     LAWS,
     PLANNED_FO_SMC,
     PLANNED_LAWS,
     time_optimal_bound,
 )
-from flexlink_control.core.errors import ConfigError
-from flexlink_control.core.laws import build_law
 from flexlink_control.sim.loader import Setup
 from flexlink_control.sim.parallel import WorkPool
 from flexlink_control.sim.simulate import metrics, run_closed_loop
@@ -60,7 +60,7 @@ def plan_of(controller: Mapping, plant: Mapping, *, margin: float | None = None)
     margin : float, optional
         The torque margin.
     """
-    from flexlink_control.core.config import ControllerConfig, PlantConfig
+    from flexlink_control.core.parameters.config import ControllerConfig, PlantConfig
     from flexlink_control.core.planning import load_plan, plan_for
 
     if controller.get("reference.plan_file"):
@@ -292,8 +292,8 @@ def same_arm(controller: Mapping, other: Mapping) -> None:
     controller, other : mapping
         fo_smc's parameters (flat).
     """
+    from flexlink_control.core.parameters.schema import FO_SMC_PARAMS
     from flexlink_control.core.params import merge_defaults
-    from flexlink_control.core.schema import FO_SMC_PARAMS
 
     a, b = (
         merge_defaults(FO_SMC_PARAMS, dict(controller)),

@@ -8,7 +8,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from flexlink_control.core.baselines import (
+from flexlink_control.core.laws.baselines import (
     DEFAULT_BASELINES,
     PLANNED_LAWS,
     TUNED_PARAMS,

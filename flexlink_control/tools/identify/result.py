@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexlink_control.core.actuator import TORQUE, Actuator
 from flexlink_control.core.model import ModalData, modal_from_table
+from flexlink_control.core.model.actuator import TORQUE, Actuator
 from flexlink_control.tools.identify.recording import white_noise_std
 
 

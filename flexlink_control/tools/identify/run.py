@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from flexlink_control.core.actuator import Actuator
+from flexlink_control.core.model.actuator import Actuator
 from flexlink_control.tools.identify.band import _check
 from flexlink_control.tools.identify.fit import (
     _output_error_fit,

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from flexlink_control.core.params import ParamSpec, bounds
-from flexlink_control.core.schema.common import (
+from flexlink_control.core.parameters.schema.common import (
     MATRIX,
 )
+from flexlink_control.core.params import ParamSpec, bounds
 
 
 def _baseline_params() -> list[ParamSpec]:
-    from flexlink_control.core.baselines import DEFAULT_BASELINES
+    from flexlink_control.core.laws.baselines import DEFAULT_BASELINES
 
     out = [
         ParamSpec(
@@ -53,7 +53,7 @@ def _baseline_params() -> list[ParamSpec]:
     return out
 
 
-#: What each baseline parameter is (core/baselines.py), and its unit.
+#: What each baseline parameter is (core/laws/baselines.py), and its unit.
 _BASELINE_DOC = {
     "kp": (
         "hub angle gain of u = kp (theta_d - theta_c) + kd (theta_d' - theta_c') + "

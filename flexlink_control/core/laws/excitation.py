@@ -13,7 +13,7 @@ Per sample k (time ``t = k h`` from the first measurement):
 The collocated PD (torque and angle at the same place, positive gains) is passive and keeps any
 arm of this kind stable; it need not be known to identify the arm (the torque is recorded).
 
-The class has the control-law interface of :class:`~flexlink_control.core.controller.FOSMC`
+The class has the control-law interface of :class:`~flexlink_control.core.laws.controller.FOSMC`
 (``initialised``, ``reset``, ``step``, ``u_max``), so the same safety loop and node shell run it.
 Nothing here imports ROS.
 """
@@ -26,8 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from flexlink_control.core.controller import StepResult
 from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.laws.controller import StepResult
 from flexlink_control.core.params import section
 
 __all__ = ["ExcitationConfig", "Excitation", "excitation_torque"]

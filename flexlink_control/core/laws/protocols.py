@@ -8,13 +8,13 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from flexlink_control.core.controller import StepResult
+from flexlink_control.core.laws.controller import StepResult
 
 __all__ = ["ControlLaw", "ReferenceSignal"]
 
 
 class ControlLaw(Protocol):
-    """What :class:`SafeLoop` runs: :class:`~flexlink_control.core.controller.FOSMC`, or a
+    """What :class:`SafeLoop` runs: :class:`~flexlink_control.core.laws.controller.FOSMC`, or a
     baseline law with the same ``reset`` and ``step``. The effort hooks are optional (a law
     without them is stepped without the reported torque and is not retracted):
     ``accepts_effort`` (``step(..., effort=...)`` corrects its observer), ``expected_effort``
@@ -48,7 +48,7 @@ class ControlLaw(Protocol):
 
 
 class ReferenceSignal(Protocol):
-    """A reference: :class:`~flexlink_control.core.reference.Reference`,
+    """A reference: :class:`~flexlink_control.core.planning.reference.Reference`,
     :class:`~flexlink_control.core.planning.PlannedReference` or
     :class:`~flexlink_control.core.planning.MoveSequence`.
     """

@@ -9,7 +9,8 @@ from typing import Mapping
 
 import numpy as np
 
-from flexlink_control.core.baselines import (
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.laws.baselines import (
     DEFAULT_BASELINES,
     LAWS,
     LQG,
@@ -20,7 +21,6 @@ from flexlink_control.core.baselines import (
     zv,
     zvd,
 )
-from flexlink_control.core.errors import ConfigError
 
 __all__ = ["build_law"]
 
@@ -132,7 +132,7 @@ def _planned_law(name: str, design, cfg, params: Mapping | None):
         return build_controller(design, planned)
     plan = load_plan(cfg.reference.plan_file)
     if name == "fo_smc_replanned":
-        from flexlink_control.core.adaptive import AdaptiveMove
+        from flexlink_control.core.assembly.adaptive import AdaptiveMove
 
         return AdaptiveMove(cfg, plan)
     if abs(plan.dt - cfg.dt) > 1e-12:

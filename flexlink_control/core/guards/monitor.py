@@ -24,7 +24,7 @@ set (by bisection on a log scale) so that the estimate of a step disturbance rea
 that time; :meth:`ConsistencyMonitor.detection_time` then gives, from the design, how long a
 source that freezes while the law commands ``u`` takes to trip.
 
-:class:`~flexlink_control.core.brake.Brake` is the controlled stop it starts. When the
+:class:`~flexlink_control.core.guards.brake.Brake` is the controlled stop it starts. When the
 measurements are what tripped, the brake runs on the model alone: the filter is rewound to before
 the suspicion began (its recent history is kept), or, for a frozen source, started from the
 open-loop prediction of the last reading that changed, and run open loop on the commands sent.
@@ -303,7 +303,7 @@ class ConsistencyMonitor:
     def reset_for_move(self, y, move: tuple[float, float, float]) -> None:
         """:meth:`reset` with the runaway limits of a reference's envelope ``(lowest angle,
         highest angle, largest speed)``
-        (:meth:`~flexlink_control.core.reference.Reference.envelope`)
+        (:meth:`~flexlink_control.core.planning.reference.Reference.envelope`)
         seen from the tip angle ``y[1]``.
 
         Parameters

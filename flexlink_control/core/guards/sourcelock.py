@@ -3,7 +3,8 @@
 :class:`SourceLock` does not guess: with a named driver node only that node's publisher; with
 none, only a publisher that is the one possible source in the graph (other drivers' joints on a
 shared /joint_states are ignored). A second source while locked is a fault (a controlled stop,
-:meth:`~flexlink_control.core.safety.SafeLoop.fault`); a silent source's lock moves only to a
+:meth:`~flexlink_control.core.guards.safety.SafeLoop.fault`); a silent source's lock moves only to
+a
 publisher of the named node, or to the only sender left.
 """
 

@@ -4,8 +4,8 @@ description (design model and truth), the process-level real-time settings, the 
 
 from __future__ import annotations
 
-from flexlink_control.core import paper
-from flexlink_control.core.actuator import ACTUATOR_TYPES
+from flexlink_control.core.model import paper
+from flexlink_control.core.model.actuator import ACTUATOR_TYPES
 from flexlink_control.core.params import ParamSpec, bounds
 
 #: Shorthands for the allowed ranges below.

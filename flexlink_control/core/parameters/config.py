@@ -3,7 +3,8 @@
 A parameters file (or a node's declared parameters) is a flat ``{dotted.name: value}`` dict.
 It is validated once, at the edge, against the schema (:mod:`.schema`: type, range, choices,
 length) and then becomes one of these configs, which the builders (:mod:`.assembly`,
-:mod:`.loader`), :class:`~flexlink_control.core.safety.SafeLoop` and the plant take. Nothing below
+:mod:`.loader`), :class:`~flexlink_control.core.guards.safety.SafeLoop` and the plant take.
+Nothing below
 the edge sees a dict of parameters.
 """
 
@@ -15,8 +16,9 @@ from typing import Mapping
 
 import numpy as np
 
-from flexlink_control.core.actuator import Actuator
 from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.guards.monitor import MonitorConfig
+from flexlink_control.core.guards.safety import SafetyConfig
 from flexlink_control.core.model import (
     ModalData,
     PhysicalParams,
@@ -24,19 +26,18 @@ from flexlink_control.core.model import (
     modal_from_table,
     tip_sensor,
 )
-from flexlink_control.core.monitor import MonitorConfig
+from flexlink_control.core.model.actuator import Actuator
+from flexlink_control.core.parameters.schema import (
+    FO_SMC_NODE_PARAMS,
+    FO_SMC_PARAMS,
+    PLANT_NODE_PARAMS,
+    PLANT_PARAMS,
+)
 from flexlink_control.core.params import (
     merge_defaults,
     section,
     strip_node_params,
     unknown_parameter,
-)
-from flexlink_control.core.safety import SafetyConfig
-from flexlink_control.core.schema import (
-    FO_SMC_NODE_PARAMS,
-    FO_SMC_PARAMS,
-    PLANT_NODE_PARAMS,
-    PLANT_PARAMS,
 )
 
 __all__ = [
@@ -532,9 +533,43 @@ def safety_config(p: Mapping, dt: float) -> SafetyConfig:
 
 def monitor_config(p: Mapping) -> MonitorConfig | None:
     """``monitor.*`` of a controller node as a
-    :class:`~flexlink_control.core.monitor.MonitorConfig`
+    :class:`~flexlink_control.core.guards.monitor.MonitorConfig`
     (None when ``monitor.enabled`` is false).
     """
     if not p["monitor.enabled"]:
         return None
     return section(MonitorConfig, p, "monitor.")
+
+
+def payload_truths(params: Mapping, masses, modes: int) -> dict[str, ModalData]:
+    """The truths of a payload range by label (``m_p=0.05kg``): the arm of fo_smc's flat
+    ``params`` with each tip mass ``model.m_p`` [kg], ``modes`` modes, for
+    :func:`plan_move`'s ``robust_truths``.
+
+    Parameters
+    ----------
+    params : mapping
+        fo_smc's parameters (flat; ``model.source`` must be ``physics``).
+    masses : sequence of float
+        The tip masses [kg], each >= 0.
+    modes : int
+        Modes of each truth.
+
+    Raises
+    ------
+    ConfigError
+        For a table model (it has no mode shapes for another payload) or a bad mass.
+    """
+    if any(not (math.isfinite(m) and m >= 0.0) for m in masses):
+        raise ConfigError(f"payload masses must be >= 0 kg; got {list(masses)!r}")
+    if params.get("model.source", "table") != "physics":
+        raise ConfigError(
+            "a payload range needs model.source physics (the modes of the arm with a tip mass); "
+            "a table model has no mode shapes for another payload"
+        )
+    return {
+        f"m_p={m:g}kg": ControllerConfig.coerce(dict(params, **{"model.m_p": m})).model.modal(
+            modes
+        )
+        for m in masses
+    }

@@ -4,15 +4,15 @@ the same file) and the node's own (``PLANT_NODE_PARAMS``).
 
 from __future__ import annotations
 
-from flexlink_control.core import paper
-from flexlink_control.core.params import ParamSpec, bounds
-from flexlink_control.core.schema.common import (
+from flexlink_control.core.model import paper
+from flexlink_control.core.parameters.schema.common import (
     ANGLE,
     COMMAND_TOPIC,
     MODEL_PARAMS,
     RT_PARAMS,
     TIP_SIGNALS,
 )
+from flexlink_control.core.params import ParamSpec, bounds
 
 PLANT_PARAMS = MODEL_PARAMS + [
     ParamSpec(

@@ -1,7 +1,8 @@
 """What a running loop does that nobody asked for: a torque at its limit for long, and an
 oscillation after it had settled (a limit cycle).
 
-The guards of :mod:`flexlink_control.core.safety` stop the arm on faults; these are not faults
+The guards of :mod:`flexlink_control.core.guards.safety` stop the arm on faults; these are not
+faults
 (a long move may saturate, friction may make a loop hunt by a mrad), but a user at the rig wants
 to hear of them while they happen: fo_smc says them once each at WARNING and on /diagnostics
 (docs/safety.md, "Nodes that speak"). Cheap per sample: a few comparisons.

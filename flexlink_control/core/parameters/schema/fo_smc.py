@@ -6,9 +6,8 @@ from __future__ import annotations
 
 import math
 
-from flexlink_control.core import paper
-from flexlink_control.core.params import ParamSpec, bounds
-from flexlink_control.core.schema.common import (
+from flexlink_control.core.model import paper
+from flexlink_control.core.parameters.schema.common import (
     ANGLE,
     COMMAND_TOPIC,
     MATRIX,
@@ -16,6 +15,7 @@ from flexlink_control.core.schema.common import (
     RT_PARAMS,
     TIP_SIGNALS,
 )
+from flexlink_control.core.params import ParamSpec, bounds
 
 #: The shipped FO-SMC design: the paper's Gamma, k1, k2 with an order-5 discrete observer of
 #: [F1 x - d; Gamma x] (the disturbance estimate d) whose free parameters (N, L) were found by

@@ -1,5 +1,6 @@
 """The controlled stop: the link braked to rest within u_max, its flexible modes too, on the
-consistency monitor's model (:mod:`flexlink_control.core.monitor`): on its filtered state, or on
+consistency monitor's model (:mod:`flexlink_control.core.guards.monitor`): on its filtered state,
+or on
 the model alone (open loop) after a measurement fault.
 """
 
@@ -11,7 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from flexlink_control.core.monitor import ConsistencyMonitor
+    from flexlink_control.core.guards.monitor import ConsistencyMonitor
 
 __all__ = ["Brake"]
 

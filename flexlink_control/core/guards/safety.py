@@ -1,6 +1,6 @@
 """Safety logic around the control law, free of ROS (the fo_smc node is a shell around it).
 
-:class:`SafeLoop` wraps one :class:`~flexlink_control.core.controller.FOSMC` and decides,
+:class:`SafeLoop` wraps one :class:`~flexlink_control.core.laws.controller.FOSMC` and decides,
 sample by sample, what may be commanded:
 
 * every measurement is checked (finite, stamps strictly increasing, jumps plausible); a rejected
@@ -11,14 +11,15 @@ sample by sample, what may be commanded:
   re-initialised from the first one (the rest state), after a shorter gap it simply continues;
 * position limits on the tip and hub angles (measured, and as the consistency monitor predicts
   them) latch a controlled stop until :meth:`clear_stop`: with a
-  :class:`~flexlink_control.core.monitor.ConsistencyMonitor`, the hub is braked within u_max until
+  :class:`~flexlink_control.core.guards.monitor.ConsistencyMonitor`, the hub is braked within
+  u_max until
   the arm is at rest, then the safe torque is commanded (without one, the safe torque at once);
 * the monitor's own trips latch the same stop: a source that does not answer the commands or
   is frozen (braked on the model, open loop: its measurements are not to be trusted) and a
   runaway (braked on the measurements); so does :meth:`fault` (a second source while running);
 * a non-finite torque is never returned: the safe torque is, and the observer re-initialised.
 
-Which publisher is the sensor is :mod:`flexlink_control.core.sourcelock`'s question.
+Which publisher is the sensor is :mod:`flexlink_control.core.guards.sourcelock`'s question.
 """
 
 from __future__ import annotations
@@ -26,10 +27,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from flexlink_control.core.brake import Brake
-from flexlink_control.core.controller import StepResult
-from flexlink_control.core.monitor import ConsistencyMonitor
-from flexlink_control.core.protocols import ControlLaw
+from flexlink_control.core.guards.brake import Brake
+from flexlink_control.core.guards.monitor import ConsistencyMonitor
+from flexlink_control.core.laws.controller import StepResult
+from flexlink_control.core.laws.protocols import ControlLaw
 
 __all__ = ["SafetyConfig", "SafeLoop", "REJECT_REASONS"]
 
@@ -102,8 +103,8 @@ class SafeLoop:
         The consistency monitor (a runaway, a frozen or a foreign source); None for none.
     move : (float, float, float), optional
         The reference's (lowest angle, highest angle [rad], largest speed [rad/s])
-        (:meth:`~flexlink_control.core.reference.Reference.envelope`) for the monitor's runaway
-        limits; None when the reference is not known in advance (a topic).
+        (:meth:`~flexlink_control.core.planning.reference.Reference.envelope`) for the
+        monitor's runaway limits; None when the reference is not known in advance (a topic).
     """
 
     def __init__(

@@ -4,7 +4,7 @@ Every law has ``initialised``, ``reset(y=None)`` (from the first measurement), `
 theta_t, theta_d, dtheta_d, ddtheta_d) -> StepResult`` (one step per sample; the torque applied,
 after saturation, is what each law's internal state is fed), ``u_max`` and ``dt``, so that the
 simulation, the safety loop and the node shell run any of them as they run
-:class:`~flexlink_control.core.controller.FOSMC`.
+:class:`~flexlink_control.core.laws.controller.FOSMC`.
 
 * :class:`PD` — collocated PD on the hub angle (passive: stable on any arm of this kind), with an
   optional tip term ``kt (theta_d - theta_t)`` and an optional input shaper on the reference;
@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexlink_control.core.controller import FOSMC, StepResult
 from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.laws.controller import FOSMC, StepResult
 
 __all__ = [
     "Shaper",
@@ -67,7 +67,7 @@ LAWS = (
 PLANNED_LAWS = ("fo_smc_planned", "fo_smc_replanned", "plan_ol", "plan_pd")
 #: The planned laws that are FO-SMC of the planned design (``--planned-controller``):
 #: ``fo_smc_replanned`` re-plans the move's rest for the arm's frequency scale
-#: (:class:`~flexlink_control.core.adaptive.AdaptiveMove`, offline only).
+#: (:class:`~flexlink_control.core.assembly.adaptive.AdaptiveMove`, offline only).
 PLANNED_FO_SMC = ("fo_smc_planned", "fo_smc_replanned")
 
 #: What each baseline tunes (log-parameters searched), with its start.

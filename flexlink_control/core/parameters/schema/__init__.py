@@ -7,16 +7,16 @@ what only the nodes use (executor, safety, real time, statistics). The parameter
 docs/parameters.md are generated from these lists (scripts/param_docs.py).
 """
 
-from flexlink_control.core.schema.baseline import BASELINE_PARAMS
-from flexlink_control.core.schema.common import MODEL_PARAMS, RT_PARAMS, TIP_SIGNALS
-from flexlink_control.core.schema.excite import EXCITE_PARAMS
-from flexlink_control.core.schema.fo_smc import (
+from flexlink_control.core.parameters.schema.baseline import BASELINE_PARAMS
+from flexlink_control.core.parameters.schema.common import MODEL_PARAMS, RT_PARAMS, TIP_SIGNALS
+from flexlink_control.core.parameters.schema.excite import EXCITE_PARAMS
+from flexlink_control.core.parameters.schema.fo_smc import (
     DEFAULT_L,
     DEFAULT_N,
     FO_SMC_NODE_PARAMS,
     FO_SMC_PARAMS,
 )
-from flexlink_control.core.schema.plant import PLANT_NODE_PARAMS, PLANT_PARAMS
+from flexlink_control.core.parameters.schema.plant import PLANT_NODE_PARAMS, PLANT_PARAMS
 
 __all__ = [
     "MODEL_PARAMS",

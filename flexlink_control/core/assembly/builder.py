@@ -3,8 +3,8 @@
 ``build_design`` assembles and verifies an FO-SMC design (once) and refuses an invalid one with
 a :class:`DesignError` naming the failed condition; ``build_controller`` and
 ``build_reference`` make the objects the nodes and the offline tools run. Each takes a
-:class:`~flexlink_control.core.config.ControllerConfig` or, at an edge, the flat parameters it is
-validated from.
+:class:`~flexlink_control.core.parameters.config.ControllerConfig` or, at an edge, the flat
+parameters it is validated from.
 """
 
 from __future__ import annotations
@@ -16,13 +16,6 @@ from typing import Mapping
 import numpy as np
 from scipy import linalg
 
-from flexlink_control.core.config import (
-    ControlConfig,
-    ControllerConfig,
-    ObserverConfig,
-    SurfaceConfig,
-)
-from flexlink_control.core.controller import FOSMC, dither_table
 from flexlink_control.core.design import (
     DampingScan,
     DarouachTest,
@@ -51,9 +44,16 @@ from flexlink_control.core.design import (
     verify_observer,
 )
 from flexlink_control.core.errors import ConfigError, DesignError
+from flexlink_control.core.guards.monitor import ConsistencyMonitor, MonitorConfig
+from flexlink_control.core.laws.controller import FOSMC, dither_table
 from flexlink_control.core.model import StateSpace, state_space
-from flexlink_control.core.monitor import ConsistencyMonitor, MonitorConfig
-from flexlink_control.core.reference import Reference
+from flexlink_control.core.parameters.config import (
+    ControlConfig,
+    ControllerConfig,
+    ObserverConfig,
+    SurfaceConfig,
+)
+from flexlink_control.core.planning.reference import Reference
 from flexlink_control.core.validation import check_matrix
 
 __all__ = [

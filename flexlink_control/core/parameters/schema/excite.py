@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+from flexlink_control.core.parameters.schema.common import ANGLE, POSITIVE, by_name
+from flexlink_control.core.parameters.schema.fo_smc import FO_SMC_PARAMS
 from flexlink_control.core.params import ParamSpec, bounds
-from flexlink_control.core.schema.common import ANGLE, POSITIVE, by_name
-from flexlink_control.core.schema.fo_smc import FO_SMC_PARAMS
 
 #: The excite node (identification): its loop, joints and torque limit as fo_smc's, the
-#: excitation law's parameters (flexlink_control.core.excitation) and fo_smc's node parameters
+#: excitation law's parameters (flexlink_control.core.laws.excitation) and fo_smc's node parameters
 #: (safety, executor, real time).
 EXCITE_PARAMS = [
     ParamSpec(

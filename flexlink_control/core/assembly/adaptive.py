@@ -16,9 +16,9 @@ import dataclasses
 import numpy as np
 
 from flexlink_control.core.assembly import build_controller, build_design
-from flexlink_control.core.config import ControllerConfig
-from flexlink_control.core.controller import StepResult
 from flexlink_control.core.errors import ConfigError, DesignError
+from flexlink_control.core.laws.controller import StepResult
+from flexlink_control.core.parameters.config import ControllerConfig
 from flexlink_control.core.planning.adaptive import (
     SCALE_GRID,
     ScaleEstimate,
@@ -104,7 +104,7 @@ OBSERVER_EXPONENTS = (1.0, 1.5, 2.0, 0.5, 0.0)
 class AdaptiveMove:
     """A planned move re-planned for the arm's frequency scale (module docstring).
 
-    Steps as :class:`~flexlink_control.core.controller.FOSMC` does (``reset``, ``step``); the
+    Steps as :class:`~flexlink_control.core.laws.controller.FOSMC` does (``reset``, ``step``); the
     reference handed to :meth:`step` is not used: the law runs its plan from its first step.
 
     Parameters
@@ -154,7 +154,7 @@ class AdaptiveMove:
         ----------
         y : (float, float), optional
             Not used (the laws start from the measurements of the move's steps); for the
-            signature of :meth:`FOSMC.reset <flexlink_control.core.controller.FOSMC.reset>`.
+            signature of :meth:`FOSMC.reset <flexlink_control.core.laws.controller.FOSMC.reset>`.
         """
         self._k = 0
         self._yc: list[float] = []
