@@ -649,3 +649,17 @@ def test_a_healthy_relaying_driver_is_not_stopped(tmp_path):
     assert "controlled stop" not in out and "safe stop" not in out, out
     tip = tj["tip_true"]
     assert abs(tip[-1] - math.pi / 4) < 1e-3, tip[-1]
+
+
+def test_a_relaying_driver_that_drops_samples_is_not_stopped(tmp_path):
+    """A driver node that loses 2 % of the samples on their way (each dropped at random, the
+    stamps of the rest as they were): fo_smc answers every sample it gets, the watchdog does not
+    trip on the 2 ms gaps, no guard stops the loop, and the paper's move settles through it."""
+    tj, out, rs, diags = _relayed_run(tmp_path, ["--drop", "0.02"])
+    assert rs["dropped"] > 20, rs  # about 100 of the 5000
+    assert "controlled stop" not in out and "safe stop" not in out, out
+    said = [ln for ln in out.splitlines() if ln.startswith(("[WARN]", "[ERROR]"))]
+    assert not said, said  # no watchdog line either (its one trip is the run's end)
+    assert "1 watchdog trips" in out, out
+    tip = tj["tip_true"]
+    assert abs(tip[-1] - math.pi / 4) < 1e-3, tip[-1]
