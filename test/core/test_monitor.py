@@ -490,14 +490,16 @@ def test_a_gap_while_braking_on_the_model_does_not_restart_it():
     assert not loop.braking and not loop.brake.gave_up
 
 
-@pytest.mark.parametrize("t_freeze", [0.3, 0.9])
+@pytest.mark.parametrize("t_freeze", [0.3, 0.9, 1.2])
 def test_a_late_command_of_the_brake_on_the_model_leaves_the_arm_at_rest(t_freeze):
     """Through a loaded relaying driver a command acts a period late now and then, which the
     brake on the model cannot see (the frozen message's effort is frozen too). The brake's first
     command reaches the arm a period late (the arm keeps the last one of the law for a period):
     the arm still ends at rest, because the open-loop brake slews its torque (u_max per 10 ms)
     instead of switching from +u_max to -u_max in one period; without the slew that one late
-    command left the arm drifting 5.9 mrad/s (seen in real time, freeze at 0.3 s)."""
+    command left the arm drifting 5.9 mrad/s (seen in real time, freeze at 0.3 s). Near rest
+    (1.2 s) the brake starts in its damping phase: its torque slews from the law's last command
+    too (before, its first command jumped 0.62 N m and one late left 3.75 mrad)."""
 
     def run(lost_at):
         s = _setup(delay=1)

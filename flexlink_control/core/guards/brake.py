@@ -59,10 +59,12 @@ class Brake:
     damp_below : float
         The rigid rate that starts the damping phase [rad/s].
     slew_time : float
-        Open loop, the torque moves at most ``u_max`` per this long [s]: a command that acts a
-        period late (a late or lost answer, which the model cannot see without live
-        measurements) then costs the arm a small impulse, not a whole step's (a late switch
-        from +u_max to -u_max left the arm drifting 5.9 mrad/s). 0: no limit.
+        Open loop, the torque moves at most ``u_max`` per this long [s] while the rigid body is
+        braked, and from the law's last command to the brake's own at the start (a stop near
+        rest goes straight to the damping phase, whose first command jumped by 0.62 N m): a
+        command that acts a period late (a late or lost answer, which the model cannot see
+        without live measurements) then costs the arm a small impulse, not a whole step's (a
+        late switch from +u_max to -u_max left the arm drifting 5.9 mrad/s). 0: no limit.
     """
 
     def __init__(
@@ -116,6 +118,7 @@ class Brake:
         self.damp_below = damp_below
         self.slew = m.u_max * m.dt / slew_time if slew_time > 0 else math.inf  # N m a period
         self._u = 0.0  # the last command (the slew's start)
+        self._joining = False
         self._damping = False
         # the rates' and the ringing's rows on [p, theta', p'], from the output rows
         C = m.C[:, : 2 * nq]
@@ -158,6 +161,7 @@ class Brake:
         self._k = 0
         self._n_meas = 0
         self._u = last
+        self._joining = True  # slewed from the law's last command until the brake's is reached
         if frozen:
             self.monitor.start_from_freeze()
         elif open_loop:
@@ -244,8 +248,9 @@ class Brake:
                 K = self.damp_gain if self._damping else self.gain
                 u = -float(K @ m.z[self._idx])
                 u = u_max if u > u_max else (-u_max if u < -u_max else u)
-                if self.open_loop and not self._damping:  # slewed (the model takes it)
+                if self.open_loop and (self._joining or not self._damping):  # slewed
                     lo, hi = self._u - self.slew, self._u + self.slew
+                    self._joining = self._joining and not lo <= u <= hi
                     u = hi if u > hi else (lo if u < lo else u)
         if self.open_loop:
             m.predict(u)
