@@ -95,15 +95,18 @@ def split_moves(t, tip, ref, tolerance: float = 1e-3, hold: float = 0.5) -> list
         later = np.nonzero(np.abs(np.diff(seg_ref)) > STILL)[0]
         done = int(later[-1]) + 1 if later.size else 0
         goal, start = float(seg_ref[done]), float(seg_ref[0])
-        if not later.size:  # a reference that never moves: regulation to it from the start
+        if later.size:
+            j = judge_move(seg_t, seg_tip, seg_ref, goal, start, tolerance, hold)
+        else:  # a reference that never moves: regulation to it from the start
             start = float(seg_tip[0])
-        j = judge_move(seg_t, seg_tip, seg_ref, goal, start, tolerance, hold)
-        if not later.size:
-            j["started_at"], j["reference_done_at"] = float(seg_t[0]), float(seg_t[0])
             ts = settling_time(seg_t, seg_tip - goal, tolerance, hold)
-            j["settled_at"] = ts if math.isfinite(ts) else None
             sign = 1.0 if goal >= start else -1.0
-            j["overshoot_rad"] = max(0.0, float(np.max(sign * (seg_tip - goal))))
+            j = {
+                "started_at": float(seg_t[0]),
+                "reference_done_at": float(seg_t[0]),
+                "settled_at": ts if math.isfinite(ts) else None,
+                "overshoot_rad": max(0.0, float(np.max(sign * (seg_tip - goal)))),
+            }
         settled = j["settled_at"]
         out.append(
             {

@@ -50,6 +50,12 @@ class RateTrial:
     notes: list = field(default_factory=list)
 
     @property
+    def late_or_withheld(self) -> float:
+        """The share of the run's samples answered late at the plant or withheld by fo_smc."""
+        n = max(1, int(round(self.rate_hz * self.seconds)))
+        return max(self.late_fraction, self.withheld / n)
+
+    @property
     def us_per_sample(self) -> float:
         """fo_smc's CPU per sample [us]."""
         return self.fo_smc_cpu / self.rate_hz * 1e6
@@ -224,7 +230,6 @@ def _read_results(tr: RateTrial, tmp: Path, stats: Path) -> None:
     """The trial's late share, steps, withheld answers and stop from the nodes' files; its
     verdict.
     """
-    rate_hz, seconds = tr.rate_hz, tr.seconds
     if stats.exists():
         st = json.loads(stats.read_text())
         tr.late_fraction = float(st.get("late_fraction") or 0.0)
@@ -235,11 +240,11 @@ def _read_results(tr: RateTrial, tmp: Path, stats: Path) -> None:
     m = re.search(r"the loop is not held: ([^;]*)", log)
     if m:
         tr.stopped = m.group(1)
-    n = max(1, int(round(rate_hz * seconds)))
-    bad = max(tr.late_fraction, tr.withheld / n)
     cores = len(os.sched_getaffinity(0))
     tr.holds = (
-        not tr.stopped and bad <= LATE_LIMIT and tr.fo_smc_cpu + tr.plant_cpu <= CPU_LIMIT * cores
+        not tr.stopped
+        and tr.late_or_withheld <= LATE_LIMIT
+        and tr.fo_smc_cpu + tr.plant_cpu <= CPU_LIMIT * cores
     )
 
 
@@ -304,7 +309,7 @@ def diagnose(
                 + (f"; stopped: {t.stopped}" if t.stopped else "")
             )
         trials += here
-        v = _judge_rate(r, here, seconds)
+        v = _judge_rate(r, here)
         verdicts.append(v)
         say(f"  {r:g} Hz: " + v["summary"])
         if v["holds"] or any(t.error for t in here):
@@ -343,15 +348,14 @@ def diagnose(
     }
 
 
-def _judge_rate(rate_hz: float, trials: list[RateTrial], seconds: float) -> dict:
+def _judge_rate(rate_hz: float, trials: list[RateTrial]) -> dict:
     """A rate's verdict from all of its trials: held when none was stopped or failed, the late
     or withheld answers of all of them together within ``LATE_LIMIT`` and the median trial's
     CPU within ``CPU_LIMIT`` of the cores (one trial's burst does not decide alone).
     """
     import statistics
 
-    n = max(1, int(round(rate_hz * seconds)))
-    bad = [max(t.late_fraction, t.withheld / n) for t in trials if not t.error]
+    bad = [t.late_or_withheld for t in trials if not t.error]
     cpu = [t.fo_smc_cpu + t.plant_cpu for t in trials if not t.error]
     cores = len(os.sched_getaffinity(0))
     stopped = [t.stopped for t in trials if t.stopped]

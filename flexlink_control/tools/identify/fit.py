@@ -256,7 +256,8 @@ def _output_error_fit(rec, w0, z0, f_low, delay, max_delay, motor, inertia, say,
         c, r, P = prob.solve(res.x)
         a = c[1 : 1 + m]
         # Covariance of every parameter from the Jacobian of the full problem.
-        cov_th, cov_c, cov_thc = _covariance(prob, res.x, c, r, P)
+        Jac = _jacobian(prob, res.x, c, P)  # the robust covariance below takes the last one
+        cov_th, cov_c, cov_thc = _covariance(Jac, r, res.x.size)
         se_a = np.sqrt(np.maximum(np.diag(cov_c)[1 : 1 + m], 0.0))
         # A mode of the arm shows on the hub with a positive, determined residue phi'(0)^2; a
         # pole that noise or a neighbour made up has none (<= 0, or a standard error over
@@ -276,7 +277,7 @@ def _output_error_fit(rec, w0, z0, f_low, delay, max_delay, motor, inertia, say,
         z0 = np.exp(res.x[m : 2 * m])[keep]
     # the standard errors reported: robust to residuals that are not white (a model that misses
     # part of the arm leaves a slow drift in them, and white-noise errors are then far too small)
-    cov_th, cov_c, white = robust_covariance(prob, res.x, c, r, P)
+    cov_th, cov_c, white = robust_covariance(Jac, r, res.x.size)
     return _Fit(prob, res.x, c, r, cov_th, cov_c, keep, m, a, dropped, white)
 
 
@@ -356,16 +357,22 @@ def _jacobian(prob: _Problem, th: np.ndarray, c: np.ndarray, P: np.ndarray) -> n
     return np.hstack([np.column_stack(cols), -P])
 
 
-def _covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarray, P: np.ndarray):
-    """sigma^2 (J^T J)^-1 of the full problem (nonlinear and linear parameters)."""
-    nth = th.size
-    Jac = _jacobian(prob, th, c, P)
+def _scaled(Jac: np.ndarray, r: np.ndarray):
+    """The Jacobian with unit columns, its column norms, (J^T J)^-1 of it and the residuals'
+    degrees of freedom.
+    """
     s = np.linalg.norm(Jac, axis=0)
     s[s == 0.0] = 1.0
     Js = Jac / s
-    dof = max(r.size - Jac.shape[1], 1)
-    sigma2 = float(r @ r) / dof
-    cov = np.linalg.pinv(Js.T @ Js) * sigma2 / np.outer(s, s)
+    return Js, s, np.linalg.pinv(Js.T @ Js), max(r.size - Jac.shape[1], 1)
+
+
+def _covariance(Jac: np.ndarray, r: np.ndarray, nth: int):
+    """sigma^2 (J^T J)^-1 of the full problem (the first ``nth`` parameters nonlinear, the rest
+    linear), from its Jacobian ``Jac`` (:func:`_jacobian`) and residuals ``r``.
+    """
+    _, s, bread, dof = _scaled(Jac, r)
+    cov = bread * (float(r @ r) / dof) / np.outer(s, s)
     return cov[:nth, :nth], cov[nth:, nth:], cov[:nth, nth:]
 
 
@@ -380,7 +387,7 @@ def lag1_autocorrelation(r: np.ndarray) -> float:
     return float(r[1:] @ r[:-1] / d) if d > 0.0 else 0.0
 
 
-def robust_covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarray, P):
+def robust_covariance(Jac: np.ndarray, r: np.ndarray, nth: int):
     """The covariance of every parameter robust to residuals that are not white and whose two
     channels differ in level: the Newey-West sandwich (J^T J)^-1 S (J^T J)^-1, S the Bartlett
     window's sum of the scores' autocovariances (a score per sample: both channels' rows of
@@ -389,6 +396,15 @@ def robust_covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarr
     usual sigma^2 (J^T J)^-1; for a fit that leaves a slow drift in the residuals (friction the
     model lacks, an offset) the usual one is too small by the drift's correlation time.
 
+    Parameters
+    ----------
+    Jac : numpy.ndarray
+        The residuals' Jacobian at the fit (:func:`_jacobian`: hub rows, then tip rows).
+    r : numpy.ndarray
+        The residuals (hub, then tip).
+    nth : int
+        How many of the parameters are the nonlinear ones (the first).
+
     Returns
     -------
     tuple
@@ -396,18 +412,12 @@ def robust_covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarr
         ``lags`` the bandwidth, ``inflation`` the largest ratio of a robust standard error to
         the usual one}).
     """
-    nth = th.size
     N = r.size // 2
-    Jac = _jacobian(prob, th, c, P)
-    s = np.linalg.norm(Jac, axis=0)
-    s[s == 0.0] = 1.0
-    Js = Jac / s
-    dof = max(r.size - Jac.shape[1], 1)
-    bread = np.linalg.pinv(Js.T @ Js)
+    Js, s, bread, dof = _scaled(Jac, r)
     classic = bread * (float(r @ r) / dof)
     G = Js[:N] * r[:N, None] + Js[N:] * r[N:, None]  # each sample's score
-    rho = max(abs(lag1_autocorrelation(r[:N])), abs(lag1_autocorrelation(r[N:])))
-    rho = min(rho, 0.9999)
+    lag1 = {"theta_c": lag1_autocorrelation(r[:N]), "theta_t": lag1_autocorrelation(r[N:])}
+    rho = min(max(abs(v) for v in lag1.values()), 0.9999)
     alpha = 4.0 * rho**2 / (1.0 - rho**2) ** 2
     lags = int(min(HAC_MAX_LAGS, N // 4, math.ceil(1.1447 * (alpha * N) ** (1.0 / 3.0))))
     S = G.T @ G
@@ -425,9 +435,5 @@ def robust_covariance(prob: _Problem, th: np.ndarray, c: np.ndarray, r: np.ndarr
     ok = se_c > 0.0
     inflation = float(np.max(se_r[ok] / se_c[ok])) if ok.any() else 1.0
     cov = cov / np.outer(s, s)
-    info = {
-        "lag1": {"theta_c": lag1_autocorrelation(r[:N]), "theta_t": lag1_autocorrelation(r[N:])},
-        "lags": lags,
-        "inflation": inflation,
-    }
+    info = {"lag1": lag1, "lags": lags, "inflation": inflation}
     return cov[:nth, :nth], cov[nth:, nth:], info
