@@ -1,11 +1,9 @@
 """The link's motion from a recording, as a GIF (Pillow) or an MP4 (ffmpeg): ``flexlink animate``.
 
 The link is drawn with :mod:`flexlink_control.core.model.beam`: from the plant's ground truth when
-the
-bag has
-it (the cubic through the hub slope theta_c - theta and the tip deflection), else from the
-measured theta_c and theta_t (a cantilever in the frame of theta_c). With the time, the torque as a
-bar and the reference tip.
+the bag has it (the cubic through the hub slope theta_c - theta and the tip deflection), else
+from the measured theta_c and theta_t (a cantilever in the frame of theta_c). With the time, the
+torque as a bar and the reference tip.
 """
 
 from __future__ import annotations

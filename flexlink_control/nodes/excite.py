@@ -2,11 +2,10 @@
 
 A collocated PD holds the hub about a set angle while a logarithmic chirp or a multisine torque
 excites the arm (:mod:`flexlink_control.core.laws.excitation`); after ``excite.hold_after``
-seconds of
-the PD alone the node commands the safe torque, logs what it did and exits with status 0, so that
-a script can wait for it. A run its guards stop (a position limit, a loop this machine does not
-hold, a second source) is over: the node brakes the arm to rest, commands the safe torque, says
-why and exits with status 1 (the recording is incomplete: record again). Record
+seconds of the PD alone the node commands the safe torque, logs what it did and exits with
+status 0, so that a script can wait for it. A run its guards stop (a position limit, a loop this
+machine does not hold, a second source) is over: the node brakes the arm to rest, commands the
+safe torque, says why and exits with status 1 (the recording is incomplete: record again). Record
 ``/joint_states`` and ``/effort_controller/commands`` meanwhile (``flexlink record``) and
 identify the arm from the bag (``flexlink identify``, docs/your-arm.md).
 

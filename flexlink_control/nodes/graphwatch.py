@@ -25,8 +25,7 @@ class GraphWatch:
         The node whose graph is asked.
     lock : callable
         Returns the node's :class:`~flexlink_control.core.guards.sourcelock.SourceLock` (None
-        before
-        it is configured).
+        before it is configured).
     every_tenth : callable
         Called on every tenth poll (the node's check for another commander).
     log : logger

@@ -158,9 +158,9 @@ class TuneObjective:
     ) -> "TuneObjective":
         """The objective for a design's ``verify.*`` requirements (a
         :class:`~flexlink_control.core.parameters.config.VerifyConfig`): the viscous-damping term
-        weighted
-        :data:`FRICTION_WEIGHT` when ``require_friction_stable`` is set (without it the search
-        ended, on an arm whose own start passed, on a design the verification then refused),
+        weighted :data:`FRICTION_WEIGHT` when ``require_friction_stable`` is set (without it the
+        search ended, on an arm whose own start passed, on a design the verification then
+        refused),
         the noise term from the sensors' noise (:func:`noise_weighting`). Explicit weights win.
 
         Parameters

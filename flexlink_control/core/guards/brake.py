@@ -1,7 +1,6 @@
 """The controlled stop: the link braked to rest within u_max, its flexible modes too, on the
 consistency monitor's model (:mod:`flexlink_control.core.guards.monitor`): on its filtered state,
-or on
-the model alone (open loop) after a measurement fault.
+or on the model alone (open loop) after a measurement fault.
 """
 
 from __future__ import annotations

@@ -2,10 +2,9 @@
 oscillation after it had settled (a limit cycle).
 
 The guards of :mod:`flexlink_control.core.guards.safety` stop the arm on faults; these are not
-faults
-(a long move may saturate, friction may make a loop hunt by a mrad), but a user at the rig wants
-to hear of them while they happen: fo_smc says them once each at WARNING and on /diagnostics
-(docs/safety.md, "Nodes that speak"). Cheap per sample: a few comparisons.
+faults (a long move may saturate, friction may make a loop hunt by a mrad), but a user at the rig
+wants to hear of them while they happen: fo_smc says them once each at WARNING and on
+/diagnostics (docs/safety.md, "Nodes that speak"). Cheap per sample: a few comparisons.
 """
 
 from __future__ import annotations

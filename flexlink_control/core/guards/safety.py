@@ -12,8 +12,8 @@ sample by sample, what may be commanded:
 * position limits on the tip and hub angles (measured, and as the consistency monitor predicts
   them) latch a controlled stop until :meth:`clear_stop`: with a
   :class:`~flexlink_control.core.guards.monitor.ConsistencyMonitor`, the hub is braked within
-  u_max until
-  the arm is at rest, then the safe torque is commanded (without one, the safe torque at once);
+  u_max until the arm is at rest, then the safe torque is commanded (without one, the safe
+  torque at once);
 * the monitor's own trips latch the same stop: a source that does not answer the commands or
   is frozen (braked on the model, open loop: its measurements are not to be trusted) and a
   runaway (braked on the measurements); so does :meth:`fault` (a second source while running);

@@ -4,8 +4,7 @@
 none, only a publisher that is the one possible source in the graph (other drivers' joints on a
 shared /joint_states are ignored). A second source while locked is a fault (a controlled stop,
 :meth:`~flexlink_control.core.guards.safety.SafeLoop.fault`); a silent source's lock moves only to
-a
-publisher of the named node, or to the only sender left.
+a publisher of the named node, or to the only sender left.
 """
 
 from __future__ import annotations

@@ -88,8 +88,7 @@ class ModalData:
         ``"physics"`` or ``"table"``.
     actuator : Actuator
         What the command drives (:mod:`flexlink_control.core.model.actuator`): the hub torque, or
-        a DC
-        motor's voltage (its gain and back-EMF damping enter :func:`state_space`).
+        a DC motor's voltage (its gain and back-EMF damping enter :func:`state_space`).
     tip_sensor : {"angle", "root_strain", "tip_acceleration"}
         What the model's second output measures: the tip angle, a strain gauge at the root
         (:func:`root_strain_row`), or a tip accelerometer's tangential acceleration l theta_t''

@@ -4,8 +4,7 @@ A parameters file (or a node's declared parameters) is a flat ``{dotted.name: va
 It is validated once, at the edge, against the schema (:mod:`.schema`: type, range, choices,
 length) and then becomes one of these configs, which the builders (:mod:`.assembly`,
 :mod:`.loader`), :class:`~flexlink_control.core.guards.safety.SafeLoop` and the plant take.
-Nothing below
-the edge sees a dict of parameters.
+Nothing below the edge sees a dict of parameters.
 """
 
 from __future__ import annotations

@@ -235,8 +235,7 @@ class Recording:
 
 def record_excitation(law, plant, *, source: str = "simulated"):
     """Run an excitation law (:class:`~flexlink_control.core.laws.excitation.Excitation`) on
-    ``plant``
-    from its current state until the law's sequence ends; returns the
+    ``plant`` from its current state until the law's sequence ends; returns the
     :class:`Recording` (the torque applied, both measured angles): a simulated recording to
     identify.
 
