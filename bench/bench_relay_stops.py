@@ -34,12 +34,8 @@ from common import ROOT, save
 
 sys.path.insert(0, str(ROOT / "test"))
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rosutil import relayed_run  # noqa: E402
 
-from rosutil import CONFIG, Probe, Proc, new_domain_id, node_cmd, ros_env  # noqa: E402
-
-CTRL = "flexlink_control.nodes.fo_smc"
-PLANT = "flexlink_sim.node"
 PREFIX = os.environ.get("BENCH_PREFIX", "").split()
 KEYS = (
     "tip_moved_rad",
@@ -53,57 +49,9 @@ STAMP = re.compile(r"^\[(\w+)\] \[(\d+\.\d+)\] \[fo_smc\]: (.*)$")
 
 
 def one_run(freeze: float | None, tmp: Path, duration: float) -> dict:
-    tmp.mkdir(parents=True, exist_ok=True)
-    dom = new_domain_id()
-    env = ros_env(dom)
-    diag: list[tuple[float, str]] = []
-    probe = Probe(dom, {"diag": (DiagnosticArray, "/diagnostics")})
-    probe.node.create_subscription(
-        DiagnosticArray,
-        "/diagnostics",
-        lambda m: diag.append((time.monotonic(), m.status[0].message if m.status else "")),
-        100,
-    )
-    relay_args = ["--stats", str(tmp / "relay.json")]
-    if freeze is not None:
-        relay_args += ["--freeze", str(freeze)]
-    traj = tmp / "traj.npz"
-    ctrl = Proc(
-        PREFIX
-        + node_cmd(
-            CTRL, CONFIG / "fo_smc.yaml", overrides={"measurement.source_node": "relay_driver"}
-        ),
-        env,
-        tmp / "ctrl.log",
-    )
-    relay = Proc(
-        PREFIX + [sys.executable, str(ROOT / "test" / "relay_driver.py"), *relay_args],
-        env,
-        tmp / "relay.log",
-    )
-    plant = Proc(
-        PREFIX
-        + node_cmd(
-            PLANT,
-            CONFIG / "plant_sim.yaml",
-            overrides={"duration": duration, "trajectory_file": traj, "wait_for_controller": 60.0},
-            remaps={"/joint_states": "/plant/joint_states"},
-        ),
-        env,
-        tmp / "plant.log",
-    )
-    try:
-        t_end = time.monotonic() + duration + 60
-        while plant.p.poll() is None and time.monotonic() < t_end:
-            probe.spin_until(lambda: False, 0.05)
-    finally:
-        for p in (ctrl, relay, plant):
-            p.stop()
-        probe.close()
-    out = ctrl.output()
-    tj = np.load(traj)
+    relay_args = [] if freeze is None else ["--freeze", str(freeze)]
+    tj, out, st, diag = relayed_run(tmp, relay_args, duration=duration, prefix=PREFIX)
     tip = np.asarray(tj["tip_true"])
-    st = json.loads((tmp / "relay.json").read_text())
     lines = [STAMP.match(ln) for ln in out.splitlines()]
     errors = [(float(m.group(2)), m.group(3)) for m in lines if m and m.group(1) == "ERROR"]
     r = {

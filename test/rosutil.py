@@ -227,3 +227,63 @@ class Probe:
         self.ex.shutdown()
         self.node.destroy_node()
         self.rclpy.shutdown(context=self.ctx)
+
+
+RELAY = ROOT / "test" / "relay_driver.py"
+
+
+def relayed_run(tmp: Path, relay_args, *, duration: float = 5.0, prefix=()):
+    """plant_sim (remapped to /plant/joint_states) -> test/relay_driver.py -> fo_smc (shipped
+    files, ``measurement.source_node`` relay_driver), on the wall clock, every process started
+    with ``prefix`` (``taskset -c 0``) before it; a probe records /diagnostics with its arrival
+    times. Returns (plant_sim's trajectory, fo_smc's log, the relay's stats, the diagnostics as
+    (monotonic time, level, message)). The tests and bench/bench_relay_stops.py run it."""
+    import json
+
+    import numpy as np
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    tmp.mkdir(parents=True, exist_ok=True)
+    dom = new_domain_id()
+    env = ros_env(dom)
+    traj = tmp / "traj.npz"
+    rstats = tmp / "relay.json"
+    probe = Probe(dom, {})
+    diags = []
+    probe.node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda m: diags.append((time.monotonic(), m.status[0].level, m.status[0].message)),
+        100,
+    )
+    pre = list(prefix)
+    over = {"measurement.source_node": "relay_driver"}
+    ctrl = Proc(
+        pre + node_cmd("flexlink_control.nodes.fo_smc", CONFIG / "fo_smc.yaml", overrides=over),
+        env,
+        tmp / "c.log",
+    )
+    relay = Proc(
+        pre + [sys.executable, str(RELAY), "--stats", str(rstats), *relay_args], env, tmp / "r.log"
+    )
+    plant = Proc(
+        pre
+        + node_cmd(
+            "flexlink_sim.node",
+            CONFIG / "plant_sim.yaml",
+            overrides={"duration": duration, "trajectory_file": traj, "wait_for_controller": 60.0},
+            remaps={"/joint_states": "/plant/joint_states"},
+        ),
+        env,
+        tmp / "p.log",
+    )
+    try:
+        t_end = time.monotonic() + 120
+        while plant.p.poll() is None and time.monotonic() < t_end:
+            probe.spin_until(lambda: False, 0.02)
+        assert plant.wait(5) == 0, plant.output()
+    finally:
+        for p in (ctrl, relay, plant):
+            p.stop()
+        probe.close()
+    return np.load(traj), ctrl.output(), json.loads(rstats.read_text()), diags

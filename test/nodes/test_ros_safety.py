@@ -7,7 +7,6 @@ import json
 import math
 import os
 import signal
-import sys
 import time
 
 import numpy as np
@@ -30,6 +29,7 @@ from rosutil import (  # noqa: E402
     node_cmd,
     processes,
     realtime_capable,
+    relayed_run,
     ros_env,
 )
 from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands, restarted_plant  # noqa: E402,F401
@@ -567,52 +567,6 @@ def test_a_burst_after_a_gap_is_not_read_as_a_loop_not_held(tmp_path):
     assert "the loop is not held" not in out, out
 
 
-RELAY = ROOT / "test" / "relay_driver.py"
-
-
-def _relayed_run(tmp_path, relay_args, *, duration=5.0):
-    """plant_sim (remapped to /plant/joint_states) -> relay_driver -> fo_smc (shipped files,
-    measurement.source_node relay_driver), on the wall clock; a probe records /diagnostics
-    with its arrival times. Returns (trajectory, fo_smc's log, relay stats, diagnostics)."""
-    dom = new_domain_id()
-    env = ros_env(dom)
-    traj = tmp_path / "traj.npz"
-    rstats = tmp_path / "relay.json"
-    probe = Probe(dom, {})
-    diags = []
-    probe.node.create_subscription(
-        DiagnosticArray,
-        "/diagnostics",
-        lambda m: diags.append((time.monotonic(), m.status[0].level, m.status[0].message)),
-        100,
-    )
-    over = {"measurement.source_node": "relay_driver"}
-    ctrl = Proc(node_cmd(CTRL, CONFIG / "fo_smc.yaml", overrides=over), env, tmp_path / "c.log")
-    relay = Proc(
-        [sys.executable, str(RELAY), "--stats", str(rstats), *relay_args], env, tmp_path / "r.log"
-    )
-    plant = Proc(
-        node_cmd(
-            PLANT,
-            CONFIG / "plant_sim.yaml",
-            overrides={"duration": duration, "trajectory_file": traj, "wait_for_controller": 60.0},
-            remaps={"/joint_states": "/plant/joint_states"},
-        ),
-        env,
-        tmp_path / "p.log",
-    )
-    try:
-        t_end = time.monotonic() + 120
-        while plant.p.poll() is None and time.monotonic() < t_end:
-            probe.spin_until(lambda: False, 0.02)
-        assert plant.wait(5) == 0, plant.output()
-    finally:
-        for p in (ctrl, relay, plant):
-            p.stop()
-        probe.close()
-    return np.load(traj), ctrl.output(), json.loads(rstats.read_text()), diags
-
-
 def test_a_driver_frozen_mid_move_is_braked_to_rest_said_at_once_and_diagnostics_run(tmp_path):
     """Issue 42: a driver node between plant_sim and fo_smc that, 0.6 s into the paper's move,
     repeats its last sample with fresh stamps (a frozen encoder behind a driver that keeps
@@ -620,7 +574,7 @@ def test_a_driver_frozen_mid_move_is_braked_to_rest_said_at_once_and_diagnostics
     ERROR line, time-stamped within 0.1 s of the freeze); the arm ends within 0.2 rad of where the
     tip was and at rest (before: still moving, once 23 rad away, and said 7 s late). While the
     loop runs, /diagnostics comes once per diagnostics_period (1 s), not only on changes."""
-    tj, out, rs, diags = _relayed_run(tmp_path, ["--freeze", "0.6"], duration=6.0)
+    tj, out, rs, diags = relayed_run(tmp_path, ["--freeze", "0.6"], duration=6.0)
     tip = tj["tip_true"]
     # the freeze's sample in the plant's trajectory: the relay's first sample is the plant's
     # first (it waits for the relay's subscription), so 0.6 s is sample 600
@@ -645,7 +599,7 @@ def test_a_healthy_relaying_driver_is_not_stopped(tmp_path):
     """A Python driver node forwarding every sample (with a little latency and jitter): the
     paper's move settles through it, with no stop (issue 42: the monitor once stopped such a
     driver at 0.42 s)."""
-    tj, out, rs, diags = _relayed_run(tmp_path, ["--latency", "0.0002", "--jitter", "0.0002"])
+    tj, out, rs, diags = relayed_run(tmp_path, ["--latency", "0.0002", "--jitter", "0.0002"])
     assert "controlled stop" not in out and "safe stop" not in out, out
     tip = tj["tip_true"]
     assert abs(tip[-1] - math.pi / 4) < 1e-3, tip[-1]
@@ -655,7 +609,7 @@ def test_a_relaying_driver_that_drops_samples_is_not_stopped(tmp_path):
     """A driver node that loses 2 % of the samples on their way (each dropped at random, the
     stamps of the rest as they were): fo_smc answers every sample it gets, the watchdog does not
     trip on the 2 ms gaps, no guard stops the loop, and the paper's move settles through it."""
-    tj, out, rs, diags = _relayed_run(tmp_path, ["--drop", "0.02"])
+    tj, out, rs, diags = relayed_run(tmp_path, ["--drop", "0.02"])
     assert rs["dropped"] > 20, rs  # about 100 of the 5000
     assert "controlled stop" not in out and "safe stop" not in out, out
     said = [ln for ln in out.splitlines() if ln.startswith(("[WARN]", "[ERROR]"))]
