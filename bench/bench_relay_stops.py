@@ -10,6 +10,9 @@ forwarding to /joint_states and fo_smc with the shipped ``config/fo_smc.yaml`` a
   was at the freeze, at rest (tip range over the last second below 1 mrad), and the stop's
   ERROR line within 20 ms of the freeze's detection (its log stamp minus the driver's wall-clock
   time of the freeze, so the detection's own samples are inside the number).
+* ``freeze T stall AT FOR`` (``--stall``): the same freeze, and the driver's process stalls
+  for FOR s at AT s (plant_sim's samples wait in its queue and arrive as a backlog; fo_smc's
+  watchdog trips meanwhile). Judged as a freeze.
 * ``healthy``: the driver forwards every sample. Judged: no monitor stop (a stop by the loop's
   hold is counted apart: the arm must then end at rest).
 * every run: the /diagnostics period (median and the worst gap) while the loop runs.
@@ -48,14 +51,17 @@ KEYS = (
 STAMP = re.compile(r"^\[(\w+)\] \[(\d+\.\d+)\] \[fo_smc\]: (.*)$")
 
 
-def one_run(freeze: float | None, tmp: Path, duration: float) -> dict:
+def one_run(freeze: float | None, tmp: Path, duration: float, stall=None) -> dict:
     relay_args = [] if freeze is None else ["--freeze", str(freeze)]
+    if stall is not None:
+        relay_args += ["--stall", str(stall[0]), str(stall[1])]
     tj, out, st, diag = relayed_run(tmp, relay_args, duration=duration, prefix=PREFIX)
     tip = np.asarray(tj["tip_true"])
     lines = [STAMP.match(ln) for ln in out.splitlines()]
     errors = [(float(m.group(2)), m.group(3)) for m in lines if m and m.group(1) == "ERROR"]
     r = {
         "freeze_s": freeze,
+        "stall": stall,
         "tip_range_last_s_mrad": round(1e3 * float(np.ptp(tip[-1000:])), 4),
         "stops": [e[1][:160] for e in errors],
         "monitor_stop": any("does not answer" in e[1] or "runaway" in e[1] for e in errors),
@@ -105,6 +111,15 @@ def main() -> int:
     ap.add_argument(
         "--freeze", type=float, nargs="*", default=[0.3, 0.6, 0.9, 1.2], help="freeze times, s"
     )
+    ap.add_argument(
+        "--stall",
+        type=float,
+        nargs=3,
+        action="append",
+        default=[],
+        metavar=("FREEZE", "AT", "FOR"),
+        help="a freeze at FREEZE s and a stall of the driver for FOR s at AT s (repeatable)",
+    )
     ap.add_argument("--healthy", action=argparse.BooleanOptionalAction, default=True)
     ap.add_argument("--duration", type=float, default=7.0, help="plant_sim's run, s")
     ap.add_argument("--out", default="relay_stops" + ("_one_core" if PREFIX else ""))
@@ -112,15 +127,18 @@ def main() -> int:
     if a.runs < 1 or a.duration <= 2.0:
         print("error: --runs must be >= 1 and --duration > 2 s", file=sys.stderr)
         return 2
-    cases = [*a.freeze] + ([None] if a.healthy else [])
+    cases = [(f, None) for f in a.freeze] + [(f, (at, d)) for f, at, d in a.stall]
+    cases += [(None, None)] if a.healthy else []
     base = Path(os.environ.get("TMPDIR", "/tmp")) / f"relay_stops_{os.getpid()}"
     rows = []
     t0 = time.monotonic()
-    for case in cases:
-        name = "healthy" if case is None else f"freeze {case}"
+    for case, stall in cases:
+        name = "healthy" if case is None else f"freeze {case} s"
+        if stall is not None:
+            name += f", stall {stall[1]:g} s at {stall[0]:g} s"
         runs = []
         for k in range(a.runs):
-            r = one_run(case, base / f"{case}_{k}", a.duration)
+            r = one_run(case, base / f"{name.replace(' ', '_')}_{k}", a.duration, stall)
             r["ok"] = judge(r)
             runs.append(r)
             print(
@@ -130,7 +148,7 @@ def main() -> int:
                 flush=True,
             )
         row = {
-            "case": "healthy" if case is None else f"freeze {case} s",
+            "case": name,
             "ok": sum(r["ok"] for r in runs),
             "runs": len(runs),
             "worst_range_mrad": max(r["tip_range_last_s_mrad"] for r in runs),

@@ -9,7 +9,10 @@ as a small Python driver node would, with one fault of its own:
   publishing);
 * ``--latency L --jitter J``: every sample is held L plus a uniform 0..J seconds before it is
   forwarded (in order);
-* ``--drop P``: each sample is dropped with probability P.
+* ``--drop P``: each sample is dropped with probability P;
+* ``--stall AT FOR``: AT seconds after its first sample the driver process stalls for FOR
+  seconds (its callback sleeps): plant_sim's samples wait in its queue and go out as a backlog
+  when it runs again, as a preempted driver's do.
 
 The commands go to plant_sim directly (the driver's command side is a relay too, and adds
 nothing the tests here look at). Writes ``--stats`` (JSON: forwarded, dropped, the monotonic
@@ -35,6 +38,13 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from flexlink_control.nodes.common import LOOP_QOS, MEASUREMENT_QOS, make_executor  # noqa: E402
 
 
+def _stall(a, st: dict, since_first: float) -> None:
+    """``--stall``: the process stalls once (the backlog waits in the subscription's queue)."""
+    if a.stall and st["stall_wall_ns"] is None and since_first >= a.stall[0]:
+        st["stall_wall_ns"] = time.time_ns()
+        time.sleep(a.stall[1])
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--source", default="/plant/joint_states")
@@ -42,6 +52,7 @@ def main() -> int:
     ap.add_argument("--latency", type=float, default=0.0)
     ap.add_argument("--jitter", type=float, default=0.0)
     ap.add_argument("--drop", type=float, default=0.0)
+    ap.add_argument("--stall", type=float, nargs=2, default=None, metavar=("AT", "FOR"))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--stats", default="")
@@ -51,6 +62,7 @@ def main() -> int:
     pub = node.create_publisher(JointState, "/joint_states", LOOP_QOS)
     rng = random.Random(a.seed)
     st = {"forwarded": 0, "dropped": 0, "freeze_mono": None, "freeze_wall_ns": None}
+    st["stall_wall_ns"] = None
     first = [None]
     last = [None]  # the last sample before the freeze
     frozen = [None]  # the (names, positions, velocities, efforts) repeated after the freeze
@@ -63,6 +75,7 @@ def main() -> int:
         if a.freeze >= 0 and frozen[0] is None and now - first[0] >= a.freeze:
             st["freeze_mono"], st["freeze_wall_ns"] = now, time.time_ns()
             frozen[0] = last[0]
+        _stall(a, st, now - first[0])
         if frozen[0] is not None:
             names, pos, vel, eff = frozen[0]
             msg.name, msg.position, msg.velocity, msg.effort = names, pos, vel, eff

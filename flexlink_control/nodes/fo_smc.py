@@ -49,7 +49,7 @@ from flexlink_control.core.assembly import (
     build_reference,
 )
 from flexlink_control.core.errors import FlexlinkError
-from flexlink_control.core.guards.holding import HoldGuard
+from flexlink_control.core.guards.holding import CommandLog, HoldGuard
 from flexlink_control.core.guards.loopwatch import LoopWatch
 from flexlink_control.core.guards.safety import SafeLoop
 from flexlink_control.core.guards.sourcelock import SourceLock
@@ -276,6 +276,8 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
                 warn=min(0.1, p["safety.hold_limit"]),
             )
         self._hold_warned = -math.inf
+        self._cmd_log: CommandLog | None = None  # a stop's commands and their send times
+        self._last_u, self._dt_ns = 0.0, int(round(ctrl.dt * 1e9))
         self._watch = LoopWatch(ctrl.dt, ctrl.u_max)
         self._use_effort = p["measurement.use_effort"]
         try:
@@ -427,6 +429,7 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
             self.loop.rearm()
             self.source_lock.reset()
             self._t0_ns = None
+            self._cmd_log = None
             self._watch.reset()
             if self._hold is not None:
                 self._hold.reset()
@@ -496,9 +499,11 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
     def _command(self, u: float) -> None:
         if self.cmd_pub is None:
             return
-        data = self._cmd_data
-        data[self._cmd_index] = u
-        self._cmd.data = data
+        if self._cmd_log is not None or (self.loop.stopped is not None and not self._sim_time):
+            self._log_sent(u)  # a stop's brake runs on the torques the send times say acted
+        self._last_u = u
+        self._cmd_data[self._cmd_index] = u
+        self._cmd.data = self._cmd_data
         if publish(self.cmd_pub, self._cmd, self.context):
             self.published["commands"] += 1
 

@@ -13,6 +13,7 @@ import time
 
 from sensor_msgs.msg import JointState
 
+from flexlink_control.core.guards.holding import CommandLog
 from flexlink_control.core.guards.sourcelock import short_id
 from flexlink_control.core.planning import MoveSequence
 from flexlink_control.nodes.common import publish
@@ -183,29 +184,63 @@ class MeasurementPath:
         if ref is None:
             self._command(loop.reject("non_finite"))
             return
-        effort = None
-        if self._use_effort:
-            eff = msg.effort
-            if len(eff) > i:
-                effort = eff[i]
+        effort = self._effort(msg, i) if self._use_effort else None
         was_tripped = loop.watchdog_tripped
         now = ns * 1e-9 if self._sim_time else self._now()
-        u, stepped = loop.on_measurement(now, ns, yc, yt, ref, effort)
+        timing = None
+        if self._cmd_log is not None:  # a stop brakes: what its commands did
+            timing = self._braking_times(ns, answer)
+            answer = timing[0]
+        u, stepped = loop.on_measurement(now, ns, yc, yt, ref, effort, timing)
         if stepped and not answer:
             u = loop.withhold()  # newer measurements wait behind this one: answer only those
-        else:
+        elif answer or loop.stopped is None:  # (a stop's brake answers only the newest too)
             if stepped:
                 loop.sent()
             self._command(u)
         if stepped:
             self._stepped(st, ns, u, ref, answer)
             if loop.stopped is None:
-                said = self._watch.step(yt - ref[0], u)
-                if said is not None:
-                    self.get_logger().warning(said)
-                    self._publish_diagnostics()
+                self._watch_step(yt - ref[0], u)
         if was_tripped and not loop.watchdog_tripped:
             self._say_back()
+
+    @staticmethod
+    def _effort(msg: JointState, i: int) -> float | None:
+        """The hub joint's reported effort (None where the message has none)."""
+        eff = msg.effort
+        return eff[i] if len(eff) > i else None
+
+    def _watch_step(self, error: float, u: float) -> None:
+        """The loop watch's step (a saturation or a limit cycle said once)."""
+        said = self._watch.step(error, u)
+        if said is not None:
+            self.get_logger().warning(said)
+            self._publish_diagnostics()
+
+    def _log_sent(self, u: float) -> None:
+        """A command sent while a stop brakes, with its time (the log starts with the stop)."""
+        log = self._cmd_log
+        if log is None:
+            hold = self._hold
+            base = hold.latency_ns if hold else 0
+            log = self._cmd_log = CommandLog(self._last_u, base, self._dt_ns)
+        log.sent(time.time_ns(), u)
+
+    def _braking_times(self, ns: int, answer: bool) -> tuple[bool, float, list]:
+        """While a stop brakes (:class:`~flexlink_control.core.guards.holding.CommandLog`):
+        whether to answer the measurement stamped ``ns`` (a late answer only at the phase of
+        one in time, else the tick it acts from is not known), the torque that acted over its
+        period, and those that act until its command does.
+        """
+        log = self._cmd_log
+        acting, ahead = log.acting(ns), []
+        if answer:
+            wall = time.time_ns()
+            answer = log.in_phase(ns, wall)
+            if answer:
+                ahead = log.ahead(ns, wall)
+        return answer, acting, ahead
 
     def _positions(self, msg: JointState) -> tuple[float, float, int] | None:
         """(theta_c, theta_t, the hub joint's index) of a measurement; None if a joint is

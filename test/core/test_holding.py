@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from flexlink_control.core.guards.holding import HoldGuard
+from flexlink_control.core.guards.holding import CommandLog, HoldGuard
 
 MS = 1_000_000  # ns
 
@@ -112,3 +112,39 @@ def test_the_latency_is_learnt_during_the_grace():
     assert g.seen == 0  # none judged
     assert not g.late(300_000 + 900_000)
     assert g.late(300_000 + 30_000_000)  # a message 30 ms older than the latency: late
+
+
+MS = 1_000_000  # ns
+
+
+def test_command_log_says_which_command_acted_over_each_period():
+    """A stop's commands and their send times (latency 0.3 ms: an answer in time is sent
+    0.3 ms after its tick). An answer in time acts from the next tick; after a stall the
+    driver held the last command it had, then the watchdog's safe torque from the first tick
+    more than half a period after its phase; what acts before a late answer's command does is
+    the rest of the log."""
+    log = CommandLog(-0.5, latency_ns=300_000, dt_ns=MS)
+    log.sent(100 * MS + 300_000, -0.4)  # the answer to tick 100, in time
+    log.sent(101 * MS + 300_000, -0.3)  # ... to tick 101
+    log.sent(112 * MS + 950_000, 0.0)  # the watchdog's trip, late in period 112
+    assert log.acting(100 * MS) == -0.5  # the law's last: before the stop's first answer
+    assert log.acting(101 * MS) == -0.4
+    assert log.acting(102 * MS) == -0.3  # held through the stall ...
+    assert log.acting(113 * MS) == -0.3  # (the trip came 0.65 ms after the answers' phase)
+    assert log.acting(114 * MS) == 0.0  # ... then the safe torque
+    # the backlog's newest, tick 130, answered at 4.3 ms after it: its command acts from 135
+    assert log.ahead(130 * MS, 134 * MS + 300_000) == [0.0] * 4
+    assert log.ahead(131 * MS, 131 * MS + 310_000) == []  # in time: from the next tick
+
+
+def test_command_log_sends_a_late_answer_only_at_the_phase_of_one_in_time():
+    """Sent near the tick, a command may act from that tick or the next: a late answer is sent
+    only within a quarter period of an answer in time's phase, unless nothing was sent for
+    five periods."""
+    log = CommandLog(0.0, latency_ns=300_000, dt_ns=MS)
+    log.sent(10 * MS + 300_000, 0.1)
+    assert log.in_phase(11 * MS, 11 * MS + 300_000)  # in time
+    assert log.in_phase(5 * MS, 11 * MS + 500_000)  # late by whole periods, at the phase
+    assert not log.in_phase(5 * MS, 11 * MS + 900_000)  # near the next tick
+    assert not log.in_phase(5 * MS, 12 * MS + 10_000)
+    assert log.in_phase(5 * MS, 16 * MS + 900_000)  # 6.6 periods without a command: send

@@ -17,6 +17,8 @@ from flexlink_control.core.guards.safety import SafeLoop, SafetyConfig
 from flexlink_control.sim.loader import Setup
 from flexlink_control.sim.simulate import run_closed_loop
 
+MS = 1_000_000  # ns
+
 
 def _setup(arm: str = "", scenario: str = "regulation", **plant) -> Setup:
     return Setup.from_files(
@@ -484,6 +486,73 @@ def test_a_gap_while_braking_on_the_model_does_not_restart_it():
     tip = np.array(tips)
     assert "frozen" in loop.stopped and loop.count.watchdog_trips == 1
     assert loop.count.reinitialisations == 0  # the stop's model is not restarted
+    assert abs(tip[-1] - tip[k_f]) < 0.2, (tip[k_f], tip[-1])
+    last = tip[-1000:]
+    assert last.max() - last.min() < 1e-3, last.max() - last.min()
+    assert not loop.braking and not loop.brake.gave_up
+
+
+@pytest.mark.parametrize("t_freeze", [0.6, 1.2])
+@pytest.mark.parametrize("watchdog", [True, False])
+def test_a_stall_while_braking_on_the_model_runs_its_backlog_with_the_torque_held(
+    t_freeze, watchdog
+):
+    """The source freezes (its driver repeats the last sample with the plant's stamps); 0.1 s
+    into the brake on the model the driver (``watchdog``: fo_smc's watchdog trips after 10 ms
+    and commands the safe torque) or fo_smc itself (no trip: the driver holds the brake's last
+    command) stalls for 130 ms, and the 130 samples that waited then arrive at once, only the
+    newest answered, as the node's loop does. The brake's model runs through the backlog with
+    the torque the driver held, and the arm ends at rest. Before, every backlog sample stepped
+    the model with a brake command the arm never got (the burst): through a relaying driver on
+    the wall clock the arm drifted 80.6 mrad/s once (bench_relay_stops); here the arm moved
+    0.25-1.25 rad after the freeze at 0.6 s, and drifted 2.2 and 28.7 mrad over the last second
+    after the freeze at 1.2 s."""
+    s = _setup(delay=1)
+    s.controller.set_delay_periods(1)
+    dt = s.plant.dt
+    mon = build_monitor(s.config, MonitorConfig())
+    cfg = SafetyConfig(watchdog_timeout=10 * dt)
+    loop = SafeLoop(s.controller, cfg, mon, move=s.reference.envelope())
+    s.plant.reset()
+    s.controller.reset()
+    k_f, n_stall = int(round(t_freeze / dt)), 130
+    k_stall = held = trip = None
+    tips, backlog, drv = [], [], [0.0]  # drv[k]: the driver's command after tick k
+
+    def timing(j, sent=True):  # the torque over period j: what the driver had at tick j, as
+        # the node's CommandLog tells it (None before the stop: the loop answers in time)
+        return (sent, drv[j - 1], ()) if loop.stopped is not None else None
+
+    for k in range(5000):
+        yc, yt = s.plant.measure()
+        tips.append(yt)
+        effort = s.plant.torque if k else 0.0
+        if k >= k_f:
+            yc, yt, effort = held
+        else:
+            held = (yc, yt, effort)
+        if trip is not None and k_stall is None:
+            k_stall = trip + 100
+        if k_stall is not None and k_stall <= k < k_stall + n_stall:
+            backlog.append((k, yc, yt, effort))  # waits in the queue
+            if watchdog and loop.check_watchdog(k * dt):
+                drv[-1] = cfg.safe_torque
+            drv.append(drv[-1])  # the driver holds what it got last
+            s.plant.step(drv[-1])
+            continue
+        for j, a, b, e in backlog:  # their answers are not sent
+            ref = s.reference.full(j * dt)
+            loop.on_measurement(k * dt, j * MS, a, b, ref, e, timing(j, sent=False))
+        backlog = []
+        ref = s.reference.full(k * dt)
+        u, _ = loop.on_measurement(k * dt, k * MS, yc, yt, ref, effort, timing(k))
+        if loop.stopped is not None and trip is None:
+            trip = k
+        drv[-1] = u
+        drv.append(u)
+        s.plant.step(u)
+    tip = np.array(tips)
+    assert "frozen" in loop.stopped and loop.count.watchdog_trips == int(watchdog)
     assert abs(tip[-1] - tip[k_f]) < 0.2, (tip[k_f], tip[-1])
     last = tip[-1000:]
     assert last.max() - last.min() < 1e-3, last.max() - last.min()

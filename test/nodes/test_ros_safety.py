@@ -595,6 +595,27 @@ def test_a_driver_frozen_mid_move_is_braked_to_rest_said_at_once_and_diagnostics
     assert np.max(gaps) < 1.1, gaps
 
 
+def test_a_driver_stalled_while_braking_on_the_model_leaves_the_arm_at_rest(tmp_path):
+    """Issue 42: the driver freezes 0.6 s into the paper's move, and 0.1 s into the brake on
+    the model its process stalls for 130 ms (fo_smc's watchdog trips and commands the safe
+    torque; plant_sim's samples wait in the driver's queue and arrive as a backlog). fo_smc
+    answers only the newest of the backlog and runs the brake's model through the rest with the
+    torque the driver held: the arm ends at rest. Before, each sample of the backlog stepped the
+    model with a brake command the driver never applied, sent in a burst (seen unprovoked
+    through a loaded relay: the arm drifted 80.6 mrad/s, 0.44 rad away)."""
+    tj, out, rs, _ = relayed_run(
+        tmp_path, ["--freeze", "0.6", "--stall", "0.7", "0.13"], duration=5.0
+    )
+    tip = tj["tip_true"]
+    assert rs["stall_wall_ns"] is not None, rs
+    assert "the measurements are frozen" in out, out
+    assert "watchdog: no valid measurement" in out, out  # the stall was seen as a gap
+    assert abs(tip[-1] - tip[600]) < 0.2, (tip[600], tip[-1])
+    last = tip[-1000:]
+    assert last.max() - last.min() < 1e-3, last.max() - last.min()
+    assert "Traceback" not in out
+
+
 def test_a_healthy_relaying_driver_is_not_stopped(tmp_path):
     """A Python driver node forwarding every sample (with a little latency and jitter): the
     paper's move settles through it, with no stop (issue 42: the monitor once stopped such a

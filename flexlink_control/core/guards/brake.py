@@ -200,6 +200,26 @@ class Brake:
         self._yh[self._n_meas % self.rest_samples] = (yc, yt)
         self._n_meas += 1
 
+    def held(self, u: float, y: tuple[float, float] | None = None) -> None:
+        """A period without a command of the brake's (a stall's backlog, whose answers are not
+        sent): the driver held ``u``, and the model runs through the period with it; the next
+        command slews from it.
+
+        Parameters
+        ----------
+        u : float
+            The torque the driver held over the period [N m].
+        y : (float, float), optional
+            The measured hub and tip angles, braking on the measurements (None: open loop).
+        """
+        self._k += 1
+        if y is not None:
+            self.measured(*y)
+        self.monitor.hold(u, y)
+        if u != self._u:
+            self._u = u
+            self._joining = True
+
     def _model_at_rest(self) -> bool:
         x = self.monitor.z[self._idx]
         rates = self._rate_rows @ x
@@ -216,16 +236,33 @@ class Brake:
         span = self._yh.max(axis=0) - self._yh.min(axis=0)
         return bool(span.max() <= self.rest_range)
 
-    def command(self, u_max: float) -> float:
-        """The brake's torque for this period (advance the open-loop model with it).
+    def command(self, u_max: float, acting: float | None = None, ahead=()) -> float:
+        """The brake's torque for this period (advance the open-loop model with it, or with
+        ``acting``).
 
         Parameters
         ----------
         u_max : float
             The braking torque's limit [N m].
+        acting : float, optional
+            The torque that acts over this period, as the commands' send times tell it (None:
+            the last command, one period late where the monitor's ``delay`` says so).
+        ahead : sequence of float
+            An answer sent late acts late: the torques that act from this measurement's tick
+            up to the tick before the one from which this command acts (empty: it acts from the
+            next). The command is computed from the model predicted over them, not from a state
+            that is past by the time it acts (a backlog answered 90 ms late braked a rate the
+            arm no longer had).
         """
         m = self.monitor
         self._k += 1
+        z = m.z
+        if len(ahead):
+            z = z.copy()
+            A, B = m.A, m.B
+            for a in ahead:
+                z = A @ z + B * a
+        rate = float(z[m.nq])
         if self.at_rest:
             u = self.safe_torque
         else:
@@ -236,22 +273,25 @@ class Brake:
             rest = self._still >= self.rest_samples and (
                 self.open_loop or self._measured_at_rest()
             )
-            diverging = abs(m.rigid_rate) > 2.0 * self._speed0 + 1.0
+            diverging = abs(rate) > 2.0 * self._speed0 + 1.0
             if rest or self._k > self.timeout_samples or diverging or self.gain is None:
                 self.at_rest = True  # the braking is over: rest, or given up (gave_up)
                 self.gave_up = not rest
                 u = self.safe_torque
             else:
-                if not self._damping and abs(m.rigid_rate) < self.damp_below:
+                if not self._damping and abs(rate) < self.damp_below:
                     self._damping = True
                 K = self.damp_gain if self._damping else self.gain
-                u = -float(K @ m.z[self._idx])
+                u = -float(K @ z[self._idx])
                 u = u_max if u > u_max else (-u_max if u < -u_max else u)
                 if self.open_loop and (self._joining or not self._damping):  # slewed
                     lo, hi = self._u - self.slew, self._u + self.slew
                     self._joining = self._joining and not lo <= u <= hi
                     u = hi if u > hi else (lo if u < lo else u)
         if self.open_loop:
-            m.predict(u)
+            if acting is None:
+                m.predict(u)
+            else:
+                m.hold(acting, sent=u)
         self._u = u
         return u

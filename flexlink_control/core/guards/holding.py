@@ -9,7 +9,10 @@ beyond ``limit`` (docs/safety.md, "A loop that is not held").
 
 from __future__ import annotations
 
-__all__ = ["HoldGuard"]
+import math
+from collections import deque
+
+__all__ = ["CommandLog", "HoldGuard"]
 
 
 class HoldGuard:
@@ -69,6 +72,16 @@ class HoldGuard:
         self._backlog = after_gap
         if grace_from is not None:
             self._grace_until = grace_from + self.window * self.dt_ns * 1e-9
+
+    @property
+    def latency_ns(self) -> int:
+        """The smallest age of an answer seen lately [ns] (the transport's latency and the
+        stamps' offset; 0 before any).
+        """
+        base = self._min_cur
+        if self._min_prev is not None and (base is None or self._min_prev < base):
+            base = self._min_prev
+        return 0 if base is None else base
 
     def late(self, age_ns: int) -> bool:
         """Whether an answer of this age [ns] would be late (nothing recorded).
@@ -149,3 +162,109 @@ class HoldGuard:
         if f > self.warn:
             return "warn"
         return None
+
+
+class CommandLog:
+    """The commands sent while a controlled stop brakes, with the times they were sent: which
+    of them acted over each period, for the brake's model.
+
+    A command answers a measurement and acts from the driver's next tick. An answer in time is
+    sent at the same phase of the driver's period every time: the smallest age of an answer
+    seen (``latency_ns``: the transport's latency, the stamps' offset and this process's work
+    together) after its measurement's tick. A command sent at that phase (give or take a
+    quarter period) acts from the next tick whatever the transport's own latency is; one sent
+    near the tick itself may act from that tick or from the next, and the brake's model
+    cannot tell which. So while a stop brakes, a late answer (a stall's backlog, a driver
+    catching up) is sent only at that phase (:meth:`in_phase`), and a command counts as acting
+    from the first tick more than half a period after the phase it was sent at. Over the
+    periods before, the driver held the command it had (after the watchdog's trip, the safe
+    torque). The stamps must advance with the wall clock, as the loop's hold assumes.
+
+    Parameters
+    ----------
+    before : float
+        The command acting when the stop began (the law's last) [N m].
+    latency_ns : int
+        The smallest age of an answer seen before the stop [ns] (:attr:`HoldGuard.latency_ns`).
+    dt_ns : int
+        The driver's period [ns].
+    """
+
+    def __init__(self, before: float, latency_ns: int = 0, dt_ns: int = 1_000_000) -> None:
+        self._log: deque[tuple[float, float]] = deque([(-math.inf, before)])
+        self.latency_ns = int(latency_ns)
+        self.dt_ns = int(dt_ns)
+        self._shift = self.latency_ns - self.dt_ns // 2
+
+    def sent(self, t_ns: int, u: float) -> None:
+        """A command sent at ``t_ns`` (this clock's wall time [ns]).
+
+        Parameters
+        ----------
+        t_ns : int
+            When it was sent [ns].
+        u : float
+            The torque commanded [N m].
+        """
+        self._log.append((t_ns, u))
+
+    def in_phase(self, stamp_ns: int, now_ns: int) -> bool:
+        """Whether a command sent at ``now_ns`` in answer to the measurement stamped
+        ``stamp_ns`` is sent within a quarter period of the phase of an answer in time (so
+        that the tick it acts from is known), or nothing was sent for five periods (the
+        answers' phase moved: the driver must not hold one command for long).
+
+        Parameters
+        ----------
+        stamp_ns : int
+            The measurement's stamp [ns].
+        now_ns : int
+            This clock's wall time [ns].
+        """
+        dt = self.dt_ns
+        if now_ns - self._log[-1][0] > 5 * dt:
+            return True  # nothing sent for five periods (the answers' phase moved): send
+        off = (now_ns - stamp_ns - self.latency_ns + dt // 2) % dt - dt // 2
+        return abs(off) <= dt // 4
+
+    def acting(self, stamp_ns: int) -> float:
+        """The torque that acted over the period that starts at the measurement stamped
+        ``stamp_ns`` (stamps in increasing order): the last command sent more than half a
+        period before that tick's answer in time would be.
+
+        Parameters
+        ----------
+        stamp_ns : int
+            The measurement's stamp [ns].
+        """
+        log = self._log
+        due = stamp_ns + self._shift
+        while len(log) > 1 and log[1][0] < due:
+            log.popleft()
+        return log[0][1]
+
+    def ahead(self, stamp_ns: int, now_ns: int) -> list[float]:
+        """The torques that act from the tick of the measurement stamped ``stamp_ns`` up to the
+        tick before the one from which a command sent at ``now_ns`` (:meth:`in_phase`) acts
+        (empty for an answer in time: it acts from the next tick). Nothing is consumed.
+
+        Parameters
+        ----------
+        stamp_ns : int
+            The measurement's stamp [ns].
+        now_ns : int
+            This clock's wall time [ns].
+        """
+        dt = self.dt_ns
+        n = (now_ns - self.latency_ns - stamp_ns + dt // 2) // dt
+        if n <= 0:
+            return []
+        log, k, out = self._log, 0, []
+        last = len(log) - 1
+        due = stamp_ns + self._shift
+        for _ in range(min(n, 1000)):
+            while k < last and log[k + 1][0] < due:
+                k += 1
+            out.append(log[k][1])
+            due += dt
+        return out

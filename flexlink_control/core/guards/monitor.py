@@ -632,6 +632,31 @@ class ConsistencyMonitor:
             u, self._pending = self._pending, u
         self.z[:] = self.A @ self.z + self.B * u
 
+    def hold(
+        self, u: float, y: tuple[float, float] | None = None, sent: float | None = None
+    ) -> None:
+        """One period under ``u``, the torque that acted over it whatever was commanded (the
+        driver held it, or a command acted late): fed the measurement ``y``, or open loop (None).
+
+        Parameters
+        ----------
+        u : float
+            The torque acting over the period [N m].
+        y : (float, float), optional
+            The measured hub and tip angles (None: open loop, as :meth:`predict`).
+        sent : float, optional
+            The command sent for the next period (with ``delay``, the pending one; None: ``u``
+            stays pending).
+        """
+        if self.delay:
+            self._pending = u
+        if y is None:
+            self.predict(u)
+        else:
+            self.feed(y[0], y[1], u)
+        if self.delay and sent is not None:
+            self._pending = sent
+
     def retract(self, u: float) -> None:
         """The command of the last :meth:`feed` was not sent and ``u`` is sent instead (a
         withheld stale answer): with ``delay`` it has not acted yet, and ``u`` will;

@@ -25,69 +25,14 @@ Which publisher is the sensor is :mod:`flexlink_control.core.guards.sourcelock`'
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
 
 from flexlink_control.core.guards.brake import Brake
+from flexlink_control.core.guards.counts import REJECT_REASONS, Counters, SafetyConfig
 from flexlink_control.core.guards.monitor import ConsistencyMonitor
 from flexlink_control.core.laws.controller import StepResult
 from flexlink_control.core.laws.protocols import ControlLaw
 
 __all__ = ["SafetyConfig", "SafeLoop", "REJECT_REASONS"]
-
-REJECT_REASONS = (
-    "non_finite",
-    "missing_joint",
-    "stamp_repeated",
-    "stamp_out_of_order",
-    "implausible_jump",
-    "foreign_source",
-)
-
-
-@dataclass(frozen=True)
-class SafetyConfig:
-    """The guards' limits and timeouts (safety.* parameters)."""
-
-    watchdog_timeout: float = 0.01  # s
-    reinit_after: float = 0.1  # s: a longer gap restarts the observer from the rest state
-    safe_torque: float = 0.0  # N m
-    max_jump: float = 0.5  # rad per sample
-    tip_limits: tuple[float, float] = (-math.pi, math.pi)
-    hub_limits: tuple[float, float] = (-1000.0, 1000.0)  # as the schema: effectively none
-
-
-@dataclass
-class Counters:
-    steps: int = 0
-    rejected: dict = field(default_factory=lambda: {r: 0 for r in REJECT_REASONS})
-    watchdog_trips: int = 0
-    non_finite_torque: int = 0
-    limit_stops: int = 0
-    monitor_trips: int = 0
-    faults: int = 0
-    effort_mismatches: int = 0  # the reported torque differed from the command the law assumed
-    max_effort_mismatch: float = 0.0  # N m
-    reinitialisations: int = 0
-    resumed_without_reinit: int = 0
-    withheld: int = 0  # answers to measurements that waited in the queue, not sent (no burst)
-    stalls: int = 0  # episodes of such waiting
-
-    #: the /diagnostics key of a field whose name alone would not say what it counts
-    KEYS = {"withheld": "withheld_stale_answers"}
-
-    def items(self) -> list[tuple[str, str]]:
-        """Every count as a (key, text) pair for /diagnostics, in field order; the rejections
-        one per reason (``rejected_<reason>``), after the rest.
-        """
-        out, rejected = [], []
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, dict):
-                rejected += [(f"{f.name}_{k}", str(n)) for k, n in v.items()]
-            else:
-                text = f"{v:.4g}" if isinstance(v, float) else str(v)
-                out.append((self.KEYS.get(f.name, f.name), text))
-        return out + rejected
 
 
 class SafeLoop:
@@ -97,8 +42,8 @@ class SafeLoop:
     ----------
     controller : ControlLaw
         The law (or a baseline with the same ``reset`` / ``step``).
-    config : SafetyConfig
-        The guards' limits and timeouts.
+    config : SafetyConfig, optional
+        The guards' limits and timeouts (default: the defaults).
     monitor : ConsistencyMonitor, optional
         The consistency monitor (a runaway, a frozen or a foreign source); None for none.
     move : (float, float, float), optional
@@ -110,11 +55,11 @@ class SafeLoop:
     def __init__(
         self,
         controller: ControlLaw,
-        config: SafetyConfig = SafetyConfig(),
+        config: SafetyConfig | None = None,
         monitor: ConsistencyMonitor | None = None,
         move: tuple[float, float, float] | None = None,
     ) -> None:
-        self.config = config
+        self.config = config = SafetyConfig() if config is None else config
         self.monitor = monitor
         self._bind(controller)
         self.move = move
@@ -127,6 +72,7 @@ class SafeLoop:
         self.confirm_timeout = 2.0  # s of commanding a torque
         self._command_before = 0.0
         self._trip_command = self._trip_after = 0.0  # the command before the safe torque, when
+        self._timing = None  # while a stop brakes: (sent, acting, ahead), see on_measurement
         self._withholding = False
         self.count = Counters()
         self.last_stamp: int | None = None  # ns
@@ -190,6 +136,7 @@ class SafeLoop:
         yt: float,
         ref: tuple[float, float, float],
         effort: float | None = None,
+        timing: tuple | None = None,
     ) -> tuple[float, bool]:
         """Returns (torque to command, whether the controller stepped).
 
@@ -208,8 +155,14 @@ class SafeLoop:
             The reference tuple at the measurement (as the law takes it).
         effort : float, optional
             The torque the driver reports for the period that ended at this measurement.
+        timing : (bool, float, sequence of float), optional
+            While a stop brakes, from the commands' send times (the node's
+            :class:`~flexlink_control.core.guards.holding.CommandLog`): whether this
+            measurement's command is sent, the torque that acted over its period, and those
+            that act until its command does (:meth:`_stopping`). None: sent in time.
         """
         self._now = now
+        self._timing = timing
         refused = self._gate(stamp_ns, yc, yt)
         if refused is not None:
             return refused, False
@@ -445,6 +398,12 @@ class SafeLoop:
         """The command while a stop is latched: the brake's (fed the measurement unless open
         loop), then the safe torque. ``frozen``: the frozen-source watch's verdict on this
         measurement (braking on the measurements, the rest is braked on the model).
+
+        The brake's model runs through each period with the torque that acted over it (the
+        ``timing`` of :meth:`on_measurement`): after a stall a backlog arrives at once, and its
+        commands acted late or never (the driver held its last one, after the watchdog's trip
+        the safe torque); one not sent steps no brake command (docs/safety.md, a stall while
+        braking on the model).
         """
         b = self.brake
         if b is None or not b.active:
@@ -454,11 +413,18 @@ class SafeLoop:
             b.go_open_loop()
             self.stop_note = f"{frozen.message}: braking on the model"
         closed = not b.open_loop and yc is not None
+        sent, acting, ahead = self._timing or (True, None, ())
+        if not sent:
+            b.held(self.last_command if acting is None else acting, (yc, yt) if closed else None)
+            return self.last_command
         if closed:
             b.measured(yc, yt)
-        u = b.command(self.controller.u_max)
+        u = b.command(self.controller.u_max, acting, ahead)
         if closed:
-            self.monitor.feed(yc, yt, u)
+            if acting is None:
+                self.monitor.feed(yc, yt, u)
+            else:
+                self.monitor.hold(acting, (yc, yt), sent=u)
         self.last_command = u
         return u
 
