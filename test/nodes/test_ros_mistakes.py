@@ -107,15 +107,22 @@ def _stale_beside_real(tmp_path, ctrl_over: dict, *, stale_first: bool, duration
             stale = drv.node.create_publisher(JointState, "/joint_states", LOOP_QOS)
             stream_until(lambda: False, 2.0)
         with contextlib.ExitStack() as stack:
-            procs = stack.enter_context(processes(("plant", plant), domain_id=dom, tmp=tmp_path))
+            first, then = (("plant", plant), ("ctrl", ctrl))[:: 1 if stale_first else -1]
+            procs = stack.enter_context(processes(first, domain_id=dom, tmp=tmp_path))
             if stale_first:
                 # the arm's driver is up before fo_smc starts listening (else fo_smc hears one
                 # source only, the stale one, and locks to it: what source_node is for)
                 stream_until(lambda: drv.node.count_publishers("/joint_states") >= 2, 60)
                 assert drv.node.count_publishers("/joint_states") >= 2, procs["plant"].output()
+            else:
+                # the probe hears fo_smc's commands before the lockstep run starts: on a fast
+                # machine the whole run took 2 s, less than the probe's discovery once
+                topic = "/effort_controller/commands"
+                stream_until(lambda: drv.node.count_publishers(topic) >= 1, 60)
+                assert drv.node.count_publishers(topic) >= 1, procs["ctrl"].output()
             procs = {
                 **procs,
-                **stack.enter_context(processes(("ctrl", ctrl), domain_id=dom, tmp=tmp_path)),
+                **stack.enter_context(processes(then, domain_id=dom, tmp=tmp_path)),
             }
             if not stale_first:
                 stream_until(lambda: len(drv.msgs["cmd"]) > 300, 60)
@@ -232,7 +239,13 @@ def test_a_second_controller_on_the_command_topic_is_a_controlled_stop(tmp_path)
         },
     )
     try:
-        with processes(("ctrl", ctrl), ("plant", plant), domain_id=dom, tmp=tmp_path) as procs:
+        with contextlib.ExitStack() as stack:
+            procs = stack.enter_context(processes(("ctrl", ctrl), domain_id=dom, tmp=tmp_path))
+            # the probe hears fo_smc's commands before the lockstep run starts (it can be over
+            # in 2 s on a fast machine, less than the probe's discovery once)
+            topic = "/effort_controller/commands"
+            drv.spin_until(lambda: drv.node.count_publishers(topic) >= 1, 60)
+            procs |= stack.enter_context(processes(("plant", plant), domain_id=dom, tmp=tmp_path))
             drv.spin_until(lambda: len(drv.msgs["cmd"]) > 300, 60)
             assert len(drv.msgs["cmd"]) > 300, procs["ctrl"].output()
             rival = drv.node.create_publisher(
