@@ -113,6 +113,7 @@ class MeasurementPath:
         hold given a window's time before it is judged.
         """
         lock = self.source_lock
+        self.loop.source = lock.source  # (the driver that showed it applies the commands)
         if self._hold is not None:
             # what queued while the lock waited (the graph lags the data) reaches the loop over
             # several takes before it has commanded anything (tens of samples a millisecond)

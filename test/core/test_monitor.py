@@ -559,6 +559,57 @@ def test_a_stall_while_braking_on_the_model_runs_its_backlog_with_the_torque_hel
     assert not loop.braking and not loop.brake.gave_up
 
 
+@pytest.mark.parametrize("same_source", [True, False])
+def test_a_freeze_as_the_driver_resumes_after_a_long_gap_is_braked(same_source):
+    """The relaying driver stalls for 150 ms (more than safety.reinit_after: the law restarts)
+    0.9 s into the paper's move, and resumes frozen (its repeated message, effort included:
+    seen through a loaded relay, the freeze began as it resumed). The driver had shown that it
+    applies the commands, and the same driver (``SafeLoop.source``) keeps that: the frozen-source
+    watch judges at once and the arm is braked on the model, within 0.2 rad and at rest. Before,
+    the restart asked the driver to show it again, its frozen effort never could, the watch did
+    not judge, and the law pushed at u_max for the 2 s of confirm_timeout: through the relay the
+    arm ran 17-20 rad in 3 of 20 runs. A driver that is not the one that showed it (another
+    source) still has to."""
+    s = _setup(delay=1)
+    s.controller.set_delay_periods(1)
+    dt = s.plant.dt
+    mon = build_monitor(s.config, MonitorConfig())
+    cfg = SafetyConfig(watchdog_timeout=10 * dt)
+    loop = SafeLoop(s.controller, cfg, mon, move=s.reference.envelope())
+    loop.source = "relay"
+    s.plant.reset()
+    s.controller.reset()
+    k_gap, n_gap = 900, 150
+    held, tips, u = None, [], 0.0
+    for k in range(4000):
+        yc, yt = s.plant.measure()
+        tips.append(yt)
+        effort = s.plant.torque if k else 0.0
+        if k >= k_gap:
+            yc, yt, effort = held
+        else:
+            held = (yc, yt, effort)
+        if k < k_gap + n_gap and k >= k_gap:
+            if loop.check_watchdog(k * dt):
+                u = cfg.safe_torque
+        else:
+            if k == k_gap + n_gap and not same_source:
+                loop.source = "another driver"
+            ref = s.reference.full(k * dt)
+            u, _ = loop.on_measurement(k * dt, k * MS, yc, yt, ref, effort)
+        s.plant.step(u)
+    tip = np.array(tips)
+    assert loop.count.reinitialisations == 1
+    if not same_source:  # not judged: stopped only by the confirmation's timeout
+        assert loop.stopped is not None and "does not apply the commands" in loop.stopped
+        return
+    assert loop.stopped is not None and "frozen" in loop.stopped, loop.stopped
+    k_back = k_gap + n_gap
+    assert abs(tip[-1] - tip[k_back]) < 0.2, (tip[k_back], tip[-1])
+    last = tip[-1000:]
+    assert last.max() - last.min() < 1e-3, last.max() - last.min()
+
+
 @pytest.mark.parametrize("t_freeze", [0.3, 0.9, 1.2])
 def test_a_late_command_of_the_brake_on_the_model_leaves_the_arm_at_rest(t_freeze):
     """Through a loaded relaying driver a command acts a period late now and then, which the

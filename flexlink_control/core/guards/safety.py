@@ -67,6 +67,10 @@ class SafeLoop:
         #: None: not known yet whether the driver reports its torque; False: it does, and has not
         #: yet shown that it applies the commands; True: the monitor may judge
         self._confirmed: bool | None = None
+        #: the measurements' source (the node's lock: a publisher's id): the driver that showed
+        #: it applies the commands keeps that after a gap (a stalled relay once lost it, so the
+        #: monitor did not judge a freeze that began as it resumed: the arm ran 17-20 rad)
+        self.source = self._confirmed_by = None
         self._matched = 0
         self._pushing = 0
         self.confirm_timeout = 2.0  # s of commanding a torque
@@ -219,8 +223,9 @@ class SafeLoop:
     ) -> None:
         """Measurements are back after the watchdog tripped: after a long gap the law starts
         again from this measurement (perhaps another driver, which must show again that it
-        applies the commands); after a short one (a stalled process, a hiccup) the observer's
-        state is still close, and restarting it from rest would kick a moving arm. The monitor
+        applies the commands, unless it is the ``source`` that showed it already); after a
+        short one (a stalled process, a hiccup) the observer's state is still close, and
+        restarting it from rest would kick a moving arm. The monitor
         then coasts through the lost periods (:meth:`ConsistencyMonitor.coast`: the last
         command until the watchdog tripped, the safe torque after it), as the stamps count them;
         so does the model of a controlled stop, whatever the gap (a restart would lose it).
@@ -228,21 +233,28 @@ class SafeLoop:
         self.watchdog_tripped = False
         before = self.last_valid_time_before
         braking = self.brake is not None and self.brake.active  # its model goes on: coasted
-        if not braking and (before is None or now - before > self.config.reinit_after):
-            self.controller.reset((yc, yt))
-            self._confirmed = None
-            self._reset_monitor(yc, yt)
-            self.count.reinitialisations += 1
-            return
-        self.count.resumed_without_reinit += 1
         mon = self.monitor
+        # the driver that showed it applies the commands: the monitor coasts through its gap
+        same = self._confirmed and self.source is not None and self.source == self._confirmed_by
+        long = before is None or now - before > self.config.reinit_after
+        if not braking and long:
+            self.controller.reset((yc, yt))
+            self.count.reinitialisations += 1
+            if not same or mon is None or not mon.initialised:
+                self._confirmed = None  # another driver: it shows again that it applies them
+                self._reset_monitor(yc, yt)
+                return
+        else:
+            self.count.resumed_without_reinit += 1
         if mon is None or not mon.initialised or stamp_before is None:
             return
         lost = int(round((stamp_ns - stamp_before) * 1e-9 / mon.dt)) - 1
         if lost <= 0:
             return
         most = (
-            self.brake.timeout_samples if braking else math.ceil(self.config.reinit_after / mon.dt)
+            self.brake.timeout_samples
+            if braking or same
+            else math.ceil(self.config.reinit_after / mon.dt)
         )
         lost = min(lost, int(most) + 1)
         held = min(lost, max(int(round(self._trip_after / mon.dt)) - 1, 0))  # beyond its own
@@ -357,7 +369,7 @@ class SafeLoop:
             else:
                 self._matched = 0
         if self._matched >= 20:
-            self._confirmed = True
+            self._confirmed, self._confirmed_by = True, self.source
             self._reset_monitor(yc, yt)
             return True
         if self._pushing * self.monitor.dt > self.confirm_timeout:
