@@ -43,6 +43,23 @@ def _say_identified(ident, a, motor: bool, say) -> None:
         )
 
 
+def _friction_run(a):
+    """The hub friction from a friction experiment's recording (``--friction``), fitted before
+    the long identification (a wrong file is said at once); it replaces the excitation fit's
+    (whose data cannot tell the dry friction apart), breakaway included.
+    """
+    from flexlink_control.tools.identify import quantum
+    from flexlink_control.tools.identify.friction import fit_friction
+
+    rec, _ = load_recording(a.friction, uniform=a.uniform, command_topic=a.command_topic)
+    try:
+        return fit_friction(
+            rec.t, rec.theta_c, rec.u, quantum=quantum(rec.theta_c), theta_t=rec.theta_t
+        )
+    except ValueError as e:
+        raise IdentificationError(f"{a.friction}: {e}") from None
+
+
 def cmd_identify(a) -> int:
     import sys
 
@@ -62,6 +79,7 @@ def cmd_identify(a) -> int:
         say(f"{info['unanswered']} of {info['used']} measurements had no command: torque held")
     if a.tip_signal == "deflection":  # a strain gauge's alpha: theta_t = theta_c + alpha
         rec = dataclasses.replace(rec, theta_t=rec.theta_c + rec.theta_t)
+    fric = _friction_run(a) if a.friction else None
     motor = a.actuator == "dc_motor"
     if a.inertia is not None and not motor:
         raise IdentificationError("--inertia splits a motor's gain off: give --actuator dc_motor")
@@ -76,19 +94,25 @@ def cmd_identify(a) -> int:
         friction=not a.no_friction,
         progress=say,
     )
+    if fric is not None:
+        ident.extra["hub_friction"] = fric.as_dict()
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    opts = "".join(
-        f" --{k.replace('_', '-')} {v:g}"
-        if isinstance(v, float)
-        else f" --{k.replace('_', '-')} {v}"
-        for k, v in (
-            ("actuator", a.actuator if motor else None),
-            ("inertia", a.inertia),
-            ("tip_signal", a.tip_signal if a.tip_signal != "angle" else None),
+    opts = (
+        "".join(
+            f" --{k.replace('_', '-')} {v:g}"
+            if isinstance(v, float)
+            else f" --{k.replace('_', '-')} {v}"
+            for k, v in (
+                ("actuator", a.actuator if motor else None),
+                ("inertia", a.inertia),
+                ("tip_signal", a.tip_signal if a.tip_signal != "angle" else None),
+            )
+            if v is not None
         )
-        if v is not None
-    ) + (" --no-friction" if a.no_friction else "")
+        + (" --no-friction" if a.no_friction else "")
+        + (f" --friction {a.friction}" if a.friction else "")
+    )
     header = (
         f"# identified by: flexlink identify {a.data} --modes {a.modes} --length {a.length:g}"
         f"{opts}\n"
@@ -98,6 +122,8 @@ def cmd_identify(a) -> int:
     out.write_text(header + dump_params_file(ident.params(), "/**"))
     say(f"wrote {out}")
     _say_identified(ident, a, motor, say)
+    if fric is not None:
+        say("  in the files, in place of the fit's: " + fric.summary())
     doc = dict(ident.to_json(), recording=info)
     if a.plots:
         from flexlink_control.io.plotting import identification_figures
@@ -208,6 +234,13 @@ def add_subcommand(sub) -> None:
         action="store_true",
         help="do not fit the hub's Coulomb and viscous friction with the modes (by default "
         "they are: without them a hub that sticks shows as modal damping)",
+    )
+    p.add_argument(
+        "--friction",
+        metavar="BAG",
+        help="the hub friction from a recording of the friction experiment (excite with "
+        "config/excite_friction.yaml): Coulomb, viscous and breakaway, in place of the "
+        "excitation fit's (which cannot tell the dry friction apart)",
     )
     p.add_argument(
         "--tip-signal",

@@ -48,8 +48,12 @@ PHYSICS_ONLY = frozenset({"model.rho", "model.EI", "model.J0", "model.m_p", "mod
 #: errors
 FRICTION_SIGNIFICANT = 3.0
 #: ... and fo_smc's file a dither of this many times the Coulomb friction found (above a
-#: breakaway torque up to 1.5x the Coulomb level, which the fit does not see)
+#: breakaway torque up to 1.5x the Coulomb level, which the excitation's fit does not see) ...
 DITHER_PER_COULOMB = 2.5
+#: ... or, where a friction experiment measured the breakaway (``flexlink identify
+#: --friction``), this many times the breakaway (control.dither_amplitude: about 2x the
+#: stiction, docs/design.md)
+DITHER_PER_BREAKAWAY = 2.0
 
 
 def load_recording(
@@ -385,8 +389,9 @@ def arm_configs(
     the reference state with the modes' quasi-static deflection (``reference.feedforward``), the
     design and truth models of the identified modes, the sensors' noise measured by the fit
     (``verify.sensor_noise``; plant_sim's ``noise_std``) and their encoders' step (plant_sim's
-    ``quantization``), the hub friction it found (plant_sim's ``friction.*``, and a dither in
-    fo_smc's command with the friction compensated, ``control.dither_amplitude``,
+    ``quantization``), the hub friction it found (plant_sim's ``friction.*``, the breakaway as
+    ``friction.stiction`` where a friction experiment measured it, and a dither in fo_smc's
+    command above the breakaway with the friction compensated, ``control.dither_amplitude``,
     ``control.friction_compensation``); the observer's N, L kept (a warm start for
     ``flexlink tune``). fo_smc holds the position it finds when it starts and moves on goals
     (``reference.mode: planned`` without a plan file: ``flexlink goal``), as a controller that
@@ -421,8 +426,13 @@ def arm_configs(
             v, se = fr[key], fr[key.split("_N_m")[0] + "_stderr"]
             if v > FRICTION_SIGNIFICANT * se and v > 0.0:
                 p[f"friction.{name}"] = float(f"{v:.4g}")
+    brk = fr.get("breakaway_N_m") if fr else None  # measured by a friction experiment
     if "friction.coulomb" in p:  # a hub that sticks: the dither that keeps it slipping
-        c["control.dither_amplitude"] = float(f"{DITHER_PER_COULOMB * p['friction.coulomb']:.3g}")
+        dither = DITHER_PER_COULOMB * p["friction.coulomb"]
+        if brk:
+            p["friction.stiction"] = float(f"{max(brk, p['friction.coulomb']):.4g}")
+            dither = DITHER_PER_BREAKAWAY * p["friction.stiction"]  # above the breakaway
+        c["control.dither_amplitude"] = float(f"{dither:.3g}")
         c["control.friction_compensation"] = p["friction.coulomb"]  # ... and compensates it
     x0 = [0.0] * (2 * n + 2)
     x0[0] = float(start[0]) if start is not None else math.pi / 8  # at rest, the link straight

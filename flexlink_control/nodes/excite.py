@@ -21,6 +21,7 @@ from __future__ import annotations
 import sys
 
 from flexlink_control.core.laws.excitation import Excitation, ExcitationConfig
+from flexlink_control.core.laws.frictiontest import FrictionTest
 from flexlink_control.core.parameters.schema import EXCITE_PARAMS, FO_SMC_NODE_PARAMS
 from flexlink_control.nodes.fo_smc import STOP_TIMEOUT, Built, FoSmcNode
 from flexlink_control.nodes.fo_smc import main as _main
@@ -51,7 +52,8 @@ class ExciteNode(FoSmcNode):
         from flexlink_control.core.parameters.config import JointsConfig
 
         cfg = ExcitationConfig.from_params(params)
-        ctrl = Excitation(cfg, 1.0 / params["rate_hz"])
+        law = FrictionTest if cfg.waveform == "friction" else Excitation
+        ctrl = law(cfg, 1.0 / params["rate_hz"])
         joints = JointsConfig(
             hub=params["joints.hub"],
             tip=params["joints.tip"],
@@ -61,6 +63,19 @@ class ExciteNode(FoSmcNode):
 
     def _log_configured(self, ctrl, wd: float) -> None:
         c = ctrl.cfg
+        if c.waveform == "friction":
+            speeds = ", ".join(f"{v:g}" for v in c.friction_speeds)
+            sweep = max(c.friction_speeds) * (c.friction_cruise_time + c.friction_accel_time)
+            self.get_logger().info(
+                f"friction experiment: {c.friction_repeats} breakaway ramps each way at "
+                f"{c.breakaway_rate:g} N m/s (up to {c.breakaway_max:g} N m, until the hub moved "
+                f"{c.breakaway_motion * 1e3:g} mrad), then cruises each way of "
+                f"{c.friction_cruise_time:g} s at {speeds} rad/s (the hub sweeps up to "
+                f"{sweep:.3g} rad) with the PD kp {c.friction_kp:g} N m/rad, kd "
+                f"{c.friction_kd:g} N m s/rad (at most {ctrl.nominal_duration:.0f} s); u_max "
+                f"{ctrl.u_max} N m; watchdog {wd * 1e3:g} ms"
+            )
+            return
         self.get_logger().info(
             f"excitation: PD kp {c.kp:g} N m/rad, kd {c.kd:g} N m s/rad; {c.waveform} "
             f"{c.f_low:g}..{c.f_high:g} Hz, peak {c.amplitude:g} N m for {c.duration:g} s after "
@@ -86,11 +101,12 @@ class ExciteNode(FoSmcNode):
             return
         with self._lock:
             law = loop.controller
+            total = getattr(law, "nominal_duration", law.cfg.total)
             self.exit_code = 1
             self._stop_deadline = mono + STOP_TIMEOUT
             self.stop_requested = "excitation aborted"
             self.get_logger().error(
-                f"excitation aborted after {law.k * law.dt:.3f} s of {law.cfg.total:g} s: "
+                f"excitation aborted after {law.k * law.dt:.3f} s of {total:g} s: "
                 f"{loop.stopped}; the recording is incomplete: record again"
             )
 

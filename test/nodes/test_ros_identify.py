@@ -130,3 +130,92 @@ def test_identify_from_the_bag(recorded):
     assert np.all(_rel(doc["phi_prime_0"], truth.phi_prime_0[:3]) < 0.03)
     assert np.all(_rel(doc["phi_tip"], truth.phi_tip[:3]) < 0.03)
     assert np.all(_rel(doc["zeta"], 0.02) < 0.2)
+
+
+FRICTION = {"friction.coulomb": 0.006, "friction.stiction": 0.009, "quantization": [5e-4, 5e-4]}
+
+
+def _friction_length(plant_file) -> float:
+    """The friction experiment's length on this arm [s], from the offline loop (lockstep runs
+    it exactly: plant_sim can then end with it)."""
+    from flexlink_control.core.laws.excitation import ExcitationConfig
+    from flexlink_control.core.laws.frictiontest import FrictionTest
+    from flexlink_control.sim.loader import Setup
+
+    s = Setup.from_files(CONFIG / "fo_smc.yaml", plant_file)
+    p = load_params_file(CONFIG / "excite_friction.yaml", "excite")
+    cfg = ExcitationConfig.from_params(p)
+    law = FrictionTest(cfg, s.plant.dt)
+    s.plant.reset()
+    while not law.finished:
+        yc, yt = s.plant.measure()
+        s.plant.step(law.step(yc, yt).u_applied)
+    return law.k * s.plant.dt
+
+
+def test_the_friction_experiment_through_the_nodes(recorded):
+    """excite with config/excite_friction.yaml on the arm above with hub friction (Coulomb
+    0.006 N m, stiction 0.009, a 0.5 mrad encoder on both angles: an arm the experiment was not
+    tuned on), recorded, then ``flexlink identify BAG --friction FRICTION_BAG``: the hub's
+    Coulomb level within 15 % and its breakaway within 25 % (issue 43's targets) in the arm's
+    plant_sim.yaml."""
+    bag, _, tmp = recorded
+    env = ros_env(new_domain_id())
+    fbag = tmp / "friction_bag"
+    plant_file = _arm_plant_file(tmp, **FRICTION)
+    total = _friction_length(plant_file)
+    ex = Proc(
+        node_cmd(
+            "flexlink_control.nodes.excite",
+            CONFIG / "excite_friction.yaml",
+            overrides={"use_sim_time": "true"},
+        ),
+        env,
+        tmp / "excite_friction.log",
+    )
+    plant = rec = None
+    try:
+        rec = start_recorder(
+            fbag,
+            env,
+            tmp / "record_friction.log",
+            *("--wait-publishers", "/effort_controller/commands"),
+            *("--topics", "/joint_states", "/effort_controller/commands"),
+        )
+        plant = Proc(
+            node_cmd(
+                "flexlink_sim.node",
+                CONFIG / "plant_sim.yaml",
+                plant_file,
+                overrides={
+                    "timing": "lockstep",
+                    "duration": total,
+                    "min_subscribers": 2,
+                    "wait_for_controller": 30.0,
+                },
+            ),
+            env,
+            tmp / "plant_friction.log",
+        )
+        assert plant.wait(900) == 0, plant.output()
+        assert ex.wait(30) == 0, ex.output()  # the experiment ends by itself
+        time.sleep(1.0)
+    finally:
+        if rec is not None:
+            rec.stop(signal.SIGINT)
+        ex.stop()
+        if plant is not None:
+            plant.stop()
+    assert "friction experiment: 2 breakaway ramps each way" in ex.output(), ex.output()
+    r = subprocess.run(
+        [*FLEXLINK, "identify", str(bag), "--modes", "3", "--length", "0.9"]
+        + ["--out", str(tmp / "fmodel.yaml"), "--configs", str(tmp / "farm")]
+        + ["--friction", str(fbag)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    p = load_params_file(tmp / "farm" / "plant_sim.yaml", "plant_sim")
+    assert p["friction.coulomb"] == pytest.approx(0.006, rel=0.15), r.stderr
+    assert p["friction.stiction"] == pytest.approx(0.009, rel=0.25), r.stderr

@@ -50,6 +50,19 @@ class ExcitationConfig:
     hold_before: float = 1.0
     hold_after: float = 2.0
     lines: int = 200  # multisine lines
+    # the friction experiment (waveform: friction, flexlink_control.core.laws.frictiontest)
+    friction_speeds: tuple = (0.08, 0.16, 0.24)
+    friction_cruise_time: float = 3.0
+    friction_accel_time: float = 1.0
+    friction_settle: float = 1.5
+    friction_kp: float = 3.0
+    friction_kd: float = 1.0
+    friction_cutoff_hz: float = 5.0
+    friction_repeats: int = 2
+    breakaway_rate: float = 0.003
+    breakaway_motion: float = 0.0002
+    breakaway_quiet: float = 1.0
+    breakaway_max: float = 0.1
     seed: int = 0
     u_max: float = 0.5
 
@@ -75,10 +88,13 @@ class ExcitationConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ConfigError(f"excite.{name} must be >= 0; got {v!r}")
-        if self.waveform not in ("chirp", "multisine"):
+        if self.waveform not in ("chirp", "multisine", "friction"):
             raise ConfigError(
-                f"excite.waveform must be 'chirp' or 'multisine'; got {self.waveform!r}"
+                "excite.waveform must be 'chirp', 'multisine' or 'friction'; got "
+                f"{self.waveform!r}"
             )
+        if self.waveform == "friction":
+            self._check_friction()
         if not self.f_low < self.f_high:
             raise ConfigError(
                 f"excite.f_low ({self.f_low:g} Hz) must be below excite.f_high "
@@ -92,6 +108,32 @@ class ExcitationConfig:
         if self.lines < 1:
             raise ConfigError(f"excite.lines must be >= 1; got {self.lines!r}")
 
+    def _check_friction(self) -> None:
+        """The friction experiment's parameters (ConfigError)."""
+        if not self.friction_speeds or min(self.friction_speeds) <= 0.0:
+            raise ConfigError(
+                f"excite.friction_speeds must be positive speeds; got {list(self.friction_speeds)}"
+            )
+        positive = (
+            "friction_cruise_time",
+            "friction_accel_time",
+            "friction_kp",
+            "friction_kd",
+            "friction_cutoff_hz",
+            "breakaway_rate",
+            "breakaway_motion",
+            "breakaway_quiet",
+        )
+        for name in positive:
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ConfigError(f"excite.{name} must be positive; got {v!r}")
+        if not self.breakaway_max < self.u_max:
+            raise ConfigError(
+                f"excite.breakaway_max ({self.breakaway_max:g} N m) must be below control.u_max "
+                f"({self.u_max:g} N m)"
+            )
+
     def check_rate(self, dt: float) -> None:
         """The band must lie below the Nyquist frequency of the loop rate.
 
@@ -101,7 +143,7 @@ class ExcitationConfig:
             The loop's period [s].
         """
         nyq = 0.5 / dt
-        if self.f_high >= nyq:
+        if self.waveform != "friction" and self.f_high >= nyq:
             raise ConfigError(
                 f"excite.f_high ({self.f_high:g} Hz) must be below the Nyquist frequency "
                 f"{nyq:g} Hz of rate_hz"

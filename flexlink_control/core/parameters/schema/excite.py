@@ -50,9 +50,11 @@ EXCITE_PARAMS = [
     ParamSpec(
         "excite.waveform",
         "chirp",
-        "Test torque: 'chirp' (logarithmic sweep) or 'multisine' (Schroeder phases)",
+        "Test torque: 'chirp' (logarithmic sweep) or 'multisine' (Schroeder phases); "
+        "'friction': the friction experiment instead (breakaway ramps, cruises at "
+        "excite.friction_speeds; flexlink identify --friction)",
         read_only=True,
-        choices=("chirp", "multisine"),
+        choices=("chirp", "multisine", "friction"),
     ),
     ParamSpec(
         "excite.f_low",
@@ -103,4 +105,105 @@ EXCITE_PARAMS = [
         **bounds(0.0, 3600.0),
     ),
     ParamSpec("excite.lines", 200, "Lines of the multisine", read_only=True, **bounds(1, 100000)),
+    ParamSpec(
+        "excite.friction_speeds",
+        [0.08, 0.16, 0.24],
+        "Friction experiment: the hub speeds of its cruises, each way (slow enough for the "
+        "arm's room: the travel is speed x (friction_cruise_time + friction_accel_time))",
+        unit="rad/s",
+        read_only=True,
+        **bounds(0.0, 100.0, lo_open=True),
+    ),
+    ParamSpec(
+        "excite.friction_cruise_time",
+        3.0,
+        "Friction experiment: each cruise's time at its speed (travel: speed x (this + "
+        "friction_accel_time))",
+        unit="s",
+        read_only=True,
+        **bounds(0.0, 100.0, lo_open=True),
+    ),
+    ParamSpec(
+        "excite.friction_accel_time",
+        1.0,
+        "Friction experiment: the time a cruise takes to reach its speed and to leave it",
+        unit="s",
+        read_only=True,
+        **bounds(0.0, 100.0, lo_open=True),
+    ),
+    ParamSpec(
+        "excite.friction_kp",
+        3.0,
+        "Friction experiment: the PD's proportional gain along the cruises",
+        unit="N m/rad",
+        read_only=True,
+        **POSITIVE,
+    ),
+    ParamSpec(
+        "excite.friction_kd",
+        1.0,
+        "Friction experiment: the PD's rate gain along the cruises",
+        unit="N m s/rad",
+        read_only=True,
+        **POSITIVE,
+    ),
+    ParamSpec(
+        "excite.friction_cutoff_hz",
+        5.0,
+        "Friction experiment: the cut-off of the PD's hub rate filter (an encoder's steps "
+        "make the rate noisy)",
+        unit="Hz",
+        read_only=True,
+        **POSITIVE,
+    ),
+    ParamSpec(
+        "excite.friction_settle",
+        1.5,
+        "Friction experiment: the PD holds this long before each step (the link settles)",
+        unit="s",
+        read_only=True,
+        **bounds(0.0, 100.0),
+    ),
+    ParamSpec(
+        "excite.friction_repeats",
+        2,
+        "Friction experiment: breakaway ramps each way",
+        read_only=True,
+        **bounds(1, 100),
+    ),
+    ParamSpec(
+        "excite.breakaway_rate",
+        0.003,
+        "Friction experiment: the torque ramp of a breakaway search (the PD off); slower is "
+        "closer (the hub must move one encoder step before it is seen)",
+        unit="N m/s",
+        read_only=True,
+        **POSITIVE,
+    ),
+    ParamSpec(
+        "excite.breakaway_motion",
+        0.0002,
+        "Friction experiment: the hub's motion the ramp's way that ends a breakaway search "
+        "(below the encoder's step: its first step)",
+        unit="rad",
+        read_only=True,
+        **POSITIVE,
+    ),
+    ParamSpec(
+        "excite.breakaway_quiet",
+        1.0,
+        "Friction experiment: a breakaway ramp starts once the hub's reading has not changed "
+        "for this long (a ringing link pushes the hub), or after ten times this",
+        unit="s",
+        read_only=True,
+        **POSITIVE,
+    ),
+    ParamSpec(
+        "excite.breakaway_max",
+        0.1,
+        "Friction experiment: a breakaway search gives up at this torque (below control.u_max)",
+        unit="N m",
+        read_only=True,
+        **POSITIVE,
+    ),
 ]
