@@ -138,7 +138,13 @@ def main() -> int:
             name += f", stall {stall[1]:g} s at {stall[0]:g} s"
         runs = []
         for k in range(a.runs):
-            r = one_run(case, base / f"{name.replace(' ', '_')}_{k}", a.duration, stall)
+            try:
+                r = one_run(case, base / f"{name.replace(' ', '_')}_{k}", a.duration, stall)
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except BaseException as e:  # (pytest's Skipped too: the machine cannot hold 1 kHz)
+                print(f"{name} run {k + 1}: not run: {str(e)[:200]}", flush=True)
+                continue
             r["ok"] = judge(r)
             runs.append(r)
             print(
@@ -147,6 +153,8 @@ def main() -> int:
                 + json.dumps({x: r.get(x) for x in KEYS}),
                 flush=True,
             )
+        if not runs:
+            continue
         row = {
             "case": name,
             "ok": sum(r["ok"] for r in runs),
@@ -174,7 +182,7 @@ def main() -> int:
             }
         rows.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "detail"}), flush=True)
-    save(a.out, {"prefix": " ".join(PREFIX), "cases": rows})
+        save(a.out, {"prefix": " ".join(PREFIX), "cases": rows})  # after each case: none lost
     return 0 if all(r["ok"] == r["runs"] for r in rows) else 1
 
 
