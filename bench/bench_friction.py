@@ -29,7 +29,7 @@ from common import ROOT, save
 
 sys.path.insert(0, str(ROOT / "test" / "tools"))
 
-from test_friction import run_experiment  # noqa: E402
+from test_friction_experiment import run_experiment  # noqa: E402
 
 from flexlink_control.tools.identify.friction import fit_friction  # noqa: E402
 
