@@ -21,6 +21,23 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / TICK
 
 
+def thread_cpu(pid: int) -> dict[str, float]:
+    """utime + stime of each thread of a process by its kernel name [s] (threads of one name
+    summed: the middleware's, several "python" ones)."""
+    out: dict[str, float] = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            with open(f"/proc/{pid}/task/{tid}/stat") as f:
+                s = f.read()
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        name = s.split("(", 1)[1].rsplit(")", 1)[0]
+        name = "dds" if name.startswith("dds.") else name
+        fields = s.rsplit(")", 1)[1].split()
+        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / TICK
+    return out
+
+
 def _watch(proc, flag: threading.Event, lines: list) -> None:
     for ln in proc.stdout:
         lines.append(ln)
@@ -64,10 +81,15 @@ def measure(
         time.sleep(settle)
         t0 = time.monotonic()
         c0 = {k: cpu_seconds(p.pid) for k, p in procs.items()}
+        t0s = {k: thread_cpu(p.pid) for k, p in procs.items()}
         time.sleep(window)
         c1 = {k: cpu_seconds(p.pid) for k, p in procs.items()}
+        t1s = {k: thread_cpu(p.pid) for k, p in procs.items()}
         wall = time.monotonic() - t0
         out = {f"{k}_cpu": (c1[k] - c0[k]) / wall for k in c0}
+        out["threads"] = {
+            k: {n: (v - t0s[k].get(n, 0.0)) / wall for n, v in t1s[k].items()} for k in t1s
+        }
         out["ok"] = True
         plant.wait(timeout=window * 5 + 120)
         th.join(5)

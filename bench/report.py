@@ -118,6 +118,56 @@ def _section_loop_cpu(out: list[str]) -> None:
     ]
 
 
+def _section_loop_floor(out: list[str]) -> None:
+    for name, where in (("loop_floor", "2 cores"), ("loop_floor_onecore", "one core")):
+        d = load(name)
+        if not d:
+            continue
+        m, t, ra = d["machine"], d["targets"], d["ratios"]
+        pr = d.get("ratios_per_repeat", {})
+        prefix = f", every process under `{d['prefix']}`" if d.get("prefix") else ""
+        out += [
+            f"## fo_smc above the floor, {where} (`bench/bench_loop_floor.py`)",
+            "",
+            f"Machine: {m['cpu']}, {m['cores']} cores; commit {m['git']}; {m['date']}{prefix}. "
+            "Each row one run against plant_sim (realtime, 1 kHz, shipped files), the "
+            "answering nodes in turn, repeated; CPU is utime + stime over "
+            f"{d['window_s']:g} s, by thread (the middleware's threads as dds); latency "
+            "measured by plant_sim from a measurement's publish to its command's arrival.",
+            "",
+            "| node | repeat | CPU | by thread | latency p50 | p99 | late commands |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in d["runs"]:
+            if not r.get("ok") or not r.get("plant_stats"):
+                continue
+            ps = r["plant_stats"]
+            th = r.get("threads", {}).get("answer", {})
+            ths = ", ".join(
+                f"{k} {100 * v:.1f} %" for k, v in sorted(th.items(), key=lambda x: -x[1]) if v
+            )
+            out.append(
+                f"| {r['name']} | {r['repeat'] + 1} | {100 * r['answer_cpu']:.1f} % | {ths} | "
+                f"{ps['latency_p50_us']:.0f} us | {ps['latency_p99_us']:.0f} us | "
+                f"{100 * ps['late_fraction']:.2f} % |"
+            )
+
+        def rng(k, pr=pr):
+            v = pr.get(k, [])
+            return f" (repeats {min(v):.2f}-{max(v):.2f}x)" if v else ""
+
+        out += [
+            "",
+            "fo_smc against the wait-set echo, the median of the repeats' ratios: CPU "
+            f"**{ra['cpu']:.2f}x**{rng('cpu')}, target at most {t['cpu']:g}x: "
+            f"{verdict(ra['cpu'] <= t['cpu'])}; latency p50 **{ra['p50_us']:.2f}x**"
+            f"{rng('p50_us')}, target {t['p50_us']:g}x: {verdict(ra['p50_us'] <= t['p50_us'])}; "
+            f"p99 **{ra['p99_us']:.2f}x**{rng('p99_us')}, target {t['p99_us']:g}x: "
+            f"{verdict(ra['p99_us'] <= t['p99_us'])}.",
+            "",
+        ]
+
+
 def _section_demo_runs(out: list[str]) -> None:
     rows = [(n, load(n)) for n in ("demo_runs", "demo_runs_busy")]
     rows = [(n, d) for n, d in rows if d]
@@ -518,6 +568,7 @@ def main():
         _section_step,
         _section_offline,
         _section_loop_cpu,
+        _section_loop_floor,
         _section_demo_runs,
         _section_demo_friction,
         _section_ros_loop,

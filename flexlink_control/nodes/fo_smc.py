@@ -255,13 +255,14 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
         mcfg = monitor_config(p)
         monitor = build_monitor(self._arm, mcfg) if (mcfg and self._arm is not None) else None
         move = self.reference.envelope() if self.reference is not None else None
-        self.loop = SafeLoop(ctrl, cfg, monitor, move)
+        self.loop = SafeLoop(ctrl, cfg, monitor, move, defer_feed=True)
         self.source_lock = SourceLock(
             silence=p["safety.source_timeout"],
             source_node=p["measurement.source_node"],
             listen=p["measurement.listen_time"],
         )
-        self._cmd_data = [0.0] * ncmd
+        self._cmd.data = [0.0] * ncmd
+        self._cmd_data = self._cmd.data  # the message's own array: a command is one item set
         self.hub, self.tip = p["joints.hub"], p["joints.tip"]
         self._pub_signals = p["publish_signals"]
         self._answer_newest = p["measurement.answer_newest_only"]
@@ -503,7 +504,6 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
             self._log_sent(u)  # a stop's brake runs on the torques the send times say acted
         self._last_u = u
         self._cmd_data[self._cmd_index] = u
-        self._cmd.data = self._cmd_data
         if publish(self.cmd_pub, self._cmd, self.context):
             self.published["commands"] += 1
 

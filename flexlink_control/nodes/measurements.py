@@ -199,6 +199,7 @@ class MeasurementPath:
             if stepped:
                 loop.sent()
             self._command(u)
+        loop.feed_monitor()  # (loop.defer_feed: the monitor's filter after the command is out)
         if stepped:
             self._stepped(st, ns, u, ref, answer)
             if loop.stopped is None:

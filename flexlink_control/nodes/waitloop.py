@@ -240,6 +240,19 @@ def thread_realtime(priority: int = 0, cpus: list[int] | None = None) -> list[st
     return done
 
 
+def _name_native_thread(name: str) -> None:
+    """The thread's name as the kernel shows it (``top -H``, ``/proc/PID/task/TID/comm``; at
+    most 15 bytes): Linux only, silently nothing elsewhere.
+    """
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(15, ctypes.c_char_p(name.encode()[:15]), 0, 0, 0)  # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
+
+
 class LoopThread:
     """The per-sample loop in a thread of its own: ``on_batch(batch, now)`` for every batch the
     :class:`Taker` returns, ``on_idle(now)`` after a wait that returned nothing and at least
@@ -314,6 +327,7 @@ class LoopThread:
 
     def _run(self) -> None:
         self.native_id = threading.get_native_id()
+        _name_native_thread(self._thread.name)
         wait, on_batch, on_idle, tmo = (
             self.taker.wait,
             self.on_batch,

@@ -642,3 +642,77 @@ def test_a_late_command_of_the_brake_on_the_model_leaves_the_arm_at_rest(t_freez
     last = tip[-1000:]
     assert last.max() - last.min() < 1e-3, last.max() - last.min()
     assert abs(tip[-1] - tip[k_f]) < 0.2
+
+
+def test_the_monitors_one_product_is_its_filter_and_prediction():
+    """The monitor's per-sample product ([z; zp; C z] from one matrix) against its formulas
+    written out (z' = (A - L C) z + B u + L y, zp' = A zp + B u restarted from z every window,
+    the torque replaced by refeed, a gap coasted), over a move with the torque varied: within
+    1e-12, and y_hat equal to C z to 1e-15 after every operation."""
+    s = _setup()
+    mon = build_monitor(s.config, MonitorConfig())
+    A, B, C, L = mon.A, mon.B, mon.C, mon.L
+    rng = np.random.default_rng(3)
+    mon.reset((0.01, 0.02), distance=0.4)
+    z, zp, kk = mon.z.copy(), mon.z.copy(), 0
+
+    def period(u, y=None):
+        nonlocal z, zp, kk
+        if kk % mon._window == 0:
+            zp = z.copy()
+        residual = abs(z[0] - zp[0])
+        zp = A @ zp + B * u
+        z = A @ z + B * u if y is None else (A - L @ C) @ z + B * u + L @ np.asarray(y)
+        kk += 1
+        return residual
+
+    for k in range(600):
+        y = 0.4 * k / 600 + 1e-3 * rng.standard_normal(2)
+        u = float(rng.uniform(-0.5, 0.5))
+        mon.feed(float(y[0]), float(y[1]), u)
+        assert mon.residual == pytest.approx(period(u, y), abs=1e-12)
+        if k % 7 == 3:  # the torque that acted instead (a reported effort)
+            mon.refeed(u + 0.01)
+            zp, z = zp + B * 0.01, z + B * 0.01  # (the filter's torque column is B)
+        if k == 400:  # a gap of three periods coasted
+            mon.coast([0.1, 0.1, 0.0])
+            for c in (0.1, 0.1, 0.0):
+                period(c)
+        np.testing.assert_allclose(mon.z, z, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(mon._zp, zp, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(mon.y_hat(), C @ mon.z, rtol=0, atol=1e-15)
+
+
+def test_a_loop_that_feeds_its_monitor_after_the_send_is_the_same_loop():
+    """defer_feed (the node's: the monitor's filter after the command is out): with the driver
+    reporting its torque, every seventh answer withheld (a stall's backlog) and a tip frozen
+    from 1.0 s (the monitor stops the arm), the commands, the monitor's state after every sample
+    and the stop are those of the loop that feeds at once, bit for bit."""
+    runs = []
+    for defer in (False, True):
+        s = _setup()
+        mon = build_monitor(s.config, MonitorConfig())
+        loop = SafeLoop(s.controller, SafetyConfig(), mon, s.reference.envelope(), defer)
+        s.plant.reset()
+        s.controller.reset()
+        us, zs, frozen = [], [], None
+        for k in range(1500):
+            yc, yt = s.plant.measure()
+            if k >= 1000:
+                frozen = frozen or (yc, yt)
+                yc, yt = frozen
+            ref = s.reference.full(k * s.plant.dt)
+            effort = s.plant.torque if k else 0.0
+            u, stepped = loop.on_measurement(k * 1e-3, k * MS, yc, yt, ref, effort)
+            if stepped and k % 7 == 3:
+                u = loop.withhold()
+            loop.feed_monitor()
+            us.append(u)
+            zs.append(mon.z.copy())
+            s.plant.step(u)
+        runs.append((np.array(us), np.array(zs), loop.stopped))
+    (u0, z0, st0), (u1, z1, st1) = runs
+    assert st0 is not None and "frozen" in st0, st0
+    np.testing.assert_array_equal(u1, u0)
+    np.testing.assert_array_equal(z1, z0)
+    assert st1 == st0

@@ -149,10 +149,26 @@ class ConsistencyMonitor:
         self.nz = self.A.shape[0]
         self.nq = model.nmodes + 1
         self.L = self._gain()
-        # one product per sample: z_{k+1} = (A - L C) z + B u + L y
+        # the filter: z_{k+1} = (A - L C) z + B u + L y = M [z; u; y]
         self._M = np.hstack([self.A - self.L @ self.C, self.B[:, None], self.L])
-        self._w = np.zeros(self.nz + 3)
-        self.z = self._w[: self.nz]
+        nz = self.nz
+        # one product per sample for the filter, the open-loop check's prediction zp and the
+        # filter's output: [z; zp; C z]_{k+1} = G [z; zp; u; y] (_w; z and zp are views of it)
+        self._w = np.zeros(2 * nz + 3)
+        self._iu = 2 * nz  # where the torque is in _w (then yc, yt)
+        self.z = self._w[:nz]
+        self._zp = self._w[nz : 2 * nz]  # the open-loop check's prediction
+        G = np.zeros((2 * nz + 2, 2 * nz + 3))
+        CM = self.C @ self._M
+        G[:nz, :nz], G[:nz, 2 * nz :] = self._M[:, :nz], self._M[:, nz:]
+        G[nz : 2 * nz, nz : 2 * nz], G[nz : 2 * nz, 2 * nz] = self.A, self.B
+        G[2 * nz :, :nz], G[2 * nz :, 2 * nz :] = CM[:, :nz], CM[:, nz:]
+        self._G = G
+        self._r = np.zeros(2 * nz + 2)  # the product's result
+        self._zz, self._r_zz = self._w[: 2 * nz], self._r[: 2 * nz]
+        self._r_y = self._r[2 * nz :]
+        #: the filter's output C z, kept with z by feed and refeed (None: computed when asked)
+        self._yhat: list | None = None
         from flexlink_control.core.design import rest_state_map
 
         self._rest_map = rest_state_map(model.C)  # the controller's start: least deflection
@@ -168,10 +184,11 @@ class ConsistencyMonitor:
         self.error_limit = math.inf
         # the rigid body's velocity gain per N m and period: 1/J dt
         self.rigid_gain = float(self.B[self.nq]) if self.nq < self.nz else 0.0
-        self._zp = np.zeros(self.nz)  # the open-loop check's prediction
         # scratch for the per-sample updates (nothing allocated per sample)
-        self._t1, self._t2 = np.zeros(self.nz), np.zeros(self.nz)
         self._Mu = np.ascontiguousarray(self._M[:, self.nz])  # the filter's torque column
+        self._cmu = (self.C @ self._Mu).tolist()  # its output's
+        self._MuB = np.concatenate([self._Mu, self.B])  # a torque's change in z and zp
+        self._t_zz = np.zeros(2 * self.nz)
         self._window = max(1, int(round(config.window / dt)))
         self._after_gap = max(1, int(round(config.arm_after / dt)))
         self.residual = 0.0
@@ -287,6 +304,7 @@ class ConsistencyMonitor:
         self._w[:] = 0.0
         self.z[: self.nz - 1] = self._rest_map @ np.asarray(y, dtype=float)
         self._zp[:] = self.z
+        self._yhat = None
         self.residual = 0.0
         self._ylast, self._rep_n = None, 0
         self._pending = 0.0
@@ -331,8 +349,10 @@ class ConsistencyMonitor:
 
     def y_hat(self) -> tuple[float, float]:
         """The filtered (predicted) hub and tip angles."""
-        y = self.C @ self.z
-        return float(y[0]), float(y[1])
+        y = self._yhat
+        if y is None:
+            y = (self.C @ self.z).tolist()
+        return y[0], y[1]
 
     def feed(self, yc: float, yt: float, u: float) -> None:
         """Filter the measurement ``(yc, yt)`` with ``u``, the torque commanded for the period
@@ -349,27 +369,25 @@ class ConsistencyMonitor:
             u, self._pending = self._pending, u
         if self._rep_n:
             self._freeze_advance(u)
-        i = self._k % self._hist_u.size
-        self._hist_z[i] = self.z
+        k, z, w, iu = self._k, self.z, self._w, self._iu
+        i = k % self._hist_u.size
+        self._hist_z[i] = z
         self._hist_u[i] = u
-        zp = self._zp
-        if self._k % self._window == 0:
-            zp[:] = self.z
+        if k % self._window == 0:
+            self._zp[:] = z
         # the rigid angle: a modal coordinate that only the torque drives, so the modes'
         # frequency errors do not enter the comparison
-        self.residual = abs(float(self.z[0]) - float(zp[0]))
-        t1, t2 = self._t1, self._t2
-        np.dot(self.A, zp, out=t1)
-        np.multiply(self.B, u, out=t2)
-        np.add(t1, t2, out=zp)
-        self._k += 1
-        w = self._w
+        self.residual = abs(float(w[0]) - float(w[self.nz]))
+        self._k = k + 1
         if self._ft:  # the reading has D times the torque of the period before it
-            yt -= self._ft * float(w[self.nz])
-        w[self.nz] = u
-        w[self.nz + 1] = yc
-        w[self.nz + 2] = yt
-        self.z[:] = self._M @ w  # z is a view of w: no out= (the operands would overlap)
+            yt -= self._ft * float(w[iu])
+        w[iu] = u
+        w[iu + 1] = yc
+        w[iu + 2] = yt
+        r = self._r  # (not into w: the operands would overlap)
+        np.dot(self._G, w, out=r)
+        self._zz[:] = self._r_zz  # z and zp
+        self._yhat = self._r_y.tolist()
 
     def repeats(self, yc: float, yt: float) -> bool:
         """Whether the hub and the tip reading both repeat the last one exactly (a frozen
@@ -417,7 +435,7 @@ class ConsistencyMonitor:
             self._zf[:] = self.z
             self._y0 = (float(self.C[0] @ self.z), float(self.C[1] @ self.z))
             self._slow[0], self._slow[1] = 0.0, float(self.z[self.nq])
-            self._slow[2] = float(self._w[self.nz])
+            self._slow[2] = float(self._w[self._iu])
         self._rep = (rc, rt)
         self._rep_n += 1
         zf, C = self._zf, self.C
@@ -458,6 +476,7 @@ class ConsistencyMonitor:
         then runs on it.
         """
         self.z[:] = self._zf
+        self._yhat = None
         # d_hat of a fast move is mostly the model's error, not a torque that goes on acting:
         # braked with it, the model's rest would be the arm's drift (as rewind_open_loop)
         self.z[-1] = 0.0
@@ -488,8 +507,9 @@ class ConsistencyMonitor:
             zp[:] = A @ zp + B * u
             self.z[:] = A @ self.z + B * u
             self._k += 1
+        self._yhat = None
         if len(torques):
-            self._w[self.nz] = torques[-1]
+            self._w[self._iu] = torques[-1]
             # the reduced model's open-loop prediction over the gap is not the arm's (modes it
             # lacks, their errors): the filter converges again before the rules judge
             self._armed_at = max(self._armed_at, self._k + self._after_gap)
@@ -507,20 +527,22 @@ class ConsistencyMonitor:
         """
         if self._k == 0:
             return
-        du = u - float(self._w[self.nz])
+        du = u - float(self._w[self._iu])
         if du == 0.0:
             return
-        self._w[self.nz] = u
+        self._w[self._iu] = u
         self._hist_u[(self._k - 1) % self._hist_u.size] = u
-        t1 = self._t1
         if self._rep_n:  # the frozen-source watch's predictions took the command too
             self._zf += self.B * du
             self._slow[0] += self._b_theta * du
             self._slow[1] += self._b_rate * du
-        np.multiply(self.B, du, out=t1)
-        np.add(self._zp, t1, out=self._zp)
-        np.multiply(self._Mu, du, out=t1)
-        np.add(self.z, t1, out=self.z)
+        t = self._t_zz  # z by the filter's torque column, zp by B: one product, one sum
+        np.multiply(self._MuB, du, out=t)
+        np.add(self._zz, t, out=self._zz)
+        y = self._yhat
+        if y is not None:
+            c0, c1 = self._cmu
+            self._yhat = [y[0] + c0 * du, y[1] + c1 * du]
 
     def check(self, yt: float, theta_d: float | None) -> MonitorVerdict | None:
         """The trip rules on the current (predicted) state; ``theta_d`` the reference angle
@@ -619,6 +641,7 @@ class ConsistencyMonitor:
         for j in range(start, self._k):
             z = self.A @ z + self.B * self._hist_u[j % n]
         self.z[:] = z
+        self._yhat = None
 
     def predict(self, u: float) -> None:
         """One period open loop under ``u`` (no measurement).
@@ -631,6 +654,7 @@ class ConsistencyMonitor:
         if self.delay:
             u, self._pending = self._pending, u
         self.z[:] = self.A @ self.z + self.B * u
+        self._yhat = None
 
     def hold(
         self, u: float, y: tuple[float, float] | None = None, sent: float | None = None

@@ -50,6 +50,9 @@ class SafeLoop:
         The reference's (lowest angle, highest angle [rad], largest speed [rad/s])
         (:meth:`~flexlink_control.core.planning.reference.Reference.envelope`) for the
         monitor's runaway limits; None when the reference is not known in advance (a topic).
+    defer_feed : bool
+        True: the monitor is fed a step's command only by :meth:`feed_monitor`, which the node
+        calls once the command is sent (the monitor's filter is not on the way to the command).
     """
 
     def __init__(
@@ -58,6 +61,7 @@ class SafeLoop:
         config: SafetyConfig | None = None,
         monitor: ConsistencyMonitor | None = None,
         move: tuple[float, float, float] | None = None,
+        defer_feed: bool = False,
     ) -> None:
         self.config = config = SafetyConfig() if config is None else config
         self.monitor = monitor
@@ -78,6 +82,8 @@ class SafeLoop:
         self._trip_command = self._trip_after = 0.0  # the command before the safe torque, when
         self._timing = None  # while a stop brakes: (sent, acting, ahead), see on_measurement
         self._withholding = False
+        self.defer_feed = defer_feed
+        self._feed_pending: tuple[float, float, float] | None = None
         self.count = Counters()
         self.last_stamp: int | None = None  # ns
         self.last_y: tuple[float, float] | None = None
@@ -165,6 +171,8 @@ class SafeLoop:
             measurement's command is sent, the torque that acted over its period, and those
             that act until its command does (:meth:`_stopping`). None: sent in time.
         """
+        if self._feed_pending is not None:
+            self.feed_monitor()
         self._now = now
         self._timing = timing
         refused = self._gate(stamp_ns, yc, yt)
@@ -316,8 +324,17 @@ class SafeLoop:
         self._command_before = self.last_command
         self.last_command = r.u_applied
         if self.monitor is not None:
-            self.monitor.feed(yc, yt, r.u_applied)
+            if self.defer_feed:
+                self._feed_pending = (yc, yt, r.u_applied)
+            else:
+                self.monitor.feed(yc, yt, r.u_applied)
         return self.last_command
+
+    def feed_monitor(self) -> None:
+        """With ``defer_feed``: the monitor takes the last step's measurement and command now."""
+        p, self._feed_pending = self._feed_pending, None
+        if p is not None:
+            self.monitor.feed(*p)
 
     def withhold(self) -> float:
         """The last step answered a measurement that waited in the queue behind newer ones: its
@@ -325,6 +342,8 @@ class SafeLoop:
         commands). The law's observer and rate limiter are told that the last command sent
         acts instead (:meth:`FOSMC.retract`); returns that command.
         """
+        if self._feed_pending is not None:
+            self.feed_monitor()
         if not self._withholding:
             self.count.stalls += 1
             self._withholding = True
@@ -398,6 +417,8 @@ class SafeLoop:
         """Latch a controlled stop; returns its first command (``frozen``: braked from the
         frozen-source watch's open-loop prediction).
         """
+        if self._feed_pending is not None:  # (a stop from outside the measurement path)
+            self.feed_monitor()
         self.stopped = reason
         self.stop_note = None
         if self.brake is None:

@@ -1,0 +1,109 @@
+#!/usr/bin/env python3
+"""fo_smc's own cost above the floor, in one run: CPU per sample (per process and per thread)
+and the latency from measurement to command, fo_smc against a bare rclpy echo node answering the
+same plant_sim (the echo's wait-set loop is fo_smc's loop without the law and its guards; the
+EventsExecutor echo beside it). Interleaved repeats. ``--one-core``: every process under
+``taskset -c 0``.
+
+Targets (issue 46): fo_smc's CPU at most 1.3x the echo's, latency p99 at most 1.2x, p50 at
+most 1.15x. Results in bench/results/loop_floor.json (``--one-core``: loop_floor_onecore.json)
+and docs/performance.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+from pathlib import Path
+
+from loopcpu import measure
+
+from common import ROOT, fo_smc_cmd, plant_cmd, ros_env, save
+
+PY = sys.executable
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--window", type=float, default=8.0)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--one-core", action="store_true")
+    a = ap.parse_args()
+    prefix = ["taskset", "-c", "0"] if a.one_core else []
+    dur = a.window + 3.0
+    configs = [
+        ("echo (wait set)", [PY, str(ROOT / "bench" / "echo_waitset.py")]),
+        ("echo (EventsExecutor)", [PY, str(ROOT / "bench" / "echo_node.py"), "events"]),
+        ("fo_smc", fo_smc_cmd()),
+    ]
+    runs = []
+    for rep in range(a.repeat):
+        for name, ans in configs:
+            st = Path(tempfile.mkdtemp()) / "stats.json"
+            pc = plant_cmd(f"duration:={dur}", f"stats_file:={st}", "wait_for_controller:=60.0")
+            r = measure(prefix + ans, prefix + pc, ros_env(), window=a.window, stats_file=st)
+            r.pop("plant_log", None)
+            r["name"], r["repeat"] = name, rep
+            ps = r.get("plant_stats", {})
+            th = r.get("threads", {}).get("answer", {})
+            print(
+                f"{name:22s} CPU {100 * r.get('answer_cpu', 0):5.1f} % ("
+                + ", ".join(f"{k} {100 * v:.1f}" for k, v in sorted(th.items()) if v > 0.002)
+                + f")  latency p50 {ps.get('latency_p50_us', 0):.0f} p99 "
+                f"{ps.get('latency_p99_us', 0):.0f} us  late "
+                f"{100 * ps.get('late_fraction', 0):.2f} %",
+                flush=True,
+            )
+            runs.append(r)
+
+    def med(name, get):
+        v = [get(r) for r in runs if r["name"] == name and r.get("ok") and r.get("plant_stats")]
+        return statistics.median(v) if v else float("nan")
+
+    summary = {}
+    for name, _ in configs:
+        summary[name] = {
+            "cpu": med(name, lambda r: r["answer_cpu"]),
+            "p50_us": med(name, lambda r: r["plant_stats"]["latency_p50_us"]),
+            "p99_us": med(name, lambda r: r["plant_stats"]["latency_p99_us"]),
+        }
+    # each repeat's ratio (the runs next to each other: the machine's speed drifts between
+    # repeats, by 1.5x in one session here), then their median
+    get = {
+        "cpu": lambda r: r["answer_cpu"],
+        "p50_us": lambda r: r["plant_stats"]["latency_p50_us"],
+        "p99_us": lambda r: r["plant_stats"]["latency_p99_us"],
+    }
+    by = {(r["name"], r["repeat"]): r for r in runs if r.get("ok") and r.get("plant_stats")}
+    ratios, per_repeat = {}, {}
+    for k, f in get.items():
+        v = [
+            f(by["fo_smc", i]) / f(by["echo (wait set)", i])
+            for i in range(a.repeat)
+            if ("fo_smc", i) in by and ("echo (wait set)", i) in by
+        ]
+        per_repeat[k] = v
+        ratios[k] = statistics.median(v) if v else float("nan")
+    print(
+        f"fo_smc against the wait-set echo (median of the repeats' ratios): CPU "
+        f"{ratios['cpu']:.2f}x (target 1.3x), latency p50 {ratios['p50_us']:.2f}x (1.15x), "
+        f"p99 {ratios['p99_us']:.2f}x (1.2x)"
+    )
+    save(
+        "loop_floor_onecore" if a.one_core else "loop_floor",
+        {
+            "window_s": a.window,
+            "prefix": " ".join(prefix),
+            "runs": runs,
+            "summary": summary,
+            "ratios": ratios,
+            "ratios_per_repeat": per_repeat,
+            "targets": {"cpu": 1.3, "p50_us": 1.15, "p99_us": 1.2},
+        },
+    )
+
+
+if __name__ == "__main__":
+    main()
