@@ -3,7 +3,8 @@
 and the latency from measurement to command, fo_smc against a bare rclpy echo node answering the
 same plant_sim (the echo's wait-set loop is fo_smc's loop without the law and its guards; the
 EventsExecutor echo beside it). Interleaved repeats. ``--one-core``: every process under
-``taskset -c 0``.
+``taskset -c 0``. ``--against REV``: fo_smc of git revision REV too (a worktree in a temporary
+folder), in the same rounds, to measure a change.
 
 Targets (issue 46): fo_smc's CPU at most 1.3x the echo's, latency p99 at most 1.2x, p50 at
 most 1.15x. Results in bench/results/loop_floor.json (``--one-core``: loop_floor_onecore.json)
@@ -13,7 +14,9 @@ and docs/performance.md.
 from __future__ import annotations
 
 import argparse
+import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -30,7 +33,23 @@ def main():
     ap.add_argument("--window", type=float, default=8.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--one-core", action="store_true")
+    ap.add_argument("--against", metavar="REV", help="fo_smc of this git revision too")
     a = ap.parse_args()
+    other = None
+    if a.against:
+        other = Path(tempfile.mkdtemp()) / "tree"
+        subprocess.run(
+            ["git", "worktree", "add", "--detach", str(other), a.against], cwd=ROOT, check=True
+        )
+    try:
+        run(a, other)
+    finally:
+        if other is not None:
+            subprocess.run(["git", "worktree", "remove", "--force", str(other)], cwd=ROOT)
+            shutil.rmtree(other.parent, ignore_errors=True)
+
+
+def run(a, other: Path | None) -> None:
     prefix = ["taskset", "-c", "0"] if a.one_core else []
     dur = a.window + 3.0
     configs = [
@@ -38,12 +57,27 @@ def main():
         ("echo (EventsExecutor)", [PY, str(ROOT / "bench" / "echo_node.py"), "events"]),
         ("fo_smc", fo_smc_cmd()),
     ]
+    env = {name: ros_env() for name, _ in configs}
+    if other is not None:  # its own tree on the path, its own shipped files
+        name = f"fo_smc at {a.against}"
+        cfg = str(ROOT / "config")
+        cmd = [c.replace(cfg, str(other / "config"), 1) for c in fo_smc_cmd()]
+        configs.append((name, cmd))
+        env[name] = dict(ros_env(), PYTHONPATH=str(other))
+    cwd = {name: other if name.startswith("fo_smc at") else ROOT for name, _ in configs}
     runs = []
     for rep in range(a.repeat):
         for name, ans in configs:
             st = Path(tempfile.mkdtemp()) / "stats.json"
             pc = plant_cmd(f"duration:={dur}", f"stats_file:={st}", "wait_for_controller:=60.0")
-            r = measure(prefix + ans, prefix + pc, ros_env(), window=a.window, stats_file=st)
+            r = measure(
+                prefix + ans,
+                prefix + pc,
+                env[name],
+                window=a.window,
+                stats_file=st,
+                cwd=cwd[name],  # (python -m finds the package in its working folder first)
+            )
             r.pop("plant_log", None)
             r["name"], r["repeat"] = name, rep
             ps = r.get("plant_stats", {})
@@ -86,13 +120,28 @@ def main():
         ]
         per_repeat[k] = v
         ratios[k] = statistics.median(v) if v else float("nan")
+    against = {}
+    if other is not None:  # this tree's fo_smc against REV's, repeat by repeat
+        name = f"fo_smc at {a.against}"
+        for k, f in get.items():
+            v = [
+                f(by["fo_smc", i]) / f(by[name, i])
+                for i in range(a.repeat)
+                if ("fo_smc", i) in by and (name, i) in by
+            ]
+            against[k] = statistics.median(v) if v else float("nan")
+        print(
+            f"fo_smc against {name}: CPU {against['cpu']:.3f}x, p50 {against['p50_us']:.3f}x, "
+            f"p99 {against['p99_us']:.3f}x (below 1: this tree's costs less)"
+        )
     print(
         f"fo_smc against the wait-set echo (median of the repeats' ratios): CPU "
         f"{ratios['cpu']:.2f}x (target 1.3x), latency p50 {ratios['p50_us']:.2f}x (1.15x), "
         f"p99 {ratios['p99_us']:.2f}x (1.2x)"
     )
     save(
-        "loop_floor_onecore" if a.one_core else "loop_floor",
+        ("loop_floor_onecore" if a.one_core else "loop_floor")
+        + ("_against" if other is not None else ""),
         {
             "window_s": a.window,
             "prefix": " ".join(prefix),
@@ -100,6 +149,7 @@ def main():
             "summary": summary,
             "ratios": ratios,
             "ratios_per_repeat": per_repeat,
+            "against": {"rev": a.against, "ratios": against} if other is not None else None,
             "targets": {"cpu": 1.3, "p50_us": 1.15, "p99_us": 1.2},
         },
     )

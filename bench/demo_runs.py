@@ -10,8 +10,9 @@ answers, and the recorder's losses per topic (from the publishers' sequence numb
 friction scenario: the physical link with 0.02 N m of hub Coulomb friction and 0.03 breakaway,
 from rest at the starts of ``FRICTION_STARTS`` below pi/4 in turn, fo_smc with the dither and the
 compensation of the identified friction; judged within 1.5x the same start's frictionless
-offline time, the target of issue 35). Results in bench/results/demo_runs[_busy|_friction].json;
-``bench/report.py`` puts them in docs/performance.md.
+offline time, the target of issue 35). Results in
+bench/results/demo_runs[_friction][_busy][_onecore].json; ``bench/report.py`` puts them in
+docs/performance.md.
 """
 
 from __future__ import annotations
@@ -163,7 +164,7 @@ def main():
         f"{lossy} runs with recorder losses"
     )
     save(
-        "demo_runs_busy" if a.busy else "demo_runs",
+        "demo_runs" + ("_busy" if a.busy else "") + ("_onecore" if a.prefix else ""),
         {
             "offline_settling_s": off,
             "prefix": a.prefix,

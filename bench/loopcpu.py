@@ -54,6 +54,7 @@ def measure(
     settle: float = 1.0,
     others: list[list[str]] = (),
     stats_file: Path | None = None,
+    cwd: Path | None = None,
 ) -> dict:
     """Run ``answer_cmd`` (None: none), ``others`` and ``plant_cmd``; CPU of each over
     ``window`` seconds starting ``settle`` s after the plant says it is running."""
@@ -61,7 +62,11 @@ def measure(
     procs = {}
     if answer_cmd:
         procs["answer"] = subprocess.Popen(
-            answer_cmd, env=env, stdout=open(tmp / "answer.log", "w"), stderr=subprocess.STDOUT
+            answer_cmd,
+            env=env,
+            stdout=open(tmp / "answer.log", "w"),
+            stderr=subprocess.STDOUT,
+            cwd=cwd,
         )
     for i, c in enumerate(others):
         procs[f"other{i}"] = subprocess.Popen(

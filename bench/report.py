@@ -169,7 +169,7 @@ def _section_loop_floor(out: list[str]) -> None:
 
 
 def _section_demo_runs(out: list[str]) -> None:
-    rows = [(n, load(n)) for n in ("demo_runs", "demo_runs_busy")]
+    rows = [(n, load(n)) for n in ("demo_runs", "demo_runs_busy", "demo_runs_onecore")]
     rows = [(n, d) for n, d in rows if d]
     if not rows:
         return

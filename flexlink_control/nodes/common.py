@@ -12,7 +12,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.errors import ConfigError, FlexlinkError
 from flexlink_control.core.parameters.config import RtConfig
 from flexlink_control.core.params import (
     ParamSpec,
@@ -32,6 +32,7 @@ __all__ = [
     "spin_node",
     "run_main",
     "make_executor",
+    "why_failed",
 ]
 
 #: QoS of the loop topics (measurements and commands): reliable, volatile,
@@ -448,3 +449,16 @@ class Built:
             deflection=cfg.joints.tip_signal == "deflection",
             planned_ref=cfg.reference.mode == "planned",
         )
+
+
+def why_failed(exc: BaseException) -> str:
+    """A failure's one line: a bad input's own words, anything else (a bug) with its type.
+
+    Parameters
+    ----------
+    exc : BaseException
+        What was raised.
+    """
+    if isinstance(exc, (FlexlinkError, ValueError)) and str(exc):
+        return str(exc)
+    return f"{type(exc).__name__}: {exc} (a bug: please report it with the log above)"

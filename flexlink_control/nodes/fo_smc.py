@@ -74,6 +74,7 @@ from flexlink_control.nodes.common import (
     publish,
     run_main,
     spin_node,
+    why_failed,
 )
 from flexlink_control.nodes.goals import GoalPlanner, rate_words
 from flexlink_control.nodes.graphwatch import GraphWatch
@@ -237,15 +238,15 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
                 raise FlexlinkError(
                     f"safety.safe_torque {cfg.safe_torque} exceeds control.u_max {ctrl.u_max}"
                 )
-        except (FlexlinkError, ValueError) as exc:
-            self.config_error = str(exc)
-            self.get_logger().error(f"configure failed: {exc}")
+        except Exception as exc:  # noqa: BLE001 - said with its reason, never "None"
+            self.config_error = why_failed(exc)
+            self.get_logger().error(f"configure failed: {self.config_error}")
             return TransitionCallbackReturn.FAILURE
         try:
             return self._configure_loop(p, ctrl, cfg, ncmd)
-        except (FlexlinkError, ValueError) as exc:  # the reason is said, never "None"
-            self.config_error = str(exc)
-            self.get_logger().error(f"configure failed: {exc}")
+        except Exception as exc:  # noqa: BLE001 - said with its reason, never "None"
+            self.config_error = why_failed(exc)
+            self.get_logger().error(f"configure failed: {self.config_error}")
             self._stop_thread()
             return TransitionCallbackReturn.FAILURE
 
@@ -336,9 +337,7 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
 
     def _poll_graph_if_changed(self) -> None:
         """The 0.1 s graph timer (:meth:`GraphWatch.poll_if_changed`)."""
-        self._graphwatch.poll_if_changed(
-            self._taker.get_publisher_count() if self._taker is not None else 0
-        )
+        self._graphwatch.poll_if_changed(self._taker.get_publisher_count() if self._taker else 0)
 
     def _thread_setup(self) -> None:
         """In the loop thread, first: SCHED_FIFO and CPUs for this thread only."""

@@ -690,6 +690,27 @@ def test_a_refused_configure_says_why_never_none():
         rclpy.shutdown(context=ctx)
 
 
+def test_a_bug_in_configure_is_said_with_its_type(monkeypatch):
+    """A configure that raises what no check raises (a bug, here an AttributeError from the
+    loop's setup) fails with the error's type and words, not 'refusing to start: None'."""
+    from flexlink_control.nodes.fo_smc import FoSmcNode
+
+    def broken(self, *a):
+        raise AttributeError("'NoneType' object has no attribute 'dt'")
+
+    monkeypatch.setattr(FoSmcNode, "_configure_loop", broken)
+    ctx, node = _node_in_process(autostart=False)
+    try:
+        from rclpy.lifecycle import TransitionCallbackReturn
+
+        assert node.trigger_configure() != TransitionCallbackReturn.SUCCESS
+        assert node.config_error.startswith("AttributeError: 'NoneType' object"), node.config_error
+    finally:
+        node._stop_thread()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
 def test_a_rejected_parameter_change_leaves_nothing_behind():
     """A run-time change that fails verification leaves the arm the node plans with as it was
     (``_arm`` was set before the design was built, so a later goal was planned with the
