@@ -282,7 +282,9 @@ class MeasurementPath:
         return self.reference.full((ns - self._t0_ns) * 1e-9)
 
     def _check_listeners(self) -> None:
-        """Telemetry only while someone subscribes (asked every 100 batches)."""
+        """Telemetry only while someone subscribes, and whether the commands reach a driver
+        (asked every 100 batches).
+        """
         self._sig_check -= 1
         if self._sig_check <= 0:
             self._sig_check = 100
@@ -291,6 +293,8 @@ class MeasurementPath:
                 and self.sig_pub is not None
                 and self.sig_pub.get_subscription_count() > 0
             )
+            if self.cmd_pub is not None:  # the commands reach a driver (DriverCheck)
+                self.loop.driver.commands_matched = self.cmd_pub.get_subscription_count() > 0
 
     def _stepped(self, st, ns: int, u: float, ref, answer: bool) -> None:
         """After a step of the law: saturation count, telemetry, the loop's hold."""

@@ -49,15 +49,20 @@ class _Reversed:
         return r
 
 
-def run_safe(s: Setup, duration: float, *, measure=None, law=None, safety=None, lost=None):
+def run_safe(
+    s: Setup, duration: float, *, measure=None, law=None, safety=None, lost=None, driver=None
+):
     """The node's loop offline. ``measure(k, yc, yt)`` may replace the measurement (a faulty
     source); with ``lost(k)`` given, the driver reports its torque (effort) and the commands of
     the samples where ``lost(k)`` is true never reach it, and ``measure(k, yc, yt, effort)``
-    may replace the effort too (a third value). Returns (loop, commands, rigid angle,
-    rigid velocity, trip index)."""
+    may replace the effort too (a third value). ``driver``: attributes of the loop's
+    :class:`DriverCheck` to set. Returns (loop, commands, rigid angle, rigid velocity, trip
+    index)."""
     mon = build_monitor(s.config, MonitorConfig())
     safety = SafetyConfig() if safety is None else safety
     loop = SafeLoop(law or s.controller, safety, mon, move=s.reference.envelope())
+    for name, value in (driver or {}).items():
+        setattr(loop.driver, name, value)
     s.plant.reset()
     s.controller.reset()
     nq = len(s.plant.x) // 2
@@ -228,18 +233,49 @@ def test_restarted_driver_whose_commands_arrive_late_is_not_a_fault():
     s = _setup()
     loop, us, th, vel, trip = run_safe(s, 4.0, lost=lambda k: k < 400)
     assert trip is None, loop.stopped
-    assert loop._confirmed is True
+    assert loop.driver.confirmed is True
     tip = float(s.plant.ss.C[1] @ s.plant.x)
     assert abs(tip - math.pi / 4) < 1e-3
 
 
 def test_driver_that_never_applies_the_commands_is_a_fault():
-    """A driver reports a torque of its own (a stale simulator reporting its 0 N m) while the law
-    commands one: after 2 s of commanding, a controlled stop says so."""
+    """A driver reports a torque of its own (a stale simulator reporting its 0 N m, its link
+    ringing) while the law commands one: after 2 s of commanding, a controlled stop says so."""
     s = _setup()
     loop, us, th, vel, trip = run_safe(s, 4.0, lost=lambda k: True)
     assert trip is not None and "does not apply the commands" in loop.stopped, loop.stopped
-    assert 1.9 < trip * 1e-3 < 2.3
+    assert 1.9 < trip * 1e-3 < 2.3 and "repeated exactly" not in loop.stopped
+
+
+@pytest.mark.parametrize("case", ["frozen", "rule off", "commands unmatched"])
+def test_a_new_driver_frozen_from_its_first_sample_is_stopped_within_half_a_second(case):
+    """A driver whose encoders are frozen from its first sample on (the same reading, and the
+    same effort, with fresh stamps) while the arm takes the commands. It never shows that it
+    applies the commands, so the frozen-source watch does not judge; before, the law pushed at
+    u_max until confirm_timeout, 2 s (``rule off``: the paper's arm runs more than 5 rad). Now
+    the hub, the tip and the effort repeating exactly for 0.5 s of commanding is a fault, braked
+    on the model from the watch's prediction: the arm rests within 1 rad of its start (0.5 s at
+    u_max and as long braking). Not while the node knows that the commands reach no subscriber
+    (``commands unmatched``: a driver not yet listening, whose readings at rest repeat)."""
+    s = _setup()
+    held = {}
+
+    def frozen(k, yc, yt, effort):
+        held.setdefault("y", (yc, yt, effort))
+        return held["y"]
+
+    driver = {"rule off": {"frozen_timeout": math.inf}}.get(case)
+    driver = {"commands_matched": False} if case == "commands unmatched" else driver
+    loop, us, th, vel, trip = run_safe(s, 4.0, measure=frozen, lost=lambda k: False, driver=driver)
+    assert trip is not None and "does not apply the commands" in loop.stopped, loop.stopped
+    if case != "frozen":
+        assert 1.9 < trip * 1e-3 < 2.3 and "repeated exactly" not in loop.stopped, trip
+        if case == "rule off":
+            assert abs(th[trip] - th[0]) > 5.0, th[trip] - th[0]
+        return
+    assert "repeated exactly" in loop.stopped and 0.5 < trip * 1e-3 < 0.55, trip
+    assert abs(th[-1] - th[0]) < 1.0, th[-1] - th[0]
+    assert np.ptp(th[-1000:]) < 1e-3 and abs(vel[-1]) < 1e-2, (np.ptp(th[-1000:]), vel[-1])
 
 
 def test_effort_corrects_the_observer():

@@ -606,6 +606,32 @@ def test_a_driver_frozen_mid_move_is_braked_to_rest_said_at_once_and_diagnostics
 # (100-330 ms, seen in full-suite runs) is a gap the run then shows (a watchdog line, a late
 # share): the scenario is re-run, not loosened.
 @pytest.mark.flaky(reruns=2)
+def test_a_driver_frozen_from_its_first_sample_is_stopped_within_half_a_second(tmp_path):
+    """A driver node that forwards plant_sim's first sample and then repeats it, its effort
+    too, with fresh stamps (frozen from the start, while plant_sim takes the commands): it never
+    shows that it applies them, so the frozen-source watch cannot judge; fo_smc stops it when
+    the readings and the effort have repeated exactly for 0.5 s of commanding, and brakes the
+    arm on the model. Before, the law pushed at u_max for confirm_timeout (2 s): offline the
+    paper's arm ran more than 5 rad (test_monitor). Here it ends within 1 rad of its start,
+    not quite at rest: the brake's model ran open loop for the 0.5 s (on the wall clock, the
+    commands a period late) and left a drift of 5.4 mrad/s in the first run."""
+    tj, out, rs, _ = relayed_run(tmp_path, ["--freeze", "0.0"], duration=4.0)
+    tip = tj["tip_true"]
+    assert "repeated exactly" in out, out
+    line = next(x for x in out.splitlines() if "repeated exactly" in x)
+    assert line.startswith("[ERROR]"), line
+    stamp = float(line.split("[")[2].split("]")[0])
+    assert 0.45 < stamp - rs["freeze_wall_ns"] * 1e-9 < 0.8, (stamp, rs)
+    assert abs(tip[-1] - tip[0]) < 1.0, (tip[0], tip[-1])
+    last = tip[-1000:]
+    assert last.max() - last.min() < 0.02, last.max() - last.min()  # rad over the last second
+    assert "Traceback" not in out
+
+
+# Through a Python relay on the wall clock: a stall of the relay on a busy 2-core machine
+# (100-330 ms, seen in full-suite runs) is a gap the run then shows (a watchdog line, a late
+# share): the scenario is re-run, not loosened.
+@pytest.mark.flaky(reruns=2)
 def test_a_driver_stalled_while_braking_on_the_model_leaves_the_arm_at_rest(tmp_path):
     """Issue 42: the driver freezes 0.6 s into the paper's move, and 0.1 s into the brake on
     the model its process stalls for 130 ms (fo_smc's watchdog trips and commands the safe

@@ -389,6 +389,11 @@ class ConsistencyMonitor:
         self._zz[:] = self._r_zz  # z and zp
         self._yhat = self._r_y.tolist()
 
+    @property
+    def repeating(self) -> bool:
+        """Whether the frozen-source watch follows repeated readings (its prediction runs)."""
+        return self._rep_n > 0
+
     def repeats(self, yc: float, yt: float) -> bool:
         """Whether the hub and the tip reading both repeat the last one exactly (a frozen
         message: its reported effort is the frozen one too, not the torque of the past period).

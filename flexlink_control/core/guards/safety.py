@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 
 from flexlink_control.core.guards.brake import Brake
+from flexlink_control.core.guards.confirm import DriverCheck
 from flexlink_control.core.guards.counts import REJECT_REASONS, Counters, SafetyConfig
 from flexlink_control.core.guards.monitor import ConsistencyMonitor
 from flexlink_control.core.laws.controller import StepResult
@@ -68,16 +69,12 @@ class SafeLoop:
         self._bind(controller)
         self.move = move
         self.brake = Brake(monitor, config.safe_torque) if monitor is not None else None
-        #: None: not known yet whether the driver reports its torque; False: it does, and has not
-        #: yet shown that it applies the commands; True: the monitor may judge
-        self._confirmed: bool | None = None
+        #: whether the driver applies the commands (core/guards/confirm.py)
+        self.driver = DriverCheck()
         #: the measurements' source (the node's lock: a publisher's id): the driver that showed
         #: it applies the commands keeps that after a gap (a stalled relay once lost it, so the
         #: monitor did not judge a freeze that began as it resumed: the arm ran 17-20 rad)
-        self.source = self._confirmed_by = None
-        self._matched = 0
-        self._pushing = 0
-        self.confirm_timeout = 2.0  # s of commanding a torque
+        self.source = None
         self._command_before = 0.0
         self._trip_command = self._trip_after = 0.0  # the command before the safe torque, when
         self._timing = None  # while a stop brakes: (sent, acting, ahead), see on_measurement
@@ -191,7 +188,7 @@ class SafeLoop:
             effort = None
         if self.stopped is not None:
             live = self.brake is not None and self.brake.on_measurements  # still live?
-            frozen = mon.freeze_check(yc, yt, bool(self._confirmed)) if live else None
+            frozen = mon.freeze_check(yc, yt, bool(self.driver.confirmed)) if live else None
             return self._stopping(yc, yt, frozen), False
         judge = mon is not None and self._commands_confirmed(effort, yc, yt)
         if self.stopped is not None:  # the driver never applied the commands
@@ -243,13 +240,14 @@ class SafeLoop:
         braking = self.brake is not None and self.brake.active  # its model goes on: coasted
         mon = self.monitor
         # the driver that showed it applies the commands: the monitor coasts through its gap
-        same = self._confirmed and self.source is not None and self.source == self._confirmed_by
+        d = self.driver
+        same = d.confirmed and self.source is not None and self.source == d.by
         long = before is None or now - before > self.config.reinit_after
         if not braking and long:
             self.controller.reset((yc, yt))
             self.count.reinitialisations += 1
             if not same or mon is None or not mon.initialised:
-                self._confirmed = None  # another driver: it shows again that it applies them
+                d.confirmed = None  # another driver: it shows again that it applies them
                 self._reset_monitor(yc, yt)
                 return
         else:
@@ -361,43 +359,28 @@ class SafeLoop:
         self._withholding = False
 
     def _commands_confirmed(self, effort, yc: float, yt: float) -> bool:
-        """Whether the monitor may judge: the driver applies the commands.
-
-        A driver that reports its torque (``effort``) must first show that it follows the
-        commands (20 samples in a row within 5 % of u_max of one of the last two commands, with
-        a command beyond that tolerance): a restarted driver whose command subscription is still
-        being matched by the middleware applies nothing for a while, and the monitor would read
-        that as an arm that does not answer. At confirmation the monitor restarts from the
-        measurement. A driver that never follows the commands within ``confirm_timeout`` while
-        the law commands a torque is a fault. A driver that reports no torque is trusted from the
-        start (the monitor's ``arm_after`` still applies).
+        """Whether the monitor may judge: the driver applies the commands (:class:`DriverCheck`:
+        a driver that reports its torque shows it first; at confirmation the monitor restarts
+        from the measurement; a driver that does not within its timeouts is a fault).
         """
-        if self._confirmed:
+        d = self.driver
+        if d.confirmed:
             return True
         if effort is None:
-            if self._confirmed is None:
-                self._confirmed = True
-            return bool(self._confirmed)
-        self._confirmed = False
-        u1, u2 = self.last_command, self._command_before
-        tol = 0.05 * self.controller.u_max
-        if abs(u1) > tol:
-            self._pushing += 1
-            if min(u1, u2) - tol <= effort <= max(u1, u2) + tol:
-                self._matched += 1
-            else:
-                self._matched = 0
-        if self._matched >= 20:
-            self._confirmed, self._confirmed_by = True, self.source
+            if d.confirmed is None:
+                d.confirmed = True
+            return bool(d.confirmed)
+        u_max = self.controller.u_max
+        got = d.judge(
+            effort, yc, yt, self.last_command, self._command_before, u_max, self.monitor.dt
+        )
+        if got is True:
+            d.by = self.source
             self._reset_monitor(yc, yt)
             return True
-        if self._pushing * self.monitor.dt > self.confirm_timeout:
-            self.count.faults += 1
-            self._stop(
-                f"the driver does not apply the commands: it reports {effort:+.3g} N m while "
-                f"{u1:+.3g} N m was commanded, for {self.confirm_timeout:g} s of commanding",
-                open_loop=True,
-            )
+        if got:
+            self.count.faults += 1  # (frozen: braked from the prediction since the freeze)
+            self._stop(got, open_loop=True, frozen=d.frozen and self.monitor.repeating)
         return False
 
     # ------------------------------------------------------------------ the controlled stop
@@ -405,8 +388,8 @@ class SafeLoop:
         mon = self.monitor
         if mon is None:
             return
-        if not self._confirmed:
-            self._matched = self._pushing = 0
+        if not self.driver.confirmed:
+            self.driver.restart()
         if self.move is None:
             lo, hi = self.config.tip_limits
             mon.reset((yc, yt), distance=min(hi - lo, 2 * math.pi))
@@ -555,7 +538,7 @@ class SafeLoop:
             self.brake.active = False
         if self.monitor is not None:
             self.monitor.initialised = False
-        self._confirmed = None
+        self.driver.confirmed = None
 
     def status(self, now: float) -> tuple[int, str]:
         """(level, message) in diagnostic_msgs terms: 0 OK, 1 WARN, 2 ERROR.
