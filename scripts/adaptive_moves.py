@@ -66,9 +66,24 @@ def _run(job):
     return out
 
 
-def _run_arm(arm: str, law: str, over: dict) -> dict:
+def own_plan_s(arm: str, over: dict) -> float:
+    """The minimum-time plan's duration [s] for the arm of the plant with ``over``, made knowing
+    it (``flexlink plan`` on its true model: the plant's model parameters in the controller's
+    config, the shipped margin), from the plant's start.
+    """
+    from flexlink_control.tools.compare.run import plan_of
+
+    c, p = _params(arm)
+    p2 = dict(p, **over)
+    true = {k: v for k, v in p2.items() if k.startswith("model.") and k != "model.modes"}
+    return plan_of(dict(c, **true, **{"reference.plan_file": ""}), p2).horizon
+
+
+def _run_arm(arm: str, law: str, over: dict, handover: float | None = None) -> dict:
     """One move of ``law`` (shipped: fo_smc_planned; adaptive) on the arm's plant with ``over``,
-    the plan made for the design model from that plant's start.
+    the plan made for the design model from that plant's start. ``handover`` None: the law's
+    fit at once in its own step (the offline ideal); a time: as fo_smc runs it
+    (``reference.replan`` with that handover, the loop against a driver reporting the torque).
     """
     from flexlink_control.core.assembly.adaptive import AdaptiveMove
     from flexlink_control.sim.loader import Setup
@@ -80,9 +95,18 @@ def _run_arm(arm: str, law: str, over: dict) -> dict:
     c, plan = plan_params(c, p2)
     setup = Setup.from_params(dict(c), p2, scenario="planned")
     t0 = time.perf_counter()
-    ctl = AdaptiveMove(setup.config, plan) if law == "adaptive" else setup.controller
-    setup.plant.reset()
-    tr = run_closed_loop(ctl, setup.plant, setup.reference, DURATION)
+    if law == "adaptive" and handover is not None:
+        setup = Setup.from_params(
+            dict(c, **{"reference.replan": True, "reference.replan_handover": handover}),
+            p2,
+            scenario="planned",
+        )
+        ctl = setup.controller
+        tr = setup.run(DURATION)
+    else:
+        ctl = AdaptiveMove(setup.config, plan) if law == "adaptive" else setup.controller
+        setup.plant.reset()
+        tr = run_closed_loop(ctl, setup.plant, setup.reference, DURATION)
     ts = settling_time(tr.t, tr.tip_true - plan.target, 1e-3)
     out = {
         "arm": arm,
@@ -93,9 +117,10 @@ def _run_arm(arm: str, law: str, over: dict) -> dict:
         "wall_s": round(time.perf_counter() - t0, 2),
     }
     if law == "adaptive":
-        out["estimate"] = round(ctl.scale, 4)
-        out["at_edge"] = ctl.estimate.at_edge
-        out["remainder_s"] = round(ctl.branch.horizon, 3)
+        out["handover_s"] = handover
+        out["estimate"] = None if ctl.scale is None else round(ctl.scale, 4)
+        out["at_edge"] = None if ctl.estimate is None else ctl.estimate.at_edge
+        out["remainder_s"] = None if ctl.branch is None else round(ctl.branch.horizon, 3)
         out["fallback"] = ctl.fallback
         out["observer_exponent"] = ctl.observer_exponent
         out["replanned_for"] = ctl.arm
@@ -136,8 +161,10 @@ def _draw(n: int, seed: int) -> list[tuple[str, dict, dict]]:
 
 
 def _run_mc(job):
-    label, drawn, law, over = job
-    out = _run_arm("physical", law, over)
+    label, drawn, law, over, handover = job
+    if law == "own":
+        return {"sample": label, "law": law, "own_plan_s": round(own_plan_s("physical", over), 3)}
+    out = _run_arm("physical", law, over, handover)
     out.update(sample=label, drawn=drawn)
     return out
 
@@ -155,6 +182,14 @@ def main(argv=None) -> int:
         help="instead: N drawn arms of the physical link (frequency, damping, payload, start)",
     )
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--handover",
+        type=float,
+        default=0.5,
+        help="with --monte-carlo: the re-planned move as fo_smc runs it, its fit switched in "
+        "this long after the identification (reference.replan_handover; default 0.5 s); "
+        "a negative value: the offline ideal (the fit at once)",
+    )
     a = ap.parse_args(argv)
     if a.monte_carlo < 0:
         print(f"adaptive_moves: --monte-carlo takes a count >= 0; got {a.monte_carlo}")
@@ -192,10 +227,11 @@ def main(argv=None) -> int:
 
 
 def _monte_carlo(a) -> int:
+    h = None if a.handover < 0 else a.handover
     jobs = [
-        (label, drawn, law, over)
+        (label, drawn, law, over, h)
         for label, drawn, over in _draw(a.monte_carlo, a.seed)
-        for law in ("shipped", "adaptive")
+        for law in ("own", "shipped", "adaptive")
     ]
     rows = []
     t0 = time.perf_counter()
@@ -209,6 +245,13 @@ def _monte_carlo(a) -> int:
         if a.out != str(ROOT / "docs/adaptive_moves.json")
         else str(ROOT / "docs/adaptive_moves_mc.json")
     )
+    own = {r["sample"]: r["own_plan_s"] for r in rows if r["law"] == "own"}
+    rows = [r for r in rows if r["law"] != "own"]
+    for r in rows:
+        r["own_plan_s"] = own[r["sample"]]
+        ts = r["settling_s"]
+        r["of_own_plan"] = None if ts is None else round(ts / r["own_plan_s"], 3)
+    made = {r["sample"]: r["settling_s"] for r in rows if r["law"] == "shipped"}
     summary = {}
     for law in ("shipped", "adaptive"):
         ts = [r["settling_s"] for r in rows if r["law"] == law]
@@ -230,9 +273,30 @@ def _monte_carlo(a) -> int:
             if excess.size
             else None,
         }
+        ratio = np.array(
+            [
+                np.inf if r["of_own_plan"] is None else r["of_own_plan"]
+                for r in rows
+                if r["law"] == law
+            ]
+        )
+        slower = [
+            (r["settling_s"] or np.inf) / (made[r["sample"]] or np.inf)
+            for r in rows
+            if r["law"] == law and made[r["sample"]]
+        ]
+        summary[law].update(
+            of_own_plan_p50=round(float(np.percentile(ratio, 50)), 3),
+            of_own_plan_p90=round(float(np.percentile(ratio, 90)), 3),
+            of_own_plan_max=round(float(ratio.max()), 3),
+            within_1_3x=int(np.sum(ratio <= 1.3)),
+            within_1_15x=int(np.sum(ratio <= 1.15)),
+            most_of_as_made=round(float(max(slower)), 3) if slower else None,
+        )
     doc = {
         "summary": summary,
         "seed": a.seed,
+        "handover_s": h,
         "rows": rows,
         "duration_s": DURATION,
         "wall_s": round(time.perf_counter() - t0, 1),

@@ -42,12 +42,8 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
-from flexlink_control.core.assembly import (
-    build_controller,
-    build_design,
-    build_monitor,
-    build_reference,
-)
+from flexlink_control.core.assembly import build_design, build_monitor, build_reference
+from flexlink_control.core.assembly.adaptive import build_law
 from flexlink_control.core.errors import FlexlinkError
 from flexlink_control.core.guards.holding import CommandLog, HoldGuard
 from flexlink_control.core.guards.loopwatch import LoopWatch
@@ -163,8 +159,11 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
         self._deflection = False  # joints.tip_signal deflection (set at configure)
         self._planned_ref = False  # reference.mode planned: the signals carry the planned tip
         self._goals = GoalPlanner(self.get_logger())
+        self._replan = None  # a re-planned move (reference.replan): its news said once
         p = self.params
-        if p.get("reference.mode") == "planned" and not p.get("reference.plan_file"):
+        if p.get("reference.mode") == "planned" and (
+            p.get("reference.replan") or not p.get("reference.plan_file")
+        ):  # (goals, or a re-planned move's fits)
             # the planner process starts now, before the real-time setup: it must not inherit
             # SCHED_FIFO, and its imports (scipy's HiGHS) take a second
             self._goals.start_process()
@@ -184,7 +183,7 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
         """
         cfg = ControllerConfig.from_params(params)  # node-only parameters are set aside there
         design = build_design(cfg)
-        ctrl = build_controller(design, cfg)
+        ctrl = build_law(design, cfg)  # FO-SMC, or a re-planned move (reference.replan)
         if cfg.control.delay_periods < 0:
             # auto: a lockstep plant applies the answer within its period; a driver on the wall
             # clock from its next tick (control.delay_periods)
@@ -192,7 +191,8 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
         goal_mode = cfg.reference.mode == "planned" and not cfg.reference.plan_file
         ref = None
         if cfg.reference.mode != "topic" and not goal_mode:
-            ref = build_reference(cfg, design)
+            # a law that carries its reference (a re-planned move's: the move under way)
+            ref = getattr(ctrl, "reference", None) or build_reference(cfg, design)
         return Built.of(cfg, design, ctrl, ref, goal_mode=goal_mode)
 
     def _adopt(self, b: "Built") -> None:
@@ -257,6 +257,7 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
         monitor = build_monitor(self._arm, mcfg) if (mcfg and self._arm is not None) else None
         move = self.reference.envelope() if self.reference is not None else None
         self.loop = SafeLoop(ctrl, cfg, monitor, move, defer_feed=True)
+        self._replan = self._goals.attach(ctrl, self._sim_time)  # its fits: the planner's
         self.source_lock = SourceLock(
             silence=p["safety.source_timeout"],
             source_node=p["measurement.source_node"],

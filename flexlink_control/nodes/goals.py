@@ -13,6 +13,8 @@ import collections
 import math
 import time
 
+from flexlink_control.nodes.common import why_failed
+
 __all__ = ["GoalPlanner"]
 
 
@@ -38,6 +40,7 @@ class GoalPlanner:
         """
         if self._pool is None:
             import multiprocessing
+            import os
             from concurrent.futures import ProcessPoolExecutor
 
             self._pool = ProcessPoolExecutor(
@@ -45,7 +48,18 @@ class GoalPlanner:
                 mp_context=multiprocessing.get_context("spawn"),
                 initializer=_planner_init,
             )
-            self._pool.submit(math.sqrt, 1.0)  # start it now
+            # one BLAS thread in the planner: its products are small, and a second thread
+            # fighting the loop's processes for a core made a fit 1.5x slower (0.7 -> 0.48 s)
+            saved = {k: os.environ.get(k) for k in _ONE_THREAD}
+            os.environ.update(_ONE_THREAD)
+            try:
+                self._pool.submit(math.sqrt, 1.0)  # start it now (spawned in this call)
+            finally:
+                for k, v in saved.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
 
     @property
     def waiting(self) -> bool:
@@ -100,6 +114,47 @@ class GoalPlanner:
             )
         return started
 
+    def attach(self, law, sim_time: bool):
+        """A re-planned move's fits run in the planner process (``law.submit``), waited for at
+        the switch only in lockstep (``law.wait``: the plant waits for the loop); a rehearsal
+        fit on the plan's own arm is run at once (its time said against the
+        handover: the second of two, the first pays the imports). Returns the law, or None for a
+        law that does not re-plan.
+
+        Parameters
+        ----------
+        law : object
+            The node's law.
+        sim_time : bool
+            Whether the node follows /clock (lockstep).
+        """
+        from flexlink_control.core.assembly.adaptive import AdaptiveMove
+
+        if not isinstance(law, AdaptiveMove):
+            return None
+        self.start_process()
+        law.submit, law.wait = self._pool.submit, bool(sim_time)
+        fn, args, kw = law.rehearsal()
+        budget = (law.n_switch - law.n_identify) * law.dt
+        log = self._log
+
+        def said(fut) -> None:
+            try:
+                took = fut.result().seconds
+            except Exception as exc:  # noqa: BLE001 - said, the move then goes on as planned
+                log.error(f"re-planned move: the rehearsal fit failed: {why_failed(exc)}")
+                return
+            slow = took > 0.7 * budget
+            (log.warning if slow else log.info)(
+                f"re-planned move: a rehearsal fit on the plan's own arm took {took:.2f} s in the "
+                f"planner process; the handover allows {budget:.2f} s"
+                + ("; raise reference.replan_handover" if slow else "")
+            )
+
+        self._pool.submit(fn, *args, **kw)  # the first pays the imports and fills the caches
+        self._pool.submit(fn, *args, **kw).add_done_callback(said)
+        return law
+
     def clear(self) -> None:
         """Forget the goals (a new time base: the node holds where the arm is)."""
         self._ready.clear()
@@ -121,6 +176,10 @@ def rate_words(cfg) -> str:
     """
     r = cfg.control.rate_limit
     return "" if math.isinf(r) else f" and {r:g} {cfg.model.actuator.unit} per period"
+
+
+#: The planner process's environment: one thread for the BLAS and OpenMP of numpy and scipy.
+_ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def _planner_init() -> None:

@@ -304,6 +304,8 @@ class MeasurementPath:
             self._publish_signals(st, ns, u, ref)
         if self._hold is not None and self.loop.stopped is None:
             self._record_hold(ns, answer)
+        if self._replan is not None:
+            self._say_replan()
         self._after_step()
 
     def _record_hold(self, ns: int, answer: bool) -> None:

@@ -43,6 +43,12 @@ class ParameterChanges:
                 "goal on ~/goal (a planned move), publish on ~/reference (reference.mode: "
                 "topic), or set it and configure again (deactivate, cleanup, configure)",
             )
+        if self._replan is not None and self.loop is not None:
+            return SetParametersResult(
+                successful=False,
+                reason="rejected: a re-planned move (reference.replan) keeps its law while "
+                "configured: set it and configure again (deactivate, cleanup, configure)",
+            )
         new = dict(self.params)
         new.update(changed)
         try:

@@ -49,6 +49,15 @@ class StatusReport:
         b = loop.brake
         self._stop_said = (loop.stopped, loop.stop_note, bool(b and b.active and b.at_rest))
 
+    def _say_replan(self) -> None:
+        """A re-planned move's switch (the arm fitted, or why the plan as made goes on): one
+        INFO line and /diagnostics, once.
+        """
+        news = self._replan.take_news()
+        if news is not None:
+            self.get_logger().info(news)
+            self._publish_diagnostics()
+
     def _status_line(self) -> None:
         """Every 5 s while running: what the loop did since the last line (INFO)."""
         if not self.active or self.loop is None or self.loop.last_valid_time is None:
@@ -101,6 +110,8 @@ class StatusReport:
                     KeyValue(key="monitor_residual", value=f"{m.residual:.4g}"),
                     KeyValue(key="monitor_peak_ratio", value=f"{m.peak_ratio:.3g}"),
                 ]
+            if self._replan is not None:
+                values += replan_values(self._replan)
             watch = self._watch.active
             values += [KeyValue(key=f"watch_{k}", value=v) for k, v in watch.items()]
             if watch and level == 0:  # no fault: what goes on is the status's message
@@ -110,3 +121,19 @@ class StatusReport:
         st.values = values
         arr.status = [st]
         publish(self.diag_pub, arr, self.context)
+
+
+def replan_values(move) -> list:
+    """/diagnostics of a re-planned move: its phase, the arm fitted, or why the plan goes on."""
+    out = [KeyValue(key="replan_phase", value=move.phase)]
+    if move.arm is not None:
+        out.append(KeyValue(key="replan_arm", value=move.arm))
+    if move.scale is not None:
+        out.append(KeyValue(key="replan_scale", value=f"{move.scale:.4g}"))
+    if move.payload is not None:
+        out.append(KeyValue(key="replan_tip_mass", value=f"{move.payload:.4g}"))
+    if move.fallback is not None:
+        out.append(KeyValue(key="replan_kept_plan", value=move.fallback))
+    if move.switched_at is not None:
+        out.append(KeyValue(key="replan_switched_at", value=f"{move.switched_at * move.dt:.3f}"))
+    return out

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping
 
-from flexlink_control.core.assembly import Design, build_controller, build_design, build_reference
+from flexlink_control.core.assembly import Design, build_design, build_reference
+from flexlink_control.core.assembly.adaptive import AdaptiveMove, build_law
 from flexlink_control.core.errors import FlexlinkError
 from flexlink_control.core.laws.controller import FOSMC
 from flexlink_control.core.laws.protocols import ReferenceSignal
@@ -130,12 +131,16 @@ class Setup:
                 f"{cfg.rate_hz:g} Hz"
             )
         design = build_design(cfg, check_truth=check_truth)
+        law = build_law(design, cfg)
         return cls(
             config=cfg,
             plant_config=pcfg,
             design=design,
-            controller=build_controller(design, cfg),
-            reference=build_reference(cfg, design),
+            controller=law,
+            # a re-planned move's reference is the move under way (it switches with the law)
+            reference=law.reference
+            if isinstance(law, AdaptiveMove)
+            else build_reference(cfg, design),
             plant=build_plant(pcfg),
         )
 
@@ -205,9 +210,10 @@ class Setup:
     ) -> Trajectory:
         """Simulate ``duration`` seconds from the plant's initial state (the loop is reset).
 
-        With timing faults in the plant config, or with ``node_loop``, the loop is fo_smc's
-        against a driver (:func:`~flexlink_control.sim.simulate.run_closed_loop_timed`: the plant's
-        delay in whole periods, the observer fed the reported effort).
+        With timing faults in the plant config, with ``node_loop``, or for a re-planned move
+        (``reference.replan``), the loop is fo_smc's against a driver
+        (:func:`~flexlink_control.sim.simulate.run_closed_loop_timed`: the plant's delay in whole
+        periods, the observer fed the reported effort).
 
         Parameters
         ----------
@@ -221,7 +227,12 @@ class Setup:
             fo_smc's loop against a driver (:meth:`run_node_loop`).
         """
         self.plant.reset()
-        if self.plant_config.faults.active or node_loop:
+        # a re-planned move fits the torques the driver reports, as it does in fo_smc
+        if (
+            self.plant_config.faults.active
+            or node_loop
+            or isinstance(self.controller, AdaptiveMove)
+        ):
             return self.run_node_loop(duration)
         if fast:
             return run_closed_loop_fast(self.controller, self.plant, self.reference, duration)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexlink_control.core.assembly import adaptive
+from flexlink_control.core.assembly import armfit
 from flexlink_control.core.assembly.adaptive import AdaptiveMove, scaled_config
 from flexlink_control.core.errors import ConfigError
 from flexlink_control.core.model import state_space
@@ -130,7 +130,7 @@ def test_the_observer_moves_with_the_frequencies_where_as_given_it_fails(monkeyp
     assert law.fallback is None and law.observer_exponent == 1.0
     assert ts <= 1.0, ts
     # with N as given only, the move goes on as planned with the design as given, and says why
-    monkeypatch.setattr(adaptive, "OBSERVER_EXPONENTS", (0.0,))
+    monkeypatch.setattr(armfit, "OBSERVER_EXPONENTS", (0.0,))
     ts, law = _move(c, p, plan, 0.85)
     assert law.fallback and "unstable" in law.fallback
     shipped, _ = _move(c, p, plan, 0.85, law="shipped")
@@ -208,3 +208,176 @@ def test_a_move_shorter_than_the_identification_is_tracked_as_planned(physical):
     assert settling_time(tr.t, tr.tip_true - plan.target, 1e-3) < 0.5
     with pytest.raises(ConfigError):
         AdaptiveMove(setup.config, plan, identify=0.0)
+
+
+# ---------------------------------------------------------------- the fit as a job (fo_smc's)
+class _Later:
+    """A future done only after ``polls`` calls of done() (a fit that takes that many periods),
+    or never (polls None)."""
+
+    def __init__(self, value, polls):
+        self.value, self.polls = value, polls
+
+    def done(self):
+        if self.polls is None:
+            return False
+        self.polls -= 1
+        return self.polls < 0
+
+    def result(self):
+        if isinstance(self.value, Exception):
+            raise self.value
+        return self.value
+
+
+def _payload_setup(physical, m=0.03):
+    from flexlink_control.tools.compare.scenarios import _payload
+
+    c, p, plan = physical
+    p2 = dict(p)
+    p2.update(_payload(p2, m))
+    return Setup.from_params(dict(c), p2, scenario="planned"), plan
+
+
+def _run(setup, law, duration=1.5):
+    from flexlink_control.sim.simulate import run_closed_loop_timed
+
+    setup.plant.reset()
+    return run_closed_loop_timed(
+        law, setup.plant, setup.reference, duration, setup.plant_config.faults, delay=0
+    )
+
+
+@pytest.mark.parametrize("polls", [0, 37, 299])
+def test_a_fit_done_elsewhere_during_the_handover_is_the_inline_one(physical, polls):
+    """The fit run as a job that is done `polls` periods after it started (the catch-up of the
+    fitted law spread over the periods left, CATCH_UP a period, the rest at the switch): the
+    commands are the inline fit's, bit for bit, and the rest is switched in at identify +
+    handover."""
+    setup, plan = _payload_setup(physical)
+    inline = AdaptiveMove(setup.config, plan, handover=0.3)
+    ref = _run(setup, inline)
+    law = AdaptiveMove(setup.config, plan, handover=0.3)
+    jobs = []
+
+    def submit(fn, *a, **kw):
+        jobs.append(_Later(fn(*a, **kw), polls))
+        return jobs[-1]
+
+    law.submit, law.wait = submit, False
+    tr = _run(setup, law)
+    assert len(jobs) == 1 and law.phase == "fitted" and law.switched_at == 500
+    assert inline.switched_at == 500
+    np.testing.assert_array_equal(tr.u, ref.u)
+    assert "switched in at 0.500 s" in law.take_news()
+    assert law.take_news() is None  # said once
+    # the same, recomputed from the trajectory: the fit of its first 0.2 s, its law stepped
+    # through every sample with the torque that acted
+    from flexlink_control.core.assembly.armfit import replan
+
+    n_id, n_sw = law.n_identify, law.n_switch
+    fit = replan(
+        setup.config,
+        plan,
+        tr.theta_c[: n_id + 1],
+        tr.theta_t[: n_id + 1],
+        tr.u[:n_id],
+        reported=True,
+        n_switch=n_sw,
+    )
+    fit.law.reset()
+    u = [
+        fit.law.step(
+            tr.theta_c[k],
+            tr.theta_t[k],
+            *fit.reference.full(k * plan.dt),
+            effort=tr.u[k - 1] if k else None,
+        ).u_applied
+        for k in range(tr.t.size)
+    ]
+    np.testing.assert_allclose(tr.u[n_sw:], np.array(u)[n_sw:], rtol=0, atol=1e-12)
+
+
+def test_a_fit_not_done_at_the_handover_leaves_the_plan_as_made_without_a_kick(physical):
+    """A fit not done at the switch (on the wall clock: not waited for): the plan's torques up
+    to the switch, then FO-SMC of the design as given on the plan as made, its observer stepped
+    through every sample from the first (recomputed here from the trajectory: the same
+    commands), and said; the fit done later says how long it took."""
+    from flexlink_control.core.assembly import build_controller
+    from flexlink_control.core.planning.reference import PlannedReference
+
+    setup, plan = _payload_setup(physical)
+    law = AdaptiveMove(setup.config, plan, handover=0.3)
+    job = []
+
+    def submit(fn, *a, **kw):
+        job.append(_Later(fn(*a, **kw), None))
+        return job[0]
+
+    law.submit, law.wait = submit, False
+    tr = _run(setup, law, 1.0)
+    assert law.phase == "as planned" and "not done at its handover" in law.fallback
+    n_sw = law.n_switch
+    np.testing.assert_array_equal(tr.u[:n_sw], np.clip(plan.u[:n_sw], -0.5, 0.5))
+    own = build_controller(law.own_design, dataclasses_planned(setup.config))
+    pref = PlannedReference(plan, law.own_design)
+    own.reset()
+    u = []
+    for k in range(tr.t.size):
+        r = own.step(
+            tr.theta_c[k],
+            tr.theta_t[k],
+            *pref.full(k * plan.dt),
+            effort=tr.u[k - 1] if k else None,
+        )
+        u.append(r.u_applied)
+    np.testing.assert_allclose(tr.u[n_sw:], np.array(u)[n_sw:], rtol=0, atol=1e-12)
+    job[0].polls = 0  # the fit is done now
+    assert "not done at its handover" in law.take_news()
+    law.step(tr.theta_c[-1], tr.theta_t[-1], effort=tr.u[-1])
+    assert "was done" in law.take_news() and law.arm is not None
+
+
+def dataclasses_planned(cfg):
+    import dataclasses
+
+    return dataclasses.replace(cfg, reference=dataclasses.replace(cfg.reference, mode="planned"))
+
+
+def test_a_gap_or_a_failed_fit_leaves_the_plan_as_made_and_says_why(physical):
+    setup, plan = _payload_setup(physical)
+    law = AdaptiveMove(setup.config, plan, handover=0.3)
+    y = tuple(plan.x[0][[0, 0]])
+    for k in range(50):
+        law.reference.full(k * plan.dt)
+        law.step(*y, effort=0.0)
+    law.reference.full(60 * plan.dt)  # ten samples lost
+    law.step(*y, effort=0.0)
+    assert law.phase == "as planned" and "sample 60 came where 50 was due" in law.fallback
+    law = AdaptiveMove(setup.config, plan, handover=0.3)
+    law.submit = lambda fn, *a, **kw: _Later(RuntimeError("the planner died"), 0)
+    law.wait = False
+    _run(setup, law, 0.6)
+    assert (
+        law.phase == "as planned"
+        and "the fit failed: RuntimeError: the planner died" in law.fallback
+    )
+
+
+def test_a_law_made_in_another_process_steps_as_the_one_it_was(physical):
+    """FO-SMC pickled mid-run (the fit's law comes from the planner process so): its next steps
+    are the original's, bit for bit (a pickled view is an array of its own: the observer's
+    state would no longer be updated)."""
+    import pickle
+
+    setup, plan = _payload_setup(physical)
+    a = setup.controller
+    a.reset()
+    ref = setup.reference
+    for k in range(30):
+        a.step(0.4 + 1e-4 * k, 0.4, *ref.full(k * plan.dt), effort=0.1)
+    b = pickle.loads(pickle.dumps(a))
+    for k in range(30, 60):
+        ra = a.step(0.4 + 1e-4 * k, 0.4, *ref.full(k * plan.dt), effort=0.1)
+        rb = b.step(0.4 + 1e-4 * k, 0.4, *ref.full(k * plan.dt), effort=0.1)
+        assert ra == rb

@@ -1,123 +1,71 @@
-"""FO-SMC for a planned move on an arm whose frequencies are off the design model: the plan's
-torques open loop for its first samples, the arm's frequency scale estimated from them
-(:func:`~flexlink_control.core.planning.adaptive.estimate_scale`), the rest of the move planned
-for that scale (:func:`~flexlink_control.core.planning.adaptive.branch_plan`), and FO-SMC of the
-design for the scaled model tracking it, its observer run through the samples so far.
+"""FO-SMC for a planned move on an arm that is not the design model's: the plan's torques open
+loop for its first samples, the arm fitted to them (a frequency scale, the modes' damping, a tip
+mass: :func:`~flexlink_control.core.assembly.armfit.replan`), the rest of the move planned for
+that arm from the moment it is switched in, and FO-SMC of the design for that arm tracking it.
 
-An offline law (the loop of ``flexlink simulate`` and the studies): the estimate, the
-remainder's LP and the scaled design take a few tenths of a second at the switch, which a 1 kHz
-loop cannot spend in one period (docs/design.md, "Moves on an arm 10 % off").
+The fit takes a few tenths of a second, which a 1 kHz loop cannot spend in one period. So it is a
+job (``submit``: offline it runs in the loop's thread, in fo_smc in the planner process) started
+when the identification window ends, and the remainder is planned from the state predicted for
+the switch, ``handover`` seconds later: until then the plan as made goes on, open loop, and the
+fitted law is stepped through the samples it has not seen, a few a period. A job not done at the
+switch is waited for (``wait``: offline, lockstep) or dropped: the plan as made goes on, tracked
+by FO-SMC of the design as given, which has been stepped through every sample from the first
+(no catch-up, no kick).
 """
 
 from __future__ import annotations
 
-import dataclasses
+import math
 
-import numpy as np
-
-from flexlink_control.core.assembly import build_controller, build_design
-from flexlink_control.core.errors import ConfigError, DesignError
-from flexlink_control.core.laws.controller import StepResult
-from flexlink_control.core.parameters.config import ControllerConfig
-from flexlink_control.core.planning.adaptive import (
-    SCALE_GRID,
-    ScaleEstimate,
-    branch_plan,
-    estimate_scale,
-    fit_costs,
+from flexlink_control.core.assembly.armfit import (
+    OBSERVER_EXPONENTS,
+    Replanned,
+    planned_law,
+    replan,
+    scaled_config,
 )
-from flexlink_control.core.planning.plan import Plan, PlanError
+from flexlink_control.core.assembly.builder import build_controller, build_design
+from flexlink_control.core.errors import ConfigError
+from flexlink_control.core.laws.controller import StepResult
+from flexlink_control.core.model.statespace import state_space
+from flexlink_control.core.parameters.config import ControllerConfig
+from flexlink_control.core.planning.adaptive import SCALE_GRID
+from flexlink_control.core.planning.plan import Plan
 from flexlink_control.core.planning.reference import PlannedReference
 
-__all__ = ["AdaptiveMove", "OBSERVER_EXPONENTS", "scaled_config"]
+__all__ = ["AdaptiveMove", "MoveView", "OBSERVER_EXPONENTS", "build_law", "scaled_config"]
 
-#: The transport delays [periods] the estimate fits when the driver reports no effort.
-FITTED_DELAYS = (0, 1, 2)
+#: The samples the fitted law is stepped through per period while it catches up (its cost: this
+#: many FO-SMC steps, a few microseconds each).
+CATCH_UP = 8
 
-
-def scaled_config(cfg: ControllerConfig, scale: float, observer_exponent: float = 0.0):
-    """``cfg`` for the arm with every frequency times ``scale``: a table model's omegas, a
-    physical model's EI (omega ~ sqrt(EI)); the same surface, observer gains and checks, with
-    the observer's N (continuous time, given) times ``scale ** observer_exponent`` (its poles
-    moved with the arm's frequencies).
-
-    Parameters
-    ----------
-    cfg : ControllerConfig
-        The controller config.
-    scale : float
-        The frequency scale (> 0).
-    observer_exponent : float
-        The power of ``scale`` the observer's N is multiplied by (0: N as given).
-    """
-    if not scale > 0.0:
-        raise ConfigError(f"the frequency scale must be positive; got {scale!r}")
-    mc = cfg.model
-    if mc.source == "physics":
-        model = dataclasses.replace(mc, EI=mc.EI * scale * scale)
-    else:
-        model = dataclasses.replace(mc, omega=tuple(w * scale for w in mc.omega))
-    out = dataclasses.replace(cfg, model=model)
-    if observer_exponent:
-        ob = cfg.observer
-        if not _scalable(ob):
-            raise ConfigError(
-                "only a given continuous-time N, with G, D, H, T derived, can be scaled"
-            )
-        out = _moved_observer(out, scale**observer_exponent)
-    return out
-
-
-def _moved_observer(cfg: ControllerConfig, k: float) -> ControllerConfig:
-    """``cfg`` with the observer's N times ``k``."""
-    ob = cfg.observer
-    return dataclasses.replace(cfg, observer=dataclasses.replace(ob, N=tuple(k * v for v in ob.N)))
-
-
-def _scalable(ob) -> bool:
-    """Whether the observer's N can be moved with the arm (given in continuous time, the rest
-    derived).
-    """
-    return ob.time_domain == "continuous" and bool(ob.N) and not (ob.G or ob.D or ob.H or ob.T)
-
-
-#: The damping ratios compared at the estimated scale (every mode alike).
-ZETA_GRID = (0.01, 0.02, 0.03, 0.05, 0.07, 0.1)
-
-#: The tip masses [kg] compared with the frequency scales on a model from the link's physics
-#: (an unknown payload: its inertia and mode shapes, not only its frequencies).
-PAYLOAD_GRID = tuple(round(0.01 * i, 3) for i in range(11))
-
-
-def _with_payload(cfg: ControllerConfig, m: float) -> ControllerConfig:
-    """``cfg`` with ``m`` [kg] more at the tip (a physical model)."""
-    return dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, m_p=cfg.model.m_p + m))
-
-
-#: The observer time scalings tried at the switch, in turn (:func:`scaled_config`): the first
-#: whose design passes every check the config requires is taken. N moved with the frequencies
-#: (1) passes on Table 1 from x 0.8 to x 1.2; the physical link's hub-damping check needs 1.5 at
-#: x 0.85..0.9 (docs/design.md).
-OBSERVER_EXPONENTS = (1.0, 1.5, 2.0, 0.5, 0.0)
+_OPEN, _FITTED, _OWN = "open loop", "fitted", "as planned"
 
 
 class AdaptiveMove:
-    """A planned move re-planned for the arm's frequency scale (module docstring).
+    """A planned move re-planned for the arm it meets (module docstring).
 
     Steps as :class:`~flexlink_control.core.laws.controller.FOSMC` does (``reset``, ``step``); the
-    reference handed to :meth:`step` is not used: the law runs its plan from its first step.
+    reference handed to :meth:`step` is not used: the law runs its plan from its first step, at
+    the sample index :attr:`reference` was last asked for (a node's time base) or, offline, one
+    per step.
 
     Parameters
     ----------
     cfg : ControllerConfig
         The controller config of the design model (its surface and observer gains are used for
-        the scaled model too).
+        the fitted arm too).
     plan : Plan
         The move, made for the design model's arm (``flexlink plan``).
     identify : float
-        Seconds of the plan run open loop before the estimate (0 < identify < the plan).
+        Seconds of the plan run open loop before the fit (0 < identify).
+    handover : float
+        Seconds from the fit's start to the switch (>= 0): the job's time budget.
     grid : sequence of float
-        The frequency scales compared (:data:`SCALE_GRID`).
+        The frequency scales compared
+        (:data:`~flexlink_control.core.planning.adaptive.SCALE_GRID`).
+    design : Design, optional
+        The verified design of ``cfg`` (built when None).
     """
 
     accepts_effort = True
@@ -128,169 +76,132 @@ class AdaptiveMove:
         plan: Plan,
         *,
         identify: float = 0.2,
+        handover: float = 0.0,
         grid=SCALE_GRID,
+        design=None,
     ) -> None:
         n = int(round(identify / plan.dt))
         if not n > 0:
             raise ConfigError(f"the identification must last a period or more; got {identify!r} s")
+        if not (math.isfinite(handover) and handover >= 0.0):
+            raise ConfigError(f"the handover must be a time >= 0; got {handover!r} s")
         if abs(plan.dt - cfg.dt) > 1e-12:
             raise ConfigError(f"the plan is at {1 / plan.dt:g} Hz, the law at {cfg.rate_hz:g} Hz")
         self.cfg, self.plan, self.n_identify, self.grid = cfg, plan, n, tuple(grid)
+        self.n_switch = n + int(round(handover / plan.dt))
         self.dt = plan.dt
         self.u_max = cfg.control.u_max
-        #: the estimate, the scaled design, the remainder and the law after the switch (with
-        #: :attr:`fallback` set: the design model's own, on the plan as made)
-        self.estimate: ScaleEstimate | None = None
-        self.design = None
-        self.branch: Plan | None = None
-        self._law = None
-        self._ref = None
+        #: the design as given (its law tracks the plan as made when the fit is not switched in)
+        self.own_design = own = design if design is not None else build_design(cfg)
+        self._own = planned_law(cfg, own, max(cfg.control.delay_periods, 0))
+        self._own_ref = PlannedReference(plan, own)
+        self.delay_periods = self._own.delay_periods
+        #: ``submit(fn, *args, **kwargs) -> Future`` runs the fit elsewhere (a process pool's);
+        #: None: in the loop's thread, at once
+        self.submit = None
+        #: at the switch, wait for a fit not done (offline, lockstep); False: the plan goes on
+        self.wait = True
+        self.reference = MoveView(self)
         self.reset()
 
+    # ------------------------------------------------------------------ state
     def reset(self, y=None) -> None:
-        """Forget the move: the next step is its first.
+        """Forget the move: its next step is its first (index 0); ``y`` after a step (a node's
+        restart from a measurement, its time base kept): the law under way starts again from
+        ``y``, and a fit not yet switched in is dropped (its samples have a gap).
 
         Parameters
         ----------
         y : (float, float), optional
-            Not used (the laws start from the measurements of the move's steps); for the
-            signature of :meth:`FOSMC.reset <flexlink_control.core.laws.controller.FOSMC.reset>`.
+            The measurement to start from.
         """
+        if y is not None and self._started():
+            law = self._own if self._phase != _FITTED else self._law
+            law.reset(y)
+            if self._phase == _OPEN:
+                self._to_own("the measurements stopped during the identification")
+            return
         self._k = 0
+        self._index = None
         self._yc: list[float] = []
         self._yt: list[float] = []
         self._u: list[float] = []
         self._last = 0.0
         self._reported = False
-        self.estimate = self.design = self.branch = None
+        self._phase = _OPEN
+        self._job = None
+        self._pending: Replanned | None = None
         self._law = self._ref = None
-        #: why the move went on as planned after the estimate (the scaled design did not pass
-        #: its checks, or no remainder was found), or None
+        self._own.reset()
+        self._news: str | None = None
+        #: what the fit found (None before it): the arm, the law and the remainder
+        self.result: Replanned | None = None
+        #: why the move went on as planned, or None
         self.fallback: str | None = None
-        #: the power of the scale the observer's N was moved by (:data:`OBSERVER_EXPONENTS`)
-        self.observer_exponent: float | None = None
-        #: the arm the rest of the move was planned for (words), and its tip mass [kg] when a
-        #: payload fitted better than a frequency scale
-        self.arm: str | None = None
-        self.payload: float | None = None
-        #: the fit's residual [rad^2] at the refined scale and tip mass, when both were fitted
-        self.fit_costs: dict | None = None
-        #: the damping ratio fitted, when another of :data:`ZETA_GRID` fitted better
-        self.zeta: float | None = None
+        #: the sample the remainder took over at (None: not switched)
+        self.switched_at: int | None = None
+
+    def _started(self) -> bool:
+        return bool(self._yc) or self._phase != _OPEN
 
     @property
-    def scale(self) -> float | None:
-        """The estimated frequency scale (None before the switch)."""
-        return None if self.estimate is None else self.estimate.scale
+    def initialised(self) -> bool:
+        """Whether the move has started (its first step taken)."""
+        return self._started()
 
-    def _design(self, arm: ControllerConfig, ratio: float):
-        """(config, design) of the arm's config with the first observer scaling whose design
-        passes its checks; ``ratio`` the arm's first frequency over the design model's.
+    def set_delay_periods(self, d: int) -> None:
+        """The driver's timing contract for the laws (:meth:`FOSMC.set_delay_periods
+        <flexlink_control.core.laws.controller.FOSMC.set_delay_periods>`).
+
+        Parameters
+        ----------
+        d : int
+            Periods from a command's computation to its action.
         """
-        exps = OBSERVER_EXPONENTS if _scalable(self.cfg.observer) else (0.0,)
-        why = None
-        for e in exps:
-            cfg = _moved_observer(arm, ratio**e) if e else arm
-            try:
-                design = build_design(cfg)
-            except DesignError as exc:
-                why = why or exc
-                continue
-            self.observer_exponent = e
-            return cfg, design
-        raise DesignError(f"no observer scaling passes the checks on {self.arm}: {why}")
+        self._own.set_delay_periods(d)
+        self.delay_periods = self._own.delay_periods
 
-    def _payload(self, y_c, y_t, u, delays):
-        """(cost, mass, its config) of the best tip mass of :data:`PAYLOAD_GRID` (refined
-        between them), or None for a model without the link's physics.
+    def retract(self, acted: float) -> None:
+        """The last command was not sent; ``acted`` acts instead (the law under way corrects its
+        observer; open loop, the next step's record takes it).
+
+        Parameters
+        ----------
+        acted : float
+            The torque that acts instead [N m].
         """
-        if self.cfg.model.source != "physics":
-            return None
-        n = self.plan.modes
-        cfgs = [_with_payload(self.cfg, m) for m in PAYLOAD_GRID]
-        costs, _ = fit_costs([c.model.modal(n) for c in cfgs], self.dt, y_c, y_t, u, delays)
-        i = int(np.argmin(costs))
-        m = PAYLOAD_GRID[i]
-        if 0 < i < len(PAYLOAD_GRID) - 1:
-            a, b, c = costs[i - 1 : i + 2]
-            den = a - 2.0 * b + c
-            if den > 0.0:
-                m += float(0.5 * (a - c) / den) * (PAYLOAD_GRID[1] - PAYLOAD_GRID[0])
-        return float(costs[i]), m, _with_payload(self.cfg, m)
+        self._last = float(acted)
+        if self._phase == _FITTED:
+            self._law.retract(acted)
+        elif self._phase == _OWN:
+            self._own.retract(acted)
 
-    def _switch(self) -> None:
-        """The estimate, the remainder planned for it and its law, caught up to now."""
-        # the torques as reported acted; as this law sent them, late by a transport delay the
-        # loop may not have been told of (fitted)
-        delays = (0,) if self._reported else FITTED_DELAYS
-        yc, yt, u = self._yc, self._yt, self._u[: len(self._yc) - 1]
-        est = estimate_scale(self.plan.modal, self.dt, yc, yt, u, self.grid, delays=delays)
-        # the damping at that scale, then the scale again at that damping
-        n = self.plan.modes
-        zs = [dataclasses.replace(self.plan.modal, zeta=z) for z in ZETA_GRID]
-        costs, _ = fit_costs(
-            [m.with_frequency_scale(est.scale) for m in zs], self.dt, yc, yt, u, (est.delay,)
-        )
-        zeta = ZETA_GRID[int(np.argmin(costs))]
-        base = self.cfg
-        if not np.allclose(zeta, self.plan.modal.zeta):
-            modal = dataclasses.replace(self.plan.modal, zeta=zeta)
-            again = estimate_scale(modal, self.dt, yc, yt, u, self.grid, delays=(est.delay,))
-            if float(np.min(again.costs)) < float(np.min(est.costs)):
-                est = again
-                self.zeta = zeta
-                base = dataclasses.replace(
-                    self.cfg, model=dataclasses.replace(self.cfg.model, zeta=zeta)
-                )
-        self.estimate = est
-        arm = scaled_config(base, est.scale)
-        self.arm = f"the arm at x {est.scale:.4g}" + (
-            f", damping {self.zeta:g}" if self.zeta is not None else ""
-        )
-        payload = self._payload(yc, yt, u, delays)
-        if payload is not None:  # the two refined estimates compared on the same fit
-            d = (est.delay,)
-            c_scale = fit_costs([arm.model.modal(n)], self.dt, yc, yt, u, d)[0][0]
-            c_mass = fit_costs([payload[2].model.modal(n)], self.dt, yc, yt, u, d)[0][0]
-            self.fit_costs = {"scale": float(c_scale), "payload": float(c_mass)}
-        if payload is not None and self.fit_costs["payload"] < self.fit_costs["scale"]:
-            self.payload = payload[1]
-            arm = payload[2]
-            self.arm = f"the arm with a {payload[1]:.3g} kg tip mass"
-        n = self.plan.modes
-        modal = arm.model.modal(n)
-        try:
-            branch = branch_plan(self.plan, modal, self.n_identify)
-            cfg, design = self._design(arm, float(modal.omega[0] / self.plan.modal.omega[0]))
-        except (DesignError, PlanError) as exc:  # the plan as made, with the design as given
-            self._follow(self.plan, self.cfg, build_design(self.cfg), str(exc))
-            return
-        self._follow(branch, cfg, design)
-
-    def _follow(self, branch: Plan, cfg: ControllerConfig, design, why: str | None = None):
-        """FO-SMC of ``design`` tracking ``branch`` from now, its observer run through the
-        samples so far; ``why`` the move is tracked as planned (:attr:`fallback`), if it is.
+    # ------------------------------------------------------------------ what it found
+    def __getattr__(self, name):
+        """The fit's findings (scale, arm, payload, zeta, fit_costs, estimate, design, branch,
+        observer_exponent) as attributes of the law; None before the fit.
         """
-        self.fallback = why
-        planned = dataclasses.replace(
-            cfg, reference=dataclasses.replace(cfg.reference, mode="planned")
-        )
-        law = build_controller(design, planned)
-        ref = PlannedReference(branch, design)
-        law.reset()
-        for j in range(len(self._yc) - 1):  # its observer through the samples so far
-            law.step(
-                self._yc[j],
-                self._yt[j],
-                *ref.full(j * self.dt),
-                effort=self._u[j - 1] if j else None,
-            )
-        self.design, self.branch, self._law, self._ref = design, branch, law, ref
+        if name in _FOUND:
+            r = self.__dict__.get("result")
+            return None if r is None else getattr(r, name)
+        raise AttributeError(name)
 
+    def take_news(self) -> str | None:
+        """Once, the words of the switch (the arm fitted, or why the plan goes on), else None."""
+        n, self._news = self._news, None
+        return n
+
+    @property
+    def phase(self) -> str:
+        """'open loop' (the plan's torques, the fit under way), 'fitted' or 'as planned'."""
+        return self._phase
+
+    # ------------------------------------------------------------------ the loop
     def step(
         self, theta_c: float, theta_t: float, *ref, effort: float | None = None
     ) -> StepResult:
-        """One step: the plan's torque until the switch, then the scaled design's law.
+        """One step: the plan's torque until the switch, then the fitted arm's law (or the
+        design's on the plan as made).
 
         Parameters
         ----------
@@ -302,30 +213,243 @@ class AdaptiveMove:
             The torque that acted over the period that ended at this measurement (default: the
             last one this law gave).
         """
-        k = self._k
-        self._k = k + 1
+        k = self._k if self._index is None else self._index
+        self._index = None
         acted = self._last if effort is None else float(effort)
         self._reported = self._reported or effort is not None
-        if k > 0:
-            self._u.append(acted)
-        self._yc.append(float(theta_c))
-        self._yt.append(float(theta_t))
-        if self._law is None and k == 0 and self.n_identify >= self.plan.u.size:
-            self._follow(
-                self.plan,
-                self.cfg,
-                build_design(self.cfg),
-                f"the move ({self.plan.horizon:g} s) is not longer than the identification "
-                f"({self.n_identify * self.dt:g} s): tracked as planned",
-            )
-        if self._law is None and k == self.n_identify:
-            self._switch()
-        if self._law is None:
-            u = float(np.clip(self.plan.u[k], -self.u_max, self.u_max))
-            r = StepResult(u=u, u_applied=u, sigma=0.0, g0=0.0, g1=0.0)
-        else:
+        if self._phase == _OPEN:
+            r = self._open_step(k, float(theta_c), float(theta_t), acted)
+        elif self._phase == _FITTED:
             r = self._law.step(
                 theta_c, theta_t, *self._ref.full(k * self.dt), effort=acted if k else None
             )
+        else:
+            r = self._own.step(
+                theta_c, theta_t, *self._own_ref.full(k * self.dt), effort=acted if k else None
+            )
+            if self._job is not None and self._job.done():  # a fit that came late: its time
+                self._late_fit(k)
+        self._k = k + 1
         self._last = r.u_applied
         return r
+
+    def _open_step(self, k: int, yc: float, yt: float, acted: float) -> StepResult:
+        """A step of the move's first part: the samples recorded, the design's own law stepped
+        beside (its command not sent), the fit started, caught up, switched in.
+        """
+        if k != len(self._yc):  # a gap, or a start off the plan's: the samples do not fit
+            r = self._own.step(yc, yt, *self._own_ref.full(k * self.dt), effort=acted)
+            self._to_own(f"sample {k} came where {len(self._yc)} was due")
+            return r
+        if k:
+            self._u.append(acted)
+        self._yc.append(yc)
+        self._yt.append(yt)
+        r = self._own.step(yc, yt, *self._own_ref.full(k * self.dt), effort=acted if k else None)
+        if k == 0 and self.n_switch >= self.plan.u.size:
+            self._to_own(
+                f"the move ({self.plan.horizon:g} s) is not longer than the identification and "
+                f"the handover ({self.n_switch * self.dt:g} s): tracked as planned"
+            )
+            return r
+        if k == self.n_identify:
+            self._start_fit()
+        if self._pending is None and self._job is not None and self._job.done():
+            self._arrived(_outcome(self._job))
+        if self._phase != _OPEN:
+            return r
+        if k == self.n_switch:
+            if self._pending is None and self.wait and self._job is not None:
+                self._arrived(_outcome(self._job))
+                if self._phase != _OPEN:
+                    return r
+            if self._pending is None:
+                self._to_own(
+                    f"the fit was not done at its handover ({self.n_switch * self.dt:g} s into "
+                    "the move)"
+                )
+                return r
+            self._catch_up(k, k - self._pending.next_sample)
+            return self._switch_in(k, yc, yt, acted)
+        if self._pending is not None:
+            self._catch_up(k + 1, CATCH_UP)
+        u = min(max(float(self.plan.u[k]), -self.u_max), self.u_max)
+        return StepResult(u=u, u_applied=u, sigma=0.0, g0=0.0, g1=0.0)
+
+    def _job_kw(self, reported: bool) -> dict:
+        return {
+            "reported": reported,
+            "n_switch": self.n_switch,
+            "delay_periods": self.delay_periods,
+            "grid": self.grid,
+        }
+
+    def rehearsal(self):
+        """(function, args, kwargs) of a fit on the plan's own prediction (the design model's
+        arm, exactly): the job's time on this machine, and its imports paid, before a move
+        needs it.
+        """
+        n = self.n_identify
+        y = self.plan.x[: n + 1] @ state_space(self.plan.modal).C.T
+        args = (self.cfg, self.plan, y[:, 0], y[:, 1], self.plan.u[:n])
+        return replan, args, self._job_kw(True)
+
+    def _start_fit(self) -> None:
+        args = (self.cfg, self.plan, list(self._yc), list(self._yt), list(self._u))
+        kw = self._job_kw(self._reported)
+        if self.submit is None:
+            self._arrived(replan(*args, **kw))
+        else:
+            self._job = self.submit(replan, *args, **kw)
+
+    def _arrived(self, res: Replanned) -> None:
+        """The fit's result, in the loop: kept until the switch, or the plan as made from now."""
+        self.result, self._job = res, None
+        if res.fallback is not None:
+            self._to_own(res.fallback)
+        else:
+            self._pending = res
+
+    def _catch_up(self, upto: int, most: int) -> None:
+        """The fitted law stepped through at most ``most`` samples before ``upto`` (and never
+        through the switch's own).
+        """
+        p = self._pending
+        end = min(upto, self.n_switch, p.next_sample + max(most, 0))
+        law, ref, dt, u = p.law, p.reference, self.dt, self._u
+        for j in range(p.next_sample, end):
+            law.step(self._yc[j], self._yt[j], *ref.full(j * dt), effort=u[j - 1] if j else None)
+        p.next_sample = max(p.next_sample, end)
+
+    def _switch_in(self, k: int, yc: float, yt: float, acted: float) -> StepResult:
+        p = self._pending
+        self._law, self._ref, self._phase, self.switched_at = p.law, p.reference, _FITTED, k
+        self._pending = None
+        cost = min(p.fit_costs.values()) if p.fit_costs else float(p.estimate.costs.min())
+        d = p.estimate.delay if p.payload is None else 0
+        late = f"the torques acting {d} periods late, " if d else ""
+        self._news = (
+            f"re-planned move: {p.arm} ({late}fit residual {cost:.3g} rad^2, fitted in "
+            f"{p.seconds:.2f} s); its rest switched in at {k * self.dt:.3f} s, the move "
+            f"{p.branch.horizon:.3f} s (as made {self.plan.horizon:.3f} s)"
+        )
+        return self._law.step(yc, yt, *self._ref.full(k * self.dt), effort=acted if k else None)
+
+    def _late_fit(self, k: int) -> None:
+        """A fit dropped at the handover is done: how long it took, said once."""
+        job, self._job = self._job, None
+        res = _outcome(job)
+        if self.result is not None or res.fallback is not None:
+            return
+        self.result = res
+        self._news = (
+            f"re-planned move: the fit dropped at the handover was done {k * self.dt:.3f} s "
+            f"into the move ({res.seconds:.2f} s in the fit; the handover allows "
+            f"{(self.n_switch - self.n_identify) * self.dt:.2f} s: raise "
+            "reference.replan_handover)"
+        )
+
+    def _to_own(self, why: str) -> None:
+        """The plan as made goes on, tracked by the design's own law (stepped all along)."""
+        self._phase, self._pending, self.fallback = _OWN, None, why
+        self._news = f"re-planned move: the plan as made goes on: {why}"
+
+
+def _outcome(job) -> Replanned:
+    """A fit's result (waited for), or the plan as made with why the fit failed."""
+    try:
+        return job.result()
+    except Exception as exc:  # noqa: BLE001 - a failed fit: the plan as made goes on, said
+        return Replanned(f"the fit failed: {type(exc).__name__}: {exc}")
+
+
+def build_law(design, cfg: ControllerConfig):
+    """The law ``cfg`` asks for: the re-planned move of ``reference.plan_file`` with
+    ``reference.replan`` (and mode planned), else FO-SMC of ``design``.
+
+    Parameters
+    ----------
+    design : Design
+        The verified design of ``cfg``.
+    cfg : ControllerConfig
+        The controller config.
+    """
+    r = cfg.reference
+    if r.mode == "planned" and r.replan:
+        from flexlink_control.core.planning import load_plan
+
+        if not r.plan_file:
+            raise ConfigError(
+                "reference.replan re-plans the move of reference.plan_file; goals on ~/goal are "
+                "planned as made"
+            )
+        return AdaptiveMove(
+            cfg,
+            load_plan(r.plan_file),
+            identify=r.replan_identify,
+            handover=r.replan_handover,
+            design=design,
+        )
+    return build_controller(design, cfg)
+
+
+_FOUND = frozenset(
+    (
+        "scale",
+        "arm",
+        "payload",
+        "zeta",
+        "fit_costs",
+        "estimate",
+        "design",
+        "branch",
+        "observer_exponent",
+    )
+)
+
+
+class MoveView:
+    """The reference of an :class:`AdaptiveMove` for a node (the
+    :class:`~flexlink_control.core.laws.protocols.ReferenceSignal` of the move under way): the
+    plan as made until the switch, then the remainder; :meth:`full` also tells the move the
+    sample index of the time asked (the node's time base).
+
+    Parameters
+    ----------
+    move : AdaptiveMove
+        The move.
+    """
+
+    mode = "planned"
+
+    def __init__(self, move: AdaptiveMove) -> None:
+        self._m = move
+
+    def _current(self):
+        m = self._m
+        return m._ref if m._phase == _FITTED else m._own_ref
+
+    @property
+    def target(self) -> float:
+        """The move's target [rad]."""
+        return self._m.plan.target
+
+    def full(self, t: float) -> tuple[float, float, float, float, float]:
+        """The law's reference tuple at t (and the move's next step is at its index).
+
+        Parameters
+        ----------
+        t : float
+            Time from the move's start [s].
+        """
+        k = int(round(t / self._m.dt))
+        self._m._index = k if k > 0 else 0
+        return self._current().full(t)
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        """The planned tip angle and rate at t."""
+        return self._current()(t)
+
+    def envelope(self) -> tuple[float, float, float]:
+        """The plan as made's (the monitor's limits)."""
+        return self._m._own_ref.envelope()

@@ -222,6 +222,14 @@ class FOSMC:
         self.set_delay_periods(delay_periods)
         self.initialised = False
 
+    def __setstate__(self, state: dict) -> None:
+        """A law unpickled (made in another process: the re-planned move's fit): its views onto
+        its own buffers again (pickle copies a view as an array of its own).
+        """
+        self.__dict__.update(state)
+        self._w_eta = self._w[self._p :]
+        self._out_eta = self._out[2:]
+
     # ------------------------------------------------------------------
     @property
     def product(self) -> np.ndarray:

@@ -262,6 +262,9 @@ class ReferenceConfig:
     feedforward: str = "rigid"
     plan_file: str = ""
     plan_margin: float = 0.2
+    replan: bool = False
+    replan_identify: float = 0.2
+    replan_handover: float = 0.5
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ReferenceConfig":

@@ -15,6 +15,7 @@ from flexlink_control.core.parameters.schema.common import (
     RT_PARAMS,
     TIP_SIGNALS,
 )
+from flexlink_control.core.parameters.schema.reference import REFERENCE_PARAMS
 from flexlink_control.core.params import ParamSpec, bounds
 
 #: The shipped FO-SMC design: the paper's Gamma, k1, k2 with an order-5 discrete observer of
@@ -273,39 +274,7 @@ FO_SMC_PARAMS = MODEL_PARAMS + [
         unit="periods",
         **bounds(-1, 100),
     ),
-    ParamSpec(
-        "reference.mode",
-        "regulation",
-        "Reference: regulation | tracking | step | ramp | topic | planned (the move of "
-        "reference.plan_file, made by 'flexlink plan')",
-        choices=("regulation", "tracking", "step", "ramp", "topic", "planned"),
-    ),
-    ParamSpec("reference.target", paper.TARGET, "Target angle (paper: pi/4)", unit="rad", **ANGLE),
-    ParamSpec("reference.initial", 0.0, "Initial angle for step and ramp", unit="rad", **ANGLE),
-    ParamSpec("reference.step_time", 0.0, "Time of the step", unit="s", **bounds(0.0, 1e6)),
-    ParamSpec("reference.rate", 0.5, "Ramp rate", unit="rad/s", **bounds(-100.0, 100.0)),
-    ParamSpec(
-        "reference.feedforward",
-        "rigid",
-        "Reference state x_d: rigid (the paper's: the link straight on theta_d) | quasi_static "
-        "(with the modes' deflection under the torque J theta_d'', the truth modes' taken off "
-        "the measurement; for tracking, docs/design.md)",
-        choices=("rigid", "quasi_static"),
-    ),
-    ParamSpec(
-        "reference.plan_file",
-        "",
-        "With reference.mode planned: the plan file of 'flexlink plan' (its state is x_d, its "
-        "torque the feedforward; time from the first measurement); '' in fo_smc: hold the first "
-        "measured angle and plan a move to every goal on ~/goal",
-    ),
-    ParamSpec(
-        "reference.plan_margin",
-        0.2,
-        "Torque margin of the moves fo_smc plans for goals: within u_max (1 - margin), so that "
-        "the feedback keeps authority (docs/design.md)",
-        **bounds(0.0, 0.95),
-    ),
+    *REFERENCE_PARAMS,
     ParamSpec(
         "joints.hub",
         "hub",
