@@ -185,9 +185,9 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--handover",
         type=float,
-        default=0.5,
+        default=0.3,
         help="with --monte-carlo: the re-planned move as fo_smc runs it, its fit switched in "
-        "this long after the identification (reference.replan_handover; default 0.5 s); "
+        "this long after the identification (reference.replan_handover; default 0.3 s, fo_smc's); "
         "a negative value: the offline ideal (the fit at once)",
     )
     a = ap.parse_args(argv)

@@ -135,7 +135,8 @@ class GoalPlanner:
         self.start_process()
         law.submit, law.wait = self._pool.submit, bool(sim_time)
         fn, args, kw = law.rehearsal()
-        budget = (law.n_switch - law.n_identify) * law.dt
+        first = (law.n_switch - law.n_identify) * law.dt
+        last = (law.slots[-1] - law.n_identify) * law.dt
         log = self._log
 
         def said(fut) -> None:
@@ -144,10 +145,11 @@ class GoalPlanner:
             except Exception as exc:  # noqa: BLE001 - said, the move then goes on as planned
                 log.error(f"re-planned move: the rehearsal fit failed: {why_failed(exc)}")
                 return
-            slow = took > 0.7 * budget
+            slow = took > 0.7 * last
             (log.warning if slow else log.info)(
-                f"re-planned move: a rehearsal fit on the plan's own arm took {took:.2f} s in the "
-                f"planner process; the handover allows {budget:.2f} s"
+                "re-planned move: a rehearsal fit (an arm at x 1.05 with a 0.03 kg tip mass) "
+                f"took {took:.2f} s in the planner process; the rest is switched in "
+                f"{first:.2f} s after the identification, or at a later slot up to {last:.2f} s"
                 + ("; raise reference.replan_handover" if slow else "")
             )
 

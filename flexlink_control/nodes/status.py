@@ -55,7 +55,8 @@ class StatusReport:
         """
         news = self._replan.take_news()
         if news is not None:
-            self.get_logger().info(news)
+            log = self.get_logger()
+            (log.warning if self._replan.warning else log.info)(news)
             self._publish_diagnostics()
 
     def _status_line(self) -> None:
@@ -136,4 +137,6 @@ def replan_values(move) -> list:
         out.append(KeyValue(key="replan_kept_plan", value=move.fallback))
     if move.switched_at is not None:
         out.append(KeyValue(key="replan_switched_at", value=f"{move.switched_at * move.dt:.3f}"))
+    if move.warning is not None:
+        out.append(KeyValue(key="replan_warning", value=move.warning))
     return out

@@ -124,10 +124,11 @@ def test_the_nominal_arm_keeps_its_time(physical):
 
 def test_the_observer_moves_with_the_frequencies_where_as_given_it_fails(monkeypatch):
     """Table 1 at x 0.85: the shipped N on the scaled model fails the truth check (spillover);
-    N times the scale passes every check the config requires, and the move is re-planned."""
+    N moved with the scale (a slower arm: the power 1.5 tried first) passes every check the
+    config requires, and the move is re-planned."""
     c, p, plan = _arm("table1")
     ts, law = _move(c, p, plan, 0.85)
-    assert law.fallback is None and law.observer_exponent == 1.0
+    assert law.fallback is None and law.observer_exponent == 1.5
     assert ts <= 1.0, ts
     # with N as given only, the move goes on as planned with the design as given, and says why
     monkeypatch.setattr(armfit, "OBSERVER_EXPONENTS", (0.0,))
@@ -239,6 +240,35 @@ def _payload_setup(physical, m=0.03):
     return Setup.from_params(dict(c), p2, scenario="planned"), plan
 
 
+def _same_as_refitted(setup, plan, tr, n_id, n_sw):
+    """The commands of ``tr`` from sample ``n_sw`` on are those of the fit of its first
+    ``n_id`` periods, its law stepped through every sample with the torque that acted
+    (recomputed from the trajectory alone); returns the fit."""
+    from flexlink_control.core.assembly.armfit import replan
+
+    fit = replan(
+        setup.config,
+        plan,
+        tr.theta_c[: n_id + 1],
+        tr.theta_t[: n_id + 1],
+        tr.u[:n_id],
+        reported=True,
+        n_switch=n_sw,
+    )
+    fit.law.reset()
+    u = [
+        fit.law.step(
+            tr.theta_c[k],
+            tr.theta_t[k],
+            *fit.reference.full(k * plan.dt),
+            effort=tr.u[k - 1] if k else None,
+        ).u_applied
+        for k in range(tr.t.size)
+    ]
+    np.testing.assert_allclose(tr.u[n_sw:], np.array(u)[n_sw:], rtol=0, atol=1e-12)
+    return fit
+
+
 def _run(setup, law, duration=1.5):
     from flexlink_control.sim.simulate import run_closed_loop_timed
 
@@ -261,6 +291,8 @@ def test_a_fit_done_elsewhere_during_the_handover_is_the_inline_one(physical, po
     jobs = []
 
     def submit(fn, *a, **kw):
+        assert kw["started"] is not None and len(kw["slots"]) == 5  # on the wall clock
+        kw["started"] = None  # (a job as fast as its first slot)
         jobs.append(_Later(fn(*a, **kw), polls))
         return jobs[-1]
 
@@ -273,36 +305,15 @@ def test_a_fit_done_elsewhere_during_the_handover_is_the_inline_one(physical, po
     assert law.take_news() is None  # said once
     # the same, recomputed from the trajectory: the fit of its first 0.2 s, its law stepped
     # through every sample with the torque that acted
-    from flexlink_control.core.assembly.armfit import replan
 
-    n_id, n_sw = law.n_identify, law.n_switch
-    fit = replan(
-        setup.config,
-        plan,
-        tr.theta_c[: n_id + 1],
-        tr.theta_t[: n_id + 1],
-        tr.u[:n_id],
-        reported=True,
-        n_switch=n_sw,
-    )
-    fit.law.reset()
-    u = [
-        fit.law.step(
-            tr.theta_c[k],
-            tr.theta_t[k],
-            *fit.reference.full(k * plan.dt),
-            effort=tr.u[k - 1] if k else None,
-        ).u_applied
-        for k in range(tr.t.size)
-    ]
-    np.testing.assert_allclose(tr.u[n_sw:], np.array(u)[n_sw:], rtol=0, atol=1e-12)
+    _same_as_refitted(setup, plan, tr, law.n_identify, law.n_switch)
 
 
 def test_a_fit_not_done_at_the_handover_leaves_the_plan_as_made_without_a_kick(physical):
-    """A fit not done at the switch (on the wall clock: not waited for): the plan's torques up
-    to the switch, then FO-SMC of the design as given on the plan as made, its observer stepped
-    through every sample from the first (recomputed here from the trajectory: the same
-    commands), and said; the fit done later says how long it took."""
+    """A fit not done by the last slot of the switch (on the wall clock: not waited for): the
+    plan's torques (zero after its end) up to that slot, then FO-SMC of the design as given on
+    the plan as made, its observer stepped through every sample from the first (recomputed here
+    from the trajectory: the same commands), and said; the fit done later says how long it took."""
     from flexlink_control.core.assembly import build_controller
     from flexlink_control.core.planning.reference import PlannedReference
 
@@ -316,9 +327,11 @@ def test_a_fit_not_done_at_the_handover_leaves_the_plan_as_made_without_a_kick(p
 
     law.submit, law.wait = submit, False
     tr = _run(setup, law, 1.0)
-    assert law.phase == "as planned" and "not done at its handover" in law.fallback
-    n_sw = law.n_switch
-    np.testing.assert_array_equal(tr.u[:n_sw], np.clip(plan.u[:n_sw], -0.5, 0.5))
+    assert law.phase == "as planned" and "not done by its last slot" in law.fallback
+    n_sw = law.slots[-1]
+    assert n_sw == law.n_switch + 400
+    u_open = np.concatenate([plan.u, np.zeros(n_sw)])[:n_sw]
+    np.testing.assert_array_equal(tr.u[:n_sw], np.clip(u_open, -0.5, 0.5))
     own = build_controller(law.own_design, dataclasses_planned(setup.config))
     pref = PlannedReference(plan, law.own_design)
     own.reset()
@@ -333,7 +346,7 @@ def test_a_fit_not_done_at_the_handover_leaves_the_plan_as_made_without_a_kick(p
         u.append(r.u_applied)
     np.testing.assert_allclose(tr.u[n_sw:], np.array(u)[n_sw:], rtol=0, atol=1e-12)
     job[0].polls = 0  # the fit is done now
-    assert "not done at its handover" in law.take_news()
+    assert "not done by its last slot" in law.take_news()
     law.step(tr.theta_c[-1], tr.theta_t[-1], effort=tr.u[-1])
     assert "was done" in law.take_news() and law.arm is not None
 
@@ -381,3 +394,27 @@ def test_a_law_made_in_another_process_steps_as_the_one_it_was(physical):
         ra = a.step(0.4 + 1e-4 * k, 0.4, *ref.full(k * plan.dt), effort=0.1)
         rb = b.step(0.4 + 1e-4 * k, 0.4, *ref.full(k * plan.dt), effort=0.1)
         assert ra == rb
+
+
+def test_a_fit_that_takes_longer_takes_a_later_slot_and_is_right_there(physical):
+    """On the wall clock the job takes the first slot it can still make: here 0.25 s had gone
+    when it started (its sample's clock set back), so the rest is switched in at a later slot,
+    planned from the state predicted for that one (the open-loop part goes on until then): the
+    commands after it are the fitted law's recomputed from the trajectory, and the move
+    settles sooner than the plan as made."""
+    import time
+
+    setup, plan = _payload_setup(physical)
+    law = AdaptiveMove(setup.config, plan, handover=0.3)
+
+    def submit(fn, *a, **kw):
+        kw["started"] = time.monotonic() - 0.25
+        return _Later(fn(*a, **kw), 0)
+
+    law.submit, law.wait = submit, False
+    tr = _run(setup, law, 3.0)
+    assert law.phase == "fitted" and law.switched_at in law.slots[1:], law.switched_at
+    fit = _same_as_refitted(setup, plan, tr, law.n_identify, law.switched_at)
+    assert fit.switch_at == law.switched_at
+    ts = settling_time(tr.t, tr.tip_true - plan.target, 1e-3)
+    assert ts < 2.0, ts  # the plan as made: 2.658 s

@@ -16,10 +16,14 @@ by FO-SMC of the design as given, which has been stepped through every sample fr
 from __future__ import annotations
 
 import math
+import time
+
+import numpy as np
 
 from flexlink_control.core.assembly.armfit import (
     OBSERVER_EXPONENTS,
     Replanned,
+    _with_payload,
     planned_law,
     replan,
     scaled_config,
@@ -40,6 +44,19 @@ __all__ = ["AdaptiveMove", "MoveView", "OBSERVER_EXPONENTS", "build_law", "scale
 CATCH_UP = 8
 
 _OPEN, _FITTED, _OWN = "open loop", "fitted", "as planned"
+
+#: The slots of the switch after the handover's: every 0.1 s, five in all (the open-loop part
+#: of a move whose fit came late goes on at most 0.4 s longer).
+SLOT_PERIOD, SLOTS = 0.1, 5
+
+#: Offline and in lockstep (``wait``), the loop waits for the fit this long at most per sample of
+#: the handover [s]: a lockstep plant waits for each answer, and re-sends its measurement after
+#: 0.5 s without one (an answer to the re-sent one would then be taken for the next sample's).
+WAIT_SLICE = 0.05
+
+#: The arm of the rehearsal fit (:meth:`AdaptiveMove.rehearsal`): frequencies x 1.05 and a 0.03 kg
+#: tip mass (a fit of an arm off the model searches its design and its remainder as a move needs).
+REHEARSAL_SCALE, REHEARSAL_MASS = 1.05, 0.03
 
 
 class AdaptiveMove:
@@ -89,6 +106,11 @@ class AdaptiveMove:
             raise ConfigError(f"the plan is at {1 / plan.dt:g} Hz, the law at {cfg.rate_hz:g} Hz")
         self.cfg, self.plan, self.n_identify, self.grid = cfg, plan, n, tuple(grid)
         self.n_switch = n + int(round(handover / plan.dt))
+        #: the samples the rest may be switched in at: the handover's, then every
+        #: :data:`SLOT_PERIOD` for :data:`SLOTS` in all (on the wall clock the job takes the first
+        #: it can make; offline and in lockstep the first, waited for)
+        step = max(int(round(SLOT_PERIOD / plan.dt)), 1)
+        self.slots = tuple(self.n_switch + i * step for i in range(SLOTS))
         self.dt = plan.dt
         self.u_max = cfg.control.u_max
         #: the design as given (its law tracks the plan as made when the fit is not switched in)
@@ -140,6 +162,8 @@ class AdaptiveMove:
         self.fallback: str | None = None
         #: the sample the remainder took over at (None: not switched)
         self.switched_at: int | None = None
+        #: the sample the fit's result reached the loop at (None: not yet)
+        self.arrived_at: int | None = None
 
     def _started(self) -> bool:
         return bool(self._yc) or self._phase != _OPEN
@@ -179,7 +203,7 @@ class AdaptiveMove:
     # ------------------------------------------------------------------ what it found
     def __getattr__(self, name):
         """The fit's findings (scale, arm, payload, zeta, fit_costs, estimate, design, branch,
-        observer_exponent) as attributes of the law; None before the fit.
+        observer_exponent, warning) as attributes of the law; None before the fit.
         """
         if name in _FOUND:
             r = self.__dict__.get("result")
@@ -246,67 +270,92 @@ class AdaptiveMove:
         self._yc.append(yc)
         self._yt.append(yt)
         r = self._own.step(yc, yt, *self._own_ref.full(k * self.dt), effort=acted if k else None)
-        if k == 0 and self.n_switch >= self.plan.u.size:
+        if k == 0 and self.n_identify >= self.plan.u.size:
             self._to_own(
-                f"the move ({self.plan.horizon:g} s) is not longer than the identification and "
-                f"the handover ({self.n_switch * self.dt:g} s): tracked as planned"
+                f"the move ({self.plan.horizon:g} s) is not longer than the identification "
+                f"({self.n_identify * self.dt:g} s): tracked as planned"
             )
             return r
         if k == self.n_identify:
             self._start_fit()
-        if self._pending is None and self._job is not None and self._job.done():
-            self._arrived(_outcome(self._job))
+        if self._pending is None and self._job is not None:
+            if self.wait and k < self.n_switch:  # a slice a sample (a lockstep plant re-sends a
+                _wait(self._job, WAIT_SLICE)  # measurement after 0.5 s without an answer)
+            if self._job.done() or (k == self.n_switch and self.wait):  # (waited for)
+                self._arrived(_outcome(self._job), k)
         if self._phase != _OPEN:
             return r
-        if k == self.n_switch:
-            if self._pending is None and self.wait and self._job is not None:
-                self._arrived(_outcome(self._job))
-                if self._phase != _OPEN:
-                    return r
-            if self._pending is None:
-                self._to_own(
-                    f"the fit was not done at its handover ({self.n_switch * self.dt:g} s into "
-                    "the move)"
-                )
-                return r
-            self._catch_up(k, k - self._pending.next_sample)
+        p = self._pending
+        if p is not None and k == p.switch_at:
+            self._catch_up(k, k - p.next_sample)
             return self._switch_in(k, yc, yt, acted)
+        if p is None and k >= self.slots[-1]:
+            self._to_own(
+                f"the fit was not done by its last slot ({k * self.dt:.3f} s into the move)"
+            )
+            return r
         if self._pending is not None:
             self._catch_up(k + 1, CATCH_UP)
-        u = min(max(float(self.plan.u[k]), -self.u_max), self.u_max)
+        # (a switch after the plan's end: the arm left to itself until then, its state predicted)
+        u = (
+            min(max(float(self.plan.u[k]), -self.u_max), self.u_max)
+            if k < self.plan.u.size
+            else 0.0
+        )
         return StepResult(u=u, u_applied=u, sigma=0.0, g0=0.0, g1=0.0)
 
-    def _job_kw(self, reported: bool) -> dict:
+    def _job_kw(self, reported: bool, live: bool = False) -> dict:
+        """The job's keywords; ``live``: on the wall clock (it picks the first slot it makes)."""
         return {
             "reported": reported,
-            "n_switch": self.n_switch,
+            "slots": self.slots if live else self.slots[:1],
+            "started": time.monotonic() if live else None,
             "delay_periods": self.delay_periods,
             "grid": self.grid,
         }
 
     def rehearsal(self):
-        """(function, args, kwargs) of a fit on the plan's own prediction (the design model's
-        arm, exactly): the job's time on this machine, and its imports paid, before a move
-        needs it.
+        """(function, args, kwargs) of a fit on the plan's first part as an arm off the model
+        would answer it (frequencies x :data:`REHEARSAL_SCALE`, :data:`REHEARSAL_MASS` at the
+        tip of a physical link): the job's time on this machine, its imports paid and its caches
+        filled, before a move needs it.
         """
-        n = self.n_identify
-        y = self.plan.x[: n + 1] @ state_space(self.plan.modal).C.T
-        args = (self.cfg, self.plan, y[:, 0], y[:, 1], self.plan.u[:n])
+        n, plan = self.n_identify, self.plan
+        arm = scaled_config(self.cfg, REHEARSAL_SCALE)
+        if self.cfg.model.source == "physics":
+            arm = _with_payload(arm, REHEARSAL_MASS)
+        ss = state_space(arm.model.modal(plan.modes))
+        Ad, Bd = ss.discretize(self.dt)
+        x = np.zeros(Ad.shape[0])
+        x[0] = plan.start
+        y = np.empty((n + 1, 2))
+        for k in range(n + 1):
+            y[k] = ss.C @ x
+            if k < n:
+                x = Ad @ x + Bd[:, 0] * plan.u[k]
+        args = (self.cfg, plan, y[:, 0], y[:, 1], plan.u[:n])
         return replan, args, self._job_kw(True)
 
     def _start_fit(self) -> None:
         args = (self.cfg, self.plan, list(self._yc), list(self._yt), list(self._u))
-        kw = self._job_kw(self._reported)
+        kw = self._job_kw(self._reported, live=self.submit is not None and not self.wait)
         if self.submit is None:
-            self._arrived(replan(*args, **kw))
+            self._arrived(replan(*args, **kw), self.n_identify)
         else:
             self._job = self.submit(replan, *args, **kw)
 
-    def _arrived(self, res: Replanned) -> None:
-        """The fit's result, in the loop: kept until the switch, or the plan as made from now."""
-        self.result, self._job = res, None
+    def _arrived(self, res: Replanned, k: int) -> None:
+        """The fit's result at sample ``k``, in the loop: kept until its switch, or the plan as
+        made from now (a fallback, or a slot already gone).
+        """
+        self.result, self._job, self.arrived_at = res, None, k
         if res.fallback is not None:
             self._to_own(res.fallback)
+        elif res.switch_at < k:
+            self._to_own(
+                f"the fit came {(k - res.switch_at) * self.dt:.3f} s after the slot it chose "
+                f"({res.switch_at * self.dt:.3f} s into the move; fitted in {res.seconds:.2f} s)"
+            )
         else:
             self._pending = res
 
@@ -315,7 +364,7 @@ class AdaptiveMove:
         through the switch's own).
         """
         p = self._pending
-        end = min(upto, self.n_switch, p.next_sample + max(most, 0))
+        end = min(upto, p.switch_at, p.next_sample + max(most, 0))
         law, ref, dt, u = p.law, p.reference, self.dt, self._u
         for j in range(p.next_sample, end):
             law.step(self._yc[j], self._yt[j], *ref.full(j * dt), effort=u[j - 1] if j else None)
@@ -325,13 +374,15 @@ class AdaptiveMove:
         p = self._pending
         self._law, self._ref, self._phase, self.switched_at = p.law, p.reference, _FITTED, k
         self._pending = None
-        cost = min(p.fit_costs.values()) if p.fit_costs else float(p.estimate.costs.min())
-        d = p.estimate.delay if p.payload is None else 0
-        late = f"the torques acting {d} periods late, " if d else ""
+        e = p.estimate
+        late = f"the torques acting {e.delay} periods late, " if e.delay else ""
         self._news = (
-            f"re-planned move: {p.arm} ({late}fit residual {cost:.3g} rad^2, fitted in "
-            f"{p.seconds:.2f} s); its rest switched in at {k * self.dt:.3f} s, the move "
+            f"re-planned move: {p.arm} (scale +- {e.scale_std:.2g}, tip mass +- "
+            f"{e.mass_std:.2g} kg; {late}fit residual {e.cost:.3g} rad^2, fitted in "
+            f"{p.seconds:.2f} s, in the loop at {self.arrived_at * self.dt:.3f} s); its rest "
+            f"switched in at {k * self.dt:.3f} s, the move "
             f"{p.branch.horizon:.3f} s (as made {self.plan.horizon:.3f} s)"
+            + (f"; {p.warning}" if p.warning else "")
         )
         return self._law.step(yc, yt, *self._ref.full(k * self.dt), effort=acted if k else None)
 
@@ -343,16 +394,26 @@ class AdaptiveMove:
             return
         self.result = res
         self._news = (
-            f"re-planned move: the fit dropped at the handover was done {k * self.dt:.3f} s "
-            f"into the move ({res.seconds:.2f} s in the fit; the handover allows "
-            f"{(self.n_switch - self.n_identify) * self.dt:.2f} s: raise "
-            "reference.replan_handover)"
+            f"re-planned move: the fit dropped at its last slot was done {k * self.dt:.3f} s "
+            f"into the move ({res.seconds:.2f} s in the fit; the slots end "
+            f"{(self.slots[-1] - self.n_identify) * self.dt:.2f} s after the identification: "
+            "raise reference.replan_handover)"
         )
 
     def _to_own(self, why: str) -> None:
         """The plan as made goes on, tracked by the design's own law (stepped all along)."""
         self._phase, self._pending, self.fallback = _OWN, None, why
         self._news = f"re-planned move: the plan as made goes on: {why}"
+
+
+def _wait(job, seconds: float) -> None:
+    """Wait at most ``seconds`` for ``job`` (a Future) to be done."""
+    import concurrent.futures
+
+    try:
+        concurrent.futures.wait([job], timeout=seconds)
+    except TypeError:  # not a concurrent.futures.Future: its done() is what the loop asks
+        pass
 
 
 def _outcome(job) -> Replanned:
@@ -404,6 +465,7 @@ _FOUND = frozenset(
         "design",
         "branch",
         "observer_exponent",
+        "warning",
     )
 )
 

@@ -23,10 +23,10 @@ from flexlink_control.core.errors import ConfigError, DesignError
 from flexlink_control.core.parameters.config import ControllerConfig
 from flexlink_control.core.planning.adaptive import (
     SCALE_GRID,
-    ScaleEstimate,
+    ArmEstimate,
+    arm_costs,
     branch_plan,
-    estimate_scale,
-    fit_costs,
+    fit_arm,
 )
 from flexlink_control.core.planning.plan import Plan, PlanError
 from flexlink_control.core.planning.reference import PlannedReference
@@ -108,8 +108,8 @@ def _with_payload(cfg: ControllerConfig, m: float) -> ControllerConfig:
 #: The observer time scalings tried at the switch, in turn (:func:`scaled_config`): the first
 #: whose design passes every check the config requires is taken. N moved with the frequencies
 #: (1) passes on Table 1 from x 0.8 to x 1.2; the physical link's hub-damping check needs 1.5 at
-#: x 0.85..0.9 (docs/design.md).
-OBSERVER_EXPONENTS = (1.0, 1.5, 2.0, 0.5, 0.0)
+#: x 0.85..0.9, and 2 or more with a tip mass of 0.03 kg or more (docs/design.md).
+OBSERVER_EXPONENTS = (1.0, 1.5, 2.0, 3.0, 0.5, 0.0)
 
 
 @dataclass
@@ -126,15 +126,20 @@ class Replanned:
     reference: PlannedReference | None = None
     design: object = None
     branch: Plan | None = None
-    estimate: ScaleEstimate | None = None
+    estimate: ArmEstimate | None = None
     #: the arm the rest was planned for (words); its tip mass [kg] when a payload fitted better
     #: than a frequency scale; the damping ratio when another fitted better
     arm: str | None = None
     payload: float | None = None
     zeta: float | None = None
-    #: the fit's residual [rad^2] at the refined scale and at the refined tip mass
+    #: the fit's least residuals [rad^2]: of the scale alone (no tip mass), of the tip mass alone
+    #: (scale 1; None on a table model), of the two together
     fit_costs: dict | None = None
     observer_exponent: float | None = None
+    #: what the design for the arm fitted does not meet (it was taken all the same), or None
+    warning: str | None = None
+    #: the sample the rest is switched in at (the slot the job chose)
+    switch_at: int | None = None
     #: the first sample the law has not yet been stepped through
     next_sample: int = 0
     #: the job's own time [s]
@@ -167,20 +172,84 @@ def planned_law(cfg: ControllerConfig, design, delay_periods: int):
 
 
 def _fitted_design(cfg: ControllerConfig, arm: ControllerConfig, ratio: float, words: str):
-    """(config, design, observer exponent) of the arm's config with the first observer scaling
-    whose design passes its checks; ``ratio`` the arm's first frequency over the design model's.
+    """(config, design, observer exponent, a warning or None) of the arm's config with the first
+    observer scaling whose design passes its checks (with a surface ``auto`` re-optimised for the
+    arm, then as given); ``ratio`` the arm's first frequency over the design model's.
+
+    The hub-damping check (``verify.require_friction_stable``) is judged on the arm fitted, for
+    the design as given too: where no scaling passes it and the design as given, on this arm,
+    fails it by as much or more, the scaling that fails it least is taken (with every other
+    check passed), said in the warning; the plan as made would run that arm on a design no better
+    by the same check.
     """
     exps = OBSERVER_EXPONENTS if _scalable(cfg.observer) else (0.0,)
-    why = None
-    for e in exps:
-        c = _moved_observer(arm, ratio**e) if e else arm
-        try:
-            design = build_design(c)
+    if ratio < 1.0 and len(exps) > 1:  # a slower arm: the faster observers first (design.md)
+        exps = tuple(e for e in exps if e > 1.0) + tuple(e for e in exps if e <= 1.0)
+    strict = cfg.verify.require_friction_stable
+    why, near = None, None
+    arms = [arm]
+    if cfg.surface.mode == "auto":  # then the surface as given (not re-optimised for the arm)
+        gam = tuple(float(v) for v in _given(cfg).surface.Gamma[0])
+        arms.append(
+            dataclasses.replace(
+                arm, surface=dataclasses.replace(arm.surface, mode="given", gamma=gam)
+            )
+        )
+    for a, e in ((a, e) for a in arms for e in exps):
+        c = _moved_observer(a, ratio**e) if e else a
+        try:  # the hub-damping scan is made either way; judged here
+            design = build_design(_without_friction_check(c) if strict else c)
         except DesignError as exc:
             why = why or exc
             continue
-        return c, design, e
+        if not strict or design.friction_scan.stable:
+            return c, design, e, None
+        if near is None or design.friction_scan.worst < near[1].friction_scan.worst:
+            near = (c, design, e)
+    if near is not None:
+        given = _given_on(cfg, arm)
+        c, design, e = near
+        worst = design.friction_scan.worst
+        if given >= worst:
+            return (
+                c,
+                design,
+                e,
+                (
+                    f"no observer scaling passes the hub-damping check on {words}: the "
+                    f"least unstable has spectral radius {worst:.6g} with heavy hub damping, "
+                    f"the design as given {given:.6g} on this arm; taken"
+                ),
+            )
+        why = why or DesignError(
+            f"the hub-damping check fails (spectral radius {worst:.6g}; the design as given "
+            f"{given:.6g} on this arm)"
+        )
     raise DesignError(f"no observer scaling passes the checks on {words}: {why}")
+
+
+def _without_friction_check(c: ControllerConfig) -> ControllerConfig:
+    return dataclasses.replace(
+        c, verify=dataclasses.replace(c.verify, require_friction_stable=False)
+    )
+
+
+@functools.lru_cache(maxsize=4)
+def _given(cfg: ControllerConfig):
+    """The design as given (kept: the fits of one move's config share it)."""
+    return build_design(cfg)
+
+
+def _given_on(cfg: ControllerConfig, arm: ControllerConfig) -> float:
+    """The worst spectral radius of the design as given with the hub damping scanned, on the
+    arm ``arm`` (its truth modes) in place of the design model's.
+    """
+    from flexlink_control.core.design.analysis import hub_damping_scan, hub_damping_truths
+    from flexlink_control.core.model.statespace import state_space
+
+    md = _modal(arm.model, max(cfg.verify.truth_modes, cfg.design_modes))
+    damped = hub_damping_truths(state_space(md), cfg.dt, float(md.J * md.omega[0]))
+    return hub_damping_scan(_given(cfg).observer, damped).worst
 
 
 @functools.lru_cache(maxsize=64)
@@ -191,59 +260,71 @@ def _modal(model, n: int):
     return model.modal(n)
 
 
-def _payload_fit(cfg: ControllerConfig, plan: Plan, yc, yt, u, delays):
-    """(cost, mass, its config) of the best tip mass of :data:`PAYLOAD_GRID` (refined between
-    them), or None for a model without the link's physics.
-    """
-    if cfg.model.source != "physics":
-        return None
-    models = [_modal(_with_payload(cfg, m).model, plan.modes) for m in PAYLOAD_GRID]
-    costs, _ = fit_costs(models, plan.dt, yc, yt, u, delays)
-    i = int(np.argmin(costs))
-    m = PAYLOAD_GRID[i]
-    if 0 < i < len(PAYLOAD_GRID) - 1:
-        a, b, c = costs[i - 1 : i + 2]
-        den = a - 2.0 * b + c
-        if den > 0.0:
-            m += float(0.5 * (a - c) / den) * (PAYLOAD_GRID[1] - PAYLOAD_GRID[0])
-    return float(costs[i]), m, _with_payload(cfg, m)
-
-
 def _fit_arm(cfg: ControllerConfig, plan: Plan, yc, yt, u, delays, grid) -> Replanned:
-    """The arm that fits the samples best (no law yet): a frequency scale at the fitted damping,
-    or a tip mass where one fits better.
+    """The arm that fits the samples best (no law yet): its frequency scale and, on a model of
+    the link's physics, its tip mass, fitted jointly on both channels
+    (:func:`~flexlink_control.core.planning.adaptive.fit_arm`), then the modes' damping there.
     """
     dt, n = plan.dt, plan.modes
-    est = estimate_scale(plan.modal, dt, yc, yt, u, grid, delays=delays)
-    # the damping at that scale, then the scale again at that damping
-    zs = [dataclasses.replace(plan.modal, zeta=z) for z in ZETA_GRID]
-    costs, _ = fit_costs(
-        [m.with_frequency_scale(est.scale) for m in zs], dt, yc, yt, u, (est.delay,)
-    )
+    phys = cfg.model.source == "physics"
+
+    def at(m: float, c: ControllerConfig = cfg):
+        return _modal(_with_payload(c, m).model, n) if phys else _modal(c.model, n)
+
+    est = fit_arm(at, dt, yc, yt, u, grid, PAYLOAD_GRID if phys else (0.0,), delays)
+    # the damping at that arm, and the arm again at that damping where it fits better
+    zs = [
+        dataclasses.replace(at(est.mass), zeta=z).with_frequency_scale(est.scale)
+        for z in ZETA_GRID
+    ]
+    costs, _ = arm_costs(zs, dt, yc, yt, u, (est.delay,))
     zeta = ZETA_GRID[int(np.argmin(costs))]
     base, fitted_zeta = cfg, None
-    if not np.allclose(zeta, plan.modal.zeta):
-        modal = dataclasses.replace(plan.modal, zeta=zeta)
-        again = estimate_scale(modal, dt, yc, yt, u, grid, delays=(est.delay,))
-        if float(np.min(again.costs)) < float(np.min(est.costs)):
-            est, fitted_zeta = again, zeta
-            base = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, zeta=zeta))
-    arm = scaled_config(base, est.scale)
-    out = Replanned(None, estimate=est, zeta=fitted_zeta)
-    out.arm = f"the arm at x {est.scale:.4g}" + (
-        f", damping {fitted_zeta:g}" if fitted_zeta is not None else ""
-    )
-    payload = _payload_fit(cfg, plan, yc, yt, u, delays)
-    if payload is not None:  # the two refined estimates compared on the same fit
-        d = (est.delay,)
-        c_scale = fit_costs([_modal(arm.model, n)], dt, yc, yt, u, d)[0][0]
-        c_mass = fit_costs([_modal(payload[2].model, n)], dt, yc, yt, u, d)[0][0]
-        out.fit_costs = {"scale": float(c_scale), "payload": float(c_mass)}
-        if c_mass < c_scale:
-            out.payload, arm = payload[1], payload[2]
-            out.arm = f"the arm with a {payload[1]:.3g} kg tip mass"
+    if not np.allclose(zeta, cfg.model.zeta):
+        damped = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, zeta=zeta))
+        again = fit_arm(lambda m: at(m, damped), dt, yc, yt, u, grid, est.masses, (est.delay,))
+        if again.cost < est.cost:
+            est, fitted_zeta, base = again, zeta, damped
+    arm = scaled_config(_with_payload(base, est.mass) if phys else base, est.scale)
+    mass = est.mass if phys and est.mass >= 0.0005 else None
+    words = f"the arm at x {est.scale:.4g}"
+    if mass is not None:
+        words += f" with a {mass:.3g} kg tip mass"
+    if fitted_zeta is not None:
+        words += f", damping {fitted_zeta:g}"
+    out = Replanned(None, estimate=est, zeta=fitted_zeta, payload=mass, arm=words)
+    grid_s = np.asarray(est.scales)
+    one = int(np.argmin(np.abs(grid_s - 1.0)))
+    out.fit_costs = {  # what the data say of the simpler arms: the scale alone, the mass alone
+        "scale": float(est.costs[0].min()),
+        "payload": float(est.costs[:, one].min()) if phys else None,
+        "joint": est.cost,
+    }
     out.design = arm  # (the arm's config until its design is made)
     return out
+
+
+#: The remainder's LP and the catch-up, per second the fit and the design took (measured: the LP
+#: 0.10 s after 0.07 s of fit and design; 1.5 missed its slot under load by 14 ms once), and
+#: the time [s] a result takes to reach the loop: the job's guess of its own time left.
+SLOT_MARGIN = 0.05
+LP_PER_FIT = 2.0
+
+
+def _slot(slots, started, spent: float, n: int, dt: float) -> int:
+    """The first of ``slots`` the job can still make: its sample's time after sample ``n``
+    beyond the time already gone (the loop's clock since ``started``) and the LP's guess
+    (:data:`LP_PER_FIT` times ``spent``, and :data:`SLOT_MARGIN`); the last slot when none;
+    the first without
+    ``started``.
+    """
+    if started is None:
+        return slots[0]
+    ready = time.monotonic() - started + LP_PER_FIT * spent + SLOT_MARGIN
+    for s in slots:
+        if (s - n) * dt >= ready:
+            return s
+    return slots[-1]
 
 
 def replan(
@@ -254,9 +335,11 @@ def replan(
     u,
     *,
     reported: bool,
-    n_switch: int,
+    n_switch: int | None = None,
     delay_periods: int = 0,
     grid=SCALE_GRID,
+    slots=None,
+    started: float | None = None,
 ) -> Replanned:
     """The rest of ``plan`` for the arm the samples show, to be switched in at sample
     ``n_switch``.
@@ -283,7 +366,14 @@ def replan(
         Whether ``u`` is what the driver reported (else it is what the law sent, perhaps late by
         a transport delay the loop was not told of: :data:`FITTED_DELAYS` are fitted).
     n_switch : int
-        The sample the remainder takes over at (n <= n_switch < the plan's length).
+        The sample the remainder takes over at (n <= n_switch; after the plan's end, the arm is
+        predicted without torque from its end to the switch); or ``slots``.
+    slots : sequence of int, optional
+        The samples it may take over at: the first, or with ``started`` the first the job can
+        still make (:func:`_slot`: the loop's part of the move stays open loop until then).
+    started : float, optional
+        ``time.monotonic()`` when sample n was taken (the loop's clock; the same clock in every
+        process of the machine); None: the first slot.
     delay_periods : int
         The law's timing contract (``control.delay_periods``).
     grid : sequence of float
@@ -292,19 +382,25 @@ def replan(
     t0 = time.perf_counter()
     yc, yt, uu = (np.asarray(v, dtype=float) for v in (theta_c, theta_t, u))
     n = uu.size
-    if not n < plan.u.size or not n <= n_switch < plan.u.size:
+    slots = sorted(int(v) for v in (slots or (n_switch,)))
+    if not n < plan.u.size or not n <= slots[0]:
         raise ConfigError(
-            f"the switch must come after the {n} samples fitted and before the plan's end "
-            f"({plan.u.size}); got {n_switch}"
+            f"the fit needs samples within the plan ({plan.u.size}) and the switch after them "
+            f"({n}); got {slots[0]}"
         )
     out = _fit_arm(cfg, plan, yc, yt, uu, (0,) if reported else FITTED_DELAYS, grid)
     arm = out.design
     modal = _modal(arm.model, plan.modes)
     try:
-        branch = branch_plan(plan, modal, int(n_switch))
-        acfg, design, out.observer_exponent = _fitted_design(
+        acfg, design, out.observer_exponent, out.warning = _fitted_design(
             cfg, arm, float(modal.omega[0] / plan.modal.omega[0]), out.arm
         )
+        n_switch = _slot(slots, started, time.perf_counter() - t0, n, plan.dt)
+        out.switch_at = n_switch
+        if n_switch >= plan.u.size:  # a switch after the plan's end: no torque until then
+            pad = np.zeros(n_switch + 1 - plan.u.size)
+            plan = dataclasses.replace(plan, u=np.concatenate([plan.u, pad]))
+        branch = branch_plan(plan, modal, int(n_switch))
     except (DesignError, PlanError) as exc:  # the plan as made goes on
         out.design, out.fallback = None, str(exc)
         out.seconds = time.perf_counter() - t0

@@ -66,8 +66,9 @@ LAWS = (
 #: The laws that run a plan (reference.plan_file): regulation moves only.
 PLANNED_LAWS = ("fo_smc_planned", "fo_smc_replanned", "plan_ol", "plan_pd")
 #: The planned laws that are FO-SMC of the planned design (``--planned-controller``):
-#: ``fo_smc_replanned`` re-plans the move's rest for the arm's frequency scale
-#: (:class:`~flexlink_control.core.assembly.adaptive.AdaptiveMove`, offline only).
+#: ``fo_smc_replanned`` re-plans the move's rest for the arm it fits
+#: (:class:`~flexlink_control.core.assembly.adaptive.AdaptiveMove`; fo_smc's
+#: ``reference.replan``).
 PLANNED_FO_SMC = ("fo_smc_planned", "fo_smc_replanned")
 
 #: What each baseline tunes (log-parameters searched), with its start.

@@ -264,7 +264,7 @@ class ReferenceConfig:
     plan_margin: float = 0.2
     replan: bool = False
     replan_identify: float = 0.2
-    replan_handover: float = 0.5
+    replan_handover: float = 0.3
 
     @classmethod
     def from_params(cls, p: Mapping) -> "ReferenceConfig":

@@ -23,7 +23,17 @@ from flexlink_control.core.model.statespace import state_space
 from flexlink_control.core.planning.lp import _Problem, _shortest_feasible
 from flexlink_control.core.planning.plan import Plan, PlanError
 
-__all__ = ["SCALE_GRID", "ScaleEstimate", "branch_plan", "estimate_scale", "fit_costs"]
+__all__ = [
+    "ArmEstimate",
+    "MASS_GRID",
+    "SCALE_GRID",
+    "ScaleEstimate",
+    "arm_costs",
+    "branch_plan",
+    "estimate_scale",
+    "fit_arm",
+    "fit_costs",
+]
 
 #: The frequency scales :func:`estimate_scale` compares (0.8 .. 1.2 in steps of 0.02); the
 #: estimate is refined between them.
@@ -135,21 +145,34 @@ def fit_costs(models, dt: float, theta_c, theta_t, u, delays=(0,)) -> tuple[np.n
         Periods by which the torques may act late; the one with the least residual is kept.
     """
     yc, yt, u = (np.asarray(v, dtype=float) for v in (theta_c, theta_t, u))
-    n = u.size
-    systems = []
+    A, B, C = _stacked(models, dt)
+    D = C[:, 1] - C[:, 0]  # (m, ns): the deflection row
+    return _best_delay(lambda ud: _costs(A, B, D, yc, yt, ud), u, delays)
+
+
+def _stacked(models, dt: float):
+    """(Ad, Bd, C) of every model stacked: (m, ns, ns), (m, ns), (m, 2, ns)."""
+    A, B, C = [], [], []
     for md in models:
         ss = state_space(md)
         Ad, Bd = ss.discretize(dt)
-        systems.append((Ad, Bd[:, 0], ss.C[1] - ss.C[0]))
-    if len({a.shape for a, _, _ in systems}) != 1:
+        A.append(Ad)
+        B.append(Bd[:, 0])
+        C.append(ss.C)
+    if len({a.shape for a in A}) != 1:
         raise ConfigError("the candidate arms must have the same number of modes")
-    A = np.array([a for a, _, _ in systems])  # (m, ns, ns)
-    B = np.array([b for _, b, _ in systems])  # (m, ns)
-    D = np.array([c for _, _, c in systems])  # (m, ns): the deflection row
+    return np.array(A), np.array(B), np.array(C)
+
+
+def _best_delay(costs_of, u: np.ndarray, delays) -> tuple[np.ndarray, int]:
+    """(the costs, the delay) of the delay of ``delays`` whose least cost is least, the torques
+    ``u`` shifted by it (``costs_of(u)``: every model's cost).
+    """
+    n = u.size
     best = None
     for d in delays:
         ud = np.concatenate([np.zeros(d), u[: n - d]]) if d else u
-        costs = _costs(A, B, D, yc, yt, ud)
+        costs = costs_of(ud)
         if best is None or costs.min() < best[1].min():
             best = (d, costs)
     return best[1], best[0]
@@ -238,4 +261,158 @@ def branch_plan(
         X[k + 1] = pb.Ad @ X[k] + pb.P[0] * u[k]
     return dataclasses.replace(
         plan, u=u, x=X, modal=m, robust_scales=(), robust_truths=(), residual={}
+    )
+
+
+#: The tip masses [kg] :func:`fit_arm` compares on a model from the link's physics.
+MASS_GRID = tuple(round(0.01 * i, 3) for i in range(11))
+
+
+@dataclass(frozen=True)
+class ArmEstimate:
+    """What :func:`fit_arm` found: the arm's frequency scale and tip mass (and the residuals
+    over their grid), with their standard errors from the residual's curvature.
+    """
+
+    scale: float
+    mass: float  # [kg] beyond the model's own (0 on a table model)
+    delay: int  # periods the torques acted late, of those fitted
+    cost: float  # the residual [rad^2] at the grid's best point
+    costs: np.ndarray  # (masses, scales) residuals [rad^2]
+    scales: tuple[float, ...]
+    masses: tuple[float, ...]
+    samples: int
+    scale_std: float  # inf where the residual's curvature does not bound it
+    mass_std: float
+    #: the best scale or mass is at the grid's edge: the arm may be further off than it reaches
+    at_edge: bool
+
+
+def arm_costs(models, dt: float, theta_c, theta_t, u, delays=(0,)) -> tuple[np.ndarray, int]:
+    """(the least-squares residual [rad^2] of both measured channels for every model, the delay
+    fitted): each model driven by the torques ``u``, its hub and tip outputs fitted to the
+    measured ones over its whole initial state (rigid angle and rate, modal coordinates and
+    rates) and a constant torque (variable projection). The hub's rigid response carries the
+    arm's inertia, which a tip mass changes and a frequency scale does not: with it the two are
+    told apart, where the deflection alone takes one for the other.
+
+    Parameters
+    ----------
+    models : sequence of ModalData
+        The candidate arms (the same number of modes).
+    dt : float
+        The period [s].
+    theta_c, theta_t : ndarray, shape (n + 1,)
+        The measured hub and tip angles at samples 0..n [rad].
+    u : ndarray, shape (n,)
+        The torque that acted over periods 0..n-1 [N m].
+    delays : sequence of int
+        Periods by which the torques may act late; the one with the least residual is kept.
+    """
+    yc, yt, u = (np.asarray(v, dtype=float) for v in (theta_c, theta_t, u))
+    A, B, C = _stacked(models, dt)
+    meas = np.stack([yc[1:], yt[1:]], axis=1).reshape(-1)
+    return _best_delay(lambda ud: _both_costs(A, B, C, meas, ud), u, delays)
+
+
+def _both_costs(A, B, C, meas, u) -> np.ndarray:
+    m, ns = B.shape
+    n = u.size
+    x = np.zeros((m, ns, 1))
+    Z = np.zeros((m, ns, ns + 1))  # the responses to a unit initial state and a unit torque
+    Z[:, :, :ns] = np.eye(ns)
+    Bc = B[:, :, None]
+    Y = np.empty((m, n, 2))
+    F = np.empty((m, n, 2, ns + 1))
+    for k in range(n):
+        x = A @ x + Bc * u[k]
+        Z = A @ Z
+        Z[:, :, ns] += B
+        Y[:, k] = (C @ x)[:, :, 0]
+        F[:, k] = C @ Z
+    r = meas[None, :] - Y.reshape(m, 2 * n)
+    Q, _ = np.linalg.qr(F.reshape(m, 2 * n, ns + 1))
+    proj = np.einsum("mki,mk->mi", Q, r)
+    return np.maximum(np.einsum("mk,mk->m", r, r) - np.einsum("mi,mi->m", proj, proj), 0.0)
+
+
+def _refine(costs: np.ndarray, i: int, step: float) -> tuple[float, float]:
+    """(offset from the grid point i, the standard error's scale factor: 1 / sqrt(curvature))
+    of the parabola through i and its neighbours; (0, inf) at an edge or without curvature.
+    """
+    if not 0 < i < costs.size - 1:
+        return 0.0, math.inf
+    a, b, c = costs[i - 1 : i + 2]
+    den = a - 2.0 * b + c
+    if not den > 0.0:
+        return 0.0, math.inf
+    curv = den / step**2  # d2 cost / dp2
+    return float(0.5 * (a - c) / den) * step, 1.0 / math.sqrt(curv)
+
+
+def fit_arm(
+    models_at_mass,
+    dt: float,
+    theta_c,
+    theta_t,
+    u,
+    scales=SCALE_GRID,
+    masses=(0.0,),
+    delays=(0,),
+) -> ArmEstimate:
+    """The arm of the grid of frequency scales x tip masses that fits both measured channels
+    best (:func:`arm_costs`), refined by a parabola along each, with standard errors.
+
+    Parameters
+    ----------
+    models_at_mass : callable
+        ``models_at_mass(m)``: the model [ModalData] with ``m`` [kg] more at the tip (its
+        frequencies at scale 1).
+    dt : float
+        The period [s].
+    theta_c, theta_t : ndarray, shape (n + 1,)
+        The measured hub and tip angles at samples 0..n [rad].
+    u : ndarray, shape (n,)
+        The torque that acted over periods 0..n-1 [N m].
+    scales, masses : sequence of float
+        The grid (each increasing and evenly spaced; masses may be the one 0).
+    delays : sequence of int
+        Periods by which the torques may act late.
+    """
+    yc, yt, uu = (np.asarray(v, dtype=float) for v in (theta_c, theta_t, u))
+    n = uu.size
+    if yc.shape != (n + 1,) or yt.shape != (n + 1,):
+        raise ConfigError(f"{n} torques need {n + 1} measurements; got {yc.size}, {yt.size}")
+    if n < 10 or not (np.all(np.isfinite(yc)) and np.all(np.isfinite(yt))):
+        raise ConfigError(f"a fit needs at least 10 finite samples; got {n}")
+    g, ms = np.asarray(scales, dtype=float), np.asarray(masses, dtype=float)
+    for name, v, least in (("scale", g, 3), ("mass", ms, 1)):
+        d = np.diff(v)
+        if v.size < least or np.any(d <= 0.0) or (d.size and not np.allclose(d, d[0])):
+            raise ConfigError(
+                f"the {name} grid must be evenly spaced and increasing; got {list(v)}"
+            )
+    base = [models_at_mass(float(m)) for m in ms]
+    models = [b.with_frequency_scale(float(s)) for b in base for s in g]
+    costs, delay = arm_costs(models, dt, yc, yt, uu, delays)
+    costs = costs.reshape(ms.size, g.size)
+    im, js = (int(v) for v in np.unravel_index(int(np.argmin(costs)), costs.shape))
+    ds, fs = _refine(costs[im], int(js), float(g[1] - g[0]))
+    dm, fm = (
+        (0.0, math.inf) if ms.size < 3 else _refine(costs[:, js], int(im), float(ms[1] - ms[0]))
+    )
+    best = float(costs[im, js])
+    sigma2 = best / max(2 * n - (base[0].nmodes * 2 + 3), 1)  # the residual's variance
+    return ArmEstimate(
+        scale=float(g[js]) + ds,
+        mass=max(float(ms[im]) + dm, 0.0),
+        delay=delay,
+        cost=best,
+        costs=costs,
+        scales=tuple(float(v) for v in g),
+        masses=tuple(float(v) for v in ms),
+        samples=n,
+        scale_std=math.sqrt(2.0 * sigma2) * fs,
+        mass_std=math.sqrt(2.0 * sigma2) * fm,
+        at_edge=bool(js in (0, g.size - 1) or (ms.size > 1 and im == ms.size - 1)),
     )

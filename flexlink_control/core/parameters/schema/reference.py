@@ -56,9 +56,10 @@ REFERENCE_PARAMS = [
     ),
     ParamSpec(
         "reference.replan_handover",
-        0.5,
-        "From the end of the identification to the switch: the fit's time budget (a fit not "
-        "done by then is dropped on the wall clock, the plan as made goes on; lockstep waits)",
+        0.3,
+        "From the end of the identification to the switch: the fit's time budget (on the wall "
+        "clock a slower fit takes a later slot, every 0.1 s for 0.4 s more, and beyond them is "
+        "dropped: the plan as made goes on; offline and in lockstep the first, waited for)",
         unit="s",
         read_only=True,
         **bounds(0.0, 10.0),
