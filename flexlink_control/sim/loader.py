@@ -138,9 +138,7 @@ class Setup:
             design=design,
             controller=law,
             # a re-planned move's reference is the move under way (it switches with the law)
-            reference=law.reference
-            if isinstance(law, AdaptiveMove)
-            else build_reference(cfg, design),
+            reference=getattr(law, "reference", None) or build_reference(cfg, design),
             plant=build_plant(pcfg),
         )
 

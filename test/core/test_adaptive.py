@@ -11,7 +11,7 @@ from flexlink_control.core.assembly.adaptive import AdaptiveMove, scaled_config
 from flexlink_control.core.errors import ConfigError
 from flexlink_control.core.model import state_space
 from flexlink_control.core.params import load_params_file
-from flexlink_control.core.planning.adaptive import branch_plan, estimate_scale
+from flexlink_control.core.planning.adaptive import branch_plan, fit_arm
 from flexlink_control.core.resources import config_path
 from flexlink_control.sim.loader import Setup
 from flexlink_control.sim.simulate import run_closed_loop, settling_time
@@ -48,8 +48,9 @@ def _move(c, p, plan, scale, law="adaptive"):
 
 
 def test_the_scale_is_estimated_from_a_start_off_rest_and_a_load(physical):
-    """The deflection of the model at x 0.93 (between the grid's scales), from a deflected and
-    moving start, under a constant 0.01 N m load besides the torques: the scale within 0.002.
+    """The hub and tip of the model at x 0.93 (between the grid's scales), from a deflected and
+    moving start, under a constant 0.01 N m load besides the torques: the scale within 0.002
+    (the fit of both channels, :func:`fit_arm`, over the scales alone).
     """
     _, _, plan = physical
     m = plan.modal.with_frequency_scale(0.93)
@@ -67,16 +68,20 @@ def test_the_scale_is_estimated_from_a_start_off_rest_and_a_load(physical):
         yc[k], yt[k] = ss.C @ x
         if k < n:
             x = Ad @ x + Bd[:, 0] * (u[k] + 0.01)
-    est = estimate_scale(plan.modal, plan.dt, yc, yt, u)
+
+    def at(_mass):
+        return plan.modal
+
+    est = fit_arm(at, plan.dt, yc, yt, u)
     assert abs(est.scale - 0.93) < 0.002, est.scale
     assert not est.at_edge
-    # at rest and no load the grid's own scale comes back within its refinement
+    # with 0.1 mrad of noise on the hub: within the refinement of the grid
     yc2 = yc + 1e-4 * rng.standard_normal(n + 1)
-    assert abs(estimate_scale(plan.modal, plan.dt, yc2, yt, u).scale - 0.93) < 0.005
+    assert abs(fit_arm(at, plan.dt, yc2, yt, u).scale - 0.93) < 0.005
     with pytest.raises(ConfigError):
-        estimate_scale(plan.modal, plan.dt, yc[:-1], yt, u)
+        fit_arm(at, plan.dt, yc[:-1], yt, u)
     with pytest.raises(ConfigError):
-        estimate_scale(plan.modal, plan.dt, yc, yt, u, grid=(1.0, 0.9, 0.8))
+        fit_arm(at, plan.dt, yc, yt, u, scales=(1.0, 0.9, 0.8))
 
 
 def test_the_branch_keeps_the_prefix_and_ends_at_rest_on_its_arm(physical):

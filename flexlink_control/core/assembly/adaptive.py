@@ -137,7 +137,7 @@ class AdaptiveMove:
         y : (float, float), optional
             The measurement to start from.
         """
-        if y is not None and self._started():
+        if y is not None and self.initialised:
             law = self._own if self._phase != _FITTED else self._law
             law.reset(y)
             if self._phase == _OPEN:
@@ -165,13 +165,10 @@ class AdaptiveMove:
         #: the sample the fit's result reached the loop at (None: not yet)
         self.arrived_at: int | None = None
 
-    def _started(self) -> bool:
-        return bool(self._yc) or self._phase != _OPEN
-
     @property
     def initialised(self) -> bool:
         """Whether the move has started (its first step taken)."""
-        return self._started()
+        return bool(self._yc) or self._phase != _OPEN
 
     def set_delay_periods(self, d: int) -> None:
         """The driver's timing contract for the laws (:meth:`FOSMC.set_delay_periods

@@ -22,6 +22,7 @@ from flexlink_control.core.assembly.builder import build_controller, build_desig
 from flexlink_control.core.errors import ConfigError, DesignError
 from flexlink_control.core.parameters.config import ControllerConfig
 from flexlink_control.core.planning.adaptive import (
+    MASS_GRID,
     SCALE_GRID,
     ArmEstimate,
     arm_costs,
@@ -34,7 +35,6 @@ from flexlink_control.core.planning.reference import PlannedReference
 __all__ = [
     "FITTED_DELAYS",
     "OBSERVER_EXPONENTS",
-    "PAYLOAD_GRID",
     "Replanned",
     "ZETA_GRID",
     "planned_law",
@@ -94,10 +94,6 @@ def _scalable(ob) -> bool:
 
 #: The damping ratios compared at the estimated scale (every mode alike).
 ZETA_GRID = (0.01, 0.02, 0.03, 0.05, 0.07, 0.1)
-
-#: The tip masses [kg] compared with the frequency scales on a model from the link's physics
-#: (an unknown payload: its inertia and mode shapes, not only its frequencies).
-PAYLOAD_GRID = tuple(round(0.01 * i, 3) for i in range(11))
 
 
 def _with_payload(cfg: ControllerConfig, m: float) -> ControllerConfig:
@@ -260,10 +256,11 @@ def _modal(model, n: int):
     return model.modal(n)
 
 
-def _fit_arm(cfg: ControllerConfig, plan: Plan, yc, yt, u, delays, grid) -> Replanned:
-    """The arm that fits the samples best (no law yet): its frequency scale and, on a model of
-    the link's physics, its tip mass, fitted jointly on both channels
-    (:func:`~flexlink_control.core.planning.adaptive.fit_arm`), then the modes' damping there.
+def _fit_arm(cfg: ControllerConfig, plan: Plan, yc, yt, u, delays, grid):
+    """(what was found, the arm's config): the arm that fits the samples best (no law yet): its
+    frequency scale and, on a model of the link's physics, its tip mass, fitted jointly on both
+    channels (:func:`~flexlink_control.core.planning.adaptive.fit_arm`), then the modes' damping
+    there.
     """
     dt, n = plan.dt, plan.modes
     phys = cfg.model.source == "physics"
@@ -271,7 +268,7 @@ def _fit_arm(cfg: ControllerConfig, plan: Plan, yc, yt, u, delays, grid) -> Repl
     def at(m: float, c: ControllerConfig = cfg):
         return _modal(_with_payload(c, m).model, n) if phys else _modal(c.model, n)
 
-    est = fit_arm(at, dt, yc, yt, u, grid, PAYLOAD_GRID if phys else (0.0,), delays)
+    est = fit_arm(at, dt, yc, yt, u, grid, MASS_GRID if phys else (0.0,), delays)
     # the damping at that arm, and the arm again at that damping where it fits better
     zs = [
         dataclasses.replace(at(est.mass), zeta=z).with_frequency_scale(est.scale)
@@ -300,8 +297,7 @@ def _fit_arm(cfg: ControllerConfig, plan: Plan, yc, yt, u, delays, grid) -> Repl
         "payload": float(est.costs[:, one].min()) if phys else None,
         "joint": est.cost,
     }
-    out.design = arm  # (the arm's config until its design is made)
-    return out
+    return out, arm
 
 
 #: The remainder's LP and the catch-up, per second the fit and the design took (measured: the LP
@@ -344,13 +340,13 @@ def replan(
     """The rest of ``plan`` for the arm the samples show, to be switched in at sample
     ``n_switch``.
 
-    The arm is fitted to the samples (:func:`~flexlink_control.core.planning.adaptive.
-    estimate_scale`, the damping, a tip mass); the remainder is the minimum-time move to rest of
-    that arm from the state the plan's first ``n_switch`` torques leave it in
-    (:func:`~flexlink_control.core.planning.adaptive.branch_plan`: the prediction for the moment
-    of the switch); its law is FO-SMC of the design for that arm, stepped through the samples
-    given (but not beyond ``n_switch - 1``). A design or a remainder that cannot be made is a
-    :attr:`Replanned.fallback`, not an error.
+    The arm is fitted to the samples (its frequency scale and tip mass on both channels,
+    :func:`~flexlink_control.core.planning.adaptive.fit_arm`, then the damping); the remainder is
+    the minimum-time move to rest of that arm from the state the plan's first ``n_switch`` torques
+    leave it in (:func:`~flexlink_control.core.planning.adaptive.branch_plan`: the prediction for
+    the moment of the switch); its law is FO-SMC of the design for that arm, stepped through the
+    samples given (but not beyond ``n_switch - 1``). A design or a remainder that cannot be made is
+    a :attr:`Replanned.fallback`, not an error.
 
     Parameters
     ----------
@@ -388,8 +384,7 @@ def replan(
             f"the fit needs samples within the plan ({plan.u.size}) and the switch after them "
             f"({n}); got {slots[0]}"
         )
-    out = _fit_arm(cfg, plan, yc, yt, uu, (0,) if reported else FITTED_DELAYS, grid)
-    arm = out.design
+    out, arm = _fit_arm(cfg, plan, yc, yt, uu, (0,) if reported else FITTED_DELAYS, grid)
     modal = _modal(arm.model, plan.modes)
     try:
         acfg, design, out.observer_exponent, out.warning = _fitted_design(
@@ -402,7 +397,7 @@ def replan(
             plan = dataclasses.replace(plan, u=np.concatenate([plan.u, pad]))
         branch = branch_plan(plan, modal, int(n_switch))
     except (DesignError, PlanError) as exc:  # the plan as made goes on
-        out.design, out.fallback = None, str(exc)
+        out.fallback = str(exc)
         out.seconds = time.perf_counter() - t0
         return out
     law = planned_law(acfg, design, delay_periods)

@@ -1,12 +1,11 @@
-"""A move for an arm whose frequencies are off the model: the frequency scale estimated from the
-move's first samples, and the rest of the move planned for the scaled model.
+"""A move for an arm that is off the model: its frequency scale and tip mass fitted to the
+move's first samples, and the rest of the move planned for the arm fitted.
 
 A minimum-time plan is exact for the model it was made on and leaves the arm vibrating when the
 frequencies are a few per cent off; a plan robust to a range is longer (docs/design.md). Here the
-move starts as planned, the torques and the measured deflection of its first samples say which
-frequency scale the arm has (:func:`estimate_scale`), and the rest of the move is the
-minimum-time move to rest of the scaled model from where the first part left it
-(:func:`branch_plan`).
+move starts as planned, the torques and the measured hub and tip of its first samples say which
+arm it drives (:func:`fit_arm`), and the rest of the move is the minimum-time move to rest of
+that arm from where the first part left it (:func:`branch_plan`).
 """
 
 from __future__ import annotations
@@ -23,131 +22,11 @@ from flexlink_control.core.model.statespace import state_space
 from flexlink_control.core.planning.lp import _Problem, _shortest_feasible
 from flexlink_control.core.planning.plan import Plan, PlanError
 
-__all__ = [
-    "ArmEstimate",
-    "MASS_GRID",
-    "SCALE_GRID",
-    "ScaleEstimate",
-    "arm_costs",
-    "branch_plan",
-    "estimate_scale",
-    "fit_arm",
-    "fit_costs",
-]
+__all__ = ["ArmEstimate", "MASS_GRID", "SCALE_GRID", "arm_costs", "branch_plan", "fit_arm"]
 
-#: The frequency scales :func:`estimate_scale` compares (0.8 .. 1.2 in steps of 0.02); the
-#: estimate is refined between them.
+#: The frequency scales :func:`fit_arm` compares (0.8 .. 1.2 in steps of 0.02); the estimate is
+#: refined between them.
 SCALE_GRID = tuple(round(0.8 + 0.02 * i, 4) for i in range(21))
-
-
-@dataclass(frozen=True)
-class ScaleEstimate:
-    """What :func:`estimate_scale` found."""
-
-    scale: float  # the estimate (refined between the grid's scales)
-    grid: tuple[float, ...]
-    costs: np.ndarray  # the least-squares residual [rad^2] at every scale of the grid
-    samples: int
-    #: the best scale is the grid's first or last: the arm may be further off than it reaches
-    at_edge: bool
-    #: the periods by which the torques acted late, of those fitted
-    delay: int = 0
-
-
-def _free_rows(ns: int) -> list[int]:
-    """The modal coordinates and rates of a state (all but the rigid angle and rate)."""
-    nq = ns // 2
-    return [j for j in range(ns) if j not in (0, nq)]
-
-
-def estimate_scale(
-    modal: ModalData,
-    dt: float,
-    theta_c: np.ndarray,
-    theta_t: np.ndarray,
-    u: np.ndarray,
-    grid=SCALE_GRID,
-    delays=(0,),
-) -> ScaleEstimate:
-    """The frequency scale of the arm that fits the measured deflection best.
-
-    For every scale of ``grid``, the model with its frequencies so scaled (``modal``'s shapes
-    and damping) is driven by the torques ``u``; its deflection theta_t - theta_c is fitted to
-    the measured one by least squares over the initial modal state and a constant torque
-    disturbance (variable projection: an arm that did not start at rest, or a steady load, is
-    fitted as well). The scale with the least residual is
-    refined by a parabola through it and its neighbours.
-
-    Parameters
-    ----------
-    modal : ModalData
-        The model (its frequencies at scale 1).
-    dt : float
-        The period [s].
-    theta_c, theta_t : ndarray, shape (n + 1,)
-        The measured hub and tip angles at samples 0..n [rad].
-    u : ndarray, shape (n,)
-        The torque that acted over periods 0..n-1 [N m].
-    grid : sequence of float
-        The scales compared (increasing, evenly spaced, at least 3).
-    delays : sequence of int
-        Periods by which the torques may act late (a transport delay the loop was not told of):
-        each is fitted, and the best kept (:attr:`ScaleEstimate.delay`).
-    """
-    yc, yt, u = (np.asarray(v, dtype=float) for v in (theta_c, theta_t, u))
-    n = u.size
-    if yc.shape != (n + 1,) or yt.shape != (n + 1,):
-        raise ConfigError(f"{n} torques need {n + 1} measurements; got {yc.size}, {yt.size}")
-    g = np.asarray(grid, dtype=float)
-    if g.size < 3 or np.any(np.diff(g) <= 0.0) or not np.allclose(np.diff(g), g[1] - g[0]):
-        raise ConfigError(f"the scale grid must be evenly spaced and increasing; got {list(g)}")
-    if n < 10 or not (np.all(np.isfinite(yc)) and np.all(np.isfinite(yt))):
-        raise ConfigError(f"an estimate needs at least 10 finite samples; got {n}")
-    delays = tuple(delays)
-    if not delays or any(not (isinstance(d, int) and 0 <= d < n) for d in delays):
-        raise ConfigError(f"the delays fitted must be whole periods 0..{n - 1}; got {delays!r}")
-    costs, delay = fit_costs(
-        [modal.with_frequency_scale(float(s)) for s in g], dt, yc, yt, u, delays
-    )
-    m = g.size
-    i = int(np.argmin(costs))
-    scale = float(g[i])
-    if 0 < i < m - 1:
-        a, b, c = costs[i - 1], costs[i], costs[i + 1]
-        den = a - 2.0 * b + c
-        if den > 0.0:
-            scale += float(0.5 * (a - c) / den) * float(g[1] - g[0])
-    return ScaleEstimate(
-        scale=scale,
-        grid=tuple(float(v) for v in g),
-        costs=costs,
-        samples=n,
-        at_edge=i in (0, m - 1),
-        delay=delay,
-    )
-
-
-def fit_costs(models, dt: float, theta_c, theta_t, u, delays=(0,)) -> tuple[np.ndarray, int]:
-    """(the least-squares residual of the measured deflection [rad^2] for every model, the
-    delay fitted): :func:`estimate_scale`'s fit, for any models with the same number of modes.
-
-    Parameters
-    ----------
-    models : sequence of ModalData
-        The candidate arms.
-    dt : float
-        The period [s].
-    theta_c, theta_t : ndarray, shape (n + 1,)
-        The measured hub and tip angles [rad].
-    u : ndarray, shape (n,)
-        The torque that acted over periods 0..n-1 [N m].
-    delays : sequence of int
-        Periods by which the torques may act late; the one with the least residual is kept.
-    """
-    yc, yt, u = (np.asarray(v, dtype=float) for v in (theta_c, theta_t, u))
-    A, B, C = _stacked(models, dt)
-    D = C[:, 1] - C[:, 0]  # (m, ns): the deflection row
-    return _best_delay(lambda ud: _costs(A, B, D, yc, yt, ud), u, delays)
 
 
 def _stacked(models, dt: float):
@@ -176,33 +55,6 @@ def _best_delay(costs_of, u: np.ndarray, delays) -> tuple[np.ndarray, int]:
         if best is None or costs.min() < best[1].min():
             best = (d, costs)
     return best[1], best[0]
-
-
-def _costs(A, B, D, yc, yt, u) -> np.ndarray:
-    """The least-squares residual of the deflection at every scale (:func:`estimate_scale`)."""
-    m, ns = B.shape
-    n = u.size
-    x = np.zeros((m, ns))
-    x[:, 0] = yc[0]  # the rigid angle; the deflection's own start is fitted
-    # the regressors: the free response from a unit of every modal coordinate and rate, and the
-    # response to a unit constant torque (the last column)
-    Z = np.zeros((m, ns, ns - 1))
-    Z[:, :, : ns - 2] = np.eye(ns)[:, _free_rows(ns)]
-    forced = np.empty((m, n))
-    free = np.empty((m, n, ns - 1))
-    for k in range(n):
-        x = np.einsum("mij,mj->mi", A, x) + B * u[k]
-        Z = np.einsum("mij,mjl->mil", A, Z)
-        Z[:, :, -1] += B
-        forced[:, k] = np.einsum("mi,mi->m", D, x)
-        free[:, k] = np.einsum("mi,mil->ml", D, Z)
-    r = (yt[1:] - yc[1:])[None, :] - forced
-    costs = np.empty(m)
-    for i in range(m):
-        coef, *_ = np.linalg.lstsq(free[i], r[i], rcond=None)
-        e = r[i] - free[i] @ coef
-        costs[i] = float(e @ e)
-    return costs
 
 
 def branch_plan(
@@ -264,7 +116,8 @@ def branch_plan(
     )
 
 
-#: The tip masses [kg] :func:`fit_arm` compares on a model from the link's physics.
+#: The tip masses [kg] :func:`fit_arm` compares on a model from the link's physics (an unknown
+#: payload: its inertia and mode shapes, not only its frequencies).
 MASS_GRID = tuple(round(0.01 * i, 3) for i in range(11))
 
 
