@@ -25,6 +25,16 @@ def _say_identified(ident, a, motor: bool, say) -> None:
             f"{ident.zeta[i]:.4f} +- {se['zeta'][i]:.2g}, phi'(0) {ident.phi_prime_0[i]:.4f}, "
             f"phi(l) {ident.phi_tip[i]:.4f}"
         )
+    ab = ident.above
+    for i in range(ident.nabove):
+        se = ab["stderr"]
+        say(
+            f"  mode {ident.nmodes + i + 1} (above --modes {ident.nmodes}"
+            + (", in the arm's files" if a.configs and not a.no_modes_above else "")
+            + f"): {ab['omega'][i] / (2 * math.pi):.4f} Hz (omega {ab['omega'][i]:.4f} +- "
+            f"{se['omega'][i]:.2g} rad/s), zeta {ab['zeta'][i]:.4f} +- {se['zeta'][i]:.2g}, "
+            f"phi'(0) {ab['phi_prime_0'][i]:.4f}, phi(l) {ab['phi_tip'][i]:.4f}"
+        )
     if motor and a.inertia is None:
         say(f"  J per volt {ident.J:.6g} +- {ident.stderr['J']:.2g} kg m^2 / (N m/V)")
     else:
@@ -139,6 +149,7 @@ def cmd_identify(a) -> int:
             plant_params(a.plant),
             a.tip_signal,
             start=(float(rec.theta_c[0]), float(rec.theta_t[0])),
+            above=not a.no_modes_above,
         )
         (d / "fo_smc.yaml").write_text(header + dump_params_file(c, "fo_smc"))
         (d / "plant_sim.yaml").write_text(header + dump_params_file(p, "plant_sim"))
@@ -196,6 +207,13 @@ def add_subcommand(sub) -> None:
         type=int,
         default=2,
         help="modes above the requested ones fitted too when the data shows them (default 2)",
+    )
+    p.add_argument(
+        "--no-modes-above",
+        action="store_true",
+        help="--configs: the arm's model with the requested modes only (default: with the "
+        "fitted modes above them that the recording determines, which a planned move and "
+        "flexlink simulate need)",
     )
     p.add_argument(
         "--uniform",

@@ -382,7 +382,7 @@ def read_bag(
 
 
 def arm_configs(
-    ident, controller: dict, plant: dict, tip_signal: str = "angle", start=None
+    ident, controller: dict, plant: dict, tip_signal: str = "angle", start=None, above=True
 ) -> tuple[dict, dict]:
     """fo_smc and plant_sim parameters for the identified arm: the given ones with the
     identified table model, the sliding surface chosen from the arm (``surface.mode: auto``),
@@ -396,17 +396,23 @@ def arm_configs(
     ``flexlink tune``). fo_smc holds the position it finds when it starts and moves on goals
     (``reference.mode: planned`` without a plan file: ``flexlink goal``), as a controller that
     has just started on a real arm should; plant_sim's arm starts at rest where the recording
-    started (``start``: its first hub and tip readings; else at pi/8).
+    started (``start``: its first hub and tip readings; else at pi/8). The arm's model
+    (plant_sim's, fo_smc's table and ``verify.truth_modes``, which ``flexlink plan`` plans on)
+    carries the determined modes above the requested ones too (``above``;
+    ``Identification.with_above``): a move planned without the physical link's fourth mode
+    left it ringing, 1.13 s against the 0.83 s predicted. The design keeps
+    ``model.design_modes`` of the requested ones.
     """
     import math
 
-    model = ident.params()
-    n = ident.nmodes
+    arm = ident.with_above() if above else ident
+    model = arm.params()
+    n = arm.nmodes
     # the table model uses none of the physics' numbers (the shipped files' rho, EI, J0, m_p,
     # J_p): a generated file holds only what its model uses
     c = {k: v for k, v in controller.items() if k not in PHYSICS_ONLY}
     c.update({k: v for k, v in model.items() if k != "model.modes"})
-    c["model.design_modes"] = min(int(c.get("model.design_modes", 2)), n)
+    c["model.design_modes"] = min(int(c.get("model.design_modes", 2)), ident.nmodes)
     c["surface.mode"] = "auto"
     c["reference.feedforward"] = "quasi_static"  # tracking on an arm that is not Table 1's
     c["verify.truth_modes"] = n

@@ -105,6 +105,35 @@ def test_parameters_fragment_is_a_valid_model(nominal, tmp_path):
     assert set(js["vaf_percent"]) == {"theta_c", "theta_t"}
 
 
+def test_the_modes_above_the_requested_ones_go_into_the_arms_files(nominal):
+    """identify(rec, 3) on the 5-mode arm keeps the fitted modes above the third that the record
+    determines (its 39.4 and 65.3 Hz modes lie inside the chirp's band) apart from the three;
+    arm_configs writes them into the arm's model and truth (a move planned without them leaves
+    them ringing: bench/bench_chain.py), the design keeps 2 of the requested modes, and
+    ``above=False`` writes the three alone."""
+    from flexlink_control.io.recordings import arm_configs
+    from flexlink_control.sim.loader import plant_params
+
+    _, truth, idn = nominal
+    assert idn.nmodes == 3 and idn.nabove >= 1
+    n = 3 + idn.nabove
+    assert np.all(_rel(idn.above["omega"], truth.omega[3:n]) < 0.01)
+    assert np.all(idn.above["stderr"]["omega"] < 0.01 * idn.above["omega"])
+    full = idn.with_above()
+    assert full.nmodes == n and full.nabove == 0
+    np.testing.assert_array_equal(full.omega[:3], idn.omega)
+    assert full.stderr["omega"].shape == (n,) and full.stderr["J"] == idn.stderr["J"]
+    c, p = arm_configs(idn, controller_params(), plant_params())
+    assert (
+        c["verify.truth_modes"] == n
+        and p["model.modes"] == n
+        and len(p["initial_state"]) == 2 * n + 2
+    )
+    assert c["model.design_modes"] == 2
+    c, p = arm_configs(idn, controller_params(), plant_params(), above=False)
+    assert c["verify.truth_modes"] == 3 and p["model.modes"] == 3
+
+
 def test_csv_path_and_cli(nominal, tmp_path):
     rec, truth, _ = nominal
     f = tmp_path / "arm.csv"
@@ -129,9 +158,15 @@ def test_csv_path_and_cli(nominal, tmp_path):
     frag = load_params_file(out, "fo_smc")  # the /** fragment serves any node
     assert frag["model.source"] == "table" and len(frag["model.zeta"]) == 3
     c = load_params_file(tmp_path / "arm" / "fo_smc.yaml", "fo_smc")
-    assert c["surface.mode"] == "auto" and c["verify.truth_modes"] == 3
+    # the modes above the three asked for that the record determines (this arm's 39.4 and
+    # 65.3 Hz lie inside the chirp's band) are in the arm's files, not in the model fragment
+    above = doc["modes_above"]
+    n = 3 + len(above["omega"])
+    assert n > 3 and np.all(_rel(above["omega"], truth.omega[3:n]) < 0.01), above
+    assert c["surface.mode"] == "auto" and c["verify.truth_modes"] == n
+    assert c["model.design_modes"] == 2 and len(c["model.omega"]) == n
     assert c["reference.feedforward"] == "quasi_static"
-    assert load_params_file(tmp_path / "arm" / "plant_sim.yaml", "plant_sim")["model.modes"] == 3
+    assert load_params_file(tmp_path / "arm" / "plant_sim.yaml", "plant_sim")["model.modes"] == n
 
 
 # ----------------------------------------------------------------------------- errors

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -37,11 +38,45 @@ class Identification:
     #: a voltage-driven arm's equivalent motor (R_m 1 Ohm, k_t the gain, k_m the damping per
     #: unit gain, no gears): the identified gain and damping, not the motor's parts
     actuator: Actuator = TORQUE
+    #: the fitted modes above the requested ones that the recording determines (omega, zeta,
+    #: phi_prime_0, phi_tip and their ``stderr``, lowest first; empty: none): left out of the
+    #: model asked for, a plan or a prediction on it misses what they do (:meth:`with_above`)
+    above: dict = field(default_factory=dict)
 
     @property
     def nmodes(self) -> int:
         """Number of identified modes."""
         return int(self.omega.size)
+
+    @property
+    def nabove(self) -> int:
+        """Number of determined modes above the requested ones."""
+        return int(np.size(self.above.get("omega", ())))
+
+    def with_above(self) -> Identification:
+        """The model with the determined modes above the requested ones appended (the arm's
+        model for its plant file and the design's truth); the same when there are none.
+        """
+        if not self.nabove:
+            return self
+        a = self.above
+
+        def cat(x, y):
+            return np.concatenate([np.asarray(x, dtype=float), np.asarray(y, dtype=float)])
+
+        stderr = dict(self.stderr)
+        for k, v in a["stderr"].items():
+            stderr[k] = cat(self.stderr[k], v)
+        return dataclasses.replace(
+            self,
+            omega=cat(self.omega, a["omega"]),
+            zeta=cat(self.zeta, a["zeta"]),
+            phi_prime_0=cat(self.phi_prime_0, a["phi_prime_0"]),
+            phi_tip=cat(self.phi_tip, a["phi_tip"]),
+            stderr=stderr,
+            above={},
+            extra=dict(self.extra, requested_modes=self.nmodes),
+        )
 
     def sensor_noise(self, tip_signal: str = "angle") -> tuple[float, float]:
         """The sensors' noise std (hub, tip channel), apart from what the model misses: the
@@ -110,6 +145,14 @@ class Identification:
             "vaf_percent": {k: float(v) for k, v in self.vaf.items()},
             "rms_residual_rad": {k: float(v) for k, v in self.rms_residual.items()},
             "fit_modes": int(self.fit_modes),
+            "modes_above": {
+                k: (
+                    {kk: [float(x) for x in vv] for kk, vv in v.items()}
+                    if k == "stderr"
+                    else [float(x) for x in v]
+                )
+                for k, v in self.above.items()
+            },
             "decimation": int(self.decimation),
             "excited_band_hz": [float(self.band_hz[0]), float(self.band_hz[1])],
             "samples": int(self.samples),

@@ -112,7 +112,7 @@ def identify(
     N = rec.samples
     g = c[0]
     b = c[1 + m : 1 + 2 * m]
-    sel = o[:modes]
+    sel = o  # every fitted mode, the requested ones first; the rest are the modes above
     J = 1.0 / g
     d0 = np.sqrt(a[sel])
     tip = length * b[sel] / d0
@@ -128,8 +128,8 @@ def identify(
     se_logw = np.sqrt(np.diag(cov_th)[:m])
     se_logz = np.sqrt(np.diag(cov_th)[m : 2 * m])
     se_J = 0.0 if gain != 1.0 else math.sqrt(cov_c[0, 0]) / g**2
-    se_d0 = np.empty(modes)
-    se_tip = np.empty(modes)
+    se_d0 = np.empty(sel.size)
+    se_tip = np.empty(sel.size)
     for k, i in enumerate(sel):
         ia, ib = 1 + i, 1 + m + i
         va, vb, cab = cov_c[ia, ia], cov_c[ib, ib], cov_c[ia, ib]
@@ -140,6 +140,23 @@ def identify(
     if gain != 1.0:
         root = math.sqrt(gain)
         d0, tip, se_d0, se_tip = d0 / root, tip / root, se_d0 / root, se_tip / root
+    stderr = _with_time_base(
+        {
+            "J": se_J,
+            "omega": w[sel] * se_logw[sel],
+            "zeta": z[sel] * se_logz[sel],
+            "phi_prime_0": se_d0,
+            "phi_tip": se_tip,
+        },
+        {"J": float(J), "omega": w[sel], "phi_prime_0": d0, "phi_tip": tip},
+        rec.dt_stderr / rec.dt,
+    )
+    values = {"omega": w[sel], "zeta": z[sel], "phi_prime_0": d0, "phi_tip": tip}
+    n_above = _determined_above(values, stderr, modes, band)
+    req = {k: v[:modes] for k, v in values.items()}
+    above = {k: v[modes : modes + n_above] for k, v in values.items()}
+    above["stderr"] = {k: v[modes : modes + n_above] for k, v in stderr.items() if k != "J"}
+    stderr = {k: (v if k == "J" else v[:modes]) for k, v in stderr.items()}
     yc, yt = rec.theta_c, rec.theta_t
     rc, rt = r[:N], r[N:]
     vaf = {
@@ -148,22 +165,13 @@ def identify(
     }
     out = Identification(
         J=float(J),
-        omega=w[sel],
-        zeta=z[sel],
-        phi_prime_0=d0,
-        phi_tip=tip,
+        omega=req["omega"],
+        zeta=req["zeta"],
+        phi_prime_0=req["phi_prime_0"],
+        phi_tip=req["phi_tip"],
         length=float(length),
-        stderr=_with_time_base(
-            {
-                "J": se_J,
-                "omega": w[sel] * se_logw[sel],
-                "zeta": z[sel] * se_logz[sel],
-                "phi_prime_0": se_d0,
-                "phi_tip": se_tip,
-            },
-            {"J": float(J), "omega": w[sel], "phi_prime_0": d0, "phi_tip": tip},
-            rec.dt_stderr / rec.dt,
-        ),
+        stderr=stderr,
+        above=above if n_above else {},
         vaf=vaf,
         fit_modes=m,
         rms_residual={"theta_c": float(np.std(rc)), "theta_t": float(np.std(rt))},
@@ -238,6 +246,33 @@ def identify(
         f"{vaf['theta_t']:.4f} % (tip)"
     )
     return out
+
+
+#: a fitted mode above the requested ones is kept in the arm's model (``Identification.above``)
+#: when its frequency is known to this relative standard error and its hub and tip shapes to
+#: ABOVE_SHAPE_SIGMAS standard errors, inside the excited band
+ABOVE_OMEGA_RSE = 0.01
+ABOVE_SHAPE_SIGMAS = 3.0
+
+
+def _determined_above(values: dict, stderr: dict, modes: int, band) -> int:
+    """How many of the fitted modes above the requested ``modes`` are determined (from the
+    lowest up, the first that is not ends the count): frequency inside the excited band and
+    known to ABOVE_OMEGA_RSE, both mode shapes beyond ABOVE_SHAPE_SIGMAS standard errors.
+    """
+    n = 0
+    for i in range(modes, values["omega"].size):
+        w, se_w = values["omega"][i], stderr["omega"][i]
+        ok = (
+            w / (2.0 * math.pi) <= band[1]
+            and se_w <= ABOVE_OMEGA_RSE * w
+            and abs(values["phi_prime_0"][i]) > ABOVE_SHAPE_SIGMAS * stderr["phi_prime_0"][i]
+            and abs(values["phi_tip"][i]) > ABOVE_SHAPE_SIGMAS * stderr["phi_tip"][i]
+        )
+        if not ok:
+            break
+        n += 1
+    return n
 
 
 def _say_whiteness(white: dict, say) -> None:
