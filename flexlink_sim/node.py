@@ -140,7 +140,8 @@ class PlantSimNode(Node):
         self._arrivals: list[tuple[float, float]] = []  # (fraction of the period, command)
         self._pub_times = np.full(cap, np.nan)
         self._keep_traj = bool(self.params["trajectory_file"])
-        self._traj = np.full((cap if self._keep_traj else 0, 3), np.nan)  # theta, tip, torque
+        #: theta, tip, torque, hub (the truth's, noise-free)
+        self._traj = np.full((cap if self._keep_traj else 0, 4), np.nan)
         self.done = False
         self.before_loop = None  # called in the loop's thread as the run starts (main)
         self._listeners = {"gt": True, "beam": True}
@@ -254,6 +255,7 @@ class PlantSimNode(Node):
                 self._traj = np.vstack([self._traj, np.full_like(self._traj, np.nan)])
             self._traj[self.k, 0] = tr.theta
             self._traj[self.k, 1] = tr.theta_t
+            self._traj[self.k, 3] = tr.theta_c
         if self._listeners["gt"]:
             row = [tr.theta, tr.tip_deflection, tr.theta_c, tr.theta_t] + tr.p.tolist()
             if self._gt.add(sec, nsec, row):
@@ -584,6 +586,7 @@ def main(args=None) -> int:
                     theta=tj[:, 0],
                     tip_true=tj[:, 1],
                     torque=tj[:, 2],
+                    hub_true=tj[:, 3],
                 )
             if node.params["latency_file"]:
                 np.savez(node.params["latency_file"], **node.latency_arrays())

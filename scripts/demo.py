@@ -59,13 +59,16 @@ def stop(p: subprocess.Popen, name: str, timeout: float = 10.0) -> int:
 
 
 def _plan(a, out: Path, cfg: Path, env: dict) -> list[str] | None:
-    """fo_smc's arguments for the planned scenario (the shipped arm's minimum-time move, made
-    by ``flexlink plan``); [] for the others, None if the plan failed."""
+    """fo_smc's arguments for the planned scenario (the arm's minimum-time move from where the
+    plant that runs starts, made by ``flexlink plan``); [] for the others, None if the plan
+    failed."""
     if a.scenario != "planned":
         return []
     plan = out / "plan.json"
     r = subprocess.run(
-        exe("flexlink") + ["plan", str(out / "fo_smc_params.yaml"), "--out", str(plan), "--quiet"],
+        exe("flexlink")
+        + ["plan", str(out / "fo_smc_params.yaml"), "--plant", str(out / "plant_sim_params.yaml")]
+        + ["--out", str(plan), "--quiet"],
         env=env,
         capture_output=True,
         text=True,

@@ -440,6 +440,10 @@ def arm_configs(
             dither = DITHER_PER_BREAKAWAY * p["friction.stiction"]  # above the breakaway
         c["control.dither_amplitude"] = float(f"{dither:.3g}")
         c["control.friction_compensation"] = p["friction.coulomb"]  # ... and compensates it
+        # a hub held by friction is not a frozen source (the monitor's drift rule): the command
+        # wanders by the breakaway, the dither and the compensation while it holds
+        held = p.get("friction.stiction", p["friction.coulomb"]) + dither + p["friction.coulomb"]
+        c["monitor.hub_friction"] = float(f"{held:.3g}")
     x0 = [0.0] * (2 * n + 2)
     x0[0] = float(start[0]) if start is not None else math.pi / 8  # at rest, the link straight
     p["initial_state"] = x0

@@ -7,6 +7,7 @@ its command to the plant, one period per sample.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -752,3 +753,47 @@ def test_a_loop_that_feeds_its_monitor_after_the_send_is_the_same_loop():
     np.testing.assert_array_equal(u1, u0)
     np.testing.assert_array_equal(z1, z0)
     assert st1 == st0
+
+
+FRICTION_ARM = Path(__file__).resolve().parent / "data" / "friction_arm"
+
+
+@pytest.mark.parametrize("seed", [0, 2, 6, 7])
+def test_a_healthy_arm_with_friction_and_a_coarse_encoder_is_not_stopped(seed):
+    """Issue 43's first arm (hub friction, stiction, a 0.5 mrad encoder) with the design
+    docs/your-arm.md's chain made for it, in the loop real time runs (each command acting from
+    the next tick, 3 % of them lost): the hub creeps in steps of its encoder and the tip rests
+    on one of its steps while the law's command wanders within the friction, and neither is a
+    frozen source. Before, the fast rule stopped it in real time (the hub's reading repeated
+    for 34 samples, 3.08 mrad predicted from a prediction uncertain by 3 mrad) and the drift
+    rule offline in 3 of these 4 seeds (the tip's reading repeated 610-620 samples, 20 mrad
+    predicted from a command that friction held)."""
+    from flexlink_control.core.params import load_params_file
+
+    s = Setup.from_files(
+        FRICTION_ARM / "fo_smc.yaml", FRICTION_ARM / "plant_sim.yaml", plant_overrides={"delay": 1}
+    )
+    s.controller.set_delay_periods(1)
+    held_by = load_params_file(FRICTION_ARM / "fo_smc.yaml", "fo_smc")["monitor.hub_friction"]
+    mcfg = MonitorConfig(hub_friction=held_by)  # as the node reads it (monitor_config)
+    assert held_by > 0.0
+    late = np.random.default_rng(seed).random(9000) < 0.03
+    mon = build_monitor(s.config, mcfg)
+    loop = SafeLoop(s.controller, SafetyConfig(), mon, move=s.reference.envelope())
+    s.plant.reset()
+    s.controller.reset()
+    held = 0.0
+    tips = []
+    for k in range(8001):
+        yc, yt = s.plant.measure()
+        effort = s.plant.torque if k else 0.0
+        u, _ = loop.on_measurement(
+            k * 1e-3, k * 1_000_000, yc, yt, s.reference.full(k * 1e-3), effort
+        )
+        if late[k]:
+            u = held
+        held = u
+        s.plant.step(u)
+        tips.append(yt)
+    assert loop.stopped is None and loop.count.monitor_trips == 0, loop.stopped
+    assert abs(tips[-1] - s.reference.full(8.0)[0]) < 1e-3  # and the move is done

@@ -146,6 +146,9 @@ def test_the_measured_breakaway_sets_the_arms_stiction_and_dither():
         DITHER_PER_BREAKAWAY * p["friction.stiction"], rel=0.01
     )
     assert c["control.friction_compensation"] == p["friction.coulomb"]
+    # what a hub held by friction does not move under: the monitor's drift rule (safety.md)
+    held = p["friction.stiction"] + c["control.dither_amplitude"] + p["friction.coulomb"]
+    assert c["monitor.hub_friction"] == pytest.approx(held, rel=1e-2)
 
 
 def _write_csv(path, t, u, th, tt):

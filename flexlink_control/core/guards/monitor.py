@@ -40,6 +40,10 @@ import numpy as np
 from flexlink_control.core.errors import ConfigError
 from flexlink_control.core.model import StateSpace
 
+#: the frozen-source watch's fast rule counts the predicted motion beyond this many standard
+#: deviations of the prediction's own uncertainty (``ConsistencyMonitor._prediction_sigma``)
+FREEZE_SIGMAS = 3.0
+
 __all__ = ["MonitorConfig", "ConsistencyMonitor", "MonitorVerdict"]
 
 
@@ -87,6 +91,12 @@ class MonitorConfig:
     freeze_drift : float
         The predicted motion that makes readings repeated for any time a frozen source [rad]
         (the law pushing slowly against a source frozen near rest).
+    hub_friction : float
+        The command's change that a hub held by friction does not move under [N m]: its
+        breakaway, with a dither's amplitude and the friction compensation riding on the
+        command (0: a frictionless hub). ``freeze_drift``'s prediction counts only the
+        commands' change beyond it (the law's command wanders by that much at rest on such an
+        arm, and with an encoder's step the readings repeat meanwhile).
     """
 
     disturbance_limit: float = 0.0
@@ -103,6 +113,7 @@ class MonitorConfig:
     freeze_motion: float = 0.003
     freeze_window: float = 0.05
     freeze_drift: float = 0.02
+    hub_friction: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -200,6 +211,10 @@ class ConsistencyMonitor:
         self._rep_n = 0
         self._zf = np.zeros(self.nz)
         self._fast_n = max(1, int(round(config.freeze_window / dt)))
+        #: the prediction's own uncertainty per channel, 0..fast_n samples after the snapshot:
+        #: the fast rule counts the predicted motion beyond FREEZE_SIGMAS of it
+        self._fsig = self._prediction_sigma(self._fast_n)
+        self._qmin = [math.inf, math.inf]  # each channel's smallest change of reading seen
         self._slow = [0.0, 0.0, 0.0]  # rigid angle, rate, the command at the snapshot
         self._b_theta, self._b_rate = float(self.B[0]), self.rigid_gain
         self._y0 = (0.0, 0.0)  # the prediction at the snapshot
@@ -225,8 +240,28 @@ class ConsistencyMonitor:
             Q[i, i] = self.config.modal_noise**2
         Q[-1, -1] = q
         R = np.eye(self.C.shape[0]) * self.config.noise_std**2
-        L, _, _ = control.dlqe(self.A, G, self.C, Q, R)
+        L, P, _ = control.dlqe(self.A, G, self.C, Q, R)
+        self._kf = (np.asarray(P), Q)  # the last gain's: _gain's final call is the filter's
         return np.asarray(L)
+
+    def _prediction_sigma(self, n: int) -> np.ndarray:
+        """The standard deviation of the open-loop prediction's motion on each channel after
+        0..n samples, by the filter's own model: C [(A^j - I) P (A^j - I)' + sum_i A^i Q A^i']
+        C' (the estimate's error at the snapshot, P, carried on; the modes' and the torque's
+        process noise since). Shape (n + 1, 2): the hub's and the tip channel's.
+        """
+        P, Q = self._kf
+        A, nz = self.A, self.nz
+        rows = self.C[:2]
+        out = np.zeros((n + 1, 2))
+        Aj, W, eye = np.eye(nz), np.zeros((nz, nz)), np.eye(nz)
+        for j in range(1, n + 1):
+            W = A @ W @ A.T + Q
+            Aj = A @ Aj
+            D = Aj - eye
+            S = D @ P @ D.T + W
+            out[j] = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", rows, S, rows), 0.0))
+        return out
 
     def step_response(self, L: np.ndarray, n: int) -> np.ndarray:
         """The estimate d_hat after each of n samples of a unit step disturbance (error
@@ -406,6 +441,18 @@ class ConsistencyMonitor:
         last = self._ylast
         return last is not None and yc == last[0] and yt == last[1]
 
+    def _learn_steps(self, yc: float, yt: float, last, rc: bool, rt: bool) -> None:
+        """Each channel's smallest change of reading seen so far (an encoder's step)."""
+        q = self._qmin
+        if not rc:
+            d = abs(yc - last[0])
+            if d < q[0]:
+                q[0] = d
+        if not rt:
+            d = abs(yt - last[1])
+            if d < q[1]:
+                q[1] = d
+
     def freeze_check(self, yc: float, yt: float, judge: bool = True) -> MonitorVerdict | None:
         """A frozen source, judged before the measurement is fed: a channel that repeats its
         last reading exactly (a live sensor's noise or motion changes it) while the model, run
@@ -429,6 +476,9 @@ class ConsistencyMonitor:
             self._rep_n = 0
             return None
         rc, rt = yc == last[0], yt == last[1]
+        q = self._qmin  # each channel's smallest change seen: an encoder's step
+        if not (rc and rt):
+            self._learn_steps(yc, yt, last, rc, rt)
         if self._ft:  # an accelerometer's reading is not an angle: the hub alone
             rt = False
         if self._rep_n:
@@ -444,18 +494,36 @@ class ConsistencyMonitor:
         self._rep = (rc, rt)
         self._rep_n += 1
         zf, C = self._zf, self.C
-        moved = 0.0
+        moved = over = 0.0
         # the predicted motion since the last change (not the model's offset from the reading:
-        # the light hub's prediction carries the modes' errors)
+        # the light hub's prediction carries the modes' errors), and how far it goes beyond
+        # FREEZE_SIGMAS of the prediction's own uncertainty (a coarse encoder's filter: on the
+        # physical link with a 0.02 kg tip mass and a 0.5 mrad encoder the hub's prediction is
+        # uncertain by 3 mrad after 30 samples, and a hub creeping at 8 mrad/s, its reading
+        # repeated for 34 samples, was predicted to have moved 3.08 mrad: a healthy loop was
+        # stopped; the paper's arm frozen at speed is predicted 77 mrad after 3 samples, 0.24
+        # mrad its uncertainty). On a channel whose steps are coarser than the noise the filter
+        # assumes (an encoder's); a finer one's reading does not repeat unless frozen
+        sig = self._fsig[min(self._rep_n - 1, self._fast_n)]
+        coarse = self.config.noise_std
         if rc:
             moved = abs(float(C[0] @ zf) - self._y0[0])
+            over = moved - (FREEZE_SIGMAS * sig[0] if q[0] >= coarse else 0.0)
         if rt:
-            moved = max(moved, abs(float(C[1] @ zf) - self._y0[1]))
+            m = abs(float(C[1] @ zf) - self._y0[1])
+            moved = max(moved, m)
+            over = max(over, m - (FREEZE_SIGMAS * sig[1] if q[1] >= coarse else 0.0))
         # within the window from the last change, or from the arming for a source that repeats
         # from before it (judged from its first repeated reading)
         since = self._k - max(self._k - self._rep_n, self._armed_at)
-        fast = since <= self._fast_n and moved > self.config.freeze_motion
-        slow = abs(self._slow[0]) > self.config.freeze_drift
+        fast = since <= self._fast_n and over > self.config.freeze_motion
+        # the slow rule judges a coarse channel's repeats only with the other's: at rest an
+        # encoder's reading stays on its step while the other channel's changes (the tip at
+        # rest, the hub hunting within its friction), and over seconds the open-loop
+        # prediction of a wandering command drifts away from an arm that the law and its
+        # friction hold
+        one_coarse = (rc != rt) and (q[0] >= coarse if rc else q[1] >= coarse)
+        slow = abs(self._slow[0]) > self.config.freeze_drift and not one_coarse
         if self._rep_n < 3 or not (fast or slow) or not judge or self._k < self._armed_at:
             return None
         which = " and ".join(n for n, r in (("hub", rc), ("tip", rt)) if r)
@@ -472,6 +540,9 @@ class ConsistencyMonitor:
         zf[:] = self.A @ zf + self.B * u
         s = self._slow
         du = u - s[2]
+        f = self.config.hub_friction
+        if f:  # a hub held by friction does not move under less
+            du = du - f if du > f else (du + f if du < -f else 0.0)
         s[0] += s[1] * self.dt + self._b_theta * du
         s[1] += self._b_rate * du
 

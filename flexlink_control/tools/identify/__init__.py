@@ -25,8 +25,10 @@ Two steps, each a library's work:
    white and the torque of sample k depends on measurements up to k (the collocated PD of the
    excitation does not need to be known).
 
-Modes above the requested ones but inside the excited band are fitted too (``extra_modes``) and
-then dropped, so that they do not bias the requested ones. Standard errors come from the
+Modes above the requested ones but inside the excited band are fitted too (``extra_modes``), so
+that they do not bias the requested ones; those the record determines are kept apart
+(``Identification.above``) for the arm's model, which a planned move and a prediction need.
+Standard errors come from the
 Jacobian of the full problem at the optimum (``sigma^2 (J^T J)^-1``, delta method for J, phi'(0)
 and phi(l)); they hold for white measurement noise and a correct model order.
 

@@ -45,7 +45,8 @@ def identify(
     length : float
         Link length l [m] (the tip angle is theta + sum phi_i(l) p_i / l).
     extra_modes : int
-        Modes above the requested ones fitted as well, when the data shows them (then dropped).
+        Modes above the requested ones fitted as well, when the data shows them; those the
+        record determines are kept apart (``Identification.above``, :func:`_determined_above`).
     delay : float or None
         How many samples late the recorded torque acts on the arm (a command computed from
         measurement k that arrives a fraction of a period later, a driver's latency); None

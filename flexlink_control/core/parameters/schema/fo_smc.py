@@ -526,6 +526,17 @@ FO_SMC_NODE_PARAMS = [
         **bounds(0.0, 10.0, lo_open=True),
     ),
     ParamSpec(
+        "monitor.hub_friction",
+        0.0,
+        "The command's change that a hub held by friction does not move under (its breakaway, "
+        "with the dither and the friction compensation that ride on the command): "
+        "monitor.freeze_drift counts only the commands' change beyond it (a hub held by "
+        "friction is not a frozen source); flexlink identify --configs writes the measured one",
+        unit="N m",
+        read_only=True,
+        **bounds(0.0, 1e4),
+    ),
+    ParamSpec(
         "monitor.arm_after",
         0.1,
         "The monitor's trip rules wait this long after a (re)start while its filter converges",

@@ -240,8 +240,9 @@ PLANT_NODE_PARAMS = [
     ParamSpec(
         "trajectory_file",
         "",
-        "Write the ground truth per sample (t, theta, tip angle theta_t, the torque that acted "
-        "over the period) as .npz here at exit, for benchmarks and tests ('' for none)",
+        "Write the ground truth per sample (t, theta, tip angle theta_t, hub angle theta_c, the "
+        "torque that acted over the period) as .npz here at exit, for benchmarks and tests ('' "
+        "for none)",
         read_only=True,
     ),
     ParamSpec(
