@@ -53,6 +53,36 @@ def _say_identified(ident, a, motor: bool, say) -> None:
         )
 
 
+def _validated(a, ident, say) -> dict:
+    """The model on ``--validate``'s recording (not used in the fit), said in one line (a
+    WARNING when a channel's rms residual is beyond VALIDATION_RMS_RATIO times the fit's).
+    """
+    from flexlink_control.tools.identify.validation import VALIDATION_RMS_RATIO, validate
+
+    rec, _ = load_recording(
+        a.validate, uniform=a.uniform, command_topic=a.command_topic, span=a.validate_span
+    )
+    if a.tip_signal == "deflection":
+        rec = dataclasses.replace(rec, theta_t=rec.theta_c + rec.theta_t)
+    v = validate(ident, rec)
+    v["recording"] = str(a.validate)
+    vaf, rms, ratio = v["vaf_percent"], v["rms_residual_rad"], v["rms_ratio"]
+    line = (
+        f"validation on {a.validate} ({v['samples']} samples, not used in the fit): VAF "
+        f"{vaf['theta_c']:.4f} % (hub), {vaf['theta_t']:.4f} % (tip); rms residual hub "
+        f"{rms['theta_c']:.3g} rad, tip {rms['theta_t']:.3g} ({ratio['theta_c']:.2f}x and "
+        f"{ratio['theta_t']:.2f}x the fit's)"
+    )
+    if v["worse"]:
+        line = (
+            f"WARNING: {line}: the model explains the arm worse than on the data it was fitted "
+            f"to (beyond {VALIDATION_RMS_RATIO:g}x on a channel): a mode, friction or a drift the "
+            "second recording shows; excite longer or wider, or ask for more modes"
+        )
+    say(line)
+    return v
+
+
 def _friction_run(a):
     """The hub friction from a friction experiment's recording (``--friction``), fitted before
     the long identification (a wrong file is said at once); it replaces the excitation fit's
@@ -70,44 +100,8 @@ def _friction_run(a):
         raise IdentificationError(f"{a.friction}: {e}") from None
 
 
-def cmd_identify(a) -> int:
-    import sys
-
-    from flexlink_control.core import jsonio
-    from flexlink_control.core.params import dump_params_file
-    from flexlink_control.sim.loader import controller_params, plant_params
-    from flexlink_control.tools.identify import identify
-
-    def say(msg: str) -> None:
-        if not a.quiet:
-            print(msg, file=sys.stderr, flush=True)
-
-    rec, info = load_recording(
-        a.data, uniform=a.uniform, command_topic=a.command_topic, span=a.span
-    )
-    if info.get("unanswered"):
-        say(f"{info['unanswered']} of {info['used']} measurements had no command: torque held")
-    if a.tip_signal == "deflection":  # a strain gauge's alpha: theta_t = theta_c + alpha
-        rec = dataclasses.replace(rec, theta_t=rec.theta_c + rec.theta_t)
-    fric = _friction_run(a) if a.friction else None
-    motor = a.actuator == "dc_motor"
-    if a.inertia is not None and not motor:
-        raise IdentificationError("--inertia splits a motor's gain off: give --actuator dc_motor")
-    ident = identify(
-        rec,
-        a.modes,
-        a.length,
-        extra_modes=a.extra_modes,
-        delay=a.delay,
-        motor=motor,
-        inertia=a.inertia,
-        friction=not a.no_friction,
-        progress=say,
-    )
-    if fric is not None:
-        ident.extra["hub_friction"] = fric.as_dict()
-    out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+def _header(a, ident, motor: bool) -> str:
+    """The generated files' first lines: the command that made them and the fit's quality."""
     opts = (
         "".join(
             f" --{k.replace('_', '-')} {v:g}"
@@ -129,35 +123,95 @@ def cmd_identify(a) -> int:
         f"# {ident.samples} samples, VAF {ident.vaf['theta_c']:.4f} % (hub) "
         f"{ident.vaf['theta_t']:.4f} % (tip); a fragment for any node (/**)\n"
     )
+    return header
+
+
+def _write_configs(a, ident, rec, header: str, doc: dict, say) -> None:
+    """``--configs``: the arm's fo_smc.yaml, plant_sim.yaml and model.json."""
+    from flexlink_control.core import jsonio
+    from flexlink_control.core.params import dump_params_file
+    from flexlink_control.sim.loader import controller_params, plant_params
+
+    d = Path(a.configs)
+    d.mkdir(parents=True, exist_ok=True)
+    c, p = arm_configs(
+        ident,
+        controller_params(a.controller),
+        plant_params(a.plant),
+        a.tip_signal,
+        start=(float(rec.theta_c[0]), float(rec.theta_t[0])),
+        above=not a.no_modes_above,
+    )
+    (d / "fo_smc.yaml").write_text(header + dump_params_file(c, "fo_smc"))
+    (d / "plant_sim.yaml").write_text(header + dump_params_file(p, "plant_sim"))
+    jsonio.write(d / "model.json", doc)
+    say(
+        f"wrote {d / 'fo_smc.yaml'}, {d / 'plant_sim.yaml'} and {d / 'model.json'}; next: "
+        f"flexlink tune {d / 'fo_smc.yaml'} --out {d / 'fo_smc.yaml'}"
+    )
+
+
+def _recording(a, say):
+    """The recording to identify, and what its loading found (said: measurements no command
+    answered); a deflection channel made the tip angle.
+    """
+    rec, info = load_recording(
+        a.data, uniform=a.uniform, command_topic=a.command_topic, span=a.span
+    )
+    if info.get("unanswered"):
+        say(f"{info['unanswered']} of {info['used']} measurements had no command: torque held")
+    if a.tip_signal == "deflection":  # a strain gauge's alpha: theta_t = theta_c + alpha
+        rec = dataclasses.replace(rec, theta_t=rec.theta_c + rec.theta_t)
+    return rec, info
+
+
+def cmd_identify(a) -> int:
+    import sys
+
+    from flexlink_control.core import jsonio
+    from flexlink_control.core.params import dump_params_file
+    from flexlink_control.tools.identify import identify
+
+    def say(msg: str) -> None:
+        if not a.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    rec, info = _recording(a, say)
+    fric = _friction_run(a) if a.friction else None
+    motor = a.actuator == "dc_motor"
+    if a.inertia is not None and not motor:
+        raise IdentificationError("--inertia splits a motor's gain off: give --actuator dc_motor")
+    ident = identify(
+        rec,
+        a.modes,
+        a.length,
+        extra_modes=a.extra_modes,
+        delay=a.delay,
+        motor=motor,
+        inertia=a.inertia,
+        friction=not a.no_friction,
+        progress=say,
+    )
+    if fric is not None:
+        ident.extra["hub_friction"] = fric.as_dict()
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    header = _header(a, ident, motor)
     out.write_text(header + dump_params_file(ident.params(), "/**"))
     say(f"wrote {out}")
     _say_identified(ident, a, motor, say)
     if fric is not None:
         say("  in the files, in place of the fit's: " + fric.summary())
     doc = dict(ident.to_json(), recording=info)
+    if a.validate:
+        doc["validation"] = _validated(a, ident, say)
     if a.plots:
         from flexlink_control.io.plotting import identification_figures
 
         for f in identification_figures(rec, ident, a.plots):
             say(f"wrote {f}")
     if a.configs:
-        d = Path(a.configs)
-        d.mkdir(parents=True, exist_ok=True)
-        c, p = arm_configs(
-            ident,
-            controller_params(a.controller),
-            plant_params(a.plant),
-            a.tip_signal,
-            start=(float(rec.theta_c[0]), float(rec.theta_t[0])),
-            above=not a.no_modes_above,
-        )
-        (d / "fo_smc.yaml").write_text(header + dump_params_file(c, "fo_smc"))
-        (d / "plant_sim.yaml").write_text(header + dump_params_file(p, "plant_sim"))
-        jsonio.write(d / "model.json", doc)
-        say(
-            f"wrote {d / 'fo_smc.yaml'}, {d / 'plant_sim.yaml'} and {d / 'model.json'}; next: "
-            f"flexlink tune {d / 'fo_smc.yaml'} --out {d / 'fo_smc.yaml'}"
-        )
+        _write_configs(a, ident, rec, header, doc, say)
     if a.json:
         print(jsonio.dumps(doc))
     return 0
@@ -207,6 +261,19 @@ def add_subcommand(sub) -> None:
         type=int,
         default=2,
         help="modes above the requested ones fitted too when the data shows them (default 2)",
+    )
+    p.add_argument(
+        "--validate",
+        metavar="RECORDING",
+        help="another recording of the arm (a bag or a CSV; a second excitation, a move): the "
+        "model fitted here driven by its torque, its VAF and rms residual beside the fit's "
+        "(model.json: validation)",
+    )
+    p.add_argument(
+        "--validate-span",
+        type=_span,
+        metavar="A:B",
+        help="--validate's samples from A to B seconds after its first",
     )
     p.add_argument(
         "--no-modes-above",

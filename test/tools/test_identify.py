@@ -145,7 +145,8 @@ def test_csv_path_and_cli(nominal, tmp_path):
     out = tmp_path / "m" / "model.yaml"
     r = subprocess.run(
         [sys.executable, "-m", "flexlink_control.cli", "identify", str(f), "--modes", "3"]
-        + ["--length", "0.9", "--out", str(out), "--json", "--configs", str(tmp_path / "arm")],
+        + ["--length", "0.9", "--out", str(out), "--json", "--configs", str(tmp_path / "arm")]
+        + ["--validate", str(f)],
         capture_output=True,
         text=True,
         timeout=300,
@@ -155,6 +156,10 @@ def test_csv_path_and_cli(nominal, tmp_path):
 
     doc = json.loads(r.stdout)
     assert np.all(_rel(doc["omega"], truth.omega[:3]) < 0.005)
+    # validated on its own record: the fit's model with the nuisance refitted is the fit
+    v = doc["validation"]
+    assert all(abs(x - 1.0) < 1e-6 for x in v["rms_ratio"].values()), v
+    assert "validation on " in r.stderr and "not used in the fit" in r.stderr, r.stderr
     frag = load_params_file(out, "fo_smc")  # the /** fragment serves any node
     assert frag["model.source"] == "table" and len(frag["model.zeta"]) == 3
     c = load_params_file(tmp_path / "arm" / "fo_smc.yaml", "fo_smc")
@@ -709,3 +714,25 @@ def test_a_drift_the_model_lacks_is_said_and_widens_the_error_bars():
     assert w["lag1"]["theta_c"] > 0.9 and w["lag1"]["theta_t"] > 0.9, w
     assert w["inflation"] > 2.0 and w["lags"] > 10, w
     assert any(s.startswith("WARNING: the residuals are not white") for s in said), said
+
+
+def test_the_model_is_validated_on_a_recording_it_was_not_fitted_to(nominal):
+    """validate(): the model of the nominal 20 s chirp driven by a multisine recorded with other
+    noise (its own offsets and initial state fitted, nothing else) explains it as well as its
+    own record (rms within VALIDATION_RMS_RATIO of the fit's); a model fitted to a chirp that
+    stopped at 12 Hz (two modes, asked for two) leaves the multisine's 20, 39 and 65 Hz modes
+    unexplained and says so (``worse``)."""
+    from flexlink_control.tools.identify.validation import VALIDATION_RMS_RATIO, validate
+
+    _, _, idn = nominal
+    other, _ = _record(seed=7, duration=10.0, waveform="multisine")
+    v = validate(idn, other)
+    assert v["samples"] == other.samples and not v["worse"], v
+    assert all(r < VALIDATION_RMS_RATIO for r in v["rms_ratio"].values()), v
+    assert v["vaf_percent"]["theta_c"] > 99.9 and v["vaf_percent"]["theta_t"] > 99.9, v
+    low, _ = _record(duration=20.0, f_high=12.0)
+    narrow = identify(low, 2, ARM.length, extra_modes=0)
+    w = validate(narrow, other)
+    assert w["worse"], w
+    with pytest.raises(IdentificationError, match="period"):
+        validate(idn, replace(other, t=other.t * 2.0))

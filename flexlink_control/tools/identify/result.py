@@ -42,6 +42,9 @@ class Identification:
     #: phi_prime_0, phi_tip and their ``stderr``, lowest first; empty: none): left out of the
     #: model asked for, a plan or a prediction on it misses what they do (:meth:`with_above`)
     above: dict = field(default_factory=dict)
+    #: what :func:`~flexlink_control.tools.identify.validation.validate` needs of the fit (its
+    #: modes, nonlinear and linear parameters, delay, motor and friction terms); not saved
+    fit_state: dict | None = field(default=None, repr=False)
 
     @property
     def nmodes(self) -> int:
