@@ -736,3 +736,19 @@ def test_the_model_is_validated_on_a_recording_it_was_not_fitted_to(nominal):
     assert w["worse"], w
     with pytest.raises(IdentificationError, match="period"):
         validate(idn, replace(other, t=other.t * 2.0))
+
+
+def test_residuals_that_the_torque_predicts_are_said(nominal):
+    """Ljung's residual test: the 3-mode model of the nominal record leaves residuals that the
+    torque of the 200 samples before does not predict (every lag within the 1 % bound for the
+    largest of them); asked for 2 modes with none above fitted, the third mode's response is
+    left in the residuals, correlated with the torque beyond the bound, and said."""
+    rec, _, idn = nominal
+    xc = idn.extra["residual_input_correlation"]
+    assert xc["lags"] == 200
+    assert xc["theta_c"]["ratio"] < 1.0 and xc["theta_t"]["ratio"] < 1.0, xc
+    said = []
+    two = identify(rec, 2, ARM.length, extra_modes=0, progress=said.append)
+    xc2 = two.extra["residual_input_correlation"]
+    assert xc2["theta_c"]["ratio"] > 2.0 and xc2["theta_t"]["ratio"] > 2.0, xc2
+    assert any("residuals correlate with the torque" in s for s in said), said

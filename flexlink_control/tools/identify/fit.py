@@ -387,6 +387,70 @@ def lag1_autocorrelation(r: np.ndarray) -> float:
     return float(r[1:] @ r[:-1] / d) if d > 0.0 else 0.0
 
 
+#: the residual-input cross-correlation test's lags (samples the torque leads the residual)
+XCORR_LAGS = 200
+#: its level: the largest of the lags' |r_eu| beyond its bound this seldom for a model that
+#: explains the arm (Bonferroni over the lags: each lag at XCORR_LEVEL / lags, two-sided)
+XCORR_LEVEL = 0.01
+
+
+def _autocorr(x: np.ndarray, lags: int, n: int) -> np.ndarray:
+    """The autocorrelation of x at lags 0..lags (FFT of size n >= 2 len(x))."""
+    F = np.fft.rfft(x, n=n)
+    a = np.fft.irfft(F * np.conj(F), n=n)[: lags + 1]
+    return a / a[0] if a[0] > 0.0 else a
+
+
+def input_correlation(u: np.ndarray, r: np.ndarray, lags: int = XCORR_LAGS) -> dict:
+    """The residuals' cross-correlation with the torque that came before them (Ljung's
+    residual test): a model that explains the arm leaves residuals the past torque does not
+    predict. Per channel, the normalised r_eu(k) = sum_t e(t + k) u(t) / (N s_e s_u) at k = 1..
+    ``lags`` (k = 0 is left out: the excitation's feedback makes the torque of a sample depend on
+    its own measurement), against its bound for two autocorrelated series (Bartlett: var r_eu
+    = sum_j rho_e(j) rho_u(j) / N, over |j| <= lags) at XCORR_LEVEL for the largest of the lags.
+
+    Parameters
+    ----------
+    u : numpy.ndarray
+        The torque (one per sample).
+    r : numpy.ndarray
+        The residuals (hub, then tip).
+    lags : int
+        The largest lag [samples].
+
+    Returns
+    -------
+    dict
+        Per channel (theta_c, theta_t): ``ratio`` (the largest |r_eu(k)| over its bound) and
+        ``lag`` (where); ``lags`` the lags tested.
+    """
+    from scipy.stats import norm
+
+    N = u.size
+    lags = int(max(1, min(lags, N // 4)))
+    z = float(norm.ppf(1.0 - XCORR_LEVEL / (2.0 * lags)))
+    n = 1 << int(math.ceil(math.log2(2 * N)))
+    uc = u - np.mean(u)
+    su = float(np.std(uc))
+    ru = _autocorr(uc, lags, n)
+    Fu = np.fft.rfft(uc, n=n)
+    out = {"lags": lags}
+    for name, e in (("theta_c", r[:N]), ("theta_t", r[N:])):
+        ec = e - np.mean(e)
+        se = float(np.std(ec))
+        if not (se > 0.0 and su > 0.0):
+            out[name] = {"ratio": 0.0, "lag": 0}
+            continue
+        re = _autocorr(ec, lags, n)
+        # sum_t e(t + k) u(t) at k = 0..lags
+        x = np.fft.irfft(np.fft.rfft(ec, n=n) * np.conj(Fu), n=n)[1 : lags + 1] / (N * se * su)
+        var = (ru[0] * re[0] + 2.0 * float(ru[1:] @ re[1:])) / N
+        bound = z * math.sqrt(max(var, 1.0 / N))
+        k = int(np.argmax(np.abs(x)))
+        out[name] = {"ratio": float(abs(x[k]) / bound), "lag": k + 1}
+    return out
+
+
 def robust_covariance(Jac: np.ndarray, r: np.ndarray, nth: int):
     """The covariance of every parameter robust to residuals that are not white and whose two
     channels differ in level: the Newey-West sandwich (J^T J)^-1 S (J^T J)^-1, S the Bartlett

@@ -12,6 +12,7 @@ from flexlink_control.tools.identify.band import _check
 from flexlink_control.tools.identify.fit import (
     _output_error_fit,
     _too_few_modes,
+    input_correlation,
 )
 from flexlink_control.tools.identify.recording import IdentificationError, Recording, quantum
 from flexlink_control.tools.identify.result import Identification, _with_time_base
@@ -248,6 +249,9 @@ def identify(
         )
     out.extra["residual_whiteness"] = fit.whiteness
     _say_whiteness(fit.whiteness, say)
+    xc = input_correlation(rec.u, r)
+    out.extra["residual_input_correlation"] = xc
+    _say_input_correlation(xc, say)
     say(
         f"done in {out.seconds:.2f} s: command acts {tau:.3f} samples late"
         + (" (estimated)" if delay is None else " (given)")
@@ -282,6 +286,24 @@ def _determined_above(values: dict, stderr: dict, modes: int, band) -> int:
             break
         n += 1
     return n
+
+
+def _say_input_correlation(xc: dict, say) -> None:
+    """A warning when the residuals correlate with the torque before them beyond the bound
+    (:func:`~flexlink_control.tools.identify.fit.input_correlation`, at 1 % for the largest of
+    the lags).
+    """
+    worst = max(("theta_c", "theta_t"), key=lambda c: xc[c]["ratio"])
+    if xc[worst]["ratio"] <= 1.0:
+        return
+    name = "hub" if worst == "theta_c" else "tip"
+    say(
+        f"WARNING: the {name} residuals correlate with the torque {xc[worst]['lag']} samples "
+        f"before them ({xc[worst]['ratio']:.2f}x the 1 % bound; hub "
+        f"{xc['theta_c']['ratio']:.2f}x, tip {xc['theta_t']['ratio']:.2f}x, lags 1..{xc['lags']}):"
+        " the model misses dynamics the torque drives (a mode, the delay, friction); check it "
+        "on another recording (--validate)"
+    )
 
 
 def _say_whiteness(white: dict, say) -> None:
