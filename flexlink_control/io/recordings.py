@@ -422,9 +422,15 @@ def arm_configs(
     c["verify.sensor_noise"] = noise  # flexlink tune weighs the command noise at it
     p = {k: v for k, v in plant.items() if k not in PHYSICS_ONLY}
     p.update(model)
-    p["noise_std"] = noise  # the simulated arm has the real one's sensor noise
     q = ident.extra.get("quantum_rad", {})
     p["quantization"] = [float(q.get("theta_c", 0.0)), float(q.get("theta_t", 0.0))]
+    # the simulated arm has the real one's sensor noise: on an encoder's channel what is beyond
+    # its step (the step's own error, q / sqrt 12, is in the noise measured; plant_sim
+    # quantises as well, and both at once made a predicted move hunt that the arm did not)
+    p["noise_std"] = [
+        math.sqrt(max(n * n - s * s / 12.0, 0.0))
+        for n, s in zip(noise, p["quantization"], strict=True)
+    ]
     # ... and its hub friction, where the fit found some (beyond 3 standard errors)
     fr = ident.extra.get("hub_friction")
     if fr:

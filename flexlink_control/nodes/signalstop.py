@@ -16,6 +16,9 @@ __all__ = ["SignalStop"]
 STOP_TIMEOUT = 6.0
 #: How long the last command waits for the driver's acknowledgement (reliable QoS) [s].
 ACK_TIMEOUT = 3.0
+#: ... measurements missing this long while braking end the stop [s] (a shorter gap, a stalled
+#: driver's, is waited through: before, the watchdog's first trip ended it with the arm moving)
+GAP_WAIT = 0.5
 
 
 class SignalStop:
@@ -67,8 +70,12 @@ class SignalStop:
         loop = self.loop
         if self.done:
             return
-        if loop.braking and not loop.watchdog_tripped and mono < self._stop_deadline:
-            return
+        if loop.braking and mono < self._stop_deadline:
+            # a gap in the measurements (a stalled driver or process: the watchdog commands the
+            # safe torque meanwhile) is waited through, and the brake goes on when they return;
+            # measurements gone for GAP_WAIT end the stop (the driver may be gone)
+            if not loop.watchdog_tripped or mono - self._last_batch < GAP_WAIT:
+                return
         self._finish_stop()
 
     def _finish_stop(self) -> None:

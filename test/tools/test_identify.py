@@ -659,6 +659,11 @@ def test_sensor_noise_apart_from_misfit_on_an_arm_with_friction_and_an_encoder()
     from flexlink_control.sim.loader import plant_params
 
     c, p = arm_configs(idn, controller_params(), plant_params())
+    assert p["quantization"] == pytest.approx([q, q], rel=1e-6)
+    # the noise beyond the encoder's step: the step's own error is plant_sim's quantisation
+    for n, m in zip(p["noise_std"], (hub, tip), strict=True):
+        assert n == pytest.approx(math.sqrt(max(m * m - q * q / 12.0, 0.0)))
+        assert n < m and c["verify.sensor_noise"] == [hub, tip]
     assert p["friction.coulomb"] == pytest.approx(0.02, rel=0.1)
     assert c["control.dither_amplitude"] == pytest.approx(2.5 * p["friction.coulomb"], rel=0.01)
     assert c["control.friction_compensation"] == p["friction.coulomb"]
