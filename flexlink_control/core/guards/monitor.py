@@ -504,15 +504,18 @@ class ConsistencyMonitor:
         # stopped; the paper's arm frozen at speed is predicted 77 mrad after 3 samples, 0.24
         # mrad its uncertainty). On a channel whose steps are coarser than the noise the filter
         # assumes (an encoder's); a finer one's reading does not repeat unless frozen
+        # (a channel that has not changed yet is not known to be coarse: a source frozen from
+        # its first reading is judged as before)
         sig = self._fsig[min(self._rep_n - 1, self._fast_n)]
-        coarse = self.config.noise_std
+        fine = self.config.noise_std
+        cc, ct = fine <= q[0] < math.inf, fine <= q[1] < math.inf  # coarse channels
         if rc:
             moved = abs(float(C[0] @ zf) - self._y0[0])
-            over = moved - (FREEZE_SIGMAS * sig[0] if q[0] >= coarse else 0.0)
+            over = moved - (FREEZE_SIGMAS * sig[0] if cc else 0.0)
         if rt:
             m = abs(float(C[1] @ zf) - self._y0[1])
             moved = max(moved, m)
-            over = max(over, m - (FREEZE_SIGMAS * sig[1] if q[1] >= coarse else 0.0))
+            over = max(over, m - (FREEZE_SIGMAS * sig[1] if ct else 0.0))
         # within the window from the last change, or from the arming for a source that repeats
         # from before it (judged from its first repeated reading)
         since = self._k - max(self._k - self._rep_n, self._armed_at)
@@ -522,7 +525,7 @@ class ConsistencyMonitor:
         # rest, the hub hunting within its friction), and over seconds the open-loop
         # prediction of a wandering command drifts away from an arm that the law and its
         # friction hold
-        one_coarse = (rc != rt) and (q[0] >= coarse if rc else q[1] >= coarse)
+        one_coarse = (rc != rt) and (cc if rc else ct)
         slow = abs(self._slow[0]) > self.config.freeze_drift and not one_coarse
         if self._rep_n < 3 or not (fast or slow) or not judge or self._k < self._armed_at:
             return None
