@@ -89,8 +89,10 @@ class _Problem:
         self._rigid_filter = _zoh_filter([1.0, 0.0, 0.0], self.dt)
         self._tau = None
         self._set_delay(0.0 if delay is None else delay)
-        # column layout
-        self.ncols = 1 + 2 * m + 2 + 2 * (3 + 2 * m)
+        # column layout: the model's (rigid, residues, feedthrough), then the nuisance (offsets,
+        # trends, free responses) per output
+        self.nmodel = 1 + 2 * m + 2
+        self.ncols = self.nmodel + 2 * (3 + 2 * m)
 
     def _set_delay(self, tau: float) -> None:
         """The torque as it acts ``tau`` samples late (linear interpolation between samples:

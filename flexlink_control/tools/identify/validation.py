@@ -58,7 +58,7 @@ def validate(ident, rec: Recording) -> dict:
             f"the validation recording has {rec.samples} samples; it needs {2 * prob.ncols}"
         )
     P = prob.matrix(st["x"])
-    j = 3 + 2 * m  # the model's columns (rigid, residues, feedthrough); then the nuisance
+    j = prob.nmodel  # the model's columns; the nuisance after them
     c = st["c"]
     y = prob.y - P[:, :j] @ c[:j]
     Pn = P[:, j:]
