@@ -67,6 +67,8 @@ def new_domain_id() -> int:
     import tempfile
 
     global _held
+    for proc in list(_LIVE):  # a node a test left running (a skip between two starts): its
+        proc.stop(timeout=2.0)  # domain is reused later, where it would answer another's nodes
     if _held is not None:
         _held.close()  # the previous test's nodes are stopped: its domain is free again
         _held = None
@@ -94,6 +96,10 @@ def ros_env(domain_id: int) -> dict:
     return env
 
 
+#: the nodes started and not yet stopped (new_domain_id stops those a test left behind)
+_LIVE: set = set()
+
+
 class Proc:
     def __init__(self, cmd, env, log: Path):
         self.cmd = cmd
@@ -102,11 +108,13 @@ class Proc:
         self.p = subprocess.Popen(
             cmd, env=env, stdout=self._f, stderr=subprocess.STDOUT, start_new_session=True
         )
+        _LIVE.add(self)
 
     def wait(self, timeout):
         return self.p.wait(timeout=timeout)
 
     def stop(self, sig=signal.SIGINT, timeout=10.0) -> int:
+        _LIVE.discard(self)
         if self.p.poll() is None:
             self.p.send_signal(sig)
             try:

@@ -35,24 +35,20 @@ def test_goals_to_a_running_fo_smc_settle_and_are_judged_from_the_measured_tip(t
 
     dom = new_domain_id()
     env = ros_env(dom)
-    ctrl = Proc(
-        node_cmd(
-            "flexlink_control.nodes.fo_smc",
-            CONFIG / "fo_smc.yaml",
-            overrides={"reference.mode": "planned"},
-        ),
-        env,
-        tmp_path / "ctrl.log",
+    # both commands first: the wall-clock plant's may skip the test (the machine's real time),
+    # which must not leave fo_smc running
+    ctrl_cmd = node_cmd(
+        "flexlink_control.nodes.fo_smc",
+        CONFIG / "fo_smc.yaml",
+        overrides={"reference.mode": "planned"},
     )
-    plant = Proc(
-        node_cmd(
-            "flexlink_sim.node",
-            CONFIG / "plant_sim.yaml",
-            overrides={"duration": 40.0, "wait_for_controller": 60.0},
-        ),
-        env,
-        tmp_path / "plant.log",
+    plant_cmd = node_cmd(
+        "flexlink_sim.node",
+        CONFIG / "plant_sim.yaml",
+        overrides={"duration": 40.0, "wait_for_controller": 60.0},
     )
+    ctrl = Proc(ctrl_cmd, env, tmp_path / "ctrl.log")
+    plant = Proc(plant_cmd, env, tmp_path / "plant.log")
     out = tmp_path / "goals.json"
     try:
         import os
