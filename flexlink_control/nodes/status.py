@@ -133,6 +133,8 @@ def replan_values(move) -> list:
         out.append(KeyValue(key="replan_scale", value=f"{move.scale:.4g}"))
     if move.payload is not None:
         out.append(KeyValue(key="replan_tip_mass", value=f"{move.payload:.4g}"))
+    if move.zeta is not None:
+        out.append(KeyValue(key="replan_damping", value=f"{move.zeta:.3g}"))
     if move.fallback is not None:
         out.append(KeyValue(key="replan_kept_plan", value=move.fallback))
     if move.switched_at is not None:

@@ -84,6 +84,173 @@ def test_the_scale_is_estimated_from_a_start_off_rest_and_a_load(physical):
         fit_arm(at, plan.dt, yc, yt, u, scales=(1.0, 0.9, 0.8))
 
 
+def test_the_continued_fit_finds_scale_damping_and_tip_mass_between_the_grid_points(physical):
+    """The physical link at x 1.007 with a 0.0367 kg tip mass and damping 0.0671 (none of them
+    on a grid point), 0.2 s of the plan's torques, 0.1 mrad of noise on both channels: the grid's
+    best point, refined by a parabola along each axis, is off by more than its standard errors
+    (the scale and the tip mass share a valley); continued to the residual's minimum
+    (:func:`refine_arm`) every parameter is within four of its standard errors and the residual
+    is the noise's.
+    """
+    import dataclasses
+
+    from flexlink_control.core.parameters.config import ControllerConfig
+    from flexlink_control.core.planning.adaptive import MASS_GRID, refine_arm
+
+    c, _, plan = physical
+    cfg = ControllerConfig.coerce(dict(c))
+
+    def at(mass, zeta=cfg.model.zeta):
+        mc = dataclasses.replace(cfg.model, m_p=cfg.model.m_p + mass, zeta=zeta)
+        return mc.modal(plan.modes)
+
+    truth = (1.007, 0.0671, 0.0367)
+    ss = state_space(at(truth[2], truth[1]).with_frequency_scale(truth[0]))
+    Ad, Bd = ss.discretize(plan.dt)
+    rng = np.random.default_rng(5)
+    x = np.zeros(Ad.shape[0])
+    x[0] = plan.start
+    n = 200
+    u = plan.u[:n]
+    y = np.empty((n + 1, 2))
+    for k in range(n + 1):
+        y[k] = ss.C @ x + 1e-4 * rng.standard_normal(2)
+        if k < n:
+            x = Ad @ x + Bd[:, 0] * u[k]
+    grid = fit_arm(lambda m: at(m, truth[1]), plan.dt, y[:, 0], y[:, 1], u, masses=MASS_GRID)
+    assert abs(grid.scale - truth[0]) > 3 * grid.scale_std or (
+        abs(grid.mass - truth[2]) > 3 * grid.mass_std
+    ), grid
+
+    def model_of(p):
+        return dataclasses.replace(at(p[2]), zeta=p[1]).with_frequency_scale(p[0])
+
+    r = refine_arm(
+        model_of,
+        plan.dt,
+        y[:, 0],
+        y[:, 1],
+        u,
+        [grid.scale, 0.05, grid.mass],
+        [0.8, 0.001, 0.0],
+        [1.2, 0.3, 0.1],
+        [0.01, 0.01, 0.005],
+    )
+    assert r.converged
+    err = np.abs(r.params - truth)
+    assert np.all(err < 4 * r.std), (r.params, r.std)
+    assert np.all(r.std < [0.002, 0.003, 0.002]), r.std
+    assert r.cost < 1.3 * 2 * n * 1e-8  # the noise: 2 n samples of (0.1 mrad)^2
+
+
+def _drawn(scale, zeta, payload, below, duration=3.0):
+    """A drawn arm of scripts/adaptive_moves.py (the physical link, 0.1 mrad of noise, from rest
+    ``below`` rad under the target) run as fo_smc runs the re-planned move (0.3 s handover):
+    (its law, its tip's settling [s], the duration of the minimum-time plan made knowing it)."""
+    import math
+
+    from flexlink_control.tools.compare.scenarios import _payload
+
+    c = load_params_file(config_path(ARMS["physical"][0]), "fo_smc")
+    p = load_params_file(config_path(ARMS["physical"][1]), "plant_sim")
+    over = _omega_scaled(p, scale)
+    if payload:
+        over.update(_payload(dict(p, **over), payload))
+    over.update({"model.zeta": zeta, "noise_std": [1e-4, 1e-4]})
+    over["initial_state"] = [math.pi / 4 - below]
+    p2 = dict(p, **over)
+    c2, plan = plan_params(dict(c), p2)
+    setup = Setup.from_params(
+        dict(c2, **{"reference.replan": True, "reference.replan_handover": 0.3}),
+        p2,
+        scenario="planned",
+    )
+    tr = setup.run(duration)
+    true = {k: v for k, v in p2.items() if k.startswith("model.") and k != "model.modes"}
+    _, own = plan_params(dict(c, **true, **{"reference.plan_file": ""}), p2)
+    return setup.controller, settling_time(tr.t, tr.tip_true - plan.target, 1e-3), own.horizon
+
+
+def test_a_drawn_arm_between_the_grid_points_settles_within_its_own_plan():
+    """A drawn arm of scripts/adaptive_moves.py (seed 0, mc18: x 1.007, damping 0.0671, a
+    0.0367 kg tip mass, 0.627 rad below the target): the arm fitted to 0.2 % in scale, 1 g and
+    0.003 in damping, and the move within 1.15x the minimum-time plan made knowing the arm (issue
+    target). The grid's fit alone (x 0.994 with 0.0434 kg) took 2.134 s, 1.82x.
+    """
+    law, ts, own = _drawn(1.007, 0.0671, 0.0367, 0.6267)
+    assert abs(law.scale - 1.007) < 0.002 and abs(law.payload - 0.0367) < 0.001, law.arm
+    assert abs(law.zeta - 0.0671) < 0.003, law.arm
+    assert ts <= 1.15 * own, (ts, own)
+
+
+def test_the_plan_as_made_is_kept_where_it_settles_the_fitted_arm_sooner(monkeypatch):
+    """A drawn arm (seed 7, mc24: x 1.0046, damping 0.0659, no tip mass, 0.291 rad below) that
+    FO-SMC of the design as given tracks well: the job predicts, on the arm fitted, that the plan
+    as made settles it before the remainder would, and keeps it; the prediction is the arm's
+    settling within 5 ms, and the remainder switched in all the same settles later."""
+    law, ts, _ = _drawn(1.0046, 0.0659, 0.0, 0.2906)
+    assert law.phase == "as planned" and law.fallback and "kept" in law.fallback, law.fallback
+    predicted = float(law.fallback.split("(")[1].split(" s")[0])
+    assert abs(ts - predicted) < 0.005, (ts, law.fallback)
+    monkeypatch.setattr(armfit._AsMade, "sooner", lambda *a: None)
+    switched, ts2, _ = _drawn(1.0046, 0.0659, 0.0, 0.2906)
+    assert switched.phase == "fitted"
+    assert ts2 > ts + 0.05, (ts2, ts)
+
+
+def test_a_switch_after_the_plans_end_is_planned_and_predicted(physical):
+    """A handover that puts the switch after the plan's end (0.9 s into a 0.806 s move, the arm
+    at x 1.1): the job plans the remainder and predicts the plan as made from there (no torque
+    after its end) without failing, and the move settles."""
+    c, p, plan = physical
+    p2 = dict(p)
+    p2.update(_omega_scaled(p2, 1.1))
+    setup = Setup.from_params(dict(c), p2, scenario="planned")
+    law = AdaptiveMove(setup.config, plan, handover=0.7)
+    setup.plant.reset()
+    tr = run_closed_loop(law, setup.plant, setup.reference, 3.0)
+    assert law.n_switch > plan.u.size
+    assert law.fallback is None or "failed" not in law.fallback, law.fallback
+    assert law.result is not None and law.result.switch_at == law.n_switch
+    assert np.isfinite(settling_time(tr.t, tr.tip_true - plan.target, 1e-3))
+
+
+def test_the_remainder_starts_where_the_samples_say_the_arm_started(physical):
+    """The physical link from the plant's start (the paper's X(0): the modes deflected 1-2 mrad
+    and moving), not the plan's rest: the least squares behind the fit's residual give that
+    start back from 0.2 s of noise-free samples, and the remainder planned from it ends the true
+    arm at rest on the target, where the one planned from the plan's start leaves it off."""
+    from flexlink_control.core.planning.adaptive import fitted_start
+
+    _, p, plan = physical
+    X0 = np.asarray(p["initial_state"], dtype=float)
+    ss = state_space(plan.modal)
+    Ad, Bd = ss.discretize(plan.dt)
+    n = 200
+    x = X0.copy()
+    y = np.empty((n + 1, 2))
+    for k in range(n + 1):
+        y[k] = ss.C @ x
+        if k < n:
+            x = Ad @ x + Bd[:, 0] * plan.u[k]
+    x0, sd, load = fitted_start(plan.modal, plan.dt, y[:, 0], y[:, 1], plan.u[:n])
+    np.testing.assert_allclose(x0, X0, atol=1e-8)
+    assert abs(load) < 1e-8 and np.all(sd < 1e-6)
+
+    def left(branch):  # the true arm driven by the branch: its distance from rest at the target
+        x = X0.copy()
+        for v in branch.u:
+            x = Ad @ x + Bd[:, 0] * v
+        rest = np.zeros_like(x)
+        rest[0] = plan.target
+        return float(np.max(np.abs(x - rest)))
+
+    fitted = left(branch_plan(plan, plan.modal, 500, x0=x0))
+    assumed = left(branch_plan(plan, plan.modal, 500))
+    assert fitted < 1e-6, fitted
+    assert assumed > 100 * max(fitted, 1e-7), (assumed, fitted)
+
+
 def test_the_branch_keeps_the_prefix_and_ends_at_rest_on_its_arm(physical):
     _, _, plan = physical
     b = branch_plan(plan, 0.9, 200)

@@ -79,6 +79,39 @@ def test_a_nearly_rigid_link_moves_in_the_bang_bang_time():
     assert np.count_nonzero(np.diff(np.sign(p.u[np.abs(p.u) > 1e-9]))) == 1
 
 
+def test_the_rigid_time_from_a_moving_start_is_the_bang_bang_one():
+    """The double integrator's minimum time to rest at the target (a textbook result): from rest
+    2 sqrt(d J / U); moving towards the target with v^2 / (2 a) = d, the brake alone, |v| / a;
+    moving away, the stop and then the rest-to-rest move over the longer distance. And the
+    branch's remainder of a nearly rigid link takes that time to within a few periods, from the
+    moving state its prefix leaves (the bound the remainder's search starts from)."""
+    from flexlink_control.core.planning.adaptive import branch_plan
+    from flexlink_control.core.planning.lp import rigid_time
+
+    J, U, d = 0.2, 1.0, 0.5
+    a = U / J
+    assert rigid_time(J, 0.0, 0.0, d, U) == pytest.approx(2 * math.sqrt(d * J / U))
+    v = math.sqrt(2 * a * d)
+    assert rigid_time(J, 0.0, v, d, U) == pytest.approx(v / a)
+    assert rigid_time(J, 0.0, -1.0, d, U) == pytest.approx(
+        1 / a + 2 * math.sqrt((d + 1 / (2 * a)) / a)
+    )
+    assert rigid_time(J, d, 0.0, 0.0, U) == pytest.approx(2 * math.sqrt(d * J / U))  # mirrored
+    md = ModalData(
+        omega=np.array([3000.0]),
+        phi_prime_0=np.array([0.1]),
+        phi_tip=np.array([0.01]),
+        J=J,
+        length=1.0,
+        zeta=0.0,
+    )
+    p = plan_move(md, 1e-3, 0.0, d, U)
+    b = branch_plan(p, 1.0, 300)  # the remainder from 0.3 s, accelerating
+    x = p.x[300]
+    rest = rigid_time(J, x[0], x[2], d, p.u_limit)
+    assert rest <= b.horizon - 0.3 + 1e-9 <= rest + 0.005
+
+
 def test_plan_is_a_trajectory_of_its_model_and_keeps_its_limits():
     cfg, md = _truth("fo_smc.yaml")
     rate = 0.02  # N m per period

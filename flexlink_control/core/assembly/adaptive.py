@@ -33,7 +33,7 @@ from flexlink_control.core.errors import ConfigError
 from flexlink_control.core.laws.controller import StepResult
 from flexlink_control.core.model.statespace import state_space
 from flexlink_control.core.parameters.config import ControllerConfig
-from flexlink_control.core.planning.adaptive import SCALE_GRID
+from flexlink_control.core.planning.adaptive import COARSE_SCALES
 from flexlink_control.core.planning.plan import Plan
 from flexlink_control.core.planning.reference import PlannedReference
 
@@ -80,7 +80,7 @@ class AdaptiveMove:
         Seconds from the fit's start to the switch (>= 0): the job's time budget.
     grid : sequence of float
         The frequency scales compared
-        (:data:`~flexlink_control.core.planning.adaptive.SCALE_GRID`).
+        (:data:`~flexlink_control.core.planning.adaptive.COARSE_SCALES`).
     design : Design, optional
         The verified design of ``cfg`` (built when None).
     """
@@ -94,7 +94,7 @@ class AdaptiveMove:
         *,
         identify: float = 0.2,
         handover: float = 0.0,
-        grid=SCALE_GRID,
+        grid=COARSE_SCALES,
         design=None,
     ) -> None:
         n = int(round(identify / plan.dt))
@@ -275,15 +275,14 @@ class AdaptiveMove:
             return r
         if k == self.n_identify:
             self._start_fit()
-        if self._pending is None and self._job is not None:
-            if self.wait and k < self.n_switch:  # a slice a sample (a lockstep plant re-sends a
-                _wait(self._job, WAIT_SLICE)  # measurement after 0.5 s without an answer)
-            if self._job.done() or (k == self.n_switch and self.wait):  # (waited for)
-                self._arrived(_outcome(self._job), k)
+        self._poll(k)
         if self._phase != _OPEN:
             return r
         p = self._pending
         if p is not None and k == p.switch_at:
+            if p.keep:  # the plan as made, its law from the slot its prediction had
+                self._to_own(p.fallback)
+                return r
             self._catch_up(k, k - p.next_sample)
             return self._switch_in(k, yc, yt, acted)
         if p is None and k >= self.slots[-1]:
@@ -291,15 +290,21 @@ class AdaptiveMove:
                 f"the fit was not done by its last slot ({k * self.dt:.3f} s into the move)"
             )
             return r
-        if self._pending is not None:
+        if p is not None and not p.keep:
             self._catch_up(k + 1, CATCH_UP)
         # (a switch after the plan's end: the arm left to itself until then, its state predicted)
-        u = (
-            min(max(float(self.plan.u[k]), -self.u_max), self.u_max)
-            if k < self.plan.u.size
-            else 0.0
-        )
+        u = self.plan.u[k] if k < self.plan.u.size else 0.0
+        u = min(max(float(u), -self.u_max), self.u_max)
         return StepResult(u=u, u_applied=u, sigma=0.0, g0=0.0, g1=0.0)
+
+    def _poll(self, k: int) -> None:
+        """A fit under way: done, or waited for a slice (offline, lockstep), or at the switch."""
+        if self._pending is not None or self._job is None:
+            return
+        if self.wait and k < self.n_switch:  # a slice a sample (a lockstep plant re-sends a
+            _wait(self._job, WAIT_SLICE)  # measurement after 0.5 s without an answer)
+        if self._job.done() or (k == self.n_switch and self.wait):  # (waited for)
+            self._arrived(_outcome(self._job), k)
 
     def _job_kw(self, reported: bool, live: bool = False) -> dict:
         """The job's keywords; ``live``: on the wall clock (it picks the first slot it makes)."""
@@ -346,7 +351,7 @@ class AdaptiveMove:
         made from now (a fallback, or a slot already gone).
         """
         self.result, self._job, self.arrived_at = res, None, k
-        if res.fallback is not None:
+        if res.fallback is not None and not (res.keep and res.switch_at >= k):
             self._to_own(res.fallback)
         elif res.switch_at < k:
             self._to_own(
@@ -375,7 +380,8 @@ class AdaptiveMove:
         late = f"the torques acting {e.delay} periods late, " if e.delay else ""
         self._news = (
             f"re-planned move: {p.arm} (scale +- {e.scale_std:.2g}, tip mass +- "
-            f"{e.mass_std:.2g} kg; {late}fit residual {e.cost:.3g} rad^2, fitted in "
+            f"{e.mass_std:.2g} kg, damping +- {e.zeta_std:.2g}; {late}fit residual "
+            f"{e.cost:.3g} rad^2, fitted in "
             f"{p.seconds:.2f} s, in the loop at {self.arrived_at * self.dt:.3f} s); its rest "
             f"switched in at {k * self.dt:.3f} s, the move "
             f"{p.branch.horizon:.3f} s (as made {self.plan.horizon:.3f} s)"

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import time
 from dataclasses import dataclass
 
@@ -20,14 +21,18 @@ import numpy as np
 
 from flexlink_control.core.assembly.builder import build_controller, build_design
 from flexlink_control.core.errors import ConfigError, DesignError
+from flexlink_control.core.model.statespace import state_space
 from flexlink_control.core.parameters.config import ControllerConfig
 from flexlink_control.core.planning.adaptive import (
-    MASS_GRID,
-    SCALE_GRID,
+    COARSE_MASSES,
+    COARSE_SCALES,
     ArmEstimate,
+    _late,
     arm_costs,
     branch_plan,
     fit_arm,
+    fitted_start,
+    refine_arm,
 )
 from flexlink_control.core.planning.plan import Plan, PlanError
 from flexlink_control.core.planning.reference import PlannedReference
@@ -136,6 +141,10 @@ class Replanned:
     warning: str | None = None
     #: the sample the rest is switched in at (the slot the job chose)
     switch_at: int | None = None
+    #: the plan as made kept, as it settles the arm fitted sooner (:attr:`fallback` says so):
+    #: its law takes over at :attr:`switch_at`, as the prediction had it
+    keep: bool = False
+
     #: the first sample the law has not yet been stepped through
     next_sample: int = 0
     #: the job's own time [s]
@@ -241,7 +250,6 @@ def _given_on(cfg: ControllerConfig, arm: ControllerConfig) -> float:
     arm ``arm`` (its truth modes) in place of the design model's.
     """
     from flexlink_control.core.design.analysis import hub_damping_scan, hub_damping_truths
-    from flexlink_control.core.model.statespace import state_space
 
     md = _modal(arm.model, max(cfg.verify.truth_modes, cfg.design_modes))
     damped = hub_damping_truths(state_space(md), cfg.dt, float(md.J * md.omega[0]))
@@ -268,28 +276,22 @@ def _fit_arm(cfg: ControllerConfig, plan: Plan, yc, yt, u, delays, grid):
     def at(m: float, c: ControllerConfig = cfg):
         return _modal(_with_payload(c, m).model, n) if phys else _modal(c.model, n)
 
-    est = fit_arm(at, dt, yc, yt, u, grid, MASS_GRID if phys else (0.0,), delays)
-    # the damping at that arm, and the arm again at that damping where it fits better
+    est = fit_arm(at, dt, yc, yt, u, grid, COARSE_MASSES if phys else (0.0,), delays)
+    # the damping at that arm, then the three together to the residual's minimum
     zs = [
         dataclasses.replace(at(est.mass), zeta=z).with_frequency_scale(est.scale)
         for z in ZETA_GRID
     ]
     costs, _ = arm_costs(zs, dt, yc, yt, u, (est.delay,))
-    zeta = ZETA_GRID[int(np.argmin(costs))]
-    base, fitted_zeta = cfg, None
-    if not np.allclose(zeta, cfg.model.zeta):
-        damped = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, zeta=zeta))
-        again = fit_arm(lambda m: at(m, damped), dt, yc, yt, u, grid, est.masses, (est.delay,))
-        if again.cost < est.cost:
-            est, fitted_zeta, base = again, zeta, damped
+    est, zeta = _refined(est, ZETA_GRID[int(np.argmin(costs))], at, dt, yc, yt, u, phys)
+    base = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, zeta=zeta))
     arm = scaled_config(_with_payload(base, est.mass) if phys else base, est.scale)
     mass = est.mass if phys and est.mass >= 0.0005 else None
     words = f"the arm at x {est.scale:.4g}"
     if mass is not None:
         words += f" with a {mass:.3g} kg tip mass"
-    if fitted_zeta is not None:
-        words += f", damping {fitted_zeta:g}"
-    out = Replanned(None, estimate=est, zeta=fitted_zeta, payload=mass, arm=words)
+    words += f", damping {zeta:.2g}"
+    out = Replanned(None, estimate=est, zeta=zeta, payload=mass, arm=words)
     grid_s = np.asarray(est.scales)
     one = int(np.argmin(np.abs(grid_s - 1.0)))
     out.fit_costs = {  # what the data say of the simpler arms: the scale alone, the mass alone
@@ -298,6 +300,57 @@ def _fit_arm(cfg: ControllerConfig, plan: Plan, yc, yt, u, delays, grid):
         "joint": est.cost,
     }
     return out, arm
+
+
+#: The bounds of the continuous fit (:func:`_refined`): the scale within the grid, the damping
+#: ratio, the tip mass within the grid [kg]; and each one's typical size.
+ZETA_BOUNDS = (0.001, 0.3)
+TYPICAL = {"scale": 0.01, "zeta": 0.01, "mass": 0.005}
+#: Residuals [rad^2] below this are rounding (0.05 urad rms over 400 samples).
+COST_FLOOR = 1e-12
+#: A coordinate of the arm's start is the fitted one where it differs from the plan's by more
+#: than this many of its standard errors (the plan's, at rest, otherwise: a start the samples
+#: cannot tell from the plan's is the plan's).
+START_SIGMAS = 3.0
+
+
+def _refined(est: ArmEstimate, zeta: float, at, dt: float, yc, yt, u, phys: bool):
+    """(the estimate, the damping ratio) continued from the grid's best point and damping to the
+    residual's minimum (:func:`~flexlink_control.core.planning.adaptive.refine_arm`), the scale
+    and the tip mass within the grid; the grid's own where the continued fit fails.
+    """
+    lo = [est.scales[0], ZETA_BOUNDS[0]] + ([est.masses[0]] if phys else [])
+    hi = [est.scales[-1], ZETA_BOUNDS[1]] + ([est.masses[-1]] if phys else [])
+    size = [TYPICAL["scale"], TYPICAL["zeta"]] + ([TYPICAL["mass"]] if phys else [])
+
+    def model_of(p):
+        md = at(float(p[2]) if phys else 0.0)
+        return dataclasses.replace(md, zeta=float(p[1])).with_frequency_scale(float(p[0]))
+
+    start = [est.scale, zeta] + ([est.mass] if phys else [])
+    try:
+        r = refine_arm(model_of, dt, yc, yt, u, start, lo, hi, size, delay=est.delay)
+    except (np.linalg.LinAlgError, ValueError, ConfigError):
+        return est, zeta
+    # (no worse than the grid's point: on noise-free samples of an arm on a grid point both are
+    # at rounding level, where the grid's cost is clipped at 0)
+    if not (np.all(np.isfinite(r.params)) and r.cost <= est.cost + COST_FLOOR):
+        return est, zeta
+    s, z = float(r.params[0]), float(r.params[1])
+    m = float(r.params[2]) if phys else 0.0
+    edge = bool(np.isclose(s, lo[0]) or np.isclose(s, hi[0]) or (phys and np.isclose(m, hi[2])))
+    refined = dataclasses.replace(
+        est,
+        scale=s,
+        mass=m,
+        cost=r.cost,
+        scale_std=float(r.std[0]),
+        mass_std=float(r.std[2]) if phys else math.inf,
+        zeta=z,
+        zeta_std=float(r.std[1]),
+        at_edge=edge,
+    )
+    return refined, z
 
 
 #: The remainder's LP and the catch-up, per second the fit and the design took (measured: the LP
@@ -323,6 +376,77 @@ def _slot(slots, started, spent: float, n: int, dt: float) -> int:
     return slots[-1]
 
 
+#: Settled: the tip within this of the target [rad] and staying (docs/design.md's settling), judged
+#: over :data:`STAY` [s] beyond the remainder's end in the prediction of the plan as made.
+SETTLED, STAY = 1e-3, 0.3
+
+
+class _AsMade:
+    """The plan as made on the arm fitted (noise-free), as the loop runs it on a fallback: the
+    plan's torques open loop to the switch, then FO-SMC of the design as given tracking it (its
+    observer stepped through every sample: the identification's as measured, the rest as the
+    arm's model answers). It predicts whether the plan as made settles the arm sooner than the
+    remainder would: on an arm the design as given tracks well, a remainder planned from a point
+    well into the move can take longer than the plan corrected in flight.
+    """
+
+    def __init__(self, cfg, plan: Plan, modal, yc, yt, u, delay: int, n_switch: int, start):
+        """``u``: the torques the loop recorded (its efforts); ``start``: (the arm's fitted
+        initial state, the torques that acted on it).
+        """
+        given = _given(cfg)
+        self.plan, self.n_switch = plan, n_switch
+        self.law, self.ref = planned_law(cfg, given, delay), PlannedReference(plan, given)
+        ss = state_space(modal)
+        self.Ad, Bd = ss.discretize(plan.dt)
+        self.b, self.C, self.tip = Bd[:, 0], ss.C, ss.tip_row
+        x = np.array(start[0], dtype=float)
+        for v in start[1]:
+            x = self.Ad @ x + self.b * v
+        self.law.reset()
+        dt = plan.dt
+        for j in range(len(u) + 1):
+            r = self.law.step(yc[j], yt[j], *self.ref.full(j * dt), effort=u[j - 1] if j else None)
+        lim = float(plan.u_limit)  # (zero after the plan's end)
+        pad = np.zeros(max(n_switch + 1 - plan.u.size, 0))
+        self.open = np.clip(np.concatenate([plan.u, pad]), -lim, lim)
+        #: the commands in flight (``delay`` periods of them: the plan's sent before the fit)
+        self.queue = [float(self.open[j]) for j in range(len(u) - max(int(delay), 0), len(u))]
+        self.x, self.k, self.cmd = x, len(u), r.u_applied
+
+    def settles(self, k_end: int) -> int | None:
+        """The sample from which the tip stays within :data:`SETTLED` of the target up to
+        ``k_end``, or None.
+        """
+        Ad, b, C, tip, dt = self.Ad, self.b, self.C, self.tip, self.plan.dt
+        target, x, cmd = self.plan.target, self.x, self.cmd
+        last = self.k  # the last sample beyond it (those of the fit not judged)
+        for k in range(self.k, k_end):
+            self.queue.append(cmd if k >= self.n_switch else float(self.open[k]))
+            acted = self.queue.pop(0)
+            x = Ad @ x + b * acted
+            if abs(float(tip @ x) - target) > SETTLED:
+                last = k + 1
+            y = C @ x
+            r = self.law.step(float(y[0]), float(y[1]), *self.ref.full((k + 1) * dt), effort=acted)
+            cmd = r.u_applied
+        return None if last >= k_end else last + 1
+
+    def sooner(self, branch: Plan, words: str) -> str | None:
+        """Why the plan as made goes on (it settles the arm, staying :data:`STAY` beyond the
+        remainder's end, before the remainder does: its tip as planned), else None.
+        """
+        beyond = np.flatnonzero(np.abs(branch.x @ self.tip - self.plan.target) > SETTLED)
+        rest = int(beyond[-1]) + 1 if beyond.size else 0
+        at = self.settles(branch.u.size + int(round(STAY / self.plan.dt)))
+        if at is None or at >= rest:
+            return None
+        return (
+            f"the plan as made settles {words} sooner than the rest re-planned "
+            f"({at * self.plan.dt:.3f} s against {rest * self.plan.dt:.3f} s predicted): kept"
+        )
+
+
 def replan(
     cfg: ControllerConfig,
     plan: Plan,
@@ -333,7 +457,7 @@ def replan(
     reported: bool,
     n_switch: int | None = None,
     delay_periods: int = 0,
-    grid=SCALE_GRID,
+    grid=COARSE_SCALES,
     slots=None,
     started: float | None = None,
 ) -> Replanned:
@@ -392,12 +516,22 @@ def replan(
         )
         n_switch = _slot(slots, started, time.perf_counter() - t0, n, plan.dt)
         out.switch_at = n_switch
+        # where the samples say the arm started (deflected, moving: each coordinate the samples
+        # tell from the plan's start beyond START_SIGMAS of its error), the torques that acted
+        x0, sd, _ = fitted_start(modal, plan.dt, yc, yt, uu, out.estimate.delay)
+        x0 = np.where(np.abs(x0 - plan.x[0]) > START_SIGMAS * sd, x0, plan.x[0])
+        acted = _late(uu, out.estimate.delay)
+        made = _AsMade(cfg, plan, modal, yc, yt, uu, delay_periods, int(n_switch), (x0, acted))
         if n_switch >= plan.u.size:  # a switch after the plan's end: no torque until then
             pad = np.zeros(n_switch + 1 - plan.u.size)
             plan = dataclasses.replace(plan, u=np.concatenate([plan.u, pad]))
-        branch = branch_plan(plan, modal, int(n_switch))
+        prefix = np.concatenate([acted, plan.u[n:n_switch]])
+        branch = branch_plan(plan, modal, int(n_switch), x0=x0, prefix=prefix)
+        out.fallback = made.sooner(branch, out.arm)
+        out.keep = out.fallback is not None
     except (DesignError, PlanError) as exc:  # the plan as made goes on
         out.fallback = str(exc)
+    if out.fallback is not None:
         out.seconds = time.perf_counter() - t0
         return out
     law = planned_law(acfg, design, delay_periods)

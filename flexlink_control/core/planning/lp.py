@@ -139,16 +139,43 @@ def _check_plan_args(dt, u_max, margin, rate_limit, robust_scales, vibration_tol
         raise ConfigError(f"frequency scales must be positive; got {robust_scales!r}")
 
 
+def rigid_time(J: float, angle: float, rate: float, target: float, u_limit: float) -> float:
+    """The rigid body's minimum time [s] from ``angle`` at ``rate`` to rest at ``target`` with
+    |u| <= ``u_limit`` (bang-bang, one switch: a lower bound on any move of the arm, whose
+    rigid coordinate obeys J q0'' = u).
+
+    Parameters
+    ----------
+    J : float
+        The inertia the torque drives [kg m^2].
+    angle, rate : float
+        The rigid coordinate and its rate [rad, rad/s].
+    target : float
+        The angle to rest at [rad].
+    u_limit : float
+        The torque bound [N m].
+    """
+    a = u_limit / J
+    d = target - angle
+    lean = d - rate * abs(rate) / (2.0 * a)  # where a full brake from now would stop, to go
+    if lean == 0.0:
+        return abs(rate) / a
+    s = math.copysign(1.0, lean)
+    return (-s * rate + 2.0 * math.sqrt(0.5 * rate * rate + s * a * d)) / a
+
+
 def _shortest_feasible(feasible, lo: int, nmax: int, guess: int) -> int | None:
     """The fewest periods n in (lo, nmax] with ``feasible(n)`` (monotone in n), from ``lo``
-    known infeasible and a first ``guess``: doubling until feasible, then bisection. None if
-    even ``nmax`` is infeasible.
+    known infeasible and a first ``guess``: up from an infeasible guess by a step of an eighth
+    of it, doubled each time, until feasible (a guess is usually a few per cent short), then
+    bisection. None if even ``nmax`` is infeasible.
     """
     hi = min(max(guess, lo + 1), nmax)
+    step = max(hi // 8, 1)
     while not feasible(hi):
         if hi == nmax:
             return None
-        lo, hi = hi, min(2 * hi, nmax)
+        lo, hi, step = hi, min(hi + step, nmax), 2 * step
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if feasible(mid):
