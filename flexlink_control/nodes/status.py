@@ -139,6 +139,8 @@ def replan_values(move) -> list:
         out.append(KeyValue(key="replan_kept_plan", value=move.fallback))
     if move.switched_at is not None:
         out.append(KeyValue(key="replan_switched_at", value=f"{move.switched_at * move.dt:.3f}"))
+    if move.guards_at is not None:  # the monitor and the brake judge on the arm fitted since
+        out.append(KeyValue(key="replan_guards_at", value=f"{move.guards_at * move.dt:.3f}"))
     if move.warning is not None:
         out.append(KeyValue(key="replan_warning", value=move.warning))
     return out

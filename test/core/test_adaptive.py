@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flexlink_control.core.assembly import armfit
-from flexlink_control.core.assembly.adaptive import AdaptiveMove, scaled_config
+from flexlink_control.core.assembly.adaptive import SLOTS, AdaptiveMove, scaled_config
 from flexlink_control.core.errors import ConfigError
 from flexlink_control.core.model import state_space
 from flexlink_control.core.params import load_params_file
@@ -463,7 +463,7 @@ def test_a_fit_done_elsewhere_during_the_handover_is_the_inline_one(physical, po
     jobs = []
 
     def submit(fn, *a, **kw):
-        assert kw["started"] is not None and len(kw["slots"]) == 5  # on the wall clock
+        assert kw["started"] is not None and len(kw["slots"]) == SLOTS  # on the wall clock
         kw["started"] = None  # (a job as fast as its first slot)
         jobs.append(_Later(fn(*a, **kw), polls))
         return jobs[-1]
@@ -498,10 +498,10 @@ def test_a_fit_not_done_at_the_handover_leaves_the_plan_as_made_without_a_kick(p
         return job[0]
 
     law.submit, law.wait = submit, False
-    tr = _run(setup, law, 1.0)
+    tr = _run(setup, law, 2.0)
     assert law.phase == "as planned" and "not done by its last slot" in law.fallback
     n_sw = law.slots[-1]
-    assert n_sw == law.n_switch + 400
+    assert n_sw == law.n_switch + (SLOTS - 1) * 100
     u_open = np.concatenate([plan.u, np.zeros(n_sw)])[:n_sw]
     np.testing.assert_array_equal(tr.u[:n_sw], np.clip(u_open, -0.5, 0.5))
     own = build_controller(law.own_design, dataclasses_planned(setup.config))
@@ -590,3 +590,120 @@ def test_a_fit_that_takes_longer_takes_a_later_slot_and_is_right_there(physical)
     assert fit.switch_at == law.switched_at
     ts = settling_time(tr.t, tr.tip_true - plan.target, 1e-3)
     assert ts < 2.0, ts  # the plan as made: 2.658 s
+
+
+def _guarded(physical, m, handover, freeze=None, n=4000, guard_polls=0):
+    """The re-planned move on a tip mass ``m`` through the node's loop (``SafeLoop``, its
+    consistency monitor of the design model and its brake), the torque acting a period late
+    as plant_sim's in real time, the driver reporting it; the fit's result pickled (as it comes
+    from the planner process). ``freeze``: from that sample on, the driver repeats its last
+    message. ``guard_polls``: the guards' job is done after that many periods. Returns (loop,
+    law, true tip angle, largest |d_hat| after the switch, the sample the guards changed at)."""
+    import concurrent.futures
+    import pickle
+
+    from flexlink_control.core.assembly import build_monitor
+    from flexlink_control.core.guards.monitor import MonitorConfig
+    from flexlink_control.core.guards.safety import SafeLoop, SafetyConfig
+
+    setup, plan = _payload_setup(physical, m)
+    law = AdaptiveMove(setup.config, plan, handover=handover)
+    law.set_delay_periods(1)
+
+    def submit(fn, *a, **kw):
+        result = pickle.loads(pickle.dumps(fn(*a, **kw)))
+        if fn is armfit.fitted_guards:
+            return _Later(result, guard_polls)
+        done = concurrent.futures.Future()
+        done.set_result(result)
+        return done
+
+    law.submit = submit
+    mon = build_monitor(setup.config, MonitorConfig())
+    loop = SafeLoop(law, SafetyConfig(watchdog_timeout=0.01), mon, move=law.reference.envelope())
+    plant, dt = setup.plant, plan.dt
+    plant.reset()
+    tips, d_after, held, before, u, changed = [], 0.0, None, 0.0, 0.0, None
+    for k in range(n):
+        tips.append(float(plant.ss.tip_row @ plant.x))
+        yc, yt = plant.measure()
+        effort = plant.torque if k else None
+        if freeze is not None and k >= freeze:
+            yc, yt, effort = held
+        held = (yc, yt, effort)
+        ref = law.reference.full(k * dt)
+        u, _ = loop.on_measurement(k * dt, k * 1_000_000, yc, yt, ref, effort)
+        loop.feed_monitor()
+        if changed is None and loop.monitor is not mon:
+            changed = k
+        if law.switched_at is not None and loop.stopped is None:
+            d_after = max(d_after, abs(loop.monitor.d_hat))
+        plant.hold(before)  # the command of the sample before acts (a period late)
+        before = u
+    return loop, law, np.array(tips), d_after, changed
+
+
+def test_after_the_switch_the_monitor_judges_on_the_arm_fitted(physical):
+    """A 0.05 kg payload the design does not know, the rest switched in at the third slot
+    (0.8 s): the design model's monitor reads the payload's inertia as an input disturbance and
+    stopped this move (-0.43 N m beyond 0.4 N m at 1.07 s, the false stop seen in real time).
+    The fit makes the monitor and the brake again on the arm it found, fed the same samples,
+    and the loop takes them at the switch: the move is not stopped and settles, the estimated
+    disturbance after the switch a small part of the limit (measured 0.004 N m)."""
+    loop, law, tip, d_after, changed = _guarded(physical, 0.05, 0.6, n=3000)
+    assert law.switched_at == 800 and changed == 800, (law.switched_at, law.fallback, changed)
+    assert loop.stopped is None, loop.stopped
+    assert loop.monitor.nz == loop.brake.monitor.nz and loop.brake.monitor is loop.monitor
+    assert d_after < 0.1 * loop.monitor.limit, d_after
+    ts = settling_time(np.arange(tip.size) * 1e-3, tip - law.plan.target, 1e-3)
+    assert ts < 1.5, ts
+
+
+def test_a_freeze_after_the_switch_is_braked_to_rest_on_the_arm_fitted(physical):
+    """The driver freezes 0.5 s after the switch (1.0 s into the move on the 0.05 kg payload):
+    the frozen-source watch of the fitted arm's monitor trips, and its brake, on the fitted
+    arm's model, leaves the arm at rest (tip range over the last second 0.2 mrad measured; the
+    design model's brake left it swinging 42 mrad, 0.13 rad from where it froze)."""
+    loop, law, tip, _, _ = _guarded(physical, 0.05, 0.3, freeze=1000)
+    assert law.switched_at == 500
+    assert loop.stopped is not None and "frozen" in loop.stopped, loop.stopped
+    assert abs(tip[-1] - tip[1000]) < 0.02, tip[-1] - tip[1000]
+    last = tip[-1000:]
+    assert last.max() - last.min() < 1e-3, last.max() - last.min()
+
+
+def test_a_monitor_made_in_another_process_filters_as_the_one_it_was():
+    """The consistency monitor pickled mid-run (the fitted arm's comes from the planner
+    process): fed the same samples, its state and its output are the original's bit for bit."""
+    import pickle
+
+    from flexlink_control.core.assembly import build_monitor
+    from flexlink_control.core.guards.monitor import MonitorConfig
+
+    c = load_params_file(config_path("physical/fo_smc_planned.yaml"), "fo_smc")
+    a = build_monitor(c, MonitorConfig())
+    a.reset((0.4, 0.4))
+    for k in range(30):
+        a.feed(0.4 + 1e-4 * k, 0.4, 0.1)
+    b = pickle.loads(pickle.dumps(a))
+    assert b.q == a.q
+    for k in range(30, 60):
+        a.feed(0.4 + 1e-4 * k, 0.4, 0.1)
+        b.feed(0.4 + 1e-4 * k, 0.4, 0.1)
+        a.refeed(0.05)
+        b.refeed(0.05)
+        assert a.y_hat() == b.y_hat() and a.d_hat == b.d_hat
+    np.testing.assert_array_equal(a.z, b.z)
+
+
+def test_guards_made_after_the_switch_are_caught_up_and_handed_over_exactly(physical):
+    """The guards' job done 0.4 s after it started (0.1 s after the switch at 0.5 s): the loop
+    judges with the design model's monitor until the fitted arm's is fed every sample it has not
+    seen (8 a period), then hands over; at the end that monitor's state is the one of guards
+    handed over at the switch, to rounding (the catch-up feeds each sample once, in order)."""
+    at_once = _guarded(physical, 0.05, 0.3, n=1500)
+    late = _guarded(physical, 0.05, 0.3, n=1500, guard_polls=400)
+    assert at_once[4] == 500 and late[1].switched_at == 500
+    assert 600 < late[4] < 700, late[4]  # caught up 7 samples a period after its job: ~657
+    assert late[0].stopped is None and late[0].brake.monitor is late[0].monitor
+    np.testing.assert_allclose(late[0].monitor.z, at_once[0].monitor.z, rtol=0, atol=1e-12)

@@ -97,7 +97,8 @@ def test_a_re_planned_move_on_the_wall_clock_switches_or_says_why_and_settles(tm
     """On the wall clock (plant_sim realtime, the payload arm): the fit runs in the planner
     process while the loop goes on; the rest is switched in at the first slot the fit makes, or
     the plan as made goes on and the line says why (a busy machine). Either way no stop, one
-    line of the switch, and the tip within 1 mrad at the end. Which of the two, and how fast, is
+    line of the switch (and one of the guards for the arm fitted taking over), and the tip within
+    1 mrad at the end. Which of the two, and how fast, is
     the machine's: docs/design.md gives the runs measured."""
     dom = new_domain_id()
     traj = tmp_path / "traj.npz"
@@ -130,8 +131,11 @@ def test_a_re_planned_move_on_the_wall_clock_switches_or_says_why_and_settles(tm
     switched = re.findall(r"re-planned move: the arm at x .*switched in at ([0-9.]+) s", log)
     kept = re.findall(r"re-planned move: the plan as made goes on: (.*)", log)
     assert len(switched) + len(kept) == 1, log
-    if switched:
-        assert 0.5 - 1e-9 <= float(switched[0]) <= 0.9 + 1e-9, log
+    if switched:  # the slots: 0.3 s after the identification's 0.2 s, then every 0.1 s to 1.4 s
+        assert 0.5 - 1e-9 <= float(switched[0]) <= 1.4 + 1e-9, log
+        # the guards for the arm fitted (their job after the fit's) take over after the switch
+        took = re.findall(r"monitor and the brake judge on the arm fitted from ([0-9.]+) s", log)
+        assert len(took) == 1 and float(took[0]) >= float(switched[0]), log
     assert "controlled stop" not in log, log
     ros = np.load(traj)
     assert abs(ros["tip_true"][-1] - np.pi / 4) < 1e-3, (ros["tip_true"][-1], log)

@@ -288,10 +288,8 @@ def build_observer(
             T=_matrix("observer.T", cfg.T, (v, dm.nstates)),
             dt=None if continuous else dt,
         )
-        if not continuous:
+        if not continuous:  # (a continuous one meets the theorem before it goes discrete)
             return given
-        # The given continuous observer is the user's input: it must meet the theorem in
-        # continuous time before its N and L are carried over to the discrete one.
         fails = verify_observer(given, dm.A, dm.B, dm.C, F).failures()
         if fails:
             raise DesignError("invalid observer: " + "; ".join(fails))
@@ -582,10 +580,10 @@ def build_reference(cfg: ControllerConfig | Mapping, design: Design | None = Non
     )
 
 
-def build_monitor(cfg: ControllerConfig | Mapping, monitor: MonitorConfig) -> ConsistencyMonitor:
-    """The consistency monitor of a controller config: its Kalman filter runs on the richest
-    model the config knows (the truth model's modes, ``verify.truth_modes``, when that is more
-    than the design model's), so that modes the law ignores are not read as a disturbance.
+def build_monitor(cfg: ControllerConfig | Mapping, monitor: MonitorConfig, q=None):
+    """The :class:`ConsistencyMonitor` of a controller config: its Kalman filter runs on the
+    richest model the config knows (``verify.truth_modes`` when more than the design's modes),
+    so that modes the law ignores are not read as a disturbance.
 
     Parameters
     ----------
@@ -593,8 +591,10 @@ def build_monitor(cfg: ControllerConfig | Mapping, monitor: MonitorConfig) -> Co
         The controller config, or fo_smc's parameters.
     monitor : MonitorConfig
         The monitor's thresholds.
+    q : float, optional
+        The filter's disturbance process noise (None: from ``monitor.response_time``).
     """
     cfg = ControllerConfig.coerce(cfg)
     n = max(cfg.design_modes, cfg.verify.truth_modes)
     model = state_space(cfg.model.modal(n), n)
-    return ConsistencyMonitor(model, cfg.dt, cfg.control.u_max, monitor)
+    return ConsistencyMonitor(model, cfg.dt, cfg.control.u_max, monitor, q)

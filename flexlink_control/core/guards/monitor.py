@@ -140,9 +140,20 @@ class ConsistencyMonitor:
         The torque limit [N m].
     config : MonitorConfig
         The settings.
+    q : float, optional
+        The disturbance's process noise variance; None: the one that meets
+        ``config.response_time`` (a bisection of 40 filter designs). Given, one design: a monitor
+        of another arm with the gain's tuning of this one (:meth:`take_over`).
     """
 
-    def __init__(self, model: StateSpace, dt: float, u_max: float, config: MonitorConfig) -> None:
+    def __init__(
+        self,
+        model: StateSpace,
+        dt: float,
+        u_max: float,
+        config: MonitorConfig,
+        q: float | None = None,
+    ) -> None:
         if not config.response_time > 0.0:
             raise ConfigError(f"monitor.response_time must be > 0; got {config.response_time}")
         self.config = config
@@ -159,7 +170,9 @@ class ConsistencyMonitor:
         self._ft = model.feedthrough
         self.nz = self.A.shape[0]
         self.nq = model.nmodes + 1
-        self.L = self._gain()
+        #: the disturbance's process noise variance of the filter's gain
+        self.q = float(q) if q is not None else None
+        self.L = self._gain() if q is None else self._gain_for(self.q)
         # the filter: z_{k+1} = (A - L C) z + B u + L y = M [z; u; y]
         self._M = np.hstack([self.A - self.L @ self.C, self.B[:, None], self.L])
         nz = self.nz
@@ -299,7 +312,8 @@ class ConsistencyMonitor:
                 lo = mid
             else:
                 hi = mid
-        return self._gain_for(10.0**hi)
+        self.q = 10.0**hi
+        return self._gain_for(self.q)
 
     def detection_time(self, u: float | None = None) -> float:
         """Seconds from a source freezing while the law commands ``u`` (u_max by default) to the
@@ -317,6 +331,34 @@ class ConsistencyMonitor:
         r = self.step_response(self.L, n) * u
         hit = np.nonzero(r > self.limit)[0]
         return math.inf if not hit.size else (hit[0] + 1 + self.config.hold) * self.dt
+
+    def __setstate__(self, state: dict) -> None:
+        """A monitor unpickled (made in another process: the re-planned move's fit): its views
+        onto its own buffers again (pickle copies a view as an array of its own).
+        """
+        self.__dict__.update(state)
+        nz, w, r = self.nz, self._w, self._r
+        self.z, self._zp, self._zz = w[:nz], w[nz : 2 * nz], w[: 2 * nz]
+        self._r_zz, self._r_y = r[: 2 * nz], r[2 * nz :]
+
+    def take_over(self, old: ConsistencyMonitor) -> None:
+        """Judge from now on in place of ``old``, fed the same samples on another arm's model
+        (the re-planned move's fitted arm): its limits, its timing contract, what it learnt of
+        the sensors and when it arms are taken from ``old``, its filter is its own. A count
+        toward a trip starts again, and so does the frozen-source watch (from the next reading
+        that repeats).
+
+        Parameters
+        ----------
+        old : ConsistencyMonitor
+            The monitor replaced (fed up to the same sample).
+        """
+        self.delay, self._pending = old.delay, old._pending
+        self.speed_limit, self.error_limit = old.speed_limit, old.error_limit
+        self.peak_ratio, self.initialised = old.peak_ratio, old.initialised
+        self._armed_at = self._k + max(old._armed_at - old._k, 0)
+        self._qmin, self._ylast = list(old._qmin), old._ylast
+        self._over, self._rep_n, self._rep = 0, 0, (False, False)
 
     # ------------------------------------------------------------------ run
     def reset(self, y, distance: float = 0.0, reference_speed: float = 0.0) -> None:

@@ -312,6 +312,8 @@ class SafeLoop:
             r = ctrl.step(yc, yt, *ref)
         self.last_result = r
         self.count.steps += 1
+        if self._take_guards is not None:
+            self._rebase()
         if not math.isfinite(r.u_applied):
             self.count.non_finite_torque += 1
             ctrl.reset((yc, yt))
@@ -327,6 +329,19 @@ class SafeLoop:
             else:
                 self.monitor.feed(yc, yt, r.u_applied)
         return self.last_command
+
+    def _rebase(self) -> None:
+        """The law's guards for the arm it found, at its switch: the monitor (fed the same
+        samples, :meth:`ConsistencyMonitor.take_over`) and the brake judge on that arm's model
+        from this step's feed on; not while a reading repeats (the frozen-source watch under
+        way keeps the model it started on).
+        """
+        g = self._take_guards()
+        old = self.monitor
+        if g is None or old is None or old.repeating:
+            return
+        g[0].take_over(old)
+        self.monitor, self.brake = g
 
     def feed_monitor(self) -> None:
         """With ``defer_feed``: the monitor takes the last step's measurement and command now."""
@@ -526,8 +541,12 @@ class SafeLoop:
         self._accepts_effort = bool(getattr(controller, "accepts_effort", False))
         self._has_expected = hasattr(controller, "expected_effort")
         self._retract = getattr(controller, "retract", None)
+        #: a law that makes the guards again for the arm it finds (the re-planned move)
+        self._take_guards = getattr(controller, "take_guards", None)
         if self.monitor is not None:  # the torque acting after a measurement, as the law has it
             self.monitor.delay = min(int(getattr(controller, "delay_periods", 0)), 1)
+            if hasattr(controller, "guard_with"):
+                controller.guard_with(self.monitor, self.config.safe_torque)
 
     def clear_stop(self) -> None:
         """Clear a latched safe stop; the observer restarts from the next measurement."""

@@ -58,7 +58,7 @@ REFERENCE_PARAMS = [
         "reference.replan_handover",
         0.3,
         "From the end of the identification to the switch: the fit's time budget (on the wall "
-        "clock a slower fit takes a later slot, every 0.1 s for 0.4 s more, and beyond them is "
+        "clock a slower fit takes a later slot, every 0.1 s for 0.9 s more, and beyond them is "
         "dropped: the plan as made goes on; offline and in lockstep the first, waited for)",
         unit="s",
         read_only=True,
