@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import math
 import os
 import platform
 import subprocess
@@ -99,7 +100,24 @@ def machine() -> dict:
         "git": subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
         ).stdout.strip(),
+        # the machine's speed this session (it has differed 4x between sessions): the shipped
+        # FO-SMC step's median, as bench_step.py measures it (docs/performance.md: 2.54 us)
+        "fosmc_step_us": round(step_speed_us(), 2),
     }
+
+
+def step_speed_us(n: int = 5000) -> float:
+    """The median microseconds of the shipped FO-SMC step on a regulation run's measurements."""
+    _, ctrl, plant, _ = shipped()
+    ys = []
+    for _ in range(n):
+        y = plant.measure()
+        ys.append(y)
+        plant.step(ctrl.step(*y, math.pi / 4).u_applied)
+    ctrl.reset()
+    it = iter(ys)
+    step, th = ctrl.step, math.pi / 4
+    return float(np.median(timed(lambda: step(*next(it), th), n)) * 1e6)
 
 
 def save(name: str, data: dict) -> Path:
