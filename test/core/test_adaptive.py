@@ -8,6 +8,7 @@ import pytest
 
 from flexlink_control.core.assembly import armfit
 from flexlink_control.core.assembly.adaptive import SLOTS, AdaptiveMove, scaled_config
+from flexlink_control.core.assembly.fitguards import fitted_guards
 from flexlink_control.core.errors import ConfigError
 from flexlink_control.core.model import state_space
 from flexlink_control.core.params import load_params_file
@@ -612,7 +613,7 @@ def _guarded(physical, m, handover, freeze=None, n=4000, guard_polls=0):
 
     def submit(fn, *a, **kw):
         result = pickle.loads(pickle.dumps(fn(*a, **kw)))
-        if fn is armfit.fitted_guards:
+        if fn is fitted_guards:
             return _Later(result, guard_polls)
         done = concurrent.futures.Future()
         done.set_result(result)

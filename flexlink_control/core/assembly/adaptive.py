@@ -22,15 +22,14 @@ import numpy as np
 
 from flexlink_control.core.assembly.armfit import (
     OBSERVER_EXPONENTS,
-    Guards,
     Replanned,
     _with_payload,
-    fitted_guards,
     planned_law,
     replan,
     scaled_config,
 )
 from flexlink_control.core.assembly.builder import build_controller, build_design
+from flexlink_control.core.assembly.fitguards import Guards, PendingGuards, fitted_guards
 from flexlink_control.core.errors import ConfigError
 from flexlink_control.core.laws.controller import StepResult
 from flexlink_control.core.model.statespace import state_space
@@ -47,10 +46,8 @@ CATCH_UP = 8
 
 _OPEN, _FITTED, _OWN = "open loop", "fitted", "as planned"
 
-#: The slots of the switch after the handover's: every 0.1 s, ten in all (the open-loop part
-#: of a move whose fit came late goes on at most 0.9 s longer: on a machine 2.4x slower than
-#: the one the handover was set on, the live job took 0.6..0.9 s, and with five slots 0.4 s
-#: apart 13 of 15 moves went on as planned, a 0.05 kg payload 3.5 s instead of 1.3 s).
+#: The slots of the switch after the handover's: every 0.1 s, ten in all (a late fit's open loop
+#: goes on at most 0.9 s longer; with five, 13 of 15 moves went on as planned on a slow machine).
 SLOT_PERIOD, SLOTS = 0.1, 10
 
 #: Offline and in lockstep (``wait``), the loop waits for the fit this long at most per sample of
@@ -146,7 +143,7 @@ class AdaptiveMove:
         if y is not None and self.initialised:
             law = self._own if self._phase != _FITTED else self._law
             law.reset(y)
-            self._gjob = self._gmon = None  # (their samples have a gap)
+            self._gp = None  # (the guards' samples have a gap)
             if self._phase == _OPEN:
                 self._to_own("the measurements stopped during the identification")
             return
@@ -163,10 +160,8 @@ class AdaptiveMove:
         self._law = self._ref = None
         self._own.reset()
         self._news: str | None = None
-        # the guards for the arm fitted: their job, then the monitor and brake caught up
-        # (the monitor fed the samples before _gnext), then handed out (take_guards)
-        self._gjob = self._gmon = self._gbrake = self._guards_out = None
-        self._gnext = 0
+        self._gp: PendingGuards | None = None  # the guards for the arm fitted, then handed out
+        self._guards_out = None
         #: what the fit found (None before it): the arm, the law and the remainder
         self.result: Replanned | None = None
         #: why the move went on as planned, or None
@@ -211,10 +206,8 @@ class AdaptiveMove:
             self._own.retract(acted)
 
     def guard_with(self, monitor, safe_torque: float) -> None:
-        """The loop's consistency monitor and its brake's safe torque: the fit makes them again
-        for the arm it finds, and at the switch :meth:`take_guards` hands them to the loop (the
-        design model's monitor reads a payload's inertia as a disturbance of up to 0.43 N m: a
-        false stop).
+        """The loop's consistency monitor and its brake's safe torque: made again for the arm
+        fitted (:mod:`~flexlink_control.core.assembly.fitguards`), then :meth:`take_guards`.
 
         Parameters
         ----------
@@ -226,9 +219,8 @@ class AdaptiveMove:
         self.guards = Guards(monitor.config, monitor.q, float(safe_torque))
 
     def take_guards(self):
-        """Once, at the switch: (monitor, brake) on the fitted arm's model, fed every sample
-        so far (:meth:`ConsistencyMonitor.take_over
-        <flexlink_control.core.guards.monitor.ConsistencyMonitor.take_over>`); else None.
+        """Once, at or after the switch: (monitor, brake) on the fitted arm's model, fed every
+        sample so far; else None.
         """
         g, self._guards_out = self._guards_out, None
         return g
@@ -286,7 +278,7 @@ class AdaptiveMove:
             )
             if self._job is not None and self._job.done():  # a fit that came late: its time
                 self._late_fit(k)
-        if self._gjob is not None or self._gmon is not None:
+        if self._gp is not None:
             self._guards_step(k, float(theta_c), float(theta_t), acted)
         self._k = k + 1
         self._last = r.u_applied
@@ -444,12 +436,12 @@ class AdaptiveMove:
 
     def _to_own(self, why: str, guards: bool = False) -> None:
         """The plan as made goes on, tracked by the design's own law (stepped all along);
-        ``guards``: for the arm fitted (the guards made for it go on too).
+        ``guards``: kept for the arm fitted, their guards too.
         """
         self._phase, self._pending, self.fallback = _OWN, None, why
         self._news = f"re-planned move: the plan as made goes on: {why}"
         if not guards:
-            self._gjob = self._gmon = None
+            self._gp = None
 
     # ------------------------------------------------------------------ the guards
     def _start_guards(self, res: Replanned) -> None:
@@ -457,44 +449,33 @@ class AdaptiveMove:
         if self.guards is None or res.arm_config is None:
             return
         n = self.n_identify
-        args = (res.arm_config, self.guards, self._yc[: n + 1], self._yt[: n + 1])
-        args += (self._u[:n], self._reported, self.delay_periods)
-        self._gnext = n
-        if self.submit is None:
-            self._gmon, self._gbrake = fitted_guards(*args)
-        else:
-            self._gjob = self.submit(fitted_guards, *args)
+        args = (res.arm_config, self.guards, self._yc[: n + 1], self._yt[: n + 1], self._u[:n])
+        args += (self._reported, self.delay_periods)
+        go = self.submit
+        self._gp = PendingGuards(
+            fitted_guards(*args) if go is None else go(fitted_guards, *args), n
+        )
 
     def _guards_step(self, k: int, yc: float, yt: float, acted: float) -> None:
-        """The guards for the arm fitted: their job done, the monitor fed the samples it has
-        not seen (:data:`CATCH_UP` a period), handed out once it is up to this sample and the
-        rest is switched in (or the plan as made kept for that arm). The samples are recorded
-        until then.
+        """The guards for the arm fitted caught up (:data:`CATCH_UP` samples a period), handed
+        out once up to this sample and switched in (or kept); the samples recorded until then.
         """
         if len(self._yc) == k:  # (the open loop's steps record their samples themselves)
             self._u.append(acted)
             self._yc.append(yc)
             self._yt.append(yt)
         elif len(self._yc) != k + 1:  # a gap: the samples do not fit
-            self._gjob = self._gmon = None
+            self._gp = None
             return
-        if self._gjob is not None:
-            if not self._gjob.done():
-                return
-            job, self._gjob = self._gjob, None
-            try:
-                self._gmon, self._gbrake = job.result()
-            except Exception as exc:  # noqa: BLE001 - the design model's guards go on, said
-                self._say(f"the guards for the arm fitted failed: {type(exc).__name__}: {exc}")
-                return
-        m, u = self._gmon, self._u
-        end = min(len(u), self._gnext + CATCH_UP)
-        for j in range(self._gnext, end):
-            m.feed(self._yc[j], self._yt[j], u[j])
-        self._gnext = end
-        if self._phase != _OPEN and end == len(u):
-            self._guards_out, self._gmon = (m, self._gbrake), None
-            self.guards_at = k
+        try:
+            up = self._gp.advance(self._yc, self._yt, self._u, CATCH_UP)
+        except Exception as exc:  # noqa: BLE001 - the design model's guards go on, said
+            self._gp = None
+            self._say(f"the guards for the arm fitted failed: {type(exc).__name__}: {exc}")
+            return
+        if up and self._phase != _OPEN:
+            g, self._gp = self._gp, None
+            self._guards_out, self.guards_at = (g.monitor, g.brake), k
             self._say(
                 "re-planned move: the consistency monitor and the brake judge on the arm fitted "
                 f"from {k * self.dt:.3f} s into the move"

@@ -19,10 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexlink_control.core.assembly.builder import build_controller, build_design, build_monitor
+from flexlink_control.core.assembly.builder import build_controller, build_design
 from flexlink_control.core.errors import ConfigError, DesignError
-from flexlink_control.core.guards.brake import Brake
-from flexlink_control.core.guards.monitor import MonitorConfig
 from flexlink_control.core.model.statespace import state_space
 from flexlink_control.core.parameters.config import ControllerConfig
 from flexlink_control.core.planning.adaptive import (
@@ -41,8 +39,6 @@ from flexlink_control.core.planning.reference import PlannedReference
 
 __all__ = [
     "FITTED_DELAYS",
-    "Guards",
-    "fitted_guards",
     "OBSERVER_EXPONENTS",
     "Replanned",
     "ZETA_GRID",
@@ -117,20 +113,6 @@ def _with_payload(cfg: ControllerConfig, m: float) -> ControllerConfig:
 OBSERVER_EXPONENTS = (1.0, 1.5, 2.0, 3.0, 0.5, 0.0)
 
 
-@dataclass(frozen=True)
-class Guards:
-    """What the loop's consistency monitor and brake are made of (the job makes them again for
-    the arm it fits: :func:`replan`): the monitor's settings, its filter's disturbance process
-    noise (:attr:`ConsistencyMonitor.q
-    <flexlink_control.core.guards.monitor.ConsistencyMonitor.q>`, kept: one filter design), the
-    safe torque.
-    """
-
-    monitor: MonitorConfig
-    q: float | None
-    safe_torque: float = 0.0
-
-
 @dataclass
 class Replanned:
     """What :func:`replan` found: the law and the reference of the rest of the move, or why the
@@ -164,7 +146,7 @@ class Replanned:
     keep: bool = False
 
     #: the arm fitted's config, where the rest is switched in or the plan as made kept for it
-    #: (:func:`fitted_guards` makes the loop's guards for it)
+    #: (:func:`~flexlink_control.core.assembly.fitguards.fitted_guards`: the loop's guards for it)
     arm_config: ControllerConfig | None = None
     #: the first sample the law has not yet been stepped through
     next_sample: int = 0
@@ -567,32 +549,3 @@ def replan(
     out.next_sample = last
     out.seconds = time.perf_counter() - t0
     return out
-
-
-def fitted_guards(arm: ControllerConfig, g: Guards, theta_c, theta_t, u, reported: bool, delay):
-    """A job: the loop's consistency monitor and brake made again on the fitted arm's model
-    (``g``'s settings and filter tuning), the monitor fed samples 0..n-1 from the rest state
-    that explains the first. Returns (monitor, brake).
-
-    Parameters
-    ----------
-    arm : ControllerConfig
-        The arm fitted (:attr:`Replanned.arm_config`).
-    g : Guards
-        The loop's guards' settings.
-    theta_c, theta_t : sequence of float, length n or more
-        The measured hub and tip angles [rad].
-    u : sequence of float, length n
-        The torques of periods 0..n-1 [N m]: what acted (``reported``), else the law's commands,
-        taken with its timing contract ``delay`` (``control.delay_periods``).
-    reported : bool
-        Whether ``u`` is the driver's reported effort.
-    delay : int
-        Periods from a command's computation to its action.
-    """
-    mon = build_monitor(arm, g.monitor, g.q)
-    mon.reset((float(theta_c[0]), float(theta_t[0])))
-    mon.delay = 0 if reported else min(int(delay), 1)
-    for j in range(len(u)):
-        mon.feed(float(theta_c[j]), float(theta_t[j]), float(u[j]))
-    return mon, Brake(mon, g.safe_torque)

@@ -331,10 +331,9 @@ class SafeLoop:
         return self.last_command
 
     def _rebase(self) -> None:
-        """The law's guards for the arm it found, at its switch: the monitor (fed the same
-        samples, :meth:`ConsistencyMonitor.take_over`) and the brake judge on that arm's model
-        from this step's feed on; not while a reading repeats (the frozen-source watch under
-        way keeps the model it started on).
+        """The law's guards for the arm it found: the monitor (fed the same samples,
+        :meth:`ConsistencyMonitor.take_over`) and the brake judge on that arm's model from this
+        step's feed on; not while a reading repeats (the frozen-source watch keeps its model).
         """
         g = self._take_guards()
         old = self.monitor
