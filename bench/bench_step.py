@@ -8,11 +8,9 @@ regulation run); the per-call time is measured with perf_counter around each cal
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from common import save, shipped, stats_us, timed
+from common import regulation_run, save, stats_us, step_times, timed
 
 
 class NaiveFOSMC:
@@ -45,21 +43,9 @@ class NaiveFOSMC:
 
 
 def main(n=20000):
-    d, ctrl, plant, ref = shipped()
-    ys = []
-    for _ in range(n):
-        y = plant.measure()
-        ys.append(y)
-        plant.step(ctrl.step(*y, math.pi / 4).u_applied)
-    naive = NaiveFOSMC(d)
-    ctrl.reset()
-    it = iter(ys)
-    th = math.pi / 4
-    step = ctrl.step
-    fast = timed(lambda: step(*next(it), th), n)
-    it = iter(ys)
-    nstep = naive.step
-    base = timed(lambda: nstep(*next(it), th), n)
+    d, ctrl, ys = regulation_run(n)
+    fast = step_times(ctrl, ys)
+    base = step_times(NaiveFOSMC(d), ys)
     # overhead of the timing harness itself
     it = iter(ys)
     empty = timed(lambda: next(it), n)

@@ -108,16 +108,28 @@ def machine() -> dict:
 
 def step_speed_us(n: int = 5000) -> float:
     """The median microseconds of the shipped FO-SMC step on a regulation run's measurements."""
-    _, ctrl, plant, _ = shipped()
+    _, ctrl, ys = regulation_run(n)
+    return float(np.median(step_times(ctrl, ys)) * 1e6)
+
+
+def regulation_run(n: int):
+    """(design, law, measurements): the shipped regulation run's first ``n`` measurements, the
+    law reset after it (to be timed on them: :func:`step_times`)."""
+    d, ctrl, plant, _ = shipped()
     ys = []
     for _ in range(n):
         y = plant.measure()
         ys.append(y)
         plant.step(ctrl.step(*y, math.pi / 4).u_applied)
     ctrl.reset()
+    return d, ctrl, ys
+
+
+def step_times(law, ys) -> np.ndarray:
+    """Seconds of each ``law.step`` on the measurements ``ys`` (the regulation's target)."""
     it = iter(ys)
-    step, th = ctrl.step, math.pi / 4
-    return float(np.median(timed(lambda: step(*next(it), th), n)) * 1e6)
+    step, th = law.step, math.pi / 4
+    return timed(lambda: step(*next(it), th), len(ys))
 
 
 def save(name: str, data: dict) -> Path:
