@@ -313,7 +313,9 @@ class SafeLoop:
         self.last_result = r
         self.count.steps += 1
         if self._take_guards is not None:
-            self._rebase()
+            g = self._take_guards()
+            if g is not None:
+                self._rebase(*g)
         if not math.isfinite(r.u_applied):
             self.count.non_finite_torque += 1
             ctrl.reset((yc, yt))
@@ -330,17 +332,15 @@ class SafeLoop:
                 self.monitor.feed(yc, yt, r.u_applied)
         return self.last_command
 
-    def _rebase(self) -> None:
-        """The law's guards for the arm it found: the monitor (fed the same samples,
-        :meth:`ConsistencyMonitor.take_over`) and the brake judge on that arm's model from this
-        step's feed on; not while a reading repeats (the frozen-source watch keeps its model).
+    def _rebase(self, monitor: ConsistencyMonitor, brake: Brake) -> None:
+        """The law's monitor and brake for the arm it found judge from this step's feed on
+        (:meth:`ConsistencyMonitor.take_over`); not while a reading repeats (the watch's model).
         """
-        g = self._take_guards()
         old = self.monitor
-        if g is None or old is None or old.repeating:
+        if old is None or old.repeating:
             return
-        g[0].take_over(old)
-        self.monitor, self.brake = g
+        monitor.take_over(old)
+        self.monitor, self.brake = monitor, brake
 
     def feed_monitor(self) -> None:
         """With ``defer_feed``: the monitor takes the last step's measurement and command now."""
