@@ -12,11 +12,18 @@ as a small Python driver node would, with one fault of its own:
 * ``--drop P``: each sample is dropped with probability P;
 * ``--stall AT FOR``: AT seconds after its first sample the driver process stalls for FOR
   seconds (its callback sleeps): plant_sim's samples wait in its queue and go out as a backlog
-  when it runs again, as a preempted driver's do.
+  when it runs again, as a preempted driver's do;
+* ``--priority P``: its forwarding thread at SCHED_FIFO P (default 50, as plant_sim's and
+  fo_smc's loop threads; 0: normal scheduling; without the privilege it runs normally).
 
-The commands go to plant_sim directly (the driver's command side is a relay too, and adds
-nothing the tests here look at). Writes ``--stats`` (JSON: forwarded, dropped, the monotonic
-and wall-clock time of the freeze) at the end.
+It forwards from the EventsExecutor's thread, as a small Python driver written for 1 kHz would
+(rclpy's SingleThreadedExecutor costs about twice the latency: ../shared/docs/ros-notes.md).
+
+It subscribes to ``--source`` once its own ``/joint_states`` has a subscriber (fo_smc), so
+plant_sim, which waits for a subscriber, starts then. The commands go to plant_sim directly (the
+driver's command side is a relay too, and adds nothing the tests here look at). Writes
+``--stats`` (JSON: forwarded, dropped, the monotonic and wall-clock time of the freeze) at the
+end.
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from flexlink_control.nodes.common import LOOP_QOS, MEASUREMENT_QOS, make_executor  # noqa: E402
+from flexlink_control.nodes.waitloop import thread_realtime  # noqa: E402
 
 
 def _stall(a, st: dict, since_first: float) -> None:
@@ -43,6 +51,25 @@ def _stall(a, st: dict, since_first: float) -> None:
     if a.stall and st["stall_wall_ns"] is None and since_first >= a.stall[0]:
         st["stall_wall_ns"] = time.time_ns()
         time.sleep(a.stall[1])
+
+
+def _wait_for_listener(ex, pub, timeout: float) -> None:
+    """Spin until ``pub`` has a subscriber (fo_smc) or ``timeout`` [s] has passed: plant_sim
+    starts when the relay's own subscription is there, and the faults' clock with its first
+    sample (before, fo_smc once matched 1.5 s after it, and a freeze at 0.6 s was a freeze from
+    its first sample)."""
+    t_wait = time.monotonic() + timeout
+    while pub.get_subscription_count() < 1 and time.monotonic() < t_wait:
+        ex.spin_once(timeout_sec=0.01)
+
+
+def _realtime(priority: int) -> None:
+    """The forwarding thread at SCHED_FIFO, as ros2_control's control thread (without the
+    privilege: normal scheduling)."""
+    try:
+        thread_realtime(priority)
+    except OSError:
+        pass
 
 
 def main() -> int:
@@ -56,6 +83,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--stats", default="")
+    ap.add_argument("--priority", type=int, default=50)
     a = ap.parse_args()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("relay_driver")
@@ -92,9 +120,11 @@ def main() -> int:
         due = max(due, queue[-1][0]) if queue else due  # in order
         queue.append((due, msg))
 
-    node.create_subscription(JointState, a.source, on_state, MEASUREMENT_QOS)
-    ex = make_executor("single")
+    ex = make_executor("events")
     ex.add_node(node)
+    _wait_for_listener(ex, pub, a.duration)
+    node.create_subscription(JointState, a.source, on_state, MEASUREMENT_QOS)
+    _realtime(a.priority)
     import signal
 
     done = [False]

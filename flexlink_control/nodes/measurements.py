@@ -181,6 +181,7 @@ class MeasurementPath:
         ns = st.sec * 1_000_000_000 + st.nanosec
         if self._t0_ns is None:
             self._t0_ns = ns
+        self._stamp_ns = ns
         ref = self._reference_at(ns, yt)
         if ref is None:
             self._command(loop.reject("non_finite"))
@@ -219,6 +220,20 @@ class MeasurementPath:
         if said is not None:
             self.get_logger().warning(said)
             self._publish_diagnostics()
+
+    def _wait_for_phase(self) -> None:
+        """While a stop brakes on the model, the watchdog's safe torque waits (under a period)
+        for the phase of an answer in time (:meth:`CommandLog.until_phase`), so that the model
+        counts it from the tick such an answer acts from; sent at any phase, near a tick it may
+        act from that one or the next. A step of u_max a period off leaves the link turning at
+        u_max dt / J (3 mrad/s on the paper's arm). A busy wait: a sleep's wake-up came 0.3 ms
+        late here.
+        """
+        if self._stamp_ns is not None:
+            wait = self._cmd_log.until_phase(self._stamp_ns, time.time_ns())
+            t_end = time.time_ns() + wait
+            while time.time_ns() < t_end:
+                pass
 
     def _log_sent(self, u: float) -> None:
         """A command sent while a stop brakes, with its time (the log starts with the stop)."""
@@ -406,6 +421,8 @@ class MeasurementPath:
         now = self._now()
         before = self.loop.watchdog_tripped
         if self.loop.check_watchdog(now):
+            if not before and self._cmd_log is not None:
+                self._wait_for_phase()
             self._command(self.loop.config.safe_torque)
             if not before:
                 # the log line waits up to 0.2 s for the graph: a source that ended normally

@@ -681,6 +681,51 @@ def test_a_late_command_of_the_brake_on_the_model_leaves_the_arm_at_rest(t_freez
     assert abs(tip[-1] - tip[k_f]) < 0.2
 
 
+@pytest.mark.parametrize("share", [0.8, 0.5, 0.3])
+def test_the_brake_on_the_model_reaches_rest_when_most_answers_are_withheld(share):
+    """Through a loaded relaying driver on 2 cores, 47-81 % of the brake's answers were sent
+    (the rest withheld: not at the phase of an answer in time, so their tick is not known) and
+    the driver held the last command meanwhile. The model runs through the held periods exactly
+    (``timing``), but the brake's LQR, designed with its rigid rate's time constant at 10 ms,
+    hunted at +-u_max under the holds: offline, with half the answers sent, it had not reached
+    rest 4.4 s after the freeze (and gave up in real time). With the time constant at 50 ms the
+    arm ends at rest within 2 s of the freeze even with 30 % sent (1.1-1.2 s with all sent)."""
+    rng = np.random.default_rng(1)
+    s = _setup(delay=1)
+    s.controller.set_delay_periods(1)
+    mon = build_monitor(s.config, MonitorConfig())
+    loop = SafeLoop(s.controller, SafetyConfig(), mon, move=s.reference.envelope())
+    s.plant.reset()
+    s.controller.reset()
+    k_f, n = 600, 4001
+    tips, held, acting = [], None, 0.0
+    rest_at = None
+    for k in range(n):
+        yc, yt = s.plant.measure()
+        effort = s.plant.torque if k else 0.0
+        tips.append(s.plant.ss.tip_row @ s.plant.x)
+        if k >= k_f:
+            yc, yt, effort = held  # frozen, the effort too
+        else:
+            held = (yc, yt, effort)
+        timing = None if loop.stopped is None else (bool(rng.random() < share), acting, [])
+        u, _ = loop.on_measurement(
+            k * 1e-3, k * 1_000_000, yc, yt, s.reference.full(k * 1e-3), effort, timing
+        )
+        if timing is None or timing[0]:
+            acting = u  # sent: it acts over the next period (the driver's delay of one)
+        s.plant.step(acting)
+        if rest_at is None and loop.brake is not None and loop.brake.at_rest:
+            rest_at = k
+    tip = np.array(tips)
+    assert loop.stopped is not None and "frozen" in loop.stopped, loop.stopped
+    assert rest_at is not None and not loop.brake.gave_up, loop.status(4.0)[1]
+    assert (rest_at - k_f) * 1e-3 < 2.0, rest_at
+    assert abs(tip[-1] - tip[k_f]) < 0.2, (tip[k_f], tip[-1])
+    last = tip[-1000:]
+    assert last.max() - last.min() < 1e-3, last.max() - last.min()
+
+
 def test_the_monitors_one_product_is_its_filter_and_prediction():
     """The monitor's per-sample product ([z; zp; C z] from one matrix) against its formulas
     written out (z' = (A - L C) z + B u + L y, zp' = A zp + B u restarted from z every window,

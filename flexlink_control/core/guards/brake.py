@@ -50,6 +50,10 @@ class Brake:
         monitor's filter assumes, at least 0.5 mrad (a sensor's step and noise).
     time_constant : float
         The rigid body's rate decay under the brake in the linear zone [s] (the torque's weight).
+        50 ms: a brake whose answers are withheld (a loaded driver: 20-50 % of them, the driver
+        holding the last command) still reaches rest; at 10 ms it hunted at +-u_max under the
+        holds and gave up (test_the_brake_on_the_model_reaches_rest_when_most_answers_are_
+        withheld). The braking is at u_max until near rest, so it costs no time.
     modal_weight : float
         The modes' energy weight while the rigid body is braked (small: the rigid body first,
         the least travel).
@@ -74,7 +78,7 @@ class Brake:
         rest_time: float = 0.05,
         timeout: float = 5.0,
         rest_range: float | None = None,
-        time_constant: float = 0.01,
+        time_constant: float = 0.05,
         modal_weight: float = 0.01,
         damp_weight: float = 1.0,
         damp_below: float = 0.05,

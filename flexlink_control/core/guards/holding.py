@@ -227,6 +227,24 @@ class CommandLog:
         off = (now_ns - stamp_ns - self.latency_ns + dt // 2) % dt - dt // 2
         return abs(off) <= dt // 4
 
+    def until_phase(self, stamp_ns: int, now_ns: int) -> int:
+        """How long from ``now_ns`` until the phase of an answer in time to the ticks of the
+        measurement stamped ``stamp_ns`` [ns] (0: within an eighth of a period of it now). A
+        command that answers no measurement (the watchdog's safe torque) sent then counts as
+        acting from the tick an answer in time does (:meth:`acting`); sent at any phase, near
+        the tick the model takes it from it may act from the next, or the other way round.
+
+        Parameters
+        ----------
+        stamp_ns : int
+            The stamp of a measurement (the last one) [ns].
+        now_ns : int
+            This clock's wall time [ns].
+        """
+        dt = self.dt_ns
+        wait = (stamp_ns + self.latency_ns - now_ns) % dt
+        return 0 if wait <= dt // 8 or wait >= dt - dt // 8 else wait
+
     def acting(self, stamp_ns: int) -> float:
         """The torque that acted over the period that starts at the measurement stamped
         ``stamp_ns`` (stamps in increasing order): the last command sent more than half a
