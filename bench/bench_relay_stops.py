@@ -40,6 +40,7 @@ sys.path.insert(0, str(ROOT / "test"))
 from rosutil import relayed_run  # noqa: E402
 
 PREFIX = os.environ.get("BENCH_PREFIX", "").split()
+RELAY_EXTRA: list[str] = []  # --relay-commands
 KEYS = (
     "tip_moved_rad",
     "tip_range_last_s_mrad",
@@ -52,7 +53,7 @@ STAMP = re.compile(r"^\[(\w+)\] \[(\d+\.\d+)\] \[fo_smc\]: (.*)$")
 
 
 def one_run(freeze: float | None, tmp: Path, duration: float, stall=None) -> dict:
-    relay_args = [] if freeze is None else ["--freeze", str(freeze)]
+    relay_args = ([] if freeze is None else ["--freeze", str(freeze)]) + RELAY_EXTRA
     if stall is not None:
         relay_args += ["--stall", str(stall[0]), str(stall[1])]
     tj, out, st, diag = relayed_run(tmp, relay_args, duration=duration, prefix=PREFIX)
@@ -121,12 +122,18 @@ def main() -> int:
         help="a freeze at FREEZE s and a stall of the driver for FOR s at AT s (repeatable)",
     )
     ap.add_argument("--healthy", action=argparse.BooleanOptionalAction, default=True)
+    ap.add_argument(
+        "--relay-commands",
+        action="store_true",
+        help="fo_smc's commands reach plant_sim through the driver too (a stall stops both)",
+    )
     ap.add_argument("--duration", type=float, default=7.0, help="plant_sim's run, s")
     ap.add_argument("--out", default="relay_stops" + ("_one_core" if PREFIX else ""))
     a = ap.parse_args()
     if a.runs < 1 or a.duration <= 2.0:
         print("error: --runs must be >= 1 and --duration > 2 s", file=sys.stderr)
         return 2
+    RELAY_EXTRA[:] = ["--relay-commands"] if a.relay_commands else []
     cases = [(f, None) for f in a.freeze] + [(f, (at, d)) for f, at, d in a.stall]
     cases += [(None, None)] if a.healthy else []
     base = Path(os.environ.get("TMPDIR", "/tmp")) / f"relay_stops_{os.getpid()}"
@@ -182,7 +189,8 @@ def main() -> int:
             }
         rows.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "detail"}), flush=True)
-        save(a.out, {"prefix": " ".join(PREFIX), "cases": rows})  # after each case: none lost
+        out = {"prefix": " ".join(PREFIX), "relay_commands": a.relay_commands, "cases": rows}
+        save(a.out, out)  # after each case: none lost
     return 0 if all(r["ok"] == r["runs"] for r in rows) else 1
 
 

@@ -20,8 +20,11 @@ It forwards from the EventsExecutor's thread, as a small Python driver written f
 (rclpy's SingleThreadedExecutor costs about twice the latency: ../shared/docs/ros-notes.md).
 
 It subscribes to ``--source`` once its own ``/joint_states`` has a subscriber (fo_smc), so
-plant_sim, which waits for a subscriber, starts then. The commands go to plant_sim directly (the
-driver's command side is a relay too, and adds nothing the tests here look at). Writes
+plant_sim, which waits for a subscriber, starts then. The commands go to plant_sim directly,
+or with ``--relay-commands`` through this driver too (from ``/effort_controller/commands`` to
+``--command-target``, plant_sim's command topic remapped), as a real driver's read and write
+share one loop: then a stall stops both ways (a driver relaying the measurements alone applies
+fo_smc's commands while its measurements wait, which no driver process does). Writes
 ``--stats`` (JSON: forwarded, dropped, the monotonic and wall-clock time of the freeze) at the
 end.
 """
@@ -41,6 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import rclpy  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from flexlink_control.nodes.common import LOOP_QOS, MEASUREMENT_QOS, make_executor  # noqa: E402
 from flexlink_control.nodes.waitloop import thread_realtime  # noqa: E402
@@ -61,6 +65,15 @@ def _wait_for_listener(ex, pub, timeout: float) -> None:
     t_wait = time.monotonic() + timeout
     while pub.get_subscription_count() < 1 and time.monotonic() < t_wait:
         ex.spin_once(timeout_sec=0.01)
+
+
+def _command_relay(node, a) -> None:
+    """``--relay-commands``: fo_smc's commands forwarded to plant_sim from the same executor
+    (a stall holds them too)."""
+    if a.relay_commands:
+        pub = node.create_publisher(Float64MultiArray, a.command_target, LOOP_QOS)
+        topic = "/effort_controller/commands"
+        node.create_subscription(Float64MultiArray, topic, pub.publish, LOOP_QOS)
 
 
 def _realtime(priority: int) -> None:
@@ -84,10 +97,13 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--stats", default="")
     ap.add_argument("--priority", type=int, default=50)
+    ap.add_argument("--relay-commands", action="store_true")
+    ap.add_argument("--command-target", default="/plant/commands")
     a = ap.parse_args()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("relay_driver")
     pub = node.create_publisher(JointState, "/joint_states", LOOP_QOS)
+    _command_relay(node, a)
     rng = random.Random(a.seed)
     st = {"forwarded": 0, "dropped": 0, "freeze_mono": None, "freeze_wall_ns": None}
     st["stall_wall_ns"] = None

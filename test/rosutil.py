@@ -242,10 +242,12 @@ RELAY = ROOT / "test" / "relay_driver.py"
 
 def relayed_run(tmp: Path, relay_args, *, duration: float = 5.0, prefix=()):
     """plant_sim (remapped to /plant/joint_states) -> test/relay_driver.py -> fo_smc (shipped
-    files, ``measurement.source_node`` relay_driver), on the wall clock, every process started
-    with ``prefix`` (``taskset -c 0``) before it; a probe records /diagnostics with its arrival
-    times. Returns (plant_sim's trajectory, fo_smc's log, the relay's stats, the diagnostics as
-    (monotonic time, level, message)). The tests and bench/bench_relay_stops.py run it."""
+    files, ``measurement.source_node`` relay_driver; with ``--relay-commands`` among
+    ``relay_args`` fo_smc's commands reach plant_sim through the relay), on the wall clock,
+    every process started with ``prefix`` (``taskset -c 0``) before it; a probe records
+    /diagnostics with its arrival times. Returns (plant_sim's trajectory, fo_smc's log, the
+    relay's stats, the diagnostics as (monotonic time, level, message)). The tests and
+    bench/bench_relay_stops.py run it."""
     import json
 
     import numpy as np
@@ -279,7 +281,8 @@ def relayed_run(tmp: Path, relay_args, *, duration: float = 5.0, prefix=()):
         + node_cmd(
             "flexlink_sim.node",
             CONFIG / "plant_sim.yaml",
-            overrides={"duration": duration, "trajectory_file": traj, "wait_for_controller": 60.0},
+            overrides={"duration": duration, "trajectory_file": traj, "wait_for_controller": 60.0}
+            | ({"command_topic": "/plant/commands"} if "--relay-commands" in relay_args else {}),
             remaps={"/joint_states": "/plant/joint_states"},
         ),
         env,

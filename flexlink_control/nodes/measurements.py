@@ -23,6 +23,9 @@ __all__ = ["MeasurementPath"]
 #: A newest measurement this many periods later than the loop's baseline is a stall's backlog
 #: still arriving: the loop waits up to a period for the next of it before it answers.
 STALL_PERIODS = 3
+#: through a gap while a stop brakes on the model, the brake's last command is held this long
+#: before the watchdog's safe torque is sent (:meth:`MeasurementPath._holds_brake`) [ns]
+HOLD_GAP_NS = 200_000_000
 
 
 def _gid(info) -> bytes | None:
@@ -47,7 +50,7 @@ class MeasurementPath:
         """
         if not self.active:
             return
-        self._last_batch = mono
+        self._last_batch, self._batch_ns = mono, time.time_ns()
         with self._lock:
             self._check_listeners()
             if self._answer_newest and not self._sim_time:
@@ -181,7 +184,6 @@ class MeasurementPath:
         ns = st.sec * 1_000_000_000 + st.nanosec
         if self._t0_ns is None:
             self._t0_ns = ns
-        self._stamp_ns = ns
         ref = self._reference_at(ns, yt)
         if ref is None:
             self._command(loop.reject("non_finite"))
@@ -191,6 +193,8 @@ class MeasurementPath:
         now = ns * 1e-9 if self._sim_time else self._now()
         timing = None
         if self._cmd_log is not None:  # a stop brakes: what its commands did
+            if was_tripped and self._trip_ns is not None:  # back: this batch's first message
+                self._cmd_log.resumed(self._trip_ns, self._batch_ns or time.time_ns())
             timing = self._braking_times(ns, answer)
             answer = timing[0]
         u, stepped = loop.on_measurement(now, ns, yc, yt, ref, effort, timing)
@@ -221,19 +225,21 @@ class MeasurementPath:
             self.get_logger().warning(said)
             self._publish_diagnostics()
 
-    def _wait_for_phase(self) -> None:
-        """While a stop brakes on the model, the watchdog's safe torque waits (under a period)
-        for the phase of an answer in time (:meth:`CommandLog.until_phase`), so that the model
-        counts it from the tick such an answer acts from; sent at any phase, near a tick it may
-        act from that one or the next. A step of u_max a period off leaves the link turning at
-        u_max dt / J (3 mrad/s on the paper's arm). A busy wait: a sleep's wake-up came 0.3 ms
-        late here.
+    def _holds_brake(self) -> bool:
+        """Whether the watchdog, tripped while a stop brakes on the model, sends nothing yet:
+        the driver keeps the brake's last command through a gap of up to ``HOLD_GAP_NS``. A
+        driver that went silent held it anyway (a stalled driver process reads and writes in one
+        loop, a blackout of the middleware stops both ways), and the safe torque sent into the
+        gap reaches it at an unknown moment of its catching up: through a relaying driver 8 ms
+        after its first sample came back, with the brake's -0.5 N m held until then, 22 mrad/s
+        the model did not know of. Held, the model is exact whether or not the gap was both
+        ways, and the next command is the brake's, sent at a known phase. Beyond it, a
+        measurement path that died while the commands still reach the arm: the safe torque.
         """
-        if self._stamp_ns is not None:
-            wait = self._cmd_log.until_phase(self._stamp_ns, time.time_ns())
-            t_end = time.time_ns() + wait
-            while time.time_ns() < t_end:
-                pass
+        loop = self.loop
+        if self._cmd_log is None or not loop.braking or not loop.brake.open_loop:
+            return False
+        return time.time_ns() - self._trip_ns < HOLD_GAP_NS
 
     def _log_sent(self, u: float) -> None:
         """A command sent while a stop brakes, with its time (the log starts with the stop)."""
@@ -421,9 +427,10 @@ class MeasurementPath:
         now = self._now()
         before = self.loop.watchdog_tripped
         if self.loop.check_watchdog(now):
-            if not before and self._cmd_log is not None:
-                self._wait_for_phase()
-            self._command(self.loop.config.safe_torque)
+            if not before:
+                self._trip_ns = time.time_ns()  # (a stop's brake: CommandLog.resumed)
+            if not self._holds_brake():
+                self._command(self.loop.config.safe_torque)
             if not before:
                 # the log line waits up to 0.2 s for the graph: a source that ended normally
                 # (plant_sim at the end of its run, a driver shut down) leaves the graph at
@@ -432,6 +439,8 @@ class MeasurementPath:
                 if self.loop.stopped is not None:  # the status is the stop's: say the gap
                     wd = self.loop.config.watchdog_timeout * 1e3
                     said = f"watchdog: no valid measurement for more than {wd:.0f} ms ({said})"
+                    if self._holds_brake():
+                        said += f"; the brake's last command held up to {HOLD_GAP_NS / 1e9:g} s"
                 self._trip_log = (mono, said)
                 self._publish_diagnostics()
             self._judge_trip(mono)

@@ -137,6 +137,26 @@ def test_command_log_says_which_command_acted_over_each_period():
     assert log.ahead(131 * MS, 131 * MS + 310_000) == []  # in time: from the next tick
 
 
+def test_command_log_takes_a_silent_driver_to_have_held_its_command_through_a_gap():
+    """The watchdog trips in a gap of the measurements (a stalled driver, a blackout of the
+    middleware: both ways): the command the driver had before the gap acts through it, and the
+    commands sent since the trip (the watchdog's safe torque) act only from its end, when the
+    measurements are back. Before, the safe torque counted from its send time: through a
+    relaying driver plant_sim held the brake's +0.01 N m for 320 ticks that the model took as
+    0, and the arm was left turning at 20 mrad/s."""
+    log = CommandLog(-0.5, latency_ns=300_000, dt_ns=MS)
+    log.sent(100 * MS + 300_000, 0.01)  # the brake's answer to tick 100, in time
+    log.sent(111 * MS + 100_000, 0.0)  # the watchdog's trip
+    log.sent(116 * MS + 100_000, 0.0)  # ... its safe torque again
+    log.resumed(111 * MS + 100_000, 430 * MS + 500_000)  # back at 430.5 ms
+    assert log.acting(101 * MS) == 0.01
+    assert log.acting(200 * MS) == 0.01  # held through the gap
+    assert log.acting(430 * MS) == 0.01
+    assert log.acting(431 * MS) == 0.0  # the newest, from the first tick after the return
+    log.resumed(500 * MS, 501 * MS)  # nothing sent since: nothing moves
+    assert log.acting(600 * MS) == 0.0
+
+
 def test_command_log_sends_a_late_answer_only_at_the_phase_of_one_in_time():
     """Sent near the tick, a command may act from that tick or the next: a late answer is sent
     only within a quarter period of an answer in time's phase, unless nothing was sent for

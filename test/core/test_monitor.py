@@ -491,11 +491,12 @@ def test_a_stop_on_a_payload_arm_with_friction_brakes_its_ringing_too(t_stop):
 
 def test_a_gap_while_braking_on_the_model_does_not_restart_it():
     """The source freezes 0.6 s into the paper's move; 0.3 s into the brake on the model its
-    driver stalls for 0.15 s (more than safety.reinit_after: the watchdog trips and commands the
-    safe torque), then goes on repeating the frozen sample. The brake goes on from its model,
-    coasted through the gap: the arm ends at rest. (Seen in CI through a relaying driver: the
-    return restarted the monitor from the frozen reading, the brake said 'at rest' at once and
-    the tip drifted 16.8 mrad over the last second.)"""
+    driver stalls for 0.15 s (more than safety.reinit_after: the watchdog trips, and the brake's
+    last command is held, as the node holds it through a gap of up to 0.2 s while braking on
+    the model), then goes on repeating the frozen sample. The brake goes on from its model,
+    coasted through the gap with that command: the arm ends at rest. (Seen in CI through a
+    relaying driver: the return restarted the monitor from the frozen reading, the brake said
+    'at rest' at once and the tip drifted 16.8 mrad over the last second.)"""
     s = _setup()
     dt = s.plant.dt
     mon = build_monitor(s.config, MonitorConfig())
@@ -514,9 +515,8 @@ def test_a_gap_while_braking_on_the_model_does_not_restart_it():
             yc, yt = held
         else:
             held = (yc, yt)
-        if k_gap <= k < k_gap + n_gap:  # nothing arrives: the watchdog's safe torque
-            if loop.check_watchdog(k * dt):
-                u = cfg.safe_torque
+        if k_gap <= k < k_gap + n_gap:  # nothing arrives: the brake's last command held
+            loop.check_watchdog(k * dt)
         else:
             u, _ = loop.on_measurement(k * dt, k * 1_000_000, yc, yt, s.reference.full(k * dt))
         s.plant.step(u)
@@ -596,11 +596,76 @@ def test_a_stall_while_braking_on_the_model_runs_its_backlog_with_the_torque_hel
     assert not loop.braking and not loop.brake.gave_up
 
 
+def _blackout_run(into_brake: float, n_gap: int = 330, n_lost: int = 230):
+    """The paper's move; its source freezes at 0.6 s (the driver repeats the last sample with
+    the plant's stamps) and ``into_brake`` s into the brake on the model the middleware blacks
+    out for ``n_gap`` periods both ways: the driver holds the command it had, fo_smc gets none
+    of its samples and its watchdog trips (its safe torque reaches the driver with the end of the
+    blackout, behind the answer to the newest sample, which is the one the driver takes); the
+    first ``n_lost`` samples are lost, the rest arrive as a backlog. Returns (loop, tips, k_f)."""
+    s = _setup(delay=1)
+    s.controller.set_delay_periods(1)
+    dt = s.plant.dt
+    mon = build_monitor(s.config, MonitorConfig())
+    loop = SafeLoop(s.controller, SafetyConfig(watchdog_timeout=10 * dt), mon)
+    s.plant.reset()
+    s.controller.reset()
+    k_f, k_gap, held, tips, backlog, drv = 600, None, None, [], [], [0.0]
+    for k in range(5000):
+        yc, yt = s.plant.measure()
+        tips.append(yt)
+        effort = s.plant.torque if k else 0.0
+        held = held if k >= k_f else (yc, yt, effort)
+        if loop.stopped is not None and k_gap is None:
+            k_gap = k + int(round(into_brake / dt))
+        if k_gap is not None and k_gap <= k < k_gap + n_gap:
+            if k >= k_gap + n_lost:
+                backlog.append(k)
+            loop.check_watchdog(k * dt)
+            drv.append(drv[-1])  # the driver holds what it had
+            s.plant.step(drv[-1])
+            continue
+        yc, yt, e = held
+        for j in backlog:  # their answers are not sent
+            ref = s.reference.full(j * dt)
+            loop.on_measurement(k * dt, j * MS, yc, yt, ref, e, (False, drv[j - 1], ()))
+        backlog = []
+        timing = (True, drv[k - 1], ()) if loop.stopped is not None else None
+        u, _ = loop.on_measurement(k * dt, k * MS, yc, yt, s.reference.full(k * dt), e, timing)
+        drv[-1] = u  # drv[k]: the driver's command after tick k
+        drv.append(u)
+        s.plant.step(u)
+    return loop, np.array(tips), k_f
+
+
+@pytest.mark.parametrize("into_brake", [0.03, 0.4])
+def test_a_blackout_while_braking_on_the_model_is_coasted_with_the_command_the_driver_held(
+    into_brake,
+):
+    """A blackout of 330 ms while braking on the model (:func:`_blackout_run`), at u_max and
+    near the brake's end: the model coasts through the 230 lost periods with the brake's last
+    command, which the driver held, and the arm ends at rest. Coasted with the watchdog's safe
+    torque after the trip (before), the model reached rest while the arm did not: through a
+    relaying driver the blackout came near the brake's end (plant_sim held +0.01 N m, the
+    brake's last command, for 320 ticks) and the arm was left turning at 20 mrad/s."""
+    loop, tip, k_f = _blackout_run(into_brake)
+    assert "frozen" in loop.stopped and loop.count.watchdog_trips == 1
+    assert abs(tip[-1] - tip[k_f]) < 0.2, (tip[k_f], tip[-1])
+    last = tip[-1000:]
+    assert last.max() - last.min() < 1e-3, last.max() - last.min()
+    assert not loop.braking and not loop.brake.gave_up
+
+
 @pytest.mark.parametrize("same_source", [True, False])
 def test_a_freeze_as_the_driver_resumes_after_a_long_gap_is_braked(same_source):
     """The relaying driver stalls for 150 ms (more than safety.reinit_after: the law restarts)
     0.9 s into the paper's move, and resumes frozen (its repeated message, effort included:
-    seen through a loaded relay, the freeze began as it resumed). The driver had shown that it
+    seen through a loaded relay, the freeze began as it resumed). A stalled driver holds the
+    command it had (its reads and writes stop together; the watchdog's safe torque reaches it
+    with its return, behind the next answer): the monitor coasts through the gap with that
+    command. Coasted with the safe torque after the trip, the model missed the arm's motion
+    under the held torque, and the brake on it left the arm 0.59 rad away here; through the relay
+    (a blackout of 336 ms, the freeze in it) the arm ran 3.37 rad. The driver had shown that it
     applies the commands, and the same driver (``SafeLoop.source``) keeps that: the frozen-source
     watch judges at once and the arm is braked on the model, within 0.2 rad and at rest. Before,
     the restart asked the driver to show it again, its frozen effort never could, the watch did
@@ -627,8 +692,7 @@ def test_a_freeze_as_the_driver_resumes_after_a_long_gap_is_braked(same_source):
         else:
             held = (yc, yt, effort)
         if k < k_gap + n_gap and k >= k_gap:
-            if loop.check_watchdog(k * dt):
-                u = cfg.safe_torque
+            loop.check_watchdog(k * dt)  # the driver holds u
         else:
             if k == k_gap + n_gap and not same_source:
                 loop.source = "another driver"

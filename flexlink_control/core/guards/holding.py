@@ -177,8 +177,9 @@ class CommandLog:
     cannot tell which. So while a stop brakes, a late answer (a stall's backlog, a driver
     catching up) is sent only at that phase (:meth:`in_phase`), and a command counts as acting
     from the first tick more than half a period after the phase it was sent at. Over the
-    periods before, the driver held the command it had (after the watchdog's trip, the safe
-    torque). The stamps must advance with the wall clock, as the loop's hold assumes.
+    periods before, the driver held the command it had; through a gap in the measurements (the
+    watchdog's trip) it held the one it had before the gap (:meth:`resumed`). The stamps must
+    advance with the wall clock, as the loop's hold assumes.
 
     Parameters
     ----------
@@ -227,23 +228,29 @@ class CommandLog:
         off = (now_ns - stamp_ns - self.latency_ns + dt // 2) % dt - dt // 2
         return abs(off) <= dt // 4
 
-    def until_phase(self, stamp_ns: int, now_ns: int) -> int:
-        """How long from ``now_ns`` until the phase of an answer in time to the ticks of the
-        measurement stamped ``stamp_ns`` [ns] (0: within an eighth of a period of it now). A
-        command that answers no measurement (the watchdog's safe torque) sent then counts as
-        acting from the tick an answer in time does (:meth:`acting`); sent at any phase, near
-        the tick the model takes it from it may act from the next, or the other way round.
+    def resumed(self, since_ns: int, now_ns: int) -> None:
+        """The measurements are back at ``now_ns`` after a gap in which the watchdog tripped at
+        ``since_ns`` (this clock's wall time [ns]). A driver that went silent is taken to have
+        held the command it had until it is back: a stalled driver process reads and writes in
+        one loop, and a blackout of the middleware stops both ways (seen here through a relaying
+        driver: 330 ms in which plant_sim got none of fo_smc's commands and held the brake's last
+        one). The commands sent since the trip (the watchdog's safe torque) act from its return,
+        the newest of them.
 
         Parameters
         ----------
-        stamp_ns : int
-            The stamp of a measurement (the last one) [ns].
+        since_ns : int
+            When the watchdog tripped [ns].
         now_ns : int
-            This clock's wall time [ns].
+            When the first measurement after the gap was taken [ns].
         """
-        dt = self.dt_ns
-        wait = (stamp_ns + self.latency_ns - now_ns) % dt
-        return 0 if wait <= dt // 8 or wait >= dt - dt // 8 else wait
+        log = self._log
+        if log[-1][0] < since_ns:
+            return
+        u = log[-1][1]
+        while len(log) > 1 and log[-1][0] >= since_ns:
+            log.pop()
+        log.append((max(now_ns, log[-1][0]), u))
 
     def acting(self, stamp_ns: int) -> float:
         """The torque that acted over the period that starts at the measurement stamped

@@ -76,7 +76,7 @@ class SafeLoop:
         #: monitor did not judge a freeze that began as it resumed: the arm ran 17-20 rad)
         self.source = None
         self._command_before = 0.0
-        self._trip_command = self._trip_after = 0.0  # the command before the safe torque, when
+        self._trip_command = 0.0  # the command before the safe torque: a silent driver's
         self._timing = None  # while a stop brakes: (sent, acting, ahead), see on_measurement
         self._withholding = False
         self.defer_feed = defer_feed
@@ -230,10 +230,13 @@ class SafeLoop:
         again from this measurement (perhaps another driver, which must show again that it
         applies the commands, unless it is the ``source`` that showed it already); after a
         short one (a stalled process, a hiccup) the observer's state is still close, and
-        restarting it from rest would kick a moving arm. The monitor
-        then coasts through the lost periods (:meth:`ConsistencyMonitor.coast`: the last
-        command until the watchdog tripped, the safe torque after it), as the stamps count them;
-        so does the model of a controlled stop, whatever the gap (a restart would lose it).
+        restarting it from rest would kick a moving arm. The monitor then coasts through the
+        lost periods (:meth:`ConsistencyMonitor.coast`), as the stamps count them, with the
+        last command before the watchdog's trip: a silent driver held it (a stalled driver
+        reads and writes in one loop, a blackout of the middleware stops both ways; the safe
+        torque reaches it with its return: :meth:`CommandLog.resumed`); so does a stop's model,
+        whatever the gap. Coasted with the safe torque, a freeze in a blackout of 336 ms ran the
+        arm 3.37 rad through a relaying driver: the brake braked a model that had not moved.
         """
         self.watchdog_tripped = False
         before = self.last_valid_time_before
@@ -257,14 +260,9 @@ class SafeLoop:
         lost = int(round((stamp_ns - stamp_before) * 1e-9 / mon.dt)) - 1
         if lost <= 0:
             return
-        most = (
-            self.brake.timeout_samples
-            if braking or same
-            else math.ceil(self.config.reinit_after / mon.dt)
-        )
-        lost = min(lost, int(most) + 1)
-        held = min(lost, max(int(round(self._trip_after / mon.dt)) - 1, 0))  # beyond its own
-        mon.coast([self._trip_command] * held + [self.config.safe_torque] * (lost - held))
+        most = self.brake.timeout_samples if braking or same else self.config.reinit_after / mon.dt
+        lost = min(lost, math.ceil(most) + 1)
+        mon.coast([self._trip_command] * lost)
 
     def _limits_or_monitor(self, yc: float, yt: float, ref, judge: bool) -> float | None:
         """The safe stop's command when a position limit (measured, or estimated by the
@@ -431,8 +429,8 @@ class SafeLoop:
 
         The brake's model runs through each period with the torque that acted over it (the
         ``timing`` of :meth:`on_measurement`): after a stall a backlog arrives at once, and its
-        commands acted late or never (the driver held its last one, after the watchdog's trip
-        the safe torque); one not sent steps no brake command (docs/safety.md, a stall while
+        commands acted late or never (the driver held its last one; through a gap, the one it
+        had before it); one not sent steps no brake command (docs/safety.md, a stall while
         braking on the model).
         """
         b = self.brake
@@ -513,7 +511,6 @@ class SafeLoop:
             self.watchdog_tripped = True
             self.count.watchdog_trips += 1
             self._trip_command = self.last_command  # what the driver held until now
-            self._trip_after = now - self.last_valid_time
             self.last_command = self.config.safe_torque
         return self.watchdog_tripped
 
