@@ -673,8 +673,8 @@ def test_a_healthy_relaying_driver_is_not_stopped(tmp_path):
     monitor stop (issue 42: the monitor once stopped such a driver at 0.42 s), and the paper's
     move settles through it; or, where this machine cannot answer through the relay in time
     (the loop's hold: more than half of 250 answers late), the hold's stop brakes the arm to
-    rest, as the issue's target allows. Here on 2026-12-25 the hold stopped every run tried
-    (10 of 10, 126-141 of 250 late where counted; the code before this change too); the same
+    rest, as the issue's target allows. Here on 2026-12-25 the hold stopped every run whose log
+    was read (6 of 6, 126-141 of 250 late; the code before this change too); the same
     relay without the added latency held 5 of 5 (bench_relay_stops.py). Rest is the brake's
     (its ``rest_speed``, 10 mrad/s, the issue's Ctrl-C target): the issue's 1 mrad over the
     last second was missed in 2 of 3 such runs (1.95 and 3.2 mrad, docs/safety.md)."""
