@@ -40,7 +40,6 @@ sys.path.insert(0, str(ROOT / "test"))
 from rosutil import relayed_run  # noqa: E402
 
 PREFIX = os.environ.get("BENCH_PREFIX", "").split()
-RELAY_EXTRA: list[str] = []  # --relay-commands
 KEYS = (
     "tip_moved_rad",
     "tip_range_last_s_mrad",
@@ -52,8 +51,8 @@ KEYS = (
 STAMP = re.compile(r"^\[(\w+)\] \[(\d+\.\d+)\] \[fo_smc\]: (.*)$")
 
 
-def one_run(freeze: float | None, tmp: Path, duration: float, stall=None) -> dict:
-    relay_args = ([] if freeze is None else ["--freeze", str(freeze)]) + RELAY_EXTRA
+def one_run(freeze: float | None, tmp: Path, duration: float, stall=None, extra=()) -> dict:
+    relay_args = ([] if freeze is None else ["--freeze", str(freeze)]) + list(extra)
     if stall is not None:
         relay_args += ["--stall", str(stall[0]), str(stall[1])]
     tj, out, st, diag = relayed_run(tmp, relay_args, duration=duration, prefix=PREFIX)
@@ -133,7 +132,7 @@ def main() -> int:
     if a.runs < 1 or a.duration <= 2.0:
         print("error: --runs must be >= 1 and --duration > 2 s", file=sys.stderr)
         return 2
-    RELAY_EXTRA[:] = ["--relay-commands"] if a.relay_commands else []
+    extra = ["--relay-commands"] if a.relay_commands else []
     cases = [(f, None) for f in a.freeze] + [(f, (at, d)) for f, at, d in a.stall]
     cases += [(None, None)] if a.healthy else []
     base = Path(os.environ.get("TMPDIR", "/tmp")) / f"relay_stops_{os.getpid()}"
@@ -146,7 +145,8 @@ def main() -> int:
         runs = []
         for k in range(a.runs):
             try:
-                r = one_run(case, base / f"{name.replace(' ', '_')}_{k}", a.duration, stall)
+                tmp = base / f"{name.replace(' ', '_')}_{k}"
+                r = one_run(case, tmp, a.duration, stall, extra)
             except (KeyboardInterrupt, SystemExit):
                 raise
             except BaseException as e:  # (pytest's Skipped too: the machine cannot hold 1 kHz)

@@ -130,7 +130,7 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
         )
         self._names_cache = None
         self._idx = (0, 1)
-        self._t0_ns = self._trip_ns = self._batch_ns = None  # first stamp; trip, batch (wall)
+        self._t0_ns = self._trip_ns = None  # the first stamp; the watchdog's trip (wall clock)
         self._ref = (self.params.get("reference.target", 0.0), 0.0, 0.0)
         self.cmd_pub = None
         self.sig_pub = None

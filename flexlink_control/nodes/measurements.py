@@ -50,7 +50,7 @@ class MeasurementPath:
         """
         if not self.active:
             return
-        self._last_batch, self._batch_ns = mono, time.time_ns()
+        self._last_batch = mono
         with self._lock:
             self._check_listeners()
             if self._answer_newest and not self._sim_time:
@@ -193,8 +193,9 @@ class MeasurementPath:
         now = ns * 1e-9 if self._sim_time else self._now()
         timing = None
         if self._cmd_log is not None:  # a stop brakes: what its commands did
-            if was_tripped and self._trip_ns is not None:  # back: this batch's first message
-                self._cmd_log.resumed(self._trip_ns, self._batch_ns or time.time_ns())
+            if was_tripped and self._trip_ns is not None:  # back: when this batch came
+                since = int((time.monotonic() - self._last_batch) * 1e9)
+                self._cmd_log.resumed(self._trip_ns, time.time_ns() - since)
             timing = self._braking_times(ns, answer)
             answer = timing[0]
         u, stepped = loop.on_measurement(now, ns, yc, yt, ref, effort, timing)
@@ -429,7 +430,8 @@ class MeasurementPath:
         if self.loop.check_watchdog(now):
             if not before:
                 self._trip_ns = time.time_ns()  # (a stop's brake: CommandLog.resumed)
-            if not self._holds_brake():
+            holds = self._holds_brake()
+            if not holds:
                 self._command(self.loop.config.safe_torque)
             if not before:
                 # the log line waits up to 0.2 s for the graph: a source that ended normally
@@ -439,7 +441,7 @@ class MeasurementPath:
                 if self.loop.stopped is not None:  # the status is the stop's: say the gap
                     wd = self.loop.config.watchdog_timeout * 1e3
                     said = f"watchdog: no valid measurement for more than {wd:.0f} ms ({said})"
-                    if self._holds_brake():
+                    if holds:
                         said += f"; the brake's last command held up to {HOLD_GAP_NS / 1e9:g} s"
                 self._trip_log = (mono, said)
                 self._publish_diagnostics()
