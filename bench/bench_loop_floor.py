@@ -4,7 +4,9 @@ and the latency from measurement to command, fo_smc against a bare rclpy echo no
 same plant_sim (the echo's wait-set loop is fo_smc's loop without the law and its guards; the
 EventsExecutor echo beside it). Interleaved repeats. ``--one-core``: every process under
 ``taskset -c 0``. ``--against REV``: fo_smc of git revision REV too (a worktree in a temporary
-folder), in the same rounds, to measure a change.
+folder), in the same rounds, to measure a change. ``--stub-law``: fo_smc with its guarded law
+replaced by a stub of no cost too (bench/fo_smc_stub_law.py): the most a compiled law and guards
+could take off.
 
 Targets (issue 46): fo_smc's CPU at most 1.3x the echo's, latency p99 at most 1.2x, p50 at
 most 1.15x. Results in bench/results/loop_floor.json (``--one-core``: loop_floor_onecore.json)
@@ -26,6 +28,7 @@ from loopcpu import measure
 from common import ROOT, fo_smc_cmd, plant_cmd, ros_env, save
 
 PY = sys.executable
+STUB = "fo_smc, law stubbed"
 
 
 def main():
@@ -34,6 +37,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--one-core", action="store_true")
     ap.add_argument("--against", metavar="REV", help="fo_smc of this git revision too")
+    ap.add_argument("--stub-law", action="store_true", help="fo_smc with a stub law too")
     a = ap.parse_args()
     other = None
     if a.against:
@@ -57,6 +61,9 @@ def run(a, other: Path | None) -> None:
         ("echo (EventsExecutor)", [PY, str(ROOT / "bench" / "echo_node.py"), "events"]),
         ("fo_smc", fo_smc_cmd()),
     ]
+    if a.stub_law:  # the same command line, the stub's script in place of the module
+        cmd = fo_smc_cmd()
+        configs.append((STUB, [cmd[0], str(ROOT / "bench" / "fo_smc_stub_law.py"), *cmd[3:]]))
     env = {name: ros_env() for name, _ in configs}
     if other is not None:  # its own tree on the path, its own shipped files
         name = f"fo_smc at {a.against}"
@@ -120,6 +127,19 @@ def run(a, other: Path | None) -> None:
         ]
         per_repeat[k] = v
         ratios[k] = statistics.median(v) if v else float("nan")
+    stubbed = {}
+    if a.stub_law:  # what is left without the guarded law's Python, against the echo
+        for k, f in get.items():
+            v = [
+                f(by[STUB, i]) / f(by["echo (wait set)", i])
+                for i in range(a.repeat)
+                if (STUB, i) in by and ("echo (wait set)", i) in by
+            ]
+            stubbed[k] = statistics.median(v) if v else float("nan")
+        print(
+            f"{STUB} against the wait-set echo: CPU {stubbed['cpu']:.2f}x, p50 "
+            f"{stubbed['p50_us']:.2f}x, p99 {stubbed['p99_us']:.2f}x"
+        )
     against = {}
     if other is not None:  # this tree's fo_smc against REV's, repeat by repeat
         name = f"fo_smc at {a.against}"
@@ -150,6 +170,7 @@ def run(a, other: Path | None) -> None:
             "ratios": ratios,
             "ratios_per_repeat": per_repeat,
             "against": {"rev": a.against, "ratios": against} if other is not None else None,
+            "stubbed_law": stubbed or None,
             "targets": {"cpu": 1.3, "p50_us": 1.15, "p99_us": 1.2},
         },
     )

@@ -97,13 +97,21 @@ def machine() -> dict:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "scipy": scipy.__version__,
-        "git": subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
-        ).stdout.strip(),
+        "git": _revision(),
         # the machine's speed this session (it has differed 4x between sessions): the shipped
         # FO-SMC step's median, as bench_step.py measures it (docs/performance.md: 2.54 us)
         "fosmc_step_us": round(step_speed_us(), 2),
     }
+
+
+def _revision() -> str:
+    """The commit measured, with ``-dirty`` when tracked files differ from it."""
+
+    def git(*a: str) -> str:
+        return subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True).stdout
+
+    rev = git("rev-parse", "--short", "HEAD").strip()
+    return rev + ("-dirty" if git("status", "--porcelain", "--untracked-files=no").strip() else "")
 
 
 def step_speed_us(n: int = 5000) -> float:

@@ -166,6 +166,15 @@ def _section_loop_floor(out: list[str]) -> None:
             f"{verdict(ra['p99_us'] <= t['p99_us'])}.",
             "",
         ]
+        st = d.get("stubbed_law")
+        if st:
+            out += [
+                "fo_smc, law stubbed (`bench/fo_smc_stub_law.py`: the node as shipped, its "
+                "guarded law replaced by a Python float expression) against the same echo: CPU "
+                f"**{st['cpu']:.2f}x**, latency p50 {st['p50_us']:.2f}x, p99 "
+                f"{st['p99_us']:.2f}x: the most a compiled law and guards could take off.",
+                "",
+            ]
 
 
 def _section_demo_runs(out: list[str]) -> None:

@@ -10,6 +10,7 @@ out, off its path.
 from __future__ import annotations
 
 import math
+import threading
 
 from geometry_msgs.msg import Point
 from std_msgs.msg import Float64MultiArray
@@ -64,18 +65,37 @@ class BeamMarkers:
         self._theta_d: float | None = None
         self._theta_d_index: int | None = None
         self._ref_sub = None
+        self._ref_topic = reference_topic
+        self._ref_lock = threading.Lock()  # the executor's thread subscribes, the loop's takes
         if reference_topic:
             try:
-                # taken when a beam is drawn (30 Hz), not at every sample
-                self._ref_sub = Taker(node, Float64MultiArray, reference_topic, 1)
+                node.resolve_topic_name(reference_topic)
             except Exception as exc:  # noqa: BLE001 - rclpy's name exceptions have no common base
                 raise FlexlinkError(
                     f"parameter beam_reference_topic = {reference_topic!r} is not a valid topic "
                     f"name ({type(exc).__name__})"
                 ) from None
 
+    def watch(self) -> None:
+        """Subscribe to the reference topic while someone subscribes to ``~/beam``, and not
+        otherwise: a subscriber there makes the controller publish its telemetry every sample
+        (fo_smc's ``~/signals``: about 10 us a sample of its loop, for a marker nobody draws).
+        Called from the node's executor thread (its timer, its wait for peers).
+        """
+        want = bool(self._ref_topic) and self.pub.get_subscription_count() > 0
+        if want and self._ref_sub is None:
+            # taken when a beam is drawn (30 Hz), not at every sample
+            self._ref_sub = Taker(self._node, Float64MultiArray, self._ref_topic, 1)
+        elif not want and self._ref_sub is not None:
+            with self._ref_lock:
+                sub, self._ref_sub = self._ref_sub, None
+                self._theta_d = None
+            sub.destroy()
+
     def _take_reference(self) -> None:
-        got = self._ref_sub.take_now() if self._ref_sub is not None else []
+        with self._ref_lock:
+            sub = self._ref_sub
+            got = sub.take_now() if sub is not None else []
         if got:
             self._on_reference_signal(got[-1][0])
 

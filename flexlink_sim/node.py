@@ -183,6 +183,8 @@ class PlantSimNode(Node):
             if self.beam_every
             else None
         )
+        if self.beam is not None:  # its reference subscribed while ~/beam has a subscriber
+            self.create_timer(0.2, self.beam.watch)
 
     # ------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray) -> None:
@@ -346,6 +348,8 @@ class PlantSimNode(Node):
             self.js_pub.get_subscription_count() < need or self.cmd_sub.get_publisher_count() < 1
         ):
             executor.spin_once(timeout_sec=0.05)
+            if self.beam is not None:
+                self.beam.watch()  # (a viewer of ~/beam waiting with the controller)
             if time.monotonic() > deadline:
                 if required:
                     raise FlexlinkError(
@@ -354,6 +358,8 @@ class PlantSimNode(Node):
                     )
                 self.get_logger().warning(f"no controller after {wait} s; starting anyway")
                 return
+        if self.beam is not None:
+            self.beam.watch()
         t_end = time.monotonic() + 0.3  # let discovery settle on both sides
         while rclpy.ok(context=self.context) and time.monotonic() < t_end:
             executor.spin_once(timeout_sec=0.05)

@@ -194,7 +194,7 @@ def declare_schema(node, schema: list[ParamSpec]) -> dict:
     return out
 
 
-def spin_node(node, executor, period: float = 0.05) -> None:
+def spin_node(node, executor, period: float = 0.05, *, wake_on_signal: bool = False) -> None:
     """``spin_once`` loop: exits on SIGINT/SIGTERM (``EventsExecutor.spin()`` does not).
 
     Parameters
@@ -205,10 +205,83 @@ def spin_node(node, executor, period: float = 0.05) -> None:
         The executor it spins on.
     period : float
         The longest wait of one spin [s].
+    wake_on_signal : bool
+        A signal ends the spin's wait at once (:class:`SignalWake`), so that the node's own
+        Python signal handler runs then, not at the end of the wait: ``period`` may then be
+        long (every spin costs the executor's rebuild of its wait set). The EventsExecutor
+        serves no guard condition: with it the waits last at most 0.05 s.
     """
     executor.add_node(node)
-    while rclpy.ok(context=node.context) and not getattr(node, "done", False):
-        executor.spin_once(timeout_sec=period)
+    wake = None
+    if wake_on_signal:
+        from rclpy.executors import Executor
+
+        if isinstance(executor, Executor):
+            wake = SignalWake(node)
+        else:  # the EventsExecutor (a compiled class) serves no guard condition
+            period = min(period, 0.05)
+    try:
+        while rclpy.ok(context=node.context) and not getattr(node, "done", False):
+            executor.spin_once(timeout_sec=period)
+    finally:
+        if wake is not None:
+            wake.close()
+
+
+class SignalWake:
+    """Python runs a signal's handler only when the main thread runs Python again, and an
+    executor's wait is in C: without help a Ctrl-C is handled only when the wait ends (a spin's
+    timeout, the next timer). The interpreter's C-level handler writes the signal to a wakeup
+    file descriptor at once (``signal.set_wakeup_fd``); a thread reading it triggers a guard
+    condition of ``node``, which ends the executor's wait, and the handler runs.
+
+    Parameters
+    ----------
+    node : Node
+        The node (its guard condition is waited for by the executor that spins it).
+    """
+
+    def __init__(self, node) -> None:
+        import os
+        import signal
+        import threading
+
+        self._r, self._w = os.pipe()
+        os.set_blocking(self._w, False)
+        self._old = signal.set_wakeup_fd(self._w, warn_on_full_buffer=False)
+        self._node = node
+        self._gc = node.create_guard_condition(_woken)
+        self._thread = threading.Thread(target=self._relay, name="signal wake", daemon=True)
+        self._thread.start()
+
+    def _relay(self) -> None:
+        import os
+
+        while True:
+            try:
+                if not os.read(self._r, 64):
+                    return
+                self._gc.trigger()
+            except Exception:  # noqa: BLE001 - closed, or the context gone after a signal
+                return
+
+    def close(self) -> None:
+        """The wakeup descriptor as it was; the thread ends."""
+        import os
+        import signal
+
+        signal.set_wakeup_fd(self._old)
+        os.close(self._w)  # the reader's os.read returns b"": its thread ends
+        self._thread.join(1.0)
+        os.close(self._r)
+        try:
+            self._node.destroy_guard_condition(self._gc)
+        except Exception:  # noqa: BLE001 - the context may be gone after a signal
+            pass
+
+
+def _woken() -> None:
+    """The signal wake's guard condition: nothing to do (the wait has ended)."""
 
 
 def run_main(make_and_run: Callable[[], int], args=None, *, signals: bool = True) -> int:

@@ -561,7 +561,7 @@ def main(args=None, node_class=None) -> int:
                 if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                     return fatal(name, f"refusing to start: {node.config_error}")
                 node.trigger_activate()
-            spin_node(node, ex)
+            spin_node(node, ex, 0.25, wake_on_signal=True)  # (spins: the timers, a signal)
         finally:
             try:  # the last command (the safe torque) first, so that the counts below include it
                 with node._lock:

@@ -365,12 +365,10 @@ def _run_closed_loop_friction(
     C[2, 0] = 1.0
     C[3] = plant.ss.tip_row
     M = controller.product
-    H = controller.input_column
     controller.reset()
-    w = controller.buffer  # [y; eta], the controller's own (its state after the run)
-    out = np.empty(w.size)
-    w_eta, out_eta, hu = w[2:], out[2:], np.empty(w.size - 2)
-    multiply, add = np.multiply, np.add
+    w = controller.buffer  # [y; eta; e], the controller's own (its state after the run; e 0)
+    X, c2, w_eta = controller.update  # eta = X @ (1, u): X's first column the product's rest
+    out = controller._out  # (the product's result, X's first column a view of its end)
     read, noise, refs, cols = _loop_io(plant, reference, n)
     corrects, corrected = controller.corrects_measurement, controller.corrected
     saturate = plant.saturate
@@ -394,8 +392,8 @@ def _run_closed_loop_friction(
         dot(M, w, out=out)
         g0, g1 = out[:2].tolist()
         u, ua, sigma = law(g0, g1, *ref)
-        multiply(H, ua, out=hu)
-        add(out_eta, hu, out=w_eta)
+        c2[1] = ua
+        dot(X, c2, out=w_eta)
         th_l[k] = th
         tip_l[k] = tip_t
         thd_l[k] = ref[0]

@@ -311,7 +311,9 @@ def test_effort_corrects_the_observer():
         s.plant.step(acted)
         effort = s.plant.torque
     assert max(diffs) < 1e-9, max(diffs)
-    assert max(diffs[:2]) == 0.0 and len(diffs) == 1500
+    # the first step is the same; from the second the effort's correction is a column of the
+    # law's product (the sum taken in another order than b's: rounding, 3.7e-12 N m here)
+    assert diffs[0] == 0.0 and diffs[1] < 1e-11 and len(diffs) == 1500
     assert worst_c > 1e-3, worst_c  # without it the estimate is off
 
 

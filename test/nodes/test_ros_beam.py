@@ -94,3 +94,44 @@ def test_beam_markers_match_the_ground_truth(tmp_path, source):
             assert math.atan2(ref.y, ref.x) == pytest.approx(math.pi / 4, abs=1e-12)
             with_ref += 1
     assert with_ref >= n_beam - 5
+
+
+def test_the_reference_is_subscribed_only_while_the_beam_is_viewed():
+    # a subscriber on the controller's ~/signals makes it publish its telemetry every sample
+    # (about 10 us of fo_smc's loop a sample): plant_sim holds one only while ~/beam is viewed
+    import time
+
+    import rclpy
+
+    from flexlink_control.core.parameters.config import PlantConfig
+    from flexlink_control.sim.loader import plant_params
+    from flexlink_sim.beam_markers import BeamMarkers
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=new_domain_id())
+    node = rclpy.create_node("beam_probe", context=ctx)
+    viewer = rclpy.create_node("beam_viewer", context=ctx)
+    try:
+        md = PlantConfig.coerce(plant_params()).model.modal(5)
+        beam = BeamMarkers(node, md, points=5, frame="f", reference_topic="/fo_smc/signals")
+
+        def subscribers_after_watch(want: int) -> int:
+            deadline = time.monotonic() + 10.0
+            while time.monotonic() < deadline:
+                beam.watch()
+                n = node.count_subscribers("/fo_smc/signals")
+                if n == want:
+                    break
+                time.sleep(0.05)
+            return n
+
+        assert subscribers_after_watch(0) == 0  # nobody views ~/beam
+        sub = viewer.create_subscription(MarkerArray, "/beam_probe/beam", lambda m: None, 10)
+        assert subscribers_after_watch(1) == 1
+        viewer.destroy_subscription(sub)
+        assert subscribers_after_watch(0) == 0
+        beam._take_reference()  # (after the unsubscription: nothing to take, no error)
+    finally:
+        viewer.destroy_node()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)

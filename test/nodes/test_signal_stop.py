@@ -38,3 +38,51 @@ def test_the_stop_ends_at_rest_or_at_its_deadline():
     s, ended = _stop(braking=False, tripped=False, last_batch=1.0)  # at rest
     s._continue_stop(1.001)
     assert ended
+
+
+def _spin_until_signal(wake: bool) -> float:
+    """Seconds from a SIGINT (sent 0.2 s into a spin whose waits last 3 s, no timers) to the
+    spin's end, the handler setting ``done`` as fo_smc's does."""
+    import os
+    import signal
+    import threading
+    import time
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from flexlink_control.nodes.common import spin_node
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("signal_wake_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    sent = []
+
+    def handler(_s, _f):
+        node.done = True
+
+    old = signal.signal(signal.SIGINT, handler)
+
+    def kill():
+        time.sleep(0.2)
+        sent.append(time.monotonic())
+        os.kill(os.getpid(), signal.SIGINT)
+
+    try:
+        node.done = False
+        threading.Thread(target=kill, daemon=True).start()
+        spin_node(node, ex, 3.0, wake_on_signal=wake)
+        return time.monotonic() - sent[0]
+    finally:
+        signal.signal(signal.SIGINT, old)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+def test_a_signal_ends_the_spins_wait_at_once():
+    # without the wake the handler runs only when the 3 s wait ends (fo_smc's brake on Ctrl-C
+    # started up to a spin's period late); with it, at once
+    assert _spin_until_signal(wake=True) < 0.5
+    assert _spin_until_signal(wake=False) > 2.0

@@ -160,17 +160,23 @@ class FOSMC:
         self.dt = float(observer.dt)
         v = observer.order
         p = observer.L.shape[1]
-        # One matrix for the per-sample product: [g_hat; N eta + L y] = M @ [y; eta].
+        # One matrix for the per-sample product: [g_hat; N eta' + L y] = M @ [y; eta; e], with
+        # eta' = eta + H e the observer corrected by a reported effort's difference e from the
+        # torque it was fed (0 without one): the correction is a column of the product
+        D, N, H = observer.D, observer.N, observer.H
         self._M = np.ascontiguousarray(
-            np.vstack([np.hstack([observer.G, observer.D]), np.hstack([observer.L, observer.N])])
+            np.vstack([np.hstack([observer.G, D, D @ H]), np.hstack([observer.L, N, N @ H])])
         )
-        self._H = np.ascontiguousarray(observer.H[:, 0])
-        self._w = np.zeros(p + v)
-        self._out = np.zeros(2 + v)
-        self._p = p
-        # Preallocated views: the per-sample path makes no new arrays.
-        self._w_eta = self._w[p:]
-        self._out_eta = self._out[2:]
+        self._H = np.ascontiguousarray(H[:, 0])
+        self._w = np.zeros(p + v + 1)
+        self._p, self._v = p, v
+        # the product's result and H side by side: [g_hat; N eta' + L y; H], so that the
+        # update eta_{k+1} = (N eta' + L y) + H u is one product too, of X = [N eta' + L y, H]
+        # (a view, its columns the two) with (1, u)
+        self._buf = np.zeros(2 + 2 * v)
+        self._buf[2 + v :] = self._H
+        self._c2 = np.array([1.0, 0.0])
+        self._views()
         self._hu = np.zeros(v)
         gam = surface.Gamma[0]
         self._g_pos = float(gam[0])
@@ -227,13 +233,22 @@ class FOSMC:
         its own buffers again (pickle copies a view as an array of its own).
         """
         self.__dict__.update(state)
-        self._w_eta = self._w[self._p :]
-        self._out_eta = self._out[2:]
+        self._views()
+
+    def _views(self) -> None:
+        """Preallocated views: the per-sample path makes no new arrays."""
+        p, v = self._p, self._v
+        self._w_eta = self._w[p : p + v]
+        self._out = self._buf[: 2 + v]
+        self._out_eta = self._buf[2 : 2 + v]
+        self._X = self._buf[2:].reshape(2, v).T  # columns: N eta' + L y, and H
 
     # ------------------------------------------------------------------
     @property
     def product(self) -> np.ndarray:
-        """M of the per-sample product ``[g_hat; N eta + L y] = M @ [y; eta]``."""
+        """M of the per-sample product ``[g_hat; N eta' + L y] = M @ [y; eta; e]`` (``eta' = eta
+        + H e``, ``e`` a reported effort's difference from the torque fed).
+        """
         return self._M
 
     @property
@@ -243,8 +258,15 @@ class FOSMC:
 
     @property
     def buffer(self) -> np.ndarray:
-        """The working vector ``[y; eta]`` (its eta part is the observer's state)."""
+        """The working vector ``[y; eta; e]`` (its eta part is the observer's state)."""
         return self._w
+
+    @property
+    def update(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(X, c, eta)`` of the update ``eta = X @ c`` after a product, ``c = (1, u)``: X's
+        columns the product's ``N eta' + L y`` and H, views of the law's buffers.
+        """
+        return self._X, self._c2, self._w_eta
 
     @property
     def corrects_measurement(self) -> bool:
@@ -274,7 +296,7 @@ class FOSMC:
     @property
     def eta(self) -> np.ndarray:
         """Observer state (a view of the internal buffer)."""
-        return self._w[self._p :]
+        return self._w_eta
 
     def initial_eta(self, y: tuple[float, float] | np.ndarray) -> np.ndarray:
         """The observer's start for measurement y: T times the least-deflection rest state.
@@ -297,7 +319,7 @@ class FOSMC:
         p = self._p
         self._w[:] = 0.0
         if y is not None:
-            self._w[p:] = self.initial_eta(y)
+            self._w[p : p + self._v] = self.initial_eta(y)
         self._u_prev = 0.0
         self._dither_k = 0
         self._ring_i = self._ring_n = 0
@@ -459,9 +481,9 @@ class FOSMC:
             The torque the driver reports as acting over the period that ended at this measurement.
         """
         yc_measured = theta_c
-        if effort is not None and self.initialised:
-            np.multiply(self._H, effort - self._fed_hist[0], out=self._hu)
-            np.add(self._w_eta, self._hu, out=self._w_eta)
+        w = self._w
+        # the reported effort's correction eta += H (effort - expected): the product's column
+        w[-1] = effort - self._fed_hist[0] if effort is not None and self.initialised else 0.0
         if self.feedthrough:  # an accelerometer: D times the command acting before t_k
             acted = effort if effort is not None else self._fed_hist[0]
             theta_t -= self.feedthrough * (acted if self.initialised else 0.0)
@@ -471,7 +493,6 @@ class FOSMC:
             )
         if not self.initialised:
             self.reset((theta_c, theta_t))
-        w = self._w
         w[0] = theta_c
         w[1] = theta_t
         out = self._out
@@ -481,9 +502,10 @@ class FOSMC:
         fed = ua
         if self.friction is not None:
             ua, fed = self._compensated(ua, yc_measured)
-        # eta_{k+1} = N eta + L y + H u_applied
-        np.multiply(self._H, fed, out=self._hu)
-        np.add(self._out_eta, self._hu, out=self._w_eta)
+        # eta_{k+1} = N eta' + L y + H u_applied: one product
+        c2 = self._c2
+        c2[1] = fed
+        np.dot(self._X, c2, out=self._w_eta)
         hist = self._fed_hist  # (reset() above may have made a new one)
         hist.pop(0)
         hist.append(ua)

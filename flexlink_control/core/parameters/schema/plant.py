@@ -318,7 +318,8 @@ PLANT_NODE_PARAMS = [
         "beam_reference_topic",
         "/fo_smc/signals",
         "Where ~/beam reads the reference angle (a controller's ~/signals batch with a theta_d "
-        "column, std_msgs/Float64MultiArray; '' for no reference marker)",
+        "column, std_msgs/Float64MultiArray; '' for no reference marker), subscribed only while "
+        "~/beam has a subscriber",
         read_only=True,
     ),
 ]
