@@ -105,13 +105,18 @@ def machine() -> dict:
 
 
 def _revision() -> str:
-    """The commit measured, with ``-dirty`` when tracked files differ from it."""
+    """The commit measured, with ``-dirty`` when its tracked files other than the results and
+    the docs differ from it."""
 
     def git(*a: str) -> str:
         return subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True).stdout
 
     rev = git("rev-parse", "--short", "HEAD").strip()
-    return rev + ("-dirty" if git("status", "--porcelain", "--untracked-files=no").strip() else "")
+    changed = git("status", "--porcelain", "--untracked-files=no", "--", ".", *_NOT_CODE)
+    return rev + ("-dirty" if changed.strip() else "")
+
+
+_NOT_CODE = (":!bench/results", ":!docs")  # (a run's own results make the tree differ)
 
 
 def step_speed_us(n: int = 5000) -> float:
