@@ -61,9 +61,8 @@ def run(a, other: Path | None) -> None:
         ("echo (EventsExecutor)", [PY, str(ROOT / "bench" / "echo_node.py"), "events"]),
         ("fo_smc", fo_smc_cmd()),
     ]
-    if a.stub_law:  # the same command line, the stub's script in place of the module
-        cmd = fo_smc_cmd()
-        configs.append((STUB, [cmd[0], str(ROOT / "bench" / "fo_smc_stub_law.py"), *cmd[3:]]))
+    if a.stub_law:
+        configs.append((STUB, fo_smc_cmd(script=[ROOT / "bench" / "fo_smc_stub_law.py"])))
     env = {name: ros_env() for name, _ in configs}
     if other is not None:  # its own tree on the path, its own shipped files
         name = f"fo_smc at {a.against}"
@@ -118,24 +117,26 @@ def run(a, other: Path | None) -> None:
         "p99_us": lambda r: r["plant_stats"]["latency_p99_us"],
     }
     by = {(r["name"], r["repeat"]): r for r in runs if r.get("ok") and r.get("plant_stats")}
-    ratios, per_repeat = {}, {}
-    for k, f in get.items():
-        v = [
-            f(by["fo_smc", i]) / f(by["echo (wait set)", i])
-            for i in range(a.repeat)
-            if ("fo_smc", i) in by and ("echo (wait set)", i) in by
-        ]
-        per_repeat[k] = v
-        ratios[k] = statistics.median(v) if v else float("nan")
+
+    def per(top: str, bottom: str) -> dict:
+        """Each metric's ratios top / bottom, repeat by repeat."""
+        return {
+            k: [
+                f(by[top, i]) / f(by[bottom, i])
+                for i in range(a.repeat)
+                if (top, i) in by and (bottom, i) in by
+            ]
+            for k, f in get.items()
+        }
+
+    def medians(v: dict) -> dict:
+        return {k: statistics.median(x) if x else float("nan") for k, x in v.items()}
+
+    per_repeat = per("fo_smc", "echo (wait set)")
+    ratios = medians(per_repeat)
     stubbed = {}
     if a.stub_law:  # what is left without the guarded law's Python, against the echo
-        for k, f in get.items():
-            v = [
-                f(by[STUB, i]) / f(by["echo (wait set)", i])
-                for i in range(a.repeat)
-                if (STUB, i) in by and ("echo (wait set)", i) in by
-            ]
-            stubbed[k] = statistics.median(v) if v else float("nan")
+        stubbed = medians(per(STUB, "echo (wait set)"))
         print(
             f"{STUB} against the wait-set echo: CPU {stubbed['cpu']:.2f}x, p50 "
             f"{stubbed['p50_us']:.2f}x, p99 {stubbed['p99_us']:.2f}x"
@@ -143,13 +144,7 @@ def run(a, other: Path | None) -> None:
     against = {}
     if other is not None:  # this tree's fo_smc against REV's, repeat by repeat
         name = f"fo_smc at {a.against}"
-        for k, f in get.items():
-            v = [
-                f(by["fo_smc", i]) / f(by[name, i])
-                for i in range(a.repeat)
-                if ("fo_smc", i) in by and (name, i) in by
-            ]
-            against[k] = statistics.median(v) if v else float("nan")
+        against = medians(per("fo_smc", name))
         print(
             f"fo_smc against {name}: CPU {against['cpu']:.3f}x, p50 {against['p50_us']:.3f}x, "
             f"p99 {against['p99_us']:.3f}x (below 1: this tree's costs less)"

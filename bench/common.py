@@ -22,23 +22,19 @@ from flexlink_control.sim.loader import Setup, controller_params, plant_params  
 RESULTS = ROOT / "bench" / "results"
 
 
-def node_cmd(module: str, params: str, *overrides: str) -> list[str]:
-    """The command line of a node with a shipped parameters file and ``name:=value`` overrides."""
-    cmd = [
-        sys.executable,
-        "-m",
-        module,
-        "--ros-args",
-        "--params-file",
-        str(ROOT / "config" / params),
-    ]
+def node_cmd(module: str, params: str, *overrides: str, script=None) -> list[str]:
+    """The command line of a node with a shipped parameters file and ``name:=value`` overrides;
+    ``script`` (a sequence: a script's path, then its own arguments) run in place of ``python -m
+    module``."""
+    run = ["-m", module] if script is None else [str(p) for p in script]
+    cmd = [sys.executable, *run, "--ros-args", "--params-file", str(ROOT / "config" / params)]
     for o in overrides:
         cmd += ["-p", o]
     return cmd
 
 
-def fo_smc_cmd(*overrides: str) -> list[str]:
-    return node_cmd("flexlink_control.nodes.fo_smc", "fo_smc.yaml", *overrides)
+def fo_smc_cmd(*overrides: str, script=None) -> list[str]:
+    return node_cmd("flexlink_control.nodes.fo_smc", "fo_smc.yaml", *overrides, script=script)
 
 
 def plant_cmd(*overrides: str) -> list[str]:
@@ -104,6 +100,9 @@ def machine() -> dict:
     }
 
 
+_NOT_CODE = (":!bench/results", ":!docs")  # (a run's own results make the tree differ)
+
+
 def _revision() -> str:
     """The commit measured, with ``-dirty`` when its tracked files other than the results and
     the docs differ from it."""
@@ -114,9 +113,6 @@ def _revision() -> str:
     rev = git("rev-parse", "--short", "HEAD").strip()
     changed = git("status", "--porcelain", "--untracked-files=no", "--", ".", *_NOT_CODE)
     return rev + ("-dirty" if changed.strip() else "")
-
-
-_NOT_CODE = (":!bench/results", ":!docs")  # (a run's own results make the tree differ)
 
 
 def step_speed_us(n: int = 5000) -> float:

@@ -110,10 +110,8 @@ def main() -> None:
 
     tmp = Path(tempfile.mkdtemp())
     sums = tmp / "sums.json"
-    fo = fo_smc_cmd()
-    cmd = [fo[0], str(Path(__file__).resolve()), "--node", str(sums)]
-    cmd += ["--stub"] if a.stub_law else []
-    cmd += fo[fo.index("--ros-args") :]
+    me = [Path(__file__).resolve(), "--node", sums] + (["--stub"] if a.stub_law else [])
+    cmd = fo_smc_cmd(script=me)
     st = tmp / "stats.json"
     dur = a.window + 3.0
     r = measure(

@@ -367,8 +367,7 @@ def _run_closed_loop_friction(
     M = controller.product
     controller.reset()
     w = controller.buffer  # [y; eta; e], the controller's own (its state after the run; e 0)
-    X, c2, w_eta = controller.update  # eta = X @ (1, u): X's first column the product's rest
-    out = controller._out  # (the product's result, X's first column a view of its end)
+    out, X, c2, w_eta = controller.update  # the product's result; then eta = X @ (1, u)
     read, noise, refs, cols = _loop_io(plant, reference, n)
     corrects, corrected = controller.corrects_measurement, controller.corrected
     saturate = plant.saturate

@@ -262,11 +262,12 @@ class FOSMC:
         return self._w
 
     @property
-    def update(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(X, c, eta)`` of the update ``eta = X @ c`` after a product, ``c = (1, u)``: X's
-        columns the product's ``N eta' + L y`` and H, views of the law's buffers.
+    def update(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(out, X, c, eta)``: ``out`` the product's result ``[g_hat; N eta' + L y]``, then the
+        update ``eta = X @ c`` with ``c = (1, u)``, X's columns the end of ``out`` and H; views
+        of the law's buffers (:meth:`step` inlined).
         """
-        return self._X, self._c2, self._w_eta
+        return self._out, self._X, self._c2, self._w_eta
 
     @property
     def corrects_measurement(self) -> bool:
