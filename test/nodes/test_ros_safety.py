@@ -30,6 +30,7 @@ from rosutil import (  # noqa: E402
     processes,
     realtime_capable,
     relayed_run,
+    relayed_run_held,
     ros_env,
 )
 from scripted import CTRL, PLANT, SCRIPTED, Driver, expected_commands, restarted_plant  # noqa: E402,F401
@@ -576,7 +577,8 @@ def test_a_burst_after_a_gap_is_not_read_as_a_loop_not_held(tmp_path):
 
 # Through a Python relay on the wall clock: a stall of the relay on a busy 2-core machine
 # (100-330 ms, seen in full-suite runs) is a gap the run then shows (a watchdog line, a late
-# share): the scenario is re-run, not loosened.
+# share): the scenario is re-run, not loosened; a run whose loop the hold stopped before the fault
+# is run again too (relayed_run_held).
 @pytest.mark.flaky(reruns=2)
 def test_a_driver_frozen_mid_move_is_braked_to_rest_said_at_once_and_diagnostics_run(tmp_path):
     """Issue 42: a driver node between plant_sim and fo_smc that, 0.6 s into the paper's move,
@@ -585,7 +587,7 @@ def test_a_driver_frozen_mid_move_is_braked_to_rest_said_at_once_and_diagnostics
     ERROR line, time-stamped within 0.1 s of the freeze); the arm ends within 0.2 rad of where the
     tip was and at rest (before: still moving, once 23 rad away, and said 7 s late). While the
     loop runs, /diagnostics comes once per diagnostics_period (1 s), not only on changes."""
-    tj, out, rs, diags = relayed_run(tmp_path, ["--freeze", "0.6"], duration=6.0)
+    tj, out, rs, diags = relayed_run_held(tmp_path, ["--freeze", "0.6"], duration=6.0)
     tip = tj["tip_true"]
     # the freeze's sample in the plant's trajectory: the relay's first sample is the plant's
     # first (it waits for the relay's subscription), so 0.6 s is sample 600
@@ -608,7 +610,8 @@ def test_a_driver_frozen_mid_move_is_braked_to_rest_said_at_once_and_diagnostics
 
 # Through a Python relay on the wall clock: a stall of the relay on a busy 2-core machine
 # (100-330 ms, seen in full-suite runs) is a gap the run then shows (a watchdog line, a late
-# share): the scenario is re-run, not loosened.
+# share): the scenario is re-run, not loosened; a run whose loop the hold stopped before the fault
+# is run again too (relayed_run_held).
 @pytest.mark.flaky(reruns=2)
 def test_a_driver_frozen_from_its_first_sample_is_stopped_within_half_a_second(tmp_path):
     """A driver node that forwards plant_sim's first sample and then repeats it, its effort
@@ -619,7 +622,7 @@ def test_a_driver_frozen_from_its_first_sample_is_stopped_within_half_a_second(t
     paper's arm ran more than 5 rad (test_monitor). Here it ends within 1 rad of its start,
     not quite at rest: the brake's model ran open loop for the 0.5 s (on the wall clock, the
     commands a period late) and left a drift of 5.4 mrad/s in the first run."""
-    tj, out, rs, _ = relayed_run(tmp_path, ["--freeze", "0.0"], duration=4.0)
+    tj, out, rs, _ = relayed_run_held(tmp_path, ["--freeze", "0.0"], duration=4.0)
     tip = tj["tip_true"]
     assert "repeated exactly" in out, out
     line = next(x for x in out.splitlines() if "repeated exactly" in x)
@@ -634,7 +637,8 @@ def test_a_driver_frozen_from_its_first_sample_is_stopped_within_half_a_second(t
 
 # Through a Python relay on the wall clock: a stall of the relay on a busy 2-core machine
 # (100-330 ms, seen in full-suite runs) is a gap the run then shows (a watchdog line, a late
-# share): the scenario is re-run, not loosened.
+# share): the scenario is re-run, not loosened; a run whose loop the hold stopped before the fault
+# is run again too (relayed_run_held).
 @pytest.mark.flaky(reruns=2)
 def test_a_driver_stalled_while_braking_on_the_model_leaves_the_arm_at_rest(tmp_path):
     """Issue 42: the driver freezes 0.6 s into the paper's move, and 0.1 s into the brake on
@@ -644,7 +648,7 @@ def test_a_driver_stalled_while_braking_on_the_model_leaves_the_arm_at_rest(tmp_
     torque the driver held: the arm ends at rest. Before, each sample of the backlog stepped the
     model with a brake command the driver never applied, sent in a burst (seen unprovoked
     through a loaded relay: the arm drifted 80.6 mrad/s, 0.44 rad away)."""
-    tj, out, rs, _ = relayed_run(
+    tj, out, rs, _ = relayed_run_held(
         tmp_path, ["--freeze", "0.6", "--stall", "0.7", "0.13", "--relay-commands"], duration=5.0
     )
     tip = tj["tip_true"]
@@ -691,13 +695,14 @@ def test_a_healthy_relaying_driver_is_not_stopped(tmp_path):
 
 # Through a Python relay on the wall clock: a stall of the relay on a busy 2-core machine
 # (100-330 ms, seen in full-suite runs) is a gap the run then shows (a watchdog line, a late
-# share): the scenario is re-run, not loosened.
+# share): the scenario is re-run, not loosened; a run whose loop the hold stopped before the fault
+# is run again too (relayed_run_held).
 @pytest.mark.flaky(reruns=2)
 def test_a_relaying_driver_that_drops_samples_is_not_stopped(tmp_path):
     """A driver node that loses 2 % of the samples on their way (each dropped at random, the
     stamps of the rest as they were): fo_smc answers every sample it gets, the watchdog does not
     trip on the 2 ms gaps, no guard stops the loop, and the paper's move settles through it."""
-    tj, out, rs, diags = relayed_run(tmp_path, ["--drop", "0.02"])
+    tj, out, rs, diags = relayed_run_held(tmp_path, ["--drop", "0.02"])
     assert rs["dropped"] > 20, rs  # about 100 of the 5000
     assert "controlled stop" not in out and "safe stop" not in out, out
     said = [ln for ln in out.splitlines() if ln.startswith(("[WARN]", "[ERROR]"))]
