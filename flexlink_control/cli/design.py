@@ -21,6 +21,7 @@ def cmd_design(a: argparse.Namespace) -> int:
         The parsed arguments.
     """
     from flexlink_control.core.assembly import build_design
+    from flexlink_control.core.guards.holding import allowed_periods, periods_words
     from flexlink_control.core.parameters.config import ControllerConfig
     from flexlink_control.sim.loader import controller_params
 
@@ -59,6 +60,11 @@ def cmd_design(a: argparse.Namespace) -> int:
             else f"  closed loop spectral radius: design model {d.rho_design:.6f}"
         )
         print(f"  command one period late: closed loop spectral radius {d.rho_delay:.6f}")
+        later = " / ".join(f"{r:.6f}" for r in d.rho_delays[1:])
+        print(
+            f"  command two / three periods late: {later} (the loop's hold allows answers "
+            f"{periods_words(allowed_periods(d.late_periods))} beyond the one in time)"
+        )
         ccfg = ControllerConfig.coerce(params)
         unit = ccfg.model.actuator.unit
         print(

@@ -13,7 +13,7 @@ import time
 
 from sensor_msgs.msg import JointState
 
-from flexlink_control.core.guards.holding import CommandLog
+from flexlink_control.core.guards.holding import CommandLog, periods_words
 from flexlink_control.core.guards.sourcelock import short_id
 from flexlink_control.core.planning import MoveSequence
 from flexlink_control.nodes.common import publish
@@ -345,13 +345,16 @@ class MeasurementPath:
         verdict = hold.verdict()
         if verdict is None:
             return
+        late = periods_words(hold.periods)
         share = (
-            f"{hold.bad} of the last {hold.window} answers late (beyond one period) or withheld"
+            f"{hold.bad} of the last {hold.window} answers late (beyond {late}) or withheld "
+            f"({hold.bad_withheld} withheld)"
         )
         if verdict == "stop":
+            verified = periods_words(max(self.design.late_periods, 1))
             reason = (
                 f"the loop is not held: {share}, more than the {hold.limit:.0%} allowed "
-                "(the design is verified with the command one period late); "
+                f"(the design is verified with the command up to {verified} late); "
                 "run 'flexlink doctor' for the rate this machine holds"
             )
             self.get_logger().error(reason + "; braking to rest")

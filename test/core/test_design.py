@@ -354,11 +354,35 @@ def test_delayed_closed_loop_matrix_closed_form():
     A, B, C = np.eye(1), np.ones((1, 1)), np.array([[1.0], [0.0]])
     assert spectral_radius(closed_loop_matrix(o, A, B, C)) == pytest.approx(0.5)
     assert spectral_radius(delayed_closed_loop_matrix(o, A, B, C)) == pytest.approx(1.5**0.5)
+    # d periods late the loop is z^(d+1) - z^d + g = 0 (g the gain): its roots, the radii
+    from flexlink_control.core.design import delay_radii
+
+    for g in (0.2, 0.5, 0.7, 1.5):
+        o.G[0, 0] = -g
+        want = [max(abs(np.roots([1.0, -1.0] + [0.0] * (d - 1) + [g]))) for d in (1, 2, 3)]
+        assert delay_radii(o, A, B, C, 3) == pytest.approx(want, rel=1e-9)
+    o.G[0, 0] = -0.7  # stable one period late (sqrt 0.7), not two (1.037)
+    assert delay_radii(o, A, B, C, 2)[0] < 1.0 < delay_radii(o, A, B, C, 2)[1]
 
 
 def test_shipped_design_stable_with_a_one_sample_delay(design):
     assert design.rho_delay < 1.0
     assert design.report()["spectral_radius_one_sample_delay"] == design.rho_delay
+    # and two and three periods late: the loop's hold then allows answers two periods beyond
+    # the one in time (a driver's jitter of a period or more, docs/safety.md)
+    assert design.report()["spectral_radius_command_late_periods"] == list(design.rho_delays)
+    assert len(design.rho_delays) == 3 and max(design.rho_delays) < 1.0
+    assert design.late_periods == 3
+
+
+def test_a_design_unstable_two_periods_late_keeps_the_hold_at_one_period():
+    """config/paper_root_strain: stable with the command one period late, not two (its radius
+    two periods late, computed here, beyond 1): the hold allows one period, as before."""
+    from flexlink_control.core.guards.holding import allowed_periods
+
+    d = build_design(load_params_file(config_path("paper_root_strain/fo_smc.yaml"), "fo_smc"))
+    assert d.rho_delays[0] < 1.0 <= d.rho_delays[1]
+    assert d.late_periods == 1 and allowed_periods(d.late_periods) == 1
 
 
 def test_tune_reports_progress_inside_a_restart():

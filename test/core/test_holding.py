@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from flexlink_control.core.guards.holding import CommandLog, HoldGuard
+from flexlink_control.core.guards.holding import CommandLog, HoldGuard, allowed_periods
 
 MS = 1_000_000  # ns
 
@@ -33,8 +33,42 @@ def test_late_answers_warn_then_stop():
     assert g.bad == 20 and g.verdict() == "warn"
     for _ in range(40):
         g.record(None, withheld=True)  # withheld after a stall
-    assert g.bad == 60 and g.verdict() == "stop"
+    # the first of the run leaves the driver a command one period old, as an answer a period
+    # beyond the one in time does (allowed): 39 of the 40 count
+    assert g.bad == 59 and g.bad_withheld == 39 and g.verdict() == "stop"
     assert g.withheld_total == 40 and g.late_total == 20
+
+
+def test_a_design_stable_later_allows_later_answers():
+    """Answers 1.5 ms beyond the one in time (they may act three periods late): late for a
+    guard allowing one period, not for one allowing two (a design stable with the command three
+    periods late: allowed_periods(3) = 2); 2.5 ms beyond are late for both."""
+    one, two = HoldGuard(100, 1e-3), HoldGuard(100, 1e-3, periods=allowed_periods(3))
+    for g in (one, two):
+        for _ in range(100):
+            g.record(300_000, withheld=False)
+        for _ in range(30):
+            g.record(300_000 + 1_500_000, withheld=False)
+    assert one.bad == 30 and two.bad == 0
+    for g in (one, two):
+        for _ in range(30):
+            g.record(300_000 + 2_500_000, withheld=False)
+    assert one.bad == 60 and two.bad == 30
+    # withheld in a row: the first one (one allowed period) or two (two) are not counted
+    for g in (one, two):
+        g.reset()
+        for _ in range(10):
+            g.record(None, withheld=True)
+        g.record(300_000, withheld=False)
+    assert (one.bad, two.bad, one.withheld_total) == (9, 8, 10)
+    # a backlog's sign stays a period: late() asks one period whatever is allowed
+    assert two.late(300_000 + 1_500_000) and not two.late(300_000 + 900_000)
+    two.reset()
+    assert two.periods == 2
+    # the allowance: one period less than the design is stable with, one at least
+    assert [allowed_periods(n) for n in (0, 1, 2, 3, 4)] == [1, 1, 1, 2, 3]
+    with pytest.raises(ValueError, match="at least 1"):
+        HoldGuard(100, 1e-3, periods=0)
 
 
 def test_the_window_slides():
@@ -77,9 +111,10 @@ def test_a_drivers_backlog_after_a_gap_is_not_counted():
         g.record(None, withheld=True)
     for _ in range(39):
         g.record(300_000, withheld=False)
-    assert g.full and g.bad == 60 and g.verdict() == "stop"
-    # a reset that is not after a gap counts every withheld answer
+    assert g.full and g.bad == 59 and g.verdict() == "stop"  # (the run's first allowed)
+    # a reset that is not after a gap counts the withheld answers (beyond the first of a run)
     g.reset()
+    g.record(None, withheld=True)
     g.record(None, withheld=True)
     assert g.bad == 1
 

@@ -679,7 +679,9 @@ def test_a_healthy_relaying_driver_is_not_stopped(tmp_path):
     (the loop's hold: more than half of 250 answers late), the hold's stop brakes the arm to
     rest, as the issue's target allows. Here on 2026-12-25 the hold stopped every run whose log
     was read (6 of 6, 126-141 of 250 late; the code before this change too); the same
-    relay without the added latency held 5 of 5 (bench_relay_stops.py). Rest is the brake's
+    relay without the added latency held 5 of 5 (bench_relay_stops.py). Since the hold allows
+    what the design is verified for (two periods here), it stopped 2 of 6 such runs, the one
+    period before 5 of 6, the runs alternated (docs/safety.md). Rest is the brake's
     (its ``rest_speed``, 10 mrad/s, the issue's Ctrl-C target): the issue's 1 mrad over the
     last second was missed in 2 of 3 such runs (1.95 and 3.2 mrad, docs/safety.md)."""
     tj, out, rs, diags = relayed_run(tmp_path, ["--latency", "0.0002", "--jitter", "0.0002"])

@@ -15,6 +15,7 @@ from flexlink_control.core.design.observer import FunctionalObserver
 __all__ = [
     "closed_loop_matrix",
     "delayed_closed_loop_matrix",
+    "delay_radii",
     "spectral_radius",
     "spectral_radii",
     "GAIN_GRID",
@@ -67,12 +68,18 @@ def closed_loop_matrix(
 
 
 def delayed_closed_loop_matrix(
-    obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray, gain: float = 1.0
+    obs: FunctionalObserver,
+    Ad_t: np.ndarray,
+    Bd_t: np.ndarray,
+    C_t: np.ndarray,
+    gain: float = 1.0,
+    periods: int = 1,
 ) -> np.ndarray:
-    """The closed loop of :func:`closed_loop_matrix` with the command reaching the plant one
-    period late (``x_{k+1} = Ad x_k + Bd u_{k-1}``) while the observer is fed the command it
-    computed (``u_k``): state ``[x; eta; u_{k-1}]``. A realtime loop answers within a period,
-    so this bounds what its transport delay does.
+    """The closed loop of :func:`closed_loop_matrix` with the command reaching the plant
+    ``periods`` periods late (``x_{k+1} = Ad x_k + Bd u_{k-periods}``) while the observer is fed
+    the command it computed (``u_k``): state ``[x; eta; u_{k-1}; ...; u_{k-periods}]``. A
+    realtime loop answers within a period, so one period bounds what its transport delay does;
+    more bound answers that miss the driver's next tick.
 
     Parameters
     ----------
@@ -82,18 +89,46 @@ def delayed_closed_loop_matrix(
         The (truth) plant's ZOH matrices and output matrix.
     gain : float
         A factor on the command.
+    periods : int
+        The periods from the command's computation to its action (1 or more).
     """
+    if periods < 1:
+        raise ValueError(f"the command is at least one period late here; got {periods}")
     nx, v = Ad_t.shape[0], obs.order
     Ky = gain * (obs.G[:1] @ C_t)
     Ke = gain * obs.D[:1]
-    M = np.zeros((nx + v + 1, nx + v + 1))
+    n = nx + v + periods
+    M = np.zeros((n, n))
     M[:nx, :nx] = Ad_t
     M[:nx, -1:] = Bd_t
     M[nx : nx + v, :nx] = obs.L @ C_t + obs.H @ Ky
     M[nx : nx + v, nx : nx + v] = obs.N + obs.H @ Ke
-    M[-1:, :nx] = Ky
-    M[-1:, nx : nx + v] = Ke
+    M[nx + v, :nx] = Ky[0]
+    M[nx + v, nx : nx + v] = Ke[0]
+    for j in range(1, periods):  # the commands in flight, one period older each
+        M[nx + v + j, nx + v + j - 1] = 1.0
     return M
+
+
+def delay_radii(
+    obs: FunctionalObserver, Ad_t: np.ndarray, Bd_t: np.ndarray, C_t: np.ndarray, most: int
+) -> tuple[float, ...]:
+    """The closed loop's spectral radius with the command 1, 2, ..., ``most`` periods late
+    (:func:`delayed_closed_loop_matrix`).
+
+    Parameters
+    ----------
+    obs : FunctionalObserver
+        The discrete observer of the law.
+    Ad_t, Bd_t, C_t : ndarray
+        The (truth) plant's ZOH matrices and output matrix.
+    most : int
+        The longest delay [periods] (1 or more).
+    """
+    return tuple(
+        spectral_radius(delayed_closed_loop_matrix(obs, Ad_t, Bd_t, C_t, periods=d))
+        for d in range(1, most + 1)
+    )
 
 
 def spectral_radius(M: np.ndarray) -> float:

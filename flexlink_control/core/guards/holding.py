@@ -1,10 +1,11 @@
 """Whether a real-time loop is being held: the share of its answers that came too late.
 
-The designs are verified with the command one period late (``rho_delay``): an answer that misses
-the driver's next tick, or one withheld after a stall (the driver then holds an older command
-for several periods), drives the arm in a way no check covered. :class:`HoldGuard` counts both
-over a sliding window of samples; the node warns beyond ``warn`` and makes a controlled stop
-beyond ``limit`` (docs/safety.md, "A loop that is not held").
+The designs are verified with the command one period late and more (``Design.rho_delays``: the
+``late_periods`` the design is stable with): an answer later than that, or one withheld after a
+stall (the driver then holds an older command for several periods), drives the arm in a way no
+check covered. :class:`HoldGuard` counts both over a sliding window of samples; the node warns
+beyond ``warn`` and makes a controlled stop beyond ``limit`` (docs/safety.md, "A loop that is not
+held").
 """
 
 from __future__ import annotations
@@ -12,15 +13,48 @@ from __future__ import annotations
 import math
 from collections import deque
 
-__all__ = ["CommandLog", "HoldGuard"]
+__all__ = ["CommandLog", "HoldGuard", "allowed_periods", "periods_words"]
+
+
+def periods_words(n: int) -> str:
+    """'one period', 'two periods', ... (the hold's words).
+
+    Parameters
+    ----------
+    n : int
+        Periods.
+    """
+    words = {1: "one period", 2: "two periods", 3: "three periods"}
+    return words.get(n, f"{n} periods")
+
+
+def allowed_periods(late_periods: int) -> int:
+    """The lateness :class:`HoldGuard` allows for a design stable with the command up to
+    ``late_periods`` periods late (``Design.late_periods``): one period less, so that an answer
+    allowed acts no later than the design is verified for, whatever the driver's phase; but one
+    period at least (an answer within a period of the one in time may act a period later than
+    it at the worst phase: that ambiguity is accepted for a design verified one period late).
+
+    Parameters
+    ----------
+    late_periods : int
+        The most periods the command may act late, the design stable with every delay up to it.
+    """
+    return max(1, int(late_periods) - 1)
 
 
 class HoldGuard:
     """The late and withheld answers of the last ``window`` measurements that stepped the law.
 
-    An answer is late when its measurement's age at the answer exceeds one period beyond the
-    smallest age seen over the last two blocks of ``window`` samples (the transport's own
-    latency and any fixed offset between the driver's stamps and this clock are not lateness).
+    An answer counts when its measurement's age at the answer exceeds ``periods`` periods beyond
+    the smallest age seen over the last two blocks of ``window`` samples (the transport's own
+    latency and any fixed offset between the driver's stamps and this clock are not lateness):
+    the answer in time acts one period late, one a period later than that may act two periods
+    late, and so on. :meth:`late` asks one period (a backlog's sign). An answer withheld (a
+    newer measurement waited behind it) counts as late by its place in the run of withheld
+    ones: the first leaves the driver a command one period older than due, as an answer a
+    period beyond the one in time does, so the i-th in a row (from 0) counts from i =
+    ``periods`` on.
 
     Parameters
     ----------
@@ -32,19 +66,31 @@ class HoldGuard:
         Stop when more than this share of the window was late or withheld (0..1).
     warn : float
         Warn when more than this share was.
+    periods : int
+        The lateness allowed [periods beyond the answer in time] (1 or more). The answer in time
+        acts from the driver's next tick (one period late); one ``periods`` periods later acts
+        up to ``periods + 1`` periods late, at the worst phase (:func:`allowed_periods`).
     """
 
-    def __init__(self, window: int, dt: float, limit: float = 0.5, warn: float = 0.1) -> None:
+    def __init__(
+        self, window: int, dt: float, limit: float = 0.5, warn: float = 0.1, periods: int = 1
+    ) -> None:
         if window < 1:
             raise ValueError(f"window must be at least 1 sample; got {window}")
+        if periods < 1:
+            raise ValueError(f"periods must be at least 1; got {periods}")
+        self.periods = int(periods)
         self.window = int(window)
         self.dt_ns = int(round(dt * 1e9))
+        self._allowed_ns = self.periods * self.dt_ns
         self.limit = float(limit)
         self.warn = float(warn)
         self._ring = bytearray(self.window)
         self._i = 0
         self.seen = 0
-        self.bad = 0  # late or withheld within the window
+        self.bad = 0  # late or withheld beyond the allowance within the window
+        self.bad_withheld = 0  # ... of them withheld
+        self._run = 0  # answers withheld in a row up to now
         self.late_total = 0
         self.withheld_total = 0
         self._min_prev = None
@@ -68,7 +114,7 @@ class HoldGuard:
             over several takes, answered late or withheld, before the loop has commanded
             anything.
         """
-        self.__init__(self.window, self.dt_ns * 1e-9, self.limit, self.warn)
+        self.__init__(self.window, self.dt_ns * 1e-9, self.limit, self.warn, self.periods)
         self._backlog = after_gap
         if grace_from is not None:
             self._grace_until = grace_from + self.window * self.dt_ns * 1e-9
@@ -84,7 +130,8 @@ class HoldGuard:
         return 0 if base is None else base
 
     def late(self, age_ns: int) -> bool:
-        """Whether an answer of this age [ns] would be late (nothing recorded).
+        """Whether an answer of this age [ns] would be more than a period beyond the answer in
+        time (nothing recorded): it missed the driver's next tick.
 
         Parameters
         ----------
@@ -116,7 +163,7 @@ class HoldGuard:
             if cur is None or age_ns < cur:
                 self._min_cur = cur = age_ns
             base = cur if self._min_prev is None or cur < self._min_prev else self._min_prev
-            late = age_ns - base > self.dt_ns
+            late = age_ns - base > self._allowed_ns
             self._block += 1
             if self._block >= self.window:
                 self._min_prev, self._min_cur, self._block = self._min_cur, None, 0
@@ -130,13 +177,23 @@ class HoldGuard:
                 self.backlog_total += 1
                 return
             self._backlog = False
-        bad = 1 if (late or withheld) else 0
-        if late and not withheld:
-            self.late_total += 1
+        bad = 0
         if withheld:
+            # the i-th answer withheld in a row: the driver holds a command i + 1 periods older
+            # than the one due, as late as an answer i + 1 periods beyond the one in time
             self.withheld_total += 1
+            if self._run >= self.periods:
+                bad = 2
+            self._run += 1
+        else:
+            self._run = 0
+            if late:
+                self.late_total += 1
+                bad = 1
         ring, i = self._ring, self._i
-        self.bad += bad - ring[i]
+        old = ring[i]
+        self.bad += (bad > 0) - (old > 0)
+        self.bad_withheld += (bad == 2) - (old == 2)
         ring[i] = bad
         self._i = i + 1 if i + 1 < self.window else 0
         self.seen += 1

@@ -349,8 +349,8 @@ FO_SMC_NODE_PARAMS = [
     ParamSpec(
         "safety.hold_window",
         0.25,
-        "Wall clock: the window over which the loop's hold is judged (answers later than one "
-        "period beyond the transport's, or withheld after a stall); 0 disables the check",
+        "Wall clock: the window over which the loop's hold is judged (answers later than the "
+        "design allows beyond the transport's, or withheld after a stall); 0 disables the check",
         unit="s",
         read_only=True,
         **bounds(0.0, 60.0),
@@ -359,7 +359,8 @@ FO_SMC_NODE_PARAMS = [
         "safety.hold_limit",
         0.5,
         "Brake to rest and stop when more than this share of the window's answers was late or "
-        "withheld (the design is verified with the command one period late, no more); a "
+        "withheld; late: more than one period beyond the answer in time, or two where the "
+        "design is stable with the command up to three periods late (Design.late_periods); a "
         "WARNING beyond 10 %",
         read_only=True,
         **bounds(0.0, 1.0),
