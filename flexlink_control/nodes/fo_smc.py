@@ -273,7 +273,7 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
         self._hold = None
         if not self._sim_time and p["safety.hold_window"] > 0:
             n, lim = max(1, int(round(p["safety.hold_window"] / ctrl.dt))), p["safety.hold_limit"]
-            late = allowed_periods(self.design.late_periods)
+            late = allowed_periods(getattr(self.design, "late_periods", 1))  # (excite: none)
             self._hold = HoldGuard(n, ctrl.dt, limit=lim, warn=min(0.1, lim), periods=late)
         self._hold_warned = -math.inf
         self._cmd_log: CommandLog | None = None  # a stop's commands and their send times
