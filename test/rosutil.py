@@ -25,14 +25,33 @@ _ids = itertools.count()
 _held = None  # the lock file of the domain this process uses now
 
 
-def realtime_capable(period: float = 1e-3, seconds: float = 0.5) -> None:
+def realtime_capable(period: float = 1e-3, seconds: float = 0.5, tries: int = 2) -> None:
     """Skip a test whose assertions need a 1 kHz loop in real time when this machine cannot
     hold one now: a sleeper at the nodes' scheduling (SCHED_FIFO 50 where allowed) wakes for
-    ``seconds`` at every ``period``; p99 of its lateness beyond a period skips the test, naming
-    the number. (A VM whose host is busy wakes a bare sleeper 2.6 ms late at p99: there every
-    real-time loop misses, whatever the package does; a healthy machine wakes in ~0.1 ms.)"""
+    ``seconds`` at every ``period``; p99 of its lateness beyond a period in each of ``tries``
+    tries, 1 s apart, skips the test, naming the numbers. (A VM whose host is busy wakes a bare
+    sleeper 2.6 ms late at p99: there every real-time loop misses, whatever the package does; a
+    healthy machine wakes in ~0.1 ms. One try is not enough: the check often runs while the
+    test's first nodes import, and one such try read 2.58 ms where the next four read ~0.1.)"""
     import pytest
 
+    seen = []
+    for i in range(tries):
+        if i:
+            time.sleep(1.0)
+        p99 = _sleeper_p99(period, seconds)
+        if p99 <= period:
+            return
+        seen.append(f"{p99 * 1e3:.2f}")
+    pytest.skip(
+        f"this machine cannot hold a {1 / period:g} Hz loop now: a sleeper wakes "
+        f"{' and '.join(seen)} ms late at p99 (more than a period)"
+    )
+
+
+def _sleeper_p99(period: float, seconds: float) -> float:
+    """p99 of a sleeper's lateness [s] at every ``period`` for ``seconds``, at SCHED_FIFO 50
+    where allowed."""
     try:
         old = os.sched_getscheduler(0), os.sched_getparam(0)
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
@@ -50,12 +69,7 @@ def realtime_capable(period: float = 1e-3, seconds: float = 0.5) -> None:
         if old is not None:
             os.sched_setscheduler(0, old[0], old[1])
     late.sort()
-    p99 = late[int(0.99 * (len(late) - 1))]
-    if p99 > period:
-        pytest.skip(
-            f"this machine cannot hold a {1 / period:g} Hz loop now: a sleeper wakes "
-            f"{p99 * 1e3:.2f} ms late at p99 (more than a period)"
-        )
+    return late[int(0.99 * (len(late) - 1))]
 
 
 def new_domain_id() -> int:
@@ -267,6 +281,15 @@ def relayed_run(tmp: Path, relay_args, *, duration: float = 5.0, prefix=()):
         100,
     )
     pre = list(prefix)
+    # plant_sim's command first: its check that this machine holds 1 kHz now (node_cmd) must
+    # not run while fo_smc and the relay import (it skipped runs a quiet machine holds)
+    plant_cmd = pre + node_cmd(
+        "flexlink_sim.node",
+        CONFIG / "plant_sim.yaml",
+        overrides={"duration": duration, "trajectory_file": traj, "wait_for_controller": 60.0}
+        | ({"command_topic": "/plant/commands"} if "--relay-commands" in relay_args else {}),
+        remaps={"/joint_states": "/plant/joint_states"},
+    )
     over = {"measurement.source_node": "relay_driver"}
     ctrl = Proc(
         pre + node_cmd("flexlink_control.nodes.fo_smc", CONFIG / "fo_smc.yaml", overrides=over),
@@ -276,18 +299,7 @@ def relayed_run(tmp: Path, relay_args, *, duration: float = 5.0, prefix=()):
     relay = Proc(
         pre + [sys.executable, str(RELAY), "--stats", str(rstats), *relay_args], env, tmp / "r.log"
     )
-    plant = Proc(
-        pre
-        + node_cmd(
-            "flexlink_sim.node",
-            CONFIG / "plant_sim.yaml",
-            overrides={"duration": duration, "trajectory_file": traj, "wait_for_controller": 60.0}
-            | ({"command_topic": "/plant/commands"} if "--relay-commands" in relay_args else {}),
-            remaps={"/joint_states": "/plant/joint_states"},
-        ),
-        env,
-        tmp / "p.log",
-    )
+    plant = Proc(plant_cmd, env, tmp / "p.log")
     try:
         t_end = time.monotonic() + 120
         while plant.p.poll() is None and time.monotonic() < t_end:

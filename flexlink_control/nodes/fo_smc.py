@@ -45,7 +45,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from flexlink_control.core.assembly import build_design, build_monitor, build_reference
 from flexlink_control.core.assembly.adaptive import build_law
 from flexlink_control.core.errors import FlexlinkError
-from flexlink_control.core.guards.holding import CommandLog, HoldGuard, allowed_periods
+from flexlink_control.core.guards.holding import CommandLog, HoldGuard
 from flexlink_control.core.guards.loopwatch import LoopWatch
 from flexlink_control.core.guards.safety import SafeLoop
 from flexlink_control.core.guards.sourcelock import SourceLock
@@ -273,8 +273,8 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
         self._hold = None
         if not self._sim_time and p["safety.hold_window"] > 0:
             n, lim = max(1, int(round(p["safety.hold_window"] / ctrl.dt))), p["safety.hold_limit"]
-            late = allowed_periods(getattr(self.design, "late_periods", 1))  # (excite: none)
-            self._hold = HoldGuard(n, ctrl.dt, limit=lim, warn=min(0.1, lim), periods=late)
+            late = getattr(self.design, "late_periods", 1)  # (excite: no design, one period)
+            self._hold = HoldGuard(n, ctrl.dt, limit=lim, warn=min(0.1, lim), late_periods=late)
         self._hold_warned = -math.inf
         self._cmd_log: CommandLog | None = None  # a stop's commands and their send times
         self._last_u, self._dt_ns = 0.0, int(round(ctrl.dt * 1e9))
@@ -408,7 +408,8 @@ class FoSmcNode(MeasurementPath, SignalStop, StatusReport, ParameterChanges, Lif
                 if d.rho_truth
                 else "not checked (truth)"
             )
-            + f", {'/'.join(f'{r:.5f}' for r in d.rho_delays)} with the command 1/2/3 periods late"
+            + f", {'/'.join(f'{r:.5f}' for r in d.rho_delays)} with the command "
+            + f"{'/'.join(str(i + 1) for i in range(len(d.rho_delays)))} periods late"
             + f"; u_max {ctrl.u_max} N m; watchdog {wd * 1e3:g} ms; reference "
             f"{p['reference.mode']}"
         )

@@ -351,7 +351,7 @@ class MeasurementPath:
             f"({hold.bad_withheld} withheld)"
         )
         if verdict == "stop":
-            verified = periods_words(max(getattr(self.design, "late_periods", 1), 1))
+            verified = periods_words(hold.late_periods)
             reason = (
                 f"the loop is not held: {share}, more than the {hold.limit:.0%} allowed "
                 f"(the design is verified with the command up to {verified} late); "

@@ -65,6 +65,13 @@ def test_a_design_stable_later_allows_later_answers():
     assert two.late(300_000 + 1_500_000) and not two.late(300_000 + 900_000)
     two.reset()
     assert two.periods == 2
+    # given the design's late periods, the guard derives its allowance and keeps them (a reset
+    # too): the stop's words name what the design is verified for
+    three = HoldGuard(100, 1e-3, late_periods=3)
+    three.reset()
+    assert (three.periods, three.late_periods) == (2, 3)
+    assert (HoldGuard(100, 1e-3).periods, HoldGuard(100, 1e-3).late_periods) == (1, 1)
+    assert not HoldGuard(100, 1e-3).late(10**9)  # nothing seen: nothing late
     # the allowance: one period less than the design is stable with, one at least
     assert [allowed_periods(n) for n in (0, 1, 2, 3, 4)] == [1, 1, 1, 2, 3]
     with pytest.raises(ValueError, match="at least 1"):

@@ -66,17 +66,30 @@ class HoldGuard:
         Stop when more than this share of the window was late or withheld (0..1).
     warn : float
         Warn when more than this share was.
-    periods : int
+    periods : int, optional
         The lateness allowed [periods beyond the answer in time] (1 or more). The answer in time
         acts from the driver's next tick (one period late); one ``periods`` periods later acts
-        up to ``periods + 1`` periods late, at the worst phase (:func:`allowed_periods`).
+        up to ``periods + 1`` periods late, at the worst phase. Default: what
+        :func:`allowed_periods` allows for ``late_periods``.
+    late_periods : int
+        The most periods the command may act late, the design stable with every delay up to it
+        (``Design.late_periods``; 1 for a node without a design); the stop's words name it.
     """
 
     def __init__(
-        self, window: int, dt: float, limit: float = 0.5, warn: float = 0.1, periods: int = 1
+        self,
+        window: int,
+        dt: float,
+        limit: float = 0.5,
+        warn: float = 0.1,
+        periods: int | None = None,
+        late_periods: int = 1,
     ) -> None:
         if window < 1:
             raise ValueError(f"window must be at least 1 sample; got {window}")
+        self.late_periods = max(1, int(late_periods))
+        if periods is None:
+            periods = allowed_periods(self.late_periods)
         if periods < 1:
             raise ValueError(f"periods must be at least 1; got {periods}")
         self.periods = int(periods)
@@ -114,7 +127,9 @@ class HoldGuard:
             over several takes, answered late or withheld, before the loop has commanded
             anything.
         """
-        self.__init__(self.window, self.dt_ns * 1e-9, self.limit, self.warn, self.periods)
+        self.__init__(
+            self.window, self.dt_ns * 1e-9, self.limit, self.warn, self.periods, self.late_periods
+        )
         self._backlog = after_gap
         if grace_from is not None:
             self._grace_until = grace_from + self.window * self.dt_ns * 1e-9
@@ -138,10 +153,8 @@ class HoldGuard:
         age_ns : int
             This clock minus the measurement's stamp [ns].
         """
-        base = self._min_cur
-        if self._min_prev is not None and (base is None or self._min_prev < base):
-            base = self._min_prev
-        return base is not None and age_ns - base > self.dt_ns
+        seen = self._min_cur is not None or self._min_prev is not None
+        return seen and age_ns - self.latency_ns > self.dt_ns
 
     def record(self, age_ns: int | None, withheld: bool, mono: float | None = None) -> None:
         """One stepped measurement: its age when answered [ns] (None: unknown), or withheld.
