@@ -61,8 +61,10 @@ def cmd_design(a: argparse.Namespace) -> int:
         )
         print(f"  command one period late: closed loop spectral radius {d.rho_delay:.6f}")
         later = " / ".join(f"{r:.6f}" for r in d.rho_delays[1:])
+        # ("two / three": the delays checked beyond one, from the radii themselves)
+        names = " / ".join(periods_words(n).split()[0] for n in range(2, len(d.rho_delays) + 1))
         print(
-            f"  command two / three periods late: {later} (the loop's hold allows answers "
+            f"  command {names} periods late: {later} (the loop's hold allows answers "
             f"{periods_words(allowed_periods(d.late_periods))} beyond the one in time)"
         )
         ccfg = ControllerConfig.coerce(params)
